@@ -1,0 +1,320 @@
+//! The CPU reference backend (rayon), generic over the storage precision.
+//!
+//! Temperatures are stored relative to the model's reference temperature as
+//! a compensated pair (hi + lo, Kahan 1965): an f32 state keeps increments
+//! far below its ulp, so 300 K + 1e-6 K is not lost. Dot products and the
+//! energy audit accumulate in f64.
+
+use rayon::prelude::*;
+
+use super::{Backend, SolveReport};
+use crate::error::{CalorError, Result};
+use crate::model::Model;
+use crate::scene::Precision;
+
+/// A storage precision.
+pub trait Real: Copy + Send + Sync + Default + std::fmt::Debug + 'static {
+    /// Which one.
+    const PRECISION: Precision;
+    /// From f64 (rounded).
+    fn from_f64(v: f64) -> Self;
+    /// To f64 (exact).
+    fn to_f64(self) -> f64;
+    /// a + b.
+    fn add(self, b: Self) -> Self;
+    /// a − b.
+    fn sub(self, b: Self) -> Self;
+    /// a · b.
+    fn mul(self, b: Self) -> Self;
+}
+
+macro_rules! real {
+    ($t:ty, $p:expr) => {
+        impl Real for $t {
+            const PRECISION: Precision = $p;
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            fn add(self, b: Self) -> Self {
+                self + b
+            }
+            fn sub(self, b: Self) -> Self {
+                self - b
+            }
+            fn mul(self, b: Self) -> Self {
+                self * b
+            }
+        }
+    };
+}
+real!(f32, Precision::F32);
+real!(f64, Precision::F64);
+
+fn conv<R: Real>(v: &[f64]) -> Vec<R> {
+    v.iter().map(|&x| R::from_f64(x)).collect()
+}
+
+/// The CPU backend.
+pub struct CpuBackend<R: Real> {
+    row_ptr: Vec<u32>,
+    col: Vec<u32>,
+    val: Vec<R>,
+    excess: Vec<R>,
+    diag: Vec<R>,
+    capacity: Vec<f64>,
+    cap_r: Vec<R>,
+    inv_cap: Vec<R>,
+    t_ref: f64,
+    initial: Vec<f64>,
+    /// f − (d + D) T_ref [W], in the precision of the state.
+    power: Vec<R>,
+    /// d + D [W/K].
+    sink: Vec<R>,
+    robin: Vec<R>,
+    hi: Vec<R>,
+    lo: Vec<R>,
+    rate: Vec<R>,
+}
+
+impl<R: Real> CpuBackend<R> {
+    /// Uploads a model (with its current load).
+    pub fn new(model: &Model) -> Self {
+        let op = &model.op;
+        let n = model.len();
+        let theta0: Vec<f64> = model.initial.iter().map(|t| t - model.t_ref).collect();
+        let mut b = CpuBackend {
+            row_ptr: op.row_ptr.iter().map(|&x| x as u32).collect(),
+            col: op.col.clone(),
+            val: conv(&op.val),
+            excess: conv(&op.excess),
+            diag: conv(&op.diag),
+            capacity: model.capacity.clone(),
+            cap_r: conv(&model.capacity),
+            inv_cap: model
+                .capacity
+                .iter()
+                .map(|&c| R::from_f64(1.0 / c))
+                .collect(),
+            t_ref: model.t_ref,
+            initial: model.initial.clone(),
+            power: vec![R::default(); n],
+            sink: vec![R::default(); n],
+            robin: vec![R::default(); n],
+            hi: conv(&theta0),
+            lo: theta0
+                .iter()
+                .map(|&t| R::from_f64(t - R::from_f64(t).to_f64()))
+                .collect(),
+            rate: vec![R::default(); n],
+        };
+        let (f, d) = model.load();
+        b.set_load(&f, &d);
+        b
+    }
+
+    /// y = (K + D) x over state-precision vectors, in split form.
+    fn apply(&self, x: &[R], y: &mut [R]) {
+        y.par_iter_mut().enumerate().for_each(|(i, yi)| {
+            let xi = x[i];
+            let mut s = self.sink[i].mul(xi);
+            for k in self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize {
+                s = s.add(self.val[k].mul(xi.sub(x[self.col[k] as usize])));
+            }
+            *yi = s;
+        });
+    }
+
+    /// rate = f − (K + D) T at the current state, in θ form.
+    fn compute_rate(&mut self) {
+        let mut rate = std::mem::take(&mut self.rate);
+        self.apply(&self.hi, &mut rate);
+        rate.par_iter_mut()
+            .zip(&self.power)
+            .for_each(|(r, &p)| *r = p.sub(*r));
+        self.rate = rate;
+    }
+
+    /// Boundary and source power at state x (+ `extra` θ-weighted increment) [W], f64.
+    fn boundary_power(&self, dx: Option<(&[R], f64)>) -> f64 {
+        (0..self.hi.len())
+            .into_par_iter()
+            .map(|i| {
+                let mut th = self.hi[i].to_f64() + self.lo[i].to_f64();
+                if let Some((d, w)) = dx {
+                    th += w * d[i].to_f64();
+                }
+                self.power[i].to_f64() - self.sink[i].to_f64() * th
+            })
+            .sum()
+    }
+
+    /// Adds increments with compensation: hi + lo += delta.
+    fn add_increment(&mut self, delta: &[R]) {
+        self.hi
+            .par_iter_mut()
+            .zip(self.lo.par_iter_mut())
+            .zip(delta)
+            .for_each(|((h, l), &d)| {
+                let y = d.sub(*l);
+                let t = h.add(y);
+                *l = t.sub(*h).sub(y);
+                *h = t;
+            });
+    }
+
+    fn dot(a: &[R], b: &[R]) -> f64 {
+        a.par_iter()
+            .zip(b)
+            .map(|(x, y)| x.to_f64() * y.to_f64())
+            .sum()
+    }
+}
+
+impl<R: Real> Backend for CpuBackend<R> {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+    fn precision(&self) -> Precision {
+        R::PRECISION
+    }
+
+    fn set_load(&mut self, power: &[f64], robin: &[f64]) {
+        for i in 0..self.hi.len() {
+            let e = self.excess[i].to_f64() + robin[i];
+            self.sink[i] = R::from_f64(e);
+            self.robin[i] = R::from_f64(robin[i]);
+            self.power[i] = R::from_f64(power[i] - e * self.t_ref);
+        }
+    }
+
+    fn explicit_steps(&mut self, dt: f64, n: usize) -> f64 {
+        let mut heat = 0.0;
+        let dtr = R::from_f64(dt);
+        let mut delta = vec![R::default(); self.hi.len()];
+        for _ in 0..n {
+            heat += dt * self.boundary_power(None);
+            self.compute_rate();
+            delta
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
+            self.add_increment(&delta);
+        }
+        heat
+    }
+
+    fn theta_step(
+        &mut self,
+        dt: f64,
+        theta: f64,
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<SolveReport> {
+        // (M + θ dt (K + D)) Δ = dt (f − (K + D) Tⁿ), solved for the increment Δ.
+        let n = self.hi.len();
+        self.compute_rate();
+        let tdt = R::from_f64(theta * dt);
+        let dtr = R::from_f64(dt);
+        let b: Vec<R> = self.rate.par_iter().map(|&r| dtr.mul(r)).collect();
+        let precond: Vec<R> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let a = self.cap_r[i].to_f64()
+                    + theta * dt * (self.diag[i].to_f64() + self.robin[i].to_f64());
+                R::from_f64(1.0 / a)
+            })
+            .collect();
+        let bnorm = Self::dot(&b, &b).sqrt();
+        let mut x = vec![R::default(); n];
+        let mut report = SolveReport::default();
+        if bnorm > 0.0 {
+            let mut r = b.clone();
+            let mut z: Vec<R> = r.iter().zip(&precond).map(|(&a, &m)| a.mul(m)).collect();
+            let mut p = z.clone();
+            let mut rz = Self::dot(&r, &z);
+            let mut ap = vec![R::default(); n];
+            let mut it = 0;
+            let mut res = 1.0;
+            while it < max_iter {
+                self.apply(&p, &mut ap);
+                ap.par_iter_mut()
+                    .zip(&p)
+                    .zip(&self.cap_r)
+                    .for_each(|((a, &pi), &c)| *a = c.mul(pi).add(tdt.mul(*a)));
+                let pap = Self::dot(&p, &ap);
+                if pap <= 0.0 {
+                    break;
+                }
+                let alpha = R::from_f64(rz / pap);
+                x.par_iter_mut()
+                    .zip(&p)
+                    .for_each(|(xi, &pi)| *xi = xi.add(alpha.mul(pi)));
+                r.par_iter_mut()
+                    .zip(&ap)
+                    .for_each(|(ri, &a)| *ri = ri.sub(alpha.mul(a)));
+                it += 1;
+                res = Self::dot(&r, &r).sqrt() / bnorm;
+                if res <= tol {
+                    break;
+                }
+                z.par_iter_mut()
+                    .zip(&r)
+                    .zip(&precond)
+                    .for_each(|((zi, &ri), &m)| *zi = ri.mul(m));
+                let rz2 = Self::dot(&r, &z);
+                let beta = R::from_f64(rz2 / rz);
+                rz = rz2;
+                p.par_iter_mut()
+                    .zip(&z)
+                    .for_each(|(pi, &zi)| *pi = zi.add(beta.mul(*pi)));
+            }
+            report.iterations = it;
+            report.residual = res;
+            if !(res <= tol) {
+                return Err(CalorError::SolverDiverged {
+                    iterations: it,
+                    residual: res,
+                    tolerance: tol,
+                    time: f64::NAN,
+                });
+            }
+        }
+        report.heat_in = dt * self.boundary_power(Some((&x, theta)));
+        self.add_increment(&x);
+        Ok(report)
+    }
+
+    fn temperature(&self) -> Vec<f64> {
+        self.hi
+            .iter()
+            .zip(&self.lo)
+            .map(|(h, l)| self.t_ref + h.to_f64() + l.to_f64())
+            .collect()
+    }
+
+    fn set_temperature(&mut self, t: &[f64]) {
+        for i in 0..self.hi.len() {
+            let th = t[i] - self.t_ref;
+            self.hi[i] = R::from_f64(th);
+            self.lo[i] = R::from_f64(th - self.hi[i].to_f64());
+        }
+    }
+
+    fn thermal_energy(&self) -> f64 {
+        (0..self.hi.len())
+            .into_par_iter()
+            .map(|i| {
+                let th0 = self.initial[i] - self.t_ref;
+                self.capacity[i] * ((self.hi[i].to_f64() - th0) + self.lo[i].to_f64())
+            })
+            .sum()
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let r = std::mem::size_of::<R>();
+        self.row_ptr.len() * 4 + self.col.len() * (4 + r) + self.hi.len() * (9 * r + 16)
+    }
+}

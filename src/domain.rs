@@ -1,0 +1,201 @@
+//! A domain: a scene's bodies built, assembled and resident on a backend,
+//! with its clock and energy account.
+
+use glam::DVec3;
+
+use crate::backend::{self, Backend};
+use crate::error::{CalorError, Result};
+use crate::geometry::Geometry;
+use crate::integrator::{AdvanceStats, Stepper};
+use crate::model::{ElementLoad, Model, PointStencil};
+use crate::scene::{BackendKind, Precision, Scene};
+
+/// A probe's points and their stencils.
+#[derive(Debug, Clone)]
+pub struct ProbeSet {
+    /// Probe name.
+    pub name: String,
+    /// Points [m].
+    pub points: Vec<DVec3>,
+    /// One stencil per point.
+    pub stencils: Vec<PointStencil>,
+}
+
+/// A resident domain.
+pub struct Domain {
+    /// The scene it was built from.
+    pub scene: Scene,
+    /// Particles and surface elements.
+    pub geometry: Geometry,
+    /// Assembled physics.
+    pub model: Model,
+    backend: Box<dyn Backend>,
+    /// Step policy.
+    pub stepper: Stepper,
+    /// Simulated time [s].
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Heat that entered through boundaries and sources since t = 0 [J].
+    pub heat_in: f64,
+    /// CG iterations taken.
+    pub cg_iterations: u64,
+    /// Probes of the scene.
+    pub probes: Vec<ProbeSet>,
+}
+
+impl Domain {
+    /// Builds a domain; `backend` and `precision` override the scene's when given.
+    pub fn new(
+        scene: Scene,
+        backend: Option<BackendKind>,
+        precision: Option<Precision>,
+    ) -> Result<Domain> {
+        let geometry = Geometry::build(&scene)?;
+        let model = Model::build(&scene, &geometry)?;
+        let kind = backend.unwrap_or(scene.numerics.backend);
+        let precision = precision.unwrap_or(scene.numerics.precision);
+        let be = backend::create(kind, precision, &model)?;
+        let (_, robin) = model.load();
+        let stepper = Stepper::new(&scene.numerics, model.stable_dt(&robin));
+        let mut probes = Vec::new();
+        for (i, p) in scene.probes.iter().enumerate() {
+            let points: Vec<DVec3> = p
+                .points
+                .points()
+                .into_iter()
+                .map(DVec3::from_array)
+                .collect();
+            let stencils = points
+                .iter()
+                .map(|&x| model.point_stencil(&scene, &geometry, x, &format!("probe[{i}]")))
+                .collect::<Result<Vec<_>>>()?;
+            probes.push(ProbeSet {
+                name: p.name.clone(),
+                points,
+                stencils,
+            });
+        }
+        Ok(Domain {
+            scene,
+            geometry,
+            model,
+            backend: be,
+            stepper,
+            time: 0.0,
+            steps: 0,
+            heat_in: 0.0,
+            cg_iterations: 0,
+            probes,
+        })
+    }
+
+    /// The backend's name and precision.
+    pub fn backend_info(&self) -> (&'static str, Precision) {
+        (self.backend.name(), self.backend.precision())
+    }
+
+    /// Bytes held by the backend.
+    pub fn memory_bytes(&self) -> usize {
+        self.backend.memory_bytes()
+    }
+
+    /// Advances to time `t` [s] (exactly).
+    pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
+        if !t.is_finite() || t < self.time {
+            return Err(CalorError::InvalidArgument {
+                field: "time".into(),
+                reason: format!(
+                    "{t} is not a finite time at or after the current {}",
+                    self.time
+                ),
+            });
+        }
+        let st = self.stepper.advance(self.backend.as_mut(), self.time, t)?;
+        self.time = t;
+        self.steps += st.steps;
+        self.heat_in += st.heat_in;
+        self.cg_iterations += st.cg_iterations;
+        Ok(st)
+    }
+
+    /// Temperatures [K].
+    pub fn temperature(&self) -> Vec<f64> {
+        self.backend.temperature()
+    }
+
+    /// Checks that every temperature is finite.
+    pub fn check_finite(&self, t: &[f64]) -> Result<()> {
+        match t.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(CalorError::NonFinite {
+                particle: i,
+                time: self.time,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Σ m c (T − T_initial) [J].
+    pub fn thermal_energy(&self) -> f64 {
+        self.backend.thermal_energy()
+    }
+
+    /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when both vanish).
+    pub fn energy_error(&self) -> f64 {
+        let (e, q) = (self.thermal_energy(), self.heat_in);
+        let s = e.abs().max(q.abs());
+        if s > 0.0 {
+            (e - q).abs() / s
+        } else {
+            0.0
+        }
+    }
+
+    /// Probe values at the current state, one vector per probe.
+    pub fn probe_values(&self, t: &[f64]) -> Vec<Vec<f64>> {
+        self.probes
+            .iter()
+            .map(|p| {
+                p.stencils
+                    .iter()
+                    .map(|s| s.eval(t, &self.model.loads))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The temperature at an arbitrary point (a surface point gets the wall value) [K].
+    pub fn temperature_at(&self, p: DVec3) -> Result<f64> {
+        let s = self
+            .model
+            .point_stencil(&self.scene, &self.geometry, p, "point")?;
+        Ok(s.eval(&self.temperature(), &self.model.loads))
+    }
+
+    /// Sets the per-element values of a `coupled` boundary (in element order).
+    pub fn set_coupled(&mut self, boundary: &str, values: &[ElementLoad]) -> Result<()> {
+        let Some(k) = self
+            .scene
+            .boundaries
+            .iter()
+            .position(|b| b.name == boundary)
+        else {
+            return Err(CalorError::InvalidArgument {
+                field: "boundary".into(),
+                reason: format!("no boundary is named `{boundary}`"),
+            });
+        };
+        if self.scene.boundaries[k].kind != crate::scene::BoundaryType::Coupled {
+            return Err(CalorError::InvalidArgument {
+                field: "boundary".into(),
+                reason: format!("`{boundary}` is not a coupled boundary"),
+            });
+        }
+        self.model
+            .set_boundary_loads(&self.geometry, k as u32, values)?;
+        let (f, d) = self.model.load();
+        self.backend.set_load(&f, &d);
+        self.stepper.dt_bound = self.model.stable_dt(&d);
+        Ok(())
+    }
+}

@@ -1,0 +1,112 @@
+//! Typed errors of the library. Each variant carries its diagnosis: the
+//! scene table and key, the offending value, or the solver's residual.
+//! Binaries wrap them in `anyhow`; the service (later) maps them to status codes
+//! in one place.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in Calor's core.
+#[derive(Debug, thiserror::Error)]
+pub enum CalorError {
+    /// The scene text could not be read as TOML of the expected shape
+    /// (syntax, unknown key, missing key, wrong type).
+    #[error("scene: `{path}`: {reason}")]
+    SceneFormat {
+        /// Dotted path of the table and key, e.g. `numerics.spacing` or `body[1].shape`.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The scene parsed, but a value is not acceptable.
+    #[error("scene: [{table}] `{key}`: {reason}")]
+    SceneInvalid {
+        /// The table, e.g. `numerics` or `boundary[2]` (0-based index in the file).
+        table: String,
+        /// The key within that table.
+        key: String,
+        /// Why the value is rejected.
+        reason: String,
+    },
+    /// A geometry could not be built (empty body, unreadable STL, ...).
+    #[error("geometry of body `{body}`: {reason}")]
+    Geometry {
+        /// The body's name.
+        body: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The conjugate-gradient solve did not reach its tolerance.
+    #[error(
+        "conjugate gradients did not converge in {iterations} iterations: relative residual {residual:.3e} > tolerance {tolerance:.3e} (t = {time} s)"
+    )]
+    SolverDiverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Final relative residual ‖b − A x‖ / ‖b‖.
+        residual: f64,
+        /// The requested tolerance.
+        tolerance: f64,
+        /// Simulated time at which the step started [s].
+        time: f64,
+    },
+    /// The state became non-finite (a NaN or infinity in the temperature).
+    #[error("temperature became non-finite at particle {particle} at t = {time} s")]
+    NonFinite {
+        /// Particle index.
+        particle: usize,
+        /// Simulated time [s].
+        time: f64,
+    },
+    /// A value passed through the library API is not acceptable.
+    #[error("argument `{field}`: {reason}")]
+    InvalidArgument {
+        /// The argument's name.
+        field: String,
+        /// Why it is rejected.
+        reason: String,
+    },
+    /// The requested backend is not available here.
+    #[error("backend `{backend}` is not available: {reason}")]
+    BackendUnavailable {
+        /// Backend name.
+        backend: String,
+        /// Why.
+        reason: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An HDF5 call failed.
+    #[error("HDF5 {path}: {source}")]
+    Hdf5 {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: hdf5::Error,
+    },
+}
+
+impl CalorError {
+    /// Shorthand for [`CalorError::SceneInvalid`].
+    pub fn invalid(
+        table: impl Into<String>,
+        key: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Self {
+        CalorError::SceneInvalid {
+            table: table.into(),
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Result alias of the library.
+pub type Result<T, E = CalorError> = std::result::Result<T, E>;

@@ -1,0 +1,456 @@
+//! Geometry: the particle lattice that fills the bodies, and the surface
+//! elements (area, normal, face, boundary) that carry boundary conditions.
+//!
+//! All bodies share one cubic lattice of spacing dx; a lattice point belongs
+//! to the last body (in scene order) that contains it. The lattice extends a
+//! margin beyond the bodies so that the kernel support of every particle,
+//! including the empty points beyond a free surface (the ghosts of the
+//! boundary treatment), can be addressed by integer offsets.
+
+pub mod shape;
+
+use glam::DVec3;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+use crate::error::{CalorError, Result};
+use crate::scene::Scene;
+pub use shape::{FacePoint, Shape, SurfaceSample};
+
+/// Marker of an empty lattice point.
+pub const EMPTY: u32 = u32::MAX;
+
+/// The regular lattice and its occupancy (a cell list with cells of size dx
+/// holding at most one particle each).
+#[derive(Debug, Clone)]
+pub struct Lattice {
+    /// Corner of cell (0,0,0) [m]; point (i,j,k) sits at origin + (i+½, j+½, k+½)·dx.
+    pub origin: DVec3,
+    /// Spacing dx [m].
+    pub dx: f64,
+    /// Cells per axis.
+    pub dims: [usize; 3],
+    occupant: Vec<u32>,
+}
+
+impl Lattice {
+    /// Centre of cell `c` [m].
+    pub fn point(&self, c: [i64; 3]) -> DVec3 {
+        self.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * self.dx
+    }
+    /// The cell whose centre is nearest to `p`.
+    pub fn cell_of(&self, p: DVec3) -> [i64; 3] {
+        let f = (p - self.origin) / self.dx;
+        [f.x.floor() as i64, f.y.floor() as i64, f.z.floor() as i64]
+    }
+    fn linear(&self, c: [i64; 3]) -> Option<usize> {
+        if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < self.dims[a]) {
+            Some(c[0] as usize + self.dims[0] * (c[1] as usize + self.dims[1] * c[2] as usize))
+        } else {
+            None
+        }
+    }
+    /// The particle at cell `c`, if any.
+    pub fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
+        self.linear(c)
+            .map(|i| self.occupant[i])
+            .filter(|&p| p != EMPTY)
+    }
+}
+
+/// A piece of a free surface represented by one particle: the quadrature
+/// samples of one face (and one boundary) nearest to that particle.
+#[derive(Debug, Clone, Copy)]
+pub struct Element {
+    /// The particle that represents it.
+    pub particle: u32,
+    /// Body index.
+    pub body: u32,
+    /// Face index in the body's shape.
+    pub face: u8,
+    /// The boundary that claims it, or `None` (insulated).
+    pub boundary: Option<u32>,
+    /// Area [m²].
+    pub area: f64,
+    /// Area-weighted centroid of its samples, on the surface [m].
+    pub point: DVec3,
+    /// Area-weighted mean outward unit normal.
+    pub normal: DVec3,
+}
+
+/// The filled lattice and the surface elements.
+#[derive(Debug, Clone)]
+pub struct Geometry {
+    /// Lattice and occupancy.
+    pub lattice: Lattice,
+    /// One shape per body.
+    pub shapes: Vec<Shape>,
+    /// Particle centres [m].
+    pub position: Vec<DVec3>,
+    /// Particle lattice cells.
+    pub cell: Vec<[i64; 3]>,
+    /// Body index per particle.
+    pub body: Vec<u32>,
+    /// Free-surface elements.
+    pub elements: Vec<Element>,
+    /// Element ids of each particle.
+    pub elements_of: HashMap<u32, Vec<u32>>,
+    /// Quadrature area lost because no particle of the body was near a sample
+    /// (a body thinner than the lattice resolves) [m²].
+    pub unassigned_area: f64,
+}
+
+/// Lattice cells the lattice extends beyond the bodies: the kernel support
+/// 2h plus two cells for mirror stencils.
+pub fn margin_cells(h_over_dx: f64) -> i64 {
+    (2.0 * h_over_dx).ceil() as i64 + 2
+}
+
+impl Geometry {
+    /// Fills the bodies of a validated scene and builds their surface elements.
+    pub fn build(scene: &Scene) -> Result<Geometry> {
+        let dx = scene.numerics.spacing;
+        let shapes = scene
+            .bodies
+            .iter()
+            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
+            .collect::<Result<Vec<_>>>()?;
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for s in &shapes {
+            let (a, b) = s.bounds();
+            lo = lo.min(a);
+            hi = hi.max(b);
+        }
+        let m = margin_cells(scene.numerics.smoothing_length_ratio);
+        let origin = lo - DVec3::splat(m as f64 * dx);
+        let ext = ((hi - lo) / dx).ceil();
+        let dims = [0, 1, 2].map(|a| ext[a] as usize + 2 * m as usize);
+        let ncell = dims[0] * dims[1] * dims[2];
+        if ncell as f64 > 8.0 * crate::scene::MAX_PARTICLES {
+            return Err(CalorError::invalid(
+                "numerics",
+                "spacing",
+                format!("the bounding lattice would hold {ncell} cells; coarsen the spacing"),
+            ));
+        }
+        let mut lattice = Lattice {
+            origin,
+            dx,
+            dims,
+            occupant: vec![EMPTY; ncell],
+        };
+        // Which body owns each cell (the last that contains its centre).
+        let owner: Vec<u32> = (0..ncell)
+            .into_par_iter()
+            .map(|i| {
+                let c = [
+                    (i % dims[0]) as i64,
+                    ((i / dims[0]) % dims[1]) as i64,
+                    (i / (dims[0] * dims[1])) as i64,
+                ];
+                let p = lattice.point(c);
+                shapes
+                    .iter()
+                    .rposition(|s| s.contains(p))
+                    .map_or(EMPTY, |b| b as u32)
+            })
+            .collect();
+        let (mut position, mut cell, mut body) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, &o) in owner.iter().enumerate() {
+            if o != EMPTY {
+                let c = [
+                    (i % dims[0]) as i64,
+                    ((i / dims[0]) % dims[1]) as i64,
+                    (i / (dims[0] * dims[1])) as i64,
+                ];
+                lattice.occupant[i] = position.len() as u32;
+                position.push(lattice.point(c));
+                cell.push(c);
+                body.push(o);
+            }
+        }
+        for (b, spec) in scene.bodies.iter().enumerate() {
+            if !body.contains(&(b as u32)) {
+                return Err(CalorError::Geometry {
+                    body: spec.name.clone(),
+                    reason: format!("holds no particle at spacing {dx} m (too thin, or covered by a later body)"),
+                });
+            }
+        }
+        let mut g = Geometry {
+            lattice,
+            shapes,
+            position,
+            cell,
+            body,
+            elements: Vec::new(),
+            elements_of: HashMap::new(),
+            unassigned_area: 0.0,
+        };
+        g.build_elements(scene)?;
+        Ok(g)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+    /// Particle volume dx³ [m³].
+    pub fn volume(&self) -> f64 {
+        self.lattice.dx.powi(3)
+    }
+
+    /// The particle of body `b` nearest to `p` within `reach` cells.
+    pub fn nearest_particle(&self, p: DVec3, b: u32, reach: i64) -> Option<u32> {
+        let c = self.lattice.cell_of(p);
+        let mut best: Option<(f64, u32)> = None;
+        for dz in -reach..=reach {
+            for dy in -reach..=reach {
+                for dxi in -reach..=reach {
+                    if let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]) {
+                        if self.body[j as usize] == b {
+                            let d = (self.position[j as usize] - p).length_squared();
+                            if best.is_none_or(|(bd, _)| d < bd) {
+                                best = Some((d, j));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|(_, j)| j)
+    }
+
+    /// The boundary of `scene` that claims point `p` of face `face` of body `b`.
+    pub fn boundary_at(scene: &Scene, b: usize, face: u8, p: DVec3) -> Result<Option<u32>> {
+        let body = &scene.bodies[b];
+        let fname = body.shape.face_names()[face as usize];
+        let tol = 1e-9 * (1.0 + p.abs().max_element());
+        let mut found = None;
+        for (k, bc) in scene.boundaries.iter().enumerate() {
+            if bc.body == body.name
+                && bc.faces.iter().any(|f| f == fname)
+                && bc.region.is_none_or(|r| r.contains(p.to_array(), tol))
+            {
+                if let Some(prev) = found {
+                    return Err(CalorError::invalid(
+                        format!("boundary[{k}]"),
+                        "region",
+                        format!(
+                            "overlaps boundary[{prev}] `{}` on face `{fname}` of body `{}` at {:?}",
+                            scene.boundaries[prev as usize].name,
+                            body.name,
+                            p.to_array()
+                        ),
+                    ));
+                }
+                found = Some(k as u32);
+            }
+        }
+        Ok(found)
+    }
+
+    fn build_elements(&mut self, scene: &Scene) -> Result<()> {
+        let dx = self.lattice.dx;
+        let mut key: HashMap<(u32, u8, Option<u32>), usize> = HashMap::new();
+        let mut acc: Vec<(Element, DVec3, DVec3)> = Vec::new();
+        for (b, shape) in self.shapes.iter().enumerate() {
+            for s in shape.samples(dx / 3.0) {
+                // A sample with a particle just beyond it is a contact, not a free surface.
+                let outer = self.lattice.cell_of(s.point + s.normal * (0.5 * dx));
+                if self.lattice.particle_at(outer).is_some() {
+                    continue;
+                }
+                let Some(j) = self.nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
+                else {
+                    self.unassigned_area += s.area;
+                    continue;
+                };
+                if (self.position[j as usize] - s.point).length() > 2.0 * dx {
+                    self.unassigned_area += s.area;
+                    continue;
+                }
+                let bc = Self::boundary_at(scene, b, s.face, s.point)?;
+                let e = *key.entry((j, s.face, bc)).or_insert_with(|| {
+                    acc.push((
+                        Element {
+                            particle: j,
+                            body: b as u32,
+                            face: s.face,
+                            boundary: bc,
+                            area: 0.0,
+                            point: DVec3::ZERO,
+                            normal: DVec3::ZERO,
+                        },
+                        DVec3::ZERO,
+                        DVec3::ZERO,
+                    ));
+                    acc.len() - 1
+                });
+                acc[e].0.area += s.area;
+                acc[e].1 += s.point * s.area;
+                acc[e].2 += s.normal * s.area;
+            }
+        }
+        for (mut e, pa, na) in acc {
+            e.point = pa / e.area;
+            e.normal = na.normalize_or_zero();
+            // Centroids of curved pieces fall slightly inside: put them back on the surface.
+            let fp = self.shapes[e.body as usize].nearest(e.point);
+            e.point = fp.point;
+            let id = self.elements.len() as u32;
+            self.elements_of.entry(e.particle).or_default().push(id);
+            self.elements.push(e);
+        }
+        Ok(())
+    }
+
+    /// The element of body `b`, face `face`, boundary `bc` nearest to the surface point `p`.
+    pub fn element_near(&self, p: DVec3, b: u32, face: u8, bc: Option<u32>) -> Option<u32> {
+        let c = self.lattice.cell_of(p);
+        let mut best: Option<(f64, u32)> = None;
+        let r = 3;
+        for dz in -r..=r {
+            for dy in -r..=r {
+                for dxi in -r..=r {
+                    let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz])
+                    else {
+                        continue;
+                    };
+                    let Some(ids) = self.elements_of.get(&j) else {
+                        continue;
+                    };
+                    for &id in ids {
+                        let e = &self.elements[id as usize];
+                        if e.body == b && e.face == face && e.boundary == bc {
+                            let d = (e.point - p).length_squared();
+                            if best.is_none_or(|(bd, _)| d < bd) {
+                                best = Some((d, id));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|(_, id)| id)
+    }
+
+    /// Trilinear interpolation weights at `p` from the particles around it
+    /// (of body `b` only, or of any body when `b` is `None`); returns the
+    /// weights (summing to one) and the share of the full stencil present.
+    pub fn trilinear(&self, p: DVec3, b: Option<u32>) -> (Vec<(u32, f64)>, f64) {
+        let f = (p - self.lattice.origin) / self.lattice.dx - 0.5;
+        let c0 = [f.x.floor() as i64, f.y.floor() as i64, f.z.floor() as i64];
+        let t = [f.x - c0[0] as f64, f.y - c0[1] as f64, f.z - c0[2] as f64];
+        let mut out = Vec::with_capacity(8);
+        let mut present = 0.0;
+        for corner in 0..8 {
+            let o = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+            let w: f64 = (0..3)
+                .map(|a| if o[a] == 1 { t[a] } else { 1.0 - t[a] })
+                .product();
+            if w < 1e-12 {
+                continue;
+            }
+            let c = [
+                c0[0] + o[0] as i64,
+                c0[1] + o[1] as i64,
+                c0[2] + o[2] as i64,
+            ];
+            if let Some(j) = self.lattice.particle_at(c) {
+                if b.is_none_or(|b| self.body[j as usize] == b) {
+                    out.push((j, w));
+                    present += w;
+                }
+            }
+        }
+        if present > 0.0 {
+            for x in &mut out {
+                x.1 /= present;
+            }
+        }
+        (out, present)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn scene(shape: &str, dx: f64) -> Scene {
+        let text = format!(
+            "[numerics]\nspacing = {dx}\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=1.0\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=300.0\nshape = {shape}\n"
+        );
+        Scene::parse(&text, Path::new(".")).unwrap()
+    }
+    use std::path::Path;
+
+    #[test]
+    fn box_faces_sum_exactly() {
+        let s = scene(
+            "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.1] }",
+            0.02,
+        );
+        let g = Geometry::build(&s).unwrap();
+        assert_eq!(g.len(), 15 * 10 * 5);
+        for f in 0..6u8 {
+            let sum: f64 = g
+                .elements
+                .iter()
+                .filter(|e| e.face == f)
+                .map(|e| e.area)
+                .sum();
+            assert!(
+                (sum / g.shapes[0].face_area(f) - 1.0).abs() < 1e-12,
+                "face {f}: {sum}"
+            );
+        }
+    }
+
+    #[test]
+    fn cylinder_and_sphere_areas_at_20_per_radius() {
+        // 20 particles per radius: dx = r/20. The element areas come from an
+        // exact-area quadrature, so only samples left without a particle can
+        // make the sum fall short; the issue's bound is 0.5 %.
+        for shape in [
+            "{ type = 'cylinder', base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], radius = 0.5 }",
+            "{ type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.5 }",
+        ] {
+            let s = scene(shape, 0.025);
+            let g = Geometry::build(&s).unwrap();
+            let faces = s.bodies[0].shape.face_names().len() as u8;
+            for f in 0..faces {
+                let sum: f64 = g
+                    .elements
+                    .iter()
+                    .filter(|e| e.face == f)
+                    .map(|e| e.area)
+                    .sum();
+                let exact = g.shapes[0].face_area(f);
+                assert!(
+                    (sum / exact - 1.0).abs() < 5e-3,
+                    "{shape} face {f}: {sum} vs {exact}"
+                );
+            }
+            assert_eq!(g.unassigned_area, 0.0);
+        }
+    }
+
+    #[test]
+    fn touching_boxes_have_no_free_surface_between() {
+        let text = "[numerics]\nspacing = 0.1\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=1.0\n\
+             [[body]]\nname='a'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type='box', min=[0.0,0.0,0.0], max=[1.0,1.0,1.0] }\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type='box', min=[1.0,0.0,0.0], max=[2.0,1.0,1.0] }\n";
+        let s = Scene::parse(text, Path::new(".")).unwrap();
+        let g = Geometry::build(&s).unwrap();
+        assert!(!g.elements.iter().any(|e| e.body == 0 && e.face == 1));
+        assert!(!g.elements.iter().any(|e| e.body == 1 && e.face == 0));
+        assert_eq!(g.len(), 2000);
+    }
+}

@@ -1,0 +1,445 @@
+//! The model: one definition of the physics.
+//!
+//! Conduction is the Cleary & Monaghan (1999) pair sum (DESIGN.md, "The
+//! method"); multiplied by the particle volume it is a symmetric operator K,
+//! so that M dT/dt = −K T + f with M = diag(m c). The backends only ever see
+//! the assembled operator: off-diagonal conductances L_ij = −K_ij, the row
+//! sums d_i = Σ_j K_ij (zero but for fixed-temperature closures), the
+//! diagonal, the capacities and the load f.
+//!
+//! Free surfaces are closed with mirrored ghost points: every empty lattice
+//! point within the kernel support of a particle is a ghost, whose
+//! temperature is that of its mirror image through the surface
+//! (insulated/flux/convection/coupled) or its antisymmetric image about the
+//! wall temperature (fixed temperature). The kernel support is therefore
+//! always full, and the ghost closure is written as a sum of squares so that
+//! K stays symmetric positive semi-definite and conserves energy exactly
+//! (see [`boundary`]). The prescribed flux of a ghost, T_ghost = T_mirror +
+//! (q/k)·|ghost − mirror|, is linear in q and is therefore a source: its
+//! weights are gathered per surface element and scaled so that each element
+//! receives exactly q·A.
+
+pub mod boundary;
+pub mod kernel;
+pub mod probe;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::error::{CalorError, Result};
+use crate::geometry::Geometry;
+use crate::scene::{BoundaryType, Scene};
+pub use kernel::Kernel;
+pub use probe::{PointStencil, WallStencil};
+
+/// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
+pub const ETA_OVER_H: f64 = 0.1;
+
+/// The symmetric operator K in split form (CSR of off-diagonal conductances).
+#[derive(Debug, Clone, Default)]
+pub struct Operator {
+    /// Row starts, length n + 1.
+    pub row_ptr: Vec<usize>,
+    /// Column indices (j ≠ i), sorted within a row.
+    pub col: Vec<u32>,
+    /// Off-diagonal conductances L_ij = −K_ij [W/K] (symmetric).
+    pub val: Vec<f64>,
+    /// Row sums d_i = Σ_j K_ij [W/K]: exactly zero for rows that only conduct.
+    pub excess: Vec<f64>,
+    /// Diagonal K_ii [W/K].
+    pub diag: Vec<f64>,
+}
+
+impl Operator {
+    /// y = K x in split form: y_i = d_i x_i + Σ_j L_ij (x_i − x_j), so that a
+    /// uniform x gives exactly zero on conducting rows.
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        y.par_iter_mut().enumerate().for_each(|(i, yi)| {
+            let xi = x[i];
+            let mut s = self.excess[i] * xi;
+            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
+                s += self.val[k] * (xi - x[self.col[k] as usize]);
+            }
+            *yi = s;
+        });
+    }
+    /// Number of stored off-diagonal entries.
+    pub fn nnz(&self) -> usize {
+        self.col.len()
+    }
+}
+
+/// What a surface element receives: nothing (insulated), a flux, or a
+/// convective exchange.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ElementLoad {
+    /// No heat crosses (insulated, contact, or fixed temperature: those are in K).
+    None,
+    /// Heat flux into the body q [W/m²].
+    Flux(f64),
+    /// Convection (Robin): h [W/(m² K)], reference temperature [K].
+    Robin(f64, f64),
+}
+
+/// How each element's load reaches particles: per element, the particles
+/// with their share of its area [m²] and their depth below its surface point [m].
+#[derive(Debug, Clone, Default)]
+pub struct FluxMap {
+    /// Starts per element, length n_elements + 1.
+    pub ptr: Vec<usize>,
+    /// Particle.
+    pub particle: Vec<u32>,
+    /// Area share [m²]; the shares of one element sum to its area exactly.
+    pub area: Vec<f64>,
+    /// Depth of the particle below the element's surface point, along its normal [m].
+    pub depth: Vec<f64>,
+}
+
+/// The assembled model of a domain.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Conduction and closure operator.
+    pub op: Operator,
+    /// Heat capacity m c per particle [J/K].
+    pub capacity: Vec<f64>,
+    /// Conductivity per particle [W/(m K)].
+    pub conductivity: Vec<f64>,
+    /// Initial temperature per particle [K].
+    pub initial: Vec<f64>,
+    /// Reference temperature the backends store temperatures relative to [K].
+    pub t_ref: f64,
+    /// Power that does not depend on boundary values: sources and the
+    /// constant part of fixed-temperature closures [W].
+    pub fixed_power: Vec<f64>,
+    /// Element-to-particle distribution of fluxes.
+    pub flux_map: FluxMap,
+    /// Current load of each surface element.
+    pub loads: Vec<ElementLoad>,
+    /// Renormalisation factor γ (1 when switched off) [-].
+    pub gamma: f64,
+    /// Kernel.
+    pub kernel: Kernel,
+    /// Ghost pairs (particle, empty lattice point) of the boundary closure.
+    pub ghost_pairs: usize,
+    /// Ratio of ghost-delivered to exact element power before scaling
+    /// (min, max) over elements with a flux map: a diagnostic of the closure.
+    pub flux_scale_range: (f64, f64),
+}
+
+/// Lattice offsets inside the kernel support and their geometric factor
+/// V (−r W'(r)) / (r² + η²) [1/m²].
+pub fn support_offsets(kernel: &Kernel, dx: f64) -> Vec<([i64; 3], DVec3, f64)> {
+    let n = (kernel.support() / dx).ceil() as i64;
+    let eta2 = (ETA_OVER_H * kernel.h).powi(2);
+    let vol = dx.powi(3);
+    let mut out = Vec::new();
+    for k in -n..=n {
+        for j in -n..=n {
+            for i in -n..=n {
+                if (i, j, k) == (0, 0, 0) {
+                    continue;
+                }
+                let r = DVec3::new(i as f64, j as f64, k as f64) * dx;
+                let d = r.length();
+                if d < kernel.support() {
+                    let f = vol * (-d * kernel.dw_dr(d)) / (d * d + eta2);
+                    if f > 0.0 {
+                        out.push(([i, j, k], r, f));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The renormalisation γ = −d / Σ_j V_j (r_ij·∇W_ij) r_ij²/(r_ij² + η²)
+/// (VERIFICATION.md, "Numbers to know") over a full lattice support. The
+/// ghosts keep every particle's support full, so γ_i is the same for all i and
+/// the symmetric pair factor (γ_i + γ_j)/2 is this one number.
+pub fn renormalisation(offsets: &[([i64; 3], DVec3, f64)]) -> f64 {
+    let s: f64 = offsets.iter().map(|(_, r, f)| f * r.length_squared()).sum();
+    3.0 / s
+}
+
+/// Harmonic-mean pair conductivity of Cleary & Monaghan (1999): 4 k_i k_j/(k_i + k_j) = 2 k̄.
+pub fn pair_conductivity(ki: f64, kj: f64) -> f64 {
+    4.0 * ki * kj / (ki + kj)
+}
+
+impl Model {
+    /// Assembles the model of a validated scene on its geometry.
+    pub fn build(scene: &Scene, geo: &Geometry) -> Result<Model> {
+        let num = &scene.numerics;
+        let kernel = Kernel {
+            kind: num.kernel,
+            h: num.smoothing_length(),
+        };
+        let dx = geo.lattice.dx;
+        let offsets = support_offsets(&kernel, dx);
+        let gamma = if num.renormalize {
+            renormalisation(&offsets)
+        } else {
+            1.0
+        };
+        let n = geo.len();
+        let vol = geo.volume();
+        let mat: Vec<_> = (0..scene.bodies.len())
+            .map(|b| scene.material_of(b).clone())
+            .collect();
+        let conductivity: Vec<f64> = geo
+            .body
+            .iter()
+            .map(|&b| mat[b as usize].conductivity)
+            .collect();
+        let capacity: Vec<f64> = geo
+            .body
+            .iter()
+            .map(|&b| mat[b as usize].density * mat[b as usize].specific_heat * vol)
+            .collect();
+        let initial: Vec<f64> = geo
+            .body
+            .iter()
+            .map(|&b| scene.bodies[b as usize].initial_temperature)
+            .collect();
+        let t_ref = initial
+            .iter()
+            .zip(&capacity)
+            .map(|(t, c)| t * c)
+            .sum::<f64>()
+            / capacity.iter().sum::<f64>();
+
+        // Conduction pairs: every lattice neighbour inside the support.
+        let rows: Vec<(Vec<(u32, f64)>, Vec<(u32, [i64; 3], f64)>)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let c = geo.cell[i];
+                let mut pairs = Vec::with_capacity(offsets.len());
+                let mut ghosts = Vec::new();
+                for (o, _, f) in &offsets {
+                    let cj = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
+                    match geo.lattice.particle_at(cj) {
+                        Some(j) => {
+                            let k = pair_conductivity(conductivity[i], conductivity[j as usize]);
+                            pairs.push((j, vol * k * f * gamma));
+                        }
+                        None => {
+                            ghosts.push((i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma))
+                        }
+                    }
+                }
+                (pairs, ghosts)
+            })
+            .collect();
+        let mut asm = boundary::Assembler::new(n);
+        for (i, (pairs, _)) in rows.iter().enumerate() {
+            for &(j, g) in pairs {
+                asm.conduct(i as u32, j, g);
+            }
+        }
+        let ghosts: Vec<_> = rows.into_iter().flat_map(|(_, g)| g).collect();
+        let ghost_pairs = ghosts.len();
+        let mut fixed_power = vec![0.0; n];
+        let flux = boundary::close_surfaces(
+            scene,
+            geo,
+            &ghosts,
+            &conductivity,
+            &mut asm,
+            &mut fixed_power,
+        )?;
+        let (op, flux_map, flux_scale_range) = (asm.finish(), flux.0, flux.1);
+
+        for src in &scene.sources {
+            let b = scene.body_index(&src.body).expect("validated") as u32;
+            let tol = 1e-9 * dx;
+            let mut hit = false;
+            for i in 0..n {
+                if geo.body[i] == b
+                    && src
+                        .region
+                        .is_none_or(|r| r.contains(geo.position[i].to_array(), tol))
+                {
+                    fixed_power[i] += src.power_density * vol;
+                    hit = true;
+                }
+            }
+            if !hit {
+                return Err(CalorError::invalid(
+                    format!(
+                        "source[{}]",
+                        scene
+                            .sources
+                            .iter()
+                            .position(|s| std::ptr::eq(s, src))
+                            .unwrap_or(0)
+                    ),
+                    "region",
+                    "contains no particle of the body",
+                ));
+            }
+        }
+
+        let loads = geo
+            .elements
+            .iter()
+            .map(
+                |e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
+                    None => ElementLoad::None,
+                    Some(bc) => match bc.kind {
+                        BoundaryType::HeatFlux => {
+                            ElementLoad::Flux(bc.heat_flux.expect("validated"))
+                        }
+                        BoundaryType::Convection => ElementLoad::Robin(
+                            bc.heat_transfer_coefficient.expect("validated"),
+                            bc.ambient_temperature.expect("validated"),
+                        ),
+                        BoundaryType::Coupled => ElementLoad::Flux(0.0),
+                        BoundaryType::Temperature => ElementLoad::None,
+                    },
+                },
+            )
+            .collect();
+        Ok(Model {
+            op,
+            capacity,
+            conductivity,
+            initial,
+            t_ref,
+            fixed_power,
+            flux_map,
+            loads,
+            gamma,
+            kernel,
+            ghost_pairs,
+            flux_scale_range,
+        })
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.capacity.len()
+    }
+    /// Whether the model is empty.
+    pub fn is_empty(&self) -> bool {
+        self.capacity.is_empty()
+    }
+
+    /// The load vectors for the backends: power f [W] and the convective
+    /// diagonal D [W/K], so that M dT/dt = −(K + D) T + f.
+    ///
+    /// A convective element exchanges h (T∞ − T_wall) per unit area, with the
+    /// wall temperature extrapolated from each receiving particle along the
+    /// normal with the flux itself, T_wall = T_i + q δ_i / k_i (DESIGN.md), so
+    /// q = h (T∞ − T_i) / (1 + h δ_i / k_i): linear in T_i and diagonal.
+    pub fn load(&self) -> (Vec<f64>, Vec<f64>) {
+        let mut f = self.fixed_power.clone();
+        let mut d = vec![0.0; self.len()];
+        let m = &self.flux_map;
+        for (e, load) in self.loads.iter().enumerate() {
+            for k in m.ptr[e]..m.ptr[e + 1] {
+                let i = m.particle[k] as usize;
+                match *load {
+                    ElementLoad::None => {}
+                    ElementLoad::Flux(q) => f[i] += q * m.area[k],
+                    ElementLoad::Robin(h, t) => {
+                        let he = h / (1.0 + h * m.depth[k] / self.conductivity[i]);
+                        f[i] += he * m.area[k] * t;
+                        d[i] += he * m.area[k];
+                    }
+                }
+            }
+        }
+        (f, d)
+    }
+
+    /// The per-particle Gershgorin bound of forward Euler [s]:
+    /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (VERIFICATION.md;
+    /// for a conducting row this is m_i c_i / K_ii).
+    pub fn stable_dt(&self, robin: &[f64]) -> f64 {
+        let op = &self.op;
+        let lam = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let off: f64 = op.val[op.row_ptr[i]..op.row_ptr[i + 1]]
+                    .iter()
+                    .map(|v| v.abs())
+                    .sum();
+                ((op.diag[i] + robin[i]).abs() + off) / self.capacity[i]
+            })
+            .reduce(|| 0.0, f64::max);
+        if lam > 0.0 {
+            2.0 / lam
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Sets the loads of the elements of a coupled boundary, in the order of
+    /// [`Geometry::elements`] filtered to that boundary.
+    pub fn set_boundary_loads(
+        &mut self,
+        geo: &Geometry,
+        boundary: u32,
+        values: &[ElementLoad],
+    ) -> Result<()> {
+        let ids: Vec<usize> = (0..geo.elements.len())
+            .filter(|&e| geo.elements[e].boundary == Some(boundary))
+            .collect();
+        if ids.len() != values.len() {
+            return Err(CalorError::InvalidArgument {
+                field: "values".into(),
+                reason: format!(
+                    "boundary has {} elements, got {} values",
+                    ids.len(),
+                    values.len()
+                ),
+            });
+        }
+        for (k, v) in values.iter().enumerate() {
+            let ok = match *v {
+                ElementLoad::None => true,
+                ElementLoad::Flux(q) => q.is_finite(),
+                ElementLoad::Robin(h, t) => h.is_finite() && h >= 0.0 && t.is_finite() && t > 0.0,
+            };
+            if !ok {
+                return Err(CalorError::InvalidArgument {
+                    field: format!("values[{k}]"),
+                    reason: format!("{v:?} is not finite or out of range"),
+                });
+            }
+        }
+        for (k, e) in ids.into_iter().enumerate() {
+            self.loads[e] = values[k];
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::KernelKind;
+
+    /// The Brookshaw Laplacian of x² on a lattice, over its exact value 2,
+    /// against VERIFICATION.md's numbers (Wendland C2, η = 0.1 h and η = 0).
+    #[test]
+    fn laplacian_bias_matches_known_numbers() {
+        for (ratio, expect) in [(1.3, 0.970), (1.5, 0.991), (2.0, 0.989)] {
+            let k = Kernel {
+                kind: KernelKind::WendlandC2,
+                h: ratio,
+            };
+            let offs = support_offsets(&k, 1.0);
+            // ∇²(x²) at the origin ≈ 2 Σ_j V f_j (x_j² − 0) with f = V(−rW')/(r²+η²).
+            let lap: f64 = offs.iter().map(|(_, r, f)| 2.0 * f * r.x * r.x).sum();
+            assert!(
+                (lap / 2.0 - expect).abs() < 1.5e-3,
+                "h/dx = {ratio}: {}",
+                lap / 2.0
+            );
+            let g = renormalisation(&offs);
+            assert!((g * lap / 2.0 - 1.0).abs() < 1e-12);
+        }
+    }
+}

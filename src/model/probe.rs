@@ -1,0 +1,242 @@
+//! Point values: interior interpolation, and the wall temperature at a free
+//! surface extrapolated with the known flux.
+//!
+//! At a surface point p with outward normal n, samples at depths s₁ < s₂
+//! along −n and the wall flux q (into the body) fix the quadratic profile
+//! T(s) = T_w − (q/k) s + c s², since −k ∂T/∂n = −q at the wall:
+//! with U_k = T(s_k) + (q/k) s_k, c = (U₂ − U₁)/(s₂² − s₁²) and
+//! T_w = U₁ − c s₁² (one order better than the first-order
+//! T_w = T₁ + q s₁/k of DESIGN.md, which is the fallback where only one
+//! sample fits inside the body).
+
+use glam::DVec3;
+
+use super::{ElementLoad, Model};
+use crate::error::{CalorError, Result};
+use crate::geometry::Geometry;
+use crate::scene::{BoundaryType, Scene};
+
+/// Trilinear weights (particle, weight).
+pub type Weights = Vec<(u32, f64)>;
+
+/// What fixes the flux at a wall point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WallCondition {
+    /// Insulated free surface.
+    Insulated,
+    /// Fixed temperature [K].
+    Temperature(f64),
+    /// The current load of a surface element.
+    Element(u32),
+}
+
+/// Extrapolation to a wall point.
+#[derive(Debug, Clone)]
+pub struct WallStencil {
+    /// Samples along the inward normal: weights and depth [m].
+    pub samples: Vec<(Weights, f64)>,
+    /// Conductivity of the body [W/(m K)].
+    pub conductivity: f64,
+    /// The condition at the wall.
+    pub condition: WallCondition,
+}
+
+/// How a probe point is evaluated.
+#[derive(Debug, Clone)]
+pub enum PointStencil {
+    /// Trilinear interpolation inside.
+    Interior(Weights),
+    /// The wall profile of the nearest free surface, at `depth` below it [m].
+    Wall {
+        /// The wall extrapolation.
+        wall: WallStencil,
+        /// Depth of the point below the surface [m] (0 on the surface).
+        depth: f64,
+    },
+}
+
+fn dot(w: &Weights, t: &[f64]) -> f64 {
+    w.iter().map(|&(j, c)| c * t[j as usize]).sum()
+}
+
+impl WallStencil {
+    /// Builds the extrapolation at surface point `p` (normal `n`) of body `b`.
+    pub fn new(
+        geo: &Geometry,
+        b: u32,
+        p: DVec3,
+        n: DVec3,
+        conductivity: f64,
+        condition: WallCondition,
+    ) -> Self {
+        let dx = geo.lattice.dx;
+        let full = |s: f64| {
+            let (w, present) = geo.trilinear(p - n * s, Some(b));
+            (present > 0.999).then_some((w, s))
+        };
+        for (s1, s2) in [(0.5 * dx, 1.5 * dx), (dx, 2.0 * dx)] {
+            if let (Some(a), Some(c)) = (full(s1), full(s2)) {
+                return WallStencil {
+                    samples: vec![a, c],
+                    conductivity,
+                    condition,
+                };
+            }
+        }
+        for s in [0.5 * dx, dx, 1.5 * dx] {
+            if let Some(a) = full(s) {
+                return WallStencil {
+                    samples: vec![a],
+                    conductivity,
+                    condition,
+                };
+            }
+        }
+        let j = geo
+            .nearest_particle(p, b, 3)
+            .expect("a body has particles near its surface");
+        let s = (p - geo.position[j as usize]).dot(n).max(0.0);
+        WallStencil {
+            samples: vec![(vec![(j, 1.0)], s)],
+            conductivity,
+            condition,
+        }
+    }
+
+    /// T(s) = A(s) + (q/k) B(s) for the samples: returns the sample-weight
+    /// combination A and the flux lever B [m] of the profile at depth `s`.
+    fn profile(&self, t: &[f64], s: f64) -> (f64, f64) {
+        match self.samples.as_slice() {
+            [(w1, s1), (w2, s2)] => {
+                let den = s2 * s2 - s1 * s1;
+                let (t1, t2) = (dot(w1, t), dot(w2, t));
+                // T(s) = T_w − (q/k)s + c s², T_w = U1 − c s1², c = (U2 − U1)/den.
+                let a1 = 1.0 - (s * s - s1 * s1) / den;
+                let a2 = (s * s - s1 * s1) / den;
+                (a1 * t1 + a2 * t2, a1 * s1 + a2 * s2 - s)
+            }
+            [(w1, s1)] => (dot(w1, t), s1 - s),
+            _ => unreachable!("one or two samples"),
+        }
+    }
+
+    /// The wall temperature and the flux into the body there.
+    pub fn wall(&self, t: &[f64], loads: &[ElementLoad]) -> (f64, f64) {
+        let (a, b) = self.profile(t, 0.0);
+        let k = self.conductivity;
+        match self.condition {
+            WallCondition::Insulated => (a, 0.0),
+            WallCondition::Temperature(tw) => (tw, k * (tw - a) / b.max(f64::MIN_POSITIVE)),
+            WallCondition::Element(e) => match loads[e as usize] {
+                ElementLoad::None => (a, 0.0),
+                ElementLoad::Flux(q) => (a + q * b / k, q),
+                ElementLoad::Robin(h, tinf) => {
+                    let tw = (a + h * b / k * tinf) / (1.0 + h * b / k);
+                    (tw, h * (tinf - tw))
+                }
+            },
+        }
+    }
+
+    /// The temperature at depth `s` below the wall point [K].
+    pub fn at_depth(&self, t: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
+        let (tw, q) = self.wall(t, loads);
+        if s <= 0.0 {
+            return tw;
+        }
+        if let WallCondition::Temperature(_) = self.condition {
+            // Linear between the wall value and the first sample.
+            let (w1, s1) = &self.samples[0];
+            let t1 = dot(w1, t);
+            return tw + (t1 - tw) * (s / s1).min(1.0);
+        }
+        let (a, b) = self.profile(t, s);
+        a + q * b / self.conductivity
+    }
+}
+
+impl PointStencil {
+    /// Evaluates at temperatures `t` with the current element loads.
+    pub fn eval(&self, t: &[f64], loads: &[ElementLoad]) -> f64 {
+        match self {
+            PointStencil::Interior(w) => dot(w, t),
+            PointStencil::Wall { wall, depth } => wall.at_depth(t, loads, *depth),
+        }
+    }
+}
+
+/// The wall condition at surface point `p` of face `face` of body `b`.
+pub fn condition_at(
+    scene: &Scene,
+    geo: &Geometry,
+    b: u32,
+    face: u8,
+    p: DVec3,
+) -> Result<WallCondition> {
+    let bc = Geometry::boundary_at(scene, b as usize, face, p)?;
+    Ok(match bc.map(|k| &scene.boundaries[k as usize]) {
+        None => WallCondition::Insulated,
+        Some(spec) if spec.kind == BoundaryType::Temperature => {
+            WallCondition::Temperature(spec.temperature.expect("validated"))
+        }
+        Some(_) => match geo.element_near(p, b, face, bc) {
+            Some(e) => WallCondition::Element(e),
+            None => WallCondition::Insulated,
+        },
+    })
+}
+
+impl Model {
+    /// The stencil of a probe point; `table` names the probe for errors.
+    pub fn point_stencil(
+        &self,
+        scene: &Scene,
+        geo: &Geometry,
+        p: DVec3,
+        table: &str,
+    ) -> Result<PointStencil> {
+        let dx = geo.lattice.dx;
+        let tol = 1e-6 * dx;
+        let owner = (0..geo.shapes.len()).rev().find(|&b| {
+            let s = &geo.shapes[b];
+            s.contains(p) || s.nearest(p).depth.abs() <= tol
+        });
+        let Some(b) = owner else {
+            return Err(CalorError::invalid(
+                table,
+                "points",
+                format!("point {:?} is outside every body", p.to_array()),
+            ));
+        };
+        let fp = geo.shapes[b].nearest(p);
+        let free = geo
+            .lattice
+            .particle_at(geo.lattice.cell_of(fp.point + fp.normal * (0.5 * dx)))
+            .is_none();
+        let k = scene.material_of(b).conductivity;
+        let wall = |depth: f64| -> Result<PointStencil> {
+            let cond = condition_at(scene, geo, b as u32, fp.face, fp.point)?;
+            Ok(PointStencil::Wall {
+                wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
+                depth,
+            })
+        };
+        if free && fp.depth.abs() <= tol {
+            return wall(0.0);
+        }
+        let (w, present) = geo.trilinear(p, None);
+        if present > 0.999 {
+            return Ok(PointStencil::Interior(w));
+        }
+        if free && -fp.depth < 2.0 * dx {
+            return wall(-fp.depth);
+        }
+        if present > 0.0 {
+            return Ok(PointStencil::Interior(w));
+        }
+        let j = geo
+            .nearest_particle(p, b as u32, 3)
+            .expect("a body has particles near its points");
+        Ok(PointStencil::Interior(vec![(j, 1.0)]))
+    }
+}

@@ -1,0 +1,520 @@
+//! Scene files: the TOML contract of `shared/SCENE.md`.
+//!
+//! [`Scene::parse`] reads the text (unknown keys, missing keys and wrong types
+//! are rejected with the dotted path of the key) and then [`validate`]s every
+//! value, so that nothing runs on a scene with a bad value in it.
+
+mod validate;
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+use crate::error::{CalorError, Result};
+
+pub use validate::validate;
+
+/// A whole scene file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Free text shown in logs and stored in result files.
+    #[serde(default)]
+    pub title: Option<String>,
+    /// Discretisation and solver settings.
+    pub numerics: Numerics,
+    /// Materials, referenced by name from bodies.
+    #[serde(rename = "material")]
+    pub materials: Vec<Material>,
+    /// Solid bodies; where bodies overlap the later one wins.
+    #[serde(rename = "body")]
+    pub bodies: Vec<Body>,
+    /// Surface conditions; free surfaces no boundary names are insulated.
+    #[serde(rename = "boundary", default)]
+    pub boundaries: Vec<Boundary>,
+    /// Volumetric heat sources.
+    #[serde(rename = "source", default)]
+    pub sources: Vec<Source>,
+    /// How long to run and what to record (command line only).
+    #[serde(default)]
+    pub run: Option<Run>,
+    /// Probe points recorded at every output time.
+    #[serde(rename = "probe", default)]
+    pub probes: Vec<Probe>,
+    /// The scene's own text, kept for result files (not a TOML key).
+    #[serde(skip)]
+    pub text: String,
+    /// The folder that relative paths (STL files) are resolved against.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+/// `[numerics]`: discretisation and solver settings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Particle spacing dx [m]. Required; range (0, ∞), and the scene must
+    /// not exceed [`MAX_PARTICLES`] particles.
+    pub spacing: f64,
+    /// Smoothing length over spacing, h/dx [-]. Default 1.5; range [1.0, 3.0].
+    #[serde(default = "default_h_ratio")]
+    pub smoothing_length_ratio: f64,
+    /// Smoothing kernel. Default Wendland C2.
+    #[serde(default)]
+    pub kernel: KernelKind,
+    /// Time integrator. Default explicit forward Euler.
+    #[serde(default)]
+    pub integrator: IntegratorKind,
+    /// Time step: `"auto"` (the explicit stability bound times
+    /// `safety_factor`) or seconds, range (0, ∞). An explicit step above the
+    /// bound is subcycled, never taken.
+    #[serde(default)]
+    pub time_step: TimeStep,
+    /// Floating-point precision of the state and operator. Default f32.
+    #[serde(default)]
+    pub precision: Precision,
+    /// Backend. Default `auto`.
+    #[serde(default)]
+    pub backend: BackendKind,
+    /// Fraction of the explicit (Gershgorin) stability bound used by
+    /// `time_step = "auto"` and by subcycling [-]. Default 0.9; range (0, 1].
+    #[serde(default = "default_safety")]
+    pub safety_factor: f64,
+    /// Symmetric renormalisation of the pair weights (VERIFICATION.md,
+    /// "Numbers to know"). Default true; switch off to measure its effect.
+    #[serde(default = "default_true")]
+    pub renormalize: bool,
+    /// Relative residual ‖b − A x‖/‖b‖ at which conjugate gradients stop
+    /// (implicit integrators) [-]. Default 1e-10 in f64, 1e-6 in f32;
+    /// range (0, 0.1].
+    #[serde(default)]
+    pub solver_tolerance: Option<f64>,
+    /// Iteration limit of conjugate gradients [-]. Default 2000; range [1, 10⁶].
+    #[serde(default = "default_max_iter")]
+    pub solver_max_iterations: usize,
+}
+
+/// The largest particle count a scene may ask for (validation limit) [-].
+pub const MAX_PARTICLES: f64 = 5.0e7;
+
+fn default_h_ratio() -> f64 {
+    1.5
+}
+fn default_safety() -> f64 {
+    0.9
+}
+fn default_true() -> bool {
+    true
+}
+fn default_max_iter() -> usize {
+    2000
+}
+
+impl Numerics {
+    /// The CG tolerance in force: the scene's, or the precision's default.
+    pub fn solver_tolerance(&self) -> f64 {
+        self.solver_tolerance.unwrap_or(match self.precision {
+            Precision::F32 => 1e-6,
+            Precision::F64 => 1e-10,
+        })
+    }
+    /// Smoothing length h [m].
+    pub fn smoothing_length(&self) -> f64 {
+        self.spacing * self.smoothing_length_ratio
+    }
+}
+
+/// Smoothing kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// Wendland C2 (support 2h).
+    #[default]
+    WendlandC2,
+    /// Cubic B-spline M4 (support 2h).
+    CubicSpline,
+}
+
+/// Time integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorKind {
+    /// Forward Euler, at most the stability bound per step.
+    #[default]
+    Explicit,
+    /// Backward Euler (θ = 1), conjugate gradients each step.
+    Implicit,
+    /// Crank–Nicolson (θ = 1/2), conjugate gradients each step.
+    CrankNicolson,
+}
+
+impl IntegratorKind {
+    /// The θ of the one-step θ-method.
+    pub fn theta(self) -> f64 {
+        match self {
+            IntegratorKind::Explicit => 0.0,
+            IntegratorKind::Implicit => 1.0,
+            IntegratorKind::CrankNicolson => 0.5,
+        }
+    }
+}
+
+/// Floating-point precision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// 32-bit state and operator (compensated state update).
+    #[default]
+    F32,
+    /// 64-bit.
+    F64,
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        })
+    }
+}
+
+/// Backend choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendKind {
+    /// A hardware GPU adapter if there is one, else the CPU.
+    #[default]
+    Auto,
+    /// The wgpu backend.
+    Gpu,
+    /// The rayon CPU backend (the reference).
+    Cpu,
+}
+
+/// `time_step`: `"auto"` or seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum TimeStep {
+    /// The stability bound times the safety factor.
+    #[default]
+    Auto,
+    /// A fixed step [s].
+    Fixed(f64),
+}
+
+impl<'de> Deserialize<'de> for TimeStep {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = TimeStep;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"auto\" or a number of seconds")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<TimeStep, E> {
+                if v == "auto" {
+                    Ok(TimeStep::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<TimeStep, E> {
+                Ok(TimeStep::Fixed(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<TimeStep, E> {
+                Ok(TimeStep::Fixed(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<TimeStep, E> {
+                Ok(TimeStep::Fixed(v as f64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[[material]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Unique name.
+    pub name: String,
+    /// Density ρ [kg/m³], range (0, ∞).
+    pub density: f64,
+    /// Specific heat c [J/(kg K)], range (0, ∞).
+    pub specific_heat: f64,
+    /// Thermal conductivity k [W/(m K)], range (0, ∞).
+    pub conductivity: f64,
+}
+
+impl Material {
+    /// Thermal diffusivity α = k/(ρc) [m²/s].
+    pub fn diffusivity(&self) -> f64 {
+        self.conductivity / (self.density * self.specific_heat)
+    }
+}
+
+/// `[[body]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    /// Unique name.
+    pub name: String,
+    /// A material's name.
+    pub material: String,
+    /// Uniform temperature at t = 0 [K], range (0, ∞).
+    pub initial_temperature: f64,
+    /// The solid's shape.
+    pub shape: ShapeSpec,
+}
+
+/// A body's shape as written in the scene.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// Axis-aligned box; faces `x-`, `x+`, `y-`, `y+`, `z-`, `z+`.
+    Box {
+        /// Lower corner [m].
+        min: [f64; 3],
+        /// Upper corner [m], each component above `min`'s.
+        max: [f64; 3],
+    },
+    /// Right circular cylinder; faces `side`, `base`, `top`.
+    Cylinder {
+        /// Centre of the base disk [m].
+        base: [f64; 3],
+        /// From base centre to top centre [m]; its length is the cylinder's.
+        axis: [f64; 3],
+        /// Radius [m], range (0, ∞).
+        radius: f64,
+    },
+    /// Sphere; face `surface`.
+    Sphere {
+        /// Centre [m].
+        center: [f64; 3],
+        /// Radius [m], range (0, ∞).
+        radius: f64,
+    },
+    /// Closed triangle mesh from an STL file (ASCII or binary); face `surface`.
+    Stl {
+        /// Path, relative to the scene file.
+        path: PathBuf,
+        /// Factor from file units to metres [-]. Default 1; range (0, ∞).
+        #[serde(default = "default_scale")]
+        scale: f64,
+    },
+}
+
+fn default_scale() -> f64 {
+    1.0
+}
+
+impl ShapeSpec {
+    /// The face names this shape has, in order.
+    pub fn face_names(&self) -> &'static [&'static str] {
+        match self {
+            ShapeSpec::Box { .. } => &["x-", "x+", "y-", "y+", "z-", "z+"],
+            ShapeSpec::Cylinder { .. } => &["side", "base", "top"],
+            ShapeSpec::Sphere { .. } | ShapeSpec::Stl { .. } => &["surface"],
+        }
+    }
+}
+
+/// An axis-aligned box that selects part of something.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Lower corner [m].
+    pub min: [f64; 3],
+    /// Upper corner [m], each component at least `min`'s.
+    pub max: [f64; 3],
+}
+
+impl Region {
+    /// Whether `p` is inside (closed box, with a tolerance `tol` [m]).
+    pub fn contains(&self, p: [f64; 3], tol: f64) -> bool {
+        (0..3).all(|a| p[a] >= self.min[a] - tol && p[a] <= self.max[a] + tol)
+    }
+}
+
+/// Boundary condition kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoundaryType {
+    /// Prescribed heat flux into the body (Neumann).
+    HeatFlux,
+    /// Prescribed temperature (Dirichlet).
+    Temperature,
+    /// Convection to an ambient (Robin).
+    Convection,
+    /// Values set each coupling step by a coupled code.
+    Coupled,
+}
+
+impl BoundaryType {
+    /// The scene spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BoundaryType::HeatFlux => "heat_flux",
+            BoundaryType::Temperature => "temperature",
+            BoundaryType::Convection => "convection",
+            BoundaryType::Coupled => "coupled",
+        }
+    }
+}
+
+/// `[[boundary]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boundary {
+    /// Unique name.
+    pub name: String,
+    /// A body's name.
+    pub body: String,
+    /// Face names of that body's shape.
+    pub faces: Vec<String>,
+    /// Only the part of the faces inside this box.
+    #[serde(default)]
+    pub region: Option<Region>,
+    /// The condition.
+    #[serde(rename = "type")]
+    pub kind: BoundaryType,
+    /// `heat_flux`: flux into the body [W/m²], finite, any sign.
+    #[serde(default)]
+    pub heat_flux: Option<f64>,
+    /// `temperature`: wall temperature [K], range (0, ∞).
+    #[serde(default)]
+    pub temperature: Option<f64>,
+    /// `convection`: heat-transfer coefficient h [W/(m² K)], range [0, ∞).
+    #[serde(default)]
+    pub heat_transfer_coefficient: Option<f64>,
+    /// `convection`: ambient temperature T∞ [K], range (0, ∞).
+    #[serde(default)]
+    pub ambient_temperature: Option<f64>,
+}
+
+/// `[[source]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Source {
+    /// A body's name.
+    pub body: String,
+    /// Volumetric power q‴ [W/m³], finite, any sign.
+    pub power_density: f64,
+    /// Only the part of the body inside this box.
+    #[serde(default)]
+    pub region: Option<Region>,
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Simulated end time [s], range (0, ∞).
+    pub end_time: f64,
+    /// Times at which fields and probes are written [s], each in [0, end_time].
+    #[serde(default)]
+    pub output_times: Vec<f64>,
+    /// Interval of restart snapshots [s], range (0, ∞) (restart files: a later issue).
+    #[serde(default)]
+    pub snapshot_every: Option<f64>,
+}
+
+/// `[[probe]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Probe {
+    /// Unique name.
+    pub name: String,
+    /// The points.
+    pub points: ProbePoints,
+}
+
+/// A probe's points.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "either { from = [x,y,z], to = [x,y,z], count = n } or a list of [x,y,z]"
+)]
+pub enum ProbePoints {
+    /// Evenly spaced on a segment, both ends included.
+    Line {
+        /// First point [m].
+        from: [f64; 3],
+        /// Last point [m].
+        to: [f64; 3],
+        /// Number of points, range [1, 10⁶] (2 or more when from ≠ to).
+        count: usize,
+    },
+    /// Explicit points [m].
+    List(Vec<[f64; 3]>),
+}
+
+impl ProbePoints {
+    /// The points themselves.
+    pub fn points(&self) -> Vec<[f64; 3]> {
+        match self {
+            ProbePoints::List(v) => v.clone(),
+            ProbePoints::Line { from, to, count } => {
+                let n = *count;
+                (0..n)
+                    .map(|i| {
+                        let s = if n > 1 {
+                            i as f64 / (n - 1) as f64
+                        } else {
+                            0.0
+                        };
+                        [0, 1, 2].map(|a| from[a] + s * (to[a] - from[a]))
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+impl Scene {
+    /// Parses and validates scene text. `base_dir` resolves relative STL paths.
+    pub fn parse(text: &str, base_dir: &Path) -> Result<Scene> {
+        let de = toml::Deserializer::parse(text).map_err(|e| CalorError::SceneFormat {
+            path: "(file)".into(),
+            reason: e.to_string().trim().to_string(),
+        })?;
+        let mut scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            CalorError::SceneFormat {
+                path: if path.is_empty() || path == "." {
+                    "(top level)".into()
+                } else {
+                    path
+                },
+                reason: inner.message().trim().to_string(),
+            }
+        })?;
+        scene.text = text.to_string();
+        scene.base_dir = base_dir.to_path_buf();
+        validate(&scene)?;
+        Ok(scene)
+    }
+
+    /// Reads, parses and validates a scene file.
+    pub fn from_file(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|source| CalorError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Scene::parse(&text, &dir)
+    }
+
+    /// The material of body `b`.
+    pub fn material_of(&self, b: usize) -> &Material {
+        let name = &self.bodies[b].material;
+        self.materials
+            .iter()
+            .find(|m| &m.name == name)
+            .expect("validated material reference")
+    }
+
+    /// Index of the body named `name`.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+}

@@ -1,0 +1,416 @@
+//! Value checks on a parsed scene: every rule of `SCENE.md` that serde's
+//! shape checks cannot see. Each error names the table, the key and the reason.
+
+use super::*;
+
+fn finite(table: &str, key: &str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CalorError::invalid(
+            table,
+            key,
+            format!("must be a finite number, got {v}"),
+        ))
+    }
+}
+
+fn positive(table: &str, key: &str, v: f64) -> Result<f64> {
+    finite(table, key, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(CalorError::invalid(
+            table,
+            key,
+            format!("must be positive, got {v}"),
+        ))
+    }
+}
+
+fn point(table: &str, key: &str, p: [f64; 3]) -> Result<()> {
+    for v in p {
+        finite(table, key, v)?;
+    }
+    Ok(())
+}
+
+fn unique<'a>(table: &str, names: impl Iterator<Item = &'a str>) -> Result<()> {
+    let mut seen = std::collections::HashSet::new();
+    for (i, n) in names.enumerate() {
+        if n.is_empty() {
+            return Err(CalorError::invalid(
+                format!("{table}[{i}]"),
+                "name",
+                "must not be empty",
+            ));
+        }
+        if !seen.insert(n) {
+            return Err(CalorError::invalid(
+                format!("{table}[{i}]"),
+                "name",
+                format!("`{n}` is used by an earlier {table}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn region(table: &str, r: &Option<Region>) -> Result<()> {
+    if let Some(r) = r {
+        point(table, "region.min", r.min)?;
+        point(table, "region.max", r.max)?;
+        for a in 0..3 {
+            if r.min[a] > r.max[a] {
+                return Err(CalorError::invalid(
+                    table,
+                    "region",
+                    format!("min[{a}] = {} is above max[{a}] = {}", r.min[a], r.max[a]),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether two closed regions share a piece of positive measure (in every
+/// axis where both have extent) or, in axes where one is flat, touch.
+fn regions_overlap(a: &Option<Region>, b: &Option<Region>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => (0..3).all(|k| {
+            let lo = a.min[k].max(b.min[k]);
+            let hi = a.max[k].min(b.max[k]);
+            let both_thick = a.max[k] > a.min[k] && b.max[k] > b.min[k];
+            if both_thick {
+                lo < hi
+            } else {
+                lo <= hi
+            }
+        }),
+        _ => true,
+    }
+}
+
+/// Checks every value of a parsed scene.
+pub fn validate(s: &Scene) -> Result<()> {
+    let n = &s.numerics;
+    let t = "numerics";
+    positive(t, "spacing", n.spacing)?;
+    finite(t, "smoothing_length_ratio", n.smoothing_length_ratio)?;
+    if !(1.0..=3.0).contains(&n.smoothing_length_ratio) {
+        return Err(CalorError::invalid(
+            t,
+            "smoothing_length_ratio",
+            format!("must be in [1.0, 3.0], got {}", n.smoothing_length_ratio),
+        ));
+    }
+    if let TimeStep::Fixed(dt) = n.time_step {
+        positive(t, "time_step", dt)?;
+    }
+    positive(t, "safety_factor", n.safety_factor)?;
+    if n.safety_factor > 1.0 {
+        return Err(CalorError::invalid(
+            t,
+            "safety_factor",
+            format!("must be in (0, 1], got {}", n.safety_factor),
+        ));
+    }
+    if let Some(tol) = n.solver_tolerance {
+        positive(t, "solver_tolerance", tol)?;
+        if tol > 0.1 {
+            return Err(CalorError::invalid(
+                t,
+                "solver_tolerance",
+                format!("must be in (0, 0.1], got {tol}"),
+            ));
+        }
+    }
+    if !(1..=1_000_000).contains(&n.solver_max_iterations) {
+        return Err(CalorError::invalid(
+            t,
+            "solver_max_iterations",
+            format!("must be in [1, 1000000], got {}", n.solver_max_iterations),
+        ));
+    }
+
+    if s.materials.is_empty() {
+        return Err(CalorError::invalid(
+            "material",
+            "(table)",
+            "at least one [[material]] is required",
+        ));
+    }
+    unique("material", s.materials.iter().map(|m| m.name.as_str()))?;
+    for (i, m) in s.materials.iter().enumerate() {
+        let t = format!("material[{i}]");
+        positive(&t, "density", m.density)?;
+        positive(&t, "specific_heat", m.specific_heat)?;
+        positive(&t, "conductivity", m.conductivity)?;
+    }
+
+    if s.bodies.is_empty() {
+        return Err(CalorError::invalid(
+            "body",
+            "(table)",
+            "at least one [[body]] is required",
+        ));
+    }
+    unique("body", s.bodies.iter().map(|b| b.name.as_str()))?;
+    let mut volume = 0.0;
+    for (i, b) in s.bodies.iter().enumerate() {
+        let t = format!("body[{i}]");
+        if !s.materials.iter().any(|m| m.name == b.material) {
+            return Err(CalorError::invalid(
+                &t,
+                "material",
+                format!("no [[material]] is named `{}`", b.material),
+            ));
+        }
+        positive(&t, "initial_temperature", b.initial_temperature)?;
+        volume += shape(&t, &b.shape, &s.base_dir)?;
+    }
+    let estimate = volume / n.spacing.powi(3);
+    if estimate > MAX_PARTICLES {
+        return Err(CalorError::invalid(
+            "numerics",
+            "spacing",
+            format!("{:.3e} particles (bodies' volume / spacing³) exceed the limit of {MAX_PARTICLES:.0e}", estimate),
+        ));
+    }
+
+    unique("boundary", s.boundaries.iter().map(|b| b.name.as_str()))?;
+    for (i, b) in s.boundaries.iter().enumerate() {
+        let t = format!("boundary[{i}]");
+        let Some(body) = s.bodies.iter().find(|x| x.name == b.body) else {
+            return Err(CalorError::invalid(
+                &t,
+                "body",
+                format!("no [[body]] is named `{}`", b.body),
+            ));
+        };
+        if b.faces.is_empty() {
+            return Err(CalorError::invalid(
+                &t,
+                "faces",
+                "must name at least one face",
+            ));
+        }
+        let names = body.shape.face_names();
+        for f in &b.faces {
+            if !names.contains(&f.as_str()) {
+                return Err(CalorError::invalid(
+                    &t,
+                    "faces",
+                    format!(
+                        "body `{}` has no face `{f}` (its faces: {})",
+                        body.name,
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
+        region(&t, &b.region)?;
+        let need: &[&str] = match b.kind {
+            BoundaryType::HeatFlux => &["heat_flux"],
+            BoundaryType::Temperature => &["temperature"],
+            BoundaryType::Convection => &["heat_transfer_coefficient", "ambient_temperature"],
+            BoundaryType::Coupled => &[],
+        };
+        let given = [
+            ("heat_flux", b.heat_flux),
+            ("temperature", b.temperature),
+            ("heat_transfer_coefficient", b.heat_transfer_coefficient),
+            ("ambient_temperature", b.ambient_temperature),
+        ];
+        for (key, v) in given {
+            match (need.contains(&key), v) {
+                (true, None) => {
+                    return Err(CalorError::invalid(
+                        &t,
+                        key,
+                        format!("is required by type = \"{}\"", b.kind.as_str()),
+                    ))
+                }
+                (false, Some(_)) => {
+                    return Err(CalorError::invalid(
+                        &t,
+                        key,
+                        format!("is not used by type = \"{}\"", b.kind.as_str()),
+                    ))
+                }
+                (true, Some(v)) => {
+                    finite(&t, key, v)?;
+                }
+                _ => {}
+            }
+        }
+        if let Some(v) = b.temperature {
+            positive(&t, "temperature", v)?;
+        }
+        if let Some(v) = b.ambient_temperature {
+            positive(&t, "ambient_temperature", v)?;
+        }
+        if let Some(v) = b.heat_transfer_coefficient {
+            if v < 0.0 {
+                return Err(CalorError::invalid(
+                    &t,
+                    "heat_transfer_coefficient",
+                    format!("must be ≥ 0, got {v}"),
+                ));
+            }
+        }
+        for (j, e) in s.boundaries[..i].iter().enumerate() {
+            if e.body == b.body
+                && e.faces.iter().any(|f| b.faces.contains(f))
+                && regions_overlap(&e.region, &b.region)
+            {
+                let f = e
+                    .faces
+                    .iter()
+                    .find(|f| b.faces.contains(f))
+                    .expect("common face");
+                return Err(CalorError::invalid(
+                    &t,
+                    "faces",
+                    format!(
+                        "face `{f}` of body `{}` is already claimed by boundary[{j}] `{}`",
+                        b.body, e.name
+                    ),
+                ));
+            }
+        }
+    }
+
+    for (i, src) in s.sources.iter().enumerate() {
+        let t = format!("source[{i}]");
+        if s.body_index(&src.body).is_none() {
+            return Err(CalorError::invalid(
+                &t,
+                "body",
+                format!("no [[body]] is named `{}`", src.body),
+            ));
+        }
+        finite(&t, "power_density", src.power_density)?;
+        region(&t, &src.region)?;
+    }
+
+    if let Some(r) = &s.run {
+        positive("run", "end_time", r.end_time)?;
+        for (k, &ot) in r.output_times.iter().enumerate() {
+            finite("run", "output_times", ot)?;
+            if ot < 0.0 || ot > r.end_time {
+                return Err(CalorError::invalid(
+                    "run",
+                    "output_times",
+                    format!(
+                        "output_times[{k}] = {ot} is outside [0, end_time = {}]",
+                        r.end_time
+                    ),
+                ));
+            }
+            if k > 0 && ot <= r.output_times[k - 1] {
+                return Err(CalorError::invalid(
+                    "run",
+                    "output_times",
+                    format!(
+                        "must increase: output_times[{k}] = {ot} follows {}",
+                        r.output_times[k - 1]
+                    ),
+                ));
+            }
+        }
+        if let Some(se) = r.snapshot_every {
+            positive("run", "snapshot_every", se)?;
+        }
+    }
+
+    unique("probe", s.probes.iter().map(|p| p.name.as_str()))?;
+    for (i, p) in s.probes.iter().enumerate() {
+        let t = format!("probe[{i}]");
+        match &p.points {
+            ProbePoints::Line { from, to, count } => {
+                point(&t, "points.from", *from)?;
+                point(&t, "points.to", *to)?;
+                if *count == 0 || *count > 1_000_000 {
+                    return Err(CalorError::invalid(
+                        &t,
+                        "points.count",
+                        format!("must be in [1, 1000000], got {count}"),
+                    ));
+                }
+                if *count == 1 && from != to {
+                    return Err(CalorError::invalid(
+                        &t,
+                        "points.count",
+                        "must be at least 2 when from ≠ to",
+                    ));
+                }
+            }
+            ProbePoints::List(v) => {
+                if v.is_empty() {
+                    return Err(CalorError::invalid(
+                        &t,
+                        "points",
+                        "must hold at least one point",
+                    ));
+                }
+                for q in v {
+                    point(&t, "points", *q)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks a shape and returns its volume estimate [m³].
+fn shape(t: &str, s: &ShapeSpec, base: &Path) -> Result<f64> {
+    match s {
+        ShapeSpec::Box { min, max } => {
+            point(t, "shape.min", *min)?;
+            point(t, "shape.max", *max)?;
+            for a in 0..3 {
+                if max[a] <= min[a] {
+                    return Err(CalorError::invalid(
+                        t,
+                        "shape.max",
+                        format!("max[{a}] = {} must exceed min[{a}] = {}", max[a], min[a]),
+                    ));
+                }
+            }
+            Ok((0..3).map(|a| max[a] - min[a]).product())
+        }
+        ShapeSpec::Cylinder { base, axis, radius } => {
+            point(t, "shape.base", *base)?;
+            point(t, "shape.axis", *axis)?;
+            positive(t, "shape.radius", *radius)?;
+            let len = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if len <= 0.0 {
+                return Err(CalorError::invalid(
+                    t,
+                    "shape.axis",
+                    "must have non-zero length",
+                ));
+            }
+            Ok(std::f64::consts::PI * radius * radius * len)
+        }
+        ShapeSpec::Sphere { center, radius } => {
+            point(t, "shape.center", *center)?;
+            positive(t, "shape.radius", *radius)?;
+            Ok(4.0 / 3.0 * std::f64::consts::PI * radius.powi(3))
+        }
+        ShapeSpec::Stl { path, scale } => {
+            positive(t, "shape.scale", *scale)?;
+            let full = base.join(path);
+            if !full.is_file() {
+                return Err(CalorError::invalid(
+                    t,
+                    "shape.path",
+                    format!("no file at {}", full.display()),
+                ));
+            }
+            // The volume is checked when the mesh is read; bound it by its box there.
+            Ok(0.0)
+        }
+    }
+}
