@@ -124,6 +124,24 @@ impl Domain {
         self.backend.temperature()
     }
 
+    /// Replaces the temperatures [K] (one per particle).
+    pub fn set_temperature(&mut self, t: &[f64]) -> Result<()> {
+        if t.len() != self.geometry.len() {
+            return Err(CalorError::InvalidArgument {
+                field: "temperature".into(),
+                reason: format!("{} values for {} particles", t.len(), self.geometry.len()),
+            });
+        }
+        if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+            return Err(CalorError::InvalidArgument {
+                field: format!("temperature[{i}]"),
+                reason: format!("{} is not finite", t[i]),
+            });
+        }
+        self.backend.set_temperature(t);
+        Ok(())
+    }
+
     /// Checks that every temperature is finite.
     pub fn check_finite(&self, t: &[f64]) -> Result<()> {
         match t.iter().position(|v| !v.is_finite()) {

@@ -260,9 +260,7 @@ impl Geometry {
         let mut acc: Vec<(Element, DVec3, DVec3)> = Vec::new();
         for (b, shape) in self.shapes.iter().enumerate() {
             for s in shape.samples(dx / 3.0) {
-                // A sample with a particle just beyond it is a contact, not a free surface.
-                let outer = self.lattice.cell_of(s.point + s.normal * (0.5 * dx));
-                if self.lattice.particle_at(outer).is_some() {
+                if self.is_contact(s.point, s.normal, b as u32) {
                     continue;
                 }
                 let Some(j) = self.nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
@@ -307,6 +305,15 @@ impl Geometry {
             self.elements.push(e);
         }
         Ok(())
+    }
+
+    /// Whether surface point `p` (outward normal `n`) of body `b` touches
+    /// another body: a particle of another body just beyond it. A particle
+    /// of the same body there is the lattice staircase of a curved surface,
+    /// which stays free.
+    pub fn is_contact(&self, p: DVec3, n: DVec3, b: u32) -> bool {
+        let beyond = self.lattice.cell_of(p + n * (0.5 * self.lattice.dx));
+        self.lattice.particle_at(beyond).is_some_and(|j| self.body[j as usize] != b)
     }
 
     /// The element of body `b`, face `face`, boundary `bc` nearest to the surface point `p`.

@@ -263,17 +263,12 @@ impl Shape {
                 if m.contains(g) {
                     return (Vec::new(), g);
                 }
-                let (p, n) = m.closest(g);
-                let depth = (g - p).length();
-                (
-                    vec![FacePoint {
-                        face: 0,
-                        point: p,
-                        normal: n,
-                        depth,
-                    }],
-                    2.0 * p - g,
-                )
+                let (p, parts) = m.beyond(g);
+                let parts = parts
+                    .into_iter()
+                    .map(|(normal, depth)| FacePoint { face: 0, point: p, normal, depth })
+                    .collect();
+                (parts, 2.0 * p - g)
             }
         }
     }
@@ -381,6 +376,32 @@ impl Shape {
                     depth: if m.contains(p) { -dist } else { dist },
                 }
             }
+        }
+    }
+
+    /// The projection of an inside point `p` onto face `face`: the surface
+    /// point "above" it along that face's normal.
+    pub fn project(&self, p: DVec3, face: u8) -> DVec3 {
+        match self {
+            Shape::Box { lo, hi } => {
+                let a = face as usize / 2;
+                let mut q = p.clamp(*lo, *hi);
+                q[a] = if face % 2 == 0 { lo[a] } else { hi[a] };
+                q
+            }
+            Shape::Cylinder { base, axis, length, radius } => {
+                let d = p - *base;
+                let s = d.dot(*axis).clamp(0.0, *length);
+                let radial = d - *axis * d.dot(*axis);
+                let rho = radial.length();
+                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
+                match face {
+                    0 => *base + *axis * s + rhat * *radius,
+                    1 => *base + rhat * rho.min(*radius),
+                    _ => *base + *axis * *length + rhat * rho.min(*radius),
+                }
+            }
+            Shape::Sphere { .. } | Shape::Mesh(_) => self.nearest(p).point,
         }
     }
 
@@ -653,6 +674,54 @@ impl Mesh {
         inside
     }
 
+    /// For an outside point g: its closest point p, and the offset g − p
+    /// split over the distinct planes that meet at p (one at a face, two at
+    /// a sharp edge, three at a corner) as (normal, depth) with depths ≥ 0,
+    /// as a box's per-face parts. Planes within 30° of each other are one
+    /// (a tessellated curved surface is one face).
+    fn beyond(&self, g: DVec3) -> (DVec3, Vec<(DVec3, f64)>) {
+        let mut best = f64::INFINITY;
+        let mut close: Vec<(f64, DVec3, DVec3)> = Vec::new();
+        for (t, n) in self.tris.iter().zip(&self.normals) {
+            let q = closest_on_triangle(g, t[0], t[1], t[2]);
+            let d = (g - q).length();
+            if d <= best * (1.0 + 1e-9) + 1e-15 {
+                best = best.min(d);
+                close.push((d, q, *n));
+            }
+        }
+        close.retain(|c| c.0 <= best * (1.0 + 1e-9) + 1e-15);
+        let p = close[0].1;
+        let off = g - p;
+        let mut planes: Vec<DVec3> = Vec::new();
+        for &(_, _, n) in &close {
+            if n.dot(off) <= 0.0 {
+                continue;
+            }
+            match planes.iter_mut().find(|m| m.normalize().dot(n) > 30f64.to_radians().cos()) {
+                Some(m) => *m += n,
+                None => planes.push(n),
+            }
+        }
+        let planes: Vec<DVec3> = planes.into_iter().map(|m| m.normalize()).collect();
+        if planes.len() <= 1 {
+            let n = planes.first().copied().unwrap_or_else(|| off.normalize_or_zero());
+            return (p, vec![(n, off.length())]);
+        }
+        // Least squares off = Σ c_k n_k (normal equations), depths clamped at 0.
+        let k = planes.len().min(3);
+        let mut a = [[0.0; 3]; 3];
+        let mut b = [0.0; 3];
+        for r in 0..k {
+            for c in 0..k {
+                a[r][c] = planes[r].dot(planes[c]);
+            }
+            b[r] = planes[r].dot(off);
+        }
+        let c = solve3(a, b, k);
+        (p, (0..k).map(|r| (planes[r], c[r].max(0.0))).collect())
+    }
+
     /// Closest point on the mesh to `p` and the normal of its triangle.
     fn closest(&self, p: DVec3) -> (DVec3, DVec3) {
         let mut best = (f64::INFINITY, DVec3::ZERO, DVec3::Z);
@@ -665,6 +734,29 @@ impl Mesh {
         }
         (best.1, best.2)
     }
+}
+
+/// Solves the leading k×k block of a x = b by Gaussian elimination with
+/// partial pivoting (k ≤ 3; a is symmetric positive definite here).
+fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3], k: usize) -> [f64; 3] {
+    for col in 0..k {
+        let piv = (col..k).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).expect("rows");
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..k {
+            let f = a[r][col] / a[col][col];
+            for c in col..k {
+                a[r][c] -= f * a[col][c];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 3];
+    for r in (0..k).rev() {
+        let s: f64 = (r + 1..k).map(|c| a[r][c] * x[c]).sum();
+        x[r] = (b[r] - s) / a[r][r];
+    }
+    x
 }
 
 /// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, §5.1.5).

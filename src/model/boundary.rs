@@ -14,8 +14,11 @@
 //! conserved to round-off. The prescribed flux part of a ghost,
 //! T_g += (q/k_i)·|g − m(g)| per face beyond which g lies, is a source
 //! G_ig (q/k_i) |g − m| into particle i (the mirrored-ghost flux treatment of
-//! the measured facts); its weights are gathered per surface element
-//! and scaled so that each element delivers exactly q·A_e.
+//! the measured facts). Each particle's weights go to the surface
+//! element above it, and are scaled by one factor per (boundary, face) so that
+//! the face delivers exactly q times its area; an element's flux area (the sum
+//! of its weights) is therefore the ghost-consistent share of the face, which
+//! the coupling map must use to stay conservative.
 
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -156,7 +159,11 @@ pub fn close_surfaces(
                         wall = Some((p.depth, spec.temperature.expect("validated")));
                     }
                 } else if is_flux_type(spec.kind) {
-                    if let Some(e) = geo.element_near(p.point, b, p.face, bc) {
+                    // The flux a particle receives belongs to the element above
+                    // it (its projection on the face), so that a face's
+                    // elements share its flux evenly up to its edges.
+                    let above = shape.project(geo.position[i as usize], p.face);
+                    if let Some(e) = geo.element_near(above, b, p.face, bc) {
                         flux.push((e, g * 2.0 * p.depth / conductivity[i as usize]));
                     }
                 }
@@ -193,40 +200,48 @@ pub fn close_surfaces(
         }
     }
 
-    // Per element: scale the raw weights to its area.
+    // Scale per group (boundary, face): the ghost weights keep their local
+    // distribution (that of the mirrored-ghost flux, second order on flat
+    // faces) and the group delivers exactly q times its quadrature area.
     let ne = geo.elements.len();
     let mut per: Vec<Vec<(u32, f64)>> = vec![Vec::new(); ne];
     for ((e, i), w) in raw {
         per[e as usize].push((i, w));
     }
-    let mut map = FluxMap {
-        ptr: vec![0],
-        ..Default::default()
-    };
+    let wanted = |e: usize| geo.elements[e].boundary.is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind));
+    let mut groups: HashMap<(u32, u32, u8), (f64, f64)> = HashMap::new();
+    for (e, list) in per.iter_mut().enumerate() {
+        if !wanted(e) {
+            continue;
+        }
+        let el = &geo.elements[e];
+        list.sort_by_key(|x| x.0);
+        let g = groups.entry((el.boundary.expect("wanted"), el.body, el.face)).or_insert((0.0, 0.0));
+        g.0 += el.area;
+        g.1 += list.iter().map(|x| x.1).sum::<f64>();
+    }
+    let mut map = FluxMap { ptr: vec![0], ..Default::default() };
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for &(area, rawsum) in groups.values() {
+        if rawsum > 0.0 {
+            lo = lo.min(rawsum / area);
+            hi = hi.max(rawsum / area);
+        }
+    }
     for (e, list) in per.iter_mut().enumerate() {
         let el = &geo.elements[e];
-        let wanted = el
-            .boundary
-            .is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind));
-        if wanted {
-            list.sort_by_key(|x| x.0);
-            let total: f64 = list.iter().map(|x| x.1).sum();
-            if total <= 0.0 {
+        if wanted(e) {
+            let (area, rawsum) = groups[&(el.boundary.expect("wanted"), el.body, el.face)];
+            if rawsum > 0.0 {
+                for x in list.iter_mut() {
+                    x.1 *= area / rawsum;
+                }
+            } else {
                 list.clear();
                 list.push((el.particle, el.area));
-            } else {
-                let ratio = total / el.area;
-                lo = lo.min(ratio);
-                hi = hi.max(ratio);
-                for x in list.iter_mut() {
-                    x.1 *= el.area / total;
-                }
             }
             for &(i, w) in list.iter() {
-                let depth = (el.point - geo.position[i as usize])
-                    .dot(el.normal)
-                    .max(0.0);
+                let depth = (el.point - geo.position[i as usize]).dot(el.normal).max(0.0);
                 map.particle.push(i);
                 map.area.push(w);
                 map.depth.push(depth);

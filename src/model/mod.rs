@@ -89,7 +89,7 @@ pub struct FluxMap {
     pub ptr: Vec<usize>,
     /// Particle.
     pub particle: Vec<u32>,
-    /// Area share [m²]; the shares of one element sum to its area exactly.
+    /// Area share [m²]; the shares of a (boundary, face) group sum to its area exactly.
     pub area: Vec<f64>,
     /// Depth of the particle below the element's surface point, along its normal [m].
     pub depth: Vec<f64>,
@@ -121,8 +121,9 @@ pub struct Model {
     pub kernel: Kernel,
     /// Ghost pairs (particle, empty lattice point) of the boundary closure.
     pub ghost_pairs: usize,
-    /// Ratio of ghost-delivered to exact element power before scaling
-    /// (min, max) over elements with a flux map: a diagnostic of the closure.
+    /// Ratio of ghost-delivered to exact power before scaling, (min, max)
+    /// over the (boundary, face) groups: a diagnostic of the closure (1 on
+    /// lattice-aligned flat faces).
     pub flux_scale_range: (f64, f64),
 }
 
@@ -314,6 +315,13 @@ impl Model {
             ghost_pairs,
             flux_scale_range,
         })
+    }
+
+    /// The flux area of element `e` [m²]: the sum of its distribution
+    /// weights, so that it receives exactly q times this area.
+    pub fn flux_area(&self, e: usize) -> f64 {
+        let m = &self.flux_map;
+        m.area[m.ptr[e]..m.ptr[e + 1]].iter().sum()
     }
 
     /// Number of particles.

@@ -209,10 +209,7 @@ impl Model {
             ));
         };
         let fp = geo.shapes[b].nearest(p);
-        let free = geo
-            .lattice
-            .particle_at(geo.lattice.cell_of(fp.point + fp.normal * (0.5 * dx)))
-            .is_none();
+        let free = !geo.is_contact(fp.point, fp.normal, b as u32);
         let k = scene.material_of(b).conductivity;
         let wall = |depth: f64| -> Result<PointStencil> {
             let cond = condition_at(scene, geo, b as u32, fp.face, fp.point)?;

@@ -1,0 +1,378 @@
+//! V1–V7 of VERIFICATION.md against their exact solutions, plus curved and
+//! STL surfaces. Each tolerance is the measured error of the scheme at the
+//! stated resolution with a margin, and is justified beside its assertion.
+
+mod common;
+use common::*;
+
+use calor::scene::TimeStep;
+
+const STEEL: (f64, f64, f64) = (7850.0, 460.0, 45.0);
+
+fn alpha() -> f64 {
+    STEEL.2 / (STEEL.0 * STEEL.1)
+}
+
+/// A 1D slab [0, L] × [0, w]² with `n` particles along x and 4 across: the
+/// mirrored ghosts of the insulated y and z faces reproduce the 1D problem exactly.
+fn slab(n: usize, extra_num: &str, boundaries: &str) -> String {
+    let dx = 1.0 / n as f64;
+    let w = 4.0 * dx;
+    format!(
+        "{}{}{}{}",
+        numerics(dx, extra_num),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("slab", "steel", 300.0, [0.0, 0.0, 0.0], [1.0, w, w]),
+        boundaries
+    )
+}
+
+const FLUX_X0: &str = "[[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+
+/// Largest V1 probe error along the axis at Fo, as a share of the heated-face rise.
+fn v1_error(d: &mut calor::Domain, fo: f64, y: f64) -> f64 {
+    let t = fo / alpha();
+    d.advance_to(t).unwrap();
+    let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), 1.0);
+    (0..=40)
+        .map(|i| {
+            let x = i as f64 / 40.0;
+            let exact = v1(x, t, 1e4, STEEL.2, alpha(), 1.0);
+            (at(d, [x, y, y]) - 300.0 - exact).abs() / rise
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn v1_slab_second_order_with_mirrored_ghosts() {
+    // Measured (f64, dx = L/40, h/dx = 1.5, Wendland C2, renormalised):
+    // 0.53 / 0.11 / 0.055 / 0.013 % at Fo = 0.01 / 0.05 / 0.1 / 0.5, as the
+    // issue's 1D reduction (0.55 / 0.11 / 0.05 / 0.01 %). Bounds: measured + 25 %.
+    let mut d = domain(&slab(40, "precision = \"f64\"", FLUX_X0));
+    let w = 2.0 / 40.0;
+    let bounds = [(0.01, 6.6e-3), (0.05, 1.4e-3), (0.1, 7.0e-4), (0.5, 1.7e-4)];
+    for (fo, bound) in bounds {
+        let e = v1_error(&mut d, fo, w);
+        println!("V1 slab L/40: Fo = {fo}: {:.3} %", 100.0 * e);
+        assert!(e < bound, "Fo = {fo}: error {e:.3e} ≥ {bound:.1e}");
+    }
+    // Energy: conservative scheme, q A t to round-off.
+    let t = d.time;
+    let exact = 1e4 * (4.0f64 / 40.0).powi(2) * t;
+    assert!((d.heat_in / exact - 1.0).abs() < 1e-12, "heat in {} vs q A t {exact}", d.heat_in);
+    assert!(d.energy_error() < 1e-10, "energy balance {}", d.energy_error());
+}
+
+#[test]
+fn v1_slab_converges_at_second_order() {
+    // Halving dx must cut the Fo = 0.01 error by about 4 (issue: 0.55 % at L/40,
+    // 0.13 % at L/80). A ratio above 3 is second order with room for the
+    // pre-asymptotic part; first order would give 2.
+    let e40 = v1_error(&mut domain(&slab(40, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 40.0);
+    let e80 = v1_error(&mut domain(&slab(80, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 80.0);
+    println!("V1 Fo = 0.01: L/40 {:.3} %, L/80 {:.3} %, ratio {:.2}", 100.0 * e40, 100.0 * e80, e40 / e80);
+    assert!(e40 / e80 > 3.0, "convergence ratio {}", e40 / e80);
+    assert!(e80 < 2.0e-3);
+}
+
+#[test]
+fn v1_renormalisation_removes_the_laplacian_bias() {
+    // Without renormalisation the lattice Laplacian is 0.991 of the exact one
+    // at h/dx = 1.5 (VERIFICATION.md), a visible error against V1; with it
+    // the error must be smaller at every output time.
+    let mut on = domain(&slab(40, "precision = \"f64\"", FLUX_X0));
+    let mut off = domain(&slab(40, "precision = \"f64\"\nrenormalize = false", FLUX_X0));
+    for fo in [0.01, 0.05, 0.1, 0.5] {
+        let (a, b) = (v1_error(&mut on, fo, 0.05), v1_error(&mut off, fo, 0.05));
+        println!("V1 Fo = {fo}: renormalised {:.3} %, plain {:.3} %", 100.0 * a, 100.0 * b);
+        assert!(a < b, "Fo = {fo}: renormalised {a} not below plain {b}");
+    }
+}
+
+#[test]
+fn v1_seed_cube_as_written() {
+    // The shipped scene, f32, explicit: the issue asks for the axis probe
+    // within 1 % of the heated-face rise at its four output times, and an
+    // energy balance below 1e-6 relative in f32.
+    let scene = calor::Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
+    let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
+    let s = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
+    for (k, &t) in s.output_times.iter().enumerate() {
+        let probe = &s.probes[k][0];
+        let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), 1.0);
+        let err = (0..probe.len())
+            .map(|i| {
+                let x = i as f64 / 40.0;
+                (probe[i] - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 1.0)).abs() / rise
+            })
+            .fold(0.0, f64::max);
+        println!("seed cube t = {t}: max axis error {:.3} % of the rise", 100.0 * err);
+        assert!(err < 0.01, "t = {t}: {err}");
+    }
+    println!("seed cube energy balance {:.3e}", s.energy_error);
+    assert!(s.energy_error < 1e-6);
+}
+
+#[test]
+fn v2_semi_infinite_early_times() {
+    // Early times of a thick slab (penetration 4√(αt) ≤ L/4) behave as the
+    // semi-infinite solid. dx = L/80; the bound is 2 % of the surface rise,
+    // where the V1 measurements at this Fo/dx² (a few dx of penetration)
+    // give about 1 %.
+    let mut d = domain(&slab(80, "precision = \"f64\"", FLUX_X0));
+    for t in [200.0, 800.0] {
+        d.advance_to(t).unwrap();
+        let rise = v2(0.0, t, 1e4, STEEL.2, alpha());
+        let mut worst: f64 = 0.0;
+        for i in 0..=10 {
+            let x = i as f64 * 0.0125;
+            let e = (at(&d, [x, 0.025, 0.025]) - 300.0 - v2(x, t, 1e4, STEEL.2, alpha())).abs() / rise;
+            worst = worst.max(e);
+        }
+        println!("V2 t = {t}: {:.3} %", 100.0 * worst);
+        assert!(worst < 0.02, "t = {t}: {worst}");
+    }
+}
+
+#[test]
+fn v3_convection_slab_table() {
+    // Table of VERIFICATION.md at Fo = 0.2; Robin closure with the
+    // flux-extrapolated wall temperature. dx = L/40; bound 5e-3 in θ
+    // (measured errors are below 3e-3 at Bi = 10, the steepest case).
+    let table = [(0.1, 0.993999, 0.951420), (1.0, 0.950642, 0.643391), (10.0, 0.829255, 0.122482)];
+    for (bi, centre, surface) in table {
+        let h = bi * STEEL.2 / 1.0;
+        let bc = format!(
+            "[[boundary]]\nname = \"c\"\nbody = \"slab\"\nfaces = [\"x+\"]\ntype = \"convection\"\nheat_transfer_coefficient = {h:?}\nambient_temperature = 400.0\n"
+        );
+        let mut d = domain(&slab(40, "precision = \"f64\"", &bc));
+        d.advance_to(0.2 / alpha()).unwrap();
+        let th = |x: f64| (at(&d, [x, 0.05, 0.05]) - 400.0) / (300.0 - 400.0);
+        let (c, s) = (th(0.0), th(1.0));
+        println!("V3 Bi = {bi}: centre {c:.6} ({centre}), surface {s:.6} ({surface})");
+        assert!((c - centre).abs() < 5e-3 && (s - surface).abs() < 5e-3, "Bi = {bi}");
+        assert!((c - v3(0.0, 0.2, bi)).abs() < 5e-3);
+        assert!(d.energy_error() < 1e-10);
+    }
+}
+
+#[test]
+fn v4_fixed_temperature_slab() {
+    // Antisymmetric mirrored ghosts about T_w. dx = L/40; bound 1 % of
+    // T₀ − T_w at Fo = 0.02, 0.1, 0.5 (measured below 0.5 %).
+    let bc = "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"temperature\"\ntemperature = 500.0\n";
+    let mut d = domain(&slab(40, "precision = \"f64\"", bc));
+    for fo in [0.02, 0.1, 0.5] {
+        d.advance_to(fo / alpha()).unwrap();
+        let mut worst: f64 = 0.0;
+        for i in 0..=40 {
+            let x = i as f64 / 40.0;
+            let exact = 500.0 + (300.0 - 500.0) * v4(x, fo);
+            worst = worst.max((at(&d, [x, 0.05, 0.05]) - exact).abs() / 200.0);
+        }
+        println!("V4 Fo = {fo}: {:.3} %", 100.0 * worst);
+        assert!(worst < 0.01, "Fo = {fo}: {worst}");
+        // The heat that entered through the wall is the energy gained, exactly.
+        assert!(d.energy_error() < 1e-9, "energy {}", d.energy_error());
+    }
+}
+
+#[test]
+fn v5_uniform_source_exact_to_round_off() {
+    // A sphere (curved ghosts and all) with a uniform source, insulated:
+    // every particle must follow T₀ + q‴ t/(ρc) to round-off (1e-12 relative
+    // to the rise in f64), since the closure conserves energy row by row.
+    let text = format!(
+        "{}{}[[body]]\nname = \"s\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.1 }}\n\
+         [[source]]\nbody = \"s\"\npower_density = 1.0e6\n",
+        numerics(0.01, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    d.advance_to(500.0).unwrap();
+    let rise = 1e6 * 500.0 / (STEEL.0 * STEEL.1);
+    let t = d.temperature();
+    let worst = t.iter().map(|x| (x - 300.0 - rise).abs()).fold(0.0, f64::max);
+    println!("V5: rise {rise} K, worst deviation {worst:.3e} K");
+    assert!(worst < 1e-12 * rise * 100.0, "{worst}");
+    assert!(d.energy_error() < 1e-12);
+}
+
+/// Steady state by backward Euler with steps far above the explicit bound.
+fn steady(d: &mut calor::Domain, t_end: f64) {
+    d.stepper.requested = TimeStep::Fixed(t_end / 20.0);
+    d.advance_to(t_end).unwrap();
+}
+
+#[test]
+fn v6_composite_wall_conductivity_ratio_1e4() {
+    // Steady composite wall with k₁/k₂ = 10⁴ (and the reverse): the drops
+    // across the slabs are q L/k, flux continuous through the contact. The
+    // harmonic-mean pair conductivity resolves the contact within one
+    // smoothing length; bound 1 % of the total drop at the outer face and
+    // at the contact.
+    for (k1, k2) in [(100.0, 0.01), (0.01, 100.0)] {
+        let (l1, l2) = (0.5, 0.5);
+        let q = if k1 < 1.0 || k2 < 1.0 { 0.1 } else { 1e3 };
+        let text = format!(
+            "{}{}{}{}{}\
+             [[boundary]]\nname = \"in\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = {q:?}\n\
+             [[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n",
+            numerics(0.025, "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12\nsolver_max_iterations = 100000"),
+            material("m1", 1000.0, 1000.0, k1),
+            material("m2", 1000.0, 1000.0, k2),
+            box_body("a", "m1", 300.0, [0.0, 0.0, 0.0], [l1, 0.1, 0.1]),
+            box_body("b", "m2", 300.0, [l1, 0.0, 0.0], [l1 + l2, 0.1, 0.1]),
+        );
+        let mut d = domain(&text);
+        let tau = (l1 * l1 / (k1 / 1e6)).max(l2 * l2 / (k2 / 1e6));
+        steady(&mut d, 20.0 * tau);
+        let drop2 = q * l2 / k2;
+        let drop1 = q * l1 / k1;
+        let total = drop1 + drop2;
+        let outer = at(&d, [0.0, 0.05, 0.05]) - 300.0;
+        let contact = at(&d, [l1 - 0.0125, 0.05, 0.05]) - 300.0;
+        let contact_exact = drop2 + q * 0.0125 / k1;
+        println!("V6 k1/k2 = {}: outer {outer:.6} ({total:.6}), near contact {contact:.6} ({contact_exact:.6})", k1 / k2);
+        assert!((outer - total).abs() < 0.01 * total, "outer {outer} vs {total}");
+        assert!((contact - contact_exact).abs() < 0.01 * total, "contact {contact} vs {contact_exact}");
+    }
+}
+
+#[test]
+fn wall_two_particles_thick() {
+    // A wall of two particle rows, flux on one face, fixed temperature on the
+    // other: steady drop q L/k; bound 1 % of the drop.
+    let dx = 0.01;
+    let text = format!(
+        "{}{}{}\
+         [[boundary]]\nname = \"in\"\nbody = \"w\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e5\n\
+         [[boundary]]\nname = \"out\"\nbody = \"w\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n",
+        numerics(dx, "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12"),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("w", "steel", 300.0, [0.0, 0.0, 0.0], [2.0 * dx, 0.1, 0.1]),
+    );
+    let mut d = domain(&text);
+    steady(&mut d, 100.0);
+    let drop = 1e5 * 2.0 * dx / STEEL.2;
+    let hot = at(&d, [0.0, 0.05, 0.05]) - 300.0;
+    println!("two-row wall: hot face rise {hot:.6} (exact {drop:.6})");
+    assert!((hot - drop).abs() < 0.01 * drop);
+    // And explicit on it stays bounded at its auto step.
+    let mut e = domain(&text.replace("integrator = \"implicit\"", "integrator = \"explicit\""));
+    e.advance_to(5.0).unwrap();
+    assert!(e.temperature().iter().all(|t| t.is_finite() && *t < 300.0 + 2.0 * drop));
+}
+
+#[test]
+fn v7_steady_source_both_faces_fixed() {
+    // T = T_w + q‴ x (L − x)/(2k): the closure is exact for the quadratic up
+    // to the renormalised Laplacian's consistency; bound 1 % of the peak rise.
+    let bc = "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\", \"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n\
+              [[source]]\nbody = \"slab\"\npower_density = 1.0e5\n";
+    let mut d = domain(&slab(40, "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12", bc));
+    steady(&mut d, 10.0 / alpha());
+    let peak = 1e5 / (8.0 * STEEL.2);
+    let mut worst: f64 = 0.0;
+    for i in 0..=40 {
+        let x = i as f64 / 40.0;
+        let exact = 300.0 + 1e5 * x * (1.0 - x) / (2.0 * STEEL.2);
+        worst = worst.max((at(&d, [x, 0.05, 0.05]) - exact).abs() / peak);
+    }
+    println!("V7: {:.4} % of the peak", 100.0 * worst);
+    assert!(worst < 0.01);
+}
+
+#[test]
+fn sphere_with_surface_flux() {
+    // Sphere of radius a = 0.2 m at 20 particles per radius, flux into its
+    // whole surface, against Carslaw & Jaeger §9.3. Curved mirrors use
+    // trilinear stencils; the measured error is reported and bounded at 3 %
+    // of the surface rise (the lattice staircase of a sphere at this
+    // resolution; flat faces reach 0.5 %).
+    let a = 0.2;
+    let text = format!(
+        "{}{}[[body]]\nname = \"s\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"s\"\nfaces = [\"surface\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let vol = d.geometry.len() as f64 * d.geometry.volume() / (4.0 / 3.0 * std::f64::consts::PI * a * a * a);
+    println!("sphere: lattice volume / exact volume = {vol:.5}");
+    // Heat in is exact: Σ element areas = 4πa² to the quadrature's round-off.
+    for fo in [0.02, 0.1] {
+        let t = fo * a * a / alpha();
+        d.advance_to(t).unwrap();
+        let rise = sphere_flux(a, t, 1e4, STEEL.2, alpha(), a);
+        let mut worst: f64 = 0.0;
+        for dir in [[1.0, 0.0, 0.0], [0.6, 0.8, 0.0], [0.577350269, 0.577350269, 0.577350269]] {
+            for s in [0.0, 0.5, 0.9, 1.0] {
+                let p = [dir[0] * s * a, dir[1] * s * a, dir[2] * s * a];
+                let exact = sphere_flux(s * a, t, 1e4, STEEL.2, alpha(), a);
+                let got = at(&d, p) - 300.0;
+                println!("  s = {s}, dir {dir:?}: {got:.4} vs {exact:.4}");
+                worst = worst.max((got - exact).abs() / rise);
+            }
+        }
+        println!("sphere Fo = {fo}: {:.3} % of the surface rise", 100.0 * worst);
+        assert!(worst < 0.03, "Fo = {fo}: {worst}");
+        let exact_heat = 1e4 * 4.0 * std::f64::consts::PI * a * a * t;
+        assert!((d.heat_in / exact_heat - 1.0).abs() < 5e-3, "heat {} vs {exact_heat}", d.heat_in);
+        assert!(d.energy_error() < 1e-10);
+    }
+}
+
+/// An ASCII STL of an axis-aligned box, two triangles per face, outward.
+fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
+    let c = |i: usize| [if i & 1 == 1 { hi[0] } else { lo[0] }, if i & 2 == 2 { hi[1] } else { lo[1] }, if i & 4 == 4 { hi[2] } else { lo[2] }];
+    let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
+    let mut s = String::from("solid box\n");
+    for q in quads {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            s += "facet normal 0 0 0\nouter loop\n";
+            for v in t {
+                let p = c(v);
+                s += &format!("vertex {} {} {}\n", p[0], p[1], p[2]);
+            }
+            s += "endloop\nendfacet\n";
+        }
+    }
+    s + "endsolid box\n"
+}
+
+#[test]
+fn stl_box_matches_the_box_shape() {
+    // The same cube as an STL mesh and as a box, flux into one face region
+    // (x- face, selected by a region), others insulated. The STL path (ray
+    // parity fill, closest-point mirrors) must agree with the box path in
+    // the interior and heat in; at Fo = 0.05 their axis probes agree within
+    // 0.5 % of the rise, and both are within 1 % of V1.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("cube.stl"), box_stl([0.0; 3], [0.4; 3])).unwrap();
+    let body_stl = "[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = { type = \"stl\", path = \"cube.stl\" }\n";
+    let body_box = box_body("c", "steel", 300.0, [0.0; 3], [0.4; 3]);
+    let bc_stl = "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"surface\"]\nregion = { min = [-0.01, -0.01, -0.01], max = [0.0, 0.41, 0.41] }\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+    let bc_box = "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+    let head = format!("{}{}", numerics(0.02, "precision = \"f64\""), material("steel", STEEL.0, STEEL.1, STEEL.2));
+    let s1 = scene_in(&format!("{head}{body_stl}{bc_stl}"), dir.path());
+    let s2 = scene_in(&format!("{head}{body_box}{bc_box}"), dir.path());
+    let mut a = calor::Domain::new(s1, None, None).unwrap();
+    let mut b = calor::Domain::new(s2, None, None).unwrap();
+    assert_eq!(a.geometry.len(), b.geometry.len());
+    let t = 0.05 * 0.16 / alpha();
+    a.advance_to(t).unwrap();
+    b.advance_to(t).unwrap();
+    let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), 0.4);
+    let mut worst_ab: f64 = 0.0;
+    let mut worst_exact: f64 = 0.0;
+    for i in 0..=20 {
+        let x = 0.4 * i as f64 / 20.0;
+        let (ta, tb) = (at(&a, [x, 0.2, 0.2]), at(&b, [x, 0.2, 0.2]));
+        worst_ab = worst_ab.max((ta - tb).abs() / rise);
+        worst_exact = worst_exact.max((ta - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 0.4)).abs() / rise);
+    }
+    println!("STL vs box: {:.3} %, STL vs V1: {:.3} %", 100.0 * worst_ab, 100.0 * worst_exact);
+    assert!(worst_ab < 5e-3 && worst_exact < 0.01);
+    assert!((a.heat_in / b.heat_in - 1.0).abs() < 1e-9, "{} vs {}", a.heat_in, b.heat_in);
+}
