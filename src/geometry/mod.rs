@@ -98,6 +98,8 @@ pub struct Geometry {
     /// Quadrature area lost because no particle of the body was near a sample
     /// (a body thinner than the lattice resolves) [m²].
     pub unassigned_area: f64,
+    /// The quadrature samples of the free surface, each with its element.
+    pub samples: Vec<(u32, SurfaceSample)>,
 }
 
 /// Lattice cells the lattice extends beyond the bodies: the kernel support
@@ -186,6 +188,7 @@ impl Geometry {
             elements: Vec::new(),
             elements_of: HashMap::new(),
             unassigned_area: 0.0,
+            samples: Vec::new(),
         };
         g.build_elements(scene)?;
         Ok(g)
@@ -289,6 +292,7 @@ impl Geometry {
                     ));
                     acc.len() - 1
                 });
+                self.samples.push((e as u32, s));
                 acc[e].0.area += s.area;
                 acc[e].1 += s.point * s.area;
                 acc[e].2 += s.normal * s.area;
@@ -313,7 +317,9 @@ impl Geometry {
     /// which stays free.
     pub fn is_contact(&self, p: DVec3, n: DVec3, b: u32) -> bool {
         let beyond = self.lattice.cell_of(p + n * (0.5 * self.lattice.dx));
-        self.lattice.particle_at(beyond).is_some_and(|j| self.body[j as usize] != b)
+        self.lattice
+            .particle_at(beyond)
+            .is_some_and(|j| self.body[j as usize] != b)
     }
 
     /// The element of body `b`, face `face`, boundary `bc` nearest to the surface point `p`.

@@ -266,7 +266,12 @@ impl Shape {
                 let (p, parts) = m.beyond(g);
                 let parts = parts
                     .into_iter()
-                    .map(|(normal, depth)| FacePoint { face: 0, point: p, normal, depth })
+                    .map(|(normal, depth)| FacePoint {
+                        face: 0,
+                        point: p,
+                        normal,
+                        depth,
+                    })
                     .collect();
                 (parts, 2.0 * p - g)
             }
@@ -389,12 +394,21 @@ impl Shape {
                 q[a] = if face % 2 == 0 { lo[a] } else { hi[a] };
                 q
             }
-            Shape::Cylinder { base, axis, length, radius } => {
+            Shape::Cylinder {
+                base,
+                axis,
+                length,
+                radius,
+            } => {
                 let d = p - *base;
                 let s = d.dot(*axis).clamp(0.0, *length);
                 let radial = d - *axis * d.dot(*axis);
                 let rho = radial.length();
-                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
+                let rhat = if rho > 0.0 {
+                    radial / rho
+                } else {
+                    frame(*axis).0
+                };
                 match face {
                     0 => *base + *axis * s + rhat * *radius,
                     1 => *base + rhat * rho.min(*radius),
@@ -698,14 +712,20 @@ impl Mesh {
             if n.dot(off) <= 0.0 {
                 continue;
             }
-            match planes.iter_mut().find(|m| m.normalize().dot(n) > 30f64.to_radians().cos()) {
+            match planes
+                .iter_mut()
+                .find(|m| m.normalize().dot(n) > 30f64.to_radians().cos())
+            {
                 Some(m) => *m += n,
                 None => planes.push(n),
             }
         }
         let planes: Vec<DVec3> = planes.into_iter().map(|m| m.normalize()).collect();
         if planes.len() <= 1 {
-            let n = planes.first().copied().unwrap_or_else(|| off.normalize_or_zero());
+            let n = planes
+                .first()
+                .copied()
+                .unwrap_or_else(|| off.normalize_or_zero());
             return (p, vec![(n, off.length())]);
         }
         // Least squares off = Σ c_k n_k (normal equations), depths clamped at 0.
@@ -740,7 +760,9 @@ impl Mesh {
 /// partial pivoting (k ≤ 3; a is symmetric positive definite here).
 fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3], k: usize) -> [f64; 3] {
     for col in 0..k {
-        let piv = (col..k).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).expect("rows");
+        let piv = (col..k)
+            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
+            .expect("rows");
         a.swap(col, piv);
         b.swap(col, piv);
         for r in col + 1..k {

@@ -11,17 +11,21 @@
 //! lattice-aligned flat face the pair and its mirror partner sum back to the
 //! original exchange exactly, and everywhere K stays symmetric positive
 //! semi-definite with rows that sum to zero on Neumann closures, so energy is
-//! conserved to round-off. The prescribed flux part of a ghost,
-//! T_g += (q/k_i)·|g − m(g)| per face beyond which g lies, is a source
-//! G_ig (q/k_i) |g − m| into particle i (the mirrored-ghost flux treatment of
-//! the measured facts). Each particle's weights go to the surface
-//! element above it, and are scaled by one factor per (boundary, face) so that
-//! the face delivers exactly q times its area; an element's flux area (the sum
-//! of its weights) is therefore the ghost-consistent share of the face, which
-//! the coupling map must use to stay conservative.
+//! conserved to round-off.
+//!
+//! The prescribed-flux part of a mirrored ghost, T_g += (q/k)·|g − m(g)|, is
+//! linear in q and therefore a source. On a flat lattice-aligned face it puts
+//! into the particle of row r (depth (r − ½) dx) the share f_r of q dx² with
+//! f_r = Σ_{ghost offsets o} V 4 F(o) γ d_o / dx² ([`flux_profile`]), which is
+//! what makes that treatment second order (the measured facts). Each
+//! surface element spreads its power q A_e along its inward normal with this
+//! profile, sample by sample of its surface quadrature, point r at depth
+//! (r − ½) dx going to the particles around it with trilinear weights: exact
+//! on aligned faces, smooth on curved and STL surfaces (where the
+//! per-particle ghost sums would follow the lattice staircase), and each
+//! element receives exactly q A_e.
 
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 use super::{FluxMap, Operator};
 use crate::error::Result;
@@ -91,16 +95,6 @@ impl Assembler {
     }
 }
 
-/// The closure of one ghost pair, computed independently of the others.
-struct GhostClosure {
-    g: f64,
-    v: Vec<(u32, f64)>,
-    /// Fixed wall temperature of an antisymmetric closure [K].
-    wall: Option<f64>,
-    /// (element, raw flux weight [m²]) for the flux parts.
-    flux: Vec<(u32, f64)>,
-}
-
 fn merge(v: &mut Vec<(u32, f64)>) {
     v.sort_by_key(|x| x.0);
     let mut out: Vec<(u32, f64)> = Vec::with_capacity(v.len());
@@ -114,30 +108,31 @@ fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
-fn is_flux_type(t: BoundaryType) -> bool {
+/// Whether a boundary type delivers a flux through surface elements.
+pub fn is_flux_type(t: BoundaryType) -> bool {
     matches!(
         t,
         BoundaryType::HeatFlux | BoundaryType::Convection | BoundaryType::Coupled
     )
 }
 
-/// Adds the ghost closures to `asm` and the constant power of fixed-temperature
-/// closures to `power`; returns the flux map and the range of the ratio of
-/// ghost-delivered to exact element power before scaling.
+/// One ghost pair's closure: conductance, closure vector, fixed wall temperature.
+type Closure = (f64, Vec<(u32, f64)>, Option<f64>);
+
+/// Adds the ghost closures to `asm`, and the constant power of
+/// fixed-temperature closures to `power`.
 pub fn close_surfaces(
     scene: &Scene,
     geo: &Geometry,
     ghosts: &[(u32, [i64; 3], f64)],
-    conductivity: &[f64],
     asm: &mut Assembler,
     power: &mut [f64],
-) -> Result<(FluxMap, (f64, f64))> {
-    let closures: Vec<Result<Option<GhostClosure>>> = ghosts
+) -> Result<()> {
+    let closures: Vec<Result<Option<Closure>>> = ghosts
         .par_iter()
         .map(|&(i, cell, g)| {
             let b = geo.body[i as usize];
-            let shape = &geo.shapes[b as usize];
-            let (parts, mirror) = shape.beyond(geo.lattice.point(cell));
+            let (parts, mirror) = geo.shapes[b as usize].beyond(geo.lattice.point(cell));
             if parts.is_empty() {
                 return Ok(None);
             }
@@ -148,23 +143,16 @@ pub fn close_surfaces(
                     None => return Ok(None),
                 }
             }
+            // Antisymmetric about T_w when the ghost lies beyond a fixed-temperature
+            // face (the deepest such face at an edge), else a plain mirror.
             let mut wall: Option<(f64, f64)> = None;
-            let mut flux = Vec::new();
             for p in &parts {
-                let bc = Geometry::boundary_at(scene, b as usize, p.face, p.point)?;
-                let Some(k) = bc else { continue };
-                let spec = &scene.boundaries[k as usize];
-                if spec.kind == BoundaryType::Temperature {
-                    if wall.is_none_or(|(d, _)| p.depth > d) {
+                if let Some(k) = Geometry::boundary_at(scene, b as usize, p.face, p.point)? {
+                    let spec = &scene.boundaries[k as usize];
+                    if spec.kind == BoundaryType::Temperature
+                        && wall.is_none_or(|(d, _)| p.depth > d)
+                    {
                         wall = Some((p.depth, spec.temperature.expect("validated")));
-                    }
-                } else if is_flux_type(spec.kind) {
-                    // The flux a particle receives belongs to the element above
-                    // it (its projection on the face), so that a face's
-                    // elements share its flux evenly up to its edges.
-                    let above = shape.project(geo.position[i as usize], p.face);
-                    if let Some(e) = geo.element_near(above, b, p.face, bc) {
-                        flux.push((e, g * 2.0 * p.depth / conductivity[i as usize]));
                     }
                 }
             }
@@ -172,85 +160,118 @@ pub fn close_surfaces(
             let mut v: Vec<(u32, f64)> = vec![(i, 1.0)];
             v.extend(phi.iter().map(|&(j, w)| (j, sign * w)));
             merge(&mut v);
-            if wall.is_some() {
-                flux.clear();
-            }
-            Ok(Some(GhostClosure {
-                g,
-                v,
-                wall: wall.map(|w| w.1),
-                flux,
-            }))
+            Ok(Some((g, v, wall.map(|w| w.1))))
         })
         .collect();
-
-    let mut raw: HashMap<(u32, u32), f64> = HashMap::new();
-    for (c, &(i, _, _)) in closures.into_iter().zip(ghosts) {
-        let Some(c) = c? else { continue };
-        if !c.v.is_empty() {
-            asm.closure(c.g, &c.v);
+    for c in closures {
+        let Some((g, v, wall)) = c? else { continue };
+        if !v.is_empty() {
+            asm.closure(g, &v);
         }
-        if let Some(tw) = c.wall {
-            for &(j, vj) in &c.v {
-                power[j as usize] += c.g * tw * vj;
+        if let Some(tw) = wall {
+            for &(j, vj) in &v {
+                power[j as usize] += g * tw * vj;
             }
         }
-        for (e, w) in c.flux {
-            *raw.entry((e, i)).or_insert(0.0) += w;
-        }
     }
+    Ok(())
+}
 
-    // Scale per group (boundary, face): the ghost weights keep their local
-    // distribution (that of the mirrored-ghost flux, second order on flat
-    // faces) and the group delivers exactly q times its quadrature area.
-    let ne = geo.elements.len();
-    let mut per: Vec<Vec<(u32, f64)>> = vec![Vec::new(); ne];
-    for ((e, i), w) in raw {
-        per[e as usize].push((i, w));
+/// The mirrored-ghost flux profile of a flat lattice-aligned face: share
+/// f_r of a column's flux that goes to row r = 1, 2, … (depth (r − ½) dx),
+/// from the ghost offsets of the kernel support, and the sum of the raw
+/// shares before normalisation (the ghost treatment's own power over q A;
+/// close to 1 when the pair weights are consistent).
+pub fn flux_profile(
+    offsets: &[([i64; 3], glam::DVec3, f64)],
+    gamma: f64,
+    dx: f64,
+) -> (Vec<f64>, f64) {
+    let vol = dx.powi(3);
+    let reach = offsets
+        .iter()
+        .map(|(o, _, _)| o[0].abs())
+        .max()
+        .unwrap_or(0);
+    let mut f = Vec::new();
+    for r in 1..=reach {
+        // Particle at depth (r − ½) dx; a neighbour at offset o_x ≤ −r is a ghost
+        // at (−(r − ½) − o_x) dx beyond the face, at 2× that from its mirror.
+        let raw: f64 = offsets
+            .iter()
+            .filter(|(o, _, _)| o[0] <= -r)
+            .map(|(o, _, fo)| {
+                let beyond = (-(r as f64 - 0.5) - o[0] as f64) * dx;
+                // G/k = V·2·F·γ (pair conductivity 2k for equal k), times 2·beyond.
+                vol * 2.0 * fo * gamma * 2.0 * beyond
+            })
+            .sum();
+        f.push(raw / (dx * dx));
     }
-    let wanted = |e: usize| geo.elements[e].boundary.is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind));
-    let mut groups: HashMap<(u32, u32, u8), (f64, f64)> = HashMap::new();
-    for (e, list) in per.iter_mut().enumerate() {
-        if !wanted(e) {
-            continue;
-        }
-        let el = &geo.elements[e];
-        list.sort_by_key(|x| x.0);
-        let g = groups.entry((el.boundary.expect("wanted"), el.body, el.face)).or_insert((0.0, 0.0));
-        g.0 += el.area;
-        g.1 += list.iter().map(|x| x.1).sum::<f64>();
+    let total: f64 = f.iter().sum();
+    for x in &mut f {
+        *x /= total;
     }
-    let mut map = FluxMap { ptr: vec![0], ..Default::default() };
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for &(area, rawsum) in groups.values() {
-        if rawsum > 0.0 {
-            lo = lo.min(rawsum / area);
-            hi = hi.max(rawsum / area);
-        }
-    }
-    for (e, list) in per.iter_mut().enumerate() {
-        let el = &geo.elements[e];
-        if wanted(e) {
-            let (area, rawsum) = groups[&(el.boundary.expect("wanted"), el.body, el.face)];
-            if rawsum > 0.0 {
-                for x in list.iter_mut() {
-                    x.1 *= area / rawsum;
+    (f, total)
+}
+
+/// Spreads every flux-carrying element along its inward normal with
+/// `profile` (see the module docs), sample by sample, so that the
+/// distribution follows the surface quadrature rather than the lattice.
+pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
+    let dx = geo.lattice.dx;
+    let wanted = |e: u32| {
+        geo.elements[e as usize]
+            .boundary
+            .is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind))
+    };
+    let spread: Vec<(u32, Vec<(u32, f64)>)> = geo
+        .samples
+        .par_iter()
+        .filter(|(e, _)| wanted(*e))
+        .map(|&(e, s)| {
+            let body = geo.elements[e as usize].body;
+            let mut list = Vec::new();
+            let mut placed = 0.0;
+            for (r, &fr) in profile.iter().enumerate() {
+                let (w, present) =
+                    geo.trilinear(s.point - s.normal * ((r as f64 + 0.5) * dx), Some(body));
+                if present > 0.0 {
+                    list.extend(w.into_iter().map(|(j, wj)| (j, fr * wj)));
+                    placed += fr;
                 }
-            } else {
-                list.clear();
-                list.push((el.particle, el.area));
             }
-            for &(i, w) in list.iter() {
-                let depth = (el.point - geo.position[i as usize]).dot(el.normal).max(0.0);
-                map.particle.push(i);
-                map.area.push(w);
-                map.depth.push(depth);
+            if placed <= 0.0 {
+                list = vec![(geo.elements[e as usize].particle, 1.0)];
+                placed = 1.0;
             }
+            // Rows that fall outside a thin body hand their share to the others.
+            for x in &mut list {
+                x.1 *= s.area / placed;
+            }
+            (e, list)
+        })
+        .collect();
+    let mut per: Vec<Vec<(u32, f64)>> = vec![Vec::new(); geo.elements.len()];
+    for (e, list) in spread {
+        per[e as usize].extend(list);
+    }
+    let mut map = FluxMap {
+        ptr: vec![0],
+        ..Default::default()
+    };
+    for (el, mut list) in geo.elements.iter().zip(per) {
+        merge(&mut list);
+        for (i, w) in list {
+            map.particle.push(i);
+            map.area.push(w);
+            map.depth.push(
+                (el.point - geo.position[i as usize])
+                    .dot(el.normal)
+                    .max(0.0),
+            );
         }
         map.ptr.push(map.particle.len());
     }
-    if lo > hi {
-        (lo, hi) = (1.0, 1.0);
-    }
-    Ok((map, (lo, hi)))
+    map
 }

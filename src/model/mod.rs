@@ -15,9 +15,9 @@
 //! always full, and the ghost closure is written as a sum of squares so that
 //! K stays symmetric positive semi-definite and conserves energy exactly
 //! (see [`boundary`]). The prescribed flux of a ghost, T_ghost = T_mirror +
-//! (q/k)·|ghost − mirror|, is linear in q and is therefore a source: its
-//! weights are gathered per surface element and scaled so that each element
-//! receives exactly q·A.
+//! (q/k)·|ghost − mirror|, is linear in q and is therefore a source, which
+//! each surface element spreads below itself with the mirrored-ghost profile
+//! so that it receives exactly q·A.
 
 pub mod boundary;
 pub mod kernel;
@@ -89,7 +89,7 @@ pub struct FluxMap {
     pub ptr: Vec<usize>,
     /// Particle.
     pub particle: Vec<u32>,
-    /// Area share [m²]; the shares of a (boundary, face) group sum to its area exactly.
+    /// Area share [m²]; the shares of an element sum to its area exactly.
     pub area: Vec<f64>,
     /// Depth of the particle below the element's surface point, along its normal [m].
     pub depth: Vec<f64>,
@@ -121,10 +121,11 @@ pub struct Model {
     pub kernel: Kernel,
     /// Ghost pairs (particle, empty lattice point) of the boundary closure.
     pub ghost_pairs: usize,
-    /// Ratio of ghost-delivered to exact power before scaling, (min, max)
-    /// over the (boundary, face) groups: a diagnostic of the closure (1 on
-    /// lattice-aligned flat faces).
-    pub flux_scale_range: (f64, f64),
+    /// Share of an element's flux per row below it (see [`boundary::flux_profile`]).
+    pub flux_profile: Vec<f64>,
+    /// The mirrored-ghost treatment's own delivered power over q A on a flat
+    /// face, before normalisation: a consistency diagnostic of the pair weights.
+    pub flux_profile_sum: f64,
 }
 
 /// Lattice offsets inside the kernel support and their geometric factor
@@ -241,15 +242,10 @@ impl Model {
         let ghosts: Vec<_> = rows.into_iter().flat_map(|(_, g)| g).collect();
         let ghost_pairs = ghosts.len();
         let mut fixed_power = vec![0.0; n];
-        let flux = boundary::close_surfaces(
-            scene,
-            geo,
-            &ghosts,
-            &conductivity,
-            &mut asm,
-            &mut fixed_power,
-        )?;
-        let (op, flux_map, flux_scale_range) = (asm.finish(), flux.0, flux.1);
+        boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
+        let op = asm.finish();
+        let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
+        let flux_map = boundary::flux_map(scene, geo, &profile);
 
         for src in &scene.sources {
             let b = scene.body_index(&src.body).expect("validated") as u32;
@@ -313,7 +309,8 @@ impl Model {
             gamma,
             kernel,
             ghost_pairs,
-            flux_scale_range,
+            flux_profile: profile,
+            flux_profile_sum: profile_sum,
         })
     }
 
