@@ -100,7 +100,9 @@ impl Domain {
         self.backend.memory_bytes()
     }
 
-    /// Advances to time `t` [s] (exactly).
+    /// Advances to time `t` [s] (exactly). On a solver failure the domain is
+    /// left after the last step that succeeded, with its clock and energy
+    /// account consistent with it.
     pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
         if !t.is_finite() || t < self.time {
             return Err(CalorError::InvalidArgument {
@@ -111,11 +113,14 @@ impl Domain {
                 ),
             });
         }
-        let st = self.stepper.advance(self.backend.as_mut(), self.time, t)?;
-        self.time = t;
+        let mut st = AdvanceStats::default();
+        let r = self
+            .stepper
+            .advance(self.backend.as_mut(), &mut self.time, t, &mut st);
         self.steps += st.steps;
         self.heat_in += st.heat_in;
         self.cg_iterations += st.cg_iterations;
+        r?;
         Ok(st)
     }
 

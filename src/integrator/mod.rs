@@ -70,10 +70,20 @@ impl Stepper {
     }
 
     /// Advances `backend` from `t0` to exactly `t1` [s].
-    pub fn advance(&mut self, backend: &mut dyn Backend, t0: f64, t1: f64) -> Result<AdvanceStats> {
-        let mut st = AdvanceStats::default();
+    ///
+    /// `time` and `st` are updated as steps complete, so that after an error
+    /// (a CG solve that did not converge) they describe the state the backend
+    /// is left in: the steps before the failed one.
+    pub fn advance(
+        &mut self,
+        backend: &mut dyn Backend,
+        time: &mut f64,
+        t1: f64,
+        st: &mut AdvanceStats,
+    ) -> Result<()> {
+        let t0 = *time;
         if t1 <= t0 {
-            return Ok(st);
+            return Ok(());
         }
         let dt = self.step();
         let span = t1 - t0;
@@ -84,7 +94,6 @@ impl Stepper {
             whole -= 1;
             rest += dt;
         }
-        let mut t = t0;
         for (len, count) in [(dt, whole), (rest, 1)] {
             if count == 0 || len <= 0.0 {
                 continue;
@@ -104,6 +113,7 @@ impl Stepper {
                     let n = count as usize * sub;
                     st.heat_in += backend.explicit_steps(len / sub as f64, n);
                     st.steps += n as u64;
+                    *time += len * count as f64;
                 }
                 _ => {
                     for _ in 0..count {
@@ -119,11 +129,11 @@ impl Stepper {
                                     iterations,
                                     residual,
                                     tolerance,
-                                    time: t,
+                                    time: *time,
                                 },
                                 e => e,
                             })?;
-                        t += len;
+                        *time += len;
                         st.heat_in += r.heat_in;
                         st.steps += 1;
                         st.cg_iterations += r.iterations as u64;
@@ -132,6 +142,7 @@ impl Stepper {
                 }
             }
         }
-        Ok(st)
+        *time = t1;
+        Ok(())
     }
 }
