@@ -46,11 +46,7 @@ pub struct Domain {
 
 impl Domain {
     /// Builds a domain; `backend` and `precision` override the scene's when given.
-    pub fn new(
-        scene: Scene,
-        backend: Option<BackendKind>,
-        precision: Option<Precision>,
-    ) -> Result<Domain> {
+    pub fn new(scene: Scene, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
         let geometry = Geometry::build(&scene)?;
         let model = Model::build(&scene, &geometry)?;
         let kind = backend.unwrap_or(scene.numerics.backend);
@@ -60,21 +56,12 @@ impl Domain {
         let stepper = Stepper::new(&scene.numerics, model.stable_dt(&robin));
         let mut probes = Vec::new();
         for (i, p) in scene.probes.iter().enumerate() {
-            let points: Vec<DVec3> = p
-                .points
-                .points()
-                .into_iter()
-                .map(DVec3::from_array)
-                .collect();
+            let points: Vec<DVec3> = p.points.points().into_iter().map(DVec3::from_array).collect();
             let stencils = points
                 .iter()
                 .map(|&x| model.point_stencil(&scene, &geometry, x, &format!("probe[{i}]")))
                 .collect::<Result<Vec<_>>>()?;
-            probes.push(ProbeSet {
-                name: p.name.clone(),
-                points,
-                stencils,
-            });
+            probes.push(ProbeSet { name: p.name.clone(), points, stencils });
         }
         Ok(Domain {
             scene,
@@ -107,16 +94,11 @@ impl Domain {
         if !t.is_finite() || t < self.time {
             return Err(CalorError::InvalidArgument {
                 field: "time".into(),
-                reason: format!(
-                    "{t} is not a finite time at or after the current {}",
-                    self.time
-                ),
+                reason: format!("{t} is not a finite time at or after the current {}", self.time),
             });
         }
         let mut st = AdvanceStats::default();
-        let r = self
-            .stepper
-            .advance(self.backend.as_mut(), &mut self.time, t, &mut st);
+        let r = self.stepper.advance(self.backend.as_mut(), &mut self.time, t, &mut st);
         self.steps += st.steps;
         self.heat_in += st.heat_in;
         self.cg_iterations += st.cg_iterations;
@@ -150,10 +132,7 @@ impl Domain {
     /// Checks that every temperature is finite.
     pub fn check_finite(&self, t: &[f64]) -> Result<()> {
         match t.iter().position(|v| !v.is_finite()) {
-            Some(i) => Err(CalorError::NonFinite {
-                particle: i,
-                time: self.time,
-            }),
+            Some(i) => Err(CalorError::NonFinite { particle: i, time: self.time }),
             None => Ok(()),
         }
     }
@@ -174,35 +153,29 @@ impl Domain {
         }
     }
 
-    /// Probe values at the current state, one vector per probe.
+    /// Probe values at the current state, one vector per probe. Before the
+    /// first step the field is the initial condition, which no wall flux has
+    /// acted on yet: surface points then report it without flux extrapolation.
     pub fn probe_values(&self, t: &[f64]) -> Vec<Vec<f64>> {
-        self.probes
-            .iter()
-            .map(|p| {
-                p.stencils
-                    .iter()
-                    .map(|s| s.eval(t, &self.model.loads))
-                    .collect()
-            })
-            .collect()
+        let none;
+        let loads = if self.steps == 0 {
+            none = vec![ElementLoad::None; self.model.loads.len()];
+            &none
+        } else {
+            &self.model.loads
+        };
+        self.probes.iter().map(|p| p.stencils.iter().map(|s| s.eval(t, loads)).collect()).collect()
     }
 
     /// The temperature at an arbitrary point (a surface point gets the wall value) [K].
     pub fn temperature_at(&self, p: DVec3) -> Result<f64> {
-        let s = self
-            .model
-            .point_stencil(&self.scene, &self.geometry, p, "point")?;
+        let s = self.model.point_stencil(&self.scene, &self.geometry, p, "point")?;
         Ok(s.eval(&self.temperature(), &self.model.loads))
     }
 
     /// Sets the per-element values of a `coupled` boundary (in element order).
     pub fn set_coupled(&mut self, boundary: &str, values: &[ElementLoad]) -> Result<()> {
-        let Some(k) = self
-            .scene
-            .boundaries
-            .iter()
-            .position(|b| b.name == boundary)
-        else {
+        let Some(k) = self.scene.boundaries.iter().position(|b| b.name == boundary) else {
             return Err(CalorError::InvalidArgument {
                 field: "boundary".into(),
                 reason: format!("no boundary is named `{boundary}`"),
@@ -214,8 +187,7 @@ impl Domain {
                 reason: format!("`{boundary}` is not a coupled boundary"),
             });
         }
-        self.model
-            .set_boundary_loads(&self.geometry, k as u32, values)?;
+        self.model.set_boundary_loads(&self.geometry, k as u32, values)?;
         let (f, d) = self.model.load();
         self.backend.set_load(&f, &d);
         self.stepper.dt_bound = self.model.stable_dt(&d);

@@ -11,11 +11,7 @@ use calor::scene::{BackendKind, IntegratorKind, Precision};
 use calor::{Domain, Scene};
 
 #[derive(Parser)]
-#[command(
-    name = "calor",
-    version,
-    about = "SPH heat conduction in solid walls, for conjugate heat transfer"
-)]
+#[command(name = "calor", version, about = "SPH heat conduction in solid walls, for conjugate heat transfer")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -66,10 +62,7 @@ enum Command {
     },
 }
 
-fn overrides(
-    b: Option<BackendArg>,
-    p: Option<PrecisionArg>,
-) -> (Option<BackendKind>, Option<Precision>) {
+fn overrides(b: Option<BackendArg>, p: Option<PrecisionArg>) -> (Option<BackendKind>, Option<Precision>) {
     (
         b.map(|b| match b {
             BackendArg::Cpu => BackendKind::Cpu,
@@ -84,8 +77,7 @@ fn overrides(
 }
 
 fn load(path: &PathBuf, b: Option<BackendArg>, p: Option<PrecisionArg>) -> Result<Domain> {
-    let scene =
-        Scene::from_file(path).with_context(|| format!("reading scene {}", path.display()))?;
+    let scene = Scene::from_file(path).with_context(|| format!("reading scene {}", path.display()))?;
     let (b, p) = overrides(b, p);
     let t = Instant::now();
     let d = Domain::new(scene, b, p)?;
@@ -99,34 +91,29 @@ fn load(path: &PathBuf, b: Option<BackendArg>, p: Option<PrecisionArg>) -> Resul
     Ok(d)
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    match real_main() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "calor=info".into()),
-        )
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "calor=info".into()))
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Run {
-            scene,
-            out,
-            backend,
-            precision,
-            quiet,
-        } => {
+        Command::Run { scene, out, backend, precision, quiet } => {
             let mut d = load(&scene, backend, precision)?;
             let (bname, prec) = d.backend_info();
-            let bar = if quiet {
-                ProgressBar::hidden()
-            } else {
-                ProgressBar::new(1000)
-            };
+            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
             bar.set_style(
-                ProgressStyle::with_template(
-                    "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
-                )
-                .expect("valid template"),
+                ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]")
+                    .expect("valid template"),
             );
             let summary = calor::runner::run(&mut d, Some(&out), |t, end| {
                 bar.set_position((1000.0 * t / end) as u64);
@@ -143,17 +130,10 @@ fn main() -> Result<()> {
             println!("  wall time          {:.2} s", summary.wall_seconds);
             println!("  thermal energy     {:.9e} J", summary.thermal_energy);
             println!("  heat in            {:.9e} J", summary.heat_in);
-            println!(
-                "  energy balance     {:.3e} (relative)",
-                summary.energy_error
-            );
+            println!("  energy balance     {:.3e} (relative)", summary.energy_error);
             println!("  result             {}", out.join("result.h5").display());
         }
-        Command::Check {
-            scene,
-            backend,
-            precision,
-        } => {
+        Command::Check { scene, backend, precision } => {
             let d = load(&scene, backend, precision)?;
             let n = d.geometry.len();
             let st = &d.stepper;
@@ -165,40 +145,26 @@ fn main() -> Result<()> {
                 d.model.op.nnz() as f64 / n as f64
             );
             println!("  surface elements   {}", d.geometry.elements.len());
-            println!(
-                "  stable step        {:.6e} s (explicit bound)",
-                st.dt_bound
-            );
+            println!("  stable step        {:.6e} s (explicit bound)", st.dt_bound);
             println!("  time step          {:.6e} s", st.step());
             if let Some(run) = &d.scene.run {
-                let steps =
-                    (run.end_time / st.step()).ceil() as u64 * st.substeps(st.step()) as u64;
+                let steps = (run.end_time / st.step()).ceil() as u64 * st.substeps(st.step()) as u64;
                 println!("  steps to end_time  {steps}");
                 // Calibrate the cost of a step on this machine with a few steps on a throw-away copy.
-                let mut probe = Domain::new(
-                    d.scene.clone(),
-                    overrides(backend, precision).0,
-                    overrides(backend, precision).1,
-                )?;
+                let mut probe =
+                    Domain::new(d.scene.clone(), overrides(backend, precision).0, overrides(backend, precision).1)?;
                 let k = 5;
                 let t = Instant::now();
                 probe.advance_to(k as f64 * st.step())?;
                 let per = t.elapsed().as_secs_f64() / k as f64;
-                let factor = if st.kind == IntegratorKind::Explicit {
-                    1.0
-                } else {
-                    1.0
-                };
+                let factor = if st.kind == IntegratorKind::Explicit { 1.0 } else { 1.0 };
                 println!(
                     "  estimated run time {:.1} s ({:.3e} s per step, measured over {k} steps)",
                     per * steps as f64 * factor,
                     per
                 );
             }
-            println!(
-                "  estimated memory   {:.1} MiB on the backend",
-                d.memory_bytes() as f64 / 1048576.0
-            );
+            println!("  estimated memory   {:.1} MiB on the backend", d.memory_bytes() as f64 / 1048576.0);
         }
     }
     Ok(())

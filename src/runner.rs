@@ -35,28 +35,18 @@ pub struct RunSummary {
 
 /// Runs `domain` to the scene's `[run] end_time`, writing into `out` when
 /// given; `progress(t, end)` is called after each chunk.
-pub fn run(
-    domain: &mut Domain,
-    out: Option<&Path>,
-    mut progress: impl FnMut(f64, f64),
-) -> Result<RunSummary> {
-    let run = domain.scene.run.clone().ok_or_else(|| {
-        CalorError::invalid(
-            "run",
-            "(table)",
-            "`calor run` needs a [run] table with end_time",
-        )
-    })?;
+pub fn run(domain: &mut Domain, out: Option<&Path>, mut progress: impl FnMut(f64, f64)) -> Result<RunSummary> {
+    let run = domain
+        .scene
+        .run
+        .clone()
+        .ok_or_else(|| CalorError::invalid("run", "(table)", "`calor run` needs a [run] table with end_time"))?;
     let mut writer = out.map(|d| ResultWriter::create(d, domain)).transpose()?;
     // Stop at every output time and at DIAGNOSTIC_RECORDS even times for the energy record.
     let mut stops: Vec<(f64, bool)> = run.output_times.iter().map(|&t| (t, true)).collect();
     for k in 0..=DIAGNOSTIC_RECORDS {
         let t = run.end_time * k as f64 / DIAGNOSTIC_RECORDS as f64;
-        if !run
-            .output_times
-            .iter()
-            .any(|&o| (o - t).abs() <= 1e-12 * run.end_time)
-        {
+        if !run.output_times.iter().any(|&o| (o - t).abs() <= 1e-12 * run.end_time) {
             stops.push((t, false));
         }
     }

@@ -62,13 +62,7 @@ fn checkerboard(d: &calor::Domain, amp: f64) -> Vec<f64> {
         .cell
         .iter()
         .zip(&d.model.initial)
-        .map(|(c, t0)| {
-            t0 + if (c[0] + c[1] + c[2]) % 2 == 0 {
-                amp
-            } else {
-                -amp
-            }
-        })
+        .map(|(c, t0)| t0 + if (c[0] + c[1] + c[2]) % 2 == 0 { amp } else { -amp })
         .collect()
 }
 
@@ -137,13 +131,11 @@ fn a_step_above_the_bound_is_subcycled() {
     e.stepper.requested = TimeStep::Fixed(5.0 * bound);
     e.advance_to(5.0 * bound).unwrap();
     assert_eq!(e.steps, 1);
-    assert!(
-        spread(&e.temperature()) > spread(&t0),
-        "the unsafe step must be visible"
-    );
+    assert!(spread(&e.temperature()) > spread(&t0), "the unsafe step must be visible");
 }
 
-const FLUX_X0: &str = "[[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+const FLUX_X0: &str =
+    "[[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
 
 fn slab(extra: &str) -> String {
     format!(
@@ -178,43 +170,37 @@ fn implicit_at_1000_times_the_explicit_step() {
     let alpha = 45.0 / (7850.0 * 460.0);
     let t_end = 0.5 / alpha;
     let mut report = Vec::new();
-    for (integ, factor) in [
-        ("implicit", 1000.0),
-        ("crank_nicolson", 1000.0),
-        ("implicit", 20.0),
-        ("crank_nicolson", 20.0),
-    ] {
-        let mut d = domain(&slab(&format!(
-            "precision = \"f64\"\nintegrator = \"{integ}\"\nsolver_tolerance = 1e-12"
-        )));
+    for (integ, factor) in
+        [("implicit", 1000.0), ("crank_nicolson", 1000.0), ("implicit", 20.0), ("crank_nicolson", 20.0)]
+    {
+        let mut d = domain(&slab(&format!("precision = \"f64\"\nintegrator = \"{integ}\"\nsolver_tolerance = 1e-12")));
         let dt = factor * d.stepper.dt_bound;
         d.stepper.requested = TimeStep::Fixed(dt);
         d.advance_to(t_end).unwrap();
         let e = v1_err(&d);
-        println!("{integ} at {factor}× the bound (dt = {dt:.0} s): error {:.3} %, CG {} iterations, energy {:.1e}", 100.0 * e, d.cg_iterations, d.energy_error());
+        println!(
+            "{integ} at {factor}× the bound (dt = {dt:.0} s): error {:.3} %, CG {} iterations, energy {:.1e}",
+            100.0 * e,
+            d.cg_iterations,
+            d.energy_error()
+        );
         assert!(d.temperature().iter().all(|t| t.is_finite()));
         assert!(d.energy_error() < 1e-9);
         report.push(e);
     }
     assert!(report[0] < 0.0174 && report[1] < 0.0452, "{report:?}");
-    assert!(
-        report[2] < 3.8e-4 && report[3] < 1.5e-4 && report[3] < report[2],
-        "{report:?}"
-    );
+    assert!(report[2] < 3.8e-4 && report[3] < 1.5e-4 && report[3] < report[2], "{report:?}");
 }
 
 #[test]
 fn non_convergence_is_an_error_with_the_residual_and_leaves_the_state() {
-    let mut d = domain(&slab("precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12\nsolver_max_iterations = 2"));
+    let mut d = domain(&slab(
+        "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12\nsolver_max_iterations = 2",
+    ));
     let before = d.temperature();
     d.stepper.requested = TimeStep::Fixed(1000.0 * d.stepper.dt_bound);
     match d.advance_to(1e5) {
-        Err(CalorError::SolverDiverged {
-            iterations,
-            residual,
-            tolerance,
-            time,
-        }) => {
+        Err(CalorError::SolverDiverged { iterations, residual, tolerance, time }) => {
             assert_eq!(iterations, 2);
             assert!(residual > tolerance && residual.is_finite());
             assert_eq!(time, 0.0);

@@ -69,17 +69,8 @@ fn base_scene_is_valid() {
 #[test]
 fn unknown_key_top_level_and_nested() {
     expect(&format!("{BASE}\ncolour = 1\n"), &["colour"]);
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\nspacng = 0.2"),
-        &["numerics", "spacng"],
-    );
-    expect(
-        &with(
-            "max = [1.0, 1.0, 1.0] }",
-            "max = [1.0, 1.0, 1.0], radius = 1.0 }",
-        ),
-        &["body[0].shape", "radius"],
-    );
+    expect(&with("spacing = 0.1", "spacing = 0.1\nspacng = 0.2"), &["numerics", "spacng"]);
+    expect(&with("max = [1.0, 1.0, 1.0] }", "max = [1.0, 1.0, 1.0], radius = 1.0 }"), &["body[0].shape", "radius"]);
 }
 
 #[test]
@@ -90,147 +81,72 @@ fn missing_required_key() {
 
 #[test]
 fn wrong_type() {
-    expect(
-        &with("spacing = 0.1", "spacing = \"fine\""),
-        &["numerics.spacing"],
-    );
-    expect(
-        &with("faces = [\"x-\"]", "faces = \"x-\""),
-        &["boundary[0].faces"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\nkernel = \"gaussian\""),
-        &["numerics.kernel", "gaussian"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\ntime_step = \"fast\""),
-        &["numerics.time_step"],
-    );
+    expect(&with("spacing = 0.1", "spacing = \"fine\""), &["numerics.spacing"]);
+    expect(&with("faces = [\"x-\"]", "faces = \"x-\""), &["boundary[0].faces"]);
+    expect(&with("spacing = 0.1", "spacing = 0.1\nkernel = \"gaussian\""), &["numerics.kernel", "gaussian"]);
+    expect(&with("spacing = 0.1", "spacing = 0.1\ntime_step = \"fast\""), &["numerics.time_step"]);
 }
 
 #[test]
 fn non_finite_numbers() {
-    expect(
-        &with("heat_flux = 1.0e4", "heat_flux = nan"),
-        &["boundary[0]", "heat_flux", "finite"],
-    );
-    expect(
-        &with("initial_temperature = 300.0", "initial_temperature = inf"),
-        &["body[0]", "initial_temperature"],
-    );
+    expect(&with("heat_flux = 1.0e4", "heat_flux = nan"), &["boundary[0]", "heat_flux", "finite"]);
+    expect(&with("initial_temperature = 300.0", "initial_temperature = inf"), &["body[0]", "initial_temperature"]);
 }
 
 #[test]
 fn negative_density_and_zero_spacing() {
-    expect(
-        &with("density = 7850.0", "density = -1.0"),
-        &["material[0]", "density", "positive"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.0"),
-        &["numerics", "spacing", "positive"],
-    );
-    expect(
-        &with("conductivity = 45.0", "conductivity = 0.0"),
-        &["material[0]", "conductivity"],
-    );
+    expect(&with("density = 7850.0", "density = -1.0"), &["material[0]", "density", "positive"]);
+    expect(&with("spacing = 0.1", "spacing = 0.0"), &["numerics", "spacing", "positive"]);
+    expect(&with("conductivity = 45.0", "conductivity = 0.0"), &["material[0]", "conductivity"]);
 }
 
 #[test]
 fn out_of_range_numerics() {
     expect(
-        &with(
-            "spacing = 0.1",
-            "spacing = 0.1\nsmoothing_length_ratio = 4.0",
-        ),
+        &with("spacing = 0.1", "spacing = 0.1\nsmoothing_length_ratio = 4.0"),
         &["numerics", "smoothing_length_ratio"],
     );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\nsafety_factor = 1.5"),
-        &["numerics", "safety_factor"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\nsolver_tolerance = 0.5"),
-        &["numerics", "solver_tolerance"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 0.1\ntime_step = -1.0"),
-        &["numerics", "time_step"],
-    );
-    expect(
-        &with("spacing = 0.1", "spacing = 1e-5"),
-        &["numerics", "spacing", "particles"],
-    );
+    expect(&with("spacing = 0.1", "spacing = 0.1\nsafety_factor = 1.5"), &["numerics", "safety_factor"]);
+    expect(&with("spacing = 0.1", "spacing = 0.1\nsolver_tolerance = 0.5"), &["numerics", "solver_tolerance"]);
+    expect(&with("spacing = 0.1", "spacing = 0.1\ntime_step = -1.0"), &["numerics", "time_step"]);
+    expect(&with("spacing = 0.1", "spacing = 1e-5"), &["numerics", "spacing", "particles"]);
 }
 
 #[test]
 fn a_face_the_shape_lacks() {
-    expect(
-        &with("faces = [\"x-\"]", "faces = [\"side\"]"),
-        &["boundary[0]", "faces", "side"],
-    );
+    expect(&with("faces = [\"x-\"]", "faces = [\"side\"]"), &["boundary[0]", "faces", "side"]);
 }
 
 #[test]
 fn a_boundary_naming_a_missing_body_and_a_body_naming_a_missing_material() {
-    expect(
-        &with("body = \"cube\"", "body = \"sphere\""),
-        &["boundary[0]", "body", "sphere"],
-    );
-    expect(
-        &with("material = \"steel\"", "material = \"copper\""),
-        &["body[0]", "material", "copper"],
-    );
+    expect(&with("body = \"cube\"", "body = \"sphere\""), &["boundary[0]", "body", "sphere"]);
+    expect(&with("material = \"steel\"", "material = \"copper\""), &["body[0]", "material", "copper"]);
 }
 
 #[test]
 fn two_boundaries_claiming_the_same_surface() {
     let second = "[[boundary]]\nname = \"cool\"\nbody = \"cube\"\nfaces = [\"y+\", \"x-\"]\ntype = \"temperature\"\ntemperature = 300.0\n";
-    expect(
-        &format!("{BASE}{second}"),
-        &["boundary[1]", "faces", "x-", "heated"],
-    );
+    expect(&format!("{BASE}{second}"), &["boundary[1]", "faces", "x-", "heated"]);
     // Overlapping regions of one face, and disjoint ones that are accepted.
     let r = |lo: f64, hi: f64, name: &str| {
         format!("[[boundary]]\nname = \"{name}\"\nbody = \"cube\"\nfaces = [\"y-\"]\nregion = {{ min = [{lo:?}, -1.0, -1.0], max = [{hi:?}, 1.0, 2.0] }}\ntype = \"heat_flux\"\nheat_flux = 1.0\n")
     };
-    expect(
-        &format!("{BASE}{}{}", r(0.0, 0.6, "a"), r(0.4, 1.0, "b")),
-        &["boundary[2]", "faces"],
-    );
+    expect(&format!("{BASE}{}{}", r(0.0, 0.6, "a"), r(0.4, 1.0, "b")), &["boundary[2]", "faces"]);
     let ok = format!("{BASE}{}{}", r(0.0, 0.5, "a"), r(0.5, 1.0, "b"));
     Domain::new(Scene::parse(&ok, Path::new(".")).unwrap(), None, None).unwrap();
 }
 
 #[test]
 fn an_output_time_past_end_time_or_out_of_order() {
-    expect(
-        &with(
-            "output_times = [10.0, 100.0]",
-            "output_times = [10.0, 200.0]",
-        ),
-        &["run", "output_times", "end_time"],
-    );
-    expect(
-        &with(
-            "output_times = [10.0, 100.0]",
-            "output_times = [50.0, 10.0]",
-        ),
-        &["run", "output_times", "increase"],
-    );
+    expect(&with("output_times = [10.0, 100.0]", "output_times = [10.0, 200.0]"), &["run", "output_times", "end_time"]);
+    expect(&with("output_times = [10.0, 100.0]", "output_times = [50.0, 10.0]"), &["run", "output_times", "increase"]);
 }
 
 #[test]
 fn boundary_parameters_must_match_the_type() {
+    expect(&with("heat_flux = 1.0e4", ""), &["boundary[0]", "heat_flux", "required"]);
     expect(
-        &with("heat_flux = 1.0e4", ""),
-        &["boundary[0]", "heat_flux", "required"],
-    );
-    expect(
-        &with(
-            "heat_flux = 1.0e4",
-            "heat_flux = 1.0e4\ntemperature = 300.0",
-        ),
+        &with("heat_flux = 1.0e4", "heat_flux = 1.0e4\ntemperature = 300.0"),
         &["boundary[0]", "temperature", "not used"],
     );
     expect(
@@ -244,19 +160,18 @@ fn boundary_parameters_must_match_the_type() {
 
 #[test]
 fn duplicate_names() {
-    let again =
-        "[[material]]\nname = \"steel\"\ndensity = 1.0\nspecific_heat = 1.0\nconductivity = 1.0\n";
+    let again = "[[material]]\nname = \"steel\"\ndensity = 1.0\nspecific_heat = 1.0\nconductivity = 1.0\n";
     expect(&format!("{BASE}{again}"), &["material[1]", "name", "steel"]);
 }
 
 #[test]
 fn degenerate_shapes() {
+    expect(&with("max = [1.0, 1.0, 1.0]", "max = [1.0, -1.0, 1.0]"), &["body[0]", "shape.max"]);
     expect(
-        &with("max = [1.0, 1.0, 1.0]", "max = [1.0, -1.0, 1.0]"),
-        &["body[0]", "shape.max"],
-    );
-    expect(
-        &with("shape = { type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }", "shape = { type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.0], radius = 0.5 }"),
+        &with(
+            "shape = { type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }",
+            "shape = { type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.0], radius = 0.5 }",
+        ),
         &["body[0]", "shape.axis"],
     );
     expect(
@@ -270,22 +185,13 @@ fn degenerate_shapes() {
 
 #[test]
 fn probes_outside_every_body_or_with_no_points() {
-    expect(
-        &with("to = [1.0, 0.5, 0.5]", "to = [2.0, 0.5, 0.5]"),
-        &["probe[0]", "points", "outside"],
-    );
-    expect(
-        &with("count = 5", "count = 0"),
-        &["probe[0]", "points.count"],
-    );
+    expect(&with("to = [1.0, 0.5, 0.5]", "to = [2.0, 0.5, 0.5]"), &["probe[0]", "points", "outside"]);
+    expect(&with("count = 5", "count = 0"), &["probe[0]", "points.count"]);
 }
 
 #[test]
 fn a_source_on_a_missing_body_or_an_empty_region() {
-    expect(
-        &format!("{BASE}[[source]]\nbody = \"nope\"\npower_density = 1.0\n"),
-        &["source[0]", "body"],
-    );
+    expect(&format!("{BASE}[[source]]\nbody = \"nope\"\npower_density = 1.0\n"), &["source[0]", "body"]);
     expect(
         &format!("{BASE}[[source]]\nbody = \"cube\"\npower_density = 1.0\nregion = {{ min = [5.0, 5.0, 5.0], max = [6.0, 6.0, 6.0] }}\n"),
         &["source[0]", "region"],

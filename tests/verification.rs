@@ -27,7 +27,8 @@ fn slab(n: usize, extra_num: &str, boundaries: &str) -> String {
     )
 }
 
-const FLUX_X0: &str = "[[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+const FLUX_X0: &str =
+    "[[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
 
 /// Largest V1 probe error along the axis at Fo, as a share of the heated-face rise.
 fn v1_error(d: &mut calor::Domain, fo: f64, y: f64) -> f64 {
@@ -59,16 +60,8 @@ fn v1_slab_second_order_with_mirrored_ghosts() {
     // Energy: conservative scheme, q A t to round-off.
     let t = d.time;
     let exact = 1e4 * (4.0f64 / 40.0).powi(2) * t;
-    assert!(
-        (d.heat_in / exact - 1.0).abs() < 1e-12,
-        "heat in {} vs q A t {exact}",
-        d.heat_in
-    );
-    assert!(
-        d.energy_error() < 1e-10,
-        "energy balance {}",
-        d.energy_error()
-    );
+    assert!((d.heat_in / exact - 1.0).abs() < 1e-12, "heat in {} vs q A t {exact}", d.heat_in);
+    assert!(d.energy_error() < 1e-10, "energy balance {}", d.energy_error());
 }
 
 #[test]
@@ -76,22 +69,9 @@ fn v1_slab_converges_at_second_order() {
     // Halving dx must cut the Fo = 0.01 error by about 4 (issue: 0.55 % at L/40,
     // 0.13 % at L/80). A ratio above 3 is second order with room for the
     // pre-asymptotic part; first order would give 2.
-    let e40 = v1_error(
-        &mut domain(&slab(40, "precision = \"f64\"", FLUX_X0)),
-        0.01,
-        2.0 / 40.0,
-    );
-    let e80 = v1_error(
-        &mut domain(&slab(80, "precision = \"f64\"", FLUX_X0)),
-        0.01,
-        2.0 / 80.0,
-    );
-    println!(
-        "V1 Fo = 0.01: L/40 {:.3} %, L/80 {:.3} %, ratio {:.2}",
-        100.0 * e40,
-        100.0 * e80,
-        e40 / e80
-    );
+    let e40 = v1_error(&mut domain(&slab(40, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 40.0);
+    let e80 = v1_error(&mut domain(&slab(80, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 80.0);
+    println!("V1 Fo = 0.01: L/40 {:.3} %, L/80 {:.3} %, ratio {:.2}", 100.0 * e40, 100.0 * e80, e40 / e80);
     assert!(e40 / e80 > 3.0, "convergence ratio {}", e40 / e80);
     assert!(e80 < 2.0e-3);
 }
@@ -102,18 +82,10 @@ fn v1_renormalisation_removes_the_laplacian_bias() {
     // at h/dx = 1.5 (VERIFICATION.md), a visible error against V1; with it
     // the error must be smaller at every output time.
     let mut on = domain(&slab(40, "precision = \"f64\"", FLUX_X0));
-    let mut off = domain(&slab(
-        40,
-        "precision = \"f64\"\nrenormalize = false",
-        FLUX_X0,
-    ));
+    let mut off = domain(&slab(40, "precision = \"f64\"\nrenormalize = false", FLUX_X0));
     for fo in [0.01, 0.05, 0.1, 0.5] {
         let (a, b) = (v1_error(&mut on, fo, 0.05), v1_error(&mut off, fo, 0.05));
-        println!(
-            "V1 Fo = {fo}: renormalised {:.3} %, plain {:.3} %",
-            100.0 * a,
-            100.0 * b
-        );
+        println!("V1 Fo = {fo}: renormalised {:.3} %, plain {:.3} %", 100.0 * a, 100.0 * b);
         assert!(a < b, "Fo = {fo}: renormalised {a} not below plain {b}");
     }
 }
@@ -123,8 +95,7 @@ fn v1_seed_cube_as_written() {
     // The shipped scene, f32, explicit: the issue asks for the axis probe
     // within 1 % of the heated-face rise at its four output times, and an
     // energy balance below 1e-6 relative in f32.
-    let scene =
-        calor::Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
+    let scene = calor::Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
     let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
     let s = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
     for (k, &t) in s.output_times.iter().enumerate() {
@@ -136,10 +107,7 @@ fn v1_seed_cube_as_written() {
                 (probe[i] - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 1.0)).abs() / rise
             })
             .fold(0.0, f64::max);
-        println!(
-            "seed cube t = {t}: max axis error {:.3} % of the rise",
-            100.0 * err
-        );
+        println!("seed cube t = {t}: max axis error {:.3} % of the rise", 100.0 * err);
         assert!(err < 0.01, "t = {t}: {err}");
     }
     println!("seed cube energy balance {:.3e}", s.energy_error);
@@ -158,8 +126,7 @@ fn v2_semi_infinite_early_times() {
         let mut worst: f64 = 0.0;
         for i in 0..=10 {
             let x = i as f64 * 0.0125;
-            let e =
-                (at(&d, [x, 0.025, 0.025]) - 300.0 - v2(x, t, 1e4, STEEL.2, alpha())).abs() / rise;
+            let e = (at(&d, [x, 0.025, 0.025]) - 300.0 - v2(x, t, 1e4, STEEL.2, alpha())).abs() / rise;
             worst = worst.max(e);
         }
         println!("V2 t = {t}: {:.3} %", 100.0 * worst);
@@ -172,11 +139,7 @@ fn v3_convection_slab_table() {
     // Table of VERIFICATION.md at Fo = 0.2; Robin closure with the
     // flux-extrapolated wall temperature. dx = L/40; measured errors at most
     // 1.8e-4 in θ (Bi = 10 surface, the steepest case); bound 5e-4.
-    let table = [
-        (0.1, 0.993999, 0.951420),
-        (1.0, 0.950642, 0.643391),
-        (10.0, 0.829255, 0.122482),
-    ];
+    let table = [(0.1, 0.993999, 0.951420), (1.0, 0.950642, 0.643391), (10.0, 0.829255, 0.122482)];
     for (bi, centre, surface) in table {
         let h = bi * STEEL.2 / 1.0;
         let bc = format!(
@@ -187,10 +150,7 @@ fn v3_convection_slab_table() {
         let th = |x: f64| (at(&d, [x, 0.05, 0.05]) - 400.0) / (300.0 - 400.0);
         let (c, s) = (th(0.0), th(1.0));
         println!("V3 Bi = {bi}: centre {c:.6} ({centre}), surface {s:.6} ({surface})");
-        assert!(
-            (c - centre).abs() < 5e-4 && (s - surface).abs() < 5e-4,
-            "Bi = {bi}"
-        );
+        assert!((c - centre).abs() < 5e-4 && (s - surface).abs() < 5e-4, "Bi = {bi}");
         assert!((c - v3(0.0, 0.2, bi)).abs() < 5e-4 && (s - v3(1.0, 0.2, bi)).abs() < 5e-4);
         assert!(d.energy_error() < 1e-10);
     }
@@ -200,7 +160,8 @@ fn v3_convection_slab_table() {
 fn v4_fixed_temperature_slab() {
     // Antisymmetric mirrored ghosts about T_w. dx = L/40; measured 0.072 /
     // 0.015 / 0.006 % of T₀ − T_w at Fo = 0.02 / 0.1 / 0.5; bound 0.1 %.
-    let bc = "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"temperature\"\ntemperature = 500.0\n";
+    let bc =
+        "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"temperature\"\ntemperature = 500.0\n";
     let mut d = domain(&slab(40, "precision = \"f64\"", bc));
     for fo in [0.02, 0.1, 0.5] {
         d.advance_to(fo / alpha()).unwrap();
@@ -232,10 +193,7 @@ fn v5_uniform_source_exact_to_round_off() {
     d.advance_to(500.0).unwrap();
     let rise = 1e6 * 500.0 / (STEEL.0 * STEEL.1);
     let t = d.temperature();
-    let worst = t
-        .iter()
-        .map(|x| (x - 300.0 - rise).abs())
-        .fold(0.0, f64::max);
+    let worst = t.iter().map(|x| (x - 300.0 - rise).abs()).fold(0.0, f64::max);
     println!("V5: rise {rise} K, worst deviation {worst:.3e} K");
     assert!(worst < 1e-12 * rise * 100.0, "{worst}");
     assert!(d.energy_error() < 1e-12);
@@ -276,15 +234,12 @@ fn v6_composite_wall_conductivity_ratio_1e4() {
         let outer = at(&d, [0.0, 0.05, 0.05]) - 300.0;
         let contact = at(&d, [l1 - 0.0125, 0.05, 0.05]) - 300.0;
         let contact_exact = drop2 + q * 0.0125 / k1;
-        println!("V6 k1/k2 = {}: outer {outer:.6} ({total:.6}), near contact {contact:.6} ({contact_exact:.6})", k1 / k2);
-        assert!(
-            (outer - total).abs() < 0.01 * total,
-            "outer {outer} vs {total}"
+        println!(
+            "V6 k1/k2 = {}: outer {outer:.6} ({total:.6}), near contact {contact:.6} ({contact_exact:.6})",
+            k1 / k2
         );
-        assert!(
-            (contact - contact_exact).abs() < 0.01 * total,
-            "contact {contact} vs {contact_exact}"
-        );
+        assert!((outer - total).abs() < 0.01 * total, "outer {outer} vs {total}");
+        assert!((contact - contact_exact).abs() < 0.01 * total, "contact {contact} vs {contact_exact}");
     }
 }
 
@@ -310,10 +265,7 @@ fn wall_two_particles_thick() {
     // And explicit on it stays bounded at its auto step.
     let mut e = domain(&text.replace("integrator = \"implicit\"", "integrator = \"explicit\""));
     e.advance_to(5.0).unwrap();
-    assert!(e
-        .temperature()
-        .iter()
-        .all(|t| t.is_finite() && *t < 300.0 + 2.0 * drop));
+    assert!(e.temperature().iter().all(|t| t.is_finite() && *t < 300.0 + 2.0 * drop));
 }
 
 #[test]
@@ -323,11 +275,7 @@ fn v7_steady_source_both_faces_fixed() {
     // peak rise; bound 0.1 %.
     let bc = "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\", \"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n\
               [[source]]\nbody = \"slab\"\npower_density = 1.0e5\n";
-    let mut d = domain(&slab(
-        40,
-        "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12",
-        bc,
-    ));
+    let mut d = domain(&slab(40, "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12", bc));
     steady(&mut d, 10.0 / alpha());
     let peak = 1e5 / (8.0 * STEEL.2);
     let mut worst: f64 = 0.0;
@@ -358,29 +306,18 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
             d.advance_to(t).unwrap();
             // Heat in is q times the exact area: the quadrature's areas are exact.
             let exact_heat = 1e4 * 4.0 * std::f64::consts::PI * a * a * t;
-            assert!(
-                (d.heat_in / exact_heat - 1.0).abs() < 1e-12,
-                "heat {} vs {exact_heat}",
-                d.heat_in
-            );
+            assert!((d.heat_in / exact_heat - 1.0).abs() < 1e-12, "heat {} vs {exact_heat}", d.heat_in);
             assert!(d.energy_error() < 1e-10);
             let rise = sphere_flux(a, t, 1e4, STEEL.2, alpha(), a);
             let mut worst: f64 = 0.0;
-            for dir in [
-                [1.0, 0.0, 0.0],
-                [0.6, 0.8, 0.0],
-                [0.577350269, 0.577350269, 0.577350269],
-            ] {
+            for dir in [[1.0, 0.0, 0.0], [0.6, 0.8, 0.0], [0.577350269, 0.577350269, 0.577350269]] {
                 for s in [0.0, 0.5, 0.9, 1.0] {
                     let p = [dir[0] * s * a, dir[1] * s * a, dir[2] * s * a];
                     let exact = sphere_flux(s * a, t, 1e4, STEEL.2, alpha(), a);
                     worst = worst.max((at(&d, p) - 300.0 - exact).abs() / rise);
                 }
             }
-            println!(
-                "sphere {ppr} per radius, Fo = {fo}: {:.3} % of the surface rise",
-                100.0 * worst
-            );
+            println!("sphere {ppr} per radius, Fo = {fo}: {:.3} % of the surface rise", 100.0 * worst);
             worst
         })
         .collect()
@@ -474,10 +411,7 @@ fn cylinder_with_side_flux() {
             worst = worst.max((at(&d, p) - 300.0 - exact).abs() / rise);
         }
     }
-    println!(
-        "cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise",
-        100.0 * worst
-    );
+    println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
     assert!(worst < 0.014, "{worst}");
 }
 
@@ -490,14 +424,7 @@ fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
             if i & 4 == 4 { hi[2] } else { lo[2] },
         ]
     };
-    let quads = [
-        [0, 2, 6, 4],
-        [1, 5, 7, 3],
-        [0, 4, 5, 1],
-        [2, 3, 7, 6],
-        [0, 1, 3, 2],
-        [4, 6, 7, 5],
-    ];
+    let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
     let mut s = String::from("solid box\n");
     for q in quads {
         for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
@@ -526,12 +453,9 @@ fn stl_box_matches_the_box_shape() {
     let body_stl = "[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = { type = \"stl\", path = \"cube.stl\" }\n";
     let body_box = box_body("c", "steel", 300.0, [0.0; 3], [0.4; 3]);
     let bc_stl = "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"surface\"]\nregion = { min = [-0.01, -0.01, -0.01], max = [0.0, 0.41, 0.41] }\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
-    let bc_box = "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
-    let head = format!(
-        "{}{}",
-        numerics(0.02, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
+    let bc_box =
+        "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+    let head = format!("{}{}", numerics(0.02, "precision = \"f64\""), material("steel", STEEL.0, STEEL.1, STEEL.2));
     let s1 = scene_in(&format!("{head}{body_stl}{bc_stl}"), dir.path());
     let s2 = scene_in(&format!("{head}{body_box}{bc_box}"), dir.path());
     let mut a = calor::Domain::new(s1, None, None).unwrap();
@@ -547,23 +471,10 @@ fn stl_box_matches_the_box_shape() {
         let x = 0.4 * i as f64 / 20.0;
         let (ta, tb) = (at(&a, [x, 0.2, 0.2]), at(&b, [x, 0.2, 0.2]));
         worst_ab = worst_ab.max((ta - tb).abs() / rise);
-        worst_exact =
-            worst_exact.max((ta - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 0.4)).abs() / rise);
+        worst_exact = worst_exact.max((ta - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 0.4)).abs() / rise);
     }
-    println!(
-        "STL vs box: {:.3} %, STL vs V1: {:.3} %",
-        100.0 * worst_ab,
-        100.0 * worst_exact
-    );
-    assert!(
-        worst_ab < 1e-3 && worst_exact < 6e-3,
-        "{worst_ab} {worst_exact}"
-    );
+    println!("STL vs box: {:.3} %, STL vs V1: {:.3} %", 100.0 * worst_ab, 100.0 * worst_exact);
+    assert!(worst_ab < 1e-3 && worst_exact < 6e-3, "{worst_ab} {worst_exact}");
     // STL stores f32 vertices (0.4 is 0.4 + 6e-9): areas agree to f32's 2⁻²³ ≈ 1.2e-7.
-    assert!(
-        (a.heat_in / b.heat_in - 1.0).abs() < 2.4e-7,
-        "{} vs {}",
-        a.heat_in,
-        b.heat_in
-    );
+    assert!((a.heat_in / b.heat_in - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in, b.heat_in);
 }

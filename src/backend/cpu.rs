@@ -93,21 +93,14 @@ impl<R: Real> CpuBackend<R> {
             diag: conv(&op.diag),
             capacity: model.capacity.clone(),
             cap_r: conv(&model.capacity),
-            inv_cap: model
-                .capacity
-                .iter()
-                .map(|&c| R::from_f64(1.0 / c))
-                .collect(),
+            inv_cap: model.capacity.iter().map(|&c| R::from_f64(1.0 / c)).collect(),
             t_ref: model.t_ref,
             initial: model.initial.clone(),
             power: vec![R::default(); n],
             sink: vec![R::default(); n],
             robin: vec![R::default(); n],
             hi: conv(&theta0),
-            lo: theta0
-                .iter()
-                .map(|&t| R::from_f64(t - R::from_f64(t).to_f64()))
-                .collect(),
+            lo: theta0.iter().map(|&t| R::from_f64(t - R::from_f64(t).to_f64())).collect(),
             rate: vec![R::default(); n],
         };
         let (f, d) = model.load();
@@ -131,9 +124,7 @@ impl<R: Real> CpuBackend<R> {
     fn compute_rate(&mut self) {
         let mut rate = std::mem::take(&mut self.rate);
         self.apply(&self.hi, &mut rate);
-        rate.par_iter_mut()
-            .zip(&self.power)
-            .for_each(|(r, &p)| *r = p.sub(*r));
+        rate.par_iter_mut().zip(&self.power).for_each(|(r, &p)| *r = p.sub(*r));
         self.rate = rate;
     }
 
@@ -153,23 +144,16 @@ impl<R: Real> CpuBackend<R> {
 
     /// Adds increments with compensation: hi + lo += delta.
     fn add_increment(&mut self, delta: &[R]) {
-        self.hi
-            .par_iter_mut()
-            .zip(self.lo.par_iter_mut())
-            .zip(delta)
-            .for_each(|((h, l), &d)| {
-                let y = d.sub(*l);
-                let t = h.add(y);
-                *l = t.sub(*h).sub(y);
-                *h = t;
-            });
+        self.hi.par_iter_mut().zip(self.lo.par_iter_mut()).zip(delta).for_each(|((h, l), &d)| {
+            let y = d.sub(*l);
+            let t = h.add(y);
+            *l = t.sub(*h).sub(y);
+            *h = t;
+        });
     }
 
     fn dot(a: &[R], b: &[R]) -> f64 {
-        a.par_iter()
-            .zip(b)
-            .map(|(x, y)| x.to_f64() * y.to_f64())
-            .sum()
+        a.par_iter().zip(b).map(|(x, y)| x.to_f64() * y.to_f64()).sum()
     }
 }
 
@@ -197,22 +181,13 @@ impl<R: Real> Backend for CpuBackend<R> {
         for _ in 0..n {
             heat += dt * self.boundary_power(None);
             self.compute_rate();
-            delta
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
+            delta.par_iter_mut().enumerate().for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
             self.add_increment(&delta);
         }
         heat
     }
 
-    fn theta_step(
-        &mut self,
-        dt: f64,
-        theta: f64,
-        tol: f64,
-        max_iter: usize,
-    ) -> Result<SolveReport> {
+    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport> {
         // (M + θ dt (K + D)) Δ = dt (f − (K + D) Tⁿ), solved for the increment Δ.
         let n = self.hi.len();
         self.compute_rate();
@@ -222,8 +197,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let precond: Vec<R> = (0..n)
             .into_par_iter()
             .map(|i| {
-                let a = self.cap_r[i].to_f64()
-                    + theta * dt * (self.diag[i].to_f64() + self.robin[i].to_f64());
+                let a = self.cap_r[i].to_f64() + theta * dt * (self.diag[i].to_f64() + self.robin[i].to_f64());
                 R::from_f64(1.0 / a)
             })
             .collect();
@@ -240,36 +214,24 @@ impl<R: Real> Backend for CpuBackend<R> {
             let mut res = 1.0;
             while it < max_iter {
                 self.apply(&p, &mut ap);
-                ap.par_iter_mut()
-                    .zip(&p)
-                    .zip(&self.cap_r)
-                    .for_each(|((a, &pi), &c)| *a = c.mul(pi).add(tdt.mul(*a)));
+                ap.par_iter_mut().zip(&p).zip(&self.cap_r).for_each(|((a, &pi), &c)| *a = c.mul(pi).add(tdt.mul(*a)));
                 let pap = Self::dot(&p, &ap);
                 if pap <= 0.0 {
                     break;
                 }
                 let alpha = R::from_f64(rz / pap);
-                x.par_iter_mut()
-                    .zip(&p)
-                    .for_each(|(xi, &pi)| *xi = xi.add(alpha.mul(pi)));
-                r.par_iter_mut()
-                    .zip(&ap)
-                    .for_each(|(ri, &a)| *ri = ri.sub(alpha.mul(a)));
+                x.par_iter_mut().zip(&p).for_each(|(xi, &pi)| *xi = xi.add(alpha.mul(pi)));
+                r.par_iter_mut().zip(&ap).for_each(|(ri, &a)| *ri = ri.sub(alpha.mul(a)));
                 it += 1;
                 res = Self::dot(&r, &r).sqrt() / bnorm;
                 if res <= tol {
                     break;
                 }
-                z.par_iter_mut()
-                    .zip(&r)
-                    .zip(&precond)
-                    .for_each(|((zi, &ri), &m)| *zi = ri.mul(m));
+                z.par_iter_mut().zip(&r).zip(&precond).for_each(|((zi, &ri), &m)| *zi = ri.mul(m));
                 let rz2 = Self::dot(&r, &z);
                 let beta = R::from_f64(rz2 / rz);
                 rz = rz2;
-                p.par_iter_mut()
-                    .zip(&z)
-                    .for_each(|(pi, &zi)| *pi = zi.add(beta.mul(*pi)));
+                p.par_iter_mut().zip(&z).for_each(|(pi, &zi)| *pi = zi.add(beta.mul(*pi)));
             }
             report.iterations = it;
             report.residual = res;
@@ -288,11 +250,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn temperature(&self) -> Vec<f64> {
-        self.hi
-            .iter()
-            .zip(&self.lo)
-            .map(|(h, l)| self.t_ref + h.to_f64() + l.to_f64())
-            .collect()
+        self.hi.iter().zip(&self.lo).map(|(h, l)| self.t_ref + h.to_f64() + l.to_f64()).collect()
     }
 
     fn set_temperature(&mut self, t: &[f64]) {

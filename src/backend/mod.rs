@@ -32,8 +32,7 @@ pub trait Backend: Send {
     /// One θ-method step of `dt` [s] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
     /// iterations. On failure the state is left as it was.
-    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize)
-        -> Result<SolveReport>;
+    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport>;
     /// Temperatures [K].
     fn temperature(&self) -> Vec<f64>;
     /// Replaces the temperatures [K].
@@ -54,9 +53,7 @@ pub fn create(kind: BackendKind, precision: Precision, model: &Model) -> Result<
         }),
         BackendKind::Auto | BackendKind::Cpu => {
             if kind == BackendKind::Auto {
-                tracing::info!(
-                    "backend auto: no GPU backend in this build, using the CPU (rayon) backend"
-                );
+                tracing::info!("backend auto: no GPU backend in this build, using the CPU (rayon) backend");
             }
             Ok(match precision {
                 Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(model)),

@@ -52,9 +52,7 @@ impl Lattice {
     }
     /// The particle at cell `c`, if any.
     pub fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
-        self.linear(c)
-            .map(|i| self.occupant[i])
-            .filter(|&p| p != EMPTY)
+        self.linear(c).map(|i| self.occupant[i]).filter(|&p| p != EMPTY)
     }
 }
 
@@ -135,36 +133,20 @@ impl Geometry {
                 format!("the bounding lattice would hold {ncell} cells; coarsen the spacing"),
             ));
         }
-        let mut lattice = Lattice {
-            origin,
-            dx,
-            dims,
-            occupant: vec![EMPTY; ncell],
-        };
+        let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).
         let owner: Vec<u32> = (0..ncell)
             .into_par_iter()
             .map(|i| {
-                let c = [
-                    (i % dims[0]) as i64,
-                    ((i / dims[0]) % dims[1]) as i64,
-                    (i / (dims[0] * dims[1])) as i64,
-                ];
+                let c = [(i % dims[0]) as i64, ((i / dims[0]) % dims[1]) as i64, (i / (dims[0] * dims[1])) as i64];
                 let p = lattice.point(c);
-                shapes
-                    .iter()
-                    .rposition(|s| s.contains(p))
-                    .map_or(EMPTY, |b| b as u32)
+                shapes.iter().rposition(|s| s.contains(p)).map_or(EMPTY, |b| b as u32)
             })
             .collect();
         let (mut position, mut cell, mut body) = (Vec::new(), Vec::new(), Vec::new());
         for (i, &o) in owner.iter().enumerate() {
             if o != EMPTY {
-                let c = [
-                    (i % dims[0]) as i64,
-                    ((i / dims[0]) % dims[1]) as i64,
-                    (i / (dims[0] * dims[1])) as i64,
-                ];
+                let c = [(i % dims[0]) as i64, ((i / dims[0]) % dims[1]) as i64, (i / (dims[0] * dims[1])) as i64];
                 lattice.occupant[i] = position.len() as u32;
                 position.push(lattice.point(c));
                 cell.push(c);
@@ -266,8 +248,7 @@ impl Geometry {
                 if self.is_contact(s.point, s.normal, b as u32) {
                     continue;
                 }
-                let Some(j) = self.nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
-                else {
+                let Some(j) = self.nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2) else {
                     self.unassigned_area += s.area;
                     continue;
                 };
@@ -317,9 +298,7 @@ impl Geometry {
     /// which stays free.
     pub fn is_contact(&self, p: DVec3, n: DVec3, b: u32) -> bool {
         let beyond = self.lattice.cell_of(p + n * (0.5 * self.lattice.dx));
-        self.lattice
-            .particle_at(beyond)
-            .is_some_and(|j| self.body[j as usize] != b)
+        self.lattice.particle_at(beyond).is_some_and(|j| self.body[j as usize] != b)
     }
 
     /// The element of body `b`, face `face`, boundary `bc` nearest to the surface point `p`.
@@ -330,8 +309,7 @@ impl Geometry {
         for dz in -r..=r {
             for dy in -r..=r {
                 for dxi in -r..=r {
-                    let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz])
-                    else {
+                    let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]) else {
                         continue;
                     };
                     let Some(ids) = self.elements_of.get(&j) else {
@@ -363,17 +341,11 @@ impl Geometry {
         let mut present = 0.0;
         for corner in 0..8 {
             let o = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
-            let w: f64 = (0..3)
-                .map(|a| if o[a] == 1 { t[a] } else { 1.0 - t[a] })
-                .product();
+            let w: f64 = (0..3).map(|a| if o[a] == 1 { t[a] } else { 1.0 - t[a] }).product();
             if w < 1e-12 {
                 continue;
             }
-            let c = [
-                c0[0] + o[0] as i64,
-                c0[1] + o[1] as i64,
-                c0[2] + o[2] as i64,
-            ];
+            let c = [c0[0] + o[0] as i64, c0[1] + o[1] as i64, c0[2] + o[2] as i64];
             if let Some(j) = self.lattice.particle_at(c) {
                 if b.is_none_or(|b| self.body[j as usize] == b) {
                     out.push((j, w));
@@ -406,23 +378,12 @@ mod tests {
 
     #[test]
     fn box_faces_sum_exactly() {
-        let s = scene(
-            "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.1] }",
-            0.02,
-        );
+        let s = scene("{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.1] }", 0.02);
         let g = Geometry::build(&s).unwrap();
         assert_eq!(g.len(), 15 * 10 * 5);
         for f in 0..6u8 {
-            let sum: f64 = g
-                .elements
-                .iter()
-                .filter(|e| e.face == f)
-                .map(|e| e.area)
-                .sum();
-            assert!(
-                (sum / g.shapes[0].face_area(f) - 1.0).abs() < 1e-12,
-                "face {f}: {sum}"
-            );
+            let sum: f64 = g.elements.iter().filter(|e| e.face == f).map(|e| e.area).sum();
+            assert!((sum / g.shapes[0].face_area(f) - 1.0).abs() < 1e-12, "face {f}: {sum}");
         }
     }
 
@@ -439,17 +400,9 @@ mod tests {
             let g = Geometry::build(&s).unwrap();
             let faces = s.bodies[0].shape.face_names().len() as u8;
             for f in 0..faces {
-                let sum: f64 = g
-                    .elements
-                    .iter()
-                    .filter(|e| e.face == f)
-                    .map(|e| e.area)
-                    .sum();
+                let sum: f64 = g.elements.iter().filter(|e| e.face == f).map(|e| e.area).sum();
                 let exact = g.shapes[0].face_area(f);
-                assert!(
-                    (sum / exact - 1.0).abs() < 5e-3,
-                    "{shape} face {f}: {sum} vs {exact}"
-                );
+                assert!((sum / exact - 1.0).abs() < 5e-3, "{shape} face {f}: {sum} vs {exact}");
             }
             assert_eq!(g.unassigned_area, 0.0);
         }

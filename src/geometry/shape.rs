@@ -92,26 +92,13 @@ impl Shape {
     /// Builds a shape from its scene spec (reads STL files relative to `base_dir`).
     pub fn from_spec(spec: &ShapeSpec, base_dir: &Path, body: &str) -> Result<Shape> {
         Ok(match spec {
-            ShapeSpec::Box { min, max } => Shape::Box {
-                lo: v(*min),
-                hi: v(*max),
-            },
+            ShapeSpec::Box { min, max } => Shape::Box { lo: v(*min), hi: v(*max) },
             ShapeSpec::Cylinder { base, axis, radius } => {
                 let a = v(*axis);
-                Shape::Cylinder {
-                    base: v(*base),
-                    axis: a.normalize(),
-                    length: a.length(),
-                    radius: *radius,
-                }
+                Shape::Cylinder { base: v(*base), axis: a.normalize(), length: a.length(), radius: *radius }
             }
-            ShapeSpec::Sphere { center, radius } => Shape::Sphere {
-                center: v(*center),
-                radius: *radius,
-            },
-            ShapeSpec::Stl { path, scale } => {
-                Shape::Mesh(Mesh::read(&base_dir.join(path), *scale, body)?)
-            }
+            ShapeSpec::Sphere { center, radius } => Shape::Sphere { center: v(*center), radius: *radius },
+            ShapeSpec::Stl { path, scale } => Shape::Mesh(Mesh::read(&base_dir.join(path), *scale, body)?),
         })
     }
 
@@ -119,12 +106,7 @@ impl Shape {
     pub fn bounds(&self) -> (DVec3, DVec3) {
         match self {
             Shape::Box { lo, hi } => (*lo, *hi),
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 let top = *base + *axis * *length;
                 // Extent of a disk of radius r with normal a along axis k: r·sqrt(1 − a_k²).
                 let e = DVec3::new(
@@ -134,10 +116,7 @@ impl Shape {
                 ) * *radius;
                 (base.min(top) - e, base.max(top) + e)
             }
-            Shape::Sphere { center, radius } => (
-                *center - DVec3::splat(*radius),
-                *center + DVec3::splat(*radius),
-            ),
+            Shape::Sphere { center, radius } => (*center - DVec3::splat(*radius), *center + DVec3::splat(*radius)),
             Shape::Mesh(m) => (m.lo, m.hi),
         }
     }
@@ -146,12 +125,7 @@ impl Shape {
     pub fn contains(&self, p: DVec3) -> bool {
         match self {
             Shape::Box { lo, hi } => p.cmpge(*lo).all() && p.cmple(*hi).all(),
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 let d = p - *base;
                 let s = d.dot(*axis);
                 let rho = (d - *axis * s).length();
@@ -184,31 +158,17 @@ impl Shape {
                     p[a] = plane;
                     let mut n = DVec3::ZERO;
                     n[a] = sign;
-                    parts.push(FacePoint {
-                        face: face as u8,
-                        point: p,
-                        normal: n,
-                        depth: (g[a] - plane).abs(),
-                    });
+                    parts.push(FacePoint { face: face as u8, point: p, normal: n, depth: (g[a] - plane).abs() });
                     m[a] = 2.0 * plane - g[a];
                 }
                 (parts, m)
             }
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 let d = g - *base;
                 let s = d.dot(*axis);
                 let radial = d - *axis * s;
                 let rho = radial.length();
-                let rhat = if rho > 0.0 {
-                    radial / rho
-                } else {
-                    frame(*axis).0
-                };
+                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
                 let sc = s.clamp(0.0, *length);
                 let rc = rho.min(*radius);
                 let mut parts = Vec::new();
@@ -223,12 +183,7 @@ impl Shape {
                     mr = 2.0 * radius - rho;
                 }
                 if s < 0.0 {
-                    parts.push(FacePoint {
-                        face: 1,
-                        point: *base + rhat * rc,
-                        normal: -*axis,
-                        depth: -s,
-                    });
+                    parts.push(FacePoint { face: 1, point: *base + rhat * rc, normal: -*axis, depth: -s });
                     ms = -s;
                 } else if s > *length {
                     parts.push(FacePoint {
@@ -249,30 +204,15 @@ impl Shape {
                     return (Vec::new(), g);
                 }
                 let p = *center + n * *radius;
-                (
-                    vec![FacePoint {
-                        face: 0,
-                        point: p,
-                        normal: n,
-                        depth: r - radius,
-                    }],
-                    *center + n * (2.0 * radius - r),
-                )
+                (vec![FacePoint { face: 0, point: p, normal: n, depth: r - radius }], *center + n * (2.0 * radius - r))
             }
             Shape::Mesh(m) => {
                 if m.contains(g) {
                     return (Vec::new(), g);
                 }
                 let (p, parts) = m.beyond(g);
-                let parts = parts
-                    .into_iter()
-                    .map(|(normal, depth)| FacePoint {
-                        face: 0,
-                        point: p,
-                        normal,
-                        depth,
-                    })
-                    .collect();
+                let parts =
+                    parts.into_iter().map(|(normal, depth)| FacePoint { face: 0, point: p, normal, depth }).collect();
                 (parts, 2.0 * p - g)
             }
         }
@@ -286,22 +226,10 @@ impl Shape {
                 if !self.contains(p) {
                     let (parts, _) = self.beyond(p);
                     let c = p.clamp(*lo, *hi);
-                    let best = parts
-                        .iter()
-                        .max_by(|a, b| a.depth.total_cmp(&b.depth))
-                        .expect("outside");
-                    return FacePoint {
-                        point: c,
-                        depth: (p - c).length(),
-                        ..*best
-                    };
+                    let best = parts.iter().max_by(|a, b| a.depth.total_cmp(&b.depth)).expect("outside");
+                    return FacePoint { point: c, depth: (p - c).length(), ..*best };
                 }
-                let mut best = FacePoint {
-                    face: 0,
-                    point: p,
-                    normal: DVec3::ZERO,
-                    depth: f64::NEG_INFINITY,
-                };
+                let mut best = FacePoint { face: 0, point: p, normal: DVec3::ZERO, depth: f64::NEG_INFINITY };
                 for a in 0..3 {
                     for (face, plane, sign) in [(2 * a, lo[a], -1.0), (2 * a + 1, hi[a], 1.0)] {
                         let dist = (p[a] - plane).abs();
@@ -310,76 +238,42 @@ impl Shape {
                             q[a] = plane;
                             let mut n = DVec3::ZERO;
                             n[a] = sign;
-                            best = FacePoint {
-                                face: face as u8,
-                                point: q,
-                                normal: n,
-                                depth: -dist,
-                            };
+                            best = FacePoint { face: face as u8, point: q, normal: n, depth: -dist };
                         }
                     }
                 }
                 best
             }
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 if !self.contains(p) {
                     let (parts, _) = self.beyond(p);
-                    let best = parts
-                        .iter()
-                        .max_by(|a, b| a.depth.total_cmp(&b.depth))
-                        .expect("outside");
+                    let best = parts.iter().max_by(|a, b| a.depth.total_cmp(&b.depth)).expect("outside");
                     return *best;
                 }
                 let d = p - *base;
                 let s = d.dot(*axis);
                 let radial = d - *axis * s;
                 let rho = radial.length();
-                let rhat = if rho > 0.0 {
-                    radial / rho
-                } else {
-                    frame(*axis).0
-                };
+                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
                 let cands = [
                     (radius - rho, 0u8, *base + *axis * s + rhat * *radius, rhat),
                     (s, 1, p - *axis * s, -*axis),
                     (length - s, 2, p + *axis * (length - s), *axis),
                 ];
-                let (dist, face, point, normal) = cands
-                    .into_iter()
-                    .min_by(|a, b| a.0.total_cmp(&b.0))
-                    .expect("three candidates");
-                FacePoint {
-                    face,
-                    point,
-                    normal,
-                    depth: -dist,
-                }
+                let (dist, face, point, normal) =
+                    cands.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).expect("three candidates");
+                FacePoint { face, point, normal, depth: -dist }
             }
             Shape::Sphere { center, radius } => {
                 let d = p - *center;
                 let r = d.length();
                 let n = if r > 0.0 { d / r } else { DVec3::X };
-                FacePoint {
-                    face: 0,
-                    point: *center + n * *radius,
-                    normal: n,
-                    depth: r - radius,
-                }
+                FacePoint { face: 0, point: *center + n * *radius, normal: n, depth: r - radius }
             }
             Shape::Mesh(m) => {
                 let (q, n) = m.closest(p);
                 let dist = (p - q).length();
-                FacePoint {
-                    face: 0,
-                    point: q,
-                    normal: n,
-                    depth: if m.contains(p) { -dist } else { dist },
-                }
+                FacePoint { face: 0, point: q, normal: n, depth: if m.contains(p) { -dist } else { dist } }
             }
         }
     }
@@ -394,21 +288,12 @@ impl Shape {
                 q[a] = if face % 2 == 0 { lo[a] } else { hi[a] };
                 q
             }
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 let d = p - *base;
                 let s = d.dot(*axis).clamp(0.0, *length);
                 let radial = d - *axis * d.dot(*axis);
                 let rho = radial.length();
-                let rhat = if rho > 0.0 {
-                    radial / rho
-                } else {
-                    frame(*axis).0
-                };
+                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
                 match face {
                     0 => *base + *axis * s + rhat * *radius,
                     1 => *base + rhat * rho.min(*radius),
@@ -432,11 +317,7 @@ impl Shape {
                 _ => PI * radius * radius,
             },
             Shape::Sphere { radius, .. } => 4.0 * PI * radius * radius,
-            Shape::Mesh(m) => m
-                .tris
-                .iter()
-                .map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
-                .sum(),
+            Shape::Mesh(m) => m.tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum(),
         }
     }
 
@@ -449,10 +330,7 @@ impl Shape {
                 for a in 0..3 {
                     let (b, c) = ((a + 1) % 3, (a + 2) % 3);
                     let (lb, lc) = (hi[b] - lo[b], hi[c] - lo[c]);
-                    let (nb, nc) = (
-                        (lb / ds).ceil().max(1.0) as usize,
-                        (lc / ds).ceil().max(1.0) as usize,
-                    );
+                    let (nb, nc) = ((lb / ds).ceil().max(1.0) as usize, (lc / ds).ceil().max(1.0) as usize);
                     let area = (lb / nb as f64) * (lc / nc as f64);
                     for (face, plane, sign) in [(2 * a, lo[a], -1.0), (2 * a + 1, hi[a], 1.0)] {
                         let mut n = DVec3::ZERO;
@@ -463,23 +341,13 @@ impl Shape {
                                 p[a] = plane;
                                 p[b] = lo[b] + (ib as f64 + 0.5) * lb / nb as f64;
                                 p[c] = lo[c] + (ic as f64 + 0.5) * lc / nc as f64;
-                                out.push(SurfaceSample {
-                                    point: p,
-                                    normal: n,
-                                    area,
-                                    face: face as u8,
-                                });
+                                out.push(SurfaceSample { point: p, normal: n, area, face: face as u8 });
                             }
                         }
                     }
                 }
             }
-            Shape::Cylinder {
-                base,
-                axis,
-                length,
-                radius,
-            } => {
+            Shape::Cylinder { base, axis, length, radius } => {
                 let (u, w) = frame(*axis);
                 let nt = ((2.0 * PI * radius / ds).ceil() as usize).max(8);
                 let nz = ((length / ds).ceil() as usize).max(1);
@@ -499,14 +367,9 @@ impl Shape {
                 }
                 // Disks in rings of equal width; each ring split in arcs of length ≤ ds.
                 let nr = ((radius / ds).ceil() as usize).max(1);
-                for (face, centre, normal) in
-                    [(1u8, *base, -*axis), (2u8, *base + *axis * *length, *axis)]
-                {
+                for (face, centre, normal) in [(1u8, *base, -*axis), (2u8, *base + *axis * *length, *axis)] {
                     for ir in 0..nr {
-                        let (r0, r1) = (
-                            radius * ir as f64 / nr as f64,
-                            radius * (ir + 1) as f64 / nr as f64,
-                        );
+                        let (r0, r1) = (radius * ir as f64 / nr as f64, radius * (ir + 1) as f64 / nr as f64);
                         let rm = 0.5 * (r0 + r1);
                         let na = ((2.0 * PI * rm / ds).ceil() as usize).max(3);
                         let area = PI * (r1 * r1 - r0 * r0) / na as f64;
@@ -544,30 +407,16 @@ impl Shape {
             }
             Shape::Mesh(m) => {
                 for (t, n) in m.tris.iter().zip(&m.normals) {
-                    let e = [
-                        (t[1] - t[0]).length(),
-                        (t[2] - t[1]).length(),
-                        (t[0] - t[2]).length(),
-                    ];
+                    let e = [(t[1] - t[0]).length(), (t[2] - t[1]).length(), (t[0] - t[2]).length()];
                     let k = ((e[0].max(e[1]).max(e[2]) / ds).ceil() as usize).max(1);
                     let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length() / (k * k) as f64;
                     let (a, b) = ((t[1] - t[0]) / k as f64, (t[2] - t[0]) / k as f64);
                     for i in 0..k {
                         for j in 0..k - i {
                             let o = t[0] + a * i as f64 + b * j as f64;
-                            out.push(SurfaceSample {
-                                point: o + (a + b) / 3.0,
-                                normal: *n,
-                                area,
-                                face: 0,
-                            });
+                            out.push(SurfaceSample { point: o + (a + b) / 3.0, normal: *n, area, face: 0 });
                             if i + j + 1 < k {
-                                out.push(SurfaceSample {
-                                    point: o + (a + b) * (2.0 / 3.0),
-                                    normal: *n,
-                                    area,
-                                    face: 0,
-                                });
+                                out.push(SurfaceSample { point: o + (a + b) * (2.0 / 3.0), normal: *n, area, face: 0 });
                             }
                         }
                     }
@@ -582,30 +431,13 @@ impl Mesh {
     /// Reads an STL file (ASCII or binary) with `stl_io`, scaled to metres,
     /// and orients it outward (positive enclosed volume).
     pub fn read(path: &Path, scale: f64, body: &str) -> Result<Mesh> {
-        let err = |reason: String| CalorError::Geometry {
-            body: body.to_string(),
-            reason,
-        };
-        let mut f =
-            std::fs::File::open(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
-        let stl = stl_io::read_stl(&mut f)
-            .map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
-        let vert: Vec<DVec3> = stl
-            .vertices
-            .iter()
-            .map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale)
-            .collect();
-        let mut tris: Vec<[DVec3; 3]> = stl
-            .faces
-            .iter()
-            .map(|f| {
-                [
-                    vert[f.vertices[0]],
-                    vert[f.vertices[1]],
-                    vert[f.vertices[2]],
-                ]
-            })
-            .collect();
+        let err = |reason: String| CalorError::Geometry { body: body.to_string(), reason };
+        let mut f = std::fs::File::open(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+        let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
+        let vert: Vec<DVec3> =
+            stl.vertices.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale).collect();
+        let mut tris: Vec<[DVec3; 3]> =
+            stl.faces.iter().map(|f| [vert[f.vertices[0]], vert[f.vertices[1]], vert[f.vertices[2]]]).collect();
         tris.retain(|t| (t[1] - t[0]).cross(t[2] - t[0]).length_squared() > 0.0);
         if tris.len() < 4 {
             return Err(err(format!(
@@ -616,20 +448,14 @@ impl Mesh {
         }
         let volume: f64 = tris.iter().map(|t| t[0].dot(t[1].cross(t[2])) / 6.0).sum();
         if volume.abs() <= 0.0 || !volume.is_finite() {
-            return Err(err(format!(
-                "{}: the mesh encloses no volume",
-                path.display()
-            )));
+            return Err(err(format!("{}: the mesh encloses no volume", path.display())));
         }
         if volume < 0.0 {
             for t in &mut tris {
                 t.swap(1, 2);
             }
         }
-        let normals = tris
-            .iter()
-            .map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize())
-            .collect();
+        let normals = tris.iter().map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize()).collect();
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for t in &tris {
@@ -638,20 +464,12 @@ impl Mesh {
                 hi = hi.max(*p);
             }
         }
-        Ok(Mesh {
-            tris,
-            normals,
-            lo,
-            hi,
-        })
+        Ok(Mesh { tris, normals, lo, hi })
     }
 
     /// Volume enclosed [m³].
     pub fn volume(&self) -> f64 {
-        self.tris
-            .iter()
-            .map(|t| t[0].dot(t[1].cross(t[2])) / 6.0)
-            .sum()
+        self.tris.iter().map(|t| t[0].dot(t[1].cross(t[2])) / 6.0).sum()
     }
 
     /// Parity of crossings of a ray from `p` in a fixed irrational-ish
@@ -712,20 +530,14 @@ impl Mesh {
             if n.dot(off) <= 0.0 {
                 continue;
             }
-            match planes
-                .iter_mut()
-                .find(|m| m.normalize().dot(n) > 30f64.to_radians().cos())
-            {
+            match planes.iter_mut().find(|m| m.normalize().dot(n) > 30f64.to_radians().cos()) {
                 Some(m) => *m += n,
                 None => planes.push(n),
             }
         }
         let planes: Vec<DVec3> = planes.into_iter().map(|m| m.normalize()).collect();
         if planes.len() <= 1 {
-            let n = planes
-                .first()
-                .copied()
-                .unwrap_or_else(|| off.normalize_or_zero());
+            let n = planes.first().copied().unwrap_or_else(|| off.normalize_or_zero());
             return (p, vec![(n, off.length())]);
         }
         // Least squares off = Σ c_k n_k (normal equations), depths clamped at 0.
@@ -760,9 +572,7 @@ impl Mesh {
 /// partial pivoting (k ≤ 3; a is symmetric positive definite here).
 fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3], k: usize) -> [f64; 3] {
     for col in 0..k {
-        let piv = (col..k)
-            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
-            .expect("rows");
+        let piv = (col..k).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).expect("rows");
         a.swap(col, piv);
         b.swap(col, piv);
         for r in col + 1..k {
@@ -821,48 +631,27 @@ mod tests {
     #[test]
     fn sample_areas_are_exact() {
         let shapes = [
-            Shape::Box {
-                lo: DVec3::ZERO,
-                hi: DVec3::new(1.0, 0.5, 0.25),
-            },
-            Shape::Cylinder {
-                base: DVec3::ZERO,
-                axis: DVec3::new(0.0, 0.6, 0.8),
-                length: 2.0,
-                radius: 0.3,
-            },
-            Shape::Sphere {
-                center: DVec3::ONE,
-                radius: 0.7,
-            },
+            Shape::Box { lo: DVec3::ZERO, hi: DVec3::new(1.0, 0.5, 0.25) },
+            Shape::Cylinder { base: DVec3::ZERO, axis: DVec3::new(0.0, 0.6, 0.8), length: 2.0, radius: 0.3 },
+            Shape::Sphere { center: DVec3::ONE, radius: 0.7 },
         ];
         for s in &shapes {
             let samples = s.samples(0.02);
             let faces = samples.iter().map(|x| x.face).max().unwrap() + 1;
             for f in 0..faces {
                 let sum: f64 = samples.iter().filter(|x| x.face == f).map(|x| x.area).sum();
-                assert!(
-                    (sum / s.face_area(f) - 1.0).abs() < 1e-12,
-                    "{s:?} face {f}: {sum}"
-                );
+                assert!((sum / s.face_area(f) - 1.0).abs() < 1e-12, "{s:?} face {f}: {sum}");
             }
             for x in &samples {
                 let fp = s.nearest(x.point);
-                assert!(
-                    fp.depth.abs() < 1e-9,
-                    "sample off the surface by {}",
-                    fp.depth
-                );
+                assert!(fp.depth.abs() < 1e-9, "sample off the surface by {}", fp.depth);
             }
         }
     }
 
     #[test]
     fn box_mirror_reflects_each_face() {
-        let s = Shape::Box {
-            lo: DVec3::ZERO,
-            hi: DVec3::ONE,
-        };
+        let s = Shape::Box { lo: DVec3::ZERO, hi: DVec3::ONE };
         let (parts, m) = s.beyond(DVec3::new(-0.1, -0.2, 0.5));
         assert_eq!(parts.len(), 2);
         assert!((m - DVec3::new(0.1, 0.2, 0.5)).length() < 1e-15);
@@ -872,12 +661,7 @@ mod tests {
 
     #[test]
     fn cylinder_nearest_and_mirror() {
-        let s = Shape::Cylinder {
-            base: DVec3::ZERO,
-            axis: DVec3::Z,
-            length: 1.0,
-            radius: 0.5,
-        };
+        let s = Shape::Cylinder { base: DVec3::ZERO, axis: DVec3::Z, length: 1.0, radius: 0.5 };
         let (parts, m) = s.beyond(DVec3::new(0.6, 0.0, 0.5));
         assert_eq!(parts.len(), 1);
         assert!((parts[0].depth - 0.1).abs() < 1e-12);

@@ -74,13 +74,7 @@ impl Stepper {
     /// `time` and `st` are updated as steps complete, so that after an error
     /// (a CG solve that did not converge) they describe the state the backend
     /// is left in: the steps before the failed one.
-    pub fn advance(
-        &mut self,
-        backend: &mut dyn Backend,
-        time: &mut f64,
-        t1: f64,
-        st: &mut AdvanceStats,
-    ) -> Result<()> {
+    pub fn advance(&mut self, backend: &mut dyn Backend, time: &mut f64, t1: f64, st: &mut AdvanceStats) -> Result<()> {
         let t0 = *time;
         if t1 <= t0 {
             return Ok(());
@@ -117,22 +111,14 @@ impl Stepper {
                 }
                 _ => {
                     for _ in 0..count {
-                        let r = backend
-                            .theta_step(len, self.kind.theta(), self.tol, self.max_iter)
-                            .map_err(|e| match e {
-                                CalorError::SolverDiverged {
-                                    iterations,
-                                    residual,
-                                    tolerance,
-                                    ..
-                                } => CalorError::SolverDiverged {
-                                    iterations,
-                                    residual,
-                                    tolerance,
-                                    time: *time,
-                                },
+                        let r = backend.theta_step(len, self.kind.theta(), self.tol, self.max_iter).map_err(
+                            |e| match e {
+                                CalorError::SolverDiverged { iterations, residual, tolerance, .. } => {
+                                    CalorError::SolverDiverged { iterations, residual, tolerance, time: *time }
+                                }
                                 e => e,
-                            })?;
+                            },
+                        )?;
                         *time += len;
                         st.heat_in += r.heat_in;
                         st.steps += 1;

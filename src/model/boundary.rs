@@ -42,11 +42,7 @@ pub struct Assembler {
 impl Assembler {
     /// An empty operator on n particles.
     pub fn new(n: usize) -> Self {
-        Assembler {
-            rows: vec![Vec::new(); n],
-            diag: vec![0.0; n],
-            excess: vec![0.0; n],
-        }
+        Assembler { rows: vec![Vec::new(); n], diag: vec![0.0; n], excess: vec![0.0; n] }
     }
 
     /// Row i's half of a conduction pair of conductance g [W/K] (row j adds its own).
@@ -71,12 +67,7 @@ impl Assembler {
 
     /// Merges repeated entries into CSR.
     pub fn finish(self) -> Operator {
-        let mut op = Operator {
-            row_ptr: vec![0],
-            diag: self.diag,
-            excess: self.excess,
-            ..Default::default()
-        };
+        let mut op = Operator { row_ptr: vec![0], diag: self.diag, excess: self.excess, ..Default::default() };
         for mut row in self.rows {
             row.sort_by_key(|x| x.0);
             let mut last = u32::MAX;
@@ -110,10 +101,7 @@ fn merge(v: &mut Vec<(u32, f64)>) {
 
 /// Whether a boundary type delivers a flux through surface elements.
 pub fn is_flux_type(t: BoundaryType) -> bool {
-    matches!(
-        t,
-        BoundaryType::HeatFlux | BoundaryType::Convection | BoundaryType::Coupled
-    )
+    matches!(t, BoundaryType::HeatFlux | BoundaryType::Convection | BoundaryType::Coupled)
 }
 
 /// One ghost pair's closure: conductance, closure vector, fixed wall temperature.
@@ -149,9 +137,7 @@ pub fn close_surfaces(
             for p in &parts {
                 if let Some(k) = Geometry::boundary_at(scene, b as usize, p.face, p.point)? {
                     let spec = &scene.boundaries[k as usize];
-                    if spec.kind == BoundaryType::Temperature
-                        && wall.is_none_or(|(d, _)| p.depth > d)
-                    {
+                    if spec.kind == BoundaryType::Temperature && wall.is_none_or(|(d, _)| p.depth > d) {
                         wall = Some((p.depth, spec.temperature.expect("validated")));
                     }
                 }
@@ -182,17 +168,9 @@ pub fn close_surfaces(
 /// from the ghost offsets of the kernel support, and the sum of the raw
 /// shares before normalisation (the ghost treatment's own power over q A;
 /// close to 1 when the pair weights are consistent).
-pub fn flux_profile(
-    offsets: &[([i64; 3], glam::DVec3, f64)],
-    gamma: f64,
-    dx: f64,
-) -> (Vec<f64>, f64) {
+pub fn flux_profile(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f64) -> (Vec<f64>, f64) {
     let vol = dx.powi(3);
-    let reach = offsets
-        .iter()
-        .map(|(o, _, _)| o[0].abs())
-        .max()
-        .unwrap_or(0);
+    let reach = offsets.iter().map(|(o, _, _)| o[0].abs()).max().unwrap_or(0);
     let mut f = Vec::new();
     for r in 1..=reach {
         // Particle at depth (r − ½) dx; a neighbour at offset o_x ≤ −r is a ghost
@@ -220,11 +198,8 @@ pub fn flux_profile(
 /// distribution follows the surface quadrature rather than the lattice.
 pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
     let dx = geo.lattice.dx;
-    let wanted = |e: u32| {
-        geo.elements[e as usize]
-            .boundary
-            .is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind))
-    };
+    let wanted =
+        |e: u32| geo.elements[e as usize].boundary.is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind));
     let spread: Vec<(u32, Vec<(u32, f64)>)> = geo
         .samples
         .par_iter()
@@ -234,8 +209,7 @@ pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
             let mut list = Vec::new();
             let mut placed = 0.0;
             for (r, &fr) in profile.iter().enumerate() {
-                let (w, present) =
-                    geo.trilinear(s.point - s.normal * ((r as f64 + 0.5) * dx), Some(body));
+                let (w, present) = geo.trilinear(s.point - s.normal * ((r as f64 + 0.5) * dx), Some(body));
                 if present > 0.0 {
                     list.extend(w.into_iter().map(|(j, wj)| (j, fr * wj)));
                     placed += fr;
@@ -256,20 +230,13 @@ pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
     for (e, list) in spread {
         per[e as usize].extend(list);
     }
-    let mut map = FluxMap {
-        ptr: vec![0],
-        ..Default::default()
-    };
+    let mut map = FluxMap { ptr: vec![0], ..Default::default() };
     for (el, mut list) in geo.elements.iter().zip(per) {
         merge(&mut list);
         for (i, w) in list {
             map.particle.push(i);
             map.area.push(w);
-            map.depth.push(
-                (el.point - geo.position[i as usize])
-                    .dot(el.normal)
-                    .max(0.0),
-            );
+            map.depth.push((el.point - geo.position[i as usize]).dot(el.normal).max(0.0));
         }
         map.ptr.push(map.particle.len());
     }

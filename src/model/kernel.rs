@@ -79,10 +79,7 @@ mod tests {
     fn radial_integral(k: &Kernel, f: impl Fn(f64) -> f64) -> f64 {
         let n = 200_000;
         let dr = k.support() / n as f64;
-        (0..n)
-            .map(|i| (i as f64 + 0.5) * dr)
-            .map(|r| 4.0 * PI * r * r * f(r) * dr)
-            .sum()
+        (0..n).map(|i| (i as f64 + 0.5) * dr).map(|r| 4.0 * PI * r * r * f(r) * dr).sum()
     }
 
     #[test]
@@ -94,10 +91,7 @@ mod tests {
             for r in [0.05, 0.3, 0.5, 0.7] {
                 let e = 1e-6;
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
-                assert!(
-                    (fd - k.dw_dr(r)).abs() < 1e-6 * k.dw_dr(r).abs().max(1.0),
-                    "{kind:?} r={r}"
-                );
+                assert!((fd - k.dw_dr(r)).abs() < 1e-6 * k.dw_dr(r).abs().max(1.0), "{kind:?} r={r}");
             }
             assert_eq!(k.w(k.support()), 0.0);
         }

@@ -173,43 +173,18 @@ impl Model {
     /// Assembles the model of a validated scene on its geometry.
     pub fn build(scene: &Scene, geo: &Geometry) -> Result<Model> {
         let num = &scene.numerics;
-        let kernel = Kernel {
-            kind: num.kernel,
-            h: num.smoothing_length(),
-        };
+        let kernel = Kernel { kind: num.kernel, h: num.smoothing_length() };
         let dx = geo.lattice.dx;
         let offsets = support_offsets(&kernel, dx);
-        let gamma = if num.renormalize {
-            renormalisation(&offsets)
-        } else {
-            1.0
-        };
+        let gamma = if num.renormalize { renormalisation(&offsets) } else { 1.0 };
         let n = geo.len();
         let vol = geo.volume();
-        let mat: Vec<_> = (0..scene.bodies.len())
-            .map(|b| scene.material_of(b).clone())
-            .collect();
-        let conductivity: Vec<f64> = geo
-            .body
-            .iter()
-            .map(|&b| mat[b as usize].conductivity)
-            .collect();
-        let capacity: Vec<f64> = geo
-            .body
-            .iter()
-            .map(|&b| mat[b as usize].density * mat[b as usize].specific_heat * vol)
-            .collect();
-        let initial: Vec<f64> = geo
-            .body
-            .iter()
-            .map(|&b| scene.bodies[b as usize].initial_temperature)
-            .collect();
-        let t_ref = initial
-            .iter()
-            .zip(&capacity)
-            .map(|(t, c)| t * c)
-            .sum::<f64>()
-            / capacity.iter().sum::<f64>();
+        let mat: Vec<_> = (0..scene.bodies.len()).map(|b| scene.material_of(b).clone()).collect();
+        let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
+        let capacity: Vec<f64> =
+            geo.body.iter().map(|&b| mat[b as usize].density * mat[b as usize].specific_heat * vol).collect();
+        let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
+        let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
         // Conduction pairs: every lattice neighbour inside the support.
         let rows: Vec<(Vec<(u32, f64)>, Vec<(u32, [i64; 3], f64)>)> = (0..n)
@@ -225,9 +200,7 @@ impl Model {
                             let k = pair_conductivity(conductivity[i], conductivity[j as usize]);
                             pairs.push((j, vol * k * f * gamma));
                         }
-                        None => {
-                            ghosts.push((i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma))
-                        }
+                        None => ghosts.push((i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma)),
                     }
                 }
                 (pairs, ghosts)
@@ -252,25 +225,14 @@ impl Model {
             let tol = 1e-9 * dx;
             let mut hit = false;
             for i in 0..n {
-                if geo.body[i] == b
-                    && src
-                        .region
-                        .is_none_or(|r| r.contains(geo.position[i].to_array(), tol))
-                {
+                if geo.body[i] == b && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
                     fixed_power[i] += src.power_density * vol;
                     hit = true;
                 }
             }
             if !hit {
                 return Err(CalorError::invalid(
-                    format!(
-                        "source[{}]",
-                        scene
-                            .sources
-                            .iter()
-                            .position(|s| std::ptr::eq(s, src))
-                            .unwrap_or(0)
-                    ),
+                    format!("source[{}]", scene.sources.iter().position(|s| std::ptr::eq(s, src)).unwrap_or(0)),
                     "region",
                     "contains no particle of the body",
                 ));
@@ -280,22 +242,18 @@ impl Model {
         let loads = geo
             .elements
             .iter()
-            .map(
-                |e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
-                    None => ElementLoad::None,
-                    Some(bc) => match bc.kind {
-                        BoundaryType::HeatFlux => {
-                            ElementLoad::Flux(bc.heat_flux.expect("validated"))
-                        }
-                        BoundaryType::Convection => ElementLoad::Robin(
-                            bc.heat_transfer_coefficient.expect("validated"),
-                            bc.ambient_temperature.expect("validated"),
-                        ),
-                        BoundaryType::Coupled => ElementLoad::Flux(0.0),
-                        BoundaryType::Temperature => ElementLoad::None,
-                    },
+            .map(|e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
+                None => ElementLoad::None,
+                Some(bc) => match bc.kind {
+                    BoundaryType::HeatFlux => ElementLoad::Flux(bc.heat_flux.expect("validated")),
+                    BoundaryType::Convection => ElementLoad::Robin(
+                        bc.heat_transfer_coefficient.expect("validated"),
+                        bc.ambient_temperature.expect("validated"),
+                    ),
+                    BoundaryType::Coupled => ElementLoad::Flux(0.0),
+                    BoundaryType::Temperature => ElementLoad::None,
                 },
-            )
+            })
             .collect();
         Ok(Model {
             op,
@@ -366,10 +324,7 @@ impl Model {
         let lam = (0..self.len())
             .into_par_iter()
             .map(|i| {
-                let off: f64 = op.val[op.row_ptr[i]..op.row_ptr[i + 1]]
-                    .iter()
-                    .map(|v| v.abs())
-                    .sum();
+                let off: f64 = op.val[op.row_ptr[i]..op.row_ptr[i + 1]].iter().map(|v| v.abs()).sum();
                 ((op.diag[i] + robin[i]).abs() + off) / self.capacity[i]
             })
             .reduce(|| 0.0, f64::max);
@@ -382,23 +337,12 @@ impl Model {
 
     /// Sets the loads of the elements of a coupled boundary, in the order of
     /// [`Geometry::elements`] filtered to that boundary.
-    pub fn set_boundary_loads(
-        &mut self,
-        geo: &Geometry,
-        boundary: u32,
-        values: &[ElementLoad],
-    ) -> Result<()> {
-        let ids: Vec<usize> = (0..geo.elements.len())
-            .filter(|&e| geo.elements[e].boundary == Some(boundary))
-            .collect();
+    pub fn set_boundary_loads(&mut self, geo: &Geometry, boundary: u32, values: &[ElementLoad]) -> Result<()> {
+        let ids: Vec<usize> = (0..geo.elements.len()).filter(|&e| geo.elements[e].boundary == Some(boundary)).collect();
         if ids.len() != values.len() {
             return Err(CalorError::InvalidArgument {
                 field: "values".into(),
-                reason: format!(
-                    "boundary has {} elements, got {} values",
-                    ids.len(),
-                    values.len()
-                ),
+                reason: format!("boundary has {} elements, got {} values", ids.len(), values.len()),
             });
         }
         for (k, v) in values.iter().enumerate() {
@@ -431,18 +375,11 @@ mod tests {
     #[test]
     fn laplacian_bias_matches_known_numbers() {
         for (ratio, expect) in [(1.3, 0.970), (1.5, 0.991), (2.0, 0.989)] {
-            let k = Kernel {
-                kind: KernelKind::WendlandC2,
-                h: ratio,
-            };
+            let k = Kernel { kind: KernelKind::WendlandC2, h: ratio };
             let offs = support_offsets(&k, 1.0);
             // ∇²(x²) at the origin ≈ 2 Σ_j V f_j (x_j² − 0) with f = V(−rW')/(r²+η²).
             let lap: f64 = offs.iter().map(|(_, r, f)| 2.0 * f * r.x * r.x).sum();
-            assert!(
-                (lap / 2.0 - expect).abs() < 1.5e-3,
-                "h/dx = {ratio}: {}",
-                lap / 2.0
-            );
+            assert!((lap / 2.0 - expect).abs() < 1.5e-3, "h/dx = {ratio}: {}", lap / 2.0);
             let g = renormalisation(&offs);
             assert!((g * lap / 2.0 - 1.0).abs() < 1e-12);
         }

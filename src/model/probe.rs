@@ -61,14 +61,7 @@ fn dot(w: &Weights, t: &[f64]) -> f64 {
 
 impl WallStencil {
     /// Builds the extrapolation at surface point `p` (normal `n`) of body `b`.
-    pub fn new(
-        geo: &Geometry,
-        b: u32,
-        p: DVec3,
-        n: DVec3,
-        conductivity: f64,
-        condition: WallCondition,
-    ) -> Self {
+    pub fn new(geo: &Geometry, b: u32, p: DVec3, n: DVec3, conductivity: f64, condition: WallCondition) -> Self {
         let dx = geo.lattice.dx;
         let full = |s: f64| {
             let (w, present) = geo.trilinear(p - n * s, Some(b));
@@ -76,31 +69,17 @@ impl WallStencil {
         };
         for (s1, s2) in [(0.5 * dx, 1.5 * dx), (dx, 2.0 * dx)] {
             if let (Some(a), Some(c)) = (full(s1), full(s2)) {
-                return WallStencil {
-                    samples: vec![a, c],
-                    conductivity,
-                    condition,
-                };
+                return WallStencil { samples: vec![a, c], conductivity, condition };
             }
         }
         for s in [0.5 * dx, dx, 1.5 * dx] {
             if let Some(a) = full(s) {
-                return WallStencil {
-                    samples: vec![a],
-                    conductivity,
-                    condition,
-                };
+                return WallStencil { samples: vec![a], conductivity, condition };
             }
         }
-        let j = geo
-            .nearest_particle(p, b, 3)
-            .expect("a body has particles near its surface");
+        let j = geo.nearest_particle(p, b, 3).expect("a body has particles near its surface");
         let s = (p - geo.position[j as usize]).dot(n).max(0.0);
-        WallStencil {
-            samples: vec![(vec![(j, 1.0)], s)],
-            conductivity,
-            condition,
-        }
+        WallStencil { samples: vec![(vec![(j, 1.0)], s)], conductivity, condition }
     }
 
     /// T(s) = A(s) + (q/k) B(s) for the samples: returns the sample-weight
@@ -166,13 +145,7 @@ impl PointStencil {
 }
 
 /// The wall condition at surface point `p` of face `face` of body `b`.
-pub fn condition_at(
-    scene: &Scene,
-    geo: &Geometry,
-    b: u32,
-    face: u8,
-    p: DVec3,
-) -> Result<WallCondition> {
+pub fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: DVec3) -> Result<WallCondition> {
     let bc = Geometry::boundary_at(scene, b as usize, face, p)?;
     Ok(match bc.map(|k| &scene.boundaries[k as usize]) {
         None => WallCondition::Insulated,
@@ -188,13 +161,7 @@ pub fn condition_at(
 
 impl Model {
     /// The stencil of a probe point; `table` names the probe for errors.
-    pub fn point_stencil(
-        &self,
-        scene: &Scene,
-        geo: &Geometry,
-        p: DVec3,
-        table: &str,
-    ) -> Result<PointStencil> {
+    pub fn point_stencil(&self, scene: &Scene, geo: &Geometry, p: DVec3, table: &str) -> Result<PointStencil> {
         let dx = geo.lattice.dx;
         let tol = 1e-6 * dx;
         let owner = (0..geo.shapes.len()).rev().find(|&b| {
@@ -213,10 +180,7 @@ impl Model {
         let k = scene.material_of(b).conductivity;
         let wall = |depth: f64| -> Result<PointStencil> {
             let cond = condition_at(scene, geo, b as u32, fp.face, fp.point)?;
-            Ok(PointStencil::Wall {
-                wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
-                depth,
-            })
+            Ok(PointStencil::Wall { wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond), depth })
         };
         if free && fp.depth.abs() <= tol {
             return wall(0.0);
@@ -231,9 +195,7 @@ impl Model {
         if present > 0.0 {
             return Ok(PointStencil::Interior(w));
         }
-        let j = geo
-            .nearest_particle(p, b as u32, 3)
-            .expect("a body has particles near its points");
+        let j = geo.nearest_particle(p, b as u32, 3).expect("a body has particles near its points");
         Ok(PointStencil::Interior(vec![(j, 1.0)]))
     }
 }

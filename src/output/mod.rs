@@ -30,74 +30,46 @@ pub struct Diagnostics {
 
 fn string_attr(loc: &hdf5::Location, name: &str, value: &str) -> hdf5::Result<()> {
     // VarLenUnicode rejects interior NULs; scene text has none after TOML parsing.
-    let v = VarLenUnicode::from_str(&value.replace('\0', ""))
-        .map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
-    loc.new_attr::<VarLenUnicode>()
-        .shape(())
-        .create(name)?
-        .write_scalar(&v)
+    let v = VarLenUnicode::from_str(&value.replace('\0', "")).map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
+    loc.new_attr::<VarLenUnicode>().shape(()).create(name)?.write_scalar(&v)
 }
 
 impl ResultWriter {
     /// Creates `dir/result.h5` with the particles and root attributes.
     pub fn create(dir: &Path, domain: &Domain) -> Result<ResultWriter> {
-        std::fs::create_dir_all(dir).map_err(|source| CalorError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        std::fs::create_dir_all(dir).map_err(|source| CalorError::Io { path: dir.to_path_buf(), source })?;
         let path = dir.join("result.h5");
-        let h = |source| CalorError::Hdf5 {
-            path: path.clone(),
-            source,
-        };
-        let file = hdf5::File::create(&path).map_err(h)?;
+        let h = |source| CalorError::Hdf5 { path: path.clone(), source };
+        // Strong close degree: closing the file closes every object in it, so the
+        // file is complete and unlocked when `finish` returns.
+        let file = hdf5::File::with_options()
+            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .create(&path)
+            .map_err(h)?;
         let g = &domain.geometry;
         let n = g.len();
         let w = || -> hdf5::Result<()> {
             let p = file.create_group("particles")?;
             let pos: Vec<f64> = g.position.iter().flat_map(|x| x.to_array()).collect();
-            p.new_dataset::<f64>()
-                .shape((n, 3))
-                .create("position")?
-                .write_raw(&pos)?;
-            p.new_dataset::<f64>()
-                .shape(n)
-                .create("volume")?
-                .write_raw(&vec![g.volume(); n])?;
-            p.new_dataset::<u32>()
-                .shape(n)
-                .create("body")?
-                .write_raw(&g.body)?;
-            p.new_dataset::<f64>()
-                .shape(n)
-                .create("initial_temperature")?
-                .write_raw(&domain.model.initial)?;
+            p.new_dataset::<f64>().shape((n, 3)).create("position")?.write_raw(&pos)?;
+            p.new_dataset::<f64>().shape(n).create("volume")?.write_raw(&vec![g.volume(); n])?;
+            p.new_dataset::<u32>().shape(n).create("body")?.write_raw(&g.body)?;
+            p.new_dataset::<f64>().shape(n).create("initial_temperature")?.write_raw(&domain.model.initial)?;
             file.create_group("output")?;
             let (backend, precision) = domain.backend_info();
             string_attr(&file, "scene", &domain.scene.text)?;
             string_attr(&file, "code_version", crate::VERSION)?;
             string_attr(&file, "backend", backend)?;
             string_attr(&file, "precision", &precision.to_string())?;
-            file.new_attr::<u64>()
-                .shape(())
-                .create("particle_count")?
-                .write_scalar(&(n as u64))?;
+            file.new_attr::<u64>().shape(()).create("particle_count")?.write_scalar(&(n as u64))?;
             Ok(())
         };
         w().map_err(h)?;
-        Ok(ResultWriter {
-            path,
-            file,
-            outputs: Vec::new(),
-            n,
-        })
+        Ok(ResultWriter { path, file, outputs: Vec::new(), n })
     }
 
     fn h5(&self) -> impl Fn(hdf5::Error) -> CalorError + '_ {
-        |source| CalorError::Hdf5 {
-            path: self.path.clone(),
-            source,
-        }
+        |source| CalorError::Hdf5 { path: self.path.clone(), source }
     }
 
     /// Writes the field at an output time.
@@ -105,14 +77,8 @@ impl ResultWriter {
         let name = format!("output/{:06}", self.outputs.len());
         let w = || -> hdf5::Result<()> {
             let g = self.file.create_group(&name)?;
-            g.new_attr::<f64>()
-                .shape(())
-                .create("time")?
-                .write_scalar(&time)?;
-            g.new_dataset::<f64>()
-                .shape(self.n)
-                .create("temperature")?
-                .write_raw(temperature)?;
+            g.new_attr::<f64>().shape(()).create("time")?.write_scalar(&time)?;
+            g.new_dataset::<f64>().shape(self.n).create("temperature")?.write_raw(temperature)?;
             Ok(())
         };
         w().map_err(self.h5())?;
@@ -134,52 +100,24 @@ impl ResultWriter {
                 let g = pg.create_group(&p.name)?;
                 let np = p.points.len();
                 let pos: Vec<f64> = p.points.iter().flat_map(|x| x.to_array()).collect();
-                g.new_dataset::<f64>()
-                    .shape((np, 3))
-                    .create("position")?
-                    .write_raw(&pos)?;
-                g.new_dataset::<f64>()
-                    .shape(probe_times.len())
-                    .create("time")?
-                    .write_raw(probe_times)?;
+                g.new_dataset::<f64>().shape((np, 3)).create("position")?.write_raw(&pos)?;
+                g.new_dataset::<f64>().shape(probe_times.len()).create("time")?.write_raw(probe_times)?;
                 let vals: Vec<f64> = probes.iter().flat_map(|at| at[k].iter().copied()).collect();
-                g.new_dataset::<f64>()
-                    .shape((probe_times.len(), np))
-                    .create("temperature")?
-                    .write_raw(&vals)?;
+                g.new_dataset::<f64>().shape((probe_times.len(), np)).create("temperature")?.write_raw(&vals)?;
             }
             let d = self.file.create_group("diagnostics")?;
             let m = diag.time.len();
-            d.new_dataset::<f64>()
-                .shape(m)
-                .create("time")?
-                .write_raw(&diag.time)?;
-            d.new_dataset::<f64>()
-                .shape(m)
-                .create("thermal_energy")?
-                .write_raw(&diag.thermal_energy)?;
-            d.new_dataset::<f64>()
-                .shape(m)
-                .create("heat_in")?
-                .write_raw(&diag.heat_in)?;
+            d.new_dataset::<f64>().shape(m).create("time")?.write_raw(&diag.time)?;
+            d.new_dataset::<f64>().shape(m).create("thermal_energy")?.write_raw(&diag.thermal_energy)?;
+            d.new_dataset::<f64>().shape(m).create("heat_in")?.write_raw(&diag.heat_in)?;
             Ok(())
         };
         w().map_err(self.h5())?;
-        let dir = self
-            .path
-            .parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_default();
+        let dir = self.path.parent().map(Path::to_path_buf).unwrap_or_default();
         let xdmf = xdmf("result.h5", self.n, &self.outputs);
         let xpath = dir.join("result.xdmf");
-        std::fs::write(&xpath, xdmf).map_err(|source| CalorError::Io {
-            path: xpath,
-            source,
-        })?;
-        self.file.close().map_err(|source| CalorError::Hdf5 {
-            path: self.path.clone(),
-            source,
-        })?;
+        std::fs::write(&xpath, xdmf).map_err(|source| CalorError::Io { path: xpath, source })?;
+        self.file.close().map_err(|source| CalorError::Hdf5 { path: self.path.clone(), source })?;
         Ok(())
     }
 }

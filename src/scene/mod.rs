@@ -429,10 +429,7 @@ pub struct Probe {
 
 /// A probe's points.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(
-    untagged,
-    expecting = "either { from = [x,y,z], to = [x,y,z], count = n } or a list of [x,y,z]"
-)]
+#[serde(untagged, expecting = "either { from = [x,y,z], to = [x,y,z], count = n } or a list of [x,y,z]")]
 pub enum ProbePoints {
     /// Evenly spaced on a segment, both ends included.
     Line {
@@ -456,11 +453,7 @@ impl ProbePoints {
                 let n = *count;
                 (0..n)
                     .map(|i| {
-                        let s = if n > 1 {
-                            i as f64 / (n - 1) as f64
-                        } else {
-                            0.0
-                        };
+                        let s = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
                         [0, 1, 2].map(|a| from[a] + s * (to[a] - from[a]))
                     })
                     .collect()
@@ -472,19 +465,13 @@ impl ProbePoints {
 impl Scene {
     /// Parses and validates scene text. `base_dir` resolves relative STL paths.
     pub fn parse(text: &str, base_dir: &Path) -> Result<Scene> {
-        let de = toml::Deserializer::parse(text).map_err(|e| CalorError::SceneFormat {
-            path: "(file)".into(),
-            reason: e.to_string().trim().to_string(),
-        })?;
+        let de = toml::Deserializer::parse(text)
+            .map_err(|e| CalorError::SceneFormat { path: "(file)".into(), reason: e.to_string().trim().to_string() })?;
         let mut scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
             CalorError::SceneFormat {
-                path: if path.is_empty() || path == "." {
-                    "(top level)".into()
-                } else {
-                    path
-                },
+                path: if path.is_empty() || path == "." { "(top level)".into() } else { path },
                 reason: inner.message().trim().to_string(),
             }
         })?;
@@ -496,10 +483,8 @@ impl Scene {
 
     /// Reads, parses and validates a scene file.
     pub fn from_file(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| CalorError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| CalorError::Io { path: path.to_path_buf(), source })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Scene::parse(&text, &dir)
     }
@@ -507,10 +492,7 @@ impl Scene {
     /// The material of body `b`.
     pub fn material_of(&self, b: usize) -> &Material {
         let name = &self.bodies[b].material;
-        self.materials
-            .iter()
-            .find(|m| &m.name == name)
-            .expect("validated material reference")
+        self.materials.iter().find(|m| &m.name == name).expect("validated material reference")
     }
 
     /// Index of the body named `name`.

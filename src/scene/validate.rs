@@ -7,11 +7,7 @@ fn finite(table: &str, key: &str, v: f64) -> Result<f64> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(CalorError::invalid(
-            table,
-            key,
-            format!("must be a finite number, got {v}"),
-        ))
+        Err(CalorError::invalid(table, key, format!("must be a finite number, got {v}")))
     }
 }
 
@@ -20,11 +16,7 @@ fn positive(table: &str, key: &str, v: f64) -> Result<f64> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(CalorError::invalid(
-            table,
-            key,
-            format!("must be positive, got {v}"),
-        ))
+        Err(CalorError::invalid(table, key, format!("must be positive, got {v}")))
     }
 }
 
@@ -39,11 +31,7 @@ fn unique<'a>(table: &str, names: impl Iterator<Item = &'a str>) -> Result<()> {
     let mut seen = std::collections::HashSet::new();
     for (i, n) in names.enumerate() {
         if n.is_empty() {
-            return Err(CalorError::invalid(
-                format!("{table}[{i}]"),
-                "name",
-                "must not be empty",
-            ));
+            return Err(CalorError::invalid(format!("{table}[{i}]"), "name", "must not be empty"));
         }
         if !seen.insert(n) {
             return Err(CalorError::invalid(
@@ -109,20 +97,12 @@ pub fn validate(s: &Scene) -> Result<()> {
     }
     positive(t, "safety_factor", n.safety_factor)?;
     if n.safety_factor > 1.0 {
-        return Err(CalorError::invalid(
-            t,
-            "safety_factor",
-            format!("must be in (0, 1], got {}", n.safety_factor),
-        ));
+        return Err(CalorError::invalid(t, "safety_factor", format!("must be in (0, 1], got {}", n.safety_factor)));
     }
     if let Some(tol) = n.solver_tolerance {
         positive(t, "solver_tolerance", tol)?;
         if tol > 0.1 {
-            return Err(CalorError::invalid(
-                t,
-                "solver_tolerance",
-                format!("must be in (0, 0.1], got {tol}"),
-            ));
+            return Err(CalorError::invalid(t, "solver_tolerance", format!("must be in (0, 0.1], got {tol}")));
         }
     }
     if !(1..=1_000_000).contains(&n.solver_max_iterations) {
@@ -134,11 +114,7 @@ pub fn validate(s: &Scene) -> Result<()> {
     }
 
     if s.materials.is_empty() {
-        return Err(CalorError::invalid(
-            "material",
-            "(table)",
-            "at least one [[material]] is required",
-        ));
+        return Err(CalorError::invalid("material", "(table)", "at least one [[material]] is required"));
     }
     unique("material", s.materials.iter().map(|m| m.name.as_str()))?;
     for (i, m) in s.materials.iter().enumerate() {
@@ -149,22 +125,14 @@ pub fn validate(s: &Scene) -> Result<()> {
     }
 
     if s.bodies.is_empty() {
-        return Err(CalorError::invalid(
-            "body",
-            "(table)",
-            "at least one [[body]] is required",
-        ));
+        return Err(CalorError::invalid("body", "(table)", "at least one [[body]] is required"));
     }
     unique("body", s.bodies.iter().map(|b| b.name.as_str()))?;
     let mut volume = 0.0;
     for (i, b) in s.bodies.iter().enumerate() {
         let t = format!("body[{i}]");
         if !s.materials.iter().any(|m| m.name == b.material) {
-            return Err(CalorError::invalid(
-                &t,
-                "material",
-                format!("no [[material]] is named `{}`", b.material),
-            ));
+            return Err(CalorError::invalid(&t, "material", format!("no [[material]] is named `{}`", b.material)));
         }
         positive(&t, "initial_temperature", b.initial_temperature)?;
         volume += shape(&t, &b.shape, &s.base_dir)?;
@@ -182,18 +150,10 @@ pub fn validate(s: &Scene) -> Result<()> {
     for (i, b) in s.boundaries.iter().enumerate() {
         let t = format!("boundary[{i}]");
         let Some(body) = s.bodies.iter().find(|x| x.name == b.body) else {
-            return Err(CalorError::invalid(
-                &t,
-                "body",
-                format!("no [[body]] is named `{}`", b.body),
-            ));
+            return Err(CalorError::invalid(&t, "body", format!("no [[body]] is named `{}`", b.body)));
         };
         if b.faces.is_empty() {
-            return Err(CalorError::invalid(
-                &t,
-                "faces",
-                "must name at least one face",
-            ));
+            return Err(CalorError::invalid(&t, "faces", "must name at least one face"));
         }
         let names = body.shape.face_names();
         for f in &b.faces {
@@ -201,11 +161,7 @@ pub fn validate(s: &Scene) -> Result<()> {
                 return Err(CalorError::invalid(
                     &t,
                     "faces",
-                    format!(
-                        "body `{}` has no face `{f}` (its faces: {})",
-                        body.name,
-                        names.join(", ")
-                    ),
+                    format!("body `{}` has no face `{f}` (its faces: {})", body.name, names.join(", ")),
                 ));
             }
         }
@@ -225,18 +181,10 @@ pub fn validate(s: &Scene) -> Result<()> {
         for (key, v) in given {
             match (need.contains(&key), v) {
                 (true, None) => {
-                    return Err(CalorError::invalid(
-                        &t,
-                        key,
-                        format!("is required by type = \"{}\"", b.kind.as_str()),
-                    ))
+                    return Err(CalorError::invalid(&t, key, format!("is required by type = \"{}\"", b.kind.as_str())))
                 }
                 (false, Some(_)) => {
-                    return Err(CalorError::invalid(
-                        &t,
-                        key,
-                        format!("is not used by type = \"{}\"", b.kind.as_str()),
-                    ))
+                    return Err(CalorError::invalid(&t, key, format!("is not used by type = \"{}\"", b.kind.as_str())))
                 }
                 (true, Some(v)) => {
                     finite(&t, key, v)?;
@@ -252,30 +200,17 @@ pub fn validate(s: &Scene) -> Result<()> {
         }
         if let Some(v) = b.heat_transfer_coefficient {
             if v < 0.0 {
-                return Err(CalorError::invalid(
-                    &t,
-                    "heat_transfer_coefficient",
-                    format!("must be ≥ 0, got {v}"),
-                ));
+                return Err(CalorError::invalid(&t, "heat_transfer_coefficient", format!("must be ≥ 0, got {v}")));
             }
         }
         for (j, e) in s.boundaries[..i].iter().enumerate() {
-            if e.body == b.body
-                && e.faces.iter().any(|f| b.faces.contains(f))
-                && regions_overlap(&e.region, &b.region)
+            if e.body == b.body && e.faces.iter().any(|f| b.faces.contains(f)) && regions_overlap(&e.region, &b.region)
             {
-                let f = e
-                    .faces
-                    .iter()
-                    .find(|f| b.faces.contains(f))
-                    .expect("common face");
+                let f = e.faces.iter().find(|f| b.faces.contains(f)).expect("common face");
                 return Err(CalorError::invalid(
                     &t,
                     "faces",
-                    format!(
-                        "face `{f}` of body `{}` is already claimed by boundary[{j}] `{}`",
-                        b.body, e.name
-                    ),
+                    format!("face `{f}` of body `{}` is already claimed by boundary[{j}] `{}`", b.body, e.name),
                 ));
             }
         }
@@ -284,11 +219,7 @@ pub fn validate(s: &Scene) -> Result<()> {
     for (i, src) in s.sources.iter().enumerate() {
         let t = format!("source[{i}]");
         if s.body_index(&src.body).is_none() {
-            return Err(CalorError::invalid(
-                &t,
-                "body",
-                format!("no [[body]] is named `{}`", src.body),
-            ));
+            return Err(CalorError::invalid(&t, "body", format!("no [[body]] is named `{}`", src.body)));
         }
         finite(&t, "power_density", src.power_density)?;
         region(&t, &src.region)?;
@@ -302,20 +233,14 @@ pub fn validate(s: &Scene) -> Result<()> {
                 return Err(CalorError::invalid(
                     "run",
                     "output_times",
-                    format!(
-                        "output_times[{k}] = {ot} is outside [0, end_time = {}]",
-                        r.end_time
-                    ),
+                    format!("output_times[{k}] = {ot} is outside [0, end_time = {}]", r.end_time),
                 ));
             }
             if k > 0 && ot <= r.output_times[k - 1] {
                 return Err(CalorError::invalid(
                     "run",
                     "output_times",
-                    format!(
-                        "must increase: output_times[{k}] = {ot} follows {}",
-                        r.output_times[k - 1]
-                    ),
+                    format!("must increase: output_times[{k}] = {ot} follows {}", r.output_times[k - 1]),
                 ));
             }
         }
@@ -339,20 +264,12 @@ pub fn validate(s: &Scene) -> Result<()> {
                     ));
                 }
                 if *count == 1 && from != to {
-                    return Err(CalorError::invalid(
-                        &t,
-                        "points.count",
-                        "must be at least 2 when from ≠ to",
-                    ));
+                    return Err(CalorError::invalid(&t, "points.count", "must be at least 2 when from ≠ to"));
                 }
             }
             ProbePoints::List(v) => {
                 if v.is_empty() {
-                    return Err(CalorError::invalid(
-                        &t,
-                        "points",
-                        "must hold at least one point",
-                    ));
+                    return Err(CalorError::invalid(&t, "points", "must hold at least one point"));
                 }
                 for q in v {
                     point(&t, "points", *q)?;
@@ -386,11 +303,7 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path) -> Result<f64> {
             positive(t, "shape.radius", *radius)?;
             let len = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
             if len <= 0.0 {
-                return Err(CalorError::invalid(
-                    t,
-                    "shape.axis",
-                    "must have non-zero length",
-                ));
+                return Err(CalorError::invalid(t, "shape.axis", "must have non-zero length"));
             }
             Ok(std::f64::consts::PI * radius * radius * len)
         }
@@ -403,11 +316,7 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path) -> Result<f64> {
             positive(t, "shape.scale", *scale)?;
             let full = base.join(path);
             if !full.is_file() {
-                return Err(CalorError::invalid(
-                    t,
-                    "shape.path",
-                    format!("no file at {}", full.display()),
-                ));
+                return Err(CalorError::invalid(t, "shape.path", format!("no file at {}", full.display())));
             }
             // The volume is checked when the mesh is read; bound it by its box there.
             Ok(0.0)

@@ -141,10 +141,7 @@ pub fn domain(text: &str) -> Domain {
 
 /// Largest |a − b|.
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
 /// Temperature at point p of a domain.

@@ -1,0 +1,189 @@
+//! The result file contract of SCENE.md, the command line, coupled
+//! boundaries through the library API, and overlapping bodies.
+
+mod common;
+use common::*;
+
+use calor::model::ElementLoad;
+use std::process::Command;
+
+fn small_scene() -> String {
+    format!(
+        "title = \"small\"\n{}{}{}\
+         [[boundary]]\nname = \"heated\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
+         [run]\nend_time = 200.0\noutput_times = [0.0, 50.0, 200.0]\n\
+         [[probe]]\nname = \"axis\"\npoints = {{ from = [0.0, 0.05, 0.05], to = [0.2, 0.05, 0.05], count = 5 }}\n\
+         [[probe]]\nname = \"pts\"\npoints = [[0.1, 0.05, 0.05], [0.0, 0.0, 0.0]]\n",
+        numerics(0.02, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        box_body("slab", "steel", 300.0, [0.0; 3], [0.2, 0.1, 0.1])
+    )
+}
+
+#[test]
+fn result_file_has_every_dataset_of_the_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut d = calor::Domain::new(scene_in(&small_scene(), dir.path()), None, None).unwrap();
+    let s = calor::runner::run(&mut d, Some(dir.path()), |_, _| {}).unwrap();
+    let f = hdf5::File::open(dir.path().join("result.h5")).unwrap();
+    let n = d.geometry.len();
+    assert_eq!(f.dataset("particles/position").unwrap().shape(), vec![n, 3]);
+    assert_eq!(f.dataset("particles/volume").unwrap().shape(), vec![n]);
+    assert_eq!(f.dataset("particles/body").unwrap().read_raw::<u32>().unwrap(), vec![0u32; n]);
+    for (k, t) in [0.0, 50.0, 200.0].iter().enumerate() {
+        let g = f.group(&format!("output/{k:06}")).unwrap();
+        assert_eq!(g.attr("time").unwrap().read_scalar::<f64>().unwrap(), *t);
+        let temp = g.dataset("temperature").unwrap().read_raw::<f64>().unwrap();
+        assert_eq!(temp.len(), n);
+    }
+    let last = f.dataset("output/000002/temperature").unwrap().read_raw::<f64>().unwrap();
+    assert_eq!(last, d.temperature());
+    let p = f.group("probes/axis").unwrap();
+    assert_eq!(p.dataset("position").unwrap().shape(), vec![5, 3]);
+    assert_eq!(p.dataset("time").unwrap().read_raw::<f64>().unwrap(), vec![0.0, 50.0, 200.0]);
+    let pt = p.dataset("temperature").unwrap();
+    assert_eq!(pt.shape(), vec![3, 5]);
+    let vals = pt.read_raw::<f64>().unwrap();
+    assert!(vals[..5].iter().all(|&v| (v - 300.0).abs() < 1e-9), "t = 0 probes: {:?}", &vals[..5]);
+    assert_eq!(vals[10..15], s.probes[2][0][..]);
+    assert_eq!(f.group("probes/pts").unwrap().dataset("temperature").unwrap().shape(), vec![3, 2]);
+    let dt = f.dataset("diagnostics/time").unwrap().read_raw::<f64>().unwrap();
+    let e = f.dataset("diagnostics/thermal_energy").unwrap().read_raw::<f64>().unwrap();
+    let q = f.dataset("diagnostics/heat_in").unwrap().read_raw::<f64>().unwrap();
+    assert!(dt.len() >= 3 && dt.len() == e.len() && e.len() == q.len());
+    assert!(dt.windows(2).all(|w| w[0] < w[1]));
+    for t in [0.0, 50.0, 200.0] {
+        assert!(dt.contains(&t), "diagnostics miss output time {t}");
+    }
+    // f32 scene: the load is stored in f32 (2⁻²⁴ relative).
+    assert!((q.last().unwrap() / (1e4 * 0.01 * 200.0) - 1.0).abs() < 1e-7);
+    for a in ["scene", "code_version", "backend", "precision"] {
+        assert!(f.attr(a).is_ok(), "root attribute {a}");
+    }
+    let scene: hdf5::types::VarLenUnicode = f.attr("scene").unwrap().read_scalar().unwrap();
+    assert!(scene.as_str().contains("title = \"small\""));
+    assert_eq!(f.attr("particle_count").unwrap().read_scalar::<u64>().unwrap(), n as u64);
+    let x = std::fs::read_to_string(dir.path().join("result.xdmf")).unwrap();
+    assert!(x.contains("result.h5:/output/000002/temperature") && x.contains("Polyvertex"));
+    assert_eq!(x.matches("<Time ").count(), 3);
+}
+
+#[test]
+fn command_line_run_and_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, small_scene()).unwrap();
+    let out = dir.path().join("out");
+    let bin = env!("CARGO_BIN_EXE_calor");
+    let r = Command::new(bin)
+        .args(["run"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .args(["--precision", "f64", "--quiet"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&r.stderr));
+    for w in ["particles", "steps", "wall time", "energy balance", "cpu (f64)"] {
+        assert!(stdout.contains(w), "summary lacks `{w}`:\n{stdout}");
+    }
+    assert!(out.join("result.h5").is_file() && out.join("result.xdmf").is_file());
+    let c = Command::new(bin).arg("check").arg(&scene).output().unwrap();
+    let stdout = String::from_utf8_lossy(&c.stdout);
+    assert!(c.status.success());
+    for w in ["particles          250", "stable step", "steps to end_time", "estimated run time", "estimated memory"] {
+        assert!(stdout.contains(w), "check lacks `{w}`:\n{stdout}");
+    }
+    // A bad scene: non-zero exit, the key named, nothing written.
+    std::fs::write(&scene, small_scene().replace("density = 7850.0", "density = -1.0")).unwrap();
+    let bad_out = dir.path().join("bad");
+    let b = Command::new(bin).arg("run").arg(&scene).arg("--out").arg(&bad_out).output().unwrap();
+    assert!(!b.status.success());
+    assert!(String::from_utf8_lossy(&b.stderr).contains("`density`"));
+    assert!(!bad_out.exists());
+    // The GPU backend is not in this build: a clear refusal, not a silent CPU run.
+    std::fs::write(&scene, small_scene()).unwrap();
+    let g = Command::new(bin)
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&bad_out)
+        .args(["--backend", "gpu"])
+        .output()
+        .unwrap();
+    assert!(!g.status.success());
+    assert!(String::from_utf8_lossy(&g.stderr).contains("backend `gpu`"));
+}
+
+#[test]
+fn coupled_boundary_takes_values_through_the_api() {
+    // A coupled face given q per element must match the heat_flux boundary
+    // with the same q, bit for bit, and a Robin pair per element must match
+    // a convection boundary.
+    let base = |bc: &str| {
+        format!(
+            "{}{}{}[[boundary]]\nname = \"wall\"\nbody = \"slab\"\nfaces = [\"x-\"]\n{bc}\n",
+            numerics(0.02, "precision = \"f64\""),
+            material("steel", 7850.0, 460.0, 45.0),
+            box_body("slab", "steel", 300.0, [0.0; 3], [0.2, 0.1, 0.1])
+        )
+    };
+    let mut flux = domain(&base("type = \"heat_flux\"\nheat_flux = 2.5e3"));
+    let mut conv =
+        domain(&base("type = \"convection\"\nheat_transfer_coefficient = 80.0\nambient_temperature = 900.0"));
+    let mut coupled = domain(&base("type = \"coupled\""));
+    let n = coupled.geometry.elements.iter().filter(|e| e.boundary == Some(0)).count();
+    assert_eq!(n, 5 * 5);
+    coupled.set_coupled("wall", &vec![ElementLoad::Flux(2.5e3); n]).unwrap();
+    flux.advance_to(100.0).unwrap();
+    coupled.advance_to(100.0).unwrap();
+    assert_eq!(flux.temperature(), coupled.temperature());
+    coupled.set_coupled("wall", &vec![ElementLoad::Robin(80.0, 900.0); n]).unwrap();
+    conv.advance_to(100.0).unwrap();
+    let mut c2 = domain(&base("type = \"coupled\""));
+    c2.set_coupled("wall", &vec![ElementLoad::Robin(80.0, 900.0); n]).unwrap();
+    c2.advance_to(100.0).unwrap();
+    assert_eq!(conv.temperature(), c2.temperature());
+    // Bad values are refused with the field named, and nothing changes.
+    let before = c2.temperature();
+    let e = c2.set_coupled("wall", &vec![ElementLoad::Flux(f64::NAN); n]).unwrap_err().to_string();
+    assert!(e.contains("values[0]"), "{e}");
+    let e = c2.set_coupled("wall", &vec![ElementLoad::Flux(1.0); n - 1]).unwrap_err().to_string();
+    assert!(e.contains("values"), "{e}");
+    let e = c2.set_coupled("nope", &[]).unwrap_err().to_string();
+    assert!(e.contains("boundary"), "{e}");
+    c2.advance_to(200.0).unwrap();
+    let mut c3 = domain(&base("type = \"coupled\""));
+    c3.set_coupled("wall", &vec![ElementLoad::Robin(80.0, 900.0); n]).unwrap();
+    c3.advance_to(100.0).unwrap();
+    assert_eq!(c3.temperature(), before);
+    c3.advance_to(200.0).unwrap();
+    assert_eq!(c3.temperature(), c2.temperature());
+}
+
+#[test]
+fn later_bodies_win_overlaps_and_contacts_conduct() {
+    // Box b overlaps the right half of box a: a keeps 4×5×5 particles; heat
+    // put into a's x- face reaches b through the contact.
+    let text = format!(
+        "{}{}{}{}{}\
+         [[boundary]]\nname = \"in\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e5\n",
+        numerics(0.02, "precision = \"f64\""),
+        material("steel", 7850.0, 460.0, 45.0),
+        material("cu", 8960.0, 385.0, 400.0),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.16, 0.1, 0.1]),
+        box_body("b", "cu", 300.0, [0.08, 0.0, 0.0], [0.2, 0.1, 0.1])
+    );
+    let mut d = domain(&text);
+    let na = d.geometry.body.iter().filter(|&&b| b == 0).count();
+    assert_eq!(na, 4 * 5 * 5);
+    assert_eq!(d.geometry.len(), 10 * 5 * 5);
+    // No free-surface elements on the contact plane x = 0.08 of a's x+ side.
+    assert!(!d.geometry.elements.iter().any(|e| e.body == 0 && e.face == 1));
+    d.advance_to(200.0).unwrap();
+    let t = d.temperature();
+    let b_rise: f64 = t.iter().zip(&d.geometry.body).filter(|(_, &b)| b == 1).map(|(x, _)| x - 300.0).sum();
+    assert!(b_rise > 0.0);
+    assert!(d.energy_error() < 1e-10);
+}
