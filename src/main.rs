@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use calor::scene::{BackendKind, IntegratorKind, Precision};
+use calor::scene::{BackendKind, Precision};
 use calor::{Domain, Scene};
 
 #[derive(Parser)]
@@ -76,7 +76,7 @@ fn overrides(b: Option<BackendArg>, p: Option<PrecisionArg>) -> (Option<BackendK
     )
 }
 
-fn load(path: &PathBuf, b: Option<BackendArg>, p: Option<PrecisionArg>) -> Result<Domain> {
+fn load(path: &std::path::Path, b: Option<BackendArg>, p: Option<PrecisionArg>) -> Result<Domain> {
     let scene = Scene::from_file(path).with_context(|| format!("reading scene {}", path.display()))?;
     let (b, p) = overrides(b, p);
     let t = Instant::now();
@@ -134,9 +134,9 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Check { scene, backend, precision } => {
-            let d = load(&scene, backend, precision)?;
+            let mut d = load(&scene, backend, precision)?;
             let n = d.geometry.len();
-            let st = &d.stepper;
+            let (dt_bound, dt, substeps) = (d.stepper.dt_bound, d.stepper.step(), d.stepper.substeps(d.stepper.step()));
             println!("calor check: {} is valid", scene.display());
             println!("  particles          {n}");
             println!(
@@ -145,23 +145,23 @@ fn real_main() -> Result<()> {
                 d.model.op.nnz() as f64 / n as f64
             );
             println!("  surface elements   {}", d.geometry.elements.len());
-            println!("  stable step        {:.6e} s (explicit bound)", st.dt_bound);
-            println!("  time step          {:.6e} s", st.step());
-            if let Some(run) = &d.scene.run {
-                let steps = (run.end_time / st.step()).ceil() as u64 * st.substeps(st.step()) as u64;
-                println!("  steps to end_time  {steps}");
-                // Calibrate the cost of a step on this machine with a few steps on a throw-away copy.
-                let mut probe =
-                    Domain::new(d.scene.clone(), overrides(backend, precision).0, overrides(backend, precision).1)?;
-                let k = 5;
+            println!("  stable step        {dt_bound:.6e} s (explicit bound)");
+            println!(
+                "  time step          {dt:.6e} s{}",
+                if substeps > 1 { format!(" ({substeps} substeps)") } else { String::new() }
+            );
+            if let Some(end) = d.scene.run.as_ref().map(|r| r.end_time) {
+                let steps = (end / dt).ceil() as u64;
+                println!("  steps to end_time  {}", steps * substeps as u64);
+                // The cost of a step on this machine, from a few steps of the
+                // built domain (nothing is written; the run itself starts anew).
+                let k = 5u32;
                 let t = Instant::now();
-                probe.advance_to(k as f64 * st.step())?;
-                let per = t.elapsed().as_secs_f64() / k as f64;
-                let factor = if st.kind == IntegratorKind::Explicit { 1.0 } else { 1.0 };
+                d.advance_to(f64::from(k) * dt)?;
+                let per = t.elapsed().as_secs_f64() / f64::from(k);
                 println!(
-                    "  estimated run time {:.1} s ({:.3e} s per step, measured over {k} steps)",
-                    per * steps as f64 * factor,
-                    per
+                    "  estimated run time {:.1} s ({per:.3e} s per step, timed over {k} steps)",
+                    per * steps as f64
                 );
             }
             println!("  estimated memory   {:.1} MiB on the backend", d.memory_bytes() as f64 / 1048576.0);

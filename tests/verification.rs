@@ -404,7 +404,7 @@ fn cylinder_with_side_flux() {
     assert!((d.heat_in / exact_heat - 1.0).abs() < 1e-12);
     let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
     let mut worst: f64 = 0.0;
-    for ang in [0.0f64, 0.3, 0.7854] {
+    for ang in [0.0f64, 0.3, std::f64::consts::FRAC_PI_4] {
         for s in [0.0, 0.5, 0.9, 1.0] {
             let p = [s * a * ang.cos(), s * a * ang.sin(), 0.05];
             let exact = cylinder_flux(s * a, t, 1e4, STEEL.2, alpha(), a);

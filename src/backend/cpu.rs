@@ -235,7 +235,7 @@ impl<R: Real> Backend for CpuBackend<R> {
             }
             report.iterations = it;
             report.residual = res;
-            if !(res <= tol) {
+            if res.is_nan() || res > tol {
                 return Err(CalorError::SolverDiverged {
                     iterations: it,
                     residual: res,
@@ -254,10 +254,10 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn set_temperature(&mut self, t: &[f64]) {
-        for i in 0..self.hi.len() {
-            let th = t[i] - self.t_ref;
-            self.hi[i] = R::from_f64(th);
-            self.lo[i] = R::from_f64(th - self.hi[i].to_f64());
+        for ((h, l), &ti) in self.hi.iter_mut().zip(self.lo.iter_mut()).zip(t) {
+            let th = ti - self.t_ref;
+            *h = R::from_f64(th);
+            *l = R::from_f64(th - h.to_f64());
         }
     }
 

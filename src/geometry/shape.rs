@@ -577,8 +577,9 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3], k: usize) -> [f64; 3] {
         b.swap(col, piv);
         for r in col + 1..k {
             let f = a[r][col] / a[col][col];
-            for c in col..k {
-                a[r][c] -= f * a[col][c];
+            let pivot_row = a[col];
+            for (c, v) in a[r].iter_mut().enumerate().take(k).skip(col) {
+                *v -= f * pivot_row[c];
             }
             b[r] -= f * b[col];
         }

@@ -35,6 +35,11 @@ pub use probe::{PointStencil, WallStencil};
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
 pub const ETA_OVER_H: f64 = 0.1;
 
+/// One particle's conduction pairs (neighbour, conductance [W/K]).
+type PairRow = Vec<(u32, f64)>;
+/// One particle's ghost pairs (particle, empty lattice cell, conductance [W/K]).
+type GhostRow = Vec<(u32, [i64; 3], f64)>;
+
 /// The symmetric operator K in split form (CSR of off-diagonal conductances).
 #[derive(Debug, Clone, Default)]
 pub struct Operator {
@@ -187,7 +192,7 @@ impl Model {
         let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
         // Conduction pairs: every lattice neighbour inside the support.
-        let rows: Vec<(Vec<(u32, f64)>, Vec<(u32, [i64; 3], f64)>)> = (0..n)
+        let rows: Vec<(PairRow, GhostRow)> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let c = geo.cell[i];
@@ -224,9 +229,9 @@ impl Model {
             let b = scene.body_index(&src.body).expect("validated") as u32;
             let tol = 1e-9 * dx;
             let mut hit = false;
-            for i in 0..n {
+            for (i, p) in fixed_power.iter_mut().enumerate() {
                 if geo.body[i] == b && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
-                    fixed_power[i] += src.power_density * vol;
+                    *p += src.power_density * vol;
                     hit = true;
                 }
             }
