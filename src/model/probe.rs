@@ -124,10 +124,18 @@ impl WallStencil {
             return tw;
         }
         if let WallCondition::Temperature(_) = self.condition {
-            // Linear between the wall value and the first sample.
-            let (w1, s1) = &self.samples[0];
-            let t1 = dot(w1, t);
-            return tw + (t1 - tw) * (s / s1).min(1.0);
+            // Piecewise linear through the wall value and the samples: the
+            // antisymmetric closure carries an O(d² T'') error near the wall
+            // that a quadratic through these points would amplify.
+            let mut prev = (0.0, tw);
+            for (w, sk) in &self.samples {
+                let cur = (*sk, dot(w, t));
+                if s <= cur.0 {
+                    return prev.1 + (cur.1 - prev.1) * (s - prev.0) / (cur.0 - prev.0);
+                }
+                prev = cur;
+            }
+            return prev.1;
         }
         let (a, b) = self.profile(t, s);
         a + q * b / self.conductivity
@@ -184,6 +192,12 @@ impl Model {
         };
         if free && fp.depth.abs() <= tol {
             return wall(0.0);
+        }
+        // Between a free surface and the second particle row the wall profile
+        // (quadratic, with the wall flux) beats linear interpolation, whose
+        // error there is (dx/2)²/2 · T'' on the steepest part of the field.
+        if free && -fp.depth < 1.5 * dx {
+            return wall(-fp.depth);
         }
         let (w, present) = geo.trilinear(p, None);
         if present > 0.999 {
