@@ -481,3 +481,17 @@ fn stl_box_matches_the_box_shape() {
     // STL stores f32 vertices (0.4 is 0.4 + 6e-9): areas agree to f32's 2⁻²³ ≈ 1.2e-7.
     assert!((a.heat_in / b.heat_in - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in, b.heat_in);
 }
+
+#[test]
+fn v1_cubic_spline_kernel() {
+    // The cubic spline (same support 2h) on V1 at dx = L/40, h/dx = 1.5.
+    // Measured 0.507 % (Fo = 0.01) and 0.054 % (Fo = 0.1), within 1 % of the
+    // Wendland C2 figures: the renormalised operator and the ghost closure
+    // carry the accuracy, not the kernel's shape. Bounds: measured + 25 %.
+    let mut d = domain(&slab(40, "precision = \"f64\"\nkernel = \"cubic_spline\"", FLUX_X0));
+    for (fo, bound) in [(0.01, 6.4e-3), (0.1, 6.8e-4)] {
+        let e = v1_error(&mut d, fo, 0.05);
+        println!("V1 cubic spline Fo = {fo}: {:.3} %", 100.0 * e);
+        assert!(e < bound);
+    }
+}

@@ -390,3 +390,32 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod stable_step_tests {
+    use super::*;
+    use crate::scene::KernelKind;
+
+    /// VERIFICATION.md: the Gershgorin bound is about 0.18 h²/α on a lattice
+    /// and forward Euler's von Neumann limit about 0.30 h²/α (Wendland C2,
+    /// η = 0.1 h, h/dx from 1.3 to 2.0). The fastest lattice mode is the
+    /// checkerboard, whose eigenvalue is Σ_j G_ij (1 − (−1)^{o_x+o_y+o_z})/(m c).
+    #[test]
+    fn stable_step_matches_the_known_numbers() {
+        for (ratio, gersh) in [(1.3, 0.1787), (1.5, 0.1663), (2.0, 0.1546)] {
+            let k = Kernel { kind: KernelKind::WendlandC2, h: ratio };
+            let offs = support_offsets(&k, 1.0);
+            let sum: f64 = offs.iter().map(|(_, _, f)| f).sum();
+            // Interior row without renormalisation: K_ii/(m c) = 2 α Σ F.
+            let dt_g = 1.0 / (2.0 * sum) / (ratio * ratio);
+            assert!((dt_g - gersh).abs() < 1e-3, "h/dx {ratio}: {dt_g}");
+            let lam: f64 = offs
+                .iter()
+                .map(|(o, _, f)| 2.0 * f * if (o[0] + o[1] + o[2]).rem_euclid(2) == 1 { 2.0 } else { 0.0 })
+                .sum();
+            let dt_vn = 2.0 / lam / (ratio * ratio);
+            assert!((dt_vn - 0.30).abs() < 0.015, "h/dx {ratio}: von Neumann {dt_vn}");
+            assert!(dt_g < dt_vn);
+        }
+    }
+}
