@@ -283,9 +283,6 @@ fn v7_steady_source_both_faces_fixed() {
         let x = i as f64 / 40.0;
         let exact = 300.0 + 1e5 * x * (1.0 - x) / (2.0 * STEEL.2);
         worst = worst.max((at(&d, [x, 0.05, 0.05]) - exact).abs() / peak);
-        if i < 4 || i > 36 {
-            println!("  x {x}: {} vs {exact}", at(&d, [x, 0.05, 0.05]));
-        }
     }
     println!("V7: {:.4} % of the peak", 100.0 * worst);
     assert!(worst < 1e-3);
