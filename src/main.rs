@@ -145,6 +145,13 @@ fn real_main() -> Result<()> {
                 d.model.op.nnz() as f64 / n as f64
             );
             println!("  surface elements   {}", d.geometry.elements.len());
+            let prof: Vec<String> = d.model.flux_profile.iter().map(|f| format!("{f:.4}")).collect();
+            println!(
+                "  wall flux per row  {} (mirrored-ghost profile; the ghosts' own total is {:.4} of q A)",
+                prof.join(" / "),
+                d.model.flux_profile_sum
+            );
+            println!("  renormalisation γ  {:.5}", d.model.gamma);
             println!("  stable step        {dt_bound:.6e} s (explicit bound)");
             println!(
                 "  time step          {dt:.6e} s{}",
