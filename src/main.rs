@@ -83,7 +83,7 @@ fn load(path: &std::path::Path, b: Option<BackendArg>, p: Option<PrecisionArg>) 
     let d = Domain::new(scene, b, p)?;
     tracing::info!(
         particles = d.geometry.len(),
-        pairs = d.model.op.nnz(),
+        closure_entries = d.model.op.closure_nnz(),
         ghost_pairs = d.model.ghost_pairs,
         seconds = t.elapsed().as_secs_f64(),
         "domain built"
@@ -139,11 +139,9 @@ fn real_main() -> Result<()> {
             let (dt_bound, dt, substeps) = (d.stepper.dt_bound, d.stepper.step(), d.stepper.substeps(d.stepper.step()));
             println!("calor check: {} is valid", scene.display());
             println!("  particles          {n}");
-            println!(
-                "  neighbour entries  {} ({:.1} per particle)",
-                d.model.op.nnz(),
-                d.model.op.nnz() as f64 / n as f64
-            );
+            let pairs = d.model.op.conduction_pairs();
+            println!("  conduction pairs   {pairs} ({:.1} per particle, from the lattice)", pairs as f64 / n as f64);
+            println!("  closure entries    {} (ghost closures near free surfaces)", d.model.op.closure_nnz());
             println!("  surface elements   {}", d.geometry.elements.len());
             let prof: Vec<String> = d.model.flux_profile.iter().map(|f| format!("{f:.4}")).collect();
             println!(

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 
 use super::{Backend, SolveReport};
 use crate::error::{CalorError, Result};
+use crate::geometry::EMPTY;
 use crate::model::Model;
 use crate::scene::Precision;
 
@@ -59,6 +60,13 @@ fn conv<R: Real>(v: &[f64]) -> Vec<R> {
 
 /// The CPU backend.
 pub struct CpuBackend<R: Real> {
+    grid: Vec<u32>,
+    cell: Vec<u32>,
+    offsets: Vec<i32>,
+    weights: Vec<R>,
+    material: Vec<u32>,
+    pair_k: Vec<R>,
+    materials: usize,
     row_ptr: Vec<u32>,
     col: Vec<u32>,
     val: Vec<R>,
@@ -86,6 +94,13 @@ impl<R: Real> CpuBackend<R> {
         let n = model.len();
         let theta0: Vec<f64> = model.initial.iter().map(|t| t - model.t_ref).collect();
         let mut b = CpuBackend {
+            grid: op.grid.clone(),
+            cell: op.cell.clone(),
+            offsets: op.offsets.clone(),
+            weights: conv(&op.weights),
+            material: op.material.clone(),
+            pair_k: conv(&op.pair_k),
+            materials: op.materials,
             row_ptr: op.row_ptr.iter().map(|&x| x as u32).collect(),
             col: op.col.clone(),
             val: conv(&op.val),
@@ -108,11 +123,34 @@ impl<R: Real> CpuBackend<R> {
         b
     }
 
-    /// y = (K + D) x over state-precision vectors, in split form.
+    /// y = (K + D) x over state-precision vectors, in split form (see
+    /// [`crate::model::Operator`]): lattice conduction, then the closure rows.
     fn apply(&self, x: &[R], y: &mut [R]) {
+        let single = self.materials == 1;
         y.par_iter_mut().enumerate().for_each(|(i, yi)| {
             let xi = x[i];
+            let c = self.cell[i] as i64;
             let mut s = self.sink[i].mul(xi);
+            if single {
+                let k = self.pair_k[0];
+                let mut c_sum = R::default();
+                for (&o, &w) in self.offsets.iter().zip(&self.weights) {
+                    let j = self.grid[(c + o as i64) as usize];
+                    if j != EMPTY {
+                        c_sum = c_sum.add(w.mul(xi.sub(x[j as usize])));
+                    }
+                }
+                s = s.add(k.mul(c_sum));
+            } else {
+                let mi = self.material[i] as usize * self.materials;
+                for (&o, &w) in self.offsets.iter().zip(&self.weights) {
+                    let j = self.grid[(c + o as i64) as usize];
+                    if j != EMPTY {
+                        let k = self.pair_k[mi + self.material[j as usize] as usize];
+                        s = s.add(w.mul(k).mul(xi.sub(x[j as usize])));
+                    }
+                }
+            }
             for k in self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize {
                 s = s.add(self.val[k].mul(xi.sub(x[self.col[k] as usize])));
             }
@@ -273,6 +311,7 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn memory_bytes(&self) -> usize {
         let r = std::mem::size_of::<R>();
-        self.row_ptr.len() * 4 + self.col.len() * (4 + r) + self.hi.len() * (9 * r + 16)
+        let n = self.hi.len();
+        self.grid.len() * 4 + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + n * (4 + 4 + 9 * r + 16)
     }
 }

@@ -50,6 +50,10 @@ impl Lattice {
             None
         }
     }
+    /// The occupancy of every cell, x fastest: particle index or [`EMPTY`].
+    pub fn occupancy(&self) -> &[u32] {
+        &self.occupant
+    }
     /// The particle at cell `c`, if any.
     pub fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
         self.linear(c).map(|i| self.occupant[i]).filter(|&p| p != EMPTY)

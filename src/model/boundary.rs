@@ -45,12 +45,6 @@ impl Assembler {
         Assembler { rows: vec![Vec::new(); n], diag: vec![0.0; n], excess: vec![0.0; n] }
     }
 
-    /// Row i's half of a conduction pair of conductance g [W/K] (row j adds its own).
-    pub fn conduct(&mut self, i: u32, j: u32, g: f64) {
-        self.rows[i as usize].push((j, g));
-        self.diag[i as usize] += g;
-    }
-
     /// K += (g/2) v vᵀ for a sparse v (no repeated indices).
     pub fn closure(&mut self, g: f64, v: &[(u32, f64)]) {
         let sum: f64 = v.iter().map(|x| x.1).sum();
@@ -65,7 +59,8 @@ impl Assembler {
         }
     }
 
-    /// Merges repeated entries into CSR.
+    /// Merges repeated entries into the closure CSR (the conduction part of
+    /// the operator is added by [`Operator::finish_conduction`]).
     pub fn finish(self) -> Operator {
         let mut op = Operator { row_ptr: vec![0], diag: self.diag, excess: self.excess, ..Default::default() };
         for mut row in self.rows {
@@ -241,4 +236,24 @@ pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
         map.ptr.push(map.particle.len());
     }
     map
+}
+
+impl Operator {
+    /// Adds the conduction pairs' share of the diagonal and of the
+    /// Gershgorin sums, with conduction and closure entries of a row merged.
+    pub fn finish_conduction(&mut self) {
+        let n = self.cell.len();
+        let (diag, off): (Vec<f64>, Vec<f64>) = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut row: Vec<(u32, f64)> = self.neighbours(i).map(|(j, g)| (j as u32, g)).collect();
+                let cond: f64 = row.iter().map(|x| x.1).sum();
+                row.extend((self.row_ptr[i]..self.row_ptr[i + 1]).map(|k| (self.col[k], self.val[k])));
+                merge(&mut row);
+                (self.diag[i] + cond, row.iter().map(|x| x.1.abs()).sum::<f64>())
+            })
+            .unzip();
+        self.diag = diag;
+        self.offdiag_abs = off;
+    }
 }

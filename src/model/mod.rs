@@ -35,42 +35,85 @@ pub use probe::{PointStencil, WallStencil};
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
 pub const ETA_OVER_H: f64 = 0.1;
 
-/// One particle's conduction pairs (neighbour, conductance [W/K]).
-type PairRow = Vec<(u32, f64)>;
 /// One particle's ghost pairs (particle, empty lattice cell, conductance [W/K]).
 type GhostRow = Vec<(u32, [i64; 3], f64)>;
 
-/// The symmetric operator K in split form (CSR of off-diagonal conductances).
+/// The symmetric operator K in split form: conduction between lattice
+/// neighbours, computed from the lattice (matrix-free: the pairs of a
+/// particle are its occupied support offsets, so nothing per pair is
+/// stored), plus the sparse surface closure.
+///
+/// (K x)_i = d_i x_i + Σ_o w_o κ(m_i, m_j) (x_i − x_j) + Σ_j L_ij (x_i − x_j),
+/// j = grid[cell_i + o] over the occupied support offsets, with
+/// w_o = V F(o) γ [m] and κ the pair conductivity 4 k_i k_j/(k_i + k_j)
+/// (Cleary & Monaghan 1999) of the two materials. A uniform x gives exactly
+/// zero on conducting rows.
 #[derive(Debug, Clone, Default)]
 pub struct Operator {
-    /// Row starts, length n + 1.
+    /// Occupancy of the lattice cells: particle index, or [`crate::geometry::EMPTY`].
+    pub grid: Vec<u32>,
+    /// Linear lattice cell of each particle.
+    pub cell: Vec<u32>,
+    /// Linear offsets of the kernel support (a cell and its offset stay inside
+    /// the lattice: its margin exceeds the support).
+    pub offsets: Vec<i32>,
+    /// Geometric weight w_o = V F(o) γ of each offset [m].
+    pub weights: Vec<f64>,
+    /// Material index of each particle.
+    pub material: Vec<u32>,
+    /// Pair conductivity κ(a, b) = 4 k_a k_b/(k_a + k_b) [W/(m K)], row-major over materials.
+    pub pair_k: Vec<f64>,
+    /// Number of materials.
+    pub materials: usize,
+    /// Closure rows: starts, length n + 1.
     pub row_ptr: Vec<usize>,
-    /// Column indices (j ≠ i), sorted within a row.
+    /// Closure columns (j ≠ i), sorted within a row.
     pub col: Vec<u32>,
-    /// Off-diagonal conductances L_ij = −K_ij [W/K] (symmetric).
+    /// Closure off-diagonal conductances L_ij = −K_ij [W/K] (symmetric; either sign).
     pub val: Vec<f64>,
-    /// Row sums d_i = Σ_j K_ij [W/K]: exactly zero for rows that only conduct.
+    /// Row sums d_i = Σ_j K_ij [W/K]: exactly zero but for fixed-temperature closures.
     pub excess: Vec<f64>,
     /// Diagonal K_ii [W/K].
     pub diag: Vec<f64>,
+    /// Σ_{j≠i} |K_ij| with conduction and closure merged [W/K] (Gershgorin).
+    pub offdiag_abs: Vec<f64>,
 }
 
 impl Operator {
-    /// y = K x in split form: y_i = d_i x_i + Σ_j L_ij (x_i − x_j), so that a
-    /// uniform x gives exactly zero on conducting rows.
+    /// The conduction neighbours of particle i: (j, conductance [W/K]).
+    pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let c = self.cell[i] as i64;
+        let mi = self.material[i] as usize * self.materials;
+        self.offsets.iter().zip(&self.weights).filter_map(move |(&o, &w)| {
+            let j = self.grid[(c + o as i64) as usize];
+            (j != crate::geometry::EMPTY)
+                .then(|| (j as usize, w * self.pair_k[mi + self.material[j as usize] as usize]))
+        })
+    }
+
+    /// y = K x (f64 reference).
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         y.par_iter_mut().enumerate().for_each(|(i, yi)| {
             let xi = x[i];
             let mut s = self.excess[i] * xi;
+            for (j, g) in self.neighbours(i) {
+                s += g * (xi - x[j]);
+            }
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
                 s += self.val[k] * (xi - x[self.col[k] as usize]);
             }
             *yi = s;
         });
     }
-    /// Number of stored off-diagonal entries.
-    pub fn nnz(&self) -> usize {
+
+    /// Stored closure entries.
+    pub fn closure_nnz(&self) -> usize {
         self.col.len()
+    }
+
+    /// Conduction pairs (ordered, so each pair twice).
+    pub fn conduction_pairs(&self) -> usize {
+        (0..self.cell.len()).into_par_iter().map(|i| self.neighbours(i).count()).sum()
     }
 }
 
@@ -191,37 +234,55 @@ impl Model {
         let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
         let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
-        // Conduction pairs: every lattice neighbour inside the support.
-        let rows: Vec<(PairRow, GhostRow)> = (0..n)
+        // Conduction is matrix-free over the lattice; the empty support
+        // points of each particle are its ghosts.
+        let lin = |o: &[i64; 3]| o[0] + geo.lattice.dims[0] as i64 * (o[1] + geo.lattice.dims[1] as i64 * o[2]);
+        let nm = scene.materials.len();
+        let material: Vec<u32> = geo
+            .body
+            .iter()
+            .map(|&b| {
+                scene.materials.iter().position(|m| m.name == scene.bodies[b as usize].material).expect("validated")
+                    as u32
+            })
+            .collect();
+        let mut pair_k = vec![0.0; nm * nm];
+        for a in 0..nm {
+            for b in 0..nm {
+                pair_k[a * nm + b] =
+                    pair_conductivity(scene.materials[a].conductivity, scene.materials[b].conductivity);
+            }
+        }
+        let ghost_rows: Vec<GhostRow> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let c = geo.cell[i];
-                let mut pairs = Vec::with_capacity(offsets.len());
-                let mut ghosts = Vec::new();
-                for (o, _, f) in &offsets {
-                    let cj = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
-                    match geo.lattice.particle_at(cj) {
-                        Some(j) => {
-                            let k = pair_conductivity(conductivity[i], conductivity[j as usize]);
-                            pairs.push((j, vol * k * f * gamma));
-                        }
-                        None => ghosts.push((i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma)),
-                    }
-                }
-                (pairs, ghosts)
+                offsets
+                    .iter()
+                    .filter_map(|(o, _, f)| {
+                        let cj = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
+                        geo.lattice
+                            .particle_at(cj)
+                            .is_none()
+                            .then(|| (i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma))
+                    })
+                    .collect()
             })
             .collect();
-        let mut asm = boundary::Assembler::new(n);
-        for (i, (pairs, _)) in rows.iter().enumerate() {
-            for &(j, g) in pairs {
-                asm.conduct(i as u32, j, g);
-            }
-        }
-        let ghosts: Vec<_> = rows.into_iter().flat_map(|(_, g)| g).collect();
+        let ghosts: Vec<_> = ghost_rows.into_iter().flatten().collect();
         let ghost_pairs = ghosts.len();
+        let mut asm = boundary::Assembler::new(n);
         let mut fixed_power = vec![0.0; n];
         boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
-        let op = asm.finish();
+        let mut op = asm.finish();
+        op.grid = geo.lattice.occupancy().to_vec();
+        op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
+        op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
+        op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
+        op.material = material;
+        op.pair_k = pair_k;
+        op.materials = nm;
+        op.finish_conduction();
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
         let flux_map = boundary::flux_map(scene, geo, &profile);
 
@@ -328,10 +389,7 @@ impl Model {
         let op = &self.op;
         let lam = (0..self.len())
             .into_par_iter()
-            .map(|i| {
-                let off: f64 = op.val[op.row_ptr[i]..op.row_ptr[i + 1]].iter().map(|v| v.abs()).sum();
-                ((op.diag[i] + robin[i]).abs() + off) / self.capacity[i]
-            })
+            .map(|i| ((op.diag[i] + robin[i]).abs() + op.offdiag_abs[i]) / self.capacity[i])
             .reduce(|| 0.0, f64::max);
         if lam > 0.0 {
             2.0 / lam
