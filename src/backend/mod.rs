@@ -2,8 +2,9 @@
 //! (rayon) is the reference; the wgpu backend implements the same trait.
 
 pub mod cpu;
+pub mod gpu;
 
-use crate::error::{CalorError, Result};
+use crate::error::Result;
 use crate::model::Model;
 use crate::scene::{BackendKind, Precision};
 
@@ -43,22 +44,38 @@ pub trait Backend: Send {
     fn memory_bytes(&self) -> usize;
 }
 
-/// Picks and builds a backend. `auto` uses the CPU: this build has no GPU
-/// backend yet, and it says so in the log.
+/// Picks and builds a backend. `auto` takes a hardware GPU adapter when
+/// there is one and the CPU otherwise (a software adapter such as llvmpipe is
+/// slower than the CPU backend on the same cores), and says which in the log.
+/// `gpu` takes any adapter, software ones included (for conformance tests).
 pub fn create(kind: BackendKind, precision: Precision, model: &Model) -> Result<Box<dyn Backend>> {
-    match kind {
-        BackendKind::Gpu => Err(CalorError::BackendUnavailable {
-            backend: "gpu".into(),
-            reason: "this build has no wgpu backend yet; use backend = \"cpu\" or \"auto\"".into(),
-        }),
-        BackendKind::Auto | BackendKind::Cpu => {
-            if kind == BackendKind::Auto {
-                tracing::info!("backend auto: no GPU backend in this build, using the CPU (rayon) backend");
-            }
-            Ok(match precision {
-                Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(model)),
-                Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(model)),
-            })
+    let cpu = |why: &str| -> Box<dyn Backend> {
+        tracing::info!("backend auto: {why}; using the CPU (rayon) backend");
+        match precision {
+            Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(model)),
+            Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(model)),
         }
+    };
+    let gpu = |ctx: gpu::GpuContext| -> Result<Box<dyn Backend>> {
+        tracing::info!(adapter = %ctx.info.name, software = ctx.is_software(), f64 = ctx.f64, "GPU backend");
+        Ok(match precision {
+            Precision::F32 => Box::new(gpu::GpuBackend::<f32>::new(ctx, model)?),
+            Precision::F64 => Box::new(gpu::GpuBackend::<f64>::new(ctx, model)?),
+        })
+    };
+    match kind {
+        BackendKind::Cpu => Ok(match precision {
+            Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(model)),
+            Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(model)),
+        }),
+        BackendKind::Gpu => gpu(gpu::GpuContext::new()?),
+        BackendKind::Auto => match gpu::GpuContext::new() {
+            Err(e) => Ok(cpu(&format!("no GPU ({e})"))),
+            Ok(ctx) if ctx.is_software() => Ok(cpu(&format!("the only adapter, {}, is a software one", ctx.info.name))),
+            Ok(ctx) if precision == Precision::F64 && !ctx.f64 => {
+                Ok(cpu(&format!("adapter {} has no f64 shaders", ctx.info.name)))
+            }
+            Ok(ctx) => gpu(ctx),
+        },
     }
 }

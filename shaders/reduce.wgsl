@@ -1,0 +1,45 @@
+// Second stage of a reduction: one workgroup sums the first stage's partial
+// sums and stores the total according to MODE:
+//   0: scal[SLOT] = sum
+//   1: scal[S_BETA] = sum / scal[S_RZ]; scal[S_RZ] = sum   (new r·z)
+//   2: scal[S_ALPHA] = scal[S_RZ] / sum                    (p·Ap)
+//   3: scal[S_RECORD + counter] = sum; counter += 1        (per-step record)
+override MODE: u32 = 0u;
+override SLOT: u32 = 0u;
+
+@group(0) @binding(0) var<uniform> sz: Sizes;
+@group(0) @binding(1) var<storage, read> partial: array<real>;
+@group(0) @binding(2) var<storage, read_write> scal: array<real>;
+@group(0) @binding(3) var<storage, read_write> counter: array<u32>;
+
+var<workgroup> sh: array<real, 256>;
+
+@compute @workgroup_size(256)
+fn main(@builtin(local_invocation_index) li: u32) {
+    var v = real(0.0);
+    for (var k = li; k < sz.groups; k += WG) {
+        v += partial[k];
+    }
+    sh[li] = v;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if (li < s) {
+            sh[li] += sh[li + s];
+        }
+        workgroupBarrier();
+    }
+    if (li == 0u) {
+        let sum = sh[0];
+        if (MODE == 0u) {
+            scal[SLOT] = sum;
+        } else if (MODE == 1u) {
+            scal[S_BETA] = sum / scal[S_RZ];
+            scal[S_RZ] = sum;
+        } else if (MODE == 2u) {
+            scal[S_ALPHA] = scal[S_RZ] / sum;
+        } else {
+            scal[S_RECORD + counter[0]] = sum;
+            counter[0] = counter[0] + 1u;
+        }
+    }
+}
