@@ -1,8 +1,9 @@
-// Compensated (hi + lo) += x: the increment of an implicit step.
+// θ += x on the fixed-point state: the increment of an implicit step.
 @group(0) @binding(0) var<uniform> sz: Sizes;
 @group(0) @binding(1) var<storage, read> x: array<real>;
-@group(0) @binding(2) var<storage, read_write> hi: array<real>;
-@group(0) @binding(3) var<storage, read_write> lo: array<real>;
+@group(0) @binding(2) var<storage, read_write> hi: array<i32>;
+@group(0) @binding(3) var<storage, read_write> lo: array<u32>;
+@group(0) @binding(4) var<storage, read_write> th: array<real>;
 
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -10,9 +11,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= sz.n) {
         return;
     }
-    let h = hi[i];
-    let v = x[i] - lo[i];
-    let t = h + v;
-    lo[i] = (t - h) - v;
-    hi[i] = t;
+    let s = fixed_add(Fixed(hi[i], lo[i]), x[i]);
+    hi[i] = s.hi;
+    lo[i] = s.lo;
+    th[i] = fixed_value(s);
 }

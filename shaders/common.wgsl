@@ -26,3 +26,33 @@ const S_THETA: u32 = 8u;    // θ of the θ-method
 const S_RECORD: u32 = 16u;  // first per-step record of the boundary power
 
 const WG: u32 = 256u;
+
+// The temperature state θ = T − T_ref is a 64-bit fixed-point number in units
+// of 2⁻⁴⁸ K: hi (i32) · 2³² + lo (u32), range ±2¹⁵ K = ±32 768 K, resolution
+// 3.6e-15 K (a 1e-6 K increment keeps 9 digits).
+// Integer adds keep every increment, whatever the shader compiler does to
+// floating-point expressions (a compensated float sum, (t − h) − v, is
+// folded to zero by compilers that treat float arithmetic as associative,
+// llvmpipe's among them).
+struct Fixed {
+    hi: i32,
+    lo: u32,
+}
+
+// 2¹⁶ and 2³².
+const P16: f32 = 65536.0;
+const P32: f32 = 4294967296.0;
+
+fn fixed_add(s: Fixed, d: real) -> Fixed {
+    // d · 2⁴⁸ = dh · 2³² + dl, exactly up to the rounding of dl.
+    let t = d * real(P16);
+    let dh = floor(t);
+    let dl = u32(min(round((t - dh) * real(P32)), real(4294967295.0)));
+    let lo = s.lo + dl;
+    let carry = select(0, 1, lo < s.lo);
+    return Fixed(s.hi + i32(dh) + carry, lo);
+}
+
+fn fixed_value(s: Fixed) -> real {
+    return real(s.hi) / real(P16) + real(s.lo) / (real(P16) * real(P32));
+}

@@ -1,12 +1,13 @@
-// Forward Euler with a compensated state (Kahan 1965):
-// (hi + lo) += dt/(m c) · (f − (K + D) θ), y holding (K + D) θ.
+// Forward Euler on the fixed-point state: θ += dt/(m c) · (f − (K + D) θ),
+// y holding (K + D) θ; th receives θ as a real for the next apply.
 @group(0) @binding(0) var<uniform> sz: Sizes;
 @group(0) @binding(1) var<storage, read> scal: array<real>;
 @group(0) @binding(2) var<storage, read> inv_cap: array<real>;
 @group(0) @binding(3) var<storage, read> power: array<real>;
 @group(0) @binding(4) var<storage, read> y: array<real>;
-@group(0) @binding(5) var<storage, read_write> hi: array<real>;
-@group(0) @binding(6) var<storage, read_write> lo: array<real>;
+@group(0) @binding(5) var<storage, read_write> hi: array<i32>;
+@group(0) @binding(6) var<storage, read_write> lo: array<u32>;
+@group(0) @binding(7) var<storage, read_write> th: array<real>;
 
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -15,9 +16,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let d = scal[S_DT] * (inv_cap[i] * (power[i] - y[i]));
-    let h = hi[i];
-    let v = d - lo[i];
-    let t = h + v;
-    lo[i] = (t - h) - v;
-    hi[i] = t;
+    let s = fixed_add(Fixed(hi[i], lo[i]), d);
+    hi[i] = s.hi;
+    lo[i] = s.lo;
+    th[i] = fixed_value(s);
 }

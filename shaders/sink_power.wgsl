@@ -1,13 +1,12 @@
-// First stage of Σ_i s_i (hi_i + lo_i + θ x_i), s = d + D: the part of the
+// First stage of Σ_i s_i (θ_i + θ x_i), s = d + D: the part of the
 // boundary power that depends on the state (only run when a scene has
 // convection or fixed temperatures). Workgroup partial sums.
 @group(0) @binding(0) var<uniform> sz: Sizes;
 @group(0) @binding(1) var<storage, read> scal: array<real>;
 @group(0) @binding(2) var<storage, read> sink: array<real>;
-@group(0) @binding(3) var<storage, read> hi: array<real>;
-@group(0) @binding(4) var<storage, read> lo: array<real>;
-@group(0) @binding(5) var<storage, read> x: array<real>;
-@group(0) @binding(6) var<storage, read_write> partial: array<real>;
+@group(0) @binding(3) var<storage, read> th: array<real>;
+@group(0) @binding(4) var<storage, read> x: array<real>;
+@group(0) @binding(5) var<storage, read_write> partial: array<real>;
 
 var<workgroup> sh: array<real, 256>;
 
@@ -16,7 +15,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     let i = gid.x;
     var v = real(0.0);
     if (i < sz.n) {
-        v = sink[i] * (hi[i] + lo[i] + scal[S_THETA] * x[i]);
+        v = sink[i] * (th[i] + scal[S_THETA] * x[i]);
     }
     sh[li] = v;
     workgroupBarrier();

@@ -102,18 +102,25 @@ fn command_line_run_and_check() {
     assert!(!b.status.success());
     assert!(String::from_utf8_lossy(&b.stderr).contains("`density`"));
     assert!(!bad_out.exists());
-    // The GPU backend is not in this build: a clear refusal, not a silent CPU run.
+    // `--backend gpu` runs on an adapter when there is one, and is refused
+    // clearly (not run silently on the CPU) when there is none.
     std::fs::write(&scene, small_scene()).unwrap();
+    let gout = dir.path().join("gpu");
     let g = Command::new(bin)
         .arg("run")
         .arg(&scene)
         .arg("--out")
-        .arg(&bad_out)
-        .args(["--backend", "gpu"])
+        .arg(&gout)
+        .args(["--backend", "gpu", "--quiet"])
         .output()
         .unwrap();
-    assert!(!g.status.success());
-    assert!(String::from_utf8_lossy(&g.stderr).contains("backend `gpu`"));
+    if calor::backend::gpu::GpuContext::new().is_ok() {
+        assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+        assert!(String::from_utf8_lossy(&g.stdout).contains("gpu (f32)"));
+    } else {
+        assert!(!g.status.success());
+        assert!(String::from_utf8_lossy(&g.stderr).contains("backend `gpu`"));
+    }
 }
 
 #[test]

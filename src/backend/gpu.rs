@@ -3,6 +3,10 @@
 //! back. Shaders are in `shaders/`, one file per stage, over the same split
 //! operator as the CPU reference ([`crate::model::Operator`]).
 //!
+//! The state is kept as 64-bit fixed point (2⁻⁴⁸ K units, integer adds), so
+//! that no increment is lost in f32 whatever the shader compiler folds; a real
+//! copy of it feeds the operator.
+//!
 //! Precision: f32 everywhere; f64 where the adapter has SHADER_F64. Shader
 //! variants are chosen from the scene with override constants: a single
 //! material, or a scene without closure rows, runs no code for them, and
@@ -208,6 +212,7 @@ pub struct GpuBackend<R: Real + Pod> {
     b_minv: wgpu::Buffer,
     b_hi: wgpu::Buffer,
     b_lo: wgpu::Buffer,
+    b_th: wgpu::Buffer,
     b_scal: wgpu::Buffer,
     b_counter: wgpu::Buffer,
     b_staging: wgpu::Buffer,
@@ -232,6 +237,26 @@ pub struct GpuBackend<R: Real + Pod> {
     bg_cg_step: wgpu::BindGroup,
     bg_cg_dir: wgpu::BindGroup,
     _marker: std::marker::PhantomData<R>,
+}
+
+/// Units of the fixed-point state: 2⁻⁴⁸ K (see `shaders/common.wgsl`);
+/// |T − T_ref| must stay below 2¹⁵ K = 32 768 K.
+const FIXED_UNIT: f64 = 1.0 / (1u64 << 48) as f64;
+
+/// θ [K] to the fixed-point (hi, lo) pairs of the device state.
+pub fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
+    theta
+        .iter()
+        .map(|&t| {
+            let q = (t / FIXED_UNIT).round() as i64;
+            ((q >> 32) as i32, q as u32)
+        })
+        .unzip()
+}
+
+/// A fixed-point (hi, lo) pair to θ [K].
+pub fn from_fixed(hi: i32, lo: u32) -> f64 {
+    (((hi as i64) << 32) | lo as i64) as f64 * FIXED_UNIT
 }
 
 /// Reduction variants: (mode, slot, which partial buffer: 0 = a, 1 = b).
@@ -316,10 +341,10 @@ impl<R: Real + Pod> GpuBackend<R> {
         let b_cap = make("cap", bytemuck::cast_slice(&rv(&model.capacity)), st)?;
         let b_minv = make("minv", zb, st)?;
         let theta0: Vec<f64> = model.initial.iter().map(|t| t - model.t_ref).collect();
-        let hi: Vec<R> = rv(&theta0);
-        let lo: Vec<R> = theta0.iter().zip(&hi).map(|(t, h)| R::from_f64(t - h.to_f64())).collect();
+        let (hi, lo) = to_fixed(&theta0);
         let b_hi = make("hi", bytemuck::cast_slice(&hi), st)?;
         let b_lo = make("lo", bytemuck::cast_slice(&lo), st)?;
+        let b_th = make("th", bytemuck::cast_slice(&rv(&theta0)), st)?;
         let b_y = make("y", zb, st)?;
         let b_x = make("x", zb, st)?;
         let b_r = make("r", zb, st)?;
@@ -341,7 +366,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         });
         let b_stage_state = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("staging_state"),
-            size: (2 * n as u64 * sz).max(4),
+            size: (8 * n as u64).max(4),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -356,10 +381,15 @@ impl<R: Real + Pod> GpuBackend<R> {
             &[Uniform, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Read, Write],
             &c_apply,
         );
-        let st_update =
-            Stage::new(&ctx, "explicit_update", precision, &[Uniform, Read, Read, Read, Read, Write, Write], &[]);
-        let st_increment = Stage::new(&ctx, "add_increment", precision, &[Uniform, Read, Write, Write], &[]);
-        let st_sink = Stage::new(&ctx, "sink_power", precision, &[Uniform, Read, Read, Read, Read, Read, Write], &[]);
+        let st_update = Stage::new(
+            &ctx,
+            "explicit_update",
+            precision,
+            &[Uniform, Read, Read, Read, Read, Write, Write, Write],
+            &[],
+        );
+        let st_increment = Stage::new(&ctx, "add_increment", precision, &[Uniform, Read, Write, Write, Write], &[]);
+        let st_sink = Stage::new(&ctx, "sink_power", precision, &[Uniform, Read, Read, Read, Read, Write], &[]);
         let reduce_binds = [Uniform, Read, Write, Write];
         let st_reduce = REDUCE.map(|(mode, slot, _)| {
             Stage::new(&ctx, "reduce", precision, &reduce_binds, &[("MODE", mode as f64), ("SLOT", slot as f64)])
@@ -401,11 +431,11 @@ impl<R: Real + Pod> GpuBackend<R> {
                 ],
             )
         };
-        let bg_apply_state = apply_with(&b_hi);
+        let bg_apply_state = apply_with(&b_th);
         let bg_apply_p = apply_with(&b_p);
-        let bg_update = st_update.bind(&ctx, &[&b_sizes, &b_scal, &b_inv_cap, &b_power, &b_y, &b_hi, &b_lo]);
-        let bg_increment = st_increment.bind(&ctx, &[&b_sizes, &b_x, &b_hi, &b_lo]);
-        let bg_sink = st_sink.bind(&ctx, &[&b_sizes, &b_scal, &b_sink, &b_hi, &b_lo, &b_x, &b_pa]);
+        let bg_update = st_update.bind(&ctx, &[&b_sizes, &b_scal, &b_inv_cap, &b_power, &b_y, &b_hi, &b_lo, &b_th]);
+        let bg_increment = st_increment.bind(&ctx, &[&b_sizes, &b_x, &b_hi, &b_lo, &b_th]);
+        let bg_sink = st_sink.bind(&ctx, &[&b_sizes, &b_scal, &b_sink, &b_th, &b_x, &b_pa]);
         let bg_reduce = [0, 1, 2, 3, 4, 5].map(|k| {
             let part = if REDUCE[k].2 == 0 { &b_pa } else { &b_pb };
             st_reduce[k].bind(&ctx, &[&b_sizes, part, &b_scal, &b_counter])
@@ -434,6 +464,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             b_minv,
             b_hi,
             b_lo,
+            b_th,
             b_scal,
             b_counter,
             b_staging,
@@ -498,15 +529,17 @@ impl<R: Real + Pod> GpuBackend<R> {
         data
     }
 
-    fn state(&self) -> (Vec<R>, Vec<R>) {
-        let sz = (self.n * std::mem::size_of::<R>()) as u64;
+    /// θ = T − T_ref of every particle, from the fixed-point state.
+    fn state(&self) -> Vec<f64> {
+        let sz = (self.n * 4) as u64;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(&self.b_hi, 0, &self.b_stage_state, 0, sz);
         enc.copy_buffer_to_buffer(&self.b_lo, 0, &self.b_stage_state, sz, sz);
         self.ctx.queue.submit([enc.finish()]);
         let raw = self.map_read(&self.b_stage_state, 2 * sz);
-        let all: &[R] = bytemuck::cast_slice(&raw);
-        (all[..self.n].to_vec(), all[self.n..].to_vec())
+        let hi: &[i32] = bytemuck::cast_slice(&raw[..sz as usize]);
+        let lo: &[u32] = bytemuck::cast_slice(&raw[sz as usize..]);
+        hi.iter().zip(lo).map(|(&h, &l)| from_fixed(h, l)).collect()
     }
 
     /// Adapter name and whether it is a software one.
@@ -652,25 +685,20 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
     }
 
     fn temperature(&self) -> Vec<f64> {
-        let (hi, lo) = self.state();
-        hi.iter().zip(&lo).map(|(h, l)| self.t_ref + h.to_f64() + l.to_f64()).collect()
+        self.state().into_iter().map(|th| self.t_ref + th).collect()
     }
 
     fn set_temperature(&mut self, t: &[f64]) {
-        let hi: Vec<R> = t.iter().map(|&x| R::from_f64(x - self.t_ref)).collect();
-        let lo: Vec<R> = t.iter().zip(&hi).map(|(&x, h)| R::from_f64((x - self.t_ref) - h.to_f64())).collect();
+        let theta: Vec<f64> = t.iter().map(|&x| x - self.t_ref).collect();
+        let (hi, lo) = to_fixed(&theta);
+        let th: Vec<R> = theta.iter().map(|&x| R::from_f64(x)).collect();
         self.ctx.queue.write_buffer(&self.b_hi, 0, bytemuck::cast_slice(&hi));
         self.ctx.queue.write_buffer(&self.b_lo, 0, bytemuck::cast_slice(&lo));
+        self.ctx.queue.write_buffer(&self.b_th, 0, bytemuck::cast_slice(&th));
     }
 
     fn thermal_energy(&self) -> f64 {
-        let (hi, lo) = self.state();
-        (0..self.n)
-            .map(|i| {
-                let th0 = self.initial[i] - self.t_ref;
-                self.capacity[i] * ((hi[i].to_f64() - th0) + lo[i].to_f64())
-            })
-            .sum()
+        self.state().iter().enumerate().map(|(i, th)| self.capacity[i] * (th - (self.initial[i] - self.t_ref))).sum()
     }
 
     fn memory_bytes(&self) -> usize {
