@@ -39,6 +39,9 @@ struct Fixed {
     lo: u32,
 }
 
+// |θ| above which the state is flagged as out of range [K] (2¹⁵ K less a margin).
+const RANGE: f32 = 32000.0;
+
 // 2¹⁶ and 2³².
 const P16: f32 = 65536.0;
 const P32: f32 = 4294967296.0;

@@ -8,6 +8,7 @@
 @group(0) @binding(5) var<storage, read_write> hi: array<i32>;
 @group(0) @binding(6) var<storage, read_write> lo: array<u32>;
 @group(0) @binding(7) var<storage, read_write> th: array<real>;
+@group(0) @binding(8) var<storage, read_write> counter: array<u32>;
 
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -19,5 +20,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = fixed_add(Fixed(hi[i], lo[i]), d);
     hi[i] = s.hi;
     lo[i] = s.lo;
-    th[i] = fixed_value(s);
+    let v = fixed_value(s);
+    th[i] = v;
+    // Out of the fixed-point range (or not finite): raise the flag the host checks.
+    if (!(abs(v) < real(RANGE))) {
+        counter[1] = 1u;
+    }
 }

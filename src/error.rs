@@ -57,6 +57,14 @@ pub enum CalorError {
         /// Simulated time [s].
         time: f64,
     },
+    /// The temperature left the range the GPU backend's fixed-point state holds.
+    #[error("temperature left the GPU state's range |T − T_ref| < {limit} K (T_ref = {t_ref} K): the run diverged or heats beyond it")]
+    StateRange {
+        /// Largest |T − T_ref| held [K].
+        limit: f64,
+        /// The reference temperature [K].
+        t_ref: f64,
+    },
     /// A value passed through the library API is not acceptable.
     #[error("argument `{field}`: {reason}")]
     InvalidArgument {

@@ -236,3 +236,134 @@ fn f32_drift_after_1e5_steps_on_both_backends() {
     println!("GPU f32 against CPU f64 after 1e5 steps: drift {drift:.3e} K on a 0.1 K rise");
     assert!(drift < 1e-7, "{drift}");
 }
+
+/// The extremes of the issue, each on both backends.
+#[test]
+fn extremes_on_both_backends() {
+    if !gpu_available() {
+        return;
+    }
+    let dir = std::path::Path::new(".");
+    // 10⁴ explicit steps at 0.99 of the bound from the fastest (checkerboard) mode: it may not grow.
+    let cube = format!(
+        "{}{}{}",
+        numerics(0.01, ""),
+        material("m", 1000.0, 1000.0, 10.0),
+        box_body("a", "m", 300.0, [0.0; 3], [0.06; 3])
+    );
+    for p in [Precision::F32, Precision::F64] {
+        let (mut c, mut g) = pair(&cube, dir, p);
+        let t0: Vec<f64> =
+            c.geometry.cell.iter().map(|k| 300.0 + if (k[0] + k[1] + k[2]) % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        for d in [&mut c, &mut g] {
+            d.set_temperature(&t0).unwrap();
+            let dt = 0.99 * d.stepper.dt_bound;
+            d.stepper.requested = TimeStep::Fixed(dt);
+            d.advance_to(1e4 * dt).unwrap();
+            let t = d.temperature();
+            let mean = t.iter().sum::<f64>() / t.len() as f64;
+            let spread = t.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+            println!("0.99 bound, 1e4 steps, {} ({p}): spread 1 → {spread:.3e}", d.backend_info().0);
+            assert!(spread <= 1.0 + 1e-6);
+        }
+    }
+    // Implicit at 1000× the explicit step (V1 slab to Fo = 0.5): stable, same answer.
+    let alpha = 45.0 / (7850.0 * 460.0);
+    let v1_err = |d: &Domain| {
+        let t = d.time;
+        let rise = v1(0.0, t, 1e4, 45.0, alpha, 0.5);
+        (0..=20)
+            .map(|i| {
+                let x = 0.5 * i as f64 / 20.0;
+                (at(d, [x, 0.05, 0.05]) - 300.0 - v1(x, t, 1e4, 45.0, alpha, 0.5)).abs() / rise
+            })
+            .fold(0.0, f64::max)
+    };
+    for p in [Precision::F64, Precision::F32] {
+        let (mut c, mut g) = pair(
+            &slab(FLUX, "integrator = \"implicit\"\nsolver_tolerance = 1e-6\nsolver_max_iterations = 5000"),
+            dir,
+            p,
+        );
+        let dt = 1000.0 * c.stepper.dt_bound;
+        c.stepper.requested = TimeStep::Fixed(dt);
+        g.stepper.requested = TimeStep::Fixed(dt);
+        let t_end = 0.5 * 0.25 / alpha;
+        c.advance_to(t_end).unwrap();
+        g.advance_to(t_end).unwrap();
+        let (ec, eg) = (v1_err(&c), v1_err(&g));
+        println!("implicit 1000× ({p}): error against V1 CPU {:.3} %, GPU {:.3} %", 100.0 * ec, 100.0 * eg);
+        // Backward Euler with steps of 1000× the bound has a time error
+        // (measured 4.32 % here on L = 0.5 m, where such steps are a larger
+        // share of the diffusion time than on the 1 m slab's 1.5 %); bound 5 %.
+        // The backends agree to the CG tolerance.
+        assert!(ec < 0.05 && (ec - eg).abs() < 1e-4, "{ec} {eg}");
+    }
+    // Heat flux of 10⁸ W/m² (a thin, finely resolved wall for 2 ms: V2) and 10⁻³ W/m² (V1).
+    let fine = |q: f64, dx: f64, l: f64| {
+        format!(
+            "{}{}{}[[boundary]]\nname = \"f\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = {q:e}\n",
+            numerics(dx, ""),
+            material("steel", 7850.0, 460.0, 45.0),
+            box_body("slab", "steel", 300.0, [0.0; 3], [l, 4.0 * dx, 4.0 * dx])
+        )
+    };
+    for p in [Precision::F32, Precision::F64] {
+        let (mut c, mut g) = pair(&fine(1e8, 2e-5, 2e-3), dir, p);
+        let t = 2e-3;
+        for d in [&mut c, &mut g] {
+            d.advance_to(t).unwrap();
+            let rise = v2(0.0, t, 1e8, 45.0, alpha);
+            let e = (0..10)
+                .map(|i| {
+                    let x = i as f64 * 2e-5;
+                    (at(d, [x, 4e-5, 4e-5]) - 300.0 - v2(x, t, 1e8, 45.0, alpha)).abs() / rise
+                })
+                .fold(0.0, f64::max);
+            println!("1e8 W/m² ({}, {p}): surface rise {rise:.1} K, error {:.3} %", d.backend_info().0, 100.0 * e);
+            // About 12 spacings of penetration: measured 0.136 %; bound 1 %.
+            assert!(e < 0.01, "{e}");
+        }
+        let (mut c, mut g) = pair(&fine(1e-3, 0.025, 1.0), dir, p);
+        let t = 0.05 / alpha;
+        for d in [&mut c, &mut g] {
+            d.advance_to(t).unwrap();
+            let rise = v1(0.0, t, 1e-3, 45.0, alpha, 1.0);
+            let e = (0..=40)
+                .map(|i| {
+                    let x = i as f64 / 40.0;
+                    (at(d, [x, 0.05, 0.05]) - 300.0 - v1(x, t, 1e-3, 45.0, alpha, 1.0)).abs() / rise
+                })
+                .fold(0.0, f64::max);
+            println!("1e-3 W/m² ({}, {p}): surface rise {rise:.3e} K, error {:.3} %", d.backend_info().0, 100.0 * e);
+            // The same 0.107 % as at 10⁴ W/m² (a linear problem): f32 and the
+            // fixed-point state resolve a 5.6e-6 K rise. Bound 0.2 %.
+            assert!(e < 2e-3, "{e}");
+        }
+    }
+    // Beyond the GPU state's range: a clear error, not a wrapped temperature.
+    let mut hot =
+        Domain::new(Scene::parse(&fine(1e11, 2e-5, 2e-3), dir).unwrap(), Some(BackendKind::Gpu), None).unwrap();
+    match hot.advance_to(0.05) {
+        Err(calor::CalorError::StateRange { .. }) => {}
+        other => panic!("expected StateRange, got {:?}", other.map(|_| ())),
+    }
+}
+
+#[test]
+fn a_million_particles_build_and_step_on_both_backends() {
+    if !gpu_available() {
+        return;
+    }
+    let text = format!(
+        "{}{}{}{FLUX}",
+        numerics(0.01, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        box_body("slab", "steel", 300.0, [0.0; 3], [1.0, 1.0, 1.0])
+    );
+    let (mut c, mut g) = pair(&text, std::path::Path::new("."), Precision::F32);
+    assert_eq!(c.geometry.len(), 1_000_000);
+    println!("10⁶ particles: CPU {} MiB, GPU {} MiB", c.memory_bytes() >> 20, g.memory_bytes() >> 20);
+    let dt = c.stepper.step();
+    compare(&mut c, &mut g, &[3.0 * dt], 2e-6, "10⁶ particles (f32)");
+}

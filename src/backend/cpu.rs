@@ -212,7 +212,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         }
     }
 
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> f64 {
+    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64> {
         let mut heat = 0.0;
         let dtr = R::from_f64(dt);
         let mut delta = vec![R::default(); self.hi.len()];
@@ -222,7 +222,7 @@ impl<R: Real> Backend for CpuBackend<R> {
             delta.par_iter_mut().enumerate().for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
             self.add_increment(&delta);
         }
-        heat
+        Ok(heat)
     }
 
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport> {

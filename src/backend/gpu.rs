@@ -217,6 +217,7 @@ pub struct GpuBackend<R: Real + Pod> {
     b_counter: wgpu::Buffer,
     b_staging: wgpu::Buffer,
     b_stage_state: wgpu::Buffer,
+    b_stage_flag: wgpu::Buffer,
     st_apply: Stage,
     st_update: Stage,
     st_increment: Stage,
@@ -356,11 +357,17 @@ impl<R: Real + Pod> GpuBackend<R> {
         let b_pb = make("partial_b", bytemuck::cast_slice(&pz), st)?;
         let scal = vec![R::default(); S_RECORD + BATCH];
         let b_scal = make("scal", bytemuck::cast_slice(&scal), st)?;
-        let b_counter = make("counter", &[0u8; 4], st)?;
+        let b_counter = make("counter", &[0u8; 8], st)?;
         let sz = std::mem::size_of::<R>() as u64;
         let b_staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("staging"),
             size: (S_RECORD + BATCH) as u64 * sz,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let b_stage_flag = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("staging_flag"),
+            size: 8,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -385,10 +392,11 @@ impl<R: Real + Pod> GpuBackend<R> {
             &ctx,
             "explicit_update",
             precision,
-            &[Uniform, Read, Read, Read, Read, Write, Write, Write],
+            &[Uniform, Read, Read, Read, Read, Write, Write, Write, Write],
             &[],
         );
-        let st_increment = Stage::new(&ctx, "add_increment", precision, &[Uniform, Read, Write, Write, Write], &[]);
+        let st_increment =
+            Stage::new(&ctx, "add_increment", precision, &[Uniform, Read, Write, Write, Write, Write], &[]);
         let st_sink = Stage::new(&ctx, "sink_power", precision, &[Uniform, Read, Read, Read, Read, Write], &[]);
         let reduce_binds = [Uniform, Read, Write, Write];
         let st_reduce = REDUCE.map(|(mode, slot, _)| {
@@ -433,8 +441,9 @@ impl<R: Real + Pod> GpuBackend<R> {
         };
         let bg_apply_state = apply_with(&b_th);
         let bg_apply_p = apply_with(&b_p);
-        let bg_update = st_update.bind(&ctx, &[&b_sizes, &b_scal, &b_inv_cap, &b_power, &b_y, &b_hi, &b_lo, &b_th]);
-        let bg_increment = st_increment.bind(&ctx, &[&b_sizes, &b_x, &b_hi, &b_lo, &b_th]);
+        let bg_update =
+            st_update.bind(&ctx, &[&b_sizes, &b_scal, &b_inv_cap, &b_power, &b_y, &b_hi, &b_lo, &b_th, &b_counter]);
+        let bg_increment = st_increment.bind(&ctx, &[&b_sizes, &b_x, &b_hi, &b_lo, &b_th, &b_counter]);
         let bg_sink = st_sink.bind(&ctx, &[&b_sizes, &b_scal, &b_sink, &b_th, &b_x, &b_pa]);
         let bg_reduce = [0, 1, 2, 3, 4, 5].map(|k| {
             let part = if REDUCE[k].2 == 0 { &b_pa } else { &b_pb };
@@ -469,6 +478,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             b_counter,
             b_staging,
             b_stage_state,
+            b_stage_flag,
             st_apply,
             st_update,
             st_increment,
@@ -509,15 +519,27 @@ impl<R: Real + Pod> GpuBackend<R> {
         }
     }
 
-    /// Reads `count` scalars of `scal` from slot 0.
-    fn read_scalars(&self, encoder: Option<wgpu::CommandEncoder>, count: usize) -> Vec<f64> {
+    /// Submits `encoder` (or nothing) and reads `count` scalars of `scal`
+    /// from slot 0 and the out-of-range flag the update stages raise.
+    fn read_scalars(&self, encoder: Option<wgpu::CommandEncoder>, count: usize) -> Result<Vec<f64>> {
         let sz = std::mem::size_of::<R>() as u64;
         let mut enc = encoder.unwrap_or_else(|| self.ctx.device.create_command_encoder(&Default::default()));
-        enc.copy_buffer_to_buffer(&self.b_scal, 0, &self.b_staging, 0, count as u64 * sz);
+        let bytes = count as u64 * sz;
+        if bytes > 0 {
+            enc.copy_buffer_to_buffer(&self.b_scal, 0, &self.b_staging, 0, bytes);
+        }
+        enc.copy_buffer_to_buffer(&self.b_counter, 0, &self.b_stage_flag, 0, 8);
         self.ctx.queue.submit([enc.finish()]);
-        let out = self.map_read(&self.b_staging, count as u64 * sz);
+        let flag = self.map_read(&self.b_stage_flag, 8);
+        if bytemuck::cast_slice::<u8, u32>(&flag)[1] != 0 {
+            return Err(CalorError::StateRange { limit: 32000.0, t_ref: self.t_ref });
+        }
+        if bytes == 0 {
+            return Ok(Vec::new());
+        }
+        let out = self.map_read(&self.b_staging, bytes);
         let v: &[R] = bytemuck::cast_slice(&out);
-        v.iter().map(|x| x.to_f64()).collect()
+        Ok(v.iter().map(|x| x.to_f64()).collect())
     }
 
     fn map_read(&self, buf: &wgpu::Buffer, size: u64) -> Vec<u8> {
@@ -573,7 +595,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         self.ctx.queue.write_buffer(&self.b_power, 0, bytemuck::cast_slice(&pw));
     }
 
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> f64 {
+    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64> {
         let mut heat = 0.0;
         let mut left = n;
         self.write_scalars(&[(S_DT, dt), (S_THETA, 0.0)]);
@@ -592,16 +614,15 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
                     self.dispatch(&mut pass, &self.st_update, &self.bg_update, self.groups);
                 }
             }
+            let rec = self.read_scalars(Some(enc), if self.has_sink { S_RECORD + k } else { 0 })?;
             if self.has_sink {
-                let rec = self.read_scalars(Some(enc), S_RECORD + k);
                 heat += rec[S_RECORD..].iter().map(|s| dt * (self.power_sum - s)).sum::<f64>();
             } else {
-                self.ctx.queue.submit([enc.finish()]);
                 heat += k as f64 * dt * self.power_sum;
             }
             left -= k;
         }
-        heat
+        Ok(heat)
     }
 
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport> {
@@ -618,7 +639,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             self.dispatch(&mut pass, &self.st_reduce[0], &self.bg_reduce[0], 1);
             self.dispatch(&mut pass, &self.st_reduce[1], &self.bg_reduce[1], 1);
         }
-        let s = self.read_scalars(Some(enc), S_RECORD);
+        let s = self.read_scalars(Some(enc), S_RECORD)?;
         let bb = s[S_BB];
         let mut report = SolveReport::default();
         if bb > 0.0 {
@@ -640,7 +661,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
                     }
                 }
                 it += k;
-                let s = self.read_scalars(Some(enc), S_RECORD);
+                let s = self.read_scalars(Some(enc), S_RECORD)?;
                 res = (s[S_RR] / bb).sqrt();
                 if res <= tol || !res.is_finite() {
                     break;
@@ -669,7 +690,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 self.dispatch(&mut pass, &self.st_reduce[5], &self.bg_reduce[5], 1);
             }
-            let s = self.read_scalars(Some(enc), S_RECORD + 1);
+            let s = self.read_scalars(Some(enc), S_RECORD + 1)?;
             enc = self.ctx.device.create_command_encoder(&Default::default());
             s[S_RECORD]
         } else {
@@ -680,7 +701,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             let mut pass = enc.begin_compute_pass(&Default::default());
             self.dispatch(&mut pass, &self.st_increment, &self.bg_increment, self.groups);
         }
-        self.ctx.queue.submit([enc.finish()]);
+        self.read_scalars(Some(enc), 0)?;
         Ok(report)
     }
 

@@ -29,7 +29,7 @@ pub trait Backend: Send {
     /// (see [`Model::load`]).
     fn set_load(&mut self, power: &[f64], robin: &[f64]);
     /// `n` forward-Euler steps of `dt` [s]; returns the heat that entered [J].
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> f64;
+    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64>;
     /// One θ-method step of `dt` [s] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
     /// iterations. On failure the state is left as it was.

@@ -105,7 +105,7 @@ impl Stepper {
                         self.warned = true;
                     }
                     let n = count as usize * sub;
-                    st.heat_in += backend.explicit_steps(len / sub as f64, n);
+                    st.heat_in += backend.explicit_steps(len / sub as f64, n)?;
                     st.steps += n as u64;
                     *time += len * count as f64;
                 }
