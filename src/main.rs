@@ -49,6 +49,31 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measures particle- and pair-updates per second on lattice cubes, per
+    /// backend, precision, integrator and case, side by side in one run.
+    Bench {
+        /// Particle counts, comma-separated (each rounded to a cube).
+        #[arg(long, value_delimiter = ',', default_value = "10000,100000,1000000")]
+        sizes: Vec<f64>,
+        /// Backends (default: cpu, and gpu when an adapter is found).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        backend: Vec<BackendArg>,
+        /// Precisions.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "f32,f64")]
+        precision: Vec<PrecisionArg>,
+        /// Integrators: explicit, implicit (backward Euler at 100× the explicit bound).
+        #[arg(long, value_delimiter = ',', default_value = "explicit,implicit")]
+        integrator: Vec<String>,
+        /// Cases: plain (one material, one flux face), full (every boundary type, two materials, a source).
+        #[arg(long, value_delimiter = ',', default_value = "plain,full")]
+        case: Vec<String>,
+        /// Target seconds of timing per configuration.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Where to write the JSON results.
+        #[arg(long, default_value = "bench.json")]
+        json: PathBuf,
+    },
     /// Validates a scene and prints its size, stable step and cost, without running it.
     Check {
         /// The scene file.
@@ -132,6 +157,100 @@ fn real_main() -> Result<()> {
             println!("  heat in            {:.9e} J", summary.heat_in);
             println!("  energy balance     {:.3e} (relative)", summary.energy_error);
             println!("  result             {}", out.join("result.h5").display());
+        }
+        Command::Bench { sizes, backend, precision, integrator, case, seconds, json } => {
+            let backends: Vec<BackendKind> = if backend.is_empty() {
+                let mut v = vec![BackendKind::Cpu];
+                match calor::backend::gpu::GpuContext::new() {
+                    Ok(ctx) => {
+                        println!("GPU adapter: {} ({:?})", ctx.info.name, ctx.info.device_type);
+                        v.push(BackendKind::Gpu);
+                    }
+                    Err(e) => println!("no GPU adapter ({e}): CPU only"),
+                }
+                v
+            } else {
+                backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
+            };
+            let integrators = integrator
+                .iter()
+                .map(|i| match i.as_str() {
+                    "explicit" => Ok(calor::scene::IntegratorKind::Explicit),
+                    "implicit" => Ok(calor::scene::IntegratorKind::Implicit),
+                    other => Err(anyhow::anyhow!("--integrator: `{other}` is not explicit or implicit")),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let cases = case
+                .iter()
+                .map(|c| match c.as_str() {
+                    "plain" => Ok("plain"),
+                    "full" => Ok("full"),
+                    other => Err(anyhow::anyhow!("--case: `{other}` is not plain or full")),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
+                anyhow::bail!("--sizes: {bad} is outside [64, 1e9]");
+            }
+            let cfg = calor::bench::BenchConfig {
+                sizes: sizes.iter().map(|&n| n as usize).collect(),
+                backends,
+                precisions: precision.iter().map(|&p| overrides(None, Some(p)).1.expect("given")).collect(),
+                integrators,
+                cases,
+                seconds,
+            };
+            println!(
+                "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8} {:>10} {:>11} {:>11} {:>6} {:>8}",
+                "case", "bknd", "prec", "integ", "N", "build s", "step s", "upd/s", "pair upd/s", "CG/st", "B/part"
+            );
+            let rows = calor::bench::run(&cfg, |r| {
+                println!(
+                    "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8.2} {:>10.3e} {:>11.3e} {:>11.3e} {:>6.1} {:>8.1}",
+                    r.case,
+                    r.backend,
+                    r.precision,
+                    r.integrator,
+                    r.particles,
+                    r.build_seconds,
+                    r.step_seconds,
+                    r.particle_updates_per_second,
+                    r.pair_updates_per_second,
+                    r.cg_iterations_per_step,
+                    r.bytes_per_particle
+                );
+            })?;
+            println!("\nGPU/CPU throughput ratio (same run):");
+            for g in rows.iter().filter(|r| r.backend == "gpu") {
+                if let Some(c) = rows.iter().find(|c| {
+                    c.backend == "cpu"
+                        && c.case == g.case
+                        && c.precision == g.precision
+                        && c.integrator == g.integrator
+                        && c.particles == g.particles
+                }) {
+                    println!(
+                        "  {} {} {} N = {}: {:.2}",
+                        g.case,
+                        g.precision,
+                        g.integrator,
+                        g.particles,
+                        g.particle_updates_per_second / c.particle_updates_per_second
+                    );
+                }
+            }
+            println!("\nlog-log slope of step time against N:");
+            let slopes = calor::bench::slopes(&rows);
+            for (k, s) in &slopes {
+                println!("  {k}: {s:.3}");
+            }
+            let out = serde_json::json!({
+                "machine": { "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) },
+                "rows": rows,
+                "slopes": slopes.iter().map(|(k, s)| serde_json::json!({"config": k, "slope": s})).collect::<Vec<_>>(),
+            });
+            std::fs::write(&json, serde_json::to_string_pretty(&out)?)
+                .with_context(|| format!("writing {}", json.display()))?;
+            println!("\nwritten {}", json.display());
         }
         Command::Check { scene, backend, precision } => {
             let mut d = load(&scene, backend, precision)?;

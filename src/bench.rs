@@ -1,0 +1,209 @@
+//! `calor bench`: throughput of the backends on lattice cubes, measured side
+//! by side in one run.
+//!
+//! For each particle count N a cube of N particles is built (steel, 1 m) in
+//! two variants: `plain` (one material, flux into one face: the conduction
+//! kernel alone) and `full` (two materials in contact, flux, convection, a
+//! fixed temperature and a source: every code path). Each configuration is
+//! warmed up, then timed over enough steps to last about `seconds`.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::domain::Domain;
+use crate::error::Result;
+use crate::scene::{BackendKind, IntegratorKind, Precision, Scene, TimeStep};
+
+/// One measured configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    /// `plain` or `full`.
+    pub case: &'static str,
+    /// Backend name (`cpu`, `gpu`) and, for the GPU, the adapter.
+    pub backend: String,
+    /// `f32` or `f64`.
+    pub precision: String,
+    /// `explicit` or `implicit`.
+    pub integrator: String,
+    /// Particles.
+    pub particles: usize,
+    /// Conduction pairs (ordered).
+    pub pairs: usize,
+    /// Seconds to build the domain (geometry, model, upload).
+    pub build_seconds: f64,
+    /// Steps timed.
+    pub steps: u64,
+    /// Seconds per step.
+    pub step_seconds: f64,
+    /// Particle updates per second (N × steps / time).
+    pub particle_updates_per_second: f64,
+    /// Pair updates per second (pairs × steps / time; × CG iterations for implicit).
+    pub pair_updates_per_second: f64,
+    /// CG iterations per step (implicit).
+    pub cg_iterations_per_step: f64,
+    /// Backend memory per particle [bytes].
+    pub bytes_per_particle: f64,
+}
+
+/// A bench run's settings.
+#[derive(Debug, Clone)]
+pub struct BenchConfig {
+    /// Particle counts (each rounded to a cube).
+    pub sizes: Vec<usize>,
+    /// Backends to measure.
+    pub backends: Vec<BackendKind>,
+    /// Precisions.
+    pub precisions: Vec<Precision>,
+    /// Integrators (implicit = backward Euler at 100× the explicit bound).
+    pub integrators: Vec<IntegratorKind>,
+    /// Cases: `plain`, `full`.
+    pub cases: Vec<&'static str>,
+    /// Target time per configuration [s].
+    pub seconds: f64,
+}
+
+/// The scene text of a bench cube of about `n` particles.
+pub fn cube_scene(n: usize, case: &str) -> String {
+    let side = (n as f64).cbrt().round().max(4.0);
+    let dx = 1.0 / side;
+    let steel = "[[material]]\nname = \"steel\"\ndensity = 7850.0\nspecific_heat = 460.0\nconductivity = 45.0\n";
+    let head = format!("[numerics]\nspacing = {dx:?}\n{steel}");
+    let flux =
+        "[[boundary]]\nname = \"heated\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+    match case {
+        "plain" => format!(
+            "{head}[[body]]\nname = \"a\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }}\n{flux}"
+        ),
+        _ => format!(
+            "{head}[[material]]\nname = \"copper\"\ndensity = 8960.0\nspecific_heat = 385.0\nconductivity = 400.0\n\
+             [[body]]\nname = \"a\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"box\", min = [0.0, 0.0, 0.0], max = [0.5, 1.0, 1.0] }}\n\
+             [[body]]\nname = \"b\"\nmaterial = \"copper\"\ninitial_temperature = 320.0\nshape = {{ type = \"box\", min = [0.5, 0.0, 0.0], max = [1.0, 1.0, 1.0] }}\n{flux}\
+             [[boundary]]\nname = \"conv\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"convection\"\nheat_transfer_coefficient = 500.0\nambient_temperature = 900.0\n\
+             [[boundary]]\nname = \"cold\"\nbody = \"a\"\nfaces = [\"y-\"]\ntype = \"temperature\"\ntemperature = 290.0\n\
+             [[source]]\nbody = \"b\"\npower_density = 1.0e4\n"
+        ),
+    }
+}
+
+/// Measures every configuration; `log` receives each row as it is done.
+pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>> {
+    let mut rows = Vec::new();
+    for &n in &cfg.sizes {
+        for &case in &cfg.cases {
+            let scene = Scene::parse(&cube_scene(n, case), std::path::Path::new("."))?;
+            for &backend in &cfg.backends {
+                for &precision in &cfg.precisions {
+                    for &integ in &cfg.integrators {
+                        let mut s = scene.clone();
+                        s.numerics.integrator = integ;
+                        s.numerics.solver_tolerance = Some(if precision == Precision::F32 { 1e-5 } else { 1e-8 });
+                        let t = Instant::now();
+                        let mut d = match Domain::new(s, Some(backend), Some(precision)) {
+                            Ok(d) => d,
+                            Err(e) => {
+                                tracing::warn!("skipped {backend:?} {precision}: {e}");
+                                continue;
+                            }
+                        };
+                        let build_seconds = t.elapsed().as_secs_f64();
+                        let dt = if integ == IntegratorKind::Explicit {
+                            d.stepper.step()
+                        } else {
+                            100.0 * d.stepper.dt_bound
+                        };
+                        d.stepper.requested = TimeStep::Fixed(dt);
+                        // Warm-up (pipelines, caches), then a calibration step count.
+                        d.advance_to(2.0 * dt)?;
+                        let probe = Instant::now();
+                        let (s0, c0) = (d.steps, d.cg_iterations);
+                        d.advance_to(d.time + 3.0 * dt)?;
+                        let per = probe.elapsed().as_secs_f64() / 3.0;
+                        let steps = ((cfg.seconds / per.max(1e-9)).ceil() as u64).clamp(3, 100_000);
+                        let t = Instant::now();
+                        let (s1, c1) = (d.steps, d.cg_iterations);
+                        d.advance_to(d.time + steps as f64 * dt)?;
+                        let secs = t.elapsed().as_secs_f64();
+                        let taken = d.steps - s1;
+                        let cg = (d.cg_iterations - c1) as f64 / taken as f64;
+                        let _ = (s0, c0);
+                        let pairs = d.model.op.conduction_pairs();
+                        let np = d.geometry.len();
+                        let (bname, prec) = d.backend_info();
+                        let work = if integ == IntegratorKind::Explicit { 1.0 } else { cg.max(1.0) };
+                        let row = BenchRow {
+                            case,
+                            backend: bname.to_string(),
+                            precision: prec.to_string(),
+                            integrator: format!("{integ:?}").to_lowercase(),
+                            particles: np,
+                            pairs,
+                            build_seconds,
+                            steps: taken,
+                            step_seconds: secs / taken as f64,
+                            particle_updates_per_second: np as f64 * taken as f64 / secs,
+                            pair_updates_per_second: pairs as f64 * taken as f64 * work / secs,
+                            cg_iterations_per_step: cg,
+                            bytes_per_particle: d.memory_bytes() as f64 / np as f64,
+                        };
+                        log(&row);
+                        rows.push(row);
+                    }
+                }
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Least-squares slope of log(step time) against log(N) per configuration
+/// (1 is linear cost growth): (case, backend, precision, integrator, slope).
+pub fn slopes(rows: &[BenchRow]) -> Vec<(String, f64)> {
+    let mut keys: Vec<String> = Vec::new();
+    for r in rows {
+        let k = format!("{} {} {} {}", r.case, r.backend, r.precision, r.integrator);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .filter_map(|k| {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| format!("{} {} {} {}", r.case, r.backend, r.precision, r.integrator) == k)
+                .map(|r| ((r.particles as f64).ln(), r.step_seconds.ln()))
+                .collect();
+            (pts.len() >= 2).then(|| {
+                let m = pts.len() as f64;
+                let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+                let (mx, my) = (sx / m, sy / m);
+                let num: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+                let den: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+                (k, num / den)
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_measures_both_cases_and_fits_slopes() {
+        let cfg = BenchConfig {
+            sizes: vec![1000, 8000],
+            backends: vec![BackendKind::Cpu],
+            precisions: vec![Precision::F32],
+            integrators: vec![IntegratorKind::Explicit, IntegratorKind::Implicit],
+            cases: vec!["plain", "full"],
+            seconds: 0.05,
+        };
+        let rows = run(&cfg, |_| {}).unwrap();
+        assert_eq!(rows.len(), 8);
+        assert!(rows.iter().all(|r| r.particle_updates_per_second > 0.0 && r.steps >= 3));
+        assert!(rows.iter().filter(|r| r.integrator == "implicit").all(|r| r.cg_iterations_per_step >= 1.0));
+        assert_eq!(rows[0].particles, 1000);
+        assert_eq!(slopes(&rows).len(), 4);
+    }
+}
