@@ -7,7 +7,8 @@ use crate::backend::{self, Backend};
 use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
 use crate::integrator::{AdvanceStats, Stepper};
-use crate::model::{ElementLoad, Model, PointStencil};
+use crate::model::probe::WallCondition;
+use crate::model::{ElementLoad, Model, PointStencil, WallStencil};
 use crate::scene::{BackendKind, Precision, Scene};
 
 /// A probe's points and their stencils.
@@ -42,6 +43,8 @@ pub struct Domain {
     pub cg_iterations: u64,
     /// Probes of the scene.
     pub probes: Vec<ProbeSet>,
+    /// Wall stencils of the boundaries asked for so far, per boundary index.
+    walls: std::collections::HashMap<usize, Vec<WallStencil>>,
 }
 
 impl Domain {
@@ -74,6 +77,7 @@ impl Domain {
             heat_in: 0.0,
             cg_iterations: 0,
             probes,
+            walls: Default::default(),
         })
     }
 
@@ -157,14 +161,73 @@ impl Domain {
     /// first step the field is the initial condition, which no wall flux has
     /// acted on yet: surface points then report it without flux extrapolation.
     pub fn probe_values(&self, t: &[f64]) -> Vec<Vec<f64>> {
-        let none;
-        let loads = if self.steps == 0 {
-            none = vec![ElementLoad::None; self.model.loads.len()];
-            &none
+        let loads = self.probe_loads();
+        self.probes.iter().map(|p| p.stencils.iter().map(|s| s.eval(t, &loads)).collect()).collect()
+    }
+
+    /// The loads probes see: none before the first step (see [`Domain::probe_values`]).
+    fn probe_loads(&self) -> std::borrow::Cow<'_, [ElementLoad]> {
+        if self.steps == 0 {
+            std::borrow::Cow::Owned(vec![ElementLoad::None; self.model.loads.len()])
         } else {
-            &self.model.loads
+            std::borrow::Cow::Borrowed(&self.model.loads)
+        }
+    }
+
+    /// Temperatures with only the listed particles filled in (NaN elsewhere),
+    /// read from the backend: on a device backend nothing else crosses the bus.
+    fn gathered(&self, particles: impl Iterator<Item = u32>) -> Vec<f64> {
+        let mut idx: Vec<u32> = particles.collect();
+        idx.sort_unstable();
+        idx.dedup();
+        let vals = self.backend.gather(&idx);
+        let mut t = vec![f64::NAN; self.geometry.len()];
+        for (&i, v) in idx.iter().zip(vals) {
+            t[i as usize] = v;
+        }
+        t
+    }
+
+    /// Probe values gathered from the backend (only the stencils' particles are read).
+    pub fn probe_values_gathered(&self) -> Vec<Vec<f64>> {
+        let t = self.gathered(self.probes.iter().flat_map(|p| p.stencils.iter().flat_map(|s| s.particles())));
+        let loads = self.probe_loads();
+        self.probes.iter().map(|p| p.stencils.iter().map(|s| s.eval(&t, &loads)).collect()).collect()
+    }
+
+    /// Wall temperatures of the elements of a boundary, in element order
+    /// (flux-extrapolated to the surface; see [`crate::model::probe`]) [K].
+    pub fn wall_temperatures(&mut self, boundary: &str) -> Result<Vec<f64>> {
+        let Some(k) = self.scene.boundaries.iter().position(|b| b.name == boundary) else {
+            return Err(CalorError::InvalidArgument {
+                field: "boundary".into(),
+                reason: format!("no boundary is named `{boundary}`"),
+            });
         };
-        self.probes.iter().map(|p| p.stencils.iter().map(|s| s.eval(t, loads)).collect()).collect()
+        if !self.walls.contains_key(&k) {
+            let spec = &self.scene.boundaries[k];
+            let stencils = self
+                .geometry
+                .elements
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.boundary == Some(k as u32))
+                .map(|(id, e)| {
+                    let cond = match spec.kind {
+                        crate::scene::BoundaryType::Temperature => {
+                            WallCondition::Temperature(spec.temperature.expect("validated"))
+                        }
+                        _ => WallCondition::Element(id as u32),
+                    };
+                    let kmat = self.scene.material_of(e.body as usize).conductivity;
+                    WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond)
+                })
+                .collect();
+            self.walls.insert(k, stencils);
+        }
+        let walls = &self.walls[&k];
+        let t = self.gathered(walls.iter().flat_map(|w| w.particles()));
+        Ok(walls.iter().map(|w| w.wall(&t, &self.model.loads).0).collect())
     }
 
     /// The temperature at an arbitrary point (a surface point gets the wall value) [K].

@@ -367,3 +367,31 @@ fn a_million_particles_build_and_step_on_both_backends() {
     let dt = c.stepper.step();
     compare(&mut c, &mut g, &[3.0 * dt], 2e-6, "10⁶ particles (f32)");
 }
+
+#[test]
+fn probes_and_wall_temperatures_gathered_on_the_device() {
+    if !gpu_available() {
+        return;
+    }
+    let text = format!(
+        "{}\n[[probe]]\nname = \"axis\"\npoints = {{ from = [0.0, 0.05, 0.05], to = [0.5, 0.05, 0.05], count = 11 }}\n",
+        slab(&format!("{FLUX}{CONV}"), "")
+    );
+    for p in [Precision::F64, Precision::F32] {
+        let (mut c, mut g) = pair(&text, std::path::Path::new("."), p);
+        c.advance_to(600.0).unwrap();
+        g.advance_to(600.0).unwrap();
+        let (pc, pg) = (c.probe_values_gathered(), g.probe_values_gathered());
+        // Gathering reads the same values as a full read-back.
+        assert_eq!(pg, g.probe_values(&g.temperature()));
+        let rise = pc[0][0] - 300.0;
+        let d = max_abs_diff(&pc[0], &pg[0]) / rise;
+        for b in ["f", "c"] {
+            let (wc, wg) = (c.wall_temperatures(b).unwrap(), g.wall_temperatures(b).unwrap());
+            assert_eq!(wc.len(), 16);
+            assert!(max_abs_diff(&wc, &wg) / rise <= tol(p), "{b}: {wc:?} vs {wg:?}");
+        }
+        println!("gathered probes ({p}): CPU/GPU difference {d:.2e} of the rise");
+        assert!(d <= tol(p));
+    }
+}

@@ -37,7 +37,7 @@ const BATCH: usize = 256;
 const CHECK_EVERY: usize = 8;
 
 /// The shader sources, in the order of [`Stage`].
-pub const SHADERS: [(&str, &str); 10] = [
+pub const SHADERS: [(&str, &str); 11] = [
     ("common", include_str!("../../shaders/common.wgsl")),
     ("apply", include_str!("../../shaders/apply.wgsl")),
     ("explicit_update", include_str!("../../shaders/explicit_update.wgsl")),
@@ -48,6 +48,7 @@ pub const SHADERS: [(&str, &str); 10] = [
     ("cg_ap", include_str!("../../shaders/cg_ap.wgsl")),
     ("cg_step", include_str!("../../shaders/cg_step.wgsl")),
     ("cg_direction", include_str!("../../shaders/cg_direction.wgsl")),
+    ("gather", include_str!("../../shaders/gather.wgsl")),
 ];
 
 /// The full WGSL source of a stage for a precision: the `real` alias, the
@@ -227,6 +228,8 @@ pub struct GpuBackend<R: Real + Pod> {
     st_cg_ap: Stage,
     st_cg_step: Stage,
     st_cg_dir: Stage,
+    st_gather: Stage,
+    b_sizes: wgpu::Buffer,
     bg_apply_state: wgpu::BindGroup,
     bg_apply_p: wgpu::BindGroup,
     bg_update: wgpu::BindGroup,
@@ -418,6 +421,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             &[],
         );
         let st_cg_dir = Stage::new(&ctx, "cg_direction", precision, &[Uniform, Read, Read, Write], &[]);
+        let st_gather = Stage::new(&ctx, "gather", precision, &[Uniform, Read, Read, Read, Write, Write], &[]);
 
         let apply_with = |x: &wgpu::Buffer| {
             st_apply.bind(
@@ -488,6 +492,8 @@ impl<R: Real + Pod> GpuBackend<R> {
             st_cg_ap,
             st_cg_step,
             st_cg_dir,
+            st_gather,
+            b_sizes,
             bg_apply_state,
             bg_apply_p,
             bg_update,
@@ -562,6 +568,35 @@ impl<R: Real + Pod> GpuBackend<R> {
         let hi: &[i32] = bytemuck::cast_slice(&raw[..sz as usize]);
         let lo: &[u32] = bytemuck::cast_slice(&raw[sz as usize..]);
         hi.iter().zip(lo).map(|(&h, &l)| from_fixed(h, l)).collect()
+    }
+
+    fn gather_fixed(&self, indices: &[u32]) -> Vec<f64> {
+        if indices.is_empty() {
+            return Vec::new();
+        }
+        let dev = &self.ctx.device;
+        let m = indices.len() as u64;
+        let make = |size: u64, usage| {
+            dev.create_buffer(&wgpu::BufferDescriptor { label: Some("gather"), size, usage, mapped_at_creation: false })
+        };
+        let st = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let b_idx = make(4 * m, st);
+        self.ctx.queue.write_buffer(&b_idx, 0, bytemuck::cast_slice(indices));
+        let (b_oh, b_ol) = (make(4 * m, st), make(4 * m, st));
+        let b_read = make(8 * m, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        let bg = self.st_gather.bind(&self.ctx, &[&self.b_sizes, &b_idx, &self.b_hi, &self.b_lo, &b_oh, &b_ol]);
+        let mut enc = dev.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.dispatch(&mut pass, &self.st_gather, &bg, (m as u32).div_ceil(WG));
+        }
+        enc.copy_buffer_to_buffer(&b_oh, 0, &b_read, 0, 4 * m);
+        enc.copy_buffer_to_buffer(&b_ol, 0, &b_read, 4 * m, 4 * m);
+        self.ctx.queue.submit([enc.finish()]);
+        let raw = self.map_read(&b_read, 8 * m);
+        let hi: &[i32] = bytemuck::cast_slice(&raw[..4 * m as usize]);
+        let lo: &[u32] = bytemuck::cast_slice(&raw[4 * m as usize..]);
+        hi.iter().zip(lo).map(|(&h, &l)| self.t_ref + from_fixed(h, l)).collect()
     }
 
     /// Adapter name and whether it is a software one.
@@ -716,6 +751,10 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         self.ctx.queue.write_buffer(&self.b_hi, 0, bytemuck::cast_slice(&hi));
         self.ctx.queue.write_buffer(&self.b_lo, 0, bytemuck::cast_slice(&lo));
         self.ctx.queue.write_buffer(&self.b_th, 0, bytemuck::cast_slice(&th));
+    }
+
+    fn gather(&self, indices: &[u32]) -> Vec<f64> {
+        self.gather_fixed(indices)
     }
 
     fn thermal_energy(&self) -> f64 {

@@ -36,6 +36,11 @@ pub trait Backend: Send {
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport>;
     /// Temperatures [K].
     fn temperature(&self) -> Vec<f64>;
+    /// Temperatures of the listed particles [K]; a device backend reads only these.
+    fn gather(&self, indices: &[u32]) -> Vec<f64> {
+        let t = self.temperature();
+        indices.iter().map(|&i| t[i as usize]).collect()
+    }
     /// Replaces the temperatures [K].
     fn set_temperature(&mut self, t: &[f64]);
     /// Thermal energy Σ m c (T − T_initial) [J], accumulated in f64.

@@ -142,7 +142,22 @@ impl WallStencil {
     }
 }
 
+impl WallStencil {
+    /// The particles this stencil reads.
+    pub fn particles(&self) -> impl Iterator<Item = u32> + '_ {
+        self.samples.iter().flat_map(|(w, _)| w.iter().map(|x| x.0))
+    }
+}
+
 impl PointStencil {
+    /// The particles this stencil reads.
+    pub fn particles(&self) -> Vec<u32> {
+        match self {
+            PointStencil::Interior(w) => w.iter().map(|x| x.0).collect(),
+            PointStencil::Wall { wall, .. } => wall.particles().collect(),
+        }
+    }
+
     /// Evaluates at temperatures `t` with the current element loads.
     pub fn eval(&self, t: &[f64], loads: &[ElementLoad]) -> f64 {
         match self {
