@@ -395,3 +395,20 @@ fn probes_and_wall_temperatures_gathered_on_the_device() {
         assert!(d <= tol(p));
     }
 }
+
+#[test]
+fn seed_cube_on_the_gpu_matches_the_cpu_run() {
+    // The shipped scene as written (f32, explicit, 64 000 particles, 2 403
+    // steps) on both backends: fields within the f32 tolerance at every
+    // output time (measured 3e-7 of the rise at the end), and the GPU run's
+    // energy balance below the 1e-6 asked of f32.
+    if !gpu_available() {
+        return;
+    }
+    let scene = Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
+    let mut c = Domain::new(scene.clone(), Some(BackendKind::Cpu), None).unwrap();
+    let mut g = Domain::new(scene, Some(BackendKind::Gpu), None).unwrap();
+    let times = c.scene.run.as_ref().unwrap().output_times.clone();
+    compare(&mut c, &mut g, &times, tol(Precision::F32), "seed cube (f32)");
+    assert!(g.energy_error() < 1e-6, "{}", g.energy_error());
+}
