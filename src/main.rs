@@ -290,7 +290,11 @@ fn real_main() -> Result<()> {
             bar.finish_and_clear();
             std::fs::write(out.join("study.csv"), calor::study::csv(&rows))?;
             for case in ["V1", "V3"] {
-                calor::study::plot::error_vs_time(&rows, case, &out.join(format!("error_{}.png", case.to_lowercase())))?;
+                calor::study::plot::error_vs_time(
+                    &rows,
+                    case,
+                    &out.join(format!("error_{}.png", case.to_lowercase())),
+                )?;
                 println!("Pareto front {case} (seconds, error, configuration):");
                 for i in calor::study::pareto(&rows, case) {
                     let r = &rows[i];
@@ -321,7 +325,8 @@ fn real_main() -> Result<()> {
                 let sum: f64 = (1..400)
                     .map(|n| {
                         let nf = n as f64;
-                        (-nf * nf * std::f64::consts::PI.powi(2) * fo).exp() * (nf * std::f64::consts::PI * xx).cos() / (nf * nf)
+                        (-nf * nf * std::f64::consts::PI.powi(2) * fo).exp() * (nf * std::f64::consts::PI * xx).cos()
+                            / (nf * nf)
                     })
                     .sum();
                 t0 + q / mat.conductivity

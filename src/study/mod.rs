@@ -257,11 +257,22 @@ pub fn pareto(rows: &[StudyRow], case: &str) -> Vec<usize> {
 
 /// CSV text of the rows.
 pub fn csv(rows: &[StudyRow]) -> String {
-    let mut s = String::from("case,resolution,h_ratio,kernel,integrator,precision,backend,particles,steps,seconds,error\n");
+    let mut s =
+        String::from("case,resolution,h_ratio,kernel,integrator,precision,backend,particles,steps,seconds,error\n");
     for r in rows {
         s += &format!(
             "{},{},{},{},{},{},{},{},{},{:.6e},{:.6e}\n",
-            r.case, r.resolution, r.h_ratio, r.kernel, r.integrator, r.precision, r.backend, r.particles, r.steps, r.seconds, r.error
+            r.case,
+            r.resolution,
+            r.h_ratio,
+            r.kernel,
+            r.integrator,
+            r.precision,
+            r.backend,
+            r.particles,
+            r.steps,
+            r.seconds,
+            r.error
         );
     }
     s

@@ -22,8 +22,10 @@ fn font() -> Result<()> {
         let path = FONTS.iter().find(|p| Path::new(p).is_file()).ok_or_else(|| {
             format!("no TrueType font for plot labels (looked for {}; Debian: fonts-dejavu-core)", FONTS.join(", "))
         })?;
-        let bytes: &'static [u8] = Box::leak(std::fs::read(path).map_err(|e| format!("{path}: {e}"))?.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{path}: not a usable font"))
+        let bytes: &'static [u8] =
+            Box::leak(std::fs::read(path).map_err(|e| format!("{path}: {e}"))?.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{path}: not a usable font"))
     })
     .clone()
     .map_err(|reason| CalorError::InvalidArgument { field: "plot".into(), reason })
@@ -62,7 +64,8 @@ pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
         .map_err(|e| err(e.to_string()))?;
     let colours = [("explicit", RED), ("implicit", BLUE), ("cranknicolson", GREEN)];
     for (name, col) in colours {
-        let series: Vec<(f64, f64)> = pts.iter().filter(|r| r.integrator == name).map(|r| (r.seconds, r.error)).collect();
+        let series: Vec<(f64, f64)> =
+            pts.iter().filter(|r| r.integrator == name).map(|r| (r.seconds, r.error)).collect();
         chart
             .draw_series(series.iter().map(|&p| Circle::new(p, 4, col.filled())))
             .map_err(|e| err(e.to_string()))?
@@ -70,7 +73,10 @@ pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
             .legend(move |(x, y)| Circle::new((x, y), 4, col.filled()));
     }
     let front: Vec<(f64, f64)> = pareto(rows, case).into_iter().map(|i| (rows[i].seconds, rows[i].error)).collect();
-    chart.draw_series(LineSeries::new(front, BLACK.stroke_width(2))).map_err(|e| err(e.to_string()))?.label("Pareto front");
+    chart
+        .draw_series(LineSeries::new(front, BLACK.stroke_width(2)))
+        .map_err(|e| err(e.to_string()))?
+        .label("Pareto front");
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
@@ -84,7 +90,13 @@ pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
 
 /// The seed paper's Figure 1 remade: temperature along the cube's axis at
 /// several times, Calor's probe values as markers over the exact curves.
-pub fn figure1(x: &[f64], times: &[f64], calor: &[Vec<f64>], exact: impl Fn(f64, f64) -> f64, path: &Path) -> Result<()> {
+pub fn figure1(
+    x: &[f64],
+    times: &[f64],
+    calor: &[Vec<f64>],
+    exact: impl Fn(f64, f64) -> f64,
+    path: &Path,
+) -> Result<()> {
     font()?;
     let err = plot_err(path);
     let tmax = calor.iter().flatten().fold(f64::MIN, |a, &b| a.max(b));
