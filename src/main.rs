@@ -320,18 +320,7 @@ fn real_main() -> Result<()> {
             let q = d.scene.boundaries[0].heat_flux.unwrap_or(0.0);
             let alpha = mat.diffusivity();
             let t0 = d.scene.bodies[0].initial_temperature;
-            let exact = |xx: f64, t: f64| {
-                let fo = alpha * t;
-                let sum: f64 = (1..400)
-                    .map(|n| {
-                        let nf = n as f64;
-                        (-nf * nf * std::f64::consts::PI.powi(2) * fo).exp() * (nf * std::f64::consts::PI * xx).cos()
-                            / (nf * nf)
-                    })
-                    .sum();
-                t0 + q / mat.conductivity
-                    * (fo + 1.0 / 3.0 - xx + xx * xx / 2.0 - 2.0 / std::f64::consts::PI.powi(2) * sum)
-            };
+            let exact = |xx: f64, t: f64| t0 + calor::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
             let probes: Vec<Vec<f64>> = s.probes.iter().map(|p| p[0].clone()).collect();
             calor::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;
             println!("\nwritten {}/study.csv, error_v1.png, error_v3.png, figure1.png", out.display());

@@ -88,16 +88,22 @@ impl Default for StudyConfig {
     }
 }
 
-/// V1 exact: T − T₀ (VERIFICATION.md).
-pub fn v1_exact(x: f64, t: f64) -> f64 {
-    let alpha = K / (RHO * C);
-    let fo = alpha * t;
+/// V1 exact (VERIFICATION.md): T − T₀ at x in a slab of thickness `l`
+/// [m] with flux `q` [W/m²] into x = 0, conductivity `k`, diffusivity `alpha`.
+pub fn v1(x: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64) -> f64 {
+    let fo = alpha * t / (l * l);
+    let xi = x / l;
     let mut s = 0.0;
     for n in 1..400 {
         let nf = n as f64;
-        s += (-nf * nf * PI * PI * fo).exp() * (nf * PI * x).cos() / (nf * nf);
+        s += (-nf * nf * PI * PI * fo).exp() * (nf * PI * xi).cos() / (nf * nf);
     }
-    Q / K * (fo + 1.0 / 3.0 - x + x * x / 2.0 - 2.0 / (PI * PI) * s)
+    q * l / k * (fo + 1.0 / 3.0 - xi + xi * xi / 2.0 - 2.0 / (PI * PI) * s)
+}
+
+/// V1 for the study's steel slab (L = 1 m, 10 kW/m²).
+pub fn v1_exact(x: f64, t: f64) -> f64 {
+    v1(x, t, Q, K, K / (RHO * C), 1.0)
 }
 
 /// V3 exact θ at ξ, Fo, Bi (VERIFICATION.md).
