@@ -8,8 +8,6 @@
 @group(0) @binding(5) var<storage, read_write> ap: array<real>;
 @group(0) @binding(6) var<storage, read_write> partial: array<real>;
 
-var<workgroup> sh: array<real, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
@@ -19,15 +17,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         ap[i] = a;
         v = p[i] * a;
     }
-    sh[li] = v;
-    workgroupBarrier();
-    for (var s = WG / 2u; s > 0u; s = s / 2u) {
-        if (li < s) {
-            sh[li] += sh[li + s];
-        }
-        workgroupBarrier();
-    }
+    workgroup_sum(li, v);
     if (li == 0u) {
-        partial[wid.x] = sh[0];
+        partial[wid.x] = wg_a[0];
     }
 }

@@ -11,9 +11,6 @@
 @group(0) @binding(8) var<storage, read_write> partial_rz: array<real>;
 @group(0) @binding(9) var<storage, read_write> partial_rr: array<real>;
 
-var<workgroup> sa: array<real, 256>;
-var<workgroup> sb: array<real, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
@@ -28,18 +25,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         rz = b * z;
         bb = b * b;
     }
-    sa[li] = rz;
-    sb[li] = bb;
-    workgroupBarrier();
-    for (var s = WG / 2u; s > 0u; s = s / 2u) {
-        if (li < s) {
-            sa[li] += sa[li + s];
-            sb[li] += sb[li + s];
-        }
-        workgroupBarrier();
-    }
+    workgroup_sum2(li, rz, bb);
     if (li == 0u) {
-        partial_rz[wid.x] = sa[0];
-        partial_rr[wid.x] = sb[0];
+        partial_rz[wid.x] = wg_a[0];
+        partial_rr[wid.x] = wg_b[0];
     }
 }

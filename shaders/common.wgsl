@@ -59,3 +59,33 @@ fn fixed_add(s: Fixed, d: real) -> Fixed {
 fn fixed_value(s: Fixed) -> real {
     return real(s.hi) / real(P16) + real(s.lo) / (real(P16) * real(P32));
 }
+
+// Workgroup tree sums (first stage of every reduction): after the call,
+// wg_a[0] (and wg_b[0]) hold the workgroup's totals. Call from uniform
+// control flow with every invocation of the workgroup.
+var<workgroup> wg_a: array<real, 256>;
+var<workgroup> wg_b: array<real, 256>;
+
+fn workgroup_sum(li: u32, a: real) {
+    wg_a[li] = a;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if (li < s) {
+            wg_a[li] += wg_a[li + s];
+        }
+        workgroupBarrier();
+    }
+}
+
+fn workgroup_sum2(li: u32, a: real, b: real) {
+    wg_a[li] = a;
+    wg_b[li] = b;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if (li < s) {
+            wg_a[li] += wg_a[li + s];
+            wg_b[li] += wg_b[li + s];
+        }
+        workgroupBarrier();
+    }
+}

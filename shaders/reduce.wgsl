@@ -12,24 +12,15 @@ override SLOT: u32 = 0u;
 @group(0) @binding(2) var<storage, read_write> scal: array<real>;
 @group(0) @binding(3) var<storage, read_write> counter: array<u32>;
 
-var<workgroup> sh: array<real, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(local_invocation_index) li: u32) {
     var v = real(0.0);
     for (var k = li; k < sz.groups; k += WG) {
         v += partial[k];
     }
-    sh[li] = v;
-    workgroupBarrier();
-    for (var s = WG / 2u; s > 0u; s = s / 2u) {
-        if (li < s) {
-            sh[li] += sh[li + s];
-        }
-        workgroupBarrier();
-    }
+    workgroup_sum(li, v);
     if (li == 0u) {
-        let sum = sh[0];
+        let sum = wg_a[0];
         if (MODE == 0u) {
             scal[SLOT] = sum;
         } else if (MODE == 1u) {

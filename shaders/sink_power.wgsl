@@ -8,8 +8,6 @@
 @group(0) @binding(4) var<storage, read> x: array<real>;
 @group(0) @binding(5) var<storage, read_write> partial: array<real>;
 
-var<workgroup> sh: array<real, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
@@ -17,15 +15,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     if (i < sz.n) {
         v = sink[i] * (th[i] + scal[S_THETA] * x[i]);
     }
-    sh[li] = v;
-    workgroupBarrier();
-    for (var s = WG / 2u; s > 0u; s = s / 2u) {
-        if (li < s) {
-            sh[li] += sh[li + s];
-        }
-        workgroupBarrier();
-    }
+    workgroup_sum(li, v);
     if (li == 0u) {
-        partial[wid.x] = sh[0];
+        partial[wid.x] = wg_a[0];
     }
 }

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use super::{Backend, SolveReport};
-use crate::error::{CalorError, Result};
+use crate::error::Result;
 use crate::geometry::EMPTY;
 use crate::model::Model;
 use crate::scene::Precision;
@@ -273,14 +273,7 @@ impl<R: Real> Backend for CpuBackend<R> {
             }
             report.iterations = it;
             report.residual = res;
-            if res.is_nan() || res > tol {
-                return Err(CalorError::SolverDiverged {
-                    iterations: it,
-                    residual: res,
-                    tolerance: tol,
-                    time: f64::NAN,
-                });
-            }
+            SolveReport::check(it, res, tol)?;
         }
         report.heat_in = dt * self.boundary_power(Some((&x, theta)));
         self.add_increment(&x);

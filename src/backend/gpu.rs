@@ -704,14 +704,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             }
             report.iterations = it;
             report.residual = res;
-            if res.is_nan() || res > tol {
-                return Err(CalorError::SolverDiverged {
-                    iterations: it,
-                    residual: res,
-                    tolerance: tol,
-                    time: f64::NAN,
-                });
-            }
+            SolveReport::check(it, res, tol)?;
         }
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         let sink = if self.has_sink {

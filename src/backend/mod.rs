@@ -19,6 +19,18 @@ pub struct SolveReport {
     pub residual: f64,
 }
 
+impl SolveReport {
+    /// The error of a solve that stopped at relative residual `residual`
+    /// after `iterations`, above `tol` (or not a number).
+    pub fn check(iterations: usize, residual: f64, tol: f64) -> Result<()> {
+        if residual.is_nan() || residual > tol {
+            Err(crate::error::CalorError::SolverDiverged { iterations, residual, tolerance: tol, time: f64::NAN })
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// The operations an integrator needs from a backend.
 pub trait Backend: Send {
     /// A short description for logs and result files, e.g. `cpu`.
