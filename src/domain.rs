@@ -133,6 +133,40 @@ impl Domain {
         Ok(())
     }
 
+    /// The backend's own state (see [`crate::backend::Backend::raw_state`]).
+    pub fn raw_state(&self) -> (String, Vec<u8>) {
+        self.backend.raw_state()
+    }
+
+    /// Puts back a saved state: loads, the backend state (bit-exact when the
+    /// layout is this backend's, else the temperatures), clock, energy
+    /// account and step.
+    pub fn restore_state(
+        &mut self,
+        loads: &[ElementLoad],
+        raw: (&str, &[u8]),
+        temperature: &[f64],
+        clock: (f64, u64, f64, u64),
+        step: crate::scene::TimeStep,
+    ) -> Result<()> {
+        if loads.len() != self.model.loads.len() {
+            return Err(CalorError::InvalidArgument {
+                field: "loads".into(),
+                reason: format!("{} loads for {} surface elements", loads.len(), self.model.loads.len()),
+            });
+        }
+        self.model.loads = loads.to_vec();
+        let (f, d) = self.model.load();
+        self.backend.set_load(&f, &d);
+        self.stepper.dt_bound = self.model.stable_dt(&d);
+        if !self.backend.set_raw_state(raw.0, raw.1) {
+            self.set_temperature(temperature)?;
+        }
+        (self.time, self.steps, self.heat_in, self.cg_iterations) = clock;
+        self.stepper.requested = step;
+        Ok(())
+    }
+
     /// Checks that every temperature is finite.
     pub fn check_finite(&self, t: &[f64]) -> Result<()> {
         match t.iter().position(|v| !v.is_finite()) {

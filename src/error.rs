@@ -90,6 +90,14 @@ pub enum CalorError {
         #[source]
         source: std::io::Error,
     },
+    /// A snapshot file cannot be used (truncated, corrupted, incompatible).
+    #[error("snapshot {path}: {reason}")]
+    Snapshot {
+        /// The file.
+        path: PathBuf,
+        /// Why it is refused.
+        reason: String,
+    },
     /// An HDF5 call failed.
     #[error("HDF5 {path}: {source}")]
     Hdf5 {

@@ -18,6 +18,7 @@ pub mod model;
 pub mod output;
 pub mod runner;
 pub mod scene;
+pub mod snapshot;
 pub mod study;
 
 pub use domain::Domain;

@@ -34,8 +34,17 @@ enum PrecisionArg {
 enum Command {
     /// Runs a scene to its end time and writes DIR/result.h5 and DIR/result.xdmf.
     Run {
-        /// The scene file.
-        scene: PathBuf,
+        /// The scene file (not with --restart, whose snapshot holds the scene).
+        #[arg(required_unless_present = "restart", conflicts_with = "restart")]
+        scene: Option<PathBuf>,
+        /// Continues from a snapshot written by --snapshot-every (bit-exact on
+        /// the backend and precision it was taken on).
+        #[arg(long)]
+        restart: Option<PathBuf>,
+        /// Writes OUT/snapshot.h5 every this many simulated seconds (overrides
+        /// `[run] snapshot_every`) [s].
+        #[arg(long)]
+        snapshot_every: Option<f64>,
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
@@ -146,20 +155,31 @@ fn real_main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Run { scene, out, backend, precision, quiet } => {
-            let mut d = load(&scene, backend, precision)?;
+        Command::Run { scene, restart, snapshot_every, out, backend, precision, quiet } => {
+            let (mut d, label) = match (&scene, &restart) {
+                (Some(scene), _) => (load(scene, backend, precision)?, scene.display().to_string()),
+                (None, Some(file)) => {
+                    let snap = calor::snapshot::Snapshot::read(file)?;
+                    let (b, p) = overrides(backend, precision);
+                    let d = snap.restore(b, p)?;
+                    tracing::info!(time = d.time, steps = d.steps, "restored from {}", file.display());
+                    (d, format!("{} (restart at t = {} s)", file.display(), snap.time))
+                }
+                (None, None) => unreachable!("clap requires one"),
+            };
+            let every = snapshot_every.or(d.scene.run.as_ref().and_then(|r| r.snapshot_every));
             let (bname, prec) = d.backend_info();
             let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]")
                     .expect("valid template"),
             );
-            let summary = calor::runner::run(&mut d, Some(&out), |t, end| {
+            let summary = calor::runner::run_with(&mut d, Some(&out), every, |t, end| {
                 bar.set_position((1000.0 * t / end) as u64);
                 bar.set_message(format!("{t:.6e} s"));
             })?;
             bar.finish_and_clear();
-            println!("calor run: {}", scene.display());
+            println!("calor run: {label}");
             println!("  backend            {bname} ({prec})");
             println!("  particles          {}", summary.particles);
             println!("  steps              {}", summary.steps);

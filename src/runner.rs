@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 use crate::output::{Diagnostics, ResultWriter};
+use crate::snapshot::Snapshot;
 
 /// Energy records per run besides the output times.
 pub const DIAGNOSTIC_RECORDS: usize = 100;
@@ -34,28 +35,81 @@ pub struct RunSummary {
 }
 
 /// Runs `domain` to the scene's `[run] end_time`, writing into `out` when
-/// given; `progress(t, end)` is called after each chunk.
-pub fn run(domain: &mut Domain, out: Option<&Path>, mut progress: impl FnMut(f64, f64)) -> Result<RunSummary> {
+/// given (and restart snapshots every `[run] snapshot_every`); `progress(t,
+/// end)` is called after each chunk.
+pub fn run(domain: &mut Domain, out: Option<&Path>, progress: impl FnMut(f64, f64)) -> Result<RunSummary> {
+    let every = domain.scene.run.as_ref().and_then(|r| r.snapshot_every);
+    run_with(domain, out, every, progress)
+}
+
+/// [`run`] with an explicit snapshot interval [s] (None: no snapshots). A
+/// domain restored from a snapshot continues from its time: output times
+/// already passed are not written again, and the snapshot schedule is the
+/// same as the original run's, so the continuation is bit-exact.
+pub fn run_with(
+    domain: &mut Domain,
+    out: Option<&Path>,
+    snapshot_every: Option<f64>,
+    mut progress: impl FnMut(f64, f64),
+) -> Result<RunSummary> {
     let run = domain
         .scene
         .run
         .clone()
         .ok_or_else(|| CalorError::invalid("run", "(table)", "`calor run` needs a [run] table with end_time"))?;
+    if let Some(every) = snapshot_every {
+        if !(every > 0.0 && every.is_finite()) {
+            return Err(CalorError::invalid("run", "snapshot_every", format!("must be positive, got {every}")));
+        }
+        if out.is_none() {
+            return Err(CalorError::invalid("run", "snapshot_every", "snapshots need an output folder"));
+        }
+    }
+    let start_time = domain.time;
+    let fresh = domain.steps == 0;
     let mut writer = out.map(|d| ResultWriter::create(d, domain)).transpose()?;
-    // Stop at every output time and at DIAGNOSTIC_RECORDS even times for the energy record.
-    let mut stops: Vec<(f64, bool)> = run.output_times.iter().map(|&t| (t, true)).collect();
+    // Stops: every output time, DIAGNOSTIC_RECORDS even times for the energy
+    // record, and the snapshot times; (time, output, snapshot).
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * run.end_time;
+    let mut stops: Vec<(f64, bool, bool)> = run.output_times.iter().map(|&t| (t, true, false)).collect();
     for k in 0..=DIAGNOSTIC_RECORDS {
-        let t = run.end_time * k as f64 / DIAGNOSTIC_RECORDS as f64;
-        if !run.output_times.iter().any(|&o| (o - t).abs() <= 1e-12 * run.end_time) {
-            stops.push((t, false));
+        stops.push((run.end_time * k as f64 / DIAGNOSTIC_RECORDS as f64, false, false));
+    }
+    if let Some(every) = snapshot_every {
+        let n = (run.end_time / every).floor() as usize;
+        for k in 1..=n.min(1_000_000) {
+            stops.push((k as f64 * every, false, true));
         }
     }
     stops.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Merge coincident stops.
+    let mut merged: Vec<(f64, bool, bool)> = Vec::new();
+    for s in stops {
+        match merged.last_mut() {
+            Some(m) if near(m.0, s.0) => {
+                m.1 |= s.1;
+                m.2 |= s.2;
+                if s.1 {
+                    m.0 = s.0;
+                }
+            }
+            _ => merged.push(s),
+        }
+    }
+    // A restored domain continues after its time (an output exactly at it was written before).
+    let stops: Vec<(f64, bool, bool)> =
+        merged.into_iter().filter(|s| if fresh { s.0 >= start_time } else { s.0 > start_time }).collect();
+    let output_times: Vec<f64> = stops.iter().filter(|s| s.1).map(|s| s.0).collect();
     let mut diag = Diagnostics::default();
     let mut probes = Vec::new();
     let start = std::time::Instant::now();
-    for (t, is_output) in stops {
+    for (t, is_output, is_snapshot) in stops {
         domain.advance_to(t)?;
+        if is_snapshot {
+            let dir = out.expect("checked above");
+            Snapshot::of(domain).write(&dir.join("snapshot.h5"))?;
+            tracing::debug!(time = t, "snapshot written");
+        }
         diag.time.push(domain.time);
         diag.thermal_energy.push(domain.thermal_energy());
         diag.heat_in.push(domain.heat_in);
@@ -73,7 +127,7 @@ pub fn run(domain: &mut Domain, out: Option<&Path>, mut progress: impl FnMut(f64
     let temp = domain.temperature();
     domain.check_finite(&temp)?;
     if let Some(w) = writer {
-        w.finish(domain, &run.output_times, &probes, &diag)?;
+        w.finish(domain, &output_times, &probes, &diag)?;
     }
     Ok(RunSummary {
         particles: domain.geometry.len(),
@@ -84,6 +138,6 @@ pub fn run(domain: &mut Domain, out: Option<&Path>, mut progress: impl FnMut(f64
         heat_in: domain.heat_in,
         energy_error: domain.energy_error(),
         probes,
-        output_times: run.output_times.clone(),
+        output_times,
     })
 }

@@ -14,7 +14,7 @@ use crate::model::Model;
 use crate::scene::Precision;
 
 /// A storage precision.
-pub trait Real: Copy + Send + Sync + Default + std::fmt::Debug + 'static {
+pub trait Real: Copy + Send + Sync + Default + std::fmt::Debug + bytemuck::Pod + 'static {
     /// Which one.
     const PRECISION: Precision;
     /// From f64 (rounded).
@@ -300,6 +300,23 @@ impl<R: Real> Backend for CpuBackend<R> {
                 self.capacity[i] * ((self.hi[i].to_f64() - th0) + self.lo[i].to_f64())
             })
             .sum()
+    }
+
+    fn raw_state(&self) -> (String, Vec<u8>) {
+        let mut bytes = Vec::with_capacity(2 * self.hi.len() * std::mem::size_of::<R>());
+        bytes.extend_from_slice(bytemuck::cast_slice(&self.hi));
+        bytes.extend_from_slice(bytemuck::cast_slice(&self.lo));
+        (format!("cpu-{}-compensated", R::PRECISION), bytes)
+    }
+
+    fn set_raw_state(&mut self, layout: &str, bytes: &[u8]) -> bool {
+        let n = self.hi.len() * std::mem::size_of::<R>();
+        if layout != self.raw_state().0 || bytes.len() != 2 * n {
+            return false;
+        }
+        self.hi = bytemuck::pod_collect_to_vec(&bytes[..n]);
+        self.lo = bytemuck::pod_collect_to_vec(&bytes[n..]);
+        true
     }
 
     fn memory_bytes(&self) -> usize {

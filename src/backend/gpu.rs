@@ -757,4 +757,34 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
     fn memory_bytes(&self) -> usize {
         self.bytes
     }
+
+    fn raw_state(&self) -> (String, Vec<u8>) {
+        let n = self.n as u64;
+        let rs = std::mem::size_of::<R>() as u64;
+        let dev = &self.ctx.device;
+        let read = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("raw_state"),
+            size: (8 + rs) * n,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = dev.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.b_hi, 0, &read, 0, 4 * n);
+        enc.copy_buffer_to_buffer(&self.b_lo, 0, &read, 4 * n, 4 * n);
+        enc.copy_buffer_to_buffer(&self.b_th, 0, &read, 8 * n, rs * n);
+        self.ctx.queue.submit([enc.finish()]);
+        (format!("gpu-{}-fixed48", R::PRECISION), self.map_read(&read, (8 + rs) * n))
+    }
+
+    fn set_raw_state(&mut self, layout: &str, bytes: &[u8]) -> bool {
+        let n = self.n;
+        let rs = std::mem::size_of::<R>();
+        if layout != format!("gpu-{}-fixed48", R::PRECISION) || bytes.len() != (8 + rs) * n {
+            return false;
+        }
+        self.ctx.queue.write_buffer(&self.b_hi, 0, &bytes[..4 * n]);
+        self.ctx.queue.write_buffer(&self.b_lo, 0, &bytes[4 * n..8 * n]);
+        self.ctx.queue.write_buffer(&self.b_th, 0, &bytes[8 * n..]);
+        true
+    }
 }

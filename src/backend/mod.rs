@@ -59,6 +59,12 @@ pub trait Backend: Send {
     fn thermal_energy(&self) -> f64;
     /// Bytes the backend holds for the domain.
     fn memory_bytes(&self) -> usize;
+    /// The backend's own state representation, for bit-exact restarts:
+    /// a layout name and its bytes.
+    fn raw_state(&self) -> (String, Vec<u8>);
+    /// Restores a [`Backend::raw_state`]; false (and nothing changed) when
+    /// the layout is not this backend's or the size does not match.
+    fn set_raw_state(&mut self, layout: &str, bytes: &[u8]) -> bool;
 }
 
 /// Picks and builds a backend. `auto` takes a hardware GPU adapter when

@@ -124,15 +124,23 @@ impl ResultWriter {
 
 /// The XDMF 3 text of a particle result with one grid per output time.
 pub fn xdmf(h5_name: &str, n: usize, times: &[f64]) -> String {
+    let fields: Vec<(f64, String)> =
+        times.iter().enumerate().map(|(k, &t)| (t, format!("output/{k:06}/temperature"))).collect();
+    let refs: Vec<(f64, &str)> = fields.iter().map(|(t, p)| (*t, p.as_str())).collect();
+    xdmf_fields(h5_name, n, &refs)
+}
+
+/// The XDMF 3 text of particle grids, one per (time, temperature dataset path).
+pub fn xdmf_fields(h5_name: &str, n: usize, fields: &[(f64, &str)]) -> String {
     let mut s = String::from(
         "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
     );
-    for (k, t) in times.iter().enumerate() {
+    for (k, (t, field)) in fields.iter().enumerate() {
         s += &format!(
             "   <Grid Name=\"t{k:06}\" GridType=\"Uniform\">\n    <Time Value=\"{t:.17e}\"/>\n\
              \x20   <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\"/>\n\
              \x20   <Geometry GeometryType=\"XYZ\">\n     <DataItem Dimensions=\"{n} 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{h5_name}:/particles/position</DataItem>\n    </Geometry>\n\
-             \x20   <Attribute Name=\"temperature\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{h5_name}:/output/{k:06}/temperature</DataItem>\n    </Attribute>\n\
+             \x20   <Attribute Name=\"temperature\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{h5_name}:/{field}</DataItem>\n    </Attribute>\n\
              \x20   <Attribute Name=\"body\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"4\" Format=\"HDF\">{h5_name}:/particles/body</DataItem>\n    </Attribute>\n   </Grid>\n"
         );
     }

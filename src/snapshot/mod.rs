@@ -1,0 +1,296 @@
+//! Snapshots: a domain's whole state in HDF5, for restarts (format in
+//! `docs/snapshot.md`).
+//!
+//! A snapshot holds the scene's text, the particles, the backend's own state
+//! representation (so that a restart on the same backend and precision
+//! continues bit for bit) and the temperature in f64 (so that it restores on
+//! any backend), the clock, the energy account, the step policy and the
+//! current loads of every surface element; a checksum covers all of it.
+//! Writes go to a temporary file that is flushed, synced and renamed over
+//! the old one: a process killed while writing leaves the previous
+//! snapshot intact.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use hdf5::types::VarLenUnicode;
+
+use crate::domain::Domain;
+use crate::error::{CalorError, Result};
+use crate::model::ElementLoad;
+use crate::scene::{BackendKind, Precision, Scene, TimeStep};
+
+/// Version of the snapshot layout; a reader refuses other versions.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// FNV-1a, 64 bit (Fowler, Noll & Vo; offset basis 0xcbf29ce484222325, prime 0x100000001b3).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    /// Adds bytes.
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    /// The hash.
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
+/// Everything a snapshot holds (besides the particles, rebuilt from the scene).
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// The scene text.
+    pub scene: String,
+    /// Folder the scene's relative paths resolve against.
+    pub base_dir: PathBuf,
+    /// Backend and precision it was taken on.
+    pub backend: String,
+    /// Precision it was taken on.
+    pub precision: String,
+    /// Simulated time [s].
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Heat in since t = 0 [J].
+    pub heat_in: f64,
+    /// CG iterations so far.
+    pub cg_iterations: u64,
+    /// The step in force: NaN for `auto`, else seconds.
+    pub time_step: f64,
+    /// Particle count.
+    pub particles: usize,
+    /// Temperatures [K].
+    pub temperature: Vec<f64>,
+    /// The backend's state layout and bytes.
+    pub raw_layout: String,
+    /// The backend's state bytes.
+    pub raw: Vec<u8>,
+    /// Element loads: kind (0 none, 1 flux, 2 Robin) and two values.
+    pub loads: Vec<(u8, f64, f64)>,
+}
+
+impl Snapshot {
+    /// Captures a domain.
+    pub fn of(d: &Domain) -> Snapshot {
+        let (raw_layout, raw) = d.raw_state();
+        let (b, p) = d.backend_info();
+        Snapshot {
+            scene: d.scene.text.clone(),
+            base_dir: d.scene.base_dir.clone(),
+            backend: b.to_string(),
+            precision: p.to_string(),
+            time: d.time,
+            steps: d.steps,
+            heat_in: d.heat_in,
+            cg_iterations: d.cg_iterations,
+            time_step: match d.stepper.requested {
+                TimeStep::Auto => f64::NAN,
+                TimeStep::Fixed(s) => s,
+            },
+            particles: d.geometry.len(),
+            temperature: d.temperature(),
+            raw_layout,
+            raw,
+            loads: d
+                .model
+                .loads
+                .iter()
+                .map(|l| match *l {
+                    ElementLoad::None => (0, 0.0, 0.0),
+                    ElementLoad::Flux(q) => (1, q, 0.0),
+                    ElementLoad::Robin(h, t) => (2, h, t),
+                })
+                .collect(),
+        }
+    }
+
+    fn checksum(&self) -> u64 {
+        let mut h = Fnv::default();
+        h.update(self.scene.as_bytes());
+        h.update(self.backend.as_bytes());
+        h.update(self.precision.as_bytes());
+        for v in [self.time, self.heat_in, self.time_step] {
+            h.update(&v.to_bits().to_le_bytes());
+        }
+        h.update(&self.steps.to_le_bytes());
+        h.update(&self.cg_iterations.to_le_bytes());
+        h.update(&(self.particles as u64).to_le_bytes());
+        h.update(bytemuck::cast_slice(&self.temperature));
+        h.update(self.raw_layout.as_bytes());
+        h.update(&self.raw);
+        for (k, a, b) in &self.loads {
+            h.update(&[*k]);
+            h.update(&a.to_bits().to_le_bytes());
+            h.update(&b.to_bits().to_le_bytes());
+        }
+        h.finish()
+    }
+
+    /// Writes to `path` crash-safely: a temporary file beside it, flushed,
+    /// synced, then renamed over `path`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let tmp = path.with_extension(format!("h5.tmp-{}", std::process::id()));
+        let r = self.write_file(&tmp).and_then(|_| {
+            std::fs::File::open(&tmp)
+                .and_then(|f| f.sync_all())
+                .map_err(|source| CalorError::Io { path: tmp.clone(), source })?;
+            std::fs::rename(&tmp, path).map_err(|source| CalorError::Io { path: path.to_path_buf(), source })?;
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                // The rename is durable once the folder is synced.
+                if let Ok(f) = std::fs::File::open(dir) {
+                    let _ = f.sync_all();
+                }
+            }
+            Ok(())
+        });
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        r?;
+        let xdmf = path.with_extension("xdmf");
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        std::fs::write(&xdmf, crate::output::xdmf_fields(&name, self.particles, &[(self.time, "state/temperature")]))
+            .map_err(|source| CalorError::Io { path: xdmf, source })
+    }
+
+    fn write_file(&self, path: &Path) -> Result<()> {
+        let h = |source| CalorError::Hdf5 { path: path.to_path_buf(), source };
+        let f = hdf5::File::with_options()
+            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .create(path)
+            .map_err(h)?;
+        let w = || -> hdf5::Result<()> {
+            let s = |name: &str, v: &str| -> hdf5::Result<()> {
+                let v = VarLenUnicode::from_str(v).map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
+                f.new_attr::<VarLenUnicode>().shape(()).create(name)?.write_scalar(&v)
+            };
+            f.new_attr::<u32>().shape(()).create("format_version")?.write_scalar(&FORMAT_VERSION)?;
+            s("code_version", crate::VERSION)?;
+            s("scene", &self.scene)?;
+            s("base_dir", &self.base_dir.to_string_lossy())?;
+            s("backend", &self.backend)?;
+            s("precision", &self.precision)?;
+            s("raw_layout", &self.raw_layout)?;
+            f.new_attr::<f64>().shape(()).create("time")?.write_scalar(&self.time)?;
+            f.new_attr::<u64>().shape(()).create("steps")?.write_scalar(&self.steps)?;
+            f.new_attr::<f64>().shape(()).create("heat_in")?.write_scalar(&self.heat_in)?;
+            f.new_attr::<u64>().shape(()).create("cg_iterations")?.write_scalar(&self.cg_iterations)?;
+            f.new_attr::<f64>().shape(()).create("time_step")?.write_scalar(&self.time_step)?;
+            f.new_attr::<u64>().shape(()).create("particle_count")?.write_scalar(&(self.particles as u64))?;
+            let st = f.create_group("state")?;
+            st.new_dataset::<f64>().shape(self.particles).create("temperature")?.write_raw(&self.temperature)?;
+            st.new_dataset::<u8>().shape(self.raw.len()).create("raw")?.write_raw(&self.raw)?;
+            let lg = f.create_group("loads")?;
+            let k: Vec<u8> = self.loads.iter().map(|l| l.0).collect();
+            let a: Vec<f64> = self.loads.iter().map(|l| l.1).collect();
+            let b: Vec<f64> = self.loads.iter().map(|l| l.2).collect();
+            lg.new_dataset::<u8>().shape(k.len()).create("kind")?.write_raw(&k)?;
+            lg.new_dataset::<f64>().shape(a.len()).create("a")?.write_raw(&a)?;
+            lg.new_dataset::<f64>().shape(b.len()).create("b")?.write_raw(&b)?;
+            f.new_attr::<u64>().shape(()).create("checksum")?.write_scalar(&self.checksum())?;
+            Ok(())
+        };
+        w().map_err(h)?;
+        f.close().map_err(h)
+    }
+
+    /// Reads and checks a snapshot: a truncated, corrupted or incompatible
+    /// file is refused with the reason.
+    pub fn read(path: &Path) -> Result<Snapshot> {
+        let bad = |reason: String| CalorError::Snapshot { path: path.to_path_buf(), reason };
+        let f = hdf5::File::open(path).map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
+        let r = || -> hdf5::Result<Snapshot> {
+            let s = |name: &str| -> hdf5::Result<String> {
+                Ok(f.attr(name)?.read_scalar::<VarLenUnicode>()?.as_str().to_string())
+            };
+            let version: u32 = f.attr("format_version")?.read_scalar()?;
+            if version != FORMAT_VERSION {
+                return Err(hdf5::Error::from(
+                    format!("format_version {version}, this build reads {FORMAT_VERSION}").as_str(),
+                ));
+            }
+            let st = f.group("state")?;
+            let lg = f.group("loads")?;
+            let kinds: Vec<u8> = lg.dataset("kind")?.read_raw()?;
+            let a: Vec<f64> = lg.dataset("a")?.read_raw()?;
+            let b: Vec<f64> = lg.dataset("b")?.read_raw()?;
+            Ok(Snapshot {
+                scene: s("scene")?,
+                base_dir: PathBuf::from(s("base_dir")?),
+                backend: s("backend")?,
+                precision: s("precision")?,
+                raw_layout: s("raw_layout")?,
+                time: f.attr("time")?.read_scalar()?,
+                steps: f.attr("steps")?.read_scalar()?,
+                heat_in: f.attr("heat_in")?.read_scalar()?,
+                cg_iterations: f.attr("cg_iterations")?.read_scalar()?,
+                time_step: f.attr("time_step")?.read_scalar()?,
+                particles: f.attr("particle_count")?.read_scalar::<u64>()? as usize,
+                temperature: st.dataset("temperature")?.read_raw()?,
+                raw: st.dataset("raw")?.read_raw()?,
+                loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
+            })
+        };
+        let snap = r().map_err(|e| bad(format!("incomplete or incompatible: {e}")))?;
+        let stored: u64 =
+            f.attr("checksum").and_then(|a| a.read_scalar()).map_err(|e| bad(format!("no checksum: {e}")))?;
+        let actual = snap.checksum();
+        if stored != actual {
+            return Err(bad(format!(
+                "checksum mismatch (stored {stored:016x}, contents {actual:016x}): the file is corrupted"
+            )));
+        }
+        if snap.temperature.len() != snap.particles {
+            return Err(bad(format!("{} temperatures for {} particles", snap.temperature.len(), snap.particles)));
+        }
+        Ok(snap)
+    }
+
+    /// A new domain continuing from this snapshot; `backend`/`precision`
+    /// override the scene's. On the backend and precision it was taken on
+    /// the continuation is bit-exact; elsewhere the temperatures carry over.
+    pub fn restore(&self, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
+        let scene = Scene::parse(&self.scene, &self.base_dir)?;
+        let mut d = Domain::new(scene, backend, precision)?;
+        if d.geometry.len() != self.particles || d.model.loads.len() != self.loads.len() {
+            return Err(CalorError::Snapshot {
+                path: PathBuf::new(),
+                reason: format!(
+                    "the scene now builds {} particles and {} surface elements, the snapshot holds {} and {}",
+                    d.geometry.len(),
+                    d.model.loads.len(),
+                    self.particles,
+                    self.loads.len()
+                ),
+            });
+        }
+        let loads: Vec<ElementLoad> = self
+            .loads
+            .iter()
+            .map(|&(k, a, b)| match k {
+                1 => ElementLoad::Flux(a),
+                2 => ElementLoad::Robin(a, b),
+                _ => ElementLoad::None,
+            })
+            .collect();
+        d.restore_state(
+            &loads,
+            (&self.raw_layout, &self.raw),
+            &self.temperature,
+            (self.time, self.steps, self.heat_in, self.cg_iterations),
+            if self.time_step.is_nan() { TimeStep::Auto } else { TimeStep::Fixed(self.time_step) },
+        )?;
+        Ok(d)
+    }
+}

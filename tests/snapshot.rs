@@ -1,0 +1,197 @@
+//! Snapshots and restarts: bit-exact continuation (in-process and in a new
+//! process), restore across backends, refusal of damaged files, and a
+//! process killed with SIGKILL while writing.
+
+mod common;
+use common::*;
+
+use std::process::Command;
+
+use calor::scene::{BackendKind, Precision};
+use calor::snapshot::Snapshot;
+use calor::{CalorError, Domain, Scene};
+
+fn scene_text(end: f64, every: Option<f64>) -> String {
+    format!(
+        "{}{}{}\
+         [[boundary]]\nname = \"in\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 2.0e4\n\
+         [[boundary]]\nname = \"out\"\nbody = \"slab\"\nfaces = [\"x+\"]\ntype = \"convection\"\nheat_transfer_coefficient = 300.0\nambient_temperature = 350.0\n\
+         [[source]]\nbody = \"slab\"\npower_density = 1.0e4\n\
+         [run]\nend_time = {end:?}\noutput_times = [{end:?}]\n{}",
+        numerics(0.02, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        box_body("slab", "steel", 300.0, [0.0; 3], [0.4, 0.1, 0.1]),
+        every.map(|e| format!("snapshot_every = {e:?}\n")).unwrap_or_default()
+    )
+}
+
+fn gpu() -> bool {
+    let ok = calor::backend::gpu::GpuContext::new().is_ok();
+    if !ok && std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {
+        panic!("CALOR_REQUIRE_GPU=1 but no adapter");
+    }
+    ok
+}
+
+#[test]
+fn continuation_is_bit_exact_on_the_same_backend_and_precision() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Scene::parse(&scene_text(2000.0, None), dir.path()).unwrap();
+    let mut kinds = vec![BackendKind::Cpu];
+    if gpu() {
+        kinds.push(BackendKind::Gpu);
+    }
+    for kind in kinds {
+        for p in [Precision::F32, Precision::F64] {
+            let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            a.advance_to(700.0).unwrap();
+            a.advance_to(2000.0).unwrap();
+            let mut b = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            b.advance_to(700.0).unwrap();
+            let file = dir.path().join("snap.h5");
+            Snapshot::of(&b).write(&file).unwrap();
+            drop(b);
+            let mut c = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
+            assert_eq!(c.time, 700.0);
+            c.advance_to(2000.0).unwrap();
+            assert_eq!(c.temperature(), a.temperature(), "{kind:?} {p}: fields differ");
+            assert_eq!(c.heat_in.to_bits(), a.heat_in.to_bits(), "{kind:?} {p}: heat in differs");
+            assert_eq!(c.steps, a.steps);
+        }
+    }
+}
+
+#[test]
+fn restart_in_a_new_process_gives_the_same_result_file() {
+    // Three command-line runs to t₂ = 2000 s: straight through; with a
+    // snapshot at t₁ = 1500 s (every 1500 s; also a diagnostic stop of the
+    // straight run, so both take the same steps); and a new process
+    // restarted from that snapshot.
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_calor");
+    let plain = dir.path().join("plain.toml");
+    let snap = dir.path().join("snap.toml");
+    std::fs::write(&plain, scene_text(2000.0, None)).unwrap();
+    std::fs::write(&snap, scene_text(2000.0, Some(1500.0))).unwrap();
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = Command::new(bin).arg("run").args(args).arg("--quiet").output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (a, b, c) = (dir.path().join("a"), dir.path().join("b"), dir.path().join("c"));
+    run(&[plain.as_os_str(), "--out".as_ref(), a.as_os_str()]);
+    run(&[snap.as_os_str(), "--out".as_ref(), b.as_os_str()]);
+    let snapshot = b.join("snapshot.h5");
+    assert_eq!(Snapshot::read(&snapshot).unwrap().time, 1500.0);
+    assert!(b.join("snapshot.xdmf").is_file());
+    run(&["--restart".as_ref(), snapshot.as_os_str(), "--out".as_ref(), c.as_os_str()]);
+    let last = |d: &std::path::Path| {
+        let f = hdf5::File::open(d.join("result.h5")).unwrap();
+        let n = f.group("output").unwrap().member_names().unwrap().len();
+        f.dataset(&format!("output/{:06}/temperature", n - 1)).unwrap().read_raw::<f64>().unwrap()
+    };
+    let (ta, tb, tc) = (last(&a), last(&b), last(&c));
+    assert_eq!(ta, tb);
+    assert_eq!(ta, tc);
+}
+
+#[test]
+fn restores_on_the_other_backend_within_the_conformance_tolerance() {
+    if !gpu() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let s = Scene::parse(&scene_text(2000.0, None), dir.path()).unwrap();
+    let mut a = Domain::new(s, Some(BackendKind::Cpu), Some(Precision::F64)).unwrap();
+    a.advance_to(700.0).unwrap();
+    let file = dir.path().join("snap.h5");
+    Snapshot::of(&a).write(&file).unwrap();
+    let t0 = a.temperature();
+    let mut g = Snapshot::read(&file).unwrap().restore(Some(BackendKind::Gpu), Some(Precision::F64)).unwrap();
+    assert_eq!(g.backend_info().0, "gpu");
+    a.advance_to(2000.0).unwrap();
+    g.advance_to(2000.0).unwrap();
+    let change = max_abs_diff(&a.temperature(), &t0);
+    let d = max_abs_diff(&a.temperature(), &g.temperature()) / change;
+    println!("CPU snapshot continued on the GPU: difference {d:.2e} of the change");
+    assert!(d < 1e-11);
+}
+
+#[test]
+fn damaged_or_incompatible_files_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Scene::parse(&scene_text(2000.0, None), dir.path()).unwrap();
+    let mut d = Domain::new(s, Some(BackendKind::Cpu), None).unwrap();
+    d.advance_to(300.0).unwrap();
+    let good = dir.path().join("good.h5");
+    Snapshot::of(&d).write(&good).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let expect = |path: &std::path::Path, what: &str| match Snapshot::read(path) {
+        Err(CalorError::Snapshot { reason, .. }) => assert!(reason.contains(what), "{reason}"),
+        other => panic!("expected a refusal ({what}), got {:?}", other.map(|s| s.time)),
+    };
+    // Truncated.
+    let cut = dir.path().join("cut.h5");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(matches!(Snapshot::read(&cut), Err(CalorError::Snapshot { .. })));
+    // A flipped byte in the temperature data: the checksum catches it.
+    let temp = d.temperature();
+    let needle: &[u8] = bytemuck::cast_slice(&temp[..4]);
+    let at = bytes.windows(needle.len()).position(|w| w == needle).expect("temperature data in the file");
+    let mut bad = bytes.clone();
+    bad[at + 3] ^= 0x10;
+    let flipped = dir.path().join("flipped.h5");
+    std::fs::write(&flipped, &bad).unwrap();
+    expect(&flipped, "checksum");
+    // Another format version.
+    let old = dir.path().join("old.h5");
+    std::fs::copy(&good, &old).unwrap();
+    {
+        let f = hdf5::File::open_rw(&old).unwrap();
+        f.attr("format_version").unwrap().write_scalar(&99u32).unwrap();
+    }
+    expect(&old, "format_version");
+    // Not an HDF5 file at all.
+    let text = dir.path().join("text.h5");
+    std::fs::write(&text, "not hdf5").unwrap();
+    expect(&text, "HDF5");
+    // The good file is still good.
+    assert_eq!(Snapshot::read(&good).unwrap().time, 300.0);
+}
+
+#[test]
+fn sigkill_while_writing_leaves_the_previous_snapshot_loadable() {
+    // A 10⁵-particle run that writes a snapshot at every step-sized interval:
+    // most of its time is spent writing, so a SIGKILL lands mid-write. The
+    // snapshot file must then be the last complete one.
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{}{}{}[run]\nend_time = 1.0e6\nsnapshot_every = 20.0\n",
+        numerics(0.01, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        box_body("b", "steel", 300.0, [0.0; 3], [0.5, 0.5, 0.4])
+    );
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, text).unwrap();
+    let bin = env!("CARGO_BIN_EXE_calor");
+    for (k, delay_ms) in [1500u64, 2300, 3100].into_iter().enumerate() {
+        let out = dir.path().join(format!("run{k}"));
+        let mut child = Command::new(bin)
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        child.kill().unwrap(); // SIGKILL on Unix
+        child.wait().unwrap();
+        let snap = out.join("snapshot.h5");
+        assert!(snap.is_file(), "no snapshot after {delay_ms} ms");
+        let s = Snapshot::read(&snap).unwrap_or_else(|e| panic!("after SIGKILL at {delay_ms} ms: {e}"));
+        assert!(s.time > 0.0 && s.particles == 50 * 50 * 40);
+        println!("killed at {delay_ms} ms: snapshot at t = {} s loads", s.time);
+    }
+}
