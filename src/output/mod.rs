@@ -41,9 +41,12 @@ impl ResultWriter {
         let path = dir.join("result.h5");
         let h = |source| CalorError::Hdf5 { path: path.clone(), source };
         // Strong close degree: closing the file closes every object in it, so the
-        // file is complete and unlocked when `finish` returns.
+        // file is complete when `finish` returns. No HDF5 file lock: its
+        // descriptor has no close-on-exec flag, so a child process started
+        // meanwhile (by a host program, or a test) would inherit the lock and
+        // keep others from opening the finished file.
         let file = hdf5::File::with_options()
-            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
             .create(&path)
             .map_err(h)?;
         let g = &domain.geometry;

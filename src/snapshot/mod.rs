@@ -167,7 +167,7 @@ impl Snapshot {
     fn write_file(&self, path: &Path) -> Result<()> {
         let h = |source| CalorError::Hdf5 { path: path.to_path_buf(), source };
         let f = hdf5::File::with_options()
-            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong))
+            .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
             .create(path)
             .map_err(h)?;
         let w = || -> hdf5::Result<()> {
@@ -209,7 +209,12 @@ impl Snapshot {
     /// file is refused with the reason.
     pub fn read(path: &Path) -> Result<Snapshot> {
         let bad = |reason: String| CalorError::Snapshot { path: path.to_path_buf(), reason };
-        let f = hdf5::File::open(path).map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
+        // No file lock (see `output::ResultWriter::create`): readers and writers
+        // of a snapshot never share a file name while it is written.
+        let f = hdf5::File::with_options()
+            .with_fapl(|p| p.file_locking(false))
+            .open(path)
+            .map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
         let r = || -> hdf5::Result<Snapshot> {
             let s = |name: &str| -> hdf5::Result<String> {
                 Ok(f.attr(name)?.read_scalar::<VarLenUnicode>()?.as_str().to_string())
