@@ -206,4 +206,92 @@ mod tests {
         assert_eq!(rows[0].particles, 1000);
         assert_eq!(slopes(&rows).len(), 4);
     }
+
+    #[test]
+    fn snapshot_timing_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = snapshot_timing(1000, BackendKind::Cpu, dir.path()).unwrap();
+        assert_eq!(r.particles, 1000);
+        assert!(r.file_bytes > 16_000 && r.snapshot_seconds > 0.0 && r.restore_seconds > 0.0);
+        assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "left files behind");
+    }
+}
+
+/// Snapshot and restore times against the floor of writing and reading the
+/// same arrays with plain HDF5 calls.
+#[derive(Debug, Clone, Serialize)]
+pub struct SnapshotRow {
+    /// Particles.
+    pub particles: usize,
+    /// Bytes of the snapshot file.
+    pub file_bytes: u64,
+    /// Capture (device read-back) and crash-safe write [s].
+    pub snapshot_seconds: f64,
+    /// Plain HDF5 write of the same arrays, one file, no sync or rename [s].
+    pub plain_write_seconds: f64,
+    /// Read and checksum [s].
+    pub read_seconds: f64,
+    /// Plain HDF5 read of the same arrays [s].
+    pub plain_read_seconds: f64,
+    /// Rebuilding the domain from the scene and putting the state back [s].
+    pub restore_seconds: f64,
+}
+
+/// Times a snapshot round trip of the `plain` cube of about `n` particles
+/// on `backend`, writing into `dir`.
+pub fn snapshot_timing(n: usize, backend: BackendKind, dir: &std::path::Path) -> Result<SnapshotRow> {
+    use crate::snapshot::Snapshot;
+    let scene = Scene::parse(&cube_scene(n, "plain"), dir)?;
+    let mut d = Domain::new(scene, Some(backend), Some(Precision::F32))?;
+    d.advance_to(2.0 * d.stepper.step())?;
+    let path = dir.join("bench-snapshot.h5");
+    let t = Instant::now();
+    let snap = Snapshot::of(&d);
+    snap.write(&path)?;
+    let snapshot_seconds = t.elapsed().as_secs_f64();
+    let file_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    // The floor: the same arrays, plain HDF5 calls.
+    let plain = dir.join("bench-plain.h5");
+    let h = |source| crate::CalorError::Hdf5 { path: plain.clone(), source };
+    let t = Instant::now();
+    {
+        let f = hdf5::File::create(&plain).map_err(h)?;
+        f.new_dataset::<f64>()
+            .shape(snap.temperature.len())
+            .create("t")
+            .map_err(h)?
+            .write_raw(&snap.temperature)
+            .map_err(h)?;
+        f.new_dataset::<u8>().shape(snap.raw.len()).create("raw").map_err(h)?.write_raw(&snap.raw).map_err(h)?;
+        let a: Vec<f64> = snap.loads.iter().map(|l| l.1).collect();
+        f.new_dataset::<f64>().shape(a.len()).create("a").map_err(h)?.write_raw(&a).map_err(h)?;
+    }
+    let plain_write_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let back = Snapshot::read(&path)?;
+    let read_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    {
+        let f = hdf5::File::open(&plain).map_err(h)?;
+        let _: Vec<f64> = f.dataset("t").map_err(h)?.read_raw().map_err(h)?;
+        let _: Vec<u8> = f.dataset("raw").map_err(h)?.read_raw().map_err(h)?;
+        let _: Vec<f64> = f.dataset("a").map_err(h)?.read_raw().map_err(h)?;
+    }
+    let plain_read_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let restored = back.restore(Some(backend), Some(Precision::F32))?;
+    let restore_seconds = t.elapsed().as_secs_f64();
+    debug_assert_eq!(restored.temperature(), d.temperature());
+    let _ = std::fs::remove_file(&path);
+    let _ = std::fs::remove_file(&plain);
+    let _ = std::fs::remove_file(path.with_extension("xdmf"));
+    Ok(SnapshotRow {
+        particles: d.geometry.len(),
+        file_bytes,
+        snapshot_seconds,
+        plain_write_seconds,
+        read_seconds,
+        plain_read_seconds,
+        restore_seconds,
+    })
 }

@@ -82,6 +82,9 @@ enum Command {
         /// Where to write the JSON results.
         #[arg(long, default_value = "bench.json")]
         json: PathBuf,
+        /// Times snapshot write, read and restore against plain HDF5 calls instead.
+        #[arg(long)]
+        snapshot: bool,
     },
     /// Sweeps spacing × h/dx × kernel × integrator × precision × backend on V1
     /// and V3 against their exact solutions; writes study.csv, the error
@@ -139,6 +142,13 @@ fn load(path: &std::path::Path, b: Option<BackendArg>, p: Option<PrecisionArg>) 
     Ok(d)
 }
 
+/// A fresh folder under the system's temporary directory.
+fn tempfile_dir() -> Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("calor-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
+}
+
 fn main() -> std::process::ExitCode {
     match real_main() {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -192,7 +202,35 @@ fn real_main() -> Result<()> {
             println!("  energy balance     {:.3e} (relative)", summary.energy_error);
             println!("  result             {}", out.join("result.h5").display());
         }
-        Command::Bench { sizes, backend, precision, integrator, case, seconds, json } => {
+        Command::Bench { sizes, backend, snapshot: true, json, .. } => {
+            let backend =
+                backend.first().map(|&b| overrides(Some(b), None).0.expect("given")).unwrap_or(BackendKind::Cpu);
+            let dir = tempfile_dir()?;
+            println!(
+                "{:>9} {:>10} {:>12} {:>12} {:>10} {:>10} {:>10}",
+                "N", "file MB", "snapshot s", "plain wr s", "read s", "plain rd s", "restore s"
+            );
+            let mut rows = Vec::new();
+            for &n in &sizes {
+                let r = calor::bench::snapshot_timing(n as usize, backend, &dir)?;
+                println!(
+                    "{:>9} {:>10.1} {:>12.3} {:>12.3} {:>10.3} {:>10.3} {:>10.3}",
+                    r.particles,
+                    r.file_bytes as f64 / 1e6,
+                    r.snapshot_seconds,
+                    r.plain_write_seconds,
+                    r.read_seconds,
+                    r.plain_read_seconds,
+                    r.restore_seconds
+                );
+                rows.push(r);
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+                .with_context(|| format!("writing {}", json.display()))?;
+            println!("\nwritten {}", json.display());
+        }
+        Command::Bench { sizes, backend, precision, integrator, case, seconds, json, snapshot: false } => {
             let backends: Vec<BackendKind> = if backend.is_empty() {
                 let mut v = vec![BackendKind::Cpu];
                 match calor::backend::gpu::GpuContext::new() {
