@@ -7,6 +7,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+mod cmd;
+
 use calor::scene::{BackendKind, Precision};
 use calor::{Domain, Scene};
 
@@ -18,14 +20,14 @@ struct Cli {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum BackendArg {
+pub(crate) enum BackendArg {
     Cpu,
     Gpu,
     Auto,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum PrecisionArg {
+pub(crate) enum PrecisionArg {
     F32,
     F64,
 }
@@ -113,7 +115,7 @@ enum Command {
     },
 }
 
-fn overrides(b: Option<BackendArg>, p: Option<PrecisionArg>) -> (Option<BackendKind>, Option<Precision>) {
+pub(crate) fn overrides(b: Option<BackendArg>, p: Option<PrecisionArg>) -> (Option<BackendKind>, Option<Precision>) {
     (
         b.map(|b| match b {
             BackendArg::Cpu => BackendKind::Cpu,
@@ -143,7 +145,7 @@ fn load(path: &std::path::Path, b: Option<BackendArg>, p: Option<PrecisionArg>) 
 }
 
 /// A fresh folder under the system's temporary directory.
-fn tempfile_dir() -> Result<PathBuf> {
+pub(crate) fn tempfile_dir() -> Result<PathBuf> {
     let dir = std::env::temp_dir().join(format!("calor-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     Ok(dir)
@@ -202,187 +204,11 @@ fn real_main() -> Result<()> {
             println!("  energy balance     {:.3e} (relative)", summary.energy_error);
             println!("  result             {}", out.join("result.h5").display());
         }
-        Command::Bench { sizes, backend, snapshot: true, json, .. } => {
-            let backend =
-                backend.first().map(|&b| overrides(Some(b), None).0.expect("given")).unwrap_or(BackendKind::Cpu);
-            let dir = tempfile_dir()?;
-            println!(
-                "{:>9} {:>10} {:>12} {:>12} {:>10} {:>10} {:>10}",
-                "N", "file MB", "snapshot s", "plain wr s", "read s", "plain rd s", "restore s"
-            );
-            let mut rows = Vec::new();
-            for &n in &sizes {
-                let r = calor::bench::snapshot_timing(n as usize, backend, &dir)?;
-                println!(
-                    "{:>9} {:>10.1} {:>12.3} {:>12.3} {:>10.3} {:>10.3} {:>10.3}",
-                    r.particles,
-                    r.file_bytes as f64 / 1e6,
-                    r.snapshot_seconds,
-                    r.plain_write_seconds,
-                    r.read_seconds,
-                    r.plain_read_seconds,
-                    r.restore_seconds
-                );
-                rows.push(r);
-            }
-            let _ = std::fs::remove_dir_all(&dir);
-            std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
-                .with_context(|| format!("writing {}", json.display()))?;
-            println!("\nwritten {}", json.display());
-        }
+        Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, snapshot: false } => {
-            let backends: Vec<BackendKind> = if backend.is_empty() {
-                let mut v = vec![BackendKind::Cpu];
-                match calor::backend::gpu::GpuContext::new() {
-                    Ok(ctx) => {
-                        println!("GPU adapter: {} ({:?})", ctx.info.name, ctx.info.device_type);
-                        v.push(BackendKind::Gpu);
-                    }
-                    Err(e) => println!("no GPU adapter ({e}): CPU only"),
-                }
-                v
-            } else {
-                backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
-            };
-            let integrators = integrator
-                .iter()
-                .map(|i| match i.as_str() {
-                    "explicit" => Ok(calor::scene::IntegratorKind::Explicit),
-                    "implicit" => Ok(calor::scene::IntegratorKind::Implicit),
-                    other => Err(anyhow::anyhow!("--integrator: `{other}` is not explicit or implicit")),
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let cases = case
-                .iter()
-                .map(|c| match c.as_str() {
-                    "plain" => Ok("plain"),
-                    "full" => Ok("full"),
-                    other => Err(anyhow::anyhow!("--case: `{other}` is not plain or full")),
-                })
-                .collect::<Result<Vec<_>>>()?;
-            if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
-                anyhow::bail!("--sizes: {bad} is outside [64, 1e9]");
-            }
-            let cfg = calor::bench::BenchConfig {
-                sizes: sizes.iter().map(|&n| n as usize).collect(),
-                backends,
-                precisions: precision.iter().map(|&p| overrides(None, Some(p)).1.expect("given")).collect(),
-                integrators,
-                cases,
-                seconds,
-            };
-            println!(
-                "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8} {:>10} {:>11} {:>11} {:>6} {:>8}",
-                "case", "bknd", "prec", "integ", "N", "build s", "step s", "upd/s", "pair upd/s", "CG/st", "B/part"
-            );
-            let rows = calor::bench::run(&cfg, |r| {
-                println!(
-                    "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8.2} {:>10.3e} {:>11.3e} {:>11.3e} {:>6.1} {:>8.1}",
-                    r.case,
-                    r.backend,
-                    r.precision,
-                    r.integrator,
-                    r.particles,
-                    r.build_seconds,
-                    r.step_seconds,
-                    r.particle_updates_per_second,
-                    r.pair_updates_per_second,
-                    r.cg_iterations_per_step,
-                    r.bytes_per_particle
-                );
-            })?;
-            println!("\nGPU/CPU throughput ratio (same run):");
-            for g in rows.iter().filter(|r| r.backend == "gpu") {
-                if let Some(c) = rows.iter().find(|c| {
-                    c.backend == "cpu"
-                        && c.case == g.case
-                        && c.precision == g.precision
-                        && c.integrator == g.integrator
-                        && c.particles == g.particles
-                }) {
-                    println!(
-                        "  {} {} {} N = {}: {:.2}",
-                        g.case,
-                        g.precision,
-                        g.integrator,
-                        g.particles,
-                        g.particle_updates_per_second / c.particle_updates_per_second
-                    );
-                }
-            }
-            println!("\nlog-log slope of step time against N:");
-            let slopes = calor::bench::slopes(&rows);
-            for (k, s) in &slopes {
-                println!("  {k}: {s:.3}");
-            }
-            let out = serde_json::json!({
-                "machine": { "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) },
-                "rows": rows,
-                "slopes": slopes.iter().map(|(k, s)| serde_json::json!({"config": k, "slope": s})).collect::<Vec<_>>(),
-            });
-            std::fs::write(&json, serde_json::to_string_pretty(&out)?)
-                .with_context(|| format!("writing {}", json.display()))?;
-            println!("\nwritten {}", json.display());
+            cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }
-        Command::Study { out, backend, seed } => {
-            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-            let backends: Vec<BackendKind> = if backend.is_empty() {
-                let mut v = vec![BackendKind::Cpu];
-                if calor::backend::gpu::GpuContext::new().is_ok() {
-                    v.push(BackendKind::Gpu);
-                }
-                v
-            } else {
-                backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
-            };
-            let cfg = calor::study::StudyConfig { backends, ..Default::default() };
-            let total = 2
-                * cfg.resolutions.len()
-                * cfg.h_ratios.len()
-                * cfg.kernels.len()
-                * cfg.integrators.len()
-                * cfg.precisions.len()
-                * cfg.backends.len();
-            let bar = ProgressBar::new(total as u64);
-            let rows = calor::study::sweep(&cfg, |_| bar.inc(1))?;
-            bar.finish_and_clear();
-            std::fs::write(out.join("study.csv"), calor::study::csv(&rows))?;
-            for case in ["V1", "V3"] {
-                calor::study::plot::error_vs_time(
-                    &rows,
-                    case,
-                    &out.join(format!("error_{}.png", case.to_lowercase())),
-                )?;
-                println!("Pareto front {case} (seconds, error, configuration):");
-                for i in calor::study::pareto(&rows, case) {
-                    let r = &rows[i];
-                    println!(
-                        "  {:.3e} s  {:.3e}  L/{} h/dx {} {} {} {} {}",
-                        r.seconds, r.error, r.resolution, r.h_ratio, r.kernel, r.integrator, r.precision, r.backend
-                    );
-                }
-            }
-            println!("\nknob effects (medians over runs that differ in that knob only):");
-            for k in calor::study::knob_effects(&rows) {
-                println!(
-                    "  {} {:<10} {:>14} → {:<14} error ×{:<8.3} time ×{:<8.3} ({} pairs)",
-                    k.case, k.knob, k.from, k.to, k.error_ratio, k.time_ratio, k.pairs
-                );
-            }
-            // Figure 1 of the seed paper, remade from the seed cube as written (CPU).
-            let scene = Scene::from_file(&seed).with_context(|| format!("reading {}", seed.display()))?;
-            let mut d = Domain::new(scene, Some(BackendKind::Cpu), None)?;
-            let s = calor::runner::run(&mut d, None, |_, _| {})?;
-            let x: Vec<f64> = d.probes[0].points.iter().map(|p| p.x).collect();
-            let mat = d.scene.material_of(0).clone();
-            let q = d.scene.boundaries[0].heat_flux.unwrap_or(0.0);
-            let alpha = mat.diffusivity();
-            let t0 = d.scene.bodies[0].initial_temperature;
-            let exact = |xx: f64, t: f64| t0 + calor::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
-            let probes: Vec<Vec<f64>> = s.probes.iter().map(|p| p[0].clone()).collect();
-            calor::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;
-            println!("\nwritten {}/study.csv, error_v1.png, error_v3.png, figure1.png", out.display());
-        }
+        Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision } => {
             let mut d = load(&scene, backend, precision)?;
             let n = d.geometry.len();

@@ -1,0 +1,144 @@
+//! `calor bench`: the command-line side of [`calor::bench`].
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use crate::{overrides, tempfile_dir, BackendArg, PrecisionArg};
+use calor::scene::BackendKind;
+
+/// `calor bench --snapshot`.
+pub fn snapshot(sizes: Vec<f64>, backend: Vec<BackendArg>, json: PathBuf) -> Result<()> {
+    let backend = backend.first().map(|&b| overrides(Some(b), None).0.expect("given")).unwrap_or(BackendKind::Cpu);
+    let dir = tempfile_dir()?;
+    println!(
+        "{:>9} {:>10} {:>12} {:>12} {:>10} {:>10} {:>10}",
+        "N", "file MB", "snapshot s", "plain wr s", "read s", "plain rd s", "restore s"
+    );
+    let mut rows = Vec::new();
+    for &n in &sizes {
+        let r = calor::bench::snapshot_timing(n as usize, backend, &dir)?;
+        println!(
+            "{:>9} {:>10.1} {:>12.3} {:>12.3} {:>10.3} {:>10.3} {:>10.3}",
+            r.particles,
+            r.file_bytes as f64 / 1e6,
+            r.snapshot_seconds,
+            r.plain_write_seconds,
+            r.read_seconds,
+            r.plain_read_seconds,
+            r.restore_seconds
+        );
+        rows.push(r);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("\nwritten {}", json.display());
+    Ok(())
+}
+
+/// `calor bench`.
+#[allow(clippy::too_many_arguments)]
+pub fn throughput(
+    sizes: Vec<f64>,
+    backend: Vec<BackendArg>,
+    precision: Vec<PrecisionArg>,
+    integrator: Vec<String>,
+    case: Vec<String>,
+    seconds: f64,
+    json: PathBuf,
+) -> Result<()> {
+    let backends: Vec<BackendKind> = if backend.is_empty() {
+        let mut v = vec![BackendKind::Cpu];
+        match calor::backend::gpu::GpuContext::new() {
+            Ok(ctx) => {
+                println!("GPU adapter: {} ({:?})", ctx.info.name, ctx.info.device_type);
+                v.push(BackendKind::Gpu);
+            }
+            Err(e) => println!("no GPU adapter ({e}): CPU only"),
+        }
+        v
+    } else {
+        backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
+    };
+    let integrators = integrator
+        .iter()
+        .map(|i| match i.as_str() {
+            "explicit" => Ok(calor::scene::IntegratorKind::Explicit),
+            "implicit" => Ok(calor::scene::IntegratorKind::Implicit),
+            other => Err(anyhow::anyhow!("--integrator: `{other}` is not explicit or implicit")),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let cases = case
+        .iter()
+        .map(|c| match c.as_str() {
+            "plain" => Ok("plain"),
+            "full" => Ok("full"),
+            other => Err(anyhow::anyhow!("--case: `{other}` is not plain or full")),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
+        anyhow::bail!("--sizes: {bad} is outside [64, 1e9]");
+    }
+    let cfg = calor::bench::BenchConfig {
+        sizes: sizes.iter().map(|&n| n as usize).collect(),
+        backends,
+        precisions: precision.iter().map(|&p| overrides(None, Some(p)).1.expect("given")).collect(),
+        integrators,
+        cases,
+        seconds,
+    };
+    println!(
+        "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8} {:>10} {:>11} {:>11} {:>6} {:>8}",
+        "case", "bknd", "prec", "integ", "N", "build s", "step s", "upd/s", "pair upd/s", "CG/st", "B/part"
+    );
+    let rows = calor::bench::run(&cfg, |r| {
+        println!(
+            "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8.2} {:>10.3e} {:>11.3e} {:>11.3e} {:>6.1} {:>8.1}",
+            r.case,
+            r.backend,
+            r.precision,
+            r.integrator,
+            r.particles,
+            r.build_seconds,
+            r.step_seconds,
+            r.particle_updates_per_second,
+            r.pair_updates_per_second,
+            r.cg_iterations_per_step,
+            r.bytes_per_particle
+        );
+    })?;
+    println!("\nGPU/CPU throughput ratio (same run):");
+    for g in rows.iter().filter(|r| r.backend == "gpu") {
+        if let Some(c) = rows.iter().find(|c| {
+            c.backend == "cpu"
+                && c.case == g.case
+                && c.precision == g.precision
+                && c.integrator == g.integrator
+                && c.particles == g.particles
+        }) {
+            println!(
+                "  {} {} {} N = {}: {:.2}",
+                g.case,
+                g.precision,
+                g.integrator,
+                g.particles,
+                g.particle_updates_per_second / c.particle_updates_per_second
+            );
+        }
+    }
+    println!("\nlog-log slope of step time against N:");
+    let slopes = calor::bench::slopes(&rows);
+    for (k, s) in &slopes {
+        println!("  {k}: {s:.3}");
+    }
+    let out = serde_json::json!({
+        "machine": { "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) },
+        "rows": rows,
+        "slopes": slopes.iter().map(|(k, s)| serde_json::json!({"config": k, "slope": s})).collect::<Vec<_>>(),
+    });
+    std::fs::write(&json, serde_json::to_string_pretty(&out)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("\nwritten {}", json.display());
+    Ok(())
+}

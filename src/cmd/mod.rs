@@ -1,0 +1,4 @@
+//! Command handlers of the `calor` binary that are more than a few lines.
+
+pub mod bench;
+pub mod study;
