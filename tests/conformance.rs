@@ -412,3 +412,24 @@ fn seed_cube_on_the_gpu_matches_the_cpu_run() {
     compare(&mut c, &mut g, &times, tol(Precision::F32), "seed cube (f32)");
     assert!(g.energy_error() < 1e-6, "{}", g.energy_error());
 }
+
+#[test]
+fn temperatures_beyond_the_gpu_state_range_are_refused_up_front() {
+    if !gpu_available() {
+        return;
+    }
+    let text = format!(
+        "{}{}{}{}",
+        numerics(0.05, ""),
+        material("m", 1000.0, 1000.0, 1.0),
+        box_body("cold", "m", 300.0, [0.0; 3], [0.2, 0.2, 0.2]),
+        box_body("hot", "m", 90000.0, [0.2, 0.0, 0.0], [0.4, 0.2, 0.2])
+    );
+    let s = Scene::parse(&text, std::path::Path::new(".")).unwrap();
+    match Domain::new(s.clone(), Some(BackendKind::Gpu), None) {
+        Err(calor::CalorError::BackendUnavailable { reason, .. }) => assert!(reason.contains("32 000"), "{reason}"),
+        other => panic!("expected a refusal, got {:?}", other.map(|d| d.backend_info())),
+    }
+    // `auto` falls back to the CPU instead.
+    assert_eq!(Domain::new(s, Some(BackendKind::Auto), None).unwrap().backend_info().0, "cpu");
+}

@@ -285,6 +285,16 @@ impl<R: Real + Pod> GpuBackend<R> {
         }
         let op = &model.op;
         let n = model.len();
+        let spread = model.initial.iter().map(|t| (t - model.t_ref).abs()).fold(0.0, f64::max);
+        if spread >= 32000.0 {
+            return Err(CalorError::BackendUnavailable {
+                backend: "gpu".into(),
+                reason: format!(
+                    "initial temperatures reach {spread:.0} K from their mean {:.1} K; the GPU state holds ±32 000 K",
+                    model.t_ref
+                ),
+            });
+        }
         let groups = (n as u32).div_ceil(WG);
         if groups > ctx.limits.max_compute_workgroups_per_dimension {
             return Err(CalorError::BackendUnavailable {

@@ -98,7 +98,7 @@ pub fn create(kind: BackendKind, precision: Precision, model: &Model) -> Result<
             Ok(ctx) if precision == Precision::F64 && !ctx.f64 => {
                 Ok(cpu(&format!("adapter {} has no f64 shaders", ctx.info.name)))
             }
-            Ok(ctx) => gpu(ctx),
+            Ok(ctx) => gpu(ctx).or_else(|e| Ok(cpu(&format!("the GPU backend refused this domain ({e})")))),
         },
     }
 }
