@@ -35,6 +35,19 @@ fn plot_err(path: &Path) -> impl Fn(String) -> CalorError + '_ {
     move |e| CalorError::Io { path: path.to_path_buf(), source: std::io::Error::other(e) }
 }
 
+/// Draws the series legend of a chart, boxed, in the labels' font.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> std::result::Result<(), String> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// Error against wall time, log-log, one colour per integrator, the Pareto
 /// front joined by a line.
 pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
@@ -77,13 +90,7 @@ pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
         .draw_series(LineSeries::new(front, BLACK.stroke_width(2)))
         .map_err(|e| err(e.to_string()))?
         .label("Pareto front");
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    legend(&mut chart).map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
 }
@@ -130,13 +137,47 @@ pub fn figure1(
             .draw_series(x.iter().zip(&calor[k]).map(|(&xx, &tt)| Circle::new((xx, tt), 4, col.filled())))
             .map_err(|e| err(e.to_string()))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    legend(&mut chart).map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(integrator: &str, seconds: f64, error: f64) -> StudyRow {
+        StudyRow {
+            case: "V1",
+            resolution: 20,
+            h_ratio: 1.5,
+            kernel: "wendlandc2".into(),
+            integrator: integrator.into(),
+            precision: "f32".into(),
+            backend: "cpu".into(),
+            particles: 320,
+            steps: 10,
+            seconds,
+            error,
+        }
+    }
+
+    #[test]
+    fn plots_are_written_as_png() {
+        if font().is_err() {
+            eprintln!("skipped: no TrueType font on this machine");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let rows = vec![row("explicit", 0.1, 1e-2), row("implicit", 0.2, 5e-3), row("cranknicolson", 0.05, 2e-2)];
+        let p = dir.path().join("e.png");
+        error_vs_time(&rows, "V1", &p).unwrap();
+        let f = dir.path().join("f.png");
+        figure1(&[0.0, 0.5, 1.0], &[10.0], &[vec![310.0, 305.0, 300.0]], |x, _| 310.0 - 10.0 * x, &f).unwrap();
+        for path in [p, f] {
+            let bytes = std::fs::read(&path).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG", "{}", path.display());
+            assert!(bytes.len() > 5000);
+        }
+    }
 }
