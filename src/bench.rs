@@ -116,7 +116,6 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                         // Warm-up (pipelines, caches), then a calibration step count.
                         d.advance_to(2.0 * dt)?;
                         let probe = Instant::now();
-                        let (s0, c0) = (d.steps, d.cg_iterations);
                         d.advance_to(d.time + 3.0 * dt)?;
                         let per = probe.elapsed().as_secs_f64() / 3.0;
                         let steps = ((cfg.seconds / per.max(1e-9)).ceil() as u64).clamp(3, 100_000);
@@ -126,7 +125,6 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                         let secs = t.elapsed().as_secs_f64();
                         let taken = d.steps - s1;
                         let cg = (d.cg_iterations - c1) as f64 / taken as f64;
-                        let _ = (s0, c0);
                         let pairs = d.model.op.conduction_pairs();
                         let np = d.geometry.len();
                         let (bname, prec) = d.backend_info();

@@ -338,13 +338,6 @@ impl Model {
         })
     }
 
-    /// The flux area of element `e` [m²]: the sum of its distribution
-    /// weights, so that it receives exactly q times this area.
-    pub fn flux_area(&self, e: usize) -> f64 {
-        let m = &self.flux_map;
-        m.area[m.ptr[e]..m.ptr[e + 1]].iter().sum()
-    }
-
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.capacity.len()
@@ -446,6 +439,50 @@ mod tests {
             let g = renormalisation(&offs);
             assert!((g * lap / 2.0 - 1.0).abs() < 1e-12);
         }
+    }
+}
+
+#[cfg(test)]
+mod operator_tests {
+    use crate::geometry::Geometry;
+    use crate::scene::Scene;
+
+    /// The assembled K on a sphere with a fixed-temperature cap: symmetric
+    /// (x·Ky = y·Kx), zero on a uniform field wherever no fixed temperature
+    /// closes a row, and positive semi-definite on a random field.
+    #[test]
+    fn operator_is_symmetric_and_conservative() {
+        let text = "[numerics]\nspacing = 0.02\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=2.0\n\
+             [[body]]\nname='s'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.2 }\n\
+             [[boundary]]\nname='w'\nbody='s'\nfaces=['surface']\nregion = { min = [0.1, -1.0, -1.0], max = [1.0, 1.0, 1.0] }\ntype='temperature'\ntemperature=300.0\n";
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s).unwrap();
+        let m = super::Model::build(&s, &g).unwrap();
+        let n = m.len();
+        let op = &m.op;
+        let mut state = 12345u64;
+        let mut rnd = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let y: Vec<f64> = (0..n).map(|_| rnd()).collect();
+        let (mut kx, mut ky) = (vec![0.0; n], vec![0.0; n]);
+        op.apply(&x, &mut kx);
+        op.apply(&y, &mut ky);
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let scale = dot(&x, &kx).abs();
+        assert!((dot(&y, &kx) - dot(&x, &ky)).abs() < 1e-10 * scale, "not symmetric");
+        assert!(dot(&x, &kx) > 0.0 && dot(&y, &ky) > 0.0);
+        let ones = vec![1.0; n];
+        let mut k1 = vec![0.0; n];
+        op.apply(&ones, &mut k1);
+        for (i, (&k, &e)) in k1.iter().zip(&op.excess).enumerate() {
+            if e == 0.0 {
+                assert_eq!(k, 0.0, "row {i} does not conserve");
+            }
+        }
+        assert!(op.excess.iter().any(|&e| e > 0.0), "the fixed-temperature cap closes some rows");
     }
 }
 

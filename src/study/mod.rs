@@ -181,7 +181,6 @@ pub fn run_one(
         stencils.iter().map(|s| s.eval(&t, &d.model.loads)).collect::<Vec<f64>>()
     };
     let mut error: f64 = 0.0;
-    let start = Instant::now();
     let mut busy = 0.0;
     let fos: &[f64] = if case == "V1" { &[0.01, 0.05, 0.1] } else { &[0.2] };
     for &fo in fos {
@@ -200,7 +199,6 @@ pub fn run_one(
         };
         error = error.max(e);
     }
-    let _ = start;
     let (b, p) = d.backend_info();
     Ok(Some(StudyRow {
         case,
