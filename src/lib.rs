@@ -9,6 +9,7 @@
 //! [`runner`] drives `calor run`.
 
 pub mod backend;
+pub mod coupling;
 pub mod bench;
 pub mod domain;
 pub mod error;

@@ -1,0 +1,481 @@
+//! Interface maps between a flow code's wall faces and a `coupled`
+//! boundary's surface elements (DESIGN.md, coupling semantics).
+//!
+//! Built once per registered interface:
+//! - **Flux, conservatively.** Each element is given to its nearest face (when
+//!   that face is within reach, see [`InterfaceMap::build`]); a face's power
+//!   q_f A_f is shared among the elements given to it in proportion to their
+//!   areas, and a face that got no element (a face finer than the elements)
+//!   gives its power to its nearest element. Every matched face's power thus
+//!   reaches the solid exactly once: Σ_e q_e a_e = Σ_f q_f A_f (to rounding).
+//!   Robin loads map the same way: h A and h A T_ref are conserved, so the
+//!   element's reference temperature is the h A-weighted mean of its faces'.
+//! - **Temperature, consistently.** Each face gets the wall temperature at its
+//!   centre: a weighted linear least-squares fit (moving least squares,
+//!   Wendland C2 weights) of the element wall temperatures within 1.6 element
+//!   sizes, in the tangent plane of the nearest element. The weights sum to 1
+//!   and reproduce linear fields exactly; where the fit is degenerate the
+//!   nearest element's value is used.
+
+mod index;
+
+pub use index::PointIndex;
+
+use glam::DVec3;
+
+use crate::error::{CalorError, Result};
+use crate::geometry::Geometry;
+use crate::model::ElementLoad;
+
+/// What the flow code registers for one coupled boundary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InterfaceSpec {
+    /// The `coupled` boundary's name.
+    pub boundary: String,
+    /// Face centres [m].
+    pub centres: Vec<DVec3>,
+    /// Face areas [m²], each > 0.
+    pub areas: Vec<f64>,
+    /// Largest distance of a face centre from the surface that counts as on
+    /// it [m]; `None` selects the smoothing length h. Range: > 0.
+    pub tolerance: Option<f64>,
+    /// Leave faces beyond the tolerance unmatched instead of refusing them.
+    pub allow_unmatched: bool,
+}
+
+/// The quality of a map, as the registration answers it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MapQuality {
+    /// Faces registered.
+    pub faces: usize,
+    /// Largest distance of a matched face centre from the surface [m].
+    pub max_distance: f64,
+    /// (Σ matched face areas − Σ element areas) / Σ element areas [-].
+    pub area_mismatch: f64,
+    /// Faces beyond the tolerance.
+    pub unmatched: Vec<usize>,
+    /// Σ element areas [m²].
+    pub solid_area: f64,
+    /// Σ matched face areas [m²].
+    pub face_area: f64,
+    /// Elements no face reaches (zero load).
+    pub elements_without_faces: usize,
+}
+
+/// A built map (see the module docs).
+#[derive(Debug, Clone)]
+pub struct InterfaceMap {
+    /// What was registered.
+    pub spec: InterfaceSpec,
+    /// Its quality.
+    pub quality: MapQuality,
+    /// Element areas of the boundary, in element order [m²].
+    element_area: Vec<f64>,
+    /// Per element (CSR): the faces that feed it and each face's share of its power.
+    to_elem_ptr: Vec<usize>,
+    to_elem: Vec<(u32, f64)>,
+    /// Per face (CSR): elements and weights of its wall temperature (empty: unmatched).
+    to_face_ptr: Vec<usize>,
+    to_face: Vec<(u32, f64)>,
+}
+
+/// The loads a flow code sends for one interface, per face.
+#[derive(Debug, Clone, Copy)]
+pub enum FaceLoads<'a> {
+    /// Heat flux into the solid [W/m²].
+    Flux(&'a [f64]),
+    /// Heat-transfer coefficient [W/(m² K)] and reference temperature [K].
+    Robin(&'a [f64], &'a [f64]),
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
+    CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
+}
+
+impl InterfaceMap {
+    /// Builds the map of `spec` onto boundary `boundary` (index in the scene)
+    /// of `geo`; `h` is the smoothing length [m] (the default tolerance).
+    ///
+    /// A face is matched when its centre lies within the tolerance of the
+    /// surface: the distance to the nearest element's tangent plane, plus
+    /// how far the centre lies sideways beyond that element's size √a.
+    /// An element is fed only by a face within tolerance + √A_f + √a_e.
+    pub fn build(geo: &Geometry, boundary: u32, spec: InterfaceSpec, h: f64) -> Result<InterfaceMap> {
+        let n = spec.centres.len();
+        if spec.areas.len() != n {
+            return Err(invalid("areas", format!("{} areas for {} face centres", spec.areas.len(), n)));
+        }
+        if n == 0 {
+            return Err(invalid("centres", "no faces"));
+        }
+        if let Some(i) = spec.centres.iter().position(|c| !c.is_finite()) {
+            return Err(invalid(format!("centres[{i}]"), format!("{:?} is not finite", spec.centres[i])));
+        }
+        if let Some(i) = spec.areas.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
+            return Err(invalid(format!("areas[{i}]"), format!("{} is not a finite area > 0", spec.areas[i])));
+        }
+        let tol = spec.tolerance.unwrap_or(h);
+        if !(tol.is_finite() && tol > 0.0) {
+            return Err(invalid("tolerance", format!("{tol} is not a finite length > 0")));
+        }
+        let elems: Vec<_> = geo.elements.iter().filter(|e| e.boundary == Some(boundary)).copied().collect();
+        if elems.is_empty() {
+            return Err(invalid("boundary", "the boundary has no surface elements"));
+        }
+        let dx = geo.lattice.dx;
+        let pts: Vec<DVec3> = elems.iter().map(|e| e.point).collect();
+        let eidx = PointIndex::new(&pts, dx);
+        let size = |a: f64| a.sqrt();
+
+        // Faces: nearest element and distance to the surface.
+        let mut near_elem = vec![u32::MAX; n];
+        let mut quality = MapQuality { faces: n, ..Default::default() };
+        for (f, &c) in spec.centres.iter().enumerate() {
+            let reach = tol + 2.0 * dx + size(spec.areas[f]);
+            let d = eidx.nearest(c, reach).map(|(e, _)| {
+                let el = &elems[e as usize];
+                let r = c - el.point;
+                let dn = r.dot(el.normal);
+                let dt = (r - dn * el.normal).length();
+                (e, (dn * dn + (dt - size(el.area)).max(0.0).powi(2)).sqrt())
+            });
+            match d {
+                Some((e, d)) if d <= tol => {
+                    near_elem[f] = e;
+                    quality.max_distance = quality.max_distance.max(d);
+                }
+                other => {
+                    if !spec.allow_unmatched {
+                        let why = match other {
+                            Some((_, d)) => format!("{d:.3e} m from the surface, beyond the tolerance {tol:.3e} m"),
+                            None => format!("no surface element of `{}` within {reach:.3e} m", spec.boundary),
+                        };
+                        return Err(invalid(format!("centres[{f}]"), format!("face {f} at {c:?} is {why}")));
+                    }
+                    quality.unmatched.push(f);
+                }
+            }
+        }
+        let matched: Vec<u32> = (0..n as u32).filter(|&f| near_elem[f as usize] != u32::MAX).collect();
+        if matched.is_empty() {
+            return Err(invalid("centres", "no face lies on the boundary's surface"));
+        }
+
+        // Elements: nearest matched face within reach.
+        let mpts: Vec<DVec3> = matched.iter().map(|&f| spec.centres[f as usize]).collect();
+        let median = {
+            let mut s: Vec<f64> = matched.iter().map(|&f| size(spec.areas[f as usize])).collect();
+            s.sort_by(f64::total_cmp);
+            s[s.len() / 2]
+        };
+        let fidx = PointIndex::new(&mpts, median.max(dx));
+        let max_face = matched.iter().map(|&f| size(spec.areas[f as usize])).fold(0.0, f64::max);
+        let mut given: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (e, el) in elems.iter().enumerate() {
+            if let Some((m, d)) = fidx.nearest(el.point, tol + max_face + size(el.area)) {
+                let f = matched[m as usize];
+                if d <= tol + size(spec.areas[f as usize]) + size(el.area) {
+                    given[f as usize].push(e as u32);
+                }
+            }
+        }
+        let mut feeds: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elems.len()];
+        for &f in &matched {
+            let g = &given[f as usize];
+            if g.is_empty() {
+                feeds[near_elem[f as usize] as usize].push((f, 1.0));
+            } else {
+                let total: f64 = g.iter().map(|&e| elems[e as usize].area).sum();
+                for &e in g {
+                    feeds[e as usize].push((f, elems[e as usize].area / total));
+                }
+            }
+        }
+        quality.elements_without_faces = feeds.iter().filter(|v| v.is_empty()).count();
+        quality.solid_area = elems.iter().map(|e| e.area).sum();
+        quality.face_area = matched.iter().map(|&f| spec.areas[f as usize]).sum();
+        quality.area_mismatch = (quality.face_area - quality.solid_area) / quality.solid_area;
+
+        // Faces: consistent temperature weights.
+        let mut to_face_ptr = vec![0usize];
+        let mut to_face = Vec::new();
+        for f in 0..n {
+            if near_elem[f] != u32::MAX {
+                to_face.extend(mls_weights(&elems, &eidx, near_elem[f], spec.centres[f]));
+            }
+            to_face_ptr.push(to_face.len());
+        }
+        let mut to_elem_ptr = vec![0usize];
+        let mut to_elem = Vec::new();
+        for v in feeds {
+            to_elem.extend(v);
+            to_elem_ptr.push(to_elem.len());
+        }
+        Ok(InterfaceMap {
+            spec,
+            quality,
+            element_area: elems.iter().map(|e| e.area).collect(),
+            to_elem_ptr,
+            to_elem,
+            to_face_ptr,
+            to_face,
+        })
+    }
+
+    /// Faces of the interface.
+    pub fn faces(&self) -> usize {
+        self.spec.centres.len()
+    }
+
+    /// The element loads of face loads (see the module docs), and Σ q A of
+    /// matched flux faces [W] (0 for Robin). Lengths and values are checked
+    /// (finite; h ≥ 0; T_ref > 0) before anything is mapped.
+    pub fn element_loads(&self, loads: FaceLoads<'_>) -> Result<(Vec<ElementLoad>, f64)> {
+        let n = self.faces();
+        let check = |name: &str, v: &[f64], ok: &dyn Fn(f64) -> bool, what: &str| -> Result<()> {
+            if v.len() != n {
+                return Err(invalid(name, format!("{} values for {} faces", v.len(), n)));
+            }
+            match v.iter().position(|&x| !ok(x)) {
+                Some(i) => Err(invalid(format!("{name}[{i}]"), format!("{} is not {what}", v[i]))),
+                None => Ok(()),
+            }
+        };
+        let a = &self.spec.areas;
+        let matched = |f: usize| self.to_face_ptr[f + 1] > self.to_face_ptr[f];
+        match loads {
+            FaceLoads::Flux(q) => {
+                check("flux.q", q, &|x| x.is_finite(), "a finite heat flux")?;
+                let power: f64 = (0..n).filter(|&f| matched(f)).map(|f| q[f] * a[f]).sum();
+                let out = (0..self.element_area.len())
+                    .map(|e| {
+                        let p: f64 = self.feeds(e).map(|(f, s)| s * q[f] * a[f]).sum();
+                        ElementLoad::Flux(p / self.element_area[e])
+                    })
+                    .collect();
+                Ok((out, power))
+            }
+            FaceLoads::Robin(h, t) => {
+                check("robin.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
+                check("robin.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
+                let out = (0..self.element_area.len())
+                    .map(|e| {
+                        let (mut ha, mut hat) = (0.0, 0.0);
+                        for (f, s) in self.feeds(e) {
+                            ha += s * h[f] * a[f];
+                            hat += s * h[f] * a[f] * t[f];
+                        }
+                        if ha > 0.0 {
+                            ElementLoad::Robin(ha / self.element_area[e], hat / ha)
+                        } else {
+                            ElementLoad::Flux(0.0)
+                        }
+                    })
+                    .collect();
+                Ok((out, 0.0))
+            }
+        }
+    }
+
+    fn feeds(&self, e: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.to_elem[self.to_elem_ptr[e]..self.to_elem_ptr[e + 1]].iter().map(|&(f, s)| (f as usize, s))
+    }
+
+    /// Face temperatures from element wall temperatures (NaN for unmatched faces) [K].
+    pub fn face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
+        (0..self.faces())
+            .map(|f| {
+                let w = &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]];
+                if w.is_empty() {
+                    f64::NAN
+                } else {
+                    w.iter().map(|&(e, wt)| wt * element_t[e as usize]).sum()
+                }
+            })
+            .collect()
+    }
+}
+
+/// Moving-least-squares weights of a linear fit at `c` over the elements
+/// within 1.6 sizes of the nearest one `e0`, in its tangent plane.
+fn mls_weights(elems: &[crate::geometry::Element], idx: &PointIndex<'_>, e0: u32, c: DVec3) -> Vec<(u32, f64)> {
+    let el = &elems[e0 as usize];
+    let radius = 1.6 * el.area.sqrt();
+    let near = idx.within(c, radius);
+    let n = el.normal;
+    let u = n.any_orthonormal_vector();
+    let v = n.cross(u);
+    // Wendland C2 weight (Wendland 1995) of r/R.
+    let wendland = |q: f64| if q < 1.0 { (1.0 - q).powi(4) * (4.0 * q + 1.0) } else { 0.0 };
+    let rows: Vec<(u32, [f64; 3], f64)> = near
+        .iter()
+        .map(|&e| {
+            let r = elems[e as usize].point - c;
+            (e, [1.0, r.dot(u) / radius, r.dot(v) / radius], wendland(r.length() / radius))
+        })
+        .filter(|r| r.2 > 0.0)
+        .collect();
+    let mut m = glam::DMat3::ZERO;
+    for (_, p, w) in &rows {
+        let pv = DVec3::from_array(*p);
+        m += glam::DMat3::from_cols(pv * p[0], pv * p[1], pv * p[2]) * *w;
+    }
+    // Degenerate (fewer than three non-collinear points): nearest value.
+    if rows.len() < 3 || m.determinant().abs() < 1e-10 * m.col(0).x.powi(3) {
+        return vec![(e0, 1.0)];
+    }
+    // The fit's value at c is e₀ᵀ M⁻¹ Σ w p T: weight of element i is w_i (M⁻¹ e₀)·p_i.
+    let a = m.inverse() * DVec3::X;
+    rows.iter().map(|(e, p, w)| (*e, w * a.dot(DVec3::from_array(*p)))).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn slab() -> (Scene, Geometry) {
+        let text = r#"
+[numerics]
+spacing = 0.01
+[[material]]
+name = "steel"
+density = 7800.0
+specific_heat = 500.0
+conductivity = 20.0
+[[body]]
+name = "wall"
+material = "steel"
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.1, 0.08, 0.02] }
+initial_temperature = 300.0
+[[boundary]]
+name = "hot"
+body = "wall"
+faces = ["z+"]
+type = "coupled"
+[run]
+end_time = 1.0
+"#;
+        let scene = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let geo = Geometry::build(&scene).unwrap();
+        (scene, geo)
+    }
+
+    /// A structured grid of faces on z = 0.02 with `nx × ny` cells, jittered off the plane by `dz`.
+    fn faces(nx: usize, ny: usize, dz: f64) -> InterfaceSpec {
+        let (lx, ly) = (0.1 / nx as f64, 0.08 / ny as f64);
+        let mut centres = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                centres.push(DVec3::new((i as f64 + 0.5) * lx, (j as f64 + 0.5) * ly, 0.02 + dz));
+            }
+        }
+        InterfaceSpec {
+            boundary: "hot".into(),
+            areas: vec![lx * ly; centres.len()],
+            centres,
+            tolerance: None,
+            allow_unmatched: false,
+        }
+    }
+
+    fn element_power(map: &InterfaceMap, loads: &[ElementLoad]) -> f64 {
+        loads
+            .iter()
+            .zip(&map.element_area)
+            .map(|(l, a)| match l {
+                ElementLoad::Flux(q) => q * a,
+                _ => 0.0,
+            })
+            .sum()
+    }
+
+    #[test]
+    fn flux_is_conserved_on_coarser_equal_and_finer_faces() {
+        let (scene, geo) = slab();
+        let h = scene.numerics.smoothing_length();
+        for (nx, ny) in [(3, 2), (10, 8), (37, 29)] {
+            let map = InterfaceMap::build(&geo, 0, faces(nx, ny, 0.0), h).unwrap();
+            assert!(map.quality.unmatched.is_empty());
+            assert!(map.quality.area_mismatch.abs() < 1e-12, "{:?}", map.quality);
+            assert_eq!(map.quality.elements_without_faces, 0, "{nx}x{ny}");
+            let q: Vec<f64> = (0..map.faces()).map(|f| 1e4 * (1.0 + (f as f64 * 0.37).sin())).collect();
+            let (loads, power) = map.element_loads(FaceLoads::Flux(&q)).unwrap();
+            let into = element_power(&map, &loads);
+            // Conservation to rounding: a few ulps of the total.
+            assert!((into - power).abs() <= 1e-12 * power, "{nx}x{ny}: {into} vs {power}");
+            // A uniform flux stays uniform on matching areas.
+            let (u, _) = map.element_loads(FaceLoads::Flux(&vec![5e3; map.faces()])).unwrap();
+            if (nx, ny) == (10, 8) {
+                assert!(u.iter().all(|l| matches!(l, ElementLoad::Flux(q) if (q - 5e3).abs() < 1e-9)));
+            }
+        }
+    }
+
+    #[test]
+    fn temperature_reproduces_linear_fields() {
+        let (scene, geo) = slab();
+        let map = InterfaceMap::build(&geo, 0, faces(23, 17, 0.0), scene.numerics.smoothing_length()).unwrap();
+        let lin = |p: DVec3| 300.0 + 400.0 * p.x - 250.0 * p.y;
+        let et: Vec<f64> = geo.elements.iter().filter(|e| e.boundary == Some(0)).map(|e| lin(e.point)).collect();
+        let ft = map.face_temperatures(&et);
+        for (f, t) in ft.iter().enumerate() {
+            // Exact for a linear field up to the 3×3 solve's rounding.
+            assert!((t - lin(map.spec.centres[f])).abs() < 1e-9, "face {f}: {t}");
+        }
+    }
+
+    #[test]
+    fn robin_conserves_h_a_and_h_a_t() {
+        let (scene, geo) = slab();
+        let map = InterfaceMap::build(&geo, 0, faces(7, 5, 0.0), scene.numerics.smoothing_length()).unwrap();
+        let h: Vec<f64> = (0..map.faces()).map(|f| 100.0 + f as f64).collect();
+        let t: Vec<f64> = (0..map.faces()).map(|f| 800.0 + 3.0 * f as f64).collect();
+        let (loads, _) = map.element_loads(FaceLoads::Robin(&h, &t)).unwrap();
+        let (mut ha, mut hat) = (0.0, 0.0);
+        for (l, a) in loads.iter().zip(&map.element_area) {
+            if let ElementLoad::Robin(he, te) = l {
+                ha += he * a;
+                hat += he * a * te;
+            }
+        }
+        let ha0: f64 = (0..map.faces()).map(|f| h[f] * map.spec.areas[f]).sum();
+        let hat0: f64 = (0..map.faces()).map(|f| h[f] * map.spec.areas[f] * t[f]).sum();
+        assert!((ha - ha0).abs() < 1e-12 * ha0 && (hat - hat0).abs() < 1e-12 * hat0);
+    }
+
+    #[test]
+    fn faces_off_the_surface_are_named_or_left_unmatched() {
+        let (scene, geo) = slab();
+        let h = scene.numerics.smoothing_length();
+        let mut spec = faces(10, 8, 0.0);
+        spec.centres[13].z += 0.05;
+        let e = InterfaceMap::build(&geo, 0, spec.clone(), h).unwrap_err().to_string();
+        assert!(e.contains("centres[13]") && e.contains("beyond") || e.contains("no surface element"), "{e}");
+        spec.allow_unmatched = true;
+        let map = InterfaceMap::build(&geo, 0, spec, h).unwrap();
+        assert_eq!(map.quality.unmatched, vec![13]);
+        let ft = map.face_temperatures(&vec![300.0; map.element_area.len()]);
+        assert!(ft[13].is_nan() && (ft[12] - 300.0).abs() < 1e-9);
+        // Slightly off the plane (a CFD mesh's rounding) is still matched, and reported.
+        let map = InterfaceMap::build(&geo, 0, faces(10, 8, 1e-4), h).unwrap();
+        assert!((map.quality.max_distance - 1e-4).abs() < 1e-12, "{:?}", map.quality);
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let (scene, geo) = slab();
+        let h = scene.numerics.smoothing_length();
+        let mut spec = faces(4, 4, 0.0);
+        spec.areas[2] = -1.0;
+        let e = InterfaceMap::build(&geo, 0, spec, h).unwrap_err().to_string();
+        assert!(e.contains("areas[2]"), "{e}");
+        let map = InterfaceMap::build(&geo, 0, faces(4, 4, 0.0), h).unwrap();
+        let mut q = vec![1.0; 16];
+        q[5] = f64::NAN;
+        assert!(map.element_loads(FaceLoads::Flux(&q)).unwrap_err().to_string().contains("flux.q[5]"));
+        assert!(map.element_loads(FaceLoads::Flux(&[1.0; 3])).unwrap_err().to_string().contains("3 values for 16"));
+        let e = map.element_loads(FaceLoads::Robin(&[1.0; 16], &[0.0; 16])).unwrap_err().to_string();
+        assert!(e.contains("robin.t_ref[0]"), "{e}");
+    }
+}
