@@ -22,6 +22,24 @@ pub struct ProbeSet {
     pub stencils: Vec<PointStencil>,
 }
 
+/// A domain's state as it was at one moment, to roll back to (a tentative
+/// coupling step's starting point): loads, the backend's own state
+/// (bit-exact), clock and energy account.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    loads: Vec<ElementLoad>,
+    layout: String,
+    raw: Vec<u8>,
+    clock: (f64, u64, f64, u64),
+}
+
+impl Checkpoint {
+    /// Simulated time of the state [s].
+    pub fn time(&self) -> f64 {
+        self.clock.0
+    }
+}
+
 /// A resident domain.
 pub struct Domain {
     /// The scene it was built from.
@@ -50,7 +68,26 @@ pub struct Domain {
 impl Domain {
     /// Builds a domain; `backend` and `precision` override the scene's when given.
     pub fn new(scene: Scene, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
+        Self::new_limited(scene, backend, precision, usize::MAX)
+    }
+
+    /// [`Domain::new`] that refuses (with [`CalorError::Limit`]) a scene of
+    /// more than `max_particles` particles before anything is assembled.
+    pub fn new_limited(
+        scene: Scene,
+        backend: Option<BackendKind>,
+        precision: Option<Precision>,
+        max_particles: usize,
+    ) -> Result<Domain> {
         let geometry = Geometry::build(&scene)?;
+        if geometry.len() > max_particles {
+            return Err(CalorError::Limit {
+                what: "particles per domain",
+                value: geometry.len() as u64,
+                limit: max_particles as u64,
+                flag: "--max-particles",
+            });
+        }
         let model = Model::build(&scene, &geometry)?;
         let kind = backend.unwrap_or(scene.numerics.backend);
         let precision = precision.unwrap_or(scene.numerics.precision);
@@ -165,6 +202,23 @@ impl Domain {
         (self.time, self.steps, self.heat_in, self.cg_iterations) = clock;
         self.stepper.requested = step;
         Ok(())
+    }
+
+    /// The current state, to [`Domain::rollback`] to.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let (layout, raw) = self.raw_state();
+        Checkpoint {
+            loads: self.model.loads.clone(),
+            layout,
+            raw,
+            clock: (self.time, self.steps, self.heat_in, self.cg_iterations),
+        }
+    }
+
+    /// Puts back a [`Domain::checkpoint`] of this domain, bit for bit.
+    pub fn rollback(&mut self, c: &Checkpoint) -> Result<()> {
+        let step = self.stepper.requested;
+        self.restore_state(&c.loads, (&c.layout, &c.raw), &[], c.clock, step)
     }
 
     /// Checks that every temperature is finite.

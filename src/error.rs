@@ -1,7 +1,7 @@
 //! Typed errors of the library. Each variant carries its diagnosis: the
 //! scene table and key, the offending value, or the solver's residual.
-//! Binaries wrap them in `anyhow`; the service (later) maps them to status codes
-//! in one place.
+//! Binaries wrap them in `anyhow`; the service maps them to gRPC status codes
+//! in one place (`service::status`).
 
 use std::path::PathBuf;
 
@@ -97,6 +97,44 @@ pub enum CalorError {
         path: PathBuf,
         /// Why it is refused.
         reason: String,
+    },
+    /// A domain, interface or snapshot that does not exist.
+    #[error("{kind} `{name}` not found")]
+    NotFound {
+        /// What was looked for: "domain", "interface", "snapshot".
+        kind: &'static str,
+        /// The name or id asked for.
+        name: String,
+    },
+    /// A request out of order (a plain step while a tentative one is pending, ...).
+    #[error("{reason}")]
+    Precondition {
+        /// What is out of order and how to fix it.
+        reason: String,
+    },
+    /// A limit of the service would be exceeded.
+    #[error("{what}: {value} exceeds the limit {limit} (raise it with {flag})")]
+    Limit {
+        /// The quantity limited.
+        what: &'static str,
+        /// The value asked for.
+        value: u64,
+        /// The limit.
+        limit: u64,
+        /// The daemon flag that sets it.
+        flag: &'static str,
+    },
+    /// The service no longer takes work (it is shutting down).
+    #[error("unavailable: {reason}")]
+    Unavailable {
+        /// Why.
+        reason: String,
+    },
+    /// A run was cancelled by its client.
+    #[error("cancelled at t = {time} s")]
+    Cancelled {
+        /// Simulated time reached [s].
+        time: f64,
     },
     /// An HDF5 call failed.
     #[error("HDF5 {path}: {source}")]

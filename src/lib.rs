@@ -19,6 +19,7 @@ pub mod model;
 pub mod output;
 pub mod runner;
 pub mod scene;
+pub mod service;
 pub mod snapshot;
 pub mod study;
 

@@ -1,4 +1,4 @@
-//! The `calor` command line: `calor run` and `calor check`.
+//! The `calor` command line: `calor run`, `check`, `serve`, `bench` and `study`.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -102,6 +102,8 @@ enum Command {
         #[arg(long, default_value = "../shared/scenes/seed-cube.toml")]
         seed: PathBuf,
     },
+    /// Serves the coupling service (gRPC, `proto/calor/v1/calor.proto`) until SIGTERM.
+    Serve(cmd::serve::ServeArgs),
     /// Validates a scene and prints its size, stable step and cost, without running it.
     Check {
         /// The scene file.
@@ -208,6 +210,7 @@ fn real_main() -> Result<()> {
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, snapshot: false } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }
+        Command::Serve(a) => cmd::serve::run(a)?,
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision } => {
             let mut d = load(&scene, backend, precision)?;

@@ -2,6 +2,7 @@
 //! diagnostics and a progress callback.
 
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
@@ -51,6 +52,23 @@ pub fn run_with(
     out: Option<&Path>,
     snapshot_every: Option<f64>,
     mut progress: impl FnMut(f64, f64),
+) -> Result<RunSummary> {
+    run_cancellable(domain, out, snapshot_every, &AtomicBool::new(false), |d: &Domain| {
+        progress(d.time, d.scene.run.as_ref().map_or(d.time, |r| r.end_time))
+    })
+}
+
+/// [`run_with`] that stops with [`CalorError::Cancelled`] at the first stop
+/// (output, snapshot or one of the [`DIAGNOSTIC_RECORDS`] energy records,
+/// so within 1 % of the run) after `cancel` is set. The result file then
+/// holds the outputs written so far and is closed properly. `progress` sees
+/// the domain after each stop.
+pub fn run_cancellable(
+    domain: &mut Domain,
+    out: Option<&Path>,
+    snapshot_every: Option<f64>,
+    cancel: &AtomicBool,
+    mut progress: impl FnMut(&Domain),
 ) -> Result<RunSummary> {
     let run = domain
         .scene
@@ -103,7 +121,14 @@ pub fn run_with(
     let mut diag = Diagnostics::default();
     let mut probes = Vec::new();
     let start = std::time::Instant::now();
+    let mut written = Vec::new();
     for (t, is_output, is_snapshot) in stops {
+        if cancel.load(Ordering::Relaxed) {
+            if let Some(w) = writer {
+                w.finish(domain, &written, &probes, &diag)?;
+            }
+            return Err(CalorError::Cancelled { time: domain.time });
+        }
         domain.advance_to(t)?;
         if is_snapshot {
             let dir = out.expect("checked above");
@@ -120,8 +145,9 @@ pub fn run_with(
             if let Some(w) = writer.as_mut() {
                 w.write_output(t, &temp)?;
             }
+            written.push(t);
         }
-        progress(t, run.end_time);
+        progress(domain);
     }
     let wall_seconds = start.elapsed().as_secs_f64();
     let temp = domain.temperature();

@@ -1,4 +1,5 @@
 //! Command handlers of the `calor` binary that are more than a few lines.
 
 pub mod bench;
+pub mod serve;
 pub mod study;

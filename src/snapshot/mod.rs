@@ -5,7 +5,8 @@
 //! representation (so that a restart on the same backend and precision
 //! continues bit for bit) and the temperature in f64 (so that it restores on
 //! any backend), the clock, the energy account, the step policy and the
-//! current loads of every surface element; a checksum covers all of it.
+//! current loads of every surface element, and the coupled interfaces
+//! registered through the service; a checksum covers all of it.
 //! Writes go to a temporary file that is flushed, synced and renamed over
 //! the old one: a process killed while writing leaves the previous
 //! snapshot intact.
@@ -15,13 +16,15 @@ use std::str::FromStr;
 
 use hdf5::types::VarLenUnicode;
 
+use crate::coupling::InterfaceSpec;
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
 use crate::scene::{BackendKind, Precision, Scene, TimeStep};
 
 /// Version of the snapshot layout; a reader refuses other versions.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2 added the `interfaces` group; version 1 files (no interfaces) are read too.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// FNV-1a, 64 bit (Fowler, Noll & Vo; offset basis 0xcbf29ce484222325, prime 0x100000001b3).
 #[derive(Debug, Clone, Copy)]
@@ -78,6 +81,9 @@ pub struct Snapshot {
     pub raw: Vec<u8>,
     /// Element loads: kind (0 none, 1 flux, 2 Robin) and two values.
     pub loads: Vec<(u8, f64, f64)>,
+    /// The coupled interfaces registered on the domain (the service's); their
+    /// maps are rebuilt from these on restore (the build is deterministic).
+    pub interfaces: Vec<InterfaceSpec>,
 }
 
 impl Snapshot {
@@ -112,6 +118,7 @@ impl Snapshot {
                     ElementLoad::Robin(h, t) => (2, h, t),
                 })
                 .collect(),
+            interfaces: Vec::new(),
         }
     }
 
@@ -133,6 +140,15 @@ impl Snapshot {
             h.update(&[*k]);
             h.update(&a.to_bits().to_le_bytes());
             h.update(&b.to_bits().to_le_bytes());
+        }
+        for i in &self.interfaces {
+            h.update(i.boundary.as_bytes());
+            h.update(&i.tolerance.unwrap_or(f64::NAN).to_bits().to_le_bytes());
+            h.update(&[i.allow_unmatched as u8]);
+            for c in &i.centres {
+                h.update(bytemuck::cast_slice(&c.to_array()));
+            }
+            h.update(bytemuck::cast_slice(&i.areas));
         }
         h.finish()
     }
@@ -198,6 +214,17 @@ impl Snapshot {
             lg.new_dataset::<u8>().shape(k.len()).create("kind")?.write_raw(&k)?;
             lg.new_dataset::<f64>().shape(a.len()).create("a")?.write_raw(&a)?;
             lg.new_dataset::<f64>().shape(b.len()).create("b")?.write_raw(&b)?;
+            let ig = f.create_group("interfaces")?;
+            for (k, i) in self.interfaces.iter().enumerate() {
+                let g = ig.create_group(&format!("{k}"))?;
+                let v = VarLenUnicode::from_str(&i.boundary).map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
+                g.new_attr::<VarLenUnicode>().shape(()).create("boundary")?.write_scalar(&v)?;
+                g.new_attr::<f64>().shape(()).create("tolerance")?.write_scalar(&i.tolerance.unwrap_or(f64::NAN))?;
+                g.new_attr::<u8>().shape(()).create("allow_unmatched")?.write_scalar(&(i.allow_unmatched as u8))?;
+                let c: Vec<f64> = i.centres.iter().flat_map(|c| c.to_array()).collect();
+                g.new_dataset::<f64>().shape([i.centres.len(), 3]).create("centres")?.write_raw(&c)?;
+                g.new_dataset::<f64>().shape(i.areas.len()).create("areas")?.write_raw(&i.areas)?;
+            }
             f.new_attr::<u64>().shape(()).create("checksum")?.write_scalar(&self.checksum())?;
             Ok(())
         };
@@ -220,7 +247,7 @@ impl Snapshot {
                 Ok(f.attr(name)?.read_scalar::<VarLenUnicode>()?.as_str().to_string())
             };
             let version: u32 = f.attr("format_version")?.read_scalar()?;
-            if version != FORMAT_VERSION {
+            if version != FORMAT_VERSION && version != 1 {
                 return Err(hdf5::Error::from(
                     format!("format_version {version}, this build reads {FORMAT_VERSION}").as_str(),
                 ));
@@ -230,6 +257,22 @@ impl Snapshot {
             let kinds: Vec<u8> = lg.dataset("kind")?.read_raw()?;
             let a: Vec<f64> = lg.dataset("a")?.read_raw()?;
             let b: Vec<f64> = lg.dataset("b")?.read_raw()?;
+            let mut interfaces = Vec::new();
+            if version >= 2 {
+                let ig = f.group("interfaces")?;
+                for k in 0..ig.len() as usize {
+                    let g = ig.group(&format!("{k}"))?;
+                    let c: Vec<f64> = g.dataset("centres")?.read_raw()?;
+                    let tol: f64 = g.attr("tolerance")?.read_scalar()?;
+                    interfaces.push(InterfaceSpec {
+                        boundary: g.attr("boundary")?.read_scalar::<VarLenUnicode>()?.as_str().to_string(),
+                        centres: c.chunks_exact(3).map(|p| glam::DVec3::new(p[0], p[1], p[2])).collect(),
+                        areas: g.dataset("areas")?.read_raw()?,
+                        tolerance: if tol.is_nan() { None } else { Some(tol) },
+                        allow_unmatched: g.attr("allow_unmatched")?.read_scalar::<u8>()? != 0,
+                    });
+                }
+            }
             Ok(Snapshot {
                 scene: s("scene")?,
                 base_dir: PathBuf::from(s("base_dir")?),
@@ -245,6 +288,7 @@ impl Snapshot {
                 temperature: st.dataset("temperature")?.read_raw()?,
                 raw: st.dataset("raw")?.read_raw()?,
                 loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
+                interfaces,
             })
         };
         let snap = r().map_err(|e| bad(format!("incomplete or incompatible: {e}")))?;

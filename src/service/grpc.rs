@@ -1,0 +1,297 @@
+//! The tonic adapter: converts messages, validates their shape, calls the
+//! [`Registry`] or [`Batches`], converts back. No physics here; errors go
+//! through [`super::status`].
+
+use std::pin::Pin;
+use std::sync::Arc;
+
+use glam::DVec3;
+use tokio_stream::{Stream, StreamExt};
+use tonic::{Request, Response, Status, Streaming};
+
+use super::batch::Batches;
+use super::proto::{self, calor_server::Calor};
+use super::registry::{BoundarySurface, DomainSummary, FieldKind, InterfaceValues, Registry, StepInput};
+use crate::coupling::InterfaceSpec;
+use crate::error::CalorError;
+use crate::scene::{BackendKind, Precision};
+
+/// The service behind `calor.v1.Calor`.
+#[derive(Clone)]
+pub struct CalorService {
+    /// The domains.
+    pub registry: Arc<Registry>,
+    /// The batch jobs.
+    pub batches: Arc<Batches>,
+}
+
+type Reply<T> = Result<Response<T>, Status>;
+type Chunks<T> = Pin<Box<dyn Stream<Item = Result<T, Status>> + Send>>;
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Status {
+    CalorError::InvalidArgument { field: field.into(), reason: reason.into() }.into()
+}
+
+fn backend(v: i32) -> Result<Option<BackendKind>, Status> {
+    match proto::Backend::try_from(v) {
+        Ok(proto::Backend::Unspecified) => Ok(None),
+        Ok(proto::Backend::Cpu) => Ok(Some(BackendKind::Cpu)),
+        Ok(proto::Backend::Gpu) => Ok(Some(BackendKind::Gpu)),
+        Ok(proto::Backend::Auto) => Ok(Some(BackendKind::Auto)),
+        Err(_) => Err(invalid("backend", format!("{v} is not a Backend value"))),
+    }
+}
+
+fn precision(v: i32) -> Result<Option<Precision>, Status> {
+    match proto::Precision::try_from(v) {
+        Ok(proto::Precision::Unspecified) => Ok(None),
+        Ok(proto::Precision::F32) => Ok(Some(Precision::F32)),
+        Ok(proto::Precision::F64) => Ok(Some(Precision::F64)),
+        Err(_) => Err(invalid("precision", format!("{v} is not a Precision value"))),
+    }
+}
+
+fn field(v: i32) -> Result<FieldKind, Status> {
+    match proto::Field::try_from(v) {
+        Ok(proto::Field::Temperature) => Ok(FieldKind::Temperature),
+        Ok(proto::Field::Position) => Ok(FieldKind::Position),
+        _ => Err(invalid("field", format!("{v} is not a field (TEMPERATURE or POSITION)"))),
+    }
+}
+
+fn flat(v: &[DVec3]) -> Vec<f64> {
+    v.iter().flat_map(|p| p.to_array()).collect()
+}
+
+fn vectors(name: &str, v: &[f64]) -> Result<Vec<DVec3>, Status> {
+    if v.len() % 3 != 0 {
+        return Err(invalid(name, format!("{} values is not a multiple of 3 (x, y, z per point)", v.len())));
+    }
+    Ok(v.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect())
+}
+
+fn info(s: DomainSummary) -> proto::DomainInfo {
+    proto::DomainInfo {
+        domain_id: s.id,
+        particles: s.particles,
+        stable_dt: s.stable_dt,
+        time_step: s.time_step,
+        memory_bytes: s.memory_bytes,
+        backend: s.backend,
+        precision: s.precision,
+        time: s.time,
+        steps: s.steps,
+        pending: s.pending,
+        committed_time: s.committed_time,
+        interfaces: s.interfaces,
+    }
+}
+
+fn created((s, b): (DomainSummary, Vec<BoundarySurface>)) -> proto::DomainCreated {
+    proto::DomainCreated {
+        info: Some(info(s)),
+        boundaries: b
+            .into_iter()
+            .map(|b| proto::CoupledBoundary {
+                name: b.name,
+                points: flat(&b.points),
+                normals: flat(&b.normals),
+                areas: b.areas,
+            })
+            .collect(),
+    }
+}
+
+fn opt_name(s: String) -> Option<String> {
+    if s.is_empty() {
+        None
+    } else {
+        Some(s)
+    }
+}
+
+#[tonic::async_trait]
+impl Calor for CalorService {
+    async fn create_domain(&self, r: Request<proto::CreateDomainRequest>) -> Reply<proto::DomainCreated> {
+        let r = r.into_inner();
+        let (b, p) = (backend(r.backend)?, precision(r.precision)?);
+        Ok(Response::new(created(self.registry.create(r.scene_toml, b, p).await?)))
+    }
+
+    async fn list_domains(&self, _: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
+        Ok(Response::new(proto::ListDomainsResponse { domains: self.registry.list().into_iter().map(info).collect() }))
+    }
+
+    async fn delete_domain(&self, r: Request<proto::DeleteDomainRequest>) -> Reply<proto::DeleteDomainResponse> {
+        let freed_bytes = self.registry.delete(&r.into_inner().domain_id)?;
+        Ok(Response::new(proto::DeleteDomainResponse { freed_bytes }))
+    }
+
+    async fn register_interface(&self, r: Request<proto::RegisterInterfaceRequest>) -> Reply<proto::InterfaceQuality> {
+        let r = r.into_inner();
+        let spec = InterfaceSpec {
+            boundary: r.boundary.clone(),
+            centres: vectors("centres", &r.centres)?,
+            areas: r.areas,
+            tolerance: if r.tolerance == 0.0 { None } else { Some(r.tolerance) },
+            allow_unmatched: r.allow_unmatched,
+        };
+        let q = self.registry.register(&r.domain_id, spec).await?;
+        Ok(Response::new(proto::InterfaceQuality {
+            interface: r.boundary,
+            faces: q.faces as u64,
+            max_distance: q.max_distance,
+            area_mismatch: q.area_mismatch,
+            unmatched: q.unmatched.len() as u64,
+            unmatched_faces: q.unmatched.iter().take(100).map(|&f| f as u64).collect(),
+            solid_area: q.solid_area,
+            face_area: q.face_area,
+            elements_without_faces: q.elements_without_faces as u64,
+        }))
+    }
+
+    async fn step(&self, r: Request<proto::StepRequest>) -> Reply<proto::StepResponse> {
+        let r = r.into_inner();
+        let mut loads = Vec::with_capacity(r.loads.len());
+        for (i, l) in r.loads.into_iter().enumerate() {
+            let v = match l.values {
+                Some(proto::interface_load::Values::Flux(f)) => InterfaceValues::Flux(f.q),
+                Some(proto::interface_load::Values::Robin(rb)) => InterfaceValues::Robin(rb.h, rb.t_ref),
+                None => return Err(invalid(format!("loads[{i}]"), "neither flux nor robin values")),
+            };
+            loads.push((l.interface, v));
+        }
+        let out = self.registry.step(&r.domain_id, StepInput { dt: r.dt, tentative: r.tentative, loads }).await?;
+        Ok(Response::new(proto::StepResponse {
+            time: out.time,
+            substeps: out.substeps,
+            temperatures: out
+                .temperatures
+                .into_iter()
+                .map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall })
+                .collect(),
+            energy: Some(proto::EnergyBalance {
+                heat_in: out.heat_in,
+                interface_heat: out.interface_heat,
+                energy_change: out.energy_change,
+                step_error: out.step_error,
+                total_error: out.total_error,
+            }),
+            tentative: out.tentative,
+            cg_iterations: out.cg_iterations,
+            compute_seconds: out.compute_seconds,
+        }))
+    }
+
+    async fn commit(&self, r: Request<proto::DomainRef>) -> Reply<proto::DomainInfo> {
+        Ok(Response::new(info(self.registry.commit(&r.into_inner().domain_id).await?)))
+    }
+
+    async fn rollback(&self, r: Request<proto::DomainRef>) -> Reply<proto::DomainInfo> {
+        Ok(Response::new(info(self.registry.rollback(&r.into_inner().domain_id).await?)))
+    }
+
+    type ReadFieldStream = Chunks<proto::FieldChunk>;
+
+    async fn read_field(&self, r: Request<proto::ReadFieldRequest>) -> Reply<Self::ReadFieldStream> {
+        let r = r.into_inner();
+        let kind = field(r.field)?;
+        let max = self.registry.limits().chunk_values();
+        let chunk = if r.chunk_values == 0 { max } else { (r.chunk_values as usize).min(max) };
+        let values = self.registry.read_field(&r.domain_id, kind).await?;
+        let total = values.len() as u64;
+        let f = r.field;
+        let chunks: Vec<(u64, Vec<f64>)> =
+            values.chunks(chunk).enumerate().map(|(k, c)| ((k * chunk) as u64, c.to_vec())).collect();
+        let s = tokio_stream::iter(chunks).map(move |(offset, values)| {
+            Ok(proto::FieldChunk { domain_id: String::new(), field: f, offset, total, values })
+        });
+        Ok(Response::new(Box::pin(s)))
+    }
+
+    async fn write_field(&self, r: Request<Streaming<proto::FieldChunk>>) -> Reply<proto::WriteFieldResponse> {
+        let mut s = r.into_inner();
+        let mut id = String::new();
+        let mut data: Vec<f64> = Vec::new();
+        let mut total = 0u64;
+        let mut k = 0usize;
+        while let Some(c) = s.message().await? {
+            if k == 0 {
+                id = c.domain_id.clone();
+                if field(c.field)? != FieldKind::Temperature {
+                    return Err(invalid("field", "only TEMPERATURE can be written"));
+                }
+                let max = self.registry.limits().max_particles as u64;
+                if c.total > max {
+                    return Err(invalid("total", format!("{} values, more than any domain holds ({max})", c.total)));
+                }
+                total = c.total;
+                data.reserve(total as usize);
+            }
+            if c.offset != data.len() as u64 {
+                return Err(invalid(
+                    format!("chunk[{k}].offset"),
+                    format!("{} but {} values came before it (chunks go in order)", c.offset, data.len()),
+                ));
+            }
+            if c.total != total || data.len() as u64 + c.values.len() as u64 > total {
+                return Err(invalid(format!("chunk[{k}].total"), format!("chunks disagree with total {total}")));
+            }
+            data.extend_from_slice(&c.values);
+            k += 1;
+        }
+        if k == 0 {
+            return Err(invalid("chunk", "the stream held no chunk"));
+        }
+        if data.len() as u64 != total {
+            return Err(invalid("total", format!("{} values received of {total}", data.len())));
+        }
+        let values = self.registry.write_temperature(&id, data).await?;
+        Ok(Response::new(proto::WriteFieldResponse { values }))
+    }
+
+    async fn read_probes(&self, r: Request<proto::DomainRef>) -> Reply<proto::ProbeValues> {
+        let (time, probes) = self.registry.probes(&r.into_inner().domain_id).await?;
+        Ok(Response::new(proto::ProbeValues {
+            time,
+            probes: probes
+                .into_iter()
+                .map(|(name, points, values)| proto::Probe { name, points: flat(&points), values })
+                .collect(),
+        }))
+    }
+
+    type RunBatchStream = Chunks<proto::BatchProgress>;
+
+    async fn run_batch(&self, r: Request<proto::RunBatchRequest>) -> Reply<Self::RunBatchStream> {
+        let r = r.into_inner();
+        let (b, p) = (backend(r.backend)?, precision(r.precision)?);
+        let rx = self.batches.start(&self.registry, &r.scene_toml, &r.job, b, p)?;
+        let s = tokio_stream::wrappers::ReceiverStream::new(rx).map(|m| {
+            m.map(|p| proto::BatchProgress {
+                time: p.time,
+                end_time: p.end_time,
+                steps: p.steps,
+                energy_error: p.energy_error,
+                wall_seconds: p.wall_seconds,
+                done: p.result.is_some(),
+                result_path: p.result.map(|r| r.display().to_string()).unwrap_or_default(),
+            })
+            .map_err(Status::from)
+        });
+        Ok(Response::new(Box::pin(s)))
+    }
+
+    async fn snapshot_domain(&self, r: Request<proto::SnapshotRequest>) -> Reply<proto::SnapshotResponse> {
+        let r = r.into_inner();
+        let (path, time) = self.registry.snapshot(&r.domain_id, opt_name(r.name)).await?;
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        Ok(Response::new(proto::SnapshotResponse { path: path.display().to_string(), time, bytes }))
+    }
+
+    async fn restore_domain(&self, r: Request<proto::RestoreRequest>) -> Reply<proto::DomainCreated> {
+        let r = r.into_inner();
+        let (b, p) = (backend(r.backend)?, precision(r.precision)?);
+        Ok(Response::new(created(self.registry.restore(&r.name, b, p).await?)))
+    }
+}

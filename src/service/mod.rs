@@ -1,0 +1,52 @@
+//! The coupling service: a tonic daemon over the core (DESIGN.md, coupling
+//! semantics; the interface is `proto/calor/v1/calor.proto`).
+//!
+//! - [`registry`]: the domains and the verbs on them, transport-free;
+//! - [`batch`]: batch runs of whole scenes;
+//! - [`grpc`]: the thin adapter (validate, convert, call the core);
+//! - [`status`]: the one mapping of [`crate::CalorError`] to gRPC status codes;
+//! - [`server`]: health, reflection, authentication, TLS, limits, shutdown.
+
+pub mod batch;
+pub mod grpc;
+pub mod registry;
+pub mod server;
+pub mod status;
+
+/// Code generated from `proto/calor/v1/calor.proto` at build time.
+#[allow(missing_docs, clippy::all)]
+pub mod proto {
+    tonic::include_proto!("calor.v1");
+    /// The encoded descriptors, for server reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("calor_descriptor");
+}
+
+/// The daemon's limits (each has a `calor serve` flag).
+#[derive(Debug, Clone)]
+pub struct Limits {
+    /// Particles per domain. Default 2·10⁷ (≈ 1.8 GB in f32 at 91 B per
+    /// particle); range ≥ 1. Flag `--max-particles`.
+    pub max_particles: usize,
+    /// Memory of all domains together [bytes]. Default 16 GiB; range ≥ 1.
+    /// Flag `--max-memory`.
+    pub max_memory: u64,
+    /// Largest gRPC message either way [bytes]. Default 64 MiB; range
+    /// 64 KiB – 2 GiB. Flag `--max-message`. Fields are streamed in chunks below it.
+    pub max_message: usize,
+    /// Domains held at once. Default 64; range ≥ 1. Flag `--max-domains`.
+    pub max_domains: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits { max_particles: 20_000_000, max_memory: 16 << 30, max_message: 64 << 20, max_domains: 64 }
+    }
+}
+
+impl Limits {
+    /// Doubles per chunk of a streamed field: the message limit less 4 KiB of
+    /// headers, at 8 bytes per packed double.
+    pub fn chunk_values(&self) -> usize {
+        (self.max_message.saturating_sub(4096) / 8).max(1)
+    }
+}

@@ -1,0 +1,683 @@
+//! The domains a daemon holds and the verbs on them, free of any transport:
+//! the gRPC layer ([`super::grpc`]) only converts messages and calls these.
+//!
+//! Concurrency: each domain sits behind its own mutex, taken on a blocking
+//! thread for the length of a verb, so steps on one domain are serialised and
+//! steps on different domains run concurrently. The registry's map is held
+//! only to look up, insert or remove.
+//!
+//! Coupling steps follow ICoCo v2 / preCICE checkpointing: a tentative step
+//! keeps a [`Checkpoint`] of the committed state; repeating it starts again
+//! from there; [`Registry::commit`] drops the checkpoint, [`Registry::rollback`]
+//! restores it. A step whose caller has gone (client disconnect, deadline)
+//! by the time it finishes is undone.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+use glam::DVec3;
+use tokio::sync::oneshot;
+
+use super::Limits;
+use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
+use crate::domain::{Checkpoint, Domain};
+use crate::error::{CalorError, Result};
+use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
+use crate::snapshot::Snapshot;
+
+/// A domain's figures, as listed.
+#[derive(Debug, Clone, Default)]
+pub struct DomainSummary {
+    /// Id.
+    pub id: String,
+    /// Particles.
+    pub particles: u64,
+    /// Forward Euler's bound [s].
+    pub stable_dt: f64,
+    /// The step the integrator takes [s].
+    pub time_step: f64,
+    /// Backend memory [bytes].
+    pub memory_bytes: u64,
+    /// "cpu" / "gpu".
+    pub backend: String,
+    /// "f32" / "f64".
+    pub precision: String,
+    /// Current time [s].
+    pub time: f64,
+    /// Steps since t = 0.
+    pub steps: u64,
+    /// A tentative step awaits commit or rollback.
+    pub pending: bool,
+    /// Time of the committed state [s].
+    pub committed_time: f64,
+    /// Registered interfaces (boundary names).
+    pub interfaces: Vec<String>,
+}
+
+/// A `coupled` boundary's surface elements.
+#[derive(Debug, Clone)]
+pub struct BoundarySurface {
+    /// Boundary name.
+    pub name: String,
+    /// Element surface points [m].
+    pub points: Vec<DVec3>,
+    /// Outward unit normals.
+    pub normals: Vec<DVec3>,
+    /// Areas [m²].
+    pub areas: Vec<f64>,
+}
+
+/// Loads for one interface in a step, as received.
+#[derive(Debug, Clone)]
+pub enum InterfaceValues {
+    /// Heat flux per face [W/m²].
+    Flux(Vec<f64>),
+    /// h [W/(m² K)] and T_ref [K] per face.
+    Robin(Vec<f64>, Vec<f64>),
+}
+
+/// A coupling step's request.
+#[derive(Debug, Clone)]
+pub struct StepInput {
+    /// Step length [s], > 0.
+    pub dt: f64,
+    /// Whether the step awaits commit/rollback.
+    pub tentative: bool,
+    /// Loads per interface (boundary name); unlisted interfaces keep theirs.
+    pub loads: Vec<(String, InterfaceValues)>,
+}
+
+/// A coupling step's answer.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    /// Time after the step [s].
+    pub time: f64,
+    /// Integrator steps taken.
+    pub substeps: u64,
+    /// Face wall temperatures per interface [K].
+    pub temperatures: Vec<(String, Vec<f64>)>,
+    /// Heat in during the step [J].
+    pub heat_in: f64,
+    /// Σ q A dt of the flux faces sent [J].
+    pub interface_heat: f64,
+    /// Σ m c ΔT over the step [J].
+    pub energy_change: f64,
+    /// The step's relative balance error [-].
+    pub step_error: f64,
+    /// The balance since t = 0 [-].
+    pub total_error: f64,
+    /// Awaiting commit/rollback.
+    pub tentative: bool,
+    /// CG iterations.
+    pub cg_iterations: u64,
+    /// Solver wall time [s].
+    pub compute_seconds: f64,
+}
+
+/// A field that can be read or written whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldKind {
+    /// Temperature [K], one per particle.
+    Temperature,
+    /// Positions [m], three per particle (read only).
+    Position,
+}
+
+/// One domain and its coupling state.
+struct Entry {
+    domain: Domain,
+    interfaces: BTreeMap<String, InterfaceMap>,
+    /// The committed state while a tentative step is pending.
+    committed: Option<Checkpoint>,
+}
+
+struct Slot {
+    id: String,
+    state: Mutex<Entry>,
+    summary: Mutex<DomainSummary>,
+}
+
+impl Slot {
+    fn lock(&self) -> Result<MutexGuard<'_, Entry>> {
+        self.state.lock().map_err(|_| CalorError::Precondition {
+            reason: format!("domain `{}` was damaged by an earlier internal failure; delete it", self.id),
+        })
+    }
+
+    fn refresh(&self, e: &Entry) {
+        let d = &e.domain;
+        let (b, p) = d.backend_info();
+        let s = DomainSummary {
+            id: self.id.clone(),
+            particles: d.geometry.len() as u64,
+            stable_dt: d.stepper.dt_bound,
+            time_step: d.stepper.step(),
+            memory_bytes: d.memory_bytes() as u64,
+            backend: b.to_string(),
+            precision: p.to_string(),
+            time: d.time,
+            steps: d.steps,
+            pending: e.committed.is_some(),
+            committed_time: e.committed.as_ref().map_or(d.time, |c| c.time()),
+            interfaces: e.interfaces.keys().cloned().collect(),
+        };
+        *self.summary.lock().unwrap_or_else(|p| p.into_inner()) = s;
+    }
+
+    fn summary(&self) -> DomainSummary {
+        self.summary.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+}
+
+/// The domains of one daemon.
+pub struct Registry {
+    limits: Limits,
+    slots: Mutex<HashMap<String, Arc<Slot>>>,
+    closing: AtomicBool,
+    counter: AtomicU64,
+    /// Folder of snapshots (SnapshotDomain/RestoreDomain, `--state-dir`).
+    state_dir: Option<PathBuf>,
+    /// Folder scene file references are resolved against.
+    base_dir: PathBuf,
+}
+
+fn not_found(kind: &'static str, name: &str) -> CalorError {
+    CalorError::NotFound { kind, name: name.to_string() }
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
+    CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
+}
+
+/// Runs `f` on a blocking thread (the solver's work must not stall the reactor).
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'static) -> Result<T> {
+    tokio::task::spawn_blocking(f).await.unwrap_or_else(|e| {
+        Err(CalorError::Precondition { reason: format!("the request's worker failed: {e}") })
+    })
+}
+
+/// A file name inside a folder of the daemon: letters, digits, '-', '_', '.'; no leading dot.
+pub fn safe_name(field: &str, name: &str) -> Result<()> {
+    let ok = !name.is_empty()
+        && name.len() <= 200
+        && !name.starts_with('.')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("`{name}` is not a name of letters, digits, '-', '_' and '.' (no leading dot)")))
+    }
+}
+
+impl Registry {
+    /// An empty registry.
+    pub fn new(limits: Limits, state_dir: Option<PathBuf>, base_dir: PathBuf) -> Self {
+        Registry {
+            limits,
+            slots: Mutex::new(HashMap::new()),
+            closing: AtomicBool::new(false),
+            counter: AtomicU64::new(0),
+            state_dir,
+            base_dir,
+        }
+    }
+
+    /// The limits in force.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Stops taking new work (verbs answer [`CalorError::Unavailable`]).
+    pub fn close(&self) {
+        self.closing.store(true, Ordering::SeqCst);
+    }
+
+    /// Fails with [`CalorError::Unavailable`] once [`Registry::close`] was called.
+    pub fn ensure_open(&self) -> Result<()> {
+        if self.closing.load(Ordering::SeqCst) {
+            Err(CalorError::Unavailable { reason: "the daemon is shutting down".into() })
+        } else {
+            Ok(())
+        }
+    }
+
+    fn map(&self) -> MutexGuard<'_, HashMap<String, Arc<Slot>>> {
+        self.slots.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn slot(&self, id: &str) -> Result<Arc<Slot>> {
+        self.map().get(id).cloned().ok_or_else(|| not_found("domain", id))
+    }
+
+    fn new_id(&self) -> String {
+        let n = self.counter.fetch_add(1, Ordering::SeqCst);
+        let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        let mut h = crate::snapshot::Fnv::default();
+        h.update(&t.to_le_bytes());
+        h.update(&n.to_le_bytes());
+        h.update(&std::process::id().to_le_bytes());
+        format!("d{:012x}", h.finish() & 0xffff_ffff_ffff)
+    }
+
+    /// Parses a scene's text (file references resolve against the daemon's folder).
+    pub fn parse_scene(&self, text: &str) -> Result<Scene> {
+        Scene::parse(text, &self.base_dir)
+    }
+
+    /// Builds a domain from a scene's text and holds it.
+    pub async fn create(
+        &self,
+        scene_toml: String,
+        backend: Option<BackendKind>,
+        precision: Option<Precision>,
+    ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
+        self.ensure_open()?;
+        let scene = self.parse_scene(&scene_toml)?;
+        let max = self.limits.max_particles;
+        let domain = blocking(move || Domain::new_limited(scene, backend, precision, max)).await?;
+        self.insert(self.new_id(), domain, BTreeMap::new())
+    }
+
+    fn insert(
+        &self,
+        id: String,
+        domain: Domain,
+        interfaces: BTreeMap<String, InterfaceMap>,
+    ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
+        let surfaces = coupled_surfaces(&domain);
+        let mem = domain.memory_bytes() as u64;
+        let slot = Arc::new(Slot {
+            id: id.clone(),
+            state: Mutex::new(Entry { domain, interfaces, committed: None }),
+            summary: Mutex::new(DomainSummary::default()),
+        });
+        slot.refresh(&*slot.lock()?);
+        let mut map = self.map();
+        self.ensure_open()?;
+        if map.len() >= self.limits.max_domains {
+            return Err(CalorError::Limit {
+                what: "domains held",
+                value: map.len() as u64 + 1,
+                limit: self.limits.max_domains as u64,
+                flag: "--max-domains",
+            });
+        }
+        let used: u64 = map.values().map(|s| s.summary().memory_bytes).sum();
+        if used + mem > self.limits.max_memory {
+            return Err(CalorError::Limit {
+                what: "memory of all domains [bytes]",
+                value: used + mem,
+                limit: self.limits.max_memory,
+                flag: "--max-memory",
+            });
+        }
+        if map.contains_key(&id) {
+            return Err(CalorError::Precondition { reason: format!("a domain `{id}` is already held") });
+        }
+        map.insert(id, slot.clone());
+        Ok((slot.summary(), surfaces))
+    }
+
+    /// Every domain's summary, by id.
+    pub fn list(&self) -> Vec<DomainSummary> {
+        let mut v: Vec<DomainSummary> = self.map().values().map(|s| s.summary()).collect();
+        v.sort_by(|a, b| a.id.cmp(&b.id));
+        v
+    }
+
+    /// One domain's summary.
+    pub fn info(&self, id: &str) -> Result<DomainSummary> {
+        Ok(self.slot(id)?.summary())
+    }
+
+    /// Forgets a domain (a step running on it finishes first); answers the bytes freed.
+    pub fn delete(&self, id: &str) -> Result<u64> {
+        let slot = self.map().remove(id).ok_or_else(|| not_found("domain", id))?;
+        Ok(slot.summary().memory_bytes)
+    }
+
+    /// Runs `f` on the domain's entry on a blocking thread and refreshes its summary.
+    async fn with<T: Send + 'static>(
+        &self,
+        id: &str,
+        f: impl FnOnce(&mut Entry) -> Result<T> + Send + 'static,
+    ) -> Result<T> {
+        let slot = self.slot(id)?;
+        blocking(move || {
+            let mut e = slot.lock()?;
+            let r = f(&mut e);
+            slot.refresh(&e);
+            r
+        })
+        .await
+    }
+
+    /// Registers (or replaces) the interface of `boundary` and builds its map.
+    pub async fn register(&self, id: &str, spec: InterfaceSpec) -> Result<MapQuality> {
+        self.ensure_open()?;
+        self.with(id, move |e| {
+            let k = coupled_index(&e.domain, &spec.boundary)?;
+            let h = e.domain.scene.numerics.smoothing_length();
+            let map = InterfaceMap::build(&e.domain.geometry, k as u32, spec, h)?;
+            let q = map.quality.clone();
+            e.interfaces.insert(map.spec.boundary.clone(), map);
+            Ok(q)
+        })
+        .await
+    }
+
+    /// One coupling step (see the module docs). Everything is validated
+    /// before the state is touched; a solver failure leaves the domain at its
+    /// last committed state; so does a caller that is gone when the step ends.
+    pub async fn step(&self, id: &str, input: StepInput) -> Result<StepOutput> {
+        self.ensure_open()?;
+        let slot = self.slot(id)?;
+        let (tx, rx) = oneshot::channel::<Result<StepOutput>>();
+        tokio::task::spawn_blocking(move || {
+            let mut e = match slot.lock() {
+                Ok(e) => e,
+                Err(err) => {
+                    let _ = tx.send(Err(err));
+                    return;
+                }
+            };
+            match e.step(input) {
+                Ok((out, before)) => {
+                    let tentative = out.tentative;
+                    if tx.send(Ok(out)).is_err() {
+                        tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
+                        if let Err(err) = e.domain.rollback(&before) {
+                            tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
+                        }
+                        e.committed = None;
+                    } else if tentative {
+                        e.committed = Some(before);
+                    }
+                }
+                Err(err) => {
+                    let _ = tx.send(Err(err));
+                }
+            }
+            slot.refresh(&e);
+        });
+        rx.await
+            .unwrap_or_else(|_| Err(CalorError::Precondition { reason: "the step's worker ended early".into() }))
+    }
+
+    /// Accepts the pending tentative step.
+    pub async fn commit(&self, id: &str) -> Result<DomainSummary> {
+        let slot = self.slot(id)?;
+        self.with(id, |e| {
+            if e.committed.take().is_none() {
+                return Err(CalorError::Precondition { reason: "no tentative step is pending to commit".into() });
+            }
+            Ok(())
+        })
+        .await?;
+        Ok(slot.summary())
+    }
+
+    /// Discards the pending tentative step (nothing pending: nothing to do).
+    pub async fn rollback(&self, id: &str) -> Result<DomainSummary> {
+        let slot = self.slot(id)?;
+        self.with(id, |e| match e.committed.take() {
+            Some(c) => e.domain.rollback(&c),
+            None => Ok(()),
+        })
+        .await?;
+        Ok(slot.summary())
+    }
+
+    /// A whole field.
+    pub async fn read_field(&self, id: &str, field: FieldKind) -> Result<Vec<f64>> {
+        self.with(id, move |e| {
+            Ok(match field {
+                FieldKind::Temperature => e.domain.temperature(),
+                FieldKind::Position => e.domain.geometry.position.iter().flat_map(|p| p.to_array()).collect(),
+            })
+        })
+        .await
+    }
+
+    /// Replaces the temperature field (not while a tentative step is pending).
+    pub async fn write_temperature(&self, id: &str, t: Vec<f64>) -> Result<u64> {
+        self.ensure_open()?;
+        self.with(id, move |e| {
+            if e.committed.is_some() {
+                return Err(CalorError::Precondition {
+                    reason: "a tentative step is pending: commit or roll back before writing the field".into(),
+                });
+            }
+            e.domain.set_temperature(&t)?;
+            Ok(t.len() as u64)
+        })
+        .await
+    }
+
+    /// Probe names, points and values at the current state.
+    pub async fn probes(&self, id: &str) -> Result<(f64, Vec<(String, Vec<DVec3>, Vec<f64>)>)> {
+        self.with(id, |e| {
+            let d = &e.domain;
+            let v = d.probe_values_gathered();
+            let out = d.probes.iter().zip(v).map(|(p, v)| (p.name.clone(), p.points.clone(), v)).collect();
+            Ok((d.time, out))
+        })
+        .await
+    }
+
+    /// The snapshot folder, or an error naming the flag that sets it.
+    pub fn state_dir(&self) -> Result<&Path> {
+        self.state_dir.as_deref().ok_or_else(|| CalorError::Precondition {
+            reason: "the daemon has no state folder: start it with --state-dir DIR".into(),
+        })
+    }
+
+    /// Writes a snapshot of a domain (not while a tentative step is pending)
+    /// to `name` (default `<id>.h5`) in the state folder; answers the path and time.
+    pub async fn snapshot(&self, id: &str, name: Option<String>) -> Result<(PathBuf, f64)> {
+        let name = name.unwrap_or_else(|| format!("{id}.h5"));
+        safe_name("name", &name)?;
+        let path = self.state_dir()?.join(&name);
+        self.with(id, move |e| {
+            if e.committed.is_some() {
+                return Err(CalorError::Precondition {
+                    reason: "a tentative step is pending: commit or roll back before a snapshot".into(),
+                });
+            }
+            let mut snap = Snapshot::of(&e.domain);
+            snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
+            snap.write(&path)?;
+            Ok((path, e.domain.time))
+        })
+        .await
+    }
+
+    /// A new domain from a snapshot file in the state folder, with its interfaces.
+    pub async fn restore(
+        &self,
+        name: &str,
+        backend: Option<BackendKind>,
+        precision: Option<Precision>,
+    ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
+        self.ensure_open()?;
+        safe_name("name", name)?;
+        let path = self.state_dir()?.join(name);
+        if !path.is_file() {
+            return Err(not_found("snapshot", name));
+        }
+        let (d, maps) = blocking(move || restore_file(&path, backend, precision)).await?;
+        self.insert(self.new_id(), d, maps)
+    }
+
+    /// At shutdown: rolls back pending steps and snapshots every domain to
+    /// `<id>.h5` in the state folder; answers how many were written.
+    pub fn save_all(&self) -> Result<usize> {
+        let dir = self.state_dir()?.to_path_buf();
+        let slots: Vec<Arc<Slot>> = self.map().values().cloned().collect();
+        for slot in &slots {
+            let mut e = slot.lock()?;
+            if let Some(c) = e.committed.take() {
+                e.domain.rollback(&c)?;
+            }
+            let mut snap = Snapshot::of(&e.domain);
+            snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
+            snap.write(&dir.join(format!("{}.h5", slot.id)))?;
+        }
+        Ok(slots.len())
+    }
+
+    /// At start: restores every `<id>.h5` of the state folder under its id.
+    /// A file that cannot be restored is left in place and reported (it is
+    /// never deleted); answers the ids restored.
+    pub fn load_all(&self) -> Result<Vec<String>> {
+        let dir = self.state_dir()?.to_path_buf();
+        let rd = std::fs::read_dir(&dir).map_err(|source| CalorError::Io { path: dir.clone(), source })?;
+        let mut names: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        names.sort();
+        let mut ids = Vec::new();
+        for p in names {
+            let Some(id) = p.file_name().and_then(|n| n.to_str()).and_then(|n| n.strip_suffix(".h5")) else {
+                continue;
+            };
+            if !id.starts_with('d') || safe_name("id", id).is_err() {
+                continue;
+            }
+            match restore_file(&p, None, None).and_then(|(d, maps)| self.insert(id.to_string(), d, maps)) {
+                Ok(_) => ids.push(id.to_string()),
+                Err(err) => tracing::error!(file = %p.display(), %err, "state snapshot not restored (left in place)"),
+            }
+        }
+        Ok(ids)
+    }
+}
+
+fn restore_file(
+    path: &Path,
+    backend: Option<BackendKind>,
+    precision: Option<Precision>,
+) -> Result<(Domain, BTreeMap<String, InterfaceMap>)> {
+    let snap = Snapshot::read(path)?;
+    let d = snap.restore(backend, precision)?;
+    let h = d.scene.numerics.smoothing_length();
+    let mut maps = BTreeMap::new();
+    for spec in snap.interfaces {
+        let k = coupled_index(&d, &spec.boundary)?;
+        let m = InterfaceMap::build(&d.geometry, k as u32, spec, h)?;
+        maps.insert(m.spec.boundary.clone(), m);
+    }
+    Ok((d, maps))
+}
+
+/// The scene index of coupled boundary `name`.
+fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
+    match d.scene.boundaries.iter().position(|b| b.name == name) {
+        Some(k) if d.scene.boundaries[k].kind == BoundaryType::Coupled => Ok(k),
+        Some(_) => Err(invalid("boundary", format!("`{name}` is not a coupled boundary"))),
+        None => Err(not_found("interface", name)),
+    }
+}
+
+fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
+    d.scene
+        .boundaries
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.kind == BoundaryType::Coupled)
+        .map(|(k, b)| {
+            let els: Vec<_> = d.geometry.elements.iter().filter(|e| e.boundary == Some(k as u32)).collect();
+            BoundarySurface {
+                name: b.name.clone(),
+                points: els.iter().map(|e| e.point).collect(),
+                normals: els.iter().map(|e| e.normal).collect(),
+                areas: els.iter().map(|e| e.area).collect(),
+            }
+        })
+        .collect()
+}
+
+impl Entry {
+    /// Validates, maps and takes a step; answers its output and the state
+    /// before it (the checkpoint to keep or to roll back to). On failure the
+    /// domain is at its committed state and nothing is pending.
+    fn step(&mut self, input: StepInput) -> Result<(StepOutput, Checkpoint)> {
+        if !(input.dt.is_finite() && input.dt > 0.0) {
+            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
+        }
+        if !input.tentative && self.committed.is_some() {
+            return Err(CalorError::Precondition {
+                reason: "a tentative step is pending: commit or roll back before a plain step".into(),
+            });
+        }
+        let mut mapped = Vec::with_capacity(input.loads.len());
+        let mut interface_power = 0.0;
+        for (i, (name, vals)) in input.loads.iter().enumerate() {
+            let map = self.interfaces.get(name).ok_or_else(|| not_found("interface", name))?;
+            if input.loads[..i].iter().any(|(n, _)| n == name) {
+                return Err(invalid(format!("loads[{i}].interface"), format!("`{name}` is listed twice")));
+            }
+            let fl = match vals {
+                InterfaceValues::Flux(q) => FaceLoads::Flux(q),
+                InterfaceValues::Robin(h, t) => FaceLoads::Robin(h, t),
+            };
+            let (loads, power) = map.element_loads(fl).map_err(|e| match e {
+                CalorError::InvalidArgument { field, reason } => {
+                    invalid(format!("loads[{i}].{field}"), format!("interface `{name}`: {reason}"))
+                }
+                e => e,
+            })?;
+            interface_power += power;
+            mapped.push((name.clone(), loads));
+        }
+        // Everything is valid: start from the committed state.
+        let before = match self.committed.take() {
+            Some(c) => {
+                self.domain.rollback(&c)?;
+                c
+            }
+            None => self.domain.checkpoint(),
+        };
+        let (e0, q0, s0, c0) =
+            (self.domain.thermal_energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
+        let started = Instant::now();
+        let r = (|| {
+            for (name, loads) in &mapped {
+                self.domain.set_coupled(name, loads)?;
+            }
+            let t1 = self.domain.time + input.dt;
+            self.domain.advance_to(t1)
+        })();
+        if let Err(err) = r {
+            self.domain.rollback(&before)?;
+            return Err(err);
+        }
+        let compute_seconds = started.elapsed().as_secs_f64();
+        let (substeps, cg_iterations) = (self.domain.steps - s0, self.domain.cg_iterations - c0);
+        let heat_in = self.domain.heat_in - q0;
+        let energy_change = self.domain.thermal_energy() - e0;
+        let scale = energy_change.abs().max(heat_in.abs());
+        let mut temperatures = Vec::with_capacity(self.interfaces.len());
+        for (name, map) in &self.interfaces {
+            let et = self.domain.wall_temperatures(name)?;
+            temperatures.push((name.clone(), map.face_temperatures(&et)));
+        }
+        Ok((
+            StepOutput {
+                time: self.domain.time,
+                substeps,
+                temperatures,
+                heat_in,
+                interface_heat: interface_power * input.dt,
+                energy_change,
+                step_error: if scale > 0.0 { (energy_change - heat_in).abs() / scale } else { 0.0 },
+                total_error: self.domain.energy_error(),
+                tentative: input.tentative,
+                cg_iterations,
+                compute_seconds,
+            },
+            before,
+        ))
+    }
+}
