@@ -9,8 +9,8 @@
 //! [`runner`] drives `calor run`.
 
 pub mod backend;
-pub mod coupling;
 pub mod bench;
+pub mod coupling;
 pub mod domain;
 pub mod error;
 pub mod geometry;

@@ -51,8 +51,12 @@ fn read(path: &PathBuf, what: &str) -> Result<Vec<u8>> {
 
 /// Runs the daemon until SIGTERM or Ctrl-C.
 pub fn run(a: ServeArgs) -> Result<()> {
-    let limits =
-        Limits { max_particles: a.max_particles, max_memory: a.max_memory, max_message: a.max_message, max_domains: a.max_domains };
+    let limits = Limits {
+        max_particles: a.max_particles,
+        max_memory: a.max_memory,
+        max_message: a.max_message,
+        max_domains: a.max_domains,
+    };
     if limits.max_particles == 0 || limits.max_memory == 0 || limits.max_domains == 0 {
         bail!("--max-particles, --max-memory and --max-domains must be at least 1");
     }
@@ -88,9 +92,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     rt.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(&a.listen)
-            .await
-            .with_context(|| format!("listening on {}", a.listen))?;
+        let listener =
+            tokio::net::TcpListener::bind(&a.listen).await.with_context(|| format!("listening on {}", a.listen))?;
         let addr = listener.local_addr()?;
         // The first line on stdout is the address (tests and scripts read it).
         println!("calor serve: listening on {addr}");

@@ -199,9 +199,9 @@ impl InterfaceMap {
         // Faces: consistent temperature weights.
         let mut to_face_ptr = vec![0usize];
         let mut to_face = Vec::new();
-        for f in 0..n {
-            if near_elem[f] != u32::MAX {
-                to_face.extend(mls_weights(&elems, &eidx, near_elem[f], spec.centres[f]));
+        for (&e, &c) in near_elem.iter().zip(&spec.centres) {
+            if e != u32::MAX {
+                to_face.extend(mls_weights(&elems, &eidx, e, c));
             }
             to_face_ptr.push(to_face.len());
         }

@@ -194,9 +194,9 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
 
 /// Runs `f` on a blocking thread (the solver's work must not stall the reactor).
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'static) -> Result<T> {
-    tokio::task::spawn_blocking(f).await.unwrap_or_else(|e| {
-        Err(CalorError::Precondition { reason: format!("the request's worker failed: {e}") })
-    })
+    tokio::task::spawn_blocking(f)
+        .await
+        .unwrap_or_else(|e| Err(CalorError::Precondition { reason: format!("the request's worker failed: {e}") }))
 }
 
 /// A file name inside a folder of the daemon: letters, digits, '-', '_', '.'; no leading dot.
@@ -333,9 +333,16 @@ impl Registry {
         Ok(self.slot(id)?.summary())
     }
 
-    /// Forgets a domain (a step running on it finishes first); answers the bytes freed.
+    /// Forgets a domain (a step running on it finishes first), and its
+    /// shutdown snapshot in the state folder so that it does not come back
+    /// at the next start; answers the bytes freed.
     pub fn delete(&self, id: &str) -> Result<u64> {
         let slot = self.map().remove(id).ok_or_else(|| not_found("domain", id))?;
+        if let Some(dir) = &self.state_dir {
+            for ext in ["h5", "xdmf"] {
+                let _ = std::fs::remove_file(dir.join(format!("{id}.{ext}")));
+            }
+        }
         Ok(slot.summary().memory_bytes)
     }
 
@@ -403,8 +410,7 @@ impl Registry {
             }
             slot.refresh(&e);
         });
-        rx.await
-            .unwrap_or_else(|_| Err(CalorError::Precondition { reason: "the step's worker ended early".into() }))
+        rx.await.unwrap_or_else(|_| Err(CalorError::Precondition { reason: "the step's worker ended early".into() }))
     }
 
     /// Accepts the pending tentative step.

@@ -148,3 +148,4 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 pub fn at(d: &Domain, p: [f64; 3]) -> f64 {
     d.temperature_at(glam::DVec3::from_array(p)).unwrap()
 }
+pub mod daemon;

@@ -1,0 +1,628 @@
+//! End-to-end tests of `calor serve`: the real daemon on a loopback port,
+//! driven over a real socket by the generated tonic client.
+
+mod common;
+
+use std::time::Duration;
+
+use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
+use common::daemon::{dir, slab_scene, Daemon};
+use tonic::{Code, Request};
+
+type Client = proto::calor_client::CalorClient<tonic::transport::Channel>;
+
+/// Creates the slab and registers its coupled face with the faces Calor
+/// reports (one face per element); answers (id, faces).
+async fn slab(c: &mut Client, scene: &str) -> (String, usize) {
+    let r = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
+    let id = r.info.unwrap().domain_id;
+    let b = &r.boundaries[0];
+    assert_eq!(b.name, "wet");
+    let q = c
+        .register_interface(proto::RegisterInterfaceRequest {
+            domain_id: id.clone(),
+            boundary: "wet".into(),
+            centres: b.points.clone(),
+            areas: b.areas.clone(),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(q.unmatched, 0);
+    assert!(q.area_mismatch.abs() < 1e-12, "{q:?}");
+    (id, b.areas.len())
+}
+
+fn flux(q: Vec<f64>) -> Vec<proto::InterfaceLoad> {
+    vec![proto::InterfaceLoad { interface: "wet".into(), values: Some(Values::Flux(FluxValues { q })) }]
+}
+
+fn step(id: &str, dt: f64, tentative: bool, q: Vec<f64>) -> proto::StepRequest {
+    proto::StepRequest { domain_id: id.into(), dt, tentative, loads: flux(q) }
+}
+
+async fn field(c: &mut Client, id: &str, f: proto::Field, chunk: u64) -> (Vec<f64>, usize) {
+    let mut s = c
+        .read_field(proto::ReadFieldRequest { domain_id: id.into(), field: f as i32, chunk_values: chunk })
+        .await
+        .unwrap()
+        .into_inner();
+    let (mut v, mut n) = (Vec::new(), 0);
+    while let Some(ch) = s.message().await.unwrap() {
+        assert_eq!(ch.offset as usize, v.len());
+        v.extend(ch.values);
+        n += 1;
+    }
+    (v, n)
+}
+
+fn wall(r: &proto::StepResponse) -> Vec<u64> {
+    r.temperatures[0].t_wall.iter().map(|t| t.to_bits()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let (id, n) = slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
+    let q1 = vec![2e4; n];
+    let q2: Vec<f64> = (0..n).map(|i| 1e4 + 100.0 * i as f64).collect();
+    let a = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
+    let b = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
+    assert_eq!(wall(&a), wall(&b), "the same input gives the same output, bit for bit");
+    assert_eq!((a.time, b.time), (2.0, 2.0), "a repeated tentative step restarts from the committed state");
+    let e = a.energy.unwrap();
+    // The only boundary with heat is the interface: what entered is what was sent
+    // (mapping conserves to rounding), and the solid's energy change matches (f64, explicit).
+    assert!((e.heat_in - e.interface_heat).abs() < 1e-10 * e.heat_in, "{e:?}");
+    assert!(e.step_error < 1e-10 && e.total_error < 1e-10, "{e:?}");
+    assert!(a.substeps > 1 && a.temperatures[0].t_wall.iter().all(|t| *t > 300.0));
+    let other = c.step(step(&id, 2.0, true, q2.clone())).await.unwrap().into_inner();
+    assert_ne!(wall(&other), wall(&a));
+    // A plain step while one is pending is out of order.
+    let err = c.step(step(&id, 2.0, false, q1.clone())).await.unwrap_err();
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err:?}");
+    let info = c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    assert!(!info.pending && info.time == 0.0 && info.steps == 0, "{info:?}");
+    let (t, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    assert!(t.iter().all(|&v| v == 300.0), "rollback restores the initial field exactly");
+    let again = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
+    assert_eq!(wall(&again), wall(&a));
+    let info = c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    assert!(!info.pending && info.time == 2.0 && info.committed_time == 2.0, "{info:?}");
+    let err = c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap_err();
+    assert_eq!(err.code(), Code::FailedPrecondition);
+    // Committed: a rollback now has nothing to undo.
+    let info = c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    assert_eq!(info.time, 2.0);
+    // A plain step commits itself; Robin loads work the same way.
+    let robin = proto::InterfaceLoad {
+        interface: "wet".into(),
+        values: Some(Values::Robin(RobinValues { h: vec![500.0; n], t_ref: vec![900.0; n] })),
+    };
+    let r = c
+        .step(proto::StepRequest { domain_id: id.clone(), dt: 1.0, tentative: false, loads: vec![robin] })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.time == 3.0 && !r.tentative && r.energy.unwrap().interface_heat == 0.0);
+    let t3 = r.temperatures[0].t_wall.clone();
+    // An interface left out keeps its loads: the next step continues the Robin heating.
+    let r = c
+        .step(proto::StepRequest { domain_id: id.clone(), dt: 1.0, tentative: false, loads: vec![] })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.temperatures[0].t_wall.iter().zip(&t3).all(|(a, b)| a > b));
+    let list = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner();
+    assert_eq!(list.domains.len(), 1);
+    assert_eq!(list.domains[0].interfaces, vec!["wet".to_string()]);
+    let freed = c.delete_domain(proto::DeleteDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
+    assert!(freed.freed_bytes > 0);
+    let err = c.step(step(&id, 1.0, false, q1)).await.unwrap_err();
+    assert_eq!(err.code(), Code::NotFound);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &["--max-particles", "5000"]);
+    let mut c = daemon.client().await;
+    let (id, n) = slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
+    c.step(step(&id, 1.0, false, vec![1e4; n])).await.unwrap();
+    let (before, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    let mut nan = vec![1e4; n];
+    nan[3] = f64::NAN;
+    let mut inf = vec![1e4; n];
+    inf[0] = f64::INFINITY;
+    let cases: Vec<(proto::StepRequest, Code, &str)> = vec![
+        (step(&id, 1.0, false, vec![1e4; n - 1]), Code::InvalidArgument, "loads[0].flux.q"),
+        (step(&id, 1.0, false, nan), Code::InvalidArgument, "loads[0].flux.q[3]"),
+        (step(&id, 1.0, true, inf), Code::InvalidArgument, "loads[0].flux.q[0]"),
+        (step(&id, 0.0, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
+        (step(&id, -1.0, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
+        (step(&id, f64::NAN, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
+        (step("d-nope", 1.0, false, vec![1e4; n]), Code::NotFound, "domain `d-nope`"),
+        (
+            proto::StepRequest {
+                domain_id: id.clone(),
+                dt: 1.0,
+                tentative: false,
+                loads: vec![proto::InterfaceLoad {
+                    interface: "dry".into(),
+                    values: Some(Values::Flux(FluxValues { q: vec![1.0; n] })),
+                }],
+            },
+            Code::NotFound,
+            "interface `dry`",
+        ),
+        (
+            proto::StepRequest {
+                domain_id: id.clone(),
+                dt: 1.0,
+                tentative: false,
+                loads: vec![proto::InterfaceLoad {
+                    interface: "wet".into(),
+                    values: Some(Values::Robin(RobinValues { h: vec![-1.0; n], t_ref: vec![400.0; n] })),
+                }],
+            },
+            Code::InvalidArgument,
+            "loads[0].robin.h[0]",
+        ),
+        (
+            proto::StepRequest {
+                domain_id: id.clone(),
+                dt: 1.0,
+                tentative: false,
+                loads: vec![proto::InterfaceLoad { interface: "wet".into(), values: None }],
+            },
+            Code::InvalidArgument,
+            "loads[0]",
+        ),
+    ];
+    for (req, code, field_name) in cases {
+        let e = c.step(req).await.unwrap_err();
+        assert_eq!(e.code(), code, "{e:?}");
+        assert!(e.message().contains(field_name), "{:?} should name {field_name}", e.message());
+    }
+    // Interface registration: odd lengths, bad areas, faces off the wall.
+    let base = proto::RegisterInterfaceRequest {
+        domain_id: id.clone(),
+        boundary: "wet".into(),
+        centres: vec![0.05, 0.01, 0.01],
+        areas: vec![4e-4],
+        ..Default::default()
+    };
+    for (req, code, name) in [
+        (
+            proto::RegisterInterfaceRequest { centres: vec![0.05, 0.01], ..base.clone() },
+            Code::InvalidArgument,
+            "centres",
+        ),
+        (proto::RegisterInterfaceRequest { areas: vec![0.0], ..base.clone() }, Code::InvalidArgument, "areas[0]"),
+        (proto::RegisterInterfaceRequest { areas: vec![], ..base.clone() }, Code::InvalidArgument, "areas"),
+        (
+            proto::RegisterInterfaceRequest { centres: vec![0.5, 0.01, 0.01], ..base.clone() },
+            Code::InvalidArgument,
+            "centres[0]",
+        ),
+        (proto::RegisterInterfaceRequest { boundary: "dry".into(), ..base.clone() }, Code::NotFound, "dry"),
+        (proto::RegisterInterfaceRequest { domain_id: "dz".into(), ..base.clone() }, Code::NotFound, "dz"),
+    ] {
+        let e = c.register_interface(req).await.unwrap_err();
+        assert_eq!(e.code(), code, "{e:?}");
+        assert!(e.message().contains(name), "{:?} should name {name}", e.message());
+    }
+    // Scenes that fail validation, and the particle limit.
+    let e = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: slab_scene(0.05, 0.02, 0.02, 0.005).replace("spacing = 0.005", "spacing = -1.0"),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::InvalidArgument);
+    assert!(e.message().contains("spacing"), "{}", e.message());
+    let e = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: slab_scene(0.2, 0.1, 0.1, 0.005),
+            backend: 9,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("backend"), "{e:?}");
+    let e = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: slab_scene(0.2, 0.1, 0.1, 0.005),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().contains("--max-particles"), "{}", e.message());
+    // None of it touched the domain.
+    let (after, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    assert_eq!(
+        before.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        after.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    let info = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains;
+    assert_eq!(info.len(), 1);
+    assert!(info[0].time == 1.0 && !info[0].pending, "{:?}", info[0]);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn fields_stream_in_chunks_under_the_message_limit() {
+    let d = dir();
+    // 64 KiB messages: 7 680 doubles per chunk.
+    let daemon = Daemon::start(d.path(), &["--max-message", "65536"]);
+    let mut c = daemon.client().await;
+    let (id, _) = slab(&mut c, &slab_scene(0.1, 0.05, 0.05, 0.0025)).await;
+    let (t, chunks) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    assert_eq!(t.len(), 40 * 20 * 20);
+    assert_eq!(chunks, t.len().div_ceil(7680), "{chunks} chunks");
+    let (x, chunks) = field(&mut c, &id, proto::Field::Position, 2000).await;
+    assert_eq!((x.len(), chunks), (3 * t.len(), 24));
+    // Write a field back in chunks, read it again.
+    let new: Vec<f64> = (0..t.len()).map(|i| 300.0 + x[3 * i] * 100.0).collect();
+    let total = new.len() as u64;
+    let chunks: Vec<proto::FieldChunk> = new
+        .chunks(5000)
+        .enumerate()
+        .map(|(k, v)| proto::FieldChunk {
+            domain_id: id.clone(),
+            field: proto::Field::Temperature as i32,
+            offset: (k * 5000) as u64,
+            total,
+            values: v.to_vec(),
+        })
+        .collect();
+    let w = c.write_field(tokio_stream::iter(chunks.clone())).await.unwrap().into_inner();
+    assert_eq!(w.values, total);
+    assert_eq!(field(&mut c, &id, proto::Field::Temperature, 0).await.0, new);
+    // Out-of-order chunks and a short field are refused, and change nothing.
+    let mut bad = chunks.clone();
+    bad.swap(1, 2);
+    let e = c.write_field(tokio_stream::iter(bad)).await.unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("chunk[1].offset"), "{e:?}");
+    let short: Vec<proto::FieldChunk> = chunks[..2].to_vec();
+    let e = c.write_field(tokio_stream::iter(short)).await.unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("received"), "{e:?}");
+    let mut nan = chunks.clone();
+    nan[3].values[7] = f64::NAN;
+    let e = c.write_field(tokio_stream::iter(nan)).await.unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("temperature[15007]"), "{e:?}");
+    assert_eq!(field(&mut c, &id, proto::Field::Temperature, 0).await.0, new);
+    // Probes.
+    let p = c.read_probes(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    assert_eq!(p.probes[0].name, "axis");
+    assert!((p.probes[0].values[0] - (300.0 + 0.05 * 100.0)).abs() < 1e-9, "{:?}", p.probes);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_step_past_its_deadline_leaves_the_committed_state() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let (id, n) = slab(&mut c, &slab_scene(0.2, 0.1, 0.1, 0.005)).await;
+    c.step(step(&id, 1.0, false, vec![1e4; n])).await.unwrap();
+    let (committed, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    // About 4 000 explicit steps on 16 000 particles: seconds, far past the deadline.
+    let mut r = Request::new(step(&id, 5e3, false, vec![5e4; n]));
+    r.set_timeout(Duration::from_millis(200));
+    let e = c.step(r).await.unwrap_err();
+    assert!(matches!(e.code(), Code::DeadlineExceeded | Code::Cancelled), "{e:?}");
+    // The read waits for the step's worker (one domain, one lock), which rolls back.
+    let (after, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    assert!(committed == after, "the abandoned step was rolled back");
+    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    assert!(info.time == 1.0 && !info.pending, "{info:?}");
+    // A tentative step abandoned the same way is rolled back too.
+    let mut r = Request::new(step(&id, 5e3, true, vec![5e4; n]));
+    r.set_timeout(Duration::from_millis(200));
+    assert!(c.step(r).await.is_err());
+    assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0 == committed);
+    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    assert!(info.time == 1.0 && !info.pending, "{info:?}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_clients_step_two_domains_at_once() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let (mut a, mut b) = (daemon.client().await, daemon.client().await);
+    let scene = slab_scene(0.1, 0.05, 0.05, 0.005);
+    let (ia, n) = slab(&mut a, &scene).await;
+    let (ib, _) = slab(&mut b, &scene).await;
+    let run = |mut c: Client, id: String, q: f64| async move {
+        let mut last = Vec::new();
+        for _ in 0..4 {
+            last =
+                c.step(step(&id, 50.0, false, vec![q; n])).await.unwrap().into_inner().temperatures[0].t_wall.clone();
+        }
+        last
+    };
+    let (ta, tb) = tokio::join!(run(a.clone(), ia, 1e4), run(b.clone(), ib.clone(), 3e4));
+    // Each domain saw only its own loads: the rise is linear in q.
+    for (x, y) in ta.iter().zip(&tb) {
+        assert!(((y - 300.0) - 3.0 * (x - 300.0)).abs() < 1e-9 * (y - 300.0), "{x} {y}");
+    }
+    // And equals what one client alone gets.
+    let (ic, _) = slab(&mut a, &scene).await;
+    let tc = run(a.clone(), ic, 3e4).await;
+    assert_eq!(tb, tc);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_token_is_required_when_set_and_health_and_reflection_answer() {
+    let d = dir();
+    let token = d.path().join("token");
+    std::fs::write(&token, "s3cret-token\n").unwrap();
+    let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap()]);
+    let mut plain = daemon.client().await;
+    let e = plain.list_domains(proto::ListDomainsRequest {}).await.unwrap_err();
+    assert_eq!(e.code(), Code::Unauthenticated);
+    let mut r = Request::new(proto::ListDomainsRequest {});
+    r.metadata_mut().insert("authorization", "Bearer wrong".parse().unwrap());
+    assert_eq!(plain.list_domains(r).await.unwrap_err().code(), Code::Unauthenticated);
+    let mut r = Request::new(proto::ListDomainsRequest {});
+    r.metadata_mut().insert("authorization", "Bearer s3cret-token".parse().unwrap());
+    assert!(plain.list_domains(r).await.unwrap().into_inner().domains.is_empty());
+    // Health and reflection need no token.
+    let ch = tonic::transport::Channel::from_shared(daemon.url()).unwrap().connect().await.unwrap();
+    let mut h = tonic_health::pb::health_client::HealthClient::new(ch.clone());
+    let s =
+        h.check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.Calor".into() }).await.unwrap().into_inner();
+    assert_eq!(s.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+    use tonic_reflection::pb::v1alpha::{
+        server_reflection_client::ServerReflectionClient, server_reflection_request::MessageRequest,
+        server_reflection_response::MessageResponse, ServerReflectionRequest,
+    };
+    let mut refl = ServerReflectionClient::new(ch);
+    let req = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut resp = refl.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+    let m = resp.message().await.unwrap().unwrap();
+    let Some(MessageResponse::ListServicesResponse(l)) = m.message_response else { panic!("{m:?}") };
+    let names: Vec<String> = l.service.into_iter().map(|s| s.name).collect();
+    assert!(
+        names.contains(&"calor.v1.Calor".to_string()) && names.contains(&"grpc.health.v1.Health".to_string()),
+        "{names:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn sigterm_reports_not_serving_finishes_running_steps_and_exits() {
+    let d = dir();
+    let mut daemon = Daemon::start(d.path(), &["--drain", "1.5"]);
+    let mut c = daemon.client().await;
+    let (id, n) = slab(&mut c, &slab_scene(0.2, 0.1, 0.1, 0.005)).await;
+    let mut c2 = c.clone();
+    let id2 = id.clone();
+    let running = tokio::spawn(async move { c2.step(step(&id2, 5e3, false, vec![5e4; n])).await });
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    daemon.term();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let ch = tonic::transport::Channel::from_shared(daemon.url()).unwrap().connect().await.unwrap();
+    let s = tonic_health::pb::health_client::HealthClient::new(ch)
+        .check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.Calor".into() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(s.status, tonic_health::pb::health_check_response::ServingStatus::NotServing as i32);
+    let e = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: slab_scene(0.05, 0.02, 0.02, 0.005),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::Unavailable, "{e:?}");
+    let r = running.await.unwrap().expect("the running step finishes").into_inner();
+    assert_eq!(r.time, 5e3);
+    let status = daemon.wait(Duration::from_secs(60));
+    assert!(status.success(), "{status:?}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn batch_runs_to_the_end_streams_progress_and_is_cancellable() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let scene =
+        slab_scene(0.05, 0.02, 0.02, 0.005).replace("type = \"coupled\"", "type = \"heat_flux\"\nheat_flux = 1e4");
+    let req = proto::RunBatchRequest { scene_toml: scene.clone(), job: "small".into(), ..Default::default() };
+    let mut s = c.run_batch(req.clone()).await.unwrap().into_inner();
+    let mut last = None;
+    while let Some(p) = s.message().await.unwrap() {
+        last = Some(p);
+    }
+    let last = last.unwrap();
+    assert!(last.done && last.time == 1.0 && last.energy_error < 1e-10, "{last:?}");
+    let path = std::path::PathBuf::from(&last.result_path);
+    assert_eq!(path, d.path().join("batch/small/result.h5"));
+    let f = hdf5::File::open(&path).unwrap();
+    assert_eq!(f.group("output").unwrap().len(), 2);
+    assert_eq!(f.group("output/000001").unwrap().attr("time").unwrap().read_scalar::<f64>().unwrap(), 1.0);
+    assert!(d.path().join("batch/small/result.xdmf").is_file());
+    // The same job name again would overwrite a result: refused.
+    let e = c.run_batch(req).await.unwrap_err();
+    assert!(e.code() == Code::FailedPrecondition && e.message().contains("already has a result"), "{e:?}");
+    let e = c
+        .run_batch(proto::RunBatchRequest { scene_toml: scene.clone(), job: "../x".into(), ..Default::default() })
+        .await
+        .unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("job"), "{e:?}");
+    // A long job, cancelled by dropping the stream after its first report.
+    let long = slab_scene(0.2, 0.1, 0.1, 0.005)
+        .replace("end_time = 1.0", "end_time = 1e5")
+        .replace("output_times = [0.5, 1.0]", "output_times = [1e5]");
+    let req = proto::RunBatchRequest { scene_toml: long, job: "long".into(), ..Default::default() };
+    let mut s = c.run_batch(req.clone()).await.unwrap().into_inner();
+    let first = s.message().await.unwrap().unwrap();
+    assert!(!first.done && first.time < 1e5);
+    drop(s);
+    // Once the job has stopped, its name is no longer "running".
+    let mut stopped = false;
+    for _ in 0..200 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let e = c.run_batch(req.clone()).await;
+        match e {
+            Err(e) if e.message().contains("already has a result") => {
+                stopped = true;
+                break;
+            }
+            Err(e) => assert!(e.message().contains("is running"), "{e:?}"),
+            Ok(_) => panic!("a cancelled job's folder should hold its partial result"),
+        }
+    }
+    assert!(stopped, "the cancelled job did not stop");
+}
+
+/// A structured grid of `nx × ny` faces on the slab's x+ face (x = lx).
+fn grid_faces(lx: f64, ly: f64, lz: f64, ny: usize, nz: usize) -> (Vec<f64>, Vec<f64>) {
+    let (dy, dz) = (ly / ny as f64, lz / nz as f64);
+    let mut c = Vec::new();
+    for k in 0..nz {
+        for j in 0..ny {
+            c.extend([lx, (j as f64 + 0.5) * dy, (k as f64 + 0.5) * dz]);
+        }
+    }
+    (c, vec![dy * dz; ny * nz])
+}
+
+async fn grid_slab(c: &mut Client, scene: &str) -> String {
+    let id = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner()
+        .info
+        .unwrap()
+        .domain_id;
+    let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
+    let q = c
+        .register_interface(proto::RegisterInterfaceRequest {
+            domain_id: id.clone(),
+            boundary: "wet".into(),
+            centres,
+            areas,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(q.unmatched == 0 && q.area_mismatch.abs() < 1e-12, "{q:?}");
+    id
+}
+
+/// Coupling step k of the restart test (flux varies by face and step).
+fn restart_step(id: &str, k: usize, tentative: bool) -> proto::StepRequest {
+    step(id, 3.0, tentative, (0..15).map(|f| 1e4 + 500.0 * f as f64 + 1e3 * k as f64).collect())
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bit() {
+    let d = dir();
+    let state = d.path().join("state");
+    let args = ["--state-dir", state.to_str().unwrap()];
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let mut first = Daemon::start(d.path(), &args);
+    let mut c = first.client().await;
+    let id = grid_slab(&mut c, &scene).await;
+    for k in 0..3 {
+        c.step(restart_step(&id, k, true)).await.unwrap();
+        c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap();
+    }
+    // A tentative step is pending when the daemon is stopped: it is rolled back.
+    c.step(restart_step(&id, 99, true)).await.unwrap();
+    first.term();
+    assert!(first.wait(Duration::from_secs(60)).success());
+    assert!(state.join(format!("{id}.h5")).is_file());
+
+    let second = Daemon::start(d.path(), &args);
+    let mut c = second.client().await;
+    let list = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains;
+    assert_eq!(list.len(), 1);
+    assert!(list[0].domain_id == id && list[0].time == 9.0 && !list[0].pending, "{:?}", list[0]);
+    assert_eq!(list[0].interfaces, vec!["wet".to_string()]);
+    let mut resumed = Vec::new();
+    for k in 3..6 {
+        resumed = c.step(restart_step(&id, k, false)).await.unwrap().into_inner().temperatures[0].t_wall.clone();
+    }
+    // The same run without a restart, on the same daemon.
+    let fresh = grid_slab(&mut c, &scene).await;
+    let mut straight = Vec::new();
+    for k in 0..6 {
+        straight = c.step(restart_step(&fresh, k, false)).await.unwrap().into_inner().temperatures[0].t_wall.clone();
+    }
+    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&resumed), bits(&straight));
+    let (a, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    let (b, _) = field(&mut c, &fresh, proto::Field::Temperature, 0).await;
+    assert_eq!(bits(&a), bits(&b));
+    // A deleted domain's state file goes with it.
+    c.delete_domain(proto::DeleteDomainRequest { domain_id: id.clone() }).await.unwrap();
+    assert!(!state.join(format!("{id}.h5")).exists());
+    // The verbs: snapshot to a named file, restore as a new domain.
+    let snap = c
+        .snapshot_domain(proto::SnapshotRequest { domain_id: fresh.clone(), name: "keep.h5".into() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(snap.time == 18.0 && snap.bytes > 0, "{snap:?}");
+    let r = c
+        .restore_domain(proto::RestoreRequest { name: "keep.h5".into(), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
+    let info = r.info.unwrap();
+    assert!(info.time == 18.0 && info.domain_id != fresh && info.interfaces == vec!["wet".to_string()]);
+    let e = c.restore_domain(proto::RestoreRequest { name: "nope.h5".into(), ..Default::default() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    let e = c.restore_domain(proto::RestoreRequest { name: "../x.h5".into(), ..Default::default() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::InvalidArgument);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn tls_serves_with_the_given_certificate() {
+    let d = dir();
+    let (cert, key) = (d.path().join("cert.pem"), d.path().join("key.pem"));
+    let ok = std::process::Command::new("openssl")
+        .args(["req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost"])
+        .args(["-addext", "subjectAltName=DNS:localhost", "-addext", "basicConstraints=critical,CA:FALSE"])
+        .arg("-keyout")
+        .arg(&key)
+        .arg("-out")
+        .arg(&cert)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .expect("openssl (Debian package openssl) makes the test certificate");
+    assert!(ok.success());
+    let daemon = Daemon::start(d.path(), &["--tls-cert", cert.to_str().unwrap(), "--tls-key", key.to_str().unwrap()]);
+    let port = daemon.addr.rsplit(':').next().unwrap().to_string();
+    let tls = tonic::transport::ClientTlsConfig::new()
+        .ca_certificate(tonic::transport::Certificate::from_pem(std::fs::read(&cert).unwrap()))
+        .domain_name("localhost");
+    let ch = tonic::transport::Channel::from_shared(format!("https://localhost:{port}"))
+        .unwrap()
+        .tls_config(tls)
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut c = proto::calor_client::CalorClient::new(ch);
+    assert!(c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains.is_empty());
+    // Plain text to a TLS port does not get through.
+    let mut plain = proto::calor_client::CalorClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
+    assert!(plain.list_domains(proto::ListDomainsRequest {}).await.is_err());
+}
