@@ -85,8 +85,8 @@ pub fn run(a: ServeArgs) -> Result<()> {
         token,
         tls,
         limits,
-        state_dir: a.state_dir,
-        batch_dir: a.batch_dir,
+        state_dir: a.state_dir.map(|d| std::path::absolute(&d)).transpose()?,
+        batch_dir: std::path::absolute(&a.batch_dir)?,
         base_dir: std::env::current_dir()?,
         drain: Duration::from_secs_f64(a.drain),
     };

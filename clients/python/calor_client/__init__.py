@@ -1,0 +1,376 @@
+"""Python client of Calor's coupling service (``calor.v1``).
+
+A small layer over the generated stubs: numpy arrays in and out, one
+exception class per status code, and a context manager for a domain::
+
+    import numpy as np
+    from calor_client import Client
+
+    with Client("127.0.0.1:50051") as calor:
+        with calor.create_domain(open("wall.toml").read()) as wall:
+            wet = wall.boundaries["wet"]                 # points (n, 3), areas (n,)
+            wall.register_interface("wet", wet.points, wet.areas)
+            r = wall.step(0.1, flux={"wet": np.full(len(wet.areas), 2e4)})
+            print(r.temperatures["wet"].max(), r.energy.step_error)
+
+Units are SI (m, s, K, W/m²). Arrays of points are (n, 3).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
+
+import grpc
+import numpy as np
+
+from ._proto import calor_pb2 as pb
+from ._proto import calor_pb2_grpc as pb_grpc
+
+__all__ = [
+    "Client",
+    "Domain",
+    "CalorError",
+    "InvalidArgument",
+    "NotFound",
+    "FailedPrecondition",
+    "ResourceExhausted",
+    "Unauthenticated",
+    "Unavailable",
+    "DeadlineExceeded",
+    "Cancelled",
+    "InternalError",
+    "pb",
+]
+
+
+class CalorError(Exception):
+    """A call the service refused or failed; ``code`` is the gRPC status code."""
+
+    code: grpc.StatusCode = grpc.StatusCode.UNKNOWN
+
+    def __init__(self, message: str, code: Optional[grpc.StatusCode] = None):
+        super().__init__(message)
+        self.message = message
+        if code is not None:
+            self.code = code
+
+
+class InvalidArgument(CalorError, ValueError):
+    """Bad input: the message names the field (e.g. ``loads[0].flux.q[3]``)."""
+
+    code = grpc.StatusCode.INVALID_ARGUMENT
+
+
+class NotFound(CalorError, KeyError):
+    """Unknown domain, interface or snapshot."""
+
+    code = grpc.StatusCode.NOT_FOUND
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return self.message
+
+
+class FailedPrecondition(CalorError):
+    """A call out of order (a plain step while a tentative one is pending, ...)."""
+
+    code = grpc.StatusCode.FAILED_PRECONDITION
+
+
+class ResourceExhausted(CalorError):
+    """A limit of the daemon (particles, memory, domains, message size)."""
+
+    code = grpc.StatusCode.RESOURCE_EXHAUSTED
+
+
+class Unauthenticated(CalorError):
+    """Missing or wrong bearer token."""
+
+    code = grpc.StatusCode.UNAUTHENTICATED
+
+
+class Unavailable(CalorError):
+    """The daemon is unreachable or shutting down."""
+
+    code = grpc.StatusCode.UNAVAILABLE
+
+
+class DeadlineExceeded(CalorError, TimeoutError):
+    """The call's deadline passed (a step is then rolled back by the daemon)."""
+
+    code = grpc.StatusCode.DEADLINE_EXCEEDED
+
+
+class Cancelled(CalorError):
+    """The call was cancelled."""
+
+    code = grpc.StatusCode.CANCELLED
+
+
+class InternalError(CalorError):
+    """A solver failure; the domain is left at its last committed state."""
+
+    code = grpc.StatusCode.INTERNAL
+
+
+_BY_CODE = {c.code: c for c in (InvalidArgument, NotFound, FailedPrecondition, ResourceExhausted, Unauthenticated,
+                                Unavailable, DeadlineExceeded, Cancelled, InternalError)}
+
+
+def _raise(e: grpc.RpcError):
+    code = e.code() if hasattr(e, "code") else grpc.StatusCode.UNKNOWN
+    cls = _BY_CODE.get(code, CalorError)
+    raise cls(e.details() if hasattr(e, "details") else str(e), code) from None
+
+
+def _call(fn, *args, **kw):
+    try:
+        return fn(*args, **kw)
+    except grpc.RpcError as e:
+        _raise(e)
+
+
+_BACKENDS = {None: pb.BACKEND_UNSPECIFIED, "cpu": pb.BACKEND_CPU, "gpu": pb.BACKEND_GPU, "auto": pb.BACKEND_AUTO}
+_PRECISIONS = {None: pb.PRECISION_UNSPECIFIED, "f32": pb.PRECISION_F32, "f64": pb.PRECISION_F64}
+
+
+def _enum(table, value, name):
+    try:
+        return table[value]
+    except KeyError:
+        raise InvalidArgument(f"{name}: {value!r} is not one of {sorted(k for k in table if k)}") from None
+
+
+def _points(a, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise InvalidArgument(f"{name}: expected an (n, 3) array, got shape {a.shape}")
+    return a
+
+
+def _vector(a, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim != 1:
+        raise InvalidArgument(f"{name}: expected a 1-D array, got shape {a.shape}")
+    return a
+
+
+@dataclasses.dataclass
+class Boundary:
+    """A coupled boundary as Calor discretises it."""
+
+    name: str
+    points: np.ndarray  #: (n, 3) element surface points [m]
+    normals: np.ndarray  #: (n, 3) outward unit normals
+    areas: np.ndarray  #: (n,) element areas [m²]
+
+
+@dataclasses.dataclass
+class StepResult:
+    """What a coupling step answers."""
+
+    time: float  #: simulated time after the step [s]
+    substeps: int  #: integrator steps taken
+    temperatures: Dict[str, np.ndarray]  #: wall temperature per face, per interface [K]
+    energy: pb.EnergyBalance  #: heat_in, interface_heat, energy_change [J]; step_error, total_error [-]
+    tentative: bool
+    cg_iterations: int
+    compute_seconds: float  #: solver wall time on the daemon [s]
+
+
+class Domain:
+    """A domain held by the daemon. As a context manager it is deleted on exit
+    (unless ``keep=True`` was given to :meth:`Client.create_domain`)."""
+
+    def __init__(self, client: "Client", created: pb.DomainCreated, keep: bool = False):
+        self._c = client
+        self.id: str = created.info.domain_id
+        self.info: pb.DomainInfo = created.info
+        self.keep = keep
+        self.boundaries: Dict[str, Boundary] = {
+            b.name: Boundary(
+                b.name,
+                np.array(b.points, dtype=np.float64).reshape(-1, 3),
+                np.array(b.normals, dtype=np.float64).reshape(-1, 3),
+                np.array(b.areas, dtype=np.float64),
+            )
+            for b in created.boundaries
+        }
+        self.interfaces: Dict[str, int] = {}
+
+    def __enter__(self) -> "Domain":
+        return self
+
+    def __exit__(self, *exc):
+        if not self.keep:
+            try:
+                self.delete()
+            except CalorError:
+                pass
+
+    def _ref(self):
+        return pb.DomainRef(domain_id=self.id)
+
+    def register_interface(self, boundary: str, centres, areas, tolerance: Optional[float] = None,
+                           allow_unmatched: bool = False) -> pb.InterfaceQuality:
+        """Registers the flow code's faces (centres (n, 3) [m], areas (n,) [m²]) on a coupled boundary."""
+        c = _points(centres, "centres")
+        a = _vector(areas, "areas")
+        q = self._c._rpc("RegisterInterface", pb.RegisterInterfaceRequest(
+            domain_id=self.id, boundary=boundary, centres=c.ravel().tolist(), areas=a.tolist(),
+            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched))
+        self.interfaces[boundary] = len(a)
+        return q
+
+    def step(self, dt: float, flux: Optional[Mapping[str, Sequence[float]]] = None,
+             robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
+             tentative: bool = False, timeout: Optional[float] = None) -> StepResult:
+        """One coupling step of ``dt`` [s]: ``flux={name: q [W/m²]}`` and/or
+        ``robin={name: (h [W/(m² K)], t_ref [K])}`` per face."""
+        loads = []
+        for name, q in (flux or {}).items():
+            loads.append(pb.InterfaceLoad(interface=name, flux=pb.FluxValues(q=_vector(q, f"flux[{name}]").tolist())))
+        for name, (h, t) in (robin or {}).items():
+            loads.append(pb.InterfaceLoad(interface=name, robin=pb.RobinValues(
+                h=_vector(h, f"robin[{name}].h").tolist(), t_ref=_vector(t, f"robin[{name}].t_ref").tolist())))
+        r = self._c._rpc("Step", pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads),
+                         timeout=timeout)
+        return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
+                          r.tentative, r.cg_iterations, r.compute_seconds)
+
+    def commit(self) -> pb.DomainInfo:
+        """Accepts the pending tentative step."""
+        self.info = self._c._rpc("Commit", self._ref())
+        return self.info
+
+    def rollback(self) -> pb.DomainInfo:
+        """Back to the last committed state."""
+        self.info = self._c._rpc("Rollback", self._ref())
+        return self.info
+
+    def _read(self, field, chunk_values: int = 0) -> np.ndarray:
+        out = None
+        for ch in self._c._stream("ReadField", pb.ReadFieldRequest(domain_id=self.id, field=field,
+                                                                   chunk_values=chunk_values)):
+            if out is None:
+                out = np.empty(ch.total, dtype=np.float64)
+            out[ch.offset:ch.offset + len(ch.values)] = ch.values
+        return out if out is not None else np.empty(0)
+
+    def temperature(self) -> np.ndarray:
+        """The temperature field [K], one per particle (streamed in chunks)."""
+        return self._read(pb.FIELD_TEMPERATURE)
+
+    def positions(self) -> np.ndarray:
+        """Particle positions (n, 3) [m]."""
+        return self._read(pb.FIELD_POSITION).reshape(-1, 3)
+
+    def set_temperature(self, t, chunk_values: int = 1 << 20) -> int:
+        """Replaces the temperature field [K] (all or nothing)."""
+        t = _vector(t, "temperature")
+
+        def chunks():
+            for off in range(0, max(len(t), 1), chunk_values):
+                yield pb.FieldChunk(domain_id=self.id, field=pb.FIELD_TEMPERATURE, offset=off, total=len(t),
+                                    values=t[off:off + chunk_values].tolist())
+
+        return self._c._rpc("WriteField", chunks()).values
+
+    def probes(self) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
+        """Probe name → (points (n, 3) [m], temperatures (n,) [K])."""
+        r = self._c._rpc("ReadProbes", self._ref())
+        return {p.name: (np.array(p.points).reshape(-1, 3), np.array(p.values)) for p in r.probes}
+
+    def snapshot(self, name: str = "") -> pb.SnapshotResponse:
+        """Writes a snapshot into the daemon's state folder."""
+        return self._c._rpc("SnapshotDomain", pb.SnapshotRequest(domain_id=self.id, name=name))
+
+    def refresh(self) -> pb.DomainInfo:
+        """Re-reads the domain's figures."""
+        for d in self._c.domains():
+            if d.domain_id == self.id:
+                self.info = d
+                return d
+        raise NotFound(f"domain `{self.id}` not found")
+
+    def delete(self) -> int:
+        """Deletes the domain on the daemon; answers the bytes freed."""
+        return self._c._rpc("DeleteDomain", pb.DeleteDomainRequest(domain_id=self.id)).freed_bytes
+
+
+class Client:
+    """A connection to ``calor serve``.
+
+    ``token``: the bearer token (``--token-file`` of the daemon);
+    ``root_certificates``: PEM bytes of the CA for a TLS daemon;
+    ``timeout``: default deadline of every call [s] (None: none).
+    """
+
+    def __init__(self, address: str = "127.0.0.1:50051", token: Optional[str] = None,
+                 root_certificates: Optional[bytes] = None, timeout: Optional[float] = None,
+                 max_message: int = 64 << 20):
+        opts = [("grpc.max_receive_message_length", max_message), ("grpc.max_send_message_length", max_message)]
+        if root_certificates is not None:
+            self._channel = grpc.secure_channel(address, grpc.ssl_channel_credentials(root_certificates), opts)
+        else:
+            self._channel = grpc.insecure_channel(address, opts)
+        self._stub = pb_grpc.CalorStub(self._channel)
+        self._metadata = [("authorization", f"Bearer {token}")] if token else []
+        self.timeout = timeout
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        self._channel.close()
+
+    def _rpc(self, name, request, timeout: Optional[float] = None):
+        return _call(getattr(self._stub, name), request, metadata=self._metadata,
+                     timeout=timeout if timeout is not None else self.timeout)
+
+    def _stream(self, name, request) -> Iterable:
+        try:
+            yield from getattr(self._stub, name)(request, metadata=self._metadata, timeout=self.timeout)
+        except grpc.RpcError as e:
+            _raise(e)
+
+    def create_domain(self, scene_toml: str, backend: Optional[str] = None, precision: Optional[str] = None,
+                      keep: bool = False) -> Domain:
+        """Builds a domain from a scene's TOML text; ``backend`` "cpu" | "gpu" | "auto", ``precision`` "f32" | "f64"."""
+        r = self._rpc("CreateDomain", pb.CreateDomainRequest(
+            scene_toml=scene_toml, backend=_enum(_BACKENDS, backend, "backend"),
+            precision=_enum(_PRECISIONS, precision, "precision")))
+        return Domain(self, r, keep)
+
+    def restore_domain(self, name: str, backend: Optional[str] = None, precision: Optional[str] = None,
+                       keep: bool = False) -> Domain:
+        """A new domain from a snapshot in the daemon's state folder."""
+        r = self._rpc("RestoreDomain", pb.RestoreRequest(
+            name=name, backend=_enum(_BACKENDS, backend, "backend"), precision=_enum(_PRECISIONS, precision, "precision")))
+        return Domain(self, r, keep)
+
+    def domains(self) -> list:
+        """Every domain held (``DomainInfo`` messages)."""
+        return list(self._rpc("ListDomains", pb.ListDomainsRequest()).domains)
+
+    def run_batch(self, scene_toml: str, job: str, backend: Optional[str] = None, precision: Optional[str] = None,
+                  progress: Optional[Callable[[pb.BatchProgress], Optional[bool]]] = None) -> str:
+        """Runs a scene to its end on the daemon; ``progress(report)`` is called
+        for each report and may return False to cancel. Answers the result
+        file's path on the server."""
+        call = self._stub.RunBatch(pb.RunBatchRequest(
+            scene_toml=scene_toml, job=job, backend=_enum(_BACKENDS, backend, "backend"),
+            precision=_enum(_PRECISIONS, precision, "precision")), metadata=self._metadata, timeout=self.timeout)
+        try:
+            for p in call:
+                if p.done:
+                    return p.result_path
+                if progress is not None and progress(p) is False:
+                    call.cancel()
+                    raise Cancelled(f"batch `{job}` cancelled at t = {p.time} s")
+        except grpc.RpcError as e:
+            _raise(e)
+        raise CalorError(f"batch `{job}`: the stream ended without a result")

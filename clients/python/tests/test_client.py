@@ -1,0 +1,132 @@
+"""Tests of the Python client against a running daemon (address in
+CALOR_ADDRESS; started by the Rust test tests/python_client.rs)."""
+
+import os
+import pathlib
+import sys
+import unittest
+
+import numpy as np
+
+import calor_client
+from calor_client import Client, FailedPrecondition, InvalidArgument, NotFound, Unauthenticated
+
+ADDRESS = os.environ.get("CALOR_ADDRESS", "127.0.0.1:50051")
+TOKEN = os.environ.get("CALOR_TOKEN")
+EXAMPLES = pathlib.Path(__file__).resolve().parent.parent / "examples"
+sys.path.insert(0, str(EXAMPLES))
+
+SCENE = """
+[numerics]
+spacing = 0.005
+backend = "cpu"
+precision = "f64"
+[[material]]
+name = "steel"
+density = 7800.0
+specific_heat = 500.0
+conductivity = 20.0
+[[body]]
+name = "wall"
+material = "steel"
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.05, 0.02, 0.02] }
+initial_temperature = 300.0
+[[boundary]]
+name = "wet"
+body = "wall"
+faces = ["x+"]
+type = "coupled"
+[[probe]]
+name = "centre"
+points = [[0.025, 0.01, 0.01]]
+"""
+
+
+class ClientTest(unittest.TestCase):
+    def setUp(self):
+        self.calor = Client(ADDRESS, token=TOKEN)
+
+    def tearDown(self):
+        self.calor.close()
+
+    def test_step_commit_rollback_with_numpy(self):
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            self.assertEqual(wet.points.shape, (16, 3))
+            self.assertAlmostEqual(wet.areas.sum(), 0.02 * 0.02, places=15)
+            q = d.register_interface("wet", wet.points, wet.areas)
+            self.assertEqual(q.unmatched, 0)
+            a = d.step(1.0, flux={"wet": np.full(16, 2e4)}, tentative=True)
+            b = d.step(1.0, flux={"wet": np.full(16, 2e4)}, tentative=True)
+            np.testing.assert_array_equal(a.temperatures["wet"], b.temperatures["wet"])
+            self.assertGreater(a.temperatures["wet"].min(), 300.0)
+            self.assertLess(a.energy.step_error, 1e-10)
+            with self.assertRaises(FailedPrecondition):
+                d.step(1.0, flux={"wet": np.full(16, 2e4)})
+            self.assertEqual(d.rollback().time, 0.0)
+            d.step(1.0, flux={"wet": np.full(16, 2e4)}, tentative=True)
+            self.assertEqual(d.commit().time, 1.0)
+            t = d.temperature()
+            self.assertEqual(t.shape, (d.info.particles,))
+            x = d.positions()
+            self.assertEqual(x.shape, (len(t), 3))
+            self.assertEqual(d.set_temperature(300.0 + 10 * x[:, 0], chunk_values=100), len(t))
+            pts, vals = d.probes()["centre"]
+            self.assertAlmostEqual(vals[0], 300.25, places=9)
+            domain_id = d.id
+        # The context manager deleted it.
+        self.assertNotIn(domain_id, [i.domain_id for i in self.calor.domains()])
+
+    def test_typed_errors_name_the_field(self):
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            bad = np.full(16, 1e4)
+            bad[5] = np.nan
+            with self.assertRaises(InvalidArgument) as e:
+                d.step(1.0, flux={"wet": bad})
+            self.assertIn("loads[0].flux.q[5]", str(e.exception))
+            with self.assertRaises(InvalidArgument) as e:
+                d.step(0.0, flux={"wet": np.full(16, 1.0)})
+            self.assertIn("dt", str(e.exception))
+            with self.assertRaises(NotFound):
+                d.step(1.0, flux={"dry": np.full(16, 1.0)})
+            with self.assertRaises(InvalidArgument):
+                d.register_interface("wet", np.zeros((3, 2)), np.ones(3))
+        with self.assertRaises(InvalidArgument) as e:
+            self.calor.create_domain(SCENE.replace("density = 7800.0", "density = -1.0"))
+        self.assertIn("density", str(e.exception))
+        with self.assertRaises(InvalidArgument):
+            self.calor.create_domain(SCENE, backend="tpu")
+
+    @unittest.skipUnless(TOKEN, "the daemon runs without a token")
+    def test_a_wrong_token_is_refused(self):
+        with Client(ADDRESS, token="wrong") as c:
+            with self.assertRaises(Unauthenticated):
+                c.domains()
+        with Client(ADDRESS) as c:
+            with self.assertRaises(Unauthenticated):
+                c.domains()
+
+    def test_batch(self):
+        scene = SCENE.replace('type = "coupled"', 'type = "heat_flux"\nheat_flux = 1e4') + "\n[run]\nend_time = 2.0\noutput_times = [2.0]\n"
+        seen = []
+        path = self.calor.run_batch(scene, f"py-{os.getpid()}", progress=seen.append)
+        self.assertTrue(path.endswith("result.h5"))
+        self.assertTrue(pathlib.Path(path).is_file())
+        with self.assertRaises(FailedPrecondition):
+            self.calor.run_batch(scene, f"py-{os.getpid()}")
+
+    def test_examples_converge(self):
+        import hot_gas_channel
+        import partitioned_slab
+
+        out = partitioned_slab.run(ADDRESS, TOKEN, verbose=False)
+        self.assertTrue(partitioned_slab.check(out), out)
+        out = hot_gas_channel.run(ADDRESS, TOKEN, verbose=False)
+        self.assertTrue(hot_gas_channel.check(out), out)
+
+
+if __name__ == "__main__":
+    print("calor_client from", calor_client.__file__)
+    unittest.main(verbosity=2)

@@ -1,0 +1,47 @@
+//! The Python client (clients/python) against the real daemon over a real
+//! socket: its unit tests and both coupled examples, with a bearer token.
+//!
+//! Needs `pip install ./clients/python` (done by `.ci/run`). Without the
+//! package the test is skipped, unless CALOR_REQUIRE_PYTHON=1 (set in CI),
+//! where a missing package is a failure.
+
+mod common;
+
+use std::process::Command;
+
+use common::daemon::{dir, Daemon};
+
+fn python_ready() -> bool {
+    Command::new("python3")
+        .args(["-c", "import calor_client, grpc, numpy"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false)
+}
+
+#[test]
+fn python_client_tests_and_examples_pass_against_the_daemon() {
+    if !python_ready() {
+        assert!(
+            std::env::var("CALOR_REQUIRE_PYTHON").as_deref() != Ok("1"),
+            "CALOR_REQUIRE_PYTHON=1 but `import calor_client` fails: run `pip install ./clients/python`"
+        );
+        eprintln!("skipped: the Python client is not installed (pip install ./clients/python)");
+        return;
+    }
+    let d = dir();
+    let token = d.path().join("token");
+    std::fs::write(&token, "py-token").unwrap();
+    let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap()]);
+    let out = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/test_client.py"))
+        .env("CALOR_ADDRESS", &daemon.addr)
+        .env("CALOR_TOKEN", "py-token")
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    eprintln!("{text}");
+    assert!(out.status.success(), "the Python tests failed");
+    assert!(text.contains("Ran 5 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
+}
