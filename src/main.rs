@@ -85,8 +85,18 @@ enum Command {
         #[arg(long, default_value = "bench.json")]
         json: PathBuf,
         /// Times snapshot write, read and restore against plain HDF5 calls instead.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "coupling")]
         snapshot: bool,
+        /// Times the coupling round trip through the service on loopback instead
+        /// (transport vs the daemon's work), for the interface sizes of --faces.
+        #[arg(long)]
+        coupling: bool,
+        /// Interface faces for --coupling, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
+        faces: Vec<usize>,
+        /// Coupling steps timed per size for --coupling.
+        #[arg(long, default_value_t = 30)]
+        repeats: usize,
     },
     /// Sweeps spacing × h/dx × kernel × integrator × precision × backend on V1
     /// and V3 against their exact solutions; writes study.csv, the error
@@ -208,7 +218,8 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
-        Command::Bench { sizes, backend, precision, integrator, case, seconds, json, snapshot: false } => {
+        Command::Bench { coupling: true, faces, repeats, json, .. } => cmd::bench::coupling(faces, repeats, json)?,
+        Command::Bench { sizes, backend, precision, integrator, case, seconds, json, .. } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }
         Command::Serve(a) => cmd::serve::run(a)?,

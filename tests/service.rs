@@ -626,3 +626,14 @@ async fn tls_serves_with_the_given_certificate() {
     let mut plain = proto::calor_client::CalorClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
     assert!(plain.list_domains(proto::ListDomainsRequest {}).await.is_err());
 }
+
+#[test]
+fn the_coupling_bench_splits_the_round_trip() {
+    let rows = calor::bench::coupling::round_trip(&[16, 100], 3, |_| {}).unwrap();
+    assert_eq!(rows.iter().map(|r| r.faces).collect::<Vec<_>>(), vec![16, 100]);
+    for r in rows {
+        assert!(r.round_trip >= r.server && r.server >= r.compute && r.compute > 0.0, "{r:?}");
+        assert!((r.transport - (r.round_trip - r.server)).abs() < r.round_trip, "{r:?}");
+        assert!(r.request_bytes > 8 * r.faces && r.response_bytes > 8 * r.faces, "{r:?}");
+    }
+}

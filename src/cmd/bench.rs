@@ -142,3 +142,39 @@ pub fn throughput(
     println!("\nwritten {}", json.display());
     Ok(())
 }
+
+/// `calor bench --coupling`: the coupling step's round trip on loopback.
+pub fn coupling(faces: Vec<usize>, repeats: usize, json: PathBuf) -> Result<()> {
+    anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
+    println!("coupling round trip on loopback (tonic client and daemon in one process, CPU f64, one explicit step)");
+    println!(
+        "{:>8} {:>9} {:>10} {:>10} {:>11} {:>11} {:>11} {:>11} {:>11}",
+        "faces",
+        "particles",
+        "req [B]",
+        "resp [B]",
+        "round [ms]",
+        "min [ms]",
+        "server [ms]",
+        "solve [ms]",
+        "transp [ms]"
+    );
+    let rows = calor::bench::coupling::round_trip(&faces, repeats, |r| {
+        println!(
+            "{:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3}",
+            r.faces,
+            r.particles,
+            r.request_bytes,
+            r.response_bytes,
+            1e3 * r.round_trip,
+            1e3 * r.round_trip_min,
+            1e3 * r.server,
+            1e3 * r.compute,
+            1e3 * r.transport
+        );
+    })?;
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("\nwritten {}", json.display());
+    Ok(())
+}

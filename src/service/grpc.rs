@@ -180,6 +180,7 @@ impl Calor for CalorService {
             tentative: out.tentative,
             cg_iterations: out.cg_iterations,
             compute_seconds: out.compute_seconds,
+            server_seconds: out.server_seconds,
         }))
     }
 

@@ -115,6 +115,8 @@ pub struct StepOutput {
     pub cg_iterations: u64,
     /// Solver wall time [s].
     pub compute_seconds: f64,
+    /// Wall time of the whole verb on the daemon [s].
+    pub server_seconds: f64,
 }
 
 /// A field that can be read or written whole.
@@ -609,6 +611,7 @@ impl Entry {
     /// before it (the checkpoint to keep or to roll back to). On failure the
     /// domain is at its committed state and nothing is pending.
     fn step(&mut self, input: StepInput) -> Result<(StepOutput, Checkpoint)> {
+        let verb = Instant::now();
         if !(input.dt.is_finite() && input.dt > 0.0) {
             return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
         }
@@ -682,6 +685,7 @@ impl Entry {
                 tentative: input.tentative,
                 cg_iterations,
                 compute_seconds,
+                server_seconds: verb.elapsed().as_secs_f64(),
             },
             before,
         ))

@@ -134,7 +134,8 @@ pub async fn serve(cfg: ServeConfig, listener: TcpListener, shutdown: impl Futur
         bat2.cancel_all();
         tokio::time::sleep(drain).await;
     };
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    // TCP_NODELAY: without it a small response waits for the peer's delayed ACK (≈ 40 ms).
+    let incoming = tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true));
     builder
         .add_service(health_svc)
         .add_service(refl_v1)

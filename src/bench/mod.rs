@@ -7,6 +7,8 @@
 //! fixed temperature and a source: every code path). Each configuration is
 //! warmed up, then timed over enough steps to last about `seconds`.
 
+pub mod coupling;
+
 use std::time::Instant;
 
 use serde::Serialize;

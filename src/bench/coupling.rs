@@ -1,0 +1,164 @@
+//! The coupling round trip: the time of one coupling step through the real
+//! service on loopback, split into transport and the daemon's own work, for
+//! interfaces of a given number of faces.
+
+use std::time::{Duration, Instant};
+
+use prost::Message;
+use serde::Serialize;
+
+use crate::error::{CalorError, Result};
+use crate::service::proto::{self, calor_client::CalorClient};
+use crate::service::server::{serve, ServeConfig};
+
+/// One interface size's figures (medians over the repeats) [s].
+#[derive(Debug, Clone, Serialize)]
+pub struct CouplingRow {
+    /// Interface faces (one per surface element of the coupled face).
+    pub faces: usize,
+    /// Particles of the wall.
+    pub particles: u64,
+    /// Encoded step request [bytes].
+    pub request_bytes: usize,
+    /// Encoded step response [bytes].
+    pub response_bytes: usize,
+    /// Steps timed.
+    pub repeats: usize,
+    /// Client-side round trip [s].
+    pub round_trip: f64,
+    /// Fastest round trip [s].
+    pub round_trip_min: f64,
+    /// The daemon's time in the verb [s].
+    pub server: f64,
+    /// Of which the solver's advance [s].
+    pub compute: f64,
+    /// round trip − server: encoding, decoding, socket, scheduling [s].
+    pub transport: f64,
+}
+
+/// A steel plate whose `z+` face (coupled) has about `faces` elements, 3 particles deep.
+pub fn plate_scene(faces: usize) -> String {
+    let n = (faces as f64).sqrt().round().max(1.0) as usize;
+    let dx = 1e-3;
+    let l = n as f64 * dx;
+    format!(
+        r#"
+[numerics]
+spacing = {dx}
+backend = "cpu"
+precision = "f64"
+[[material]]
+name = "steel"
+density = 7800.0
+specific_heat = 500.0
+conductivity = 20.0
+[[body]]
+name = "plate"
+material = "steel"
+shape = {{ type = "box", min = [0.0, 0.0, 0.0], max = [{l}, {l}, {t}] }}
+initial_temperature = 300.0
+[[boundary]]
+name = "wall"
+body = "plate"
+faces = ["z+"]
+type = "coupled"
+"#,
+        t = 3.0 * dx
+    )
+}
+
+fn err(e: impl std::fmt::Display) -> CalorError {
+    CalorError::Unavailable { reason: format!("coupling bench: {e}") }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Serves a daemon on a loopback port inside this process and times
+/// `repeats` plain coupling steps (one explicit step each: the protocol's
+/// overhead, not the solver's, is what this measures) per interface size.
+pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&CouplingRow)) -> Result<Vec<CouplingRow>> {
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
+    rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.map_err(err)?;
+        let addr = listener.local_addr().map_err(err)?;
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let cfg = ServeConfig { drain: Duration::ZERO, ..Default::default() };
+        let server = tokio::spawn(serve(cfg, listener, async {
+            let _ = stop_rx.await;
+        }));
+        let mut c = CalorClient::connect(format!("http://{addr}"))
+            .await
+            .map_err(err)?
+            .max_decoding_message_size(1 << 30)
+            .max_encoding_message_size(1 << 30);
+        let mut rows = Vec::new();
+        for &n in sizes {
+            let created = c
+                .create_domain(proto::CreateDomainRequest { scene_toml: plate_scene(n), ..Default::default() })
+                .await
+                .map_err(err)?
+                .into_inner();
+            let info = created.info.unwrap_or_default();
+            let b = &created.boundaries[0];
+            let faces = b.areas.len();
+            c.register_interface(proto::RegisterInterfaceRequest {
+                domain_id: info.domain_id.clone(),
+                boundary: "wall".into(),
+                centres: b.points.clone(),
+                areas: b.areas.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(err)?;
+            let req = |k: usize| proto::StepRequest {
+                domain_id: info.domain_id.clone(),
+                dt: info.time_step,
+                tentative: false,
+                loads: vec![proto::InterfaceLoad {
+                    interface: "wall".into(),
+                    values: Some(proto::interface_load::Values::Flux(proto::FluxValues {
+                        q: (0..faces).map(|f| 1e4 + (f + k) as f64).collect(),
+                    })),
+                }],
+            };
+            let (mut rtt, mut server, mut compute) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut request_bytes, mut response_bytes) = (0, 0);
+            for k in 0..repeats + 1 {
+                let r = req(k);
+                request_bytes = r.encoded_len();
+                let t = Instant::now();
+                let out = c.step(r).await.map_err(err)?.into_inner();
+                let dt = t.elapsed().as_secs_f64();
+                response_bytes = out.encoded_len();
+                if k > 0 {
+                    // The first step is a warm-up (wall stencils are built on first use).
+                    rtt.push(dt);
+                    server.push(out.server_seconds);
+                    compute.push(out.compute_seconds);
+                }
+            }
+            c.delete_domain(proto::DeleteDomainRequest { domain_id: info.domain_id }).await.map_err(err)?;
+            let transport: Vec<f64> = rtt.iter().zip(&server).map(|(r, s)| r - s).collect();
+            let row = CouplingRow {
+                faces,
+                particles: info.particles,
+                request_bytes,
+                response_bytes,
+                repeats,
+                round_trip_min: rtt.iter().copied().fold(f64::INFINITY, f64::min),
+                round_trip: median(rtt),
+                server: median(server),
+                compute: median(compute),
+                transport: median(transport),
+            };
+            log(&row);
+            rows.push(row);
+        }
+        let _ = stop_tx.send(());
+        server.await.map_err(err)??;
+        Ok(rows)
+    })
+}
