@@ -130,6 +130,13 @@ pub enum CalorError {
         /// Why.
         reason: String,
     },
+    /// A failure inside the service that is not the caller's doing (a worker
+    /// thread that panicked, a step's worker that ended without an answer).
+    #[error("internal: {reason}")]
+    Internal {
+        /// What failed.
+        reason: String,
+    },
     /// A run was cancelled by its client.
     #[error("cancelled at t = {time} s")]
     Cancelled {

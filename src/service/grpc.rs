@@ -219,6 +219,7 @@ impl Calor for CalorService {
         while let Some(c) = s.message().await? {
             if k == 0 {
                 id = c.domain_id.clone();
+                self.registry.info(&id)?;
                 if field(c.field)? != FieldKind::Temperature {
                     return Err(invalid("field", "only TEMPERATURE can be written"));
                 }

@@ -198,7 +198,7 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'static) -> Result<T> {
     tokio::task::spawn_blocking(f)
         .await
-        .unwrap_or_else(|e| Err(CalorError::Precondition { reason: format!("the request's worker failed: {e}") }))
+        .unwrap_or_else(|e| Err(CalorError::Internal { reason: format!("the request's worker failed: {e}") }))
 }
 
 /// A file name inside a folder of the daemon: letters, digits, '-', '_', '.'; no leading dot.
@@ -412,7 +412,9 @@ impl Registry {
             }
             slot.refresh(&e);
         });
-        rx.await.unwrap_or_else(|_| Err(CalorError::Precondition { reason: "the step's worker ended early".into() }))
+        rx.await.unwrap_or_else(|_| {
+            Err(CalorError::Internal { reason: "the step's worker ended without an answer".into() })
+        })
     }
 
     /// Accepts the pending tentative step.

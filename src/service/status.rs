@@ -20,7 +20,7 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::SolverDiverged { .. } | CalorError::NonFinite { .. } | CalorError::StateRange { .. } => {
             Code::Internal
         }
-        CalorError::Io { .. } | CalorError::Hdf5 { .. } => Code::Internal,
+        CalorError::Io { .. } | CalorError::Hdf5 { .. } | CalorError::Internal { .. } => Code::Internal,
     }
 }
 
