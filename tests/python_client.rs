@@ -32,7 +32,8 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
     let d = dir();
     let token = d.path().join("token");
     std::fs::write(&token, "py-token").unwrap();
-    let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap()]);
+    // A small message limit, so that large boundaries take the streamed path.
+    let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap(), "--max-message", "262144"]);
     let out = Command::new("python3")
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/test_client.py"))
         .env("CALOR_ADDRESS", &daemon.addr)
@@ -43,5 +44,5 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     eprintln!("{text}");
     assert!(out.status.success(), "the Python tests failed");
-    assert!(text.contains("Ran 5 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
+    assert!(text.contains("Ran 6 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
 }

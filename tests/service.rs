@@ -637,3 +637,84 @@ fn the_coupling_bench_splits_the_round_trip() {
         assert!(r.request_bytes > 8 * r.faces && r.response_bytes > 8 * r.faces, "{r:?}");
     }
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn large_boundaries_stream_and_oversize_messages_are_refused() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &["--max-message", "65536"]);
+    let mut c = daemon.client().await;
+    // 3 × 100 × 100 particles: the x+ face has 10⁴ elements, 560 kB of arrays.
+    let scene = slab_scene(0.003, 0.1, 0.1, 0.001);
+    let r = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: scene, ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.surfaces_omitted);
+    let b = &r.boundaries[0];
+    assert!(b.name == "wet" && b.elements == 10_000 && b.points.is_empty(), "{:?}", (&b.name, b.elements));
+    let id = r.info.unwrap().domain_id;
+    let mut s = c
+        .read_boundary(proto::ReadBoundaryRequest { domain_id: id.clone(), boundary: "wet".into(), chunk_elements: 0 })
+        .await
+        .unwrap()
+        .into_inner();
+    let (mut areas, mut points, mut chunks) = (Vec::new(), Vec::new(), 0);
+    while let Some(ch) = s.message().await.unwrap() {
+        assert_eq!(ch.offset as usize, areas.len());
+        assert!(ch.points.len() == 3 * ch.areas.len() && ch.normals.len() == 3 * ch.areas.len());
+        areas.extend(ch.areas);
+        points.extend(ch.points);
+        chunks += 1;
+    }
+    // 7 doubles per element in (65536 − 4096) / 8 doubles: 1097 elements per chunk.
+    assert_eq!((areas.len(), chunks), (10_000, 10));
+    assert!((areas.iter().sum::<f64>() - 0.01).abs() < 1e-15);
+    let e = c
+        .read_boundary(proto::ReadBoundaryRequest { domain_id: id.clone(), boundary: "dry".into(), chunk_elements: 0 })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    // All 10⁴ faces in one registration: 320 kB, over the daemon's limit.
+    let e = c
+        .register_interface(proto::RegisterInterfaceRequest {
+            domain_id: id.clone(),
+            boundary: "wet".into(),
+            centres: points,
+            areas,
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::OutOfRange, "{e:?}");
+    assert!(e.message().contains("too large"), "{}", e.message());
+    // The daemon and the domain are as they were.
+    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    assert!(info.interfaces.is_empty() && info.time == 0.0);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn memory_and_domain_limits_are_enforced() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &["--max-domains", "2", "--max-memory", "400000"]);
+    let mut c = daemon.client().await;
+    let small = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let (a, _) = slab(&mut c, &small).await;
+    let e = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: slab_scene(0.1, 0.05, 0.05, 0.0025),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert!(e.code() == Code::ResourceExhausted && e.message().contains("--max-memory"), "{e:?}");
+    slab(&mut c, &small).await;
+    let e = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: small.clone(), ..Default::default() })
+        .await
+        .unwrap_err();
+    assert!(e.code() == Code::ResourceExhausted && e.message().contains("--max-domains"), "{e:?}");
+    // Deleting one frees its place.
+    c.delete_domain(proto::DeleteDomainRequest { domain_id: a }).await.unwrap();
+    slab(&mut c, &small).await;
+}

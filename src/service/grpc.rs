@@ -87,18 +87,24 @@ fn info(s: DomainSummary) -> proto::DomainInfo {
     }
 }
 
-fn created((s, b): (DomainSummary, Vec<BoundarySurface>)) -> proto::DomainCreated {
+/// The creation answer; the element arrays are left out (`surfaces_omitted`)
+/// when they would take more than half of a message (7 doubles per element).
+fn created((s, b): (DomainSummary, Vec<BoundarySurface>), max_message: usize) -> proto::DomainCreated {
+    let elements: usize = b.iter().map(|b| b.areas.len()).sum();
+    let omit = 7 * 8 * elements > max_message / 2;
     proto::DomainCreated {
         info: Some(info(s)),
         boundaries: b
             .into_iter()
             .map(|b| proto::CoupledBoundary {
+                elements: b.areas.len() as u64,
                 name: b.name,
-                points: flat(&b.points),
-                normals: flat(&b.normals),
-                areas: b.areas,
+                points: if omit { Vec::new() } else { flat(&b.points) },
+                normals: if omit { Vec::new() } else { flat(&b.normals) },
+                areas: if omit { Vec::new() } else { b.areas },
             })
             .collect(),
+        surfaces_omitted: omit,
     }
 }
 
@@ -115,7 +121,8 @@ impl Calor for CalorService {
     async fn create_domain(&self, r: Request<proto::CreateDomainRequest>) -> Reply<proto::DomainCreated> {
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
-        Ok(Response::new(created(self.registry.create(r.scene_toml, b, p).await?)))
+        let max = self.registry.limits().max_message;
+        Ok(Response::new(created(self.registry.create(r.scene_toml, b, p).await?, max)))
     }
 
     async fn list_domains(&self, _: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
@@ -125,6 +132,30 @@ impl Calor for CalorService {
     async fn delete_domain(&self, r: Request<proto::DeleteDomainRequest>) -> Reply<proto::DeleteDomainResponse> {
         let freed_bytes = self.registry.delete(&r.into_inner().domain_id)?;
         Ok(Response::new(proto::DeleteDomainResponse { freed_bytes }))
+    }
+
+    type ReadBoundaryStream = Chunks<proto::BoundaryChunk>;
+
+    async fn read_boundary(&self, r: Request<proto::ReadBoundaryRequest>) -> Reply<Self::ReadBoundaryStream> {
+        let r = r.into_inner();
+        let max = (self.registry.limits().chunk_values() / 7).max(1);
+        let chunk = if r.chunk_elements == 0 { max } else { (r.chunk_elements as usize).min(max) };
+        let b = self.registry.boundary(&r.domain_id, r.boundary).await?;
+        let total = b.areas.len() as u64;
+        let chunks: Vec<proto::BoundaryChunk> = (0..b.areas.len())
+            .step_by(chunk)
+            .map(|o| {
+                let e = (o + chunk).min(b.areas.len());
+                proto::BoundaryChunk {
+                    offset: o as u64,
+                    total,
+                    points: flat(&b.points[o..e]),
+                    normals: flat(&b.normals[o..e]),
+                    areas: b.areas[o..e].to_vec(),
+                }
+            })
+            .collect();
+        Ok(Response::new(Box::pin(tokio_stream::iter(chunks.into_iter().map(Ok)))))
     }
 
     async fn register_interface(&self, r: Request<proto::RegisterInterfaceRequest>) -> Reply<proto::InterfaceQuality> {
@@ -294,6 +325,7 @@ impl Calor for CalorService {
     async fn restore_domain(&self, r: Request<proto::RestoreRequest>) -> Reply<proto::DomainCreated> {
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
-        Ok(Response::new(created(self.registry.restore(&r.name, b, p).await?)))
+        let max = self.registry.limits().max_message;
+        Ok(Response::new(created(self.registry.restore(&r.name, b, p).await?, max)))
     }
 }

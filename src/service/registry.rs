@@ -364,6 +364,15 @@ impl Registry {
         .await
     }
 
+    /// The surface elements of coupled boundary `name`.
+    pub async fn boundary(&self, id: &str, name: String) -> Result<BoundarySurface> {
+        self.with(id, move |e| {
+            coupled_index(&e.domain, &name)?;
+            Ok(coupled_surfaces(&e.domain).into_iter().find(|b| b.name == name).expect("a coupled boundary"))
+        })
+        .await
+    }
+
     /// Registers (or replaces) the interface of `boundary` and builds its map.
     pub async fn register(&self, id: &str, spec: InterfaceSpec) -> Result<MapQuality> {
         self.ensure_open()?;

@@ -35,6 +35,7 @@ __all__ = [
     "NotFound",
     "FailedPrecondition",
     "ResourceExhausted",
+    "OutOfRange",
     "Unauthenticated",
     "Unavailable",
     "DeadlineExceeded",
@@ -83,6 +84,12 @@ class ResourceExhausted(CalorError):
     code = grpc.StatusCode.RESOURCE_EXHAUSTED
 
 
+class OutOfRange(CalorError):
+    """A message over the daemon's ``--max-message`` (split the work, or raise the limit)."""
+
+    code = grpc.StatusCode.OUT_OF_RANGE
+
+
 class Unauthenticated(CalorError):
     """Missing or wrong bearer token."""
 
@@ -113,8 +120,8 @@ class InternalError(CalorError):
     code = grpc.StatusCode.INTERNAL
 
 
-_BY_CODE = {c.code: c for c in (InvalidArgument, NotFound, FailedPrecondition, ResourceExhausted, Unauthenticated,
-                                Unavailable, DeadlineExceeded, Cancelled, InternalError)}
+_BY_CODE = {c.code: c for c in (InvalidArgument, NotFound, FailedPrecondition, ResourceExhausted, OutOfRange,
+                                Unauthenticated, Unavailable, DeadlineExceeded, Cancelled, InternalError)}
 
 
 def _raise(e: grpc.RpcError):
@@ -196,7 +203,22 @@ class Domain:
             )
             for b in created.boundaries
         }
+        #: Whether the boundary arrays came by ReadBoundary (too large for the creation answer).
+        self.surfaces_streamed: bool = created.surfaces_omitted
+        if created.surfaces_omitted:
+            # Too large for the creation answer: streamed in chunks.
+            for b in created.boundaries:
+                self.boundaries[b.name] = self._read_boundary(b.name, b.elements)
         self.interfaces: Dict[str, int] = {}
+
+    def _read_boundary(self, name: str, n: int) -> Boundary:
+        pts, nrm, area = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+        for ch in self._c._stream("ReadBoundary", pb.ReadBoundaryRequest(domain_id=self.id, boundary=name)):
+            k = len(ch.areas)
+            pts[ch.offset:ch.offset + k] = np.reshape(ch.points, (k, 3))
+            nrm[ch.offset:ch.offset + k] = np.reshape(ch.normals, (k, 3))
+            area[ch.offset:ch.offset + k] = ch.areas
+        return Boundary(name, pts, nrm, area)
 
     def __enter__(self) -> "Domain":
         return self

@@ -99,6 +99,17 @@ class ClientTest(unittest.TestCase):
         with self.assertRaises(InvalidArgument):
             self.calor.create_domain(SCENE, backend="tpu")
 
+    def test_large_boundaries_are_streamed(self):
+        big = SCENE.replace("spacing = 0.005", "spacing = 0.0002")
+        big = big.replace("max = [0.05, 0.02, 0.02]", "max = [0.0006, 0.02, 0.02]").replace("[0.025, 0.01", "[0.0003, 0.01")
+        with self.calor.create_domain(big) as d:
+            wet = d.boundaries["wet"]
+            # The daemon of tests/python_client.rs has a 256 KiB message limit: 560 kB of arrays stream.
+            self.assertTrue(d.surfaces_streamed)
+            self.assertEqual(wet.points.shape, (10000, 3))
+            self.assertAlmostEqual(wet.areas.sum(), 4e-4, places=15)
+            np.testing.assert_array_equal(wet.normals[:, 0], 1.0)
+
     @unittest.skipUnless(TOKEN, "the daemon runs without a token")
     def test_a_wrong_token_is_refused(self):
         with Client(ADDRESS, token="wrong") as c:
