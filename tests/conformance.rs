@@ -14,25 +14,8 @@
 mod common;
 use common::*;
 
-use calor::backend::gpu::GpuContext;
 use calor::scene::{BackendKind, Precision, TimeStep};
 use calor::{Domain, Scene};
-
-fn gpu_available() -> bool {
-    match GpuContext::new() {
-        Ok(ctx) => {
-            println!("GPU adapter: {} ({:?}, f64 {})", ctx.info.name, ctx.info.device_type, ctx.f64);
-            true
-        }
-        Err(e) => {
-            if std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("CALOR_REQUIRE_GPU=1 but no adapter: {e}");
-            }
-            println!("skipped: no GPU adapter ({e})");
-            false
-        }
-    }
-}
 
 fn pair(text: &str, dir: &std::path::Path, precision: Precision) -> (Domain, Domain) {
     let s = Scene::parse(text, dir).unwrap_or_else(|e| panic!("{e}"));
@@ -196,7 +179,7 @@ fn cylinder_and_stl_bodies() {
 
 #[test]
 fn auto_prefers_the_cpu_over_a_software_adapter() {
-    let Ok(ctx) = GpuContext::new() else {
+    let Ok(ctx) = calor::backend::gpu::GpuContext::new() else {
         if std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {
             panic!("CALOR_REQUIRE_GPU=1 but no adapter");
         }

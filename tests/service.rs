@@ -307,7 +307,7 @@ async fn fields_stream_in_chunks_under_the_message_limit() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn a_step_past_its_deadline_leaves_the_committed_state() {
+async fn a_step_past_its_deadline_or_dropped_by_its_client_leaves_the_committed_state() {
     let d = dir();
     let daemon = Daemon::start(d.path(), &[]);
     let mut c = daemon.client().await;
@@ -324,7 +324,15 @@ async fn a_step_past_its_deadline_leaves_the_committed_state() {
     assert!(committed == after, "the abandoned step was rolled back");
     let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
     assert!(info.time == 1.0 && !info.pending, "{info:?}");
-    // A tentative step abandoned the same way is rolled back too.
+    // A client that goes away in the middle of a step (its call dropped: the
+    // stream is reset) leaves the committed state too.
+    let (mut c3, id3) = (c.clone(), id.clone());
+    let call = tokio::spawn(async move { c3.step(step(&id3, 5e3, false, vec![5e4; n])).await });
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    call.abort();
+    assert!(call.await.unwrap_err().is_cancelled());
+    assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0 == committed);
+    // A tentative step abandoned to its deadline is rolled back too.
     let mut r = Request::new(step(&id, 5e3, true, vec![5e4; n]));
     r.set_timeout(Duration::from_millis(200));
     assert!(c.step(r).await.is_err());
@@ -717,4 +725,54 @@ async fn memory_and_domain_limits_are_enforced() {
     // Deleting one frees its place.
     c.delete_domain(proto::DeleteDomainRequest { domain_id: a }).await.unwrap();
     slab(&mut c, &small).await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn gpu_domains_repeat_tentative_steps_bit_for_bit_and_agree_with_the_cpu() {
+    if !common::gpu_available() {
+        return;
+    }
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let mut walls = Vec::new();
+    for backend in [proto::Backend::Cpu, proto::Backend::Gpu] {
+        let r = c
+            .create_domain(proto::CreateDomainRequest {
+                scene_toml: scene.clone(),
+                backend: backend as i32,
+                precision: proto::Precision::F64 as i32,
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let info = r.info.unwrap();
+        assert_eq!(info.backend, if backend == proto::Backend::Gpu { "gpu" } else { "cpu" });
+        let b = &r.boundaries[0];
+        c.register_interface(proto::RegisterInterfaceRequest {
+            domain_id: info.domain_id.clone(),
+            boundary: "wet".into(),
+            centres: b.points.clone(),
+            areas: b.areas.clone(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+        let n = b.areas.len();
+        let id = info.domain_id;
+        let a = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
+        let again = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
+        assert_eq!(wall(&a), wall(&again), "{backend:?}: a repeated tentative step is bit for bit the same");
+        c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap();
+        assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0.iter().all(|&t| t == 300.0));
+        let r = c.step(step(&id, 20.0, false, vec![3e4; n])).await.unwrap().into_inner();
+        assert_eq!(wall(&r), wall(&a));
+        walls.push(r.temperatures[0].t_wall.clone());
+    }
+    // Conformance tolerance in f64: 1e-11 of the change (tests/conformance.rs).
+    let rise = walls[0].iter().map(|t| t - 300.0).fold(0.0, f64::max);
+    for (x, y) in walls[0].iter().zip(&walls[1]) {
+        assert!((x - y).abs() <= 1e-11 * rise, "cpu {x} gpu {y}");
+    }
 }

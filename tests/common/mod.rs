@@ -148,4 +148,23 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 pub fn at(d: &Domain, p: [f64; 3]) -> f64 {
     d.temperature_at(glam::DVec3::from_array(p)).unwrap()
 }
+
+/// Whether a wgpu adapter is here. Without one: false with a message, or a
+/// panic when CALOR_REQUIRE_GPU=1 (set by `.ci/run`).
+pub fn gpu_available() -> bool {
+    match calor::backend::gpu::GpuContext::new() {
+        Ok(ctx) => {
+            println!("GPU adapter: {} ({:?}, f64 {})", ctx.info.name, ctx.info.device_type, ctx.f64);
+            true
+        }
+        Err(e) => {
+            if std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("CALOR_REQUIRE_GPU=1 but no adapter: {e}");
+            }
+            println!("skipped: no GPU adapter ({e})");
+            false
+        }
+    }
+}
+
 pub mod daemon;
