@@ -22,6 +22,24 @@ pub struct ProbeSet {
     pub stencils: Vec<PointStencil>,
 }
 
+/// |e − q| / max(|e|, |q|), 0 when both vanish: how far an energy change `e`
+/// is from the heat `q` that caused it [-].
+pub fn relative_balance(e: f64, q: f64) -> f64 {
+    let s = e.abs().max(q.abs());
+    if s > 0.0 {
+        (e - q).abs() / s
+    } else {
+        0.0
+    }
+}
+
+fn sorted_unique(particles: impl Iterator<Item = u32>) -> Vec<u32> {
+    let mut idx: Vec<u32> = particles.collect();
+    idx.sort_unstable();
+    idx.dedup();
+    idx
+}
+
 /// A domain's state as it was at one moment, to roll back to (a tentative
 /// coupling step's starting point): loads, the backend's own state
 /// (bit-exact), clock and energy account.
@@ -61,8 +79,9 @@ pub struct Domain {
     pub cg_iterations: u64,
     /// Probes of the scene.
     pub probes: Vec<ProbeSet>,
-    /// Wall stencils of the boundaries asked for so far, per boundary index.
-    walls: std::collections::HashMap<usize, Vec<WallStencil>>,
+    /// Wall stencils of the boundaries asked for so far, per boundary index,
+    /// with the sorted particles they read.
+    walls: std::collections::HashMap<usize, (Vec<WallStencil>, Vec<u32>)>,
 }
 
 impl Domain {
@@ -236,13 +255,7 @@ impl Domain {
 
     /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when both vanish).
     pub fn energy_error(&self) -> f64 {
-        let (e, q) = (self.thermal_energy(), self.heat_in);
-        let s = e.abs().max(q.abs());
-        if s > 0.0 {
-            (e - q).abs() / s
-        } else {
-            0.0
-        }
+        relative_balance(self.thermal_energy(), self.heat_in)
     }
 
     /// Probe values at the current state, one vector per probe. Before the
@@ -265,10 +278,12 @@ impl Domain {
     /// Temperatures with only the listed particles filled in (NaN elsewhere),
     /// read from the backend: on a device backend nothing else crosses the bus.
     fn gathered(&self, particles: impl Iterator<Item = u32>) -> Vec<f64> {
-        let mut idx: Vec<u32> = particles.collect();
-        idx.sort_unstable();
-        idx.dedup();
-        let vals = self.backend.gather(&idx);
+        self.gathered_sorted(&sorted_unique(particles))
+    }
+
+    /// [`Domain::gathered`] of a sorted list without repeats.
+    fn gathered_sorted(&self, idx: &[u32]) -> Vec<f64> {
+        let vals = self.backend.gather(idx);
         let mut t = vec![f64::NAN; self.geometry.len()];
         for (&i, v) in idx.iter().zip(vals) {
             t[i as usize] = v;
@@ -310,11 +325,12 @@ impl Domain {
                     let kmat = self.scene.material_of(e.body as usize).conductivity;
                     WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond)
                 })
-                .collect();
-            self.walls.insert(k, stencils);
+                .collect::<Vec<WallStencil>>();
+            let idx = sorted_unique(stencils.iter().flat_map(|w| w.particles()));
+            self.walls.insert(k, (stencils, idx));
         }
-        let walls = &self.walls[&k];
-        let t = self.gathered(walls.iter().flat_map(|w| w.particles()));
+        let (walls, idx) = &self.walls[&k];
+        let t = self.gathered_sorted(idx);
         Ok(walls.iter().map(|w| w.wall(&t, &self.model.loads).0).collect())
     }
 

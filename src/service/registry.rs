@@ -23,7 +23,7 @@ use tokio::sync::oneshot;
 
 use super::Limits;
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
-use crate::domain::{Checkpoint, Domain};
+use crate::domain::{relative_balance, Checkpoint, Domain};
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
 use crate::snapshot::Snapshot;
@@ -652,6 +652,7 @@ impl Entry {
             mapped.push((name.clone(), loads));
         }
         // Everything is valid: start from the committed state.
+        let t_map = verb.elapsed();
         let before = match self.committed.take() {
             Some(c) => {
                 self.domain.rollback(&c)?;
@@ -661,6 +662,7 @@ impl Entry {
         };
         let (e0, q0, s0, c0) =
             (self.domain.thermal_energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
+        let t_checkpoint = verb.elapsed();
         let started = Instant::now();
         let r = (|| {
             for (name, loads) in &mapped {
@@ -676,13 +678,20 @@ impl Entry {
         let compute_seconds = started.elapsed().as_secs_f64();
         let (substeps, cg_iterations) = (self.domain.steps - s0, self.domain.cg_iterations - c0);
         let heat_in = self.domain.heat_in - q0;
-        let energy_change = self.domain.thermal_energy() - e0;
-        let scale = energy_change.abs().max(heat_in.abs());
+        let e1 = self.domain.thermal_energy();
+        let t_solve = verb.elapsed();
         let mut temperatures = Vec::with_capacity(self.interfaces.len());
         for (name, map) in &self.interfaces {
             let et = self.domain.wall_temperatures(name)?;
             temperatures.push((name.clone(), map.face_temperatures(&et)));
         }
+        tracing::debug!(
+            map = ?t_map,
+            checkpoint = ?(t_checkpoint - t_map),
+            solve = ?(t_solve - t_checkpoint),
+            temperatures = ?(verb.elapsed() - t_solve),
+            "step phases"
+        );
         Ok((
             StepOutput {
                 time: self.domain.time,
@@ -690,9 +699,9 @@ impl Entry {
                 temperatures,
                 heat_in,
                 interface_heat: interface_power * input.dt,
-                energy_change,
-                step_error: if scale > 0.0 { (energy_change - heat_in).abs() / scale } else { 0.0 },
-                total_error: self.domain.energy_error(),
+                energy_change: e1 - e0,
+                step_error: relative_balance(e1 - e0, heat_in),
+                total_error: relative_balance(e1, self.domain.heat_in),
                 tentative: input.tentative,
                 cg_iterations,
                 compute_seconds,
