@@ -364,8 +364,20 @@ async fn two_clients_step_two_domains_at_once() {
     }
     // And equals what one client alone gets.
     let (ic, _) = slab(&mut a, &scene).await;
-    let tc = run(a.clone(), ic, 3e4).await;
+    let tc = run(a.clone(), ic.clone(), 3e4).await;
     assert_eq!(tb, tc);
+    // A long step (seconds) on one domain does not hold up a short one on another...
+    let (il, nl) = slab(&mut b, &slab_scene(0.2, 0.1, 0.1, 0.005)).await;
+    let mut bl = b.clone();
+    let il2 = il.clone();
+    let long = tokio::spawn(async move { bl.step(step(&il2, 5e3, false, vec![1e4; nl])).await });
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let short = a.step(step(&ic, 50.0, false, vec![1e4; n])).await.unwrap().into_inner();
+    assert!(short.time == 250.0 && !long.is_finished(), "the short step waited for the long one");
+    // ...while a second step on the same domain waits for the first and starts where it ended.
+    let second = b.step(step(&il, 50.0, false, vec![1e4; nl])).await.unwrap().into_inner();
+    let first = long.await.unwrap().unwrap().into_inner();
+    assert_eq!((first.time, second.time), (5e3, 5e3 + 50.0));
 }
 
 #[tokio::test(flavor = "multi_thread")]
