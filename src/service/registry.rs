@@ -264,9 +264,25 @@ impl Registry {
         format!("d{:012x}", h.finish() & 0xffff_ffff_ffff)
     }
 
-    /// Parses a scene's text (file references resolve against the daemon's folder).
+    /// Parses a scene's text. File references (STL meshes) resolve against
+    /// the daemon's folder and must stay inside it: a relative path without
+    /// `..`, so that a remote scene cannot read files elsewhere on the host.
     pub fn parse_scene(&self, text: &str) -> Result<Scene> {
-        Scene::parse(text, &self.base_dir)
+        let scene = Scene::parse(text, &self.base_dir)?;
+        for (i, b) in scene.bodies.iter().enumerate() {
+            if let crate::scene::ShapeSpec::Stl { path, .. } = &b.shape {
+                let escapes =
+                    path.is_absolute() || path.components().any(|c| matches!(c, std::path::Component::ParentDir));
+                if escapes {
+                    return Err(CalorError::invalid(
+                        format!("body[{i}]"),
+                        "shape.path",
+                        format!("`{}`: a scene sent to the daemon names STL files inside its folder only (relative, no `..`)", path.display()),
+                    ));
+                }
+            }
+        }
+        Ok(scene)
     }
 
     /// Builds a domain from a scene's text and holds it.
