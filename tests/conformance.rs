@@ -179,7 +179,7 @@ fn cylinder_and_stl_bodies() {
 
 #[test]
 fn auto_prefers_the_cpu_over_a_software_adapter() {
-    let Ok(ctx) = calor::backend::gpu::GpuContext::new() else {
+    let Ok(ctx) = calor::backend::gpu::GpuContext::shared() else {
         if std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {
             panic!("CALOR_REQUIRE_GPU=1 but no adapter");
         }

@@ -77,6 +77,7 @@ pub struct Sizes {
 }
 
 /// An adapter and its device.
+#[derive(Clone)]
 pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
@@ -87,8 +88,27 @@ pub struct GpuContext {
     limits: wgpu::Limits,
 }
 
+/// The process's one device (see [`GpuContext::shared`]), or why there is none.
+static SHARED: std::sync::OnceLock<std::result::Result<GpuContext, String>> = std::sync::OnceLock::new();
+
 impl GpuContext {
-    /// The best adapter of this machine, or why there is none.
+    /// The process's device, opened on first use and shared by every domain
+    /// after it (a daemon holding many domains opens the GPU once; wgpu's
+    /// device and queue are shared handles, safe across threads). An adapter
+    /// that failed to open is reported the same way every time.
+    pub fn shared() -> Result<GpuContext> {
+        SHARED
+            .get_or_init(|| {
+                GpuContext::new().map_err(|e| match e {
+                    CalorError::BackendUnavailable { reason, .. } => reason,
+                    e => e.to_string(),
+                })
+            })
+            .clone()
+            .map_err(|reason| CalorError::BackendUnavailable { backend: "gpu".into(), reason })
+    }
+
+    /// The best adapter of this machine, or why there is none (a new device each call).
     pub fn new() -> Result<GpuContext> {
         let unavailable = |reason: String| CalorError::BackendUnavailable { backend: "gpu".into(), reason };
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());

@@ -91,8 +91,8 @@ pub fn create(kind: BackendKind, precision: Precision, model: &Model) -> Result<
             Precision::F32 => Box::new(cpu::CpuBackend::<f32>::new(model)),
             Precision::F64 => Box::new(cpu::CpuBackend::<f64>::new(model)),
         }),
-        BackendKind::Gpu => gpu(gpu::GpuContext::new()?),
-        BackendKind::Auto => match gpu::GpuContext::new() {
+        BackendKind::Gpu => gpu(gpu::GpuContext::shared()?),
+        BackendKind::Auto => match gpu::GpuContext::shared() {
             Err(e) => Ok(cpu(&format!("no GPU ({e})"))),
             Ok(ctx) if ctx.is_software() => Ok(cpu(&format!("the only adapter, {}, is a software one", ctx.info.name))),
             Ok(ctx) if precision == Precision::F64 && !ctx.f64 => {

@@ -50,7 +50,7 @@ pub fn throughput(
 ) -> Result<()> {
     let backends: Vec<BackendKind> = if backend.is_empty() {
         let mut v = vec![BackendKind::Cpu];
-        match calor::backend::gpu::GpuContext::new() {
+        match calor::backend::gpu::GpuContext::shared() {
             Ok(ctx) => {
                 println!("GPU adapter: {} ({:?})", ctx.info.name, ctx.info.device_type);
                 v.push(BackendKind::Gpu);

@@ -14,7 +14,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let backends: Vec<BackendKind> = if backend.is_empty() {
         let mut v = vec![BackendKind::Cpu];
-        if calor::backend::gpu::GpuContext::new().is_ok() {
+        if calor::backend::gpu::GpuContext::shared().is_ok() {
             v.push(BackendKind::Gpu);
         }
         v

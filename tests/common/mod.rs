@@ -152,7 +152,7 @@ pub fn at(d: &Domain, p: [f64; 3]) -> f64 {
 /// Whether a wgpu adapter is here. Without one: false with a message, or a
 /// panic when CALOR_REQUIRE_GPU=1 (set by `.ci/run`).
 pub fn gpu_available() -> bool {
-    match calor::backend::gpu::GpuContext::new() {
+    match calor::backend::gpu::GpuContext::shared() {
         Ok(ctx) => {
             println!("GPU adapter: {} ({:?}, f64 {})", ctx.info.name, ctx.info.device_type, ctx.f64);
             true
