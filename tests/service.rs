@@ -148,6 +148,8 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
         (step(&id, 0.0, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
         (step(&id, -1.0, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
         (step(&id, f64::NAN, false, vec![1e4; n]), Code::InvalidArgument, "dt"),
+        // 10¹² s is about 7·10¹¹ explicit steps: refused, not run for days.
+        (step(&id, 1e12, false, vec![1e4; n]), Code::ResourceExhausted, "--max-substeps"),
         (step("d-nope", 1.0, false, vec![1e4; n]), Code::NotFound, "domain `d-nope`"),
         (
             proto::StepRequest {
@@ -264,7 +266,8 @@ shape = { type = "stl", path = "PATH" }
 initial_temperature = 300.0
 "#
         .replace("PATH", path);
-        let e = c.create_domain(proto::CreateDomainRequest { scene_toml: stl, ..Default::default() }).await.unwrap_err();
+        let e =
+            c.create_domain(proto::CreateDomainRequest { scene_toml: stl, ..Default::default() }).await.unwrap_err();
         assert!(e.code() == Code::InvalidArgument && e.message().contains("body[0]] `shape.path`"), "{e:?}");
     }
     // None of it touched the domain.

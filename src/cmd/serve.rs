@@ -34,6 +34,9 @@ pub struct ServeArgs {
     /// Most domains held at once [-] (≥ 1).
     #[arg(long, default_value_t = Limits::default().max_domains)]
     pub max_domains: usize,
+    /// Most integrator steps one coupling step may take [-] (≥ 1).
+    #[arg(long, default_value_t = Limits::default().max_substeps)]
+    pub max_substeps: u64,
     /// Snapshot folder: domains saved here on SIGTERM and restored (with their ids) on start.
     #[arg(long)]
     pub state_dir: Option<PathBuf>,
@@ -56,9 +59,10 @@ pub fn run(a: ServeArgs) -> Result<()> {
         max_memory: a.max_memory,
         max_message: a.max_message,
         max_domains: a.max_domains,
+        max_substeps: a.max_substeps,
     };
-    if limits.max_particles == 0 || limits.max_memory == 0 || limits.max_domains == 0 {
-        bail!("--max-particles, --max-memory and --max-domains must be at least 1");
+    if limits.max_particles == 0 || limits.max_memory == 0 || limits.max_domains == 0 || limits.max_substeps == 0 {
+        bail!("--max-particles, --max-memory, --max-domains and --max-substeps must be at least 1");
     }
     if !(64 << 10..=2 << 30).contains(&limits.max_message) {
         bail!("--max-message {} is outside 65536 to 2147483648 bytes", limits.max_message);

@@ -35,11 +35,22 @@ pub struct Limits {
     pub max_message: usize,
     /// Domains held at once. Default 64; range ≥ 1. Flag `--max-domains`.
     pub max_domains: usize,
+    /// Integrator steps one coupling step may take (explicit substeps, or
+    /// implicit steps of the scene's `time_step`): a dt far beyond the
+    /// stability bound is refused instead of holding the domain for hours.
+    /// Default 10⁶; range ≥ 1. Flag `--max-substeps`.
+    pub max_substeps: u64,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_particles: 20_000_000, max_memory: 16 << 30, max_message: 64 << 20, max_domains: 64 }
+        Limits {
+            max_particles: 20_000_000,
+            max_memory: 16 << 30,
+            max_message: 64 << 20,
+            max_domains: 64,
+            max_substeps: 1_000_000,
+        }
     }
 }
 

@@ -409,6 +409,7 @@ impl Registry {
     pub async fn step(&self, id: &str, input: StepInput) -> Result<StepOutput> {
         self.ensure_open()?;
         let slot = self.slot(id)?;
+        let max_substeps = self.limits.max_substeps;
         let (tx, rx) = oneshot::channel::<Result<StepOutput>>();
         tokio::task::spawn_blocking(move || {
             let mut e = match slot.lock() {
@@ -418,7 +419,7 @@ impl Registry {
                     return;
                 }
             };
-            match e.step(input) {
+            match e.step(input, max_substeps) {
                 Ok((out, before)) => {
                     let tentative = out.tentative;
                     if tx.send(Ok(out)).is_err() {
@@ -637,10 +638,22 @@ impl Entry {
     /// Validates, maps and takes a step; answers its output and the state
     /// before it (the checkpoint to keep or to roll back to). On failure the
     /// domain is at its committed state and nothing is pending.
-    fn step(&mut self, input: StepInput) -> Result<(StepOutput, Checkpoint)> {
+    fn step(&mut self, input: StepInput, max_substeps: u64) -> Result<(StepOutput, Checkpoint)> {
         let verb = Instant::now();
         if !(input.dt.is_finite() && input.dt > 0.0) {
             return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
+        }
+        // Integrator steps this dt takes at the current loads' bound (new
+        // Robin loads can only shorten the bound, so this is a lower estimate).
+        let st = &self.domain.stepper;
+        let steps = (input.dt / st.step()).ceil() * st.substeps(st.step().min(input.dt)) as f64;
+        if steps > max_substeps as f64 {
+            return Err(CalorError::Limit {
+                what: "integrator steps of one coupling step",
+                value: steps.min(u64::MAX as f64) as u64,
+                limit: max_substeps,
+                flag: "--max-substeps (or use an implicit integrator, or a shorter dt)",
+            });
         }
         if !input.tentative && self.committed.is_some() {
             return Err(CalorError::Precondition {
