@@ -251,20 +251,11 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
     assert!(e.message().contains("--max-particles"), "{}", e.message());
     // A remote scene may not name files outside the daemon's folder.
     for path in ["/etc/passwd", "../outside.stl"] {
-        let stl = r#"
-[numerics]
-spacing = 0.005
-[[material]]
-name = "steel"
-density = 7800.0
-specific_heat = 500.0
-conductivity = 20.0
-[[body]]
-name = "wall"
-material = "steel"
-shape = { type = "stl", path = "PATH" }
-initial_temperature = 300.0
-"#
+        let stl = format!(
+            "{}{}[[body]]\nname = \"wall\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"stl\", path = \"PATH\" }}\n",
+            common::numerics(0.005, ""),
+            common::material("steel", 7800.0, 500.0, 20.0)
+        )
         .replace("PATH", path);
         let e =
             c.create_domain(proto::CreateDomainRequest { scene_toml: stl, ..Default::default() }).await.unwrap_err();

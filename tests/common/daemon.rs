@@ -79,25 +79,9 @@ impl Drop for Daemon {
 /// A steel slab `lx × ly × lz` [m] at spacing `dx`, 300 K, with `x+` coupled
 /// and everything else insulated; explicit, f64 on the CPU.
 pub fn slab_scene(lx: f64, ly: f64, lz: f64, dx: f64) -> String {
+    let (px, py, pz) = (lx / 2.0, ly / 2.0, lz / 2.0);
     format!(
-        r#"
-[numerics]
-spacing = {dx}
-backend = "cpu"
-precision = "f64"
-
-[[material]]
-name = "steel"
-density = 7800.0
-specific_heat = 500.0
-conductivity = 20.0
-
-[[body]]
-name = "wall"
-material = "steel"
-shape = {{ type = "box", min = [0.0, 0.0, 0.0], max = [{lx}, {ly}, {lz}] }}
-initial_temperature = 300.0
-
+        r#"{}{}{}
 [[boundary]]
 name = "wet"
 body = "wall"
@@ -112,9 +96,9 @@ points = [[{px}, {py}, {pz}]]
 end_time = 1.0
 output_times = [0.5, 1.0]
 "#,
-        px = lx / 2.0,
-        py = ly / 2.0,
-        pz = lz / 2.0
+        super::numerics(dx, "precision = \"f64\""),
+        super::material("steel", 7800.0, 500.0, 20.0),
+        super::box_body("wall", "steel", 300.0, [0.0; 3], [lx, ly, lz])
     )
 }
 
