@@ -802,3 +802,72 @@ async fn gpu_domains_repeat_tentative_steps_bit_for_bit_and_agree_with_the_cpu()
         assert!((x - y).abs() <= 1e-11 * rise, "cpu {x} gpu {y}");
     }
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
+    // The seed cube as written, once through `runner::run` (its heat_flux
+    // boundary), once through the daemon with the boundary `coupled` and a
+    // client sending the same 10 kW/m² on one face per element.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/seed-cube.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let scene = calor::Scene::parse(&text, std::path::Path::new(".")).unwrap();
+    let end = scene.run.as_ref().unwrap().end_time;
+    let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
+    let reference = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
+    let coupled = text.replace("type = \"heat_flux\"\nheat_flux = 1.0e4", "type = \"coupled\"\n#");
+    assert_ne!(coupled, text);
+
+    let dir = dir();
+    let daemon = Daemon::start(dir.path(), &[]);
+    let mut c = daemon.client().await;
+    let r = c
+        .create_domain(proto::CreateDomainRequest {
+            scene_toml: coupled,
+            backend: proto::Backend::Cpu as i32,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let id = r.info.unwrap().domain_id;
+    let b = &r.boundaries[0];
+    let n = b.areas.len();
+    c.register_interface(proto::RegisterInterfaceRequest {
+        domain_id: id.clone(),
+        boundary: "heated".into(),
+        centres: b.points.clone(),
+        areas: b.areas.clone(),
+        ..Default::default()
+    })
+    .await
+    .unwrap();
+    // The output times are 2, 10, 20 and 100 hundredths of the end time: the
+    // runner's own stops, so both take the same steps.
+    let mut worst: f64 = 0.0;
+    let mut k_out = 0;
+    for k in 1..=100 {
+        let s = proto::StepRequest {
+            domain_id: id.clone(),
+            dt: end / 100.0,
+            tentative: false,
+            loads: vec![proto::InterfaceLoad {
+                interface: "heated".into(),
+                values: Some(Values::Flux(FluxValues { q: vec![1.0e4; n] })),
+            }],
+        };
+        c.step(s).await.unwrap();
+        if [2, 10, 20, 100].contains(&k) {
+            let p = c.read_probes(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+            for (a, b) in p.probes[0].values.iter().zip(&reference.probes[k_out][0]) {
+                worst = worst.max((a - b).abs());
+            }
+            k_out += 1;
+        }
+    }
+    // The rise at x = 0 is about 260 K. The only differences: the coupled
+    // step lands on t + dt, the runner on k·end/100 (a step of a few ulps of
+    // the clock differs), and q a / a for the element flux; in f32 (ulp of
+    // 300 K = 3e-5 K) measured 6.9e-5 K; the bound is 16 ulps.
+    eprintln!("seed cube, service vs calor run: largest probe difference {worst:.3e} K");
+    assert!(worst < 5e-4, "{worst} K");
+}
