@@ -415,6 +415,82 @@ fn cylinder_with_side_flux() {
     assert!(worst < 0.014, "{worst}");
 }
 
+#[test]
+fn cylinder_coupled_through_an_interface_map() {
+    // The cylinder above, its side `coupled` instead, driven through an
+    // interface map from a flow code's own faces: 64 × 4 faces on (θ, z),
+    // centres on the surface, areas a Δθ Δz (they sum to the side's area),
+    // coarser than the elements. Uniform q = 10 kW/m² per face. The heat in
+    // is exact (conservative map: 1e-12), the elements' flux is uniform, and
+    // the face wall temperatures (MLS fit in the nearest element's tangent
+    // plane) are no farther from the exact surface rise than the elements'
+    // own wall temperatures, which carry the lattice's staircase error.
+    use calor::coupling::{FaceLoads, InterfaceMap, InterfaceSpec};
+    let a = 0.2;
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"coupled\"\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let (nt, nz) = (64, 4);
+    let (dt, dz) = (2.0 * std::f64::consts::PI / nt as f64, 0.1 / nz as f64);
+    let mut centres = Vec::new();
+    for j in 0..nz {
+        for i in 0..nt {
+            let th = (i as f64 + 0.5) * dt;
+            centres.push(glam::DVec3::new(a * th.cos(), a * th.sin(), (j as f64 + 0.5) * dz));
+        }
+    }
+    let spec = InterfaceSpec {
+        boundary: "f".into(),
+        areas: vec![a * dt * dz; centres.len()],
+        centres,
+        tolerance: None,
+        allow_unmatched: false,
+    };
+    let map = InterfaceMap::build(&d.geometry, 0, spec, d.scene.numerics.smoothing_length()).unwrap();
+    let q = map.quality.clone();
+    println!(
+        "cylinder map: {} faces, largest distance {:.2e} m ({:.3} dx), area mismatch {:.2e}, elements without faces {}",
+        q.faces,
+        q.max_distance,
+        q.max_distance / (a / 20.0),
+        q.area_mismatch,
+        q.elements_without_faces
+    );
+    // Face centres lie on the cylinder; an element's tangent plane departs
+    // from it by about s²/(2a) over an element size s = dx: 0.025 dx here.
+    assert!(q.unmatched.is_empty() && q.max_distance < 0.05 * a / 20.0, "{q:?}");
+    assert!(q.area_mismatch.abs() < 1e-12 && q.elements_without_faces == 0, "{q:?}");
+    let (loads, power) = map.element_loads(FaceLoads::Flux(&vec![1e4; map.faces()])).unwrap();
+    d.set_coupled("f", &loads).unwrap();
+    let t = 0.1 * a * a / alpha();
+    d.advance_to(t).unwrap();
+    let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
+    assert!((power * t / exact_heat - 1.0).abs() < 1e-12 && (d.heat_in / exact_heat - 1.0).abs() < 1e-12);
+    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+    // A uniform flux stays uniform on the elements (no ripple from the map).
+    assert!(loads.iter().all(|l| matches!(l, calor::model::ElementLoad::Flux(v) if (v - 1e4).abs() < 1e-8)));
+    let element_t = d.wall_temperatures("f").unwrap();
+    let err = |v: &f64| (v - 300.0 - rise).abs() / rise;
+    let native = element_t.iter().map(err).fold(0.0, f64::max);
+    let faces = map.face_temperatures(&element_t).iter().map(err).fold(0.0, f64::max);
+    println!(
+        "cylinder coupled through 64 x 4 faces, Fo = 0.1: wall temperature error, largest around the whole \
+         circumference: elements {:.2} %, faces {:.2} % of the exact surface rise",
+        100.0 * native,
+        100.0 * faces
+    );
+    // The map adds no error to the solver's own: its fit averages elements.
+    assert!(faces <= native, "{faces} > {native}");
+    // The staircase error of the lattice surface, around the whole
+    // circumference (the test above samples three angles, 1.15 %): measured
+    // 4.5 % at 20 particles per radius; bound 5 %.
+    assert!(native < 0.05, "{native}");
+}
+
 /// An ASCII STL of an axis-aligned box, two triangles per face, outward.
 fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
     let c = |i: usize| {

@@ -2,14 +2,21 @@
 //! boundary's surface elements (DESIGN.md, coupling semantics).
 //!
 //! Built once per registered interface:
-//! - **Flux, conservatively.** Each element is given to its nearest face (when
-//!   that face is within reach, see [`InterfaceMap::build`]); a face's power
-//!   q_f A_f is shared among the elements given to it in proportion to their
-//!   areas, and a face that got no element (a face finer than the elements)
-//!   gives its power to its nearest element. Every matched face's power thus
-//!   reaches the solid exactly once: Σ_e q_e a_e = Σ_f q_f A_f (to rounding).
-//!   Robin loads map the same way: h A and h A T_ref are conserved, so the
-//!   element's reference temperature is the h A-weighted mean of its faces'.
+//! - **Flux, conservatively.** A finite-volume code's face value holds over
+//!   the face, so the faces' fluxes are reconstructed piecewise constant on
+//!   the boundary's quadrature samples (dx/3 apart): each face is given to
+//!   its nearest sample; a sample with faces takes their area-weighted mean
+//!   (faces finer than the samples), a sample with none takes its nearest
+//!   face's value (faces coarser). An element's flux is the area-weighted
+//!   mean over its samples, plus one uniform correction so that
+//!   Σ_e q_e a_e = Σ_f q_f A_f exactly (to rounding; the correction is the
+//!   footprint's area error, zero when the faces tile the surface). A
+//!   uniform flux stays uniform whatever the two resolutions (a plain
+//!   "each element to its nearest face" share is exactly conservative but
+//!   puts ±80 % ripples on a cylinder: the element groups' areas are not the
+//!   faces' areas). Robin loads map the same way, h and h T_ref; a factor
+//!   on h makes Σ h_e a_e = Σ h_f A_f exact, and the element's reference
+//!   temperature is the h-weighted mean of its faces'.
 //! - **Temperature, consistently.** Each face gets the wall temperature at its
 //!   centre: a weighted linear least-squares fit (moving least squares,
 //!   Wendland C2 weights) of the element wall temperatures within 1.6 element
@@ -99,7 +106,8 @@ impl InterfaceMap {
     /// A face is matched when its centre lies within the tolerance of the
     /// surface: the distance to the nearest element's tangent plane, plus
     /// how far the centre lies sideways beyond that element's size √a.
-    /// An element is fed only by a face within tolerance + √A_f + √a_e.
+    /// A sample takes a face's value only within tolerance + √A_f + dx of
+    /// its centre (farther: the element is reported without faces).
     pub fn build(geo: &Geometry, boundary: u32, spec: InterfaceSpec, h: f64) -> Result<InterfaceMap> {
         let n = spec.centres.len();
         if spec.areas.len() != n {
@@ -118,7 +126,8 @@ impl InterfaceMap {
         if !(tol.is_finite() && tol > 0.0) {
             return Err(invalid("tolerance", format!("{tol} is not a finite length > 0")));
         }
-        let elems: Vec<_> = geo.elements.iter().filter(|e| e.boundary == Some(boundary)).copied().collect();
+        let ids: Vec<usize> = (0..geo.elements.len()).filter(|&i| geo.elements[i].boundary == Some(boundary)).collect();
+        let elems: Vec<_> = ids.iter().map(|&i| geo.elements[i]).collect();
         if elems.is_empty() {
             return Err(invalid("boundary", "the boundary has no surface elements"));
         }
@@ -161,7 +170,24 @@ impl InterfaceMap {
             return Err(invalid("centres", "no face lies on the boundary's surface"));
         }
 
-        // Elements: nearest matched face within reach.
+        // Flux: the faces' values reconstructed piecewise constant on the
+        // boundary's quadrature samples (dx/3 apart): each face is given to
+        // its nearest sample, a sample with faces takes their area-weighted
+        // mean, a sample with none takes its nearest face's value.
+        let mut local = vec![u32::MAX; geo.elements.len()];
+        for (k, &g) in ids.iter().enumerate() {
+            local[g] = k as u32;
+        }
+        let samples: Vec<(u32, DVec3, f64)> = geo
+            .samples
+            .iter()
+            .filter_map(|(e, smp)| {
+                let l = local[*e as usize];
+                (l != u32::MAX).then_some((l, smp.point, smp.area))
+            })
+            .collect();
+        let spts: Vec<DVec3> = samples.iter().map(|s| s.1).collect();
+        let sidx = PointIndex::new(&spts, dx / 3.0);
         let mpts: Vec<DVec3> = matched.iter().map(|&f| spec.centres[f as usize]).collect();
         let median = {
             let mut s: Vec<f64> = matched.iter().map(|&f| size(spec.areas[f as usize])).collect();
@@ -170,26 +196,41 @@ impl InterfaceMap {
         };
         let fidx = PointIndex::new(&mpts, median.max(dx));
         let max_face = matched.iter().map(|&f| size(spec.areas[f as usize])).fold(0.0, f64::max);
-        let mut given: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for (e, el) in elems.iter().enumerate() {
-            if let Some((m, d)) = fidx.nearest(el.point, tol + max_face + size(el.area)) {
-                let f = matched[m as usize];
-                if d <= tol + size(spec.areas[f as usize]) + size(el.area) {
-                    given[f as usize].push(e as u32);
-                }
+        let mut on_sample: Vec<Vec<u32>> = vec![Vec::new(); samples.len()];
+        for &f in &matched {
+            let reach = tol + size(spec.areas[f as usize]) + dx;
+            if let Some((k, _)) = sidx.nearest(spec.centres[f as usize], reach) {
+                on_sample[k as usize].push(f);
             }
         }
         let mut feeds: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elems.len()];
-        for &f in &matched {
-            let g = &given[f as usize];
-            if g.is_empty() {
-                feeds[near_elem[f as usize] as usize].push((f, 1.0));
+        for (k, &(e, p, area)) in samples.iter().enumerate() {
+            let share = area / elems[e as usize].area;
+            if on_sample[k].is_empty() {
+                if let Some((m, d)) = fidx.nearest(p, tol + max_face + dx) {
+                    let f = matched[m as usize];
+                    if d <= tol + size(spec.areas[f as usize]) + dx {
+                        feeds[e as usize].push((f, share));
+                    }
+                }
             } else {
-                let total: f64 = g.iter().map(|&e| elems[e as usize].area).sum();
-                for &e in g {
-                    feeds[e as usize].push((f, elems[e as usize].area / total));
+                let total: f64 = on_sample[k].iter().map(|&f| spec.areas[f as usize]).sum();
+                for &f in &on_sample[k] {
+                    feeds[e as usize].push((f, share * spec.areas[f as usize] / total));
                 }
             }
+        }
+        // One coefficient per (element, face).
+        for v in &mut feeds {
+            v.sort_by_key(|x| x.0);
+            v.dedup_by(|b, a| {
+                if a.0 == b.0 {
+                    a.1 += b.1;
+                    true
+                } else {
+                    false
+                }
+            });
         }
         quality.elements_without_faces = feeds.iter().filter(|v| v.is_empty()).count();
         quality.solid_area = elems.iter().map(|e| e.area).sum();
@@ -243,34 +284,48 @@ impl InterfaceMap {
         };
         let a = &self.spec.areas;
         let matched = |f: usize| self.to_face_ptr[f + 1] > self.to_face_ptr[f];
+        let covered: f64 = (0..self.element_area.len())
+            .filter(|&e| self.feeds(e).next().is_some())
+            .map(|e| self.element_area[e])
+            .sum();
         match loads {
             FaceLoads::Flux(q) => {
                 check("flux.q", q, &|x| x.is_finite(), "a finite heat flux")?;
                 let power: f64 = (0..n).filter(|&f| matched(f)).map(|f| q[f] * a[f]).sum();
-                let out = (0..self.element_area.len())
-                    .map(|e| {
-                        let p: f64 = self.feeds(e).map(|(f, s)| s * q[f] * a[f]).sum();
-                        ElementLoad::Flux(p / self.element_area[e])
-                    })
-                    .collect();
-                Ok((out, power))
+                let mut qe: Vec<f64> =
+                    (0..self.element_area.len()).map(|e| self.feeds(e).map(|(f, c)| c * q[f]).sum()).collect();
+                // The uniform correction that makes Σ q_e a_e = Σ q_f A_f exactly.
+                let mapped: f64 = qe.iter().zip(&self.element_area).map(|(q, a)| q * a).sum();
+                let delta = if covered > 0.0 { (power - mapped) / covered } else { 0.0 };
+                for (e, v) in qe.iter_mut().enumerate() {
+                    if self.feeds(e).next().is_some() {
+                        *v += delta;
+                    }
+                }
+                Ok((qe.into_iter().map(ElementLoad::Flux).collect(), power))
             }
             FaceLoads::Robin(h, t) => {
                 check("robin.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
                 check("robin.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
-                let out = (0..self.element_area.len())
-                    .map(|e| {
-                        let (mut ha, mut hat) = (0.0, 0.0);
-                        for (f, s) in self.feeds(e) {
-                            ha += s * h[f] * a[f];
-                            hat += s * h[f] * a[f] * t[f];
-                        }
-                        if ha > 0.0 {
-                            ElementLoad::Robin(ha / self.element_area[e], hat / ha)
-                        } else {
-                            ElementLoad::Flux(0.0)
-                        }
-                    })
+                let ha_faces: f64 = (0..n).filter(|&f| matched(f)).map(|f| h[f] * a[f]).sum();
+                let (he, hte): (Vec<f64>, Vec<f64>) = (0..self.element_area.len())
+                    .map(|e| self.feeds(e).fold((0.0, 0.0), |(x, y), (f, c)| (x + c * h[f], y + c * h[f] * t[f])))
+                    .unzip();
+                // The factor that makes Σ h_e a_e = Σ h_f A_f exactly (h ≥ 0, so a factor keeps signs).
+                let ha: f64 = he.iter().zip(&self.element_area).map(|(h, a)| h * a).sum();
+                let gamma = if ha > 0.0 { ha_faces / ha } else { 1.0 };
+                let out = he
+                    .iter()
+                    .zip(&hte)
+                    .map(
+                        |(&h, &ht)| {
+                            if h > 0.0 {
+                                ElementLoad::Robin(gamma * h, ht / h)
+                            } else {
+                                ElementLoad::Flux(0.0)
+                            }
+                        },
+                    )
                     .collect();
                 Ok((out, 0.0))
             }
@@ -404,11 +459,9 @@ end_time = 1.0
             let into = element_power(&map, &loads);
             // Conservation to rounding: a few ulps of the total.
             assert!((into - power).abs() <= 1e-12 * power, "{nx}x{ny}: {into} vs {power}");
-            // A uniform flux stays uniform on matching areas.
+            // A uniform flux stays uniform, on coarser, matching and finer faces.
             let (u, _) = map.element_loads(FaceLoads::Flux(&vec![5e3; map.faces()])).unwrap();
-            if (nx, ny) == (10, 8) {
-                assert!(u.iter().all(|l| matches!(l, ElementLoad::Flux(q) if (q - 5e3).abs() < 1e-9)));
-            }
+            assert!(u.iter().all(|l| matches!(l, ElementLoad::Flux(q) if (q - 5e3).abs() < 1e-9)), "{nx}x{ny}: {u:?}");
         }
     }
 
@@ -426,7 +479,7 @@ end_time = 1.0
     }
 
     #[test]
-    fn robin_conserves_h_a_and_h_a_t() {
+    fn robin_conserves_h_a_and_keeps_t_ref_in_range() {
         let (scene, geo) = slab();
         let map = InterfaceMap::build(&geo, 0, faces(7, 5, 0.0), scene.numerics.smoothing_length()).unwrap();
         let h: Vec<f64> = (0..map.faces()).map(|f| 100.0 + f as f64).collect();
@@ -441,7 +494,18 @@ end_time = 1.0
         }
         let ha0: f64 = (0..map.faces()).map(|f| h[f] * map.spec.areas[f]).sum();
         let hat0: f64 = (0..map.faces()).map(|f| h[f] * map.spec.areas[f] * t[f]).sum();
-        assert!((ha - ha0).abs() < 1e-12 * ha0 && (hat - hat0).abs() < 1e-12 * hat0);
+        // h A exactly; h A T_ref to the footprint's area error (faces tile
+        // this plate: the reconstruction is exact up to the samples on face
+        // borders, a few parts in 10⁴ of the total here).
+        assert!((ha - ha0).abs() < 1e-12 * ha0, "{ha} {ha0}");
+        assert!((hat - hat0).abs() < 1e-3 * hat0, "{hat} {hat0}");
+        for l in &loads {
+            let ElementLoad::Robin(_, te) = l else { panic!("{l:?}") };
+            assert!((800.0..=800.0 + 3.0 * 34.0).contains(te), "{te}");
+        }
+        // A uniform reference temperature stays exact.
+        let (loads, _) = map.element_loads(FaceLoads::Robin(&h, &vec![900.0; map.faces()])).unwrap();
+        assert!(loads.iter().all(|l| matches!(l, ElementLoad::Robin(_, te) if (te - 900.0).abs() < 1e-9)));
     }
 
     #[test]
