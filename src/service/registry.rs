@@ -549,20 +549,27 @@ impl Registry {
     }
 
     /// At shutdown: rolls back pending steps and snapshots every domain to
-    /// `<id>.h5` in the state folder; answers how many were written.
+    /// `<id>.h5` in the state folder; answers how many were written. A domain
+    /// that cannot be saved is logged and the others are still saved.
     pub fn save_all(&self) -> Result<usize> {
         let dir = self.state_dir()?.to_path_buf();
         let slots: Vec<Arc<Slot>> = self.map().values().cloned().collect();
+        let mut saved = 0;
         for slot in &slots {
-            let mut e = slot.lock()?;
-            if let Some(c) = e.committed.take() {
-                e.domain.rollback(&c)?;
+            let r = slot.lock().and_then(|mut e| {
+                if let Some(c) = e.committed.take() {
+                    e.domain.rollback(&c)?;
+                }
+                let mut snap = Snapshot::of(&e.domain);
+                snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
+                snap.write(&dir.join(format!("{}.h5", slot.id)))
+            });
+            match r {
+                Ok(()) => saved += 1,
+                Err(err) => tracing::error!(domain = %slot.id, %err, "domain not saved at shutdown"),
             }
-            let mut snap = Snapshot::of(&e.domain);
-            snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
-            snap.write(&dir.join(format!("{}.h5", slot.id)))?;
         }
-        Ok(slots.len())
+        Ok(saved)
     }
 
     /// At start: restores every `<id>.h5` of the state folder under its id.
