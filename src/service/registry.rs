@@ -113,7 +113,7 @@ pub struct StepOutput {
     pub tentative: bool,
     /// CG iterations.
     pub cg_iterations: u64,
-    /// Solver wall time [s].
+    /// Wall time of setting the loads and advancing [s].
     pub compute_seconds: f64,
     /// Wall time of the whole verb on the daemon [s].
     pub server_seconds: f64,

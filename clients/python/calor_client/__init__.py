@@ -182,7 +182,8 @@ class StepResult:
     energy: pb.EnergyBalance  #: heat_in, interface_heat, energy_change [J]; step_error, total_error [-]
     tentative: bool
     cg_iterations: int
-    compute_seconds: float  #: solver wall time on the daemon [s]
+    compute_seconds: float  #: daemon wall time of setting the loads and advancing [s]
+    server_seconds: float  #: daemon wall time of the whole step; the rest of a round trip is transport [s]
 
 
 class Domain:
@@ -258,7 +259,7 @@ class Domain:
         r = self._c._rpc("Step", pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads),
                          timeout=timeout)
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
-                          r.tentative, r.cg_iterations, r.compute_seconds)
+                          r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds)
 
     def commit(self) -> pb.DomainInfo:
         """Accepts the pending tentative step."""

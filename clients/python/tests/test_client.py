@@ -61,6 +61,7 @@ class ClientTest(unittest.TestCase):
             np.testing.assert_array_equal(a.temperatures["wet"], b.temperatures["wet"])
             self.assertGreater(a.temperatures["wet"].min(), 300.0)
             self.assertLess(a.energy.step_error, 1e-10)
+            self.assertGreaterEqual(a.server_seconds, a.compute_seconds)
             with self.assertRaises(FailedPrecondition):
                 d.step(1.0, flux={"wet": np.full(16, 2e4)})
             self.assertEqual(d.rollback().time, 0.0)
