@@ -93,6 +93,19 @@ pub enum FaceLoads<'a> {
     Flux(&'a [f64]),
     /// Heat-transfer coefficient [W/(m² K)] and reference temperature [K].
     Robin(&'a [f64], &'a [f64]),
+    /// Per face q + h (T_ref − T_wall): flux [W/m²], coefficient [W/(m² K)],
+    /// reference temperature [K] (a face chooses by h = 0 or q = 0).
+    Mixed(&'a [f64], &'a [f64], &'a [f64]),
+}
+
+/// The element load of a flux q and a convection h (T_ref − T): q + h (T_ref − T)
+/// = h (T_ref + q/h − T), a convection to a shifted reference where h > 0.
+fn robin_load(q: f64, h: f64, t: f64) -> ElementLoad {
+    if h > 0.0 {
+        ElementLoad::Robin(h, t + q / h)
+    } else {
+        ElementLoad::Flux(q)
+    }
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
@@ -307,29 +320,35 @@ impl InterfaceMap {
             FaceLoads::Robin(h, t) => {
                 check("robin.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
                 check("robin.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
-                let ha_faces: f64 = (0..n).filter(|&f| matched(f)).map(|f| h[f] * a[f]).sum();
-                let (he, hte): (Vec<f64>, Vec<f64>) = (0..self.element_area.len())
-                    .map(|e| self.feeds(e).fold((0.0, 0.0), |(x, y), (f, c)| (x + c * h[f], y + c * h[f] * t[f])))
-                    .unzip();
-                // The factor that makes Σ h_e a_e = Σ h_f A_f exactly (h ≥ 0, so a factor keeps signs).
-                let ha: f64 = he.iter().zip(&self.element_area).map(|(h, a)| h * a).sum();
-                let gamma = if ha > 0.0 { ha_faces / ha } else { 1.0 };
-                let out = he
-                    .iter()
-                    .zip(&hte)
-                    .map(
-                        |(&h, &ht)| {
-                            if h > 0.0 {
-                                ElementLoad::Robin(gamma * h, ht / h)
-                            } else {
-                                ElementLoad::Flux(0.0)
-                            }
-                        },
-                    )
+                Ok((self.robin(h, t).into_iter().map(|(h, t)| robin_load(0.0, h, t)).collect(), 0.0))
+            }
+            FaceLoads::Mixed(q, h, t) => {
+                check("mixed.q", q, &|x| x.is_finite(), "a finite heat flux")?;
+                check("mixed.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
+                check("mixed.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
+                let (flux, power) = self.element_loads(FaceLoads::Flux(q))?;
+                let out = flux
+                    .into_iter()
+                    .zip(self.robin(h, t))
+                    .map(|(f, (h, t))| robin_load(if let ElementLoad::Flux(q) = f { q } else { 0.0 }, h, t))
                     .collect();
-                Ok((out, 0.0))
+                Ok((out, power))
             }
         }
+    }
+
+    /// Element (h, T_ref) of face (h, T_ref): h reconstructed with a factor
+    /// that makes Σ h_e a_e = Σ h_f A_f exact, T_ref the h-weighted mean.
+    fn robin(&self, h: &[f64], t: &[f64]) -> Vec<(f64, f64)> {
+        let a = &self.spec.areas;
+        let ha_faces: f64 =
+            (0..self.faces()).filter(|&f| self.to_face_ptr[f + 1] > self.to_face_ptr[f]).map(|f| h[f] * a[f]).sum();
+        let (he, hte): (Vec<f64>, Vec<f64>) = (0..self.element_area.len())
+            .map(|e| self.feeds(e).fold((0.0, 0.0), |(x, y), (f, c)| (x + c * h[f], y + c * h[f] * t[f])))
+            .unzip();
+        let ha: f64 = he.iter().zip(&self.element_area).map(|(h, a)| h * a).sum();
+        let gamma = if ha > 0.0 { ha_faces / ha } else { 1.0 };
+        he.iter().zip(&hte).map(|(&h, &ht)| if h > 0.0 { (gamma * h, ht / h) } else { (0.0, 0.0) }).collect()
     }
 
     fn feeds(&self, e: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
@@ -506,6 +525,45 @@ end_time = 1.0
         // A uniform reference temperature stays exact.
         let (loads, _) = map.element_loads(FaceLoads::Robin(&h, &vec![900.0; map.faces()])).unwrap();
         assert!(loads.iter().all(|l| matches!(l, ElementLoad::Robin(_, te) if (te - 900.0).abs() < 1e-9)));
+    }
+
+    #[test]
+    fn mixed_loads_let_each_face_choose_flux_or_convection() {
+        let (scene, geo) = slab();
+        // 10 × 8 faces on 10 × 8 elements: one face per element.
+        let map = InterfaceMap::build(&geo, 0, faces(10, 8, 0.0), scene.numerics.smoothing_length()).unwrap();
+        let n = map.faces();
+        let q: Vec<f64> = (0..n).map(|f| if f % 2 == 0 { 1e4 } else { 0.0 }).collect();
+        let h: Vec<f64> = (0..n).map(|f| if f % 2 == 0 { 0.0 } else { 100.0 }).collect();
+        let t = vec![900.0; n];
+        let (loads, power) = map.element_loads(FaceLoads::Mixed(&q, &h, &t)).unwrap();
+        assert!((power - 1e4 * 40.0 * map.spec.areas[0]).abs() < 1e-9 * power);
+        let (flux, robin) = (
+            loads.iter().filter(|l| matches!(l, ElementLoad::Flux(_))).count(),
+            loads.iter().filter(|l| matches!(l, ElementLoad::Robin(..))).count(),
+        );
+        assert_eq!((flux, robin), (40, 40));
+        for l in &loads {
+            match *l {
+                ElementLoad::Flux(v) => assert!((v - 1e4).abs() < 1e-9, "{v}"),
+                ElementLoad::Robin(hv, tv) => assert!((hv - 100.0).abs() < 1e-9 && (tv - 900.0).abs() < 1e-9),
+                ElementLoad::None => panic!(),
+            }
+        }
+        // Both at once on one face: q + h (T − T_w) = h (T + q/h − T_w).
+        let (both, _) = map.element_loads(FaceLoads::Mixed(&vec![2e3; n], &vec![100.0; n], &t)).unwrap();
+        assert!(both.iter().all(
+            |l| matches!(l, ElementLoad::Robin(hv, tv) if (hv - 100.0).abs() < 1e-9 && (tv - 920.0).abs() < 1e-9)
+        ));
+        // The plain kinds are the special cases, bit for bit.
+        let (f1, _) = map.element_loads(FaceLoads::Flux(&q)).unwrap();
+        let (f2, _) = map.element_loads(FaceLoads::Mixed(&q, &vec![0.0; n], &t)).unwrap();
+        assert_eq!(format!("{f1:?}"), format!("{f2:?}"));
+        let (r1, _) = map.element_loads(FaceLoads::Robin(&h, &t)).unwrap();
+        let (r2, _) = map.element_loads(FaceLoads::Mixed(&vec![0.0; n], &h, &t)).unwrap();
+        assert_eq!(format!("{r1:?}"), format!("{r2:?}"));
+        let e = map.element_loads(FaceLoads::Mixed(&q, &h, &vec![0.0; n])).unwrap_err().to_string();
+        assert!(e.contains("mixed.t_ref[0]"), "{e}");
     }
 
     #[test]

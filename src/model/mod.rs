@@ -405,7 +405,9 @@ impl Model {
             let ok = match *v {
                 ElementLoad::None => true,
                 ElementLoad::Flux(q) => q.is_finite(),
-                ElementLoad::Robin(h, t) => h.is_finite() && h >= 0.0 && t.is_finite() && t > 0.0,
+                // The reference may be an effective one (a flux folded into a
+                // convection, see `coupling`), so only finiteness is asked of it.
+                ElementLoad::Robin(h, t) => h.is_finite() && h >= 0.0 && t.is_finite(),
             };
             if !ok {
                 return Err(CalorError::InvalidArgument {

@@ -188,7 +188,8 @@ impl Calor for CalorService {
             let v = match l.values {
                 Some(proto::interface_load::Values::Flux(f)) => InterfaceValues::Flux(f.q),
                 Some(proto::interface_load::Values::Robin(rb)) => InterfaceValues::Robin(rb.h, rb.t_ref),
-                None => return Err(invalid(format!("loads[{i}]"), "neither flux nor robin values")),
+                Some(proto::interface_load::Values::Mixed(m)) => InterfaceValues::Mixed(m.q, m.h, m.t_ref),
+                None => return Err(invalid(format!("loads[{i}]"), "no values (flux, robin or mixed)")),
             };
             loads.push((l.interface, v));
         }

@@ -77,6 +77,8 @@ pub enum InterfaceValues {
     Flux(Vec<f64>),
     /// h [W/(m² K)] and T_ref [K] per face.
     Robin(Vec<f64>, Vec<f64>),
+    /// q [W/m²], h [W/(m² K)] and T_ref [K] per face: q + h (T_ref − T_wall).
+    Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
 }
 
 /// A coupling step's request.
@@ -677,6 +679,7 @@ impl Entry {
             let fl = match vals {
                 InterfaceValues::Flux(q) => FaceLoads::Flux(q),
                 InterfaceValues::Robin(h, t) => FaceLoads::Robin(h, t),
+                InterfaceValues::Mixed(q, h, t) => FaceLoads::Mixed(q, h, t),
             };
             let (loads, power) = map.element_loads(fl).map_err(|e| match e {
                 CalorError::InvalidArgument { field, reason } => {

@@ -247,15 +247,22 @@ class Domain:
 
     def step(self, dt: float, flux: Optional[Mapping[str, Sequence[float]]] = None,
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
-             tentative: bool = False, timeout: Optional[float] = None) -> StepResult:
-        """One coupling step of ``dt`` [s]: ``flux={name: q [W/m²]}`` and/or
-        ``robin={name: (h [W/(m² K)], t_ref [K])}`` per face."""
+             tentative: bool = False, timeout: Optional[float] = None,
+             mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None
+             ) -> StepResult:
+        """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
+        ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
+        (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0)."""
         loads = []
         for name, q in (flux or {}).items():
             loads.append(pb.InterfaceLoad(interface=name, flux=pb.FluxValues(q=_vector(q, f"flux[{name}]").tolist())))
         for name, (h, t) in (robin or {}).items():
             loads.append(pb.InterfaceLoad(interface=name, robin=pb.RobinValues(
                 h=_vector(h, f"robin[{name}].h").tolist(), t_ref=_vector(t, f"robin[{name}].t_ref").tolist())))
+        for name, (q, h, t) in (mixed or {}).items():
+            loads.append(pb.InterfaceLoad(interface=name, mixed=pb.MixedValues(
+                q=_vector(q, f"mixed[{name}].q").tolist(), h=_vector(h, f"mixed[{name}].h").tolist(),
+                t_ref=_vector(t, f"mixed[{name}].t_ref").tolist())))
         r = self._c._rpc("Step", pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads),
                          timeout=timeout)
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,

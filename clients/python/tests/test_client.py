@@ -64,6 +64,10 @@ class ClientTest(unittest.TestCase):
             self.assertGreaterEqual(a.server_seconds, a.compute_seconds)
             with self.assertRaises(FailedPrecondition):
                 d.step(1.0, flux={"wet": np.full(16, 2e4)})
+            # Per face flux or convection: with h = 0 everywhere it is the flux step, bit for bit.
+            m = d.step(1.0, mixed={"wet": (np.full(16, 2e4), np.zeros(16), np.full(16, 300.0))}, tentative=True)
+            np.testing.assert_array_equal(m.temperatures["wet"], a.temperatures["wet"])
+            self.assertEqual(m.energy.interface_heat, a.energy.interface_heat)
             self.assertEqual(d.rollback().time, 0.0)
             d.step(1.0, flux={"wet": np.full(16, 2e4)}, tentative=True)
             self.assertEqual(d.commit().time, 1.0)
