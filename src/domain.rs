@@ -212,9 +212,7 @@ impl Domain {
             });
         }
         self.model.loads = loads.to_vec();
-        let (f, d) = self.model.load();
-        self.backend.set_load(&f, &d);
-        self.stepper.dt_bound = self.model.stable_dt(&d);
+        self.upload_loads();
         if !self.backend.set_raw_state(raw.0, raw.1) {
             self.set_temperature(temperature)?;
         }
@@ -301,20 +299,12 @@ impl Domain {
     /// Wall temperatures of the elements of a boundary, in element order
     /// (flux-extrapolated to the surface; see [`crate::model::probe`]) [K].
     pub fn wall_temperatures(&mut self, boundary: &str) -> Result<Vec<f64>> {
-        let Some(k) = self.scene.boundaries.iter().position(|b| b.name == boundary) else {
-            return Err(CalorError::InvalidArgument {
-                field: "boundary".into(),
-                reason: format!("no boundary is named `{boundary}`"),
-            });
-        };
+        let k = self.boundary_index(boundary)?;
         if !self.walls.contains_key(&k) {
             let spec = &self.scene.boundaries[k];
             let stencils = self
                 .geometry
-                .elements
-                .iter()
-                .enumerate()
-                .filter(|(_, e)| e.boundary == Some(k as u32))
+                .boundary_elements(k as u32)
                 .map(|(id, e)| {
                     let cond = match spec.kind {
                         crate::scene::BoundaryType::Temperature => {
@@ -342,22 +332,43 @@ impl Domain {
 
     /// Sets the per-element values of a `coupled` boundary (in element order).
     pub fn set_coupled(&mut self, boundary: &str, values: &[ElementLoad]) -> Result<()> {
-        let Some(k) = self.scene.boundaries.iter().position(|b| b.name == boundary) else {
-            return Err(CalorError::InvalidArgument {
-                field: "boundary".into(),
-                reason: format!("no boundary is named `{boundary}`"),
-            });
-        };
-        if self.scene.boundaries[k].kind != crate::scene::BoundaryType::Coupled {
-            return Err(CalorError::InvalidArgument {
-                field: "boundary".into(),
-                reason: format!("`{boundary}` is not a coupled boundary"),
-            });
+        self.set_coupled_many(&[(boundary, values)])
+    }
+
+    /// [`Domain::set_coupled`] for several boundaries, with one upload of the
+    /// loads to the backend. All or nothing: on an error no load changes.
+    pub fn set_coupled_many(&mut self, sets: &[(&str, &[ElementLoad])]) -> Result<()> {
+        let saved = self.model.loads.clone();
+        let r = sets.iter().try_for_each(|&(boundary, values)| {
+            let k = self.boundary_index(boundary)?;
+            if self.scene.boundaries[k].kind != crate::scene::BoundaryType::Coupled {
+                return Err(CalorError::InvalidArgument {
+                    field: "boundary".into(),
+                    reason: format!("`{boundary}` is not a coupled boundary"),
+                });
+            }
+            self.model.set_boundary_loads(&self.geometry, k as u32, values)
+        });
+        if r.is_err() {
+            self.model.loads = saved;
+            return r;
         }
-        self.model.set_boundary_loads(&self.geometry, k as u32, values)?;
+        self.upload_loads();
+        Ok(())
+    }
+
+    /// The scene index of boundary `name`.
+    fn boundary_index(&self, name: &str) -> Result<usize> {
+        self.scene.boundaries.iter().position(|b| b.name == name).ok_or_else(|| CalorError::InvalidArgument {
+            field: "boundary".into(),
+            reason: format!("no boundary is named `{name}`"),
+        })
+    }
+
+    /// Sends the model's loads to the backend and updates the stable step.
+    fn upload_loads(&mut self) {
         let (f, d) = self.model.load();
         self.backend.set_load(&f, &d);
         self.stepper.dt_bound = self.model.stable_dt(&d);
-        Ok(())
     }
 }

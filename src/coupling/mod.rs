@@ -78,6 +78,8 @@ pub struct InterfaceMap {
     pub quality: MapQuality,
     /// Element areas of the boundary, in element order [m²].
     element_area: Vec<f64>,
+    /// Σ areas of the elements some face feeds [m²].
+    fed_area: f64,
     /// Per element (CSR): the faces that feed it and each face's share of its power.
     to_elem_ptr: Vec<usize>,
     to_elem: Vec<(u32, f64)>,
@@ -139,7 +141,7 @@ impl InterfaceMap {
         if !(tol.is_finite() && tol > 0.0) {
             return Err(invalid("tolerance", format!("{tol} is not a finite length > 0")));
         }
-        let ids: Vec<usize> = (0..geo.elements.len()).filter(|&i| geo.elements[i].boundary == Some(boundary)).collect();
+        let ids: Vec<usize> = geo.boundary_elements(boundary).map(|(i, _)| i).collect();
         let elems: Vec<_> = ids.iter().map(|&i| geo.elements[i]).collect();
         if elems.is_empty() {
             return Err(invalid("boundary", "the boundary has no surface elements"));
@@ -246,6 +248,7 @@ impl InterfaceMap {
             });
         }
         quality.elements_without_faces = feeds.iter().filter(|v| v.is_empty()).count();
+        let fed_area: f64 = feeds.iter().zip(&elems).filter(|(v, _)| !v.is_empty()).map(|(_, e)| e.area).sum();
         quality.solid_area = elems.iter().map(|e| e.area).sum();
         quality.face_area = matched.iter().map(|&f| spec.areas[f as usize]).sum();
         quality.area_mismatch = (quality.face_area - quality.solid_area) / quality.solid_area;
@@ -269,6 +272,7 @@ impl InterfaceMap {
             spec,
             quality,
             element_area: elems.iter().map(|e| e.area).collect(),
+            fed_area,
             to_elem_ptr,
             to_elem,
             to_face_ptr,
@@ -282,7 +286,7 @@ impl InterfaceMap {
     }
 
     /// The element loads of face loads (see the module docs), and Σ q A of
-    /// matched flux faces [W] (0 for Robin). Lengths and values are checked
+    /// the matched faces' fluxes [W] (flux and mixed loads; 0 for Robin). Lengths and values are checked
     /// (finite; h ≥ 0; T_ref > 0) before anything is mapped.
     pub fn element_loads(&self, loads: FaceLoads<'_>) -> Result<(Vec<ElementLoad>, f64)> {
         let n = self.faces();
@@ -295,26 +299,10 @@ impl InterfaceMap {
                 None => Ok(()),
             }
         };
-        let a = &self.spec.areas;
-        let matched = |f: usize| self.to_face_ptr[f + 1] > self.to_face_ptr[f];
-        let covered: f64 = (0..self.element_area.len())
-            .filter(|&e| self.feeds(e).next().is_some())
-            .map(|e| self.element_area[e])
-            .sum();
         match loads {
             FaceLoads::Flux(q) => {
                 check("flux.q", q, &|x| x.is_finite(), "a finite heat flux")?;
-                let power: f64 = (0..n).filter(|&f| matched(f)).map(|f| q[f] * a[f]).sum();
-                let mut qe: Vec<f64> =
-                    (0..self.element_area.len()).map(|e| self.feeds(e).map(|(f, c)| c * q[f]).sum()).collect();
-                // The uniform correction that makes Σ q_e a_e = Σ q_f A_f exactly.
-                let mapped: f64 = qe.iter().zip(&self.element_area).map(|(q, a)| q * a).sum();
-                let delta = if covered > 0.0 { (power - mapped) / covered } else { 0.0 };
-                for (e, v) in qe.iter_mut().enumerate() {
-                    if self.feeds(e).next().is_some() {
-                        *v += delta;
-                    }
-                }
+                let (qe, power) = self.flux(q);
                 Ok((qe.into_iter().map(ElementLoad::Flux).collect(), power))
             }
             FaceLoads::Robin(h, t) => {
@@ -326,29 +314,52 @@ impl InterfaceMap {
                 check("mixed.q", q, &|x| x.is_finite(), "a finite heat flux")?;
                 check("mixed.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
                 check("mixed.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
-                let (flux, power) = self.element_loads(FaceLoads::Flux(q))?;
-                let out = flux
-                    .into_iter()
-                    .zip(self.robin(h, t))
-                    .map(|(f, (h, t))| robin_load(if let ElementLoad::Flux(q) = f { q } else { 0.0 }, h, t))
-                    .collect();
+                let (qe, power) = self.flux(q);
+                let out = qe.into_iter().zip(self.robin(h, t)).map(|(q, (h, t))| robin_load(q, h, t)).collect();
                 Ok((out, power))
             }
         }
     }
 
-    /// Element (h, T_ref) of face (h, T_ref): h reconstructed with a factor
-    /// that makes Σ h_e a_e = Σ h_f A_f exact, T_ref the h-weighted mean.
+    /// Element fluxes of (checked) face fluxes, and Σ q A of the matched faces
+    /// [W]: the reconstruction plus the uniform correction over the fed
+    /// elements that makes Σ q_e a_e = Σ q_f A_f exactly.
+    fn flux(&self, q: &[f64]) -> (Vec<f64>, f64) {
+        let a = &self.spec.areas;
+        let power: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| q[f] * a[f]).sum();
+        let mut qe: Vec<f64> =
+            (0..self.element_area.len()).map(|e| self.feeds(e).map(|(f, c)| c * q[f]).sum()).collect();
+        let mapped: f64 = qe.iter().zip(&self.element_area).map(|(q, a)| q * a).sum();
+        let delta = if self.fed_area > 0.0 { (power - mapped) / self.fed_area } else { 0.0 };
+        for (e, v) in qe.iter_mut().enumerate() {
+            if self.is_fed(e) {
+                *v += delta;
+            }
+        }
+        (qe, power)
+    }
+
+    /// Element (h, T_ref) of (checked) face (h, T_ref): h reconstructed with a
+    /// factor that makes Σ h_e a_e = Σ h_f A_f exact, T_ref the h-weighted mean.
     fn robin(&self, h: &[f64], t: &[f64]) -> Vec<(f64, f64)> {
         let a = &self.spec.areas;
-        let ha_faces: f64 =
-            (0..self.faces()).filter(|&f| self.to_face_ptr[f + 1] > self.to_face_ptr[f]).map(|f| h[f] * a[f]).sum();
+        let ha_faces: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| h[f] * a[f]).sum();
         let (he, hte): (Vec<f64>, Vec<f64>) = (0..self.element_area.len())
             .map(|e| self.feeds(e).fold((0.0, 0.0), |(x, y), (f, c)| (x + c * h[f], y + c * h[f] * t[f])))
             .unzip();
         let ha: f64 = he.iter().zip(&self.element_area).map(|(h, a)| h * a).sum();
         let gamma = if ha > 0.0 { ha_faces / ha } else { 1.0 };
         he.iter().zip(&hte).map(|(&h, &ht)| if h > 0.0 { (gamma * h, ht / h) } else { (0.0, 0.0) }).collect()
+    }
+
+    /// Whether face `f` lies on the surface (it has temperature weights).
+    fn is_matched(&self, f: usize) -> bool {
+        self.to_face_ptr[f + 1] > self.to_face_ptr[f]
+    }
+
+    /// Whether element `e` takes a value from some face.
+    fn is_fed(&self, e: usize) -> bool {
+        self.to_elem_ptr[e + 1] > self.to_elem_ptr[e]
     }
 
     fn feeds(&self, e: usize) -> impl Iterator<Item = (usize, f64)> + '_ {

@@ -111,6 +111,12 @@ pub fn margin_cells(h_over_dx: f64) -> i64 {
 }
 
 impl Geometry {
+    /// The elements of boundary `k` (its index in the scene) with their ids,
+    /// in element order: the order of every per-element array of a boundary.
+    pub fn boundary_elements(&self, k: u32) -> impl Iterator<Item = (usize, &Element)> + '_ {
+        self.elements.iter().enumerate().filter(move |(_, e)| e.boundary == Some(k))
+    }
+
     /// Fills the bodies of a validated scene and builds their surface elements.
     pub fn build(scene: &Scene) -> Result<Geometry> {
         let dx = scene.numerics.spacing;

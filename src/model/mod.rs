@@ -394,7 +394,7 @@ impl Model {
     /// Sets the loads of the elements of a coupled boundary, in the order of
     /// [`Geometry::elements`] filtered to that boundary.
     pub fn set_boundary_loads(&mut self, geo: &Geometry, boundary: u32, values: &[ElementLoad]) -> Result<()> {
-        let ids: Vec<usize> = (0..geo.elements.len()).filter(|&e| geo.elements[e].boundary == Some(boundary)).collect();
+        let ids: Vec<usize> = geo.boundary_elements(boundary).map(|(e, _)| e).collect();
         if ids.len() != values.len() {
             return Err(CalorError::InvalidArgument {
                 field: "values".into(),

@@ -105,12 +105,11 @@ impl Batches {
                     result,
                 };
                 let mut last: Option<Instant> = None;
-                let (tx2, cancel2) = (tx.clone(), cancel.clone());
                 crate::runner::run_cancellable(&mut d, Some(&out), every, &cancel, |d| {
                     if last.is_none_or(|l| l.elapsed().as_secs_f64() >= PROGRESS_INTERVAL) {
                         last = Some(Instant::now());
-                        if tx2.blocking_send(Ok(report(d, None))).is_err() {
-                            cancel2.store(true, Ordering::Relaxed);
+                        if tx.blocking_send(Ok(report(d, None))).is_err() {
+                            cancel.store(true, Ordering::Relaxed);
                         }
                     }
                 })?;

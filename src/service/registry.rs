@@ -25,6 +25,7 @@ use super::Limits;
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
 use crate::domain::{relative_balance, Checkpoint, Domain};
 use crate::error::{CalorError, Result};
+use crate::model::ElementLoad;
 use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
 use crate::snapshot::Snapshot;
 
@@ -525,9 +526,7 @@ impl Registry {
                     reason: "a tentative step is pending: commit or roll back before a snapshot".into(),
                 });
             }
-            let mut snap = Snapshot::of(&e.domain);
-            snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
-            snap.write(&path)?;
+            e.snapshot().write(&path)?;
             Ok((path, e.domain.time))
         })
         .await
@@ -562,9 +561,7 @@ impl Registry {
                 if let Some(c) = e.committed.take() {
                     e.domain.rollback(&c)?;
                 }
-                let mut snap = Snapshot::of(&e.domain);
-                snap.interfaces = e.interfaces.values().map(|m| m.spec.clone()).collect();
-                snap.write(&dir.join(format!("{}.h5", slot.id)))
+                e.snapshot().write(&dir.join(format!("{}.h5", slot.id)))
             });
             match r {
                 Ok(()) => saved += 1,
@@ -632,7 +629,7 @@ fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
         .enumerate()
         .filter(|(_, b)| b.kind == BoundaryType::Coupled)
         .map(|(k, b)| {
-            let els: Vec<_> = d.geometry.elements.iter().filter(|e| e.boundary == Some(k as u32)).collect();
+            let els: Vec<_> = d.geometry.boundary_elements(k as u32).map(|(_, e)| e).collect();
             BoundarySurface {
                 name: b.name.clone(),
                 points: els.iter().map(|e| e.point).collect(),
@@ -644,6 +641,13 @@ fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
 }
 
 impl Entry {
+    /// A snapshot of the domain with its registered interfaces.
+    fn snapshot(&self) -> Snapshot {
+        let mut snap = Snapshot::of(&self.domain);
+        snap.interfaces = self.interfaces.values().map(|m| m.spec.clone()).collect();
+        snap
+    }
+
     /// Validates, maps and takes a step; answers its output and the state
     /// before it (the checkpoint to keep or to roll back to). On failure the
     /// domain is at its committed state and nothing is pending.
@@ -703,13 +707,11 @@ impl Entry {
             (self.domain.thermal_energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
         let t_checkpoint = verb.elapsed();
         let started = Instant::now();
-        let r = (|| {
-            for (name, loads) in &mapped {
-                self.domain.set_coupled(name, loads)?;
-            }
+        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
+        let r = self.domain.set_coupled_many(&sets).and_then(|_| {
             let t1 = self.domain.time + input.dt;
             self.domain.advance_to(t1)
-        })();
+        });
         if let Err(err) = r {
             self.domain.rollback(&before)?;
             return Err(err);
