@@ -19,6 +19,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     th[i] = v;
     // Out of the fixed-point range (or not finite): raise the flag the host checks.
     if (!(abs(v) < real(RANGE))) {
-        counter[1] = 1u;
+        counter[C_RANGE] = 1u;
     }
 }

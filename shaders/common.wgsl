@@ -13,19 +13,9 @@ struct Sizes {
     groups: u32,
 }
 
-// Slots of the scalar buffer `scal`.
-const S_DT: u32 = 0u;       // time step [s]
-const S_THETA_DT: u32 = 1u; // θ dt [s]
-const S_ALPHA: u32 = 2u;    // CG α
-const S_BETA: u32 = 3u;     // CG β
-const S_RZ: u32 = 4u;       // CG r·z
-const S_RR: u32 = 5u;       // CG r·r
-const S_BB: u32 = 6u;       // CG b·b
-const S_PAP: u32 = 7u;      // CG p·Ap
-const S_THETA: u32 = 8u;    // θ of the θ-method
-const S_RECORD: u32 = 16u;  // first per-step record of the boundary power
-
-const WG: u32 = 256u;
+// The constants shared with the host (WG, the slots S_* of the scalar buffer
+// `scal`, the words C_* of `counter`, RANGE) are prepended by the host from
+// their one definition in `src/backend/gpu/kernels.rs`.
 
 // The temperature state θ = T − T_ref is a 64-bit fixed-point number in units
 // of 2⁻⁴⁸ K: hi (i32) · 2³² + lo (u32), range ±2¹⁵ K = ±32 768 K, resolution
@@ -38,9 +28,6 @@ struct Fixed {
     hi: i32,
     lo: u32,
 }
-
-// |θ| above which the state is flagged as out of range [K] (2¹⁵ K less a margin).
-const RANGE: f32 = 32000.0;
 
 // 2¹⁶ and 2³².
 const P16: f32 = 65536.0;
@@ -88,4 +75,20 @@ fn workgroup_sum2(li: u32, a: real, b: real) {
         }
         workgroupBarrier();
     }
+}
+
+// Two's-complement 96-bit integers as three u32 words (x lowest): sums of up
+// to 2³² fixed-point states are exact (|θ| < 2¹⁵ K in 2⁻⁴⁸ K units is < 2⁶³).
+fn wide(s: Fixed) -> vec3<u32> {
+    return vec3<u32>(s.lo, u32(s.hi), select(0u, 0xffffffffu, s.hi < 0));
+}
+
+fn wide_add(a: vec3<u32>, b: vec3<u32>) -> vec3<u32> {
+    let x = a.x + b.x;
+    let cx = select(0u, 1u, x < a.x);
+    let y0 = a.y + b.y;
+    let cy0 = select(0u, 1u, y0 < a.y);
+    let y = y0 + cx;
+    let cy1 = select(0u, 1u, y < y0);
+    return vec3<u32>(x, y, a.z + b.z + cy0 + cy1);
 }

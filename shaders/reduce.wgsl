@@ -2,7 +2,9 @@
 // sums and stores the total according to MODE:
 //   0: scal[SLOT] = sum
 //   1: scal[S_BETA] = sum / scal[S_RZ]; scal[S_RZ] = sum   (new r·z)
-//   2: scal[S_ALPHA] = scal[S_RZ] / sum                    (p·Ap)
+//   2: scal[S_ALPHA] = scal[S_RZ] / sum                    (p·Ap); a breakdown
+//      (p·Ap ≤ 0 or not a number) sets α = 0 and raises counter[C_BREAKDOWN],
+//      after which α stays 0: x and r keep their values at the breakdown
 //   3: scal[S_RECORD + counter] = sum; counter += 1        (per-step record)
 override MODE: u32 = 0u;
 override SLOT: u32 = 0u;
@@ -27,10 +29,15 @@ fn main(@builtin(local_invocation_index) li: u32) {
             scal[S_BETA] = sum / scal[S_RZ];
             scal[S_RZ] = sum;
         } else if (MODE == 2u) {
-            scal[S_ALPHA] = scal[S_RZ] / sum;
+            if (!(sum > real(0.0)) || counter[C_BREAKDOWN] != 0u) {
+                scal[S_ALPHA] = real(0.0);
+                counter[C_BREAKDOWN] = 1u;
+            } else {
+                scal[S_ALPHA] = scal[S_RZ] / sum;
+            }
         } else {
-            scal[S_RECORD + counter[0]] = sum;
-            counter[0] = counter[0] + 1u;
+            scal[S_RECORD + counter[C_RECORD]] = sum;
+            counter[C_RECORD] = counter[C_RECORD] + 1u;
         }
     }
 }

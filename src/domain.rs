@@ -3,12 +3,12 @@
 
 use glam::DVec3;
 
-use crate::backend::{self, Backend};
+use crate::backend::{self, Backend, ReadoutId};
 use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
 use crate::integrator::{AdvanceStats, Stepper};
 use crate::model::probe::WallCondition;
-use crate::model::{ElementLoad, Model, PointStencil, WallStencil};
+use crate::model::{ElementLoad, Model, PointStencil, Readout, WallStencil};
 use crate::scene::{BackendKind, Precision, Scene};
 
 /// A probe's points and their stencils.
@@ -33,28 +33,26 @@ pub fn relative_balance(e: f64, q: f64) -> f64 {
     }
 }
 
-fn sorted_unique(particles: impl Iterator<Item = u32>) -> Vec<u32> {
-    let mut idx: Vec<u32> = particles.collect();
-    idx.sort_unstable();
-    idx.dedup();
-    idx
-}
-
 /// A domain's state as it was at one moment, to roll back to (a tentative
-/// coupling step's starting point): loads, the backend's own state
-/// (bit-exact), clock and energy account.
+/// coupling step's starting point): loads, clock and energy account here;
+/// the state itself stays where it lives, copied by the backend
+/// ([`Backend::save_checkpoint`]), so nothing of it crosses to the host.
 #[derive(Debug, Clone)]
 pub struct Checkpoint {
     loads: Vec<ElementLoad>,
-    layout: String,
-    raw: Vec<u8>,
     clock: (f64, u64, f64, u64),
+    energy: f64,
+    generation: u64,
 }
 
 impl Checkpoint {
     /// Simulated time of the state [s].
     pub fn time(&self) -> f64 {
         self.clock.0
+    }
+    /// Thermal energy of the state [J] (see [`Domain::thermal_energy`]).
+    pub fn energy(&self) -> f64 {
+        self.energy
     }
 }
 
@@ -79,9 +77,13 @@ pub struct Domain {
     pub cg_iterations: u64,
     /// Probes of the scene.
     pub probes: Vec<ProbeSet>,
+    /// The probes' stencil rows, in probe and point order, and their id on the backend.
+    probe_readout: (Readout, ReadoutId),
     /// Wall stencils of the boundaries asked for so far, per boundary index,
-    /// with the sorted particles they read.
-    walls: std::collections::HashMap<usize, (Vec<WallStencil>, Vec<u32>)>,
+    /// with their sample rows and the rows' id on the backend.
+    walls: std::collections::HashMap<usize, (Vec<WallStencil>, Readout, ReadoutId)>,
+    /// Which backend checkpoint is the latest (see [`Domain::checkpoint`]).
+    generation: u64,
 }
 
 impl Domain {
@@ -110,9 +112,8 @@ impl Domain {
         let model = Model::build(&scene, &geometry)?;
         let kind = backend.unwrap_or(scene.numerics.backend);
         let precision = precision.unwrap_or(scene.numerics.precision);
-        let be = backend::create(kind, precision, &model)?;
-        let (_, robin) = model.load();
-        let stepper = Stepper::new(&scene.numerics, model.stable_dt(&robin));
+        let mut be = backend::create(kind, precision, &model)?;
+        let stepper = Stepper::new(&scene.numerics, model.stable_dt(&model.fold().diagonal));
         let mut probes = Vec::new();
         for (i, p) in scene.probes.iter().enumerate() {
             let points: Vec<DVec3> = p.points.points().into_iter().map(DVec3::from_array).collect();
@@ -122,6 +123,9 @@ impl Domain {
                 .collect::<Result<Vec<_>>>()?;
             probes.push(ProbeSet { name: p.name.clone(), points, stencils });
         }
+        let rows = Readout::new(probes.iter().flat_map(|p| p.stencils.iter().flat_map(|s| s.rows())));
+        let id = be.add_readout(&rows)?;
+        let probe_readout = (rows, id);
         Ok(Domain {
             scene,
             geometry,
@@ -133,7 +137,9 @@ impl Domain {
             heat_in: 0.0,
             cg_iterations: 0,
             probes,
+            probe_readout,
             walls: Default::default(),
+            generation: 0,
         })
     }
 
@@ -221,21 +227,39 @@ impl Domain {
         Ok(())
     }
 
-    /// The current state, to [`Domain::rollback`] to.
-    pub fn checkpoint(&self) -> Checkpoint {
-        let (layout, raw) = self.raw_state();
+    /// The current state, to [`Domain::rollback`] to. The backend keeps one
+    /// copy of the state: a later checkpoint replaces it, and rolling back to
+    /// an earlier one is refused.
+    pub fn checkpoint(&mut self) -> Checkpoint {
+        self.backend.save_checkpoint();
+        self.generation += 1;
         Checkpoint {
             loads: self.model.loads.clone(),
-            layout,
-            raw,
             clock: (self.time, self.steps, self.heat_in, self.cg_iterations),
+            energy: self.thermal_energy(),
+            generation: self.generation,
         }
     }
 
     /// Puts back a [`Domain::checkpoint`] of this domain, bit for bit.
     pub fn rollback(&mut self, c: &Checkpoint) -> Result<()> {
-        let step = self.stepper.requested;
-        self.restore_state(&c.loads, (&c.layout, &c.raw), &[], c.clock, step)
+        if c.generation != self.generation {
+            return Err(CalorError::Internal {
+                reason: format!("checkpoint {} is not the latest ({})", c.generation, self.generation),
+            });
+        }
+        if c.loads.len() != self.model.loads.len() || !self.backend.restore_checkpoint() {
+            return Err(CalorError::Internal { reason: "the checkpoint does not belong to this domain".into() });
+        }
+        self.model.loads.clone_from(&c.loads);
+        self.upload_loads();
+        (self.time, self.steps, self.heat_in, self.cg_iterations) = c.clock;
+        Ok(())
+    }
+
+    /// Device→host bytes the backend has read back since it was built.
+    pub fn readback_bytes(&self) -> u64 {
+        self.backend.readback_bytes()
     }
 
     /// Checks that every temperature is finite.
@@ -246,9 +270,10 @@ impl Domain {
         }
     }
 
-    /// Σ m c (T − T_initial) [J].
+    /// Σ m c (T − T_initial) [J] (summed where the state lives: on a
+    /// device, exactly, and only the per-material sums cross).
     pub fn thermal_energy(&self) -> f64 {
-        self.backend.thermal_energy()
+        self.model.thermal_energy(&self.backend.theta_sums())
     }
 
     /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when both vanish).
@@ -273,27 +298,26 @@ impl Domain {
         }
     }
 
-    /// Temperatures with only the listed particles filled in (NaN elsewhere),
-    /// read from the backend: on a device backend nothing else crosses the bus.
-    fn gathered(&self, particles: impl Iterator<Item = u32>) -> Vec<f64> {
-        self.gathered_sorted(&sorted_unique(particles))
-    }
-
-    /// [`Domain::gathered`] of a sorted list without repeats.
-    fn gathered_sorted(&self, idx: &[u32]) -> Vec<f64> {
-        let vals = self.backend.gather(idx);
-        let mut t = vec![f64::NAN; self.geometry.len()];
-        for (&i, v) in idx.iter().zip(vals) {
-            t[i as usize] = v;
-        }
-        t
-    }
-
-    /// Probe values gathered from the backend (only the stencils' particles are read).
-    pub fn probe_values_gathered(&self) -> Vec<Vec<f64>> {
-        let t = self.gathered(self.probes.iter().flat_map(|p| p.stencils.iter().flat_map(|s| s.particles())));
+    /// Probe values read out on the backend (one value per stencil row crosses).
+    pub fn probe_values_gathered(&self) -> Result<Vec<Vec<f64>>> {
+        let (rows, id) = &self.probe_readout;
+        let v = rows.temperatures(self.model.t_ref, &self.backend.readout(*id)?);
         let loads = self.probe_loads();
-        self.probes.iter().map(|p| p.stencils.iter().map(|s| s.eval(&t, &loads)).collect()).collect()
+        let mut k = 0;
+        Ok(self
+            .probes
+            .iter()
+            .map(|p| {
+                p.stencils
+                    .iter()
+                    .map(|s| {
+                        let m = s.rows().len();
+                        k += m;
+                        s.eval_rows(&v[k - m..k], &loads)
+                    })
+                    .collect()
+            })
+            .collect())
     }
 
     /// Wall temperatures of the elements of a boundary, in element order
@@ -316,12 +340,21 @@ impl Domain {
                     WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond)
                 })
                 .collect::<Vec<WallStencil>>();
-            let idx = sorted_unique(stencils.iter().flat_map(|w| w.particles()));
-            self.walls.insert(k, (stencils, idx));
+            let rows = Readout::new(stencils.iter().flat_map(|w| w.samples.iter().map(|s| &s.0)));
+            let id = self.backend.add_readout(&rows)?;
+            self.walls.insert(k, (stencils, rows, id));
         }
-        let (walls, idx) = &self.walls[&k];
-        let t = self.gathered_sorted(idx);
-        Ok(walls.iter().map(|w| w.wall(&t, &self.model.loads).0).collect())
+        let (walls, rows, id) = &self.walls[&k];
+        let v = rows.temperatures(self.model.t_ref, &self.backend.readout(*id)?);
+        let mut at = 0;
+        Ok(walls
+            .iter()
+            .map(|w| {
+                let m = w.samples.len();
+                at += m;
+                w.wall_from_samples(&v[at - m..at], &self.model.loads).0
+            })
+            .collect())
     }
 
     /// The temperature at an arbitrary point (a surface point gets the wall value) [K].
@@ -367,8 +400,8 @@ impl Domain {
 
     /// Sends the model's loads to the backend and updates the stable step.
     fn upload_loads(&mut self) {
-        let (f, d) = self.model.load();
-        self.backend.set_load(&f, &d);
-        self.stepper.dt_bound = self.model.stable_dt(&d);
+        let load = self.model.fold();
+        self.backend.set_load(&load);
+        self.stepper.dt_bound = self.model.stable_dt(&load.diagonal);
     }
 }

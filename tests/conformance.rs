@@ -364,13 +364,33 @@ fn probes_and_wall_temperatures_gathered_on_the_device() {
         let (mut c, mut g) = pair(&text, std::path::Path::new("."), p);
         c.advance_to(600.0).unwrap();
         g.advance_to(600.0).unwrap();
-        let (pc, pg) = (c.probe_values_gathered(), g.probe_values_gathered());
-        // Gathering reads the same values as a full read-back.
-        assert_eq!(pg, g.probe_values(&g.temperature()));
+        let (pc, pg) = (c.probe_values_gathered().unwrap(), g.probe_values_gathered().unwrap());
+        // The device's read-out equals the stencils evaluated on a full
+        // read-back up to the read-out's own arithmetic: θ rounded to the
+        // storage precision and summed there, a few ulps of the largest |θ|
+        // (the extrapolation weights sum to at most 1.25 in magnitude).
+        let full = g.probe_values(&g.temperature());
+        let t = g.temperature();
+        let theta_max = t.iter().map(|x| (x - 300.0).abs()).fold(0.0, f64::max);
+        let ulp = match p {
+            Precision::F32 => f32::EPSILON as f64,
+            Precision::F64 => f64::EPSILON,
+        };
+        assert!(max_abs_diff(&pg[0], &full[0]) <= 8.0 * ulp * theta_max, "{pg:?} vs {full:?}");
         let rise = pc[0][0] - 300.0;
         let d = max_abs_diff(&pc[0], &pg[0]) / rise;
         for b in ["f", "c"] {
-            let (wc, wg) = (c.wall_temperatures(b).unwrap(), g.wall_temperatures(b).unwrap());
+            let wc = c.wall_temperatures(b).unwrap();
+            let before = g.readback_bytes();
+            let wg = g.wall_temperatures(b).unwrap();
+            // One value per stencil sample crosses, at most two per element.
+            let bytes = g.readback_bytes() - before;
+            let per = match p {
+                Precision::F32 => 4,
+                Precision::F64 => 8,
+            };
+            assert!(bytes > 0 && bytes <= 2 * per * 16, "{b}: {bytes} bytes read back for 16 elements");
+            assert_eq!(c.readback_bytes(), 0);
             assert_eq!(wc.len(), 16);
             assert!(max_abs_diff(&wc, &wg) / rise <= tol(p), "{b}: {wc:?} vs {wg:?}");
         }
@@ -415,4 +435,84 @@ fn temperatures_beyond_the_gpu_state_range_are_refused_up_front() {
     }
     // `auto` falls back to the CPU instead.
     assert_eq!(Domain::new(s, Some(BackendKind::Auto), None).unwrap().backend_info().0, "cpu");
+}
+
+/// Thermal energy Σ m c (T − T₀) of a domain from a full read-back, in f64.
+fn energy_from_state(d: &Domain) -> f64 {
+    let t = d.temperature();
+    t.iter().zip(&d.model.initial).zip(&d.model.capacity).map(|((t, t0), c)| c * (t - t0)).sum()
+}
+
+#[test]
+fn energy_sums_and_checkpoints_where_the_state_lives() {
+    // Two materials at different initial temperatures, heated, cooled and
+    // with a source: on both backends the energy summed where the state
+    // lives equals the f64 sum over a full read-back of the same state, and
+    // a checkpoint put back after further steps restores the state bit for bit.
+    if !gpu_available() {
+        return;
+    }
+    let text = format!(
+        "{}{}{}{}{}\
+         [[boundary]]\nname = \"in\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 5.0e4\n\
+         [[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"convection\"\nheat_transfer_coefficient = 250.0\nambient_temperature = 290.0\n",
+        numerics(0.02, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        material("copper", 8960.0, 385.0, 400.0),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.2, 0.1, 0.1]),
+        box_body("b", "copper", 350.0, [0.2, 0.0, 0.0], [0.4, 0.1, 0.1]),
+    );
+    for p in [Precision::F64, Precision::F32] {
+        let (mut c, mut g) = pair(&text, std::path::Path::new("."), p);
+        for d in [&mut c, &mut g] {
+            d.advance_to(40.0).unwrap();
+            let (e, e_full) = (d.thermal_energy(), energy_from_state(d));
+            // The device's integer sums are exact; the host's f64 sum of a
+            // few thousand terms of either sign is good to ~n ε of their
+            // magnitudes (capacity × 50 K spread), far below 1e-12 of it,
+            // and f32 storage does not enter (both read the same state).
+            let scale: f64 = d.model.capacity.iter().sum::<f64>() * 50.0;
+            assert!((e - e_full).abs() <= 1e-12 * scale, "{} {p}: {e} vs {e_full}", d.backend_info().0);
+            let ck = d.checkpoint();
+            let (t0, time0, heat0) = (d.temperature(), d.time, d.heat_in);
+            d.advance_to(80.0).unwrap();
+            assert_ne!(d.temperature(), t0);
+            d.rollback(&ck).unwrap();
+            assert_eq!(d.temperature(), t0, "{} {p}: rollback not bit-exact", d.backend_info().0);
+            assert_eq!((d.time, d.heat_in), (time0, heat0));
+            assert_eq!(d.thermal_energy(), ck.energy());
+            // A checkpoint replaced by a later one is refused.
+            let _newer = d.checkpoint();
+            assert!(matches!(d.rollback(&ck), Err(calor::CalorError::Internal { .. })));
+        }
+    }
+}
+
+#[test]
+fn cg_breakdown_stops_the_solve_on_both_backends() {
+    // An indefinite system (negative capacities: M + θ dt K with M < 0 and a
+    // small dt) makes p·Ap < 0 at the first iteration. Both backends stop
+    // there and report the solve as diverged, with the state untouched;
+    // without the device guard, CG on this negative-definite matrix would
+    // run on and answer a step the CPU refuses.
+    if !gpu_available() {
+        return;
+    }
+    let text = slab(FLUX, "integrator = \"implicit\"\nsolver_max_iterations = 200");
+    let s = Scene::parse(&text, std::path::Path::new(".")).unwrap();
+    let g = calor::geometry::Geometry::build(&s).unwrap();
+    let mut m = calor::model::Model::build(&s, &g).unwrap();
+    m.capacity.iter_mut().for_each(|c| *c = -*c);
+    for kind in [BackendKind::Cpu, BackendKind::Gpu] {
+        let mut b = calor::backend::create(kind, Precision::F64, &m).unwrap();
+        let t0 = b.temperature();
+        match b.theta_step(1.0, 1.0, 1e-10, 200) {
+            Err(calor::CalorError::SolverDiverged { iterations, .. }) => {
+                // The device checks every 8 iterations.
+                assert!(iterations <= 8, "{kind:?}: stopped after {iterations}")
+            }
+            other => panic!("{kind:?}: expected a breakdown, got {:?}", other.map(|r| r.iterations)),
+        }
+        assert_eq!(b.temperature(), t0, "{kind:?}: state changed");
+    }
 }

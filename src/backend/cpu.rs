@@ -7,10 +7,10 @@
 
 use rayon::prelude::*;
 
-use super::{Backend, SolveReport};
-use crate::error::Result;
+use super::{Backend, ReadoutId, SolveReport};
+use crate::error::{CalorError, Result};
 use crate::geometry::EMPTY;
-use crate::model::Model;
+use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
 
 /// A storage precision.
@@ -70,21 +70,22 @@ pub struct CpuBackend<R: Real> {
     row_ptr: Vec<u32>,
     col: Vec<u32>,
     val: Vec<R>,
-    excess: Vec<R>,
-    diag: Vec<R>,
     capacity: Vec<f64>,
     cap_r: Vec<R>,
     inv_cap: Vec<R>,
     t_ref: f64,
-    initial: Vec<f64>,
-    /// f − (d + D) T_ref [W], in the precision of the state.
+    theta0: Vec<f64>,
+    /// Power in θ form [W], in the precision of the state.
     power: Vec<R>,
     /// d + D [W/K].
     sink: Vec<R>,
-    robin: Vec<R>,
+    /// K_ii + D_i [W/K] (the Jacobi diagonal's).
+    diagonal: Vec<f64>,
     hi: Vec<R>,
     lo: Vec<R>,
     rate: Vec<R>,
+    readouts: Vec<Readout>,
+    checkpoint: Option<(Vec<R>, Vec<R>)>,
 }
 
 impl<R: Real> CpuBackend<R> {
@@ -92,7 +93,7 @@ impl<R: Real> CpuBackend<R> {
     pub fn new(model: &Model) -> Self {
         let op = &model.op;
         let n = model.len();
-        let theta0: Vec<f64> = model.initial.iter().map(|t| t - model.t_ref).collect();
+        let theta0 = model.theta0();
         let mut b = CpuBackend {
             grid: op.grid.clone(),
             cell: op.cell.clone(),
@@ -104,22 +105,21 @@ impl<R: Real> CpuBackend<R> {
             row_ptr: op.row_ptr.iter().map(|&x| x as u32).collect(),
             col: op.col.clone(),
             val: conv(&op.val),
-            excess: conv(&op.excess),
-            diag: conv(&op.diag),
             capacity: model.capacity.clone(),
             cap_r: conv(&model.capacity),
             inv_cap: model.capacity.iter().map(|&c| R::from_f64(1.0 / c)).collect(),
             t_ref: model.t_ref,
-            initial: model.initial.clone(),
-            power: vec![R::default(); n],
-            sink: vec![R::default(); n],
-            robin: vec![R::default(); n],
             hi: conv(&theta0),
             lo: theta0.iter().map(|&t| R::from_f64(t - R::from_f64(t).to_f64())).collect(),
+            theta0,
+            power: vec![R::default(); n],
+            sink: vec![R::default(); n],
+            diagonal: vec![0.0; n],
             rate: vec![R::default(); n],
+            readouts: Vec::new(),
+            checkpoint: None,
         };
-        let (f, d) = model.load();
-        b.set_load(&f, &d);
+        b.set_load(&model.fold());
         b
     }
 
@@ -203,13 +203,10 @@ impl<R: Real> Backend for CpuBackend<R> {
         R::PRECISION
     }
 
-    fn set_load(&mut self, power: &[f64], robin: &[f64]) {
-        for i in 0..self.hi.len() {
-            let e = self.excess[i].to_f64() + robin[i];
-            self.sink[i] = R::from_f64(e);
-            self.robin[i] = R::from_f64(robin[i]);
-            self.power[i] = R::from_f64(power[i] - e * self.t_ref);
-        }
+    fn set_load(&mut self, load: &FoldedLoad) {
+        self.sink = conv(&load.sink);
+        self.power = conv(&load.power);
+        self.diagonal.clone_from(&load.diagonal);
     }
 
     fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64> {
@@ -232,13 +229,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let tdt = R::from_f64(theta * dt);
         let dtr = R::from_f64(dt);
         let b: Vec<R> = self.rate.par_iter().map(|&r| dtr.mul(r)).collect();
-        let precond: Vec<R> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let a = self.cap_r[i].to_f64() + theta * dt * (self.diag[i].to_f64() + self.robin[i].to_f64());
-                R::from_f64(1.0 / a)
-            })
-            .collect();
+        let precond: Vec<R> = conv(&jacobi_inverse(&self.capacity, &self.diagonal, theta * dt));
         let bnorm = Self::dot(&b, &b).sqrt();
         let mut x = vec![R::default(); n];
         let mut report = SolveReport::default();
@@ -292,14 +283,65 @@ impl<R: Real> Backend for CpuBackend<R> {
         }
     }
 
-    fn thermal_energy(&self) -> f64 {
+    fn add_readout(&mut self, readout: &Readout) -> Result<ReadoutId> {
+        if let Some(&p) = readout.particle.iter().find(|&&p| p as usize >= self.hi.len()) {
+            return Err(CalorError::Internal { reason: format!("read-out of particle {p} of {}", self.hi.len()) });
+        }
+        self.readouts.push(readout.clone());
+        Ok(ReadoutId(self.readouts.len() - 1))
+    }
+
+    fn readout(&self, id: ReadoutId) -> Result<Vec<f64>> {
+        let r = self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
+        Ok((0..r.rows())
+            .map(|row| {
+                (r.ptr[row] as usize..r.ptr[row + 1] as usize)
+                    .map(|k| {
+                        let i = r.particle[k] as usize;
+                        r.weight[k] * (self.hi[i].to_f64() + self.lo[i].to_f64())
+                    })
+                    .sum()
+            })
+            .collect())
+    }
+
+    fn theta_sums(&self) -> Vec<f64> {
+        let nm = self.materials;
         (0..self.hi.len())
             .into_par_iter()
-            .map(|i| {
-                let th0 = self.initial[i] - self.t_ref;
-                self.capacity[i] * ((self.hi[i].to_f64() - th0) + self.lo[i].to_f64())
-            })
-            .sum()
+            .fold(
+                || vec![0.0; nm],
+                |mut acc, i| {
+                    acc[self.material[i] as usize] += (self.hi[i].to_f64() - self.theta0[i]) + self.lo[i].to_f64();
+                    acc
+                },
+            )
+            .reduce(
+                || vec![0.0; nm],
+                |mut a, b| {
+                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                    a
+                },
+            )
+    }
+
+    fn save_checkpoint(&mut self) {
+        self.checkpoint = Some((self.hi.clone(), self.lo.clone()));
+    }
+
+    fn restore_checkpoint(&mut self) -> bool {
+        match &self.checkpoint {
+            Some((h, l)) => {
+                self.hi.clone_from(h);
+                self.lo.clone_from(l);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn readback_bytes(&self) -> u64 {
+        0
     }
 
     fn raw_state(&self) -> (String, Vec<u8>) {
@@ -322,6 +364,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn memory_bytes(&self) -> usize {
         let r = std::mem::size_of::<R>();
         let n = self.hi.len();
-        self.grid.len() * 4 + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + n * (4 + 4 + 9 * r + 16)
+        let ck = if self.checkpoint.is_some() { 2 * n * r } else { 0 };
+        self.grid.len() * 4 + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + n * (4 + 4 + 7 * r + 24) + ck
     }
 }

@@ -5,7 +5,7 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::error::Result;
-use crate::model::Model;
+use crate::model::{FoldedLoad, Model, Readout};
 use crate::scene::{BackendKind, Precision};
 
 /// What one implicit step did.
@@ -31,34 +31,63 @@ impl SolveReport {
     }
 }
 
-/// The operations an integrator needs from a backend.
+/// A read-out registered with [`Backend::add_readout`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ReadoutId(pub(crate) usize);
+
+/// The operations an integrator and a coupling step need from a backend.
+///
+/// A backend executes what the model computed ([`crate::model::FoldedLoad`],
+/// [`crate::model::jacobi_inverse`], [`Model::theta0`], the capacities); it
+/// computes no physics of its own. The state is θ = T − T_ref.
+///
+/// # Precision and accumulation
+///
+/// | | CPU (`cpu`) | GPU (`gpu`) |
+/// |---|---|---|
+/// | state θ | compensated pair hi + lo in the storage precision (Kahan 1965): increments below an ulp of hi are kept | 64-bit fixed point, 2⁻⁴⁸ K units, integer adds; \|θ\| < 32 000 K, else [`crate::CalorError::StateRange`] |
+/// | operator and updates | storage precision | storage precision |
+/// | CG dot products, residuals | accumulated in f64 | storage precision (tree sums per workgroup, then one workgroup) |
+/// | heat in (boundary power) | accumulated in f64 | per-step device sum in the storage precision, accumulated in f64 on the host |
+/// | energy sums Σ (θ − θ₀) | f64 over hi + lo | exact: 96-bit integer sums of the fixed-point state |
+/// | read-outs (probes, walls) | f64 over hi + lo | storage precision from the state's real copy |
+///
+/// Device→host traffic is counted ([`Backend::readback_bytes`]): a coupling
+/// step reads back its read-outs and a few scalars, never the state.
 pub trait Backend: Send {
     /// A short description for logs and result files, e.g. `cpu`.
     fn name(&self) -> &'static str;
     /// Storage precision.
     fn precision(&self) -> Precision;
-    /// Replaces the load: power f [W] and convective diagonal D [W/K]
-    /// (see [`Model::load`]).
-    fn set_load(&mut self, power: &[f64], robin: &[f64]);
+    /// Replaces the load (see [`crate::model::FoldedLoad`]).
+    fn set_load(&mut self, load: &FoldedLoad);
     /// `n` forward-Euler steps of `dt` [s]; returns the heat that entered [J].
     fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64>;
     /// One θ-method step of `dt` [s] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
-    /// iterations. On failure the state is left as it was.
+    /// iterations; a breakdown (p·Ap ≤ 0) stops the iteration where it is.
+    /// On failure the state is left as it was.
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport>;
-    /// Temperatures [K].
+    /// Temperatures [K] (the whole state crosses to the host).
     fn temperature(&self) -> Vec<f64>;
-    /// Temperatures of the listed particles [K]; a device backend reads only these.
-    fn gather(&self, indices: &[u32]) -> Vec<f64> {
-        let t = self.temperature();
-        indices.iter().map(|&i| t[i as usize]).collect()
-    }
     /// Replaces the temperatures [K].
     fn set_temperature(&mut self, t: &[f64]);
-    /// Thermal energy Σ m c (T − T_initial) [J], accumulated in f64.
-    fn thermal_energy(&self) -> f64;
+    /// Keeps the rows of `readout` where the state lives, for [`Backend::readout`].
+    fn add_readout(&mut self, readout: &Readout) -> Result<ReadoutId>;
+    /// The θ values Σ w θ of a read-out's rows [K] (one value per row crosses).
+    fn readout(&self, id: ReadoutId) -> Result<Vec<f64>>;
+    /// Per material m, Σ_{i ∈ m} (θ_i − θ₀_i) [K] (see [`Model::thermal_energy`]).
+    fn theta_sums(&self) -> Vec<f64>;
+    /// Copies the state where it lives, for [`Backend::restore_checkpoint`]
+    /// (one copy: a later call replaces it).
+    fn save_checkpoint(&mut self);
+    /// Puts back the state of the last [`Backend::save_checkpoint`], bit for
+    /// bit; false (and nothing changed) when there is none.
+    fn restore_checkpoint(&mut self) -> bool;
     /// Bytes the backend holds for the domain.
     fn memory_bytes(&self) -> usize;
+    /// Device→host bytes read back since the backend was built (0 on the CPU).
+    fn readback_bytes(&self) -> u64;
     /// The backend's own state representation, for bit-exact restarts:
     /// a layout name and its bytes.
     fn raw_state(&self) -> (String, Vec<u8>);

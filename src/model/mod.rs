@@ -21,6 +21,7 @@
 
 pub mod boundary;
 pub mod kernel;
+pub mod load;
 pub mod probe;
 
 use glam::DVec3;
@@ -30,7 +31,8 @@ use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
 use crate::scene::{BoundaryType, Scene};
 pub use kernel::Kernel;
-pub use probe::{PointStencil, WallStencil};
+pub use load::{jacobi_inverse, FoldedLoad};
+pub use probe::{PointStencil, Readout, WallStencil};
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
 pub const ETA_OVER_H: f64 = 0.1;
@@ -150,6 +152,9 @@ pub struct Model {
     pub op: Operator,
     /// Heat capacity m c per particle [J/K].
     pub capacity: Vec<f64>,
+    /// Heat capacity ρ c dx³ of one particle of each material [J/K] (every
+    /// particle of a material has it: `capacity[i] == material_capacity[op.material[i]]`).
+    pub material_capacity: Vec<f64>,
     /// Conductivity per particle [W/(m K)].
     pub conductivity: Vec<f64>,
     /// Initial temperature per particle [K].
@@ -279,6 +284,9 @@ impl Model {
         op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
         op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
+        let material_capacity: Vec<f64> =
+            scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
+        debug_assert!(material.iter().zip(&capacity).all(|(&m, &c)| c == material_capacity[m as usize]));
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
@@ -324,6 +332,7 @@ impl Model {
         Ok(Model {
             op,
             capacity,
+            material_capacity,
             conductivity,
             initial,
             t_ref,
@@ -377,12 +386,13 @@ impl Model {
 
     /// The per-particle Gershgorin bound of forward Euler [s]:
     /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (VERIFICATION.md;
-    /// for a conducting row this is m_i c_i / K_ii).
-    pub fn stable_dt(&self, robin: &[f64]) -> f64 {
+    /// for a conducting row this is m_i c_i / K_ii), with `diagonal` the
+    /// folded K_ii + D_i ([`FoldedLoad::diagonal`]).
+    pub fn stable_dt(&self, diagonal: &[f64]) -> f64 {
         let op = &self.op;
         let lam = (0..self.len())
             .into_par_iter()
-            .map(|i| ((op.diag[i] + robin[i]).abs() + op.offdiag_abs[i]) / self.capacity[i])
+            .map(|i| (diagonal[i].abs() + op.offdiag_abs[i]) / self.capacity[i])
             .reduce(|| 0.0, f64::max);
         if lam > 0.0 {
             2.0 / lam

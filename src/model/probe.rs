@@ -82,26 +82,35 @@ impl WallStencil {
         WallStencil { samples: vec![(vec![(j, 1.0)], s)], conductivity, condition }
     }
 
-    /// T(s) = A(s) + (q/k) B(s) for the samples: returns the sample-weight
-    /// combination A and the flux lever B [m] of the profile at depth `s`.
-    fn profile(&self, t: &[f64], s: f64) -> (f64, f64) {
-        match self.samples.as_slice() {
-            [(w1, s1), (w2, s2)] => {
+    /// The values of the samples at temperatures `t` (one per sample).
+    pub fn sample_values(&self, t: &[f64]) -> Vec<f64> {
+        self.samples.iter().map(|(w, _)| dot(w, t)).collect()
+    }
+
+    /// T(s) = A(s) + (q/k) B(s) for the sample values `v`: returns the
+    /// sample-weight combination A and the flux lever B [m] of the profile at depth `s`.
+    fn profile(&self, v: &[f64], s: f64) -> (f64, f64) {
+        match (self.samples.as_slice(), v) {
+            ([(_, s1), (_, s2)], &[t1, t2]) => {
                 let den = s2 * s2 - s1 * s1;
-                let (t1, t2) = (dot(w1, t), dot(w2, t));
                 // T(s) = T_w − (q/k)s + c s², T_w = U1 − c s1², c = (U2 − U1)/den.
                 let a1 = 1.0 - (s * s - s1 * s1) / den;
                 let a2 = (s * s - s1 * s1) / den;
                 (a1 * t1 + a2 * t2, a1 * s1 + a2 * s2 - s)
             }
-            [(w1, s1)] => (dot(w1, t), s1 - s),
-            _ => unreachable!("one or two samples"),
+            ([(_, s1)], &[t1]) => (t1, s1 - s),
+            _ => unreachable!("one or two samples, one value each"),
         }
     }
 
-    /// The wall temperature and the flux into the body there.
+    /// The wall temperature and the flux into the body there, at temperatures `t`.
     pub fn wall(&self, t: &[f64], loads: &[ElementLoad]) -> (f64, f64) {
-        let (a, b) = self.profile(t, 0.0);
+        self.wall_from_samples(&self.sample_values(t), loads)
+    }
+
+    /// [`WallStencil::wall`] from the sample values (see [`WallStencil::sample_values`]).
+    pub fn wall_from_samples(&self, v: &[f64], loads: &[ElementLoad]) -> (f64, f64) {
+        let (a, b) = self.profile(v, 0.0);
         let k = self.conductivity;
         match self.condition {
             WallCondition::Insulated => (a, 0.0),
@@ -117,9 +126,9 @@ impl WallStencil {
         }
     }
 
-    /// The temperature at depth `s` below the wall point [K].
-    pub fn at_depth(&self, t: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
-        let (tw, q) = self.wall(t, loads);
+    /// The temperature at depth `s` below the wall point [K], from the sample values.
+    pub fn at_depth_from_samples(&self, v: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
+        let (tw, q) = self.wall_from_samples(v, loads);
         if s <= 0.0 {
             return tw;
         }
@@ -128,8 +137,8 @@ impl WallStencil {
             // antisymmetric closure carries an O(d² T'') error near the wall
             // that a quadratic through these points would amplify.
             let mut prev = (0.0, tw);
-            for (w, sk) in &self.samples {
-                let cur = (*sk, dot(w, t));
+            for ((_, sk), &vk) in self.samples.iter().zip(v) {
+                let cur = (*sk, vk);
                 if s <= cur.0 {
                     return prev.1 + (cur.1 - prev.1) * (s - prev.0) / (cur.0 - prev.0);
                 }
@@ -137,7 +146,7 @@ impl WallStencil {
             }
             return prev.1;
         }
-        let (a, b) = self.profile(t, s);
+        let (a, b) = self.profile(v, s);
         a + q * b / self.conductivity
     }
 }
@@ -158,12 +167,77 @@ impl PointStencil {
         }
     }
 
+    /// The linear rows this stencil reads (one value each).
+    pub fn rows(&self) -> Vec<&Weights> {
+        match self {
+            PointStencil::Interior(w) => vec![w],
+            PointStencil::Wall { wall, .. } => wall.samples.iter().map(|(w, _)| w).collect(),
+        }
+    }
+
     /// Evaluates at temperatures `t` with the current element loads.
     pub fn eval(&self, t: &[f64], loads: &[ElementLoad]) -> f64 {
+        let v: Vec<f64> = self.rows().into_iter().map(|w| dot(w, t)).collect();
+        self.eval_rows(&v, loads)
+    }
+
+    /// Evaluates from the values of its [`PointStencil::rows`].
+    pub fn eval_rows(&self, v: &[f64], loads: &[ElementLoad]) -> f64 {
         match self {
-            PointStencil::Interior(w) => dot(w, t),
-            PointStencil::Wall { wall, depth } => wall.at_depth(t, loads, *depth),
+            PointStencil::Interior(_) => v[0],
+            PointStencil::Wall { wall, depth } => wall.at_depth_from_samples(v, loads, *depth),
         }
+    }
+}
+
+/// Linear read-outs of the state: row r is Σ_k w_k θ_{p_k} over its
+/// particles p_k and weights w_k (a probe sample, a wall stencil's sample).
+/// A backend evaluates the rows where the state lives, so that one value per
+/// row, not the particles, crosses to the host.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Readout {
+    /// Starts of the rows, length rows + 1.
+    pub ptr: Vec<u32>,
+    /// Particles.
+    pub particle: Vec<u32>,
+    /// Weights [-].
+    pub weight: Vec<f64>,
+    /// Σ_k w_k per row [-] (T = T_ref Σ w + Σ w θ).
+    pub weight_sum: Vec<f64>,
+}
+
+impl Readout {
+    /// The read-out of `rows`, in order.
+    pub fn new<'a>(rows: impl IntoIterator<Item = &'a Weights>) -> Readout {
+        let mut r = Readout { ptr: vec![0], ..Default::default() };
+        for w in rows {
+            r.particle.extend(w.iter().map(|x| x.0));
+            r.weight.extend(w.iter().map(|x| x.1));
+            r.weight_sum.push(w.iter().map(|x| x.1).sum());
+            r.ptr.push(r.particle.len() as u32);
+        }
+        r
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.weight_sum.len()
+    }
+
+    /// Σ_k w_k θ_{p_k} per row from the whole state θ [K] (the reference a backend executes).
+    pub fn eval(&self, theta: &[f64]) -> Vec<f64> {
+        (0..self.rows())
+            .map(|r| {
+                (self.ptr[r] as usize..self.ptr[r + 1] as usize)
+                    .map(|k| self.weight[k] * theta[self.particle[k] as usize])
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Row temperatures T_ref Σ w + y [K] from the rows' θ values `y`.
+    pub fn temperatures(&self, t_ref: f64, y: &[f64]) -> Vec<f64> {
+        y.iter().zip(&self.weight_sum).map(|(v, w)| t_ref * w + v).collect()
     }
 }
 

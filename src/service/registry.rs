@@ -500,7 +500,7 @@ impl Registry {
     pub async fn probes(&self, id: &str) -> Result<(f64, Vec<(String, Vec<DVec3>, Vec<f64>)>)> {
         self.with(id, |e| {
             let d = &e.domain;
-            let v = d.probe_values_gathered();
+            let v = d.probe_values_gathered()?;
             let out = d.probes.iter().zip(v).map(|(p, v)| (p.name.clone(), p.points.clone(), v)).collect();
             Ok((d.time, out))
         })
@@ -703,8 +703,7 @@ impl Entry {
             }
             None => self.domain.checkpoint(),
         };
-        let (e0, q0, s0, c0) =
-            (self.domain.thermal_energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
+        let (e0, q0, s0, c0) = (before.energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
         let t_checkpoint = verb.elapsed();
         let started = Instant::now();
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();

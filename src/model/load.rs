@@ -1,0 +1,97 @@
+//! What every backend executes, computed once here: the load folded into the
+//! θ form the backends integrate, the Jacobi preconditioner, the initial
+//! state θ₀ and the thermal-energy functional. Backends store these in their
+//! own precision and only execute them.
+//!
+//! The backends integrate θ = T − T_ref (T_ref the capacity-weighted mean of
+//! the initial temperatures, [`super::Model::t_ref`]), for which
+//! M dθ/dt = p − (K + S) θ with
+//! - S = diag(d + D), the sink: the row sums d of fixed-temperature closures
+//!   plus the convective diagonal D ([`super::Model::load`]) [W/K];
+//! - p = f − (d + D) T_ref, the power in θ form [W].
+
+use rayon::prelude::*;
+
+use super::Model;
+
+/// The load of a domain as the backends execute it (see the module docs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FoldedLoad {
+    /// Sink d_i + D_i [W/K], ≥ 0.
+    pub sink: Vec<f64>,
+    /// Power in θ form p_i = f_i − (d_i + D_i) T_ref [W].
+    pub power: Vec<f64>,
+    /// Diagonal of K + D, K_ii + D_i [W/K] (the Jacobi preconditioner's).
+    pub diagonal: Vec<f64>,
+    /// Whether any sink is non-zero (a backend skips the sink's power record otherwise).
+    pub has_sink: bool,
+}
+
+impl Model {
+    /// The current load folded for the backends (see the module docs).
+    pub fn fold(&self) -> FoldedLoad {
+        let (f, robin) = self.load();
+        let t_ref = self.t_ref;
+        let sink: Vec<f64> = self.op.excess.iter().zip(&robin).map(|(e, d)| e + d).collect();
+        let power = f.iter().zip(&sink).map(|(f, s)| f - s * t_ref).collect();
+        let diagonal = self.op.diag.iter().zip(&robin).map(|(k, d)| k + d).collect();
+        let has_sink = sink.iter().any(|&s| s != 0.0);
+        FoldedLoad { sink, power, diagonal, has_sink }
+    }
+
+    /// The initial state θ₀ = T₀ − T_ref of every particle [K].
+    pub fn theta0(&self) -> Vec<f64> {
+        self.initial.iter().map(|t| t - self.t_ref).collect()
+    }
+
+    /// The thermal energy E = Σ_i m_i c_i (θ_i − θ₀_i) [J] from the backends'
+    /// per-material sums s_m = Σ_{i ∈ m} (θ_i − θ₀_i) [K]: every particle of a
+    /// material has the same capacity ρ c dx³ ([`Model::material_capacity`]),
+    /// so E = Σ_m C_m s_m and the per-particle sums can be exact on a device
+    /// (integer fixed point) and compensated on the CPU.
+    pub fn thermal_energy(&self, sums: &[f64]) -> f64 {
+        debug_assert_eq!(sums.len(), self.material_capacity.len());
+        sums.iter().zip(&self.material_capacity).map(|(s, c)| s * c).sum()
+    }
+}
+
+/// The inverse Jacobi diagonal of the θ-method's matrix M + θ dt (K + D):
+/// 1 / (m_i c_i + θ dt (K_ii + D_i)) [1/(J/K)], for a step of `theta_dt` = θ dt [s].
+pub fn jacobi_inverse(capacity: &[f64], diagonal: &[f64], theta_dt: f64) -> Vec<f64> {
+    capacity.par_iter().zip(diagonal).map(|(c, d)| 1.0 / (c + theta_dt * d)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::Geometry;
+    use crate::scene::Scene;
+
+    /// A convective face and a fixed-temperature face: the folded sink is the
+    /// closure row sum plus the convective diagonal, the power is shifted by
+    /// T_ref, and the diagonal is K_ii + D_i, particle by particle.
+    #[test]
+    fn folding_matches_its_definition() {
+        let text = "[numerics]\nspacing = 0.05\n[[material]]\nname='m'\ndensity=1000.0\nspecific_heat=500.0\nconductivity=20.0\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=350.0\nshape = { type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.2] }\n\
+             [[boundary]]\nname='h'\nbody='b'\nfaces=['x-']\ntype='convection'\nheat_transfer_coefficient=300.0\nambient_temperature=800.0\n\
+             [[boundary]]\nname='t'\nbody='b'\nfaces=['x+']\ntype='temperature'\ntemperature=300.0\n";
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s).unwrap();
+        let m = super::Model::build(&s, &g).unwrap();
+        let (f, d) = m.load();
+        let fl = m.fold();
+        assert!(fl.has_sink);
+        assert!(d.iter().any(|&x| x > 0.0) && m.op.excess.iter().any(|&x| x > 0.0));
+        for i in 0..m.len() {
+            let sink = m.op.excess[i] + d[i];
+            assert_eq!(fl.sink[i], sink);
+            assert_eq!(fl.power[i], f[i] - sink * m.t_ref);
+            assert_eq!(fl.diagonal[i], m.op.diag[i] + d[i]);
+        }
+        // One material: E = C Σ (θ − θ₀).
+        assert_eq!(m.material_capacity, vec![1000.0 * 500.0 * 0.05f64.powi(3)]);
+        assert_eq!(m.thermal_energy(&[2.0]), 2.0 * m.material_capacity[0]);
+        let inv = super::jacobi_inverse(&m.capacity, &fl.diagonal, 0.5);
+        assert!((inv[0] * (m.capacity[0] + 0.5 * fl.diagonal[0]) - 1.0).abs() < 1e-15);
+    }
+}
