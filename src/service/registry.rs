@@ -6,26 +6,25 @@
 //! steps on different domains run concurrently. The registry's map is held
 //! only to look up, insert or remove.
 //!
-//! Coupling steps follow ICoCo v2 / preCICE checkpointing: a tentative step
-//! keeps a [`Checkpoint`] of the committed state; repeating it starts again
-//! from there; [`Registry::commit`] drops the checkpoint, [`Registry::rollback`]
-//! restores it. A step whose caller has gone (client disconnect, deadline)
-//! by the time it finishes is undone.
+//! Each domain is a coupling [`Session`] (tentative steps, commit, rollback
+//! and the energy audit live there, transport-free); the registry adds the
+//! slots, the locks, the limits and persistence. A step whose caller has
+//! gone (client disconnect, deadline) by the time it finishes is undone.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Instant;
 
 use glam::DVec3;
 use tokio::sync::oneshot;
 
 use super::Limits;
-use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
-use crate::domain::{relative_balance, Checkpoint, Domain};
+pub use crate::coupling::{InterfaceValues, StepInput, StepOutput};
+use crate::coupling::session::coupled_index;
+use crate::coupling::{InterfaceSpec, MapQuality, Session};
+use crate::domain::Domain;
 use crate::error::{CalorError, Result};
-use crate::model::ElementLoad;
 use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
 use crate::snapshot::Snapshot;
 
@@ -71,57 +70,6 @@ pub struct BoundarySurface {
     pub areas: Vec<f64>,
 }
 
-/// Loads for one interface in a step, as received.
-#[derive(Debug, Clone)]
-pub enum InterfaceValues {
-    /// Heat flux per face [W/m²].
-    Flux(Vec<f64>),
-    /// h [W/(m² K)] and T_ref [K] per face.
-    Robin(Vec<f64>, Vec<f64>),
-    /// q [W/m²], h [W/(m² K)] and T_ref [K] per face: q + h (T_ref − T_wall).
-    Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
-}
-
-/// A coupling step's request.
-#[derive(Debug, Clone)]
-pub struct StepInput {
-    /// Step length [s], > 0.
-    pub dt: f64,
-    /// Whether the step awaits commit/rollback.
-    pub tentative: bool,
-    /// Loads per interface (boundary name); unlisted interfaces keep theirs.
-    pub loads: Vec<(String, InterfaceValues)>,
-}
-
-/// A coupling step's answer.
-#[derive(Debug, Clone)]
-pub struct StepOutput {
-    /// Time after the step [s].
-    pub time: f64,
-    /// Integrator steps taken.
-    pub substeps: u64,
-    /// Face wall temperatures per interface [K].
-    pub temperatures: Vec<(String, Vec<f64>)>,
-    /// Heat in during the step [J].
-    pub heat_in: f64,
-    /// Σ q A dt of the flux faces sent [J].
-    pub interface_heat: f64,
-    /// Σ m c ΔT over the step [J].
-    pub energy_change: f64,
-    /// The step's relative balance error [-].
-    pub step_error: f64,
-    /// The balance since t = 0 [-].
-    pub total_error: f64,
-    /// Awaiting commit/rollback.
-    pub tentative: bool,
-    /// CG iterations.
-    pub cg_iterations: u64,
-    /// Wall time of setting the loads and advancing [s].
-    pub compute_seconds: f64,
-    /// Wall time of the whole verb on the daemon [s].
-    pub server_seconds: f64,
-}
-
 /// A field that can be read or written whole.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FieldKind {
@@ -131,29 +79,21 @@ pub enum FieldKind {
     Position,
 }
 
-/// One domain and its coupling state.
-struct Entry {
-    domain: Domain,
-    interfaces: BTreeMap<String, InterfaceMap>,
-    /// The committed state while a tentative step is pending.
-    committed: Option<Checkpoint>,
-}
-
 struct Slot {
     id: String,
-    state: Mutex<Entry>,
+    state: Mutex<Session>,
     summary: Mutex<DomainSummary>,
 }
 
 impl Slot {
-    fn lock(&self) -> Result<MutexGuard<'_, Entry>> {
+    fn lock(&self) -> Result<MutexGuard<'_, Session>> {
         self.state.lock().map_err(|_| CalorError::Precondition {
             reason: format!("domain `{}` was damaged by an earlier internal failure; delete it", self.id),
         })
     }
 
-    fn refresh(&self, e: &Entry) {
-        let d = &e.domain;
+    fn refresh(&self, e: &Session) {
+        let d = e.domain();
         let (b, p) = d.backend_info();
         let s = DomainSummary {
             id: self.id.clone(),
@@ -165,9 +105,9 @@ impl Slot {
             precision: p.to_string(),
             time: d.time,
             steps: d.steps,
-            pending: e.committed.is_some(),
-            committed_time: e.committed.as_ref().map_or(d.time, |c| c.time()),
-            interfaces: e.interfaces.keys().cloned().collect(),
+            pending: e.pending(),
+            committed_time: e.committed_time(),
+            interfaces: e.interfaces().map(|m| m.spec.boundary.clone()).collect(),
         };
         *self.summary.lock().unwrap_or_else(|p| p.into_inner()) = s;
     }
@@ -298,21 +238,16 @@ impl Registry {
         self.ensure_open()?;
         let scene = self.parse_scene(&scene_toml)?;
         let max = self.limits.max_particles;
-        let domain = blocking(move || Domain::new_limited(scene, backend, precision, max)).await?;
-        self.insert(self.new_id(), domain, BTreeMap::new())
+        let session = blocking(move || Session::new(Domain::new_limited(scene, backend, precision, max)?, Vec::new())).await?;
+        self.insert(self.new_id(), session)
     }
 
-    fn insert(
-        &self,
-        id: String,
-        domain: Domain,
-        interfaces: BTreeMap<String, InterfaceMap>,
-    ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
-        let surfaces = coupled_surfaces(&domain);
-        let mem = domain.memory_bytes() as u64;
+    fn insert(&self, id: String, session: Session) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
+        let surfaces = coupled_surfaces(session.domain());
+        let mem = session.domain().memory_bytes() as u64;
         let slot = Arc::new(Slot {
             id: id.clone(),
-            state: Mutex::new(Entry { domain, interfaces, committed: None }),
+            state: Mutex::new(session),
             summary: Mutex::new(DomainSummary::default()),
         });
         slot.refresh(&*slot.lock()?);
@@ -371,7 +306,7 @@ impl Registry {
     async fn with<T: Send + 'static>(
         &self,
         id: &str,
-        f: impl FnOnce(&mut Entry) -> Result<T> + Send + 'static,
+        f: impl FnOnce(&mut Session) -> Result<T> + Send + 'static,
     ) -> Result<T> {
         let slot = self.slot(id)?;
         blocking(move || {
@@ -386,8 +321,8 @@ impl Registry {
     /// The surface elements of coupled boundary `name`.
     pub async fn boundary(&self, id: &str, name: String) -> Result<BoundarySurface> {
         self.with(id, move |e| {
-            coupled_index(&e.domain, &name)?;
-            Ok(coupled_surfaces(&e.domain).into_iter().find(|b| b.name == name).expect("a coupled boundary"))
+            coupled_index(e.domain(), &name)?;
+            Ok(coupled_surfaces(e.domain()).into_iter().find(|b| b.name == name).expect("a coupled boundary"))
         })
         .await
     }
@@ -395,15 +330,7 @@ impl Registry {
     /// Registers (or replaces) the interface of `boundary` and builds its map.
     pub async fn register(&self, id: &str, spec: InterfaceSpec) -> Result<MapQuality> {
         self.ensure_open()?;
-        self.with(id, move |e| {
-            let k = coupled_index(&e.domain, &spec.boundary)?;
-            let h = e.domain.scene.numerics.smoothing_length();
-            let map = InterfaceMap::build(&e.domain.geometry, k as u32, spec, h)?;
-            let q = map.quality.clone();
-            e.interfaces.insert(map.spec.boundary.clone(), map);
-            Ok(q)
-        })
-        .await
+        self.with(id, move |e| e.register(spec)).await
     }
 
     /// One coupling step (see the module docs). Everything is validated
@@ -422,21 +349,12 @@ impl Registry {
                     return;
                 }
             };
-            match e.step(input, max_substeps) {
-                Ok((out, before)) => {
-                    let tentative = out.tentative;
-                    if tx.send(Ok(out)).is_err() {
-                        tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
-                        if let Err(err) = e.domain.rollback(&before) {
-                            tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
-                        }
-                        e.committed = None;
-                    } else if tentative {
-                        e.committed = Some(before);
-                    }
-                }
-                Err(err) => {
-                    let _ = tx.send(Err(err));
+            let r = e.step(&input, max_substeps);
+            let ok = r.is_ok();
+            if tx.send(r).is_err() && ok {
+                tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
+                if let Err(err) = e.undo_step() {
+                    tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
                 }
             }
             slot.refresh(&e);
@@ -449,33 +367,24 @@ impl Registry {
     /// Accepts the pending tentative step.
     pub async fn commit(&self, id: &str) -> Result<DomainSummary> {
         let slot = self.slot(id)?;
-        self.with(id, |e| {
-            if e.committed.take().is_none() {
-                return Err(CalorError::Precondition { reason: "no tentative step is pending to commit".into() });
-            }
-            Ok(())
-        })
-        .await?;
+        self.with(id, |e| e.commit()).await?;
         Ok(slot.summary())
     }
 
     /// Discards the pending tentative step (nothing pending: nothing to do).
     pub async fn rollback(&self, id: &str) -> Result<DomainSummary> {
         let slot = self.slot(id)?;
-        self.with(id, |e| match e.committed.take() {
-            Some(c) => e.domain.rollback(&c),
-            None => Ok(()),
-        })
-        .await?;
+        self.with(id, |e| e.rollback()).await?;
         Ok(slot.summary())
     }
 
     /// A whole field.
     pub async fn read_field(&self, id: &str, field: FieldKind) -> Result<Vec<f64>> {
         self.with(id, move |e| {
+            let d = e.domain();
             Ok(match field {
-                FieldKind::Temperature => e.domain.temperature(),
-                FieldKind::Position => e.domain.geometry.position.iter().flat_map(|p| p.to_array()).collect(),
+                FieldKind::Temperature => d.temperature(),
+                FieldKind::Position => d.geometry.position.iter().flat_map(|p| p.to_array()).collect(),
             })
         })
         .await
@@ -485,12 +394,7 @@ impl Registry {
     pub async fn write_temperature(&self, id: &str, t: Vec<f64>) -> Result<u64> {
         self.ensure_open()?;
         self.with(id, move |e| {
-            if e.committed.is_some() {
-                return Err(CalorError::Precondition {
-                    reason: "a tentative step is pending: commit or roll back before writing the field".into(),
-                });
-            }
-            e.domain.set_temperature(&t)?;
+            e.write_temperature(&t)?;
             Ok(t.len() as u64)
         })
         .await
@@ -499,7 +403,7 @@ impl Registry {
     /// Probe names, points and values at the current state.
     pub async fn probes(&self, id: &str) -> Result<(f64, Vec<(String, Vec<DVec3>, Vec<f64>)>)> {
         self.with(id, |e| {
-            let d = &e.domain;
+            let d = e.domain();
             let v = d.probe_values_gathered()?;
             let out = d.probes.iter().zip(v).map(|(p, v)| (p.name.clone(), p.points.clone(), v)).collect();
             Ok((d.time, out))
@@ -521,13 +425,9 @@ impl Registry {
         safe_name("name", &name)?;
         let path = self.state_dir()?.join(&name);
         self.with(id, move |e| {
-            if e.committed.is_some() {
-                return Err(CalorError::Precondition {
-                    reason: "a tentative step is pending: commit or roll back before a snapshot".into(),
-                });
-            }
-            e.snapshot().write(&path)?;
-            Ok((path, e.domain.time))
+            let (d, specs) = e.for_snapshot()?;
+            snapshot_of(d, specs).write(&path)?;
+            Ok((path, d.time))
         })
         .await
     }
@@ -545,8 +445,8 @@ impl Registry {
         if !path.is_file() {
             return Err(not_found("snapshot", name));
         }
-        let (d, maps) = blocking(move || restore_file(&path, backend, precision)).await?;
-        self.insert(self.new_id(), d, maps)
+        let session = blocking(move || restore_file(&path, backend, precision)).await?;
+        self.insert(self.new_id(), session)
     }
 
     /// At shutdown: rolls back pending steps and snapshots every domain to
@@ -558,10 +458,8 @@ impl Registry {
         let mut saved = 0;
         for slot in &slots {
             let r = slot.lock().and_then(|mut e| {
-                if let Some(c) = e.committed.take() {
-                    e.domain.rollback(&c)?;
-                }
-                e.snapshot().write(&dir.join(format!("{}.h5", slot.id)))
+                let (d, specs) = e.settle_for_snapshot()?;
+                snapshot_of(d, specs).write(&dir.join(format!("{}.h5", slot.id)))
             });
             match r {
                 Ok(()) => saved += 1,
@@ -587,7 +485,7 @@ impl Registry {
             if !id.starts_with('d') || safe_name("id", id).is_err() {
                 continue;
             }
-            match restore_file(&p, None, None).and_then(|(d, maps)| self.insert(id.to_string(), d, maps)) {
+            match restore_file(&p, None, None).and_then(|session| self.insert(id.to_string(), session)) {
                 Ok(_) => ids.push(id.to_string()),
                 Err(err) => tracing::error!(file = %p.display(), %err, "state snapshot not restored (left in place)"),
             }
@@ -596,30 +494,17 @@ impl Registry {
     }
 }
 
-fn restore_file(
-    path: &Path,
-    backend: Option<BackendKind>,
-    precision: Option<Precision>,
-) -> Result<(Domain, BTreeMap<String, InterfaceMap>)> {
+fn restore_file(path: &Path, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Session> {
     let snap = Snapshot::read(path)?;
     let d = snap.restore(backend, precision)?;
-    let h = d.scene.numerics.smoothing_length();
-    let mut maps = BTreeMap::new();
-    for spec in snap.interfaces {
-        let k = coupled_index(&d, &spec.boundary)?;
-        let m = InterfaceMap::build(&d.geometry, k as u32, spec, h)?;
-        maps.insert(m.spec.boundary.clone(), m);
-    }
-    Ok((d, maps))
+    Session::new(d, snap.interfaces)
 }
 
-/// The scene index of coupled boundary `name`.
-fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
-    match d.scene.boundaries.iter().position(|b| b.name == name) {
-        Some(k) if d.scene.boundaries[k].kind == BoundaryType::Coupled => Ok(k),
-        Some(_) => Err(invalid("boundary", format!("`{name}` is not a coupled boundary"))),
-        None => Err(not_found("interface", name)),
-    }
+/// A snapshot of a domain with its registered interfaces.
+fn snapshot_of(d: &Domain, interfaces: Vec<InterfaceSpec>) -> Snapshot {
+    let mut snap = Snapshot::of(d);
+    snap.interfaces = interfaces;
+    snap
 }
 
 fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
@@ -638,116 +523,4 @@ fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
             }
         })
         .collect()
-}
-
-impl Entry {
-    /// A snapshot of the domain with its registered interfaces.
-    fn snapshot(&self) -> Snapshot {
-        let mut snap = Snapshot::of(&self.domain);
-        snap.interfaces = self.interfaces.values().map(|m| m.spec.clone()).collect();
-        snap
-    }
-
-    /// Validates, maps and takes a step; answers its output and the state
-    /// before it (the checkpoint to keep or to roll back to). On failure the
-    /// domain is at its committed state and nothing is pending.
-    fn step(&mut self, input: StepInput, max_substeps: u64) -> Result<(StepOutput, Checkpoint)> {
-        let verb = Instant::now();
-        if !(input.dt.is_finite() && input.dt > 0.0) {
-            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
-        }
-        // Integrator steps this dt takes at the current loads' bound (new
-        // Robin loads can only shorten the bound, so this is a lower estimate).
-        let st = &self.domain.stepper;
-        let steps = (input.dt / st.step()).ceil() * st.substeps(st.step().min(input.dt)) as f64;
-        if steps > max_substeps as f64 {
-            return Err(CalorError::Limit {
-                what: "integrator steps of one coupling step",
-                value: steps.min(u64::MAX as f64) as u64,
-                limit: max_substeps,
-                flag: "--max-substeps (or use an implicit integrator, or a shorter dt)",
-            });
-        }
-        if !input.tentative && self.committed.is_some() {
-            return Err(CalorError::Precondition {
-                reason: "a tentative step is pending: commit or roll back before a plain step".into(),
-            });
-        }
-        let mut mapped = Vec::with_capacity(input.loads.len());
-        let mut interface_power = 0.0;
-        for (i, (name, vals)) in input.loads.iter().enumerate() {
-            let map = self.interfaces.get(name).ok_or_else(|| not_found("interface", name))?;
-            if input.loads[..i].iter().any(|(n, _)| n == name) {
-                return Err(invalid(format!("loads[{i}].interface"), format!("`{name}` is listed twice")));
-            }
-            let fl = match vals {
-                InterfaceValues::Flux(q) => FaceLoads::Flux(q),
-                InterfaceValues::Robin(h, t) => FaceLoads::Robin(h, t),
-                InterfaceValues::Mixed(q, h, t) => FaceLoads::Mixed(q, h, t),
-            };
-            let (loads, power) = map.element_loads(fl).map_err(|e| match e {
-                CalorError::InvalidArgument { field, reason } => {
-                    invalid(format!("loads[{i}].{field}"), format!("interface `{name}`: {reason}"))
-                }
-                e => e,
-            })?;
-            interface_power += power;
-            mapped.push((name.clone(), loads));
-        }
-        // Everything is valid: start from the committed state.
-        let t_map = verb.elapsed();
-        let before = match self.committed.take() {
-            Some(c) => {
-                self.domain.rollback(&c)?;
-                c
-            }
-            None => self.domain.checkpoint(),
-        };
-        let (e0, q0, s0, c0) = (before.energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
-        let t_checkpoint = verb.elapsed();
-        let started = Instant::now();
-        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
-        let r = self.domain.set_coupled_many(&sets).and_then(|_| {
-            let t1 = self.domain.time + input.dt;
-            self.domain.advance_to(t1)
-        });
-        if let Err(err) = r {
-            self.domain.rollback(&before)?;
-            return Err(err);
-        }
-        let compute_seconds = started.elapsed().as_secs_f64();
-        let (substeps, cg_iterations) = (self.domain.steps - s0, self.domain.cg_iterations - c0);
-        let heat_in = self.domain.heat_in - q0;
-        let e1 = self.domain.thermal_energy();
-        let t_solve = verb.elapsed();
-        let mut temperatures = Vec::with_capacity(self.interfaces.len());
-        for (name, map) in &self.interfaces {
-            let et = self.domain.wall_temperatures(name)?;
-            temperatures.push((name.clone(), map.face_temperatures(&et)));
-        }
-        tracing::debug!(
-            map = ?t_map,
-            checkpoint = ?(t_checkpoint - t_map),
-            solve = ?(t_solve - t_checkpoint),
-            temperatures = ?(verb.elapsed() - t_solve),
-            "step phases"
-        );
-        Ok((
-            StepOutput {
-                time: self.domain.time,
-                substeps,
-                temperatures,
-                heat_in,
-                interface_heat: interface_power * input.dt,
-                energy_change: e1 - e0,
-                step_error: relative_balance(e1 - e0, heat_in),
-                total_error: relative_balance(e1, self.domain.heat_in),
-                tentative: input.tentative,
-                cg_iterations,
-                compute_seconds,
-                server_seconds: verb.elapsed().as_secs_f64(),
-            },
-            before,
-        ))
-    }
 }

@@ -1,0 +1,401 @@
+//! A coupling session: one domain, its registered interfaces and the
+//! tentative-step protocol, with the energy audit of every step. It is
+//! synchronous and transport-free; the service holds one per domain behind
+//! a lock ([`crate::service`]).
+//!
+//! Coupling steps follow ICoCo v2 / preCICE checkpointing: a tentative step
+//! keeps a [`Checkpoint`] of the committed state (on the backend, where the
+//! state lives); repeating it starts again from there; [`Session::commit`]
+//! drops the checkpoint, [`Session::rollback`] restores it.
+//! [`Session::undo_step`] takes back the latest step, plain or tentative
+//! (the service's answer to a caller that is gone when the step ends).
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
+use crate::domain::{relative_balance, Checkpoint, Domain};
+use crate::error::{CalorError, Result};
+use crate::model::ElementLoad;
+use crate::scene::BoundaryType;
+
+/// Loads for one interface in a step, as received.
+#[derive(Debug, Clone)]
+pub enum InterfaceValues {
+    /// Heat flux per face [W/m²].
+    Flux(Vec<f64>),
+    /// h [W/(m² K)] and T_ref [K] per face.
+    Robin(Vec<f64>, Vec<f64>),
+    /// q [W/m²], h [W/(m² K)] and T_ref [K] per face: q + h (T_ref − T_wall).
+    Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
+}
+
+/// A coupling step's request.
+#[derive(Debug, Clone)]
+pub struct StepInput {
+    /// Step length [s], > 0.
+    pub dt: f64,
+    /// Whether the step awaits commit/rollback.
+    pub tentative: bool,
+    /// Loads per interface (boundary name); unlisted interfaces keep theirs.
+    pub loads: Vec<(String, InterfaceValues)>,
+}
+
+/// A coupling step's answer.
+#[derive(Debug, Clone)]
+pub struct StepOutput {
+    /// Time after the step [s].
+    pub time: f64,
+    /// Integrator steps taken.
+    pub substeps: u64,
+    /// Face wall temperatures per interface [K].
+    pub temperatures: Vec<(String, Vec<f64>)>,
+    /// Heat in during the step [J].
+    pub heat_in: f64,
+    /// Σ q A dt of the flux faces sent [J].
+    pub interface_heat: f64,
+    /// Σ m c ΔT over the step [J].
+    pub energy_change: f64,
+    /// The step's relative balance error [-].
+    pub step_error: f64,
+    /// The balance since t = 0 [-].
+    pub total_error: f64,
+    /// Awaiting commit/rollback.
+    pub tentative: bool,
+    /// CG iterations.
+    pub cg_iterations: u64,
+    /// Device→host bytes the step read back (0 on the CPU backend) [bytes].
+    pub readback_bytes: u64,
+    /// Wall time of setting the loads and advancing [s].
+    pub compute_seconds: f64,
+    /// Wall time of the whole step [s].
+    pub server_seconds: f64,
+}
+
+/// A domain in a coupling (see the module docs).
+pub struct Session {
+    domain: Domain,
+    interfaces: BTreeMap<String, InterfaceMap>,
+    /// The committed state while a tentative step is pending.
+    committed: Option<Checkpoint>,
+    /// The state before the latest step, for [`Session::undo_step`].
+    before_last: Option<Checkpoint>,
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
+    CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
+}
+
+/// The scene index of `coupled` boundary `name`.
+pub fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
+    match d.scene.boundaries.iter().position(|b| b.name == name) {
+        Some(k) if d.scene.boundaries[k].kind == BoundaryType::Coupled => Ok(k),
+        Some(_) => Err(invalid("boundary", format!("`{name}` is not a coupled boundary"))),
+        None => Err(CalorError::NotFound { kind: "interface", name: name.to_string() }),
+    }
+}
+
+impl Session {
+    /// A session over `domain`, with interfaces registered before (a restore).
+    pub fn new(domain: Domain, interfaces: Vec<InterfaceSpec>) -> Result<Session> {
+        let mut s = Session { domain, interfaces: BTreeMap::new(), committed: None, before_last: None };
+        for spec in interfaces {
+            s.register(spec)?;
+        }
+        Ok(s)
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The registered interfaces, by boundary name.
+    pub fn interfaces(&self) -> impl Iterator<Item = &InterfaceMap> {
+        self.interfaces.values()
+    }
+
+    /// Whether a tentative step awaits commit or rollback.
+    pub fn pending(&self) -> bool {
+        self.committed.is_some()
+    }
+
+    /// Time of the committed state [s].
+    pub fn committed_time(&self) -> f64 {
+        self.committed.as_ref().map_or(self.domain.time, |c| c.time())
+    }
+
+    /// Registers (or replaces) the interface of a `coupled` boundary and builds its map.
+    pub fn register(&mut self, spec: InterfaceSpec) -> Result<MapQuality> {
+        let k = coupled_index(&self.domain, &spec.boundary)?;
+        let h = self.domain.scene.numerics.smoothing_length();
+        let map = InterfaceMap::build(&self.domain.geometry, k as u32, spec, h)?;
+        let q = map.quality.clone();
+        self.interfaces.insert(map.spec.boundary.clone(), map);
+        Ok(q)
+    }
+
+    fn refuse_if_pending(&self, what: &str) -> Result<()> {
+        if self.pending() {
+            return Err(CalorError::Precondition {
+                reason: format!("a tentative step is pending: commit or roll back before {what}"),
+            });
+        }
+        Ok(())
+    }
+
+    /// Validates, maps and takes a step (see the module docs). Everything is
+    /// validated before the state is touched; on a failure the domain is at
+    /// its committed state and nothing is pending. A step that would take
+    /// more than `max_substeps` integrator steps is refused before it runs.
+    pub fn step(&mut self, input: &StepInput, max_substeps: u64) -> Result<StepOutput> {
+        let verb = Instant::now();
+        if !(input.dt.is_finite() && input.dt > 0.0) {
+            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
+        }
+        // Integrator steps this dt takes at the current loads' bound (new
+        // Robin loads can only shorten the bound, so this is a lower estimate).
+        let st = &self.domain.stepper;
+        let steps = (input.dt / st.step()).ceil() * st.substeps(st.step().min(input.dt)) as f64;
+        if steps > max_substeps as f64 {
+            return Err(CalorError::Limit {
+                what: "integrator steps of one coupling step",
+                value: steps.min(u64::MAX as f64) as u64,
+                limit: max_substeps,
+                flag: "--max-substeps (or use an implicit integrator, or a shorter dt)",
+            });
+        }
+        if !input.tentative {
+            self.refuse_if_pending("a plain step")?;
+        }
+        let mut mapped = Vec::with_capacity(input.loads.len());
+        let mut interface_power = 0.0;
+        for (i, (name, vals)) in input.loads.iter().enumerate() {
+            let map = self
+                .interfaces
+                .get(name)
+                .ok_or_else(|| CalorError::NotFound { kind: "interface", name: name.clone() })?;
+            if input.loads[..i].iter().any(|(n, _)| n == name) {
+                return Err(invalid(format!("loads[{i}].interface"), format!("`{name}` is listed twice")));
+            }
+            let fl = match vals {
+                InterfaceValues::Flux(q) => FaceLoads::Flux(q),
+                InterfaceValues::Robin(h, t) => FaceLoads::Robin(h, t),
+                InterfaceValues::Mixed(q, h, t) => FaceLoads::Mixed(q, h, t),
+            };
+            let (loads, power) = map.element_loads(fl).map_err(|e| match e {
+                CalorError::InvalidArgument { field, reason } => {
+                    invalid(format!("loads[{i}].{field}"), format!("interface `{name}`: {reason}"))
+                }
+                e => e,
+            })?;
+            interface_power += power;
+            mapped.push((name.clone(), loads));
+        }
+        // Everything is valid: start from the committed state.
+        let read0 = self.domain.readback_bytes();
+        let before = match self.committed.take() {
+            Some(c) => {
+                self.domain.rollback(&c)?;
+                c
+            }
+            None => self.domain.checkpoint(),
+        };
+        let (e0, q0, s0, c0) = (before.energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
+        let started = Instant::now();
+        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
+        let r = self.domain.set_coupled_many(&sets).and_then(|_| {
+            let t1 = self.domain.time + input.dt;
+            self.domain.advance_to(t1)
+        });
+        if let Err(err) = r {
+            self.domain.rollback(&before)?;
+            self.before_last = None;
+            return Err(err);
+        }
+        let compute_seconds = started.elapsed().as_secs_f64();
+        let (substeps, cg_iterations) = (self.domain.steps - s0, self.domain.cg_iterations - c0);
+        let heat_in = self.domain.heat_in - q0;
+        let e1 = self.domain.thermal_energy();
+        let mut temperatures = Vec::with_capacity(self.interfaces.len());
+        for (name, map) in &self.interfaces {
+            let et = self.domain.wall_temperatures(name)?;
+            temperatures.push((name.clone(), map.face_temperatures(&et)));
+        }
+        if input.tentative {
+            self.committed = Some(before.clone());
+        }
+        self.before_last = Some(before);
+        Ok(StepOutput {
+            time: self.domain.time,
+            substeps,
+            temperatures,
+            heat_in,
+            interface_heat: interface_power * input.dt,
+            energy_change: e1 - e0,
+            step_error: relative_balance(e1 - e0, heat_in),
+            total_error: relative_balance(e1, self.domain.heat_in),
+            tentative: input.tentative,
+            cg_iterations,
+            readback_bytes: self.domain.readback_bytes() - read0,
+            compute_seconds,
+            server_seconds: verb.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Takes back the latest step, plain or tentative: the domain returns to
+    /// the state before it and nothing is pending. Nothing to undo: nothing done.
+    pub fn undo_step(&mut self) -> Result<()> {
+        self.committed = None;
+        match self.before_last.take() {
+            Some(c) => self.domain.rollback(&c),
+            None => Ok(()),
+        }
+    }
+
+    /// Accepts the pending tentative step.
+    pub fn commit(&mut self) -> Result<()> {
+        if self.committed.take().is_none() {
+            return Err(CalorError::Precondition { reason: "no tentative step is pending to commit".into() });
+        }
+        self.before_last = None;
+        Ok(())
+    }
+
+    /// Discards the pending tentative step (nothing pending: nothing to do).
+    pub fn rollback(&mut self) -> Result<()> {
+        self.before_last = None;
+        match self.committed.take() {
+            Some(c) => self.domain.rollback(&c),
+            None => Ok(()),
+        }
+    }
+
+    /// Replaces the temperature field [K] (not while a tentative step is pending).
+    pub fn write_temperature(&mut self, t: &[f64]) -> Result<()> {
+        self.refuse_if_pending("writing the field")?;
+        self.domain.set_temperature(t)?;
+        self.before_last = None;
+        Ok(())
+    }
+
+    /// The domain for a snapshot, with the specs of its interfaces (not while
+    /// a tentative step is pending).
+    pub fn for_snapshot(&self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+        self.refuse_if_pending("a snapshot")?;
+        Ok((&self.domain, self.interfaces.values().map(|m| m.spec.clone()).collect()))
+    }
+
+    /// At shutdown: rolls back a pending step, then [`Session::for_snapshot`].
+    pub fn settle_for_snapshot(&mut self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+        self.rollback()?;
+        self.for_snapshot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    /// A steel plate whose top (coupled) has 4 × 4 elements, one face per element.
+    fn session(integrator: &str) -> (Session, usize) {
+        let text = format!(
+            "[numerics]\nspacing = 0.01\nbackend = 'cpu'\nprecision = 'f64'\nintegrator = '{integrator}'\n\
+             [[material]]\nname='steel'\ndensity=7800.0\nspecific_heat=500.0\nconductivity=20.0\n\
+             [[body]]\nname='p'\nmaterial='steel'\ninitial_temperature=300.0\n\
+             shape = {{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.04, 0.04, 0.03] }}\n\
+             [[boundary]]\nname='wall'\nbody='p'\nfaces=['z+']\ntype='coupled'\n"
+        );
+        let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
+        let d = Domain::new(scene, None, None).unwrap();
+        let k = coupled_index(&d, "wall").unwrap() as u32;
+        let els: Vec<_> = d.geometry.boundary_elements(k).map(|(_, e)| e.clone()).collect();
+        let spec = InterfaceSpec {
+            boundary: "wall".into(),
+            centres: els.iter().map(|e| e.point).collect(),
+            areas: els.iter().map(|e| e.area).collect(),
+            tolerance: None,
+            allow_unmatched: false,
+        };
+        (Session::new(d, vec![spec]).unwrap(), els.len())
+    }
+
+    fn flux(q: f64, n: usize, dt: f64, tentative: bool) -> StepInput {
+        StepInput { dt, tentative, loads: vec![("wall".into(), InterfaceValues::Flux(vec![q; n]))] }
+    }
+
+    #[test]
+    fn tentative_steps_repeat_from_the_committed_state_bit_for_bit() {
+        let (mut s, n) = session("explicit");
+        let a = s.step(&flux(5e4, n, 2.0, true), u64::MAX).unwrap();
+        assert!(s.pending());
+        // A repeat with another load starts again from t = 0 …
+        let b = s.step(&flux(1e4, n, 2.0, true), u64::MAX).unwrap();
+        assert_eq!(b.time, a.time);
+        assert!(b.heat_in < a.heat_in);
+        // … and the first load again gives the first answer exactly.
+        let c = s.step(&flux(5e4, n, 2.0, true), u64::MAX).unwrap();
+        assert_eq!(c.temperatures, a.temperatures);
+        assert_eq!(c.energy_change, a.energy_change);
+        // A plain step is refused while one is pending, and changes nothing.
+        let t = s.domain().temperature();
+        assert!(matches!(s.step(&flux(5e4, n, 2.0, false), u64::MAX), Err(CalorError::Precondition { .. })));
+        assert_eq!(s.domain().temperature(), t);
+        s.commit().unwrap();
+        assert!(!s.pending() && s.committed_time() == 2.0);
+        assert!(matches!(s.commit(), Err(CalorError::Precondition { .. })));
+        // Rollback of a later tentative step returns to the commit.
+        s.step(&flux(5e4, n, 1.0, true), u64::MAX).unwrap();
+        s.rollback().unwrap();
+        assert_eq!((s.domain().time, s.domain().temperature()), (2.0, t));
+    }
+
+    #[test]
+    fn the_energy_audit_balances_each_step() {
+        for integrator in ["explicit", "implicit"] {
+            let (mut s, n) = session(integrator);
+            for k in 0..3 {
+                let out = s.step(&flux(2e4 * (k + 1) as f64, n, 1.5, false), u64::MAX).unwrap();
+                // The interface heat is what was sent, Σ q A dt, exactly
+                // conserved by the map; the solid's energy change matches the
+                // heat that entered to the scheme's conservation (rounding of
+                // a few hundred f64 steps; 1e-9 for the CG tolerance).
+                let area = 0.04 * 0.04;
+                assert!((out.interface_heat - 2e4 * (k + 1) as f64 * area * 1.5).abs() < 1e-9 * out.interface_heat);
+                assert!((out.heat_in - out.interface_heat).abs() < 1e-9 * out.interface_heat, "{integrator}");
+                assert!(out.step_error < 1e-9, "{integrator}: step {k}: {}", out.step_error);
+                assert_eq!(out.readback_bytes, 0, "the CPU reads nothing back");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input_and_undo_leave_the_state_as_it_was() {
+        let (mut s, n) = session("explicit");
+        s.step(&flux(5e4, n, 1.0, false), u64::MAX).unwrap();
+        let (t, time) = (s.domain().temperature(), s.domain().time);
+        for (input, field) in [
+            (flux(5e4, n, -1.0, false), "dt"),
+            (flux(5e4, n + 1, 1.0, false), "loads[0]"),
+            (StepInput { dt: 1.0, tentative: false, loads: vec![("none".into(), InterfaceValues::Flux(vec![]))] }, ""),
+        ] {
+            match s.step(&input, u64::MAX) {
+                Err(CalorError::InvalidArgument { field: f, .. }) => assert!(f.starts_with(field), "{f}"),
+                Err(CalorError::NotFound { kind: "interface", .. }) => assert_eq!(field, ""),
+                other => panic!("expected a refusal, got {:?}", other.map(|o| o.time)),
+            }
+            assert_eq!((s.domain().temperature(), s.domain().time), (t.clone(), time));
+        }
+        // Too many integrator steps for the limit: refused before it runs.
+        assert!(matches!(s.step(&flux(5e4, n, 1e6, false), 10), Err(CalorError::Limit { .. })));
+        // Undo takes back a plain step and a tentative one.
+        s.step(&flux(5e4, n, 1.0, false), u64::MAX).unwrap();
+        s.undo_step().unwrap();
+        assert_eq!((s.domain().temperature(), s.domain().time), (t.clone(), time));
+        s.step(&flux(5e4, n, 1.0, true), u64::MAX).unwrap();
+        s.undo_step().unwrap();
+        assert!(!s.pending());
+        assert_eq!(s.domain().temperature(), t);
+    }
+}
