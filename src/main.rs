@@ -66,7 +66,7 @@ enum Command {
         /// Particle counts, comma-separated (each rounded to a cube).
         #[arg(long, value_delimiter = ',', default_value = "10000,100000,1000000")]
         sizes: Vec<f64>,
-        /// Backends (default: cpu, and gpu when an adapter is found).
+        /// Backends (default: cpu, and gpu when an adapter is found; --coupling: cpu).
         #[arg(long, value_enum, value_delimiter = ',')]
         backend: Vec<BackendArg>,
         /// Precisions.
@@ -218,7 +218,9 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
-        Command::Bench { coupling: true, faces, repeats, json, .. } => cmd::bench::coupling(faces, repeats, json)?,
+        Command::Bench { coupling: true, faces, backend, precision, repeats, json, .. } => {
+            cmd::bench::coupling(faces, backend, precision, repeats, json)?
+        }
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, .. } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }

@@ -8,12 +8,17 @@ use prost::Message;
 use serde::Serialize;
 
 use crate::error::{CalorError, Result};
-use crate::service::proto::{self, calor_client::CalorClient};
+use crate::scene::{BackendKind, Precision};
+use crate::service::proto::{self, calor_service_client::CalorServiceClient as CalorClient};
 use crate::service::server::{serve, ServeConfig};
 
 /// One interface size's figures (medians over the repeats) [s].
 #[derive(Debug, Clone, Serialize)]
 pub struct CouplingRow {
+    /// Backend of the domain: `cpu` or `gpu`.
+    pub backend: String,
+    /// Precision of the domain: `f32` or `f64`.
+    pub precision: String,
     /// Interface faces (one per surface element of the coupled face).
     pub faces: usize,
     /// Particles of the wall.
@@ -34,10 +39,13 @@ pub struct CouplingRow {
     pub compute: f64,
     /// round trip − server: encoding, decoding, socket, scheduling [s].
     pub transport: f64,
+    /// Device→host bytes per coupling step, counted by the backend (largest
+    /// over the repeats; 0 on the CPU) [bytes].
+    pub readback_bytes: u64,
 }
 
 /// A steel plate whose `z+` face (coupled) has about `faces` elements, 3 particles deep.
-pub fn plate_scene(faces: usize) -> String {
+pub fn plate_scene(faces: usize, backend: BackendKind, precision: Precision) -> String {
     let n = (faces as f64).sqrt().round().max(1.0) as usize;
     let dx = 1e-3;
     let l = n as f64 * dx;
@@ -45,8 +53,8 @@ pub fn plate_scene(faces: usize) -> String {
         r#"
 [numerics]
 spacing = {dx}
-backend = "cpu"
-precision = "f64"
+backend = "{backend}"
+precision = "{precision}"
 [[material]]
 name = "steel"
 density = 7800.0
@@ -78,8 +86,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Serves a daemon on a loopback port inside this process and times
 /// `repeats` plain coupling steps (one explicit step each: the protocol's
-/// overhead, not the solver's, is what this measures) per interface size.
-pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&CouplingRow)) -> Result<Vec<CouplingRow>> {
+/// overhead, not the solver's, is what this measures) per interface size,
+/// backend and precision.
+pub fn round_trip(
+    sizes: &[usize],
+    configs: &[(BackendKind, Precision)],
+    repeats: usize,
+    mut log: impl FnMut(&CouplingRow),
+) -> Result<Vec<CouplingRow>> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
     rt.block_on(async {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.map_err(err)?;
@@ -95,13 +109,16 @@ pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&Coupling
             .max_decoding_message_size(1 << 30)
             .max_encoding_message_size(1 << 30);
         let mut rows = Vec::new();
-        for &n in sizes {
+        for (&n, &(backend, precision)) in sizes.iter().flat_map(|n| configs.iter().map(move |c| (n, c))) {
             let created = c
-                .create_domain(proto::CreateDomainRequest { scene_toml: plate_scene(n), ..Default::default() })
+                .create_domain(proto::CreateDomainRequest {
+                    scene_toml: plate_scene(n, backend, precision),
+                    ..Default::default()
+                })
                 .await
                 .map_err(err)?
                 .into_inner();
-            let info = created.info.unwrap_or_default();
+            let info = created.domain.unwrap_or_default();
             let b = &created.boundaries[0];
             let faces = b.areas.len();
             c.register_interface(proto::RegisterInterfaceRequest {
@@ -125,7 +142,7 @@ pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&Coupling
                 }],
             };
             let (mut rtt, mut server, mut compute) = (Vec::new(), Vec::new(), Vec::new());
-            let (mut request_bytes, mut response_bytes) = (0, 0);
+            let (mut request_bytes, mut response_bytes, mut readback_bytes) = (0, 0, 0);
             for k in 0..repeats + 1 {
                 let r = req(k);
                 request_bytes = r.encoded_len();
@@ -138,11 +155,14 @@ pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&Coupling
                     rtt.push(dt);
                     server.push(out.server_seconds);
                     compute.push(out.compute_seconds);
+                    readback_bytes = readback_bytes.max(out.readback_bytes);
                 }
             }
             c.delete_domain(proto::DeleteDomainRequest { domain_id: info.domain_id }).await.map_err(err)?;
             let transport: Vec<f64> = rtt.iter().zip(&server).map(|(r, s)| r - s).collect();
             let row = CouplingRow {
+                backend: if info.backend == proto::Backend::Gpu as i32 { "gpu" } else { "cpu" }.into(),
+                precision: precision.to_string(),
                 faces,
                 particles: info.particles,
                 request_bytes,
@@ -153,6 +173,7 @@ pub fn round_trip(sizes: &[usize], repeats: usize, mut log: impl FnMut(&Coupling
                 server: median(server),
                 compute: median(compute),
                 transport: median(transport),
+                readback_bytes,
             };
             log(&row);
             rows.push(row);

@@ -143,12 +143,23 @@ pub fn throughput(
     Ok(())
 }
 
-/// `calor bench --coupling`: the coupling step's round trip on loopback.
-pub fn coupling(faces: Vec<usize>, repeats: usize, json: PathBuf) -> Result<()> {
+/// `calor bench --coupling`: the coupling step's round trip on loopback, per
+/// backend (default: the CPU) and precision.
+pub fn coupling(faces: Vec<usize>, backend: Vec<BackendArg>, precision: Vec<PrecisionArg>, repeats: usize, json: PathBuf) -> Result<()> {
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
-    println!("coupling round trip on loopback (tonic client and daemon in one process, CPU f64, one explicit step)");
+    let backends: Vec<BackendKind> = if backend.is_empty() {
+        vec![BackendKind::Cpu]
+    } else {
+        backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
+    };
+    let precisions: Vec<calor::scene::Precision> =
+        precision.iter().map(|&p| overrides(None, Some(p)).1.expect("given")).collect();
+    let configs: Vec<_> = backends.iter().flat_map(|&b| precisions.iter().map(move |&p| (b, p))).collect();
+    println!("coupling round trip on loopback (tonic client and daemon in one process, one explicit step)");
     println!(
-        "{:>8} {:>9} {:>10} {:>10} {:>11} {:>11} {:>11} {:>11} {:>11}",
+        "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11} {:>11} {:>11} {:>11} {:>11} {:>12}",
+        "be",
+        "prec",
         "faces",
         "particles",
         "req [B]",
@@ -157,11 +168,14 @@ pub fn coupling(faces: Vec<usize>, repeats: usize, json: PathBuf) -> Result<()> 
         "min [ms]",
         "server [ms]",
         "solve [ms]",
-        "transp [ms]"
+        "transp [ms]",
+        "readback [B]"
     );
-    let rows = calor::bench::coupling::round_trip(&faces, repeats, |r| {
+    let rows = calor::bench::coupling::round_trip(&faces, &configs, repeats, |r| {
         println!(
-            "{:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3}",
+            "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>12}",
+            r.backend,
+            r.precision,
             r.faces,
             r.particles,
             r.request_bytes,
@@ -170,7 +184,8 @@ pub fn coupling(faces: Vec<usize>, repeats: usize, json: PathBuf) -> Result<()> 
             1e3 * r.round_trip_min,
             1e3 * r.server,
             1e3 * r.compute,
-            1e3 * r.transport
+            1e3 * r.transport,
+            r.readback_bytes
         );
     })?;
     std::fs::write(&json, serde_json::to_string_pretty(&rows)?)

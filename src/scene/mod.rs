@@ -191,6 +191,17 @@ pub enum BackendKind {
     Cpu,
 }
 
+impl std::fmt::Display for BackendKind {
+    /// The scene file's spelling: `auto`, `gpu`, `cpu`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BackendKind::Auto => "auto",
+            BackendKind::Gpu => "gpu",
+            BackendKind::Cpu => "cpu",
+        })
+    }
+}
+
 /// `time_step`: `"auto"` or seconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum TimeStep {

@@ -1,25 +1,29 @@
-//! Batch runs: a whole scene run to its end on the daemon, exactly as
-//! `calor run` runs it (the same [`crate::runner`]), with progress streamed
-//! back and cancellation when the caller goes away or the daemon stops.
+//! Batch runs, as long-running operations (AIP-151): a whole scene run to
+//! its end on the daemon, exactly as `calor run` runs it (the same
+//! [`crate::runner`]). A run belongs to the daemon, not to the call that
+//! started it: it ends when it finishes, fails or is cancelled
+//! ([`Batches::cancel`], or the daemon's shutdown), and its record stays
+//! readable afterwards. A run whose result file is in the batch folder from
+//! an earlier daemon is answered as succeeded.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use tokio::sync::mpsc;
+use tokio::sync::watch;
 
 use super::registry::{safe_name, Registry};
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, Precision};
 
-/// Least wall time between two progress reports [s].
+/// Least wall time between two progress updates [s].
 pub const PROGRESS_INTERVAL: f64 = 0.2;
 
-/// One progress report of a batch run.
-#[derive(Debug, Clone)]
+/// How far a run has come.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Progress {
     /// Simulated time reached [s].
     pub time: f64,
@@ -31,107 +35,208 @@ pub struct Progress {
     pub energy_error: f64,
     /// Wall time since the start [s].
     pub wall_seconds: f64,
-    /// The result file, on the last report only.
-    pub result: Option<PathBuf>,
 }
 
-/// The batch jobs of a daemon.
+/// Where a run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// Stepping.
+    Running,
+    /// Reached the end time.
+    Succeeded,
+    /// Stopped by an error.
+    Failed,
+    /// Stopped by a cancellation.
+    Cancelled,
+}
+
+/// A run's record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    /// Its name.
+    pub name: String,
+    /// Its state.
+    pub state: RunState,
+    /// Its progress.
+    pub progress: Progress,
+    /// The result file, once written.
+    pub result: Option<PathBuf>,
+    /// A failed or cancelled run's error: gRPC status code and message.
+    pub error: Option<(u32, String)>,
+}
+
+impl RunRecord {
+    /// Whether the run has ended.
+    pub fn done(&self) -> bool {
+        self.state != RunState::Running
+    }
+}
+
+struct Run {
+    cancel: Arc<AtomicBool>,
+    record: watch::Sender<RunRecord>,
+}
+
+/// The batch runs of a daemon.
 pub struct Batches {
     dir: PathBuf,
-    running: Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>,
-}
-
-/// Removes a job from the running set when its thread ends, however it ends.
-struct Running(Arc<Mutex<HashMap<String, Arc<AtomicBool>>>>, String);
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).remove(&self.1);
-    }
+    runs: Mutex<BTreeMap<String, Arc<Run>>>,
 }
 
 impl Batches {
-    /// Jobs write into `dir/<job>/`.
+    /// Runs write into `dir/<name>/`.
     pub fn new(dir: PathBuf) -> Self {
-        Batches { dir, running: Default::default() }
+        Batches { dir, runs: Default::default() }
     }
 
-    /// Starts a job; the scene is parsed and the job name checked before
-    /// anything runs. A job name that already holds a result is refused
-    /// (nothing stored is overwritten).
+    fn runs(&self) -> std::sync::MutexGuard<'_, BTreeMap<String, Arc<Run>>> {
+        self.runs.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Starts a run; the scene is parsed and the name checked before
+    /// anything runs. A name that already holds a result, or is running, is
+    /// refused (nothing stored is overwritten). Answers the run's record.
     pub fn start(
         &self,
         registry: &Registry,
         scene_toml: &str,
-        job: &str,
+        name: &str,
         backend: Option<BackendKind>,
         precision: Option<Precision>,
-    ) -> Result<mpsc::Receiver<Result<Progress>>> {
+    ) -> Result<RunRecord> {
         registry.ensure_open()?;
-        safe_name("job", job)?;
+        safe_name("name", name)?;
         let scene = registry.parse_scene(scene_toml)?;
-        if scene.run.is_none() {
-            return Err(CalorError::invalid("run", "(table)", "a batch run needs a [run] table with end_time"));
-        }
-        let out = self.dir.join(job);
+        let end_time = match &scene.run {
+            Some(r) => r.end_time,
+            None => return Err(CalorError::invalid("run", "(table)", "a batch run needs a [run] table with end_time")),
+        };
+        let out = self.dir.join(name);
         if out.join("result.h5").exists() {
             return Err(CalorError::Precondition {
-                reason: format!("job `{job}` already has a result ({}); choose another name", out.display()),
+                reason: format!("batch run `{name}` already has a result ({}); choose another name", out.display()),
             });
         }
         let cancel = Arc::new(AtomicBool::new(false));
+        let first = RunRecord {
+            name: name.to_string(),
+            state: RunState::Running,
+            progress: Progress { end_time, ..Default::default() },
+            result: None,
+            error: None,
+        };
+        let (tx, _) = watch::channel(first.clone());
+        let run = Arc::new(Run { cancel: cancel.clone(), record: tx });
         {
-            let mut running = self.running.lock().unwrap_or_else(|p| p.into_inner());
-            if running.contains_key(job) {
-                return Err(CalorError::Precondition { reason: format!("job `{job}` is running") });
+            let mut runs = self.runs();
+            if runs.get(name).is_some_and(|r| !r.record.borrow().done()) {
+                return Err(CalorError::Precondition { reason: format!("batch run `{name}` is running") });
             }
-            running.insert(job.to_string(), cancel.clone());
+            runs.insert(name.to_string(), run.clone());
         }
-        let guard = Running(self.running.clone(), job.to_string());
         let max = registry.limits().max_particles;
-        let (tx, rx) = mpsc::channel(16);
         tokio::task::spawn_blocking(move || {
-            let _guard = guard;
             let started = Instant::now();
+            let progress = |d: &Domain| Progress {
+                time: d.time,
+                end_time,
+                steps: d.steps,
+                energy_error: d.energy_error(),
+                wall_seconds: started.elapsed().as_secs_f64(),
+            };
+            let mut last_progress = Progress { end_time, ..Default::default() };
             let r = (|| {
                 let mut d = Domain::new_limited(scene, backend, precision, max)?;
                 let every = d.scene.run.as_ref().and_then(|r| r.snapshot_every);
-                let report = |d: &Domain, result| Progress {
-                    time: d.time,
-                    end_time: d.scene.run.as_ref().map_or(0.0, |r| r.end_time),
-                    steps: d.steps,
-                    energy_error: d.energy_error(),
-                    wall_seconds: started.elapsed().as_secs_f64(),
-                    result,
-                };
                 let mut last: Option<Instant> = None;
-                crate::runner::run_cancellable(&mut d, Some(&out), every, &cancel, |d| {
+                let r = crate::runner::run_cancellable(&mut d, Some(&out), every, &cancel, |d| {
                     if last.is_none_or(|l| l.elapsed().as_secs_f64() >= PROGRESS_INTERVAL) {
                         last = Some(Instant::now());
-                        if tx.blocking_send(Ok(report(d, None))).is_err() {
-                            cancel.store(true, Ordering::Relaxed);
-                        }
+                        run.record.send_modify(|rec| rec.progress = progress(d));
                     }
-                })?;
-                Ok(report(&d, Some(out.join("result.h5"))))
+                });
+                last_progress = progress(&d);
+                r
             })();
-            if let Err(e) = &r {
-                tracing::info!(error = %e, "batch job ended");
-            }
-            let _ = tx.blocking_send(r);
+            let result = out.join("result.h5");
+            run.record.send_modify(|rec| {
+                rec.progress = last_progress;
+                rec.result = result.is_file().then_some(result);
+                match r {
+                    Ok(_) => rec.state = RunState::Succeeded,
+                    Err(e) => {
+                        tracing::info!(run = %rec.name, error = %e, "batch run ended");
+                        rec.state =
+                            if matches!(e, CalorError::Cancelled { .. }) { RunState::Cancelled } else { RunState::Failed };
+                        rec.error = Some((super::status::code(&e) as u32, e.to_string()));
+                    }
+                }
+            });
         });
-        Ok(rx)
+        Ok(first)
     }
 
-    /// Asks every running job to stop (at its next stop).
-    pub fn cancel_all(&self) {
-        for c in self.running.lock().unwrap_or_else(|p| p.into_inner()).values() {
-            c.store(true, Ordering::Relaxed);
+    /// A run's record; a name unknown to this daemon whose result file is in
+    /// the batch folder is answered as succeeded.
+    pub fn get(&self, name: &str) -> Result<RunRecord> {
+        if let Some(r) = self.runs().get(name) {
+            return Ok(r.record.borrow().clone());
+        }
+        safe_name("name", name)?;
+        let result = self.dir.join(name).join("result.h5");
+        if result.is_file() {
+            return Ok(RunRecord {
+                name: name.to_string(),
+                state: RunState::Succeeded,
+                progress: Progress::default(),
+                result: Some(result),
+                error: None,
+            });
+        }
+        Err(CalorError::NotFound { kind: "batch run", name: name.to_string() })
+    }
+
+    /// Up to `size` records after `after` (by name), and whether more follow.
+    pub fn list(&self, after: &str, size: usize) -> (Vec<RunRecord>, bool) {
+        let runs = self.runs();
+        let mut it = runs.range::<str, _>((std::ops::Bound::Excluded(after), std::ops::Bound::Unbounded));
+        let page: Vec<RunRecord> = it.by_ref().take(size).map(|(_, r)| r.record.borrow().clone()).collect();
+        (page, it.next().is_some())
+    }
+
+    /// A receiver of the run's record, updated as it progresses.
+    pub fn watch(&self, name: &str) -> Result<watch::Receiver<RunRecord>> {
+        match self.runs().get(name) {
+            Some(r) => Ok(r.record.subscribe()),
+            None => {
+                // A run of an earlier daemon: its final record, once.
+                let (tx, rx) = watch::channel(self.get(name)?);
+                drop(tx);
+                Ok(rx)
+            }
         }
     }
 
-    /// Jobs running.
+    /// Asks a run to stop at its next step; answers its record now.
+    pub fn cancel(&self, name: &str) -> Result<RunRecord> {
+        match self.runs().get(name) {
+            Some(r) => {
+                r.cancel.store(true, Ordering::Relaxed);
+                Ok(r.record.borrow().clone())
+            }
+            None => self.get(name),
+        }
+    }
+
+    /// Asks every running run to stop (at its next step).
+    pub fn cancel_all(&self) {
+        for r in self.runs().values() {
+            r.cancel.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// Runs still running.
     pub fn running(&self) -> usize {
-        self.running.lock().unwrap_or_else(|p| p.into_inner()).len()
+        self.runs().values().filter(|r| !r.record.borrow().done()).count()
     }
 }

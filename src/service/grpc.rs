@@ -9,14 +9,14 @@ use glam::DVec3;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
-use super::batch::Batches;
-use super::proto::{self, calor_server::Calor};
+use super::batch::{Batches, RunRecord, RunState};
+use super::proto::{self, calor_service_server::CalorService as Calor};
 use super::registry::{BoundarySurface, DomainSummary, FieldKind, InterfaceValues, Registry, StepInput};
 use crate::coupling::InterfaceSpec;
 use crate::error::CalorError;
 use crate::scene::{BackendKind, Precision};
 
-/// The service behind `calor.v1.Calor`.
+/// The service behind `calor.v1.CalorService`.
 #[derive(Clone)]
 pub struct CalorService {
     /// The domains.
@@ -59,6 +59,62 @@ fn field(v: i32) -> Result<FieldKind, Status> {
     }
 }
 
+/// Page size of a List call: 0 selects 100, above 1000 is 1000 (AIP-158).
+fn page_size(v: i32) -> Result<usize, Status> {
+    match v {
+        0 => Ok(100),
+        v if v < 0 => Err(invalid("page_size", format!("{v} is negative"))),
+        v => Ok((v as usize).min(1000)),
+    }
+}
+
+/// The next page's token: the last key of this page (opaque to clients), or
+/// empty on the last page.
+fn next_token(more: bool, last: Option<&str>) -> String {
+    if more {
+        last.unwrap_or_default().to_string()
+    } else {
+        String::new()
+    }
+}
+
+fn backend_out(name: &str) -> i32 {
+    match name {
+        "gpu" => proto::Backend::Gpu as i32,
+        _ => proto::Backend::Cpu as i32,
+    }
+}
+
+fn precision_out(p: &str) -> i32 {
+    match p {
+        "f32" => proto::Precision::F32 as i32,
+        _ => proto::Precision::F64 as i32,
+    }
+}
+
+fn run(r: RunRecord) -> proto::BatchRun {
+    let (error_code, error_message) = r.error.unwrap_or_default();
+    proto::BatchRun {
+        name: r.name,
+        state: match r.state {
+            RunState::Running => proto::BatchRunState::Running,
+            RunState::Succeeded => proto::BatchRunState::Succeeded,
+            RunState::Failed => proto::BatchRunState::Failed,
+            RunState::Cancelled => proto::BatchRunState::Cancelled,
+        } as i32,
+        progress: Some(proto::BatchProgress {
+            time: r.progress.time,
+            end_time: r.progress.end_time,
+            steps: r.progress.steps,
+            energy_error: r.progress.energy_error,
+            wall_seconds: r.progress.wall_seconds,
+        }),
+        result_path: r.result.map(|p| p.display().to_string()).unwrap_or_default(),
+        error_code,
+        error_message,
+    }
+}
+
 fn flat(v: &[DVec3]) -> Vec<f64> {
     v.iter().flat_map(|p| p.to_array()).collect()
 }
@@ -70,15 +126,15 @@ fn vectors(name: &str, v: &[f64]) -> Result<Vec<DVec3>, Status> {
     Ok(v.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect())
 }
 
-fn info(s: DomainSummary) -> proto::DomainInfo {
-    proto::DomainInfo {
+fn info(s: DomainSummary) -> proto::Domain {
+    proto::Domain {
         domain_id: s.id,
         particles: s.particles,
         stable_dt: s.stable_dt,
         time_step: s.time_step,
         memory_bytes: s.memory_bytes,
-        backend: s.backend,
-        precision: s.precision,
+        backend: backend_out(&s.backend),
+        precision: precision_out(&s.precision),
         time: s.time,
         steps: s.steps,
         pending: s.pending,
@@ -87,15 +143,18 @@ fn info(s: DomainSummary) -> proto::DomainInfo {
     }
 }
 
-/// The creation answer; the element arrays are left out (`surfaces_omitted`)
-/// when they would take more than half of a message (7 doubles per element).
-fn created((s, b): (DomainSummary, Vec<BoundarySurface>), max_message: usize) -> proto::DomainCreated {
+/// The creation answer: the domain, its coupled boundaries, and whether their
+/// element arrays were left out (when they would take more than half of a
+/// message, 7 doubles per element).
+fn created(
+    (s, b): (DomainSummary, Vec<BoundarySurface>),
+    max_message: usize,
+) -> (proto::Domain, Vec<proto::CoupledBoundary>, bool) {
     let elements: usize = b.iter().map(|b| b.areas.len()).sum();
     let omit = 7 * 8 * elements > max_message / 2;
-    proto::DomainCreated {
-        info: Some(info(s)),
-        boundaries: b
-            .into_iter()
+    (
+        info(s),
+        b.into_iter()
             .map(|b| proto::CoupledBoundary {
                 elements: b.areas.len() as u64,
                 name: b.name,
@@ -104,8 +163,8 @@ fn created((s, b): (DomainSummary, Vec<BoundarySurface>), max_message: usize) ->
                 areas: if omit { Vec::new() } else { b.areas },
             })
             .collect(),
-        surfaces_omitted: omit,
-    }
+        omit,
+    )
 }
 
 fn opt_name(s: String) -> Option<String> {
@@ -118,15 +177,23 @@ fn opt_name(s: String) -> Option<String> {
 
 #[tonic::async_trait]
 impl Calor for CalorService {
-    async fn create_domain(&self, r: Request<proto::CreateDomainRequest>) -> Reply<proto::DomainCreated> {
+    async fn create_domain(&self, r: Request<proto::CreateDomainRequest>) -> Reply<proto::CreateDomainResponse> {
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
         let max = self.registry.limits().max_message;
-        Ok(Response::new(created(self.registry.create(r.scene_toml, b, p).await?, max)))
+        let (domain, boundaries, surfaces_omitted) = created(self.registry.create(r.scene_toml, b, p).await?, max);
+        Ok(Response::new(proto::CreateDomainResponse { domain: Some(domain), boundaries, surfaces_omitted }))
     }
 
-    async fn list_domains(&self, _: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
-        Ok(Response::new(proto::ListDomainsResponse { domains: self.registry.list().into_iter().map(info).collect() }))
+    async fn get_domain(&self, r: Request<proto::GetDomainRequest>) -> Reply<proto::GetDomainResponse> {
+        Ok(Response::new(proto::GetDomainResponse { domain: Some(info(self.registry.info(&r.into_inner().domain_id)?)) }))
+    }
+
+    async fn list_domains(&self, r: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
+        let r = r.into_inner();
+        let (page, more) = self.registry.list_page(&r.page_token, page_size(r.page_size)?);
+        let next_page_token = next_token(more, page.last().map(|d| d.id.as_str()));
+        Ok(Response::new(proto::ListDomainsResponse { domains: page.into_iter().map(info).collect(), next_page_token }))
     }
 
     async fn delete_domain(&self, r: Request<proto::DeleteDomainRequest>) -> Reply<proto::DeleteDomainResponse> {
@@ -134,7 +201,7 @@ impl Calor for CalorService {
         Ok(Response::new(proto::DeleteDomainResponse { freed_bytes }))
     }
 
-    type ReadBoundaryStream = Chunks<proto::BoundaryChunk>;
+    type ReadBoundaryStream = Chunks<proto::ReadBoundaryResponse>;
 
     async fn read_boundary(&self, r: Request<proto::ReadBoundaryRequest>) -> Reply<Self::ReadBoundaryStream> {
         let r = r.into_inner();
@@ -142,11 +209,11 @@ impl Calor for CalorService {
         let chunk = if r.chunk_elements == 0 { max } else { (r.chunk_elements as usize).min(max) };
         let b = self.registry.boundary(&r.domain_id, r.boundary).await?;
         let total = b.areas.len() as u64;
-        let chunks: Vec<proto::BoundaryChunk> = (0..b.areas.len())
+        let chunks: Vec<proto::ReadBoundaryResponse> = (0..b.areas.len())
             .step_by(chunk)
             .map(|o| {
                 let e = (o + chunk).min(b.areas.len());
-                proto::BoundaryChunk {
+                proto::ReadBoundaryResponse {
                     offset: o as u64,
                     total,
                     points: flat(&b.points[o..e]),
@@ -158,7 +225,10 @@ impl Calor for CalorService {
         Ok(Response::new(Box::pin(tokio_stream::iter(chunks.into_iter().map(Ok)))))
     }
 
-    async fn register_interface(&self, r: Request<proto::RegisterInterfaceRequest>) -> Reply<proto::InterfaceQuality> {
+    async fn register_interface(
+        &self,
+        r: Request<proto::RegisterInterfaceRequest>,
+    ) -> Reply<proto::RegisterInterfaceResponse> {
         let r = r.into_inner();
         let spec = InterfaceSpec {
             boundary: r.boundary.clone(),
@@ -168,7 +238,7 @@ impl Calor for CalorService {
             allow_unmatched: r.allow_unmatched,
         };
         let q = self.registry.register(&r.domain_id, spec).await?;
-        Ok(Response::new(proto::InterfaceQuality {
+        Ok(Response::new(proto::RegisterInterfaceResponse { quality: Some(proto::InterfaceQuality {
             interface: r.boundary,
             faces: q.faces as u64,
             max_distance: q.max_distance,
@@ -178,7 +248,7 @@ impl Calor for CalorService {
             solid_area: q.solid_area,
             face_area: q.face_area,
             elements_without_faces: q.elements_without_faces as u64,
-        }))
+        }) }))
     }
 
     async fn step(&self, r: Request<proto::StepRequest>) -> Reply<proto::StepResponse> {
@@ -213,18 +283,21 @@ impl Calor for CalorService {
             cg_iterations: out.cg_iterations,
             compute_seconds: out.compute_seconds,
             server_seconds: out.server_seconds,
+            readback_bytes: out.readback_bytes,
         }))
     }
 
-    async fn commit(&self, r: Request<proto::DomainRef>) -> Reply<proto::DomainInfo> {
-        Ok(Response::new(info(self.registry.commit(&r.into_inner().domain_id).await?)))
+    async fn commit(&self, r: Request<proto::CommitRequest>) -> Reply<proto::CommitResponse> {
+        let domain = info(self.registry.commit(&r.into_inner().domain_id).await?);
+        Ok(Response::new(proto::CommitResponse { domain: Some(domain) }))
     }
 
-    async fn rollback(&self, r: Request<proto::DomainRef>) -> Reply<proto::DomainInfo> {
-        Ok(Response::new(info(self.registry.rollback(&r.into_inner().domain_id).await?)))
+    async fn rollback(&self, r: Request<proto::RollbackRequest>) -> Reply<proto::RollbackResponse> {
+        let domain = info(self.registry.rollback(&r.into_inner().domain_id).await?);
+        Ok(Response::new(proto::RollbackResponse { domain: Some(domain) }))
     }
 
-    type ReadFieldStream = Chunks<proto::FieldChunk>;
+    type ReadFieldStream = Chunks<proto::ReadFieldResponse>;
 
     async fn read_field(&self, r: Request<proto::ReadFieldRequest>) -> Reply<Self::ReadFieldStream> {
         let r = r.into_inner();
@@ -236,13 +309,12 @@ impl Calor for CalorService {
         let f = r.field;
         let chunks: Vec<(u64, Vec<f64>)> =
             values.chunks(chunk).enumerate().map(|(k, c)| ((k * chunk) as u64, c.to_vec())).collect();
-        let s = tokio_stream::iter(chunks).map(move |(offset, values)| {
-            Ok(proto::FieldChunk { domain_id: String::new(), field: f, offset, total, values })
-        });
+        let s = tokio_stream::iter(chunks)
+            .map(move |(offset, values)| Ok(proto::ReadFieldResponse { field: f, offset, total, values }));
         Ok(Response::new(Box::pin(s)))
     }
 
-    async fn write_field(&self, r: Request<Streaming<proto::FieldChunk>>) -> Reply<proto::WriteFieldResponse> {
+    async fn write_field(&self, r: Request<Streaming<proto::WriteFieldRequest>>) -> Reply<proto::WriteFieldResponse> {
         let mut s = r.into_inner();
         let mut id = String::new();
         let mut data: Vec<f64> = Vec::new();
@@ -284,9 +356,9 @@ impl Calor for CalorService {
         Ok(Response::new(proto::WriteFieldResponse { values }))
     }
 
-    async fn read_probes(&self, r: Request<proto::DomainRef>) -> Reply<proto::ProbeValues> {
+    async fn read_probes(&self, r: Request<proto::ReadProbesRequest>) -> Reply<proto::ReadProbesResponse> {
         let (time, probes) = self.registry.probes(&r.into_inner().domain_id).await?;
-        Ok(Response::new(proto::ProbeValues {
+        Ok(Response::new(proto::ReadProbesResponse {
             time,
             probes: probes
                 .into_iter()
@@ -295,38 +367,63 @@ impl Calor for CalorService {
         }))
     }
 
-    type RunBatchStream = Chunks<proto::BatchProgress>;
-
-    async fn run_batch(&self, r: Request<proto::RunBatchRequest>) -> Reply<Self::RunBatchStream> {
-        let r = r.into_inner();
-        let (b, p) = (backend(r.backend)?, precision(r.precision)?);
-        let rx = self.batches.start(&self.registry, &r.scene_toml, &r.job, b, p)?;
-        let s = tokio_stream::wrappers::ReceiverStream::new(rx).map(|m| {
-            m.map(|p| proto::BatchProgress {
-                time: p.time,
-                end_time: p.end_time,
-                steps: p.steps,
-                energy_error: p.energy_error,
-                wall_seconds: p.wall_seconds,
-                done: p.result.is_some(),
-                result_path: p.result.map(|r| r.display().to_string()).unwrap_or_default(),
-            })
-            .map_err(Status::from)
-        });
-        Ok(Response::new(Box::pin(s)))
-    }
-
-    async fn snapshot_domain(&self, r: Request<proto::SnapshotRequest>) -> Reply<proto::SnapshotResponse> {
+    async fn snapshot_domain(&self, r: Request<proto::SnapshotDomainRequest>) -> Reply<proto::SnapshotDomainResponse> {
         let r = r.into_inner();
         let (path, time) = self.registry.snapshot(&r.domain_id, opt_name(r.name)).await?;
         let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        Ok(Response::new(proto::SnapshotResponse { path: path.display().to_string(), time, bytes }))
+        Ok(Response::new(proto::SnapshotDomainResponse { path: path.display().to_string(), time, bytes }))
     }
 
-    async fn restore_domain(&self, r: Request<proto::RestoreRequest>) -> Reply<proto::DomainCreated> {
+    async fn restore_domain(&self, r: Request<proto::RestoreDomainRequest>) -> Reply<proto::RestoreDomainResponse> {
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
         let max = self.registry.limits().max_message;
-        Ok(Response::new(created(self.registry.restore(&r.name, b, p).await?, max)))
+        let (domain, boundaries, surfaces_omitted) = created(self.registry.restore(&r.name, b, p).await?, max);
+        Ok(Response::new(proto::RestoreDomainResponse { domain: Some(domain), boundaries, surfaces_omitted }))
+    }
+
+    async fn start_batch_run(&self, r: Request<proto::StartBatchRunRequest>) -> Reply<proto::StartBatchRunResponse> {
+        let r = r.into_inner();
+        let (b, p) = (backend(r.backend)?, precision(r.precision)?);
+        let rec = self.batches.start(&self.registry, &r.scene_toml, &r.name, b, p)?;
+        Ok(Response::new(proto::StartBatchRunResponse { run: Some(run(rec)) }))
+    }
+
+    async fn get_batch_run(&self, r: Request<proto::GetBatchRunRequest>) -> Reply<proto::GetBatchRunResponse> {
+        Ok(Response::new(proto::GetBatchRunResponse { run: Some(run(self.batches.get(&r.into_inner().name)?)) }))
+    }
+
+    async fn list_batch_runs(&self, r: Request<proto::ListBatchRunsRequest>) -> Reply<proto::ListBatchRunsResponse> {
+        let r = r.into_inner();
+        let (page, more) = self.batches.list(&r.page_token, page_size(r.page_size)?);
+        let next_page_token = next_token(more, page.last().map(|x| x.name.as_str()));
+        Ok(Response::new(proto::ListBatchRunsResponse { runs: page.into_iter().map(run).collect(), next_page_token }))
+    }
+
+    type WatchBatchRunStream = Chunks<proto::WatchBatchRunResponse>;
+
+    async fn watch_batch_run(&self, r: Request<proto::WatchBatchRunRequest>) -> Reply<Self::WatchBatchRunStream> {
+        let mut rx = self.batches.watch(&r.into_inner().name)?;
+        let (tx, out) = tokio::sync::mpsc::channel(4);
+        tokio::spawn(async move {
+            loop {
+                let rec = rx.borrow_and_update().clone();
+                let done = rec.done();
+                if tx.send(Ok(proto::WatchBatchRunResponse { run: Some(run(rec)) })).await.is_err() || done {
+                    return;
+                }
+                if rx.changed().await.is_err() {
+                    // The run's sender is gone: its last record is final.
+                    let rec = rx.borrow().clone();
+                    let _ = tx.send(Ok(proto::WatchBatchRunResponse { run: Some(run(rec)) })).await;
+                    return;
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(out))))
+    }
+
+    async fn cancel_batch_run(&self, r: Request<proto::CancelBatchRunRequest>) -> Reply<proto::CancelBatchRunResponse> {
+        Ok(Response::new(proto::CancelBatchRunResponse { run: Some(run(self.batches.cancel(&r.into_inner().name)?)) }))
     }
 }

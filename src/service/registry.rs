@@ -284,6 +284,14 @@ impl Registry {
         v
     }
 
+    /// Up to `size` summaries of the domains after id `after`, by id, and
+    /// whether more follow.
+    pub fn list_page(&self, after: &str, size: usize) -> (Vec<DomainSummary>, bool) {
+        let all: Vec<DomainSummary> = self.list().into_iter().filter(|d| d.id.as_str() > after).collect();
+        let more = all.len() > size;
+        (all.into_iter().take(size).collect(), more)
+    }
+
     /// One domain's summary.
     pub fn info(&self, id: &str) -> Result<DomainSummary> {
         Ok(self.slot(id)?.summary())

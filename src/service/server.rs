@@ -21,7 +21,7 @@ use tonic::{Request, Status};
 
 use super::batch::Batches;
 use super::grpc::CalorService;
-use super::proto::calor_server::CalorServer;
+use super::proto::calor_service_server::CalorServiceServer as CalorServer;
 use super::registry::Registry;
 use super::Limits;
 use crate::error::{CalorError, Result};

@@ -1,8 +1,20 @@
-//! The one place where library errors become gRPC status codes.
+//! The one place where library errors become gRPC statuses: a code (the
+//! table at the top of the proto file) and google.rpc error details —
+//! an `ErrorInfo` on every error (domain `calor.v1`, the reason of
+//! `calor.v1.ErrorReason` without its prefix, the diagnosis as metadata),
+//! a `BadRequest.FieldViolation` naming a refused field, a `ResourceInfo`
+//! for an unknown id.
+
+use std::collections::HashMap;
 
 use tonic::{Code, Status};
+use tonic_types::{ErrorDetails, StatusExt};
 
+use super::proto::ErrorReason;
 use crate::error::CalorError;
+
+/// The `domain` of every `ErrorInfo`.
+pub const ERROR_DOMAIN: &str = "calor.v1";
 
 /// The status code of an error (see the table at the top of the proto file).
 pub fn code(e: &CalorError) -> Code {
@@ -17,11 +29,56 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::Unavailable { .. } | CalorError::BackendUnavailable { .. } => Code::Unavailable,
         CalorError::Cancelled { .. } => Code::Cancelled,
         CalorError::Snapshot { .. } => Code::FailedPrecondition,
+        // A solve that cannot go on from this state and these loads: the
+        // caller's inputs, not a fault of the daemon.
         CalorError::SolverDiverged { .. } | CalorError::NonFinite { .. } | CalorError::StateRange { .. } => {
-            Code::Internal
+            Code::FailedPrecondition
         }
         CalorError::Io { .. } | CalorError::Hdf5 { .. } | CalorError::Internal { .. } => Code::Internal,
     }
+}
+
+/// The error's reason and its diagnosis as `ErrorInfo` metadata.
+fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
+    use ErrorReason as R;
+    let num = |v: f64| format!("{v:e}");
+    match e {
+        CalorError::SceneFormat { path, .. } => (R::InvalidScene, vec![("field", path.clone())]),
+        CalorError::SceneInvalid { table, key, .. } => (R::InvalidScene, vec![("field", format!("{table}.{key}"))]),
+        CalorError::Geometry { body, .. } => (R::InvalidScene, vec![("body", body.clone())]),
+        CalorError::InvalidArgument { field, .. } => (R::InvalidArgument, vec![("field", field.clone())]),
+        CalorError::NotFound { kind, name } => (R::NotFound, vec![("kind", kind.to_string()), ("name", name.clone())]),
+        CalorError::Precondition { .. } => (R::FailedPrecondition, vec![]),
+        CalorError::Limit { what, value, limit, flag } => (
+            R::LimitExceeded,
+            vec![("what", what.to_string()), ("value", value.to_string()), ("limit", limit.to_string()), ("flag", flag.to_string())],
+        ),
+        CalorError::Unavailable { .. } => (R::ShuttingDown, vec![]),
+        CalorError::BackendUnavailable { backend, .. } => (R::BackendUnavailable, vec![("backend", backend.clone())]),
+        CalorError::Cancelled { time } => (R::Cancelled, vec![("time", num(*time))]),
+        CalorError::Snapshot { .. } => (R::SnapshotUnusable, vec![]),
+        CalorError::SolverDiverged { iterations, residual, tolerance, time } => (
+            R::SolverDiverged,
+            vec![
+                ("iterations", iterations.to_string()),
+                ("residual", num(*residual)),
+                ("tolerance", num(*tolerance)),
+                ("time", num(*time)),
+            ],
+        ),
+        CalorError::NonFinite { particle, time } => {
+            (R::NonFinite, vec![("particle", particle.to_string()), ("time", num(*time))])
+        }
+        CalorError::StateRange { limit, t_ref } => {
+            (R::StateOutOfRange, vec![("limit", num(*limit)), ("t_ref", num(*t_ref))])
+        }
+        CalorError::Io { .. } | CalorError::Hdf5 { .. } | CalorError::Internal { .. } => (R::Internal, vec![]),
+    }
+}
+
+/// The `ErrorInfo.reason` string of a reason: its name without `ERROR_REASON_`.
+pub fn reason_name(r: ErrorReason) -> &'static str {
+    r.as_str_name().trim_start_matches("ERROR_REASON_")
 }
 
 impl From<CalorError> for Status {
@@ -30,7 +87,29 @@ impl From<CalorError> for Status {
         if c == Code::Internal {
             tracing::warn!(error = %e, "request failed");
         }
-        Status::new(c, e.to_string())
+        let (r, meta) = reason(&e);
+        let mut details = ErrorDetails::new();
+        let metadata: HashMap<String, String> = meta.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        details.set_error_info(reason_name(r), ERROR_DOMAIN, metadata);
+        match &e {
+            CalorError::InvalidArgument { field, reason } => {
+                details.add_bad_request_violation(field.clone(), reason.clone());
+            }
+            CalorError::SceneInvalid { table, key, reason } => {
+                details.add_bad_request_violation(format!("scene_toml: [{table}] {key}"), reason.clone());
+            }
+            CalorError::SceneFormat { path, reason } => {
+                details.add_bad_request_violation(format!("scene_toml: {path}"), reason.clone());
+            }
+            CalorError::Geometry { body, reason } => {
+                details.add_bad_request_violation(format!("scene_toml: body `{body}`"), reason.clone());
+            }
+            CalorError::NotFound { kind, name } => {
+                details.set_resource_info(kind.to_string(), name.clone(), "", e.to_string());
+            }
+            _ => {}
+        }
+        Status::with_error_details(c, e.to_string(), details)
     }
 }
 
@@ -39,15 +118,33 @@ mod tests {
     use super::*;
 
     #[test]
-    fn codes_and_messages_carry_the_field() {
+    fn codes_messages_and_details_carry_the_diagnosis() {
         let e = CalorError::InvalidArgument { field: "loads[0].flux.q[3]".into(), reason: "NaN".into() };
         let s = Status::from(e);
         assert_eq!(s.code(), Code::InvalidArgument);
         assert!(s.message().contains("loads[0].flux.q[3]"));
+        let d = s.get_error_details();
+        let v = &d.bad_request().expect("BadRequest").field_violations[0];
+        assert_eq!((v.field.as_str(), v.description.as_str()), ("loads[0].flux.q[3]", "NaN"));
+        let info = d.error_info().expect("ErrorInfo");
+        assert_eq!((info.reason.as_str(), info.domain.as_str()), ("INVALID_ARGUMENT", ERROR_DOMAIN));
+
         let s = Status::from(CalorError::NotFound { kind: "domain", name: "dx".into() });
         assert_eq!((s.code(), s.message()), (Code::NotFound, "domain `dx` not found"));
+        let r = s.get_error_details().resource_info().cloned().expect("ResourceInfo");
+        assert_eq!((r.resource_type.as_str(), r.resource_name.as_str()), ("domain", "dx"));
+
         let s = Status::from(CalorError::Limit { what: "particles", value: 9, limit: 3, flag: "--max-particles" });
         assert_eq!(s.code(), Code::ResourceExhausted);
         assert!(s.message().contains("--max-particles"));
+        assert_eq!(s.get_error_details().error_info().unwrap().metadata["flag"], "--max-particles");
+
+        // Divergence is the caller's precondition, not a daemon fault, and carries the residual.
+        let s = Status::from(CalorError::SolverDiverged { iterations: 50, residual: 3e-4, tolerance: 1e-8, time: 2.0 });
+        assert_eq!(s.code(), Code::FailedPrecondition);
+        let info = s.get_error_details().error_info().cloned().unwrap();
+        assert_eq!(info.reason, "SOLVER_DIVERGED");
+        assert_eq!(info.metadata["residual"].parse::<f64>().unwrap(), 3e-4);
+        assert_eq!(info.metadata["iterations"], "50");
     }
 }
