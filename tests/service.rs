@@ -8,8 +8,9 @@ use std::time::Duration;
 use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
 use common::daemon::{dir, slab_scene, Daemon};
 use tonic::{Code, Request};
+use tonic_types::StatusExt;
 
-type Client = proto::calor_client::CalorClient<tonic::transport::Channel>;
+type Client = proto::calor_service_client::CalorServiceClient<tonic::transport::Channel>;
 
 /// Creates the slab and registers its coupled face with the faces Calor
 /// reports (one face per element); answers (id, faces).
@@ -19,7 +20,7 @@ async fn slab(c: &mut Client, scene: &str) -> (String, usize) {
         .await
         .unwrap()
         .into_inner();
-    let id = r.info.unwrap().domain_id;
+    let id = r.domain.unwrap().domain_id;
     let b = &r.boundaries[0];
     assert_eq!(b.name, "wet");
     let q = c
@@ -32,7 +33,9 @@ async fn slab(c: &mut Client, scene: &str) -> (String, usize) {
         })
         .await
         .unwrap()
-        .into_inner();
+        .into_inner()
+        .quality
+        .unwrap();
     assert_eq!(q.unmatched, 0);
     assert!(q.area_mismatch.abs() < 1e-12, "{q:?}");
     (id, b.areas.len())
@@ -88,18 +91,18 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
     // A plain step while one is pending is out of order.
     let err = c.step(step(&id, 2.0, false, q1.clone())).await.unwrap_err();
     assert_eq!(err.code(), Code::FailedPrecondition, "{err:?}");
-    let info = c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
     assert!(!info.pending && info.time == 0.0 && info.steps == 0, "{info:?}");
     let (t, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
     assert!(t.iter().all(|&v| v == 300.0), "rollback restores the initial field exactly");
     let again = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
     assert_eq!(wall(&again), wall(&a));
-    let info = c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    let info = c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
     assert!(!info.pending && info.time == 2.0 && info.committed_time == 2.0, "{info:?}");
-    let err = c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap_err();
+    let err = c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap_err();
     assert_eq!(err.code(), Code::FailedPrecondition);
     // Committed: a rollback now has nothing to undo.
-    let info = c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
     assert_eq!(info.time, 2.0);
     // A plain step commits itself; Robin loads work the same way.
     let robin = proto::InterfaceLoad {
@@ -120,7 +123,7 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
         .unwrap()
         .into_inner();
     assert!(r.temperatures[0].t_wall.iter().zip(&t3).all(|(a, b)| a > b));
-    let list = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner();
+    let list = c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner();
     assert_eq!(list.domains.len(), 1);
     assert_eq!(list.domains[0].interfaces, vec!["wet".to_string()]);
     let freed = c.delete_domain(proto::DeleteDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
@@ -220,6 +223,23 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
         let e = c.register_interface(req).await.unwrap_err();
         assert_eq!(e.code(), code, "{e:?}");
         assert!(e.message().contains(name), "{:?} should name {name}", e.message());
+        // The details say the same, machine-readably (google.rpc).
+        let details = e.get_error_details();
+        let info = details.error_info().expect("every error carries an ErrorInfo");
+        assert_eq!(info.domain, "calor.v1");
+        match code {
+            Code::InvalidArgument => {
+                assert_eq!(info.reason, "INVALID_ARGUMENT");
+                let v = &details.bad_request().expect("a FieldViolation").field_violations[0];
+                assert!(v.field.contains(name), "{v:?} should name {name}");
+            }
+            Code::NotFound => {
+                assert_eq!(info.reason, "NOT_FOUND");
+                let r = details.resource_info().expect("a ResourceInfo");
+                assert!(r.resource_name.contains(name), "{r:?}");
+            }
+            _ => {}
+        }
     }
     // Scenes that fail validation, and the particle limit.
     let e = c
@@ -267,7 +287,7 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
         before.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
         after.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
     );
-    let info = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains;
+    let info = c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains;
     assert_eq!(info.len(), 1);
     assert!(info[0].time == 1.0 && !info[0].pending, "{:?}", info[0]);
 }
@@ -287,10 +307,10 @@ async fn fields_stream_in_chunks_under_the_message_limit() {
     // Write a field back in chunks, read it again.
     let new: Vec<f64> = (0..t.len()).map(|i| 300.0 + x[3 * i] * 100.0).collect();
     let total = new.len() as u64;
-    let chunks: Vec<proto::FieldChunk> = new
+    let chunks: Vec<proto::WriteFieldRequest> = new
         .chunks(5000)
         .enumerate()
-        .map(|(k, v)| proto::FieldChunk {
+        .map(|(k, v)| proto::WriteFieldRequest {
             domain_id: id.clone(),
             field: proto::Field::Temperature as i32,
             offset: (k * 5000) as u64,
@@ -306,7 +326,7 @@ async fn fields_stream_in_chunks_under_the_message_limit() {
     bad.swap(1, 2);
     let e = c.write_field(tokio_stream::iter(bad)).await.unwrap_err();
     assert!(e.code() == Code::InvalidArgument && e.message().contains("chunk[1].offset"), "{e:?}");
-    let short: Vec<proto::FieldChunk> = chunks[..2].to_vec();
+    let short: Vec<proto::WriteFieldRequest> = chunks[..2].to_vec();
     let e = c.write_field(tokio_stream::iter(short)).await.unwrap_err();
     assert!(e.code() == Code::InvalidArgument && e.message().contains("received"), "{e:?}");
     let mut nan = chunks.clone();
@@ -315,7 +335,7 @@ async fn fields_stream_in_chunks_under_the_message_limit() {
     assert!(e.code() == Code::InvalidArgument && e.message().contains("temperature[15007]"), "{e:?}");
     assert_eq!(field(&mut c, &id, proto::Field::Temperature, 0).await.0, new);
     // Probes.
-    let p = c.read_probes(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+    let p = c.read_probes(proto::ReadProbesRequest { domain_id: id.clone() }).await.unwrap().into_inner();
     assert_eq!(p.probes[0].name, "axis");
     assert!((p.probes[0].values[0] - (300.0 + 0.05 * 100.0)).abs() < 1e-9, "{:?}", p.probes);
 }
@@ -336,7 +356,7 @@ async fn a_step_past_its_deadline_or_dropped_by_its_client_leaves_the_committed_
     // The read waits for the step's worker (one domain, one lock), which rolls back.
     let (after, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
     assert!(committed == after, "the abandoned step was rolled back");
-    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    let info = &c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains[0];
     assert!(info.time == 1.0 && !info.pending, "{info:?}");
     // A client that goes away in the middle of a step (its call dropped: the
     // stream is reset) leaves the committed state too.
@@ -351,7 +371,7 @@ async fn a_step_past_its_deadline_or_dropped_by_its_client_leaves_the_committed_
     r.set_timeout(Duration::from_millis(200));
     assert!(c.step(r).await.is_err());
     assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0 == committed);
-    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    let info = &c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains[0];
     assert!(info.time == 1.0 && !info.pending, "{info:?}");
 }
 
@@ -401,19 +421,19 @@ async fn a_token_is_required_when_set_and_health_and_reflection_answer() {
     std::fs::write(&token, "s3cret-token\n").unwrap();
     let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap()]);
     let mut plain = daemon.client().await;
-    let e = plain.list_domains(proto::ListDomainsRequest {}).await.unwrap_err();
+    let e = plain.list_domains(proto::ListDomainsRequest::default()).await.unwrap_err();
     assert_eq!(e.code(), Code::Unauthenticated);
-    let mut r = Request::new(proto::ListDomainsRequest {});
+    let mut r = Request::new(proto::ListDomainsRequest::default());
     r.metadata_mut().insert("authorization", "Bearer wrong".parse().unwrap());
     assert_eq!(plain.list_domains(r).await.unwrap_err().code(), Code::Unauthenticated);
-    let mut r = Request::new(proto::ListDomainsRequest {});
+    let mut r = Request::new(proto::ListDomainsRequest::default());
     r.metadata_mut().insert("authorization", "Bearer s3cret-token".parse().unwrap());
     assert!(plain.list_domains(r).await.unwrap().into_inner().domains.is_empty());
     // Health and reflection need no token.
     let ch = tonic::transport::Channel::from_shared(daemon.url()).unwrap().connect().await.unwrap();
     let mut h = tonic_health::pb::health_client::HealthClient::new(ch.clone());
     let s =
-        h.check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.Calor".into() }).await.unwrap().into_inner();
+        h.check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.CalorService".into() }).await.unwrap().into_inner();
     assert_eq!(s.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
     use tonic_reflection::pb::v1alpha::{
         server_reflection_client::ServerReflectionClient, server_reflection_request::MessageRequest,
@@ -429,7 +449,7 @@ async fn a_token_is_required_when_set_and_health_and_reflection_answer() {
     let Some(MessageResponse::ListServicesResponse(l)) = m.message_response else { panic!("{m:?}") };
     let names: Vec<String> = l.service.into_iter().map(|s| s.name).collect();
     assert!(
-        names.contains(&"calor.v1.Calor".to_string()) && names.contains(&"grpc.health.v1.Health".to_string()),
+        names.contains(&"calor.v1.CalorService".to_string()) && names.contains(&"grpc.health.v1.Health".to_string()),
         "{names:?}"
     );
 }
@@ -448,7 +468,7 @@ async fn sigterm_reports_not_serving_finishes_running_steps_and_exits() {
     tokio::time::sleep(Duration::from_millis(300)).await;
     let ch = tonic::transport::Channel::from_shared(daemon.url()).unwrap().connect().await.unwrap();
     let s = tonic_health::pb::health_client::HealthClient::new(ch)
-        .check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.Calor".into() })
+        .check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.CalorService".into() })
         .await
         .unwrap()
         .into_inner();
@@ -467,59 +487,104 @@ async fn sigterm_reports_not_serving_finishes_running_steps_and_exits() {
     assert!(status.success(), "{status:?}");
 }
 
+fn start(name: &str, scene: &str) -> proto::StartBatchRunRequest {
+    proto::StartBatchRunRequest { scene_toml: scene.into(), name: name.into(), ..Default::default() }
+}
+
+async fn get_run(c: &mut Client, name: &str) -> proto::BatchRun {
+    c.get_batch_run(proto::GetBatchRunRequest { name: name.into() }).await.unwrap().into_inner().run.unwrap()
+}
+
 #[tokio::test(flavor = "multi_thread")]
-async fn batch_runs_to_the_end_streams_progress_and_is_cancellable() {
+async fn batch_runs_are_long_running_operations() {
+    use proto::BatchRunState as S;
     let d = dir();
-    let daemon = Daemon::start(d.path(), &[]);
+    let mut daemon = Daemon::start(d.path(), &[]);
     let mut c = daemon.client().await;
     let scene =
         slab_scene(0.05, 0.02, 0.02, 0.005).replace("type = \"coupled\"", "type = \"heat_flux\"\nheat_flux = 1e4");
-    let req = proto::RunBatchRequest { scene_toml: scene.clone(), job: "small".into(), ..Default::default() };
-    let mut s = c.run_batch(req.clone()).await.unwrap().into_inner();
+    // Started: answered at once, then watched to its end.
+    let r = c.start_batch_run(start("small", &scene)).await.unwrap().into_inner().run.unwrap();
+    assert_eq!((r.name.as_str(), r.state), ("small", S::Running as i32));
+    let mut s = c.watch_batch_run(proto::WatchBatchRunRequest { name: "small".into() }).await.unwrap().into_inner();
     let mut last = None;
-    while let Some(p) = s.message().await.unwrap() {
-        last = Some(p);
+    while let Some(m) = s.message().await.unwrap() {
+        last = m.run;
     }
     let last = last.unwrap();
-    assert!(last.done && last.time == 1.0 && last.energy_error < 1e-10, "{last:?}");
+    let p = last.progress.clone().unwrap();
+    assert!(last.state == S::Succeeded as i32 && p.time == 1.0 && p.energy_error < 1e-10, "{last:?}");
     let path = std::path::PathBuf::from(&last.result_path);
     assert_eq!(path, d.path().join("batch/small/result.h5"));
     let f = hdf5::File::open(&path).unwrap();
     assert_eq!(f.group("output").unwrap().len(), 2);
     assert_eq!(f.group("output/000001").unwrap().attr("time").unwrap().read_scalar::<f64>().unwrap(), 1.0);
     assert!(d.path().join("batch/small/result.xdmf").is_file());
-    // The same job name again would overwrite a result: refused.
-    let e = c.run_batch(req).await.unwrap_err();
+    // It stays readable afterwards.
+    assert_eq!(get_run(&mut c, "small").await, last);
+    // The same name again would overwrite a result: refused; so is a name outside the folder.
+    let e = c.start_batch_run(start("small", &scene)).await.unwrap_err();
     assert!(e.code() == Code::FailedPrecondition && e.message().contains("already has a result"), "{e:?}");
-    let e = c
-        .run_batch(proto::RunBatchRequest { scene_toml: scene.clone(), job: "../x".into(), ..Default::default() })
-        .await
-        .unwrap_err();
-    assert!(e.code() == Code::InvalidArgument && e.message().contains("job"), "{e:?}");
-    // A long job, cancelled by dropping the stream after its first report.
+    let e = c.start_batch_run(start("../x", &scene)).await.unwrap_err();
+    assert!(e.code() == Code::InvalidArgument && e.message().contains("name"), "{e:?}");
+    let e = c.get_batch_run(proto::GetBatchRunRequest { name: "nope".into() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    assert_eq!(e.get_error_details().resource_info().unwrap().resource_type, "batch run");
+
+    // A long run outlives the connection that started it, and stops when cancelled.
     let long = slab_scene(0.2, 0.1, 0.1, 0.005)
         .replace("end_time = 1.0", "end_time = 1e5")
         .replace("output_times = [0.5, 1.0]", "output_times = [1e5]");
-    let req = proto::RunBatchRequest { scene_toml: long, job: "long".into(), ..Default::default() };
-    let mut s = c.run_batch(req.clone()).await.unwrap().into_inner();
-    let first = s.message().await.unwrap().unwrap();
-    assert!(!first.done && first.time < 1e5);
-    drop(s);
-    // Once the job has stopped, its name is no longer "running".
-    let mut stopped = false;
-    for _ in 0..200 {
+    {
+        let mut other = daemon.client().await;
+        other.start_batch_run(start("long", &long)).await.unwrap();
+    }
+    let mut advanced = false;
+    for _ in 0..300 {
         tokio::time::sleep(Duration::from_millis(100)).await;
-        let e = c.run_batch(req.clone()).await;
-        match e {
-            Err(e) if e.message().contains("already has a result") => {
-                stopped = true;
-                break;
-            }
-            Err(e) => assert!(e.message().contains("is running"), "{e:?}"),
-            Ok(_) => panic!("a cancelled job's folder should hold its partial result"),
+        let r = get_run(&mut c, "long").await;
+        assert_eq!(r.state, S::Running as i32, "{r:?}");
+        if r.progress.unwrap().time > 0.0 {
+            advanced = true;
+            break;
         }
     }
-    assert!(stopped, "the cancelled job did not stop");
+    assert!(advanced, "the run made no progress after its client left");
+    let e = c.start_batch_run(start("long", &long)).await.unwrap_err();
+    assert!(e.code() == Code::FailedPrecondition && e.message().contains("is running"), "{e:?}");
+    c.cancel_batch_run(proto::CancelBatchRunRequest { name: "long".into() }).await.unwrap();
+    let mut s = c.watch_batch_run(proto::WatchBatchRunRequest { name: "long".into() }).await.unwrap().into_inner();
+    let mut last = None;
+    while let Some(m) = tokio::time::timeout(Duration::from_secs(30), s.message()).await.unwrap().unwrap() {
+        last = m.run;
+    }
+    let last = last.unwrap();
+    assert_eq!(last.state, S::Cancelled as i32, "{last:?}");
+    assert_eq!(last.error_code, Code::Cancelled as u32);
+    assert!(last.progress.unwrap().time < 1e5);
+
+    // Listed by name, a page at a time.
+    let page = |token: &str| proto::ListBatchRunsRequest { page_size: 1, page_token: token.into() };
+    let p1 = c.list_batch_runs(page("")).await.unwrap().into_inner();
+    assert_eq!(p1.runs.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(), vec!["long"]);
+    assert!(!p1.next_page_token.is_empty());
+    let p2 = c.list_batch_runs(page(&p1.next_page_token)).await.unwrap().into_inner();
+    assert_eq!(p2.runs.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(), vec!["small"]);
+    assert!(p2.next_page_token.is_empty());
+    let e = c.list_batch_runs(proto::ListBatchRunsRequest { page_size: -1, ..Default::default() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::InvalidArgument);
+
+    // A later daemon answers a finished run from its result file.
+    daemon.term();
+    assert!(daemon.wait(Duration::from_secs(60)).success());
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let r = get_run(&mut c, "small").await;
+    assert_eq!((r.state, r.result_path.as_str()), (S::Succeeded as i32, last_path(&d, "small").as_str()));
+}
+
+fn last_path(d: &tempfile::TempDir, name: &str) -> String {
+    d.path().join("batch").join(name).join("result.h5").display().to_string()
 }
 
 /// A structured grid of `nx × ny` faces on the slab's x+ face (x = lx).
@@ -540,7 +605,7 @@ async fn grid_slab(c: &mut Client, scene: &str) -> String {
         .await
         .unwrap()
         .into_inner()
-        .info
+        .domain
         .unwrap()
         .domain_id;
     let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
@@ -554,7 +619,9 @@ async fn grid_slab(c: &mut Client, scene: &str) -> String {
         })
         .await
         .unwrap()
-        .into_inner();
+        .into_inner()
+        .quality
+        .unwrap();
     assert!(q.unmatched == 0 && q.area_mismatch.abs() < 1e-12, "{q:?}");
     id
 }
@@ -575,7 +642,7 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
     let id = grid_slab(&mut c, &scene).await;
     for k in 0..3 {
         c.step(restart_step(&id, k, true)).await.unwrap();
-        c.commit(proto::DomainRef { domain_id: id.clone() }).await.unwrap();
+        c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap();
     }
     // A tentative step is pending when the daemon is stopped: it is rolled back.
     c.step(restart_step(&id, 99, true)).await.unwrap();
@@ -585,7 +652,7 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
 
     let second = Daemon::start(d.path(), &args);
     let mut c = second.client().await;
-    let list = c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains;
+    let list = c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains;
     assert_eq!(list.len(), 1);
     assert!(list[0].domain_id == id && list[0].time == 9.0 && !list[0].pending, "{:?}", list[0]);
     assert_eq!(list[0].interfaces, vec!["wet".to_string()]);
@@ -609,21 +676,21 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
     assert!(!state.join(format!("{id}.h5")).exists());
     // The verbs: snapshot to a named file, restore as a new domain.
     let snap = c
-        .snapshot_domain(proto::SnapshotRequest { domain_id: fresh.clone(), name: "keep.h5".into() })
+        .snapshot_domain(proto::SnapshotDomainRequest { domain_id: fresh.clone(), name: "keep.h5".into() })
         .await
         .unwrap()
         .into_inner();
     assert!(snap.time == 18.0 && snap.bytes > 0, "{snap:?}");
     let r = c
-        .restore_domain(proto::RestoreRequest { name: "keep.h5".into(), ..Default::default() })
+        .restore_domain(proto::RestoreDomainRequest { name: "keep.h5".into(), ..Default::default() })
         .await
         .unwrap()
         .into_inner();
-    let info = r.info.unwrap();
+    let info = r.domain.unwrap();
     assert!(info.time == 18.0 && info.domain_id != fresh && info.interfaces == vec!["wet".to_string()]);
-    let e = c.restore_domain(proto::RestoreRequest { name: "nope.h5".into(), ..Default::default() }).await.unwrap_err();
+    let e = c.restore_domain(proto::RestoreDomainRequest { name: "nope.h5".into(), ..Default::default() }).await.unwrap_err();
     assert_eq!(e.code(), Code::NotFound);
-    let e = c.restore_domain(proto::RestoreRequest { name: "../x.h5".into(), ..Default::default() }).await.unwrap_err();
+    let e = c.restore_domain(proto::RestoreDomainRequest { name: "../x.h5".into(), ..Default::default() }).await.unwrap_err();
     assert_eq!(e.code(), Code::InvalidArgument);
 }
 
@@ -654,21 +721,34 @@ async fn tls_serves_with_the_given_certificate() {
         .connect()
         .await
         .unwrap();
-    let mut c = proto::calor_client::CalorClient::new(ch);
-    assert!(c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains.is_empty());
+    let mut c = proto::calor_service_client::CalorServiceClient::new(ch);
+    assert!(c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains.is_empty());
     // Plain text to a TLS port does not get through.
-    let mut plain = proto::calor_client::CalorClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
-    assert!(plain.list_domains(proto::ListDomainsRequest {}).await.is_err());
+    let mut plain = proto::calor_service_client::CalorServiceClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
+    assert!(plain.list_domains(proto::ListDomainsRequest::default()).await.is_err());
 }
 
 #[test]
 fn the_coupling_bench_splits_the_round_trip() {
-    let rows = calor::bench::coupling::round_trip(&[16, 100], 3, |_| {}).unwrap();
-    assert_eq!(rows.iter().map(|r| r.faces).collect::<Vec<_>>(), vec![16, 100]);
+    use calor::scene::{BackendKind, Precision};
+    let mut configs = vec![(BackendKind::Cpu, Precision::F64)];
+    if common::gpu_available() {
+        configs.extend([(BackendKind::Gpu, Precision::F32), (BackendKind::Gpu, Precision::F64)]);
+    }
+    let rows = calor::bench::coupling::round_trip(&[16, 100], &configs, 3, |_| {}).unwrap();
+    assert_eq!(rows.len(), 2 * configs.len());
     for r in rows {
         assert!(r.round_trip >= r.server && r.server >= r.compute && r.compute > 0.0, "{r:?}");
         assert!((r.transport - (r.round_trip - r.server)).abs() < r.round_trip, "{r:?}");
         assert!(r.request_bytes > 8 * r.faces && r.response_bytes > 8 * r.faces, "{r:?}");
+        // A GPU domain reads back the wall samples (two per element, one
+        // value each) and a few scalars, never the state: at most 16 B per
+        // face and 4 KiB, where the whole state is 3 × 16 B per particle.
+        if r.backend == "gpu" {
+            assert!(r.readback_bytes > 0 && r.readback_bytes <= 16 * r.faces as u64 + 4096, "{r:?}");
+        } else {
+            assert_eq!(r.readback_bytes, 0, "{r:?}");
+        }
     }
 }
 
@@ -687,7 +767,7 @@ async fn large_boundaries_stream_and_oversize_messages_are_refused() {
     assert!(r.surfaces_omitted);
     let b = &r.boundaries[0];
     assert!(b.name == "wet" && b.elements == 10_000 && b.points.is_empty(), "{:?}", (&b.name, b.elements));
-    let id = r.info.unwrap().domain_id;
+    let id = r.domain.unwrap().domain_id;
     let mut s = c
         .read_boundary(proto::ReadBoundaryRequest { domain_id: id.clone(), boundary: "wet".into(), chunk_elements: 0 })
         .await
@@ -723,7 +803,7 @@ async fn large_boundaries_stream_and_oversize_messages_are_refused() {
     assert_eq!(e.code(), Code::OutOfRange, "{e:?}");
     assert!(e.message().contains("too large"), "{}", e.message());
     // The daemon and the domain are as they were.
-    let info = &c.list_domains(proto::ListDomainsRequest {}).await.unwrap().into_inner().domains[0];
+    let info = &c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains[0];
     assert!(info.interfaces.is_empty() && info.time == 0.0);
 }
 
@@ -773,8 +853,8 @@ async fn gpu_domains_repeat_tentative_steps_bit_for_bit_and_agree_with_the_cpu()
             .await
             .unwrap()
             .into_inner();
-        let info = r.info.unwrap();
-        assert_eq!(info.backend, if backend == proto::Backend::Gpu { "gpu" } else { "cpu" });
+        let info = r.domain.unwrap();
+        assert_eq!(info.backend, backend as i32);
         let b = &r.boundaries[0];
         c.register_interface(proto::RegisterInterfaceRequest {
             domain_id: info.domain_id.clone(),
@@ -790,7 +870,7 @@ async fn gpu_domains_repeat_tentative_steps_bit_for_bit_and_agree_with_the_cpu()
         let a = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
         let again = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
         assert_eq!(wall(&a), wall(&again), "{backend:?}: a repeated tentative step is bit for bit the same");
-        c.rollback(proto::DomainRef { domain_id: id.clone() }).await.unwrap();
+        c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap();
         assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0.iter().all(|&t| t == 300.0));
         let r = c.step(step(&id, 20.0, false, vec![3e4; n])).await.unwrap().into_inner();
         assert_eq!(wall(&r), wall(&a));
@@ -829,7 +909,7 @@ async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
         .await
         .unwrap()
         .into_inner();
-    let id = r.info.unwrap().domain_id;
+    let id = r.domain.unwrap().domain_id;
     let b = &r.boundaries[0];
     let n = b.areas.len();
     c.register_interface(proto::RegisterInterfaceRequest {
@@ -857,7 +937,7 @@ async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
         };
         c.step(s).await.unwrap();
         if [2, 10, 20, 100].contains(&k) {
-            let p = c.read_probes(proto::DomainRef { domain_id: id.clone() }).await.unwrap().into_inner();
+            let p = c.read_probes(proto::ReadProbesRequest { domain_id: id.clone() }).await.unwrap().into_inner();
             for (a, b) in p.probes[0].values.iter().zip(&reference.probes[k_out][0]) {
                 worst = worst.max((a - b).abs());
             }
@@ -870,4 +950,57 @@ async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
     // 300 K = 3e-5 K) measured 6.9e-5 K; the bound is 16 ulps.
     eprintln!("seed cube, service vs calor run: largest probe difference {worst:.3e} K");
     assert!(worst < 5e-4, "{worst} K");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn domains_are_got_and_listed_in_pages_and_a_diverged_solve_carries_its_residual() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let mut ids = Vec::new();
+    for _ in 0..3 {
+        ids.push(slab(&mut c, &scene).await.0);
+    }
+    ids.sort();
+    let got = c.get_domain(proto::GetDomainRequest { domain_id: ids[1].clone() }).await.unwrap().into_inner();
+    let got = got.domain.unwrap();
+    assert_eq!(got.domain_id, ids[1]);
+    assert_eq!((got.backend, got.precision), (proto::Backend::Cpu as i32, proto::Precision::F64 as i32));
+    let e = c.get_domain(proto::GetDomainRequest { domain_id: "dnone".into() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    // Pages of two: every domain once, in id order, then no token.
+    let (mut seen, mut token) = (Vec::new(), String::new());
+    loop {
+        let p = c
+            .list_domains(proto::ListDomainsRequest { page_size: 2, page_token: token.clone() })
+            .await
+            .unwrap()
+            .into_inner();
+        assert!(p.domains.len() <= 2);
+        seen.extend(p.domains.into_iter().map(|d| d.domain_id));
+        if p.next_page_token.is_empty() {
+            break;
+        }
+        token = p.next_page_token;
+    }
+    assert_eq!(seen, ids);
+
+    // One CG iteration to a 1e-14 tolerance cannot converge: FAILED_PRECONDITION
+    // (the caller's inputs, not a daemon fault) with the residual in the
+    // ErrorInfo, and the domain at its committed state.
+    let implicit = scene.replace(
+        "precision = \"f64\"",
+        "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_max_iterations = 1\nsolver_tolerance = 1e-14",
+    );
+    let (id, n) = slab(&mut c, &implicit).await;
+    let e = c.step(step(&id, 5.0, false, vec![5e4; n])).await.unwrap_err();
+    assert_eq!(e.code(), Code::FailedPrecondition, "{e:?}");
+    let info = e.get_error_details().error_info().cloned().unwrap();
+    assert_eq!(info.reason, "SOLVER_DIVERGED");
+    let residual: f64 = info.metadata["residual"].parse().unwrap();
+    assert!(residual > 1e-14 && residual.is_finite(), "{info:?}");
+    assert_eq!(info.metadata["iterations"], "1");
+    let after = c.get_domain(proto::GetDomainRequest { domain_id: id }).await.unwrap().into_inner().domain.unwrap();
+    assert!(after.time == 0.0 && after.steps == 0 && !after.pending, "{after:?}");
 }

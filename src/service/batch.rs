@@ -112,11 +112,6 @@ impl Batches {
             None => return Err(CalorError::invalid("run", "(table)", "a batch run needs a [run] table with end_time")),
         };
         let out = self.dir.join(name);
-        if out.join("result.h5").exists() {
-            return Err(CalorError::Precondition {
-                reason: format!("batch run `{name}` already has a result ({}); choose another name", out.display()),
-            });
-        }
         let cancel = Arc::new(AtomicBool::new(false));
         let first = RunRecord {
             name: name.to_string(),
@@ -131,6 +126,11 @@ impl Batches {
             let mut runs = self.runs();
             if runs.get(name).is_some_and(|r| !r.record.borrow().done()) {
                 return Err(CalorError::Precondition { reason: format!("batch run `{name}` is running") });
+            }
+            if out.join("result.h5").exists() {
+                return Err(CalorError::Precondition {
+                    reason: format!("batch run `{name}` already has a result ({}); choose another name", out.display()),
+                });
             }
             runs.insert(name.to_string(), run.clone());
         }

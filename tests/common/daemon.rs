@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use calor::service::proto::calor_client::CalorClient;
+use calor::service::proto::calor_service_client::CalorServiceClient as CalorClient;
 use tonic::transport::Channel;
 
 /// A running daemon; killed when dropped.
