@@ -13,7 +13,11 @@ exception class per status code, and a context manager for a domain::
             r = wall.step(0.1, flux={"wet": np.full(len(wet.areas), 2e4)})
             print(r.temperatures["wet"].max(), r.energy.step_error)
 
-Units are SI (m, s, K, W/m²). Arrays of points are (n, 3).
+Units are SI (m, s, K, W/m²). Arrays of points are (n, 3). Options are
+keyword-only. Errors are typed by status code and carry the service's
+google.rpc details: ``reason`` (``calor.v1.ErrorReason`` without its prefix,
+e.g. ``"SOLVER_DIVERGED"``), ``field`` (the refused request field),
+``metadata`` (the diagnosis: residual, limit, flag) and ``resource``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple,
 
 import grpc
 import numpy as np
+from google.rpc import error_details_pb2, status_pb2
 
 from ._proto import calor_pb2 as pb
 from ._proto import calor_pb2_grpc as pb_grpc
@@ -41,20 +46,32 @@ __all__ = [
     "DeadlineExceeded",
     "Cancelled",
     "InternalError",
+    "SolverDiverged",
     "pb",
 ]
 
 
 class CalorError(Exception):
-    """A call the service refused or failed; ``code`` is the gRPC status code."""
+    """A call the service refused or failed; ``code`` is the gRPC status code.
+
+    ``reason``: the ErrorInfo reason (``"INVALID_ARGUMENT"``, ``"SOLVER_DIVERGED"``, ...);
+    ``metadata``: its diagnosis (strings; e.g. ``residual``, ``limit``, ``flag``);
+    ``field``: the request field a BadRequest names; ``resource``: (type, name) of an unknown id.
+    """
 
     code: grpc.StatusCode = grpc.StatusCode.UNKNOWN
 
-    def __init__(self, message: str, code: Optional[grpc.StatusCode] = None):
+    def __init__(self, message: str, code: Optional[grpc.StatusCode] = None, reason: str = "",
+                 metadata: Optional[Dict[str, str]] = None, field: str = "",
+                 resource: Optional[Tuple[str, str]] = None):
         super().__init__(message)
         self.message = message
         if code is not None:
             self.code = code
+        self.reason = reason
+        self.metadata: Dict[str, str] = dict(metadata or {})
+        self.field = field
+        self.resource = resource
 
 
 class InvalidArgument(CalorError, ValueError):
@@ -115,19 +132,45 @@ class Cancelled(CalorError):
 
 
 class InternalError(CalorError):
-    """A solver failure; the domain is left at its last committed state."""
+    """A failure of the daemon itself (file I/O, a worker)."""
 
     code = grpc.StatusCode.INTERNAL
 
 
+class SolverDiverged(FailedPrecondition):
+    """The implicit solve did not converge (``metadata``: iterations, residual,
+    tolerance, time); the domain is left at its last committed state."""
+
+
 _BY_CODE = {c.code: c for c in (InvalidArgument, NotFound, FailedPrecondition, ResourceExhausted, OutOfRange,
                                 Unauthenticated, Unavailable, DeadlineExceeded, Cancelled, InternalError)}
+_BY_REASON = {"SOLVER_DIVERGED": SolverDiverged}
+
+
+def _details(e: grpc.RpcError) -> dict:
+    """The google.rpc details of a status (trailer ``grpc-status-details-bin``)."""
+    out = {}
+    md = e.trailing_metadata() if hasattr(e, "trailing_metadata") else None
+    for key, value in md or ():
+        if key != "grpc-status-details-bin":
+            continue
+        status = status_pb2.Status.FromString(value)
+        for any_ in status.details:
+            info, bad, res = error_details_pb2.ErrorInfo(), error_details_pb2.BadRequest(), error_details_pb2.ResourceInfo()
+            if any_.Unpack(info):
+                out["reason"], out["metadata"] = info.reason, dict(info.metadata)
+            elif any_.Unpack(bad) and bad.field_violations:
+                out["field"] = bad.field_violations[0].field
+            elif any_.Unpack(res):
+                out["resource"] = (res.resource_type, res.resource_name)
+    return out
 
 
 def _raise(e: grpc.RpcError):
     code = e.code() if hasattr(e, "code") else grpc.StatusCode.UNKNOWN
-    cls = _BY_CODE.get(code, CalorError)
-    raise cls(e.details() if hasattr(e, "details") else str(e), code) from None
+    d = _details(e)
+    cls = _BY_REASON.get(d.get("reason", ""), _BY_CODE.get(code, CalorError))
+    raise cls(e.details() if hasattr(e, "details") else str(e), code, **d) from None
 
 
 def _call(fn, *args, **kw):
@@ -139,6 +182,8 @@ def _call(fn, *args, **kw):
 
 _BACKENDS = {None: pb.BACKEND_UNSPECIFIED, "cpu": pb.BACKEND_CPU, "gpu": pb.BACKEND_GPU, "auto": pb.BACKEND_AUTO}
 _PRECISIONS = {None: pb.PRECISION_UNSPECIFIED, "f32": pb.PRECISION_F32, "f64": pb.PRECISION_F64}
+_BACKEND_NAMES = {v: k for k, v in _BACKENDS.items() if k}
+_PRECISION_NAMES = {v: k for k, v in _PRECISIONS.items() if k}
 
 
 def _enum(table, value, name):
@@ -184,16 +229,18 @@ class StepResult:
     cg_iterations: int
     compute_seconds: float  #: daemon wall time of setting the loads and advancing [s]
     server_seconds: float  #: daemon wall time of the whole step; the rest of a round trip is transport [s]
+    readback_bytes: int  #: device→host bytes of the step (0 on the CPU backend) [bytes]
 
 
 class Domain:
     """A domain held by the daemon. As a context manager it is deleted on exit
     (unless ``keep=True`` was given to :meth:`Client.create_domain`)."""
 
-    def __init__(self, client: "Client", created: pb.DomainCreated, keep: bool = False):
+    def __init__(self, client: "Client", created, keep: bool = False):
         self._c = client
-        self.id: str = created.info.domain_id
-        self.info: pb.DomainInfo = created.info
+        self.id: str = created.domain.domain_id
+        #: The domain's figures (``calor.v1.Domain``) as last answered.
+        self.info: pb.Domain = created.domain
         self.keep = keep
         self.boundaries: Dict[str, Boundary] = {
             b.name: Boundary(
@@ -231,25 +278,31 @@ class Domain:
             except CalorError:
                 pass
 
-    def _ref(self):
-        return pb.DomainRef(domain_id=self.id)
+    @property
+    def backend(self) -> str:
+        """The backend in use: "cpu" or "gpu"."""
+        return _BACKEND_NAMES[self.info.backend]
 
-    def register_interface(self, boundary: str, centres, areas, tolerance: Optional[float] = None,
+    @property
+    def precision(self) -> str:
+        """The precision in use: "f32" or "f64"."""
+        return _PRECISION_NAMES[self.info.precision]
+
+    def register_interface(self, boundary: str, centres, areas, *, tolerance: Optional[float] = None,
                            allow_unmatched: bool = False) -> pb.InterfaceQuality:
         """Registers the flow code's faces (centres (n, 3) [m], areas (n,) [m²]) on a coupled boundary."""
         c = _points(centres, "centres")
         a = _vector(areas, "areas")
         q = self._c._rpc("RegisterInterface", pb.RegisterInterfaceRequest(
             domain_id=self.id, boundary=boundary, centres=c.ravel().tolist(), areas=a.tolist(),
-            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched))
+            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched)).quality
         self.interfaces[boundary] = len(a)
         return q
 
-    def step(self, dt: float, flux: Optional[Mapping[str, Sequence[float]]] = None,
+    def step(self, dt: float, *, flux: Optional[Mapping[str, Sequence[float]]] = None,
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
-             tentative: bool = False, timeout: Optional[float] = None,
-             mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None
-             ) -> StepResult:
+             mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
+             tentative: bool = False, timeout: Optional[float] = None) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
         (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0)."""
@@ -266,16 +319,16 @@ class Domain:
         r = self._c._rpc("Step", pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads),
                          timeout=timeout)
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
-                          r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds)
+                          r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes)
 
-    def commit(self) -> pb.DomainInfo:
+    def commit(self) -> pb.Domain:
         """Accepts the pending tentative step."""
-        self.info = self._c._rpc("Commit", self._ref())
+        self.info = self._c._rpc("Commit", pb.CommitRequest(domain_id=self.id)).domain
         return self.info
 
-    def rollback(self) -> pb.DomainInfo:
+    def rollback(self) -> pb.Domain:
         """Back to the last committed state."""
-        self.info = self._c._rpc("Rollback", self._ref())
+        self.info = self._c._rpc("Rollback", pb.RollbackRequest(domain_id=self.id)).domain
         return self.info
 
     def _read(self, field, chunk_values: int = 0) -> np.ndarray:
@@ -295,33 +348,30 @@ class Domain:
         """Particle positions (n, 3) [m]."""
         return self._read(pb.FIELD_POSITION).reshape(-1, 3)
 
-    def set_temperature(self, t, chunk_values: int = 1 << 20) -> int:
+    def set_temperature(self, t, *, chunk_values: int = 1 << 20) -> int:
         """Replaces the temperature field [K] (all or nothing)."""
         t = _vector(t, "temperature")
 
         def chunks():
             for off in range(0, max(len(t), 1), chunk_values):
-                yield pb.FieldChunk(domain_id=self.id, field=pb.FIELD_TEMPERATURE, offset=off, total=len(t),
+                yield pb.WriteFieldRequest(domain_id=self.id, field=pb.FIELD_TEMPERATURE, offset=off, total=len(t),
                                     values=t[off:off + chunk_values].tolist())
 
         return self._c._rpc("WriteField", chunks()).values
 
     def probes(self) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
         """Probe name → (points (n, 3) [m], temperatures (n,) [K])."""
-        r = self._c._rpc("ReadProbes", self._ref())
+        r = self._c._rpc("ReadProbes", pb.ReadProbesRequest(domain_id=self.id))
         return {p.name: (np.array(p.points).reshape(-1, 3), np.array(p.values)) for p in r.probes}
 
-    def snapshot(self, name: str = "") -> pb.SnapshotResponse:
+    def snapshot(self, *, name: str = "") -> pb.SnapshotDomainResponse:
         """Writes a snapshot into the daemon's state folder."""
-        return self._c._rpc("SnapshotDomain", pb.SnapshotRequest(domain_id=self.id, name=name))
+        return self._c._rpc("SnapshotDomain", pb.SnapshotDomainRequest(domain_id=self.id, name=name))
 
-    def refresh(self) -> pb.DomainInfo:
+    def refresh(self) -> pb.Domain:
         """Re-reads the domain's figures."""
-        for d in self._c.domains():
-            if d.domain_id == self.id:
-                self.info = d
-                return d
-        raise NotFound(f"domain `{self.id}` not found")
+        self.info = self._c._rpc("GetDomain", pb.GetDomainRequest(domain_id=self.id)).domain
+        return self.info
 
     def delete(self) -> int:
         """Deletes the domain on the daemon; answers the bytes freed."""
@@ -336,7 +386,7 @@ class Client:
     ``timeout``: default deadline of every call [s] (None: none).
     """
 
-    def __init__(self, address: str = "127.0.0.1:50051", token: Optional[str] = None,
+    def __init__(self, address: str = "127.0.0.1:50051", *, token: Optional[str] = None,
                  root_certificates: Optional[bytes] = None, timeout: Optional[float] = None,
                  max_message: int = 64 << 20):
         opts = [("grpc.max_receive_message_length", max_message), ("grpc.max_send_message_length", max_message)]
@@ -344,7 +394,7 @@ class Client:
             self._channel = grpc.secure_channel(address, grpc.ssl_channel_credentials(root_certificates), opts)
         else:
             self._channel = grpc.insecure_channel(address, opts)
-        self._stub = pb_grpc.CalorStub(self._channel)
+        self._stub = pb_grpc.CalorServiceStub(self._channel)
         self._metadata = [("authorization", f"Bearer {token}")] if token else []
         self.timeout = timeout
 
@@ -367,7 +417,7 @@ class Client:
         except grpc.RpcError as e:
             _raise(e)
 
-    def create_domain(self, scene_toml: str, backend: Optional[str] = None, precision: Optional[str] = None,
+    def create_domain(self, scene_toml: str, *, backend: Optional[str] = None, precision: Optional[str] = None,
                       keep: bool = False) -> Domain:
         """Builds a domain from a scene's TOML text; ``backend`` "cpu" | "gpu" | "auto", ``precision`` "f32" | "f64"."""
         r = self._rpc("CreateDomain", pb.CreateDomainRequest(
@@ -375,32 +425,64 @@ class Client:
             precision=_enum(_PRECISIONS, precision, "precision")))
         return Domain(self, r, keep)
 
-    def restore_domain(self, name: str, backend: Optional[str] = None, precision: Optional[str] = None,
+    def restore_domain(self, name: str, *, backend: Optional[str] = None, precision: Optional[str] = None,
                        keep: bool = False) -> Domain:
         """A new domain from a snapshot in the daemon's state folder."""
-        r = self._rpc("RestoreDomain", pb.RestoreRequest(
+        r = self._rpc("RestoreDomain", pb.RestoreDomainRequest(
             name=name, backend=_enum(_BACKENDS, backend, "backend"), precision=_enum(_PRECISIONS, precision, "precision")))
         return Domain(self, r, keep)
 
-    def domains(self) -> list:
-        """Every domain held (``DomainInfo`` messages)."""
-        return list(self._rpc("ListDomains", pb.ListDomainsRequest()).domains)
+    def domains(self, *, page_size: int = 0) -> list:
+        """Every domain held (``calor.v1.Domain`` messages, by id), read a page at a time."""
+        out, token = [], ""
+        while True:
+            r = self._rpc("ListDomains", pb.ListDomainsRequest(page_size=page_size, page_token=token))
+            out.extend(r.domains)
+            token = r.next_page_token
+            if not token:
+                return out
 
-    def run_batch(self, scene_toml: str, job: str, backend: Optional[str] = None, precision: Optional[str] = None,
+    def start_batch(self, scene_toml: str, name: str, *, backend: Optional[str] = None,
+                    precision: Optional[str] = None) -> pb.BatchRun:
+        """Starts a batch run of a scene (with a [run] table) on the daemon and
+        answers it at once. The run belongs to the daemon: it goes on when this
+        client goes, and ends when it finishes or :meth:`cancel_batch` stops it."""
+        return self._rpc("StartBatchRun", pb.StartBatchRunRequest(
+            scene_toml=scene_toml, name=name, backend=_enum(_BACKENDS, backend, "backend"),
+            precision=_enum(_PRECISIONS, precision, "precision"))).run
+
+    def batch(self, name: str) -> pb.BatchRun:
+        """A batch run's state, progress and result."""
+        return self._rpc("GetBatchRun", pb.GetBatchRunRequest(name=name)).run
+
+    def watch_batch(self, name: str) -> Iterable[pb.BatchRun]:
+        """The batch run as it progresses; the last one is its final state."""
+        for m in self._stream("WatchBatchRun", pb.WatchBatchRunRequest(name=name)):
+            yield m.run
+
+    def cancel_batch(self, name: str) -> pb.BatchRun:
+        """Asks a batch run to stop at its next step."""
+        return self._rpc("CancelBatchRun", pb.CancelBatchRunRequest(name=name)).run
+
+    def run_batch(self, scene_toml: str, name: str, *, backend: Optional[str] = None, precision: Optional[str] = None,
                   progress: Optional[Callable[[pb.BatchProgress], Optional[bool]]] = None) -> str:
-        """Runs a scene to its end on the daemon; ``progress(report)`` is called
-        for each report and may return False to cancel. Answers the result
-        file's path on the server."""
-        call = self._stub.RunBatch(pb.RunBatchRequest(
-            scene_toml=scene_toml, job=job, backend=_enum(_BACKENDS, backend, "backend"),
-            precision=_enum(_PRECISIONS, precision, "precision")), metadata=self._metadata, timeout=self.timeout)
-        try:
-            for p in call:
-                if p.done:
-                    return p.result_path
-                if progress is not None and progress(p) is False:
-                    call.cancel()
-                    raise Cancelled(f"batch `{job}` cancelled at t = {p.time} s")
-        except grpc.RpcError as e:
-            _raise(e)
-        raise CalorError(f"batch `{job}`: the stream ended without a result")
+        """Starts a batch run and waits for its end; ``progress(report)`` is
+        called for each report and may return False to cancel the run.
+        Answers the result file's path on the server; a failed or cancelled
+        run raises its error."""
+        self.start_batch(scene_toml, name, backend=backend, precision=precision)
+        cancelled = False
+        run = None
+        for run in self.watch_batch(name):
+            if run.state == pb.BATCH_RUN_STATE_RUNNING and progress is not None and not cancelled:
+                if progress(run.progress) is False:
+                    self.cancel_batch(name)
+                    cancelled = True
+        if run is None:
+            raise CalorError(f"batch `{name}`: the watch ended without a state")
+        if run.state == pb.BATCH_RUN_STATE_SUCCEEDED:
+            return run.result_path
+        if run.state == pb.BATCH_RUN_STATE_CANCELLED:
+            raise Cancelled(f"batch `{name}` cancelled at t = {run.progress.time} s: {run.error_message}")
+        code = {c.value[0]: c for c in grpc.StatusCode}.get(run.error_code, grpc.StatusCode.UNKNOWN)
+        raise _BY_CODE.get(code, CalorError)(f"batch `{name}` failed: {run.error_message}", code)

@@ -9,7 +9,7 @@ import unittest
 import numpy as np
 
 import calor_client
-from calor_client import Client, FailedPrecondition, InvalidArgument, NotFound, Unauthenticated
+from calor_client import Cancelled, Client, FailedPrecondition, InvalidArgument, NotFound, SolverDiverged, Unauthenticated, pb
 
 ADDRESS = os.environ.get("CALOR_ADDRESS", "127.0.0.1:50051")
 TOKEN = os.environ.get("CALOR_TOKEN")
@@ -91,11 +91,14 @@ class ClientTest(unittest.TestCase):
             with self.assertRaises(InvalidArgument) as e:
                 d.step(1.0, flux={"wet": bad})
             self.assertIn("loads[0].flux.q[5]", str(e.exception))
+            # The same, machine-readably, from the google.rpc details.
+            self.assertEqual((e.exception.reason, e.exception.field), ("INVALID_ARGUMENT", "loads[0].flux.q[5]"))
             with self.assertRaises(InvalidArgument) as e:
                 d.step(0.0, flux={"wet": np.full(16, 1.0)})
             self.assertIn("dt", str(e.exception))
-            with self.assertRaises(NotFound):
+            with self.assertRaises(NotFound) as e:
                 d.step(1.0, flux={"dry": np.full(16, 1.0)})
+            self.assertEqual(e.exception.resource, ("interface", "dry"))
             with self.assertRaises(InvalidArgument):
                 d.register_interface("wet", np.zeros((3, 2)), np.ones(3))
         with self.assertRaises(InvalidArgument) as e:
@@ -103,6 +106,17 @@ class ClientTest(unittest.TestCase):
         self.assertIn("density", str(e.exception))
         with self.assertRaises(InvalidArgument):
             self.calor.create_domain(SCENE, backend="tpu")
+        # A solve that cannot converge: its own class, the residual in the details.
+        implicit = SCENE.replace('precision = "f64"', 'precision = "f64"\nintegrator = "implicit"\n'
+                                 'solver_max_iterations = 1\nsolver_tolerance = 1e-14')
+        with self.calor.create_domain(implicit) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            with self.assertRaises(SolverDiverged) as e:
+                d.step(5.0, flux={"wet": np.full(16, 5e4)})
+            self.assertIsInstance(e.exception, FailedPrecondition)
+            self.assertGreater(float(e.exception.metadata["residual"]), 1e-14)
+            self.assertEqual(d.refresh().time, 0.0)
 
     def test_large_boundaries_are_streamed(self):
         big = SCENE.replace("spacing = 0.005", "spacing = 0.0002")
@@ -130,8 +144,27 @@ class ClientTest(unittest.TestCase):
         path = self.calor.run_batch(scene, f"py-{os.getpid()}", progress=seen.append)
         self.assertTrue(path.endswith("result.h5"))
         self.assertTrue(pathlib.Path(path).is_file())
+        self.assertTrue(seen and seen[-1].end_time == 2.0)
         with self.assertRaises(FailedPrecondition):
             self.calor.run_batch(scene, f"py-{os.getpid()}")
+        self.assertEqual(self.calor.batch(f"py-{os.getpid()}").state, pb.BATCH_RUN_STATE_SUCCEEDED)
+
+    def test_a_batch_run_outlives_its_client_and_is_cancelled(self):
+        scene = SCENE.replace('type = "coupled"', 'type = "heat_flux"\nheat_flux = 1e4') + "\n[run]\nend_time = 1e6\noutput_times = [1e6]\n"
+        name = f"py-long-{os.getpid()}"
+        with Client(ADDRESS, token=TOKEN) as other:
+            self.assertEqual(other.start_batch(scene, name).state, pb.BATCH_RUN_STATE_RUNNING)
+        # Its client is gone; the run goes on until cancelled.
+        for run in self.calor.watch_batch(name):
+            if run.progress.steps > 0:
+                break
+        self.assertEqual(self.calor.batch(name).state, pb.BATCH_RUN_STATE_RUNNING)
+        self.calor.cancel_batch(name)
+        final = list(self.calor.watch_batch(name))[-1]
+        self.assertEqual(final.state, pb.BATCH_RUN_STATE_CANCELLED)
+        self.assertLess(final.progress.time, 1e6)
+        with self.assertRaises(Cancelled):
+            self.calor.run_batch(scene, name + "-b", progress=lambda p: False)
 
     def test_examples_converge(self):
         import hot_gas_channel
