@@ -8,7 +8,7 @@ use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
 use crate::integrator::{AdvanceStats, Stepper};
 use crate::model::probe::WallCondition;
-use crate::model::{ElementLoad, Model, PointStencil, Readout, WallStencil};
+use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
 use crate::scene::{BackendKind, Precision, Scene};
 
 /// A probe's points and their stencils.
@@ -16,7 +16,7 @@ use crate::scene::{BackendKind, Precision, Scene};
 pub struct ProbeSet {
     /// Probe name.
     pub name: String,
-    /// Points [m].
+    /// Points \[m\].
     pub points: Vec<DVec3>,
     /// One stencil per point.
     pub stencils: Vec<PointStencil>,
@@ -46,14 +46,26 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// Simulated time of the state [s].
+    /// Simulated time of the state \[s\].
     pub fn time(&self) -> f64 {
         self.clock.0
     }
-    /// Thermal energy of the state [J] (see [`Domain::thermal_energy`]).
+    /// Thermal energy of the state \[J\] (see [`Domain::thermal_energy`]).
     pub fn energy(&self) -> f64 {
         self.energy
     }
+}
+
+/// The wall temperatures of one boundary: its elements, their stencils and
+/// [`WallForm`]s (rebuilt when a convective load's h changes), and the
+/// forms' rows on the backend.
+struct Walls {
+    elements: Vec<usize>,
+    stencils: Vec<WallStencil>,
+    keys: Vec<Option<u64>>,
+    forms: Vec<WallForm>,
+    rows: Readout,
+    id: ReadoutId,
 }
 
 /// A resident domain.
@@ -67,11 +79,11 @@ pub struct Domain {
     backend: Box<dyn Backend>,
     /// Step policy.
     pub stepper: Stepper,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time: f64,
     /// Steps taken.
     pub steps: u64,
-    /// Heat that entered through boundaries and sources since t = 0 [J].
+    /// Heat that entered through boundaries and sources since t = 0 \[J\].
     pub heat_in: f64,
     /// CG iterations taken.
     pub cg_iterations: u64,
@@ -79,9 +91,8 @@ pub struct Domain {
     pub probes: Vec<ProbeSet>,
     /// The probes' stencil rows, in probe and point order, and their id on the backend.
     probe_readout: (Readout, ReadoutId),
-    /// Wall stencils of the boundaries asked for so far, per boundary index,
-    /// with their sample rows and the rows' id on the backend.
-    walls: std::collections::HashMap<usize, (Vec<WallStencil>, Readout, ReadoutId)>,
+    /// Wall temperatures of the boundaries asked for so far, per boundary index.
+    walls: std::collections::HashMap<usize, Walls>,
     /// Which backend checkpoint is the latest (see [`Domain::checkpoint`]).
     generation: u64,
 }
@@ -153,7 +164,7 @@ impl Domain {
         self.backend.memory_bytes()
     }
 
-    /// Advances to time `t` [s] (exactly). On a solver failure the domain is
+    /// Advances to time `t` \[s\] (exactly). On a solver failure the domain is
     /// left after the last step that succeeded, with its clock and energy
     /// account consistent with it.
     pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
@@ -172,12 +183,12 @@ impl Domain {
         Ok(st)
     }
 
-    /// Temperatures [K].
+    /// Temperatures \[K\].
     pub fn temperature(&self) -> Vec<f64> {
         self.backend.temperature()
     }
 
-    /// Replaces the temperatures [K] (one per particle).
+    /// Replaces the temperatures \[K\] (one per particle).
     pub fn set_temperature(&mut self, t: &[f64]) -> Result<()> {
         if t.len() != self.geometry.len() {
             return Err(CalorError::InvalidArgument {
@@ -270,7 +281,7 @@ impl Domain {
         }
     }
 
-    /// Σ m c (T − T_initial) [J] (summed where the state lives: on a
+    /// Σ m c (T − T_initial) \[J\] (summed where the state lives: on a
     /// device, exactly, and only the per-material sums cross).
     pub fn thermal_energy(&self) -> f64 {
         self.model.thermal_energy(&self.backend.theta_sums())
@@ -320,13 +331,15 @@ impl Domain {
             .collect())
     }
 
-    /// Wall temperatures of the elements of a boundary, in element order
-    /// (flux-extrapolated to the surface; see [`crate::model::probe`]) [K].
+    /// Wall temperatures of the elements of a boundary, in element order \[K\]:
+    /// each element's [`WallForm`], the one its load is computed from (see
+    /// [`crate::model::probe`]). The forms' rows are evaluated where the
+    /// state lives; one value per element crosses.
     pub fn wall_temperatures(&mut self, boundary: &str) -> Result<Vec<f64>> {
         let k = self.boundary_index(boundary)?;
         if !self.walls.contains_key(&k) {
             let spec = &self.scene.boundaries[k];
-            let stencils = self
+            let (elements, stencils): (Vec<usize>, Vec<WallStencil>) = self
                 .geometry
                 .boundary_elements(k as u32)
                 .map(|(id, e)| {
@@ -337,27 +350,29 @@ impl Domain {
                         _ => WallCondition::Element(id as u32),
                     };
                     let kmat = self.scene.material_of(e.body as usize).conductivity;
-                    WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond)
+                    (id, WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond))
                 })
-                .collect::<Vec<WallStencil>>();
-            let rows = Readout::new(stencils.iter().flat_map(|w| w.samples.iter().map(|s| &s.0)));
+                .unzip();
+            let forms: Vec<WallForm> =
+                elements.iter().zip(&stencils).map(|(&e, s)| self.model.wall_form(e, s)).collect();
+            let rows = Readout::new(forms.iter().map(|f| f.row()));
             let id = self.backend.add_readout(&rows)?;
-            self.walls.insert(k, (stencils, rows, id));
+            let keys = elements.iter().map(|&e| WallForm::key(self.model.loads[e])).collect();
+            self.walls.insert(k, Walls { elements, stencils, keys, forms, rows, id });
         }
-        let (walls, rows, id) = &self.walls[&k];
-        let v = rows.temperatures(self.model.t_ref, &self.backend.readout(*id)?);
-        let mut at = 0;
-        Ok(walls
-            .iter()
-            .map(|w| {
-                let m = w.samples.len();
-                at += m;
-                w.wall_from_samples(&v[at - m..at], &self.model.loads).0
-            })
-            .collect())
+        let w = self.walls.get_mut(&k).expect("inserted");
+        let keys: Vec<Option<u64>> = w.elements.iter().map(|&e| WallForm::key(self.model.loads[e])).collect();
+        if keys != w.keys {
+            w.forms = w.elements.iter().zip(&w.stencils).map(|(&e, s)| self.model.wall_form(e, s)).collect();
+            w.rows = Readout::new(w.forms.iter().map(|f| f.row()));
+            self.backend.replace_readout(w.id, &w.rows)?;
+            w.keys = keys;
+        }
+        let v = w.rows.temperatures(self.model.t_ref, &self.backend.readout(w.id)?);
+        Ok(w.forms.iter().zip(&w.elements).zip(v).map(|((f, &e), v)| f.value(v, self.model.loads[e])).collect())
     }
 
-    /// The temperature at an arbitrary point (a surface point gets the wall value) [K].
+    /// The temperature at an arbitrary point (a surface point gets the wall value) \[K\].
     pub fn temperature_at(&self, p: DVec3) -> Result<f64> {
         let s = self.model.point_stencil(&self.scene, &self.geometry, p, "point")?;
         Ok(s.eval(&self.temperature(), &self.model.loads))

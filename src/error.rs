@@ -46,7 +46,7 @@ pub enum CalorError {
         residual: f64,
         /// The requested tolerance.
         tolerance: f64,
-        /// Simulated time at which the step started [s].
+        /// Simulated time at which the step started \[s\].
         time: f64,
     },
     /// The state became non-finite (a NaN or infinity in the temperature).
@@ -54,15 +54,15 @@ pub enum CalorError {
     NonFinite {
         /// Particle index.
         particle: usize,
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         time: f64,
     },
     /// The temperature left the range the GPU backend's fixed-point state holds.
     #[error("temperature left the GPU state's range |T − T_ref| < {limit} K (T_ref = {t_ref} K): the run diverged or heats beyond it")]
     StateRange {
-        /// Largest |T − T_ref| held [K].
+        /// Largest |T − T_ref| held \[K\].
         limit: f64,
-        /// The reference temperature [K].
+        /// The reference temperature \[K\].
         t_ref: f64,
     },
     /// A value passed through the library API is not acceptable.
@@ -140,7 +140,7 @@ pub enum CalorError {
     /// A run was cancelled by its client.
     #[error("cancelled at t = {time} s")]
     Cancelled {
-        /// Simulated time reached [s].
+        /// Simulated time reached \[s\].
         time: f64,
     },
     /// An HDF5 call failed.

@@ -8,6 +8,8 @@
 //! [`domain`] ties them together, [`output`] writes result files and
 //! [`runner`] drives `calor run`.
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod bench;
 pub mod coupling;

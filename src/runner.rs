@@ -23,9 +23,9 @@ pub struct RunSummary {
     pub cg_iterations: u64,
     /// Wall-clock seconds of the time loop.
     pub wall_seconds: f64,
-    /// Final thermal energy [J].
+    /// Final thermal energy \[J\].
     pub thermal_energy: f64,
-    /// Heat in [J].
+    /// Heat in \[J\].
     pub heat_in: f64,
     /// |E − Q| / max(|E|, |Q|).
     pub energy_error: f64,
@@ -43,7 +43,7 @@ pub fn run(domain: &mut Domain, out: Option<&Path>, progress: impl FnMut(f64, f6
     run_with(domain, out, every, progress)
 }
 
-/// [`run`] with an explicit snapshot interval [s] (None: no snapshots). A
+/// [`run`] with an explicit snapshot interval \[s\] (None: no snapshots). A
 /// domain restored from a snapshot continues from its time: output times
 /// already passed are not written again, and the snapshot schedule is the
 /// same as the original run's, so the continuation is bit-exact.

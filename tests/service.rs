@@ -512,7 +512,7 @@ async fn batch_runs_are_long_running_operations() {
         last = m.run;
     }
     let last = last.unwrap();
-    let p = last.progress.clone().unwrap();
+    let p = last.progress.unwrap();
     assert!(last.state == S::Succeeded as i32 && p.time == 1.0 && p.energy_error < 1e-10, "{last:?}");
     let path = std::path::PathBuf::from(&last.result_path);
     assert_eq!(path, d.path().join("batch/small/result.h5"));

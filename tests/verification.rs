@@ -568,3 +568,35 @@ fn v1_cubic_spline_kernel() {
         assert!(e < bound);
     }
 }
+
+#[test]
+fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from() {
+    // The cylinder above, its side coupled with a Robin load (h = 500
+    // W/(m² K) to 800 K), to Fo = 0.1. The wall temperatures sent back are
+    // the load's own, so h (T∞ − T_w) A summed over the elements is the heat
+    // rate the solid receives at that state, to rounding (the extrapolation
+    // of a second-order stencil missed it by 0.28 %, and moved T_w by up to
+    // 5.6 K, 2.1 % of the 262 K rise).
+    let a = 0.2;
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"coupled\"\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let n = d.geometry.boundary_elements(0).count();
+    let (h, tinf) = (500.0, 800.0);
+    d.set_coupled("f", &vec![calor::model::ElementLoad::Robin(h, tinf); n]).unwrap();
+    d.advance_to(0.1 * a * a / alpha()).unwrap();
+    let tw = d.wall_temperatures("f").unwrap();
+    let t = d.temperature();
+    let (f, sink) = d.model.load();
+    let received: f64 = (0..t.len()).map(|i| f[i] - sink[i] * t[i]).sum();
+    let reported: f64 =
+        d.geometry.boundary_elements(0).zip(&tw).map(|((_, e), tw)| h * (tinf - tw) * e.area).sum();
+    // Two sums of ~10⁴ terms of the same sign in f64: 1e-12 relative is a
+    // few hundred ulps.
+    assert!((reported / received - 1.0).abs() < 1e-12, "reported {reported} W, received {received} W");
+    assert!(tw.iter().all(|&x| x > 300.0 && x < tinf));
+}

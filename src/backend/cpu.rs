@@ -291,6 +291,13 @@ impl<R: Real> Backend for CpuBackend<R> {
         Ok(ReadoutId(self.readouts.len() - 1))
     }
 
+    fn replace_readout(&mut self, id: ReadoutId, readout: &Readout) -> Result<()> {
+        let r = self.add_readout(readout)?;
+        self.readouts.swap(id.0, r.0);
+        self.readouts.pop();
+        Ok(())
+    }
+
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>> {
         let r = self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
         Ok((0..r.rows())

@@ -11,7 +11,7 @@ use crate::scene::{BackendKind, Precision};
 /// What one implicit step did.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SolveReport {
-    /// Heat that entered through boundaries and sources during the step [J].
+    /// Heat that entered through boundaries and sources during the step \[J\].
     pub heat_in: f64,
     /// Conjugate-gradient iterations.
     pub iterations: usize,
@@ -61,22 +61,25 @@ pub trait Backend: Send {
     fn precision(&self) -> Precision;
     /// Replaces the load (see [`crate::model::FoldedLoad`]).
     fn set_load(&mut self, load: &FoldedLoad);
-    /// `n` forward-Euler steps of `dt` [s]; returns the heat that entered [J].
+    /// `n` forward-Euler steps of `dt` \[s\]; returns the heat that entered \[J\].
     fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64>;
-    /// One θ-method step of `dt` [s] solved with Jacobi-preconditioned
+    /// One θ-method step of `dt` \[s\] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
     /// iterations; a breakdown (p·Ap ≤ 0) stops the iteration where it is.
     /// On failure the state is left as it was.
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport>;
-    /// Temperatures [K] (the whole state crosses to the host).
+    /// Temperatures \[K\] (the whole state crosses to the host).
     fn temperature(&self) -> Vec<f64>;
-    /// Replaces the temperatures [K].
+    /// Replaces the temperatures \[K\].
     fn set_temperature(&mut self, t: &[f64]);
     /// Keeps the rows of `readout` where the state lives, for [`Backend::readout`].
     fn add_readout(&mut self, readout: &Readout) -> Result<ReadoutId>;
-    /// The θ values Σ w θ of a read-out's rows [K] (one value per row crosses).
+    /// Replaces the rows of read-out `id` (the wall rows of a boundary whose
+    /// convective loads changed).
+    fn replace_readout(&mut self, id: ReadoutId, readout: &Readout) -> Result<()>;
+    /// The θ values Σ w θ of a read-out's rows \[K\] (one value per row crosses).
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>>;
-    /// Per material m, Σ_{i ∈ m} (θ_i − θ₀_i) [K] (see [`Model::thermal_energy`]).
+    /// Per material m, Σ_{i ∈ m} (θ_i − θ₀_i) \[K\] (see [`Model::thermal_energy`]).
     fn theta_sums(&self) -> Vec<f64>;
     /// Copies the state where it lives, for [`Backend::restore_checkpoint`]
     /// (one copy: a later call replaces it).

@@ -12,7 +12,7 @@ use crate::scene::{BackendKind, Precision};
 use crate::service::proto::{self, calor_service_client::CalorServiceClient as CalorClient};
 use crate::service::server::{serve, ServeConfig};
 
-/// One interface size's figures (medians over the repeats) [s].
+/// One interface size's figures (medians over the repeats) \[s\].
 #[derive(Debug, Clone, Serialize)]
 pub struct CouplingRow {
     /// Backend of the domain: `cpu` or `gpu`.
@@ -23,24 +23,24 @@ pub struct CouplingRow {
     pub faces: usize,
     /// Particles of the wall.
     pub particles: u64,
-    /// Encoded step request [bytes].
+    /// Encoded step request \[bytes\].
     pub request_bytes: usize,
-    /// Encoded step response [bytes].
+    /// Encoded step response \[bytes\].
     pub response_bytes: usize,
     /// Steps timed.
     pub repeats: usize,
-    /// Client-side round trip [s].
+    /// Client-side round trip \[s\].
     pub round_trip: f64,
-    /// Fastest round trip [s].
+    /// Fastest round trip \[s\].
     pub round_trip_min: f64,
-    /// The daemon's time in the verb [s].
+    /// The daemon's time in the verb \[s\].
     pub server: f64,
-    /// Of which the solver's advance [s].
+    /// Of which the solver's advance \[s\].
     pub compute: f64,
-    /// round trip − server: encoding, decoding, socket, scheduling [s].
+    /// round trip − server: encoding, decoding, socket, scheduling \[s\].
     pub transport: f64,
     /// Device→host bytes per coupling step, counted by the backend (largest
-    /// over the repeats; 0 on the CPU) [bytes].
+    /// over the repeats; 0 on the CPU) \[bytes\].
     pub readback_bytes: u64,
 }
 

@@ -44,7 +44,7 @@ pub struct BenchRow {
     pub pair_updates_per_second: f64,
     /// CG iterations per step (implicit).
     pub cg_iterations_per_step: f64,
-    /// Backend memory per particle [bytes].
+    /// Backend memory per particle \[bytes\].
     pub bytes_per_particle: f64,
 }
 
@@ -61,7 +61,7 @@ pub struct BenchConfig {
     pub integrators: Vec<IntegratorKind>,
     /// Cases: `plain`, `full`.
     pub cases: Vec<&'static str>,
-    /// Target time per configuration [s].
+    /// Target time per configuration \[s\].
     pub seconds: f64,
 }
 
@@ -225,15 +225,15 @@ pub struct SnapshotRow {
     pub particles: usize,
     /// Bytes of the snapshot file.
     pub file_bytes: u64,
-    /// Capture (device read-back) and crash-safe write [s].
+    /// Capture (device read-back) and crash-safe write \[s\].
     pub snapshot_seconds: f64,
-    /// Plain HDF5 write of the same arrays, one file, no sync or rename [s].
+    /// Plain HDF5 write of the same arrays, one file, no sync or rename \[s\].
     pub plain_write_seconds: f64,
-    /// Read and checksum [s].
+    /// Read and checksum \[s\].
     pub read_seconds: f64,
-    /// Plain HDF5 read of the same arrays [s].
+    /// Plain HDF5 read of the same arrays \[s\].
     pub plain_read_seconds: f64,
-    /// Rebuilding the domain from the scene and putting the state back [s].
+    /// Rebuilding the domain from the scene and putting the state back \[s\].
     pub restore_seconds: f64,
 }
 

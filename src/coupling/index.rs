@@ -13,7 +13,7 @@ pub struct PointIndex<'a> {
 }
 
 impl<'a> PointIndex<'a> {
-    /// Buckets `points` in cubes of side `cell` [m] (> 0).
+    /// Buckets `points` in cubes of side `cell` \[m\] (> 0).
     pub fn new(points: &'a [DVec3], cell: f64) -> Self {
         assert!(cell > 0.0 && cell.is_finite(), "cell size {cell}");
         let mut buckets: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
@@ -23,7 +23,7 @@ impl<'a> PointIndex<'a> {
         PointIndex { points, cell, buckets }
     }
 
-    /// The nearest point within `max_r` [m] of `p` and its distance
+    /// The nearest point within `max_r` \[m\] of `p` and its distance
     /// (ties go to the lower index, so the answer does not depend on hashing).
     pub fn nearest(&self, p: DVec3, max_r: f64) -> Option<(u32, f64)> {
         let c = key(p, self.cell);
@@ -54,7 +54,7 @@ impl<'a> PointIndex<'a> {
         best
     }
 
-    /// Every point within `r` [m] of `p`, in index order.
+    /// Every point within `r` \[m\] of `p`, in index order.
     pub fn within(&self, p: DVec3, r: f64) -> Vec<u32> {
         let c = key(p, self.cell);
         let n = (r / self.cell).ceil() as i64;

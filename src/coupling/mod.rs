@@ -41,12 +41,12 @@ use crate::model::ElementLoad;
 pub struct InterfaceSpec {
     /// The `coupled` boundary's name.
     pub boundary: String,
-    /// Face centres [m].
+    /// Face centres \[m\].
     pub centres: Vec<DVec3>,
-    /// Face areas [m²], each > 0.
+    /// Face areas \[m²\], each > 0.
     pub areas: Vec<f64>,
     /// Largest distance of a face centre from the surface that counts as on
-    /// it [m]; `None` selects the smoothing length h. Range: > 0.
+    /// it \[m\]; `None` selects the smoothing length h. Range: > 0.
     pub tolerance: Option<f64>,
     /// Leave faces beyond the tolerance unmatched instead of refusing them.
     pub allow_unmatched: bool,
@@ -57,15 +57,15 @@ pub struct InterfaceSpec {
 pub struct MapQuality {
     /// Faces registered.
     pub faces: usize,
-    /// Largest distance of a matched face centre from the surface [m].
+    /// Largest distance of a matched face centre from the surface \[m\].
     pub max_distance: f64,
     /// (Σ matched face areas − Σ element areas) / Σ element areas [-].
     pub area_mismatch: f64,
     /// Faces beyond the tolerance.
     pub unmatched: Vec<usize>,
-    /// Σ element areas [m²].
+    /// Σ element areas \[m²\].
     pub solid_area: f64,
-    /// Σ matched face areas [m²].
+    /// Σ matched face areas \[m²\].
     pub face_area: f64,
     /// Elements no face reaches (zero load).
     pub elements_without_faces: usize,
@@ -95,10 +95,10 @@ pub struct InterfaceMap {
 pub enum FaceLoads<'a> {
     /// Heat flux into the solid [W/m²].
     Flux(&'a [f64]),
-    /// Heat-transfer coefficient [W/(m² K)] and reference temperature [K].
+    /// Heat-transfer coefficient [W/(m² K)] and reference temperature \[K\].
     Robin(&'a [f64], &'a [f64]),
     /// Per face q + h (T_ref − T_wall): flux [W/m²], coefficient [W/(m² K)],
-    /// reference temperature [K] (a face chooses by h = 0 or q = 0).
+    /// reference temperature \[K\] (a face chooses by h = 0 or q = 0).
     Mixed(&'a [f64], &'a [f64], &'a [f64]),
 }
 
@@ -118,7 +118,7 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
 
 impl InterfaceMap {
     /// Builds the map of `spec` onto boundary `boundary` (index in the scene)
-    /// of `geo`; `h` is the smoothing length [m] (the default tolerance).
+    /// of `geo`; `h` is the smoothing length \[m\] (the default tolerance).
     ///
     /// A face is matched when its centre lies within the tolerance of the
     /// surface: the distance to the nearest element's tangent plane, plus
@@ -288,7 +288,7 @@ impl InterfaceMap {
     }
 
     /// The element loads of face loads (see the module docs), and Σ q A of
-    /// the matched faces' fluxes [W] (flux and mixed loads; 0 for Robin). Lengths and values are checked
+    /// the matched faces' fluxes \[W\] (flux and mixed loads; 0 for Robin). Lengths and values are checked
     /// (finite; h ≥ 0; T_ref > 0) before anything is mapped.
     pub fn element_loads(&self, loads: FaceLoads<'_>) -> Result<(Vec<ElementLoad>, f64)> {
         let n = self.faces();
@@ -368,7 +368,7 @@ impl InterfaceMap {
         self.to_elem[self.to_elem_ptr[e]..self.to_elem_ptr[e + 1]].iter().map(|&(f, s)| (f as usize, s))
     }
 
-    /// Face temperatures from element wall temperatures (NaN for unmatched faces) [K].
+    /// Face temperatures from element wall temperatures (NaN for unmatched faces) \[K\].
     pub fn face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
         (0..self.faces())
             .map(|f| {

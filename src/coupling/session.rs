@@ -24,16 +24,16 @@ use crate::scene::BoundaryType;
 pub enum InterfaceValues {
     /// Heat flux per face [W/m²].
     Flux(Vec<f64>),
-    /// h [W/(m² K)] and T_ref [K] per face.
+    /// h [W/(m² K)] and T_ref \[K\] per face.
     Robin(Vec<f64>, Vec<f64>),
-    /// q [W/m²], h [W/(m² K)] and T_ref [K] per face: q + h (T_ref − T_wall).
+    /// q [W/m²], h [W/(m² K)] and T_ref \[K\] per face: q + h (T_ref − T_wall).
     Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
 }
 
 /// A coupling step's request.
 #[derive(Debug, Clone)]
 pub struct StepInput {
-    /// Step length [s], > 0.
+    /// Step length \[s\], > 0.
     pub dt: f64,
     /// Whether the step awaits commit/rollback.
     pub tentative: bool,
@@ -44,17 +44,17 @@ pub struct StepInput {
 /// A coupling step's answer.
 #[derive(Debug, Clone)]
 pub struct StepOutput {
-    /// Time after the step [s].
+    /// Time after the step \[s\].
     pub time: f64,
     /// Integrator steps taken.
     pub substeps: u64,
-    /// Face wall temperatures per interface [K].
+    /// Face wall temperatures per interface \[K\].
     pub temperatures: Vec<(String, Vec<f64>)>,
-    /// Heat in during the step [J].
+    /// Heat in during the step \[J\].
     pub heat_in: f64,
-    /// Σ q A dt of the flux faces sent [J].
+    /// Σ q A dt of the flux faces sent \[J\].
     pub interface_heat: f64,
-    /// Σ m c ΔT over the step [J].
+    /// Σ m c ΔT over the step \[J\].
     pub energy_change: f64,
     /// The step's relative balance error [-].
     pub step_error: f64,
@@ -64,11 +64,11 @@ pub struct StepOutput {
     pub tentative: bool,
     /// CG iterations.
     pub cg_iterations: u64,
-    /// Device→host bytes the step read back (0 on the CPU backend) [bytes].
+    /// Device→host bytes the step read back (0 on the CPU backend) \[bytes\].
     pub readback_bytes: u64,
-    /// Wall time of setting the loads and advancing [s].
+    /// Wall time of setting the loads and advancing \[s\].
     pub compute_seconds: f64,
-    /// Wall time of the whole step [s].
+    /// Wall time of the whole step \[s\].
     pub server_seconds: f64,
 }
 
@@ -120,7 +120,7 @@ impl Session {
         self.committed.is_some()
     }
 
-    /// Time of the committed state [s].
+    /// Time of the committed state \[s\].
     pub fn committed_time(&self) -> f64 {
         self.committed.as_ref().map_or(self.domain.time, |c| c.time())
     }
@@ -271,7 +271,7 @@ impl Session {
         }
     }
 
-    /// Replaces the temperature field [K] (not while a tentative step is pending).
+    /// Replaces the temperature field \[K\] (not while a tentative step is pending).
     pub fn write_temperature(&mut self, t: &[f64]) -> Result<()> {
         self.refuse_if_pending("writing the field")?;
         self.domain.set_temperature(t)?;
@@ -310,7 +310,7 @@ mod tests {
         let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
         let d = Domain::new(scene, None, None).unwrap();
         let k = coupled_index(&d, "wall").unwrap() as u32;
-        let els: Vec<_> = d.geometry.boundary_elements(k).map(|(_, e)| e.clone()).collect();
+        let els: Vec<_> = d.geometry.boundary_elements(k).map(|(_, e)| *e).collect();
         let spec = InterfaceSpec {
             boundary: "wall".into(),
             centres: els.iter().map(|e| e.point).collect(),

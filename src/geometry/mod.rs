@@ -24,9 +24,9 @@ pub const EMPTY: u32 = u32::MAX;
 /// holding at most one particle each).
 #[derive(Debug, Clone)]
 pub struct Lattice {
-    /// Corner of cell (0,0,0) [m]; point (i,j,k) sits at origin + (i+½, j+½, k+½)·dx.
+    /// Corner of cell (0,0,0) \[m\]; point (i,j,k) sits at origin + (i+½, j+½, k+½)·dx.
     pub origin: DVec3,
-    /// Spacing dx [m].
+    /// Spacing dx \[m\].
     pub dx: f64,
     /// Cells per axis.
     pub dims: [usize; 3],
@@ -34,7 +34,7 @@ pub struct Lattice {
 }
 
 impl Lattice {
-    /// Centre of cell `c` [m].
+    /// Centre of cell `c` \[m\].
     pub fn point(&self, c: [i64; 3]) -> DVec3 {
         self.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * self.dx
     }
@@ -72,9 +72,9 @@ pub struct Element {
     pub face: u8,
     /// The boundary that claims it, or `None` (insulated).
     pub boundary: Option<u32>,
-    /// Area [m²].
+    /// Area \[m²\].
     pub area: f64,
-    /// Area-weighted centroid of its samples, on the surface [m].
+    /// Area-weighted centroid of its samples, on the surface \[m\].
     pub point: DVec3,
     /// Area-weighted mean outward unit normal.
     pub normal: DVec3,
@@ -87,7 +87,7 @@ pub struct Geometry {
     pub lattice: Lattice,
     /// One shape per body.
     pub shapes: Vec<Shape>,
-    /// Particle centres [m].
+    /// Particle centres \[m\].
     pub position: Vec<DVec3>,
     /// Particle lattice cells.
     pub cell: Vec<[i64; 3]>,
@@ -98,7 +98,7 @@ pub struct Geometry {
     /// Element ids of each particle.
     pub elements_of: HashMap<u32, Vec<u32>>,
     /// Quadrature area lost because no particle of the body was near a sample
-    /// (a body thinner than the lattice resolves) [m²].
+    /// (a body thinner than the lattice resolves) \[m²\].
     pub unassigned_area: f64,
     /// The quadrature samples of the free surface, each with its element.
     pub samples: Vec<(u32, SurfaceSample)>,
@@ -194,7 +194,7 @@ impl Geometry {
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
     }
-    /// Particle volume dx³ [m³].
+    /// Particle volume dx³ \[m³\].
     pub fn volume(&self) -> f64 {
         self.lattice.dx.powi(3)
     }

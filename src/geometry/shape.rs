@@ -13,11 +13,11 @@ use crate::scene::ShapeSpec;
 pub struct FacePoint {
     /// Index of the face in [`ShapeSpec::face_names`].
     pub face: u8,
-    /// The point on the surface [m].
+    /// The point on the surface \[m\].
     pub point: DVec3,
     /// Outward unit normal there.
     pub normal: DVec3,
-    /// Distance from the query point to the surface along the normal [m]:
+    /// Distance from the query point to the surface along the normal \[m\]:
     /// positive outside, negative inside.
     pub depth: f64,
 }
@@ -26,11 +26,11 @@ pub struct FacePoint {
 /// exact area (up to round-off) for boxes, cylinders, spheres and triangles.
 #[derive(Debug, Clone, Copy)]
 pub struct SurfaceSample {
-    /// Sample point on the surface [m].
+    /// Sample point on the surface \[m\].
     pub point: DVec3,
     /// Outward unit normal.
     pub normal: DVec3,
-    /// Area represented [m²].
+    /// Area represented \[m²\].
     pub area: f64,
     /// Face index.
     pub face: u8,
@@ -50,27 +50,27 @@ pub struct Mesh {
 pub enum Shape {
     /// Axis-aligned box.
     Box {
-        /// Lower corner [m].
+        /// Lower corner \[m\].
         lo: DVec3,
-        /// Upper corner [m].
+        /// Upper corner \[m\].
         hi: DVec3,
     },
     /// Cylinder from `base` along unit `axis` for `length`.
     Cylinder {
-        /// Base centre [m].
+        /// Base centre \[m\].
         base: DVec3,
         /// Unit axis.
         axis: DVec3,
-        /// Length [m].
+        /// Length \[m\].
         length: f64,
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
     },
     /// Sphere.
     Sphere {
-        /// Centre [m].
+        /// Centre \[m\].
         center: DVec3,
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
     },
     /// STL mesh.
@@ -102,7 +102,7 @@ impl Shape {
         })
     }
 
-    /// Bounding box (lo, hi) [m].
+    /// Bounding box (lo, hi) \[m\].
     pub fn bounds(&self) -> (DVec3, DVec3) {
         match self {
             Shape::Box { lo, hi } => (*lo, *hi),
@@ -278,33 +278,7 @@ impl Shape {
         }
     }
 
-    /// The projection of an inside point `p` onto face `face`: the surface
-    /// point "above" it along that face's normal.
-    pub fn project(&self, p: DVec3, face: u8) -> DVec3 {
-        match self {
-            Shape::Box { lo, hi } => {
-                let a = face as usize / 2;
-                let mut q = p.clamp(*lo, *hi);
-                q[a] = if face % 2 == 0 { lo[a] } else { hi[a] };
-                q
-            }
-            Shape::Cylinder { base, axis, length, radius } => {
-                let d = p - *base;
-                let s = d.dot(*axis).clamp(0.0, *length);
-                let radial = d - *axis * d.dot(*axis);
-                let rho = radial.length();
-                let rhat = if rho > 0.0 { radial / rho } else { frame(*axis).0 };
-                match face {
-                    0 => *base + *axis * s + rhat * *radius,
-                    1 => *base + rhat * rho.min(*radius),
-                    _ => *base + *axis * *length + rhat * rho.min(*radius),
-                }
-            }
-            Shape::Sphere { .. } | Shape::Mesh(_) => self.nearest(p).point,
-        }
-    }
-
-    /// Exact area of face `face` [m²].
+    /// Exact area of face `face` \[m²\].
     pub fn face_area(&self, face: u8) -> f64 {
         match self {
             Shape::Box { lo, hi } => {
@@ -321,7 +295,7 @@ impl Shape {
         }
     }
 
-    /// Quadrature samples of every face at spacing at most `ds` [m], with
+    /// Quadrature samples of every face at spacing at most `ds` \[m\], with
     /// exact areas (the samples of a face sum to [`Shape::face_area`]).
     pub fn samples(&self, ds: f64) -> Vec<SurfaceSample> {
         let mut out = Vec::new();
@@ -465,11 +439,6 @@ impl Mesh {
             }
         }
         Ok(Mesh { tris, normals, lo, hi })
-    }
-
-    /// Volume enclosed [m³].
-    pub fn volume(&self) -> f64 {
-        self.tris.iter().map(|t| t[0].dot(t[1].cross(t[2])) / 6.0).sum()
     }
 
     /// Parity of crossings of a ray from `p` in a fixed irrational-ish

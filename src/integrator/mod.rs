@@ -10,12 +10,10 @@ use crate::scene::{IntegratorKind, Numerics, TimeStep};
 pub struct AdvanceStats {
     /// Steps taken (explicit substeps included).
     pub steps: u64,
-    /// Heat that entered [J].
+    /// Heat that entered \[J\].
     pub heat_in: f64,
     /// Conjugate-gradient iterations (implicit).
     pub cg_iterations: u64,
-    /// Largest final CG residual seen (implicit).
-    pub max_residual: f64,
 }
 
 /// The stepping policy of a domain.
@@ -23,7 +21,7 @@ pub struct AdvanceStats {
 pub struct Stepper {
     /// Integrator.
     pub kind: IntegratorKind,
-    /// Forward Euler's Gershgorin bound [s].
+    /// Forward Euler's Gershgorin bound \[s\].
     pub dt_bound: f64,
     /// Safety factor on the bound [-] (see [`Numerics::safety_factor`]).
     pub safety: f64,
@@ -50,7 +48,7 @@ impl Stepper {
         }
     }
 
-    /// The step the integrator takes [s]: `auto` is safety × bound; an
+    /// The step the integrator takes \[s\]: `auto` is safety × bound; an
     /// explicit step above the bound is split in substeps of at most
     /// safety × bound (see [`Stepper::advance`]).
     pub fn step(&self) -> f64 {
@@ -69,7 +67,7 @@ impl Stepper {
         }
     }
 
-    /// Advances `backend` from `t0` to exactly `t1` [s].
+    /// Advances `backend` from `t0` to exactly `t1` \[s\].
     ///
     /// `time` and `st` are updated as steps complete, so that after an error
     /// (a CG solve that did not converge) they describe the state the backend
@@ -123,7 +121,6 @@ impl Stepper {
                         st.heat_in += r.heat_in;
                         st.steps += 1;
                         st.cg_iterations += r.iterations as u64;
-                        st.max_residual = st.max_residual.max(r.residual);
                     }
                 }
             }

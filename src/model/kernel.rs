@@ -8,12 +8,12 @@ use std::f64::consts::PI;
 pub struct Kernel {
     /// Which kernel.
     pub kind: KernelKind,
-    /// Smoothing length h [m].
+    /// Smoothing length h \[m\].
     pub h: f64,
 }
 
 impl Kernel {
-    /// Support radius 2h [m]: W and its derivative vanish at and beyond it.
+    /// Support radius 2h \[m\]: W and its derivative vanish at and beyond it.
     pub fn support(&self) -> f64 {
         2.0 * self.h
     }

@@ -8,7 +8,7 @@
 //! M dθ/dt = p − (K + S) θ with
 //! - S = diag(d + D), the sink: the row sums d of fixed-temperature closures
 //!   plus the convective diagonal D ([`super::Model::load`]) [W/K];
-//! - p = f − (d + D) T_ref, the power in θ form [W].
+//! - p = f − (d + D) T_ref, the power in θ form \[W\].
 
 use rayon::prelude::*;
 
@@ -19,7 +19,7 @@ use super::Model;
 pub struct FoldedLoad {
     /// Sink d_i + D_i [W/K], ≥ 0.
     pub sink: Vec<f64>,
-    /// Power in θ form p_i = f_i − (d_i + D_i) T_ref [W].
+    /// Power in θ form p_i = f_i − (d_i + D_i) T_ref \[W\].
     pub power: Vec<f64>,
     /// Diagonal of K + D, K_ii + D_i [W/K] (the Jacobi preconditioner's).
     pub diagonal: Vec<f64>,
@@ -39,13 +39,13 @@ impl Model {
         FoldedLoad { sink, power, diagonal, has_sink }
     }
 
-    /// The initial state θ₀ = T₀ − T_ref of every particle [K].
+    /// The initial state θ₀ = T₀ − T_ref of every particle \[K\].
     pub fn theta0(&self) -> Vec<f64> {
         self.initial.iter().map(|t| t - self.t_ref).collect()
     }
 
-    /// The thermal energy E = Σ_i m_i c_i (θ_i − θ₀_i) [J] from the backends'
-    /// per-material sums s_m = Σ_{i ∈ m} (θ_i − θ₀_i) [K]: every particle of a
+    /// The thermal energy E = Σ_i m_i c_i (θ_i − θ₀_i) \[J\] from the backends'
+    /// per-material sums s_m = Σ_{i ∈ m} (θ_i − θ₀_i) \[K\]: every particle of a
     /// material has the same capacity ρ c dx³ ([`Model::material_capacity`]),
     /// so E = Σ_m C_m s_m and the per-particle sums can be exact on a device
     /// (integer fixed point) and compensated on the CPU.
@@ -56,7 +56,7 @@ impl Model {
 }
 
 /// The inverse Jacobi diagonal of the θ-method's matrix M + θ dt (K + D):
-/// 1 / (m_i c_i + θ dt (K_ii + D_i)) [1/(J/K)], for a step of `theta_dt` = θ dt [s].
+/// 1 / (m_i c_i + θ dt (K_ii + D_i)) [1/(J/K)], for a step of `theta_dt` = θ dt \[s\].
 pub fn jacobi_inverse(capacity: &[f64], diagonal: &[f64], theta_dt: f64) -> Vec<f64> {
     capacity.par_iter().zip(diagonal).map(|(c, d)| 1.0 / (c + theta_dt * d)).collect()
 }

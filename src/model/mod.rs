@@ -32,7 +32,7 @@ use crate::geometry::Geometry;
 use crate::scene::{BoundaryType, Scene};
 pub use kernel::Kernel;
 pub use load::{jacobi_inverse, FoldedLoad};
-pub use probe::{PointStencil, Readout, WallStencil};
+pub use probe::{PointStencil, Readout, WallForm, WallStencil};
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
 pub const ETA_OVER_H: f64 = 0.1;
@@ -47,7 +47,7 @@ type GhostRow = Vec<(u32, [i64; 3], f64)>;
 ///
 /// (K x)_i = d_i x_i + Σ_o w_o κ(m_i, m_j) (x_i − x_j) + Σ_j L_ij (x_i − x_j),
 /// j = grid[cell_i + o] over the occupied support offsets, with
-/// w_o = V F(o) γ [m] and κ the pair conductivity 4 k_i k_j/(k_i + k_j)
+/// w_o = V F(o) γ \[m\] and κ the pair conductivity 4 k_i k_j/(k_i + k_j)
 /// (Cleary & Monaghan 1999) of the two materials. A uniform x gives exactly
 /// zero on conducting rows.
 #[derive(Debug, Clone, Default)]
@@ -59,7 +59,7 @@ pub struct Operator {
     /// Linear offsets of the kernel support (a cell and its offset stay inside
     /// the lattice: its margin exceeds the support).
     pub offsets: Vec<i32>,
-    /// Geometric weight w_o = V F(o) γ of each offset [m].
+    /// Geometric weight w_o = V F(o) γ of each offset \[m\].
     pub weights: Vec<f64>,
     /// Material index of each particle.
     pub material: Vec<u32>,
@@ -127,21 +127,21 @@ pub enum ElementLoad {
     None,
     /// Heat flux into the body q [W/m²].
     Flux(f64),
-    /// Convection (Robin): h [W/(m² K)], reference temperature [K].
+    /// Convection (Robin): h [W/(m² K)], reference temperature \[K\].
     Robin(f64, f64),
 }
 
 /// How each element's load reaches particles: per element, the particles
-/// with their share of its area [m²] and their depth below its surface point [m].
+/// with their share of its area \[m²\] and their depth below its surface point \[m\].
 #[derive(Debug, Clone, Default)]
 pub struct FluxMap {
     /// Starts per element, length n_elements + 1.
     pub ptr: Vec<usize>,
     /// Particle.
     pub particle: Vec<u32>,
-    /// Area share [m²]; the shares of an element sum to its area exactly.
+    /// Area share \[m²\]; the shares of an element sum to its area exactly.
     pub area: Vec<f64>,
-    /// Depth of the particle below the element's surface point, along its normal [m].
+    /// Depth of the particle below the element's surface point, along its normal \[m\].
     pub depth: Vec<f64>,
 }
 
@@ -157,12 +157,12 @@ pub struct Model {
     pub material_capacity: Vec<f64>,
     /// Conductivity per particle [W/(m K)].
     pub conductivity: Vec<f64>,
-    /// Initial temperature per particle [K].
+    /// Initial temperature per particle \[K\].
     pub initial: Vec<f64>,
-    /// Reference temperature the backends store temperatures relative to [K].
+    /// Reference temperature the backends store temperatures relative to \[K\].
     pub t_ref: f64,
     /// Power that does not depend on boundary values: sources and the
-    /// constant part of fixed-temperature closures [W].
+    /// constant part of fixed-temperature closures \[W\].
     pub fixed_power: Vec<f64>,
     /// Element-to-particle distribution of fluxes.
     pub flux_map: FluxMap,
@@ -356,7 +356,7 @@ impl Model {
         self.capacity.is_empty()
     }
 
-    /// The load vectors for the backends: power f [W] and the convective
+    /// The load vectors for the backends: power f \[W\] and the convective
     /// diagonal D [W/K], so that M dT/dt = −(K + D) T + f.
     ///
     /// A convective element exchanges h (T∞ − T_wall) per unit area, with the
@@ -384,7 +384,7 @@ impl Model {
         (f, d)
     }
 
-    /// The per-particle Gershgorin bound of forward Euler [s]:
+    /// The per-particle Gershgorin bound of forward Euler \[s\]:
     /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (VERIFICATION.md;
     /// for a conducting row this is m_i c_i / K_ii), with `diagonal` the
     /// folded K_ii + D_i ([`FoldedLoad::diagonal`]).

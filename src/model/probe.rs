@@ -24,7 +24,7 @@ pub type Weights = Vec<(u32, f64)>;
 pub enum WallCondition {
     /// Insulated free surface.
     Insulated,
-    /// Fixed temperature [K].
+    /// Fixed temperature \[K\].
     Temperature(f64),
     /// The current load of a surface element.
     Element(u32),
@@ -33,7 +33,7 @@ pub enum WallCondition {
 /// Extrapolation to a wall point.
 #[derive(Debug, Clone)]
 pub struct WallStencil {
-    /// Samples along the inward normal: weights and depth [m].
+    /// Samples along the inward normal: weights and depth \[m\].
     pub samples: Vec<(Weights, f64)>,
     /// Conductivity of the body [W/(m K)].
     pub conductivity: f64,
@@ -46,11 +46,11 @@ pub struct WallStencil {
 pub enum PointStencil {
     /// Trilinear interpolation inside.
     Interior(Weights),
-    /// The wall profile of the nearest free surface, at `depth` below it [m].
+    /// The wall profile of the nearest free surface, at `depth` below it \[m\].
     Wall {
         /// The wall extrapolation.
         wall: WallStencil,
-        /// Depth of the point below the surface [m] (0 on the surface).
+        /// Depth of the point below the surface \[m\] (0 on the surface).
         depth: f64,
     },
 }
@@ -89,7 +89,7 @@ impl WallStencil {
 
     /// T(s) = A(s) + (q/k) B(s) for the sample values `v`: returns the
     /// sample-weight combination A and the flux lever B [m] of the profile at depth `s`.
-    fn profile(&self, v: &[f64], s: f64) -> (f64, f64) {
+    pub(crate) fn profile(&self, v: &[f64], s: f64) -> (f64, f64) {
         match (self.samples.as_slice(), v) {
             ([(_, s1), (_, s2)], &[t1, t2]) => {
                 let den = s2 * s2 - s1 * s1;
@@ -126,7 +126,7 @@ impl WallStencil {
         }
     }
 
-    /// The temperature at depth `s` below the wall point [K], from the sample values.
+    /// The temperature at depth `s` below the wall point \[K\], from the sample values.
     pub fn at_depth_from_samples(&self, v: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
         let (tw, q) = self.wall_from_samples(v, loads);
         if s <= 0.0 {
@@ -224,7 +224,7 @@ impl Readout {
         self.weight_sum.len()
     }
 
-    /// Σ_k w_k θ_{p_k} per row from the whole state θ [K] (the reference a backend executes).
+    /// Σ_k w_k θ_{p_k} per row from the whole state θ \[K\] (the reference a backend executes).
     pub fn eval(&self, theta: &[f64]) -> Vec<f64> {
         (0..self.rows())
             .map(|r| {
@@ -235,7 +235,7 @@ impl Readout {
             .collect()
     }
 
-    /// Row temperatures T_ref Σ w + y [K] from the rows' θ values `y`.
+    /// Row temperatures T_ref Σ w + y \[K\] from the rows' θ values `y`.
     pub fn temperatures(&self, t_ref: f64, y: &[f64]) -> Vec<f64> {
         y.iter().zip(&self.weight_sum).map(|(v, w)| t_ref * w + v).collect()
     }
@@ -300,5 +300,104 @@ impl Model {
         }
         let j = geo.nearest_particle(p, b as u32, 3).expect("a body has particles near its points");
         Ok(PointStencil::Interior(vec![(j, 1.0)]))
+    }
+}
+
+/// The wall temperature of a surface element, one definition for what its
+/// load applies and what is reported: a linear row of the temperatures,
+/// Σ_k w_k T_k, finished with the element's load.
+///
+/// - A convective element (Robin h > 0, towards T∞) takes the load's own
+///   wall temperature: its particles receive h_k a_k (T∞ − T_k) with
+///   h_k = h / (1 + h δ_k / k) ([`Model::load`]), so the element's wall
+///   temperature is the one for which h (T∞ − T_w) A is that heat:
+///   T_w = T∞ (1 − Σ c_k) + Σ c_k T_k, c_k = (a_k / A) / (1 + h δ_k / k).
+///   A flow code that computes its wall flux from it applies exactly the
+///   heat the solid received.
+/// - Any other element's load does not depend on its wall temperature; it is
+///   the second-order extrapolation of [`WallStencil`] with the known flux q:
+///   T_w = A(0) + q B(0) / k.
+/// - A fixed-temperature wall is its temperature.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WallForm {
+    /// T_w = Σ w T + q · `lever` (q the element's flux, 0 without) \[K\].
+    Extrapolated {
+        /// Weights of the profile at the wall.
+        weights: Weights,
+        /// B(0) / k [m² K / W].
+        lever: f64,
+    },
+    /// T_w = T∞ (1 − Σ w) + Σ w T, the convective load's own.
+    Convective {
+        /// c_k = (a_k / A) / (1 + h δ_k / k).
+        weights: Weights,
+    },
+    /// A fixed temperature \[K\].
+    Fixed(f64),
+}
+
+impl WallForm {
+    /// The row this form reads.
+    pub fn row(&self) -> &Weights {
+        static EMPTY: Weights = Vec::new();
+        match self {
+            WallForm::Extrapolated { weights, .. } | WallForm::Convective { weights } => weights,
+            WallForm::Fixed(_) => &EMPTY,
+        }
+    }
+
+    /// The wall temperature from the row's value Σ w T \[K\] and the element's load.
+    pub fn value(&self, row: f64, load: ElementLoad) -> f64 {
+        match (self, load) {
+            (WallForm::Fixed(t), _) => *t,
+            (WallForm::Convective { weights }, ElementLoad::Robin(_, tinf)) => {
+                tinf * (1.0 - weights.iter().map(|x| x.1).sum::<f64>()) + row
+            }
+            (WallForm::Extrapolated { lever, .. }, ElementLoad::Flux(q)) => row + q * lever,
+            (WallForm::Extrapolated { .. }, _) => row,
+            (WallForm::Convective { .. }, _) => unreachable!("a convective form is built for a Robin load"),
+        }
+    }
+
+    /// What a form depends on besides the state: the h of a convective load
+    /// (rebuild the form when it changes).
+    pub fn key(load: ElementLoad) -> Option<u64> {
+        match load {
+            ElementLoad::Robin(h, _) if h > 0.0 => Some(h.to_bits()),
+            _ => None,
+        }
+    }
+}
+
+impl Model {
+    /// The [`WallForm`] of surface element `e`, whose wall stencil is `stencil`.
+    pub fn wall_form(&self, e: usize, stencil: &WallStencil) -> WallForm {
+        if let WallCondition::Temperature(t) = stencil.condition {
+            return WallForm::Fixed(t);
+        }
+        if let ElementLoad::Robin(h, _) = self.loads[e] {
+            if h > 0.0 {
+                let m = &self.flux_map;
+                let area: f64 = m.area[m.ptr[e]..m.ptr[e + 1]].iter().sum();
+                let weights = (m.ptr[e]..m.ptr[e + 1])
+                    .map(|k| {
+                        let i = m.particle[k];
+                        (i, m.area[k] / area / (1.0 + h * m.depth[k] / self.conductivity[i as usize]))
+                    })
+                    .collect();
+                return WallForm::Convective { weights };
+            }
+        }
+        // The profile at s = 0 is Σ_k a_k (sample k) + (q/k) B(0), linear in
+        // the samples: one row with the samples' weights merged.
+        let (_, b) = stencil.profile(&vec![0.0; stencil.samples.len()], 0.0);
+        let mut weights = Weights::new();
+        for (j, (w, _)) in stencil.samples.iter().enumerate() {
+            let mut unit = vec![0.0; stencil.samples.len()];
+            unit[j] = 1.0;
+            let a = stencil.profile(&unit, 0.0).0;
+            weights.extend(w.iter().map(|&(i, c)| (i, a * c)));
+        }
+        WallForm::Extrapolated { weights, lever: b / stencil.conductivity }
     }
 }

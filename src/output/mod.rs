@@ -20,11 +20,11 @@ pub struct ResultWriter {
 /// Energy records.
 #[derive(Debug, Clone, Default)]
 pub struct Diagnostics {
-    /// Times [s].
+    /// Times \[s\].
     pub time: Vec<f64>,
-    /// Σ m c (T − T_initial) [J].
+    /// Σ m c (T − T_initial) \[J\].
     pub thermal_energy: Vec<f64>,
-    /// Heat in since t = 0 [J].
+    /// Heat in since t = 0 \[J\].
     pub heat_in: Vec<f64>,
 }
 

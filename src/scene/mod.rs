@@ -52,7 +52,7 @@ pub struct Scene {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Numerics {
-    /// Particle spacing dx [m]. Required; range (0, ∞), and the scene must
+    /// Particle spacing dx \[m\]. Required; range (0, ∞), and the scene must
     /// not exceed [`MAX_PARTICLES`] particles.
     pub spacing: f64,
     /// Smoothing length over spacing, h/dx [-]. Default 1.5; range [1.0, 3.0].
@@ -117,7 +117,7 @@ impl Numerics {
             Precision::F64 => 1e-10,
         })
     }
-    /// Smoothing length h [m].
+    /// Smoothing length h \[m\].
     pub fn smoothing_length(&self) -> f64 {
         self.spacing * self.smoothing_length_ratio
     }
@@ -208,7 +208,7 @@ pub enum TimeStep {
     /// The stability bound times the safety factor.
     #[default]
     Auto,
-    /// A fixed step [s].
+    /// A fixed step \[s\].
     Fixed(f64),
 }
 
@@ -270,7 +270,7 @@ pub struct Body {
     pub name: String,
     /// A material's name.
     pub material: String,
-    /// Uniform temperature at t = 0 [K], range (0, ∞).
+    /// Uniform temperature at t = 0 \[K\], range (0, ∞).
     pub initial_temperature: f64,
     /// The solid's shape.
     pub shape: ShapeSpec,
@@ -282,25 +282,25 @@ pub struct Body {
 pub enum ShapeSpec {
     /// Axis-aligned box; faces `x-`, `x+`, `y-`, `y+`, `z-`, `z+`.
     Box {
-        /// Lower corner [m].
+        /// Lower corner \[m\].
         min: [f64; 3],
-        /// Upper corner [m], each component above `min`'s.
+        /// Upper corner \[m\], each component above `min`'s.
         max: [f64; 3],
     },
     /// Right circular cylinder; faces `side`, `base`, `top`.
     Cylinder {
-        /// Centre of the base disk [m].
+        /// Centre of the base disk \[m\].
         base: [f64; 3],
-        /// From base centre to top centre [m]; its length is the cylinder's.
+        /// From base centre to top centre \[m\]; its length is the cylinder's.
         axis: [f64; 3],
-        /// Radius [m], range (0, ∞).
+        /// Radius \[m\], range (0, ∞).
         radius: f64,
     },
     /// Sphere; face `surface`.
     Sphere {
-        /// Centre [m].
+        /// Centre \[m\].
         center: [f64; 3],
-        /// Radius [m], range (0, ∞).
+        /// Radius \[m\], range (0, ∞).
         radius: f64,
     },
     /// Closed triangle mesh from an STL file (ASCII or binary); face `surface`.
@@ -332,14 +332,14 @@ impl ShapeSpec {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Region {
-    /// Lower corner [m].
+    /// Lower corner \[m\].
     pub min: [f64; 3],
-    /// Upper corner [m], each component at least `min`'s.
+    /// Upper corner \[m\], each component at least `min`'s.
     pub max: [f64; 3],
 }
 
 impl Region {
-    /// Whether `p` is inside (closed box, with a tolerance `tol` [m]).
+    /// Whether `p` is inside (closed box, with a tolerance `tol` \[m\]).
     pub fn contains(&self, p: [f64; 3], tol: f64) -> bool {
         (0..3).all(|a| p[a] >= self.min[a] - tol && p[a] <= self.max[a] + tol)
     }
@@ -390,13 +390,13 @@ pub struct Boundary {
     /// `heat_flux`: flux into the body [W/m²], finite, any sign.
     #[serde(default)]
     pub heat_flux: Option<f64>,
-    /// `temperature`: wall temperature [K], range (0, ∞).
+    /// `temperature`: wall temperature \[K\], range (0, ∞).
     #[serde(default)]
     pub temperature: Option<f64>,
     /// `convection`: heat-transfer coefficient h [W/(m² K)], range [0, ∞).
     #[serde(default)]
     pub heat_transfer_coefficient: Option<f64>,
-    /// `convection`: ambient temperature T∞ [K], range (0, ∞).
+    /// `convection`: ambient temperature T∞ \[K\], range (0, ∞).
     #[serde(default)]
     pub ambient_temperature: Option<f64>,
 }
@@ -418,12 +418,12 @@ pub struct Source {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Run {
-    /// Simulated end time [s], range (0, ∞).
+    /// Simulated end time \[s\], range (0, ∞).
     pub end_time: f64,
-    /// Times at which fields and probes are written [s], each in [0, end_time].
+    /// Times at which fields and probes are written \[s\], each in [0, end_time].
     #[serde(default)]
     pub output_times: Vec<f64>,
-    /// Interval of restart snapshots [s], range (0, ∞) (restart files: a later issue).
+    /// Interval of restart snapshots \[s\], range (0, ∞) (restart files: a later issue).
     #[serde(default)]
     pub snapshot_every: Option<f64>,
 }
@@ -444,14 +444,14 @@ pub struct Probe {
 pub enum ProbePoints {
     /// Evenly spaced on a segment, both ends included.
     Line {
-        /// First point [m].
+        /// First point \[m\].
         from: [f64; 3],
-        /// Last point [m].
+        /// Last point \[m\].
         to: [f64; 3],
         /// Number of points, range [1, 10⁶] (2 or more when from ≠ to).
         count: usize,
     },
-    /// Explicit points [m].
+    /// Explicit points \[m\].
     List(Vec<[f64; 3]>),
 }
 

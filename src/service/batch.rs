@@ -19,21 +19,21 @@ use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, Precision};
 
-/// Least wall time between two progress updates [s].
+/// Least wall time between two progress updates \[s\].
 pub const PROGRESS_INTERVAL: f64 = 0.2;
 
 /// How far a run has come.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Progress {
-    /// Simulated time reached [s].
+    /// Simulated time reached \[s\].
     pub time: f64,
-    /// End time [s].
+    /// End time \[s\].
     pub end_time: f64,
     /// Steps taken.
     pub steps: u64,
     /// Relative energy balance error so far [-].
     pub energy_error: f64,
-    /// Wall time since the start [s].
+    /// Wall time since the start \[s\].
     pub wall_seconds: f64,
 }
 

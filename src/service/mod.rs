@@ -27,10 +27,10 @@ pub struct Limits {
     /// Particles per domain. Default 2·10⁷ (≈ 1.8 GB in f32 at 91 B per
     /// particle); range ≥ 1. Flag `--max-particles`.
     pub max_particles: usize,
-    /// Memory of all domains together [bytes]. Default 16 GiB; range ≥ 1.
+    /// Memory of all domains together \[bytes\]. Default 16 GiB; range ≥ 1.
     /// Flag `--max-memory`.
     pub max_memory: u64,
-    /// Largest gRPC message either way [bytes]. Default 64 MiB; range
+    /// Largest gRPC message either way \[bytes\]. Default 64 MiB; range
     /// 64 KiB – 2 GiB. Flag `--max-message`. Fields are streamed in chunks below it.
     pub max_message: usize,
     /// Domains held at once. Default 64; range ≥ 1. Flag `--max-domains`.

@@ -35,23 +35,23 @@ pub struct DomainSummary {
     pub id: String,
     /// Particles.
     pub particles: u64,
-    /// Forward Euler's bound [s].
+    /// Forward Euler's bound \[s\].
     pub stable_dt: f64,
-    /// The step the integrator takes [s].
+    /// The step the integrator takes \[s\].
     pub time_step: f64,
-    /// Backend memory [bytes].
+    /// Backend memory \[bytes\].
     pub memory_bytes: u64,
     /// "cpu" / "gpu".
     pub backend: String,
     /// "f32" / "f64".
     pub precision: String,
-    /// Current time [s].
+    /// Current time \[s\].
     pub time: f64,
     /// Steps since t = 0.
     pub steps: u64,
     /// A tentative step awaits commit or rollback.
     pub pending: bool,
-    /// Time of the committed state [s].
+    /// Time of the committed state \[s\].
     pub committed_time: f64,
     /// Registered interfaces (boundary names).
     pub interfaces: Vec<String>,
@@ -62,20 +62,20 @@ pub struct DomainSummary {
 pub struct BoundarySurface {
     /// Boundary name.
     pub name: String,
-    /// Element surface points [m].
+    /// Element surface points \[m\].
     pub points: Vec<DVec3>,
     /// Outward unit normals.
     pub normals: Vec<DVec3>,
-    /// Areas [m²].
+    /// Areas \[m²\].
     pub areas: Vec<f64>,
 }
 
 /// A field that can be read or written whole.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FieldKind {
-    /// Temperature [K], one per particle.
+    /// Temperature \[K\], one per particle.
     Temperature,
-    /// Positions [m], three per particle (read only).
+    /// Positions \[m\], three per particle (read only).
     Position,
 }
 

@@ -42,7 +42,7 @@ pub struct ServeConfig {
     pub batch_dir: PathBuf,
     /// Scene file references resolve against this folder.
     pub base_dir: PathBuf,
-    /// Time health reports NOT_SERVING before the server stops [s]. Default 1; range ≥ 0.
+    /// Time health reports NOT_SERVING before the server stops \[s\]. Default 1; range ≥ 0.
     pub drain: Duration,
 }
 

@@ -61,11 +61,11 @@ pub struct Snapshot {
     pub backend: String,
     /// Precision it was taken on.
     pub precision: String,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time: f64,
     /// Steps taken.
     pub steps: u64,
-    /// Heat in since t = 0 [J].
+    /// Heat in since t = 0 \[J\].
     pub heat_in: f64,
     /// CG iterations so far.
     pub cg_iterations: u64,
@@ -73,7 +73,7 @@ pub struct Snapshot {
     pub time_step: f64,
     /// Particle count.
     pub particles: usize,
-    /// Temperatures [K].
+    /// Temperatures \[K\].
     pub temperature: Vec<f64>,
     /// The backend's state layout and bytes.
     pub raw_layout: String,

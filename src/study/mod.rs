@@ -89,7 +89,7 @@ impl Default for StudyConfig {
 }
 
 /// V1 exact (VERIFICATION.md): T − T₀ at x in a slab of thickness `l`
-/// [m] with flux `q` [W/m²] into x = 0, conductivity `k`, diffusivity `alpha`.
+/// \[m\] with flux `q` [W/m²] into x = 0, conductivity `k`, diffusivity `alpha`.
 pub fn v1(x: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64) -> f64 {
     let fo = alpha * t / (l * l);
     let xi = x / l;

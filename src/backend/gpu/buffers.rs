@@ -16,7 +16,7 @@ pub(crate) fn fixed(theta: f64) -> i64 {
     (theta / FIXED_UNIT).round() as i64
 }
 
-/// θ [K] to the fixed-point (hi, lo) pairs of the device state.
+/// θ \[K\] to the fixed-point (hi, lo) pairs of the device state.
 pub fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
     theta
         .iter()
@@ -27,7 +27,7 @@ pub fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
         .unzip()
 }
 
-/// A fixed-point (hi, lo) pair to θ [K].
+/// A fixed-point (hi, lo) pair to θ \[K\].
 pub fn from_fixed(hi: i32, lo: u32) -> f64 {
     (((hi as i64) << 32) | lo as i64) as f64 * FIXED_UNIT
 }

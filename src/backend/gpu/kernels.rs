@@ -11,9 +11,9 @@ use crate::scene::Precision;
 
 /// Workgroup size of every stage (a power of two: the tree sums halve it).
 pub const WG: u32 = 256;
-/// Slot of the scalar buffer `scal`: time step [s].
+/// Slot of the scalar buffer `scal`: time step \[s\].
 pub const S_DT: usize = 0;
-/// Slot: θ dt [s].
+/// Slot: θ dt \[s\].
 pub const S_THETA_DT: usize = 1;
 /// Slot: CG α.
 pub const S_ALPHA: usize = 2;
@@ -39,7 +39,7 @@ pub const C_RANGE: usize = 1;
 pub const C_BREAKDOWN: usize = 2;
 /// Words of the `counter` buffer.
 pub const COUNTER_WORDS: usize = 4;
-/// |θ| above which the state is flagged as out of range [K]: the fixed-point
+/// |θ| above which the state is flagged as out of range \[K\]: the fixed-point
 /// state holds ±2¹⁵ K = ±32 768 K, less a margin.
 pub const RANGE: f64 = 32000.0;
 

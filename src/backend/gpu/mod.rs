@@ -4,9 +4,9 @@
 //! stage, over the same split operator as the CPU reference
 //! ([`crate::model::Operator`]).
 //!
-//! - [`context`]: the adapter and its device;
+//! - `context`: the adapter and its device;
 //! - [`kernels`]: the stages, their declared bindings and the constants shared with WGSL;
-//! - [`buffers`]: named device buffers, allocation, the counted read-back path;
+//! - `buffers`: named device buffers, allocation, the counted read-back path;
 //! - this module: the backend, which records the stages in order.
 //!
 //! The state is kept as 64-bit fixed point (2⁻⁴⁸ K units, integer adds), so
@@ -93,6 +93,8 @@ struct Groups {
 /// A read-out's rows on the device.
 struct DeviceReadout {
     rows: usize,
+    /// Bytes its buffers take.
+    bytes: usize,
     group: wgpu::BindGroup,
     out: wgpu::Buffer,
     staging: wgpu::Buffer,
@@ -474,6 +476,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         }
         let c = &self.ctx;
         let rs = std::mem::size_of::<R>() as u64;
+        let before = self.bufs.bytes;
         let w: Vec<R> = r.weight.iter().map(|&x| R::from_f64(x)).collect();
         let ptr = self.bufs.create(c, "ro_ptr", bytemuck::cast_slice(&r.ptr), STORAGE)?;
         let particle = self.bufs.create(c, "ro_particle", bytemuck::cast_slice(&r.particle), STORAGE)?;
@@ -484,8 +487,21 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             c,
             self.bufs.with(&[("ro_ptr", &ptr), ("ro_particle", &particle), ("ro_weight", &weight), ("ro_out", &out)]),
         );
-        self.readouts.push(DeviceReadout { rows: r.rows(), group, out, staging });
+        let bytes = self.bufs.bytes - before;
+        self.readouts.push(DeviceReadout { rows: r.rows(), bytes, group, out, staging });
         Ok(ReadoutId(self.readouts.len() - 1))
+    }
+
+    fn replace_readout(&mut self, id: ReadoutId, readout: &Readout) -> Result<()> {
+        if id.0 >= self.readouts.len() {
+            return Err(CalorError::Internal { reason: format!("no read-out {id:?}") });
+        }
+        let r = self.add_readout(readout)?;
+        let new = self.readouts.pop().expect("just added");
+        let old = std::mem::replace(&mut self.readouts[id.0], new);
+        self.bufs.bytes -= old.bytes;
+        debug_assert_eq!(r.0, self.readouts.len());
+        Ok(())
     }
 
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>> {
