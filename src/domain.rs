@@ -40,7 +40,7 @@ pub fn relative_balance(e: f64, q: f64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct Checkpoint {
     loads: Vec<ElementLoad>,
-    clock: (f64, u64, f64, u64),
+    clock: Clock,
     energy: f64,
     generation: u64,
 }
@@ -48,7 +48,7 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Simulated time of the state \[s\].
     pub fn time(&self) -> f64 {
-        self.clock.0
+        self.clock.time
     }
     /// Thermal energy of the state \[J\] (see [`Domain::thermal_energy`]).
     pub fn energy(&self) -> f64 {
@@ -68,27 +68,31 @@ struct Walls {
     id: ReadoutId,
 }
 
-/// A resident domain.
-pub struct Domain {
-    /// The scene it was built from.
-    pub scene: Scene,
-    /// Particles and surface elements.
-    pub geometry: Geometry,
-    /// Assembled physics.
-    pub model: Model,
-    backend: Box<dyn Backend>,
-    /// Step policy.
-    pub stepper: Stepper,
+/// A domain's clock and energy account.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Clock {
     /// Simulated time \[s\].
     pub time: f64,
-    /// Steps taken.
+    /// Integrator steps taken, substeps included.
     pub steps: u64,
     /// Heat that entered through boundaries and sources since t = 0 \[J\].
     pub heat_in: f64,
     /// CG iterations taken.
     pub cg_iterations: u64,
-    /// Probes of the scene.
-    pub probes: Vec<ProbeSet>,
+}
+
+/// A resident domain. Its parts are read through methods; what changes them
+/// ([`Domain::advance_to`], [`Domain::set_coupled`], [`Domain::set_temperature`],
+/// [`Domain::set_time_step`], [`Domain::rollback`]) keeps the model, the
+/// backend's load, the stable step and the clock consistent.
+pub struct Domain {
+    scene: Scene,
+    geometry: Geometry,
+    model: Model,
+    backend: Box<dyn Backend>,
+    stepper: Stepper,
+    clock: Clock,
+    probes: Vec<ProbeSet>,
     /// The probes' stencil rows, in probe and point order, and their id on the backend.
     probe_readout: (Readout, ReadoutId),
     /// Wall temperatures of the boundaries asked for so far, per boundary index.
@@ -143,15 +147,68 @@ impl Domain {
             model,
             backend: be,
             stepper,
-            time: 0.0,
-            steps: 0,
-            heat_in: 0.0,
-            cg_iterations: 0,
+            clock: Clock::default(),
             probes,
             probe_readout,
             walls: Default::default(),
             generation: 0,
         })
+    }
+
+    /// The scene it was built from.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// Particles and surface elements.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+    /// The assembled physics.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+    /// The step policy.
+    pub fn stepper(&self) -> &Stepper {
+        &self.stepper
+    }
+    /// Clock and energy account.
+    pub fn clock(&self) -> Clock {
+        self.clock
+    }
+    /// Simulated time \[s\].
+    pub fn time(&self) -> f64 {
+        self.clock.time
+    }
+    /// Integrator steps taken, substeps included.
+    pub fn steps(&self) -> u64 {
+        self.clock.steps
+    }
+    /// Heat that entered through boundaries and sources since t = 0 \[J\].
+    pub fn heat_in(&self) -> f64 {
+        self.clock.heat_in
+    }
+    /// CG iterations taken.
+    pub fn cg_iterations(&self) -> u64 {
+        self.clock.cg_iterations
+    }
+    /// The scene's probes.
+    pub fn probes(&self) -> &[ProbeSet] {
+        &self.probes
+    }
+
+    /// Sets the integrator's step: `auto`, or a fixed step \[s\], finite and > 0
+    /// (an explicit step above the stable bound is subcycled).
+    pub fn set_time_step(&mut self, step: crate::scene::TimeStep) -> Result<()> {
+        if let crate::scene::TimeStep::Fixed(dt) = step {
+            if !(dt.is_finite() && dt > 0.0) {
+                return Err(CalorError::InvalidArgument {
+                    field: "time_step".into(),
+                    reason: format!("{dt} is not a finite step > 0 s"),
+                });
+            }
+        }
+        self.stepper.requested = step;
+        Ok(())
     }
 
     /// The backend's name and precision.
@@ -168,17 +225,17 @@ impl Domain {
     /// left after the last step that succeeded, with its clock and energy
     /// account consistent with it.
     pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
-        if !t.is_finite() || t < self.time {
+        if !t.is_finite() || t < self.clock.time {
             return Err(CalorError::InvalidArgument {
                 field: "time".into(),
-                reason: format!("{t} is not a finite time at or after the current {}", self.time),
+                reason: format!("{t} is not a finite time at or after the current {}", self.clock.time),
             });
         }
         let mut st = AdvanceStats::default();
-        let r = self.stepper.advance(self.backend.as_mut(), &mut self.time, t, &mut st);
-        self.steps += st.steps;
-        self.heat_in += st.heat_in;
-        self.cg_iterations += st.cg_iterations;
+        let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st);
+        self.clock.steps += st.steps;
+        self.clock.heat_in += st.heat_in;
+        self.clock.cg_iterations += st.cg_iterations;
         r?;
         Ok(st)
     }
@@ -219,7 +276,7 @@ impl Domain {
         loads: &[ElementLoad],
         raw: (&str, &[u8]),
         temperature: &[f64],
-        clock: (f64, u64, f64, u64),
+        clock: Clock,
         step: crate::scene::TimeStep,
     ) -> Result<()> {
         if loads.len() != self.model.loads.len() {
@@ -233,7 +290,7 @@ impl Domain {
         if !self.backend.set_raw_state(raw.0, raw.1) {
             self.set_temperature(temperature)?;
         }
-        (self.time, self.steps, self.heat_in, self.cg_iterations) = clock;
+        self.clock = clock;
         self.stepper.requested = step;
         Ok(())
     }
@@ -246,7 +303,7 @@ impl Domain {
         self.generation += 1;
         Checkpoint {
             loads: self.model.loads.clone(),
-            clock: (self.time, self.steps, self.heat_in, self.cg_iterations),
+            clock: self.clock,
             energy: self.thermal_energy(),
             generation: self.generation,
         }
@@ -264,7 +321,7 @@ impl Domain {
         }
         self.model.loads.clone_from(&c.loads);
         self.upload_loads();
-        (self.time, self.steps, self.heat_in, self.cg_iterations) = c.clock;
+        self.clock = c.clock;
         Ok(())
     }
 
@@ -276,7 +333,7 @@ impl Domain {
     /// Checks that every temperature is finite.
     pub fn check_finite(&self, t: &[f64]) -> Result<()> {
         match t.iter().position(|v| !v.is_finite()) {
-            Some(i) => Err(CalorError::NonFinite { particle: i, time: self.time }),
+            Some(i) => Err(CalorError::NonFinite { particle: i, time: self.clock.time }),
             None => Ok(()),
         }
     }
@@ -289,7 +346,7 @@ impl Domain {
 
     /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when both vanish).
     pub fn energy_error(&self) -> f64 {
-        relative_balance(self.thermal_energy(), self.heat_in)
+        relative_balance(self.thermal_energy(), self.clock.heat_in)
     }
 
     /// Probe values at the current state, one vector per probe. Before the
@@ -302,7 +359,7 @@ impl Domain {
 
     /// The loads probes see: none before the first step (see [`Domain::probe_values`]).
     fn probe_loads(&self) -> std::borrow::Cow<'_, [ElementLoad]> {
-        if self.steps == 0 {
+        if self.clock.steps == 0 {
             std::borrow::Cow::Owned(vec![ElementLoad::None; self.model.loads.len()])
         } else {
             std::borrow::Cow::Borrowed(&self.model.loads)

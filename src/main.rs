@@ -147,9 +147,9 @@ fn load(path: &std::path::Path, b: Option<BackendArg>, p: Option<PrecisionArg>) 
     let t = Instant::now();
     let d = Domain::new(scene, b, p)?;
     tracing::info!(
-        particles = d.geometry.len(),
-        closure_entries = d.model.op.closure_nnz(),
-        ghost_pairs = d.model.ghost_pairs,
+        particles = d.geometry().len(),
+        closure_entries = d.model().op.closure_nnz(),
+        ghost_pairs = d.model().ghost_pairs,
         seconds = t.elapsed().as_secs_f64(),
         "domain built"
     );
@@ -187,12 +187,12 @@ fn real_main() -> Result<()> {
                     let snap = calor::snapshot::Snapshot::read(file)?;
                     let (b, p) = overrides(backend, precision);
                     let d = snap.restore(b, p)?;
-                    tracing::info!(time = d.time, steps = d.steps, "restored from {}", file.display());
+                    tracing::info!(time = d.time(), steps = d.steps(), "restored from {}", file.display());
                     (d, format!("{} (restart at t = {} s)", file.display(), snap.time))
                 }
                 (None, None) => unreachable!("clap requires one"),
             };
-            let every = snapshot_every.or(d.scene.run.as_ref().and_then(|r| r.snapshot_every));
+            let every = snapshot_every.or(d.scene().run.as_ref().and_then(|r| r.snapshot_every));
             let (bname, prec) = d.backend_info();
             let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
             bar.set_style(
@@ -228,27 +228,28 @@ fn real_main() -> Result<()> {
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision } => {
             let mut d = load(&scene, backend, precision)?;
-            let n = d.geometry.len();
-            let (dt_bound, dt, substeps) = (d.stepper.dt_bound, d.stepper.step(), d.stepper.substeps(d.stepper.step()));
+            let n = d.geometry().len();
+            let (dt_bound, dt, substeps) =
+                (d.stepper().dt_bound, d.stepper().step(), d.stepper().substeps(d.stepper().step()));
             println!("calor check: {} is valid", scene.display());
             println!("  particles          {n}");
-            let pairs = d.model.op.conduction_pairs();
+            let pairs = d.model().op.conduction_pairs();
             println!("  conduction pairs   {pairs} ({:.1} per particle, from the lattice)", pairs as f64 / n as f64);
-            println!("  closure entries    {} (ghost closures near free surfaces)", d.model.op.closure_nnz());
-            println!("  surface elements   {}", d.geometry.elements.len());
-            let prof: Vec<String> = d.model.flux_profile.iter().map(|f| format!("{f:.4}")).collect();
+            println!("  closure entries    {} (ghost closures near free surfaces)", d.model().op.closure_nnz());
+            println!("  surface elements   {}", d.geometry().elements.len());
+            let prof: Vec<String> = d.model().flux_profile.iter().map(|f| format!("{f:.4}")).collect();
             println!(
                 "  wall flux per row  {} (mirrored-ghost profile; the ghosts' own total is {:.4} of q A)",
                 prof.join(" / "),
-                d.model.flux_profile_sum
+                d.model().flux_profile_sum
             );
-            println!("  renormalisation γ  {:.5}", d.model.gamma);
+            println!("  renormalisation γ  {:.5}", d.model().gamma);
             println!("  stable step        {dt_bound:.6e} s (explicit bound)");
             println!(
                 "  time step          {dt:.6e} s{}",
                 if substeps > 1 { format!(" ({substeps} substeps)") } else { String::new() }
             );
-            if let Some(end) = d.scene.run.as_ref().map(|r| r.end_time) {
+            if let Some(end) = d.scene().run.as_ref().map(|r| r.end_time) {
                 let steps = (end / dt).ceil() as u64;
                 println!("  steps to end_time  {}", steps * substeps as u64);
                 // The cost of a step on this machine, from a few steps of the

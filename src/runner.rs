@@ -39,7 +39,7 @@ pub struct RunSummary {
 /// given (and restart snapshots every `[run] snapshot_every`); `progress(t,
 /// end)` is called after each chunk.
 pub fn run(domain: &mut Domain, out: Option<&Path>, progress: impl FnMut(f64, f64)) -> Result<RunSummary> {
-    let every = domain.scene.run.as_ref().and_then(|r| r.snapshot_every);
+    let every = domain.scene().run.as_ref().and_then(|r| r.snapshot_every);
     run_with(domain, out, every, progress)
 }
 
@@ -54,7 +54,7 @@ pub fn run_with(
     mut progress: impl FnMut(f64, f64),
 ) -> Result<RunSummary> {
     run_cancellable(domain, out, snapshot_every, &AtomicBool::new(false), |d: &Domain| {
-        progress(d.time, d.scene.run.as_ref().map_or(d.time, |r| r.end_time))
+        progress(d.time(), d.scene().run.as_ref().map_or(d.time(), |r| r.end_time))
     })
 }
 
@@ -71,7 +71,7 @@ pub fn run_cancellable(
     mut progress: impl FnMut(&Domain),
 ) -> Result<RunSummary> {
     let run = domain
-        .scene
+        .scene()
         .run
         .clone()
         .ok_or_else(|| CalorError::invalid("run", "(table)", "`calor run` needs a [run] table with end_time"))?;
@@ -83,8 +83,8 @@ pub fn run_cancellable(
             return Err(CalorError::invalid("run", "snapshot_every", "snapshots need an output folder"));
         }
     }
-    let start_time = domain.time;
-    let fresh = domain.steps == 0;
+    let start_time = domain.time();
+    let fresh = domain.steps() == 0;
     let mut writer = out.map(|d| ResultWriter::create(d, domain)).transpose()?;
     // Stops: every output time, DIAGNOSTIC_RECORDS even times for the energy
     // record, and the snapshot times; (time, output, snapshot).
@@ -127,7 +127,7 @@ pub fn run_cancellable(
             if let Some(w) = writer {
                 w.finish(domain, &written, &probes, &diag)?;
             }
-            return Err(CalorError::Cancelled { time: domain.time });
+            return Err(CalorError::Cancelled { time: domain.time() });
         }
         domain.advance_to(t)?;
         if is_snapshot {
@@ -135,9 +135,9 @@ pub fn run_cancellable(
             Snapshot::of(domain).write(&dir.join("snapshot.h5"))?;
             tracing::debug!(time = t, "snapshot written");
         }
-        diag.time.push(domain.time);
+        diag.time.push(domain.time());
         diag.thermal_energy.push(domain.thermal_energy());
-        diag.heat_in.push(domain.heat_in);
+        diag.heat_in.push(domain.heat_in());
         if is_output {
             let temp = domain.temperature();
             domain.check_finite(&temp)?;
@@ -156,12 +156,12 @@ pub fn run_cancellable(
         w.finish(domain, &output_times, &probes, &diag)?;
     }
     Ok(RunSummary {
-        particles: domain.geometry.len(),
-        steps: domain.steps,
-        cg_iterations: domain.cg_iterations,
+        particles: domain.geometry().len(),
+        steps: domain.steps(),
+        cg_iterations: domain.cg_iterations(),
         wall_seconds,
         thermal_energy: domain.thermal_energy(),
-        heat_in: domain.heat_in,
+        heat_in: domain.heat_in(),
         energy_error: domain.energy_error(),
         probes,
         output_times,

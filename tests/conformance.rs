@@ -32,13 +32,13 @@ fn compare(cpu: &mut Domain, gpu: &mut Domain, times: &[f64], tol: f64, label: &
     for &t in times {
         cpu.advance_to(t).unwrap();
         gpu.advance_to(t).unwrap();
-        assert_eq!(cpu.steps, gpu.steps, "{label}: step counts");
+        assert_eq!(cpu.steps(), gpu.steps(), "{label}: step counts");
         let (a, b) = (cpu.temperature(), gpu.temperature());
         let change = max_abs_diff(&a, &t0).max(1e-300);
         let d = max_abs_diff(&a, &b) / change;
         worst = worst.max(d);
         assert!(d <= tol, "{label} t = {t}: difference {d:.3e} of the change {change:.3e} K > {tol:.1e}");
-        let (ea, eb) = (cpu.heat_in, gpu.heat_in);
+        let (ea, eb) = (cpu.heat_in(), gpu.heat_in());
         assert!((ea - eb).abs() <= tol.max(1e-9) * ea.abs().max(1e-300) * 10.0, "{label}: heat in {ea} vs {eb}");
     }
     println!(
@@ -129,8 +129,8 @@ fn multi_material_energy_case_and_v6() {
     );
     for integ in ["implicit", "crank_nicolson"] {
         let (mut c, mut g) = pair(&v6.replace("\"implicit\"", &format!("\"{integ}\"")), dir, Precision::F64);
-        c.stepper.requested = TimeStep::Fixed(200.0);
-        g.stepper.requested = TimeStep::Fixed(200.0);
+        c.set_time_step(TimeStep::Fixed(200.0)).unwrap();
+        g.set_time_step(TimeStep::Fixed(200.0)).unwrap();
         compare(&mut c, &mut g, &[1000.0, 4000.0], 1e-10, &format!("V6 {integ} (f64)"));
         assert!(g.energy_error() < 1e-9, "{}", g.energy_error());
     }
@@ -208,9 +208,9 @@ fn f32_drift_after_1e5_steps_on_both_backends() {
     let s = Scene::parse(&text, std::path::Path::new(".")).unwrap();
     let run = |kind: BackendKind, p: Precision| {
         let mut d = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
-        d.stepper.requested = TimeStep::Fixed(1.0);
+        d.set_time_step(TimeStep::Fixed(1.0)).unwrap();
         d.advance_to(1e5).unwrap();
-        assert_eq!(d.steps, 100_000);
+        assert_eq!(d.steps(), 100_000);
         d.temperature()
     };
     let reference = run(BackendKind::Cpu, Precision::F64);
@@ -237,11 +237,11 @@ fn extremes_on_both_backends() {
     for p in [Precision::F32, Precision::F64] {
         let (mut c, mut g) = pair(&cube, dir, p);
         let t0: Vec<f64> =
-            c.geometry.cell.iter().map(|k| 300.0 + if (k[0] + k[1] + k[2]) % 2 == 0 { 1.0 } else { -1.0 }).collect();
+            c.geometry().cell.iter().map(|k| 300.0 + if (k[0] + k[1] + k[2]) % 2 == 0 { 1.0 } else { -1.0 }).collect();
         for d in [&mut c, &mut g] {
             d.set_temperature(&t0).unwrap();
-            let dt = 0.99 * d.stepper.dt_bound;
-            d.stepper.requested = TimeStep::Fixed(dt);
+            let dt = 0.99 * d.stepper().dt_bound;
+            d.set_time_step(TimeStep::Fixed(dt)).unwrap();
             d.advance_to(1e4 * dt).unwrap();
             let t = d.temperature();
             let mean = t.iter().sum::<f64>() / t.len() as f64;
@@ -253,7 +253,7 @@ fn extremes_on_both_backends() {
     // Implicit at 1000× the explicit step (V1 slab to Fo = 0.5): stable, same answer.
     let alpha = 45.0 / (7850.0 * 460.0);
     let v1_err = |d: &Domain| {
-        let t = d.time;
+        let t = d.time();
         let rise = v1(0.0, t, 1e4, 45.0, alpha, 0.5);
         (0..=20)
             .map(|i| {
@@ -268,9 +268,9 @@ fn extremes_on_both_backends() {
             dir,
             p,
         );
-        let dt = 1000.0 * c.stepper.dt_bound;
-        c.stepper.requested = TimeStep::Fixed(dt);
-        g.stepper.requested = TimeStep::Fixed(dt);
+        let dt = 1000.0 * c.stepper().dt_bound;
+        c.set_time_step(TimeStep::Fixed(dt)).unwrap();
+        g.set_time_step(TimeStep::Fixed(dt)).unwrap();
         let t_end = 0.5 * 0.25 / alpha;
         c.advance_to(t_end).unwrap();
         g.advance_to(t_end).unwrap();
@@ -345,9 +345,9 @@ fn a_million_particles_build_and_step_on_both_backends() {
         box_body("slab", "steel", 300.0, [0.0; 3], [1.0, 1.0, 1.0])
     );
     let (mut c, mut g) = pair(&text, std::path::Path::new("."), Precision::F32);
-    assert_eq!(c.geometry.len(), 1_000_000);
+    assert_eq!(c.geometry().len(), 1_000_000);
     println!("10⁶ particles: CPU {} MiB, GPU {} MiB", c.memory_bytes() >> 20, g.memory_bytes() >> 20);
-    let dt = c.stepper.step();
+    let dt = c.stepper().step();
     compare(&mut c, &mut g, &[3.0 * dt], 2e-6, "10⁶ particles (f32)");
 }
 
@@ -411,7 +411,7 @@ fn seed_cube_on_the_gpu_matches_the_cpu_run() {
     let scene = Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
     let mut c = Domain::new(scene.clone(), Some(BackendKind::Cpu), None).unwrap();
     let mut g = Domain::new(scene, Some(BackendKind::Gpu), None).unwrap();
-    let times = c.scene.run.as_ref().unwrap().output_times.clone();
+    let times = c.scene().run.as_ref().unwrap().output_times.clone();
     compare(&mut c, &mut g, &times, tol(Precision::F32), "seed cube (f32)");
     assert!(g.energy_error() < 1e-6, "{}", g.energy_error());
 }
@@ -440,7 +440,7 @@ fn temperatures_beyond_the_gpu_state_range_are_refused_up_front() {
 /// Thermal energy Σ m c (T − T₀) of a domain from a full read-back, in f64.
 fn energy_from_state(d: &Domain) -> f64 {
     let t = d.temperature();
-    t.iter().zip(&d.model.initial).zip(&d.model.capacity).map(|((t, t0), c)| c * (t - t0)).sum()
+    t.iter().zip(&d.model().initial).zip(&d.model().capacity).map(|((t, t0), c)| c * (t - t0)).sum()
 }
 
 #[test]
@@ -471,15 +471,15 @@ fn energy_sums_and_checkpoints_where_the_state_lives() {
             // few thousand terms of either sign is good to ~n ε of their
             // magnitudes (capacity × 50 K spread), far below 1e-12 of it,
             // and f32 storage does not enter (both read the same state).
-            let scale: f64 = d.model.capacity.iter().sum::<f64>() * 50.0;
+            let scale: f64 = d.model().capacity.iter().sum::<f64>() * 50.0;
             assert!((e - e_full).abs() <= 1e-12 * scale, "{} {p}: {e} vs {e_full}", d.backend_info().0);
             let ck = d.checkpoint();
-            let (t0, time0, heat0) = (d.temperature(), d.time, d.heat_in);
+            let (t0, time0, heat0) = (d.temperature(), d.time(), d.heat_in());
             d.advance_to(80.0).unwrap();
             assert_ne!(d.temperature(), t0);
             d.rollback(&ck).unwrap();
             assert_eq!(d.temperature(), t0, "{} {p}: rollback not bit-exact", d.backend_info().0);
-            assert_eq!((d.time, d.heat_in), (time0, heat0));
+            assert_eq!((d.time(), d.heat_in()), (time0, heat0));
             assert_eq!(d.thermal_energy(), ck.energy());
             // A checkpoint replaced by a later one is refused.
             let _newer = d.checkpoint();

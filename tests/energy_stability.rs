@@ -4,6 +4,7 @@
 mod common;
 use common::*;
 
+use calor::scene::BackendKind;
 use calor::scene::TimeStep;
 use calor::CalorError;
 
@@ -33,10 +34,10 @@ fn energy_balance_multi_material_f64() {
     println!(
         "explicit multi-material: E = {:.9e}, Q = {:.9e}, error {:.2e}",
         d.thermal_energy(),
-        d.heat_in,
+        d.heat_in(),
         d.energy_error()
     );
-    assert!(d.heat_in.abs() > 1e3);
+    assert!(d.heat_in().abs() > 1e3);
     assert!(d.energy_error() < 1e-10, "{}", d.energy_error());
     // Implicit: the balance error is the CG residual's sum; with a 1e-13
     // relative residual it stays below 1e-10 too.
@@ -58,10 +59,10 @@ fn energy_balance_f32_below_1e_6() {
 }
 
 fn checkerboard(d: &calor::Domain, amp: f64) -> Vec<f64> {
-    d.geometry
+    d.geometry()
         .cell
         .iter()
-        .zip(&d.model.initial)
+        .zip(&d.model().initial)
         .map(|(c, t0)| t0 + if (c[0] + c[1] + c[2]) % 2 == 0 { amp } else { -amp })
         .collect()
 }
@@ -96,10 +97,10 @@ fn explicit_at_0_99_of_the_bound_stays_bounded() {
         let mut d = domain(&text);
         let t0 = checkerboard(&d, 1.0);
         d.set_temperature(&t0).unwrap();
-        let dt = 0.99 * d.stepper.dt_bound;
-        d.stepper.requested = TimeStep::Fixed(dt);
+        let dt = 0.99 * d.stepper().dt_bound;
+        d.set_time_step(TimeStep::Fixed(dt)).unwrap();
         d.advance_to(1e4 * dt).unwrap();
-        assert_eq!(d.steps, 10_000);
+        assert_eq!(d.steps(), 10_000);
         let t = d.temperature();
         assert!(t.iter().all(|x| x.is_finite()));
         println!("0.99 bound: spread {} → {}", spread(&t0), spread(&t));
@@ -116,22 +117,24 @@ fn a_step_above_the_bound_is_subcycled() {
         box_body("a", "m", 300.0, [0.0; 3], [0.08; 3])
     );
     let mut d = domain(&text);
-    let bound = d.stepper.dt_bound;
-    d.stepper.requested = TimeStep::Fixed(5.0 * bound);
+    let bound = d.stepper().dt_bound;
+    d.set_time_step(TimeStep::Fixed(5.0 * bound)).unwrap();
     let t0 = checkerboard(&d, 1.0);
     d.set_temperature(&t0).unwrap();
     d.advance_to(5.0 * bound).unwrap();
     // 5 / 0.9 → 6 substeps of 5/6 of the bound, never one step of 5×.
-    assert_eq!(d.steps, 6);
+    assert_eq!(d.steps(), 6);
     assert!(spread(&d.temperature()) < spread(&t0));
-    // One forward-Euler step of 5× the bound on the checkerboard would grow it.
-    let mut e = domain(&text);
-    e.set_temperature(&t0).unwrap();
-    e.stepper.dt_bound = 10.0 * bound; // lie about the bound: the step is taken whole
-    e.stepper.requested = TimeStep::Fixed(5.0 * bound);
-    e.advance_to(5.0 * bound).unwrap();
-    assert_eq!(e.steps, 1);
-    assert!(spread(&e.temperature()) > spread(&t0), "the unsafe step must be visible");
+    // One forward-Euler step of 5× the bound on the checkerboard would grow
+    // it: a stepper told a bound 10× the true one takes the step whole.
+    let mut b = calor::backend::create(BackendKind::Cpu, calor::scene::Precision::F64, d.model()).unwrap();
+    b.set_temperature(&t0);
+    let mut lying = calor::integrator::Stepper::new(&d.scene().numerics, 10.0 * bound);
+    lying.requested = TimeStep::Fixed(5.0 * bound);
+    let (mut time, mut st) = (0.0, calor::integrator::AdvanceStats::default());
+    lying.advance(b.as_mut(), &mut time, 5.0 * bound, &mut st).unwrap();
+    assert_eq!(st.steps, 1);
+    assert!(spread(&b.temperature()) > spread(&t0), "the unsafe step must be visible");
 }
 
 const FLUX_X0: &str =
@@ -148,7 +151,7 @@ fn slab(extra: &str) -> String {
 
 fn v1_err(d: &calor::Domain) -> f64 {
     let alpha = 45.0 / (7850.0 * 460.0);
-    let t = d.time;
+    let t = d.time();
     let rise = v1(0.0, t, 1e4, 45.0, alpha, 1.0);
     (0..=40)
         .map(|i| {
@@ -174,14 +177,14 @@ fn implicit_at_1000_times_the_explicit_step() {
         [("implicit", 1000.0), ("crank_nicolson", 1000.0), ("implicit", 20.0), ("crank_nicolson", 20.0)]
     {
         let mut d = domain(&slab(&format!("precision = \"f64\"\nintegrator = \"{integ}\"\nsolver_tolerance = 1e-12")));
-        let dt = factor * d.stepper.dt_bound;
-        d.stepper.requested = TimeStep::Fixed(dt);
+        let dt = factor * d.stepper().dt_bound;
+        d.set_time_step(TimeStep::Fixed(dt)).unwrap();
         d.advance_to(t_end).unwrap();
         let e = v1_err(&d);
         println!(
             "{integ} at {factor}× the bound (dt = {dt:.0} s): error {:.3} %, CG {} iterations, energy {:.1e}",
             100.0 * e,
-            d.cg_iterations,
+            d.cg_iterations(),
             d.energy_error()
         );
         assert!(d.temperature().iter().all(|t| t.is_finite()));
@@ -198,7 +201,7 @@ fn non_convergence_is_an_error_with_the_residual_and_leaves_the_state() {
         "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12\nsolver_max_iterations = 2",
     ));
     let before = d.temperature();
-    d.stepper.requested = TimeStep::Fixed(1000.0 * d.stepper.dt_bound);
+    d.set_time_step(TimeStep::Fixed(1000.0 * d.stepper().dt_bound)).unwrap();
     match d.advance_to(1e5) {
         Err(CalorError::SolverDiverged { iterations, residual, tolerance, time }) => {
             assert_eq!(iterations, 2);
@@ -207,7 +210,7 @@ fn non_convergence_is_an_error_with_the_residual_and_leaves_the_state() {
         }
         other => panic!("expected SolverDiverged, got {:?}", other.map(|_| ())),
     }
-    assert_eq!(d.time, 0.0);
+    assert_eq!(d.time(), 0.0);
     assert_eq!(d.temperature(), before);
 }
 
@@ -227,10 +230,10 @@ fn f32_against_f64_after_1e5_steps_with_a_tiny_source() {
         );
         let mut d = domain(&text);
         // ΔT per step = q‴ dt / (ρ c) = 1e-6 K with dt = 1 s.
-        assert!(d.stepper.dt_bound > 1.0);
-        d.stepper.requested = TimeStep::Fixed(1.0);
+        assert!(d.stepper().dt_bound > 1.0);
+        d.set_time_step(TimeStep::Fixed(1.0)).unwrap();
         d.advance_to(1e5).unwrap();
-        assert_eq!(d.steps, 100_000);
+        assert_eq!(d.steps(), 100_000);
         d.temperature()
     };
     let (t32, t64) = (run("f32"), run("f64"));

@@ -26,7 +26,7 @@ fn result_file_has_every_dataset_of_the_contract() {
     let mut d = calor::Domain::new(scene_in(&small_scene(), dir.path()), None, None).unwrap();
     let s = calor::runner::run(&mut d, Some(dir.path()), |_, _| {}).unwrap();
     let f = hdf5::File::open(dir.path().join("result.h5")).unwrap();
-    let n = d.geometry.len();
+    let n = d.geometry().len();
     assert_eq!(f.dataset("particles/position").unwrap().shape(), vec![n, 3]);
     assert_eq!(f.dataset("particles/volume").unwrap().shape(), vec![n]);
     assert_eq!(f.dataset("particles/body").unwrap().read_raw::<u32>().unwrap(), vec![0u32; n]);
@@ -140,7 +140,7 @@ fn coupled_boundary_takes_values_through_the_api() {
     let mut conv =
         domain(&base("type = \"convection\"\nheat_transfer_coefficient = 80.0\nambient_temperature = 900.0"));
     let mut coupled = domain(&base("type = \"coupled\""));
-    let n = coupled.geometry.elements.iter().filter(|e| e.boundary == Some(0)).count();
+    let n = coupled.geometry().elements.iter().filter(|e| e.boundary == Some(0)).count();
     assert_eq!(n, 5 * 5);
     coupled.set_coupled("wall", &vec![ElementLoad::Flux(2.5e3); n]).unwrap();
     flux.advance_to(100.0).unwrap();
@@ -183,14 +183,14 @@ fn later_bodies_win_overlaps_and_contacts_conduct() {
         box_body("b", "cu", 300.0, [0.08, 0.0, 0.0], [0.2, 0.1, 0.1])
     );
     let mut d = domain(&text);
-    let na = d.geometry.body.iter().filter(|&&b| b == 0).count();
+    let na = d.geometry().body.iter().filter(|&&b| b == 0).count();
     assert_eq!(na, 4 * 5 * 5);
-    assert_eq!(d.geometry.len(), 10 * 5 * 5);
+    assert_eq!(d.geometry().len(), 10 * 5 * 5);
     // No free-surface elements on the contact plane x = 0.08 of a's x+ side.
-    assert!(!d.geometry.elements.iter().any(|e| e.body == 0 && e.face == 1));
+    assert!(!d.geometry().elements.iter().any(|e| e.body == 0 && e.face == 1));
     d.advance_to(200.0).unwrap();
     let t = d.temperature();
-    let b_rise: f64 = t.iter().zip(&d.geometry.body).filter(|(_, &b)| b == 1).map(|(x, _)| x - 300.0).sum();
+    let b_rise: f64 = t.iter().zip(&d.geometry().body).filter(|(_, &b)| b == 1).map(|(x, _)| x - 300.0).sum();
     assert!(b_rise > 0.0);
     assert!(d.energy_error() < 1e-10);
 }

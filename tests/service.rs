@@ -432,8 +432,11 @@ async fn a_token_is_required_when_set_and_health_and_reflection_answer() {
     // Health and reflection need no token.
     let ch = tonic::transport::Channel::from_shared(daemon.url()).unwrap().connect().await.unwrap();
     let mut h = tonic_health::pb::health_client::HealthClient::new(ch.clone());
-    let s =
-        h.check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.CalorService".into() }).await.unwrap().into_inner();
+    let s = h
+        .check(tonic_health::pb::HealthCheckRequest { service: "calor.v1.CalorService".into() })
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(s.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
     use tonic_reflection::pb::v1alpha::{
         server_reflection_client::ServerReflectionClient, server_reflection_request::MessageRequest,
@@ -688,9 +691,15 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
         .into_inner();
     let info = r.domain.unwrap();
     assert!(info.time == 18.0 && info.domain_id != fresh && info.interfaces == vec!["wet".to_string()]);
-    let e = c.restore_domain(proto::RestoreDomainRequest { name: "nope.h5".into(), ..Default::default() }).await.unwrap_err();
+    let e = c
+        .restore_domain(proto::RestoreDomainRequest { name: "nope.h5".into(), ..Default::default() })
+        .await
+        .unwrap_err();
     assert_eq!(e.code(), Code::NotFound);
-    let e = c.restore_domain(proto::RestoreDomainRequest { name: "../x.h5".into(), ..Default::default() }).await.unwrap_err();
+    let e = c
+        .restore_domain(proto::RestoreDomainRequest { name: "../x.h5".into(), ..Default::default() })
+        .await
+        .unwrap_err();
     assert_eq!(e.code(), Code::InvalidArgument);
 }
 
@@ -724,7 +733,8 @@ async fn tls_serves_with_the_given_certificate() {
     let mut c = proto::calor_service_client::CalorServiceClient::new(ch);
     assert!(c.list_domains(proto::ListDomainsRequest::default()).await.unwrap().into_inner().domains.is_empty());
     // Plain text to a TLS port does not get through.
-    let mut plain = proto::calor_service_client::CalorServiceClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
+    let mut plain =
+        proto::calor_service_client::CalorServiceClient::connect(format!("http://127.0.0.1:{port}")).await.unwrap();
     assert!(plain.list_domains(proto::ListDomainsRequest::default()).await.is_err());
 }
 

@@ -7,7 +7,8 @@ use calor::scene::Precision;
 
 fn module(k: &KernelDecl, precision: Precision) -> naga::Module {
     let src = shader_source(k, precision);
-    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{} ({precision}): {}", k.name, e.emit_to_string(&src)))
+    naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{} ({precision}): {}", k.name, e.emit_to_string(&src)))
 }
 
 #[test]

@@ -52,11 +52,11 @@ fn continuation_is_bit_exact_on_the_same_backend_and_precision() {
             Snapshot::of(&b).write(&file).unwrap();
             drop(b);
             let mut c = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
-            assert_eq!(c.time, 700.0);
+            assert_eq!(c.time(), 700.0);
             c.advance_to(2000.0).unwrap();
             assert_eq!(c.temperature(), a.temperature(), "{kind:?} {p}: fields differ");
-            assert_eq!(c.heat_in.to_bits(), a.heat_in.to_bits(), "{kind:?} {p}: heat in differs");
-            assert_eq!(c.steps, a.steps);
+            assert_eq!(c.heat_in().to_bits(), a.heat_in().to_bits(), "{kind:?} {p}: heat in differs");
+            assert_eq!(c.steps(), a.steps());
         }
     }
 }

@@ -58,9 +58,9 @@ fn v1_slab_second_order_with_mirrored_ghosts() {
         assert!(e < bound, "Fo = {fo}: error {e:.3e} ≥ {bound:.1e}");
     }
     // Energy: conservative scheme, q A t to round-off.
-    let t = d.time;
+    let t = d.time();
     let exact = 1e4 * (4.0f64 / 40.0).powi(2) * t;
-    assert!((d.heat_in / exact - 1.0).abs() < 1e-12, "heat in {} vs q A t {exact}", d.heat_in);
+    assert!((d.heat_in() / exact - 1.0).abs() < 1e-12, "heat in {} vs q A t {exact}", d.heat_in());
     assert!(d.energy_error() < 1e-10, "energy balance {}", d.energy_error());
 }
 
@@ -201,7 +201,7 @@ fn v5_uniform_source_exact_to_round_off() {
 
 /// Steady state by backward Euler with steps far above the explicit bound.
 fn steady(d: &mut calor::Domain, t_end: f64) {
-    d.stepper.requested = TimeStep::Fixed(t_end / 20.0);
+    d.set_time_step(TimeStep::Fixed(t_end / 20.0)).unwrap();
     d.advance_to(t_end).unwrap();
 }
 
@@ -306,7 +306,7 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
             d.advance_to(t).unwrap();
             // Heat in is q times the exact area: the quadrature's areas are exact.
             let exact_heat = 1e4 * 4.0 * std::f64::consts::PI * a * a * t;
-            assert!((d.heat_in / exact_heat - 1.0).abs() < 1e-12, "heat {} vs {exact_heat}", d.heat_in);
+            assert!((d.heat_in() / exact_heat - 1.0).abs() < 1e-12, "heat {} vs {exact_heat}", d.heat_in());
             assert!(d.energy_error() < 1e-10);
             let rise = sphere_flux(a, t, 1e4, STEEL.2, alpha(), a);
             let mut worst: f64 = 0.0;
@@ -401,7 +401,7 @@ fn cylinder_with_side_flux() {
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
-    assert!((d.heat_in / exact_heat - 1.0).abs() < 1e-12);
+    assert!((d.heat_in() / exact_heat - 1.0).abs() < 1e-12);
     let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
     let mut worst: f64 = 0.0;
     for ang in [0.0f64, 0.3, std::f64::consts::FRAC_PI_4] {
@@ -450,7 +450,7 @@ fn cylinder_coupled_through_an_interface_map() {
         tolerance: None,
         allow_unmatched: false,
     };
-    let map = InterfaceMap::build(&d.geometry, 0, spec, d.scene.numerics.smoothing_length()).unwrap();
+    let map = InterfaceMap::build(d.geometry(), 0, spec, d.scene().numerics.smoothing_length()).unwrap();
     let q = map.quality.clone();
     println!(
         "cylinder map: {} faces, largest distance {:.2e} m ({:.3} dx), area mismatch {:.2e}, elements without faces {}",
@@ -469,7 +469,7 @@ fn cylinder_coupled_through_an_interface_map() {
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
-    assert!((power * t / exact_heat - 1.0).abs() < 1e-12 && (d.heat_in / exact_heat - 1.0).abs() < 1e-12);
+    assert!((power * t / exact_heat - 1.0).abs() < 1e-12 && (d.heat_in() / exact_heat - 1.0).abs() < 1e-12);
     let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
     // A uniform flux stays uniform on the elements (no ripple from the map).
     assert!(loads.iter().all(|l| matches!(l, calor::model::ElementLoad::Flux(v) if (v - 1e4).abs() < 1e-8)));
@@ -536,7 +536,7 @@ fn stl_box_matches_the_box_shape() {
     let s2 = scene_in(&format!("{head}{body_box}{bc_box}"), dir.path());
     let mut a = calor::Domain::new(s1, None, None).unwrap();
     let mut b = calor::Domain::new(s2, None, None).unwrap();
-    assert_eq!(a.geometry.len(), b.geometry.len());
+    assert_eq!(a.geometry().len(), b.geometry().len());
     let t = 0.05 * 0.16 / alpha();
     a.advance_to(t).unwrap();
     b.advance_to(t).unwrap();
@@ -552,7 +552,7 @@ fn stl_box_matches_the_box_shape() {
     println!("STL vs box: {:.3} %, STL vs V1: {:.3} %", 100.0 * worst_ab, 100.0 * worst_exact);
     assert!(worst_ab < 1e-3 && worst_exact < 5.5e-3, "{worst_ab} {worst_exact}");
     // STL stores f32 vertices (0.4 is 0.4 + 6e-9): areas agree to f32's 2⁻²³ ≈ 1.2e-7.
-    assert!((a.heat_in / b.heat_in - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in, b.heat_in);
+    assert!((a.heat_in() / b.heat_in() - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in(), b.heat_in());
 }
 
 #[test]
@@ -585,16 +585,15 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
         material("steel", STEEL.0, STEEL.1, STEEL.2)
     );
     let mut d = domain(&text);
-    let n = d.geometry.boundary_elements(0).count();
+    let n = d.geometry().boundary_elements(0).count();
     let (h, tinf) = (500.0, 800.0);
     d.set_coupled("f", &vec![calor::model::ElementLoad::Robin(h, tinf); n]).unwrap();
     d.advance_to(0.1 * a * a / alpha()).unwrap();
     let tw = d.wall_temperatures("f").unwrap();
     let t = d.temperature();
-    let (f, sink) = d.model.load();
+    let (f, sink) = d.model().load();
     let received: f64 = (0..t.len()).map(|i| f[i] - sink[i] * t[i]).sum();
-    let reported: f64 =
-        d.geometry.boundary_elements(0).zip(&tw).map(|((_, e), tw)| h * (tinf - tw) * e.area).sum();
+    let reported: f64 = d.geometry().boundary_elements(0).zip(&tw).map(|((_, e), tw)| h * (tinf - tw) * e.area).sum();
     // Two sums of ~10⁴ terms of the same sign in f64: 1e-12 relative is a
     // few hundred ulps.
     assert!((reported / received - 1.0).abs() < 1e-12, "reported {reported} W, received {received} W");

@@ -299,7 +299,8 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>> {
-        let r = self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
+        let r =
+            self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
         Ok((0..r.rows())
             .map(|row| {
                 (r.ptr[row] as usize..r.ptr[row + 1] as usize)

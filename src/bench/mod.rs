@@ -110,25 +110,25 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                         };
                         let build_seconds = t.elapsed().as_secs_f64();
                         let dt = if integ == IntegratorKind::Explicit {
-                            d.stepper.step()
+                            d.stepper().step()
                         } else {
-                            100.0 * d.stepper.dt_bound
+                            100.0 * d.stepper().dt_bound
                         };
-                        d.stepper.requested = TimeStep::Fixed(dt);
+                        d.set_time_step(TimeStep::Fixed(dt))?;
                         // Warm-up (pipelines, caches), then a calibration step count.
                         d.advance_to(2.0 * dt)?;
                         let probe = Instant::now();
-                        d.advance_to(d.time + 3.0 * dt)?;
+                        d.advance_to(d.time() + 3.0 * dt)?;
                         let per = probe.elapsed().as_secs_f64() / 3.0;
                         let steps = ((cfg.seconds / per.max(1e-9)).ceil() as u64).clamp(3, 100_000);
                         let t = Instant::now();
-                        let (s1, c1) = (d.steps, d.cg_iterations);
-                        d.advance_to(d.time + steps as f64 * dt)?;
+                        let (s1, c1) = (d.steps(), d.cg_iterations());
+                        d.advance_to(d.time() + steps as f64 * dt)?;
                         let secs = t.elapsed().as_secs_f64();
-                        let taken = d.steps - s1;
-                        let cg = (d.cg_iterations - c1) as f64 / taken as f64;
-                        let pairs = d.model.op.conduction_pairs();
-                        let np = d.geometry.len();
+                        let taken = d.steps() - s1;
+                        let cg = (d.cg_iterations() - c1) as f64 / taken as f64;
+                        let pairs = d.model().op.conduction_pairs();
+                        let np = d.geometry().len();
                         let (bname, prec) = d.backend_info();
                         let work = if integ == IntegratorKind::Explicit { 1.0 } else { cg.max(1.0) };
                         let row = BenchRow {
@@ -243,7 +243,7 @@ pub fn snapshot_timing(n: usize, backend: BackendKind, dir: &std::path::Path) ->
     use crate::snapshot::Snapshot;
     let scene = Scene::parse(&cube_scene(n, "plain"), dir)?;
     let mut d = Domain::new(scene, Some(backend), Some(Precision::F32))?;
-    d.advance_to(2.0 * d.stepper.step())?;
+    d.advance_to(2.0 * d.stepper().step())?;
     let path = dir.join("bench-snapshot.h5");
     let t = Instant::now();
     let snap = Snapshot::of(&d);
@@ -286,7 +286,7 @@ pub fn snapshot_timing(n: usize, backend: BackendKind, dir: &std::path::Path) ->
     let _ = std::fs::remove_file(&plain);
     let _ = std::fs::remove_file(path.with_extension("xdmf"));
     Ok(SnapshotRow {
-        particles: d.geometry.len(),
+        particles: d.geometry().len(),
         file_bytes,
         snapshot_seconds,
         plain_write_seconds,

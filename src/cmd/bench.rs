@@ -145,7 +145,13 @@ pub fn throughput(
 
 /// `calor bench --coupling`: the coupling step's round trip on loopback, per
 /// backend (default: the CPU) and precision.
-pub fn coupling(faces: Vec<usize>, backend: Vec<BackendArg>, precision: Vec<PrecisionArg>, repeats: usize, json: PathBuf) -> Result<()> {
+pub fn coupling(
+    faces: Vec<usize>,
+    backend: Vec<BackendArg>,
+    precision: Vec<PrecisionArg>,
+    repeats: usize,
+    json: PathBuf,
+) -> Result<()> {
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
     let backends: Vec<BackendKind> = if backend.is_empty() {
         vec![BackendKind::Cpu]

@@ -55,11 +55,11 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let scene = Scene::from_file(&seed).with_context(|| format!("reading {}", seed.display()))?;
     let mut d = Domain::new(scene, Some(BackendKind::Cpu), None)?;
     let s = calor::runner::run(&mut d, None, |_, _| {})?;
-    let x: Vec<f64> = d.probes[0].points.iter().map(|p| p.x).collect();
-    let mat = d.scene.material_of(0).clone();
-    let q = d.scene.boundaries[0].heat_flux.unwrap_or(0.0);
+    let x: Vec<f64> = d.probes()[0].points.iter().map(|p| p.x).collect();
+    let mat = d.scene().material_of(0).clone();
+    let q = d.scene().boundaries[0].heat_flux.unwrap_or(0.0);
     let alpha = mat.diffusivity();
-    let t0 = d.scene.bodies[0].initial_temperature;
+    let t0 = d.scene().bodies[0].initial_temperature;
     let exact = |xx: f64, t: f64| t0 + calor::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
     let probes: Vec<Vec<f64>> = s.probes.iter().map(|p| p[0].clone()).collect();
     calor::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;

@@ -88,8 +88,8 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
 
 /// The scene index of `coupled` boundary `name`.
 pub fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
-    match d.scene.boundaries.iter().position(|b| b.name == name) {
-        Some(k) if d.scene.boundaries[k].kind == BoundaryType::Coupled => Ok(k),
+    match d.scene().boundaries.iter().position(|b| b.name == name) {
+        Some(k) if d.scene().boundaries[k].kind == BoundaryType::Coupled => Ok(k),
         Some(_) => Err(invalid("boundary", format!("`{name}` is not a coupled boundary"))),
         None => Err(CalorError::NotFound { kind: "interface", name: name.to_string() }),
     }
@@ -122,14 +122,14 @@ impl Session {
 
     /// Time of the committed state \[s\].
     pub fn committed_time(&self) -> f64 {
-        self.committed.as_ref().map_or(self.domain.time, |c| c.time())
+        self.committed.as_ref().map_or(self.domain.time(), |c| c.time())
     }
 
     /// Registers (or replaces) the interface of a `coupled` boundary and builds its map.
     pub fn register(&mut self, spec: InterfaceSpec) -> Result<MapQuality> {
         let k = coupled_index(&self.domain, &spec.boundary)?;
-        let h = self.domain.scene.numerics.smoothing_length();
-        let map = InterfaceMap::build(&self.domain.geometry, k as u32, spec, h)?;
+        let h = self.domain.scene().numerics.smoothing_length();
+        let map = InterfaceMap::build(self.domain.geometry(), k as u32, spec, h)?;
         let q = map.quality.clone();
         self.interfaces.insert(map.spec.boundary.clone(), map);
         Ok(q)
@@ -155,7 +155,7 @@ impl Session {
         }
         // Integrator steps this dt takes at the current loads' bound (new
         // Robin loads can only shorten the bound, so this is a lower estimate).
-        let st = &self.domain.stepper;
+        let st = &self.domain.stepper();
         let steps = (input.dt / st.step()).ceil() * st.substeps(st.step().min(input.dt)) as f64;
         if steps > max_substeps as f64 {
             return Err(CalorError::Limit {
@@ -201,11 +201,12 @@ impl Session {
             }
             None => self.domain.checkpoint(),
         };
-        let (e0, q0, s0, c0) = (before.energy(), self.domain.heat_in, self.domain.steps, self.domain.cg_iterations);
+        let (e0, q0, s0, c0) =
+            (before.energy(), self.domain.heat_in(), self.domain.steps(), self.domain.cg_iterations());
         let started = Instant::now();
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
         let r = self.domain.set_coupled_many(&sets).and_then(|_| {
-            let t1 = self.domain.time + input.dt;
+            let t1 = self.domain.time() + input.dt;
             self.domain.advance_to(t1)
         });
         if let Err(err) = r {
@@ -214,8 +215,8 @@ impl Session {
             return Err(err);
         }
         let compute_seconds = started.elapsed().as_secs_f64();
-        let (substeps, cg_iterations) = (self.domain.steps - s0, self.domain.cg_iterations - c0);
-        let heat_in = self.domain.heat_in - q0;
+        let (substeps, cg_iterations) = (self.domain.steps() - s0, self.domain.cg_iterations() - c0);
+        let heat_in = self.domain.heat_in() - q0;
         let e1 = self.domain.thermal_energy();
         let mut temperatures = Vec::with_capacity(self.interfaces.len());
         for (name, map) in &self.interfaces {
@@ -227,14 +228,14 @@ impl Session {
         }
         self.before_last = Some(before);
         Ok(StepOutput {
-            time: self.domain.time,
+            time: self.domain.time(),
             substeps,
             temperatures,
             heat_in,
             interface_heat: interface_power * input.dt,
             energy_change: e1 - e0,
             step_error: relative_balance(e1 - e0, heat_in),
-            total_error: relative_balance(e1, self.domain.heat_in),
+            total_error: relative_balance(e1, self.domain.heat_in()),
             tentative: input.tentative,
             cg_iterations,
             readback_bytes: self.domain.readback_bytes() - read0,
@@ -310,7 +311,7 @@ mod tests {
         let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
         let d = Domain::new(scene, None, None).unwrap();
         let k = coupled_index(&d, "wall").unwrap() as u32;
-        let els: Vec<_> = d.geometry.boundary_elements(k).map(|(_, e)| *e).collect();
+        let els: Vec<_> = d.geometry().boundary_elements(k).map(|(_, e)| *e).collect();
         let spec = InterfaceSpec {
             boundary: "wall".into(),
             centres: els.iter().map(|e| e.point).collect(),
@@ -348,7 +349,7 @@ mod tests {
         // Rollback of a later tentative step returns to the commit.
         s.step(&flux(5e4, n, 1.0, true), u64::MAX).unwrap();
         s.rollback().unwrap();
-        assert_eq!((s.domain().time, s.domain().temperature()), (2.0, t));
+        assert_eq!((s.domain().time(), s.domain().temperature()), (2.0, t));
     }
 
     #[test]
@@ -374,7 +375,7 @@ mod tests {
     fn bad_input_and_undo_leave_the_state_as_it_was() {
         let (mut s, n) = session("explicit");
         s.step(&flux(5e4, n, 1.0, false), u64::MAX).unwrap();
-        let (t, time) = (s.domain().temperature(), s.domain().time);
+        let (t, time) = (s.domain().temperature(), s.domain().time());
         for (input, field) in [
             (flux(5e4, n, -1.0, false), "dt"),
             (flux(5e4, n + 1, 1.0, false), "loads[0]"),
@@ -385,14 +386,14 @@ mod tests {
                 Err(CalorError::NotFound { kind: "interface", .. }) => assert_eq!(field, ""),
                 other => panic!("expected a refusal, got {:?}", other.map(|o| o.time)),
             }
-            assert_eq!((s.domain().temperature(), s.domain().time), (t.clone(), time));
+            assert_eq!((s.domain().temperature(), s.domain().time()), (t.clone(), time));
         }
         // Too many integrator steps for the limit: refused before it runs.
         assert!(matches!(s.step(&flux(5e4, n, 1e6, false), 10), Err(CalorError::Limit { .. })));
         // Undo takes back a plain step and a tentative one.
         s.step(&flux(5e4, n, 1.0, false), u64::MAX).unwrap();
         s.undo_step().unwrap();
-        assert_eq!((s.domain().temperature(), s.domain().time), (t.clone(), time));
+        assert_eq!((s.domain().temperature(), s.domain().time()), (t.clone(), time));
         s.step(&flux(5e4, n, 1.0, true), u64::MAX).unwrap();
         s.undo_step().unwrap();
         assert!(!s.pending());

@@ -284,8 +284,7 @@ impl Model {
         op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
         op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
-        let material_capacity: Vec<f64> =
-            scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
+        let material_capacity: Vec<f64> = scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
         debug_assert!(material.iter().zip(&capacity).all(|(&m, &c)| c == material_capacity[m as usize]));
         op.material = material;
         op.pair_k = pair_k;

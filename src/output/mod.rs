@@ -49,7 +49,7 @@ impl ResultWriter {
             .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
             .create(&path)
             .map_err(h)?;
-        let g = &domain.geometry;
+        let g = &domain.geometry();
         let n = g.len();
         let w = || -> hdf5::Result<()> {
             let p = file.create_group("particles")?;
@@ -57,10 +57,10 @@ impl ResultWriter {
             p.new_dataset::<f64>().shape((n, 3)).create("position")?.write_raw(&pos)?;
             p.new_dataset::<f64>().shape(n).create("volume")?.write_raw(&vec![g.volume(); n])?;
             p.new_dataset::<u32>().shape(n).create("body")?.write_raw(&g.body)?;
-            p.new_dataset::<f64>().shape(n).create("initial_temperature")?.write_raw(&domain.model.initial)?;
+            p.new_dataset::<f64>().shape(n).create("initial_temperature")?.write_raw(&domain.model().initial)?;
             file.create_group("output")?;
             let (backend, precision) = domain.backend_info();
-            string_attr(&file, "scene", &domain.scene.text)?;
+            string_attr(&file, "scene", &domain.scene().text)?;
             string_attr(&file, "code_version", crate::VERSION)?;
             string_attr(&file, "backend", backend)?;
             string_attr(&file, "precision", &precision.to_string())?;
@@ -99,7 +99,7 @@ impl ResultWriter {
     ) -> Result<()> {
         let w = || -> hdf5::Result<()> {
             let pg = self.file.create_group("probes")?;
-            for (k, p) in domain.probes.iter().enumerate() {
+            for (k, p) in domain.probes().iter().enumerate() {
                 let g = pg.create_group(&p.name)?;
                 let np = p.points.len();
                 let pos: Vec<f64> = p.points.iter().flat_map(|x| x.to_array()).collect();

@@ -138,16 +138,16 @@ impl Batches {
         tokio::task::spawn_blocking(move || {
             let started = Instant::now();
             let progress = |d: &Domain| Progress {
-                time: d.time,
+                time: d.time(),
                 end_time,
-                steps: d.steps,
+                steps: d.steps(),
                 energy_error: d.energy_error(),
                 wall_seconds: started.elapsed().as_secs_f64(),
             };
             let mut last_progress = Progress { end_time, ..Default::default() };
             let r = (|| {
                 let mut d = Domain::new_limited(scene, backend, precision, max)?;
-                let every = d.scene.run.as_ref().and_then(|r| r.snapshot_every);
+                let every = d.scene().run.as_ref().and_then(|r| r.snapshot_every);
                 let mut last: Option<Instant> = None;
                 let r = crate::runner::run_cancellable(&mut d, Some(&out), every, &cancel, |d| {
                     if last.is_none_or(|l| l.elapsed().as_secs_f64() >= PROGRESS_INTERVAL) {
@@ -166,8 +166,11 @@ impl Batches {
                     Ok(_) => rec.state = RunState::Succeeded,
                     Err(e) => {
                         tracing::info!(run = %rec.name, error = %e, "batch run ended");
-                        rec.state =
-                            if matches!(e, CalorError::Cancelled { .. }) { RunState::Cancelled } else { RunState::Failed };
+                        rec.state = if matches!(e, CalorError::Cancelled { .. }) {
+                            RunState::Cancelled
+                        } else {
+                            RunState::Failed
+                        };
                         rec.error = Some((super::status::code(&e) as u32, e.to_string()));
                     }
                 }

@@ -186,7 +186,9 @@ impl Calor for CalorService {
     }
 
     async fn get_domain(&self, r: Request<proto::GetDomainRequest>) -> Reply<proto::GetDomainResponse> {
-        Ok(Response::new(proto::GetDomainResponse { domain: Some(info(self.registry.info(&r.into_inner().domain_id)?)) }))
+        Ok(Response::new(proto::GetDomainResponse {
+            domain: Some(info(self.registry.info(&r.into_inner().domain_id)?)),
+        }))
     }
 
     async fn list_domains(&self, r: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
@@ -238,17 +240,19 @@ impl Calor for CalorService {
             allow_unmatched: r.allow_unmatched,
         };
         let q = self.registry.register(&r.domain_id, spec).await?;
-        Ok(Response::new(proto::RegisterInterfaceResponse { quality: Some(proto::InterfaceQuality {
-            interface: r.boundary,
-            faces: q.faces as u64,
-            max_distance: q.max_distance,
-            area_mismatch: q.area_mismatch,
-            unmatched: q.unmatched.len() as u64,
-            unmatched_faces: q.unmatched.iter().take(100).map(|&f| f as u64).collect(),
-            solid_area: q.solid_area,
-            face_area: q.face_area,
-            elements_without_faces: q.elements_without_faces as u64,
-        }) }))
+        Ok(Response::new(proto::RegisterInterfaceResponse {
+            quality: Some(proto::InterfaceQuality {
+                interface: r.boundary,
+                faces: q.faces as u64,
+                max_distance: q.max_distance,
+                area_mismatch: q.area_mismatch,
+                unmatched: q.unmatched.len() as u64,
+                unmatched_faces: q.unmatched.iter().take(100).map(|&f| f as u64).collect(),
+                solid_area: q.solid_area,
+                face_area: q.face_area,
+                elements_without_faces: q.elements_without_faces as u64,
+            }),
+        }))
     }
 
     async fn step(&self, r: Request<proto::StepRequest>) -> Reply<proto::StepResponse> {

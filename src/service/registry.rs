@@ -20,9 +20,9 @@ use glam::DVec3;
 use tokio::sync::oneshot;
 
 use super::Limits;
-pub use crate::coupling::{InterfaceValues, StepInput, StepOutput};
 use crate::coupling::session::coupled_index;
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
+pub use crate::coupling::{InterfaceValues, StepInput, StepOutput};
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
@@ -97,14 +97,14 @@ impl Slot {
         let (b, p) = d.backend_info();
         let s = DomainSummary {
             id: self.id.clone(),
-            particles: d.geometry.len() as u64,
-            stable_dt: d.stepper.dt_bound,
-            time_step: d.stepper.step(),
+            particles: d.geometry().len() as u64,
+            stable_dt: d.stepper().dt_bound,
+            time_step: d.stepper().step(),
             memory_bytes: d.memory_bytes() as u64,
             backend: b.to_string(),
             precision: p.to_string(),
-            time: d.time,
-            steps: d.steps,
+            time: d.time(),
+            steps: d.steps(),
             pending: e.pending(),
             committed_time: e.committed_time(),
             interfaces: e.interfaces().map(|m| m.spec.boundary.clone()).collect(),
@@ -238,7 +238,8 @@ impl Registry {
         self.ensure_open()?;
         let scene = self.parse_scene(&scene_toml)?;
         let max = self.limits.max_particles;
-        let session = blocking(move || Session::new(Domain::new_limited(scene, backend, precision, max)?, Vec::new())).await?;
+        let session =
+            blocking(move || Session::new(Domain::new_limited(scene, backend, precision, max)?, Vec::new())).await?;
         self.insert(self.new_id(), session)
     }
 
@@ -392,7 +393,7 @@ impl Registry {
             let d = e.domain();
             Ok(match field {
                 FieldKind::Temperature => d.temperature(),
-                FieldKind::Position => d.geometry.position.iter().flat_map(|p| p.to_array()).collect(),
+                FieldKind::Position => d.geometry().position.iter().flat_map(|p| p.to_array()).collect(),
             })
         })
         .await
@@ -413,8 +414,8 @@ impl Registry {
         self.with(id, |e| {
             let d = e.domain();
             let v = d.probe_values_gathered()?;
-            let out = d.probes.iter().zip(v).map(|(p, v)| (p.name.clone(), p.points.clone(), v)).collect();
-            Ok((d.time, out))
+            let out = d.probes().iter().zip(v).map(|(p, v)| (p.name.clone(), p.points.clone(), v)).collect();
+            Ok((d.time(), out))
         })
         .await
     }
@@ -435,7 +436,7 @@ impl Registry {
         self.with(id, move |e| {
             let (d, specs) = e.for_snapshot()?;
             snapshot_of(d, specs).write(&path)?;
-            Ok((path, d.time))
+            Ok((path, d.time()))
         })
         .await
     }
@@ -516,13 +517,13 @@ fn snapshot_of(d: &Domain, interfaces: Vec<InterfaceSpec>) -> Snapshot {
 }
 
 fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
-    d.scene
+    d.scene()
         .boundaries
         .iter()
         .enumerate()
         .filter(|(_, b)| b.kind == BoundaryType::Coupled)
         .map(|(k, b)| {
-            let els: Vec<_> = d.geometry.boundary_elements(k as u32).map(|(_, e)| e).collect();
+            let els: Vec<_> = d.geometry().boundary_elements(k as u32).map(|(_, e)| e).collect();
             BoundarySurface {
                 name: b.name.clone(),
                 points: els.iter().map(|e| e.point).collect(),

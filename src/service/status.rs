@@ -51,7 +51,12 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
         CalorError::Precondition { .. } => (R::FailedPrecondition, vec![]),
         CalorError::Limit { what, value, limit, flag } => (
             R::LimitExceeded,
-            vec![("what", what.to_string()), ("value", value.to_string()), ("limit", limit.to_string()), ("flag", flag.to_string())],
+            vec![
+                ("what", what.to_string()),
+                ("value", value.to_string()),
+                ("limit", limit.to_string()),
+                ("flag", flag.to_string()),
+            ],
         ),
         CalorError::Unavailable { .. } => (R::ShuttingDown, vec![]),
         CalorError::BackendUnavailable { backend, .. } => (R::BackendUnavailable, vec![("backend", backend.clone())]),

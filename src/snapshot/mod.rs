@@ -92,24 +92,24 @@ impl Snapshot {
         let (raw_layout, raw) = d.raw_state();
         let (b, p) = d.backend_info();
         Snapshot {
-            scene: d.scene.text.clone(),
-            base_dir: d.scene.base_dir.clone(),
+            scene: d.scene().text.clone(),
+            base_dir: d.scene().base_dir.clone(),
             backend: b.to_string(),
             precision: p.to_string(),
-            time: d.time,
-            steps: d.steps,
-            heat_in: d.heat_in,
-            cg_iterations: d.cg_iterations,
-            time_step: match d.stepper.requested {
+            time: d.time(),
+            steps: d.steps(),
+            heat_in: d.heat_in(),
+            cg_iterations: d.cg_iterations(),
+            time_step: match d.stepper().requested {
                 TimeStep::Auto => f64::NAN,
                 TimeStep::Fixed(s) => s,
             },
-            particles: d.geometry.len(),
+            particles: d.geometry().len(),
             temperature: d.temperature(),
             raw_layout,
             raw,
             loads: d
-                .model
+                .model()
                 .loads
                 .iter()
                 .map(|l| match *l {
@@ -312,13 +312,13 @@ impl Snapshot {
     pub fn restore(&self, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
         let scene = Scene::parse(&self.scene, &self.base_dir)?;
         let mut d = Domain::new(scene, backend, precision)?;
-        if d.geometry.len() != self.particles || d.model.loads.len() != self.loads.len() {
+        if d.geometry().len() != self.particles || d.model().loads.len() != self.loads.len() {
             return Err(CalorError::Snapshot {
                 path: PathBuf::new(),
                 reason: format!(
                     "the scene now builds {} particles and {} surface elements, the snapshot holds {} and {}",
-                    d.geometry.len(),
-                    d.model.loads.len(),
+                    d.geometry().len(),
+                    d.model().loads.len(),
                     self.particles,
                     self.loads.len()
                 ),
@@ -337,7 +337,12 @@ impl Snapshot {
             &loads,
             (&self.raw_layout, &self.raw),
             &self.temperature,
-            (self.time, self.steps, self.heat_in, self.cg_iterations),
+            crate::domain::Clock {
+                time: self.time,
+                steps: self.steps,
+                heat_in: self.heat_in,
+                cg_iterations: self.cg_iterations,
+            },
             if self.time_step.is_nan() { TimeStep::Auto } else { TimeStep::Fixed(self.time_step) },
         )?;
         Ok(d)

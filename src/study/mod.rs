@@ -167,18 +167,18 @@ pub fn run_one(
         Err(e) => return Err(e),
     };
     if integ != IntegratorKind::Explicit {
-        d.stepper.requested = TimeStep::Fixed(implicit_factor * d.stepper.dt_bound);
+        d.set_time_step(TimeStep::Fixed(implicit_factor * d.stepper().dt_bound))?;
     }
     let alpha = K / (RHO * C);
     let w = 2.0 / n as f64;
     let xs: Vec<f64> = (0..=40).map(|i| i as f64 / 40.0).collect();
     let stencils: Vec<_> = xs
         .iter()
-        .map(|&x| d.model.point_stencil(&d.scene, &d.geometry, DVec3::new(x, w, w), "study"))
+        .map(|&x| d.model().point_stencil(d.scene(), d.geometry(), DVec3::new(x, w, w), "study"))
         .collect::<Result<_>>()?;
     let eval = |d: &Domain| {
         let t = d.temperature();
-        stencils.iter().map(|s| s.eval(&t, &d.model.loads)).collect::<Vec<f64>>()
+        stencils.iter().map(|s| s.eval(&t, &d.model().loads)).collect::<Vec<f64>>()
     };
     let mut error: f64 = 0.0;
     let mut busy = 0.0;
@@ -189,8 +189,8 @@ pub fn run_one(
         busy += t0.elapsed().as_secs_f64();
         let got = eval(&d);
         let e = if case == "V1" {
-            let rise = v1_exact(0.0, d.time);
-            xs.iter().zip(&got).map(|(&x, &g)| (g - 300.0 - v1_exact(x, d.time)).abs() / rise).fold(0.0, f64::max)
+            let rise = v1_exact(0.0, d.time());
+            xs.iter().zip(&got).map(|(&x, &g)| (g - 300.0 - v1_exact(x, d.time())).abs() / rise).fold(0.0, f64::max)
         } else {
             xs.iter()
                 .zip(&got)
@@ -208,8 +208,8 @@ pub fn run_one(
         integrator: format!("{integ:?}").to_lowercase(),
         precision: p.to_string(),
         backend: b.to_string(),
-        particles: d.geometry.len(),
-        steps: d.steps,
+        particles: d.geometry().len(),
+        steps: d.steps(),
         seconds: busy,
         error,
     }))

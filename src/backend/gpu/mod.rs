@@ -26,10 +26,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use bytemuck::Pod;
 
-pub use buffers::{from_fixed, to_fixed};
 use buffers::{fixed, map_read, wide_value, Buffers, FIXED_UNIT, STORAGE};
-pub use context::GpuContext;
+pub use buffers::{from_fixed, to_fixed};
 use context::unavailable;
+pub use context::GpuContext;
 use kernels::*;
 pub use kernels::{shader_source, Sizes, KERNELS};
 
@@ -134,10 +134,7 @@ impl<R: Real + Pod> GpuBackend<R> {
     pub fn new(ctx: GpuContext, model: &Model) -> Result<Self> {
         let precision = R::PRECISION;
         if precision == Precision::F64 && !ctx.f64 {
-            return Err(unavailable(format!(
-                "adapter {} has no SHADER_F64; use precision = \"f32\"",
-                ctx.info.name
-            )));
+            return Err(unavailable(format!("adapter {} has no SHADER_F64; use precision = \"f32\"", ctx.info.name)));
         }
         let op = &model.op;
         let n = model.len();
@@ -202,12 +199,18 @@ impl<R: Real + Pod> GpuBackend<R> {
 
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let stages = Stages {
-            apply: Kernel::new(c, APPLY, precision, &[("MULTI_MATERIAL", flag(multi)), ("HAS_CLOSURE", flag(has_closure))]),
+            apply: Kernel::new(
+                c,
+                APPLY,
+                precision,
+                &[("MULTI_MATERIAL", flag(multi)), ("HAS_CLOSURE", flag(has_closure))],
+            ),
             update: Kernel::new(c, EXPLICIT_UPDATE, precision, &[]),
             increment: Kernel::new(c, ADD_INCREMENT, precision, &[]),
             sink: Kernel::new(c, SINK_POWER, precision, &[]),
-            reduce: REDUCE_VARIANTS
-                .map(|(mode, slot, _)| Kernel::new(c, REDUCE, precision, &[("MODE", mode as f64), ("SLOT", slot as f64)])),
+            reduce: REDUCE_VARIANTS.map(|(mode, slot, _)| {
+                Kernel::new(c, REDUCE, precision, &[("MODE", mode as f64), ("SLOT", slot as f64)])
+            }),
             cg_init: Kernel::new(c, CG_INIT, precision, &[]),
             cg_ap: Kernel::new(c, CG_AP, precision, &[]),
             cg_step: Kernel::new(c, CG_STEP, precision, &[]),
@@ -291,7 +294,11 @@ impl<R: Real + Pod> GpuBackend<R> {
     /// Submits `encoder` (or nothing) and reads `count` scalars of `scal`
     /// from slot 0 and the counter words (range and breakdown flags); a state
     /// out of range is an error.
-    fn read_scalars(&self, encoder: Option<wgpu::CommandEncoder>, count: usize) -> Result<(Vec<f64>, [u32; COUNTER_WORDS])> {
+    fn read_scalars(
+        &self,
+        encoder: Option<wgpu::CommandEncoder>,
+        count: usize,
+    ) -> Result<(Vec<f64>, [u32; COUNTER_WORDS])> {
         let sz = std::mem::size_of::<R>() as u64;
         let mut enc = encoder.unwrap_or_else(|| self.ctx.device.create_command_encoder(&Default::default()));
         let bytes = count as u64 * sz;
@@ -505,7 +512,8 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
     }
 
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>> {
-        let r = self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
+        let r =
+            self.readouts.get(id.0).ok_or_else(|| CalorError::Internal { reason: format!("no read-out {id:?}") })?;
         if r.rows == 0 {
             return Ok(Vec::new());
         }
