@@ -11,7 +11,6 @@
 #![warn(missing_docs)]
 
 pub mod backend;
-pub mod bench;
 pub mod coupling;
 pub mod domain;
 pub mod error;
@@ -23,7 +22,6 @@ pub mod runner;
 pub mod scene;
 pub mod service;
 pub mod snapshot;
-pub mod study;
 
 pub use domain::Domain;
 pub use error::{CalorError, Result};

@@ -7,7 +7,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+mod bench;
 mod cmd;
+mod study;
 
 use calor::scene::{BackendKind, Precision};
 use calor::{Domain, Scene};

@@ -740,24 +740,34 @@ async fn tls_serves_with_the_given_certificate() {
 
 #[test]
 fn the_coupling_bench_splits_the_round_trip() {
-    use calor::scene::{BackendKind, Precision};
-    let mut configs = vec![(BackendKind::Cpu, Precision::F64)];
-    if common::gpu_available() {
-        configs.extend([(BackendKind::Gpu, Precision::F32), (BackendKind::Gpu, Precision::F64)]);
-    }
-    let rows = calor::bench::coupling::round_trip(&[16, 100], &configs, 3, |_| {}).unwrap();
-    assert_eq!(rows.len(), 2 * configs.len());
+    // `calor bench --coupling` as a user runs it, its JSON read back.
+    let d = dir();
+    let json = d.path().join("coupling.json");
+    let backends = if common::gpu_available() { "cpu,gpu" } else { "cpu" };
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_calor"))
+        .args(["bench", "--coupling", "--faces", "16,100", "--repeats", "3", "--precision", "f32,f64"])
+        .args(["--backend", backends, "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let n_backends = backends.split(',').count();
+    assert_eq!(rows.len(), 2 * 2 * n_backends);
     for r in rows {
-        assert!(r.round_trip >= r.server && r.server >= r.compute && r.compute > 0.0, "{r:?}");
-        assert!((r.transport - (r.round_trip - r.server)).abs() < r.round_trip, "{r:?}");
-        assert!(r.request_bytes > 8 * r.faces && r.response_bytes > 8 * r.faces, "{r:?}");
-        // A GPU domain reads back the wall samples (two per element, one
-        // value each) and a few scalars, never the state: at most 16 B per
-        // face and 4 KiB, where the whole state is 3 × 16 B per particle.
-        if r.backend == "gpu" {
-            assert!(r.readback_bytes > 0 && r.readback_bytes <= 16 * r.faces as u64 + 4096, "{r:?}");
+        let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
+        let (faces, rtt, server, compute) = (f("faces"), f("round_trip"), f("server"), f("compute"));
+        assert!(rtt >= server && server >= compute && compute > 0.0, "{r}");
+        assert!((f("transport") - (rtt - server)).abs() < rtt, "{r}");
+        assert!(f("request_bytes") > 8.0 * faces && f("response_bytes") > 8.0 * faces, "{r}");
+        // A GPU domain reads back the wall rows (one value per element) and a
+        // few scalars, never the state: at most 16 B per face and 4 KiB,
+        // where the whole state is 3 × 16 B per particle.
+        let readback = f("readback_bytes");
+        if r["backend"] == "gpu" {
+            assert!(readback > 0.0 && readback <= 16.0 * faces + 4096.0, "{r}");
         } else {
-            assert_eq!(r.readback_bytes, 0, "{r:?}");
+            assert_eq!(readback, 0.0, "{r}");
         }
     }
 }

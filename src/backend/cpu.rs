@@ -14,7 +14,7 @@ use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
 
 /// A storage precision.
-pub trait Real: Copy + Send + Sync + Default + std::fmt::Debug + bytemuck::Pod + 'static {
+pub(crate) trait Real: Copy + Send + Sync + Default + std::fmt::Debug + bytemuck::Pod + 'static {
     /// Which one.
     const PRECISION: Precision;
     /// From f64 (rounded).
@@ -59,7 +59,7 @@ fn conv<R: Real>(v: &[f64]) -> Vec<R> {
 }
 
 /// The CPU backend.
-pub struct CpuBackend<R: Real> {
+pub(crate) struct CpuBackend<R: Real> {
     grid: Vec<u32>,
     cell: Vec<u32>,
     offsets: Vec<i32>,
@@ -90,7 +90,7 @@ pub struct CpuBackend<R: Real> {
 
 impl<R: Real> CpuBackend<R> {
     /// Uploads a model (with its current load).
-    pub fn new(model: &Model) -> Self {
+    pub(crate) fn new(model: &Model) -> Self {
         let op = &model.op;
         let n = model.len();
         let theta0 = model.theta0();

@@ -1,7 +1,7 @@
 //! Backends: where the state lives and the steps run. The CPU backend
 //! (rayon) is the reference; the wgpu backend implements the same trait.
 
-pub mod cpu;
+pub(crate) mod cpu;
 pub mod gpu;
 
 use crate::error::Result;

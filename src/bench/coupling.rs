@@ -7,10 +7,10 @@ use std::time::{Duration, Instant};
 use prost::Message;
 use serde::Serialize;
 
-use crate::error::{CalorError, Result};
-use crate::scene::{BackendKind, Precision};
-use crate::service::proto::{self, calor_service_client::CalorServiceClient as CalorClient};
-use crate::service::server::{serve, ServeConfig};
+use calor::error::{CalorError, Result};
+use calor::scene::{BackendKind, Precision};
+use calor::service::proto::{self, calor_service_client::CalorServiceClient as CalorClient};
+use calor::service::server::{serve, ServeConfig};
 
 /// One interface size's figures (medians over the repeats) \[s\].
 #[derive(Debug, Clone, Serialize)]

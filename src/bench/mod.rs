@@ -13,9 +13,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::domain::Domain;
-use crate::error::Result;
-use crate::scene::{BackendKind, IntegratorKind, Precision, Scene, TimeStep};
+use calor::domain::Domain;
+use calor::error::Result;
+use calor::scene::{BackendKind, IntegratorKind, Precision, Scene, TimeStep};
 
 /// One measured configuration.
 #[derive(Debug, Clone, Serialize)]
@@ -240,7 +240,7 @@ pub struct SnapshotRow {
 /// Times a snapshot round trip of the `plain` cube of about `n` particles
 /// on `backend`, writing into `dir`.
 pub fn snapshot_timing(n: usize, backend: BackendKind, dir: &std::path::Path) -> Result<SnapshotRow> {
-    use crate::snapshot::Snapshot;
+    use calor::snapshot::Snapshot;
     let scene = Scene::parse(&cube_scene(n, "plain"), dir)?;
     let mut d = Domain::new(scene, Some(backend), Some(Precision::F32))?;
     d.advance_to(2.0 * d.stepper().step())?;
@@ -252,7 +252,7 @@ pub fn snapshot_timing(n: usize, backend: BackendKind, dir: &std::path::Path) ->
     let file_bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     // The floor: the same arrays, plain HDF5 calls.
     let plain = dir.join("bench-plain.h5");
-    let h = |source| crate::CalorError::Hdf5 { path: plain.clone(), source };
+    let h = |source| calor::CalorError::Hdf5 { path: plain.clone(), source };
     let t = Instant::now();
     {
         let f = hdf5::File::create(&plain).map_err(h)?;

@@ -1,4 +1,4 @@
-//! `calor bench`: the command-line side of [`calor::bench`].
+//! `calor bench`: the command-line side of [`crate::bench`].
 
 use std::path::PathBuf;
 
@@ -17,7 +17,7 @@ pub fn snapshot(sizes: Vec<f64>, backend: Vec<BackendArg>, json: PathBuf) -> Res
     );
     let mut rows = Vec::new();
     for &n in &sizes {
-        let r = calor::bench::snapshot_timing(n as usize, backend, &dir)?;
+        let r = crate::bench::snapshot_timing(n as usize, backend, &dir)?;
         println!(
             "{:>9} {:>10.1} {:>12.3} {:>12.3} {:>10.3} {:>10.3} {:>10.3}",
             r.particles,
@@ -80,7 +80,7 @@ pub fn throughput(
     if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
         anyhow::bail!("--sizes: {bad} is outside [64, 1e9]");
     }
-    let cfg = calor::bench::BenchConfig {
+    let cfg = crate::bench::BenchConfig {
         sizes: sizes.iter().map(|&n| n as usize).collect(),
         backends,
         precisions: precision.iter().map(|&p| overrides(None, Some(p)).1.expect("given")).collect(),
@@ -92,7 +92,7 @@ pub fn throughput(
         "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8} {:>10} {:>11} {:>11} {:>6} {:>8}",
         "case", "bknd", "prec", "integ", "N", "build s", "step s", "upd/s", "pair upd/s", "CG/st", "B/part"
     );
-    let rows = calor::bench::run(&cfg, |r| {
+    let rows = crate::bench::run(&cfg, |r| {
         println!(
             "{:<6} {:<4} {:<4} {:<9} {:>9} {:>8.2} {:>10.3e} {:>11.3e} {:>11.3e} {:>6.1} {:>8.1}",
             r.case,
@@ -128,7 +128,7 @@ pub fn throughput(
         }
     }
     println!("\nlog-log slope of step time against N:");
-    let slopes = calor::bench::slopes(&rows);
+    let slopes = crate::bench::slopes(&rows);
     for (k, s) in &slopes {
         println!("  {k}: {s:.3}");
     }
@@ -177,7 +177,7 @@ pub fn coupling(
         "transp [ms]",
         "readback [B]"
     );
-    let rows = calor::bench::coupling::round_trip(&faces, &configs, repeats, |r| {
+    let rows = crate::bench::coupling::round_trip(&faces, &configs, repeats, |r| {
         println!(
             "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>12}",
             r.backend,

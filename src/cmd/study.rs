@@ -1,4 +1,4 @@
-//! `calor study`: the command-line side of [`calor::study`].
+//! `calor study`: the command-line side of [`crate::study`].
 
 use std::path::PathBuf;
 
@@ -21,7 +21,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     } else {
         backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
     };
-    let cfg = calor::study::StudyConfig { backends, ..Default::default() };
+    let cfg = crate::study::StudyConfig { backends, ..Default::default() };
     let total = 2
         * cfg.resolutions.len()
         * cfg.h_ratios.len()
@@ -30,13 +30,13 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
         * cfg.precisions.len()
         * cfg.backends.len();
     let bar = ProgressBar::new(total as u64);
-    let rows = calor::study::sweep(&cfg, |_| bar.inc(1))?;
+    let rows = crate::study::sweep(&cfg, |_| bar.inc(1))?;
     bar.finish_and_clear();
-    std::fs::write(out.join("study.csv"), calor::study::csv(&rows))?;
+    std::fs::write(out.join("study.csv"), crate::study::csv(&rows))?;
     for case in ["V1", "V3"] {
-        calor::study::plot::error_vs_time(&rows, case, &out.join(format!("error_{}.png", case.to_lowercase())))?;
+        crate::study::plot::error_vs_time(&rows, case, &out.join(format!("error_{}.png", case.to_lowercase())))?;
         println!("Pareto front {case} (seconds, error, configuration):");
-        for i in calor::study::pareto(&rows, case) {
+        for i in crate::study::pareto(&rows, case) {
             let r = &rows[i];
             println!(
                 "  {:.3e} s  {:.3e}  L/{} h/dx {} {} {} {} {}",
@@ -45,7 +45,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
         }
     }
     println!("\nknob effects (medians over runs that differ in that knob only):");
-    for k in calor::study::knob_effects(&rows) {
+    for k in crate::study::knob_effects(&rows) {
         println!(
             "  {} {:<10} {:>14} → {:<14} error ×{:<8.3} time ×{:<8.3} ({} pairs)",
             k.case, k.knob, k.from, k.to, k.error_ratio, k.time_ratio, k.pairs
@@ -60,9 +60,9 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let q = d.scene().boundaries[0].heat_flux.unwrap_or(0.0);
     let alpha = mat.diffusivity();
     let t0 = d.scene().bodies[0].initial_temperature;
-    let exact = |xx: f64, t: f64| t0 + calor::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
+    let exact = |xx: f64, t: f64| t0 + crate::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
     let probes: Vec<Vec<f64>> = s.probes.iter().map(|p| p[0].clone()).collect();
-    calor::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;
+    crate::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;
     println!("\nwritten {}/study.csv, error_v1.png, error_v3.png, figure1.png", out.display());
     Ok(())
 }

@@ -14,12 +14,12 @@
 //! wall temperature (fixed temperature). The kernel support is therefore
 //! always full, and the ghost closure is written as a sum of squares so that
 //! K stays symmetric positive semi-definite and conserves energy exactly
-//! (see [`boundary`]). The prescribed flux of a ghost, T_ghost = T_mirror +
+//! (see `boundary`). The prescribed flux of a ghost, T_ghost = T_mirror +
 //! (q/k)·|ghost − mirror|, is linear in q and is therefore a source, which
 //! each surface element spreads below itself with the mirrored-ghost profile
 //! so that it receives exactly q·A.
 
-pub mod boundary;
+pub(crate) mod boundary;
 pub mod kernel;
 pub mod load;
 pub mod probe;
@@ -174,7 +174,7 @@ pub struct Model {
     pub kernel: Kernel,
     /// Ghost pairs (particle, empty lattice point) of the boundary closure.
     pub ghost_pairs: usize,
-    /// Share of an element's flux per row below it (see [`boundary::flux_profile`]).
+    /// Share of an element's flux per row below it (see `boundary::flux_profile`).
     pub flux_profile: Vec<f64>,
     /// The mirrored-ghost treatment's own delivered power over q A on a flat
     /// face, before normalisation: a consistency diagnostic of the pair weights.

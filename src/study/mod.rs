@@ -17,9 +17,9 @@ use std::time::Instant;
 use glam::DVec3;
 use serde::Serialize;
 
-use crate::domain::Domain;
-use crate::error::Result;
-use crate::scene::{BackendKind, IntegratorKind, KernelKind, Precision, Scene, TimeStep};
+use calor::domain::Domain;
+use calor::error::Result;
+use calor::scene::{BackendKind, IntegratorKind, KernelKind, Precision, Scene, TimeStep};
 
 /// Steel, as the seed case.
 const RHO: f64 = 7850.0;
@@ -163,7 +163,7 @@ pub fn run_one(
     scene.numerics.solver_max_iterations = 100_000;
     let mut d = match Domain::new(scene, Some(backend), Some(precision)) {
         Ok(d) => d,
-        Err(crate::CalorError::BackendUnavailable { .. }) => return Ok(None),
+        Err(calor::CalorError::BackendUnavailable { .. }) => return Ok(None),
         Err(e) => return Err(e),
     };
     if integ != IntegratorKind::Explicit {

@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 
 use super::{pareto, StudyRow};
-use crate::error::{CalorError, Result};
+use calor::error::{CalorError, Result};
 
 /// Fonts tried, in order (Debian's fonts-dejavu-core first).
 const FONTS: [&str; 3] = [

@@ -17,7 +17,7 @@ pub(crate) fn fixed(theta: f64) -> i64 {
 }
 
 /// θ \[K\] to the fixed-point (hi, lo) pairs of the device state.
-pub fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
+pub(crate) fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
     theta
         .iter()
         .map(|&t| {
@@ -28,7 +28,7 @@ pub fn to_fixed(theta: &[f64]) -> (Vec<i32>, Vec<u32>) {
 }
 
 /// A fixed-point (hi, lo) pair to θ \[K\].
-pub fn from_fixed(hi: i32, lo: u32) -> f64 {
+pub(crate) fn from_fixed(hi: i32, lo: u32) -> f64 {
     (((hi as i64) << 32) | lo as i64) as f64 * FIXED_UNIT
 }
 

@@ -10,38 +10,38 @@ use super::context::GpuContext;
 use crate::scene::Precision;
 
 /// Workgroup size of every stage (a power of two: the tree sums halve it).
-pub const WG: u32 = 256;
+pub(crate) const WG: u32 = 256;
 /// Slot of the scalar buffer `scal`: time step \[s\].
-pub const S_DT: usize = 0;
+pub(crate) const S_DT: usize = 0;
 /// Slot: θ dt \[s\].
-pub const S_THETA_DT: usize = 1;
+pub(crate) const S_THETA_DT: usize = 1;
 /// Slot: CG α.
-pub const S_ALPHA: usize = 2;
+pub(crate) const S_ALPHA: usize = 2;
 /// Slot: CG β.
-pub const S_BETA: usize = 3;
+pub(crate) const S_BETA: usize = 3;
 /// Slot: CG r·z.
-pub const S_RZ: usize = 4;
+pub(crate) const S_RZ: usize = 4;
 /// Slot: CG r·r.
-pub const S_RR: usize = 5;
+pub(crate) const S_RR: usize = 5;
 /// Slot: CG b·b.
-pub const S_BB: usize = 6;
+pub(crate) const S_BB: usize = 6;
 /// Slot: θ of the θ-method.
-pub const S_THETA: usize = 8;
+pub(crate) const S_THETA: usize = 8;
 /// Slot: first per-step record of the boundary power (then [`BATCH`] more).
-pub const S_RECORD: usize = 16;
+pub(crate) const S_RECORD: usize = 16;
 /// Explicit steps per submission (one boundary-power record each).
-pub const BATCH: usize = 256;
+pub(crate) const BATCH: usize = 256;
 /// Word of the `counter` buffer: the next boundary-power record.
-pub const C_RECORD: usize = 0;
+pub(crate) const C_RECORD: usize = 0;
 /// Word: raised when a state leaves the fixed-point range.
-pub const C_RANGE: usize = 1;
+pub(crate) const C_RANGE: usize = 1;
 /// Word: raised by a CG breakdown (p·Ap ≤ 0).
-pub const C_BREAKDOWN: usize = 2;
+pub(crate) const C_BREAKDOWN: usize = 2;
 /// Words of the `counter` buffer.
-pub const COUNTER_WORDS: usize = 4;
+pub(crate) const COUNTER_WORDS: usize = 4;
 /// |θ| above which the state is flagged as out of range \[K\]: the fixed-point
 /// state holds ±2¹⁵ K = ±32 768 K, less a margin.
-pub const RANGE: f64 = 32000.0;
+pub(crate) const RANGE: f64 = 32000.0;
 
 /// The constants above as WGSL declarations.
 fn wgsl_constants() -> String {
@@ -106,8 +106,7 @@ use Access::{Read as R, Uniform as U, Write as W};
 
 macro_rules! kernel {
     ($c:ident, $name:literal, [$($var:literal: $acc:ident),* $(,)?], [$($ov:literal),*]) => {
-        #[doc = concat!("The `", $name, "` stage (`shaders/", $name, ".wgsl`).")]
-        pub const $c: KernelDecl = KernelDecl {
+        pub(crate) const $c: KernelDecl = KernelDecl {
             name: $name,
             source: include_str!(concat!("../../../shaders/", $name, ".wgsl")),
             bindings: &[$(b($var, $acc)),*],
@@ -151,7 +150,7 @@ pub const KERNELS: [KernelDecl; 12] = [
 ];
 
 /// The declarations every stage shares (`shaders/common.wgsl`).
-pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
+pub(crate) const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 
 /// The full WGSL source of a kernel for a precision: the `real` alias, the
 /// shared constants, the common declarations, the stage.

@@ -26,12 +26,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use bytemuck::Pod;
 
-use buffers::{fixed, map_read, wide_value, Buffers, FIXED_UNIT, STORAGE};
-pub use buffers::{from_fixed, to_fixed};
+use buffers::{fixed, from_fixed, map_read, to_fixed, wide_value, Buffers, FIXED_UNIT, STORAGE};
 use context::unavailable;
 pub use context::GpuContext;
 use kernels::*;
-pub use kernels::{shader_source, Sizes, KERNELS};
 
 use super::cpu::Real;
 use super::{Backend, ReadoutId, SolveReport};
@@ -101,7 +99,7 @@ struct DeviceReadout {
 }
 
 /// The resident domain on a device.
-pub struct GpuBackend<R: Real + Pod> {
+pub(crate) struct GpuBackend<R: Real + Pod> {
     ctx: GpuContext,
     n: usize,
     groups: u32,
@@ -131,7 +129,7 @@ pub struct GpuBackend<R: Real + Pod> {
 
 impl<R: Real + Pod> GpuBackend<R> {
     /// Uploads a model onto `ctx`'s device.
-    pub fn new(ctx: GpuContext, model: &Model) -> Result<Self> {
+    pub(crate) fn new(ctx: GpuContext, model: &Model) -> Result<Self> {
         let precision = R::PRECISION;
         if precision == Precision::F64 && !ctx.f64 {
             return Err(unavailable(format!("adapter {} has no SHADER_F64; use precision = \"f32\"", ctx.info.name)));
