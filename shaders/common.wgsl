@@ -92,3 +92,22 @@ fn wide_add(a: vec3<u32>, b: vec3<u32>) -> vec3<u32> {
     let cy1 = select(0u, 1u, y < y0);
     return vec3<u32>(x, y, a.z + b.z + cy0 + cy1);
 }
+
+// Workgroup tree sum of 96-bit integers (exact): after the call, the
+// returned value is the workgroup's total on every invocation. Call from
+// uniform control flow with every invocation of the workgroup.
+var<workgroup> wg_wide: array<vec3<u32>, 256>;
+
+fn workgroup_wide_sum(li: u32, v: vec3<u32>) -> vec3<u32> {
+    wg_wide[li] = v;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if (li < s) {
+            wg_wide[li] = wide_add(wg_wide[li], wg_wide[li + s]);
+        }
+        workgroupBarrier();
+    }
+    let t = wg_wide[0];
+    workgroupBarrier();
+    return t;
+}

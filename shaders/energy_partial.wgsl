@@ -9,8 +9,6 @@ override MULTI_MATERIAL: bool = false;
 @group(0) @binding(3) var<storage, read> lo: array<u32>;
 @group(0) @binding(4) var<storage, read_write> energy_partial: array<u32>;
 
-var<workgroup> wg_wide: array<vec3<u32>, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
@@ -19,21 +17,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         if (i < sz.n && (!MULTI_MATERIAL || material[i] == m)) {
             v = wide(Fixed(hi[i], lo[i]));
         }
-        wg_wide[li] = v;
-        workgroupBarrier();
-        for (var s = WG / 2u; s > 0u; s = s / 2u) {
-            if (li < s) {
-                wg_wide[li] = wide_add(wg_wide[li], wg_wide[li + s]);
-            }
-            workgroupBarrier();
-        }
+        let t = workgroup_wide_sum(li, v);
         if (li == 0u) {
             let k = 3u * (m * sz.groups + wid.x);
-            let t = wg_wide[0];
             energy_partial[k] = t.x;
             energy_partial[k + 1u] = t.y;
             energy_partial[k + 2u] = t.z;
         }
-        workgroupBarrier();
     }
 }

@@ -4,8 +4,6 @@
 @group(0) @binding(1) var<storage, read> energy_partial: array<u32>;
 @group(0) @binding(2) var<storage, read_write> energy_out: array<u32>;
 
-var<workgroup> wg_wide: array<vec3<u32>, 256>;
-
 @compute @workgroup_size(256)
 fn main(@builtin(local_invocation_index) li: u32) {
     for (var m = 0u; m < sz.materials; m++) {
@@ -14,20 +12,11 @@ fn main(@builtin(local_invocation_index) li: u32) {
             let k = 3u * (m * sz.groups + g);
             v = wide_add(v, vec3<u32>(energy_partial[k], energy_partial[k + 1u], energy_partial[k + 2u]));
         }
-        wg_wide[li] = v;
-        workgroupBarrier();
-        for (var s = WG / 2u; s > 0u; s = s / 2u) {
-            if (li < s) {
-                wg_wide[li] = wide_add(wg_wide[li], wg_wide[li + s]);
-            }
-            workgroupBarrier();
-        }
+        let t = workgroup_wide_sum(li, v);
         if (li == 0u) {
-            let t = wg_wide[0];
             energy_out[3u * m] = t.x;
             energy_out[3u * m + 1u] = t.y;
             energy_out[3u * m + 2u] = t.z;
         }
-        workgroupBarrier();
     }
 }

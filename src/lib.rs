@@ -14,6 +14,7 @@ pub mod backend;
 pub mod coupling;
 pub mod domain;
 pub mod error;
+pub mod exact;
 pub mod geometry;
 pub mod integrator;
 pub mod model;

@@ -337,50 +337,15 @@ fn sphere_with_surface_flux() {
     assert!(e30[0] < 0.0071 && e30[0] < e20[1], "{e30:?}");
 }
 
-/// J₀ and J₁ by their power series (|x| ≤ 20: terms stay below 1e8, so
-/// about 1e-8 absolute accuracy, ample for the few roots used).
-fn bessel01(x: f64) -> (f64, f64) {
-    let (mut j0, mut j1) = (0.0, 0.0);
-    let mut t0 = 1.0; // (−1)^m (x/2)^{2m} / (m!)²
-    let mut t1 = x / 2.0; // (−1)^m (x/2)^{2m+1} / (m! (m+1)!)
-    for m in 0..80 {
-        j0 += t0;
-        j1 += t1;
-        let mf = m as f64;
-        t0 *= -(x * x / 4.0) / ((mf + 1.0) * (mf + 1.0));
-        t1 *= -(x * x / 4.0) / ((mf + 1.0) * (mf + 2.0));
-    }
-    (j0, j1)
-}
-
-/// Long cylinder of radius a, flux q into its side (Carslaw & Jaeger §7.7):
-/// T − T₀ = (q a/k)[2Fo + r²/(2a²) − 1/4 − 2 Σ J₀(β r/a)/(β² J₀(β)) e^{−β² Fo}], J₁(β) = 0.
-fn cylinder_flux(r: f64, t: f64, q: f64, k: f64, alpha: f64, a: f64) -> f64 {
-    let fo = alpha * t / (a * a);
-    let s = r / a;
-    let mut sum = 0.0;
-    let mut x = 0.5;
-    let mut prev = bessel01(x).1;
-    while x < 19.5 {
-        let nx = x + 0.01;
-        let cur = bessel01(nx).1;
-        if prev * cur < 0.0 {
-            let (mut lo, mut hi) = (x, nx);
-            for _ in 0..60 {
-                let m = 0.5 * (lo + hi);
-                if bessel01(m).1 * bessel01(lo).1 > 0.0 {
-                    lo = m
-                } else {
-                    hi = m
-                }
-            }
-            let b = 0.5 * (lo + hi);
-            sum += bessel01(b * s).0 / (b * b * bessel01(b).0) * (-b * b * fo).exp();
-        }
-        prev = cur;
-        x = nx;
-    }
-    q * a / k * (2.0 * fo + s * s / 2.0 - 0.25 - 2.0 * sum)
+/// A steel cylinder of radius `a` and length 0.1 m at 20 particles per
+/// radius, its side boundary `f` of the given type (`bc`: its keys).
+fn cylinder_scene(a: f64, bc: &str) -> String {
+    format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\n{bc}\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    )
 }
 
 #[test]
@@ -391,12 +356,7 @@ fn cylinder_with_side_flux() {
     // series to 1e-7. Measured error 1.15 % of the surface rise (the same
     // staircase effect as the sphere, in two dimensions); bound 1.4 %.
     let a = 0.2;
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
-         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
+    let text = cylinder_scene(a, "type = \"heat_flux\"\nheat_flux = 1.0e4");
     let mut d = domain(&text);
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
@@ -427,12 +387,7 @@ fn cylinder_coupled_through_an_interface_map() {
     // own wall temperatures, which carry the lattice's staircase error.
     use calor::coupling::{FaceLoads, InterfaceMap, InterfaceSpec};
     let a = 0.2;
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
-         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"coupled\"\n",
-        numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
+    let text = cylinder_scene(a, "type = \"coupled\"");
     let mut d = domain(&text);
     let (nt, nz) = (64, 4);
     let (dt, dz) = (2.0 * std::f64::consts::PI / nt as f64, 0.1 / nz as f64);
@@ -578,12 +533,7 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
     // of a second-order stencil missed it by 0.28 %, and moved T_w by up to
     // 5.6 K, 2.1 % of the 262 K rise).
     let a = 0.2;
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
-         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"coupled\"\n",
-        numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
+    let text = cylinder_scene(a, "type = \"coupled\"");
     let mut d = domain(&text);
     let n = d.geometry().boundary_elements(0).count();
     let (h, tinf) = (500.0, 800.0);

@@ -60,7 +60,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let q = d.scene().boundaries[0].heat_flux.unwrap_or(0.0);
     let alpha = mat.diffusivity();
     let t0 = d.scene().bodies[0].initial_temperature;
-    let exact = |xx: f64, t: f64| t0 + crate::study::v1(xx, t, q, mat.conductivity, alpha, 1.0);
+    let exact = |xx: f64, t: f64| t0 + calor::exact::v1(xx, t, q, mat.conductivity, alpha, 1.0);
     let probes: Vec<Vec<f64>> = s.probes.iter().map(|p| p[0].clone()).collect();
     crate::study::plot::figure1(&x, &s.output_times, &probes, exact, &out.join("figure1.png"))?;
     println!("\nwritten {}/study.csv, error_v1.png, error_v3.png, figure1.png", out.display());

@@ -11,7 +11,6 @@
 
 pub mod plot;
 
-use std::f64::consts::PI;
 use std::time::Instant;
 
 use glam::DVec3;
@@ -88,41 +87,14 @@ impl Default for StudyConfig {
     }
 }
 
-/// V1 exact (VERIFICATION.md): T − T₀ at x in a slab of thickness `l`
-/// \[m\] with flux `q` [W/m²] into x = 0, conductivity `k`, diffusivity `alpha`.
-pub fn v1(x: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64) -> f64 {
-    let fo = alpha * t / (l * l);
-    let xi = x / l;
-    let mut s = 0.0;
-    for n in 1..400 {
-        let nf = n as f64;
-        s += (-nf * nf * PI * PI * fo).exp() * (nf * PI * xi).cos() / (nf * nf);
-    }
-    q * l / k * (fo + 1.0 / 3.0 - xi + xi * xi / 2.0 - 2.0 / (PI * PI) * s)
-}
-
 /// V1 for the study's steel slab (L = 1 m, 10 kW/m²).
 pub fn v1_exact(x: f64, t: f64) -> f64 {
-    v1(x, t, Q, K, K / (RHO * C), 1.0)
+    calor::exact::v1(x, t, Q, K, K / (RHO * C), 1.0)
 }
 
-/// V3 exact θ at ξ, Fo, Bi (VERIFICATION.md).
+/// V3 exact θ at ξ, Fo, Bi ([`calor::exact::v3`]).
 pub fn v3_exact(xi: f64, fo: f64, bi: f64) -> f64 {
-    let mut s = 0.0;
-    for n in 0..100 {
-        let (mut a, mut b) = (n as f64 * PI + 1e-12, n as f64 * PI + PI / 2.0 - 1e-12);
-        for _ in 0..100 {
-            let m = 0.5 * (a + b);
-            if m * m.tan() > bi {
-                b = m
-            } else {
-                a = m
-            }
-        }
-        let z = 0.5 * (a + b);
-        s += 4.0 * z.sin() / (2.0 * z + (2.0 * z).sin()) * (-z * z * fo).exp() * (z * xi).cos();
-    }
-    s
+    calor::exact::v3(xi, fo, bi)
 }
 
 fn slab_scene(case: &str, n: usize, h: f64, kernel: KernelKind) -> String {
