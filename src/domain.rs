@@ -24,7 +24,7 @@ pub struct ProbeSet {
 
 /// |e − q| / max(|e|, |q|), 0 when both vanish: how far an energy change `e`
 /// is from the heat `q` that caused it [-].
-pub fn relative_balance(e: f64, q: f64) -> f64 {
+pub(crate) fn relative_balance(e: f64, q: f64) -> f64 {
     let s = e.abs().max(q.abs());
     if s > 0.0 {
         (e - q).abs() / s
@@ -109,7 +109,7 @@ impl Domain {
 
     /// [`Domain::new`] that refuses (with [`CalorError::Limit`]) a scene of
     /// more than `max_particles` particles before anything is assembled.
-    pub fn new_limited(
+    pub(crate) fn new_limited(
         scene: Scene,
         backend: Option<BackendKind>,
         precision: Option<Precision>,
@@ -264,14 +264,14 @@ impl Domain {
     }
 
     /// The backend's own state (see [`crate::backend::Backend::raw_state`]).
-    pub fn raw_state(&self) -> (String, Vec<u8>) {
+    pub(crate) fn raw_state(&self) -> (String, Vec<u8>) {
         self.backend.raw_state()
     }
 
     /// Puts back a saved state: loads, the backend state (bit-exact when the
     /// layout is this backend's, else the temperatures), clock, energy
     /// account and step.
-    pub fn restore_state(
+    pub(crate) fn restore_state(
         &mut self,
         loads: &[ElementLoad],
         raw: (&str, &[u8]),
@@ -331,7 +331,7 @@ impl Domain {
     }
 
     /// Checks that every temperature is finite.
-    pub fn check_finite(&self, t: &[f64]) -> Result<()> {
+    pub(crate) fn check_finite(&self, t: &[f64]) -> Result<()> {
         match t.iter().position(|v| !v.is_finite()) {
             Some(i) => Err(CalorError::NonFinite { particle: i, time: self.clock.time }),
             None => Ok(()),
@@ -400,11 +400,9 @@ impl Domain {
                 .geometry
                 .boundary_elements(k as u32)
                 .map(|(id, e)| {
-                    let cond = match spec.kind {
-                        crate::scene::BoundaryType::Temperature => {
-                            WallCondition::Temperature(spec.temperature.expect("validated"))
-                        }
-                        _ => WallCondition::Element(id as u32),
+                    let cond = match spec.condition.fixed_temperature() {
+                        Some(t_w) => WallCondition::Temperature(t_w),
+                        None => WallCondition::Element(id as u32),
                     };
                     let kmat = self.scene.material_of(e.body as usize).conductivity;
                     (id, WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond))
@@ -442,11 +440,11 @@ impl Domain {
 
     /// [`Domain::set_coupled`] for several boundaries, with one upload of the
     /// loads to the backend. All or nothing: on an error no load changes.
-    pub fn set_coupled_many(&mut self, sets: &[(&str, &[ElementLoad])]) -> Result<()> {
+    pub(crate) fn set_coupled_many(&mut self, sets: &[(&str, &[ElementLoad])]) -> Result<()> {
         let saved = self.model.loads.clone();
         let r = sets.iter().try_for_each(|&(boundary, values)| {
             let k = self.boundary_index(boundary)?;
-            if self.scene.boundaries[k].kind != crate::scene::BoundaryType::Coupled {
+            if !self.scene.boundaries[k].condition.is_coupled() {
                 return Err(CalorError::InvalidArgument {
                     field: "boundary".into(),
                     reason: format!("`{boundary}` is not a coupled boundary"),

@@ -156,7 +156,7 @@ pub enum CalorError {
 
 impl CalorError {
     /// Shorthand for [`CalorError::SceneInvalid`].
-    pub fn invalid(table: impl Into<String>, key: impl Into<String>, reason: impl Into<String>) -> Self {
+    pub(crate) fn invalid(table: impl Into<String>, key: impl Into<String>, reason: impl Into<String>) -> Self {
         CalorError::SceneInvalid { table: table.into(), key: key.into(), reason: reason.into() }
     }
 }

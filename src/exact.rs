@@ -26,7 +26,7 @@ pub fn v1(x: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64) -> f64 {
 
 /// erfc, by the continued fraction for x > 2 and the Maclaurin series of erf below
 /// (both to better than 1e-13 in the range used).
-pub fn erfc(x: f64) -> f64 {
+pub(crate) fn erfc(x: f64) -> f64 {
     if x < 0.0 {
         return 2.0 - erfc(-x);
     }

@@ -10,7 +10,7 @@ use crate::output::{Diagnostics, ResultWriter};
 use crate::snapshot::Snapshot;
 
 /// Energy records per run besides the output times.
-pub const DIAGNOSTIC_RECORDS: usize = 100;
+pub(crate) const DIAGNOSTIC_RECORDS: usize = 100;
 
 /// The closing numbers of a run.
 #[derive(Debug, Clone)]
@@ -63,7 +63,7 @@ pub fn run_with(
 /// so within 1 % of the run) after `cancel` is set. The result file then
 /// holds the outputs written so far and is closed properly. `progress` sees
 /// the domain after each stop.
-pub fn run_cancellable(
+pub(crate) fn run_cancellable(
     domain: &mut Domain,
     out: Option<&Path>,
     snapshot_every: Option<f64>,

@@ -144,11 +144,19 @@ fn an_output_time_past_end_time_or_out_of_order() {
 
 #[test]
 fn boundary_parameters_must_match_the_type() {
-    expect(&with("heat_flux = 1.0e4", ""), &["boundary[0]", "heat_flux", "required"]);
+    expect(&with("heat_flux = 1.0e4", ""), &["boundary[0]", "missing field", "heat_flux"]);
     expect(
         &with("heat_flux = 1.0e4", "heat_flux = 1.0e4\ntemperature = 300.0"),
-        &["boundary[0]", "temperature", "not used"],
+        &["boundary[0]", "unknown field", "temperature"],
     );
+    // A coupled boundary takes no values of its own, and a misspelt key of
+    // the table's common part is still refused (the condition is flattened).
+    expect(
+        &with("type = \"heat_flux\"\nheat_flux = 1.0e4", "type = \"coupled\"\nheat_flux = 1.0e4"),
+        &["boundary[0]", "unknown field", "heat_flux"],
+    );
+    expect(&with("heat_flux = 1.0e4", "heat_flux = 1.0e4\nregoin = 1"), &["boundary[0]", "unknown field", "regoin"]);
+    expect(&with("type = \"heat_flux\"", "type = \"radiation\""), &["boundary[0]", "unknown variant", "radiation"]);
     expect(
         &with(
             "type = \"heat_flux\"\nheat_flux = 1.0e4",

@@ -38,7 +38,7 @@ pub struct ReadoutId(pub(crate) usize);
 /// The operations an integrator and a coupling step need from a backend.
 ///
 /// A backend executes what the model computed ([`crate::model::FoldedLoad`],
-/// [`crate::model::jacobi_inverse`], [`Model::theta0`], the capacities); it
+/// `jacobi_inverse`, `Model::theta0`, the capacities); it
 /// computes no physics of its own. The state is θ = T − T_ref.
 ///
 /// # Precision and accumulation

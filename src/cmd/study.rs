@@ -57,7 +57,10 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let s = calor::runner::run(&mut d, None, |_, _| {})?;
     let x: Vec<f64> = d.probes()[0].points.iter().map(|p| p.x).collect();
     let mat = d.scene().material_of(0).clone();
-    let q = d.scene().boundaries[0].heat_flux.unwrap_or(0.0);
+    let q = match d.scene().boundaries[0].condition {
+        calor::scene::Condition::HeatFlux { heat_flux } => heat_flux,
+        _ => 0.0,
+    };
     let alpha = mat.diffusivity();
     let t0 = d.scene().bodies[0].initial_temperature;
     let exact = |xx: f64, t: f64| t0 + calor::exact::v1(xx, t, q, mat.conductivity, alpha, 1.0);

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use glam::DVec3;
 
 /// Points bucketed by cell.
-pub struct PointIndex<'a> {
+pub(crate) struct PointIndex<'a> {
     points: &'a [DVec3],
     cell: f64,
     buckets: HashMap<[i64; 3], Vec<u32>>,

@@ -25,10 +25,10 @@
 //!   nearest element's value is used.
 
 mod index;
-pub mod session;
+pub(crate) mod session;
 
-pub use index::PointIndex;
-pub use session::{InterfaceValues, Session, StepInput, StepOutput};
+pub(crate) use index::PointIndex;
+pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput};
 
 use glam::DVec3;
 

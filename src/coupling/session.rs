@@ -17,11 +17,10 @@ use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
 use crate::domain::{relative_balance, Checkpoint, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
-use crate::scene::BoundaryType;
 
 /// Loads for one interface in a step, as received.
 #[derive(Debug, Clone)]
-pub enum InterfaceValues {
+pub(crate) enum InterfaceValues {
     /// Heat flux per face [W/m²].
     Flux(Vec<f64>),
     /// h [W/(m² K)] and T_ref \[K\] per face.
@@ -32,7 +31,7 @@ pub enum InterfaceValues {
 
 /// A coupling step's request.
 #[derive(Debug, Clone)]
-pub struct StepInput {
+pub(crate) struct StepInput {
     /// Step length \[s\], > 0.
     pub dt: f64,
     /// Whether the step awaits commit/rollback.
@@ -43,7 +42,7 @@ pub struct StepInput {
 
 /// A coupling step's answer.
 #[derive(Debug, Clone)]
-pub struct StepOutput {
+pub(crate) struct StepOutput {
     /// Time after the step \[s\].
     pub time: f64,
     /// Integrator steps taken.
@@ -73,7 +72,7 @@ pub struct StepOutput {
 }
 
 /// A domain in a coupling (see the module docs).
-pub struct Session {
+pub(crate) struct Session {
     domain: Domain,
     interfaces: BTreeMap<String, InterfaceMap>,
     /// The committed state while a tentative step is pending.
@@ -87,9 +86,9 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
 }
 
 /// The scene index of `coupled` boundary `name`.
-pub fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
+pub(crate) fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
     match d.scene().boundaries.iter().position(|b| b.name == name) {
-        Some(k) if d.scene().boundaries[k].kind == BoundaryType::Coupled => Ok(k),
+        Some(k) if d.scene().boundaries[k].condition.is_coupled() => Ok(k),
         Some(_) => Err(invalid("boundary", format!("`{name}` is not a coupled boundary"))),
         None => Err(CalorError::NotFound { kind: "interface", name: name.to_string() }),
     }
@@ -126,7 +125,7 @@ impl Session {
     }
 
     /// Registers (or replaces) the interface of a `coupled` boundary and builds its map.
-    pub fn register(&mut self, spec: InterfaceSpec) -> Result<MapQuality> {
+    pub(crate) fn register(&mut self, spec: InterfaceSpec) -> Result<MapQuality> {
         let k = coupled_index(&self.domain, &spec.boundary)?;
         let h = self.domain.scene().numerics.smoothing_length();
         let map = InterfaceMap::build(self.domain.geometry(), k as u32, spec, h)?;
@@ -246,7 +245,7 @@ impl Session {
 
     /// Takes back the latest step, plain or tentative: the domain returns to
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
-    pub fn undo_step(&mut self) -> Result<()> {
+    pub(crate) fn undo_step(&mut self) -> Result<()> {
         self.committed = None;
         match self.before_last.take() {
             Some(c) => self.domain.rollback(&c),
@@ -273,7 +272,7 @@ impl Session {
     }
 
     /// Replaces the temperature field \[K\] (not while a tentative step is pending).
-    pub fn write_temperature(&mut self, t: &[f64]) -> Result<()> {
+    pub(crate) fn write_temperature(&mut self, t: &[f64]) -> Result<()> {
         self.refuse_if_pending("writing the field")?;
         self.domain.set_temperature(t)?;
         self.before_last = None;
@@ -282,13 +281,13 @@ impl Session {
 
     /// The domain for a snapshot, with the specs of its interfaces (not while
     /// a tentative step is pending).
-    pub fn for_snapshot(&self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+    pub(crate) fn for_snapshot(&self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
         self.refuse_if_pending("a snapshot")?;
         Ok((&self.domain, self.interfaces.values().map(|m| m.spec.clone()).collect()))
     }
 
     /// At shutdown: rolls back a pending step, then [`Session::for_snapshot`].
-    pub fn settle_for_snapshot(&mut self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+    pub(crate) fn settle_for_snapshot(&mut self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
         self.rollback()?;
         self.for_snapshot()
     }

@@ -39,7 +39,7 @@ impl Lattice {
         self.origin + (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + 0.5) * self.dx
     }
     /// The cell whose centre is nearest to `p`.
-    pub fn cell_of(&self, p: DVec3) -> [i64; 3] {
+    pub(crate) fn cell_of(&self, p: DVec3) -> [i64; 3] {
         let f = (p - self.origin) / self.dx;
         [f.x.floor() as i64, f.y.floor() as i64, f.z.floor() as i64]
     }
@@ -51,11 +51,11 @@ impl Lattice {
         }
     }
     /// The occupancy of every cell, x fastest: particle index or [`EMPTY`].
-    pub fn occupancy(&self) -> &[u32] {
+    pub(crate) fn occupancy(&self) -> &[u32] {
         &self.occupant
     }
     /// The particle at cell `c`, if any.
-    pub fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
+    pub(crate) fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
         self.linear(c).map(|i| self.occupant[i]).filter(|&p| p != EMPTY)
     }
 }
@@ -106,7 +106,7 @@ pub struct Geometry {
 
 /// Lattice cells the lattice extends beyond the bodies: the kernel support
 /// 2h plus two cells for mirror stencils.
-pub fn margin_cells(h_over_dx: f64) -> i64 {
+pub(crate) fn margin_cells(h_over_dx: f64) -> i64 {
     (2.0 * h_over_dx).ceil() as i64 + 2
 }
 
@@ -200,7 +200,7 @@ impl Geometry {
     }
 
     /// The particle of body `b` nearest to `p` within `reach` cells.
-    pub fn nearest_particle(&self, p: DVec3, b: u32, reach: i64) -> Option<u32> {
+    pub(crate) fn nearest_particle(&self, p: DVec3, b: u32, reach: i64) -> Option<u32> {
         let c = self.lattice.cell_of(p);
         let mut best: Option<(f64, u32)> = None;
         for dz in -reach..=reach {
@@ -221,7 +221,7 @@ impl Geometry {
     }
 
     /// The boundary of `scene` that claims point `p` of face `face` of body `b`.
-    pub fn boundary_at(scene: &Scene, b: usize, face: u8, p: DVec3) -> Result<Option<u32>> {
+    pub(crate) fn boundary_at(scene: &Scene, b: usize, face: u8, p: DVec3) -> Result<Option<u32>> {
         let body = &scene.bodies[b];
         let fname = body.shape.face_names()[face as usize];
         let tol = 1e-9 * (1.0 + p.abs().max_element());
@@ -306,13 +306,13 @@ impl Geometry {
     /// another body: a particle of another body just beyond it. A particle
     /// of the same body there is the lattice staircase of a curved surface,
     /// which stays free.
-    pub fn is_contact(&self, p: DVec3, n: DVec3, b: u32) -> bool {
+    pub(crate) fn is_contact(&self, p: DVec3, n: DVec3, b: u32) -> bool {
         let beyond = self.lattice.cell_of(p + n * (0.5 * self.lattice.dx));
         self.lattice.particle_at(beyond).is_some_and(|j| self.body[j as usize] != b)
     }
 
     /// The element of body `b`, face `face`, boundary `bc` nearest to the surface point `p`.
-    pub fn element_near(&self, p: DVec3, b: u32, face: u8, bc: Option<u32>) -> Option<u32> {
+    pub(crate) fn element_near(&self, p: DVec3, b: u32, face: u8, bc: Option<u32>) -> Option<u32> {
         let c = self.lattice.cell_of(p);
         let mut best: Option<(f64, u32)> = None;
         let r = 3;

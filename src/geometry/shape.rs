@@ -90,7 +90,7 @@ fn frame(a: DVec3) -> (DVec3, DVec3) {
 
 impl Shape {
     /// Builds a shape from its scene spec (reads STL files relative to `base_dir`).
-    pub fn from_spec(spec: &ShapeSpec, base_dir: &Path, body: &str) -> Result<Shape> {
+    pub(crate) fn from_spec(spec: &ShapeSpec, base_dir: &Path, body: &str) -> Result<Shape> {
         Ok(match spec {
             ShapeSpec::Box { min, max } => Shape::Box { lo: v(*min), hi: v(*max) },
             ShapeSpec::Cylinder { base, axis, radius } => {
@@ -140,7 +140,7 @@ impl Shape {
     /// face (a point beyond a box edge is beyond two faces), each with the
     /// face point it projects to and its distance beyond that face; and the
     /// mirror of `g` through the surface (reflected in each such face).
-    pub fn beyond(&self, g: DVec3) -> (Vec<FacePoint>, DVec3) {
+    pub(crate) fn beyond(&self, g: DVec3) -> (Vec<FacePoint>, DVec3) {
         match self {
             Shape::Box { lo, hi } => {
                 let c = g.clamp(*lo, *hi);
@@ -278,8 +278,10 @@ impl Shape {
         }
     }
 
-    /// Exact area of face `face` \[m²\].
-    pub fn face_area(&self, face: u8) -> f64 {
+    /// Exact area of face `face` \[m²\] (the tests check the samples
+    /// against it).
+    #[cfg(test)]
+    pub(crate) fn face_area(&self, face: u8) -> f64 {
         match self {
             Shape::Box { lo, hi } => {
                 let e = *hi - *lo;
@@ -296,7 +298,7 @@ impl Shape {
     }
 
     /// Quadrature samples of every face at spacing at most `ds` \[m\], with
-    /// exact areas (the samples of a face sum to [`Shape::face_area`]).
+    /// exact areas (the samples of a face sum to the face's exact area).
     pub fn samples(&self, ds: f64) -> Vec<SurfaceSample> {
         let mut out = Vec::new();
         match self {

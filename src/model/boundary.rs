@@ -30,10 +30,10 @@ use rayon::prelude::*;
 use super::{FluxMap, Operator};
 use crate::error::Result;
 use crate::geometry::Geometry;
-use crate::scene::{BoundaryType, Scene};
+use crate::scene::Scene;
 
 /// Accumulates the symmetric operator.
-pub struct Assembler {
+pub(crate) struct Assembler {
     rows: Vec<Vec<(u32, f64)>>,
     diag: Vec<f64>,
     excess: Vec<f64>,
@@ -61,7 +61,7 @@ impl Assembler {
 
     /// Merges repeated entries into the closure CSR (the conduction part of
     /// the operator is added by [`Operator::finish_conduction`]).
-    pub fn finish(self) -> Operator {
+    pub(crate) fn finish(self) -> Operator {
         let mut op = Operator { row_ptr: vec![0], diag: self.diag, excess: self.excess, ..Default::default() };
         for mut row in self.rows {
             row.sort_by_key(|x| x.0);
@@ -94,17 +94,12 @@ fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
-/// Whether a boundary type delivers a flux through surface elements.
-pub fn is_flux_type(t: BoundaryType) -> bool {
-    matches!(t, BoundaryType::HeatFlux | BoundaryType::Convection | BoundaryType::Coupled)
-}
-
 /// One ghost pair's closure: conductance, closure vector, fixed wall temperature.
 type Closure = (f64, Vec<(u32, f64)>, Option<f64>);
 
 /// Adds the ghost closures to `asm`, and the constant power of
 /// fixed-temperature closures to `power`.
-pub fn close_surfaces(
+pub(crate) fn close_surfaces(
     scene: &Scene,
     geo: &Geometry,
     ghosts: &[(u32, [i64; 3], f64)],
@@ -131,9 +126,10 @@ pub fn close_surfaces(
             let mut wall: Option<(f64, f64)> = None;
             for p in &parts {
                 if let Some(k) = Geometry::boundary_at(scene, b as usize, p.face, p.point)? {
-                    let spec = &scene.boundaries[k as usize];
-                    if spec.kind == BoundaryType::Temperature && wall.is_none_or(|(d, _)| p.depth > d) {
-                        wall = Some((p.depth, spec.temperature.expect("validated")));
+                    if let Some(t_w) = scene.boundaries[k as usize].condition.fixed_temperature() {
+                        if wall.is_none_or(|(d, _)| p.depth > d) {
+                            wall = Some((p.depth, t_w));
+                        }
                     }
                 }
             }
@@ -191,10 +187,10 @@ pub fn flux_profile(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f6
 /// Spreads every flux-carrying element along its inward normal with
 /// `profile` (see the module docs), sample by sample, so that the
 /// distribution follows the surface quadrature rather than the lattice.
-pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
+pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
     let dx = geo.lattice.dx;
     let wanted =
-        |e: u32| geo.elements[e as usize].boundary.is_some_and(|b| is_flux_type(scene.boundaries[b as usize].kind));
+        |e: u32| geo.elements[e as usize].boundary.is_some_and(|b| scene.boundaries[b as usize].condition.is_flux());
     let spread: Vec<(u32, Vec<(u32, f64)>)> = geo
         .samples
         .par_iter()
@@ -241,7 +237,7 @@ pub fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
 impl Operator {
     /// Adds the conduction pairs' share of the diagonal and of the
     /// Gershgorin sums, with conduction and closure entries of a row merged.
-    pub fn finish_conduction(&mut self) {
+    pub(crate) fn finish_conduction(&mut self) {
         let n = self.cell.len();
         let (diag, off): (Vec<f64>, Vec<f64>) = (0..n)
             .into_par_iter()

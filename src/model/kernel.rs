@@ -46,7 +46,7 @@ impl Kernel {
     }
 
     /// dW/dr [1/m⁴] (≤ 0).
-    pub fn dw_dr(&self, r: f64) -> f64 {
+    pub(crate) fn dw_dr(&self, r: f64) -> f64 {
         let q = r / self.h;
         let h4 = self.h.powi(4);
         match self.kind {

@@ -40,7 +40,7 @@ impl Model {
     }
 
     /// The initial state θ₀ = T₀ − T_ref of every particle \[K\].
-    pub fn theta0(&self) -> Vec<f64> {
+    pub(crate) fn theta0(&self) -> Vec<f64> {
         self.initial.iter().map(|t| t - self.t_ref).collect()
     }
 
@@ -57,7 +57,7 @@ impl Model {
 
 /// The inverse Jacobi diagonal of the θ-method's matrix M + θ dt (K + D):
 /// 1 / (m_i c_i + θ dt (K_ii + D_i)) [1/(J/K)], for a step of `theta_dt` = θ dt \[s\].
-pub fn jacobi_inverse(capacity: &[f64], diagonal: &[f64], theta_dt: f64) -> Vec<f64> {
+pub(crate) fn jacobi_inverse(capacity: &[f64], diagonal: &[f64], theta_dt: f64) -> Vec<f64> {
     capacity.par_iter().zip(diagonal).map(|(c, d)| 1.0 / (c + theta_dt * d)).collect()
 }
 

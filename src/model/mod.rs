@@ -29,13 +29,14 @@ use rayon::prelude::*;
 
 use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
-use crate::scene::{BoundaryType, Scene};
+use crate::scene::{Condition, Scene};
 pub use kernel::Kernel;
-pub use load::{jacobi_inverse, FoldedLoad};
+pub(crate) use load::jacobi_inverse;
+pub use load::FoldedLoad;
 pub use probe::{PointStencil, Readout, WallForm, WallStencil};
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
-pub const ETA_OVER_H: f64 = 0.1;
+pub(crate) const ETA_OVER_H: f64 = 0.1;
 
 /// One particle's ghost pairs (particle, empty lattice cell, conductance [W/K]).
 type GhostRow = Vec<(u32, [i64; 3], f64)>;
@@ -83,7 +84,7 @@ pub struct Operator {
 
 impl Operator {
     /// The conduction neighbours of particle i: (j, conductance [W/K]).
-    pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+    pub(crate) fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let c = self.cell[i] as i64;
         let mi = self.material[i] as usize * self.materials;
         self.offsets.iter().zip(&self.weights).filter_map(move |(&o, &w)| {
@@ -93,8 +94,10 @@ impl Operator {
         })
     }
 
-    /// y = K x (f64 reference).
-    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+    /// y = K x (f64 reference of the unit tests; the backends execute
+    /// their own products of the same operator).
+    #[cfg(test)]
+    pub(crate) fn apply(&self, x: &[f64], y: &mut [f64]) {
         y.par_iter_mut().enumerate().for_each(|(i, yi)| {
             let xi = x[i];
             let mut s = self.excess[i] * xi;
@@ -183,7 +186,7 @@ pub struct Model {
 
 /// Lattice offsets inside the kernel support and their geometric factor
 /// V (−r W'(r)) / (r² + η²) [1/m²].
-pub fn support_offsets(kernel: &Kernel, dx: f64) -> Vec<([i64; 3], DVec3, f64)> {
+pub(crate) fn support_offsets(kernel: &Kernel, dx: f64) -> Vec<([i64; 3], DVec3, f64)> {
     let n = (kernel.support() / dx).ceil() as i64;
     let eta2 = (ETA_OVER_H * kernel.h).powi(2);
     let vol = dx.powi(3);
@@ -218,7 +221,7 @@ pub fn renormalisation(offsets: &[([i64; 3], DVec3, f64)]) -> f64 {
 }
 
 /// Harmonic-mean pair conductivity of Cleary & Monaghan (1999): 4 k_i k_j/(k_i + k_j) = 2 k̄.
-pub fn pair_conductivity(ki: f64, kj: f64) -> f64 {
+pub(crate) fn pair_conductivity(ki: f64, kj: f64) -> f64 {
     4.0 * ki * kj / (ki + kj)
 }
 
@@ -317,14 +320,13 @@ impl Model {
             .iter()
             .map(|e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
                 None => ElementLoad::None,
-                Some(bc) => match bc.kind {
-                    BoundaryType::HeatFlux => ElementLoad::Flux(bc.heat_flux.expect("validated")),
-                    BoundaryType::Convection => ElementLoad::Robin(
-                        bc.heat_transfer_coefficient.expect("validated"),
-                        bc.ambient_temperature.expect("validated"),
-                    ),
-                    BoundaryType::Coupled => ElementLoad::Flux(0.0),
-                    BoundaryType::Temperature => ElementLoad::None,
+                Some(bc) => match bc.condition {
+                    Condition::HeatFlux { heat_flux } => ElementLoad::Flux(heat_flux),
+                    Condition::Convection { heat_transfer_coefficient, ambient_temperature } => {
+                        ElementLoad::Robin(heat_transfer_coefficient, ambient_temperature)
+                    }
+                    Condition::Coupled {} => ElementLoad::Flux(0.0),
+                    Condition::Temperature { .. } => ElementLoad::None,
                 },
             })
             .collect();
@@ -387,7 +389,7 @@ impl Model {
     /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (VERIFICATION.md;
     /// for a conducting row this is m_i c_i / K_ii), with `diagonal` the
     /// folded K_ii + D_i ([`FoldedLoad::diagonal`]).
-    pub fn stable_dt(&self, diagonal: &[f64]) -> f64 {
+    pub(crate) fn stable_dt(&self, diagonal: &[f64]) -> f64 {
         let op = &self.op;
         let lam = (0..self.len())
             .into_par_iter()
@@ -402,7 +404,7 @@ impl Model {
 
     /// Sets the loads of the elements of a coupled boundary, in the order of
     /// [`Geometry::elements`] filtered to that boundary.
-    pub fn set_boundary_loads(&mut self, geo: &Geometry, boundary: u32, values: &[ElementLoad]) -> Result<()> {
+    pub(crate) fn set_boundary_loads(&mut self, geo: &Geometry, boundary: u32, values: &[ElementLoad]) -> Result<()> {
         let ids: Vec<usize> = geo.boundary_elements(boundary).map(|(e, _)| e).collect();
         if ids.len() != values.len() {
             return Err(CalorError::InvalidArgument {

@@ -14,10 +14,10 @@ use glam::DVec3;
 use super::{ElementLoad, Model};
 use crate::error::{CalorError, Result};
 use crate::geometry::Geometry;
-use crate::scene::{BoundaryType, Scene};
+use crate::scene::Scene;
 
 /// Trilinear weights (particle, weight).
-pub type Weights = Vec<(u32, f64)>;
+pub(crate) type Weights = Vec<(u32, f64)>;
 
 /// What fixes the flux at a wall point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,7 +83,7 @@ impl WallStencil {
     }
 
     /// The values of the samples at temperatures `t` (one per sample).
-    pub fn sample_values(&self, t: &[f64]) -> Vec<f64> {
+    pub(crate) fn sample_values(&self, t: &[f64]) -> Vec<f64> {
         self.samples.iter().map(|(w, _)| dot(w, t)).collect()
     }
 
@@ -109,7 +109,7 @@ impl WallStencil {
     }
 
     /// [`WallStencil::wall`] from the sample values (see [`WallStencil::sample_values`]).
-    pub fn wall_from_samples(&self, v: &[f64], loads: &[ElementLoad]) -> (f64, f64) {
+    pub(crate) fn wall_from_samples(&self, v: &[f64], loads: &[ElementLoad]) -> (f64, f64) {
         let (a, b) = self.profile(v, 0.0);
         let k = self.conductivity;
         match self.condition {
@@ -127,7 +127,7 @@ impl WallStencil {
     }
 
     /// The temperature at depth `s` below the wall point \[K\], from the sample values.
-    pub fn at_depth_from_samples(&self, v: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
+    pub(crate) fn at_depth_from_samples(&self, v: &[f64], loads: &[ElementLoad], s: f64) -> f64 {
         let (tw, q) = self.wall_from_samples(v, loads);
         if s <= 0.0 {
             return tw;
@@ -182,7 +182,7 @@ impl PointStencil {
     }
 
     /// Evaluates from the values of its [`PointStencil::rows`].
-    pub fn eval_rows(&self, v: &[f64], loads: &[ElementLoad]) -> f64 {
+    pub(crate) fn eval_rows(&self, v: &[f64], loads: &[ElementLoad]) -> f64 {
         match self {
             PointStencil::Interior(_) => v[0],
             PointStencil::Wall { wall, depth } => wall.at_depth_from_samples(v, loads, *depth),
@@ -242,14 +242,12 @@ impl Readout {
 }
 
 /// The wall condition at surface point `p` of face `face` of body `b`.
-pub fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: DVec3) -> Result<WallCondition> {
+pub(crate) fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: DVec3) -> Result<WallCondition> {
     let bc = Geometry::boundary_at(scene, b as usize, face, p)?;
-    Ok(match bc.map(|k| &scene.boundaries[k as usize]) {
-        None => WallCondition::Insulated,
-        Some(spec) if spec.kind == BoundaryType::Temperature => {
-            WallCondition::Temperature(spec.temperature.expect("validated"))
-        }
-        Some(_) => match geo.element_near(p, b, face, bc) {
+    let Some(k) = bc else { return Ok(WallCondition::Insulated) };
+    Ok(match scene.boundaries[k as usize].condition.fixed_temperature() {
+        Some(t_w) => WallCondition::Temperature(t_w),
+        None => match geo.element_near(p, b, face, bc) {
             Some(e) => WallCondition::Element(e),
             None => WallCondition::Insulated,
         },
@@ -371,7 +369,7 @@ impl WallForm {
 
 impl Model {
     /// The [`WallForm`] of surface element `e`, whose wall stencil is `stencil`.
-    pub fn wall_form(&self, e: usize, stencil: &WallStencil) -> WallForm {
+    pub(crate) fn wall_form(&self, e: usize, stencil: &WallStencil) -> WallForm {
         if let WallCondition::Temperature(t) = stencil.condition {
             return WallForm::Fixed(t);
         }

@@ -10,7 +10,7 @@ use crate::domain::Domain;
 use crate::error::{CalorError, Result};
 
 /// An open result file being written.
-pub struct ResultWriter {
+pub(crate) struct ResultWriter {
     path: PathBuf,
     file: hdf5::File,
     outputs: Vec<f64>,
@@ -19,7 +19,7 @@ pub struct ResultWriter {
 
 /// Energy records.
 #[derive(Debug, Clone, Default)]
-pub struct Diagnostics {
+pub(crate) struct Diagnostics {
     /// Times \[s\].
     pub time: Vec<f64>,
     /// Σ m c (T − T_initial) \[J\].
@@ -76,7 +76,7 @@ impl ResultWriter {
     }
 
     /// Writes the field at an output time.
-    pub fn write_output(&mut self, time: f64, temperature: &[f64]) -> Result<()> {
+    pub(crate) fn write_output(&mut self, time: f64, temperature: &[f64]) -> Result<()> {
         let name = format!("output/{:06}", self.outputs.len());
         let w = || -> hdf5::Result<()> {
             let g = self.file.create_group(&name)?;
@@ -90,7 +90,7 @@ impl ResultWriter {
     }
 
     /// Writes probes and diagnostics, closes the file and writes the XDMF sidecar.
-    pub fn finish(
+    pub(crate) fn finish(
         self,
         domain: &Domain,
         probe_times: &[f64],
@@ -134,7 +134,7 @@ pub fn xdmf(h5_name: &str, n: usize, times: &[f64]) -> String {
 }
 
 /// The XDMF 3 text of particle grids, one per (time, temperature dataset path).
-pub fn xdmf_fields(h5_name: &str, n: usize, fields: &[(f64, &str)]) -> String {
+pub(crate) fn xdmf_fields(h5_name: &str, n: usize, fields: &[(f64, &str)]) -> String {
     let mut s = String::from(
         "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
     );

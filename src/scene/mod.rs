@@ -345,35 +345,68 @@ impl Region {
     }
 }
 
-/// Boundary condition kinds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BoundaryType {
-    /// Prescribed heat flux into the body (Neumann).
-    HeatFlux,
-    /// Prescribed temperature (Dirichlet).
-    Temperature,
-    /// Convection to an ambient (Robin).
-    Convection,
-    /// Values set each coupling step by a coupled code.
-    Coupled,
+/// What a boundary imposes. The scene's `type` key picks the variant and
+/// only that variant's keys are accepted: a key another type uses, or a
+/// missing one, is rejected with the boundary's path.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Condition {
+    /// `type = "heat_flux"`: prescribed heat flux into the body (Neumann).
+    HeatFlux {
+        /// Flux into the body [W/m²]; finite, any sign.
+        heat_flux: f64,
+    },
+    /// `type = "temperature"`: prescribed wall temperature (Dirichlet).
+    Temperature {
+        /// Wall temperature \[K\]; range (0, ∞).
+        temperature: f64,
+    },
+    /// `type = "convection"`: convection to an ambient (Robin),
+    /// q = h (T∞ − T_w) into the body.
+    Convection {
+        /// Heat-transfer coefficient h [W/(m² K)]; range [0, ∞).
+        heat_transfer_coefficient: f64,
+        /// Ambient temperature T∞ \[K\]; range (0, ∞).
+        ambient_temperature: f64,
+    },
+    /// `type = "coupled"`: loads set each coupling step by a coupled code
+    /// (insulated until the first one arrives).
+    Coupled {},
 }
 
-impl BoundaryType {
-    /// The scene spelling.
-    pub fn as_str(self) -> &'static str {
+impl Condition {
+    /// The scene spelling of the `type` key.
+    pub fn type_name(&self) -> &'static str {
         match self {
-            BoundaryType::HeatFlux => "heat_flux",
-            BoundaryType::Temperature => "temperature",
-            BoundaryType::Convection => "convection",
-            BoundaryType::Coupled => "coupled",
+            Condition::HeatFlux { .. } => "heat_flux",
+            Condition::Temperature { .. } => "temperature",
+            Condition::Convection { .. } => "convection",
+            Condition::Coupled {} => "coupled",
         }
+    }
+
+    /// The prescribed wall temperature \[K\] of a `temperature` boundary.
+    pub fn fixed_temperature(&self) -> Option<f64> {
+        match *self {
+            Condition::Temperature { temperature } => Some(temperature),
+            _ => None,
+        }
+    }
+
+    /// Whether the wall is closed by a flux (Neumann or Robin, coupled
+    /// included) rather than a temperature.
+    pub fn is_flux(&self) -> bool {
+        !matches!(self, Condition::Temperature { .. })
+    }
+
+    /// Whether a coupled code sets this boundary's loads.
+    pub fn is_coupled(&self) -> bool {
+        matches!(self, Condition::Coupled {})
     }
 }
 
 /// `[[boundary]]`.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Boundary {
     /// Unique name.
     pub name: String,
@@ -384,21 +417,11 @@ pub struct Boundary {
     /// Only the part of the faces inside this box.
     #[serde(default)]
     pub region: Option<Region>,
-    /// The condition.
-    #[serde(rename = "type")]
-    pub kind: BoundaryType,
-    /// `heat_flux`: flux into the body [W/m²], finite, any sign.
-    #[serde(default)]
-    pub heat_flux: Option<f64>,
-    /// `temperature`: wall temperature \[K\], range (0, ∞).
-    #[serde(default)]
-    pub temperature: Option<f64>,
-    /// `convection`: heat-transfer coefficient h [W/(m² K)], range [0, ∞).
-    #[serde(default)]
-    pub heat_transfer_coefficient: Option<f64>,
-    /// `convection`: ambient temperature T∞ \[K\], range (0, ∞).
-    #[serde(default)]
-    pub ambient_temperature: Option<f64>,
+    /// The condition and its values (the `type` key and the keys it takes;
+    /// unknown keys are rejected there, as `deny_unknown_fields` cannot be
+    /// set on a table with a flattened part).
+    #[serde(flatten)]
+    pub condition: Condition,
 }
 
 /// `[[source]]`.

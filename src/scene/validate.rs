@@ -166,42 +166,24 @@ pub fn validate(s: &Scene) -> Result<()> {
             }
         }
         region(&t, &b.region)?;
-        let need: &[&str] = match b.kind {
-            BoundaryType::HeatFlux => &["heat_flux"],
-            BoundaryType::Temperature => &["temperature"],
-            BoundaryType::Convection => &["heat_transfer_coefficient", "ambient_temperature"],
-            BoundaryType::Coupled => &[],
-        };
-        let given = [
-            ("heat_flux", b.heat_flux),
-            ("temperature", b.temperature),
-            ("heat_transfer_coefficient", b.heat_transfer_coefficient),
-            ("ambient_temperature", b.ambient_temperature),
-        ];
-        for (key, v) in given {
-            match (need.contains(&key), v) {
-                (true, None) => {
-                    return Err(CalorError::invalid(&t, key, format!("is required by type = \"{}\"", b.kind.as_str())))
-                }
-                (false, Some(_)) => {
-                    return Err(CalorError::invalid(&t, key, format!("is not used by type = \"{}\"", b.kind.as_str())))
-                }
-                (true, Some(v)) => {
-                    finite(&t, key, v)?;
-                }
-                _ => {}
+        match b.condition {
+            Condition::HeatFlux { heat_flux } => {
+                finite(&t, "heat_flux", heat_flux)?;
             }
-        }
-        if let Some(v) = b.temperature {
-            positive(&t, "temperature", v)?;
-        }
-        if let Some(v) = b.ambient_temperature {
-            positive(&t, "ambient_temperature", v)?;
-        }
-        if let Some(v) = b.heat_transfer_coefficient {
-            if v < 0.0 {
-                return Err(CalorError::invalid(&t, "heat_transfer_coefficient", format!("must be ≥ 0, got {v}")));
+            Condition::Temperature { temperature } => {
+                positive(&t, "temperature", temperature)?;
             }
+            Condition::Convection { heat_transfer_coefficient: h, ambient_temperature } => {
+                if !(h >= 0.0 && h.is_finite()) {
+                    return Err(CalorError::invalid(
+                        &t,
+                        "heat_transfer_coefficient",
+                        format!("must be finite and ≥ 0, got {h}"),
+                    ));
+                }
+                positive(&t, "ambient_temperature", ambient_temperature)?;
+            }
+            Condition::Coupled {} => {}
         }
         for (j, e) in s.boundaries[..i].iter().enumerate() {
             if e.body == b.body && e.faces.iter().any(|f| b.faces.contains(f)) && regions_overlap(&e.region, &b.region)

@@ -20,11 +20,11 @@ use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, Precision};
 
 /// Least wall time between two progress updates \[s\].
-pub const PROGRESS_INTERVAL: f64 = 0.2;
+pub(crate) const PROGRESS_INTERVAL: f64 = 0.2;
 
 /// How far a run has come.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Progress {
+pub(crate) struct Progress {
     /// Simulated time reached \[s\].
     pub time: f64,
     /// End time \[s\].
@@ -39,7 +39,7 @@ pub struct Progress {
 
 /// Where a run is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RunState {
+pub(crate) enum RunState {
     /// Stepping.
     Running,
     /// Reached the end time.
@@ -52,7 +52,7 @@ pub enum RunState {
 
 /// A run's record.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RunRecord {
+pub(crate) struct RunRecord {
     /// Its name.
     pub name: String,
     /// Its state.
@@ -78,7 +78,7 @@ struct Run {
 }
 
 /// The batch runs of a daemon.
-pub struct Batches {
+pub(crate) struct Batches {
     dir: PathBuf,
     runs: Mutex<BTreeMap<String, Arc<Run>>>,
 }
@@ -208,7 +208,7 @@ impl Batches {
     }
 
     /// A receiver of the run's record, updated as it progresses.
-    pub fn watch(&self, name: &str) -> Result<watch::Receiver<RunRecord>> {
+    pub(crate) fn watch(&self, name: &str) -> Result<watch::Receiver<RunRecord>> {
         match self.runs().get(name) {
             Some(r) => Ok(r.record.subscribe()),
             None => {
@@ -221,7 +221,7 @@ impl Batches {
     }
 
     /// Asks a run to stop at its next step; answers its record now.
-    pub fn cancel(&self, name: &str) -> Result<RunRecord> {
+    pub(crate) fn cancel(&self, name: &str) -> Result<RunRecord> {
         match self.runs().get(name) {
             Some(r) => {
                 r.cancel.store(true, Ordering::Relaxed);
@@ -232,7 +232,7 @@ impl Batches {
     }
 
     /// Asks every running run to stop (at its next step).
-    pub fn cancel_all(&self) {
+    pub(crate) fn cancel_all(&self) {
         for r in self.runs().values() {
             r.cancel.store(true, Ordering::Relaxed);
         }

@@ -20,9 +20,9 @@ use crate::scene::{BackendKind, Precision};
 #[derive(Clone)]
 pub struct CalorService {
     /// The domains.
-    pub registry: Arc<Registry>,
+    pub(crate) registry: Arc<Registry>,
     /// The batch jobs.
-    pub batches: Arc<Batches>,
+    pub(crate) batches: Arc<Batches>,
 }
 
 type Reply<T> = Result<Response<T>, Status>;

@@ -1,24 +1,25 @@
 //! The coupling service: a tonic daemon over the core (DESIGN.md, coupling
 //! semantics; the interface is `proto/calor/v1/calor.proto`).
 //!
-//! - [`registry`]: the domains and the verbs on them, transport-free;
-//! - [`batch`]: batch runs of whole scenes;
-//! - [`grpc`]: the thin adapter (validate, convert, call the core);
-//! - [`status`]: the one mapping of [`crate::CalorError`] to gRPC status codes;
-//! - [`server`]: health, reflection, authentication, TLS, limits, shutdown.
+//! - `registry`: the domains and the verbs on them, transport-free;
+//! - `batch`: batch runs of whole scenes;
+//! - `grpc`: the thin adapter (validate, convert, call the core);
+//! - `status`: the one mapping of [`crate::CalorError`] to gRPC status codes;
+//! - [`server`]: health, reflection, authentication, TLS, limits, shutdown
+//!   (the public entry point, [`server::serve`]).
 
-pub mod batch;
-pub mod grpc;
-pub mod registry;
+pub(crate) mod batch;
+pub(crate) mod grpc;
+pub(crate) mod registry;
 pub mod server;
-pub mod status;
+pub(crate) mod status;
 
 /// Code generated from `proto/calor/v1/calor.proto` at build time.
 #[allow(missing_docs, clippy::all)]
 pub mod proto {
     tonic::include_proto!("calor.v1");
     /// The encoded descriptors, for server reflection.
-    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("calor_descriptor");
+    pub(crate) const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("calor_descriptor");
 }
 
 /// The daemon's limits (each has a `calor serve` flag).

@@ -22,15 +22,15 @@ use tokio::sync::oneshot;
 use super::Limits;
 use crate::coupling::session::coupled_index;
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
-pub use crate::coupling::{InterfaceValues, StepInput, StepOutput};
+pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput};
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
-use crate::scene::{BackendKind, BoundaryType, Precision, Scene};
+use crate::scene::{BackendKind, Precision, Scene};
 use crate::snapshot::Snapshot;
 
 /// A domain's figures, as listed.
 #[derive(Debug, Clone, Default)]
-pub struct DomainSummary {
+pub(crate) struct DomainSummary {
     /// Id.
     pub id: String,
     /// Particles.
@@ -59,7 +59,7 @@ pub struct DomainSummary {
 
 /// A `coupled` boundary's surface elements.
 #[derive(Debug, Clone)]
-pub struct BoundarySurface {
+pub(crate) struct BoundarySurface {
     /// Boundary name.
     pub name: String,
     /// Element surface points \[m\].
@@ -72,7 +72,7 @@ pub struct BoundarySurface {
 
 /// A field that can be read or written whole.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FieldKind {
+pub(crate) enum FieldKind {
     /// Temperature \[K\], one per particle.
     Temperature,
     /// Positions \[m\], three per particle (read only).
@@ -118,7 +118,7 @@ impl Slot {
 }
 
 /// The domains of one daemon.
-pub struct Registry {
+pub(crate) struct Registry {
     limits: Limits,
     slots: Mutex<HashMap<String, Arc<Slot>>>,
     closing: AtomicBool,
@@ -145,7 +145,7 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'sta
 }
 
 /// A file name inside a folder of the daemon: letters, digits, '-', '_', '.'; no leading dot.
-pub fn safe_name(field: &str, name: &str) -> Result<()> {
+pub(crate) fn safe_name(field: &str, name: &str) -> Result<()> {
     let ok = !name.is_empty()
         && name.len() <= 200
         && !name.starts_with('.')
@@ -181,7 +181,7 @@ impl Registry {
     }
 
     /// Fails with [`CalorError::Unavailable`] once [`Registry::close`] was called.
-    pub fn ensure_open(&self) -> Result<()> {
+    pub(crate) fn ensure_open(&self) -> Result<()> {
         if self.closing.load(Ordering::SeqCst) {
             Err(CalorError::Unavailable { reason: "the daemon is shutting down".into() })
         } else {
@@ -210,7 +210,7 @@ impl Registry {
     /// Parses a scene's text. File references (STL meshes) resolve against
     /// the daemon's folder and must stay inside it: a relative path without
     /// `..`, so that a remote scene cannot read files elsewhere on the host.
-    pub fn parse_scene(&self, text: &str) -> Result<Scene> {
+    pub(crate) fn parse_scene(&self, text: &str) -> Result<Scene> {
         let scene = Scene::parse(text, &self.base_dir)?;
         for (i, b) in scene.bodies.iter().enumerate() {
             if let crate::scene::ShapeSpec::Stl { path, .. } = &b.shape {
@@ -287,7 +287,7 @@ impl Registry {
 
     /// Up to `size` summaries of the domains after id `after`, by id, and
     /// whether more follow.
-    pub fn list_page(&self, after: &str, size: usize) -> (Vec<DomainSummary>, bool) {
+    pub(crate) fn list_page(&self, after: &str, size: usize) -> (Vec<DomainSummary>, bool) {
         let all: Vec<DomainSummary> = self.list().into_iter().filter(|d| d.id.as_str() > after).collect();
         let more = all.len() > size;
         (all.into_iter().take(size).collect(), more)
@@ -301,7 +301,7 @@ impl Registry {
     /// Forgets a domain (a step running on it finishes first), and its
     /// shutdown snapshot in the state folder so that it does not come back
     /// at the next start; answers the bytes freed.
-    pub fn delete(&self, id: &str) -> Result<u64> {
+    pub(crate) fn delete(&self, id: &str) -> Result<u64> {
         let slot = self.map().remove(id).ok_or_else(|| not_found("domain", id))?;
         if let Some(dir) = &self.state_dir {
             for ext in ["h5", "xdmf"] {
@@ -461,7 +461,7 @@ impl Registry {
     /// At shutdown: rolls back pending steps and snapshots every domain to
     /// `<id>.h5` in the state folder; answers how many were written. A domain
     /// that cannot be saved is logged and the others are still saved.
-    pub fn save_all(&self) -> Result<usize> {
+    pub(crate) fn save_all(&self) -> Result<usize> {
         let dir = self.state_dir()?.to_path_buf();
         let slots: Vec<Arc<Slot>> = self.map().values().cloned().collect();
         let mut saved = 0;
@@ -481,7 +481,7 @@ impl Registry {
     /// At start: restores every `<id>.h5` of the state folder under its id.
     /// A file that cannot be restored is left in place and reported (it is
     /// never deleted); answers the ids restored.
-    pub fn load_all(&self) -> Result<Vec<String>> {
+    pub(crate) fn load_all(&self) -> Result<Vec<String>> {
         let dir = self.state_dir()?.to_path_buf();
         let rd = std::fs::read_dir(&dir).map_err(|source| CalorError::Io { path: dir.clone(), source })?;
         let mut names: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
@@ -521,7 +521,7 @@ fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {
         .boundaries
         .iter()
         .enumerate()
-        .filter(|(_, b)| b.kind == BoundaryType::Coupled)
+        .filter(|(_, b)| b.condition.is_coupled())
         .map(|(k, b)| {
             let els: Vec<_> = d.geometry().boundary_elements(k as u32).map(|(_, e)| e).collect();
             BoundarySurface {

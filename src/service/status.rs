@@ -14,7 +14,7 @@ use super::proto::ErrorReason;
 use crate::error::CalorError;
 
 /// The `domain` of every `ErrorInfo`.
-pub const ERROR_DOMAIN: &str = "calor.v1";
+pub(crate) const ERROR_DOMAIN: &str = "calor.v1";
 
 /// The status code of an error (see the table at the top of the proto file).
 pub fn code(e: &CalorError) -> Code {
@@ -82,7 +82,7 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
 }
 
 /// The `ErrorInfo.reason` string of a reason: its name without `ERROR_REASON_`.
-pub fn reason_name(r: ErrorReason) -> &'static str {
+pub(crate) fn reason_name(r: ErrorReason) -> &'static str {
     r.as_str_name().trim_start_matches("ERROR_REASON_")
 }
 
