@@ -111,7 +111,7 @@ enum Command {
         #[arg(long, value_enum, value_delimiter = ',')]
         backend: Vec<BackendArg>,
         /// The seed cube scene for Figure 1.
-        #[arg(long, default_value = "../shared/scenes/seed-cube.toml")]
+        #[arg(long, default_value = "scenes/seed-cube.toml")]
         seed: PathBuf,
     },
     /// Serves the coupling service (gRPC, `proto/calor/v1/calor.proto`) until SIGTERM.

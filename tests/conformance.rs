@@ -408,7 +408,7 @@ fn seed_cube_on_the_gpu_matches_the_cpu_run() {
     if !gpu_available() {
         return;
     }
-    let scene = Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
+    let scene = Scene::from_file(std::path::Path::new("scenes/seed-cube.toml")).unwrap();
     let mut c = Domain::new(scene.clone(), Some(BackendKind::Cpu), None).unwrap();
     let mut g = Domain::new(scene, Some(BackendKind::Gpu), None).unwrap();
     let times = c.scene().run.as_ref().unwrap().output_times.clone();

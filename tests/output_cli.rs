@@ -1,4 +1,4 @@
-//! The result file contract of SCENE.md, the command line, coupled
+//! The result file contract of docs/scene.md, the command line, coupled
 //! boundaries through the library API, and overlapping bodies.
 
 mod common;

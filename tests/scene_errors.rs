@@ -1,4 +1,4 @@
-//! Bad scenes: one test per rule of SCENE.md, each asserting that the error
+//! Bad scenes: one test per rule of docs/scene.md, each asserting that the error
 //! names the table and the key (and the reason) before anything runs.
 
 use std::path::Path;

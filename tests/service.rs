@@ -908,7 +908,7 @@ async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
     // The seed cube as written, once through `runner::run` (its heat_flux
     // boundary), once through the daemon with the boundary `coupled` and a
     // client sending the same 10 kW/m² on one face per element.
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/scenes/seed-cube.toml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/seed-cube.toml");
     let text = std::fs::read_to_string(path).unwrap();
     let scene = calor::Scene::parse(&text, std::path::Path::new(".")).unwrap();
     let end = scene.run.as_ref().unwrap().end_time;

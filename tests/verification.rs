@@ -1,4 +1,4 @@
-//! V1–V7 of VERIFICATION.md against their exact solutions, plus curved and
+//! V1–V7 of docs/verification.md against their exact solutions, plus curved and
 //! STL surfaces. Each tolerance is the measured error of the scheme at the
 //! stated resolution with a margin, and is justified beside its assertion.
 
@@ -79,7 +79,7 @@ fn v1_slab_converges_at_second_order() {
 #[test]
 fn v1_renormalisation_removes_the_laplacian_bias() {
     // Without renormalisation the lattice Laplacian is 0.991 of the exact one
-    // at h/dx = 1.5 (VERIFICATION.md), a visible error against V1; with it
+    // at h/dx = 1.5 (docs/method.md), a visible error against V1; with it
     // the error must be smaller at every output time.
     let mut on = domain(&slab(40, "precision = \"f64\"", FLUX_X0));
     let mut off = domain(&slab(40, "precision = \"f64\"\nrenormalize = false", FLUX_X0));
@@ -95,7 +95,7 @@ fn v1_seed_cube_as_written() {
     // The shipped scene, f32, explicit: the issue asks for the axis probe
     // within 1 % of the heated-face rise at its four output times, and an
     // energy balance below 1e-6 relative in f32.
-    let scene = calor::Scene::from_file(std::path::Path::new("../shared/scenes/seed-cube.toml")).unwrap();
+    let scene = calor::Scene::from_file(std::path::Path::new("scenes/seed-cube.toml")).unwrap();
     let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
     let s = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
     for (k, &t) in s.output_times.iter().enumerate() {
@@ -136,7 +136,7 @@ fn v2_semi_infinite_early_times() {
 
 #[test]
 fn v3_convection_slab_table() {
-    // Table of VERIFICATION.md at Fo = 0.2; Robin closure with the
+    // Table of docs/verification.md at Fo = 0.2; Robin closure with the
     // flux-extrapolated wall temperature. dx = L/40; measured errors at most
     // 1.8e-4 in θ (Bi = 10 surface, the steepest case); bound 5e-4.
     let table = [(0.1, 0.993999, 0.951420), (1.0, 0.950642, 0.643391), (10.0, 0.829255, 0.122482)];

@@ -1,5 +1,5 @@
 //! Interface maps between a flow code's wall faces and a `coupled`
-//! boundary's surface elements (DESIGN.md, coupling semantics).
+//! boundary's surface elements (docs/method.md, "Coupling").
 //!
 //! Built once per registered interface:
 //! - **Flux, conservatively.** A finite-volume code's face value holds over

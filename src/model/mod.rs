@@ -1,7 +1,6 @@
 //! The model: one definition of the physics.
 //!
-//! Conduction is the Cleary & Monaghan (1999) pair sum (DESIGN.md, "The
-//! method"); multiplied by the particle volume it is a symmetric operator K,
+//! Conduction is the Cleary & Monaghan (1999) pair sum (`docs/method.md`); multiplied by the particle volume it is a symmetric operator K,
 //! so that M dT/dt = −K T + f with M = diag(m c). The backends only ever see
 //! the assembled operator: off-diagonal conductances L_ij = −K_ij, the row
 //! sums d_i = Σ_j K_ij (zero but for fixed-temperature closures), the
@@ -35,7 +34,7 @@ pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
 pub use probe::{PointStencil, Readout, WallForm, WallStencil};
 
-/// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², DESIGN.md).
+/// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).
 pub(crate) const ETA_OVER_H: f64 = 0.1;
 
 /// One particle's ghost pairs (particle, empty lattice cell, conductance [W/K]).
@@ -212,7 +211,7 @@ pub(crate) fn support_offsets(kernel: &Kernel, dx: f64) -> Vec<([i64; 3], DVec3,
 }
 
 /// The renormalisation γ = −d / Σ_j V_j (r_ij·∇W_ij) r_ij²/(r_ij² + η²)
-/// (VERIFICATION.md, "Numbers to know") over a full lattice support. The
+/// (docs/method.md, "Conduction") over a full lattice support. The
 /// ghosts keep every particle's support full, so γ_i is the same for all i and
 /// the symmetric pair factor (γ_i + γ_j)/2 is this one number.
 pub fn renormalisation(offsets: &[([i64; 3], DVec3, f64)]) -> f64 {
@@ -362,7 +361,7 @@ impl Model {
     ///
     /// A convective element exchanges h (T∞ − T_wall) per unit area, with the
     /// wall temperature extrapolated from each receiving particle along the
-    /// normal with the flux itself, T_wall = T_i + q δ_i / k_i (DESIGN.md), so
+    /// normal with the flux itself, T_wall = T_i + q δ_i / k_i (docs/method.md), so
     /// q = h (T∞ − T_i) / (1 + h δ_i / k_i): linear in T_i and diagonal.
     pub fn load(&self) -> (Vec<f64>, Vec<f64>) {
         let mut f = self.fixed_power.clone();
@@ -386,7 +385,7 @@ impl Model {
     }
 
     /// The per-particle Gershgorin bound of forward Euler \[s\]:
-    /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (VERIFICATION.md;
+    /// dt ≤ 2 / max_i (|K_ii + D_i| + Σ_j |K_ij|) / (m_i c_i) (docs/method.md, "Time integration";
     /// for a conducting row this is m_i c_i / K_ii), with `diagonal` the
     /// folded K_ii + D_i ([`FoldedLoad::diagonal`]).
     pub(crate) fn stable_dt(&self, diagonal: &[f64]) -> f64 {
@@ -440,7 +439,7 @@ mod tests {
     use crate::scene::KernelKind;
 
     /// The Brookshaw Laplacian of x² on a lattice, over its exact value 2,
-    /// against VERIFICATION.md's numbers (Wendland C2, η = 0.1 h and η = 0).
+    /// against the numbers of docs/method.md (Wendland C2, η = 0.1 h and η = 0).
     #[test]
     fn laplacian_bias_matches_known_numbers() {
         for (ratio, expect) in [(1.3, 0.970), (1.5, 0.991), (2.0, 0.989)] {
@@ -504,7 +503,7 @@ mod stable_step_tests {
     use super::*;
     use crate::scene::KernelKind;
 
-    /// VERIFICATION.md: the Gershgorin bound is about 0.18 h²/α on a lattice
+    /// docs/method.md: the Gershgorin bound is about 0.18 h²/α on a lattice
     /// and forward Euler's von Neumann limit about 0.30 h²/α (Wendland C2,
     /// η = 0.1 h, h/dx from 1.3 to 2.0). The fastest lattice mode is the
     /// checkerboard, whose eigenvalue is Σ_j G_ij (1 − (−1)^{o_x+o_y+o_z})/(m c).

@@ -6,7 +6,7 @@
 //! T(s) = T_w − (q/k) s + c s², since −k ∂T/∂n = −q at the wall:
 //! with U_k = T(s_k) + (q/k) s_k, c = (U₂ − U₁)/(s₂² − s₁²) and
 //! T_w = U₁ − c s₁² (one order better than the first-order
-//! T_w = T₁ + q s₁/k of DESIGN.md, which is the fallback where only one
+//! T_w = T₁ + q s₁/k of docs/method.md, which is the fallback where only one
 //! sample fits inside the body).
 
 use glam::DVec3;

@@ -1,4 +1,4 @@
-//! Result files (SCENE.md, "Result file"): `result.h5` and the
+//! Result files (docs/scene.md, "Result file"): `result.h5` and the
 //! `result.xdmf` sidecar that lets ParaView open the particle fields.
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! Scene files: the TOML contract of `shared/SCENE.md`.
+//! Scene files: the TOML contract of `docs/scene.md`.
 //!
 //! [`Scene::parse`] reads the text (unknown keys, missing keys and wrong types
 //! are rejected with the dotted path of the key) and then [`validate`]s every
@@ -79,8 +79,8 @@ pub struct Numerics {
     /// `time_step = "auto"` and by subcycling [-]. Default 0.9; range (0, 1].
     #[serde(default = "default_safety")]
     pub safety_factor: f64,
-    /// Symmetric renormalisation of the pair weights (VERIFICATION.md,
-    /// "Numbers to know"). Default true; switch off to measure its effect.
+    /// Symmetric renormalisation of the pair weights (docs/method.md,
+    /// "Conduction"). Default true; switch off to measure its effect.
     #[serde(default = "default_true")]
     pub renormalize: bool,
     /// Relative residual ‖b − A x‖/‖b‖ at which conjugate gradients stop

@@ -1,4 +1,4 @@
-//! Value checks on a parsed scene: every rule of `SCENE.md` that serde's
+//! Value checks on a parsed scene: every rule of `docs/scene.md` that serde's
 //! shape checks cannot see. Each error names the table, the key and the reason.
 
 use super::*;

@@ -1,5 +1,4 @@
-//! The coupling service: a tonic daemon over the core (DESIGN.md, coupling
-//! semantics; the interface is `proto/calor/v1/calor.proto`).
+//! The coupling service: a tonic daemon over the core (`docs/method.md`, "Coupling"; the interface is `proto/calor/v1/calor.proto`).
 //!
 //! - `registry`: the domains and the verbs on them, transport-free;
 //! - `batch`: batch runs of whole scenes;

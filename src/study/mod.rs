@@ -260,7 +260,7 @@ mod tests {
 
     #[test]
     fn exact_solutions_match_the_tables() {
-        // VERIFICATION.md: θ(ξ = 0) at Fo = 0.1 is 0.356826; V3 Bi = 1 centre 0.950642.
+        // docs/verification.md: θ(ξ = 0) at Fo = 0.1 is 0.356826; V3 Bi = 1 centre 0.950642.
         let alpha = K / (RHO * C);
         assert!((v1_exact(0.0, 0.1 / alpha) * K / Q - 0.356826).abs() < 2e-6);
         assert!((v3_exact(0.0, 0.2, 1.0) - 0.950642).abs() < 2e-6);

@@ -1,4 +1,4 @@
-//! Exact solutions of VERIFICATION.md and scene builders shared by the tests.
+//! Exact solutions of docs/verification.md and scene builders shared by the tests.
 #![allow(dead_code)]
 
 use std::path::Path;

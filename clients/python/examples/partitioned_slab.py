@@ -1,4 +1,4 @@
-"""Partitioned conduction with a known answer (VERIFICATION.md V1).
+"""Partitioned conduction with a known answer (docs/verification.md V1).
 
 A steel slab 0 <= x <= L takes a heat flux q0 at x = 0 and is insulated at
 x = L. It is cut in two at x = L/2:
