@@ -1,9 +1,11 @@
 //! The Python client (clients/python) against the real daemon over a real
 //! socket: its unit tests and both coupled examples, with a bearer token.
 //!
-//! Needs `pip install ./clients/python` (done by `.ci/run`). Without the
-//! package the test is skipped, unless CALOR_REQUIRE_PYTHON=1 (set in CI),
-//! where a missing package is a failure.
+//! Needs the client installed (`pip install ./clients/python`; `.ci/run`
+//! builds the sdist and the wheel and installs the wheel into a fresh venv,
+//! whose interpreter it names in CALOR_PYTHON). Without the package the test
+//! is skipped, unless CALOR_REQUIRE_PYTHON=1 (set in CI), where a missing
+//! package is a failure.
 
 mod common;
 
@@ -11,8 +13,13 @@ use std::process::Command;
 
 use common::daemon::{dir, Daemon};
 
+/// The interpreter: CALOR_PYTHON, else `python3`.
+fn python() -> String {
+    std::env::var("CALOR_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
 fn python_ready() -> bool {
-    Command::new("python3")
+    Command::new(python())
         .args(["-c", "import calor_client, grpc, numpy"])
         .status()
         .map(|s| s.success())
@@ -34,7 +41,7 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
     std::fs::write(&token, "py-token").unwrap();
     // A small message limit, so that large boundaries take the streamed path.
     let daemon = Daemon::start(d.path(), &["--token-file", token.to_str().unwrap(), "--max-message", "262144"]);
-    let out = Command::new("python3")
+    let out = Command::new(python())
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/test_client.py"))
         .env("CALOR_ADDRESS", &daemon.addr)
         .env("CALOR_TOKEN", "py-token")

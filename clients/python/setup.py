@@ -1,21 +1,35 @@
 """Builds calor-client: generates the gRPC stubs from the repository's one
-proto/ folder (the same files the Rust service is generated from)."""
+proto/ folder (the same file the Rust service is generated from), with the
+grpcio-tools that pyproject.toml pins. The sdist carries a copy of the proto,
+so that a wheel builds from the sdist alone."""
 
 import pathlib
 import re
+import shutil
 
 from setuptools import setup
 from setuptools.command.build_py import build_py
+from setuptools.command.sdist import sdist
 
 HERE = pathlib.Path(__file__).resolve().parent
-PROTO_ROOT = HERE.parent.parent / "proto"
-PROTO = PROTO_ROOT / "calor" / "v1" / "calor.proto"
+REL = pathlib.Path("proto") / "calor" / "v1" / "calor.proto"
+# In an sdist the copy beside setup.py; in a checkout the repository's.
+CANDIDATES = [HERE / REL, HERE.parent.parent / REL]
 OUT = HERE / "calor_client" / "_proto"
 
 
+def proto_file():
+    for p in CANDIDATES:
+        if p.is_file():
+            return p
+    raise SystemExit(
+        "calor-client: proto/calor/v1/calor.proto not found beside setup.py or in the checkout "
+        f"({', '.join(map(str, CANDIDATES))})"
+    )
+
+
 def generate():
-    if not PROTO.is_file():
-        raise SystemExit(f"calor-client: {PROTO} not found; build from a Calor checkout")
+    PROTO = proto_file()
     from grpc_tools import protoc
     import importlib.resources
 
@@ -45,4 +59,14 @@ class BuildWithProto(build_py):
         super().run()
 
 
-setup(cmdclass={"build_py": BuildWithProto})
+class SdistWithProto(sdist):
+    """Puts the proto into the sdist, at the path `proto_file` looks first."""
+
+    def make_release_tree(self, base_dir, files):
+        super().make_release_tree(base_dir, files)
+        dest = pathlib.Path(base_dir) / REL
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(proto_file(), dest)
+
+
+setup(cmdclass={"build_py": BuildWithProto, "sdist": SdistWithProto})
