@@ -116,6 +116,8 @@ enum Command {
     },
     /// Serves the coupling service (gRPC, `proto/calor/v1/calor.proto`) until SIGTERM.
     Serve(cmd::serve::ServeArgs),
+    /// Asks a daemon's gRPC health service whether it serves (exit 0: SERVING).
+    Health(cmd::health::HealthArgs),
     /// Validates a scene and prints its size, stable step and cost, without running it.
     Check {
         /// The scene file.
@@ -227,6 +229,7 @@ fn real_main() -> Result<()> {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }
         Command::Serve(a) => cmd::serve::run(a)?,
+        Command::Health(a) => cmd::health::run(a)?,
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision } => {
             let mut d = load(&scene, backend, precision)?;

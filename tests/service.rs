@@ -1024,3 +1024,33 @@ async fn domains_are_got_and_listed_in_pages_and_a_diverged_solve_carries_its_re
     let after = c.get_domain(proto::GetDomainRequest { domain_id: id }).await.unwrap().into_inner().domain.unwrap();
     assert!(after.time == 0.0 && after.steps == 0 && !after.pending, "{after:?}");
 }
+
+/// `calor health` (container health checks, job scripts): SERVING from a
+/// running daemon, a non-zero exit naming the address when nothing listens,
+/// and NOT_SERVING while a stopping daemon drains.
+#[test]
+fn calor_health_reports_serving_and_fails_otherwise() {
+    let health = |addr: &str, extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_calor"))
+            .args(["health", "--address", addr, "--timeout", "2"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let d = dir();
+    let mut daemon = Daemon::start(d.path(), &["--drain", "3"]);
+    let ok = health(&daemon.addr, &[]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("SERVING"));
+    let unknown = health(&daemon.addr, &["--service", "no.such.Service"]);
+    assert!(!unknown.status.success());
+    daemon.term();
+    std::thread::sleep(Duration::from_millis(500));
+    let draining = health(&daemon.addr, &[]);
+    assert!(!draining.status.success());
+    assert!(String::from_utf8_lossy(&draining.stderr).contains("NOT_SERVING"), "{draining:?}");
+    assert!(daemon.wait(Duration::from_secs(30)).success());
+    let gone = health(&daemon.addr, &[]);
+    assert!(!gone.status.success());
+    assert!(String::from_utf8_lossy(&gone.stderr).contains(&daemon.addr), "{gone:?}");
+}

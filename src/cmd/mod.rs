@@ -1,5 +1,6 @@
 //! Command handlers of the `calor` binary that are more than a few lines.
 
 pub mod bench;
+pub mod health;
 pub mod serve;
 pub mod study;
