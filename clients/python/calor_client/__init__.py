@@ -249,23 +249,28 @@ class Domain:
                 np.array(b.normals, dtype=np.float64).reshape(-1, 3),
                 np.array(b.areas, dtype=np.float64),
             )
-            for b in created.boundaries
+            for b in getattr(created, "boundaries", ())
         }
         #: Whether the boundary arrays came by ReadBoundary (too large for the creation answer).
-        self.surfaces_streamed: bool = created.surfaces_omitted
-        if created.surfaces_omitted:
+        self.surfaces_streamed: bool = getattr(created, "surfaces_omitted", False)
+        if self.surfaces_streamed:
             # Too large for the creation answer: streamed in chunks.
             for b in created.boundaries:
                 self.boundaries[b.name] = self._read_boundary(b.name, b.elements)
         self.interfaces: Dict[str, int] = {}
 
-    def _read_boundary(self, name: str, n: int) -> Boundary:
-        pts, nrm, area = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    def _read_boundary(self, name: str, n: Optional[int] = None) -> Boundary:
+        pts = nrm = area = None
         for ch in self._c._stream("ReadBoundary", pb.ReadBoundaryRequest(domain_id=self.id, boundary=name)):
+            if pts is None:
+                n = ch.total if n is None else n
+                pts, nrm, area = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
             k = len(ch.areas)
             pts[ch.offset:ch.offset + k] = np.reshape(ch.points, (k, 3))
             nrm[ch.offset:ch.offset + k] = np.reshape(ch.normals, (k, 3))
             area[ch.offset:ch.offset + k] = ch.areas
+        if pts is None:
+            pts, nrm, area = np.empty((0, 3)), np.empty((0, 3)), np.empty(0)
         return Boundary(name, pts, nrm, area)
 
     def __enter__(self) -> "Domain":
@@ -424,6 +429,17 @@ class Client:
             scene_toml=scene_toml, backend=_enum(_BACKENDS, backend, "backend"),
             precision=_enum(_PRECISIONS, precision, "precision")))
         return Domain(self, r, keep)
+
+    def domain(self, domain_id: str, *, boundaries: Sequence[str] = ()) -> Domain:
+        """A handle on a domain the daemon already holds: after a reconnect, or
+        after the daemon restarted from its ``--state-dir`` (ids are kept).
+        The coupled ``boundaries`` named are read (ReadBoundary); the handle is
+        never deleted on exit."""
+        r = self._rpc("GetDomain", pb.GetDomainRequest(domain_id=domain_id))
+        d = Domain(self, r, keep=True)
+        for name in boundaries:
+            d.boundaries[name] = d._read_boundary(name)
+        return d
 
     def restore_domain(self, name: str, *, backend: Optional[str] = None, precision: Optional[str] = None,
                        keep: bool = False) -> Domain:

@@ -82,6 +82,25 @@ class ClientTest(unittest.TestCase):
         # The context manager deleted it.
         self.assertNotIn(domain_id, [i.domain_id for i in self.calor.domains()])
 
+    def test_a_held_domain_is_reattached_by_id(self):
+        # A client that reconnected (or a daemon restarted from its state
+        # folder) takes up a domain by its id and carries on stepping it.
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            d.step(1.0, flux={"wet": np.full(16, 2e4)})
+            again = self.calor.domain(d.id, boundaries=["wet"])
+            self.assertTrue(again.keep)
+            np.testing.assert_array_equal(again.boundaries["wet"].points, wet.points)
+            np.testing.assert_array_equal(again.boundaries["wet"].areas, wet.areas)
+            self.assertEqual(list(again.info.interfaces), ["wet"])
+            r = again.step(1.0, flux={"wet": np.full(16, 2e4)})
+            self.assertEqual(r.time, 2.0)
+            np.testing.assert_array_equal(again.temperature(), d.temperature())
+        with self.assertRaises(calor_client.NotFound) as e:
+            self.calor.domain("no-such-domain")
+        self.assertEqual(e.exception.resource, ("domain", "no-such-domain"))
+
     def test_typed_errors_name_the_field(self):
         with self.calor.create_domain(SCENE) as d:
             wet = d.boundaries["wet"]

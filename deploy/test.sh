@@ -1,0 +1,123 @@
+#!/bin/bash
+# Tests every deployment in deploy/ for real on this machine (root), each
+# part timed:
+#   systemd   the unit verifies silently; its exposure score is printed
+#   k8s       kustomize builds both variants; kubernetes-validate --strict
+#             accepts them for Kubernetes 1.29 and 1.33
+#   slurm     a single-node cluster runs calor-run.sbatch (the seed cube),
+#             the sweep array and the coupled job (daemon step stopped by
+#             SIGTERM, its state saved)
+#   docker    the image builds, runs the seed cube, serves until healthy,
+#             stops with `docker stop` (exit 0, state saved) and starts again
+#             from its volume with the domain restored
+#   netns     daemon and client in two network namespaces, the daemon
+#             restarted mid-run, the run continued bit for bit
+#
+#   deploy/test.sh [PART...]        (default: all parts)
+# CALOR: the binary (default target/release/calor); PYTHON: an interpreter
+# with calor_client installed (default python3).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+export CALOR=${CALOR:-$root/target/release/calor}
+py=${PYTHON:-python3}
+[ -x "$CALOR" ] || { echo "deploy/test.sh: no binary at $CALOR (cargo build --release)" >&2; exit 2; }
+"$py" -c "import calor_client" || { echo "deploy/test.sh: $py has no calor_client" >&2; exit 2; }
+parts=("$@")
+[ ${#parts[@]} -gt 0 ] || parts=(systemd k8s slurm docker netns)
+work=$(mktemp -d)
+
+part_systemd() {
+  sed "s|/usr/local/bin/calor|$CALOR|" "$root/deploy/systemd/calor.service" >"$work/calor.service"
+  # systemd-analyze verify exits 0 on some parse errors: any output fails.
+  out=$(cd "$work" && systemd-analyze verify ./calor.service 2>&1) || { echo "$out" >&2; return 1; }
+  [ -z "$out" ] || { echo "systemd: verify printed:" >&2; echo "$out" >&2; return 1; }
+  (cd "$work" && systemd-analyze security --offline=true ./calor.service 2>&1 | tail -1)
+}
+
+part_k8s() {
+  local v variant
+  for variant in base gpu; do
+    kubectl kustomize "$root/deploy/k8s/$variant" >"$work/k8s-$variant.yaml"
+    for v in 1.29.0 1.33.0; do
+      kubernetes-validate --strict --quiet -k "$v" "$work/k8s-$variant.yaml"
+    done
+    echo "k8s: $variant valid (--strict) for 1.29 and 1.33: $(grep -c '^kind:' "$work/k8s-$variant.yaml") objects"
+  done
+}
+
+part_slurm() {
+  local s="$work/slurm" rc=0
+  "$root/deploy/test/slurm-cluster.sh" start "$s/cluster"
+  mkdir -p "$s/jobs" && cd "$s/jobs"
+  sbatch --wait --export=ALL "$root/deploy/slurm/calor-run.sbatch" "$root/scenes/seed-cube.toml" "$s/seed" >/dev/null || rc=1
+  test -s "$s/seed/result.h5" || { cat calor-run-*.out >&2; rc=1; }
+  # The sweep: the seed cube at two spacings, one array task each.
+  for dx in 0.1 0.05; do
+    sed "s/^spacing = .*/spacing = $dx/" "$root/scenes/seed-cube.toml" >"$s/cube-$dx.toml"
+    echo "$s/cube-$dx.toml" >>"$s/list"
+  done
+  sbatch --wait --export=ALL --array=0-1 "$root/deploy/slurm/calor-sweep.sbatch" "$s/list" "$s/sweep" >/dev/null || rc=1
+  for dx in 0.1 0.05; do test -s "$s/sweep/cube-$dx/result.h5" || { cat calor-sweep-*.out >&2; rc=1; }; done
+  CFD_COMMAND="$py $root/deploy/test/flow_standin.py" \
+    sbatch --wait --export=ALL "$root/deploy/slurm/calor-coupled.sbatch" "$s/coupled" >/dev/null || rc=1
+  grep -q "daemon exit 0" calor-coupled-*.out && ls "$s/coupled/domains/"*.h5 >/dev/null || { cat calor-coupled-*.out >&2; rc=1; }
+  cd "$root"
+  "$root/deploy/test/slurm-cluster.sh" stop "$s/cluster"
+  [ "$rc" = 0 ] && echo "slurm: calor-run, the sweep array and the coupled job passed"
+  return "$rc"
+}
+
+part_docker() {
+  local name=calor-deploy-test vol=calor-deploy-test-state port=50251 s i
+  if ! docker info >/dev/null 2>&1; then
+    (dockerd >"$work/dockerd.log" 2>&1 &)
+    for i in $(seq 50); do docker info >/dev/null 2>&1 && break; sleep 0.2; done
+  fi
+  if ! docker image inspect debian:bookworm-slim >/dev/null 2>&1; then
+    # No registry: the base image from debootstrap.
+    debootstrap --variant=minbase bookworm "$work/rootfs" >"$work/debootstrap.log" 2>&1
+    tar -C "$work/rootfs" -c . | docker import - debian:bookworm-slim >/dev/null
+  fi
+  "$root/deploy/docker/build.sh" calor:test >"$work/build.log" 2>&1 || { cat "$work/build.log" >&2; return 1; }
+  mkdir -p "$work/out" && chmod 0777 "$work/out"
+  docker run --rm -v "$work/out:/out" calor:test run /usr/share/calor/scenes/seed-cube.toml --out /out/seed --quiet >"$work/seed.log" 2>&1 || { cat "$work/seed.log" >&2; return 1; }
+  test -s "$work/out/seed/result.h5"
+  docker rm -f "$name" >/dev/null 2>&1 || true
+  docker volume rm "$vol" >/dev/null 2>&1 || true
+  docker run -d --name "$name" -p "127.0.0.1:$port:50051" -v "$vol:/var/lib/calor" calor:test >/dev/null
+  for i in $(seq 120); do
+    s=$(docker inspect -f '{{.State.Health.Status}}' "$name")
+    [ "$s" = healthy ] && break
+    sleep 0.5
+  done
+  [ "$s" = healthy ] || { docker logs "$name" >&2; echo "docker: not healthy: $s" >&2; return 1; }
+  "$CALOR" health --address "127.0.0.1:$port" >/dev/null
+  id=$(CALOR_ADDRESS="127.0.0.1:$port" "$py" "$root/deploy/test/flow_standin.py" | tail -1)
+  docker stop -t 60 "$name" >/dev/null
+  [ "$(docker inspect -f '{{.State.ExitCode}}' "$name")" = 0 ] || { docker logs "$name" >&2; return 1; }
+  docker logs "$name" 2>&1 | grep -q "saved=1" || { docker logs "$name" >&2; return 1; }
+  docker rm "$name" >/dev/null
+  # A new container on the same volume holds the domain again, by its id.
+  docker run -d --name "$name" -p "127.0.0.1:$port:50051" -v "$vol:/var/lib/calor" calor:test >/dev/null
+  "$CALOR" health --address "127.0.0.1:$port" --wait 30 >/dev/null
+  CALOR_ADDRESS="127.0.0.1:$port" "$py" -c "
+import os, sys
+from calor_client import Client
+with Client(os.environ['CALOR_ADDRESS']) as c:
+    ids = [d.domain_id for d in c.domains()]
+sys.exit(0 if '$id' in ids else 'restarted container lacks domain $id: %s' % ids)"
+  docker stop -t 60 "$name" >/dev/null
+  docker rm "$name" >/dev/null
+  docker volume rm "$vol" >/dev/null
+  echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run, healthy, stopped with its state saved, restarted with domain $id"
+}
+
+part_netns() {
+  "$root/deploy/test/netns.sh" "$CALOR" "$py"
+}
+
+for p in "${parts[@]}"; do
+  t0=$(date +%s.%N)
+  "part_$p"
+  awk -v p="$p" -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "deploy/test.sh: %s passed in %.1f s\n", p, b - a }'
+done
