@@ -10,6 +10,8 @@
 #   docker    the image builds, runs the seed cube, serves until healthy,
 #             stops with `docker stop` (exit 0, state saved) and starts again
 #             from its volume with the domain restored
+#   podman    `podman kube play` of the Deployment variant: SERVING, and the
+#             pod restarted with its domain restored from the claim
 #   netns     daemon and client in two network namespaces, the daemon
 #             restarted mid-run, the run continued bit for bit
 #
@@ -23,7 +25,7 @@ py=${PYTHON:-python3}
 [ -x "$CALOR" ] || { echo "deploy/test.sh: no binary at $CALOR (cargo build --release)" >&2; exit 2; }
 "$py" -c "import calor_client" || { echo "deploy/test.sh: $py has no calor_client" >&2; exit 2; }
 parts=("$@")
-[ ${#parts[@]} -gt 0 ] || parts=(systemd k8s slurm docker netns)
+[ ${#parts[@]} -gt 0 ] || parts=(systemd k8s slurm docker podman netns)
 work=$(mktemp -d)
 
 part_systemd() {
@@ -42,6 +44,9 @@ part_k8s() {
       kubernetes-validate --strict --quiet -k "$v" "$work/k8s-$variant.yaml"
     done
     echo "k8s: $variant valid (--strict) for 1.29 and 1.33: $(grep -c '^kind:' "$work/k8s-$variant.yaml") objects"
+  done
+  for v in 1.29.0 1.33.0; do
+    kubernetes-validate --strict --quiet -k "$v" "$root/deploy/k8s/podman/calor.yaml"
   done
 }
 
@@ -110,6 +115,38 @@ sys.exit(0 if '$id' in ids else 'restarted container lacks domain $id: %s' % ids
   docker rm "$name" >/dev/null
   docker volume rm "$vol" >/dev/null
   echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run, healthy, stopped with its state saved, restarted with domain $id"
+}
+
+part_podman() {
+  # A real smoke test of the Kubernetes recipe: `podman kube play` of the
+  # Deployment variant (podman 4.3 plays no StatefulSets), on the image of
+  # the docker part. The rlimits go through containers.conf, as podman 4.3's
+  # kube play takes no --ulimit and this machine refuses more than 20000 files.
+  local yaml="$root/deploy/k8s/podman/calor.yaml" port=50351 id ids
+  export CONTAINERS_CONF="$work/containers.conf"
+  printf '[containers]\ndefault_ulimits = ["nofile=20000:20000", "nproc=32768:32768"]\n' >"$CONTAINERS_CONF"
+  docker image inspect calor:test >/dev/null 2>&1 || part_docker
+  docker save calor:test | podman load -q >/dev/null
+  podman kube down "$yaml" >/dev/null 2>&1 || true
+  podman volume rm -f calor-state >/dev/null 2>&1 || true
+  podman kube play "$yaml" >/dev/null
+  "$CALOR" health --address "127.0.0.1:$port" --wait 60 >/dev/null
+  id=$(CALOR_ADDRESS="127.0.0.1:$port" "$py" "$root/deploy/test/flow_standin.py" | tail -1)
+  # The pod stopped (SIGTERM: state saved) and started again on its claim.
+  podman pod stop -t 60 calor-pod-0 >/dev/null 2>&1
+  podman logs calor-pod-0-calor 2>&1 | grep -q "saved=1" || { podman logs calor-pod-0-calor >&2; return 1; }
+  podman pod start calor-pod-0 >/dev/null 2>&1
+  "$CALOR" health --address "127.0.0.1:$port" --wait 60 >/dev/null
+  ids=$(CALOR_ADDRESS="127.0.0.1:$port" "$py" -c "
+import os
+from calor_client import Client
+with Client(os.environ['CALOR_ADDRESS']) as c:
+    print(' '.join(d.domain_id for d in c.domains()))")
+  podman kube down "$yaml" >/dev/null 2>&1
+  podman volume rm -f calor-state >/dev/null
+  unset CONTAINERS_CONF
+  [[ " $ids " == *" $id "* ]] || { echo "podman: the restarted pod lacks domain $id ($ids)" >&2; return 1; }
+  echo "podman: kube play of the Deployment, SERVING, pod restarted with domain $id restored from its claim"
 }
 
 part_netns() {
