@@ -5,36 +5,15 @@ heat sent, and leaves the domain on the daemon so that its state is saved
 when the daemon stops. Prints the domain's id on its last line."""
 
 import os
+import pathlib
 import sys
 
 import numpy as np
 
 from calor_client import Client
 
-SCENE = """
-[numerics]
-spacing = 0.002
-precision = "f64"
-backend = "cpu"
-
-[[material]]
-name = "steel"
-density = 7850.0
-specific_heat = 460.0
-conductivity = 45.0
-
-[[body]]
-name = "wall"
-material = "steel"
-initial_temperature = 300.0
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.02, 0.02, 0.01] }
-
-[[boundary]]
-name = "wet"
-body = "wall"
-faces = ["z+"]
-type = "coupled"
-"""
+# The wall: scenes/coupled-wall.toml of the repository.
+SCENE = (pathlib.Path(__file__).resolve().parents[2] / "scenes" / "coupled-wall.toml").read_text()
 
 Q = 5.0e4  # flux into the wall [W/m²]
 DT = 0.5  # coupling step [s]
@@ -49,14 +28,18 @@ def main() -> int:
         wall = calor.create_domain(SCENE)
         wet = wall.boundaries["wet"]
         wall.register_interface("wet", wet.points, wet.areas)
+        received = 0.0
         for _ in range(STEPS):
             r = wall.step(DT, flux={"wet": np.full(len(wet.areas), Q)})
+            received += r.energy.heat_in
         rise = float(np.mean(r.temperatures["wet"])) - 300.0
-        # Energy: the heat sent, Q A t, against the solid's own balance.
+        # Energy: the heat sent, Q A t, is what the solid received (the map
+        # is conservative to round-off; 1e-9 leaves room for its sums).
         sent = Q * float(np.sum(wet.areas)) * DT * STEPS
-        print(f"flow stand-in: {STEPS} steps, mean face rise {rise:.3f} K, heat sent {sent:.1f} J")
-        if not rise > 0.0:
-            print("flow stand-in: the coupled face did not warm", file=sys.stderr)
+        print(f"flow stand-in: {STEPS} steps, mean face rise {rise:.3f} K, heat sent {sent:.3f} J, "
+              f"received {received:.3f} J")
+        if not (rise > 0.0 and abs(received - sent) <= 1e-9 * sent):
+            print("flow stand-in: the face did not warm, or the heat received is not the heat sent", file=sys.stderr)
             return 1
         print(wall.id)
     return 0

@@ -9,6 +9,7 @@ Between the two the daemon is stopped with SIGTERM and started again from its
 a client that reconnects would."""
 
 import argparse
+import pathlib
 import sys
 import time
 
@@ -16,30 +17,8 @@ import numpy as np
 
 from calor_client import Client
 
-SCENE = """
-[numerics]
-spacing = 0.002
-precision = "f64"
-backend = "cpu"
-
-[[material]]
-name = "steel"
-density = 7850.0
-specific_heat = 460.0
-conductivity = 45.0
-
-[[body]]
-name = "wall"
-material = "steel"
-initial_temperature = 300.0
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.02, 0.02, 0.01] }
-
-[[boundary]]
-name = "wet"
-body = "wall"
-faces = ["z+"]
-type = "coupled"
-"""
+# The wall: scenes/coupled-wall.toml of the repository.
+SCENE = (pathlib.Path(__file__).resolve().parents[2] / "scenes" / "coupled-wall.toml").read_text()
 
 K = 3  # coupling steps before and after the restart
 DT = 0.5  # [s]
