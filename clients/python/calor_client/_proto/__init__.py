@@ -1,0 +1,1 @@
+"""Stubs generated from proto/calor/v1/calor.proto."""
