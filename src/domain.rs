@@ -50,6 +50,10 @@ impl Checkpoint {
     pub fn time(&self) -> f64 {
         self.clock.time
     }
+    /// Integrator steps since t = 0 of the state [-].
+    pub fn steps(&self) -> u64 {
+        self.clock.steps
+    }
     /// Thermal energy of the state \[J\] (see [`Domain::thermal_energy`]).
     pub fn energy(&self) -> f64 {
         self.energy

@@ -112,6 +112,17 @@ pub enum CalorError {
         /// What is out of order and how to fix it.
         reason: String,
     },
+    /// A step asked to start from a committed state the domain is not in
+    /// (its `expected_time`): nothing was applied.
+    #[error(
+        "the committed state is at t = {committed} s, not at the expected t = {expected} s: the step was not applied"
+    )]
+    Stale {
+        /// The committed time the request expected \[s\].
+        expected: f64,
+        /// The domain's committed time \[s\].
+        committed: f64,
+    },
     /// A limit of the service would be exceeded.
     #[error("{what}: {value} exceeds the limit {limit} (raise it with {flag})")]
     Limit {

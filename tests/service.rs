@@ -46,7 +46,7 @@ fn flux(q: Vec<f64>) -> Vec<proto::InterfaceLoad> {
 }
 
 fn step(id: &str, dt: f64, tentative: bool, q: Vec<f64>) -> proto::StepRequest {
-    proto::StepRequest { domain_id: id.into(), dt, tentative, loads: flux(q) }
+    proto::StepRequest { domain_id: id.into(), dt, tentative, loads: flux(q), ..Default::default() }
 }
 
 async fn field(c: &mut Client, id: &str, f: proto::Field, chunk: u64) -> (Vec<f64>, usize) {
@@ -110,7 +110,13 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
         values: Some(Values::Robin(RobinValues { h: vec![500.0; n], t_ref: vec![900.0; n] })),
     };
     let r = c
-        .step(proto::StepRequest { domain_id: id.clone(), dt: 1.0, tentative: false, loads: vec![robin] })
+        .step(proto::StepRequest {
+            domain_id: id.clone(),
+            dt: 1.0,
+            tentative: false,
+            loads: vec![robin],
+            ..Default::default()
+        })
         .await
         .unwrap()
         .into_inner();
@@ -118,7 +124,13 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
     let t3 = r.temperatures[0].t_wall.clone();
     // An interface left out keeps its loads: the next step continues the Robin heating.
     let r = c
-        .step(proto::StepRequest { domain_id: id.clone(), dt: 1.0, tentative: false, loads: vec![] })
+        .step(proto::StepRequest {
+            domain_id: id.clone(),
+            dt: 1.0,
+            tentative: false,
+            loads: vec![],
+            ..Default::default()
+        })
         .await
         .unwrap()
         .into_inner();
@@ -163,6 +175,7 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
                     interface: "dry".into(),
                     values: Some(Values::Flux(FluxValues { q: vec![1.0; n] })),
                 }],
+                ..Default::default()
             },
             Code::NotFound,
             "interface `dry`",
@@ -176,6 +189,7 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
                     interface: "wet".into(),
                     values: Some(Values::Robin(RobinValues { h: vec![-1.0; n], t_ref: vec![400.0; n] })),
                 }],
+                ..Default::default()
             },
             Code::InvalidArgument,
             "loads[0].robin.h[0]",
@@ -186,6 +200,7 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
                 dt: 1.0,
                 tentative: false,
                 loads: vec![proto::InterfaceLoad { interface: "wet".into(), values: None }],
+                ..Default::default()
             },
             Code::InvalidArgument,
             "loads[0]",
@@ -954,6 +969,7 @@ async fn the_seed_cube_coupled_through_the_service_matches_calor_run() {
                 interface: "heated".into(),
                 values: Some(Values::Flux(FluxValues { q: vec![1.0e4; n] })),
             }],
+            ..Default::default()
         };
         c.step(s).await.unwrap();
         if [2, 10, 20, 100].contains(&k) {
@@ -1053,4 +1069,82 @@ fn calor_health_reports_serving_and_fails_otherwise() {
     let gone = health(&daemon.addr, &[]);
     assert!(!gone.status.success());
     assert!(String::from_utf8_lossy(&gone.stderr).contains(&daemon.addr), "{gone:?}");
+}
+
+/// Retry safety under deadlines near the step's duration: every plain step
+/// carries a request id and is retried with the same id until it answers.
+/// However the deadlines cut the calls (answer lost after the step was
+/// applied, caller gone and the step rolled back, or no answer at all), the
+/// domain ends where a serial run of the same steps ends, bit for bit: no
+/// step is ever applied twice or lost. Then expected_time refuses a stale
+/// step with ABORTED.
+#[tokio::test(flavor = "multi_thread")]
+async fn retried_steps_under_deadlines_are_applied_exactly_once() {
+    const TRIES: usize = 400;
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.0025);
+    let (id, n) = slab(&mut c, &scene).await;
+    let (reference, _) = slab(&mut c, &scene).await;
+    let q = |k: usize| vec![1e4 + 10.0 * k as f64; n];
+    let dt = 2.0;
+    // The step's duration on this machine, to place the deadlines around it.
+    let t0 = std::time::Instant::now();
+    for k in 0..5 {
+        c.step(step(&reference, dt, false, q(k))).await.unwrap();
+    }
+    let step_time = t0.elapsed() / 5;
+    c.delete_domain(proto::DeleteDomainRequest { domain_id: reference.clone() }).await.unwrap();
+    let (mut cut, mut replayed) = (0, 0);
+    for k in 0..TRIES {
+        let mut req = step(&id, dt, false, q(k));
+        req.request_id = format!("step-{k}");
+        // Deadlines from 0.2 to 1.8 step durations, then retries without one.
+        let mut deadline = Some(step_time.mul_f64(0.2 + 1.6 * (k % 17) as f64 / 16.0));
+        loop {
+            let mut r = Request::new(req.clone());
+            if let Some(t) = deadline.take() {
+                r.set_timeout(t);
+            }
+            match c.step(r).await {
+                Ok(a) => {
+                    replayed += a.into_inner().replayed as usize;
+                    break;
+                }
+                Err(e) if matches!(e.code(), Code::DeadlineExceeded | Code::Cancelled) => cut += 1,
+                Err(e) => panic!("step {k}: {e}"),
+            }
+        }
+    }
+    // The same steps, serially, on a fresh domain.
+    let (serial, _) = slab(&mut c, &scene).await;
+    for k in 0..TRIES {
+        c.step(step(&serial, dt, false, q(k))).await.unwrap();
+    }
+    let get = |id: &str| proto::GetDomainRequest { domain_id: id.into() };
+    let (a, b) = (
+        c.get_domain(get(&id)).await.unwrap().into_inner().domain.unwrap(),
+        c.get_domain(get(&serial)).await.unwrap().into_inner().domain.unwrap(),
+    );
+    eprintln!(
+        "{TRIES} steps of {step_time:?}: {cut} cut by their deadline, {replayed} retries answered from memory; \
+         t = {} s, {} integrator steps (serial: {} s, {})",
+        a.time, a.steps, b.time, b.steps
+    );
+    assert_eq!((a.time, a.steps), (b.time, b.steps), "a step was applied twice or lost");
+    let (ta, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    let (tb, _) = field(&mut c, &serial, proto::Field::Temperature, 0).await;
+    assert!(ta.iter().zip(&tb).all(|(x, y)| x.to_bits() == y.to_bits()), "the fields differ");
+    // expected_time: a step from a committed state the domain is not in is refused, untouched.
+    let mut stale = step(&id, dt, false, q(0));
+    stale.expected_time = Some(a.time - dt);
+    let e = c.step(stale).await.unwrap_err();
+    assert_eq!(e.code(), Code::Aborted, "{e}");
+    let info = e.get_details_error_info().expect("ErrorInfo");
+    assert_eq!(info.reason, "STALE_STATE");
+    let mut fresh = step(&id, dt, false, q(0));
+    fresh.expected_time = Some(a.time);
+    let r = c.step(fresh).await.unwrap().into_inner();
+    assert_eq!(r.committed_time, a.time + dt);
 }

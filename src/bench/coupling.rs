@@ -140,6 +140,7 @@ pub fn round_trip(
                         q: (0..faces).map(|f| 1e4 + (f + k) as f64).collect(),
                     })),
                 }],
+                ..Default::default()
             };
             let (mut rtt, mut server, mut compute) = (Vec::new(), Vec::new(), Vec::new());
             let (mut request_bytes, mut response_bytes, mut readback_bytes) = (0, 0, 0);

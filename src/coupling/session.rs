@@ -9,8 +9,17 @@
 //! drops the checkpoint, [`Session::rollback`] restores it.
 //! [`Session::undo_step`] takes back the latest step, plain or tentative
 //! (the service's answer to a caller that is gone when the step ends).
+//!
+//! Retries are safe. A tentative step is recomputed from the committed state
+//! each time, so a retry gives the same answer bit for bit. A plain step
+//! carrying a `request_id` is remembered with its answer for the last
+//! [`REPLAY_DEPTH`] plain steps: the same id again (with the same dt and
+//! loads) answers the remembered result, marked `replayed`, and applies
+//! nothing. A step with an `expected_time` runs only if the committed state is
+//! at exactly that time, and is otherwise refused ([`CalorError::Stale`])
+//! untouched: this holds also after a daemon restart, which forgets the ids.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::Instant;
 
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
@@ -29,9 +38,16 @@ pub(crate) enum InterfaceValues {
     Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
 }
 
+/// How many plain steps' answers a session remembers by request id [-].
+pub(crate) const REPLAY_DEPTH: usize = 64;
+
 /// A coupling step's request.
 #[derive(Debug, Clone)]
 pub(crate) struct StepInput {
+    /// Client-chosen id that makes a retry of a plain step safe ("": none).
+    pub request_id: String,
+    /// Run only from a committed state at exactly this time \[s\].
+    pub expected_time: Option<f64>,
     /// Step length \[s\], > 0.
     pub dt: f64,
     /// Whether the step awaits commit/rollback.
@@ -69,6 +85,46 @@ pub(crate) struct StepOutput {
     pub compute_seconds: f64,
     /// Wall time of the whole step \[s\].
     pub server_seconds: f64,
+    /// The answer remembered for this request id; nothing was applied now.
+    pub replayed: bool,
+    /// Time of the committed state after the step \[s\] (before it, for a tentative step).
+    pub committed_time: f64,
+    /// Integrator steps since t = 0 of that committed state [-].
+    pub committed_steps: u64,
+}
+
+/// A plain step's answer, remembered by its request id.
+struct Answered {
+    id: String,
+    fingerprint: u64,
+    out: StepOutput,
+}
+
+/// FNV-1a over a step's dt and loads: a reused request id must carry the same step.
+fn fingerprint(input: &StepInput) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    eat(&input.dt.to_bits().to_le_bytes());
+    for (name, vals) in &input.loads {
+        eat(name.as_bytes());
+        let (tag, arrays): (u8, Vec<&Vec<f64>>) = match vals {
+            InterfaceValues::Flux(q) => (1, vec![q]),
+            InterfaceValues::Robin(h, t) => (2, vec![h, t]),
+            InterfaceValues::Mixed(q, h, t) => (3, vec![q, h, t]),
+        };
+        eat(&[tag]);
+        for a in arrays {
+            eat(&(a.len() as u64).to_le_bytes());
+            for v in a {
+                eat(&v.to_bits().to_le_bytes());
+            }
+        }
+    }
+    h
 }
 
 /// A domain in a coupling (see the module docs).
@@ -79,6 +135,10 @@ pub(crate) struct Session {
     committed: Option<Checkpoint>,
     /// The state before the latest step, for [`Session::undo_step`].
     before_last: Option<Checkpoint>,
+    /// The latest plain steps' answers by request id, oldest first.
+    answered: VecDeque<Answered>,
+    /// Whether the latest step's answer is the newest of `answered`.
+    last_remembered: bool,
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
@@ -97,7 +157,14 @@ pub(crate) fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
 impl Session {
     /// A session over `domain`, with interfaces registered before (a restore).
     pub fn new(domain: Domain, interfaces: Vec<InterfaceSpec>) -> Result<Session> {
-        let mut s = Session { domain, interfaces: BTreeMap::new(), committed: None, before_last: None };
+        let mut s = Session {
+            domain,
+            interfaces: BTreeMap::new(),
+            committed: None,
+            before_last: None,
+            answered: VecDeque::new(),
+            last_remembered: false,
+        };
         for spec in interfaces {
             s.register(spec)?;
         }
@@ -151,6 +218,27 @@ impl Session {
         let verb = Instant::now();
         if !(input.dt.is_finite() && input.dt > 0.0) {
             return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
+        }
+        let fp = fingerprint(input);
+        if !input.request_id.is_empty() {
+            if let Some(a) = self.answered.iter().find(|a| a.id == input.request_id) {
+                if a.fingerprint != fp || input.tentative {
+                    return Err(invalid(
+                        "request_id",
+                        format!("`{}` was a different step (ids must not be reused)", input.request_id),
+                    ));
+                }
+                let mut out = a.out.clone();
+                out.replayed = true;
+                out.server_seconds = verb.elapsed().as_secs_f64();
+                return Ok(out);
+            }
+        }
+        if let Some(expected) = input.expected_time {
+            let committed = self.committed_time();
+            if expected.to_bits() != committed.to_bits() {
+                return Err(CalorError::Stale { expected, committed });
+            }
         }
         // Integrator steps this dt takes at the current loads' bound (new
         // Robin loads can only shorten the bound, so this is a lower estimate).
@@ -211,6 +299,7 @@ impl Session {
         if let Err(err) = r {
             self.domain.rollback(&before)?;
             self.before_last = None;
+            self.last_remembered = false;
             return Err(err);
         }
         let compute_seconds = started.elapsed().as_secs_f64();
@@ -222,11 +311,13 @@ impl Session {
             let et = self.domain.wall_temperatures(name)?;
             temperatures.push((name.clone(), map.face_temperatures(&et)));
         }
+        let (committed_time, committed_steps) =
+            if input.tentative { (before.time(), before.steps()) } else { (self.domain.time(), self.domain.steps()) };
         if input.tentative {
             self.committed = Some(before.clone());
         }
         self.before_last = Some(before);
-        Ok(StepOutput {
+        let out = StepOutput {
             time: self.domain.time(),
             substeps,
             temperatures,
@@ -240,13 +331,28 @@ impl Session {
             readback_bytes: self.domain.readback_bytes() - read0,
             compute_seconds,
             server_seconds: verb.elapsed().as_secs_f64(),
-        })
+            replayed: false,
+            committed_time,
+            committed_steps,
+        };
+        self.last_remembered = !input.tentative && !input.request_id.is_empty();
+        if self.last_remembered {
+            if self.answered.len() == REPLAY_DEPTH {
+                self.answered.pop_front();
+            }
+            self.answered.push_back(Answered { id: input.request_id.clone(), fingerprint: fp, out: out.clone() });
+        }
+        Ok(out)
     }
 
     /// Takes back the latest step, plain or tentative: the domain returns to
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
     pub(crate) fn undo_step(&mut self) -> Result<()> {
         self.committed = None;
+        if std::mem::take(&mut self.last_remembered) {
+            // Undone, so not answered: a retry of its id runs it again.
+            self.answered.pop_back();
+        }
         match self.before_last.take() {
             Some(c) => self.domain.rollback(&c),
             None => Ok(()),
@@ -322,7 +428,71 @@ mod tests {
     }
 
     fn flux(q: f64, n: usize, dt: f64, tentative: bool) -> StepInput {
-        StepInput { dt, tentative, loads: vec![("wall".into(), InterfaceValues::Flux(vec![q; n]))] }
+        StepInput {
+            request_id: String::new(),
+            expected_time: None,
+            dt,
+            tentative,
+            loads: vec![("wall".into(), InterfaceValues::Flux(vec![q; n]))],
+        }
+    }
+
+    #[test]
+    fn a_retried_plain_step_is_answered_again_and_applied_once() {
+        let (mut s, n) = session("explicit");
+        let mut a = flux(1e4, n, 1.0, false);
+        a.request_id = "step-1".into();
+        let first = s.step(&a, u64::MAX).unwrap();
+        let t = s.domain().temperature();
+        let again = s.step(&a, u64::MAX).unwrap();
+        assert!(again.replayed && !first.replayed);
+        assert_eq!((again.time, &again.temperatures), (first.time, &first.temperatures));
+        assert_eq!((s.domain().time(), s.domain().temperature()), (1.0, t.clone()));
+        assert_eq!((first.committed_time, first.committed_steps), (1.0, s.domain().steps()));
+        // The same id for another step is refused; a new id runs.
+        let mut other = flux(2e4, n, 1.0, false);
+        other.request_id = "step-1".into();
+        assert!(
+            matches!(s.step(&other, u64::MAX), Err(CalorError::InvalidArgument { ref field, .. }) if field == "request_id")
+        );
+        other.request_id = "step-2".into();
+        assert_eq!(s.step(&other, u64::MAX).unwrap().time, 2.0);
+        // An undone step (its caller was gone) is forgotten: its retry runs.
+        s.undo_step().unwrap();
+        assert_eq!(s.domain().time(), 1.0);
+        assert!(!s.step(&other, u64::MAX).unwrap().replayed);
+        assert_eq!(s.domain().time(), 2.0);
+        // Only the last REPLAY_DEPTH answers are kept.
+        for k in 0..REPLAY_DEPTH {
+            let mut x = flux(0.0, n, 0.5, false);
+            x.request_id = format!("fill-{k}");
+            s.step(&x, u64::MAX).unwrap();
+        }
+        let t = s.domain().time();
+        assert!(!s.step(&a, u64::MAX).unwrap().replayed, "step-1 is older than the replay depth");
+        assert_eq!(s.domain().time(), t + 1.0);
+    }
+
+    #[test]
+    fn a_step_from_another_committed_state_than_expected_is_refused_untouched() {
+        let (mut s, n) = session("explicit");
+        let mut a = flux(1e4, n, 1.0, false);
+        a.expected_time = Some(0.0);
+        assert_eq!(s.step(&a, u64::MAX).unwrap().committed_time, 1.0);
+        let t = s.domain().temperature();
+        // The same step again (a retry that lost its answer, e.g. across a restart).
+        assert!(
+            matches!(s.step(&a, u64::MAX), Err(CalorError::Stale { expected, committed }) if expected == 0.0 && committed == 1.0)
+        );
+        assert_eq!((s.domain().time(), s.domain().temperature()), (1.0, t));
+        // Tentative repeats start from the committed state, which is what they expect.
+        let mut b = flux(1e4, n, 1.0, true);
+        b.expected_time = Some(1.0);
+        let x = s.step(&b, u64::MAX).unwrap();
+        let y = s.step(&b, u64::MAX).unwrap();
+        assert_eq!((x.committed_time, &x.temperatures), (1.0, &y.temperatures));
+        s.commit().unwrap();
+        assert_eq!(s.committed_time(), 2.0);
     }
 
     #[test]
@@ -378,7 +548,7 @@ mod tests {
         for (input, field) in [
             (flux(5e4, n, -1.0, false), "dt"),
             (flux(5e4, n + 1, 1.0, false), "loads[0]"),
-            (StepInput { dt: 1.0, tentative: false, loads: vec![("none".into(), InterfaceValues::Flux(vec![]))] }, ""),
+            (StepInput { loads: vec![("none".into(), InterfaceValues::Flux(vec![]))], ..flux(0.0, 0, 1.0, false) }, ""),
         ] {
             match s.step(&input, u64::MAX) {
                 Err(CalorError::InvalidArgument { field: f, .. }) => assert!(f.starts_with(field), "{f}"),

@@ -267,7 +267,14 @@ impl Calor for CalorService {
             };
             loads.push((l.interface, v));
         }
-        let out = self.registry.step(&r.domain_id, StepInput { dt: r.dt, tentative: r.tentative, loads }).await?;
+        let input = StepInput {
+            request_id: r.request_id,
+            expected_time: r.expected_time,
+            dt: r.dt,
+            tentative: r.tentative,
+            loads,
+        };
+        let out = self.registry.step(&r.domain_id, input).await?;
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
@@ -288,6 +295,9 @@ impl Calor for CalorService {
             compute_seconds: out.compute_seconds,
             server_seconds: out.server_seconds,
             readback_bytes: out.readback_bytes,
+            replayed: out.replayed,
+            committed_time: out.committed_time,
+            committed_steps: out.committed_steps,
         }))
     }
 

@@ -25,6 +25,7 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::Geometry { .. } => Code::InvalidArgument,
         CalorError::NotFound { .. } => Code::NotFound,
         CalorError::Precondition { .. } => Code::FailedPrecondition,
+        CalorError::Stale { .. } => Code::Aborted,
         CalorError::Limit { .. } => Code::ResourceExhausted,
         CalorError::Unavailable { .. } | CalorError::BackendUnavailable { .. } => Code::Unavailable,
         CalorError::Cancelled { .. } => Code::Cancelled,
@@ -49,6 +50,9 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
         CalorError::InvalidArgument { field, .. } => (R::InvalidArgument, vec![("field", field.clone())]),
         CalorError::NotFound { kind, name } => (R::NotFound, vec![("kind", kind.to_string()), ("name", name.clone())]),
         CalorError::Precondition { .. } => (R::FailedPrecondition, vec![]),
+        CalorError::Stale { expected, committed } => {
+            (R::StaleState, vec![("expected_time", num(*expected)), ("committed_time", num(*committed))])
+        }
         CalorError::Limit { what, value, limit, flag } => (
             R::LimitExceeded,
             vec![
