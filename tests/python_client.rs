@@ -51,5 +51,5 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     eprintln!("{text}");
     assert!(out.status.success(), "the Python tests failed");
-    assert!(text.contains("Ran 8 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
+    assert!(text.contains("Ran 9 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
 }

@@ -23,6 +23,8 @@ e.g. ``"SOLVER_DIVERGED"``), ``field`` (the refused request field),
 from __future__ import annotations
 
 import dataclasses
+import time
+import uuid
 from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
 import grpc
@@ -45,6 +47,7 @@ __all__ = [
     "Unavailable",
     "DeadlineExceeded",
     "Cancelled",
+    "Aborted",
     "InternalError",
     "SolverDiverged",
     "pb",
@@ -131,6 +134,13 @@ class Cancelled(CalorError):
     code = grpc.StatusCode.CANCELLED
 
 
+class Aborted(CalorError):
+    """A step sent with ``expected_time`` found the committed state elsewhere
+    (``metadata``: expected_time, committed_time): nothing was applied."""
+
+    code = grpc.StatusCode.ABORTED
+
+
 class InternalError(CalorError):
     """A failure of the daemon itself (file I/O, a worker)."""
 
@@ -143,7 +153,7 @@ class SolverDiverged(FailedPrecondition):
 
 
 _BY_CODE = {c.code: c for c in (InvalidArgument, NotFound, FailedPrecondition, ResourceExhausted, OutOfRange,
-                                Unauthenticated, Unavailable, DeadlineExceeded, Cancelled, InternalError)}
+                                Unauthenticated, Unavailable, DeadlineExceeded, Cancelled, Aborted, InternalError)}
 _BY_REASON = {"SOLVER_DIVERGED": SolverDiverged}
 
 
@@ -230,6 +240,9 @@ class StepResult:
     compute_seconds: float  #: daemon wall time of setting the loads and advancing [s]
     server_seconds: float  #: daemon wall time of the whole step; the rest of a round trip is transport [s]
     readback_bytes: int  #: device→host bytes of the step (0 on the CPU backend) [bytes]
+    replayed: bool = False  #: the daemon's remembered answer to this request id (a retry); nothing applied again
+    committed_time: float = 0.0  #: time of the committed state after the step (a tentative one: before it) [s]
+    committed_steps: int = 0  #: integrator steps since t = 0 of that committed state
 
 
 class Domain:
@@ -307,10 +320,21 @@ class Domain:
     def step(self, dt: float, *, flux: Optional[Mapping[str, Sequence[float]]] = None,
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
              mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
-             tentative: bool = False, timeout: Optional[float] = None) -> StepResult:
+             tentative: bool = False, timeout: Optional[float] = None, request_id: Optional[str] = None,
+             expected_time: Optional[float] = None) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
-        (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0)."""
+        (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0).
+
+        Retries are safe and automatic: every step carries a ``request_id``
+        (a new random one unless given) and, on UNAVAILABLE or
+        DEADLINE_EXCEEDED, is sent again with the same id, up to the client's
+        ``retries`` times; the daemon applies a plain step once and answers a
+        retry from memory (``replayed``). Retries also carry the committed
+        time the first attempt started from (``expected_time``), so a step
+        that a restarted daemon no longer remembers is refused
+        (:class:`Aborted`) rather than applied twice. ``expected_time`` given
+        here is sent on every attempt."""
         loads = []
         for name, q in (flux or {}).items():
             loads.append(pb.InterfaceLoad(interface=name, flux=pb.FluxValues(q=_vector(q, f"flux[{name}]").tolist())))
@@ -321,10 +345,27 @@ class Domain:
             loads.append(pb.InterfaceLoad(interface=name, mixed=pb.MixedValues(
                 q=_vector(q, f"mixed[{name}].q").tolist(), h=_vector(h, f"mixed[{name}].h").tolist(),
                 t_ref=_vector(t, f"mixed[{name}].t_ref").tolist())))
-        r = self._c._rpc("Step", pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads),
-                         timeout=timeout)
+        req = pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads,
+                             request_id=request_id or uuid.uuid4().hex)
+        if expected_time is not None:
+            req.expected_time = float(expected_time)
+        start_from = self.info.committed_time
+        attempt = 0
+        while True:
+            try:
+                r = self._c._rpc("Step", req, timeout=timeout)
+                break
+            except (Unavailable, DeadlineExceeded):
+                if attempt >= self._c.retries:
+                    raise
+                attempt += 1
+                if expected_time is None:
+                    req.expected_time = start_from
+                time.sleep(self._c.retry_wait * attempt)
+        self.info.committed_time = r.committed_time
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
-                          r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes)
+                          r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes,
+                          r.replayed, r.committed_time, r.committed_steps)
 
     def commit(self) -> pb.Domain:
         """Accepts the pending tentative step."""
@@ -388,12 +429,15 @@ class Client:
 
     ``token``: the bearer token (``--token-file`` of the daemon);
     ``root_certificates``: PEM bytes of the CA for a TLS daemon;
-    ``timeout``: default deadline of every call [s] (None: none).
+    ``timeout``: default deadline of every call [s] (None: none);
+    ``retries``: how often a step is sent again, with the same request id,
+    after UNAVAILABLE or DEADLINE_EXCEEDED (see :meth:`Domain.step`);
+    ``retry_wait``: the wait before the k-th retry is k times this [s].
     """
 
     def __init__(self, address: str = "127.0.0.1:50051", *, token: Optional[str] = None,
                  root_certificates: Optional[bytes] = None, timeout: Optional[float] = None,
-                 max_message: int = 64 << 20):
+                 max_message: int = 64 << 20, retries: int = 3, retry_wait: float = 0.2):
         opts = [("grpc.max_receive_message_length", max_message), ("grpc.max_send_message_length", max_message)]
         if root_certificates is not None:
             self._channel = grpc.secure_channel(address, grpc.ssl_channel_credentials(root_certificates), opts)
@@ -402,6 +446,8 @@ class Client:
         self._stub = pb_grpc.CalorServiceStub(self._channel)
         self._metadata = [("authorization", f"Bearer {token}")] if token else []
         self.timeout = timeout
+        self.retries = int(retries)
+        self.retry_wait = float(retry_wait)
 
     def __enter__(self) -> "Client":
         return self

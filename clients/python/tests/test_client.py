@@ -101,6 +101,23 @@ class ClientTest(unittest.TestCase):
             self.calor.domain("no-such-domain")
         self.assertEqual(e.exception.resource, ("domain", "no-such-domain"))
 
+    def test_steps_are_retry_safe(self):
+        # The same request id is applied once; a stale expected_time applies nothing.
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            q = {"wet": np.full(16, 2e4)}
+            a = d.step(1.0, flux=q, request_id="first")
+            b = d.step(1.0, flux=q, request_id="first")
+            self.assertEqual((a.replayed, b.replayed), (False, True))
+            np.testing.assert_array_equal(a.temperatures["wet"], b.temperatures["wet"])
+            self.assertEqual((b.time, b.committed_time, d.refresh().time), (1.0, 1.0, 1.0))
+            with self.assertRaises(calor_client.Aborted) as e:
+                d.step(1.0, flux=q, expected_time=0.0)
+            self.assertEqual(e.exception.reason, "STALE_STATE")
+            self.assertEqual(float(e.exception.metadata["committed_time"]), 1.0)
+            self.assertEqual(d.step(1.0, flux=q, expected_time=1.0).committed_time, 2.0)
+
     def test_typed_errors_name_the_field(self):
         with self.calor.create_domain(SCENE) as d:
             wet = d.boundaries["wet"]
