@@ -257,10 +257,11 @@ impl Domain {
                 reason: format!("{} values for {} particles", t.len(), self.geometry.len()),
             });
         }
-        if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+        // Absolute temperatures: finite and > 0 K, as every temperature input.
+        if let Some(i) = t.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(CalorError::InvalidArgument {
                 field: format!("temperature[{i}]"),
-                reason: format!("{} is not finite", t[i]),
+                reason: format!("{} K is not a finite temperature > 0 K", t[i]),
             });
         }
         self.backend.set_temperature(t);

@@ -284,8 +284,12 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
         .unwrap_err();
     assert_eq!(e.code(), Code::ResourceExhausted, "{e:?}");
     assert!(e.message().contains("--max-particles"), "{}", e.message());
-    // A remote scene may not name files outside the daemon's folder.
-    for path in ["/etc/passwd", "../outside.stl"] {
+    // A remote scene may not name files outside the daemon's folder, checked
+    // from the text alone: an existing and a missing outside file get the
+    // same answer, and no answer names the daemon's own folder.
+    let folder = std::fs::canonicalize(d.path()).unwrap().display().to_string();
+    let mut said = Vec::new();
+    for path in ["/etc/passwd", "/etc/no-such-file", "../outside.stl", "missing.stl"] {
         let stl = format!(
             "{}{}[[body]]\nname = \"wall\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"stl\", path = \"PATH\" }}\n",
             common::numerics(0.005, ""),
@@ -295,7 +299,11 @@ async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
         let e =
             c.create_domain(proto::CreateDomainRequest { scene_toml: stl, ..Default::default() }).await.unwrap_err();
         assert!(e.code() == Code::InvalidArgument && e.message().contains("body[0]] `shape.path`"), "{e:?}");
+        assert!(!e.message().contains(&folder) && e.message().contains(path), "{e:?}");
+        said.push(e.message().replace(path, "PATH"));
     }
+    assert_eq!(said[0], said[1], "the answer tells whether a host file exists");
+    assert!(said[3].contains("no file `PATH`"), "{}", said[3]);
     // None of it touched the domain.
     let (after, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
     assert_eq!(
@@ -348,6 +356,14 @@ async fn fields_stream_in_chunks_under_the_message_limit() {
     nan[3].values[7] = f64::NAN;
     let e = c.write_field(tokio_stream::iter(nan)).await.unwrap_err();
     assert!(e.code() == Code::InvalidArgument && e.message().contains("temperature[15007]"), "{e:?}");
+    // Temperatures are absolute: 0 K and below are refused like NaN.
+    for v in [0.0, -5.0] {
+        let mut cold = chunks.clone();
+        cold[1].values[2] = v;
+        let e = c.write_field(tokio_stream::iter(cold)).await.unwrap_err();
+        assert!(e.code() == Code::InvalidArgument && e.message().contains("temperature[5002]"), "{v}: {e:?}");
+        assert!(e.message().contains("> 0 K"), "{e:?}");
+    }
     assert_eq!(field(&mut c, &id, proto::Field::Temperature, 0).await.0, new);
     // Probes.
     let p = c.read_probes(proto::ReadProbesRequest { domain_id: id.clone() }).await.unwrap().into_inner();

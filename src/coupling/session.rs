@@ -347,6 +347,7 @@ impl Session {
 
     /// Takes back the latest step, plain or tentative: the domain returns to
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
+    /// (A replayed answer is not a step: never undo after one.)
     pub(crate) fn undo_step(&mut self) -> Result<()> {
         self.committed = None;
         if std::mem::take(&mut self.last_remembered) {

@@ -98,7 +98,7 @@ impl Shape {
                 Shape::Cylinder { base: v(*base), axis: a.normalize(), length: a.length(), radius: *radius }
             }
             ShapeSpec::Sphere { center, radius } => Shape::Sphere { center: v(*center), radius: *radius },
-            ShapeSpec::Stl { path, scale } => Shape::Mesh(Mesh::read(&base_dir.join(path), *scale, body)?),
+            ShapeSpec::Stl { path, scale } => Shape::Mesh(Mesh::read(&base_dir.join(path), path, *scale, body)?),
         })
     }
 
@@ -405,10 +405,12 @@ impl Shape {
 
 impl Mesh {
     /// Reads an STL file (ASCII or binary) with `stl_io`, scaled to metres,
-    /// and orients it outward (positive enclosed volume).
-    pub fn read(path: &Path, scale: f64, body: &str) -> Result<Mesh> {
+    /// and orients it outward (positive enclosed volume). Messages name the
+    /// file as `shown` (the path as the scene wrote it), never the full path.
+    pub fn read(full: &Path, shown: &Path, scale: f64, body: &str) -> Result<Mesh> {
+        let path = shown;
         let err = |reason: String| CalorError::Geometry { body: body.to_string(), reason };
-        let mut f = std::fs::File::open(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+        let mut f = std::fs::File::open(full).map_err(|e| err(format!("{}: {e}", path.display())))?;
         let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
         let vert: Vec<DVec3> =
             stl.vertices.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale).collect();

@@ -46,6 +46,10 @@ pub struct Scene {
     /// The folder that relative paths (STL files) are resolved against.
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// STL paths must stay inside `base_dir` (relative, no `..`), checked
+    /// lexically before any file is looked at: scenes from remote clients.
+    #[serde(skip)]
+    pub(crate) confined: bool,
 }
 
 /// `[numerics]`: discretisation and solver settings.
@@ -499,6 +503,17 @@ impl ProbePoints {
 impl Scene {
     /// Parses and validates scene text. `base_dir` resolves relative STL paths.
     pub fn parse(text: &str, base_dir: &Path) -> Result<Scene> {
+        Scene::parse_as(text, base_dir, false)
+    }
+
+    /// [`Scene::parse`] for a scene from a remote client: STL paths must be
+    /// relative and stay inside `base_dir`, which is checked from the text
+    /// alone before any file is opened, and messages name paths as written.
+    pub(crate) fn parse_confined(text: &str, base_dir: &Path) -> Result<Scene> {
+        Scene::parse_as(text, base_dir, true)
+    }
+
+    fn parse_as(text: &str, base_dir: &Path, confined: bool) -> Result<Scene> {
         let de = toml::Deserializer::parse(text)
             .map_err(|e| CalorError::SceneFormat { path: "(file)".into(), reason: e.to_string().trim().to_string() })?;
         let mut scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
@@ -511,6 +526,7 @@ impl Scene {
         })?;
         scene.text = text.to_string();
         scene.base_dir = base_dir.to_path_buf();
+        scene.confined = confined;
         validate(&scene)?;
         Ok(scene)
     }

@@ -135,7 +135,7 @@ pub fn validate(s: &Scene) -> Result<()> {
             return Err(CalorError::invalid(&t, "material", format!("no [[material]] is named `{}`", b.material)));
         }
         positive(&t, "initial_temperature", b.initial_temperature)?;
-        volume += shape(&t, &b.shape, &s.base_dir)?;
+        volume += shape(&t, &b.shape, &s.base_dir, s.confined)?;
     }
     let estimate = volume / n.spacing.powi(3);
     if estimate > MAX_PARTICLES {
@@ -263,7 +263,7 @@ pub fn validate(s: &Scene) -> Result<()> {
 }
 
 /// Checks a shape and returns its volume estimate [m³].
-fn shape(t: &str, s: &ShapeSpec, base: &Path) -> Result<f64> {
+fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<f64> {
     match s {
         ShapeSpec::Box { min, max } => {
             point(t, "shape.min", *min)?;
@@ -296,9 +296,26 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path) -> Result<f64> {
         }
         ShapeSpec::Stl { path, scale } => {
             positive(t, "shape.scale", *scale)?;
-            let full = base.join(path);
-            if !full.is_file() {
-                return Err(CalorError::invalid(t, "shape.path", format!("no file at {}", full.display())));
+            // Lexical first: a confined scene learns nothing about files
+            // outside its folder, not even whether they exist.
+            if confined
+                && (path.is_absolute() || path.components().any(|c| matches!(c, std::path::Component::ParentDir)))
+            {
+                return Err(CalorError::invalid(
+                    t,
+                    "shape.path",
+                    format!(
+                        "`{}`: a scene sent to the daemon names STL files inside its folder only (relative, no `..`)",
+                        path.display()
+                    ),
+                ));
+            }
+            if !base.join(path).is_file() {
+                return Err(CalorError::invalid(
+                    t,
+                    "shape.path",
+                    format!("no file `{}` (relative to the scene's folder)", path.display()),
+                ));
             }
             // The volume is checked when the mesh is read; bound it by its box there.
             Ok(0.0)

@@ -211,21 +211,7 @@ impl Registry {
     /// the daemon's folder and must stay inside it: a relative path without
     /// `..`, so that a remote scene cannot read files elsewhere on the host.
     pub(crate) fn parse_scene(&self, text: &str) -> Result<Scene> {
-        let scene = Scene::parse(text, &self.base_dir)?;
-        for (i, b) in scene.bodies.iter().enumerate() {
-            if let crate::scene::ShapeSpec::Stl { path, .. } = &b.shape {
-                let escapes =
-                    path.is_absolute() || path.components().any(|c| matches!(c, std::path::Component::ParentDir));
-                if escapes {
-                    return Err(CalorError::invalid(
-                        format!("body[{i}]"),
-                        "shape.path",
-                        format!("`{}`: a scene sent to the daemon names STL files inside its folder only (relative, no `..`)", path.display()),
-                    ));
-                }
-            }
-        }
-        Ok(scene)
+        Scene::parse_confined(text, &self.base_dir)
     }
 
     /// Builds a domain from a scene's text and holds it.
@@ -359,8 +345,10 @@ impl Registry {
                 }
             };
             let r = e.step(&input, max_substeps);
-            let ok = r.is_ok();
-            if tx.send(r).is_err() && ok {
+            // A replayed answer applied nothing now: there is nothing of this
+            // call's to undo (undoing would take back the step it replays).
+            let applied = matches!(&r, Ok(out) if !out.replayed);
+            if tx.send(r).is_err() && applied {
                 tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
                 if let Err(err) = e.undo_step() {
                     tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
