@@ -219,8 +219,9 @@ impl Session {
         if !(input.dt.is_finite() && input.dt > 0.0) {
             return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
         }
-        let fp = fingerprint(input);
-        if !input.request_id.is_empty() {
+        // Only steps with an id are remembered, so only they are hashed.
+        let fp = (!input.request_id.is_empty()).then(|| fingerprint(input));
+        if let Some(fp) = fp {
             if let Some(a) = self.answered.iter().find(|a| a.id == input.request_id) {
                 if a.fingerprint != fp || input.tentative {
                     return Err(invalid(
@@ -231,6 +232,10 @@ impl Session {
                 let mut out = a.out.clone();
                 out.replayed = true;
                 out.server_seconds = verb.elapsed().as_secs_f64();
+                // This call applied nothing, so there is nothing of it to
+                // undo: an undo now must not take back the step it replays.
+                self.before_last = None;
+                self.last_remembered = false;
                 return Ok(out);
             }
         }
@@ -335,19 +340,20 @@ impl Session {
             committed_time,
             committed_steps,
         };
-        self.last_remembered = !input.tentative && !input.request_id.is_empty();
-        if self.last_remembered {
+        self.last_remembered = false;
+        if let (Some(fingerprint), false) = (fp, input.tentative) {
             if self.answered.len() == REPLAY_DEPTH {
                 self.answered.pop_front();
             }
-            self.answered.push_back(Answered { id: input.request_id.clone(), fingerprint: fp, out: out.clone() });
+            self.answered.push_back(Answered { id: input.request_id.clone(), fingerprint, out: out.clone() });
+            self.last_remembered = true;
         }
         Ok(out)
     }
 
     /// Takes back the latest step, plain or tentative: the domain returns to
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
-    /// (A replayed answer is not a step: never undo after one.)
+    /// After a replayed answer there is nothing to undo (see `step`).
     pub(crate) fn undo_step(&mut self) -> Result<()> {
         self.committed = None;
         if std::mem::take(&mut self.last_remembered) {
@@ -458,11 +464,23 @@ mod tests {
         );
         other.request_id = "step-2".into();
         assert_eq!(s.step(&other, u64::MAX).unwrap().time, 2.0);
+        // Undo after a replay (the retry's caller gone) keeps the step replayed.
+        let mut third = flux(3e4, n, 1.0, false);
+        third.request_id = "step-3".into();
+        s.step(&third, u64::MAX).unwrap();
+        assert!(s.step(&third, u64::MAX).unwrap().replayed);
+        s.undo_step().unwrap();
+        assert_eq!(s.domain().time(), 3.0);
+        s.step(&flux(-3e4, n, 1.0, false), u64::MAX).unwrap();
+        s.undo_step().unwrap();
+        assert_eq!(s.domain().time(), 3.0);
+        other.request_id = "step-4".into();
+        assert_eq!(s.step(&other, u64::MAX).unwrap().time, 4.0);
         // An undone step (its caller was gone) is forgotten: its retry runs.
         s.undo_step().unwrap();
-        assert_eq!(s.domain().time(), 1.0);
+        assert_eq!(s.domain().time(), 3.0);
         assert!(!s.step(&other, u64::MAX).unwrap().replayed);
-        assert_eq!(s.domain().time(), 2.0);
+        assert_eq!(s.domain().time(), 4.0);
         // Only the last REPLAY_DEPTH answers are kept.
         for k in 0..REPLAY_DEPTH {
             let mut x = flux(0.0, n, 0.5, false);

@@ -408,10 +408,9 @@ impl Mesh {
     /// and orients it outward (positive enclosed volume). Messages name the
     /// file as `shown` (the path as the scene wrote it), never the full path.
     pub fn read(full: &Path, shown: &Path, scale: f64, body: &str) -> Result<Mesh> {
-        let path = shown;
         let err = |reason: String| CalorError::Geometry { body: body.to_string(), reason };
-        let mut f = std::fs::File::open(full).map_err(|e| err(format!("{}: {e}", path.display())))?;
-        let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", path.display())))?;
+        let mut f = std::fs::File::open(full).map_err(|e| err(format!("{}: {e}", shown.display())))?;
+        let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", shown.display())))?;
         let vert: Vec<DVec3> =
             stl.vertices.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale).collect();
         let mut tris: Vec<[DVec3; 3]> =
@@ -420,13 +419,13 @@ impl Mesh {
         if tris.len() < 4 {
             return Err(err(format!(
                 "{}: {} non-degenerate triangles cannot close a volume",
-                path.display(),
+                shown.display(),
                 tris.len()
             )));
         }
         let volume: f64 = tris.iter().map(|t| t[0].dot(t[1].cross(t[2])) / 6.0).sum();
         if volume.abs() <= 0.0 || !volume.is_finite() {
-            return Err(err(format!("{}: the mesh encloses no volume", path.display())));
+            return Err(err(format!("{}: the mesh encloses no volume", shown.display())));
         }
         if volume < 0.0 {
             for t in &mut tris {

@@ -345,10 +345,8 @@ impl Registry {
                 }
             };
             let r = e.step(&input, max_substeps);
-            // A replayed answer applied nothing now: there is nothing of this
-            // call's to undo (undoing would take back the step it replays).
-            let applied = matches!(&r, Ok(out) if !out.replayed);
-            if tx.send(r).is_err() && applied {
+            let ok = r.is_ok();
+            if tx.send(r).is_err() && ok {
                 tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
                 if let Err(err) = e.undo_step() {
                     tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
