@@ -220,7 +220,7 @@ fn f32_drift_after_1e5_steps_on_both_backends() {
     assert!(drift < 1e-7, "{drift}");
 }
 
-/// The extremes of the issue, each on both backends.
+/// The stability extremes (conductivity ratio, fluxes, steps), each on both backends.
 #[test]
 fn extremes_on_both_backends() {
     if !gpu_available() {

@@ -28,7 +28,7 @@ fn multi_material(extra: &str) -> String {
 fn energy_balance_multi_material_f64() {
     // Explicit: the closure conserves energy row by row and heat in is
     // accumulated from the same power the step uses, so the balance holds to
-    // round-off: 1e-10 relative (the issue's bound).
+    // round-off: 1e-10 relative (the required bound).
     let mut d = domain(&multi_material("precision = \"f64\""));
     d.advance_to(200.0).unwrap();
     println!(
@@ -51,7 +51,7 @@ fn energy_balance_multi_material_f64() {
 
 #[test]
 fn energy_balance_f32_below_1e_6() {
-    // f32 state with compensated updates: the issue asks for 1e-6 relative.
+    // f32 state with compensated updates: required below 1e-6 relative.
     let mut d = domain(&multi_material("precision = \"f32\""));
     d.advance_to(200.0).unwrap();
     println!("f32 multi-material: error {:.2e}", d.energy_error());

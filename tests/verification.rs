@@ -92,7 +92,7 @@ fn v1_renormalisation_removes_the_laplacian_bias() {
 
 #[test]
 fn v1_seed_cube_as_written() {
-    // The shipped scene, f32, explicit: the issue asks for the axis probe
+    // The shipped scene, f32, explicit: required, the axis probe
     // within 1 % of the heated-face rise at its four output times, and an
     // energy balance below 1e-6 relative in f32.
     let scene = calor::Scene::from_file(std::path::Path::new("scenes/seed-cube.toml")).unwrap();

@@ -401,7 +401,7 @@ mod tests {
     fn cylinder_and_sphere_areas_at_20_per_radius() {
         // 20 particles per radius: dx = r/20. The element areas come from an
         // exact-area quadrature, so only samples left without a particle can
-        // make the sum fall short; the bound is 0.5 %.
+        // make the sum fall short; the required bound is 0.5 %.
         for shape in [
             "{ type = 'cylinder', base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 1.0], radius = 0.5 }",
             "{ type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.5 }",

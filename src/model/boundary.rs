@@ -17,7 +17,7 @@
 //! linear in q and therefore a source. On a flat lattice-aligned face it puts
 //! into the particle of row r (depth (r − ½) dx) the share f_r of q dx² with
 //! f_r = Σ_{ghost offsets o} V 4 F(o) γ d_o / dx² ([`flux_profile`]), which is
-//! what makes that treatment second order (the measured facts). Each
+//! what makes that treatment second order (measured on flat faces). Each
 //! surface element spreads its power q A_e along its inward normal with this
 //! profile, sample by sample of its surface quadrature, point r at depth
 //! (r − ½) dx going to the particles around it with trilinear weights: exact
