@@ -220,7 +220,7 @@ fn f32_drift_after_1e5_steps_on_both_backends() {
     assert!(drift < 1e-7, "{drift}");
 }
 
-/// The stability extremes (conductivity ratio, fluxes, steps), each on both backends.
+/// The stability extremes (the checkerboard mode at the explicit bound, implicit steps of 1000× it, fluxes from 10⁻³ to 10⁸ W/m²), each on both backends.
 #[test]
 fn extremes_on_both_backends() {
     if !gpu_available() {
