@@ -3,9 +3,9 @@
 
 use glam::DVec3;
 
-use crate::backend::{self, Backend, ReadoutId};
+use crate::backend::{self, Backend, Cancel, ReadoutId};
 use crate::error::{CalorError, Result};
-use crate::geometry::Geometry;
+use crate::geometry::{BuildCost, Geometry};
 use crate::integrator::{AdvanceStats, Stepper};
 use crate::model::probe::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
@@ -103,34 +103,78 @@ pub struct Domain {
     walls: std::collections::HashMap<usize, Walls>,
     /// Which backend checkpoint is the latest (see [`Domain::checkpoint`]).
     generation: u64,
+    /// Looked at by every advance (see [`Domain::set_cancel`]).
+    cancel: Cancel,
+}
+
+/// What one more domain may cost in a daemon: particles per domain, and
+/// the memory left under its limit.
+#[derive(Debug, Clone, Copy)]
+pub struct Budget {
+    /// Particles per domain (`--max-particles`).
+    pub max_particles: u64,
+    /// Memory of all domains (`--max-memory`) \[bytes\].
+    pub max_memory: u64,
+    /// Memory the domains already held take \[bytes\].
+    pub used_memory: u64,
+}
+
+impl Budget {
+    /// No daemon limits: the scene's own ([`crate::scene::MAX_PARTICLES`]) still hold.
+    pub const UNLIMITED: Budget = Budget { max_particles: u64::MAX, max_memory: u64::MAX, used_memory: 0 };
+
+    /// Refuses `particles` or `bytes` \[bytes\] beyond the budget with
+    /// [`CalorError::Limit`], naming the `calor serve` flag.
+    pub fn check(&self, particles: u64, bytes: u64) -> Result<()> {
+        if particles > self.max_particles {
+            return Err(CalorError::Limit {
+                what: "particles per domain",
+                value: particles,
+                limit: self.max_particles,
+                flag: "--max-particles",
+            });
+        }
+        let total = self.used_memory.saturating_add(bytes);
+        if total > self.max_memory {
+            return Err(CalorError::Limit {
+                what: "memory of all domains [bytes]",
+                value: total,
+                limit: self.max_memory,
+                flag: "--max-memory",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Domain {
     /// Builds a domain; `backend` and `precision` override the scene's when given.
     pub fn new(scene: Scene, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
-        Self::new_limited(scene, backend, precision, usize::MAX)
+        Self::new_within(scene, backend, precision, Budget::UNLIMITED, &Cancel::default())
     }
 
-    /// [`Domain::new`] that refuses (with [`CalorError::Limit`]) a scene of
-    /// more than `max_particles` particles before anything is assembled.
-    pub(crate) fn new_limited(
+    /// [`Domain::new`] within a `budget` (a daemon's limits): the [`BuildCost`] is
+    /// checked against it before anything large is allocated, and the built
+    /// domain's exact particle count after the fill (a mesh body's count is
+    /// an estimate until then). A set `cancel` stops the build between its
+    /// phases (fill, assembly, backend) with [`CalorError::Cancelled`].
+    pub fn new_within(
         scene: Scene,
         backend: Option<BackendKind>,
         precision: Option<Precision>,
-        max_particles: usize,
+        budget: Budget,
+        cancel: &Cancel,
     ) -> Result<Domain> {
-        let geometry = Geometry::build(&scene)?;
-        if geometry.len() > max_particles {
-            return Err(CalorError::Limit {
-                what: "particles per domain",
-                value: geometry.len() as u64,
-                limit: max_particles as u64,
-                flag: "--max-particles",
-            });
-        }
-        let model = Model::build(&scene, &geometry)?;
-        let kind = backend.unwrap_or(scene.numerics.backend);
         let precision = precision.unwrap_or(scene.numerics.precision);
+        let cost = BuildCost::of(&scene)?;
+        budget.check(cost.particles, cost.bytes(precision))?;
+        cancel.check()?;
+        let geometry = Geometry::build(&scene)?;
+        budget.check(geometry.len() as u64, 0)?;
+        cancel.check()?;
+        let model = Model::build(&scene, &geometry)?;
+        cancel.check()?;
+        let kind = backend.unwrap_or(scene.numerics.backend);
         let mut be = backend::create(kind, precision, &model)?;
         let stepper = Stepper::new(&scene.numerics, model.stable_dt(&model.fold().diagonal));
         let mut probes = Vec::new();
@@ -156,6 +200,7 @@ impl Domain {
             probe_readout,
             walls: Default::default(),
             generation: 0,
+            cancel: Cancel::default(),
         })
     }
 
@@ -225,9 +270,25 @@ impl Domain {
         self.backend.memory_bytes()
     }
 
+    /// Bytes held on the host by the geometry and the model (the backend's
+    /// own, [`Domain::memory_bytes`], come on top; on the CPU backend they
+    /// are host bytes too).
+    pub fn host_bytes(&self) -> usize {
+        self.geometry.heap_bytes() + self.model.heap_bytes()
+    }
+
+    /// Makes later advances stop at their next integrator step or CG check
+    /// once `cancel` is set (one token per request; a fresh domain has one
+    /// that is never set).
+    pub fn set_cancel(&mut self, cancel: Cancel) {
+        self.cancel = cancel;
+    }
+
     /// Advances to time `t` \[s\] (exactly). On a solver failure the domain is
     /// left after the last step that succeeded, with its clock and energy
-    /// account consistent with it.
+    /// account consistent with it. Cancelled ([`CalorError::Cancelled`], see
+    /// [`Domain::set_cancel`]), the state may be partly advanced past the
+    /// clock: put back a checkpoint (the coupling session does).
     pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
         if !t.is_finite() || t < self.clock.time {
             return Err(CalorError::InvalidArgument {
@@ -236,7 +297,7 @@ impl Domain {
             });
         }
         let mut st = AdvanceStats::default();
-        let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st);
+        let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st, &self.cancel);
         self.clock.steps += st.steps;
         self.clock.heat_in += st.heat_in;
         self.clock.cg_iterations += st.cg_iterations;

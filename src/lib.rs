@@ -15,6 +15,9 @@ pub mod coupling;
 pub mod domain;
 pub mod error;
 pub mod exact;
+#[cfg(fuzzing)]
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod geometry;
 pub mod integrator;
 pub mod model;

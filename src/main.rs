@@ -128,6 +128,14 @@ enum Command {
         /// Overrides the scene's precision.
         #[arg(long, value_enum)]
         precision: Option<PrecisionArg>,
+        /// Refuses the scene, before building it, above this many particles
+        /// (as `calor serve --max-particles` does; default: its default).
+        #[arg(long, default_value_t = calor::service::Limits::default().max_particles as u64)]
+        max_particles: u64,
+        /// Refuses the scene, before building it, when its memory (host and
+        /// backend) would exceed this \[bytes\] (as `calor serve --max-memory`).
+        #[arg(long, default_value_t = calor::service::Limits::default().max_memory)]
+        max_memory: u64,
     },
 }
 
@@ -231,13 +239,25 @@ fn real_main() -> Result<()> {
         Command::Serve(a) => cmd::serve::run(a)?,
         Command::Health(a) => cmd::health::run(a)?,
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
-        Command::Check { scene, backend, precision } => {
-            let mut d = load(&scene, backend, precision)?;
+        Command::Check { scene, backend, precision, max_particles, max_memory } => {
+            let parsed = Scene::from_file(&scene).with_context(|| format!("reading scene {}", scene.display()))?;
+            let (b, p) = overrides(backend, precision);
+            let cost = calor::geometry::BuildCost::of(&parsed)?;
+            let bytes = cost.bytes(p.unwrap_or(parsed.numerics.precision));
+            let kind = if cost.exact { "exact" } else { "estimate: mesh volume / spacing³" };
+            println!("calor check: {}", scene.display());
+            println!("  lattice cells      {}", cost.cells);
+            println!("  particles          {} ({kind})", cost.particles);
+            println!("  memory at least    {:.1} MiB (host and backend, before closures)", bytes as f64 / 1048576.0);
+            let budget = calor::domain::Budget { max_particles, max_memory, used_memory: 0 };
+            budget.check(cost.particles, bytes)?;
+            let t = Instant::now();
+            let mut d = Domain::new_within(parsed, b, p, budget, &Default::default())?;
+            tracing::info!(seconds = t.elapsed().as_secs_f64(), "domain built");
             let n = d.geometry().len();
             let (dt_bound, dt, substeps) =
                 (d.stepper().dt_bound, d.stepper().step(), d.stepper().substeps(d.stepper().step()));
-            println!("calor check: {} is valid", scene.display());
-            println!("  particles          {n}");
+            println!("  is valid: builds {n} particles");
             let pairs = d.model().op.conduction_pairs();
             println!("  conduction pairs   {pairs} ({:.1} per particle, from the lattice)", pairs as f64 / n as f64);
             println!("  closure entries    {} (ghost closures near free surfaces)", d.model().op.closure_nnz());
@@ -268,7 +288,11 @@ fn real_main() -> Result<()> {
                     per * steps as f64
                 );
             }
-            println!("  estimated memory   {:.1} MiB on the backend", d.memory_bytes() as f64 / 1048576.0);
+            println!(
+                "  memory             {:.1} MiB on the backend, {:.1} MiB on the host",
+                d.memory_bytes() as f64 / 1048576.0,
+                d.host_bytes() as f64 / 1048576.0
+            );
         }
     }
     Ok(())

@@ -1,8 +1,8 @@
 //! `calor run`: a scene to its end time, with outputs, probes, energy
 //! diagnostics and a progress callback.
 
+use crate::backend::Cancel;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::domain::Domain;
 use crate::error::{CalorError, Result};
@@ -53,21 +53,21 @@ pub fn run_with(
     snapshot_every: Option<f64>,
     mut progress: impl FnMut(f64, f64),
 ) -> Result<RunSummary> {
-    run_cancellable(domain, out, snapshot_every, &AtomicBool::new(false), |d: &Domain| {
+    run_cancellable(domain, out, snapshot_every, &Cancel::default(), |d: &Domain| {
         progress(d.time(), d.scene().run.as_ref().map_or(d.time(), |r| r.end_time))
     })
 }
 
-/// [`run_with`] that stops with [`CalorError::Cancelled`] at the first stop
-/// (output, snapshot or one of the [`DIAGNOSTIC_RECORDS`] energy records,
-/// so within 1 % of the run) after `cancel` is set. The result file then
-/// holds the outputs written so far and is closed properly. `progress` sees
-/// the domain after each stop.
+/// [`run_with`] that stops with [`CalorError::Cancelled`] at the next
+/// integrator step or CG check after `cancel` is set. The result file then
+/// holds the outputs written so far and is closed properly; the domain's
+/// state is partly advanced past its clock and is not to be used further.
+/// `progress` sees the domain after each stop.
 pub(crate) fn run_cancellable(
     domain: &mut Domain,
     out: Option<&Path>,
     snapshot_every: Option<f64>,
-    cancel: &AtomicBool,
+    cancel: &Cancel,
     mut progress: impl FnMut(&Domain),
 ) -> Result<RunSummary> {
     let run = domain
@@ -122,14 +122,18 @@ pub(crate) fn run_cancellable(
     let mut probes = Vec::new();
     let start = std::time::Instant::now();
     let mut written = Vec::new();
+    domain.set_cancel(cancel.clone());
     for (t, is_output, is_snapshot) in stops {
-        if cancel.load(Ordering::Relaxed) {
-            if let Some(w) = writer {
-                w.finish(domain, &written, &probes, &diag)?;
+        match domain.advance_to(t) {
+            Err(CalorError::Cancelled { .. }) => {
+                domain.set_cancel(Cancel::default());
+                if let Some(w) = writer {
+                    w.finish(domain, &written, &probes, &diag)?;
+                }
+                return Err(CalorError::Cancelled { time: domain.time() });
             }
-            return Err(CalorError::Cancelled { time: domain.time() });
-        }
-        domain.advance_to(t)?;
+            r => r?,
+        };
         if is_snapshot {
             let dir = out.expect("checked above");
             Snapshot::of(domain).write(&dir.join("snapshot.h5"))?;
@@ -149,6 +153,7 @@ pub(crate) fn run_cancellable(
         }
         progress(domain);
     }
+    domain.set_cancel(Cancel::default());
     let wall_seconds = start.elapsed().as_secs_f64();
     let temp = domain.temperature();
     domain.check_finite(&temp)?;

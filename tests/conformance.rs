@@ -506,7 +506,7 @@ fn cg_breakdown_stops_the_solve_on_both_backends() {
     for kind in [BackendKind::Cpu, BackendKind::Gpu] {
         let mut b = calor::backend::create(kind, Precision::F64, &m).unwrap();
         let t0 = b.temperature();
-        match b.theta_step(1.0, 1.0, 1e-10, 200) {
+        match b.theta_step(1.0, 1.0, 1e-10, 200, &calor::backend::Cancel::default()) {
             Err(calor::CalorError::SolverDiverged { iterations, .. }) => {
                 // The device checks every 8 iterations.
                 assert!(iterations <= 8, "{kind:?}: stopped after {iterations}")

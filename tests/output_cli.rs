@@ -92,9 +92,34 @@ fn command_line_run_and_check() {
     let c = Command::new(bin).arg("check").arg(&scene).output().unwrap();
     let stdout = String::from_utf8_lossy(&c.stdout);
     assert!(c.status.success());
-    for w in ["particles          250", "stable step", "steps to end_time", "estimated run time", "estimated memory"] {
+    for w in [
+        "particles          250 (exact)",
+        "memory at least",
+        "is valid: builds 250 particles",
+        "stable step",
+        "steps to end_time",
+        "estimated run time",
+        "MiB on the host",
+    ] {
         assert!(stdout.contains(w), "check lacks `{w}`:\n{stdout}");
     }
+    // A scene beyond the daemon's default particle limit is refused from
+    // its cost, before the build (which would take seconds and gigabytes).
+    let huge = format!(
+        "{}{}{}",
+        numerics(1.0 / 292.0, ""),
+        material("steel", 7850.0, 460.0, 45.0),
+        box_body("b", "steel", 300.0, [0.0; 3], [1.0; 3])
+    );
+    std::fs::write(dir.path().join("huge.toml"), huge).unwrap();
+    let t = std::time::Instant::now();
+    let c = Command::new(bin).arg("check").arg(dir.path().join("huge.toml")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&c.stderr);
+    assert!(!c.status.success() && stderr.contains("--max-particles"), "{stderr}");
+    assert!(String::from_utf8_lossy(&c.stdout).contains("particles          24897088 (exact)"));
+    // Process start and the row count: well under a second; 10 s bounds a
+    // loaded machine and still fails the old build-then-count order here.
+    assert!(t.elapsed() < std::time::Duration::from_secs(10), "{:?}", t.elapsed());
     // A bad scene: non-zero exit, the key named, nothing written.
     std::fs::write(&scene, small_scene().replace("density = 7850.0", "density = -1.0")).unwrap();
     let bad_out = dir.path().join("bad");

@@ -1164,3 +1164,130 @@ async fn retried_steps_under_deadlines_are_applied_exactly_once() {
     let r = c.step(fresh).await.unwrap().into_inner();
     assert_eq!(r.committed_time, a.time + dt);
 }
+
+/// The daemon's peak resident memory, VmHWM \[bytes\].
+fn peak_rss(pid: u32) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kb: u64 = s
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .unwrap()
+        .trim()
+        .trim_end_matches(" kB")
+        .trim()
+        .parse()
+        .unwrap();
+    kb * 1024
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn oversized_scenes_are_refused_before_anything_is_allocated() {
+    let d = dir();
+    std::fs::write(d.path().join("cube.stl"), common::box_stl([0.0; 3], [1.0; 3])).unwrap();
+    let state = d.path().join("state");
+    let daemon = Daemon::start(d.path(), &["--state-dir", state.to_str().unwrap()]);
+    let mut c = daemon.client().await;
+    // A small domain first, snapshotted for the restore case below.
+    let (id, _) = slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
+    c.snapshot_domain(proto::SnapshotDomainRequest { domain_id: id, name: "small.h5".into() }).await.unwrap();
+    let before = peak_rss(daemon.child.id());
+    let cube = |dx: f64, shape: &str| {
+        format!(
+            "{}{}[[body]]\nname = \"cube\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {shape}\n[run]\nend_time = 1.0\n",
+            common::numerics(dx, ""),
+            common::material("steel", 7850.0, 460.0, 45.0)
+        )
+    };
+    let boxed = "{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }";
+    let stl = "{ type = \"stl\", path = \"cube.stl\" }";
+    // (scene, expected code, what the message names). 1/292 gives 2.5·10⁷
+    // particles, above the default --max-particles of 2·10⁷; 1/380 gives
+    // 5.5·10⁷, above the scene limit of 5·10⁷.
+    let cases = [
+        (cube(1.0 / 292.0, boxed), Code::ResourceExhausted, "--max-particles"),
+        (cube(1.0 / 300.0, stl), Code::ResourceExhausted, "--max-particles"),
+        (cube(1.0 / 380.0, stl), Code::InvalidArgument, "[numerics] `spacing`"),
+        (cube(1e-4, boxed), Code::InvalidArgument, "[numerics] `spacing`"),
+    ];
+    for (k, (scene, code, names)) in cases.iter().enumerate() {
+        let t = std::time::Instant::now();
+        let e = c
+            .create_domain(proto::CreateDomainRequest { scene_toml: scene.clone(), ..Default::default() })
+            .await
+            .unwrap_err();
+        let took = t.elapsed();
+        assert!(e.code() == *code && e.message().contains(names), "case {k}: {e:?}");
+        // The bound of the refusal's cost: the lattice count is O(rows), a
+        // few milliseconds here; 100 ms leaves room for a loaded machine.
+        assert!(took < Duration::from_millis(100), "case {k}: refused after {took:?}");
+        let t = std::time::Instant::now();
+        let e = c.start_batch_run(start(&format!("big{k}"), scene)).await.unwrap_err();
+        assert!(e.code() == *code && e.message().contains(names), "batch case {k}: {e:?}");
+        assert!(t.elapsed() < Duration::from_millis(100), "batch case {k}: refused after {:?}", t.elapsed());
+    }
+    // Nothing large was allocated: the peak grew by less than 64 MB
+    // (the 1/292 lattice alone would take 2 GB).
+    let grown = peak_rss(daemon.child.id()) - before;
+    assert!(grown < 64 << 20, "peak RSS grew by {grown} bytes");
+    drop(c);
+    drop(daemon);
+    // A snapshot restored under a lower particle limit is refused before the build.
+    let daemon = Daemon::start(d.path(), &["--state-dir", state.to_str().unwrap(), "--max-particles", "100"]);
+    let mut c = daemon.client().await;
+    let e = c
+        .restore_domain(proto::RestoreDomainRequest { name: "small.h5".into(), ..Default::default() })
+        .await
+        .unwrap_err();
+    assert!(e.code() == Code::ResourceExhausted && e.message().contains("--max-particles"), "{e:?}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_cancelled_long_step_frees_its_domain_within_100_ms_at_its_committed_state() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let mut other = daemon.client().await;
+    for integrator in ["explicit", "implicit"] {
+        let scene = slab_scene(0.1, 0.05, 0.05, 0.0025).replace(
+            "precision = \"f64\"",
+            &format!("precision = \"f64\"\nintegrator = \"{integrator}\"\ntime_step = 0.05"),
+        );
+        let (id, n) = slab(&mut c, &scene).await;
+        // The cost of one integrator step here, from a short plain step.
+        let t = std::time::Instant::now();
+        let r = c.step(step(&id, 2.0, false, vec![1e4; n])).await.unwrap().into_inner();
+        let per_step = t.elapsed().as_secs_f64() / r.substeps.max(1) as f64;
+        let (before, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+        // A step that would take 15 s (and so at least 10 s on a faster machine).
+        let dt = 0.05 * (15.0 / per_step).ceil();
+        for drop_it in [false, true] {
+            let long = step(&id, dt, false, vec![1e4; n]);
+            let started = std::time::Instant::now();
+            if drop_it {
+                // The client gives up: the call's future is dropped (the stream reset).
+                let r = tokio::time::timeout(Duration::from_millis(300), c.step(long)).await;
+                assert!(r.is_err(), "{integrator}: the step answered within 0.3 s");
+            } else {
+                let mut req = Request::new(long);
+                req.set_timeout(Duration::from_millis(300));
+                // The client's timer or the daemon's (grpc-timeout) ends it first.
+                let e = c.step(req).await.unwrap_err();
+                assert!(matches!(e.code(), Code::DeadlineExceeded | Code::Cancelled), "{integrator}: {e:?}");
+            }
+            let cancelled = std::time::Instant::now();
+            // The domain's lock is free again: a read that needs it answers.
+            let (after, _) = field(&mut other, &id, proto::Field::Temperature, 0).await;
+            let freed = cancelled.elapsed();
+            // 100 ms is the bound asked of cancellation; one integrator step
+            // here is a few milliseconds, the read of 3 200 values less.
+            assert!(freed < Duration::from_millis(100), "{integrator} (dropped: {drop_it}): freed after {freed:?}");
+            assert!(started.elapsed() < Duration::from_secs(2));
+            // At the committed state, bit for bit.
+            assert!(before.iter().zip(&after).all(|(a, b)| a.to_bits() == b.to_bits()), "{integrator}: state changed");
+            let info = c.get_domain(proto::GetDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
+            assert_eq!(info.domain.unwrap().time, 2.0, "{integrator}");
+        }
+        // The domain goes on stepping from there.
+        c.step(step(&id, 0.1, false, vec![1e4; n])).await.unwrap();
+    }
+}

@@ -446,30 +446,6 @@ fn cylinder_coupled_through_an_interface_map() {
     assert!(native < 0.05, "{native}");
 }
 
-/// An ASCII STL of an axis-aligned box, two triangles per face, outward.
-fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
-    let c = |i: usize| {
-        [
-            if i & 1 == 1 { hi[0] } else { lo[0] },
-            if i & 2 == 2 { hi[1] } else { lo[1] },
-            if i & 4 == 4 { hi[2] } else { lo[2] },
-        ]
-    };
-    let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
-    let mut s = String::from("solid box\n");
-    for q in quads {
-        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-            s += "facet normal 0 0 0\nouter loop\n";
-            for v in t {
-                let p = c(v);
-                s += &format!("vertex {} {} {}\n", p[0], p[1], p[2]);
-            }
-            s += "endloop\nendfacet\n";
-        }
-    }
-    s + "endsolid box\n"
-}
-
 #[test]
 fn stl_box_matches_the_box_shape() {
     // The same cube as an STL mesh and as a box, flux into one face region

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use super::{Backend, ReadoutId, SolveReport};
+use super::{Backend, Cancel, ReadoutId, SolveReport};
 use crate::error::{CalorError, Result};
 use crate::geometry::EMPTY;
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
@@ -209,11 +209,12 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.diagonal.clone_from(&load.diagonal);
     }
 
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64> {
+    fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
         let mut heat = 0.0;
         let dtr = R::from_f64(dt);
         let mut delta = vec![R::default(); self.hi.len()];
         for _ in 0..n {
+            cancel.check()?;
             heat += dt * self.boundary_power(None);
             self.compute_rate();
             delta.par_iter_mut().enumerate().for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
@@ -222,7 +223,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         Ok(heat)
     }
 
-    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport> {
+    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize, cancel: &Cancel) -> Result<SolveReport> {
         // (M + θ dt (K + D)) Δ = dt (f − (K + D) Tⁿ), solved for the increment Δ.
         let n = self.hi.len();
         self.compute_rate();
@@ -242,6 +243,8 @@ impl<R: Real> Backend for CpuBackend<R> {
             let mut it = 0;
             let mut res = 1.0;
             while it < max_iter {
+                // The state is untouched until the solve ends: leaving here leaves it as it was.
+                cancel.check()?;
                 self.apply(&p, &mut ap);
                 ap.par_iter_mut().zip(&p).zip(&self.cap_r).for_each(|((a, &pi), &c)| *a = c.mul(pi).add(tdt.mul(*a)));
                 let pap = Self::dot(&p, &ap);
@@ -373,6 +376,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let r = std::mem::size_of::<R>();
         let n = self.hi.len();
         let ck = if self.checkpoint.is_some() { 2 * n * r } else { 0 };
-        self.grid.len() * 4 + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + n * (4 + 4 + 7 * r + 24) + ck
+        let bulk = super::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
+        bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + ck
     }
 }

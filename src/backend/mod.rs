@@ -4,7 +4,7 @@
 pub(crate) mod cpu;
 pub mod gpu;
 
-use crate::error::Result;
+use crate::error::{CalorError, Result};
 use crate::model::{FoldedLoad, Model, Readout};
 use crate::scene::{BackendKind, Precision};
 
@@ -61,13 +61,17 @@ pub trait Backend: Send {
     fn precision(&self) -> Precision;
     /// Replaces the load (see [`crate::model::FoldedLoad`]).
     fn set_load(&mut self, load: &FoldedLoad);
-    /// `n` forward-Euler steps of `dt` \[s\]; returns the heat that entered \[J\].
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64>;
+    /// `n` forward-Euler steps of `dt` \[s\]; returns the heat that entered
+    /// \[J\]. Stops with [`CalorError::Cancelled`] before a step once `cancel`
+    /// is set (the GPU checks between its batches of submitted steps), the
+    /// state then partly advanced: the caller puts back a saved one.
+    fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64>;
     /// One θ-method step of `dt` \[s\] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
     /// iterations; a breakdown (p·Ap ≤ 0) stops the iteration where it is.
-    /// On failure the state is left as it was.
-    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport>;
+    /// On failure the state is left as it was; so it is when `cancel` is
+    /// set, seen at a convergence check ([`CalorError::Cancelled`]).
+    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize, cancel: &Cancel) -> Result<SolveReport>;
     /// Temperatures \[K\] (the whole state crosses to the host).
     fn temperature(&self) -> Vec<f64>;
     /// Replaces the temperatures \[K\].
@@ -97,6 +101,73 @@ pub trait Backend: Send {
     /// Restores a [`Backend::raw_state`]; false (and nothing changed) when
     /// the layout is not this backend's or the size does not match.
     fn set_raw_state(&mut self, layout: &str, bytes: &[u8]) -> bool;
+}
+
+/// A cancellation flag shared between a request and the work it started:
+/// the backends look at it before every integrator step and at every CG
+/// convergence check, and stop with [`CalorError::Cancelled`] once it is
+/// set. Clones share the flag.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Cancel {
+    /// Sets the flag: the work stops at its next check.
+    pub fn cancel(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Whether the flag is set.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// `Err(Cancelled)` once the flag is set (at t = 0; the integrator puts in the time).
+    pub(crate) fn check(&self) -> Result<()> {
+        if self.is_cancelled() {
+            Err(CalorError::Cancelled { time: 0.0 })
+        } else {
+            Ok(())
+        }
+    }
+
+    /// A guard that sets the flag when dropped, unless disarmed: held by a
+    /// request's future, it cancels the work when the future is dropped
+    /// (the caller gone, its deadline passed).
+    pub(crate) fn on_drop(&self) -> CancelOnDrop {
+        CancelOnDrop(Some(self.clone()))
+    }
+}
+
+/// See [`Cancel::on_drop`].
+pub(crate) struct CancelOnDrop(Option<Cancel>);
+
+impl CancelOnDrop {
+    /// The request ended normally: dropping the guard cancels nothing.
+    pub(crate) fn disarm(mut self) {
+        self.0 = None;
+    }
+}
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        if let Some(c) = &self.0 {
+            c.cancel();
+        }
+    }
+}
+
+/// Bytes every backend holds for a domain of `particles` particles on
+/// `cells` lattice cells in `precision`, whatever its surface: the
+/// occupancy (u32 per cell) and, per particle, its cell and material (u32
+/// each), seven state, load and work arrays of the precision, and three f64
+/// coefficients. A lower bound of [`Backend::memory_bytes`]: closure rows,
+/// read-outs and checkpoints come on top.
+pub(crate) fn bulk_bytes(precision: Precision, particles: u64, cells: u64) -> u64 {
+    let r = match precision {
+        Precision::F32 => 4,
+        Precision::F64 => 8,
+    };
+    cells * 4 + particles * (4 + 4 + 7 * r + 24)
 }
 
 /// Picks and builds a backend. `auto` takes a hardware GPU adapter when

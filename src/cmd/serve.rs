@@ -40,6 +40,12 @@ pub struct ServeArgs {
     /// Snapshot folder: domains saved here on SIGTERM and restored (with their ids) on start.
     #[arg(long)]
     pub state_dir: Option<PathBuf>,
+    /// With --state-dir: save a domain to `<id>.h5` after the first plain
+    /// step or commit that ends S seconds after its last save, so that a
+    /// killed daemon loses at most the steps since [s] (> 0; default: save at
+    /// shutdown only).
+    #[arg(long)]
+    pub save_every: Option<f64>,
     /// Folder of batch results (`<dir>/<job>/result.h5`).
     #[arg(long, default_value = "calor-batch")]
     pub batch_dir: PathBuf,
@@ -67,6 +73,14 @@ pub fn run(a: ServeArgs) -> Result<()> {
     if !(64 << 10..=2 << 30).contains(&limits.max_message) {
         bail!("--max-message {} is outside 65536 to 2147483648 bytes", limits.max_message);
     }
+    if let Some(s) = a.save_every {
+        if !(s.is_finite() && s > 0.0) {
+            bail!("--save-every {s} is not a duration > 0 s");
+        }
+        if a.state_dir.is_none() {
+            bail!("--save-every needs --state-dir (the folder the domains are saved to)");
+        }
+    }
     if !(a.drain.is_finite() && a.drain >= 0.0) {
         bail!("--drain {} is not a duration >= 0 s", a.drain);
     }
@@ -93,6 +107,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         batch_dir: std::path::absolute(&a.batch_dir)?,
         base_dir: std::env::current_dir()?,
         drain: Duration::from_secs_f64(a.drain),
+        save_every: a.save_every.map(Duration::from_secs_f64),
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     rt.block_on(async move {

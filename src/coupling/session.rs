@@ -171,6 +171,11 @@ impl Session {
         Ok(s)
     }
 
+    /// The cancellation token of the steps that follow (see [`Domain::set_cancel`]).
+    pub(crate) fn set_cancel(&mut self, cancel: crate::backend::Cancel) {
+        self.domain.set_cancel(cancel);
+    }
+
     /// The domain.
     pub fn domain(&self) -> &Domain {
         &self.domain

@@ -7,6 +7,7 @@
 //! including the empty points beyond a free surface (the ghosts of the
 //! boundary treatment), can be addressed by integer offsets.
 
+pub mod cost;
 pub mod shape;
 
 use glam::DVec3;
@@ -15,6 +16,7 @@ use std::collections::HashMap;
 
 use crate::error::{CalorError, Result};
 use crate::scene::Scene;
+pub use cost::BuildCost;
 pub use shape::{FacePoint, Shape, SurfaceSample};
 
 /// Marker of an empty lattice point.
@@ -125,24 +127,12 @@ impl Geometry {
             .iter()
             .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
             .collect::<Result<Vec<_>>>()?;
-        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for s in &shapes {
-            let (a, b) = s.bounds();
-            lo = lo.min(a);
-            hi = hi.max(b);
-        }
         let m = margin_cells(scene.numerics.smoothing_length_ratio);
-        let origin = lo - DVec3::splat(m as f64 * dx);
-        let ext = ((hi - lo) / dx).ceil();
-        let dims = [0, 1, 2].map(|a| ext[a] as usize + 2 * m as usize);
+        // The cost check refuses lattices and particle counts beyond the
+        // scene limits before anything is allocated.
+        BuildCost::of_shapes(&shapes, dx, m)?;
+        let (origin, dims) = cost::frame(&shapes, dx, m).expect("the cost check bounds the lattice");
         let ncell = dims[0] * dims[1] * dims[2];
-        if ncell as f64 > 8.0 * crate::scene::MAX_PARTICLES {
-            return Err(CalorError::invalid(
-                "numerics",
-                "spacing",
-                format!("the bounding lattice would hold {ncell} cells; coarsen the spacing"),
-            ));
-        }
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).
         let owner: Vec<u32> = (0..ncell)
@@ -184,6 +174,21 @@ impl Geometry {
         };
         g.build_elements(scene)?;
         Ok(g)
+    }
+
+    /// Host bytes held by the arrays of the lattice, the particles and the
+    /// elements (capacities; the shapes' meshes included).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        let meshes: usize = self.shapes.iter().map(Shape::heap_bytes).sum();
+        size_of_val(self.lattice.occupant.as_slice())
+            + size_of_val(self.position.as_slice())
+            + size_of_val(self.cell.as_slice())
+            + size_of_val(self.body.as_slice())
+            + size_of_val(self.elements.as_slice())
+            + size_of_val(self.samples.as_slice())
+            + self.elements_of.len() * (std::mem::size_of::<(u32, Vec<u32>)>() + 8)
+            + meshes
     }
 
     /// Number of particles.

@@ -43,6 +43,8 @@ pub struct Mesh {
     normals: Vec<DVec3>,
     lo: DVec3,
     hi: DVec3,
+    /// Enclosed volume \[m³\].
+    volume: f64,
 }
 
 /// A body's geometry.
@@ -100,6 +102,14 @@ impl Shape {
             ShapeSpec::Sphere { center, radius } => Shape::Sphere { center: v(*center), radius: *radius },
             ShapeSpec::Stl { path, scale } => Shape::Mesh(Mesh::read(&base_dir.join(path), path, *scale, body)?),
         })
+    }
+
+    /// Host bytes of a mesh's triangles and normals (0 for analytic shapes).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        match self {
+            Shape::Mesh(m) => std::mem::size_of_val(m.tris.as_slice()) + std::mem::size_of_val(m.normals.as_slice()),
+            _ => 0,
+        }
     }
 
     /// Bounding box (lo, hi) \[m\].
@@ -441,7 +451,12 @@ impl Mesh {
                 hi = hi.max(*p);
             }
         }
-        Ok(Mesh { tris, normals, lo, hi })
+        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs() })
+    }
+
+    /// Enclosed volume, Σ a·(b × c)/6 over the outward triangles \[m³\].
+    pub fn volume(&self) -> f64 {
+        self.volume
     }
 
     /// Parity of crossings of a ray from `p` in a fixed irrational-ish

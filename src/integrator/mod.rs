@@ -1,7 +1,7 @@
 //! Time integration: the step-size policy (stability bound, subcycling,
 //! landing exactly on requested times) over a backend's primitives.
 
-use crate::backend::Backend;
+use crate::backend::{Backend, Cancel};
 use crate::error::{CalorError, Result};
 use crate::scene::{IntegratorKind, Numerics, TimeStep};
 
@@ -71,8 +71,23 @@ impl Stepper {
     ///
     /// `time` and `st` are updated as steps complete, so that after an error
     /// (a CG solve that did not converge) they describe the state the backend
-    /// is left in: the steps before the failed one.
-    pub fn advance(&mut self, backend: &mut dyn Backend, time: &mut f64, t1: f64, st: &mut AdvanceStats) -> Result<()> {
+    /// is left in: the steps before the failed one. A set `cancel` stops it
+    /// with [`CalorError::Cancelled`] at the next step or CG check; the state
+    /// is then partly advanced and the caller puts back a saved one.
+    pub fn advance(
+        &mut self,
+        backend: &mut dyn Backend,
+        time: &mut f64,
+        t1: f64,
+        st: &mut AdvanceStats,
+        cancel: &Cancel,
+    ) -> Result<()> {
+        let at = |t: f64| {
+            move |e: CalorError| match e {
+                CalorError::Cancelled { .. } => CalorError::Cancelled { time: t },
+                e => e,
+            }
+        };
         let t0 = *time;
         if t1 <= t0 {
             return Ok(());
@@ -103,18 +118,18 @@ impl Stepper {
                         self.warned = true;
                     }
                     let n = count as usize * sub;
-                    st.heat_in += backend.explicit_steps(len / sub as f64, n)?;
+                    st.heat_in += backend.explicit_steps(len / sub as f64, n, cancel).map_err(at(*time))?;
                     st.steps += n as u64;
                     *time += len * count as f64;
                 }
                 _ => {
                     for _ in 0..count {
-                        let r = backend.theta_step(len, self.kind.theta(), self.tol, self.max_iter).map_err(
+                        let r = backend.theta_step(len, self.kind.theta(), self.tol, self.max_iter, cancel).map_err(
                             |e| match e {
                                 CalorError::SolverDiverged { iterations, residual, tolerance, .. } => {
                                     CalorError::SolverDiverged { iterations, residual, tolerance, time: *time }
                                 }
-                                e => e,
+                                e => at(*time)(e),
                             },
                         )?;
                         *time += len;

@@ -224,7 +224,35 @@ pub(crate) fn pair_conductivity(ki: f64, kj: f64) -> f64 {
     4.0 * ki * kj / (ki + kj)
 }
 
+/// Bytes of a slice's elements.
+fn bytes<T>(v: &[T]) -> usize {
+    std::mem::size_of_val(v)
+}
+
 impl Model {
+    /// Host bytes held by the model's arrays.
+    pub(crate) fn heap_bytes(&self) -> usize {
+        let op = &self.op;
+        bytes(&op.grid)
+            + bytes(&op.cell)
+            + bytes(&op.material)
+            + bytes(&op.row_ptr)
+            + bytes(&op.col)
+            + bytes(&op.val)
+            + bytes(&op.excess)
+            + bytes(&op.diag)
+            + bytes(&op.offdiag_abs)
+            + bytes(&self.capacity)
+            + bytes(&self.conductivity)
+            + bytes(&self.initial)
+            + bytes(&self.fixed_power)
+            + bytes(&self.flux_map.ptr)
+            + bytes(&self.flux_map.particle)
+            + bytes(&self.flux_map.area)
+            + bytes(&self.flux_map.depth)
+            + bytes(&self.loads)
+    }
+
     /// Assembles the model of a validated scene on its geometry.
     pub fn build(scene: &Scene, geo: &Geometry) -> Result<Model> {
         let num = &scene.numerics;

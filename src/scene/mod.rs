@@ -57,7 +57,8 @@ pub struct Scene {
 #[serde(deny_unknown_fields)]
 pub struct Numerics {
     /// Particle spacing dx \[m\]. Required; range (0, ∞), and the scene must
-    /// not exceed [`MAX_PARTICLES`] particles.
+    /// not exceed [`MAX_PARTICLES`] particles nor 8 × [`MAX_PARTICLES`] lattice
+    /// cells ([`crate::geometry::BuildCost`] checks both before the build).
     pub spacing: f64,
     /// Smoothing length over spacing, h/dx [-]. Default 1.5; range [1.0, 3.0].
     #[serde(default = "default_h_ratio")]

@@ -128,22 +128,13 @@ pub fn validate(s: &Scene) -> Result<()> {
         return Err(CalorError::invalid("body", "(table)", "at least one [[body]] is required"));
     }
     unique("body", s.bodies.iter().map(|b| b.name.as_str()))?;
-    let mut volume = 0.0;
     for (i, b) in s.bodies.iter().enumerate() {
         let t = format!("body[{i}]");
         if !s.materials.iter().any(|m| m.name == b.material) {
             return Err(CalorError::invalid(&t, "material", format!("no [[material]] is named `{}`", b.material)));
         }
         positive(&t, "initial_temperature", b.initial_temperature)?;
-        volume += shape(&t, &b.shape, &s.base_dir, s.confined)?;
-    }
-    let estimate = volume / n.spacing.powi(3);
-    if estimate > MAX_PARTICLES {
-        return Err(CalorError::invalid(
-            "numerics",
-            "spacing",
-            format!("{:.3e} particles (bodies' volume / spacing³) exceed the limit of {MAX_PARTICLES:.0e}", estimate),
-        ));
+        shape(&t, &b.shape, &s.base_dir, s.confined)?;
     }
 
     unique("boundary", s.boundaries.iter().map(|b| b.name.as_str()))?;
@@ -262,8 +253,8 @@ pub fn validate(s: &Scene) -> Result<()> {
     Ok(())
 }
 
-/// Checks a shape and returns its volume estimate [m³].
-fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<f64> {
+/// Checks a shape's parameters (its cost is [`crate::geometry::BuildCost`]'s).
+fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<()> {
     match s {
         ShapeSpec::Box { min, max } => {
             point(t, "shape.min", *min)?;
@@ -277,7 +268,7 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<f64> {
                     ));
                 }
             }
-            Ok((0..3).map(|a| max[a] - min[a]).product())
+            Ok(())
         }
         ShapeSpec::Cylinder { base, axis, radius } => {
             point(t, "shape.base", *base)?;
@@ -287,12 +278,12 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<f64> {
             if len <= 0.0 {
                 return Err(CalorError::invalid(t, "shape.axis", "must have non-zero length"));
             }
-            Ok(std::f64::consts::PI * radius * radius * len)
+            Ok(())
         }
         ShapeSpec::Sphere { center, radius } => {
             point(t, "shape.center", *center)?;
             positive(t, "shape.radius", *radius)?;
-            Ok(4.0 / 3.0 * std::f64::consts::PI * radius.powi(3))
+            Ok(())
         }
         ShapeSpec::Stl { path, scale } => {
             positive(t, "shape.scale", *scale)?;
@@ -317,8 +308,7 @@ fn shape(t: &str, s: &ShapeSpec, base: &Path, confined: bool) -> Result<f64> {
                     format!("no file `{}` (relative to the scene's folder)", path.display()),
                 ));
             }
-            // The volume is checked when the mesh is read; bound it by its box there.
-            Ok(0.0)
+            Ok(())
         }
     }
 }

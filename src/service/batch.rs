@@ -6,9 +6,9 @@
 //! readable afterwards. A run whose result file is in the batch folder from
 //! an earlier daemon is answered as succeeded.
 
+use crate::backend::Cancel;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -73,7 +73,7 @@ impl RunRecord {
 }
 
 struct Run {
-    cancel: Arc<AtomicBool>,
+    cancel: Cancel,
     record: watch::Sender<RunRecord>,
 }
 
@@ -111,8 +111,13 @@ impl Batches {
             Some(r) => r.end_time,
             None => return Err(CalorError::invalid("run", "(table)", "a batch run needs a [run] table with end_time")),
         };
+        // Refused here, before the run is accepted, when it would not fit
+        // (BuildCost reads bounds only; the build checks again).
+        let budget = registry.budget()?;
+        let cost = crate::geometry::BuildCost::of(&scene)?;
+        budget.check(cost.particles, cost.bytes(precision.unwrap_or(scene.numerics.precision)))?;
         let out = self.dir.join(name);
-        let cancel = Arc::new(AtomicBool::new(false));
+        let cancel = Cancel::default();
         let first = RunRecord {
             name: name.to_string(),
             state: RunState::Running,
@@ -134,7 +139,6 @@ impl Batches {
             }
             runs.insert(name.to_string(), run.clone());
         }
-        let max = registry.limits().max_particles;
         tokio::task::spawn_blocking(move || {
             let started = Instant::now();
             let progress = |d: &Domain| Progress {
@@ -146,7 +150,7 @@ impl Batches {
             };
             let mut last_progress = Progress { end_time, ..Default::default() };
             let r = (|| {
-                let mut d = Domain::new_limited(scene, backend, precision, max)?;
+                let mut d = Domain::new_within(scene, backend, precision, budget, &cancel)?;
                 let every = d.scene().run.as_ref().and_then(|r| r.snapshot_every);
                 let mut last: Option<Instant> = None;
                 let r = crate::runner::run_cancellable(&mut d, Some(&out), every, &cancel, |d| {
@@ -171,7 +175,7 @@ impl Batches {
                         } else {
                             RunState::Failed
                         };
-                        rec.error = Some((super::status::code(&e) as u32, e.to_string()));
+                        rec.error = Some((super::status::code(&e) as u32, super::status::client_message(&e)));
                     }
                 }
             });
@@ -224,7 +228,7 @@ impl Batches {
     pub(crate) fn cancel(&self, name: &str) -> Result<RunRecord> {
         match self.runs().get(name) {
             Some(r) => {
-                r.cancel.store(true, Ordering::Relaxed);
+                r.cancel.cancel();
                 Ok(r.record.borrow().clone())
             }
             None => self.get(name),
@@ -234,7 +238,7 @@ impl Batches {
     /// Asks every running run to stop (at its next step).
     pub(crate) fn cancel_all(&self) {
         for r in self.runs().values() {
-            r.cancel.store(true, Ordering::Relaxed);
+            r.cancel.cancel();
         }
     }
 

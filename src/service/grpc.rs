@@ -133,6 +133,7 @@ fn info(s: DomainSummary) -> proto::Domain {
         stable_dt: s.stable_dt,
         time_step: s.time_step,
         memory_bytes: s.memory_bytes,
+        host_memory_bytes: s.host_memory_bytes,
         backend: backend_out(&s.backend),
         precision: precision_out(&s.precision),
         time: s.time,

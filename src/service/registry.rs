@@ -20,10 +20,11 @@ use glam::DVec3;
 use tokio::sync::oneshot;
 
 use super::Limits;
+use crate::backend::Cancel;
 use crate::coupling::session::coupled_index;
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
 pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput};
-use crate::domain::Domain;
+use crate::domain::{Budget, Domain};
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, Precision, Scene};
 use crate::snapshot::Snapshot;
@@ -41,6 +42,8 @@ pub(crate) struct DomainSummary {
     pub time_step: f64,
     /// Backend memory \[bytes\].
     pub memory_bytes: u64,
+    /// Host memory of the geometry and the model \[bytes\].
+    pub host_memory_bytes: u64,
     /// "cpu" / "gpu".
     pub backend: String,
     /// "f32" / "f64".
@@ -55,6 +58,14 @@ pub(crate) struct DomainSummary {
     pub committed_time: f64,
     /// Registered interfaces (boundary names).
     pub interfaces: Vec<String>,
+}
+
+impl DomainSummary {
+    /// Memory of the backend and the host together \[bytes\]: what
+    /// `--max-memory` bounds.
+    pub(crate) fn total_bytes(&self) -> u64 {
+        self.memory_bytes + self.host_memory_bytes
+    }
 }
 
 /// A `coupled` boundary's surface elements.
@@ -83,6 +94,36 @@ struct Slot {
     id: String,
     state: Mutex<Session>,
     summary: Mutex<DomainSummary>,
+    /// When the domain was last saved to the state folder (or created).
+    saved: Mutex<std::time::Instant>,
+}
+
+/// Periodic saves: the state folder and the period.
+struct Saver {
+    dir: Option<PathBuf>,
+    every: Option<std::time::Duration>,
+}
+
+impl Saver {
+    /// After a plain step or a commit, under the domain's lock: saves the
+    /// (committed) state to `<id>.h5` when the period has passed since the
+    /// last save. A failed save is logged; the step stands.
+    fn after(&self, slot: &Slot, e: &Session) {
+        let (Some(dir), Some(every)) = (&self.dir, self.every) else { return };
+        let Ok(mut saved) = slot.saved.lock() else { return };
+        if e.pending() || saved.elapsed() < every {
+            return;
+        }
+        let r =
+            e.for_snapshot().and_then(|(d, specs)| snapshot_of(d, specs).write(&dir.join(format!("{}.h5", slot.id))));
+        match r {
+            Ok(()) => {
+                *saved = std::time::Instant::now();
+                tracing::debug!(domain = %slot.id, time = e.domain().time(), "saved");
+            }
+            Err(err) => tracing::error!(domain = %slot.id, %err, "periodic save failed"),
+        }
+    }
 }
 
 impl Slot {
@@ -101,6 +142,7 @@ impl Slot {
             stable_dt: d.stepper().dt_bound,
             time_step: d.stepper().step(),
             memory_bytes: d.memory_bytes() as u64,
+            host_memory_bytes: d.host_bytes() as u64,
             backend: b.to_string(),
             precision: p.to_string(),
             time: d.time(),
@@ -127,6 +169,8 @@ pub(crate) struct Registry {
     state_dir: Option<PathBuf>,
     /// Folder scene file references are resolved against.
     base_dir: PathBuf,
+    /// Periodic saves to the state folder (see [`super::server::ServeConfig::save_every`]).
+    pub(crate) save_every: Option<std::time::Duration>,
 }
 
 fn not_found(kind: &'static str, name: &str) -> CalorError {
@@ -142,6 +186,16 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'sta
     tokio::task::spawn_blocking(f)
         .await
         .unwrap_or_else(|e| Err(CalorError::Internal { reason: format!("the request's worker failed: {e}") }))
+}
+
+/// [`blocking`] for work that takes a [`Cancel`]: dropped (the caller
+/// gone, its deadline passed), this future sets it.
+async fn cancellable<T: Send + 'static>(f: impl FnOnce(&Cancel) -> Result<T> + Send + 'static) -> Result<T> {
+    let cancel = Cancel::default();
+    let guard = cancel.on_drop();
+    let r = blocking(move || f(&cancel)).await;
+    guard.disarm();
+    r
 }
 
 /// A file name inside a folder of the daemon: letters, digits, '-', '_', '.'; no leading dot.
@@ -167,7 +221,13 @@ impl Registry {
             counter: AtomicU64::new(0),
             state_dir,
             base_dir,
+            save_every: None,
         }
+    }
+
+    /// What a worker needs to save a domain after its step (see [`Saver::after`]).
+    fn saver(&self) -> Saver {
+        Saver { dir: self.state_dir.clone(), every: self.save_every }
     }
 
     /// The limits in force.
@@ -223,19 +283,33 @@ impl Registry {
     ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
         self.ensure_open()?;
         let scene = self.parse_scene(&scene_toml)?;
-        let max = self.limits.max_particles;
-        let session =
-            blocking(move || Session::new(Domain::new_limited(scene, backend, precision, max)?, Vec::new())).await?;
+        let budget = self.budget()?;
+        let session = cancellable(move |cancel| {
+            Session::new(Domain::new_within(scene, backend, precision, budget, cancel)?, Vec::new())
+        })
+        .await?;
         self.insert(self.new_id(), session)
+    }
+
+    /// What one more domain may cost now: the particle limit, and the
+    /// memory left by the domains held (checked again when it is inserted).
+    pub(crate) fn budget(&self) -> Result<Budget> {
+        let used = self.map().values().map(|s| s.summary().total_bytes()).sum();
+        Ok(Budget {
+            max_particles: self.limits.max_particles as u64,
+            max_memory: self.limits.max_memory,
+            used_memory: used,
+        })
     }
 
     fn insert(&self, id: String, session: Session) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
         let surfaces = coupled_surfaces(session.domain());
-        let mem = session.domain().memory_bytes() as u64;
+        let mem = (session.domain().memory_bytes() + session.domain().host_bytes()) as u64;
         let slot = Arc::new(Slot {
             id: id.clone(),
             state: Mutex::new(session),
             summary: Mutex::new(DomainSummary::default()),
+            saved: Mutex::new(std::time::Instant::now()),
         });
         slot.refresh(&*slot.lock()?);
         let mut map = self.map();
@@ -248,7 +322,7 @@ impl Registry {
                 flag: "--max-domains",
             });
         }
-        let used: u64 = map.values().map(|s| s.summary().memory_bytes).sum();
+        let used: u64 = map.values().map(|s| s.summary().total_bytes()).sum();
         if used + mem > self.limits.max_memory {
             return Err(CalorError::Limit {
                 what: "memory of all domains [bytes]",
@@ -294,7 +368,7 @@ impl Registry {
                 let _ = std::fs::remove_file(dir.join(format!("{id}.{ext}")));
             }
         }
-        Ok(slot.summary().memory_bytes)
+        Ok(slot.summary().total_bytes())
     }
 
     /// Runs `f` on the domain's entry on a blocking thread and refreshes its summary.
@@ -336,6 +410,11 @@ impl Registry {
         let slot = self.slot(id)?;
         let max_substeps = self.limits.max_substeps;
         let (tx, rx) = oneshot::channel::<Result<StepOutput>>();
+        // Dropped with this future (the caller gone, its deadline passed),
+        // the guard stops the step at its next integrator step or CG check.
+        let cancel = Cancel::default();
+        let guard = cancel.on_drop();
+        let saver = self.saver();
         tokio::task::spawn_blocking(move || {
             let mut e = match slot.lock() {
                 Ok(e) => e,
@@ -344,25 +423,42 @@ impl Registry {
                     return;
                 }
             };
+            if cancel.is_cancelled() {
+                // Gone while the step waited for the domain: it never starts.
+                let _ = tx.send(Err(CalorError::Cancelled { time: e.domain().time() }));
+                return;
+            }
+            e.set_cancel(cancel);
             let r = e.step(&input, max_substeps);
+            e.set_cancel(Cancel::default());
             let ok = r.is_ok();
             if tx.send(r).is_err() && ok {
                 tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
                 if let Err(err) = e.undo_step() {
                     tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
                 }
+            } else if ok {
+                saver.after(&slot, &e);
             }
             slot.refresh(&e);
         });
-        rx.await.unwrap_or_else(|_| {
+        let r = rx.await.unwrap_or_else(|_| {
             Err(CalorError::Internal { reason: "the step's worker ended without an answer".into() })
-        })
+        });
+        guard.disarm();
+        r
     }
 
     /// Accepts the pending tentative step.
     pub async fn commit(&self, id: &str) -> Result<DomainSummary> {
         let slot = self.slot(id)?;
-        self.with(id, |e| e.commit()).await?;
+        let (saver, s) = (self.saver(), slot.clone());
+        self.with(id, move |e| {
+            e.commit()?;
+            saver.after(&s, e);
+            Ok(())
+        })
+        .await?;
         Ok(slot.summary())
     }
 
@@ -440,7 +536,8 @@ impl Registry {
         if !path.is_file() {
             return Err(not_found("snapshot", name));
         }
-        let session = blocking(move || restore_file(&path, backend, precision)).await?;
+        let budget = self.budget()?;
+        let session = cancellable(move |cancel| restore_file(&path, backend, precision, budget, cancel)).await?;
         self.insert(self.new_id(), session)
     }
 
@@ -480,7 +577,11 @@ impl Registry {
             if !id.starts_with('d') || safe_name("id", id).is_err() {
                 continue;
             }
-            match restore_file(&p, None, None).and_then(|session| self.insert(id.to_string(), session)) {
+            match self
+                .budget()
+                .and_then(|budget| restore_file(&p, None, None, budget, &Cancel::default()))
+                .and_then(|session| self.insert(id.to_string(), session))
+            {
                 Ok(_) => ids.push(id.to_string()),
                 Err(err) => tracing::error!(file = %p.display(), %err, "state snapshot not restored (left in place)"),
             }
@@ -489,9 +590,16 @@ impl Registry {
     }
 }
 
-fn restore_file(path: &Path, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Session> {
-    let snap = Snapshot::read(path)?;
-    let d = snap.restore(backend, precision)?;
+fn restore_file(
+    path: &Path,
+    backend: Option<BackendKind>,
+    precision: Option<Precision>,
+    budget: Budget,
+    cancel: &Cancel,
+) -> Result<Session> {
+    let snap = Snapshot::read_within(path, budget)?;
+    cancel.check()?;
+    let d = snap.restore_within(backend, precision, budget, cancel)?;
     Session::new(d, snap.interfaces)
 }
 

@@ -44,6 +44,10 @@ pub struct ServeConfig {
     pub base_dir: PathBuf,
     /// Time health reports NOT_SERVING before the server stops \[s\]. Default 1; range ≥ 0.
     pub drain: Duration,
+    /// With `state_dir`: a domain is saved to `<id>.h5` after the first plain
+    /// step or commit that ends this long after its last save \[s\]. Default
+    /// none (saved at shutdown only); range > 0.
+    pub save_every: Option<Duration>,
 }
 
 impl Default for ServeConfig {
@@ -56,6 +60,7 @@ impl Default for ServeConfig {
             batch_dir: PathBuf::from("calor-batch"),
             base_dir: PathBuf::from("."),
             drain: Duration::from_secs(1),
+            save_every: None,
         }
     }
 }
@@ -88,7 +93,9 @@ fn startup(reason: String) -> CalorError {
 /// Serves on `listener` until `shutdown` resolves, then shuts down as the
 /// module docs say. Answers the number of domains saved to the state folder.
 pub async fn serve(cfg: ServeConfig, listener: TcpListener, shutdown: impl Future<Output = ()>) -> Result<usize> {
-    let registry = Arc::new(Registry::new(cfg.limits.clone(), cfg.state_dir.clone(), cfg.base_dir.clone()));
+    let mut registry = Registry::new(cfg.limits.clone(), cfg.state_dir.clone(), cfg.base_dir.clone());
+    registry.save_every = cfg.save_every.filter(|_| cfg.state_dir.is_some());
+    let registry = Arc::new(registry);
     if let Some(dir) = &cfg.state_dir {
         std::fs::create_dir_all(dir).map_err(|source| CalorError::Io { path: dir.clone(), source })?;
         let r = registry.clone();

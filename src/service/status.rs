@@ -118,13 +118,42 @@ impl From<CalorError> for Status {
             }
             _ => {}
         }
-        Status::with_error_details(c, e.to_string(), details)
+        Status::with_error_details(c, client_message(&e), details)
+    }
+}
+
+/// The message a client reads: the error's, with the daemon's folders cut
+/// from the paths it names (a client learns file names, never where the
+/// daemon keeps them; the log has the full message).
+pub(crate) fn client_message(e: &CalorError) -> String {
+    let msg = e.to_string();
+    let path = match e {
+        CalorError::Io { path, .. } | CalorError::Snapshot { path, .. } | CalorError::Hdf5 { path, .. } => path,
+        _ => return msg,
+    };
+    match path.parent().map(|p| p.display().to_string()).filter(|p| !p.is_empty()) {
+        Some(folder) => {
+            tracing::warn!(error = %msg, "request failed on a daemon file");
+            msg.replace(&format!("{folder}/"), "").replace(&folder, ".")
+        }
+        None => msg,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn messages_name_files_without_the_daemons_folders() {
+        let e = CalorError::Snapshot {
+            path: "/srv/calor/state/a.h5".into(),
+            reason: "not a readable HDF5 file (unable to open /srv/calor/state/a.h5)".into(),
+        };
+        let s = Status::from(e);
+        assert!(!s.message().contains("/srv"), "{}", s.message());
+        assert!(s.message().contains("a.h5"), "{}", s.message());
+    }
 
     #[test]
     fn codes_messages_and_details_carry_the_diagnosis() {

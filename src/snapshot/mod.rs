@@ -235,6 +235,14 @@ impl Snapshot {
     /// Reads and checks a snapshot: a truncated, corrupted or incompatible
     /// file is refused with the reason.
     pub fn read(path: &Path) -> Result<Snapshot> {
+        Self::read_within(path, crate::domain::Budget::UNLIMITED)
+    }
+
+    /// [`Snapshot::read`] within a budget: the particle count (at most
+    /// [`crate::scene::MAX_PARTICLES`] and the budget's) and every dataset's
+    /// size are checked before any array is read, so that a file declaring a
+    /// huge (sparse) dataset costs nothing.
+    pub(crate) fn read_within(path: &Path, budget: crate::domain::Budget) -> Result<Snapshot> {
         let bad = |reason: String| CalorError::Snapshot { path: path.to_path_buf(), reason };
         // No file lock (see `output::ResultWriter::create`): readers and writers
         // of a snapshot never share a file name while it is written.
@@ -242,7 +250,7 @@ impl Snapshot {
             .with_fapl(|p| p.file_locking(false))
             .open(path)
             .map_err(|e| bad(format!("not a readable HDF5 file ({e})")))?;
-        let r = || -> hdf5::Result<Snapshot> {
+        let r = || -> hdf5::Result<Result<Snapshot>> {
             let s = |name: &str| -> hdf5::Result<String> {
                 Ok(f.attr(name)?.read_scalar::<VarLenUnicode>()?.as_str().to_string())
             };
@@ -254,26 +262,50 @@ impl Snapshot {
             }
             let st = f.group("state")?;
             let lg = f.group("loads")?;
-            let kinds: Vec<u8> = lg.dataset("kind")?.read_raw()?;
-            let a: Vec<f64> = lg.dataset("a")?.read_raw()?;
-            let b: Vec<f64> = lg.dataset("b")?.read_raw()?;
+            let n: u64 = f.attr("particle_count")?.read_scalar()?;
+            if n as f64 > crate::scene::MAX_PARTICLES {
+                return Err(hdf5::Error::from(
+                    format!("particle_count {n} is above the scene limit of {:.0e}", crate::scene::MAX_PARTICLES)
+                        .as_str(),
+                ));
+            }
+            if let Err(e) = budget.check(n, 0) {
+                return Ok(Err(e));
+            }
+            // Per particle at most: one temperature, 2 × 8 raw state bytes,
+            // and (a particle has at most 6 faces) 6 surface elements, each
+            // with one load and, in interfaces, 3 + 1 values.
+            let sized = |d: hdf5::Dataset, most: u64| -> hdf5::Result<hdf5::Dataset> {
+                let size = d.size() as u64;
+                if size > most {
+                    return Err(hdf5::Error::from(
+                        format!("dataset `{}` holds {size} values, more than {most} for {n} particles", d.name())
+                            .as_str(),
+                    ));
+                }
+                Ok(d)
+            };
+            let elements = 6 * n;
+            let kinds: Vec<u8> = sized(lg.dataset("kind")?, elements)?.read_raw()?;
+            let a: Vec<f64> = sized(lg.dataset("a")?, elements)?.read_raw()?;
+            let b: Vec<f64> = sized(lg.dataset("b")?, elements)?.read_raw()?;
             let mut interfaces = Vec::new();
             if version >= 2 {
                 let ig = f.group("interfaces")?;
                 for k in 0..ig.len() as usize {
                     let g = ig.group(&format!("{k}"))?;
-                    let c: Vec<f64> = g.dataset("centres")?.read_raw()?;
+                    let c: Vec<f64> = sized(g.dataset("centres")?, 3 * elements)?.read_raw()?;
                     let tol: f64 = g.attr("tolerance")?.read_scalar()?;
                     interfaces.push(InterfaceSpec {
                         boundary: g.attr("boundary")?.read_scalar::<VarLenUnicode>()?.as_str().to_string(),
                         centres: c.chunks_exact(3).map(|p| glam::DVec3::new(p[0], p[1], p[2])).collect(),
-                        areas: g.dataset("areas")?.read_raw()?,
+                        areas: sized(g.dataset("areas")?, elements)?.read_raw()?,
                         tolerance: if tol.is_nan() { None } else { Some(tol) },
                         allow_unmatched: g.attr("allow_unmatched")?.read_scalar::<u8>()? != 0,
                     });
                 }
             }
-            Ok(Snapshot {
+            Ok(Ok(Snapshot {
                 scene: s("scene")?,
                 base_dir: PathBuf::from(s("base_dir")?),
                 backend: s("backend")?,
@@ -284,14 +316,14 @@ impl Snapshot {
                 heat_in: f.attr("heat_in")?.read_scalar()?,
                 cg_iterations: f.attr("cg_iterations")?.read_scalar()?,
                 time_step: f.attr("time_step")?.read_scalar()?,
-                particles: f.attr("particle_count")?.read_scalar::<u64>()? as usize,
-                temperature: st.dataset("temperature")?.read_raw()?,
-                raw: st.dataset("raw")?.read_raw()?,
+                particles: n as usize,
+                temperature: sized(st.dataset("temperature")?, n)?.read_raw()?,
+                raw: sized(st.dataset("raw")?, 16 * n)?.read_raw()?,
                 loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
                 interfaces,
-            })
+            }))
         };
-        let snap = r().map_err(|e| bad(format!("incomplete or incompatible: {e}")))?;
+        let snap = r().map_err(|e| bad(format!("incomplete or incompatible: {e}")))??;
         let stored: u64 =
             f.attr("checksum").and_then(|a| a.read_scalar()).map_err(|e| bad(format!("no checksum: {e}")))?;
         let actual = snap.checksum();
@@ -310,8 +342,20 @@ impl Snapshot {
     /// override the scene's. On the backend and precision it was taken on
     /// the continuation is bit-exact; elsewhere the temperatures carry over.
     pub fn restore(&self, backend: Option<BackendKind>, precision: Option<Precision>) -> Result<Domain> {
+        self.restore_within(backend, precision, crate::domain::Budget::UNLIMITED, &Default::default())
+    }
+
+    /// [`Snapshot::restore`] within a daemon's budget (checked before the
+    /// build), stopped between build phases once `cancel` is set.
+    pub(crate) fn restore_within(
+        &self,
+        backend: Option<BackendKind>,
+        precision: Option<Precision>,
+        budget: crate::domain::Budget,
+        cancel: &crate::backend::Cancel,
+    ) -> Result<Domain> {
         let scene = Scene::parse(&self.scene, &self.base_dir)?;
-        let mut d = Domain::new(scene, backend, precision)?;
+        let mut d = Domain::new_within(scene, backend, precision, budget, cancel)?;
         if d.geometry().len() != self.particles || d.model().loads.len() != self.loads.len() {
             return Err(CalorError::Snapshot {
                 path: PathBuf::new(),

@@ -19,6 +19,30 @@ pub fn box_body(name: &str, mat: &str, t0: f64, lo: [f64; 3], hi: [f64; 3]) -> S
     )
 }
 
+/// An ASCII STL of an axis-aligned box, two triangles per face, outward.
+pub fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
+    let c = |i: usize| {
+        [
+            if i & 1 == 1 { hi[0] } else { lo[0] },
+            if i & 2 == 2 { hi[1] } else { lo[1] },
+            if i & 4 == 4 { hi[2] } else { lo[2] },
+        ]
+    };
+    let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
+    let mut s = String::from("solid box\n");
+    for q in quads {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            s += "facet normal 0 0 0\nouter loop\n";
+            for v in t {
+                let p = c(v);
+                s += &format!("vertex {} {} {}\n", p[0], p[1], p[2]);
+            }
+            s += "endloop\nendfacet\n";
+        }
+    }
+    s + "endsolid box\n"
+}
+
 /// Numerics table.
 pub fn numerics(dx: f64, extra: &str) -> String {
     format!("[numerics]\nspacing = {dx:?}\nbackend = \"cpu\"\n{extra}\n")

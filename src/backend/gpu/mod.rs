@@ -32,7 +32,7 @@ pub use context::GpuContext;
 use kernels::*;
 
 use super::cpu::Real;
-use super::{Backend, ReadoutId, SolveReport};
+use super::{Backend, Cancel, ReadoutId, SolveReport};
 use crate::error::{CalorError, Result};
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
@@ -355,12 +355,13 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         self.ctx.queue.write_buffer(self.buf("power"), 0, bytemuck::cast_slice(&pw));
     }
 
-    fn explicit_steps(&mut self, dt: f64, n: usize) -> Result<f64> {
+    fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
         let mut heat = 0.0;
         let mut left = n;
         self.write_scalars(&[(S_DT, dt), (S_THETA, 0.0)]);
         let (st, bg) = (&self.stages, &self.bg);
         while left > 0 {
+            cancel.check()?;
             let k = left.min(BATCH);
             self.write_counter(C_RECORD, 0);
             let mut enc = self.ctx.device.create_command_encoder(&Default::default());
@@ -386,7 +387,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         Ok(heat)
     }
 
-    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize) -> Result<SolveReport> {
+    fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize, cancel: &Cancel) -> Result<SolveReport> {
         let minv: Vec<R> =
             jacobi_inverse(&self.capacity, &self.diagonal, theta * dt).into_iter().map(R::from_f64).collect();
         self.ctx.queue.write_buffer(self.buf("minv"), 0, bytemuck::cast_slice(&minv));
@@ -408,6 +409,8 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             let mut it = 0;
             let mut res = 1.0;
             while it < max_iter {
+                // x is added to the state only after the solve.
+                cancel.check()?;
                 let k = CHECK_EVERY.min(max_iter - it);
                 let mut enc = self.ctx.device.create_command_encoder(&Default::default());
                 {

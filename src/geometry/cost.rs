@@ -1,0 +1,318 @@
+//! What building a scene will cost, known before anything large is allocated.
+//!
+//! [`BuildCost::of`] reads only the shapes' bounds (an STL file is read, its
+//! triangles are the only allocation) and counts the lattice points inside
+//! the bodies row by row: a lattice row meets a box, cylinder or sphere in
+//! one interval (they are convex), so each row costs a few operations per
+//! body and the count is exact, endpoint by endpoint, against
+//! [`Shape::contains`], the test the fill itself uses. The work is
+//! O(Σ rows of each body + planes × bodies) with rows along the lattice's
+//! longest axis, at most `cells^(2/3)` per body: about 10⁵ rows, a few
+//! milliseconds, at the cell limit.
+//!
+//! A mesh body is bounded by its enclosed volume (the signed-volume sum of
+//! its triangles, Zhang & Chen 2001) divided by dx³, which is the count up to
+//! a surface term of order area/dx²: an estimate, marked as one.
+
+use glam::DVec3;
+
+use super::{margin_cells, Shape};
+use crate::error::{CalorError, Result};
+use crate::scene::Scene;
+
+/// Host bytes per lattice cell while and after a domain is built: the
+/// lattice's occupancy (u32), the fill's owner map (u32, freed after the
+/// fill) and the operator's copy of the occupancy (u32).
+pub(crate) const HOST_BYTES_PER_CELL: u64 = 12;
+
+/// Host bytes per particle that every particle needs, whatever its place:
+/// geometry (position 24, cell 24, body 4), model (capacity, conductivity,
+/// initial, fixed power, excess, diagonal, off-diagonal sum: 7 × 8; cell and
+/// material: 2 × 4; closure row start 8). Surface particles need more (their
+/// closure rows and elements), so the product is a lower bound.
+pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 2 * 4 + 8;
+
+/// The cost of building a scene, from [`BuildCost::of`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BuildCost {
+    /// Cells of the bounding lattice (bodies plus the closure margin).
+    pub cells: u64,
+    /// Particles the fill will make: exact when [`BuildCost::exact`].
+    pub particles: u64,
+    /// Whether `particles` is the exact count (no mesh body).
+    pub exact: bool,
+    /// A lower bound of the host memory the built domain holds \[bytes\]
+    /// (the backend's own memory comes on top).
+    pub host_bytes: u64,
+}
+
+/// The lattice that holds `shapes` at spacing `dx`: its origin and cells per
+/// axis, with `m` margin cells on every side; `None` if a count overflows.
+pub(crate) fn frame(shapes: &[Shape], dx: f64, m: i64) -> Option<(DVec3, [usize; 3])> {
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for s in shapes {
+        let (a, b) = s.bounds();
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    let origin = lo - DVec3::splat(m as f64 * dx);
+    let ext = ((hi - lo) / dx).ceil();
+    let mut dims = [0usize; 3];
+    for a in 0..3 {
+        if !(ext[a].is_finite() && ext[a] < 1e15) {
+            return None;
+        }
+        dims[a] = ext[a] as usize + 2 * m as usize;
+    }
+    dims[0].checked_mul(dims[1])?.checked_mul(dims[2])?;
+    Some((origin, dims))
+}
+
+impl BuildCost {
+    /// A lower bound of all the memory the built domain holds in
+    /// `precision`, host and backend \[bytes\].
+    pub fn bytes(&self, precision: crate::scene::Precision) -> u64 {
+        self.host_bytes + crate::backend::bulk_bytes(precision, self.particles, self.cells)
+    }
+
+    /// The cost of building `scene` (validated), refused with the field and
+    /// the figure when the lattice would exceed 8 × [`crate::scene::MAX_PARTICLES`]
+    /// cells or the bodies more than [`crate::scene::MAX_PARTICLES`] particles.
+    pub fn of(scene: &Scene) -> Result<BuildCost> {
+        let dx = scene.numerics.spacing;
+        let shapes = scene
+            .bodies
+            .iter()
+            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
+            .collect::<Result<Vec<_>>>()?;
+        Self::of_shapes(&shapes, dx, margin_cells(scene.numerics.smoothing_length_ratio))
+    }
+
+    pub(crate) fn of_shapes(shapes: &[Shape], dx: f64, m: i64) -> Result<BuildCost> {
+        let max_cells = 8.0 * crate::scene::MAX_PARTICLES;
+        let too_many = |cells: String| {
+            CalorError::invalid(
+                "numerics",
+                "spacing",
+                format!(
+                    "the bounding lattice would hold {cells} cells, more than {max_cells:.0e}; coarsen the spacing"
+                ),
+            )
+        };
+        let (origin, dims) = frame(shapes, dx, m).ok_or_else(|| too_many("more than 2^64".into()))?;
+        let cells = (dims[0] * dims[1] * dims[2]) as u64;
+        if cells as f64 > max_cells {
+            return Err(too_many(cells.to_string()));
+        }
+        // Rows along the longest axis `a`; (b, c) index the rows.
+        let a = (0..3).max_by_key(|&k| dims[k]).unwrap_or(0);
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        let point = |ia: i64, ib: i64, ic: i64| {
+            let mut p = DVec3::ZERO;
+            p[a] = origin[a] + (ia as f64 + 0.5) * dx;
+            p[b] = origin[b] + (ib as f64 + 0.5) * dx;
+            p[c] = origin[c] + (ic as f64 + 0.5) * dx;
+            p
+        };
+        let idx = |x: f64, o: f64| ((x - o) / dx - 0.5).floor() as i64;
+        // Each analytic body with the rows its bounds can meet, (b0, b1, c0, c1).
+        let analytic: Vec<(&Shape, [i64; 4])> = shapes
+            .iter()
+            .filter(|s| !matches!(s, Shape::Mesh(_)))
+            .map(|s| {
+                let (l, h) = s.bounds();
+                let range =
+                    |k: usize| (idx(l[k], origin[k]).max(0), (idx(h[k], origin[k]) + 1).min(dims[k] as i64 - 1));
+                let ((b0, b1), (c0, c1)) = (range(b), range(c));
+                (s, [b0, b1, c0, c1])
+            })
+            .collect();
+        let mut particles = 0u64;
+        let mut spans: Vec<(i64, i64)> = Vec::with_capacity(analytic.len());
+        let mut active: Vec<(&Shape, [i64; 4])> = Vec::with_capacity(analytic.len());
+        let n = dims[a] as i64;
+        let c_lo = analytic.iter().map(|x| x.1[2]).min().unwrap_or(0);
+        let c_hi = analytic.iter().map(|x| x.1[3]).max().unwrap_or(-1);
+        for ic in c_lo..=c_hi {
+            active.clear();
+            active.extend(analytic.iter().filter(|x| (x.1[2]..=x.1[3]).contains(&ic)));
+            let b_lo = active.iter().map(|x| x.1[0]).min().unwrap_or(0);
+            let b_hi = active.iter().map(|x| x.1[1]).max().unwrap_or(-1);
+            for ib in b_lo..=b_hi {
+                spans.clear();
+                let q = point(0, ib, ic);
+                for (s, r) in &active {
+                    if !(r[0]..=r[1]).contains(&ib) {
+                        continue;
+                    }
+                    let Some((x0, x1)) = row_interval(s, q, a) else { continue };
+                    let (mut i0, mut i1) = ((idx(x0, origin[a]) + 1).max(0), idx(x1, origin[a]).min(n - 1));
+                    // Settle the ends against `contains` itself: the
+                    // interval's rounding moves them by one at most.
+                    while i0 > 0 && s.contains(point(i0 - 1, ib, ic)) {
+                        i0 -= 1;
+                    }
+                    while i0 <= i1 && !s.contains(point(i0, ib, ic)) {
+                        i0 += 1;
+                    }
+                    while i1 + 1 < n && s.contains(point(i1 + 1, ib, ic)) {
+                        i1 += 1;
+                    }
+                    while i1 >= i0 && !s.contains(point(i1, ib, ic)) {
+                        i1 -= 1;
+                    }
+                    if i0 <= i1 {
+                        spans.push((i0, i1));
+                    }
+                }
+                particles += union_len(&mut spans);
+            }
+        }
+        let mut exact = true;
+        for s in shapes {
+            if let Shape::Mesh(mesh) = s {
+                exact = false;
+                particles += (mesh.volume() / dx.powi(3)).ceil() as u64;
+            }
+        }
+        if particles as f64 > crate::scene::MAX_PARTICLES {
+            return Err(CalorError::invalid(
+                "numerics",
+                "spacing",
+                format!(
+                    "the bodies would hold {particles} particles{}, more than {:.0e}; coarsen the spacing",
+                    if exact { "" } else { " (mesh volume / spacing³)" },
+                    crate::scene::MAX_PARTICLES
+                ),
+            ));
+        }
+        let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE;
+        Ok(BuildCost { cells, particles, exact, host_bytes })
+    }
+}
+
+/// Length of the union of inclusive index spans (sorts them).
+fn union_len(spans: &mut [(i64, i64)]) -> u64 {
+    spans.sort_unstable();
+    let mut total = 0u64;
+    let mut cur: Option<(i64, i64)> = None;
+    for &(s, e) in spans.iter() {
+        cur = match cur {
+            Some((cs, ce)) if s <= ce + 1 => Some((cs, ce.max(e))),
+            Some((cs, ce)) => {
+                total += (ce - cs + 1) as u64;
+                Some((s, e))
+            }
+            None => Some((s, e)),
+        };
+    }
+    if let Some((cs, ce)) = cur {
+        total += (ce - cs + 1) as u64;
+    }
+    total
+}
+
+/// The interval [x0, x1] of coordinate `a` over which the line through `q`
+/// along axis `a` lies inside the convex shape `s`, or `None` if it misses.
+/// Approximate at the ends (the caller settles them with `contains`).
+fn row_interval(s: &Shape, q: DVec3, a: usize) -> Option<(f64, f64)> {
+    match s {
+        Shape::Box { lo, hi } => {
+            let inside = (0..3).filter(|&k| k != a).all(|k| q[k] >= lo[k] && q[k] <= hi[k]);
+            inside.then_some((lo[a], hi[a]))
+        }
+        Shape::Sphere { center, radius } => {
+            let mut d = q - *center;
+            d[a] = 0.0;
+            let r2 = radius * radius - d.length_squared();
+            // A tangent row may round either way; the caller settles it.
+            (r2 >= -1e-9 * radius * radius).then(|| (center[a] - r2.max(0.0).sqrt(), center[a] + r2.max(0.0).sqrt()))
+        }
+        Shape::Cylinder { base, axis, length, radius } => {
+            // p(x) = q0 + x e_a with q0 = q with q[a] = 0; d(x) = p(x) − base.
+            let mut q0 = q;
+            q0[a] = 0.0;
+            let d0 = q0 - *base;
+            let (s0, sa) = (d0.dot(*axis), axis[a]);
+            // Along the axis: 0 ≤ s0 + sa x ≤ length.
+            let (mut x0, mut x1) = if sa.abs() < 1e-300 {
+                if !(0.0..=*length).contains(&s0) {
+                    return None;
+                }
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else {
+                let (u, v) = (-s0 / sa, (length - s0) / sa);
+                (u.min(v), u.max(v))
+            };
+            // Radially: |d0 + x e_a − (s0 + sa x) axis|² ≤ r², a quadratic in x.
+            let mut ea = DVec3::ZERO;
+            ea[a] = 1.0;
+            let (p0, p1) = (d0 - *axis * s0, ea - *axis * sa);
+            let (qa, qb, qc) = (p1.length_squared(), 2.0 * p0.dot(p1), p0.length_squared() - radius * radius);
+            if qa < 1e-300 {
+                if qc > 0.0 {
+                    return None;
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc < -1e-9 * (qb * qb + (4.0 * qa * qc).abs()) {
+                    return None;
+                }
+                let r = disc.max(0.0).sqrt();
+                x0 = x0.max((-qb - r) / (2.0 * qa));
+                x1 = x1.min((-qb + r) / (2.0 * qa));
+            }
+            // Pad by a rounding margin; the caller settles the ends exactly.
+            let pad = 1e-9 * (1.0 + x0.abs().max(x1.abs()));
+            (x0 <= x1 + pad).then_some((x0 - pad, x1 + pad))
+        }
+        Shape::Mesh(_) => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn count_by_fill(shapes: &[Shape], dx: f64, m: i64) -> u64 {
+        let (origin, dims) = frame(shapes, dx, m).unwrap();
+        let mut n = 0;
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let p = origin + (DVec3::new(i as f64, j as f64, k as f64) + 0.5) * dx;
+                    n += shapes.iter().any(|s| s.contains(p)) as u64;
+                }
+            }
+        }
+        n
+    }
+
+    #[test]
+    fn row_count_equals_the_fill_for_every_analytic_shape_and_their_unions() {
+        let b = Shape::Box { lo: DVec3::new(0.0, 0.0, 0.0), hi: DVec3::new(1.0, 0.5, 0.3) };
+        let s = Shape::Sphere { center: DVec3::new(0.9, 0.4, 0.2), radius: 0.31 };
+        let axis = DVec3::new(1.0, 2.0, 0.5).normalize();
+        let c = Shape::Cylinder { base: DVec3::new(0.1, -0.2, 0.1), axis, length: 0.8, radius: 0.17 };
+        let z = Shape::Cylinder { base: DVec3::new(0.5, 0.25, -0.1), axis: DVec3::Z, length: 0.5, radius: 0.2 };
+        for (set, dx) in [
+            (vec![b.clone()], 0.05),
+            // A box whose faces sit exactly on lattice points: ties go to `contains`.
+            (vec![Shape::Box { lo: DVec3::splat(0.025), hi: DVec3::new(0.525, 0.325, 0.225) }], 0.05),
+            (vec![s.clone()], 0.033),
+            (vec![c.clone()], 0.029),
+            (vec![z.clone()], 0.05),
+            (vec![b, s, c, z], 0.041),
+        ] {
+            let cost = BuildCost::of_shapes(&set, dx, 3).unwrap();
+            assert!(cost.exact);
+            assert_eq!(cost.particles, count_by_fill(&set, dx, 3), "{set:?} at {dx}");
+        }
+    }
+
+    #[test]
+    fn union_len_merges_overlaps_and_neighbours() {
+        assert_eq!(union_len(&mut [(0, 4), (2, 6), (8, 9), (10, 10)]), 7 + 3);
+        assert_eq!(union_len(&mut []), 0);
+    }
+}
