@@ -6,63 +6,11 @@ mod common;
 use std::time::Duration;
 
 use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
-use common::daemon::{dir, slab_scene, Daemon};
+use common::daemon::{dir, field, flux, slab, slab_scene, step, Daemon};
 use tonic::{Code, Request};
 use tonic_types::StatusExt;
 
-type Client = proto::calor_service_client::CalorServiceClient<tonic::transport::Channel>;
-
-/// Creates the slab and registers its coupled face with the faces Calor
-/// reports (one face per element); answers (id, faces).
-async fn slab(c: &mut Client, scene: &str) -> (String, usize) {
-    let r = c
-        .create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() })
-        .await
-        .unwrap()
-        .into_inner();
-    let id = r.domain.unwrap().domain_id;
-    let b = &r.boundaries[0];
-    assert_eq!(b.name, "wet");
-    let q = c
-        .register_interface(proto::RegisterInterfaceRequest {
-            domain_id: id.clone(),
-            boundary: "wet".into(),
-            centres: b.points.clone(),
-            areas: b.areas.clone(),
-            ..Default::default()
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .quality
-        .unwrap();
-    assert_eq!(q.unmatched, 0);
-    assert!(q.area_mismatch.abs() < 1e-12, "{q:?}");
-    (id, b.areas.len())
-}
-
-fn flux(q: Vec<f64>) -> Vec<proto::InterfaceLoad> {
-    vec![proto::InterfaceLoad { interface: "wet".into(), values: Some(Values::Flux(FluxValues { q })) }]
-}
-
-fn step(id: &str, dt: f64, tentative: bool, q: Vec<f64>) -> proto::StepRequest {
-    proto::StepRequest { domain_id: id.into(), dt, tentative, loads: flux(q), ..Default::default() }
-}
-
-async fn field(c: &mut Client, id: &str, f: proto::Field, chunk: u64) -> (Vec<f64>, usize) {
-    let mut s = c
-        .read_field(proto::ReadFieldRequest { domain_id: id.into(), field: f as i32, chunk_values: chunk })
-        .await
-        .unwrap()
-        .into_inner();
-    let (mut v, mut n) = (Vec::new(), 0);
-    while let Some(ch) = s.message().await.unwrap() {
-        assert_eq!(ch.offset as usize, v.len());
-        v.extend(ch.values);
-        n += 1;
-    }
-    (v, n)
-}
+use common::daemon::Client;
 
 fn wall(r: &proto::StepResponse) -> Vec<u64> {
     r.temperatures[0].t_wall.iter().map(|t| t.to_bits()).collect()
@@ -861,7 +809,8 @@ async fn large_boundaries_stream_and_oversize_messages_are_refused() {
 #[tokio::test(flavor = "multi_thread")]
 async fn memory_and_domain_limits_are_enforced() {
     let d = dir();
-    let daemon = Daemon::start(d.path(), &["--max-domains", "2", "--max-memory", "400000"]);
+    // Two small domains take about 0.43 MB (backend and host), the large one ~8 MB.
+    let daemon = Daemon::start(d.path(), &["--max-domains", "2", "--max-memory", "1000000"]);
     let mut c = daemon.client().await;
     let small = slab_scene(0.05, 0.02, 0.02, 0.005);
     let (a, _) = slab(&mut c, &small).await;

@@ -6,7 +6,11 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use calor::service::proto::calor_service_client::CalorServiceClient as CalorClient;
+use calor::service::proto::{self, interface_load::Values, FluxValues};
 use tonic::transport::Channel;
+
+/// The generated client on a plain channel.
+pub type Client = CalorClient<Channel>;
 
 /// A running daemon; killed when dropped.
 pub struct Daemon {
@@ -110,4 +114,59 @@ pub fn dir() -> tempfile::TempDir {
 /// A path inside a folder as a string.
 pub fn s(p: PathBuf) -> String {
     p.display().to_string()
+}
+
+/// Creates the slab and registers its coupled face with the faces Calor
+/// reports (one face per element); answers (id, faces).
+pub async fn slab(c: &mut Client, scene: &str) -> (String, usize) {
+    let r = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
+    let id = r.domain.unwrap().domain_id;
+    let b = &r.boundaries[0];
+    assert_eq!(b.name, "wet");
+    let q = c
+        .register_interface(proto::RegisterInterfaceRequest {
+            domain_id: id.clone(),
+            boundary: "wet".into(),
+            centres: b.points.clone(),
+            areas: b.areas.clone(),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .quality
+        .unwrap();
+    assert_eq!(q.unmatched, 0);
+    assert!(q.area_mismatch.abs() < 1e-12, "{q:?}");
+    (id, b.areas.len())
+}
+
+/// Flux loads on the `wet` interface.
+pub fn flux(q: Vec<f64>) -> Vec<proto::InterfaceLoad> {
+    vec![proto::InterfaceLoad { interface: "wet".into(), values: Some(Values::Flux(FluxValues { q })) }]
+}
+
+/// A plain or tentative step of `dt` with flux `q` on `wet`.
+pub fn step(id: &str, dt: f64, tentative: bool, q: Vec<f64>) -> proto::StepRequest {
+    proto::StepRequest { domain_id: id.into(), dt, tentative, loads: flux(q), ..Default::default() }
+}
+
+/// A whole field, read in chunks of `chunk` values (0: the daemon's), and the chunk count.
+pub async fn field(c: &mut Client, id: &str, f: proto::Field, chunk: u64) -> (Vec<f64>, usize) {
+    let mut s = c
+        .read_field(proto::ReadFieldRequest { domain_id: id.into(), field: f as i32, chunk_values: chunk })
+        .await
+        .unwrap()
+        .into_inner();
+    let (mut v, mut n) = (Vec::new(), 0);
+    while let Some(ch) = s.message().await.unwrap() {
+        assert_eq!(ch.offset as usize, v.len());
+        v.extend(ch.values);
+        n += 1;
+    }
+    (v, n)
 }
