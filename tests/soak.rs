@@ -132,7 +132,7 @@ async fn owner(
         let a = loop {
             match c.step(req.clone()).await {
                 Ok(a) => break a.into_inner(),
-                Err(e) if matches!(e.code(), Code::Unavailable | Code::DeadlineExceeded | Code::Cancelled) => {
+                Err(e) if gone(&e) || matches!(e.code(), Code::DeadlineExceeded | Code::Cancelled) => {
                     if stop.load(Ordering::Relaxed) {
                         return Err(e);
                     }
@@ -155,6 +155,11 @@ async fn owner(
         }
     }
     Ok(())
+}
+
+/// An error of a daemon that went away: UNAVAILABLE, or the connection reset under the call.
+fn gone(e: &tonic::Status) -> bool {
+    e.code() == Code::Unavailable || (e.code() == Code::Unknown && e.message().contains("transport error"))
 }
 
 /// Reads fields and probes of every domain until `stop` (load beside the steps).
@@ -200,6 +205,7 @@ async fn phase(
     let rd =
         tokio::spawn(reader(url.to_string(), ids.iter().map(|x| x.0.clone()).collect(), stop.clone(), counts.clone()));
     tokio::time::sleep(span).await;
+    let killed = kill.is_some();
     if let Some(d) = kill {
         // SIGKILL: no shutdown save; what survives is the periodic and the
         // acknowledged saves.
@@ -213,7 +219,7 @@ async fn phase(
         acked[k] = ack;
         inflight[k] = pending;
         if let Err(e) = r {
-            assert_eq!(e.code(), Code::Unavailable, "domain {k}: {e:?}");
+            assert!(killed && gone(&e), "domain {k}: {e:?}");
         }
     }
     rd.await.unwrap();
