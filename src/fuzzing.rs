@@ -57,7 +57,8 @@ pub fn stl(bytes: &[u8], file: &Path) {
         scene.numerics.spacing *= (cost.particles as f64 / MAX_PARTICLES as f64).cbrt() * 1.5;
     }
     let Ok(cost) = BuildCost::of(&scene) else { return };
-    if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES {
+    // The closure's mesh queries cost particles × triangles as the fill does.
+    if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES || cost.mesh_tests > 1e7 {
         return;
     }
     if let Ok(g) = Geometry::build(&scene) {

@@ -1156,6 +1156,8 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
         (cube(1.0 / 292.0, boxed), Code::ResourceExhausted, "--max-particles"),
         (cube(1.0 / 300.0, stl), Code::ResourceExhausted, "--max-particles"),
         (cube(1.0 / 380.0, stl), Code::InvalidArgument, "[numerics] `spacing`"),
+        // 441³ cells × 12 triangles: more point-triangle tests than 10⁹.
+        (cube(1.0 / 440.0, stl), Code::InvalidArgument, "point-triangle tests"),
         (cube(1e-4, boxed), Code::InvalidArgument, "[numerics] `spacing`"),
     ];
     for (k, (scene, code, names)) in cases.iter().enumerate() {

@@ -141,19 +141,27 @@ fn damaged_or_incompatible_files_are_refused() {
     bad[at + 3] ^= 0x10;
     let flipped = dir.path().join("flipped.h5");
     std::fs::write(&flipped, &bad).unwrap();
-    expect(&flipped, "checksum");
-    // Another format version.
+    expect(&flipped, "corrupted");
+    expect(&cut, "truncated");
+    // Changed by another program (HDF5 itself): the seal no longer holds.
     let old = dir.path().join("old.h5");
     std::fs::copy(&good, &old).unwrap();
     {
         let f = hdf5::File::open_rw(&old).unwrap();
         f.attr("format_version").unwrap().write_scalar(&99u32).unwrap();
     }
-    expect(&old, "format_version");
+    expect(&old, "corrupted");
+    // An HDF5 file without the seal (formats 1 and 2, other programs) never
+    // reaches the HDF5 parser, whose reading of a damaged file can crash
+    // the process: tests/data holds one such file, found by fuzzing.
+    let plain = dir.path().join("plain.h5");
+    hdf5::File::create(&plain).unwrap().close().unwrap();
+    expect(&plain, "without Calor's seal");
+    expect(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/snapshot-damaged-heap.bin")), "seal");
     // Not an HDF5 file at all.
     let text = dir.path().join("text.h5");
-    std::fs::write(&text, "not hdf5").unwrap();
-    expect(&text, "HDF5");
+    std::fs::write(&text, "not hdf5 and not a snapshot either").unwrap();
+    expect(&text, "not a Calor snapshot");
     // The good file is still good.
     assert_eq!(Snapshot::read(&good).unwrap().time, 300.0);
 }

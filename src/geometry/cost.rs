@@ -32,6 +32,13 @@ pub(crate) const HOST_BYTES_PER_CELL: u64 = 12;
 /// closure rows and elements), so the product is a lower bound.
 pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 2 * 4 + 8;
 
+/// Point-triangle tests (cells in the meshes' boxes × triangles) a scene's
+/// STL bodies may cost [-]. The mesh queries of the fill and of the closure
+/// test every triangle: the 12-triangle cube at 1/100 m (1.6·10⁷ tests)
+/// builds in 8 s on two cores, so 10⁹ is about eight minutes. Beyond it a
+/// scene needs a coarser spacing or a mesh with fewer triangles.
+pub(crate) const MAX_MESH_TESTS: f64 = 1.0e9;
+
 /// The cost of building a scene, from [`BuildCost::of`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuildCost {
@@ -41,6 +48,8 @@ pub struct BuildCost {
     pub particles: u64,
     /// Whether `particles` is the exact count (no mesh body).
     pub exact: bool,
+    /// Point-triangle tests the STL bodies' fill takes (0 without one) [-].
+    pub mesh_tests: f64,
     /// A lower bound of the host memory the built domain holds \[bytes\]
     /// (the backend's own memory comes on top).
     pub host_bytes: u64,
@@ -169,11 +178,28 @@ impl BuildCost {
             }
         }
         let mut exact = true;
+        let mut mesh_tests = 0.0;
         for s in shapes {
             if let Shape::Mesh(mesh) = s {
                 exact = false;
                 particles += (mesh.volume() / dx.powi(3)).ceil() as u64;
+                // The fill tests every lattice cell in the mesh's box against
+                // every triangle (the mesh queries are brute force).
+                let (l, h) = s.bounds();
+                let boxed: f64 = (0..3).map(|k| ((h[k] - l[k]) / dx).ceil() + 1.0).product();
+                mesh_tests += boxed * mesh.triangles() as f64;
             }
+        }
+        if mesh_tests > MAX_MESH_TESTS {
+            return Err(CalorError::invalid(
+                "numerics",
+                "spacing",
+                format!(
+                    "filling the STL bodies takes {mesh_tests:.2e} point-triangle tests (cells in their boxes × \
+                     triangles), more than {MAX_MESH_TESTS:.0e} (minutes of building); coarsen the spacing or use \
+                     a mesh with fewer triangles"
+                ),
+            ));
         }
         if particles as f64 > crate::scene::MAX_PARTICLES {
             return Err(CalorError::invalid(
@@ -187,7 +213,7 @@ impl BuildCost {
             ));
         }
         let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE;
-        Ok(BuildCost { cells, particles, exact, host_bytes })
+        Ok(BuildCost { cells, particles, exact, mesh_tests, host_bytes })
     }
 }
 

@@ -459,6 +459,11 @@ impl Mesh {
         self.volume
     }
 
+    /// Number of (non-degenerate) triangles.
+    pub fn triangles(&self) -> usize {
+        self.tris.len()
+    }
+
     /// Parity of crossings of a ray from `p` in a fixed irrational-ish
     /// direction (avoids hitting edges of axis-aligned meshes exactly).
     fn contains(&self, p: DVec3) -> bool {

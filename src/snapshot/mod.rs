@@ -10,6 +10,14 @@
 //! Writes go to a temporary file that is flushed, synced and renamed over
 //! the old one: a process killed while writing leaves the previous
 //! snapshot intact.
+//!
+//! The file is sealed: its first [`SEAL_BYTES`] are an HDF5 user block
+//! holding a magic, the file's length and an FNV-1a hash of everything after
+//! the block. A reader checks the seal before HDF5 parses a byte, so that a
+//! truncated or corrupted file is refused by Calor instead of reaching the
+//! HDF5 library's parser (whose reading of damaged files can crash the
+//! process). Files of formats 1 and 2, written before the seal, are refused
+//! for the same reason.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -23,8 +31,74 @@ use crate::model::ElementLoad;
 use crate::scene::{BackendKind, Precision, Scene, TimeStep};
 
 /// Version of the snapshot layout; a reader refuses other versions.
-/// Version 2 added the `interfaces` group; version 1 files (no interfaces) are read too.
-pub(crate) const FORMAT_VERSION: u32 = 2;
+/// Version 2 added the `interfaces` group, version 3 the seal.
+pub(crate) const FORMAT_VERSION: u32 = 3;
+
+/// Size of the user block that carries the seal \[bytes\] (HDF5 wants a
+/// power of two ≥ 512).
+const SEAL_BYTES: u64 = 512;
+/// First bytes of a sealed snapshot.
+const SEAL_MAGIC: &[u8; 8] = b"CALORSN\x01";
+
+/// The seal of a file whose HDF5 part starts at [`SEAL_BYTES`]: (length, hash).
+fn seal_of(path: &Path) -> std::io::Result<(u64, u64)> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path)?;
+    let len = f.metadata()?.len();
+    f.seek(SeekFrom::Start(SEAL_BYTES))?;
+    let mut h = Fnv::default();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok((len, h.finish()))
+}
+
+/// Writes the seal into the user block of a closed, sealed-layout file.
+fn seal(path: &Path) -> std::io::Result<()> {
+    use std::io::{Seek, SeekFrom, Write};
+    let (len, hash) = seal_of(path)?;
+    let mut f = std::fs::OpenOptions::new().write(true).open(path)?;
+    f.seek(SeekFrom::Start(0))?;
+    let mut block = Vec::with_capacity(24);
+    block.extend_from_slice(SEAL_MAGIC);
+    block.extend_from_slice(&len.to_le_bytes());
+    block.extend_from_slice(&hash.to_le_bytes());
+    f.write_all(&block)
+}
+
+/// Checks the seal: the magic, the length and the hash.
+fn check_seal(path: &Path) -> std::result::Result<(), String> {
+    use std::io::Read;
+    let mut head = [0u8; 24];
+    let mut f = std::fs::File::open(path).map_err(|e| format!("cannot be opened ({e})"))?;
+    if f.read_exact(&mut head).is_err() {
+        return Err("shorter than any snapshot".into());
+    }
+    if &head[..8] != SEAL_MAGIC {
+        return Err(if head.starts_with(b"\x89HDF\r\n\x1a\n") {
+            "an HDF5 file without Calor's seal (a snapshot of format 1 or 2, or another program's file): \
+             refused before the HDF5 library parses it"
+                .into()
+        } else {
+            "not a Calor snapshot".into()
+        });
+    }
+    let (len, hash) = seal_of(path).map_err(|e| format!("cannot be read ({e})"))?;
+    let stored_len = u64::from_le_bytes(head[8..16].try_into().unwrap_or_default());
+    let stored = u64::from_le_bytes(head[16..24].try_into().unwrap_or_default());
+    if stored_len != len {
+        return Err(format!("{len} bytes, the seal says {stored_len}: truncated or extended"));
+    }
+    if stored != hash {
+        return Err(format!("file hash {hash:016x}, the seal says {stored:016x}: the file is corrupted"));
+    }
+    Ok(())
+}
 
 /// FNV-1a, 64 bit (Fowler, Noll & Vo; offset basis 0xcbf29ce484222325, prime 0x100000001b3).
 #[derive(Debug, Clone, Copy)]
@@ -158,6 +232,7 @@ impl Snapshot {
     pub fn write(&self, path: &Path) -> Result<()> {
         let tmp = path.with_extension(format!("h5.tmp-{}", std::process::id()));
         let r = self.write_file(&tmp).and_then(|_| {
+            seal(&tmp).map_err(|source| CalorError::Io { path: tmp.clone(), source })?;
             std::fs::File::open(&tmp)
                 .and_then(|f| f.sync_all())
                 .map_err(|source| CalorError::Io { path: tmp.clone(), source })?;
@@ -184,6 +259,7 @@ impl Snapshot {
         let h = |source| CalorError::Hdf5 { path: path.to_path_buf(), source };
         let f = hdf5::File::with_options()
             .with_fapl(|p| p.fclose_degree(hdf5::file::FileCloseDegree::Strong).file_locking(false))
+            .with_fcpl(|p| p.userblock(SEAL_BYTES))
             .create(path)
             .map_err(h)?;
         let w = || -> hdf5::Result<()> {
@@ -241,9 +317,11 @@ impl Snapshot {
     /// [`Snapshot::read`] within a budget: the particle count (at most
     /// [`crate::scene::MAX_PARTICLES`] and the budget's) and every dataset's
     /// size are checked before any array is read, so that a file declaring a
-    /// huge (sparse) dataset costs nothing.
+    /// huge (sparse) dataset costs nothing. The seal is checked first: an
+    /// unsealed, damaged or foreign file never reaches HDF5.
     pub(crate) fn read_within(path: &Path, budget: crate::domain::Budget) -> Result<Snapshot> {
         let bad = |reason: String| CalorError::Snapshot { path: path.to_path_buf(), reason };
+        check_seal(path).map_err(bad)?;
         // No file lock (see `output::ResultWriter::create`): readers and writers
         // of a snapshot never share a file name while it is written.
         let f = hdf5::File::with_options()
@@ -255,7 +333,7 @@ impl Snapshot {
                 Ok(f.attr(name)?.read_scalar::<VarLenUnicode>()?.as_str().to_string())
             };
             let version: u32 = f.attr("format_version")?.read_scalar()?;
-            if version != FORMAT_VERSION && version != 1 {
+            if version != FORMAT_VERSION {
                 return Err(hdf5::Error::from(
                     format!("format_version {version}, this build reads {FORMAT_VERSION}").as_str(),
                 ));
