@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
-use common::daemon::{dir, field, flux, slab, slab_scene, step, Daemon};
+use common::daemon::{dir, field, slab, slab_scene, step, Daemon};
 use tonic::{Code, Request};
 use tonic_types::StatusExt;
 

@@ -77,6 +77,7 @@ struct Counts {
 /// One owner's stepping until `stop`: plain steps with ids, some under
 /// deadlines, some sent on a connection that is dropped mid-step; each
 /// retried on the main connection until it answers. Snapshots now and then.
+#[allow(clippy::too_many_arguments)]
 async fn owner(
     url: String,
     id: String,
@@ -169,7 +170,7 @@ async fn reader(url: String, ids: Vec<String>, stop: Arc<AtomicBool>, counts: Ar
     while !stop.load(Ordering::Relaxed) {
         let id = ids[k % ids.len()].clone();
         k += 1;
-        let ok = c.read_probes(proto::ReadProbesRequest { domain_id: id, ..Default::default() }).await.is_ok();
+        let ok = c.read_probes(proto::ReadProbesRequest { domain_id: id }).await.is_ok();
         if ok {
             counts.reads.fetch_add(1, Ordering::Relaxed);
         }

@@ -11,7 +11,7 @@
 //! the old one: a process killed while writing leaves the previous
 //! snapshot intact.
 //!
-//! The file is sealed: its first [`SEAL_BYTES`] are an HDF5 user block
+//! The file is sealed: its first 512 bytes are an HDF5 user block
 //! holding a magic, the file's length and an FNV-1a hash of everything after
 //! the block. A reader checks the seal before HDF5 parses a byte, so that a
 //! truncated or corrupted file is refused by Calor instead of reaching the
