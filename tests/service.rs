@@ -1167,6 +1167,7 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
             .await
             .unwrap_err();
         let took = t.elapsed();
+        println!("oversized case {k}: {:?} in {took:?}", e.code());
         assert!(e.code() == *code && e.message().contains(names), "case {k}: {e:?}");
         // The bound of the refusal's cost: the lattice count is O(rows), a
         // few milliseconds here; 100 ms leaves room for a loaded machine.
@@ -1179,6 +1180,7 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     // Nothing large was allocated: the peak grew by less than 64 MB
     // (the 1/292 lattice alone would take 2 GB).
     let grown = peak_rss(daemon.child.id()) - before;
+    println!("oversized: peak RSS {before} -> {} bytes", before + grown);
     assert!(grown < 64 << 20, "peak RSS grew by {grown} bytes");
     drop(c);
     drop(daemon);
