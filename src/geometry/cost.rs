@@ -39,6 +39,11 @@ pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 2 * 4 + 8;
 /// scene needs a coarser spacing or a mesh with fewer triangles.
 pub(crate) const MAX_MESH_TESTS: f64 = 1.0e9;
 
+/// Ghost queries per particle of a free surface [-]: the empty lattice
+/// points in the kernel support of a particle under a flat face, 2h = 3 dx
+/// at the default h/dx = 1.5 (about half of the support's 112 points).
+const GHOSTS_PER_SURFACE_PARTICLE: f64 = 50.0;
+
 /// The cost of building a scene, from [`BuildCost::of`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuildCost {
@@ -184,10 +189,13 @@ impl BuildCost {
                 exact = false;
                 particles += (mesh.volume() / dx.powi(3)).ceil() as u64;
                 // The fill tests every lattice cell in the mesh's box against
-                // every triangle (the mesh queries are brute force).
+                // every triangle, and the closure every ghost (about
+                // GHOSTS_PER_SURFACE_PARTICLE per particle of the surface,
+                // area / dx²): the mesh queries are brute force.
                 let (l, h) = s.bounds();
                 let boxed: f64 = (0..3).map(|k| ((h[k] - l[k]) / dx).ceil() + 1.0).product();
-                mesh_tests += boxed * mesh.triangles() as f64;
+                let ghosts = GHOSTS_PER_SURFACE_PARTICLE * mesh.area() / (dx * dx);
+                mesh_tests += (boxed + ghosts) * mesh.triangles() as f64;
             }
         }
         if mesh_tests > MAX_MESH_TESTS {
@@ -195,8 +203,8 @@ impl BuildCost {
                 "numerics",
                 "spacing",
                 format!(
-                    "filling the STL bodies takes {mesh_tests:.2e} point-triangle tests (cells in their boxes × \
-                     triangles), more than {MAX_MESH_TESTS:.0e} (minutes of building); coarsen the spacing or use \
+                    "filling and closing the STL bodies takes {mesh_tests:.2e} point-triangle tests ((cells in \
+                     their boxes + ghosts) × triangles), more than {MAX_MESH_TESTS:.0e} (minutes of building); coarsen the spacing or use \
                      a mesh with fewer triangles"
                 ),
             ));

@@ -464,6 +464,11 @@ impl Mesh {
         self.tris.len()
     }
 
+    /// Surface area, Σ |(b − a) × (c − a)|/2 \[m²\].
+    pub fn area(&self) -> f64 {
+        self.tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum()
+    }
+
     /// Parity of crossings of a ray from `p` in a fixed irrational-ish
     /// direction (avoids hitting edges of axis-aligned meshes exactly).
     fn contains(&self, p: DVec3) -> bool {
