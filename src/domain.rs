@@ -5,7 +5,8 @@ use glam::DVec3;
 
 use crate::backend::{self, Backend, Cancel, ReadoutId};
 use crate::error::{CalorError, Result};
-use crate::geometry::{BuildCost, Geometry};
+use crate::geometry::cost::Plan;
+use crate::geometry::Geometry;
 use crate::integrator::{AdvanceStats, Stepper};
 use crate::model::probe::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
@@ -153,7 +154,7 @@ impl Domain {
         Self::new_within(scene, backend, precision, Budget::UNLIMITED, &Cancel::default())
     }
 
-    /// [`Domain::new`] within a `budget` (a daemon's limits): the [`BuildCost`] is
+    /// [`Domain::new`] within a `budget` (a daemon's limits): the [`BuildCost`](crate::geometry::BuildCost) is
     /// checked against it before anything large is allocated, and the built
     /// domain's exact particle count after the fill (a mesh body's count is
     /// an estimate until then). A set `cancel` stops the build between its
@@ -166,10 +167,10 @@ impl Domain {
         cancel: &Cancel,
     ) -> Result<Domain> {
         let precision = precision.unwrap_or(scene.numerics.precision);
-        let cost = BuildCost::of(&scene)?;
-        budget.check(cost.particles, cost.bytes(precision))?;
+        let plan = Plan::of(&scene)?;
+        budget.check(plan.cost.particles, plan.cost.bytes(precision))?;
         cancel.check()?;
-        let geometry = Geometry::build(&scene)?;
+        let geometry = Geometry::fill(&scene, plan)?;
         budget.check(geometry.len() as u64, 0)?;
         cancel.check()?;
         let model = Model::build(&scene, &geometry)?;

@@ -9,6 +9,7 @@ use prost::Message;
 use tonic::Request;
 
 use crate::domain::Budget;
+use crate::geometry::cost::Plan;
 use crate::geometry::{BuildCost, Geometry};
 use crate::model::Model;
 use crate::scene::Scene;
@@ -27,11 +28,12 @@ const MAX_PARTICLES: u64 = 2_000;
 /// empty folder: STL paths resolve there, confined as a daemon's are.
 pub fn scene(text: &str, dir: &Path) {
     let Ok(scene) = Scene::parse_confined(text, dir) else { return };
-    let Ok(cost) = BuildCost::of(&scene) else { return };
+    let Ok(plan) = Plan::of(&scene) else { return };
+    let cost = plan.cost;
     if cost.particles > MAX_PARTICLES || cost.cells > 50 * MAX_PARTICLES {
         return;
     }
-    if let Ok(g) = Geometry::build(&scene) {
+    if let Ok(g) = Geometry::fill(&scene, plan) {
         assert_eq!(g.len() as u64, cost.particles, "the cost check's count is the fill's");
         let _ = Model::build(&scene, &g);
     }
@@ -56,12 +58,13 @@ pub fn stl(bytes: &[u8], file: &Path) {
     if cost.particles > MAX_PARTICLES {
         scene.numerics.spacing *= (cost.particles as f64 / MAX_PARTICLES as f64).cbrt() * 1.5;
     }
-    let Ok(cost) = BuildCost::of(&scene) else { return };
+    let Ok(plan) = Plan::of(&scene) else { return };
+    let cost = plan.cost;
     // The closure's mesh queries cost particles × triangles as the fill does.
     if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES || cost.mesh_tests > 1e7 {
         return;
     }
-    if let Ok(g) = Geometry::build(&scene) {
+    if let Ok(g) = Geometry::fill(&scene, plan) {
         let _ = Model::build(&scene, &g);
     }
 }
@@ -164,6 +167,18 @@ impl Requests {
                     let _ = svc.$method(Request::new(m)).await;
                 }};
             }
+            // A call whose answer streams: drained to its end.
+            macro_rules! stream {
+                ($ty:ty, $method:ident) => {{
+                    let Ok(mut m) = <$ty>::decode(body) else { return };
+                    fix(&mut m.domain_id);
+                    if let Ok(s) = svc.$method(Request::new(m)).await {
+                        use tokio_stream::StreamExt;
+                        let mut s = s.into_inner();
+                        while s.next().await.is_some() {}
+                    }
+                }};
+            }
             match sel & 0x0f {
                 0 => {
                     let Ok(m) = proto::CreateDomainRequest::decode(body) else { return };
@@ -176,24 +191,8 @@ impl Requests {
                 5 => call!(proto::GetDomainRequest, get_domain),
                 6 => call!(proto::ReadProbesRequest, read_probes),
                 7 => call!(proto::DeleteDomainRequest, delete_domain),
-                8 => {
-                    let Ok(mut m) = proto::ReadFieldRequest::decode(body) else { return };
-                    fix(&mut m.domain_id);
-                    if let Ok(s) = svc.read_field(Request::new(m)).await {
-                        use tokio_stream::StreamExt;
-                        let mut s = s.into_inner();
-                        while s.next().await.is_some() {}
-                    }
-                }
-                9 => {
-                    let Ok(mut m) = proto::ReadBoundaryRequest::decode(body) else { return };
-                    fix(&mut m.domain_id);
-                    if let Ok(s) = svc.read_boundary(Request::new(m)).await {
-                        use tokio_stream::StreamExt;
-                        let mut s = s.into_inner();
-                        while s.next().await.is_some() {}
-                    }
-                }
+                8 => stream!(proto::ReadFieldRequest, read_field),
+                9 => stream!(proto::ReadBoundaryRequest, read_boundary),
                 10 => {
                     let Ok(m) = proto::ListDomainsRequest::decode(body) else { return };
                     let _ = svc.list_domains(Request::new(m)).await;

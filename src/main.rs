@@ -249,8 +249,8 @@ fn real_main() -> Result<()> {
             println!("  lattice cells      {}", cost.cells);
             println!("  particles          {} ({kind})", cost.particles);
             println!("  memory at least    {:.1} MiB (host and backend, before closures)", bytes as f64 / 1048576.0);
+            // The build checks the same cost against the budget before it allocates.
             let budget = calor::domain::Budget { max_particles, max_memory, used_memory: 0 };
-            budget.check(cost.particles, bytes)?;
             let t = Instant::now();
             let mut d = Domain::new_within(parsed, b, p, budget, &Default::default())?;
             tracing::info!(seconds = t.elapsed().as_secs_f64(), "domain built");

@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
-use common::daemon::{dir, field, slab, slab_scene, step, Daemon};
+use common::daemon::{dir, field, slab, slab_scene, status_bytes, step, Daemon};
 use tonic::{Code, Request};
 use tonic_types::StatusExt;
 
@@ -1114,21 +1114,6 @@ async fn retried_steps_under_deadlines_are_applied_exactly_once() {
     assert_eq!(r.committed_time, a.time + dt);
 }
 
-/// The daemon's peak resident memory, VmHWM \[bytes\].
-fn peak_rss(pid: u32) -> u64 {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    let kb: u64 = s
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .unwrap()
-        .trim()
-        .trim_end_matches(" kB")
-        .trim()
-        .parse()
-        .unwrap();
-    kb * 1024
-}
-
 #[tokio::test(flavor = "multi_thread")]
 async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     let d = dir();
@@ -1139,7 +1124,7 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     // A small domain first, snapshotted for the restore case below.
     let (id, _) = slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
     c.snapshot_domain(proto::SnapshotDomainRequest { domain_id: id, name: "small.h5".into() }).await.unwrap();
-    let before = peak_rss(daemon.child.id());
+    let before = status_bytes(daemon.child.id(), "VmHWM");
     let cube = |dx: f64, shape: &str| {
         format!(
             "{}{}[[body]]\nname = \"cube\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {shape}\n[run]\nend_time = 1.0\n",
@@ -1179,7 +1164,7 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     }
     // Nothing large was allocated: the peak grew by less than 64 MB
     // (the 1/292 lattice alone would take 2 GB).
-    let grown = peak_rss(daemon.child.id()) - before;
+    let grown = status_bytes(daemon.child.id(), "VmHWM") - before;
     println!("oversized: peak RSS {before} -> {} bytes", before + grown);
     assert!(grown < 64 << 20, "peak RSS grew by {grown} bytes");
     drop(c);

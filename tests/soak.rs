@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use calor::service::proto;
-use common::daemon::{dir, field, slab, slab_scene, step, Client, Daemon};
+use common::daemon::{dir, field, slab, slab_scene, status_bytes, step, Client, Daemon};
 use tonic::{Code, Request};
 
 const DOMAINS: usize = 3;
@@ -43,20 +43,6 @@ struct Applied {
     dt: f64,
     q: f64,
     time_after: f64,
-}
-
-fn rss(pid: u32) -> u64 {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    let kb: u64 = s
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .unwrap()
-        .trim()
-        .trim_end_matches(" kB")
-        .trim()
-        .parse()
-        .unwrap();
-    kb * 1024
 }
 
 fn scene(k: usize) -> String {
@@ -273,9 +259,9 @@ async fn soak_with_kills_deadlines_snapshots_and_a_daemon_restart_ends_bit_for_b
     let pid = daemon.child.id();
     let sampler = tokio::spawn(async move {
         tokio::time::sleep(rest / 10).await;
-        let first = rss(pid);
+        let first = status_bytes(pid, "VmRSS");
         tokio::time::sleep(rest.mul_f64(0.85)).await;
-        (first, rss(pid))
+        (first, status_bytes(pid, "VmRSS"))
     });
     phase(&daemon.url(), &ids, &mut logs, &mut rngs, &mut acked, &mut inflight, rest, &counts, None).await;
     let (rss_first, rss_last) = sampler.await.unwrap();

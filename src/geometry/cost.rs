@@ -60,9 +60,35 @@ pub struct BuildCost {
     pub host_bytes: u64,
 }
 
+/// A checked scene, ready to fill: its cost, its shapes (STL files read
+/// once) and its lattice's frame. [`Plan::of`] is the one place a build
+/// starts from.
+pub(crate) struct Plan {
+    pub cost: BuildCost,
+    pub shapes: Vec<Shape>,
+    /// Corner of cell (0,0,0) \[m\].
+    pub origin: DVec3,
+    /// Cells per axis.
+    pub dims: [usize; 3],
+}
+
+impl Plan {
+    /// Reads the shapes of `scene` (validated) and checks their cost (see [`BuildCost::of`]).
+    pub(crate) fn of(scene: &Scene) -> Result<Plan> {
+        let shapes = scene
+            .bodies
+            .iter()
+            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
+            .collect::<Result<Vec<_>>>()?;
+        let m = margin_cells(scene.numerics.smoothing_length_ratio);
+        let (cost, origin, dims) = BuildCost::of_shapes(&shapes, scene.numerics.spacing, m)?;
+        Ok(Plan { cost, shapes, origin, dims })
+    }
+}
+
 /// The lattice that holds `shapes` at spacing `dx`: its origin and cells per
 /// axis, with `m` margin cells on every side; `None` if a count overflows.
-pub(crate) fn frame(shapes: &[Shape], dx: f64, m: i64) -> Option<(DVec3, [usize; 3])> {
+fn frame(shapes: &[Shape], dx: f64, m: i64) -> Option<(DVec3, [usize; 3])> {
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for s in shapes {
         let (a, b) = s.bounds();
@@ -93,16 +119,12 @@ impl BuildCost {
     /// the figure when the lattice would exceed 8 × [`crate::scene::MAX_PARTICLES`]
     /// cells or the bodies more than [`crate::scene::MAX_PARTICLES`] particles.
     pub fn of(scene: &Scene) -> Result<BuildCost> {
-        let dx = scene.numerics.spacing;
-        let shapes = scene
-            .bodies
-            .iter()
-            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
-            .collect::<Result<Vec<_>>>()?;
-        Self::of_shapes(&shapes, dx, margin_cells(scene.numerics.smoothing_length_ratio))
+        Plan::of(scene).map(|p| p.cost)
     }
 
-    pub(crate) fn of_shapes(shapes: &[Shape], dx: f64, m: i64) -> Result<BuildCost> {
+    /// The cost of `shapes` at spacing `dx` with `m` margin cells, and the
+    /// lattice's origin and cells per axis.
+    fn of_shapes(shapes: &[Shape], dx: f64, m: i64) -> Result<(BuildCost, DVec3, [usize; 3])> {
         let max_cells = 8.0 * crate::scene::MAX_PARTICLES;
         let too_many = |cells: String| {
             CalorError::invalid(
@@ -221,7 +243,7 @@ impl BuildCost {
             ));
         }
         let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE;
-        Ok(BuildCost { cells, particles, exact, mesh_tests, host_bytes })
+        Ok((BuildCost { cells, particles, exact, mesh_tests, host_bytes }, origin, dims))
     }
 }
 
@@ -338,7 +360,7 @@ mod tests {
             (vec![z.clone()], 0.05),
             (vec![b, s, c, z], 0.041),
         ] {
-            let cost = BuildCost::of_shapes(&set, dx, 3).unwrap();
+            let (cost, ..) = BuildCost::of_shapes(&set, dx, 3).unwrap();
             assert!(cost.exact);
             assert_eq!(cost.particles, count_by_fill(&set, dx, 3), "{set:?} at {dx}");
         }

@@ -119,19 +119,17 @@ impl Geometry {
         self.elements.iter().enumerate().filter(move |(_, e)| e.boundary == Some(k))
     }
 
-    /// Fills the bodies of a validated scene and builds their surface elements.
+    /// Fills the bodies of a validated scene and builds their surface
+    /// elements; the cost check ([`BuildCost`]) refuses lattices and particle
+    /// counts beyond the scene limits before anything is allocated.
     pub fn build(scene: &Scene) -> Result<Geometry> {
+        Self::fill(scene, cost::Plan::of(scene)?)
+    }
+
+    /// [`Geometry::build`] from its checked plan.
+    pub(crate) fn fill(scene: &Scene, plan: cost::Plan) -> Result<Geometry> {
         let dx = scene.numerics.spacing;
-        let shapes = scene
-            .bodies
-            .iter()
-            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
-            .collect::<Result<Vec<_>>>()?;
-        let m = margin_cells(scene.numerics.smoothing_length_ratio);
-        // The cost check refuses lattices and particle counts beyond the
-        // scene limits before anything is allocated.
-        BuildCost::of_shapes(&shapes, dx, m)?;
-        let (origin, dims) = cost::frame(&shapes, dx, m).expect("the cost check bounds the lattice");
+        let cost::Plan { shapes, origin, dims, .. } = plan;
         let ncell = dims[0] * dims[1] * dims[2];
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).

@@ -283,7 +283,7 @@ impl Registry {
     ) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
         self.ensure_open()?;
         let scene = self.parse_scene(&scene_toml)?;
-        let budget = self.budget()?;
+        let budget = self.budget();
         let session = cancellable(move |cancel| {
             Session::new(Domain::new_within(scene, backend, precision, budget, cancel)?, Vec::new())
         })
@@ -293,18 +293,21 @@ impl Registry {
 
     /// What one more domain may cost now: the particle limit, and the
     /// memory left by the domains held (checked again when it is inserted).
-    pub(crate) fn budget(&self) -> Result<Budget> {
-        let used = self.map().values().map(|s| s.summary().total_bytes()).sum();
-        Ok(Budget {
+    pub(crate) fn budget(&self) -> Budget {
+        self.budget_beside(&self.map())
+    }
+
+    /// [`Registry::budget`] beside the domains of `map`.
+    fn budget_beside(&self, map: &HashMap<String, Arc<Slot>>) -> Budget {
+        Budget {
             max_particles: self.limits.max_particles as u64,
             max_memory: self.limits.max_memory,
-            used_memory: used,
-        })
+            used_memory: map.values().map(|s| s.summary().total_bytes()).sum(),
+        }
     }
 
     fn insert(&self, id: String, session: Session) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
         let surfaces = coupled_surfaces(session.domain());
-        let mem = (session.domain().memory_bytes() + session.domain().host_bytes()) as u64;
         let slot = Arc::new(Slot {
             id: id.clone(),
             state: Mutex::new(session),
@@ -322,20 +325,13 @@ impl Registry {
                 flag: "--max-domains",
             });
         }
-        let used: u64 = map.values().map(|s| s.summary().total_bytes()).sum();
-        if used + mem > self.limits.max_memory {
-            return Err(CalorError::Limit {
-                what: "memory of all domains [bytes]",
-                value: used + mem,
-                limit: self.limits.max_memory,
-                flag: "--max-memory",
-            });
-        }
+        let summary = slot.summary();
+        self.budget_beside(&map).check(summary.particles, summary.total_bytes())?;
         if map.contains_key(&id) {
             return Err(CalorError::Precondition { reason: format!("a domain `{id}` is already held") });
         }
-        map.insert(id, slot.clone());
-        Ok((slot.summary(), surfaces))
+        map.insert(id, slot);
+        Ok((summary, surfaces))
     }
 
     /// Every domain's summary, by id.
@@ -536,7 +532,7 @@ impl Registry {
         if !path.is_file() {
             return Err(not_found("snapshot", name));
         }
-        let budget = self.budget()?;
+        let budget = self.budget();
         let session = cancellable(move |cancel| restore_file(&path, backend, precision, budget, cancel)).await?;
         self.insert(self.new_id(), session)
     }
@@ -577,9 +573,7 @@ impl Registry {
             if !id.starts_with('d') || safe_name("id", id).is_err() {
                 continue;
             }
-            match self
-                .budget()
-                .and_then(|budget| restore_file(&p, None, None, budget, &Cancel::default()))
+            match restore_file(&p, None, None, self.budget(), &Cancel::default())
                 .and_then(|session| self.insert(id.to_string(), session))
             {
                 Ok(_) => ids.push(id.to_string()),

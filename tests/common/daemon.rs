@@ -106,6 +106,15 @@ output_times = [0.5, 1.0]
     )
 }
 
+/// A process's memory figure `key` from /proc/PID/status (`VmRSS`, the
+/// resident set; `VmHWM`, its peak) \[bytes\].
+pub fn status_bytes(pid: u32, key: &str) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = s.lines().find_map(|l| l.strip_prefix(key)?.strip_prefix(':')).unwrap_or_else(|| panic!("no {key}"));
+    let kb: u64 = line.trim().trim_end_matches("kB").trim().parse().unwrap();
+    kb * 1024
+}
+
 /// A temporary folder for a daemon.
 pub fn dir() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()
