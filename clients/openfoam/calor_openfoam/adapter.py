@@ -1,0 +1,371 @@
+"""The coupled run: OpenFOAM's fluid on one side of a wall, a Calor domain on
+the other, exchanging through ``externalCoupled`` (:mod:`.exchange`) and the
+daemon's coupling steps (``calor_client``).
+
+Per time step of OpenFOAM with K sub-iterations (``energyCoupling``), the k-th
+exchange is a tentative Calor step of Δt from the committed state with the
+fluid's latest wall data; the step is committed when OpenFOAM moves to the
+next time step (the next step's first exchange, or the end of the run).
+Without sub-iterations every exchange is a plain step over ``calcFrequency``
+time steps (explicit coupling).
+
+Schemes (``--scheme``), per face:
+
+- ``flux`` (Dirichlet–Neumann): Calor takes the heat flux, q = −qDot into the
+  solid; OpenFOAM takes the wall temperature.
+- ``robin``: Calor takes the fluid's own linearisation, q = h (T_ref − T_w)
+  with h = htc and T_ref = T_wall − qDot/htc from ``T.out`` (the near-wall
+  cell temperature with ``htcRefTemperature cell``, the user's Tref with
+  ``user``); OpenFOAM takes the wall temperature. A face with htc ≤ 0 takes
+  the flux.
+
+The temperature sent is relaxed across the sub-iterations of a step:
+T_send = T_prev + ω (T_calor − T_prev), ω fixed (``--relaxation``) or, with
+``--aitken``, Aitken's Δ² update from the second sub-iteration on (Irons &
+Tuck 1969; as in Küttler & Wall, Comput. Mech. 43, 2008, eq. 44).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import time
+from typing import Optional
+
+import numpy as np
+
+import calor_client as cc
+
+from . import case as case_mod
+from . import foam
+from .exchange import ExchangeError, FluidData, Handshake
+
+
+class AdapterError(RuntimeError):
+    """A coupled run that cannot start or go on; the message says why."""
+
+
+@dataclasses.dataclass
+class Options:
+    case: str
+    scene: str
+    boundary: Optional[str] = None  #: the scene's coupled boundary (default: its only one)
+    patch: Optional[str] = None
+    function: Optional[str] = None
+    scheme: str = "robin"  #: "robin" or "flux"
+    relaxation: float = 1.0  #: ω of the first sub-iteration (and of every one without Aitken) (0, 1]
+    aitken: bool = False
+    timeout: Optional[float] = None  #: longest wait for one exchange [s] (default: the case's timeOut + 10 s)
+    snapshot_prefix: Optional[str] = None
+    log: Optional[str] = None  #: OpenFOAM's log, to check the time of every step against
+    tolerance: Optional[float] = None  #: RegisterInterface's distance tolerance [m]
+
+
+RESTART_FILE = "calor-openfoam.json"
+EXCHANGE_LOG = "calor-exchanges.csv"
+
+
+def _fmt_time(t: float) -> str:
+    return f"{t:.9g}"
+
+
+class Aitken:
+    """Relaxation of the interface temperature across sub-iterations."""
+
+    def __init__(self, omega0: float, dynamic: bool):
+        self.omega0, self.dynamic = omega0, dynamic
+        self.omega = omega0
+        self.r_prev: Optional[np.ndarray] = None
+
+    def reset(self):
+        self.r_prev = None
+        self.omega = self.omega0
+
+    def next(self, t_prev: np.ndarray, t_new: np.ndarray) -> np.ndarray:
+        r = t_new - t_prev
+        if self.dynamic and self.r_prev is not None:
+            dr = r - self.r_prev
+            den = float(dr @ dr)
+            if den > 0:
+                self.omega = float(np.clip(-self.omega * float(self.r_prev @ dr) / den, 0.05, 1.0))
+        self.r_prev = r
+        return t_prev + self.omega * r
+
+
+class LogWatch:
+    """Follows OpenFOAM's log for its ``Time = t`` lines."""
+
+    _TIME = re.compile(r"^Time = (\S+)\s*$", re.M)
+
+    def __init__(self, path: str):
+        self.path, self.offset, self.last = path, 0, None
+
+    def latest(self) -> Optional[float]:
+        try:
+            with open(self.path, encoding="utf-8", errors="replace") as f:
+                f.seek(self.offset)
+                text = f.read()
+                self.offset = f.tell()
+        except OSError:
+            return self.last
+        for m in self._TIME.finditer(text):
+            try:
+                self.last = float(m.group(1))
+            except ValueError:
+                pass
+        return self.last
+
+
+def scene_digest(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class Adapter:
+    """One coupled run. ``client``: a ``calor_client.Client``."""
+
+    def __init__(self, client: cc.Client, opts: Options, *, solver=None, out=print):
+        self.c, self.o, self.out = client, opts, out
+        self.solver = solver
+        self.s = case_mod.read(opts.case, patch=opts.patch, function=opts.function)
+        if opts.scheme not in ("robin", "flux"):
+            raise AdapterError(f"--scheme {opts.scheme!r}: use robin or flux")
+        if not 0 < opts.relaxation <= 1:
+            raise AdapterError(f"--relaxation {opts.relaxation}: must be in (0, 1]")
+        geo = self.s.folder
+        if not os.path.exists(os.path.join(geo, "patchFaces")):
+            raise AdapterError(f"no patch geometry in {geo} (patch `{self.s.group}` of region `{self.s.region}`): "
+                               f"run `createExternalCoupledPatchGeometry -region {self.s.region} {self.s.group}` "
+                               "in the case first (or check the patch name)")
+        self.centres, self.areas = foam.read_patch_geometry(geo)
+        try:
+            with open(opts.scene, encoding="utf-8") as f:
+                self.scene_text = f.read()
+        except OSError as e:
+            raise AdapterError(f"--scene {opts.scene}: cannot read ({e.strerror})") from None
+        self.digest = scene_digest(self.scene_text)
+        prefix = opts.snapshot_prefix or os.path.basename(os.path.abspath(opts.case))
+        self.prefix = re.sub(r"[^A-Za-z0-9_-]+", "-", prefix).strip("-") or "case"
+        self.hand = Handshake(geo, self.s.lock, time_out=opts.timeout or self.s.time_out + 10.0, solver=solver)
+        self.relax = Aitken(opts.relaxation, opts.aitken)
+        self.logwatch = LogWatch(opts.log) if opts.log else None
+        self.stop_requested = False
+        self.domain: Optional[cc.Domain] = None
+        self.exchanges = 0
+        self.commits = 0
+        self.calor_seconds = 0.0
+
+    # --- set-up ---------------------------------------------------------------------------------
+
+    def _restart_record(self) -> dict:
+        p = os.path.join(self.o.case, RESTART_FILE)
+        if not os.path.exists(p):
+            return {}
+        try:
+            with open(p, encoding="utf-8") as f:
+                return json.load(f)
+        except (OSError, ValueError) as e:
+            raise AdapterError(f"{p}: unreadable ({e}); delete it to start from t = 0") from None
+
+    def _write_restart_record(self, rec: dict):
+        p = os.path.join(self.o.case, RESTART_FILE)
+        tmp = p + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(rec, f, indent=1, sort_keys=True)
+        os.replace(tmp, p)
+
+    def _boundary(self, dom: cc.Domain) -> str:
+        if self.o.boundary:
+            if self.o.boundary not in dom.boundaries:
+                raise AdapterError(f"--boundary {self.o.boundary}: the scene's coupled boundaries are "
+                                   f"{', '.join(dom.boundaries) or 'none'}")
+            return self.o.boundary
+        if len(dom.boundaries) != 1:
+            raise AdapterError(f"{self.o.scene}: {len(dom.boundaries)} coupled boundaries "
+                               f"({', '.join(dom.boundaries) or 'none'}); choose one with --boundary")
+        return next(iter(dom.boundaries))
+
+    def start(self):
+        """Creates (or, on a restart, restores) the domain and registers the faces."""
+        s = self.s
+        n0 = round(s.start_time / s.dt)
+        if abs(n0 * s.dt - s.start_time) > 1e-6 * s.dt:
+            raise AdapterError(f"OpenFOAM starts at t = {s.start_time} s, not a whole number of deltaT {s.dt} s")
+        self.n0 = n0
+        rec = self._restart_record()
+        if n0 == 0:
+            dom = self.c.create_domain(self.scene_text)
+            self.boundary = self._boundary(dom)
+            self.out(f"calor-openfoam: domain {dom.id}: {dom.info.particles} particles, backend {dom.backend} "
+                     f"{dom.precision}, boundary `{self.boundary}` {len(dom.boundaries[self.boundary].areas)} elements")
+            q = dom.register_interface(self.boundary, self.centres, self.areas, tolerance=self.o.tolerance)
+            rec = {"scene_sha256": self.digest, "faces": len(self.areas), "boundary": self.boundary,
+                   "patch": f"{s.region}/{s.group}", "snapshots": {}}
+        else:
+            t = _fmt_time(s.start_time)
+            snaps = rec.get("snapshots", {})
+            if t not in snaps:
+                have = ", ".join(sorted(snaps, key=float)) or "none"
+                raise AdapterError(f"OpenFOAM restarts from t = {t} s, but no Calor snapshot of this case is at "
+                                   f"that time (snapshots at: {have}; {RESTART_FILE}); restart OpenFOAM from one "
+                                   "of them, or remove the later time folders")
+            if rec.get("scene_sha256") != self.digest:
+                raise AdapterError(f"{self.o.scene} is not the scene the snapshots at t = {t} s were made from "
+                                   f"(its SHA-256 differs from {RESTART_FILE}); restart with that scene")
+            if rec.get("faces") != len(self.areas) or rec.get("patch") != f"{s.region}/{s.group}":
+                raise AdapterError(f"the coupled patch {s.region}/{s.group} has {len(self.areas)} faces; the snapshot "
+                                   f"at t = {t} s was coupled to {rec.get('patch')} with {rec.get('faces')} faces")
+            dom = self.c.restore_domain(snaps[t])
+            if abs(dom.info.committed_time - s.start_time) > 1e-9 * max(1.0, s.start_time):
+                raise AdapterError(f"snapshot {snaps[t]} is at t = {dom.info.committed_time} s, OpenFOAM at {t} s")
+            self.boundary = rec["boundary"]
+            q = None
+            self.out(f"calor-openfoam: restored {snaps[t]} at t = {t} s as domain {dom.id}")
+        self.domain, self.rec = dom, rec
+        if q is not None:
+            self.out(f"calor-openfoam: registered {len(self.areas)} faces of {s.region}/{s.group} on `{self.boundary}`: "
+                     f"max distance {q.max_distance:.3g} m, area mismatch {q.area_mismatch:+.3g}, "
+                     f"unmatched {q.unmatched}")
+        self._write_restart_record(rec)
+        mode = (f"{s.iterations} sub-iterations per time step (energyCoupling)" if s.sub_iterations
+                else f"explicit, every {s.period} time step(s)")
+        self.out(f"calor-openfoam: Δt {s.dt} s from t = {s.start_time} to {s.end_time} s, {mode}, scheme "
+                 f"{self.o.scheme}, ω {self.o.relaxation}{' + Aitken' if self.o.aitken else ''}")
+
+    # --- the loop ---------------------------------------------------------------------------------
+
+    def _loads(self, d: FluidData):
+        b = self.boundary
+        if self.o.scheme == "flux":
+            return {"flux": {b: -d.q_dot}}
+        ok = d.htc > 0
+        h = np.where(ok, d.htc, 0.0)
+        t_ref = np.where(ok, d.t_wall - d.q_dot / np.where(ok, d.htc, 1.0), d.t_wall)
+        q = np.where(ok, 0.0, -d.q_dot)
+        return {"mixed": {b: (q, h, t_ref)}}
+
+    def _plate_heat(self, loads, t_w: np.ndarray) -> float:
+        """Heat rate from the plate into the fluid under these loads [W]."""
+        if "flux" in loads:
+            (q,) = loads["flux"].values()
+            return float(-(q * self.areas).sum())
+        ((q, h, t_ref),) = loads["mixed"].values()
+        return float(-((q + h * (t_ref - t_w)) * self.areas).sum())
+
+    def _snapshot_if_written(self, step: int, forced: bool = False):
+        if not (forced or self.s.is_write_step(step)):
+            return
+        t = _fmt_time(step * self.s.dt)
+        name = f"{self.prefix}-t{t}.h5"
+        self.domain.snapshot(name=name)
+        self.rec.setdefault("snapshots", {})[t] = name
+        self._write_restart_record(self.rec)
+
+    def _check_time(self, expected: float):
+        if self.logwatch is None:
+            return
+        t = self.logwatch.latest()
+        if t is not None and abs(t - expected) > 1e-6 * self.s.dt:
+            raise AdapterError(f"OpenFOAM is at t = {t} s (its log), the adapter counted t = {_fmt_time(expected)} s: "
+                               "the case's exchanges per time step differ from its settings")
+
+    def run(self) -> int:
+        """Exchanges until OpenFOAM finishes; answers the exit status (0)."""
+        s, dom, b = self.s, self.domain, self.boundary
+        K = s.iterations
+        pending = False  # a tentative step waits for its commit
+        t_sent = None
+        step_done = self.n0  # committed time steps (from t = 0)
+        stopping = False
+        log_path = os.path.join(s.case, EXCHANGE_LOG)
+        new_log = not os.path.exists(log_path) or self.n0 == 0
+        logf = open(log_path, "w" if new_log else "a", newline="", encoding="utf-8")
+        w = csv.writer(logf)
+        if new_log:
+            w.writerow(["exchange", "step", "time", "iteration", "wait_s", "calor_s", "residual_K", "omega",
+                        "plate_heat_W", "committed"])
+        try:
+            while True:
+                t_wait = self.hand.waited
+                data = self.hand.wait()
+                waited = self.hand.waited - t_wait
+                if data is None:
+                    break
+                if len(data.area) != len(self.areas):
+                    raise AdapterError(f"{self.hand.t_out}: {len(data.area)} faces, but {len(self.areas)} are "
+                                       f"registered on `{b}` (from patchFaces): the patch changed; regenerate its "
+                                       "geometry and restart")
+                rel = np.abs(data.area - self.areas) / np.maximum(self.areas, 1e-300)
+                if rel.max() > 1e-5:
+                    k = int(rel.argmax())
+                    raise AdapterError(f"{self.hand.t_out}: face {k}'s area {data.area[k]:.9g} m² differs from "
+                                       f"patchFaces' {self.areas[k]:.9g} m²: not the geometry registered")
+                if s.sub_iterations:
+                    it = self.exchanges % K
+                    step = self.n0 + 1 + self.exchanges // K
+                else:
+                    it = 0
+                    step = self.n0 + s.period * (self.exchanges + 1)
+                if it == 0:
+                    if pending:
+                        dom.commit()
+                        pending = False
+                        step_done = step - 1
+                        self.commits += 1
+                        self._snapshot_if_written(step_done)
+                    self._check_time(step * s.dt if s.sub_iterations else step * s.dt)
+                    self.relax.reset()
+                    if t_sent is None:
+                        t_sent = data.t_wall.copy()
+                loads = self._loads(data)
+                t0 = time.monotonic()
+                if s.sub_iterations:
+                    r = dom.step(s.dt, tentative=True, **loads)
+                    pending = True
+                else:
+                    r = dom.step(s.dt * s.period, **loads)
+                    step_done = step
+                    self.commits += 1
+                self.calor_seconds += time.monotonic() - t0
+                t_new = r.temperatures[b]
+                if not np.all(np.isfinite(t_new)):
+                    raise AdapterError(f"Calor answered non-finite wall temperatures at t = {r.time} s")
+                residual = float(np.abs(t_new - t_sent).max())
+                t_send = self.relax.next(t_sent, t_new) if s.sub_iterations else t_new
+                last_of_step = it == K - 1 or not s.sub_iterations
+                write_now = self.stop_requested and last_of_step
+                self.hand.answer(t_send, write_now=write_now)
+                t_sent = t_send
+                w.writerow([self.exchanges, step, _fmt_time(step * s.dt), it, f"{waited:.3f}",
+                            f"{time.monotonic() - t0:.4f}", f"{residual:.6g}", f"{self.relax.omega:.4f}",
+                            f"{self._plate_heat(loads, t_new):.9g}", int(not s.sub_iterations)])
+                logf.flush()
+                self.exchanges += 1
+                if not s.sub_iterations:
+                    self._snapshot_if_written(step)
+                if write_now:
+                    stopping = True
+                    self.out(f"calor-openfoam: stop requested: OpenFOAM writes and stops at t = "
+                             f"{_fmt_time(step * s.dt)} s")
+            if pending:
+                dom.commit()
+                self.commits += 1
+                step_done = self.n0 + self.exchanges // K
+            t_end = step_done * s.dt
+            if stopping or abs(t_end - s.end_time) < 1e-6 * s.dt:
+                self._snapshot_if_written(step_done, forced=True)
+            expected = round((s.end_time - s.start_time) / s.dt) // s.period * (K if s.sub_iterations else 1)
+            if not stopping and self.exchanges != expected:
+                raise AdapterError(f"OpenFOAM finished after {self.exchanges} exchanges; its settings give "
+                                   f"{expected} from t = {s.start_time} to {s.end_time} s: the case ran differently "
+                                   "from its files (changed while running?)")
+            self.out(f"calor-openfoam: done at t = {_fmt_time(t_end)} s: {self.exchanges} exchanges, "
+                     f"{self.commits} Calor steps committed, {self.hand.waited:.1f} s waiting for OpenFOAM, "
+                     f"{self.calor_seconds:.1f} s in Calor")
+            return 0
+        finally:
+            logf.close()

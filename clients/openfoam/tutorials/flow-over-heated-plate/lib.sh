@@ -1,0 +1,86 @@
+# Shared by Allrun and Allrun.monolithic: options, the run folder, the mesh.
+# Sourced, not run.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+
+end_time=""            # [s]; default: system/controlDict's endTime (1 s)
+mesh=fine              # fine: preCICE's 293 x 41 cells; coarse: 42 x 8 (tests)
+iterations=4           # energy sweeps (exchanges) per time step
+ks=100                 # plate conductivity [W/(m K)]; the gas has 100
+scheme=robin           # calor-openfoam --scheme
+relaxation=1           # calor-openfoam --relaxation
+aitken=""              # calor-openfoam --aitken
+spacing=""             # Calor particle spacing [m]; default: solid.toml's (fine) or 1/40 (coarse)
+daemon=""              # calor-openfoam --daemon ADDR (default: it starts one)
+restart=""             # continue the run in its folder from OpenFOAM's latest time
+out=""                 # run folder (default: partitioned/ or monolithic/ here)
+
+usage() {
+  sed -n '2,/^$/s/^# \{0,1\}//p' "$0"
+  exit "${1:-0}"
+}
+
+parse_options() {
+  while [ $# -gt 0 ]; do
+    case "$1" in
+      --end-time) end_time="$2"; shift 2 ;;
+      --mesh) mesh="$2"; shift 2 ;;
+      --iterations) iterations="$2"; shift 2 ;;
+      --ks) ks="$2"; shift 2 ;;
+      --scheme) scheme="$2"; shift 2 ;;
+      --relaxation) relaxation="$2"; shift 2 ;;
+      --aitken) aitken="--aitken"; shift ;;
+      --spacing) spacing="$2"; shift 2 ;;
+      --daemon) daemon="$2"; shift 2 ;;
+      --restart) restart=1; shift ;;
+      --out) out="$2"; shift 2 ;;
+      -h|--help) usage 0 ;;
+      *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
+    esac
+  done
+  case "$mesh" in fine|coarse) ;; *) echo "--mesh $mesh: fine or coarse" >&2; exit 2 ;; esac
+  [[ "$iterations" =~ ^[0-9]+$ ]] || { echo "--iterations $iterations: a whole number ≥ 0" >&2; exit 2; }
+}
+
+foam_env() {
+  if [ -z "${WM_PROJECT_DIR:-}" ]; then
+    local rc
+    rc="$(dpkg -L openfoam 2>/dev/null | grep '/etc/bashrc$' | head -1 || true)"
+    [ -n "$rc" ] || { echo "OpenFOAM not found: install it (apt-get install openfoam) or source its bashrc" >&2; exit 1; }
+    set +eu
+    # shellcheck disable=SC1090
+    source "$rc" 2>/dev/null
+    set -eu
+  fi
+}
+
+# new_case DIR [ONLOOP]: a fresh copy of case/ with the options applied;
+# ONLOOP: the function object the energy sweeps call (partitioned).
+new_case() {
+  local dir="$1" onloop="${2:-}"
+  rm -rf "$dir"
+  cp -r "$here/case" "$dir"
+  mv "$dir/0.orig" "$dir/0"
+  if [ "$mesh" = coarse ]; then
+    sed -i -e 's/^nxIn .*/nxIn    10;/' -e 's/^nxPlate .*/nxPlate 20;/' -e 's/^nxOut .*/nxOut   12;/' \
+      -e 's/^nyFluid .*/nyFluid 8;/' -e 's/^nySolid .*/nySolid 8;/' "$dir/system/meshSettings"
+  fi
+  if [ -n "$end_time" ]; then
+    # Written every 0.1 s (10 steps) and at the end: every gcd(10, steps) steps.
+    local steps every
+    steps=$(python3 -c "import sys; print(round(float(sys.argv[1]) / 0.01))" "$end_time")
+    every=$(python3 -c "import math, sys; print(math.gcd(10, int(sys.argv[1])))" "$steps")
+    sed -i -e "s/^endTime .*/endTime         $end_time;/" -e "s/^writeInterval .*/writeInterval   $every;/" \
+      "$dir/system/controlDict"
+  fi
+  if [ "$iterations" -gt 0 ]; then
+    {
+      printf 'energyCoupling\n{\n    iterations %s;\n    interval   1;\n' "$iterations"
+      [ -z "$onloop" ] || printf '    onLoop     (%s);\n' "$onloop"
+      printf '}\n'
+    } > "$dir/system/energyCoupling"
+  else
+    printf '// no energy sweeps\n' > "$dir/system/energyCoupling"
+  fi
+  (cd "$dir" && blockMesh -region fluid > log.blockMesh.fluid)
+}
