@@ -64,6 +64,7 @@ class Options:
     snapshot_prefix: Optional[str] = None
     log: Optional[str] = None  #: OpenFOAM's log, to check the time of every step against
     tolerance: Optional[float] = None  #: RegisterInterface's distance tolerance [m]
+    robin_h: str = "secant"  #: the Robin exchange's h: "secant" or "cell" (:class:`Conductance`)
 
 
 RESTART_FILE = "calor-openfoam.json"
@@ -95,6 +96,41 @@ class Aitken:
                 self.omega = float(np.clip(-self.omega * float(self.r_prev @ dr) / den, 0.05, 1.0))
         self.r_prev = r
         return t_prev + self.omega * r
+
+
+class Conductance:
+    """The fluid's response to its wall temperature, dqDot/dT_wall [W/(m² K)],
+    for the Robin exchange.
+
+    ``cell``: T.out's htc, κ·deltaCoeff: the response with the near-wall
+    cells frozen, an upper bound (a Robin load with it converges like a
+    Jacobi sweep, slowly when the wall cells are thin). ``secant`` (default):
+    the least-squares slope of qDot against the wall temperature sent over
+    the last two exchanges of a time step (a secant, i.e. a one-parameter
+    quasi-Newton model of the fluid), clipped to [htc/20, htc] and kept
+    from step to step; ``cell`` until the first estimate."""
+
+    def __init__(self, mode: str):
+        if mode not in ("secant", "cell"):
+            raise AdapterError(f"--robin-h {mode!r}: use secant or cell")
+        self.mode = mode
+        self.slope: Optional[float] = None
+        self.prev: Optional[FluidData] = None
+
+    def new_step(self):
+        self.prev = None
+
+    def h(self, d: FluidData) -> np.ndarray:
+        if self.mode == "secant" and self.prev is not None:
+            dT = d.t_wall - self.prev.t_wall
+            dq = d.q_dot - self.prev.q_dot
+            den = float(dT @ dT)
+            if den > 1e-18 * len(dT):
+                self.slope = float(dq @ dT) / den
+        self.prev = d
+        if self.mode == "cell" or self.slope is None:
+            return d.htc
+        return np.clip(self.slope, d.htc * 0.05, d.htc)
 
 
 class LogWatch:
@@ -152,6 +188,7 @@ class Adapter:
         self.prefix = re.sub(r"[^A-Za-z0-9_-]+", "-", prefix).strip("-") or "case"
         self.hand = Handshake(geo, self.s.lock, time_out=opts.timeout or self.s.time_out + 10.0, solver=solver)
         self.relax = Aitken(opts.relaxation, opts.aitken)
+        self.conductance = Conductance(opts.robin_h)
         self.logwatch = LogWatch(opts.log) if opts.log else None
         self.stop_requested = False
         self.domain: Optional[cc.Domain] = None
@@ -242,9 +279,16 @@ class Adapter:
         b = self.boundary
         if self.o.scheme == "flux":
             return {"flux": {b: -d.q_dot}}
-        ok = d.htc > 0
-        h = np.where(ok, d.htc, 0.0)
-        t_ref = np.where(ok, d.t_wall - d.q_dot / np.where(ok, d.htc, 1.0), d.t_wall)
+        h = self.conductance.h(d)
+        h = np.where(h > 0, h, 0.0)
+        t_ref = d.t_wall - d.q_dot / np.where(h > 0, h, 1.0)
+        # Where the estimate puts T_ref at or below 0 K, the fluid's own htc.
+        low = (h > 0) & (t_ref <= 0.5 * d.t_wall)
+        h = np.where(low, d.htc, h)
+        t_ref = np.where(low, d.t_wall - d.q_dot / np.where(d.htc > 0, d.htc, 1.0), t_ref)
+        ok = (h > 0) & (t_ref > 0)
+        h = np.where(ok, h, 0.0)
+        t_ref = np.where(ok, t_ref, d.t_wall)
         q = np.where(ok, 0.0, -d.q_dot)
         return {"mixed": {b: (q, h, t_ref)}}
 
@@ -260,7 +304,7 @@ class Adapter:
         if not (forced or self.s.is_write_step(step)):
             return
         t = _fmt_time(step * self.s.dt)
-        name = f"{self.prefix}-t{t}.h5"
+        name = f"openfoam-{self.prefix}-t{t}.h5"  # not `d…`: the daemon restores those as domains at start
         self.domain.snapshot(name=name)
         self.rec.setdefault("snapshots", {})[t] = name
         self._write_restart_record(self.rec)
@@ -319,6 +363,7 @@ class Adapter:
                         self._snapshot_if_written(step_done)
                     self._check_time(step * s.dt if s.sub_iterations else step * s.dt)
                     self.relax.reset()
+                    self.conductance.new_step()
                     if t_sent is None:
                         t_sent = data.t_wall.copy()
                 loads = self._loads(data)

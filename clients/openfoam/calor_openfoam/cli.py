@@ -43,6 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scheme", choices=("robin", "flux"), default="robin",
                    help="what Calor takes from the fluid: its linearised flux h (T_cell − T_w) (robin, default) "
                         "or its heat flux (flux: Dirichlet–Neumann)")
+    p.add_argument("--robin-h", choices=("secant", "cell"), default="secant",
+                   help="the Robin exchange's h: the fluid's response estimated from the exchanges (secant, "
+                        "default) or T.out's htc (cell)")
     p.add_argument("--relaxation", type=float, default=1.0,
                    help="ω of the wall temperature sent, (0, 1] (default 1; the first ω with --aitken)")
     p.add_argument("--aitken", action="store_true", help="Aitken's dynamic ω across sub-iterations")
@@ -56,6 +59,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _die_with_parent():
+    """Runs in a child before exec: SIGTERM when the adapter dies (Linux's
+    PR_SET_PDEATHSIG), so a killed adapter leaves no daemon or solver behind:
+    the daemon saves its domains on that SIGTERM."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
 class _Daemon:
     """A `calor serve` on a loopback port, for the length of the run."""
 
@@ -65,7 +79,7 @@ class _Daemon:
         try:
             self.proc = subprocess.Popen([exe, "serve", "--listen", "127.0.0.1:0", "--state-dir", state],
                                          stdout=subprocess.PIPE, stderr=None, text=True,
-                                         start_new_session=True)
+                                         start_new_session=True, preexec_fn=_die_with_parent)
         except OSError as e:
             raise AdapterError(f"cannot start the daemon `{calor} serve` ({e.strerror}); put calor on PATH, "
                                "give --calor, or --daemon ADDR") from None
@@ -121,7 +135,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             log = os.path.join(case, "log." + os.path.basename(solver_cmd[0]))
         opts = Options(case=case, scene=a.scene, boundary=a.boundary, patch=a.patch, function=a.function,
                        scheme=a.scheme, relaxation=a.relaxation, aitken=a.aitken, timeout=a.timeout,
-                       snapshot_prefix=a.snapshot_prefix, log=log, tolerance=a.tolerance)
+                       snapshot_prefix=a.snapshot_prefix, log=log, tolerance=a.tolerance,
+                       robin_h=a.robin_h)
         adapter = Adapter(client, opts)
         for p in adapter.hand.clear_stale() if solver_cmd else []:
             print(f"calor-openfoam: removed a stale exchange file from an earlier run: {p}", file=sys.stderr)
@@ -136,7 +151,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             logf = open(log, "w", encoding="utf-8")
             try:
                 solver = subprocess.Popen(solver_cmd, cwd=case, stdout=logf, stderr=subprocess.STDOUT,
-                                          start_new_session=True)
+                                          start_new_session=True, preexec_fn=_die_with_parent)
             except OSError as e:
                 raise AdapterError(f"cannot start `{' '.join(solver_cmd)}` ({e.strerror})") from None
             adapter.hand.solver = solver
@@ -146,8 +161,6 @@ def main(argv: Optional[List[str]] = None) -> int:
             if code != 0:
                 print(f"calor-openfoam: OpenFOAM exited with status {code} (see {log})", file=sys.stderr)
                 rc = 1
-        if not a.keep:
-            adapter.domain.delete()
         return rc
     except KeyboardInterrupt:
         print("calor-openfoam: aborted; the last snapshot of the case is the restart point", file=sys.stderr)
@@ -163,6 +176,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"calor-openfoam: Calor refused: {e}", file=sys.stderr)
         return 1
     finally:
+        if adapter is not None and adapter.domain is not None and not a.keep:
+            # Done or failed, the case's snapshots are the restart points.
+            try:
+                adapter.domain.delete()
+            except (cc.CalorError, ValueError):
+                pass
         if solver is not None and solver.poll() is None:
             # An error on our side: OpenFOAM would wait its timeOut for the lock.
             solver.send_signal(signal.SIGTERM)

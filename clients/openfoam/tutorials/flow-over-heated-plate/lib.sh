@@ -5,9 +5,9 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 
 end_time=""            # [s]; default: system/controlDict's endTime (1 s)
 mesh=fine              # fine: preCICE's 293 x 41 cells; coarse: 42 x 8 (tests)
-iterations=4           # energy sweeps (exchanges) per time step
+iterations=8           # exchanges (energy sweeps) per time step; Allrun.monolithic: 24
 ks=100                 # plate conductivity [W/(m K)]; the gas has 100
-scheme=robin           # calor-openfoam --scheme
+scheme=robin           # calor-openfoam --scheme (measured: docs/openfoam.md)
 relaxation=1           # calor-openfoam --relaxation
 aitken=""              # calor-openfoam --aitken
 spacing=""             # Calor particle spacing [m]; default: solid.toml's (fine) or 1/40 (coarse)
@@ -30,6 +30,7 @@ parse_options() {
       --scheme) scheme="$2"; shift 2 ;;
       --relaxation) relaxation="$2"; shift 2 ;;
       --aitken) aitken="--aitken"; shift ;;
+      --no-aitken) aitken=""; shift ;;
       --spacing) spacing="$2"; shift 2 ;;
       --daemon) daemon="$2"; shift 2 ;;
       --restart) restart=1; shift ;;

@@ -1,0 +1,361 @@
+"""calor-openfoam's error paths and restart, against the real daemon.
+
+The error-path cases drive the adapter with ``fake_foam.py`` (OpenFOAM's side
+of the handshake, without the flow solve) on a synthetic case; the cases
+named ``*_openfoam`` run the real chtMultiRegionFoam on the tutorial's coarse
+mesh and are skipped without OpenFOAM unless CALOR_REQUIRE_OPENFOAM=1.
+
+    CALOR_BIN=target/release/calor python3 clients/openfoam/tests/test_adapter.py
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, ".."))
+from calor_openfoam import foam, results  # noqa: E402
+
+CALOR = os.environ.get("CALOR_BIN", "calor")
+FAKE = os.path.join(HERE, "fake_foam.py")
+TUTORIAL = os.path.join(HERE, "..", "tutorials", "flow-over-heated-plate")
+ADAPTER = [sys.executable, "-m", "calor_openfoam.cli"]
+HAVE_FOAM = bool(shutil.which("chtMultiRegionFoam")) or bool(os.environ.get("WM_PROJECT_DIR"))
+if os.environ.get("CALOR_REQUIRE_OPENFOAM") == "1" and not HAVE_FOAM:
+    raise SystemExit("CALOR_REQUIRE_OPENFOAM=1 but OpenFOAM's environment is not sourced")
+
+N_FACES = 12
+SCENE = """
+[numerics]
+spacing = 0.025
+precision = "f64"
+backend = "cpu"
+integrator = "implicit"
+time_step = 0.01
+[[material]]
+name = "m"
+density = 1.0
+specific_heat = 100.0
+conductivity = 100.0
+[[body]]
+name = "plate"
+material = "m"
+initial_temperature = 310.0
+shape = { type = "box", min = [0.0, -0.25, 0.0], max = [1.0, 0.0, 0.05] }
+[[boundary]]
+name = "interface"
+body = "plate"
+faces = ["y+"]
+type = "coupled"
+[[boundary]]
+name = "heated"
+body = "plate"
+faces = ["y-"]
+type = "temperature"
+temperature = 310.0
+"""
+
+
+def synthetic_case(root: str, *, iterations: int = 2, end_time: float = 0.03, time_out: int = 20) -> str:
+    """A case folder with what the adapter reads: controlDict, fvSolution and
+    the patch geometry of a row of N_FACES quads on y = 0."""
+    case = os.path.join(root, "case")
+    os.makedirs(os.path.join(case, "system"))
+    with open(os.path.join(case, "system", "controlDict"), "w") as f:
+        f.write(f"""FoamFile {{ version 2.0; format ascii; class dictionary; object controlDict; }}
+deltaT 0.01; startFrom startTime; startTime 0; endTime {end_time}; writeControl timeStep; writeInterval 1;
+functions
+{{
+    externalCoupled
+    {{
+        type externalCoupled; libs (fieldFunctionObjects); commsDir "<case>/comms"; initByExternal false;
+        waitInterval 1; timeOut {time_out}; calcFrequency 1;
+        regions {{ fluid {{ interface {{ readFields (T); writeFields (T); }} }} }}
+    }}
+}}
+""")
+    with open(os.path.join(case, "system", "fvSolution"), "w") as f:
+        f.write(f"PIMPLE {{ nOuterCorrectors 2; energyCoupling {{ iterations {iterations}; interval 1; "
+                "onLoop (externalCoupled); } }\n")
+    folder = os.path.join(case, "comms", "fluid", "interface")
+    os.makedirs(folder)
+    xs = np.linspace(0.0, 1.0, N_FACES + 1)
+    pts = [(x, 0.0, z) for x in xs for z in (0.0, 0.05)]
+    with open(os.path.join(folder, "patchPoints"), "w") as f:
+        f.write(f"{len(pts)}\n(\n" + "".join(f"({x} {y} {z})\n" for x, y, z in pts) + ")\n")
+    with open(os.path.join(folder, "patchFaces"), "w") as f:
+        f.write(f"{N_FACES}\n(\n" + "".join(f"4({2 * k} {2 * k + 2} {2 * k + 3} {2 * k + 1})\n"
+                                            for k in range(N_FACES)) + ")\n")
+    with open(os.path.join(case, "solid.toml"), "w") as f:
+        f.write(SCENE)
+    return case
+
+
+def lines(path: str) -> int:
+    if not os.path.exists(path):
+        return 0
+    with open(path, encoding="utf-8") as f:
+        return sum(1 for _ in f)
+
+
+def read_json(path: str) -> dict:
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def write_json(path: str, rec: dict):
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(rec, f)
+
+
+def zombie_or_gone(pid: str) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="utf-8") as f:
+            return f.read().split()[2] == "Z"
+    except OSError:
+        return True
+
+
+class Daemon:
+    def __init__(self, state: str):
+        self.proc = subprocess.Popen([CALOR, "serve", "--listen", "127.0.0.1:0", "--state-dir", state],
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        self.addr = self.proc.stdout.readline().split()[-1]
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+
+
+def run_adapter(case, *args, daemon=None, timeout=120, fake_args=None, solver=None):
+    cmd = ADAPTER + ["--case", case, "--scene", os.path.join(case, "solid.toml"), "--calor", CALOR]
+    if daemon:
+        cmd += ["--daemon", daemon]
+    cmd += list(args)
+    if solver is None:
+        solver = [sys.executable, FAKE, case] + list(fake_args or [])
+    cmd += ["--"] + solver
+    t0 = time.monotonic()
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                       env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+    return p.returncode, p.stdout + p.stderr, time.monotonic() - t0
+
+
+class ErrorPaths(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="calor-of-")
+        self.case = synthetic_case(self.tmp)
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def test_a_clean_run_counts_its_exchanges_and_commits(self):
+        rc, out, _ = run_adapter(self.case, fake_args=["--exchanges", "6"])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("done at t = 0.03 s: 6 exchanges, 3 Calor steps committed", out)
+        rec = read_json(os.path.join(self.case, "calor-openfoam.json"))
+        self.assertEqual(sorted(rec["snapshots"], key=float), ["0.01", "0.02", "0.03"])
+
+    def test_fewer_exchanges_than_the_settings_give_is_an_error(self):
+        # The files carry no time: a case that ran differently from its
+        # settings must not pass silently.
+        rc, out, _ = run_adapter(self.case, fake_args=["--exchanges", "5"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("finished after 5 exchanges; its settings give 6", out)
+
+    def test_a_face_count_that_disagrees_with_the_registered_interface(self):
+        rc, out, dt = run_adapter(self.case, fake_args=["--exchanges", "6", "--extra-faces", "3"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn(f"{N_FACES + 3} faces, but {N_FACES} are registered on `interface`", out)
+        self.assertLess(dt, 30, "the adapter must stop at once, not wait")
+
+    def test_nan_in_t_out_is_refused_with_its_line(self):
+        rc, out, _ = run_adapter(self.case, fake_args=["--exchanges", "6", "--nan-at", "2"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("T.out:3 (face 1): qDot is nan", out)
+
+    def test_a_stale_lock_from_an_earlier_run_is_removed(self):
+        comms = os.path.join(self.case, "comms")
+        with open(os.path.join(comms, "OpenFOAM.lock"), "w") as f:
+            f.write("status=done\n")
+        with open(os.path.join(comms, "fluid", "interface", "T.out"), "w") as f:
+            f.write("1 2 3 4\n")  # an earlier run's data: answering it would be wrong
+        rc, out, _ = run_adapter(self.case, fake_args=["--exchanges", "6"])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("removed a stale exchange file from an earlier run", out)
+        self.assertIn("OpenFOAM.lock (status=done)", out)
+
+    def test_a_missing_patch_names_the_patches_there_are(self):
+        rc, out, _ = run_adapter(self.case, "--patch", "wall", fake_args=["--exchanges", "6"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("has no coupled patch `wall` (it couples: interface)", out)
+
+    def test_openfoam_exiting_mid_run_is_reported_at_once(self):
+        rc, out, dt = run_adapter(self.case, fake_args=["--exchanges", "6", "--die-at", "3"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("OpenFOAM exited with status 3 in the middle of the coupled run", out)
+        self.assertLess(dt, 30)
+
+    def test_openfoam_silent_past_the_timeout(self):
+        rc, out, dt = run_adapter(self.case, "--timeout", "2", fake_args=["--exchanges", "6", "--pause", "30"])
+        self.assertEqual(rc, 1, out)
+        self.assertIn("OpenFOAM sent nothing for 2 s", out)
+        self.assertLess(dt, 20)
+
+    def test_a_killed_daemon_stops_the_run_with_a_message(self):
+        d = Daemon(os.path.join(self.tmp, "state"))
+        try:
+            cmd = ADAPTER + ["--case", self.case, "--scene", os.path.join(self.case, "solid.toml"),
+                             "--daemon", d.addr, "--", sys.executable, FAKE, self.case, "--exchanges", "200",
+                             "--pause", "0.1"]
+            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                 env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+            log = os.path.join(self.case, "calor-exchanges.csv")
+            t0 = time.monotonic()
+            while lines(log) < 4 and time.monotonic() - t0 < 30:
+                time.sleep(0.05)
+            d.proc.kill()
+            out, _ = p.communicate(timeout=60)
+            p.stdout.close()
+            self.assertEqual(p.returncode, 1, out)
+            self.assertIn("the Calor daemon is gone", out)
+            self.assertLess(time.monotonic() - t0, 30)
+        finally:
+            d.stop()
+
+    def test_a_killed_adapter_takes_its_daemon_and_solver_with_it(self):
+        # The daemon the adapter started saves its domain on the SIGTERM that
+        # the adapter's death sends it; nothing is left running.
+        cmd = ADAPTER + ["--case", self.case, "--scene", os.path.join(self.case, "solid.toml"), "--calor", CALOR,
+                         "--", sys.executable, FAKE, self.case, "--exchanges", "200", "--pause", "0.1"]
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+        log = os.path.join(self.case, "calor-exchanges.csv")
+        t0 = time.monotonic()
+        while lines(log) < 4 and time.monotonic() - t0 < 30:
+            time.sleep(0.05)
+        children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+        self.assertEqual(len(children), 2, "the daemon and the solver")
+        p.kill()
+        p.wait()
+        deadline = time.monotonic() + 15
+        alive = children
+        while alive and time.monotonic() < deadline:
+            alive = [c for c in children if not zombie_or_gone(c)]
+            time.sleep(0.1)
+        self.assertEqual(alive, [], "children left running after the adapter was killed")
+        saved = os.listdir(os.path.join(self.case, "calor-state"))
+        self.assertTrue(any(n.endswith(".h5") for n in saved), saved)
+
+
+@unittest.skipUnless(HAVE_FOAM, "OpenFOAM is not installed (apt-get install openfoam) or not sourced")
+class WithOpenFOAM(unittest.TestCase):
+    """The tutorial's coarse case with the real chtMultiRegionFoam."""
+
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="calor-of-")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def allrun(self, out, *args, script="Allrun"):
+        p = subprocess.run([os.path.join(TUTORIAL, script), "--mesh", "coarse", "--out", out, *args],
+                           capture_output=True, text=True, timeout=600,
+                           env=dict(os.environ, PATH=os.path.dirname(os.path.abspath(CALOR)) + ":"
+                                    + os.environ["PATH"]))
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        return p.stdout + p.stderr
+
+    def test_stop_and_restart_continue_the_run_and_a_mismatched_pair_is_refused_openfoam(self):
+        ref = os.path.join(self.tmp, "ref")
+        self.allrun(ref, "--end-time", "0.06", "--iterations", "2")
+        run = os.path.join(self.tmp, "run")
+        # Stopped by SIGTERM part-way: OpenFOAM writes and stops at the end
+        # of the time step, Calor snapshots the same time.
+        env = dict(os.environ, PATH=os.path.dirname(os.path.abspath(CALOR)) + ":" + os.environ["PATH"])
+        p = subprocess.Popen([os.path.join(TUTORIAL, "Allrun"), "--mesh", "coarse", "--out", run, "--end-time",
+                              "0.06", "--iterations", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             text=True, env=env, start_new_session=True)
+        log = os.path.join(run, "calor-exchanges.csv")
+        t0 = time.monotonic()
+        while lines(log) < 4 and time.monotonic() - t0 < 120:
+            time.sleep(0.1)
+        adapter = subprocess.run(["pgrep", "-f", f"calor_openfoam.cli --case {run}|calor-openfoam --case {run}"],
+                                 capture_output=True, text=True).stdout.split()
+        self.assertTrue(adapter, "the adapter's pid")
+        os.kill(int(adapter[0]), signal.SIGTERM)
+        out, _ = p.communicate(timeout=120)
+        self.assertIn("OpenFOAM writes and stops at t =", out)
+        rec = read_json(os.path.join(run, "calor-openfoam.json"))
+        latest = foam.time_folders(run)[-1][0]
+        self.assertGreater(latest, 0)
+        self.assertLess(latest, 0.06)
+        self.assertIn(f"{latest:.9g}", rec["snapshots"])
+        # A mismatched pair: OpenFOAM's latest time without its snapshot.
+        saved = dict(rec)
+        rec["snapshots"] = {t: n for t, n in rec["snapshots"].items() if float(t) != latest}
+        write_json(os.path.join(run, "calor-openfoam.json"), rec)
+        r = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--out", run, "--restart", "--mesh", "coarse",
+                            "--iterations", "2"], capture_output=True, text=True, env=env, timeout=120)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn(f"OpenFOAM restarts from t = {latest:.9g} s, but no Calor snapshot", r.stdout + r.stderr)
+        write_json(os.path.join(run, "calor-openfoam.json"), saved)
+        self.allrun(run, "--restart", "--iterations", "2")
+        a = results.read_interface_csv(os.path.join(ref, "interface.csv"))
+        b = results.read_interface_csv(os.path.join(run, "interface.csv"))
+        t_end = max(a)
+        self.assertIn(t_end, b)
+        # OpenFOAM restarts from its fields written with 10 digits; Calor's
+        # state is restored bit for bit. 1e-6 K is 10⁻⁷ of the 10 K rise
+        # above the ascii round-off, far below any coupling error.
+        self.assertLess(np.abs(a[t_end][:, 3] - b[t_end][:, 3]).max(), 1e-6)
+
+    def test_a_killed_adapter_makes_openfoam_stop_after_its_timeout_openfoam(self):
+        # OpenFOAM started on its own (attach mode) waits at most timeOut for
+        # the adapter, then stops with an error: nothing hangs.
+        run = os.path.join(self.tmp, "attach")
+        self.allrun(run, "--end-time", "0.01", "--iterations", "1")
+        for t, name in foam.time_folders(run):
+            if t > 0:
+                shutil.rmtree(os.path.join(run, name))
+        os.remove(os.path.join(run, "calor-openfoam.json"))
+        subprocess.run(["sed", "-i", "s/timeOut .*/timeOut         3;/", os.path.join(run, "system", "coupling")],
+                       check=True)
+        subprocess.run(["sed", "-i", "s/^endTime .*/endTime 1;/", os.path.join(run, "system", "controlDict")],
+                       check=True)
+        d = Daemon(os.path.join(self.tmp, "state"))
+        try:
+            ad = subprocess.Popen(ADAPTER + ["--case", run, "--scene", os.path.join(run, "solid.toml"), "--daemon",
+                                             d.addr], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+            time.sleep(1.0)
+            of = subprocess.Popen(["chtMultiRegionFoam"], cwd=run, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+            log = os.path.join(run, "calor-exchanges.csv")
+            t0 = time.monotonic()
+            while lines(log) < 3 and time.monotonic() - t0 < 60:
+                time.sleep(0.05)
+            ad.kill()
+            ad.wait()
+            t_kill = time.monotonic()
+            out, _ = of.communicate(timeout=60)
+            waited = time.monotonic() - t_kill
+            self.assertNotEqual(of.returncode, 0)
+            self.assertIn("Wait time exceeded", out)
+            # timeOut 3 s, plus the step in progress and waitInterval's 1 s.
+            self.assertLess(waited, 15)
+        finally:
+            d.stop()
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
