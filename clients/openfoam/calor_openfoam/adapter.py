@@ -260,6 +260,7 @@ class Adapter:
             if abs(dom.info.committed_time - s.start_time) > 1e-9 * max(1.0, s.start_time):
                 raise AdapterError(f"snapshot {snaps[t]} is at t = {dom.info.committed_time} s, OpenFOAM at {t} s")
             self.boundary = rec["boundary"]
+            self.conductance.slope = rec.get("robin_slope", {}).get(t)
             q = None
             self.out(f"calor-openfoam: restored {snaps[t]} at t = {t} s as domain {dom.id}")
         self.domain, self.rec = dom, rec
@@ -307,6 +308,9 @@ class Adapter:
         name = f"openfoam-{self.prefix}-t{t}.h5"  # not `d…`: the daemon restores those as domains at start
         self.domain.snapshot(name=name)
         self.rec.setdefault("snapshots", {})[t] = name
+        # The Robin exchange's fluid model goes with the snapshot, so that a
+        # restart iterates as the uninterrupted run would.
+        self.rec.setdefault("robin_slope", {})[t] = self.conductance.slope
         self._write_restart_record(self.rec)
 
     def _check_time(self, expected: float):
@@ -363,7 +367,8 @@ class Adapter:
                         self._snapshot_if_written(step_done)
                     self._check_time(step * s.dt if s.sub_iterations else step * s.dt)
                     self.relax.reset()
-                    self.conductance.new_step()
+                    if s.sub_iterations:  # explicit (and steady) runs: one model across exchanges
+                        self.conductance.new_step()
                     if t_sent is None:
                         t_sent = data.t_wall.copy()
                 loads = self._loads(data)

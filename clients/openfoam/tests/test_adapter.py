@@ -275,6 +275,24 @@ class WithOpenFOAM(unittest.TestCase):
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         return p.stdout + p.stderr
 
+    def test_partitioned_matches_monolithic_on_the_coarse_mesh_openfoam(self):
+        # The tutorial as Allrun runs it (robin exchange, 8 sub-iterations)
+        # on the 42 x 8 mesh to t = 0.1 s, against chtMultiRegionFoam with
+        # the plate as a solid region (24 sweeps). Bounds: the tutorial's own
+        # acceptance figures (max |dθ| 0.01, mean 0.003, plate-gas heat 1e-3);
+        # measured here 0.0072 (the first face, at the plate's leading
+        # corner), 0.0006 and 1.6e-5.
+        part, mono = os.path.join(self.tmp, "partitioned"), os.path.join(self.tmp, "monolithic")
+        self.allrun(mono, "--end-time", "0.1", script="Allrun.monolithic")
+        out = self.allrun(part, "--end-time", "0.1")
+        self.assertIn("done at t = 0.1 s: 80 exchanges, 10 Calor steps committed", out)
+        p = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", part, "--monolithic",
+                            mono, "--png", os.path.join(self.tmp, "compare.png"), "--max-dtheta", "0.01",
+                            "--mean-dtheta", "0.003", "--max-energy", "1e-3"], capture_output=True, text=True,
+                           env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+        print(p.stdout, file=sys.stderr)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+
     def test_stop_and_restart_continue_the_run_and_a_mismatched_pair_is_refused_openfoam(self):
         ref = os.path.join(self.tmp, "ref")
         self.allrun(ref, "--end-time", "0.06", "--iterations", "2")
@@ -314,10 +332,15 @@ class WithOpenFOAM(unittest.TestCase):
         b = results.read_interface_csv(os.path.join(run, "interface.csv"))
         t_end = max(a)
         self.assertIn(t_end, b)
-        # OpenFOAM restarts from its fields written with 10 digits; Calor's
-        # state is restored bit for bit. 1e-6 K is 10⁻⁷ of the 10 K rise
-        # above the ascii round-off, far below any coupling error.
-        self.assertLess(np.abs(a[t_end][:, 3] - b[t_end][:, 3]).max(), 1e-6)
+        # Calor's state is restored bit for bit, but OpenFOAM's own restart is
+        # not exact: the monolithic case restarted the same way (at 0.03 s of
+        # 0.06 s, fields written with 17 digits) ends 6.6e-6 K from its
+        # uninterrupted run (measured). Bound: 2e-5 K, 3 times that, 2e-6 of
+        # the 10 K rise; the restart with the Robin model's slope lost ended
+        # 7e-4 K off.
+        dt_end = np.abs(a[t_end][:, 3] - b[t_end][:, 3]).max()
+        print(f"restart: max |dT| at t = {t_end} s against the uninterrupted run: {dt_end:.3g} K", file=sys.stderr)
+        self.assertLess(dt_end, 2e-5)
 
     def test_a_killed_adapter_makes_openfoam_stop_after_its_timeout_openfoam(self):
         # OpenFOAM started on its own (attach mode) waits at most timeOut for

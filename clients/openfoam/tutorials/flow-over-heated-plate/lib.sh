@@ -14,6 +14,8 @@ spacing=""             # Calor particle spacing [m]; default: solid.toml's (fine
 daemon=""              # calor-openfoam --daemon ADDR (default: it starts one)
 restart=""             # continue the run in its folder from OpenFOAM's latest time
 out=""                 # run folder (default: partitioned/ or monolithic/ here)
+steady=""              # steady state: chtMultiRegionSimpleFoam, one exchange every $every iterations
+every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
 
 usage() {
   sed -n '2,/^$/s/^# \{0,1\}//p' "$0"
@@ -35,11 +37,15 @@ parse_options() {
       --daemon) daemon="$2"; shift 2 ;;
       --restart) restart=1; shift ;;
       --out) out="$2"; shift 2 ;;
+      --steady) steady=1; shift ;;
+      --every) every="$2"; shift 2 ;;
       -h|--help) usage 0 ;;
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
   done
   case "$mesh" in fine|coarse) ;; *) echo "--mesh $mesh: fine or coarse" >&2; exit 2 ;; esac
+  solver=chtMultiRegionFoam
+  [ -z "$steady" ] || solver=chtMultiRegionSimpleFoam
   [[ "$iterations" =~ ^[0-9]+$ ]] || { echo "--iterations $iterations: a whole number ≥ 0" >&2; exit 2; }
 }
 
@@ -83,5 +89,17 @@ new_case() {
   else
     printf '// no energy sweeps\n' > "$dir/system/energyCoupling"
   fi
+  [ -z "$steady" ] || make_steady "$dir"
   (cd "$dir" && blockMesh -region fluid > log.blockMesh.fluid)
+}
+
+# make_steady DIR: the same case solved for its steady state with SIMPLE
+# (chtMultiRegionSimpleFoam; steady/ holds its schemes and solution
+# settings), 2000 iterations unless --end-time.
+make_steady() {
+  local dir="$1"
+  cp -r "$here/steady/." "$dir/"
+  sed -i -e 's/^application .*/application     chtMultiRegionSimpleFoam;/' -e 's/^deltaT .*/deltaT          1;/' \
+    -e "s/^endTime .*/endTime         ${end_time:-2000};/" -e 's/^writeInterval .*/writeInterval   500;/' \
+    "$dir/system/controlDict"
 }
