@@ -233,6 +233,11 @@ class Adapter:
         if abs(n0 * s.dt - s.start_time) > 1e-6 * s.dt:
             raise AdapterError(f"OpenFOAM starts at t = {s.start_time} s, not a whole number of deltaT {s.dt} s")
         self.n0 = n0
+        self.n_end = round(s.end_time / s.dt)
+        # Without sub-iterations OpenFOAM exchanges at the end of the steps
+        # n ≡ 1 (mod calcFrequency) (measured with v1912: steps 1, 6, 11, 16
+        # of 20 at calcFrequency 5), counted from t = 0 also after a restart.
+        self.explicit_steps = [n for n in range(n0 + 1, self.n_end + 1) if (n - 1) % s.period == 0]
         rec = self._restart_record()
         if n0 == 0:
             dom = self.c.create_domain(self.scene_text)
@@ -335,7 +340,7 @@ class Adapter:
         w = csv.writer(logf)
         if new_log:
             w.writerow(["exchange", "step", "time", "iteration", "wait_s", "calor_s", "residual_K", "omega",
-                        "plate_heat_W", "committed"])
+                        "plate_heat_W"])
         try:
             while True:
                 t_wait = self.hand.waited
@@ -357,7 +362,10 @@ class Adapter:
                     step = self.n0 + 1 + self.exchanges // K
                 else:
                     it = 0
-                    step = self.n0 + s.period * (self.exchanges + 1)
+                    if self.exchanges >= len(self.explicit_steps):
+                        raise AdapterError(f"OpenFOAM exchanges again after t = {_fmt_time(s.end_time)} s: the "
+                                           "case's settings give no more exchanges")
+                    step = self.explicit_steps[self.exchanges]
                 if it == 0:
                     if pending:
                         dom.commit()
@@ -365,7 +373,7 @@ class Adapter:
                         step_done = step - 1
                         self.commits += 1
                         self._snapshot_if_written(step_done)
-                    self._check_time(step * s.dt if s.sub_iterations else step * s.dt)
+                    self._check_time(step * s.dt)
                     self.relax.reset()
                     if s.sub_iterations:  # explicit (and steady) runs: one model across exchanges
                         self.conductance.new_step()
@@ -377,7 +385,7 @@ class Adapter:
                     r = dom.step(s.dt, tentative=True, **loads)
                     pending = True
                 else:
-                    r = dom.step(s.dt * s.period, **loads)
+                    r = dom.step(s.dt * (step - step_done), **loads)
                     step_done = step
                     self.commits += 1
                 self.calor_seconds += time.monotonic() - t0
@@ -392,7 +400,7 @@ class Adapter:
                 t_sent = t_send
                 w.writerow([self.exchanges, step, _fmt_time(step * s.dt), it, f"{waited:.3f}",
                             f"{time.monotonic() - t0:.4f}", f"{residual:.6g}", f"{self.relax.omega:.4f}",
-                            f"{self._plate_heat(loads, t_new):.9g}", int(not s.sub_iterations)])
+                            f"{self._plate_heat(loads, t_new):.9g}"])
                 logf.flush()
                 self.exchanges += 1
                 if not s.sub_iterations:
@@ -405,10 +413,17 @@ class Adapter:
                 dom.commit()
                 self.commits += 1
                 step_done = self.n0 + self.exchanges // K
+            if not s.sub_iterations and not stopping and step_done < self.n_end:
+                # OpenFOAM ran its last steps after the last exchange with
+                # the wall temperature sent then; the solid takes them with
+                # the loads it had.
+                dom.step(s.dt * (self.n_end - step_done))
+                self.commits += 1
+                step_done = self.n_end
             t_end = step_done * s.dt
             if stopping or abs(t_end - s.end_time) < 1e-6 * s.dt:
                 self._snapshot_if_written(step_done, forced=True)
-            expected = round((s.end_time - s.start_time) / s.dt) // s.period * (K if s.sub_iterations else 1)
+            expected = (self.n_end - self.n0) * K if s.sub_iterations else len(self.explicit_steps)
             if not stopping and self.exchanges != expected:
                 raise AdapterError(f"OpenFOAM finished after {self.exchanges} exchanges; its settings give "
                                    f"{expected} from t = {s.start_time} to {s.end_time} s: the case ran differently "

@@ -8,7 +8,9 @@ adapter derives both from the settings and counts exchanges:
   per time step, once before each energy-only sweep, and not again at the
   end of the step (measured with v1912: K = 1, 2 and 4 give exactly K per
   step);
-- without it, once at the end of every ``calcFrequency``-th time step.
+- without it, once at the end of the time steps n ≡ 1 (mod
+  ``calcFrequency``): steps 1, 6, 11, 16 of 20 at calcFrequency 5
+  (measured).
 """
 
 from __future__ import annotations

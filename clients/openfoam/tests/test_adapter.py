@@ -8,6 +8,7 @@ mesh and are skipped without OpenFOAM unless CALOR_REQUIRE_OPENFOAM=1.
     CALOR_BIN=target/release/calor python3 clients/openfoam/tests/test_adapter.py
 """
 
+import csv
 import json
 import os
 import shutil
@@ -64,7 +65,8 @@ temperature = 310.0
 """
 
 
-def synthetic_case(root: str, *, iterations: int = 2, end_time: float = 0.03, time_out: int = 20) -> str:
+def synthetic_case(root: str, *, iterations: int = 2, end_time: float = 0.03, time_out: int = 20,
+                   calc: int = 1) -> str:
     """A case folder with what the adapter reads: controlDict, fvSolution and
     the patch geometry of a row of N_FACES quads on y = 0."""
     case = os.path.join(root, "case")
@@ -77,14 +79,17 @@ functions
     externalCoupled
     {{
         type externalCoupled; libs (fieldFunctionObjects); commsDir "<case>/comms"; initByExternal false;
-        waitInterval 1; timeOut {time_out}; calcFrequency 1;
+        waitInterval 1; timeOut {time_out}; calcFrequency {calc};
         regions {{ fluid {{ interface {{ readFields (T); writeFields (T); }} }} }}
     }}
 }}
 """)
     with open(os.path.join(case, "system", "fvSolution"), "w") as f:
-        f.write(f"PIMPLE {{ nOuterCorrectors 2; energyCoupling {{ iterations {iterations}; interval 1; "
-                "onLoop (externalCoupled); } }\n")
+        if iterations:
+            f.write(f"PIMPLE {{ nOuterCorrectors 2; energyCoupling {{ iterations {iterations}; interval 1; "
+                    "onLoop (externalCoupled); } }\n")
+        else:
+            f.write("PIMPLE { nOuterCorrectors 1; }\n")
     folder = os.path.join(case, "comms", "fluid", "interface")
     os.makedirs(folder)
     xs = np.linspace(0.0, 1.0, N_FACES + 1)
@@ -164,6 +169,19 @@ class ErrorPaths(unittest.TestCase):
         self.assertIn("done at t = 0.03 s: 6 exchanges, 3 Calor steps committed", out)
         rec = read_json(os.path.join(self.case, "calor-openfoam.json"))
         self.assertEqual(sorted(rec["snapshots"], key=float), ["0.01", "0.02", "0.03"])
+
+    def test_explicit_coupling_follows_calc_frequency(self):
+        # Without energyCoupling OpenFOAM exchanges after steps 1, 6, 11, 16
+        # of 20 (calcFrequency 5); the solid takes 1, 5, 5, 5 steps and the
+        # last 4 with the loads it had, so it ends at OpenFOAM's end time.
+        shutil.rmtree(self.case)
+        case = synthetic_case(os.path.join(self.tmp, "x"), iterations=0, end_time=0.2, calc=5)
+        rc, out, _ = run_adapter(case, fake_args=["--exchanges", "4"])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("explicit, every 5 time step(s)", out)
+        self.assertIn("done at t = 0.2 s: 4 exchanges, 5 Calor steps committed", out)
+        rows = list(csv.DictReader(open(os.path.join(case, "calor-exchanges.csv"), encoding="utf-8")))
+        self.assertEqual([r["step"] for r in rows], ["1", "6", "11", "16"])
 
     def test_fewer_exchanges_than_the_settings_give_is_an_error(self):
         # The files carry no time: a case that ran differently from its
