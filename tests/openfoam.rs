@@ -61,5 +61,5 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     eprintln!("{text}");
     assert!(out.status.success(), "the calor-openfoam tests failed");
-    assert!(text.contains("Ran 14 tests") && !text.contains("skipped"), "{text}");
+    assert!(text.contains("Ran 16 tests") && !text.contains("skipped"), "{text}");
 }

@@ -155,6 +155,33 @@ def run_adapter(case, *args, daemon=None, timeout=120, fake_args=None, solver=No
     return p.returncode, p.stdout + p.stderr, time.monotonic() - t0
 
 
+class Parsing(unittest.TestCase):
+    def test_face_centres_and_areas_of_polygons(self):
+        # A unit square, and an L-shaped hexagon of area 3 whose centroid
+        # (5/6, 5/6) is not its points' mean (1, 1): the area-weighted fan
+        # of triangles, as OpenFOAM computes face centres.
+        pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                        [2, 0, 0], [2, 1, 0], [1, 2, 0], [0, 2, 0]], dtype=float)
+        c, a = foam.face_centres_areas(pts, [[0, 1, 2, 3], [0, 4, 5, 2, 6, 7]], "test")
+        np.testing.assert_allclose(a, [1.0, 3.0], rtol=1e-14)
+        np.testing.assert_allclose(c[0], [0.5, 0.5, 0.0], atol=1e-14)
+        np.testing.assert_allclose(c[1], [5 / 6, 5 / 6, 0.0], atol=1e-14)
+
+    def test_dictionaries_with_includes_comments_and_lists(self):
+        with tempfile.TemporaryDirectory() as d:
+            os.makedirs(os.path.join(d, "system"))
+            with open(os.path.join(d, "system", "inc"), "w") as f:
+                f.write("energyCoupling { iterations 6; /* six */ interval 1; onLoop (externalCoupled); }\n")
+            with open(os.path.join(d, "system", "fvSolution"), "w") as f:
+                f.write('// a comment\nPIMPLE\n{\n    nOuterCorrectors 2;\n    #include "inc"\n}\n')
+            fv = foam.read_dict(os.path.join(d, "system", "fvSolution"))
+            self.assertEqual(foam.scalar(fv, "PIMPLE/energyCoupling/iterations", "fv"), 6.0)
+            self.assertEqual(foam.words(foam.lookup(fv, "PIMPLE/energyCoupling/onLoop", "fv")), ["externalCoupled"])
+            with self.assertRaises(foam.FoamFormatError) as e:
+                foam.scalar(fv, "PIMPLE/nCorrectors", "system/fvSolution")
+            self.assertIn("`PIMPLE/nCorrectors` is missing", str(e.exception))
+
+
 class ErrorPaths(unittest.TestCase):
     def setUp(self):
         self.tmp = tempfile.mkdtemp(prefix="calor-of-")
