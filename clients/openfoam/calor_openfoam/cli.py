@@ -30,7 +30,8 @@ from .foam import FoamFormatError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="calor-openfoam", description=__doc__.split("\n\n")[0],
+    p = argparse.ArgumentParser(prog="calor-openfoam", description="Couples a patch of an OpenFOAM case to a "
+                                "Calor domain through externalCoupled (docs/openfoam.md).",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--case", required=True, help="the OpenFOAM case folder")
     p.add_argument("--scene", required=True, help="the solid's Calor scene (TOML) with a `coupled` boundary")
