@@ -31,7 +31,6 @@ import csv
 import dataclasses
 import hashlib
 import json
-import math
 import os
 import re
 import time
@@ -43,7 +42,7 @@ import calor_client as cc
 
 from . import case as case_mod
 from . import foam
-from .exchange import ExchangeError, FluidData, Handshake
+from .exchange import FluidData, Handshake
 
 
 class AdapterError(RuntimeError):
