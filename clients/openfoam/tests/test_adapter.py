@@ -326,7 +326,7 @@ class WithOpenFOAM(unittest.TestCase):
         # the plate as a solid region (24 sweeps). Bounds: the tutorial's own
         # acceptance figures (max |dθ| 0.01, mean 0.003, plate-gas heat 1e-3);
         # measured here 0.0072 (the first face, at the plate's leading
-        # corner), 0.0006 and 1.6e-5.
+        # corner), 0.0006 and 1.6e-6.
         part, mono = os.path.join(self.tmp, "partitioned"), os.path.join(self.tmp, "monolithic")
         self.allrun(mono, "--end-time", "0.1", script="Allrun.monolithic")
         out = self.allrun(part, "--end-time", "0.1")
