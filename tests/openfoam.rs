@@ -9,12 +9,12 @@
 //! `openfoam`, whose environment the test sources). Without them the test is
 //! skipped, unless CALOR_REQUIRE_OPENFOAM=1 (set in CI).
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
-fn python() -> String {
-    std::env::var("CALOR_PYTHON").unwrap_or_else(|_| "python3".into())
-}
+use common::python::{imports, output_text, python};
 
 /// The bashrc of Debian's OpenFOAM package, if installed.
 fn foam_bashrc() -> Option<String> {
@@ -25,11 +25,7 @@ fn foam_bashrc() -> Option<String> {
 #[test]
 fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic() {
     let required = std::env::var("CALOR_REQUIRE_OPENFOAM").as_deref() == Ok("1");
-    let ready = Command::new(python())
-        .args(["-c", "import calor_client, calor_openfoam"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
+    let ready = imports("calor_client, calor_openfoam");
     let bashrc = foam_bashrc();
     if !ready || bashrc.is_none() {
         assert!(
@@ -58,8 +54,7 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
         .env("CALOR_REQUIRE_OPENFOAM", "1")
         .output()
         .unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    eprintln!("{text}");
+    let text = output_text(&out);
     assert!(out.status.success(), "the calor-openfoam tests failed");
     assert!(text.contains("Ran 16 tests") && !text.contains("skipped"), "{text}");
 }

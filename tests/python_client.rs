@@ -12,23 +12,11 @@ mod common;
 use std::process::Command;
 
 use common::daemon::{dir, Daemon};
-
-/// The interpreter: CALOR_PYTHON, else `python3`.
-fn python() -> String {
-    std::env::var("CALOR_PYTHON").unwrap_or_else(|_| "python3".into())
-}
-
-fn python_ready() -> bool {
-    Command::new(python())
-        .args(["-c", "import calor_client, grpc, numpy"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false)
-}
+use common::python::{imports, output_text, python};
 
 #[test]
 fn python_client_tests_and_examples_pass_against_the_daemon() {
-    if !python_ready() {
+    if !imports("calor_client, grpc, numpy") {
         assert!(
             std::env::var("CALOR_REQUIRE_PYTHON").as_deref() != Ok("1"),
             "CALOR_REQUIRE_PYTHON=1 but `import calor_client` fails: run `pip install ./clients/python`"
@@ -48,8 +36,7 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
         .current_dir(d.path())
         .output()
         .unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    eprintln!("{text}");
+    let text = output_text(&out);
     assert!(out.status.success(), "the Python tests failed");
     assert!(text.contains("Ran 9 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
 }

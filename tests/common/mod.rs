@@ -87,3 +87,4 @@ pub fn gpu_available() -> bool {
 }
 
 pub mod daemon;
+pub mod python;

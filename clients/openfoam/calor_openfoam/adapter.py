@@ -163,9 +163,8 @@ def scene_digest(text: str) -> str:
 class Adapter:
     """One coupled run. ``client``: a ``calor_client.Client``."""
 
-    def __init__(self, client: cc.Client, opts: Options, *, solver=None, out=print):
+    def __init__(self, client: cc.Client, opts: Options, *, out=print):
         self.c, self.o, self.out = client, opts, out
-        self.solver = solver
         self.s = case_mod.read(opts.case, patch=opts.patch, function=opts.function)
         if opts.scheme not in ("robin", "flux"):
             raise AdapterError(f"--scheme {opts.scheme!r}: use robin or flux")
@@ -185,7 +184,8 @@ class Adapter:
         self.digest = scene_digest(self.scene_text)
         prefix = opts.snapshot_prefix or os.path.basename(os.path.abspath(opts.case))
         self.prefix = re.sub(r"[^A-Za-z0-9_-]+", "-", prefix).strip("-") or "case"
-        self.hand = Handshake(geo, self.s.lock, time_out=opts.timeout or self.s.time_out + 10.0, solver=solver)
+        # The solver, once started, is set on it (``hand.solver``).
+        self.hand = Handshake(geo, self.s.lock, time_out=opts.timeout or self.s.time_out + 10.0)
         self.relax = Aitken(opts.relaxation, opts.aitken)
         self.conductance = Conductance(opts.robin_h)
         self.logwatch = LogWatch(opts.log) if opts.log else None
@@ -284,13 +284,16 @@ class Adapter:
         b = self.boundary
         if self.o.scheme == "flux":
             return {"flux": {b: -d.q_dot}}
-        h = self.conductance.h(d)
-        h = np.where(h > 0, h, 0.0)
-        t_ref = d.t_wall - d.q_dot / np.where(h > 0, h, 1.0)
+
+        def ref(h):  # the fluid's flux at the wall temperature it had, as h (T_ref − T_wall)
+            return d.t_wall - d.q_dot / np.where(h > 0, h, 1.0)
+
+        h = np.maximum(self.conductance.h(d), 0.0)
+        t_ref = ref(h)
         # Where the estimate puts T_ref at or below 0 K, the fluid's own htc.
         low = (h > 0) & (t_ref <= 0.5 * d.t_wall)
         h = np.where(low, d.htc, h)
-        t_ref = np.where(low, d.t_wall - d.q_dot / np.where(d.htc > 0, d.htc, 1.0), t_ref)
+        t_ref = np.where(low, ref(d.htc), t_ref)
         ok = (h > 0) & (t_ref > 0)
         h = np.where(ok, h, 0.0)
         t_ref = np.where(ok, t_ref, d.t_wall)

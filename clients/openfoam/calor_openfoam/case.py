@@ -36,7 +36,6 @@ class Settings:
     period: int  #: time steps per exchanging step (calcFrequency without energyCoupling; 1 with)
     sub_iterations: bool  #: K exchanges inside each step (energyCoupling onLoop)
     time_out: float  #: the function object's timeOut [s]
-    wait_interval: float  #: the function object's waitInterval [s]
     write_every_steps: Optional[int]  #: writeControl timeStep: writeInterval; else None
     write_interval: Optional[float]  #: writeControl runTime/adjustable: writeInterval [s]; else None
 
@@ -134,7 +133,6 @@ def read(case: str, *, patch: Optional[str] = None, function: Optional[str] = No
     if calc < 1:
         raise FoamFormatError(f"{where}: calcFrequency {calc}: must be ≥ 1")
     time_out = foam.scalar(fo, "timeOut", where, default=100.0)
-    wait = foam.scalar(fo, "waitInterval", where, default=1.0)
 
     wc = foam.word(cd, "writeControl", cd_path, default="timeStep")
     wi = foam.scalar(cd, "writeInterval", cd_path, default=0.0)
@@ -161,5 +159,5 @@ def read(case: str, *, patch: Optional[str] = None, function: Optional[str] = No
             calc = 1
     return Settings(case=case, comms=comms, region=region, group=patch, dt=dt, start_time=start_time,
                     end_time=end_time, iterations=iterations, period=calc, sub_iterations=sub,
-                    time_out=time_out, wait_interval=wait, write_every_steps=write_steps,
+                    time_out=time_out, write_every_steps=write_steps,
                     write_interval=write_interval)

@@ -110,7 +110,7 @@ class Handshake:
         except FileNotFoundError:
             return None
 
-    def wait(self, stop_requested=lambda: False) -> Optional[FluidData]:
+    def wait(self) -> Optional[FluidData]:
         """The next ``T.out``, or None when OpenFOAM has finished (``status=done``)."""
         t0 = time.monotonic()
         try:

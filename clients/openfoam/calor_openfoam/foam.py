@@ -31,15 +31,18 @@ def _strip_comments(text: str) -> str:
     return re.sub(r"//[^\n]*", " ", text)
 
 
+def _read_text(path: str) -> str:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            return f.read()
+    except OSError as e:
+        raise FoamFormatError(f"{path}: cannot read ({e.strerror})") from None
+
+
 def _tokens(path: str, depth: int = 0) -> List[str]:
     if depth > 8:
         raise FoamFormatError(f"{path}: #include nested more than 8 deep")
-    try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            text = f.read()
-    except OSError as e:
-        raise FoamFormatError(f"{path}: cannot read ({e.strerror})") from None
-    raw = _TOKEN.findall(_strip_comments(text))
+    raw = _TOKEN.findall(_strip_comments(_read_text(path)))
     out: List[str] = []
     i = 0
     while i < len(raw):
@@ -67,7 +70,7 @@ def _case_of(path: str) -> str:
     return d
 
 
-def _parse(tokens: List[str], i: int, path: str) -> Tuple[dict, int]:
+def _parse(tokens: List[str], i: int) -> Tuple[dict, int]:
     """Parses entries until the matching ``}`` (or the end); answers (dict, next index)."""
     out: dict = {}
     while i < len(tokens):
@@ -80,7 +83,7 @@ def _parse(tokens: List[str], i: int, path: str) -> Tuple[dict, int]:
         key = t.strip('"')
         i += 1
         if i < len(tokens) and tokens[i] == "{":
-            sub, i = _parse(tokens, i + 1, path)
+            sub, i = _parse(tokens, i + 1)
             if key.startswith("$"):  # `$other;`-style merge of another dict: not needed
                 continue
             out[key] = sub
@@ -106,7 +109,7 @@ def _parse(tokens: List[str], i: int, path: str) -> Tuple[dict, int]:
 
 def read_dict(path: str) -> dict:
     """The dictionary file at ``path`` (``FoamFile`` header included as a key)."""
-    d, _ = _parse(_tokens(path), 0, path)
+    d, _ = _parse(_tokens(path), 0)
     return d
 
 
@@ -176,11 +179,7 @@ def _list_body(text: str, path: str) -> Tuple[int, str]:
 
 
 def read_points(path: str) -> np.ndarray:
-    try:
-        text = open(path, encoding="utf-8", errors="replace").read()
-    except OSError as e:
-        raise FoamFormatError(f"{path}: cannot read ({e.strerror})") from None
-    n, body = _list_body(text, path)
+    n, body = _list_body(_read_text(path), path)
     vals = re.findall(rf"\(\s*({_NUM})\s+({_NUM})\s+({_NUM})\s*\)", body)
     if len(vals) != n:
         raise FoamFormatError(f"{path}: the header says {n} points, the list has {len(vals)}")
@@ -188,11 +187,7 @@ def read_points(path: str) -> np.ndarray:
 
 
 def read_faces(path: str) -> List[List[int]]:
-    try:
-        text = open(path, encoding="utf-8", errors="replace").read()
-    except OSError as e:
-        raise FoamFormatError(f"{path}: cannot read ({e.strerror})") from None
-    n, body = _list_body(text, path)
+    n, body = _list_body(_read_text(path), path)
     faces = [[int(x) for x in m.group(2).split()] for m in re.finditer(r"(\d+)\s*\(([\d\s]*)\)", body)]
     if len(faces) != n:
         raise FoamFormatError(f"{path}: the header says {n} faces, the list has {len(faces)}")
@@ -236,10 +231,7 @@ def read_patch_geometry(folder: str) -> Tuple[np.ndarray, np.ndarray]:
 def poly_patches(mesh: str) -> Dict[str, Tuple[int, int]]:
     """Patch name → (nFaces, startFace) of ``mesh/boundary``."""
     path = os.path.join(mesh, "boundary")
-    try:
-        text = _strip_comments(open(path, encoding="utf-8", errors="replace").read())
-    except OSError as e:
-        raise FoamFormatError(f"{path}: cannot read ({e.strerror})") from None
+    text = _strip_comments(_read_text(path))
     out = {}
     for m in re.finditer(r"([\w.:-]+)\s*\{([^{}]*)\}", text):
         if m.group(1) == "FoamFile":
@@ -264,10 +256,7 @@ def read_poly_patch(mesh: str, patch: str) -> Tuple[np.ndarray, np.ndarray]:
 def read_patch_values(field_file: str, patch: str, n: int) -> np.ndarray:
     """The ``value`` of ``patch`` in a written volScalarField (uniform or
     nonuniform), as n values."""
-    try:
-        text = _strip_comments(open(field_file, encoding="utf-8", errors="replace").read())
-    except OSError as e:
-        raise FoamFormatError(f"{field_file}: cannot read ({e.strerror})") from None
+    text = _strip_comments(_read_text(field_file))
     bf = text.find("boundaryField")
     m = re.search(r"(?<![\w-])" + re.escape(patch) + r"\s*\{", text[bf:]) if bf >= 0 else None
     if not m:

@@ -141,17 +141,35 @@ class Daemon:
         self.proc.wait()
 
 
-def run_adapter(case, *args, daemon=None, timeout=120, fake_args=None, solver=None):
-    cmd = ADAPTER + ["--case", case, "--scene", os.path.join(case, "solid.toml"), "--calor", CALOR]
-    if daemon:
-        cmd += ["--daemon", daemon]
-    cmd += list(args)
-    if solver is None:
-        solver = [sys.executable, FAKE, case] + list(fake_args or [])
-    cmd += ["--"] + solver
+ADAPTER_ENV = dict(os.environ, PYTHONPATH=os.path.join(HERE, ".."))
+
+
+def adapter_cmd(case, *args, solver=()):
+    """calor-openfoam on ``case`` and its solid.toml; with ``solver``, started by it."""
+    cmd = ADAPTER + ["--case", case, "--scene", os.path.join(case, "solid.toml"), "--calor", CALOR, *args]
+    return cmd + (["--", *solver] if solver else [])
+
+
+def fake(case, *fake_args):
+    return [sys.executable, FAKE, case, *fake_args]
+
+
+def wait_for_lines(path: str, n: int, limit: float, poll: float = 0.05):
+    """Until ``path`` has ``n`` lines (the exchange log's header and n − 1 exchanges), at most ``limit`` s."""
     t0 = time.monotonic()
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                       env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+    while lines(path) < n and time.monotonic() - t0 < limit:
+        time.sleep(poll)
+
+
+def tutorial_env() -> dict:
+    """The environment with calor (CALOR_BIN's folder) first on PATH, as the tutorial's scripts want it."""
+    return dict(os.environ, PATH=os.path.dirname(os.path.abspath(CALOR)) + ":" + os.environ["PATH"])
+
+
+def run_adapter(case, *args, timeout=120, fake_args=()):
+    t0 = time.monotonic()
+    p = subprocess.run(adapter_cmd(case, *args, solver=fake(case, *fake_args)), capture_output=True, text=True,
+                       timeout=timeout, env=ADAPTER_ENV)
     return p.returncode, p.stdout + p.stderr, time.monotonic() - t0
 
 
@@ -259,15 +277,11 @@ class ErrorPaths(unittest.TestCase):
     def test_a_killed_daemon_stops_the_run_with_a_message(self):
         d = Daemon(os.path.join(self.tmp, "state"))
         try:
-            cmd = ADAPTER + ["--case", self.case, "--scene", os.path.join(self.case, "solid.toml"),
-                             "--daemon", d.addr, "--", sys.executable, FAKE, self.case, "--exchanges", "200",
-                             "--pause", "0.1"]
-            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                 env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
-            log = os.path.join(self.case, "calor-exchanges.csv")
+            cmd = adapter_cmd(self.case, "--daemon", d.addr,
+                              solver=fake(self.case, "--exchanges", "200", "--pause", "0.1"))
+            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ADAPTER_ENV)
             t0 = time.monotonic()
-            while lines(log) < 4 and time.monotonic() - t0 < 30:
-                time.sleep(0.05)
+            wait_for_lines(os.path.join(self.case, "calor-exchanges.csv"), 4, 30)
             d.proc.kill()
             out, _ = p.communicate(timeout=60)
             p.stdout.close()
@@ -280,14 +294,9 @@ class ErrorPaths(unittest.TestCase):
     def test_a_killed_adapter_takes_its_daemon_and_solver_with_it(self):
         # The daemon the adapter started saves its domain on the SIGTERM that
         # the adapter's death sends it; nothing is left running.
-        cmd = ADAPTER + ["--case", self.case, "--scene", os.path.join(self.case, "solid.toml"), "--calor", CALOR,
-                         "--", sys.executable, FAKE, self.case, "--exchanges", "200", "--pause", "0.1"]
-        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                             env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
-        log = os.path.join(self.case, "calor-exchanges.csv")
-        t0 = time.monotonic()
-        while lines(log) < 4 and time.monotonic() - t0 < 30:
-            time.sleep(0.05)
+        cmd = adapter_cmd(self.case, solver=fake(self.case, "--exchanges", "200", "--pause", "0.1"))
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ADAPTER_ENV)
+        wait_for_lines(os.path.join(self.case, "calor-exchanges.csv"), 4, 30)
         children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
         self.assertEqual(len(children), 2, "the daemon and the solver")
         p.kill()
@@ -314,9 +323,7 @@ class WithOpenFOAM(unittest.TestCase):
 
     def allrun(self, out, *args, script="Allrun"):
         p = subprocess.run([os.path.join(TUTORIAL, script), "--mesh", "coarse", "--out", out, *args],
-                           capture_output=True, text=True, timeout=600,
-                           env=dict(os.environ, PATH=os.path.dirname(os.path.abspath(CALOR)) + ":"
-                                    + os.environ["PATH"]))
+                           capture_output=True, text=True, timeout=600, env=tutorial_env())
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         return p.stdout + p.stderr
 
@@ -334,7 +341,7 @@ class WithOpenFOAM(unittest.TestCase):
         p = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", part, "--monolithic",
                             mono, "--png", os.path.join(self.tmp, "compare.png"), "--max-dtheta", "0.01",
                             "--mean-dtheta", "0.003", "--max-energy", "1e-3"], capture_output=True, text=True,
-                           env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+                           env=ADAPTER_ENV)
         print(p.stdout, file=sys.stderr)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
 
@@ -344,14 +351,11 @@ class WithOpenFOAM(unittest.TestCase):
         run = os.path.join(self.tmp, "run")
         # Stopped by SIGTERM part-way: OpenFOAM writes and stops at the end
         # of the time step, Calor snapshots the same time.
-        env = dict(os.environ, PATH=os.path.dirname(os.path.abspath(CALOR)) + ":" + os.environ["PATH"])
+        env = tutorial_env()
         p = subprocess.Popen([os.path.join(TUTORIAL, "Allrun"), "--mesh", "coarse", "--out", run, "--end-time",
                               "0.06", "--iterations", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, env=env, start_new_session=True)
-        log = os.path.join(run, "calor-exchanges.csv")
-        t0 = time.monotonic()
-        while lines(log) < 4 and time.monotonic() - t0 < 120:
-            time.sleep(0.1)
+        wait_for_lines(os.path.join(run, "calor-exchanges.csv"), 4, 120, poll=0.1)
         adapter = subprocess.run(["pgrep", "-f", f"calor_openfoam.cli --case {run}|calor-openfoam --case {run}"],
                                  capture_output=True, text=True).stdout.split()
         self.assertTrue(adapter, "the adapter's pid")
@@ -402,16 +406,12 @@ class WithOpenFOAM(unittest.TestCase):
                        check=True)
         d = Daemon(os.path.join(self.tmp, "state"))
         try:
-            ad = subprocess.Popen(ADAPTER + ["--case", run, "--scene", os.path.join(run, "solid.toml"), "--daemon",
-                                             d.addr], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                  env=dict(os.environ, PYTHONPATH=os.path.join(HERE, "..")))
+            ad = subprocess.Popen(adapter_cmd(run, "--daemon", d.addr), stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, env=ADAPTER_ENV)
             time.sleep(1.0)
             of = subprocess.Popen(["chtMultiRegionFoam"], cwd=run, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True)
-            log = os.path.join(run, "calor-exchanges.csv")
-            t0 = time.monotonic()
-            while lines(log) < 3 and time.monotonic() - t0 < 60:
-                time.sleep(0.05)
+            wait_for_lines(os.path.join(run, "calor-exchanges.csv"), 3, 60)
             ad.kill()
             ad.wait()
             t_kill = time.monotonic()
