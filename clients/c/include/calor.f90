@@ -1,0 +1,577 @@
+! calor.f90: the Fortran 2008 module `calor` over calor.h (iso_c_binding).
+!
+! Compile this file with your program (CMake: link Calor::fortran; make:
+! gfortran -c $(pkg-config --variable=fortran_module calor)) and link
+! -lcalor_client. Every procedure takes an integer `status` argument last:
+! CALOR_OK (0) or the gRPC status code of calor.h. After a failure,
+! calor_error_message(handle) and calor_error_field(handle) tell why.
+! Arrays are assumed-shape real(c_double); 3-vectors are columns of a
+! (3, n) array. Units are SI as in calor.h. Handles are derived types: free
+! them with calor_free.
+!
+!   type(calor_client_t) :: c
+!   type(calor_domain_t) :: d
+!   call calor_connect(c, "127.0.0.1:50051", status)
+!   call calor_domain_create(c, scene, d, status)
+!   call calor_register_interface(d, "wall", centres, areas, status)
+!   call calor_step_robin(d, "wall", dt, h, t_gas, t_wall, status)
+module calor
+  use, intrinsic :: iso_c_binding
+  implicit none
+  private
+
+  integer, parameter, public :: CALOR_OK = 0, CALOR_INVALID_ARGUMENT = 3, CALOR_DEADLINE_EXCEEDED = 4, &
+                                CALOR_NOT_FOUND = 5, CALOR_FAILED_PRECONDITION = 9, CALOR_ABORTED = 10, &
+                                CALOR_INTERNAL = 13, CALOR_UNAVAILABLE = 14, CALOR_UNAUTHENTICATED = 16
+  integer, parameter, public :: CALOR_BACKEND_DEFAULT = 0, CALOR_BACKEND_CPU = 1, CALOR_BACKEND_GPU = 2
+  integer, parameter, public :: CALOR_PRECISION_DEFAULT = 0, CALOR_PRECISION_F32 = 1, CALOR_PRECISION_F64 = 2
+  integer(c_int), parameter :: LOAD_FLUX = 1, LOAD_ROBIN = 2, LOAD_MIXED = 3
+
+  type, public :: calor_client_t
+    type(c_ptr) :: ptr = c_null_ptr
+  end type
+  type, public :: calor_domain_t
+    type(c_ptr) :: ptr = c_null_ptr
+  end type
+
+  ! calor_step_result of calor.h.
+  type, public, bind(c) :: calor_step_result_t
+    real(c_double) :: time
+    integer(c_int64_t) :: substeps, cg_iterations
+    real(c_double) :: heat_in, interface_heat, energy_change, step_error, total_error
+    integer(c_int) :: tentative, replayed
+    real(c_double) :: committed_time
+    integer(c_int64_t) :: committed_steps
+    real(c_double) :: compute_seconds, server_seconds
+    integer(c_int) :: attempts
+  end type
+
+  ! calor_domain_info of calor.h.
+  type, public, bind(c) :: calor_domain_info_t
+    integer(c_int64_t) :: particles
+    real(c_double) :: stable_dt, time_step
+    integer(c_int64_t) :: memory_bytes, host_memory_bytes
+    integer(c_int) :: backend, precision
+    real(c_double) :: time
+    integer(c_int64_t) :: steps
+    integer(c_int) :: pending
+    real(c_double) :: committed_time
+    integer(c_int64_t) :: interfaces
+  end type
+
+  ! calor_interface_quality of calor.h.
+  type, public, bind(c) :: calor_interface_quality_t
+    integer(c_int64_t) :: faces
+    real(c_double) :: max_distance, area_mismatch
+    integer(c_int64_t) :: unmatched, first_unmatched
+    real(c_double) :: solid_area, face_area
+    integer(c_int64_t) :: elements_without_faces
+  end type
+
+  type, bind(c) :: c_load
+    type(c_ptr) :: interface
+    integer(c_int) :: kind
+    integer(c_size_t) :: faces
+    type(c_ptr) :: q, h, t_ref, t_wall
+  end type
+
+  type, bind(c) :: c_step_options
+    integer(c_int) :: tentative
+    type(c_ptr) :: request_id
+    integer(c_int) :: has_expected_time
+    real(c_double) :: expected_time, timeout_s
+  end type
+
+  interface
+    integer(c_int) function c_connect(address, token, ca_file, timeout_s, out) bind(c, name="calor_connect")
+      import :: c_int, c_char, c_double, c_ptr
+      character(kind=c_char), intent(in) :: address(*), token(*), ca_file(*)
+      real(c_double), value :: timeout_s
+      type(c_ptr), intent(out) :: out
+    end function
+    subroutine c_client_free(c) bind(c, name="calor_client_free")
+      import :: c_ptr
+      type(c_ptr), value :: c
+    end subroutine
+    subroutine c_domain_free(d) bind(c, name="calor_domain_free")
+      import :: c_ptr
+      type(c_ptr), value :: d
+    end subroutine
+    type(c_ptr) function c_client_error_message(c) bind(c, name="calor_client_error_message")
+      import :: c_ptr
+      type(c_ptr), value :: c
+    end function
+    type(c_ptr) function c_client_error_field(c) bind(c, name="calor_client_error_field")
+      import :: c_ptr
+      type(c_ptr), value :: c
+    end function
+    type(c_ptr) function c_domain_error_message(d) bind(c, name="calor_domain_error_message")
+      import :: c_ptr
+      type(c_ptr), value :: d
+    end function
+    type(c_ptr) function c_domain_error_field(d) bind(c, name="calor_domain_error_field")
+      import :: c_ptr
+      type(c_ptr), value :: d
+    end function
+    integer(c_int) function c_domain_create(c, scene, backend, precision, out) bind(c, name="calor_domain_create")
+      import :: c_int, c_char, c_ptr
+      type(c_ptr), value :: c
+      character(kind=c_char), intent(in) :: scene(*)
+      integer(c_int), value :: backend, precision
+      type(c_ptr), intent(out) :: out
+    end function
+    integer(c_int) function c_domain_restore(c, name, backend, precision, out) bind(c, name="calor_domain_restore")
+      import :: c_int, c_char, c_ptr
+      type(c_ptr), value :: c
+      character(kind=c_char), intent(in) :: name(*)
+      integer(c_int), value :: backend, precision
+      type(c_ptr), intent(out) :: out
+    end function
+    integer(c_int) function c_domain_delete(d, freed) bind(c, name="calor_domain_delete")
+      import :: c_int, c_ptr
+      type(c_ptr), value :: d, freed
+    end function
+    integer(c_int) function c_boundary_elements(d, name, n) bind(c, name="calor_boundary_elements")
+      import :: c_int, c_char, c_ptr, c_size_t
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      integer(c_size_t), intent(out) :: n
+    end function
+    integer(c_int) function c_read_boundary(d, name, points, normals, areas, n) bind(c, name="calor_read_boundary")
+      import :: c_int, c_char, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(out) :: points(*), normals(*), areas(*)
+      integer(c_size_t), value :: n
+    end function
+    integer(c_int) function c_register_interface(d, name, centres, areas, n, tol, allow, q) &
+        bind(c, name="calor_register_interface")
+      import :: c_int, c_char, c_ptr, c_size_t, c_double, calor_interface_quality_t
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(in) :: centres(*), areas(*)
+      integer(c_size_t), value :: n
+      real(c_double), value :: tol
+      integer(c_int), value :: allow
+      type(calor_interface_quality_t), intent(out) :: q
+    end function
+    integer(c_int) function c_step(d, dt, loads, n, options, result) bind(c, name="calor_step")
+      import :: c_int, c_ptr, c_size_t, c_double, c_load, c_step_options, calor_step_result_t
+      type(c_ptr), value :: d
+      real(c_double), value :: dt
+      type(c_load), intent(in) :: loads(*)
+      integer(c_size_t), value :: n
+      type(c_step_options), intent(in) :: options
+      type(calor_step_result_t), intent(out) :: result
+    end function
+    integer(c_int) function c_commit(d) bind(c, name="calor_commit")
+      import :: c_int, c_ptr
+      type(c_ptr), value :: d
+    end function
+    integer(c_int) function c_rollback(d) bind(c, name="calor_rollback")
+      import :: c_int, c_ptr
+      type(c_ptr), value :: d
+    end function
+    integer(c_int) function c_read_temperature(d, t, n) bind(c, name="calor_read_temperature")
+      import :: c_int, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      real(c_double), intent(out) :: t(*)
+      integer(c_size_t), value :: n
+    end function
+    integer(c_int) function c_write_temperature(d, t, n) bind(c, name="calor_write_temperature")
+      import :: c_int, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      real(c_double), intent(in) :: t(*)
+      integer(c_size_t), value :: n
+    end function
+    integer(c_int) function c_read_probe(d, name, values, points, n, time) bind(c, name="calor_read_probe")
+      import :: c_int, c_char, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(out) :: values(*)
+      type(c_ptr), value :: points
+      integer(c_size_t), value :: n
+      real(c_double), intent(out) :: time
+    end function
+    integer(c_int) function c_snapshot(d, name, time, bytes) bind(c, name="calor_snapshot")
+      import :: c_int, c_char, c_ptr, c_double
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(out) :: time
+      type(c_ptr), value :: bytes
+    end function
+    integer(c_int) function c_domain_info(d, info) bind(c, name="calor_domain_get_info")
+      import :: c_int, c_ptr, calor_domain_info_t
+      type(c_ptr), value :: d
+      type(calor_domain_info_t), intent(out) :: info
+    end function
+    integer(c_size_t) function c_strlen(s) bind(c, name="strlen")
+      import :: c_size_t, c_ptr
+      type(c_ptr), value :: s
+    end function
+  end interface
+
+  ! A refusal of this module's own (an array of the wrong shape), reported by
+  ! calor_error_message/field in place of the handle's until the next call.
+  logical :: local_set = .false.
+  character(len=:), allocatable :: local_message, local_field
+
+  interface calor_free
+    module procedure free_client, free_domain
+  end interface
+  interface calor_error_message
+    module procedure client_error_message, domain_error_message
+  end interface
+  interface calor_error_field
+    module procedure client_error_field, domain_error_field
+  end interface
+
+  public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
+            calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
+            calor_read_boundary, calor_register_interface, calor_step_flux, calor_step_robin, calor_step_mixed, &
+            calor_commit, calor_rollback, calor_read_temperature, calor_write_temperature, calor_read_probe, &
+            calor_snapshot
+
+contains
+
+  ! A Fortran string as a NUL-terminated C string (trailing blanks dropped).
+  pure function cstr(s) result(out)
+    character(len=*), intent(in) :: s
+    character(kind=c_char) :: out(len_trim(s) + 1)
+    integer :: i
+    do i = 1, len_trim(s)
+      out(i) = s(i:i)
+    end do
+    out(len_trim(s) + 1) = c_null_char
+  end function
+
+  subroutine clear_local()
+    local_set = .false.
+  end subroutine
+
+  ! Refuses a call before it reaches the library: CALOR_INVALID_ARGUMENT.
+  subroutine refuse(status, field, message)
+    integer, intent(out) :: status
+    character(len=*), intent(in) :: field, message
+    local_set = .true.
+    local_field = field
+    local_message = field // ": " // message
+    status = CALOR_INVALID_ARGUMENT
+  end subroutine
+
+  ! A C string owned by the library, copied into a Fortran string.
+  function fstr(p) result(out)
+    type(c_ptr), intent(in) :: p
+    character(len=:), allocatable :: out
+    character(kind=c_char), pointer :: chars(:)
+    integer :: i, n
+    if (.not. c_associated(p)) then
+      out = ""
+      return
+    end if
+    n = int(c_strlen(p))
+    call c_f_pointer(p, chars, [n])
+    allocate(character(len=n) :: out)
+    do i = 1, n
+      out(i:i) = chars(i)
+    end do
+  end function
+
+  ! Connects to a daemon (address "host:port"); timeout [s], 0 for none.
+  subroutine calor_connect(client, address, status, token, ca_file, timeout)
+    type(calor_client_t), intent(out) :: client
+    character(len=*), intent(in) :: address
+    integer, intent(out) :: status
+    character(len=*), intent(in), optional :: token, ca_file
+    real(c_double), intent(in), optional :: timeout
+    character(len=:), allocatable :: tok, ca
+    real(c_double) :: t
+    tok = ""
+    ca = ""
+    t = 0.0_c_double
+    if (present(token)) tok = token
+    if (present(ca_file)) ca = ca_file
+    if (present(timeout)) t = timeout
+    call clear_local()
+    status = c_connect(cstr(address), cstr(tok), cstr(ca), t, client%ptr)
+  end subroutine
+
+  subroutine free_client(client)
+    type(calor_client_t), intent(inout) :: client
+    call c_client_free(client%ptr)
+    client%ptr = c_null_ptr
+  end subroutine
+
+  subroutine free_domain(domain)
+    type(calor_domain_t), intent(inout) :: domain
+    call c_domain_free(domain%ptr)
+    domain%ptr = c_null_ptr
+  end subroutine
+
+  function client_error_message(client) result(m)
+    type(calor_client_t), intent(in) :: client
+    character(len=:), allocatable :: m
+    if (local_set) then
+      m = local_message
+    else
+      m = fstr(c_client_error_message(client%ptr))
+    end if
+  end function
+  function client_error_field(client) result(m)
+    type(calor_client_t), intent(in) :: client
+    character(len=:), allocatable :: m
+    if (local_set) then
+      m = local_field
+    else
+      m = fstr(c_client_error_field(client%ptr))
+    end if
+  end function
+  function domain_error_message(domain) result(m)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=:), allocatable :: m
+    if (local_set) then
+      m = local_message
+    else
+      m = fstr(c_domain_error_message(domain%ptr))
+    end if
+  end function
+  function domain_error_field(domain) result(m)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=:), allocatable :: m
+    if (local_set) then
+      m = local_field
+    else
+      m = fstr(c_domain_error_field(domain%ptr))
+    end if
+  end function
+
+  ! Builds a domain from a scene's TOML text.
+  subroutine calor_domain_create(client, scene_toml, domain, status, backend, precision)
+    type(calor_client_t), intent(in) :: client
+    character(len=*), intent(in) :: scene_toml
+    type(calor_domain_t), intent(out) :: domain
+    integer, intent(out) :: status
+    integer, intent(in), optional :: backend, precision
+    integer(c_int) :: b, p
+    b = CALOR_BACKEND_DEFAULT
+    p = CALOR_PRECISION_DEFAULT
+    if (present(backend)) b = int(backend, c_int)
+    if (present(precision)) p = int(precision, c_int)
+    call clear_local()
+    status = c_domain_create(client%ptr, cstr(scene_toml), b, p, domain%ptr)
+  end subroutine
+
+  ! Builds a domain from a snapshot file in the daemon's state folder.
+  subroutine calor_domain_restore(client, snapshot_name, domain, status)
+    type(calor_client_t), intent(in) :: client
+    character(len=*), intent(in) :: snapshot_name
+    type(calor_domain_t), intent(out) :: domain
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_restore(client%ptr, cstr(snapshot_name), 0_c_int, 0_c_int, domain%ptr)
+  end subroutine
+
+  ! Deletes the domain on the daemon (the handle still needs calor_free).
+  subroutine calor_domain_delete(domain, status)
+    type(calor_domain_t), intent(in) :: domain
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_delete(domain%ptr, c_null_ptr)
+  end subroutine
+
+  ! The domain's figures (particles, time, committed_time, pending, ...).
+  subroutine calor_domain_get_info(domain, info, status)
+    type(calor_domain_t), intent(in) :: domain
+    type(calor_domain_info_t), intent(out) :: info
+    integer, intent(out) :: status
+    call clear_local()
+    call clear_local()
+    status = c_domain_info(domain%ptr, info)
+  end subroutine
+
+  subroutine calor_boundary_elements(domain, boundary, n, status)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: boundary
+    integer(c_size_t), intent(out) :: n
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_boundary_elements(domain%ptr, cstr(boundary), n)
+  end subroutine
+
+  ! A coupled boundary's elements: points(3, n) [m], normals(3, n), areas(n) [m^2].
+  subroutine calor_read_boundary(domain, boundary, points, normals, areas, status)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: boundary
+    real(c_double), intent(out), contiguous :: points(:, :), normals(:, :), areas(:)
+    integer, intent(out) :: status
+    if (size(points, 1) /= 3 .or. size(normals, 1) /= 3 .or. size(points, 2) /= size(areas) &
+        .or. size(normals, 2) /= size(areas)) then
+      call refuse(status, "points", "points and normals must be (3, n) with n = size(areas)")
+      return
+    end if
+    call clear_local()
+    status = c_read_boundary(domain%ptr, cstr(boundary), points, normals, areas, int(size(areas), c_size_t))
+  end subroutine
+
+  ! Registers the flow code's faces: centres(3, n) [m], areas(n) [m^2].
+  subroutine calor_register_interface(domain, boundary, centres, areas, status, tolerance, allow_unmatched, quality)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: boundary
+    real(c_double), intent(in), contiguous :: centres(:, :), areas(:)
+    integer, intent(out) :: status
+    real(c_double), intent(in), optional :: tolerance
+    logical, intent(in), optional :: allow_unmatched
+    type(calor_interface_quality_t), intent(out), optional :: quality
+    type(calor_interface_quality_t) :: q
+    real(c_double) :: tol
+    integer(c_int) :: allow
+    tol = 0.0_c_double
+    allow = 0
+    if (present(tolerance)) tol = tolerance
+    if (present(allow_unmatched)) then
+      if (allow_unmatched) allow = 1
+    end if
+    if (size(centres, 1) /= 3 .or. size(centres, 2) /= size(areas)) then
+      call refuse(status, "centres", "must be (3, n) with n = size(areas)")
+      return
+    end if
+    call clear_local()
+    status = c_register_interface(domain%ptr, cstr(boundary), centres, areas, int(size(areas), c_size_t), tol, allow, q)
+    if (present(quality)) quality = q
+  end subroutine
+
+  ! One step with one interface's load; t_wall receives its wall temperatures.
+  subroutine step_one(domain, interface, dt, kind, q, h, t_ref, t_wall, status, tentative, result)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(in) :: dt
+    integer(c_int), intent(in) :: kind
+    real(c_double), intent(in), contiguous, target :: q(:), h(:), t_ref(:)
+    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    integer, intent(out) :: status
+    logical, intent(in), optional :: tentative
+    type(calor_step_result_t), intent(out), optional :: result
+    character(kind=c_char), target :: name(len_trim(interface) + 1)
+    type(c_load) :: load(1)
+    type(c_step_options) :: o
+    type(calor_step_result_t) :: r
+    integer :: n
+    n = size(t_wall)
+    if ((kind /= LOAD_ROBIN .and. size(q) /= n) .or. (kind /= LOAD_FLUX .and. (size(h) /= n .or. size(t_ref) /= n))) then
+      call refuse(status, "t_wall", "the load's arrays and t_wall must have one length, the registered faces")
+      return
+    end if
+    name = cstr(interface)
+    load(1) = c_load(c_loc(name), kind, int(n, c_size_t), c_null_ptr, c_null_ptr, c_null_ptr, c_loc(t_wall))
+    if (kind /= LOAD_ROBIN .and. n > 0) load(1)%q = c_loc(q)
+    if (kind /= LOAD_FLUX .and. n > 0) then
+      load(1)%h = c_loc(h)
+      load(1)%t_ref = c_loc(t_ref)
+    end if
+    o = c_step_options(0, c_null_ptr, 0, 0.0_c_double, 0.0_c_double)
+    if (present(tentative)) then
+      if (tentative) o%tentative = 1
+    end if
+    call clear_local()
+    status = c_step(domain%ptr, dt, load, 1_c_size_t, o, r)
+    if (present(result)) result = r
+  end subroutine
+
+  ! A step with a heat flux into the solid q(n) [W/m^2].
+  subroutine calor_step_flux(domain, interface, dt, q, t_wall, status, tentative, result)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(in) :: dt
+    real(c_double), intent(in), contiguous, target :: q(:)
+    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    integer, intent(out) :: status
+    logical, intent(in), optional :: tentative
+    type(calor_step_result_t), intent(out), optional :: result
+    real(c_double), target :: none(0)
+    call step_one(domain, interface, dt, LOAD_FLUX, q, none, none, t_wall, status, tentative, result)
+  end subroutine
+
+  ! A step with convection q = h (t_ref - T_wall): h(n) [W/(m^2 K)], t_ref(n) [K].
+  subroutine calor_step_robin(domain, interface, dt, h, t_ref, t_wall, status, tentative, result)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(in) :: dt
+    real(c_double), intent(in), contiguous, target :: h(:), t_ref(:)
+    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    integer, intent(out) :: status
+    logical, intent(in), optional :: tentative
+    type(calor_step_result_t), intent(out), optional :: result
+    real(c_double), target :: none(0)
+    call step_one(domain, interface, dt, LOAD_ROBIN, none, h, t_ref, t_wall, status, tentative, result)
+  end subroutine
+
+  ! A step with q + h (t_ref - T_wall) per face.
+  subroutine calor_step_mixed(domain, interface, dt, q, h, t_ref, t_wall, status, tentative, result)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(in) :: dt
+    real(c_double), intent(in), contiguous, target :: q(:), h(:), t_ref(:)
+    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    integer, intent(out) :: status
+    logical, intent(in), optional :: tentative
+    type(calor_step_result_t), intent(out), optional :: result
+    call step_one(domain, interface, dt, LOAD_MIXED, q, h, t_ref, t_wall, status, tentative, result)
+  end subroutine
+
+  subroutine calor_commit(domain, status)
+    type(calor_domain_t), intent(in) :: domain
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_commit(domain%ptr)
+  end subroutine
+
+  subroutine calor_rollback(domain, status)
+    type(calor_domain_t), intent(in) :: domain
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_rollback(domain%ptr)
+  end subroutine
+
+  ! The temperature field t(n) [K], n the particle count.
+  subroutine calor_read_temperature(domain, t, status)
+    type(calor_domain_t), intent(in) :: domain
+    real(c_double), intent(out), contiguous :: t(:)
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_read_temperature(domain%ptr, t, int(size(t), c_size_t))
+  end subroutine
+
+  subroutine calor_write_temperature(domain, t, status)
+    type(calor_domain_t), intent(in) :: domain
+    real(c_double), intent(in), contiguous :: t(:)
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_write_temperature(domain%ptr, t, int(size(t), c_size_t))
+  end subroutine
+
+  ! A scene probe's temperatures values(n) [K] and the state's time [s].
+  subroutine calor_read_probe(domain, name, values, status, time)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: name
+    real(c_double), intent(out), contiguous :: values(:)
+    integer, intent(out) :: status
+    real(c_double), intent(out), optional :: time
+    real(c_double) :: t
+    call clear_local()
+    status = c_read_probe(domain%ptr, cstr(name), values, c_null_ptr, int(size(values), c_size_t), t)
+    if (present(time)) time = t
+  end subroutine
+
+  ! Writes a snapshot of the committed state as `name` ("" : "<domain id>.h5").
+  subroutine calor_snapshot(domain, name, status, time)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: name
+    integer, intent(out) :: status
+    real(c_double), intent(out), optional :: time
+    real(c_double) :: t
+    call clear_local()
+    status = c_snapshot(domain%ptr, cstr(name), t, c_null_ptr)
+    if (present(time)) time = t
+  end subroutine
+
+end module calor

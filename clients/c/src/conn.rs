@@ -1,0 +1,183 @@
+//! One connection to a daemon: the channel, its runtime, the token and the
+//! deadline every call gets.
+
+use std::future::Future;
+use std::time::Duration;
+
+use tonic::metadata::{Ascii, MetadataValue};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
+
+use crate::failure::{code, Failure};
+use crate::proto::calor_service_client::CalorServiceClient;
+
+/// Largest message either way [bytes]: fields and boundaries are streamed
+/// in chunks the daemon sizes, so this only bounds one chunk or one step.
+const MAX_MESSAGE: usize = 1 << 30;
+
+/// Settings of [`Conn::open`].
+pub(crate) struct ConnectOptions<'a> {
+    pub address: &'a str,
+    pub token: Option<&'a str>,
+    /// PEM file of the CA of a TLS daemon.
+    pub ca_file: Option<&'a str>,
+    /// Deadline of the connection and of every call; None: none.
+    pub timeout: Option<Duration>,
+}
+
+pub(crate) struct Conn {
+    /// A single-threaded runtime: a call runs on the caller's thread, with no
+    /// hop to a worker (the round trip is the socket's).
+    rt: tokio::runtime::Runtime,
+    channel: Channel,
+    auth: Option<MetadataValue<Ascii>>,
+    pub timeout: Option<Duration>,
+    pub address: String,
+}
+
+/// The URL of an address given as host:port, http:// or https://.
+fn url(address: &str, tls: bool) -> Result<String, Failure> {
+    if address.is_empty() {
+        return Err(Failure::argument("address", "is empty; give host:port"));
+    }
+    let url = match address.split_once("://") {
+        Some(("http", _)) if tls => return Err(Failure::argument("address", "is http:// but a ca_file asks for TLS")),
+        Some(("http" | "https", _)) => address.to_string(),
+        Some((scheme, _)) => {
+            return Err(Failure::argument("address", format!("scheme `{scheme}` is not http or https")));
+        }
+        None => format!("{}://{address}", if tls { "https" } else { "http" }),
+    };
+    Ok(url)
+}
+
+impl Conn {
+    /// Connects and waits until the daemon accepts the connection.
+    pub fn open(o: &ConnectOptions) -> Result<Conn, Failure> {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| Failure::new(code::INTERNAL, format!("cannot start the client's runtime: {e}")))?;
+        let auth = match o.token {
+            None => None,
+            Some(t) => Some(
+                format!("Bearer {t}")
+                    .parse::<MetadataValue<Ascii>>()
+                    .map_err(|_| Failure::argument("token", "holds characters a header cannot carry"))?,
+            ),
+        };
+        let tls = o.ca_file.is_some() || o.address.starts_with("https://");
+        let url = url(o.address, tls)?;
+        let mut ep = Endpoint::from_shared(url.clone()).map_err(|e| Failure::argument("address", e))?;
+        ep = ep.tcp_nodelay(true);
+        if let Some(t) = o.timeout {
+            ep = ep.connect_timeout(t);
+        }
+        if tls {
+            let mut cfg = ClientTlsConfig::new();
+            if let Some(f) = o.ca_file {
+                let pem = std::fs::read(f).map_err(|e| Failure::argument("ca_file", format!("cannot read {f}: {e}")))?;
+                cfg = cfg.ca_certificate(Certificate::from_pem(pem));
+            }
+            ep = ep.tls_config(cfg).map_err(|e| Failure::argument("ca_file", e))?;
+        }
+        let channel = rt.block_on(ep.connect()).map_err(|e| Failure::transport(o.address, &e))?;
+        Ok(Conn { rt, channel, auth, timeout: o.timeout, address: o.address.to_string() })
+    }
+
+    /// The generated client on this connection.
+    pub fn client(&self) -> CalorServiceClient<Channel> {
+        CalorServiceClient::new(self.channel.clone())
+            .max_decoding_message_size(MAX_MESSAGE)
+            .max_encoding_message_size(MAX_MESSAGE)
+    }
+
+    /// A request with the token and the deadline (`timeout` or the client's).
+    pub fn request<T>(&self, msg: T, timeout: Option<Duration>) -> tonic::Request<T> {
+        let mut r = tonic::Request::new(msg);
+        if let Some(a) = &self.auth {
+            r.metadata_mut().insert("authorization", a.clone());
+        }
+        if let Some(t) = timeout.or(self.timeout) {
+            r.set_timeout(t);
+        }
+        r
+    }
+
+    /// Runs a call to its end on the caller's thread, bounded by the
+    /// deadline here too (a daemon that stopped answering cannot hold the
+    /// caller past it).
+    pub fn run<T, F>(&self, timeout: Option<Duration>, f: F) -> Result<T, Failure>
+    where
+        F: Future<Output = Result<T, tonic::Status>>,
+    {
+        let limit = timeout.or(self.timeout);
+        let late = |t: Duration, what: &str| {
+            Failure::new(
+                code::DEADLINE_EXCEEDED,
+                format!("no answer from {} within the deadline of {} s{what}", self.address, t.as_secs_f64()),
+            )
+        };
+        let Some(t) = limit else { return self.rt.block_on(f).map_err(|s| Failure::from_status(&s)) };
+        let start = std::time::Instant::now();
+        match self.rt.block_on(async { tokio::time::timeout(t, f).await }) {
+            Err(_) => Err(late(t, "")),
+            Ok(Ok(v)) => Ok(v),
+            // The daemon enforces the deadline the request carries and
+            // answers CANCELLED when it passes: that is this deadline.
+            Ok(Err(s)) if s.code() == tonic::Code::Cancelled && start.elapsed() >= t => {
+                Err(late(t, &format!(" (the daemon: {})", s.message())))
+            }
+            Ok(Err(s)) => Err(Failure::from_status(&s)),
+        }
+    }
+
+    /// Sleeps on this runtime (between retries).
+    pub fn sleep(&self, d: Duration) {
+        self.rt.block_on(tokio::time::sleep(d));
+    }
+}
+
+/// A deadline in seconds from C: 0 is None, negative or non-finite refused.
+pub(crate) fn seconds(s: f64, field: &str) -> Result<Option<Duration>, Failure> {
+    if !s.is_finite() || s < 0.0 {
+        return Err(Failure::argument(field, format!("is {s}; give seconds >= 0 (0: none)")));
+    }
+    Ok((s > 0.0).then(|| Duration::from_secs_f64(s)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_become_urls() {
+        assert_eq!(url("127.0.0.1:7000", false).unwrap(), "http://127.0.0.1:7000");
+        assert_eq!(url("localhost:7000", true).unwrap(), "https://localhost:7000");
+        assert_eq!(url("https://h:1", true).unwrap(), "https://h:1");
+        assert_eq!(url("ftp://h:1", false).unwrap_err().field, "address");
+        assert!(url("http://h:1", true).unwrap_err().message.contains("TLS"));
+        assert!(url("", false).is_err());
+    }
+
+    #[test]
+    fn deadlines_are_checked() {
+        assert_eq!(seconds(0.0, "timeout_s").unwrap(), None);
+        assert_eq!(seconds(1.5, "timeout_s").unwrap(), Some(Duration::from_millis(1500)));
+        assert_eq!(seconds(-1.0, "timeout_s").unwrap_err().field, "timeout_s");
+        assert!(seconds(f64::NAN, "timeout_s").is_err());
+    }
+
+    #[test]
+    fn a_dead_address_is_unavailable() {
+        // Port 1 on loopback: nothing listens there.
+        let o = ConnectOptions {
+            address: "127.0.0.1:1",
+            token: None,
+            ca_file: None,
+            timeout: Some(Duration::from_secs(5)),
+        };
+        let e = Conn::open(&o).err().expect("no daemon on port 1");
+        assert_eq!(e.code, code::UNAVAILABLE);
+        assert!(e.message.contains("127.0.0.1:1"), "{}", e.message);
+    }
+}

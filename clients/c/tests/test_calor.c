@@ -1,0 +1,427 @@
+/* Every call of calor.h against a real daemon, with its error paths.
+ *
+ *   test_calor ADDR              the whole suite
+ *   test_calor ADDR victim       builds a slow domain, prints its id and the
+ *                                step length, then runs a long plain step
+ *                                (the test harness kills it mid-step)
+ *   test_calor ADDR survivor ID DT
+ *                                after the kill: the domain is committed at
+ *                                0 or DT, not pending, and steps again
+ *   test_calor ADDR dead         the daemon at ADDR is gone: UNAVAILABLE
+ *
+ * Prints "calor C client: N checks passed" and exits 0, or the first failed
+ * check with the handle's error and exits 1. */
+#define _POSIX_C_SOURCE 200809L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "calor.h"
+
+static int checks = 0;
+
+#define CHECK(cond, ...)                                           \
+  do {                                                             \
+    ++checks;                                                      \
+    if (!(cond)) {                                                 \
+      fprintf(stderr, "%s:%d: check failed: %s\n  ", __FILE__, __LINE__, #cond); \
+      fprintf(stderr, __VA_ARGS__);                                \
+      fprintf(stderr, "\n");                                       \
+      exit(1);                                                     \
+    }                                                              \
+  } while (0)
+
+/* Whether an error's field names `want` (NULL: any field will do). */
+static int names(const char *field, const char *want) { return want == NULL || strstr(field, want) != NULL; }
+
+/* A call that must succeed on a domain handle. */
+#define OK_D(d, call)                                                                              \
+  do {                                                                                             \
+    calor_status s_ = (call);                                                                      \
+    CHECK(s_ == CALOR_OK, "%s: %s (field '%s')", calor_status_name(s_), calor_domain_error_message(d), \
+          calor_domain_error_field(d));                                                            \
+  } while (0)
+
+#define OK_C(c, call)                                                                              \
+  do {                                                                                             \
+    calor_status s_ = (call);                                                                      \
+    CHECK(s_ == CALOR_OK, "%s: %s (field '%s')", calor_status_name(s_), calor_client_error_message(c), \
+          calor_client_error_field(c));                                                            \
+  } while (0)
+
+/* A call that must fail with `code`, its error naming `field` (NULL: any). */
+#define FAILS_D(d, call, code, field)                                                               \
+  do {                                                                                              \
+    calor_status s_ = (call);                                                                       \
+    CHECK(s_ == (code), "got %s, wanted %s: %s", calor_status_name(s_), calor_status_name(code),   \
+          calor_domain_error_message(d));                                                           \
+    CHECK(strlen(calor_domain_error_message(d)) > 0, "no message");                                 \
+    CHECK(names(calor_domain_error_field(d), (field)), "field '%s' does not name '%s' (%s)",         \
+          calor_domain_error_field(d), (field) ? (const char *)(field) : "", calor_domain_error_message(d)); \
+  } while (0)
+
+#define FAILS_C(c, call, code, field)                                                               \
+  do {                                                                                              \
+    calor_status s_ = (call);                                                                       \
+    CHECK(s_ == (code), "got %s, wanted %s: %s", calor_status_name(s_), calor_status_name(code),   \
+          calor_client_error_message(c));                                                           \
+    CHECK(strlen(calor_client_error_message(c)) > 0, "no message");                                 \
+    CHECK(names(calor_client_error_field(c), (field)), "field '%s' does not name '%s' (%s)",         \
+          calor_client_error_field(c), (field) ? (const char *)(field) : "", calor_client_error_message(c)); \
+  } while (0)
+
+/* A steel slab LX x 0.05 x 0.05 m at 300 K, spacing DX, its x+ face coupled,
+   a probe on its axis. */
+static char *slab(double lx, double dx) {
+  static char buf[2048];
+  snprintf(buf, sizeof buf,
+           "[numerics]\nspacing = %.17g\nbackend = \"cpu\"\nprecision = \"f64\"\n"
+           "[[material]]\nname = \"steel\"\ndensity = 7800.0\nspecific_heat = 500.0\nconductivity = 20.0\n"
+           "[[body]]\nname = \"wall\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n"
+           "shape = { type = \"box\", min = [0.0, 0.0, 0.0], max = [%.17g, 0.05, 0.05] }\n"
+           "[[boundary]]\nname = \"wet\"\nbody = \"wall\"\nfaces = [\"x+\"]\ntype = \"coupled\"\n"
+           "[[probe]]\nname = \"axis\"\npoints = [[%.17g, 0.025, 0.025], [%.17g, 0.025, 0.025]]\n",
+           dx, lx, lx / 2, lx);
+  return buf;
+}
+
+static calor_client *connect_or_die(const char *addr, double timeout) {
+  calor_client *c = NULL;
+  calor_status s = calor_connect(addr, NULL, NULL, timeout, &c);
+  CHECK(s == CALOR_OK && c != NULL, "connect %s: %s: %s", addr, calor_status_name(s), calor_client_error_message(c));
+  return c;
+}
+
+static void suite(const char *addr) {
+  /* ---- connection and its errors */
+  CHECK(strcmp(calor_version(), "0.1.0") == 0, "version %s", calor_version());
+  CHECK(strcmp(calor_status_name(CALOR_ABORTED), "ABORTED") == 0, "status name");
+  calor_client *bad = NULL;
+  calor_status s = calor_connect("127.0.0.1:1", NULL, NULL, 5.0, &bad);
+  CHECK(s == CALOR_UNAVAILABLE && bad != NULL, "a dead port: %s", calor_status_name(s));
+  CHECK(strstr(calor_client_error_message(bad), "127.0.0.1:1") != NULL, "%s", calor_client_error_message(bad));
+  calor_domain *none = NULL;
+  FAILS_C(bad, calor_domain_create(bad, slab(0.1, 0.01), 0, 0, &none), CALOR_FAILED_PRECONDITION, NULL);
+  CHECK(none == NULL, "no handle on failure");
+  calor_client_free(bad);
+  bad = NULL;
+  s = calor_connect("ftp://x:1", NULL, NULL, 1.0, &bad);
+  CHECK(s == CALOR_INVALID_ARGUMENT && strcmp(calor_client_error_field(bad), "address") == 0, "scheme");
+  calor_client_free(bad);
+  bad = NULL;
+  s = calor_connect(addr, NULL, NULL, -1.0, &bad);
+  CHECK(s == CALOR_INVALID_ARGUMENT && strcmp(calor_client_error_field(bad), "timeout_s") == 0, "negative timeout");
+  calor_client_free(bad);
+  CHECK(calor_connect(addr, NULL, NULL, 1.0, NULL) == CALOR_INVALID_ARGUMENT, "NULL out");
+
+  calor_client *c = connect_or_die(addr, 30.0);
+  FAILS_C(c, calor_client_set_retries(c, -1, 0.1), CALOR_INVALID_ARGUMENT, "retries");
+  FAILS_C(c, calor_client_set_retries(c, 2, 100.0), CALOR_INVALID_ARGUMENT, "wait_s");
+  OK_C(c, calor_client_set_retries(c, 2, 0.05));
+  CHECK(strlen(calor_client_error_message(c)) == 0, "a success clears the error");
+
+  /* ---- domains */
+  calor_domain *d = NULL;
+  FAILS_C(c, calor_domain_create(c, "[numerics]\nspacing = -1.0\n", 0, 0, &d), CALOR_INVALID_ARGUMENT, "scene_toml");
+  CHECK(strcmp(calor_client_error_reason(c), "INVALID_SCENE") == 0, "reason %s", calor_client_error_reason(c));
+  FAILS_C(c, calor_domain_create(c, NULL, 0, 0, &d), CALOR_INVALID_ARGUMENT, "scene_toml");
+  FAILS_C(c, calor_domain_create(c, slab(0.1, 0.01), 9, 0, &d), CALOR_INVALID_ARGUMENT, "backend");
+  FAILS_C(c, calor_domain_create(c, slab(0.1, 0.01), 0, 0, NULL), CALOR_INVALID_ARGUMENT, "out");
+  const char bad_utf8[] = {'a', (char)0xff, 0};
+  FAILS_C(c, calor_domain_create(c, bad_utf8, 0, 0, &d), CALOR_INVALID_ARGUMENT, "scene_toml");
+  OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, CALOR_PRECISION_F64, &d));
+  CHECK(d != NULL && strlen(calor_domain_id(d)) > 0, "a domain id");
+  calor_domain_info info;
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(info.particles == 250 && info.backend == CALOR_BACKEND_CPU && info.precision == CALOR_PRECISION_F64,
+        "info: %llu particles", (unsigned long long)info.particles);
+  CHECK(info.time == 0.0 && !info.pending && info.time_step > 0.0, "fresh domain");
+  FAILS_D(d, calor_domain_get_info(d, NULL), CALOR_INVALID_ARGUMENT, "info");
+
+  calor_domain *missing = NULL;
+  FAILS_C(c, calor_domain_open(c, "no-such-domain", &missing), CALOR_NOT_FOUND, NULL);
+  CHECK(missing == NULL, "no handle for an unknown id");
+  calor_domain *again = NULL;
+  OK_C(c, calor_domain_open(c, calor_domain_id(d), &again));
+  CHECK(strcmp(calor_domain_id(again), calor_domain_id(d)) == 0, "open by id");
+  CHECK(calor_domain_boundary_count(again) == 0, "open knows no boundary names");
+
+  calor_id_list *ids = NULL;
+  OK_C(c, calor_list_domains(c, &ids));
+  int listed = 0;
+  for (size_t i = 0; i < calor_id_list_len(ids); ++i)
+    listed += strcmp(calor_id_list_get(ids, i), calor_domain_id(d)) == 0;
+  CHECK(listed == 1, "the domain is listed once");
+  CHECK(calor_id_list_get(ids, calor_id_list_len(ids)) == NULL, "past the end");
+  calor_id_list_free(ids);
+
+  /* ---- boundaries and the interface */
+  CHECK(calor_domain_boundary_count(d) == 1 && strcmp(calor_domain_boundary_name(d, 0), "wet") == 0, "boundary");
+  CHECK(calor_domain_boundary_name(d, 1) == NULL, "past the end");
+  size_t n = 0;
+  OK_D(d, calor_boundary_elements(d, "wet", &n));
+  size_t n2 = 0;
+  OK_D(again, calor_boundary_elements(again, "wet", &n2));
+  CHECK(n == 25 && n2 == n, "25 elements on x+ (%zu, %zu)", n, n2);
+  FAILS_D(d, calor_boundary_elements(d, "dry", &n2), CALOR_NOT_FOUND, NULL);
+  double *pts = malloc(3 * n * sizeof(double)), *nrm = malloc(3 * n * sizeof(double));
+  double *areas = malloc(n * sizeof(double));
+  FAILS_D(d, calor_read_boundary(d, "wet", pts, nrm, areas, n - 1), CALOR_INVALID_ARGUMENT, "elements");
+  OK_D(d, calor_read_boundary(d, "wet", pts, nrm, areas, n));
+  double area = 0;
+  for (size_t i = 0; i < n; ++i) {
+    area += areas[i];
+    CHECK(fabs(pts[3 * i] - 0.1) < 1e-12 && nrm[3 * i] == 1.0, "element %zu on x+", i);
+  }
+  /* 0.05 x 0.05 m: the elements' areas sum to the face's (to rounding). */
+  CHECK(fabs(area - 0.0025) < 1e-15, "area %.17g", area);
+
+  calor_interface_quality q;
+  FAILS_D(d, calor_register_interface(d, "wet", NULL, areas, n, 0, 0, &q), CALOR_INVALID_ARGUMENT, "centres");
+  double saved = areas[3];
+  areas[3] = NAN;
+  FAILS_D(d, calor_register_interface(d, "wet", pts, areas, n, 0, 0, &q), CALOR_INVALID_ARGUMENT, "areas");
+  areas[3] = saved;
+  pts[0] = 5.0; /* far off the wall */
+  FAILS_D(d, calor_register_interface(d, "wet", pts, areas, n, 0, 0, &q), CALOR_INVALID_ARGUMENT, NULL);
+  OK_D(d, calor_register_interface(d, "wet", pts, areas, n, 0, 1, &q));
+  CHECK(q.unmatched == 1 && q.first_unmatched == 0, "one face left unmatched (%llu)", (unsigned long long)q.unmatched);
+  pts[0] = 0.1;
+  OK_D(d, calor_register_interface(d, "wet", pts, areas, n, 0, 0, &q));
+  CHECK(q.faces == n && q.unmatched == 0 && q.first_unmatched == -1 && q.max_distance < 1e-12, "quality");
+  CHECK(fabs(q.area_mismatch) < 1e-12 && fabs(q.solid_area - 0.0025) < 1e-15, "areas match");
+
+  /* ---- steps: flux, Robin, mixed, and their errors */
+  double *flux = malloc(n * sizeof(double)), *h = malloc(n * sizeof(double));
+  double *tref = malloc(n * sizeof(double)), *tw = malloc(n * sizeof(double));
+  for (size_t i = 0; i < n; ++i) flux[i] = 1e4, h[i] = 100.0, tref[i] = 400.0, tw[i] = -1.0;
+  double dt = 10 * info.time_step;
+  calor_load load = {"wet", CALOR_LOAD_FLUX, n, flux, NULL, NULL, tw};
+  calor_step_result r;
+  OK_D(d, calor_step(d, dt, &load, 1, NULL, &r));
+  CHECK(fabs(r.time - dt) < 1e-15 && r.substeps >= 10 && !r.tentative && r.attempts == 1, "a plain step");
+  /* The flux in: 1e4 W/m^2 x 0.0025 m^2 x dt; the energy balance holds to
+     rounding (f64, a few hundred particles). */
+  CHECK(fabs(r.interface_heat - 1e4 * 0.0025 * dt) < 1e-9 * r.interface_heat, "interface heat %.17g", r.interface_heat);
+  CHECK(r.step_error < 1e-12, "energy balance %g", r.step_error);
+  /* Heated, and finite: the values are the daemon's (tests/service.rs checks them). */
+  for (size_t i = 0; i < n; ++i) CHECK(tw[i] > 300.0 && tw[i] < 400.0, "heated wall %zu: %g", i, tw[i]);
+  FAILS_D(d, calor_step(d, 0.0, &load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "dt");
+  FAILS_D(d, calor_step(d, NAN, &load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "dt");
+  flux[7] = NAN;
+  FAILS_D(d, calor_step(d, dt, &load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "q");
+  flux[7] = 1e4;
+  calor_load short_load = {"wet", CALOR_LOAD_FLUX, n - 1, flux, NULL, NULL, NULL};
+  FAILS_D(d, calor_step(d, dt, &short_load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, NULL);
+  calor_load unknown = {"dry", CALOR_LOAD_FLUX, n, flux, NULL, NULL, NULL};
+  FAILS_D(d, calor_step(d, dt, &unknown, 1, NULL, &r), CALOR_NOT_FOUND, NULL);
+  calor_load null_q = {"wet", CALOR_LOAD_FLUX, n, NULL, NULL, NULL, NULL};
+  FAILS_D(d, calor_step(d, dt, &null_q, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].q");
+  calor_load bad_kind = {"wet", 9, n, flux, NULL, NULL, NULL};
+  FAILS_D(d, calor_step(d, dt, &bad_kind, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].kind");
+  FAILS_D(d, calor_step(d, dt, NULL, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads");
+  /* A t_wall buffer of the wrong length: the step is applied, nothing written. */
+  calor_load wrong_out = {"wet", CALOR_LOAD_KEEP, n + 3, NULL, NULL, NULL, tw};
+  tw[0] = -7.0;
+  FAILS_D(d, calor_step(d, dt, &wrong_out, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].faces");
+  CHECK(tw[0] == -7.0, "nothing written into a buffer of the wrong length");
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(fabs(info.time - 2 * dt) < 1e-15, "the refused steps applied nothing but the last (%g)", info.time);
+
+  calor_load robin = {"wet", CALOR_LOAD_ROBIN, n, NULL, h, tref, tw};
+  OK_D(d, calor_step(d, dt, &robin, 1, NULL, &r));
+  CHECK(r.heat_in > 0 && r.interface_heat == 0.0, "Robin heats from 400 K (%g J)", r.heat_in);
+  h[2] = -1.0;
+  FAILS_D(d, calor_step(d, dt, &robin, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "h");
+  h[2] = 100.0;
+  calor_load mixed = {"wet", CALOR_LOAD_MIXED, n, flux, h, tref, tw};
+  OK_D(d, calor_step(d, dt, &mixed, 1, NULL, &r));
+  CHECK(r.heat_in > r.interface_heat && r.interface_heat > 0, "mixed: flux and convection");
+  /* No loads: the interface keeps its last (mixed) load. */
+  OK_D(d, calor_step(d, dt, NULL, 0, NULL, &r));
+  CHECK(r.heat_in > 0, "kept loads");
+
+  /* ---- retry safety: a repeated request id is replayed, a wrong expected time aborted */
+  calor_step_options o = {0, "c-test-step-1", 0, 0.0, 0.0};
+  OK_D(d, calor_step(d, dt, &load, 1, &o, &r));
+  double t_once = r.time;
+  CHECK(!r.replayed, "first send applied");
+  OK_D(d, calor_step(d, dt, &load, 1, &o, &r));
+  CHECK(r.replayed && r.time == t_once, "a repeat is replayed, not applied (%g vs %g)", r.time, t_once);
+  o.request_id = NULL;
+  o.has_expected_time = 1;
+  o.expected_time = t_once + 1.0;
+  FAILS_D(d, calor_step(d, dt, &load, 1, &o, &r), CALOR_ABORTED, NULL);
+  CHECK(strcmp(calor_domain_error_reason(d), "STALE_STATE") == 0, "reason %s", calor_domain_error_reason(d));
+  const char *ct = calor_domain_error_detail(d, "committed_time");
+  CHECK(ct != NULL && fabs(atof(ct) - t_once) < 1e-12, "committed_time detail %s", ct ? ct : "(none)");
+  CHECK(calor_domain_error_detail(d, "no-such-key") == NULL, "unknown detail");
+  o.expected_time = t_once;
+  OK_D(d, calor_step(d, dt, &load, 1, &o, &r));
+
+  /* ---- tentative steps, commit and rollback */
+  OK_D(d, calor_domain_get_info(d, &info));
+  double committed = info.time;
+  calor_step_options tent = {1, NULL, 0, 0.0, 0.0};
+  OK_D(d, calor_step(d, dt, &load, 1, &tent, &r));
+  CHECK(r.tentative && r.committed_time == committed, "tentative");
+  double first = tw[0];
+  OK_D(d, calor_step(d, dt, &load, 1, &tent, &r));
+  CHECK(tw[0] == first, "a repeated tentative step restarts from the committed state (bit for bit)");
+  FAILS_D(d, calor_step(d, dt, &load, 1, NULL, &r), CALOR_FAILED_PRECONDITION, NULL);
+  OK_D(d, calor_rollback(d));
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(!info.pending && info.time == committed, "rolled back");
+  FAILS_D(d, calor_commit(d), CALOR_FAILED_PRECONDITION, NULL);
+  OK_D(d, calor_step(d, dt, &load, 1, &tent, &r));
+  OK_D(d, calor_commit(d));
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(!info.pending && fabs(info.committed_time - committed - dt) < 1e-15, "committed");
+
+  /* ---- fields */
+  size_t np = (size_t)info.particles;
+  double *t = malloc(np * sizeof(double)), *x = malloc(3 * np * sizeof(double));
+  FAILS_D(d, calor_read_temperature(d, t, np - 1), CALOR_INVALID_ARGUMENT, "n");
+  FAILS_D(d, calor_read_temperature(d, NULL, np), CALOR_INVALID_ARGUMENT, "values");
+  OK_D(d, calor_read_temperature(d, t, np));
+  OK_D(d, calor_read_positions(d, x, np));
+  double tmax = 0;
+  for (size_t i = 0; i < np; ++i) {
+    CHECK(x[3 * i] > 0 && x[3 * i] < 0.1 && t[i] >= 300.0 - 1e-9, "particle %zu", i);
+    tmax = t[i] > tmax ? t[i] : tmax;
+  }
+  CHECK(tmax > 300.0, "heated");
+  for (size_t i = 0; i < np; ++i) t[i] = 350.0 + x[3 * i];
+  OK_D(d, calor_write_temperature(d, t, np));
+  OK_D(d, calor_read_temperature(d, t, np));
+  CHECK(t[5] == 350.0 + x[15], "written and read back");
+  t[9] = -1.0;
+  FAILS_D(d, calor_write_temperature(d, t, np), CALOR_INVALID_ARGUMENT, NULL);
+  FAILS_D(d, calor_write_temperature(d, t, np - 1), CALOR_INVALID_ARGUMENT, NULL);
+  OK_D(d, calor_read_temperature(d, t, np));
+  CHECK(t[9] == 350.0 + x[27], "a refused write changed nothing");
+
+  /* ---- probes */
+  size_t pn = 0;
+  OK_D(d, calor_probe_points(d, "axis", &pn));
+  CHECK(pn == 2, "two probe points");
+  double pv[2], pp[6], ptime = -1;
+  OK_D(d, calor_read_probe(d, "axis", pv, pp, pn, &ptime));
+  CHECK(pp[0] == 0.05 && pp[3] == 0.1 && ptime == info.time, "probe points and time");
+  /* The field is 350 K + x: the probes read it back (interpolation of a
+     linear field is exact up to rounding). */
+  CHECK(fabs(pv[0] - 350.05) < 1e-9, "probe at the centre %.12g", pv[0]);
+  FAILS_D(d, calor_read_probe(d, "axis", pv, NULL, 1, NULL), CALOR_INVALID_ARGUMENT, "n");
+  FAILS_D(d, calor_probe_points(d, "nowhere", &pn), CALOR_NOT_FOUND, "name");
+  CHECK(strstr(calor_domain_error_message(d), "axis") != NULL, "lists the probes: %s", calor_domain_error_message(d));
+
+  /* ---- snapshot and restore */
+  double st = -1;
+  uint64_t bytes = 0;
+  OK_D(d, calor_snapshot(d, "c-test.h5", &st, &bytes));
+  CHECK(st == info.committed_time && bytes > 0, "snapshot at %g, %llu bytes", st, (unsigned long long)bytes);
+  FAILS_D(d, calor_snapshot(d, "../escape.h5", NULL, NULL), CALOR_INVALID_ARGUMENT, "name");
+  calor_domain *r2 = NULL;
+  OK_C(c, calor_domain_restore(c, "c-test.h5", 0, 0, &r2));
+  CHECK(strcmp(calor_domain_id(r2), calor_domain_id(d)) != 0, "a new domain");
+  double *t2 = malloc(np * sizeof(double));
+  OK_D(r2, calor_read_temperature(r2, t2, np));
+  CHECK(memcmp(t, t2, np * sizeof(double)) == 0, "restored bit for bit");
+  CHECK(calor_domain_boundary_count(r2) == 1, "restored boundaries");
+  calor_domain *r3 = r2;
+  FAILS_C(c, calor_domain_restore(c, "no-such.h5", 0, 0, &r3), CALOR_NOT_FOUND, NULL);
+  CHECK(r3 == NULL, "no handle for a missing snapshot");
+
+  /* ---- deadline: a step longer than its timeout, no retries */
+  calor_client *hasty = connect_or_die(addr, 30.0);
+  OK_C(hasty, calor_client_set_retries(hasty, 0, 0.0));
+  calor_domain *slow = NULL;
+  OK_C(hasty, calor_domain_create(hasty, slab(0.4, 0.005), CALOR_BACKEND_CPU, 0, &slow));
+  calor_domain_info si;
+  OK_D(slow, calor_domain_get_info(slow, &si));
+  calor_step_options quick = {0, NULL, 0, 0.0, 0.01};
+  FAILS_D(slow, calor_step(slow, 2000 * si.time_step, NULL, 0, &quick, &r), CALOR_DEADLINE_EXCEEDED, NULL);
+  OK_D(slow, calor_domain_delete(slow, NULL));
+  calor_domain_free(slow);
+  calor_client_free(hasty);
+
+  /* ---- delete; the handles go in any order */
+  uint64_t freed = 0;
+  OK_D(r2, calor_domain_delete(r2, &freed));
+  CHECK(freed > 0, "freed bytes");
+  FAILS_D(r2, calor_domain_get_info(r2, &info), CALOR_NOT_FOUND, NULL);
+  calor_client_free(c); /* the domain handles keep the connection */
+  OK_D(d, calor_domain_delete(d, NULL));
+  FAILS_D(again, calor_commit(again), CALOR_NOT_FOUND, NULL);
+  calor_domain_free(r2);
+  calor_domain_free(again);
+  calor_domain_free(d);
+  free(pts), free(nrm), free(areas), free(flux), free(h), free(tref), free(tw), free(t), free(x), free(t2);
+}
+
+/* A domain whose plain step takes seconds; prints "ID DT" and runs it. */
+static void victim(const char *addr) {
+  calor_client *c = connect_or_die(addr, 0.0);
+  calor_domain *d = NULL;
+  OK_C(c, calor_domain_create(c, slab(0.4, 0.004), CALOR_BACKEND_CPU, 0, &d));
+  calor_domain_info info;
+  OK_D(d, calor_domain_get_info(d, &info));
+  double dt = 5000 * info.time_step;
+  printf("%s %.17g\n", calor_domain_id(d), dt);
+  fflush(stdout);
+  calor_step_result r;
+  OK_D(d, calor_step(d, dt, NULL, 0, NULL, &r));
+  printf("the step ended before the kill\n");
+}
+
+static void survivor(const char *addr, const char *id, double dt) {
+  calor_client *c = connect_or_die(addr, 60.0);
+  calor_domain *d = NULL;
+  OK_C(c, calor_domain_open(c, id, &d));
+  calor_domain_info info;
+  /* The daemon finishes a plain step whose client is gone: wait for it. */
+  for (int i = 0; i < 600; ++i) {
+    OK_D(d, calor_domain_get_info(d, &info));
+    if (info.committed_time == dt) break;
+    struct timespec ts = {0, 50 * 1000 * 1000};
+    nanosleep(&ts, NULL);
+  }
+  CHECK(!info.pending && info.time == info.committed_time, "committed, nothing pending");
+  CHECK(info.committed_time == 0.0 || info.committed_time == dt, "at 0 or one whole step: %.17g", info.committed_time);
+  calor_step_result r;
+  OK_D(d, calor_step(d, info.time_step, NULL, 0, NULL, &r));
+  CHECK(r.committed_time > info.committed_time && r.total_error < 1e-9, "steps again, energy balanced (%g)",
+        r.total_error);
+  printf("survivor: committed at %.17g of %.17g\n", info.committed_time, dt);
+  OK_D(d, calor_domain_delete(d, NULL));
+  calor_domain_free(d);
+  calor_client_free(c);
+}
+
+static void dead(const char *addr) {
+  calor_client *c = NULL;
+  calor_status s = calor_connect(addr, NULL, NULL, 2.0, &c);
+  CHECK(s == CALOR_UNAVAILABLE, "a stopped daemon: %s: %s", calor_status_name(s), calor_client_error_message(c));
+  calor_client_free(c);
+}
+
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    fprintf(stderr, "usage: %s ADDR [victim | survivor ID DT | dead]\n", argv[0]);
+    return 2;
+  }
+  if (argc == 2)
+    suite(argv[1]);
+  else if (strcmp(argv[2], "victim") == 0)
+    victim(argv[1]);
+  else if (strcmp(argv[2], "survivor") == 0 && argc == 5)
+    survivor(argv[1], argv[3], atof(argv[4]));
+  else if (strcmp(argv[2], "dead") == 0)
+    dead(argv[1]);
+  else
+    return 2;
+  printf("calor C client: %d checks passed\n", checks);
+  return 0;
+}
