@@ -376,25 +376,24 @@ static void victim(const char *addr) {
   printf("the step ended before the kill\n");
 }
 
+/* After the victim's kill: the daemon undoes a plain step whose caller is
+   gone (it stops at its next integrator step), so the domain is committed
+   where it was, at 0, and the next step starts from there. */
 static void survivor(const char *addr, const char *id, double dt) {
   calor_client *c = connect_or_die(addr, 60.0);
   calor_domain *d = NULL;
   OK_C(c, calor_domain_open(c, id, &d));
   calor_domain_info info;
-  /* The daemon finishes a plain step whose client is gone: wait for it. */
-  for (int i = 0; i < 600; ++i) {
-    OK_D(d, calor_domain_get_info(d, &info));
-    if (info.committed_time == dt) break;
-    struct timespec ts = {0, 50 * 1000 * 1000};
-    nanosleep(&ts, NULL);
-  }
-  CHECK(!info.pending && info.time == info.committed_time, "committed, nothing pending");
-  CHECK(info.committed_time == 0.0 || info.committed_time == dt, "at 0 or one whole step: %.17g", info.committed_time);
+  OK_D(d, calor_domain_get_info(d, &info));
   calor_step_result r;
+  /* Waits for the domain's lock until the killed step has been undone. */
   OK_D(d, calor_step(d, info.time_step, NULL, 0, NULL, &r));
-  CHECK(r.committed_time > info.committed_time && r.total_error < 1e-9, "steps again, energy balanced (%g)",
-        r.total_error);
-  printf("survivor: committed at %.17g of %.17g\n", info.committed_time, dt);
+  CHECK(r.committed_time == info.time_step && r.committed_steps == 1, "the killed step of %g s left nothing: now at %.17g",
+        dt, r.committed_time);
+  CHECK(r.total_error < 1e-12, "energy balanced since t = 0 (%g)", r.total_error);
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(!info.pending && info.time == info.committed_time && info.steps == 1, "committed, nothing pending");
+  printf("survivor: the killed step was undone; committed at %.17g\n", info.committed_time);
   OK_D(d, calor_domain_delete(d, NULL));
   calor_domain_free(d);
   calor_client_free(c);

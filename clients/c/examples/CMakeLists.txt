@@ -1,0 +1,21 @@
+# The smallest complete couplings in C, C++ and Fortran, built against an
+# installed Calor client:
+#   cmake -S . -B build -DCMAKE_PREFIX_PATH=PREFIX && cmake --build build
+#   build/slab_c 127.0.0.1:50051 slab.toml
+cmake_minimum_required(VERSION 3.16)
+project(calor_examples C CXX Fortran)
+
+find_package(Calor 0.1 REQUIRED)
+
+add_executable(slab_c slab.c)
+target_link_libraries(slab_c PRIVATE Calor::client)
+
+add_executable(slab_c_static slab.c)
+target_link_libraries(slab_c_static PRIVATE Calor::client_static)
+
+add_executable(slab_cpp slab.cpp)
+target_compile_features(slab_cpp PRIVATE cxx_std_17)
+target_link_libraries(slab_cpp PRIVATE Calor::client)
+
+add_executable(slab_f90 slab.f90)
+target_link_libraries(slab_f90 PRIVATE Calor::fortran)

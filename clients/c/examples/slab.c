@@ -1,0 +1,70 @@
+/* A wall under a hot gas, coupled by Robin: 20 steps of 1 s with
+   h = 100 W/(m^2 K) and T_gas = 400 K on the slab's coupled face, the flow
+   code's faces being Calor's own elements.
+     slab_c ADDR SCENE */
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "calor.h"
+
+static char *slurp(const char *path) {
+  FILE *f = fopen(path, "rb");
+  if (!f) return NULL;
+  fseek(f, 0, SEEK_END);
+  long n = ftell(f);
+  rewind(f);
+  char *s = malloc(n + 1);
+  s[fread(s, 1, n, f)] = 0;
+  fclose(f);
+  return s;
+}
+
+int main(int argc, char **argv) {
+  if (argc != 3) return fprintf(stderr, "usage: %s ADDR SCENE\n", argv[0]), 2;
+  char *scene = slurp(argv[2]);
+  if (!scene) return fprintf(stderr, "cannot read %s\n", argv[2]), 1;
+  calor_client *c = NULL;
+  calor_domain *d = NULL;
+  int rc = 1;
+  if (calor_connect(argv[1], NULL, NULL, 60.0, &c) != CALOR_OK) {
+    fprintf(stderr, "connect: %s\n", calor_client_error_message(c));
+    goto out;
+  }
+  if (calor_domain_create(c, scene, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &d) != CALOR_OK) {
+    fprintf(stderr, "create: %s (%s)\n", calor_client_error_message(c), calor_client_error_field(c));
+    goto out;
+  }
+  size_t n = 0;
+  calor_boundary_elements(d, "wall", &n);
+  double *x = malloc(3 * n * sizeof *x), *a = malloc(n * sizeof *a);
+  double *h = malloc(n * sizeof *h), *tg = malloc(n * sizeof *tg), *tw = malloc(n * sizeof *tw);
+  calor_interface_quality q;
+  if (calor_read_boundary(d, "wall", x, NULL, a, n) != CALOR_OK ||
+      calor_register_interface(d, "wall", x, a, n, 0.0, 0, &q) != CALOR_OK) {
+    fprintf(stderr, "interface: %s\n", calor_domain_error_message(d));
+    goto free_arrays;
+  }
+  for (size_t i = 0; i < n; ++i) h[i] = 100.0, tg[i] = 400.0;
+  calor_load load = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tw};
+  calor_step_result r;
+  double heat = 0.0;
+  for (int k = 0; k < 20; ++k) {
+    if (calor_step(d, 1.0, &load, 1, NULL, &r) != CALOR_OK) {
+      fprintf(stderr, "step %d: %s\n", k, calor_domain_error_message(d));
+      goto free_arrays;
+    }
+    heat += r.heat_in;
+  }
+  double mean = 0.0;
+  for (size_t i = 0; i < n; ++i) mean += tw[i] * a[i] / q.solid_area;
+  printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, energy error = %.3g\n", r.time, n,
+         mean, heat, r.total_error);
+  rc = calor_domain_delete(d, NULL) == CALOR_OK ? 0 : 1;
+free_arrays:
+  free(x), free(a), free(h), free(tg), free(tw);
+out:
+  calor_domain_free(d);
+  calor_client_free(c);
+  free(scene);
+  return rc;
+}

@@ -1,0 +1,39 @@
+// The C example in C++ (calor.hpp): RAII handles, exceptions.
+//   slab_cpp ADDR SCENE
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "calor.hpp"
+
+int main(int argc, char** argv) {
+  if (argc != 3) {
+    std::cerr << "usage: " << argv[0] << " ADDR SCENE\n";
+    return 2;
+  }
+  std::ifstream f(argv[2]);
+  std::stringstream scene;
+  scene << f.rdbuf();
+  try {
+    calor::Client client(argv[1], "", "", 60.0);
+    calor::Domain d = client.create_domain(scene.str());
+    calor::Boundary b = d.read_boundary("wall");
+    calor::InterfaceQuality q = d.register_interface("wall", b.points, b.areas);
+    std::vector<double> h(b.elements(), 100.0), t_gas(b.elements(), 400.0), t_wall(b.elements());
+    calor::StepResult r{};
+    double heat = 0.0;
+    for (int k = 0; k < 20; ++k) {
+      r = d.step(1.0, {calor::Load::robin("wall", h, t_gas, t_wall)});
+      heat += r.heat_in;
+    }
+    double mean = 0.0;
+    for (std::size_t i = 0; i < t_wall.size(); ++i) mean += t_wall[i] * b.areas[i] / q.solid_area;
+    std::printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, energy error = %.3g\n", r.time,
+                b.elements(), mean, heat, r.total_error);
+    d.remove();
+  } catch (const calor::Error& e) {
+    std::cerr << e.what() << " (field '" << e.field() << "')\n";
+    return 1;
+  }
+  return 0;
+}

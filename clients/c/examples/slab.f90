@@ -1,0 +1,64 @@
+! The C example in Fortran (module calor).
+!   slab_f90 ADDR SCENE
+program slab
+  use, intrinsic :: iso_c_binding
+  use calor
+  implicit none
+  type(calor_client_t) :: client
+  type(calor_domain_t) :: domain
+  type(calor_step_result_t) :: r
+  type(calor_interface_quality_t) :: q
+  character(len=256) :: addr, path
+  character(len=:), allocatable :: scene
+  real(c_double), allocatable :: points(:, :), normals(:, :), areas(:), h(:), t_gas(:), t_wall(:)
+  integer(c_size_t) :: n
+  integer :: status, k, unit, size_bytes
+  real(c_double) :: heat
+
+  call get_command_argument(1, addr)
+  call get_command_argument(2, path)
+  open(newunit=unit, file=trim(path), access="stream", form="unformatted", status="old")
+  inquire(unit=unit, size=size_bytes)
+  allocate(character(len=size_bytes) :: scene)
+  read(unit) scene
+  close(unit)
+
+  call calor_connect(client, trim(addr), status, timeout=60.0_c_double)
+  call check(status, calor_error_message(client))
+  call calor_domain_create(client, scene, domain, status)
+  call check(status, calor_error_message(client))
+  call calor_boundary_elements(domain, "wall", n, status)
+  call check(status, calor_error_message(domain))
+  allocate(points(3, n), normals(3, n), areas(n), h(n), t_gas(n), t_wall(n))
+  call calor_read_boundary(domain, "wall", points, normals, areas, status)
+  call check(status, calor_error_message(domain))
+  call calor_register_interface(domain, "wall", points, areas, status, quality=q)
+  call check(status, calor_error_message(domain))
+  h = 100.0_c_double
+  t_gas = 400.0_c_double
+  heat = 0.0_c_double
+  do k = 1, 20
+    call calor_step_robin(domain, "wall", 1.0_c_double, h, t_gas, t_wall, status, result=r)
+    call check(status, calor_error_message(domain))
+    heat = heat + r%heat_in
+  end do
+  write(*, "(a, f0.1, a, i0, a, f0.6, a, f0.6, a, es9.2)") "t = ", r%time, " s, faces = ", n, &
+    ", mean wall temperature = ", sum(t_wall * areas) / q%solid_area, " K, heat in = ", heat, &
+    " J, energy error = ", r%total_error
+  call calor_domain_delete(domain, status)
+  call check(status, calor_error_message(domain))
+  call calor_free(domain)
+  call calor_free(client)
+
+contains
+
+  subroutine check(status, message)
+    integer, intent(in) :: status
+    character(len=*), intent(in) :: message
+    if (status /= CALOR_OK) then
+      write(*, "(a, i0, a, a)") "calor error ", status, ": ", message
+      error stop 1
+    end if
+  end subroutine
+
+end program

@@ -1,0 +1,170 @@
+//! The C client library (clients/c) as a C, C++ or Fortran user gets it:
+//! installed with `make install PREFIX=...`, found with pkg-config and with
+//! CMake's `find_package(Calor)` in a clean folder, against the real daemon.
+//! - `clients/c/tests/test_calor.c`: every call of calor.h and its error
+//!   paths, linked shared and static, and under valgrind (no leaks, no
+//!   invalid accesses);
+//! - a C client killed mid-step leaves the domain committed;
+//! - a stopped daemon is UNAVAILABLE;
+//! - the C, C++ and Fortran examples agree.
+//!
+//! Needs cc, c++, gfortran, cmake, make, pkg-config and valgrind; without
+//! them the test is skipped, unless CALOR_REQUIRE_C=1 (set in CI).
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::daemon::Daemon;
+
+fn have(tool: &str) -> bool {
+    Command::new("sh").arg("-c").arg(format!("command -v {tool}")).output().is_ok_and(|o| o.status.success())
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// Runs a command to its end; panics with its output when it fails.
+fn run(cmd: &mut Command, what: &str) -> String {
+    let o = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+    let t = text(&o);
+    assert!(o.status.success(), "{what} failed ({}):\n{t}", o.status);
+    t
+}
+
+/// Cargo's target folder (holding release/), from this test's path.
+fn target_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.parent().and_then(Path::parent).and_then(Path::parent).unwrap().to_path_buf()
+}
+
+fn pkg_config(prefix: &Path, args: &[&str]) -> Vec<String> {
+    let out = run(
+        Command::new("pkg-config").args(args).arg("calor").env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")),
+        "pkg-config",
+    );
+    out.split_whitespace().map(str::to_string).collect()
+}
+
+#[test]
+fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
+    let required = std::env::var("CALOR_REQUIRE_C").as_deref() == Ok("1");
+    let tools = ["cc", "c++", "gfortran", "cmake", "make", "pkg-config", "valgrind"];
+    let missing: Vec<_> = tools.iter().filter(|t| !have(t)).collect();
+    if !missing.is_empty() {
+        assert!(!required, "CALOR_REQUIRE_C=1 but {missing:?} are missing (apt-get install g++ gfortran cmake pkg-config valgrind)");
+        eprintln!("skipped: {missing:?} not installed");
+        return;
+    }
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = tmp.path().join("prefix");
+
+    // The install step, as documented (the build is cargo's, already done).
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    run(
+        Command::new("make")
+            .args(["-s", "-C"])
+            .arg(repo.join("clients/c"))
+            .arg("install")
+            .arg(format!("PREFIX={}", prefix.display()))
+            .arg(format!("CARGO={cargo}"))
+            .arg(format!("CARGO_TARGET_DIR={}", target_dir().display())),
+        "make install",
+    );
+    for f in ["lib/libcalor_client.so.0", "lib/libcalor_client.a", "include/calor.h", "include/calor.hpp"] {
+        assert!(prefix.join(f).exists(), "{f} not installed");
+    }
+
+    // The C test, shared (through pkg-config) and static.
+    let src = repo.join("clients/c/tests/test_calor.c");
+    let shared = tmp.path().join("test_calor");
+    let mut cc = Command::new("cc");
+    cc.args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-g"]).arg(&src);
+    cc.args(pkg_config(&prefix, &["--cflags", "--libs"]));
+    cc.arg(format!("-Wl,-rpath,{}", prefix.join("lib").display())).arg("-lm").arg("-o").arg(&shared);
+    run(&mut cc, "cc (shared)");
+    let fixed = tmp.path().join("test_calor_static");
+    let mut cc = Command::new("cc");
+    cc.args(["-std=c11", "-Wall", "-g"]).arg(&src).args(pkg_config(&prefix, &["--cflags"]));
+    cc.arg(prefix.join("lib/libcalor_client.a"));
+    cc.args(pkg_config(&prefix, &["--static", "--libs-only-l"]).into_iter().filter(|l| l != "-lcalor_client"));
+    cc.arg("-lm").arg("-o").arg(&fixed);
+    run(&mut cc, "cc (static)");
+    let needed = run(Command::new("readelf").arg("-d").arg(&fixed), "readelf");
+    assert!(!needed.contains("libcalor_client"), "the static test links the shared library:\n{needed}");
+
+    let dir = tmp.path().join("daemon");
+    std::fs::create_dir_all(dir.join("state")).unwrap();
+    let mut daemon = Daemon::start(&dir, &["--state-dir", "state"]);
+    let addr = daemon.addr.clone();
+    for exe in [&shared, &fixed] {
+        let out = run(Command::new(exe).arg(&addr), "test_calor");
+        assert!(out.contains("checks passed"), "{out}");
+        eprintln!("{}: {}", exe.display(), out.trim());
+    }
+
+    // No leaks and no invalid accesses (the one suppression is Rust's
+    // per-thread handle of the main thread, kept for the thread's life).
+    let supp = repo.join("clients/c/tests/valgrind.supp");
+    let out = run(
+        Command::new("valgrind")
+            .args(["-q", "--leak-check=full", "--show-leak-kinds=definite,indirect,possible"])
+            .args(["--errors-for-leak-kinds=definite,indirect,possible", "--error-exitcode=99"])
+            .arg(format!("--suppressions={}", supp.display()))
+            .arg(&shared)
+            .arg(&addr),
+        "valgrind test_calor",
+    );
+    assert!(out.contains("checks passed") && !out.contains("=="), "valgrind reported:\n{out}");
+
+    // Killed mid-step: the victim's plain step takes seconds (5000
+    // substeps of 14 400 particles); it is killed after 1 s.
+    let mut victim = Command::new(&shared).arg(&addr).arg("victim").stdout(Stdio::piped()).spawn().unwrap();
+    let mut line = String::new();
+    BufReader::new(victim.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let (id, dt) = line.trim().split_once(' ').unwrap_or_else(|| panic!("victim said {line:?}"));
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(victim.try_wait().unwrap().is_none(), "the victim's step ended before the kill: make it longer");
+    victim.kill().unwrap();
+    victim.wait().unwrap();
+    let t = Instant::now();
+    let out = run(Command::new(&shared).arg(&addr).args(["survivor", id, dt]), "survivor");
+    assert!(out.contains("undone"), "{out}");
+    eprintln!("{} ({:.1} s)", out.trim(), t.elapsed().as_secs_f64());
+
+    // The examples, configured in a clean folder against the installed package.
+    let build = tmp.path().join("examples-build");
+    run(
+        Command::new("cmake")
+            .arg("-S")
+            .arg(repo.join("clients/c/examples"))
+            .arg("-B")
+            .arg(&build)
+            .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())),
+        "cmake configure",
+    );
+    run(Command::new("cmake").arg("--build").arg(&build), "cmake --build");
+    let scene = repo.join("clients/c/examples/slab.toml");
+    let mut lines = Vec::new();
+    for exe in ["slab_c", "slab_c_static", "slab_cpp", "slab_f90"] {
+        let out = run(Command::new(build.join(exe)).arg(&addr).arg(&scene), exe);
+        eprintln!("{exe}: {}", out.trim());
+        // "t = 20 s, faces = 100, mean wall temperature = 305.594583 K, heat in = ...": the same
+        // figures from every language (printed to 6 decimals; the Fortran's time as 20.0).
+        let figures = out.split(", ").skip(1).take(3).collect::<Vec<_>>().join(", ");
+        assert!(figures.starts_with("faces = 100, mean wall temperature = 30"), "{exe}: {out}");
+        lines.push(figures);
+    }
+    assert!(lines.windows(2).all(|w| w[0] == w[1]), "the examples disagree: {lines:#?}");
+
+    // A stopped daemon: UNAVAILABLE, never a hang.
+    daemon.term();
+    daemon.wait(Duration::from_secs(20));
+    let out = run(Command::new(&shared).arg(&addr).arg("dead"), "test_calor dead");
+    assert!(out.contains("checks passed"), "{out}");
+}
