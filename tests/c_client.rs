@@ -56,7 +56,10 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     let tools = ["cc", "c++", "gfortran", "cmake", "make", "pkg-config", "valgrind"];
     let missing: Vec<_> = tools.iter().filter(|t| !have(t)).collect();
     if !missing.is_empty() {
-        assert!(!required, "CALOR_REQUIRE_C=1 but {missing:?} are missing (apt-get install g++ gfortran cmake pkg-config valgrind)");
+        assert!(
+            !required,
+            "CALOR_REQUIRE_C=1 but {missing:?} are missing (apt-get install g++ gfortran cmake pkg-config valgrind)"
+        );
         eprintln!("skipped: {missing:?} not installed");
         return;
     }

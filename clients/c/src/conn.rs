@@ -75,7 +75,8 @@ impl Conn {
         if tls {
             let mut cfg = ClientTlsConfig::new();
             if let Some(f) = o.ca_file {
-                let pem = std::fs::read(f).map_err(|e| Failure::argument("ca_file", format!("cannot read {f}: {e}")))?;
+                let pem =
+                    std::fs::read(f).map_err(|e| Failure::argument("ca_file", format!("cannot read {f}: {e}")))?;
                 cfg = cfg.ca_certificate(Certificate::from_pem(pem));
             }
             ep = ep.tls_config(cfg).map_err(|e| Failure::argument("ca_file", e))?;

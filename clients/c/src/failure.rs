@@ -175,7 +175,10 @@ mod tests {
         let s = tonic::Status::with_error_details(tonic::Code::FailedPrecondition, "diverged", d);
         let f = Failure::from_status(&s);
         assert_eq!(f.code, code::FAILED_PRECONDITION);
-        assert_eq!((f.message.as_str(), f.field.as_str(), f.reason.as_str()), ("diverged", "loads[0].flux.q[3]", "SOLVER_DIVERGED"));
+        assert_eq!(
+            (f.message.as_str(), f.field.as_str(), f.reason.as_str()),
+            ("diverged", "loads[0].flux.q[3]", "SOLVER_DIVERGED")
+        );
         let mut e = LastError::default();
         e.set(Some(&f));
         let v = unsafe { CStr::from_ptr(e.detail("residual")) };

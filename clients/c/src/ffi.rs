@@ -10,7 +10,9 @@ use tokio_stream::StreamExt;
 
 use crate::conn::{seconds, Conn, ConnectOptions};
 use crate::failure::{c_string, code, optional_text, text, Failure, LastError, NAMES};
-use crate::handle::{catch, finish, lock, on_client, on_domain, BoundaryName, Client, Domain, DomainState, IdList, Retry};
+use crate::handle::{
+    catch, finish, lock, on_client, on_domain, BoundaryName, Client, Domain, DomainState, IdList, Retry,
+};
 use crate::proto;
 use crate::step::{self, Load, StepOptions, StepResult};
 
@@ -77,7 +79,9 @@ unsafe fn in_slice<'a>(p: *const f64, n: usize, field: &str) -> Result<&'a [f64]
 fn backend(b: c_int) -> Result<i32, Failure> {
     match b {
         0..=3 => Ok(b),
-        _ => Err(Failure::argument("backend", format!("is {b}; give CALOR_BACKEND_DEFAULT, _CPU, _GPU or _AUTO (0..3)"))),
+        _ => {
+            Err(Failure::argument("backend", format!("is {b}; give CALOR_BACKEND_DEFAULT, _CPU, _GPU or _AUTO (0..3)")))
+        }
     }
 }
 
@@ -454,8 +458,11 @@ pub unsafe extern "C" fn calor_read_boundary(
     on_domain(domain, |d, _| {
         let name = text(boundary, "boundary")?;
         let opt = |p: *mut f64, n, f: &str| if p.is_null() { Ok(None) } else { out_slice(p, n, f).map(Some) };
-        let (mut p, mut nrm, mut a) =
-            (opt(points, 3 * elements, "points")?, opt(normals, 3 * elements, "normals")?, opt(areas, elements, "areas")?);
+        let (mut p, mut nrm, mut a) = (
+            opt(points, 3 * elements, "points")?,
+            opt(normals, 3 * elements, "normals")?,
+            opt(areas, elements, "areas")?,
+        );
         // Chunks go into scratch first: a wrong count writes nothing.
         let (mut sp, mut sn, mut sa) = (Vec::new(), Vec::new(), Vec::new());
         read_boundary(d, name, 0, |total, ch| {
@@ -471,7 +478,10 @@ pub unsafe extern "C" fn calor_read_boundary(
             Ok(true)
         })?;
         if sa.len() != elements {
-            return Err(Failure::new(code::INTERNAL, format!("the daemon streamed {} of {elements} elements", sa.len())));
+            return Err(Failure::new(
+                code::INTERNAL,
+                format!("the daemon streamed {} of {elements} elements", sa.len()),
+            ));
         }
         for (dst, src) in [(&mut p, &sp), (&mut nrm, &sn), (&mut a, &sa)] {
             if let Some(dst) = dst {
@@ -595,13 +605,16 @@ fn read_field(d: &Domain, field: proto::Field, out: &mut [f64], what: &str, per:
 
 #[no_mangle]
 pub unsafe extern "C" fn calor_read_temperature(domain: *mut calor_domain, values: *mut f64, n: usize) -> c_int {
-    on_domain(domain, |d, _| read_field(d, proto::Field::Temperature, out_slice(values, n, "values")?, "temperature", 1))
+    on_domain(domain, |d, _| {
+        read_field(d, proto::Field::Temperature, out_slice(values, n, "values")?, "temperature", 1)
+    })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn calor_read_positions(domain: *mut calor_domain, positions: *mut f64, n: usize) -> c_int {
     on_domain(domain, |d, _| {
-        let out = out_slice(positions, n.checked_mul(3).ok_or_else(|| Failure::argument("n", "is too large"))?, "positions")?;
+        let out =
+            out_slice(positions, n.checked_mul(3).ok_or_else(|| Failure::argument("n", "is too large"))?, "positions")?;
         read_field(d, proto::Field::Position, out, "positions", 3)
     })
 }
@@ -640,7 +653,10 @@ fn probe(d: &Domain, name: &str) -> Result<(f64, proto::Probe), Failure> {
         field: "name".into(),
         ..Failure::new(
             code::NOT_FOUND,
-            format!("the scene has no probe `{name}` (its probes: {})", if names.is_empty() { "none".into() } else { names.join(", ") }),
+            format!(
+                "the scene has no probe `{name}` (its probes: {})",
+                if names.is_empty() { "none".into() } else { names.join(", ") }
+            ),
         )
     })?;
     Ok((r.time, p))
@@ -696,7 +712,8 @@ pub unsafe extern "C" fn calor_snapshot(
             domain_id: d.id(),
             name: optional_text(name, "name")?.unwrap_or_default().to_string(),
         };
-        let r = d.conn.run(None, async { d.conn.client().snapshot_domain(d.conn.request(req, None)).await })?.into_inner();
+        let r =
+            d.conn.run(None, async { d.conn.client().snapshot_domain(d.conn.request(req, None)).await })?.into_inner();
         if let Some(t) = time.as_mut() {
             *t = r.time;
         }
@@ -727,8 +744,14 @@ mod tests {
     fn null_handles_are_refused_not_dereferenced() {
         unsafe {
             assert_eq!(calor_commit(std::ptr::null_mut()), code::INVALID_ARGUMENT);
-            assert_eq!(calor_step(std::ptr::null_mut(), 1.0, std::ptr::null(), 0, std::ptr::null(), std::ptr::null_mut()), code::INVALID_ARGUMENT);
-            assert_eq!(calor_connect(c"127.0.0.1:1".as_ptr(), std::ptr::null(), std::ptr::null(), 1.0, std::ptr::null_mut()), code::INVALID_ARGUMENT);
+            assert_eq!(
+                calor_step(std::ptr::null_mut(), 1.0, std::ptr::null(), 0, std::ptr::null(), std::ptr::null_mut()),
+                code::INVALID_ARGUMENT
+            );
+            assert_eq!(
+                calor_connect(c"127.0.0.1:1".as_ptr(), std::ptr::null(), std::ptr::null(), 1.0, std::ptr::null_mut()),
+                code::INVALID_ARGUMENT
+            );
             assert_eq!(CStr::from_ptr(calor_domain_error_message(std::ptr::null())).to_bytes(), b"");
             calor_domain_free(std::ptr::null_mut());
             calor_client_free(std::ptr::null_mut());

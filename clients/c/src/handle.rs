@@ -119,7 +119,10 @@ pub(crate) unsafe fn on_client(
 ///
 /// # Safety
 /// `d` is NULL or a live handle from calor_domain_create/open/restore.
-pub(crate) unsafe fn on_domain(d: *mut Domain, f: impl FnOnce(&Domain, &mut DomainState) -> Result<(), Failure>) -> i32 {
+pub(crate) unsafe fn on_domain(
+    d: *mut Domain,
+    f: impl FnOnce(&Domain, &mut DomainState) -> Result<(), Failure>,
+) -> i32 {
     let Some(d) = d.as_ref() else { return code::INVALID_ARGUMENT };
     let mut st = lock(&d.state);
     let r = catch(|| f(d, &mut st));

@@ -2,10 +2,10 @@
 //! tonic stack as the daemon, so that a C, C++ or Fortran flow code couples
 //! to `calor serve` without building gRPC C++.
 //!
-//! Layers: [`failure`] turns a gRPC status (with its google.rpc details) or a
-//! refused argument into the per-handle last error; [`conn`] holds one
-//! connection and its runtime; [`handle`] the two opaque handles; [`step`]
-//! the retry-safe coupling step; [`ffi`] the `extern "C"` functions, each a
+//! Layers: `failure` turns a gRPC status (with its google.rpc details) or a
+//! refused argument into the per-handle last error; `conn` holds one
+//! connection and its runtime; `handle` the two opaque handles; `step`
+//! the retry-safe coupling step; `ffi` the `extern "C"` functions, each a
 //! panic boundary.
 
 mod conn;

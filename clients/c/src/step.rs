@@ -17,6 +17,7 @@ pub(crate) const LOAD_MIXED: i32 = 3;
 
 /// calor.h's `calor_load`.
 #[repr(C)]
+#[derive(Clone, Copy)]
 pub struct Load {
     pub interface: *const c_char,
     pub kind: i32,
@@ -162,7 +163,9 @@ pub(crate) unsafe fn run(
         let call = d.conn.request(req.clone(), timeout);
         match d.conn.run(timeout, async { d.conn.client().step(call).await }) {
             Ok(r) => break r.into_inner(),
-            Err(f) if (f.code == code::UNAVAILABLE || f.code == code::DEADLINE_EXCEEDED) && attempt < st.retry.retries => {
+            Err(f)
+                if (f.code == code::UNAVAILABLE || f.code == code::DEADLINE_EXCEEDED) && attempt < st.retry.retries =>
+            {
                 attempt += 1;
                 if !fixed_time {
                     req.expected_time = Some(start_from);
@@ -234,9 +237,33 @@ mod tests {
         let q = [1.0, 2.0];
         let (h, t) = ([10.0, 10.0], [300.0, 310.0]);
         let loads = [
-            Load { interface: c"wall".as_ptr(), kind: LOAD_FLUX, faces: 2, q: q.as_ptr(), h: std::ptr::null(), t_ref: std::ptr::null(), t_wall: std::ptr::null_mut() },
-            Load { interface: c"side".as_ptr(), kind: LOAD_ROBIN, faces: 2, q: std::ptr::null(), h: h.as_ptr(), t_ref: t.as_ptr(), t_wall: std::ptr::null_mut() },
-            Load { interface: c"top".as_ptr(), kind: LOAD_KEEP, faces: 0, q: std::ptr::null(), h: std::ptr::null(), t_ref: std::ptr::null(), t_wall: std::ptr::null_mut() },
+            Load {
+                interface: c"wall".as_ptr(),
+                kind: LOAD_FLUX,
+                faces: 2,
+                q: q.as_ptr(),
+                h: std::ptr::null(),
+                t_ref: std::ptr::null(),
+                t_wall: std::ptr::null_mut(),
+            },
+            Load {
+                interface: c"side".as_ptr(),
+                kind: LOAD_ROBIN,
+                faces: 2,
+                q: std::ptr::null(),
+                h: h.as_ptr(),
+                t_ref: t.as_ptr(),
+                t_wall: std::ptr::null_mut(),
+            },
+            Load {
+                interface: c"top".as_ptr(),
+                kind: LOAD_KEEP,
+                faces: 0,
+                q: std::ptr::null(),
+                h: std::ptr::null(),
+                t_ref: std::ptr::null(),
+                t_wall: std::ptr::null_mut(),
+            },
         ];
         let (r, fixed) = unsafe { request("d1".into(), 0.1, &loads, None) }.unwrap();
         assert!(!fixed && !r.tentative && r.request_id.len() == 32);
@@ -248,7 +275,13 @@ mod tests {
         assert_eq!((e.code, e.field.as_str()), (code::INVALID_ARGUMENT, "loads[1].t_ref"));
         bad[1].kind = 7;
         assert_eq!(unsafe { request("d1".into(), 0.1, &bad, None) }.unwrap_err().field, "loads[1].kind");
-        let o = StepOptions { tentative: 1, request_id: c"abc".as_ptr(), has_expected_time: 1, expected_time: 2.5, timeout_s: 0.0 };
+        let o = StepOptions {
+            tentative: 1,
+            request_id: c"abc".as_ptr(),
+            has_expected_time: 1,
+            expected_time: 2.5,
+            timeout_s: 0.0,
+        };
         let (r, fixed) = unsafe { request("d1".into(), 0.1, &loads[..1], Some(&o)) }.unwrap();
         assert!(fixed && r.tentative);
         assert_eq!((r.request_id.as_str(), r.expected_time), ("abc", Some(2.5)));
