@@ -99,6 +99,13 @@ enum Command {
         /// Coupling steps timed per size for --coupling.
         #[arg(long, default_value_t = 30)]
         repeats: usize,
+        /// With --coupling: another client to time on the same domains,
+        /// `NAME=COMMAND` (repeatable). COMMAND is run as
+        /// `COMMAND ADDR DOMAIN_ID BOUNDARY REPEATS` after the Rust client's
+        /// steps and prints `round_trip_ms=… min_ms=… server_ms=… transport_ms=…`
+        /// (clients/c/examples/round_trip.c, clients/python/examples/round_trip.py).
+        #[arg(long = "client", requires = "coupling")]
+        clients: Vec<String>,
     },
     /// Sweeps spacing × h/dx × kernel × integrator × precision × backend on V1
     /// and V3 against their exact solutions; writes study.csv, the error
@@ -230,8 +237,8 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
-        Command::Bench { coupling: true, faces, backend, precision, repeats, json, .. } => {
-            cmd::bench::coupling(faces, backend, precision, repeats, json)?
+        Command::Bench { coupling: true, faces, backend, precision, repeats, json, clients, .. } => {
+            cmd::bench::coupling(faces, backend, precision, repeats, clients, json)?
         }
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, .. } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?

@@ -6,7 +6,8 @@
 //!   invalid accesses);
 //! - a C client killed mid-step leaves the domain committed;
 //! - a stopped daemon is UNAVAILABLE;
-//! - the C, C++ and Fortran examples agree.
+//! - the C, C++ and Fortran examples agree, and the round-trip example runs
+//!   in `calor bench --coupling --client`.
 //!
 //! Needs cc, c++, gfortran, cmake, make, pkg-config and valgrind; without
 //! them the test is skipped, unless CALOR_REQUIRE_C=1 (set in CI).
@@ -164,6 +165,16 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
         lines.push(figures);
     }
     assert!(lines.windows(2).all(|w| w[0] == w[1]), "the examples disagree: {lines:#?}");
+
+    // The round-trip example through the coupling bench, on the bench's own domains.
+    let out = run(
+        Command::new(env!("CARGO_BIN_EXE_calor"))
+            .args(["bench", "--coupling", "--faces", "100", "--precision", "f64", "--repeats", "3", "--json"])
+            .arg(tmp.path().join("bench.json"))
+            .arg(format!("--client=c={}", build.join("round_trip").display())),
+        "calor bench --coupling --client",
+    );
+    assert!(out.contains("c: round trip"), "{out}");
 
     // A stopped daemon: UNAVAILABLE, never a hang.
     daemon.term();

@@ -42,6 +42,79 @@ pub struct CouplingRow {
     /// Device→host bytes per coupling step, counted by the backend (largest
     /// over the repeats; 0 on the CPU) \[bytes\].
     pub readback_bytes: u64,
+    /// The other clients timed on the same domain after the Rust client.
+    pub clients: Vec<ClientRow>,
+}
+
+/// Another client's figures on the same domain (medians over its repeats) \[s\].
+#[derive(Debug, Clone, Serialize)]
+pub struct ClientRow {
+    /// The client's name (`--client NAME=...`).
+    pub name: String,
+    /// Its round trip \[s\].
+    pub round_trip: f64,
+    /// Its fastest round trip \[s\].
+    pub round_trip_min: f64,
+    /// The daemon's time in its steps \[s\].
+    pub server: f64,
+    /// Round trip − the daemon's time, per step: the client's encoding,
+    /// decoding and transport \[s\].
+    pub transport: f64,
+}
+
+/// A client program timed on the bench's domains (`--client NAME=COMMAND`).
+#[derive(Debug, Clone)]
+pub struct ExternalClient {
+    /// Its name in the table.
+    pub name: String,
+    /// The program and its first arguments (split on whitespace).
+    pub command: Vec<String>,
+}
+
+impl ExternalClient {
+    /// `NAME=COMMAND`.
+    pub fn parse(s: &str) -> Result<ExternalClient> {
+        let bad =
+            |reason: &str| CalorError::InvalidArgument { field: "--client".into(), reason: format!("`{s}`: {reason}") };
+        let (name, cmd) = s.split_once('=').ok_or_else(|| bad("give NAME=COMMAND"))?;
+        let command: Vec<String> = cmd.split_whitespace().map(str::to_string).collect();
+        if name.is_empty() || command.is_empty() {
+            return Err(bad("give NAME=COMMAND, both non-empty"));
+        }
+        Ok(ExternalClient { name: name.to_string(), command })
+    }
+
+    /// Runs `COMMAND ADDR DOMAIN_ID BOUNDARY REPEATS` and reads its figures.
+    fn time(&self, addr: &str, domain: &str, boundary: &str, repeats: usize) -> Result<ClientRow> {
+        let out = std::process::Command::new(&self.command[0])
+            .args(&self.command[1..])
+            .args([addr, domain, boundary, &repeats.to_string()])
+            .output()
+            .map_err(|e| err(format!("running {}: {e}", self.command[0])))?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            return Err(err(format!(
+                "client {} failed ({}): {}{}",
+                self.name,
+                out.status,
+                text,
+                String::from_utf8_lossy(&out.stderr)
+            )));
+        }
+        let field = |key: &str| -> Result<f64> {
+            text.split_whitespace()
+                .find_map(|w| w.strip_prefix(key)?.strip_prefix('=')?.parse::<f64>().ok())
+                .map(|ms| 1e-3 * ms)
+                .ok_or_else(|| err(format!("client {} printed no {key}=: {text}", self.name)))
+        };
+        Ok(ClientRow {
+            name: self.name.clone(),
+            round_trip: field("round_trip_ms")?,
+            round_trip_min: field("min_ms")?,
+            server: field("server_ms")?,
+            transport: field("transport_ms")?,
+        })
+    }
 }
 
 /// A steel plate whose `z+` face (coupled) has about `faces` elements, 3 particles deep.
@@ -92,6 +165,7 @@ pub fn round_trip(
     sizes: &[usize],
     configs: &[(BackendKind, Precision)],
     repeats: usize,
+    clients: &[ExternalClient],
     mut log: impl FnMut(&CouplingRow),
 ) -> Result<Vec<CouplingRow>> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
@@ -159,6 +233,14 @@ pub fn round_trip(
                     readback_bytes = readback_bytes.max(out.readback_bytes);
                 }
             }
+            let mut others = Vec::new();
+            for x in clients {
+                let (x, a, id) = (x.clone(), addr.to_string(), info.domain_id.clone());
+                // A blocking wait for the child process, off the runtime the daemon serves on.
+                let row =
+                    tokio::task::spawn_blocking(move || x.time(&a, &id, "wall", repeats)).await.map_err(err)??;
+                others.push(row);
+            }
             c.delete_domain(proto::DeleteDomainRequest { domain_id: info.domain_id }).await.map_err(err)?;
             let transport: Vec<f64> = rtt.iter().zip(&server).map(|(r, s)| r - s).collect();
             let row = CouplingRow {
@@ -175,6 +257,7 @@ pub fn round_trip(
                 compute: median(compute),
                 transport: median(transport),
                 readback_bytes,
+                clients: others,
             };
             log(&row);
             rows.push(row);
@@ -183,4 +266,31 @@ pub fn round_trip(
         server.await.map_err(err)??;
         Ok(rows)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_client_is_name_equals_command() {
+        let c = ExternalClient::parse("python=python3 round_trip.py").unwrap();
+        assert_eq!((c.name.as_str(), c.command.len()), ("python", 2));
+        for bad in ["python", "=cmd", "name=", "name=  "] {
+            let e = ExternalClient::parse(bad).unwrap_err();
+            assert!(e.to_string().contains("--client"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_client_s_figures_are_read_from_its_output_and_its_failure_reported() {
+        // `echo` prints the figures it is given, then the four arguments the bench appends.
+        let c = ExternalClient::parse("c=echo round_trip_ms=2 min_ms=1.5 server_ms=1 transport_ms=0.5").unwrap();
+        let r = c.time("127.0.0.1:1", "d1", "wall", 5).unwrap();
+        assert_eq!((r.round_trip, r.round_trip_min, r.server, r.transport), (2e-3, 1.5e-3, 1e-3, 0.5e-3));
+        let silent = ExternalClient::parse("c=echo nothing").unwrap();
+        assert!(silent.time("a", "d", "wall", 1).unwrap_err().to_string().contains("round_trip_ms"));
+        let failing = ExternalClient::parse("c=false").unwrap();
+        assert!(failing.time("a", "d", "wall", 1).unwrap_err().to_string().contains("failed"));
+    }
 }

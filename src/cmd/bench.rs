@@ -150,9 +150,12 @@ pub fn coupling(
     backend: Vec<BackendArg>,
     precision: Vec<PrecisionArg>,
     repeats: usize,
+    clients: Vec<String>,
     json: PathBuf,
 ) -> Result<()> {
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
+    let clients =
+        clients.iter().map(|c| crate::bench::coupling::ExternalClient::parse(c)).collect::<calor::Result<Vec<_>>>()?;
     let backends: Vec<BackendKind> = if backend.is_empty() {
         vec![BackendKind::Cpu]
     } else {
@@ -177,7 +180,7 @@ pub fn coupling(
         "transp [ms]",
         "readback [B]"
     );
-    let rows = crate::bench::coupling::round_trip(&faces, &configs, repeats, |r| {
+    let rows = crate::bench::coupling::round_trip(&faces, &configs, repeats, &clients, |r| {
         println!(
             "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>12}",
             r.backend,
@@ -193,6 +196,13 @@ pub fn coupling(
             1e3 * r.transport,
             r.readback_bytes
         );
+        for c in &r.clients {
+            println!(
+                "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11} {:>11.3}  {}: round trip {:.3}×, transport {:.3}× the Rust client's",
+                "", "", r.faces, "", "", "", 1e3 * c.round_trip, 1e3 * c.round_trip_min, 1e3 * c.server, "",
+                1e3 * c.transport, c.name, c.round_trip / r.round_trip, c.transport / r.transport
+            );
+        }
     })?;
     std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
         .with_context(|| format!("writing {}", json.display()))?;

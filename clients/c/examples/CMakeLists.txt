@@ -19,3 +19,7 @@ target_link_libraries(slab_cpp PRIVATE Calor::client)
 
 add_executable(slab_f90 slab.f90)
 target_link_libraries(slab_f90 PRIVATE Calor::fortran)
+
+# The round trip through the C client (calor bench --coupling --client c=build/round_trip).
+add_executable(round_trip round_trip.c)
+target_link_libraries(round_trip PRIVATE Calor::client)

@@ -14,6 +14,9 @@ use crate::proto::calor_service_client::CalorServiceClient;
 /// in chunks the daemon sizes, so this only bounds one chunk or one step.
 const MAX_MESSAGE: usize = 1 << 30;
 
+/// HTTP/2 receive window per stream [bytes]: a 10⁵-face step's answer.
+const STREAM_WINDOW: u32 = 1 << 20;
+
 /// Settings of [`Conn::open`].
 pub(crate) struct ConnectOptions<'a> {
     pub address: &'a str,
@@ -68,7 +71,13 @@ impl Conn {
         let tls = o.ca_file.is_some() || o.address.starts_with("https://");
         let url = url(o.address, tls)?;
         let mut ep = Endpoint::from_shared(url.clone()).map_err(|e| Failure::argument("address", e))?;
-        ep = ep.tcp_nodelay(true);
+        // Windows large enough that a step's request or answer (8 bytes a
+        // face) crosses in one flight, with no WINDOW_UPDATE round trip in it
+        // (HTTP/2's default stream window is 64 KiB: 8 000 faces).
+        ep = ep
+            .tcp_nodelay(true)
+            .initial_stream_window_size(STREAM_WINDOW)
+            .initial_connection_window_size(4 * STREAM_WINDOW);
         if let Some(t) = o.timeout {
             ep = ep.connect_timeout(t);
         }

@@ -157,16 +157,22 @@ pub(crate) unsafe fn run(
 ) -> Result<(), Failure> {
     let timeout = seconds(o.map_or(0.0, |o| o.timeout_s), "options.timeout_s")?;
     let (mut req, fixed_time) = request(d.id(), dt, loads, o)?;
+    let id = req.request_id.clone();
     let start_from = st.committed_time;
     let mut attempt = 0u32;
     let r = loop {
-        let call = d.conn.request(req.clone(), timeout);
+        let call = d.conn.request(req, timeout);
         match d.conn.run(timeout, async { d.conn.client().step(call).await }) {
             Ok(r) => break r.into_inner(),
             Err(f)
                 if (f.code == code::UNAVAILABLE || f.code == code::DEADLINE_EXCEEDED) && attempt < st.retry.retries =>
             {
                 attempt += 1;
+                // The same request again (rebuilt from the caller's arrays, so
+                // the first send needs no copy kept): the same id, and the
+                // committed time the first attempt started from.
+                req = request(d.id(), dt, loads, o)?.0;
+                req.request_id = id.clone();
                 if !fixed_time {
                     req.expected_time = Some(start_from);
                 }
