@@ -6,7 +6,8 @@
 //!   invalid accesses);
 //! - a C client killed mid-step leaves the domain committed;
 //! - a stopped daemon is UNAVAILABLE;
-//! - the C, C++ and Fortran examples agree, and the round-trip example runs
+//! - the C, C++ and Fortran examples agree; the Fortran gas duct (a small
+//!   flow code) balances its energy and meets its steady state; and the round-trip example runs
 //!   in `calor bench --coupling --client`.
 //!
 //! Needs cc, c++, gfortran, cmake, make, pkg-config and valgrind; without
@@ -165,6 +166,13 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
         lines.push(figures);
     }
     assert!(lines.windows(2).all(|w| w[0] == w[1]), "the examples disagree: {lines:#?}");
+
+    // The Fortran gas duct over a Calor wall: its energy balance (<= 1e-6)
+    // and its steady state against its own finite-volume reference (the
+    // program checks both and exits 1 when either is off).
+    let out = run(Command::new(build.join("gas_duct")).arg(&addr), "gas_duct");
+    eprintln!("gas_duct:\n{out}");
+    assert!(out.contains("gas_duct: ok"), "{out}");
 
     // The round-trip example through the coupling bench, on the bench's own domains.
     let out = run(

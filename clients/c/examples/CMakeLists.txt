@@ -23,3 +23,8 @@ target_link_libraries(slab_f90 PRIVATE Calor::fortran)
 # The round trip through the C client (calor bench --coupling --client c=build/round_trip).
 add_executable(round_trip round_trip.c)
 target_link_libraries(round_trip PRIVATE Calor::client)
+
+# A small real flow code: a gas duct over a Calor wall, checked by its energy
+# balance and an independent steady state (build/gas_duct ADDR [SPACING]).
+add_executable(gas_duct gas_duct.f90)
+target_link_libraries(gas_duct PRIVATE Calor::fortran)

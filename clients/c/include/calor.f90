@@ -68,6 +68,14 @@ module calor
     integer(c_int64_t) :: elements_without_faces
   end type
 
+  ! One interface's load in a step: made by calor_flux, calor_robin or
+  ! calor_mixed, which point at the caller's arrays (TARGETs).
+  type, public :: calor_load_t
+    character(len=:), allocatable :: interface
+    integer(c_int) :: kind = 0
+    real(c_double), pointer, contiguous :: q(:) => null(), h(:) => null(), t_ref(:) => null(), t_wall(:) => null()
+  end type
+
   type, bind(c) :: c_load
     type(c_ptr) :: interface
     integer(c_int) :: kind
@@ -228,7 +236,8 @@ module calor
 
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
-            calor_read_boundary, calor_register_interface, calor_step_flux, calor_step_robin, calor_step_mixed, &
+            calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
+            calor_step_flux, calor_step_robin, calor_step_mixed, &
             calor_commit, calor_rollback, calor_read_temperature, calor_write_temperature, calor_read_probe, &
             calor_snapshot
 
@@ -440,82 +449,141 @@ contains
     if (present(quality)) quality = q
   end subroutine
 
-  ! One step with one interface's load; t_wall receives its wall temperatures.
-  subroutine step_one(domain, interface, dt, kind, q, h, t_ref, t_wall, status, tentative, result)
-    type(calor_domain_t), intent(in) :: domain
+  ! A heat flux into the solid q(n) [W/m^2] on `interface`; t_wall(n)
+  ! receives its wall temperatures [K]. The arrays must be TARGETs that
+  ! outlive the step call.
+  function calor_flux(interface, q, t_wall) result(l)
     character(len=*), intent(in) :: interface
+    real(c_double), target, contiguous :: q(:), t_wall(:)
+    type(calor_load_t) :: l
+    l%interface = interface
+    l%kind = LOAD_FLUX
+    l%q => q
+    l%t_wall => t_wall
+  end function
+
+  ! Convection q = h (t_ref - T_wall): h(n) [W/(m^2 K)], t_ref(n) [K].
+  function calor_robin(interface, h, t_ref, t_wall) result(l)
+    character(len=*), intent(in) :: interface
+    real(c_double), target, contiguous :: h(:), t_ref(:), t_wall(:)
+    type(calor_load_t) :: l
+    l%interface = interface
+    l%kind = LOAD_ROBIN
+    l%h => h
+    l%t_ref => t_ref
+    l%t_wall => t_wall
+  end function
+
+  ! q + h (t_ref - T_wall) per face.
+  function calor_mixed(interface, q, h, t_ref, t_wall) result(l)
+    character(len=*), intent(in) :: interface
+    real(c_double), target, contiguous :: q(:), h(:), t_ref(:), t_wall(:)
+    type(calor_load_t) :: l
+    l%interface = interface
+    l%kind = LOAD_MIXED
+    l%q => q
+    l%h => h
+    l%t_ref => t_ref
+    l%t_wall => t_wall
+  end function
+
+  ! One coupling step of dt [s] with the loads of several interfaces
+  ! (calor_flux, calor_robin, calor_mixed); each load's t_wall receives its
+  ! wall temperatures. tentative: a step to commit or roll back.
+  subroutine calor_step(domain, dt, loads, status, tentative, result)
+    type(calor_domain_t), intent(in) :: domain
     real(c_double), intent(in) :: dt
-    integer(c_int), intent(in) :: kind
-    real(c_double), intent(in), contiguous, target :: q(:), h(:), t_ref(:)
-    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    type(calor_load_t), intent(in) :: loads(:)
     integer, intent(out) :: status
     logical, intent(in), optional :: tentative
     type(calor_step_result_t), intent(out), optional :: result
-    character(kind=c_char), target :: name(len_trim(interface) + 1)
-    type(c_load) :: load(1)
+    character(kind=c_char), allocatable, target :: names(:, :)
+    type(c_load) :: c(size(loads))
     type(c_step_options) :: o
     type(calor_step_result_t) :: r
-    integer :: n
-    n = size(t_wall)
-    if ((kind /= LOAD_ROBIN .and. size(q) /= n) .or. (kind /= LOAD_FLUX .and. (size(h) /= n .or. size(t_ref) /= n))) then
-      call refuse(status, "t_wall", "the load's arrays and t_wall must have one length, the registered faces")
-      return
-    end if
-    name = cstr(interface)
-    load(1) = c_load(c_loc(name), kind, int(n, c_size_t), c_null_ptr, c_null_ptr, c_null_ptr, c_loc(t_wall))
-    if (kind /= LOAD_ROBIN .and. n > 0) load(1)%q = c_loc(q)
-    if (kind /= LOAD_FLUX .and. n > 0) then
-      load(1)%h = c_loc(h)
-      load(1)%t_ref = c_loc(t_ref)
-    end if
+    integer :: i, k, n, longest
+    call clear_local()
+    longest = 0
+    do i = 1, size(loads)
+      longest = max(longest, len_trim(loads(i)%interface))
+    end do
+    allocate(names(longest + 1, size(loads)))
+    do i = 1, size(loads)
+      n = size(loads(i)%t_wall)
+      if (.not. associated(loads(i)%t_wall)) then
+        call refuse(status, "loads%t_wall", "load " // loads(i)%interface // " has no t_wall array")
+        return
+      end if
+      if ((loads(i)%kind /= LOAD_ROBIN .and. .not. same(loads(i)%q, n)) .or. &
+          (loads(i)%kind /= LOAD_FLUX .and. .not. (same(loads(i)%h, n) .and. same(loads(i)%t_ref, n)))) then
+        call refuse(status, "loads%t_wall", "the arrays of load " // loads(i)%interface // &
+                    " must have one length, the registered faces")
+        return
+      end if
+      do k = 1, len_trim(loads(i)%interface)
+        names(k, i) = loads(i)%interface(k:k)
+      end do
+      names(len_trim(loads(i)%interface) + 1, i) = c_null_char
+      c(i) = c_load(c_loc(names(1, i)), loads(i)%kind, int(n, c_size_t), c_null_ptr, c_null_ptr, c_null_ptr, &
+                    c_null_ptr)
+      if (n > 0) then
+        c(i)%t_wall = c_loc(loads(i)%t_wall)
+        if (loads(i)%kind /= LOAD_ROBIN) c(i)%q = c_loc(loads(i)%q)
+        if (loads(i)%kind /= LOAD_FLUX) then
+          c(i)%h = c_loc(loads(i)%h)
+          c(i)%t_ref = c_loc(loads(i)%t_ref)
+        end if
+      end if
+    end do
     o = c_step_options(0, c_null_ptr, 0, 0.0_c_double, 0.0_c_double)
     if (present(tentative)) then
       if (tentative) o%tentative = 1
     end if
-    call clear_local()
-    status = c_step(domain%ptr, dt, load, 1_c_size_t, o, r)
+    status = c_step(domain%ptr, dt, c, int(size(loads), c_size_t), o, r)
     if (present(result)) result = r
+  contains
+    logical function same(a, m)
+      real(c_double), pointer, contiguous, intent(in) :: a(:)
+      integer, intent(in) :: m
+      same = associated(a)
+      if (same) same = size(a) == m
+    end function
   end subroutine
 
-  ! A step with a heat flux into the solid q(n) [W/m^2].
+  ! One step with a heat flux into the solid q(n) [W/m^2] on one interface.
   subroutine calor_step_flux(domain, interface, dt, q, t_wall, status, tentative, result)
     type(calor_domain_t), intent(in) :: domain
     character(len=*), intent(in) :: interface
     real(c_double), intent(in) :: dt
-    real(c_double), intent(in), contiguous, target :: q(:)
-    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    real(c_double), target, contiguous :: q(:), t_wall(:)
     integer, intent(out) :: status
     logical, intent(in), optional :: tentative
     type(calor_step_result_t), intent(out), optional :: result
-    real(c_double), target :: none(0)
-    call step_one(domain, interface, dt, LOAD_FLUX, q, none, none, t_wall, status, tentative, result)
+    call calor_step(domain, dt, [calor_flux(interface, q, t_wall)], status, tentative, result)
   end subroutine
 
-  ! A step with convection q = h (t_ref - T_wall): h(n) [W/(m^2 K)], t_ref(n) [K].
+  ! One step with convection q = h (t_ref - T_wall) on one interface.
   subroutine calor_step_robin(domain, interface, dt, h, t_ref, t_wall, status, tentative, result)
     type(calor_domain_t), intent(in) :: domain
     character(len=*), intent(in) :: interface
     real(c_double), intent(in) :: dt
-    real(c_double), intent(in), contiguous, target :: h(:), t_ref(:)
-    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    real(c_double), target, contiguous :: h(:), t_ref(:), t_wall(:)
     integer, intent(out) :: status
     logical, intent(in), optional :: tentative
     type(calor_step_result_t), intent(out), optional :: result
-    real(c_double), target :: none(0)
-    call step_one(domain, interface, dt, LOAD_ROBIN, none, h, t_ref, t_wall, status, tentative, result)
+    call calor_step(domain, dt, [calor_robin(interface, h, t_ref, t_wall)], status, tentative, result)
   end subroutine
 
-  ! A step with q + h (t_ref - T_wall) per face.
+  ! One step with q + h (t_ref - T_wall) per face on one interface.
   subroutine calor_step_mixed(domain, interface, dt, q, h, t_ref, t_wall, status, tentative, result)
     type(calor_domain_t), intent(in) :: domain
     character(len=*), intent(in) :: interface
     real(c_double), intent(in) :: dt
-    real(c_double), intent(in), contiguous, target :: q(:), h(:), t_ref(:)
-    real(c_double), intent(inout), contiguous, target :: t_wall(:)
+    real(c_double), target, contiguous :: q(:), h(:), t_ref(:), t_wall(:)
     integer, intent(out) :: status
     logical, intent(in), optional :: tentative
     type(calor_step_result_t), intent(out), optional :: result
-    call step_one(domain, interface, dt, LOAD_MIXED, q, h, t_ref, t_wall, status, tentative, result)
+    call calor_step(domain, dt, [calor_mixed(interface, q, h, t_ref, t_wall)], status, tentative, result)
   end subroutine
 
   subroutine calor_commit(domain, status)
