@@ -1,0 +1,227 @@
+/* cs_calor_coupling.c: see cs_calor_coupling.h. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "calor.h"
+#include "cs_calor_coupling.h"
+
+static struct {
+  char *criteria;          /* the zone's selection */
+  cs_lnum_t n;             /* its faces */
+  cs_lnum_t *faces;        /* their ids */
+  calor_client *client;
+  calor_domain *domain;
+  char boundary[256];      /* the scene's coupled boundary */
+  int flux;                /* 1: exchange by flux, 0: Robin */
+  double *h, *t_ref, *q, *t_wall;
+  double fluid_heat;       /* sum over the steps of the fluid's wall heat, into the solid [J] */
+  double solid_heat;       /* sum of Calor's heat_in [J] */
+  double solid_energy;     /* sum of Calor's energy_change [J] */
+  double calor_seconds;    /* wall time inside calor_step [s] */
+  double solve_seconds;    /* of which the daemon's loads and solve (compute_seconds) [s] */
+  int steps;
+  int last_nt;             /* the time step last advanced; -1 before any */
+  int have_wall;           /* t_wall holds the solid's wall temperatures */
+  double last_snapshot;    /* simulated time of the last snapshot [s], -1 before any */
+} cc;
+
+static const char *setting(const char *name, const char *fallback) {
+  const char *v = getenv(name);
+  return v && *v ? v : fallback;
+}
+
+static void fail_domain(const char *what) {
+  bft_error(__FILE__, __LINE__, 0, "Calor coupling: %s: %s (field '%s')", what, calor_domain_error_message(cc.domain),
+            calor_domain_error_field(cc.domain));
+}
+
+static void fail_client(const char *what) {
+  bft_error(__FILE__, __LINE__, 0, "Calor coupling: %s: %s (field '%s')", what, calor_client_error_message(cc.client),
+            calor_client_error_field(cc.client));
+}
+
+static char *slurp(const char *path) {
+  FILE *f = fopen(path, "rb");
+  if (!f) bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SCENE: cannot read %s", path);
+  fseek(f, 0, SEEK_END);
+  long n = ftell(f);
+  rewind(f);
+  char *s = malloc(n + 1);
+  s[fread(s, 1, n, f)] = 0;
+  fclose(f);
+  return s;
+}
+
+void cs_calor_coupling_define(const char *zone_criteria) {
+  if (cc.criteria && strcmp(cc.criteria, zone_criteria) == 0) return;
+  BFT_FREE(cc.criteria);
+  BFT_MALLOC(cc.criteria, strlen(zone_criteria) + 1, char);
+  strcpy(cc.criteria, zone_criteria);
+}
+
+/* Connects, creates (or, after a restart of the case, restores) the solid
+   and registers the zone's faces. */
+static void start(void) {
+  if (cs_glob_n_ranks > 1)
+    bft_error(__FILE__, __LINE__, 0, "Calor coupling: runs on one rank (the zone's faces are registered as one set)");
+  const char *address = setting("CALOR_ADDRESS", NULL);
+  if (!address) bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_ADDRESS is not set (host:port of calor serve)");
+  double timeout = atof(setting("CALOR_TIMEOUT", "600"));
+  const char *exchange = setting("CALOR_EXCHANGE", "robin");
+  if (strcmp(exchange, "robin") != 0 && strcmp(exchange, "flux") != 0)
+    bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_EXCHANGE is `%s`; give robin or flux", exchange);
+  cc.flux = strcmp(exchange, "flux") == 0;
+  if (calor_connect(address, NULL, NULL, timeout, &cc.client) != CALOR_OK) fail_client("connect");
+
+  const char *snapshot = setting("CALOR_SNAPSHOT", "calor-code_saturne.h5");
+  if (cs_restart_present()) {
+    if (calor_domain_restore(cc.client, snapshot, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) !=
+        CALOR_OK)
+      fail_client("restore (the case restarts: the solid comes from its snapshot)");
+  } else {
+    const char *scene_path = setting("CALOR_SCENE", NULL);
+    if (!scene_path) bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SCENE is not set (the solid's scene file)");
+    char *scene = slurp(scene_path);
+    if (calor_domain_create(cc.client, scene, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) != CALOR_OK)
+      fail_client("create");
+    free(scene);
+  }
+  const char *b = setting("CALOR_BOUNDARY", NULL);
+  if (!b) {
+    if (calor_domain_boundary_count(cc.domain) == 0)
+      bft_error(__FILE__, __LINE__, 0, "Calor coupling: the scene has no `coupled` boundary");
+    b = calor_domain_boundary_name(cc.domain, 0);
+  }
+  snprintf(cc.boundary, sizeof cc.boundary, "%s", b);
+
+  const cs_mesh_t *m = cs_glob_mesh;
+  const cs_mesh_quantities_t *mq = cs_glob_mesh_quantities;
+  BFT_MALLOC(cc.faces, m->n_b_faces, cs_lnum_t);
+  cs_selector_get_b_face_list(cc.criteria, &cc.n, cc.faces);
+  if (cc.n == 0) bft_error(__FILE__, __LINE__, 0, "Calor coupling: the zone `%s` has no boundary faces", cc.criteria);
+  double *centres, *areas;
+  BFT_MALLOC(centres, 3 * cc.n, double);
+  BFT_MALLOC(areas, cc.n, double);
+  for (cs_lnum_t i = 0; i < cc.n; ++i) {
+    cs_lnum_t f = cc.faces[i];
+    for (int k = 0; k < 3; ++k) centres[3 * i + k] = mq->b_face_cog[3 * f + k];
+    areas[i] = mq->b_face_surf[f];
+  }
+  calor_interface_quality q;
+  if (calor_register_interface(cc.domain, cc.boundary, centres, areas, cc.n, 0.0, 0, &q) != CALOR_OK)
+    fail_domain("register the zone's faces");
+  bft_printf("Calor coupling: zone `%s` (%ld faces) on boundary `%s` of domain %s: area mismatch %.3g, "
+             "largest distance %.3g m, %s exchange\n",
+             cc.criteria, (long)cc.n, cc.boundary, calor_domain_id(cc.domain), q.area_mismatch, q.max_distance,
+             cc.flux ? "flux" : "Robin");
+  BFT_FREE(centres);
+  BFT_FREE(areas);
+  BFT_MALLOC(cc.h, cc.n, double);
+  BFT_MALLOC(cc.t_ref, cc.n, double);
+  BFT_MALLOC(cc.q, cc.n, double);
+  BFT_MALLOC(cc.t_wall, cc.n, double);
+  cc.last_nt = -1;
+  cc.last_snapshot = -1.0;
+}
+
+/* The thermal conductivity of the fluid at a boundary face's cell [W/(m K)]. */
+static double conductivity(cs_lnum_t cell) {
+  const cs_field_t *t = CS_F_(t);
+  int k_ref = cs_field_key_id("diffusivity_ref"), k_id = cs_field_key_id("diffusivity_id");
+  int id = cs_field_get_key_int(t, k_id);
+  double lambda = id >= 0 ? cs_field_by_id(id)->val[cell] : cs_field_get_key_double(t, k_ref);
+  return lambda;
+}
+
+void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[], cs_real_t rcodcl[]) {
+  CS_UNUSED(bc_type);
+  if (!cc.criteria) return;
+  if (!cc.client) start();
+  const cs_mesh_t *m = cs_glob_mesh;
+  const cs_mesh_quantities_t *mq = cs_glob_mesh_quantities;
+  const cs_lnum_t nb = m->n_b_faces;
+  const cs_field_t *t = CS_F_(t);
+  const int ivar = cs_field_get_key_int(t, cs_field_key_id("variable_id")) - 1;
+  const double dt = cs_glob_time_step->dt_ref;
+
+  /* The fluid's side: near-wall temperature and h = lambda / d, or the flux. */
+  for (cs_lnum_t i = 0; i < cc.n; ++i) {
+    cs_lnum_t f = cc.faces[i], c = m->b_face_cells[f];
+    cc.h[i] = conductivity(c) / mq->b_dist[f];
+    cc.t_ref[i] = t->val[c];
+  }
+  if (cc.flux) {
+    /* cs_post_boundary_flux: W/m^2, negative when heat enters the fluid. */
+    cs_post_boundary_flux(t->name, cc.n, cc.faces, cc.q);
+  }
+  calor_load load = {cc.boundary, cc.flux ? CALOR_LOAD_FLUX : CALOR_LOAD_ROBIN, (size_t)cc.n, cc.q, cc.h, cc.t_ref,
+                     cc.t_wall};
+  calor_step_result r;
+  const int nt = cs_glob_time_step->nt_cur;
+  const int advance = nt > cc.last_nt && nt > cs_glob_time_step->nt_prev;
+  if (!advance && !cc.have_wall) {
+    /* A call before the first time step (code_saturne initialises its
+       boundary coefficients): the solid's wall temperatures as they are,
+       read by a tentative step of a billionth of the time step, rolled back. */
+    calor_step_options look = {1, NULL, 0, 0.0, 0.0};
+    if (calor_step(cc.domain, 1e-9 * dt, &load, 1, &look, &r) != CALOR_OK) fail_domain("read the wall temperatures");
+    if (calor_rollback(cc.domain) != CALOR_OK) fail_domain("roll back");
+  } else if (advance) {
+    double t0 = cs_timer_wtime();
+    if (calor_step(cc.domain, dt, &load, 1, NULL, &r) != CALOR_OK) fail_domain("step");
+    cc.calor_seconds += cs_timer_wtime() - t0;
+    cc.solve_seconds += r.compute_seconds;
+    cc.solid_heat += r.heat_in;
+    cc.solid_energy += r.energy_change;
+    cc.steps++;
+    cc.last_nt = nt;
+  }
+  cc.have_wall = 1;
+  /* The wall temperatures as this step's Dirichlet condition. */
+  for (cs_lnum_t i = 0; i < cc.n; ++i) {
+    cs_lnum_t f = cc.faces[i];
+    icodcl[ivar * nb + f] = 5;
+    rcodcl[ivar * nb + f] = cc.t_wall[i];
+    if (advance) {
+      /* The heat the fluid gives the wall over the step, as the solid took it. */
+      double q = cc.flux ? cc.q[i] : cc.h[i] * (cc.t_ref[i] - cc.t_wall[i]);
+      cc.fluid_heat += q * mq->b_face_surf[f] * dt;
+    }
+  }
+  CS_UNUSED(nvar);
+}
+
+static void snapshot(void) {
+  if (cc.last_snapshot == cs_glob_time_step->t_cur) return;
+  const char *name = setting("CALOR_SNAPSHOT", "calor-code_saturne.h5");
+  double time = 0;
+  if (calor_snapshot(cc.domain, name, &time, NULL) != CALOR_OK) fail_domain("snapshot");
+  cc.last_snapshot = cs_glob_time_step->t_cur;
+  bft_printf("Calor coupling: snapshot %s at t = %.9g s\n", name, time);
+}
+
+void cs_calor_coupling_extra_operations(void) {
+  if (!cc.domain) return;
+  if (cs_restart_checkpoint_required(cs_glob_time_step)) snapshot();
+}
+
+void cs_calor_coupling_finalize(void) {
+  if (!cc.domain) return;
+  snapshot();
+  int n = cc.steps ? cc.steps : 1;
+  bft_printf("Calor coupling: %d steps, %.6f s in calor_step (%.3f ms a step, of which the solid's solve %.3f ms); "
+             "solid heat in %.9g J, its energy change %.9g J; heat the fluid gave the wall %.9g J\n",
+             cc.steps, cc.calor_seconds, 1e3 * cc.calor_seconds / n, 1e3 * cc.solve_seconds / n, cc.solid_heat,
+             cc.solid_energy, cc.fluid_heat);
+  calor_domain_free(cc.domain);
+  calor_client_free(cc.client);
+  cc.domain = NULL;
+  cc.client = NULL;
+  BFT_FREE(cc.faces);
+  BFT_FREE(cc.h);
+  BFT_FREE(cc.t_ref);
+  BFT_FREE(cc.q);
+  BFT_FREE(cc.t_wall);
+}

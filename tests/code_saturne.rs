@@ -1,0 +1,81 @@
+//! code_saturne coupled to Calor through the C client
+//! (clients/code_saturne), against code_saturne coupled to SYRTHES on the
+//! same case: the tutorial `heated-slab-channel` at its default size (a
+//! 80 x 10 channel over a slab 4 cells or particles thick, 1000 steps of
+//! 0.02 s), run both ways by its Allrun and compared by its compare script.
+//!
+//! Needs code_saturne 6 and SYRTHES 4 (Debian: code-saturne-bin
+//! code-saturne-include code-saturne-data syrthes syrthes-tools gfortran),
+//! cc, make and pkg-config; without them the test is skipped, unless
+//! CALOR_REQUIRE_CODE_SATURNE=1 (set in CI).
+
+use std::path::Path;
+use std::process::Command;
+
+fn have(tool: &str) -> bool {
+    Command::new("sh").arg("-c").arg(format!("command -v {tool}")).output().is_ok_and(|o| o.status.success())
+}
+
+fn run(cmd: &mut Command, what: &str) -> String {
+    let o = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+    let t = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{what} failed ({}):\n{t}", o.status);
+    t
+}
+
+#[test]
+fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
+    let required = std::env::var("CALOR_REQUIRE_CODE_SATURNE").as_deref() == Ok("1");
+    let ready = ["code_saturne", "cc", "make", "pkg-config", "gfortran"].iter().all(|t| have(t))
+        && Path::new("/usr/lib/syrthes/bin/syrthes.profile").exists();
+    if !ready {
+        assert!(!required, "CALOR_REQUIRE_CODE_SATURNE=1 but code_saturne, SYRTHES or a C toolchain is missing");
+        eprintln!("skipped: code_saturne or SYRTHES is not installed");
+        return;
+    }
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = tmp.path().join("prefix");
+    let target = std::env::current_exe().unwrap().parent().unwrap().parent().unwrap().parent().unwrap().to_path_buf();
+    run(
+        Command::new("make")
+            .args(["-s", "-C"])
+            .arg(repo.join("clients/c"))
+            .arg("install")
+            .arg(format!("PREFIX={}", prefix.display()))
+            .arg(format!("CARGO={}", std::env::var("CARGO").unwrap_or_else(|_| "cargo".into())))
+            .arg(format!("CARGO_TARGET_DIR={}", target.display())),
+        "make install",
+    );
+    let tutorial = repo.join("clients/code_saturne/tutorial/heated-slab-channel");
+    let out = tmp.path().join("out");
+    let calor_dir = Path::new(env!("CARGO_BIN_EXE_calor")).parent().unwrap();
+    let path = format!("{}:{}", calor_dir.display(), std::env::var("PATH").unwrap_or_default());
+    let log = run(
+        Command::new(tutorial.join("Allrun"))
+            .arg("--out")
+            .arg(&out)
+            .env("PATH", &path)
+            .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")),
+        "Allrun",
+    );
+    eprintln!("{log}");
+    assert!(log.contains("code_saturne + Calor:") && log.contains("code_saturne + SYRTHES:"), "{log}");
+    // Tolerances: the difference of the two runs is the sum of both codes'
+    // discretisation errors at this size. Against the two codes' converged
+    // runs (16 cells or particles through the slab, which agree with each
+    // other to 1.3 % of the rise at the inlet edge and 0.2 % on average;
+    // 0.4 % in heat), Calor at 4 particles is 2.7 % of the wall's rise and
+    // 5.4 % of the heat off, SYRTHES at 4 layers 0.95 % and 0.5 %: the
+    // difference, measured 3.6 % and 6.0 %, is bounded by 5 % and 8 %.
+    let cmp = run(
+        Command::new(tutorial.join("compare")).arg(&out).args(["--max-dtheta", "0.05", "--max-heat", "0.08"]),
+        "compare",
+    );
+    eprintln!("{cmp}");
+    assert!(cmp.contains("wall temperature difference") && cmp.contains("coupling per step"), "{cmp}");
+    // The coupling registered every face of the zone on Calor's boundary.
+    let listing = std::fs::read_to_string(out.join("calor/listing")).unwrap();
+    assert!(listing.contains("zone `3` (80 faces) on boundary `wet`"), "{listing}");
+    assert!(listing.contains("Calor coupling: 1000 steps"), "{listing}");
+}
