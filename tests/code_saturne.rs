@@ -2,7 +2,9 @@
 //! (clients/code_saturne), against code_saturne coupled to SYRTHES on the
 //! same case: the tutorial `heated-slab-channel` at its default size (a
 //! 80 x 10 channel over a slab 4 cells or particles thick, 1000 steps of
-//! 0.02 s), run both ways by its Allrun and compared by its compare script.
+//! 0.02 s), run both ways by its Allrun and compared by its compare script;
+//! and the Calor run stopped half-way and restarted from the case's
+//! checkpoint and Calor's snapshot, against the uninterrupted one.
 //!
 //! Needs code_saturne 6 and SYRTHES 4 (Debian: code-saturne-bin
 //! code-saturne-include code-saturne-data syrthes syrthes-tools gfortran),
@@ -78,4 +80,24 @@ fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
     let listing = std::fs::read_to_string(out.join("calor/listing")).unwrap();
     assert!(listing.contains("zone `3` (80 faces) on boundary `wet`"), "{listing}");
     assert!(listing.contains("Calor coupling: 1000 steps"), "{listing}");
+
+    // Stopped at step 500 (the case's checkpoint, Calor's snapshot) and
+    // restarted to 1000: the same wall, bit for bit (both codes restart
+    // exactly; the daemon restores its snapshot's state).
+    let split = tmp.path().join("split");
+    let log = run(
+        Command::new(tutorial.join("Allrun"))
+            .args(["--solid", "calor", "--split", "500", "--out"])
+            .arg(&split)
+            .env("PATH", &path)
+            .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")),
+        "Allrun --split 500",
+    );
+    let restarted = std::fs::read_to_string(split.join("calor/FLUID/RESU/last/listing")).unwrap();
+    assert!(restarted.contains("Calor coupling: 500 steps"), "{log}\n{restarted}");
+    let whole = std::fs::read_to_string(out.join("calor/interface.csv")).unwrap();
+    let again = std::fs::read_to_string(split.join("calor/interface.csv")).unwrap();
+    assert_eq!(whole, again, "the restarted run's wall differs from the uninterrupted one's");
+    let heat = std::fs::read_to_string(split.join("calor/heat.csv")).unwrap();
+    assert_eq!(heat.lines().count(), 1001, "heat.csv of both parts: a header and 1000 steps");
 }

@@ -215,6 +215,8 @@ void cs_calor_coupling_finalize(void) {
              "solid heat in %.9g J, its energy change %.9g J; heat the fluid gave the wall %.9g J\n",
              cc.steps, cc.calor_seconds, 1e3 * cc.calor_seconds / n, 1e3 * cc.solve_seconds / n, cc.solid_heat,
              cc.solid_energy, cc.fluid_heat);
+  /* The solid lives on in its snapshot; the daemon's copy is freed. */
+  if (calor_domain_delete(cc.domain, NULL) != CALOR_OK) fail_domain("delete");
   calor_domain_free(cc.domain);
   calor_client_free(cc.client);
   cc.domain = NULL;

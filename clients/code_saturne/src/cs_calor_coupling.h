@@ -44,7 +44,8 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
 void cs_calor_coupling_extra_operations(void);
 
 /* From cs_user_extra_operations_finalize: a last snapshot, the energy
-   figures in the log, and the connection closed. */
+   figures in the log, the daemon's domain deleted (the snapshot stays) and
+   the connection closed. */
 void cs_calor_coupling_finalize(void);
 
 END_C_DECLS

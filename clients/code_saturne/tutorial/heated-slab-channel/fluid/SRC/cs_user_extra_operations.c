@@ -22,7 +22,7 @@ static void select_wall(void) {
 void cs_user_extra_operations_initialize(cs_domain_t *domain) {
   CS_UNUSED(domain);
   select_wall();
-  if (cs_glob_rank_id <= 0 && !cs_restart_present()) {
+  if (cs_glob_rank_id <= 0) { /* every run writes into a fresh folder */
     FILE *f = fopen("heat.csv", "w");
     fprintf(f, "time,heat_into_air\n");
     fclose(f);
