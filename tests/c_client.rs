@@ -2,8 +2,10 @@
 //! installed with `make install PREFIX=...`, found with pkg-config and with
 //! CMake's `find_package(Calor)` in a clean folder, against the real daemon.
 //! - `clients/c/tests/test_calor.c`: every call of calor.h and its error
-//!   paths, linked shared and static, and under valgrind (no leaks, no
-//!   invalid accesses);
+//!   paths, threads, linked shared and static, and under valgrind (no
+//!   leaks, no invalid accesses); TLS and a token against a second daemon;
+//! - `clients/c/tests/test_calor.{cpp,f90}`: the C++ and Fortran bindings,
+//!   their exceptions and refusals;
 //! - a C client killed mid-step leaves the domain committed;
 //! - a stopped daemon is UNAVAILABLE;
 //! - the C, C++ and Fortran examples agree; the Fortran gas duct (a small
@@ -55,7 +57,7 @@ fn pkg_config(prefix: &Path, args: &[&str]) -> Vec<String> {
 #[test]
 fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     let required = std::env::var("CALOR_REQUIRE_C").as_deref() == Ok("1");
-    let tools = ["cc", "c++", "gfortran", "cmake", "make", "pkg-config", "valgrind"];
+    let tools = ["cc", "c++", "gfortran", "cmake", "make", "pkg-config", "valgrind", "openssl"];
     let missing: Vec<_> = tools.iter().filter(|t| !have(t)).collect();
     if !missing.is_empty() {
         assert!(
@@ -89,13 +91,13 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     let src = repo.join("clients/c/tests/test_calor.c");
     let shared = tmp.path().join("test_calor");
     let mut cc = Command::new("cc");
-    cc.args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-g"]).arg(&src);
+    cc.args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-g", "-pthread"]).arg(&src);
     cc.args(pkg_config(&prefix, &["--cflags", "--libs"]));
     cc.arg(format!("-Wl,-rpath,{}", prefix.join("lib").display())).arg("-lm").arg("-o").arg(&shared);
     run(&mut cc, "cc (shared)");
     let fixed = tmp.path().join("test_calor_static");
     let mut cc = Command::new("cc");
-    cc.args(["-std=c11", "-Wall", "-g"]).arg(&src).args(pkg_config(&prefix, &["--cflags"]));
+    cc.args(["-std=c11", "-Wall", "-g", "-pthread"]).arg(&src).args(pkg_config(&prefix, &["--cflags"]));
     cc.arg(prefix.join("lib/libcalor_client.a"));
     cc.args(pkg_config(&prefix, &["--static", "--libs-only-l"]).into_iter().filter(|l| l != "-lcalor_client"));
     cc.arg("-lm").arg("-o").arg(&fixed);
@@ -141,6 +143,60 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     let out = run(Command::new(&shared).arg(&addr).args(["survivor", id, dt]), "survivor");
     assert!(out.contains("undone"), "{out}");
     eprintln!("{} ({:.1} s)", out.trim(), t.elapsed().as_secs_f64());
+
+    // The C++ and Fortran bindings' tests, configured in a clean folder
+    // against the installed package.
+    let tests = tmp.path().join("tests-build");
+    run(
+        Command::new("cmake")
+            .arg("-S")
+            .arg(repo.join("clients/c/tests"))
+            .arg("-B")
+            .arg(&tests)
+            .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())),
+        "cmake configure (tests)",
+    );
+    run(Command::new("cmake").arg("--build").arg(&tests), "cmake --build (tests)");
+    for exe in ["test_calor_cpp", "test_calor_f90"] {
+        let out = run(Command::new(tests.join(exe)).arg(&addr), exe);
+        assert!(out.contains("checks passed"), "{exe}: {out}");
+        eprintln!("{exe}: {}", out.trim());
+    }
+
+    // TLS and a token: a second daemon with a self-signed certificate for
+    // localhost and a bearer token.
+    let secure_dir = tmp.path().join("secure");
+    std::fs::create_dir_all(&secure_dir).unwrap();
+    let (cert, key, token) = (secure_dir.join("cert.pem"), secure_dir.join("key.pem"), secure_dir.join("token"));
+    run(
+        Command::new("openssl")
+            .args(["req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost"])
+            .args(["-addext", "subjectAltName=DNS:localhost", "-addext", "basicConstraints=critical,CA:FALSE"])
+            .arg("-keyout")
+            .arg(&key)
+            .arg("-out")
+            .arg(&cert),
+        "openssl (the test certificate)",
+    );
+    std::fs::write(&token, "c-client-token").unwrap();
+    let secure = Daemon::start(
+        &secure_dir,
+        &[
+            "--tls-cert",
+            cert.to_str().unwrap(),
+            "--tls-key",
+            key.to_str().unwrap(),
+            "--token-file",
+            token.to_str().unwrap(),
+        ],
+    );
+    let port = secure.addr.rsplit(':').next().unwrap();
+    let out = run(
+        Command::new(&shared).arg(format!("localhost:{port}")).arg("secure").arg(&cert).arg("c-client-token"),
+        "test_calor secure",
+    );
+    assert!(out.contains("checks passed"), "{out}");
+    drop(secure);
 
     // The examples, configured in a clean folder against the installed package.
     let build = tmp.path().join("examples-build");

@@ -509,11 +509,11 @@ contains
     end do
     allocate(names(longest + 1, size(loads)))
     do i = 1, size(loads)
-      n = size(loads(i)%t_wall)
       if (.not. associated(loads(i)%t_wall)) then
         call refuse(status, "loads%t_wall", "load " // loads(i)%interface // " has no t_wall array")
         return
       end if
+      n = size(loads(i)%t_wall)
       if ((loads(i)%kind /= LOAD_ROBIN .and. .not. same(loads(i)%q, n)) .or. &
           (loads(i)%kind /= LOAD_FLUX .and. .not. (same(loads(i)%h, n) .and. same(loads(i)%t_ref, n)))) then
         call refuse(status, "loads%t_wall", "the arrays of load " // loads(i)%interface // &

@@ -17,6 +17,50 @@ const MAX_MESSAGE: usize = 1 << 30;
 /// HTTP/2 receive window per stream [bytes]: a 10⁵-face step's answer.
 const STREAM_WINDOW: u32 = 1 << 20;
 
+/// Keeps SIGPIPE from killing the caller's process while a call writes to a
+/// socket the daemon closed (hyper writes with writev, which has no
+/// MSG_NOSIGNAL): blocks it on the calling thread for the call (all of a
+/// call's I/O runs on that thread), takes a SIGPIPE raised meanwhile off the
+/// thread's pending set, and restores the thread's mask. The process's
+/// disposition of SIGPIPE is left alone (as libcurl does it).
+struct SigpipeBlocked {
+    old: libc::sigset_t,
+    was_pending: bool,
+}
+
+impl SigpipeBlocked {
+    fn new() -> SigpipeBlocked {
+        // SAFETY: plain libc calls on sigset_t values owned here.
+        unsafe {
+            let mut pipe: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut pipe);
+            libc::sigaddset(&mut pipe, libc::SIGPIPE);
+            let mut pending: libc::sigset_t = std::mem::zeroed();
+            libc::sigpending(&mut pending);
+            let was_pending = libc::sigismember(&pending, libc::SIGPIPE) == 1;
+            let mut old: libc::sigset_t = std::mem::zeroed();
+            libc::pthread_sigmask(libc::SIG_BLOCK, &pipe, &mut old);
+            SigpipeBlocked { old, was_pending }
+        }
+    }
+}
+
+impl Drop for SigpipeBlocked {
+    fn drop(&mut self) {
+        // SAFETY: as in new; sigtimedwait with a zero timeout never blocks.
+        unsafe {
+            if !self.was_pending {
+                let mut pipe: libc::sigset_t = std::mem::zeroed();
+                libc::sigemptyset(&mut pipe);
+                libc::sigaddset(&mut pipe, libc::SIGPIPE);
+                let zero = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+                while libc::sigtimedwait(&pipe, std::ptr::null_mut(), &zero) == libc::SIGPIPE {}
+            }
+            libc::pthread_sigmask(libc::SIG_SETMASK, &self.old, std::ptr::null_mut());
+        }
+    }
+}
+
 /// Settings of [`Conn::open`].
 pub(crate) struct ConnectOptions<'a> {
     pub address: &'a str,
@@ -90,7 +134,10 @@ impl Conn {
             }
             ep = ep.tls_config(cfg).map_err(|e| Failure::argument("ca_file", e))?;
         }
-        let channel = rt.block_on(ep.connect()).map_err(|e| Failure::transport(o.address, &e))?;
+        let channel = {
+            let _quiet = SigpipeBlocked::new();
+            rt.block_on(ep.connect()).map_err(|e| Failure::transport(o.address, &e))?
+        };
         Ok(Conn { rt, channel, auth, timeout: o.timeout, address: o.address.to_string() })
     }
 
@@ -127,6 +174,7 @@ impl Conn {
                 format!("no answer from {} within the deadline of {} s{what}", self.address, t.as_secs_f64()),
             )
         };
+        let _quiet = SigpipeBlocked::new();
         let Some(t) = limit else { return self.rt.block_on(f).map_err(|s| Failure::from_status(&s)) };
         let start = std::time::Instant::now();
         match self.rt.block_on(async { tokio::time::timeout(t, f).await }) {
@@ -143,6 +191,7 @@ impl Conn {
 
     /// Sleeps on this runtime (between retries).
     pub fn sleep(&self, d: Duration) {
+        let _quiet = SigpipeBlocked::new();
         self.rt.block_on(tokio::time::sleep(d));
     }
 }
@@ -175,6 +224,29 @@ mod tests {
         assert_eq!(seconds(1.5, "timeout_s").unwrap(), Some(Duration::from_millis(1500)));
         assert_eq!(seconds(-1.0, "timeout_s").unwrap_err().field, "timeout_s");
         assert!(seconds(f64::NAN, "timeout_s").is_err());
+    }
+
+    #[test]
+    fn a_sigpipe_during_a_call_is_taken_off_and_the_mask_restored() {
+        // SAFETY: libc calls on this test thread's own signal mask.
+        unsafe {
+            let mask = || {
+                let mut m: libc::sigset_t = std::mem::zeroed();
+                libc::pthread_sigmask(libc::SIG_SETMASK, std::ptr::null(), &mut m);
+                libc::sigismember(&m, libc::SIGPIPE)
+            };
+            let before = mask();
+            {
+                let _quiet = SigpipeBlocked::new();
+                assert_eq!(mask(), 1, "blocked during the call");
+                // A SIGPIPE raised at this thread meanwhile (as a write to a closed socket does).
+                libc::pthread_kill(libc::pthread_self(), libc::SIGPIPE);
+            }
+            assert_eq!(mask(), before, "the thread's mask is restored");
+            let mut pending: libc::sigset_t = std::mem::zeroed();
+            libc::sigpending(&mut pending);
+            assert_eq!(libc::sigismember(&pending, libc::SIGPIPE), 0, "nothing left pending");
+        }
     }
 
     #[test]

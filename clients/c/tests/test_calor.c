@@ -8,11 +8,15 @@
  *                                after the kill: the domain is committed at
  *                                0 or DT, not pending, and steps again
  *   test_calor ADDR dead         the daemon at ADDR is gone: UNAVAILABLE
+ *   test_calor ADDR secure CA TOKEN
+ *                                ADDR (localhost:PORT) serves TLS with the
+ *                                certificate CA and wants the bearer TOKEN
  *
  * Prints "calor C client: N checks passed" and exits 0, or the first failed
  * check with the handle's error and exits 1. */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -92,6 +96,57 @@ static calor_client *connect_or_die(const char *addr, double timeout) {
   calor_status s = calor_connect(addr, NULL, NULL, timeout, &c);
   CHECK(s == CALOR_OK && c != NULL, "connect %s: %s: %s", addr, calor_status_name(s), calor_client_error_message(c));
   return c;
+}
+
+/* One thread's work: `steps` plain steps on the domain handle it is given. */
+typedef struct {
+  calor_domain *d;
+  int steps, failures;
+  double time;
+} worker_t;
+
+static void *work(void *p) {
+  worker_t *w = p;
+  calor_domain_info info;
+  if (calor_domain_get_info(w->d, &info) != CALOR_OK) {
+    w->failures++;
+    return NULL;
+  }
+  for (int k = 0; k < w->steps; ++k) {
+    calor_step_result r;
+    if (calor_step(w->d, info.time_step, NULL, 0, NULL, &r) != CALOR_OK) w->failures++;
+  }
+  if (calor_domain_get_info(w->d, &info) != CALOR_OK) w->failures++;
+  w->time = info.committed_time;
+  return NULL;
+}
+
+static void threads(calor_client *c) {
+  enum { N = 4, STEPS = 20 };
+  pthread_t t[N + 2];
+  worker_t w[N + 2];
+  for (int i = 0; i < N; ++i) {
+    w[i] = (worker_t){NULL, STEPS, 0, 0.0};
+    OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, 0, &w[i].d));
+  }
+  /* Two more threads on the first domain's handle: six threads, 20 steps each. */
+  w[N] = w[N + 1] = (worker_t){w[0].d, STEPS, 0, 0.0};
+  for (int i = 0; i < N + 2; ++i) CHECK(pthread_create(&t[i], NULL, work, &w[i]) == 0, "thread %d", i);
+  for (int i = 0; i < N + 2; ++i) pthread_join(t[i], NULL);
+  calor_domain_info info;
+  OK_D(w[0].d, calor_domain_get_info(w[0].d, &info));
+  for (int i = 0; i < N + 2; ++i) CHECK(w[i].failures == 0, "thread %d: %d failed calls", i, w[i].failures);
+  /* The shared handle's domain took all three threads' steps, the others their own. */
+  CHECK(info.steps == 3 * STEPS, "shared domain: %llu steps", (unsigned long long)info.steps);
+  for (int i = 1; i < N; ++i) {
+    calor_domain_info j;
+    OK_D(w[i].d, calor_domain_get_info(w[i].d, &j));
+    CHECK(j.steps == STEPS, "domain %d: %llu steps", i, (unsigned long long)j.steps);
+  }
+  for (int i = 0; i < N; ++i) {
+    OK_D(w[i].d, calor_domain_delete(w[i].d, NULL));
+    calor_domain_free(w[i].d);
+  }
 }
 
 static void suite(const char *addr) {
@@ -347,6 +402,10 @@ static void suite(const char *addr) {
   calor_domain_free(slow);
   calor_client_free(hasty);
 
+  /* ---- threads: four domains stepped at once through one connection,
+     and one handle shared by two threads (its calls serialised) */
+  threads(c);
+
   /* ---- delete; the handles go in any order */
   uint64_t freed = 0;
   OK_D(r2, calor_domain_delete(r2, &freed));
@@ -399,6 +458,53 @@ static void survivor(const char *addr, const char *id, double dt) {
   calor_client_free(c);
 }
 
+/* A daemon with TLS and a token: the connection's three settings. */
+static void secure(const char *addr, const char *ca, const char *token) {
+  calor_client *c = NULL;
+  OK_C(c, calor_connect(addr, token, ca, 30.0, &c));
+  calor_id_list *ids = NULL;
+  OK_C(c, calor_list_domains(c, &ids));
+  calor_id_list_free(ids);
+  calor_domain *d = NULL;
+  OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, 0, &d));
+  calor_step_result r;
+  OK_D(d, calor_step(d, 1.0, NULL, 0, NULL, &r));
+  OK_D(d, calor_domain_delete(d, NULL));
+  calor_domain_free(d);
+  calor_client_free(c);
+
+  /* No token, or a wrong one: UNAUTHENTICATED on the first call. */
+  const char *tokens[] = {NULL, "not-the-token"};
+  for (int i = 0; i < 2; ++i) {
+    c = NULL;
+    OK_C(c, calor_connect(addr, tokens[i], ca, 30.0, &c));
+    ids = NULL;
+    FAILS_C(c, calor_list_domains(c, &ids), CALOR_UNAUTHENTICATED, NULL);
+    CHECK(ids == NULL, "no list");
+    calor_client_free(c);
+  }
+  /* Plain text to the TLS port: refused, never a hang. */
+  char plain[256];
+  snprintf(plain, sizeof plain, "http://%s", addr);
+  c = NULL;
+  calor_status s = calor_connect(plain, token, NULL, 10.0, &c);
+  if (s == CALOR_OK) {
+    ids = NULL;
+    s = calor_list_domains(c, &ids);
+    calor_id_list_free(ids);
+  }
+  CHECK(s != CALOR_OK && strlen(calor_client_error_message(c)) > 0, "plain text to TLS: %s", calor_status_name(s));
+  calor_client_free(c);
+  /* A CA file that does not exist. */
+  c = NULL;
+  FAILS_C(c, calor_connect(addr, token, "/nonexistent/ca.pem", 10.0, &c), CALOR_INVALID_ARGUMENT, "ca_file");
+  calor_client_free(c);
+  /* A token a header cannot carry. */
+  c = NULL;
+  FAILS_C(c, calor_connect(addr, "bad\ntoken", ca, 10.0, &c), CALOR_INVALID_ARGUMENT, "token");
+  calor_client_free(c);
+}
+
 static void dead(const char *addr) {
   calor_client *c = NULL;
   calor_status s = calor_connect(addr, NULL, NULL, 2.0, &c);
@@ -408,7 +514,7 @@ static void dead(const char *addr) {
 
 int main(int argc, char **argv) {
   if (argc < 2) {
-    fprintf(stderr, "usage: %s ADDR [victim | survivor ID DT | dead]\n", argv[0]);
+    fprintf(stderr, "usage: %s ADDR [victim | survivor ID DT | dead | secure CA TOKEN]\n", argv[0]);
     return 2;
   }
   if (argc == 2)
@@ -419,6 +525,8 @@ int main(int argc, char **argv) {
     survivor(argv[1], argv[3], atof(argv[4]));
   else if (strcmp(argv[2], "dead") == 0)
     dead(argv[1]);
+  else if (strcmp(argv[2], "secure") == 0 && argc == 5)
+    secure(argv[1], argv[3], argv[4]);
   else
     return 2;
   printf("calor C client: %d checks passed\n", checks);
