@@ -18,33 +18,12 @@
 mod common;
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::daemon::Daemon;
-
-fn have(tool: &str) -> bool {
-    Command::new("sh").arg("-c").arg(format!("command -v {tool}")).output().is_ok_and(|o| o.status.success())
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-/// Runs a command to its end; panics with its output when it fails.
-fn run(cmd: &mut Command, what: &str) -> String {
-    let o = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
-    let t = text(&o);
-    assert!(o.status.success(), "{what} failed ({}):\n{t}", o.status);
-    t
-}
-
-/// Cargo's target folder (holding release/), from this test's path.
-fn target_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    exe.parent().and_then(Path::parent).and_then(Path::parent).unwrap().to_path_buf()
-}
+use common::native::{have, install_c_client, run};
 
 fn pkg_config(prefix: &Path, args: &[&str]) -> Vec<String> {
     let out = run(
@@ -71,21 +50,7 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     let tmp = tempfile::tempdir().unwrap();
     let prefix = tmp.path().join("prefix");
 
-    // The install step, as documented (the build is cargo's, already done).
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    run(
-        Command::new("make")
-            .args(["-s", "-C"])
-            .arg(repo.join("clients/c"))
-            .arg("install")
-            .arg(format!("PREFIX={}", prefix.display()))
-            .arg(format!("CARGO={cargo}"))
-            .arg(format!("CARGO_TARGET_DIR={}", target_dir().display())),
-        "make install",
-    );
-    for f in ["lib/libcalor_client.so.0", "lib/libcalor_client.a", "include/calor.h", "include/calor.hpp"] {
-        assert!(prefix.join(f).exists(), "{f} not installed");
-    }
+    install_c_client(&prefix);
 
     // The C test, shared (through pkg-config) and static.
     let src = repo.join("clients/c/tests/test_calor.c");

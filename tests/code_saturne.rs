@@ -11,19 +11,12 @@
 //! cc, make and pkg-config; without them the test is skipped, unless
 //! CALOR_REQUIRE_CODE_SATURNE=1 (set in CI).
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
-fn have(tool: &str) -> bool {
-    Command::new("sh").arg("-c").arg(format!("command -v {tool}")).output().is_ok_and(|o| o.status.success())
-}
-
-fn run(cmd: &mut Command, what: &str) -> String {
-    let o = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
-    let t = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    assert!(o.status.success(), "{what} failed ({}):\n{t}", o.status);
-    t
-}
+use common::native::{have, install_c_client, run};
 
 #[test]
 fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
@@ -38,17 +31,7 @@ fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
     let tmp = tempfile::tempdir().unwrap();
     let prefix = tmp.path().join("prefix");
-    let target = std::env::current_exe().unwrap().parent().unwrap().parent().unwrap().parent().unwrap().to_path_buf();
-    run(
-        Command::new("make")
-            .args(["-s", "-C"])
-            .arg(repo.join("clients/c"))
-            .arg("install")
-            .arg(format!("PREFIX={}", prefix.display()))
-            .arg(format!("CARGO={}", std::env::var("CARGO").unwrap_or_else(|_| "cargo".into())))
-            .arg(format!("CARGO_TARGET_DIR={}", target.display())),
-        "make install",
-    );
+    install_c_client(&prefix);
     let tutorial = repo.join("clients/code_saturne/tutorial/heated-slab-channel");
     let out = tmp.path().join("out");
     let calor_dir = Path::new(env!("CARGO_BIN_EXE_calor")).parent().unwrap();

@@ -87,4 +87,5 @@ pub fn gpu_available() -> bool {
 }
 
 pub mod daemon;
+pub mod native;
 pub mod python;

@@ -196,6 +196,17 @@ impl Conn {
     }
 }
 
+/// One unary call of the generated client with the connection's token and
+/// deadline, answered as its message: `unary!(conn, get_domain, request)`.
+macro_rules! unary {
+    ($conn:expr, $method:ident, $req:expr) => {{
+        let conn: &crate::conn::Conn = $conn;
+        let req = conn.request($req, None);
+        conn.run(None, async { conn.client().$method(req).await }).map(tonic::Response::into_inner)
+    }};
+}
+pub(crate) use unary;
+
 /// A deadline in seconds from C: 0 is None, negative or non-finite refused.
 pub(crate) fn seconds(s: f64, field: &str) -> Result<Option<Duration>, Failure> {
     if !s.is_finite() || s < 0.0 {

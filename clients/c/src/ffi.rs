@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 
 use tokio_stream::StreamExt;
 
-use crate::conn::{seconds, Conn, ConnectOptions};
+use crate::conn::{seconds, unary, Conn, ConnectOptions};
 use crate::failure::{c_string, code, optional_text, text, Failure, LastError, NAMES};
 use crate::handle::{
     catch, finish, lock, on_client, on_domain, BoundaryName, Client, Domain, DomainState, IdList, Retry,
@@ -255,7 +255,7 @@ pub unsafe extern "C" fn calor_domain_create(
             backend: backend(backend_)?,
             precision: precision(precision_)?,
         };
-        let r = conn.run(None, async { conn.client().create_domain(conn.request(req, None)).await })?.into_inner();
+        let r = unary!(conn, create_domain, req)?;
         new_domain(conn, st.retry, r.domain, &r.boundaries, out)
     })
 }
@@ -269,7 +269,7 @@ pub unsafe extern "C" fn calor_domain_open(
     on_client(client, |conn, st| {
         clear_out(out)?;
         let req = proto::GetDomainRequest { domain_id: text(domain_id, "domain_id")?.to_string() };
-        let r = conn.run(None, async { conn.client().get_domain(conn.request(req, None)).await })?.into_inner();
+        let r = unary!(conn, get_domain, req)?;
         new_domain(conn, st.retry, r.domain, &[], out)
     })
 }
@@ -289,7 +289,7 @@ pub unsafe extern "C" fn calor_domain_restore(
             backend: backend(backend_)?,
             precision: precision(precision_)?,
         };
-        let r = conn.run(None, async { conn.client().restore_domain(conn.request(req, None)).await })?.into_inner();
+        let r = unary!(conn, restore_domain, req)?;
         new_domain(conn, st.retry, r.domain, &r.boundaries, out)
     })
 }
@@ -303,7 +303,7 @@ pub unsafe extern "C" fn calor_list_domains(client: *mut calor_client, out: *mut
         let mut page_token = String::new();
         loop {
             let req = proto::ListDomainsRequest { page_size: 1000, page_token };
-            let r = conn.run(None, async { conn.client().list_domains(conn.request(req, None)).await })?.into_inner();
+            let r = unary!(conn, list_domains, req)?;
             ids.extend(r.domains.iter().map(|d| c_string(&d.domain_id)));
             if r.next_page_token.is_empty() {
                 break;
@@ -343,9 +343,9 @@ pub unsafe extern "C" fn calor_domain_free(domain: *mut calor_domain) {
 pub unsafe extern "C" fn calor_domain_delete(domain: *mut calor_domain, freed_bytes: *mut u64) -> c_int {
     on_domain(domain, |d, _| {
         let req = proto::DeleteDomainRequest { domain_id: d.id() };
-        let r = d.conn.run(None, async { d.conn.client().delete_domain(d.conn.request(req, None)).await })?;
+        let r = unary!(&d.conn, delete_domain, req)?;
         if let Some(f) = freed_bytes.as_mut() {
-            *f = r.into_inner().freed_bytes;
+            *f = r.freed_bytes;
         }
         Ok(())
     })
@@ -359,8 +359,8 @@ pub unsafe extern "C" fn calor_domain_id(domain: *const calor_domain) -> *const 
 /// GetDomain, keeping the committed time a retried step must find.
 fn get_info(d: &Domain, st: &mut DomainState) -> Result<proto::Domain, Failure> {
     let req = proto::GetDomainRequest { domain_id: d.id() };
-    let r = d.conn.run(None, async { d.conn.client().get_domain(d.conn.request(req, None)).await })?;
-    let info = r.into_inner().domain.ok_or_else(|| Failure::new(code::INTERNAL, "the daemon answered no domain"))?;
+    let r = unary!(&d.conn, get_domain, req)?;
+    let info = r.domain.ok_or_else(|| Failure::new(code::INTERNAL, "the daemon answered no domain"))?;
     st.committed_time = info.committed_time;
     Ok(info)
 }
@@ -512,9 +512,9 @@ pub unsafe extern "C" fn calor_register_interface(
             tolerance,
             allow_unmatched: allow_unmatched != 0,
         };
-        let r = d.conn.run(None, async { d.conn.client().register_interface(d.conn.request(req, None)).await })?;
+        let r = unary!(&d.conn, register_interface, req)?;
         if let Some(out) = quality.as_mut() {
-            let q = r.into_inner().quality.unwrap_or_default();
+            let q = r.quality.unwrap_or_default();
             *out = calor_interface_quality {
                 faces: q.faces,
                 max_distance: q.max_distance,
@@ -555,8 +555,8 @@ pub unsafe extern "C" fn calor_step(
 pub unsafe extern "C" fn calor_commit(domain: *mut calor_domain) -> c_int {
     on_domain(domain, |d, st| {
         let req = proto::CommitRequest { domain_id: d.id() };
-        let r = d.conn.run(None, async { d.conn.client().commit(d.conn.request(req, None)).await })?;
-        if let Some(i) = r.into_inner().domain {
+        let r = unary!(&d.conn, commit, req)?;
+        if let Some(i) = r.domain {
             st.committed_time = i.committed_time;
         }
         Ok(())
@@ -567,8 +567,8 @@ pub unsafe extern "C" fn calor_commit(domain: *mut calor_domain) -> c_int {
 pub unsafe extern "C" fn calor_rollback(domain: *mut calor_domain) -> c_int {
     on_domain(domain, |d, st| {
         let req = proto::RollbackRequest { domain_id: d.id() };
-        let r = d.conn.run(None, async { d.conn.client().rollback(d.conn.request(req, None)).await })?;
-        if let Some(i) = r.into_inner().domain {
+        let r = unary!(&d.conn, rollback, req)?;
+        if let Some(i) = r.domain {
             st.committed_time = i.committed_time;
         }
         Ok(())
@@ -647,7 +647,7 @@ pub unsafe extern "C" fn calor_write_temperature(domain: *mut calor_domain, valu
 
 fn probe(d: &Domain, name: &str) -> Result<(f64, proto::Probe), Failure> {
     let req = proto::ReadProbesRequest { domain_id: d.id() };
-    let r = d.conn.run(None, async { d.conn.client().read_probes(d.conn.request(req, None)).await })?.into_inner();
+    let r = unary!(&d.conn, read_probes, req)?;
     let names: Vec<_> = r.probes.iter().map(|p| p.name.clone()).collect();
     let p = r.probes.into_iter().find(|p| p.name == name).ok_or_else(|| Failure {
         field: "name".into(),
@@ -712,8 +712,7 @@ pub unsafe extern "C" fn calor_snapshot(
             domain_id: d.id(),
             name: optional_text(name, "name")?.unwrap_or_default().to_string(),
         };
-        let r =
-            d.conn.run(None, async { d.conn.client().snapshot_domain(d.conn.request(req, None)).await })?.into_inner();
+        let r = unary!(&d.conn, snapshot_domain, req)?;
         if let Some(t) = time.as_mut() {
             *t = r.time;
         }
