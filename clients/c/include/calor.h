@@ -22,8 +22,9 @@
  *   succeeds clears it. The strings belong to the handle and stay valid
  *   until its next call or its free.
  * - Errors found before anything is sent (a NULL pointer, a string that is
- *   not UTF-8, a buffer of the wrong length) are CALOR_INVALID_ARGUMENT and
- *   name the argument in the field. A NULL handle is CALOR_INVALID_ARGUMENT
+ *   not UTF-8, a value out of its range) are CALOR_INVALID_ARGUMENT and
+ *   name the argument in the field; so is a buffer whose length is not
+ *   the daemon's count (nothing is then written into it). A NULL handle is CALOR_INVALID_ARGUMENT
  *   too, with no handle to hold a message. Nothing (a C++ exception, a Rust panic)
  *   crosses this ABI: an internal failure is CALOR_INTERNAL.
  * - Buffers: the caller owns every buffer it passes; the library copies what
