@@ -146,7 +146,11 @@ async fn owner(
 
 /// An error of a daemon that went away: UNAVAILABLE, or the connection reset under the call.
 fn gone(e: &tonic::Status) -> bool {
-    e.code() == Code::Unavailable || (e.code() == Code::Unknown && e.message().contains("transport error"))
+    // A kill in the middle of an answer reaches hyper as an h2 error
+    // reading the body (the socket's broken pipe), not as a transport error.
+    e.code() == Code::Unavailable
+        || (e.code() == Code::Unknown
+            && (e.message().contains("transport error") || e.message().contains("error reading a body")))
 }
 
 /// Reads fields and probes of every domain until `stop` (load beside the steps).
