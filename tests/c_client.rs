@@ -23,7 +23,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::daemon::Daemon;
-use common::native::{have, install_c_client, run};
+use common::native::{cmake_build, have, install_c_client, run};
 
 fn pkg_config(prefix: &Path, args: &[&str]) -> Vec<String> {
     let out = run(
@@ -112,16 +112,7 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     // The C++ and Fortran bindings' tests, configured in a clean folder
     // against the installed package.
     let tests = tmp.path().join("tests-build");
-    run(
-        Command::new("cmake")
-            .arg("-S")
-            .arg(repo.join("clients/c/tests"))
-            .arg("-B")
-            .arg(&tests)
-            .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())),
-        "cmake configure (tests)",
-    );
-    run(Command::new("cmake").arg("--build").arg(&tests), "cmake --build (tests)");
+    cmake_build(&repo.join("clients/c/tests"), &tests, &prefix);
     for exe in ["test_calor_cpp", "test_calor_f90"] {
         let out = run(Command::new(tests.join(exe)).arg(&addr), exe);
         assert!(out.contains("checks passed"), "{exe}: {out}");
@@ -165,16 +156,7 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
 
     // The examples, configured in a clean folder against the installed package.
     let build = tmp.path().join("examples-build");
-    run(
-        Command::new("cmake")
-            .arg("-S")
-            .arg(repo.join("clients/c/examples"))
-            .arg("-B")
-            .arg(&build)
-            .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())),
-        "cmake configure",
-    );
-    run(Command::new("cmake").arg("--build").arg(&build), "cmake --build");
+    cmake_build(&repo.join("clients/c/examples"), &build, &prefix);
     let scene = repo.join("clients/c/examples/slab.toml");
     let mut lines = Vec::new();
     for exe in ["slab_c", "slab_c_static", "slab_cpp", "slab_f90"] {

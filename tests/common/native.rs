@@ -47,3 +47,18 @@ pub fn install_c_client(prefix: &Path) {
         assert!(prefix.join(f).exists(), "{f} not installed");
     }
 }
+
+/// Configures the CMake project `source` in the clean folder `build`
+/// against the package installed under `prefix`, and builds it.
+pub fn cmake_build(source: &Path, build: &Path, prefix: &Path) {
+    run(
+        Command::new("cmake")
+            .arg("-S")
+            .arg(source)
+            .arg("-B")
+            .arg(build)
+            .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())),
+        &format!("cmake configure {}", source.display()),
+    );
+    run(Command::new("cmake").arg("--build").arg(build), &format!("cmake --build {}", build.display()));
+}

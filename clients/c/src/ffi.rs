@@ -50,9 +50,9 @@ pub struct calor_interface_quality {
     pub elements_without_faces: u64,
 }
 
-fn out_ptr<T>(p: *mut T, field: &str) -> Result<&'static mut T, Failure> {
-    // SAFETY: the caller passes NULL or a writable T (calor.h).
-    unsafe { p.as_mut() }.ok_or_else(|| Failure::argument(field, "is NULL"))
+/// The caller's out-pointer, or the argument named.
+unsafe fn out_ptr<'a, T>(p: *mut T, field: &str) -> Result<&'a mut T, Failure> {
+    p.as_mut().ok_or_else(|| Failure::argument(field, "is NULL"))
 }
 
 /// A caller's array of `n` doubles to write, or the argument named.

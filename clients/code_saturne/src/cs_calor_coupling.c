@@ -27,6 +27,9 @@ static struct {
   double last_snapshot;    /* simulated time of the last snapshot [s], -1 before any */
 } cc;
 
+/* The snapshot's name in the daemon's state folder unless CALOR_SNAPSHOT says. */
+#define DEFAULT_SNAPSHOT "calor-code_saturne.h5"
+
 static const char *setting(const char *name, const char *fallback) {
   const char *v = getenv(name);
   return v && *v ? v : fallback;
@@ -75,7 +78,7 @@ static void start(void) {
   cc.flux = strcmp(exchange, "flux") == 0;
   if (calor_connect(address, NULL, NULL, timeout, &cc.client) != CALOR_OK) fail_client("connect");
 
-  const char *snapshot = setting("CALOR_SNAPSHOT", "calor-code_saturne.h5");
+  const char *snapshot = setting("CALOR_SNAPSHOT", DEFAULT_SNAPSHOT);
   if (cs_restart_present()) {
     if (calor_domain_restore(cc.client, snapshot, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) !=
         CALOR_OK)
@@ -126,13 +129,13 @@ static void start(void) {
   cc.last_snapshot = -1.0;
 }
 
-/* The thermal conductivity of the fluid at a boundary face's cell [W/(m K)]. */
-static double conductivity(cs_lnum_t cell) {
+/* The fluid's thermal conductivity [W/(m K)]: its field when it varies
+   (diffusivity_id >= 0; NULL returned otherwise) and its reference value. */
+static const cs_real_t *conductivity(double *reference) {
   const cs_field_t *t = CS_F_(t);
-  int k_ref = cs_field_key_id("diffusivity_ref"), k_id = cs_field_key_id("diffusivity_id");
-  int id = cs_field_get_key_int(t, k_id);
-  double lambda = id >= 0 ? cs_field_by_id(id)->val[cell] : cs_field_get_key_double(t, k_ref);
-  return lambda;
+  int id = cs_field_get_key_int(t, cs_field_key_id("diffusivity_id"));
+  *reference = cs_field_get_key_double(t, cs_field_key_id("diffusivity_ref"));
+  return id >= 0 ? cs_field_by_id(id)->val : NULL;
 }
 
 void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[], cs_real_t rcodcl[]) {
@@ -147,9 +150,11 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
   const double dt = cs_glob_time_step->dt_ref;
 
   /* The fluid's side: near-wall temperature and h = lambda / d, or the flux. */
+  double lambda_ref;
+  const cs_real_t *lambda = conductivity(&lambda_ref);
   for (cs_lnum_t i = 0; i < cc.n; ++i) {
     cs_lnum_t f = cc.faces[i], c = m->b_face_cells[f];
-    cc.h[i] = conductivity(c) / mq->b_dist[f];
+    cc.h[i] = (lambda ? lambda[c] : lambda_ref) / mq->b_dist[f];
     cc.t_ref[i] = t->val[c];
   }
   if (cc.flux) {
@@ -195,7 +200,7 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
 
 static void snapshot(void) {
   if (cc.last_snapshot == cs_glob_time_step->t_cur) return;
-  const char *name = setting("CALOR_SNAPSHOT", "calor-code_saturne.h5");
+  const char *name = setting("CALOR_SNAPSHOT", DEFAULT_SNAPSHOT);
   double time = 0;
   if (calor_snapshot(cc.domain, name, &time, NULL) != CALOR_OK) fail_domain("snapshot");
   cc.last_snapshot = cs_glob_time_step->t_cur;

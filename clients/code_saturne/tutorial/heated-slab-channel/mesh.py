@@ -45,14 +45,19 @@ def write(path, nodes, elements):
 QUAD, HEX, TRI, TET = 3, 5, 2, 4
 
 
+def hex_corners(id_, i, j):
+    """The node ids of cell (i, j)'s hexahedron in gmsh's corner order."""
+    return [id_(i, j, 0), id_(i + 1, j, 0), id_(i + 1, j + 1, 0), id_(i, j + 1, 0),
+            id_(i, j, 1), id_(i + 1, j, 1), id_(i + 1, j + 1, 1), id_(i, j + 1, 1)]
+
+
 def channel(nx, ny):
     n = grid(nx, ny, 0.0, H)
     id_ = lambda i, j, k: n[(i, j, k)][0]
     els = []
     for j in range(ny):
         for i in range(nx):
-            c = [id_(i, j, 0), id_(i + 1, j, 0), id_(i + 1, j + 1, 0), id_(i, j + 1, 0),
-                 id_(i, j, 1), id_(i + 1, j, 1), id_(i + 1, j + 1, 1), id_(i, j + 1, 1)]
+            c = hex_corners(id_, i, j)
             els.append((HEX, 10, c))
     for j in range(ny):
         els.append((QUAD, 1, [id_(0, j, 0), id_(0, j, 1), id_(0, j + 1, 1), id_(0, j + 1, 0)]))
@@ -77,8 +82,7 @@ def slab(nx, ns):
     els = []
     for j in range(ns):
         for i in range(nx):
-            c = [id_(i, j, 0), id_(i + 1, j, 0), id_(i + 1, j + 1, 0), id_(i, j + 1, 0),
-                 id_(i, j, 1), id_(i + 1, j, 1), id_(i + 1, j + 1, 1), id_(i, j + 1, 1)]
+            c = hex_corners(id_, i, j)
             for t in SIX:
                 els.append((TET, 10, [c[v] for v in t]))
     # Boundary triangles: each face of the box, its quads cut along the same
