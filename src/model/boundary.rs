@@ -45,16 +45,30 @@ impl Assembler {
         Assembler { rows: vec![Vec::new(); n], diag: vec![0.0; n], excess: vec![0.0; n] }
     }
 
-    /// K += (g/2) v vᵀ for a sparse v (no repeated indices).
-    pub fn closure(&mut self, g: f64, v: &[(u32, f64)]) {
-        let sum: f64 = v.iter().map(|x| x.1).sum();
-        for &(j, vj) in v {
-            self.diag[j as usize] += 0.5 * g * vj * vj;
-            self.excess[j as usize] += 0.5 * g * vj * sum;
-            for &(k, vk) in v {
-                if k != j {
-                    self.rows[j as usize].push((k, -0.5 * g * vj * vk));
-                }
+    /// K_jk += v (and the row sum of j).
+    fn add(&mut self, j: u32, k: u32, v: f64) {
+        if j == k {
+            self.diag[j as usize] += v;
+        } else {
+            self.rows[j as usize].push((k, -v));
+        }
+        self.excess[j as usize] += v;
+    }
+
+    /// The closures of one ghost point: K += Σ_i (G_i/2) v_i v_iᵀ over its
+    /// pairs (i, G_i), with v_i = e_i + s φ (s = −1 mirror, +1 antisymmetric image).
+    pub fn ghost(&mut self, pairs: &[(u32, f64)], phi: &[(u32, f64)], s: f64) {
+        let total: f64 = pairs.iter().map(|x| x.1).sum();
+        for &(i, g) in pairs {
+            self.add(i, i, 0.5 * g);
+            for &(j, w) in phi {
+                self.add(i, j, 0.5 * g * s * w);
+                self.add(j, i, 0.5 * g * s * w);
+            }
+        }
+        for &(j, wj) in phi {
+            for &(k, wk) in phi {
+                self.add(j, k, 0.5 * total * wj * wk);
             }
         }
     }
@@ -94,11 +108,16 @@ fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
-/// One ghost pair's closure: conductance, closure vector, fixed wall temperature.
-type Closure = (f64, Vec<(u32, f64)>, Option<f64>);
+/// One ghost point's closure: its pairs (particle, conductance [W/K]), the
+/// mirror stencil φ, and the fixed wall temperature of an antisymmetric image.
+type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>);
 
 /// Adds the ghost closures to `asm`, and the constant power of
 /// fixed-temperature closures to `power`.
+///
+/// The mirror value of a ghost depends on the ghost point and the body only,
+/// so the pairs of one ghost point share one stencil φ (trilinear from the
+/// body's particles), built and expanded once.
 pub(crate) fn close_surfaces(
     scene: &Scene,
     geo: &Geometry,
@@ -106,10 +125,16 @@ pub(crate) fn close_surfaces(
     asm: &mut Assembler,
     power: &mut [f64],
 ) -> Result<()> {
-    let closures: Vec<Result<Option<Closure>>> = ghosts
-        .par_iter()
-        .map(|&(i, cell, g)| {
-            let b = geo.body[i as usize];
+    let mut groups: Vec<((u32, [i64; 3]), (u32, f64))> =
+        ghosts.iter().map(|&(i, cell, g)| ((geo.body[i as usize], cell), (i, g))).collect();
+    groups.par_sort_unstable_by(|a, b| (a.0, a.1 .0).cmp(&(b.0, b.1 .0)));
+    let mut starts: Vec<usize> = (0..groups.len()).filter(|&k| k == 0 || groups[k].0 != groups[k - 1].0).collect();
+    starts.push(groups.len());
+    let closures: Vec<Result<Option<Closure>>> = starts
+        .par_windows(2)
+        .map(|w| {
+            let (b, cell) = groups[w[0]].0;
+            let pairs: Vec<(u32, f64)> = groups[w[0]..w[1]].iter().map(|x| x.1).collect();
             let (parts, mirror) = geo.shapes[b as usize].beyond(geo.lattice.point(cell));
             if parts.is_empty() {
                 return Ok(None);
@@ -133,49 +158,91 @@ pub(crate) fn close_surfaces(
                     }
                 }
             }
-            let sign = if wall.is_some() { 1.0 } else { -1.0 };
-            let mut v: Vec<(u32, f64)> = vec![(i, 1.0)];
-            v.extend(phi.iter().map(|&(j, w)| (j, sign * w)));
-            merge(&mut v);
-            Ok(Some((g, v, wall.map(|w| w.1))))
+            Ok(Some((pairs, phi, wall.map(|w| w.1))))
         })
         .collect();
     for c in closures {
-        let Some((g, v, wall)) = c? else { continue };
-        if !v.is_empty() {
-            asm.closure(g, &v);
-        }
+        let Some((pairs, phi, wall)) = c? else { continue };
+        let sign = if wall.is_some() { 1.0 } else { -1.0 };
+        asm.ghost(&pairs, &phi, sign);
         if let Some(tw) = wall {
-            for &(j, vj) in &v {
-                power[j as usize] += g * tw * vj;
+            // The source G T_w v of each pair's energy (G/4)(v·T − 2 T_w)².
+            let total: f64 = pairs.iter().map(|x| x.1).sum();
+            for &(i, g) in &pairs {
+                power[i as usize] += g * tw;
+            }
+            for &(j, w) in &phi {
+                power[j as usize] += total * tw * w;
             }
         }
     }
     Ok(())
 }
 
+/// The mirrored-ghost flux of particles below a plane: for the outward
+/// normal n, the ghost offsets of the kernel support as (o·n dx, V 4 F(o) γ)
+/// with o·n > 0, sorted, and their prefix sums, so that the ghost flux of a
+/// particle at depth δ, per unit flux and column area dx²,
+/// raw(δ) = Σ_{o·n dx > δ} V 4 F(o) γ (o·n dx − δ) / dx², costs one search.
+///
+/// A ghost of the particle beyond the plane lies (o·n dx − δ) outside it, at
+/// twice that from its mirror image; the prescribed-flux part of its value,
+/// (q/k)·2 (o·n dx − δ), times the pair conductance G = V 2 k F γ, is the
+/// power it brings (pair conductivity 2k for equal k).
+pub(crate) struct PlaneFlux {
+    /// (o·n dx \[m\], V 4 F(o) γ / dx² [1/m]), by decreasing o·n.
+    reach: Vec<(f64, f64)>,
+    /// Σ of the weights and of weight × o·n dx over the first k entries.
+    prefix: Vec<(f64, f64)>,
+}
+
+impl PlaneFlux {
+    pub(crate) fn new(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f64, n: glam::DVec3) -> Self {
+        let vol = dx.powi(3);
+        let mut reach: Vec<(f64, f64)> = offsets
+            .iter()
+            .filter_map(|(o, _, f)| {
+                let on = (o[0] as f64 * n.x + o[1] as f64 * n.y + o[2] as f64 * n.z) * dx;
+                (on > 0.0).then_some((on, vol * 4.0 * f * gamma / (dx * dx)))
+            })
+            .collect();
+        reach.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut prefix = vec![(0.0, 0.0)];
+        for &(on, w) in &reach {
+            let (s0, s1) = *prefix.last().expect("one entry");
+            prefix.push((s0 + w, s1 + w * on));
+        }
+        PlaneFlux { reach, prefix }
+    }
+
+    /// The depth below which no ghost is reached \[m\].
+    pub(crate) fn depth(&self) -> f64 {
+        self.reach.first().map_or(0.0, |x| x.0)
+    }
+
+    /// raw(δ) for a particle at depth `delta` ≥ 0 \[m\] below the plane.
+    pub(crate) fn raw(&self, delta: f64) -> f64 {
+        let k = self.reach.partition_point(|x| x.0 > delta);
+        let (s0, s1) = self.prefix[k];
+        s1 - delta * s0
+    }
+}
+
 /// The mirrored-ghost flux profile of a flat lattice-aligned face: share
 /// f_r of a column's flux that goes to row r = 1, 2, … (depth (r − ½) dx),
-/// from the ghost offsets of the kernel support, and the sum of the raw
-/// shares before normalisation (the ghost treatment's own power over q A;
-/// close to 1 when the pair weights are consistent).
+/// and the sum of the raw shares before normalisation (the ghost
+/// treatment's own power over q A; close to 1 when the pair weights are
+/// consistent). It is [`PlaneFlux`] of an aligned plane, whose particles
+/// lie at depths (r − ½) dx.
 pub fn flux_profile(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f64) -> (Vec<f64>, f64) {
-    let vol = dx.powi(3);
-    let reach = offsets.iter().map(|(o, _, _)| o[0].abs()).max().unwrap_or(0);
-    let mut f = Vec::new();
-    for r in 1..=reach {
-        // Particle at depth (r − ½) dx; a neighbour at offset o_x ≤ −r is a ghost
-        // at (−(r − ½) − o_x) dx beyond the face, at 2× that from its mirror.
-        let raw: f64 = offsets
-            .iter()
-            .filter(|(o, _, _)| o[0] <= -r)
-            .map(|(o, _, fo)| {
-                let beyond = (-(r as f64 - 0.5) - o[0] as f64) * dx;
-                // G/k = V·2·F·γ (pair conductivity 2k for equal k), times 2·beyond.
-                vol * 2.0 * fo * gamma * 2.0 * beyond
-            })
-            .sum();
-        f.push(raw / (dx * dx));
+    let plane = PlaneFlux::new(offsets, gamma, dx, -glam::DVec3::X);
+    let mut f: Vec<f64> = Vec::new();
+    for r in 1.. {
+        let delta = (r as f64 - 0.5) * dx;
+        if delta >= plane.depth() {
+            break;
+        }
+        f.push(plane.raw(delta));
     }
     let total: f64 = f.iter().sum();
     for x in &mut f {
@@ -184,10 +251,20 @@ pub fn flux_profile(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f6
     (f, total)
 }
 
-/// Spreads every flux-carrying element along its inward normal with
-/// `profile` (see the module docs), sample by sample, so that the
-/// distribution follows the surface quadrature rather than the lattice.
-pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMap {
+/// Spreads every flux-carrying element's power below its surface, sample by
+/// sample of its quadrature: sample s (point p, outward normal n, area a)
+/// gives particle j of the body the share
+/// w_j ∝ raw(δ_j) L(t_j) of q a, with δ_j = (p − x_j)·n its depth below the
+/// sample's tangent plane, raw the ghost flux a particle at that depth
+/// receives below that plane ([`PlaneFlux`]), and L the bilinear tent
+/// (1 − |t₁|/dx)(1 − |t₂|/dx) of its offset in the plane. So each particle
+/// receives the flux its own mirrored ghosts would bring it, at its own
+/// depth: on an aligned face that is the profile of [`flux_profile`]
+/// exactly, and on curved, tilted and STL surfaces a particle that lies
+/// close under the surface receives more than one deeper down, as its
+/// ghosts are closer. The shares of a sample sum to one, so every element
+/// receives exactly q A_e.
+pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64) -> FluxMap {
     let dx = geo.lattice.dx;
     let wanted =
         |e: u32| geo.elements[e as usize].boundary.is_some_and(|b| scene.boundaries[b as usize].condition.is_flux());
@@ -197,22 +274,48 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, profile: &[f64]) -> FluxMa
         .filter(|(e, _)| wanted(*e))
         .map(|&(e, s)| {
             let body = geo.elements[e as usize].body;
+            let n = s.normal;
+            let plane = PlaneFlux::new(offsets, gamma, dx, n);
+            let a = if n.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
+            let t1 = (a - n * a.dot(n)).normalize();
+            let t2 = n.cross(t1);
+            // Cells around the segment from dx above to `depth` below the sample.
+            let (lo, hi) = {
+                let (p0, p1) = (s.point + n * dx, s.point - n * plane.depth());
+                (geo.lattice.cell_of(p0.min(p1) - 1.5 * dx), geo.lattice.cell_of(p0.max(p1) + 1.5 * dx))
+            };
             let mut list = Vec::new();
-            let mut placed = 0.0;
-            for (r, &fr) in profile.iter().enumerate() {
-                let (w, present) = geo.trilinear(s.point - s.normal * ((r as f64 + 0.5) * dx), Some(body));
-                if present > 0.0 {
-                    list.extend(w.into_iter().map(|(j, wj)| (j, fr * wj)));
-                    placed += fr;
+            for cz in lo[2]..=hi[2] {
+                for cy in lo[1]..=hi[1] {
+                    for cx in lo[0]..=hi[0] {
+                        let Some(j) = geo.lattice.particle_at([cx, cy, cz]) else { continue };
+                        if geo.body[j as usize] != body {
+                            continue;
+                        }
+                        let r = geo.position[j as usize] - s.point;
+                        let l = (1.0 - r.dot(t1).abs() / dx).max(0.0) * (1.0 - r.dot(t2).abs() / dx).max(0.0);
+                        if l <= 0.0 {
+                            continue;
+                        }
+                        // A particle just outside the sample's tangent plane (a
+                        // staircase corner of a curved surface) counts at depth 0.
+                        let w = l * plane.raw((-r.dot(n)).max(0.0));
+                        if w > 0.0 {
+                            list.push((j, w));
+                        }
+                    }
                 }
             }
-            if placed <= 0.0 {
+            let total: f64 = list.iter().map(|x| x.1).sum();
+            if total <= 0.0 {
                 list = vec![(geo.elements[e as usize].particle, 1.0)];
-                placed = 1.0;
+            } else {
+                for x in &mut list {
+                    x.1 /= total;
+                }
             }
-            // Rows that fall outside a thin body hand their share to the others.
             for x in &mut list {
-                x.1 *= s.area / placed;
+                x.1 *= s.area;
             }
             (e, list)
         })

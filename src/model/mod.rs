@@ -321,7 +321,7 @@ impl Model {
         op.materials = nm;
         op.finish_conduction();
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
-        let flux_map = boundary::flux_map(scene, geo, &profile);
+        let flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
 
         for src in &scene.sources {
             let b = scene.body_index(&src.body).expect("validated") as u32;

@@ -63,6 +63,13 @@ impl WallStencil {
     /// Builds the extrapolation at surface point `p` (normal `n`) of body `b`.
     pub fn new(geo: &Geometry, b: u32, p: DVec3, n: DVec3, conductivity: f64, condition: WallCondition) -> Self {
         let dx = geo.lattice.dx;
+        // Samples half a spacing and one and a half spacings in, each by the
+        // quadratic moving-least-squares fit of the body's particles, which
+        // stays exact on quadratics where the samples' trilinear cells
+        // straddle the surface (curved walls, edges, corners).
+        if let (Some(a), Some(c)) = (geo.mls(p - n * (0.5 * dx), Some(b)), geo.mls(p - n * (1.5 * dx), Some(b))) {
+            return WallStencil { samples: vec![(a, 0.5 * dx), (c, 1.5 * dx)], conductivity, condition };
+        }
         let full = |s: f64| {
             let (w, present) = geo.trilinear(p - n * s, Some(b));
             (present > 0.999).then_some((w, s))
