@@ -368,7 +368,20 @@ fn probes_and_wall_temperatures_gathered_on_the_device() {
         // The device's read-out equals the stencils evaluated on a full
         // read-back up to the read-out's own arithmetic: θ rounded to the
         // storage precision and summed there, a few ulps of the largest |θ|
-        // (the extrapolation weights sum to at most 1.25 in magnitude).
+        // times the stencil's weights in magnitude (the profile's
+        // coefficients are at most 1.25; a moving-least-squares sample at an
+        // edge has weights of both signs, `l1` below).
+        let l1 = g.probes()[0]
+            .stencils
+            .iter()
+            .map(|s| match s {
+                calor::model::PointStencil::Interior(w) => w.iter().map(|x| x.1.abs()).sum::<f64>(),
+                calor::model::PointStencil::Wall { wall, .. } => {
+                    1.25 * wall.samples.iter().flat_map(|(w, _)| w.iter().map(|x| x.1.abs())).sum::<f64>()
+                }
+            })
+            .fold(1.0, f64::max);
+        println!("probe stencils: largest Σ|w| {l1:.2}");
         let full = g.probe_values(&g.temperature());
         let t = g.temperature();
         let theta_max = t.iter().map(|x| (x - 300.0).abs()).fold(0.0, f64::max);
@@ -376,7 +389,7 @@ fn probes_and_wall_temperatures_gathered_on_the_device() {
             Precision::F32 => f32::EPSILON as f64,
             Precision::F64 => f64::EPSILON,
         };
-        assert!(max_abs_diff(&pg[0], &full[0]) <= 8.0 * ulp * theta_max, "{pg:?} vs {full:?}");
+        assert!(max_abs_diff(&pg[0], &full[0]) <= 8.0 * ulp * theta_max * l1, "{pg:?} vs {full:?}");
         let rise = pc[0][0] - 300.0;
         let d = max_abs_diff(&pc[0], &pg[0]) / rise;
         for b in ["f", "c"] {

@@ -325,16 +325,18 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
 
 #[test]
 fn sphere_with_surface_flux() {
-    // Carslaw & Jaeger §9.3. Curved surfaces close with trilinear mirror
-    // stencils on a lattice staircase, which makes the error depend on
-    // direction; measured: 20 per radius 7.0 % (Fo = 0.02) and 2.8 %
-    // (Fo = 0.1); 30 per radius 2.1 % and 0.6 %; 10 per radius 8.9 % and
-    // 3.4 %. Bounds: measured + 15 %, and the 30-per-radius case must be
-    // better than the 20-per-radius one (convergence).
+    // Carslaw & Jaeger §9.3. Each particle under the surface receives the
+    // flux its own ghosts bring it below the local tangent plane, and wall
+    // temperatures sample by moving least squares; what remains is the
+    // lattice staircase (the particles' volume is that of the lattice cells,
+    // not of the sphere). Measured: 20 per radius 3.56 % (Fo = 0.02) and
+    // 1.28 % (Fo = 0.1); 30 per radius 0.27 %. Bounds: measured + 15 %, and
+    // the 30-per-radius case must be better than the 20-per-radius one
+    // (convergence).
     let e20 = sphere_error(20.0, &[0.02, 0.1]);
-    assert!(e20[0] < 0.081 && e20[1] < 0.033, "{e20:?}");
+    assert!(e20[0] < 0.041 && e20[1] < 0.0148, "{e20:?}");
     let e30 = sphere_error(30.0, &[0.1]);
-    assert!(e30[0] < 0.0071 && e30[0] < e20[1], "{e30:?}");
+    assert!(e30[0] < 0.0032 && e30[0] < e20[1], "{e30:?}");
 }
 
 /// A steel cylinder of radius `a` and length 0.1 m at 20 particles per
@@ -353,8 +355,12 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 1.15 % of the surface rise (the same
-    // staircase effect as the sphere, in two dimensions); bound 1.4 %.
+    // series to 1e-7. Measured error 2.16 % of the surface rise at these
+    // three angles, bound 2.5 %. It is no longer an angle-dependent scatter
+    // but a bias of about −1.4 % common to the whole circumference (the
+    // lattice holds 0.6 % more volume than the cylinder): the wall error
+    // around the whole circumference, asserted below and in the coupled
+    // test, is 2.4 % where the distribution along the normal gave 4.5 %.
     let a = 0.2;
     let text = cylinder_scene(a, "type = \"heat_flux\"\nheat_flux = 1.0e4");
     let mut d = domain(&text);
@@ -372,7 +378,14 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.014, "{worst}");
+    assert!(worst < 0.025, "{worst}");
+    let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
+    println!(
+        "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
+        100.0 * around
+    );
+    // Measured 2.41 %; bound + 15 %.
+    assert!(around < 0.028, "{around}");
 }
 
 #[test]
@@ -441,9 +454,9 @@ fn cylinder_coupled_through_an_interface_map() {
     // The map adds no error to the solver's own: its fit averages elements.
     assert!(faces <= native, "{faces} > {native}");
     // The staircase error of the lattice surface, around the whole
-    // circumference (the test above samples three angles, 1.15 %): measured
-    // 4.5 % at 20 particles per radius; bound 5 %.
-    assert!(native < 0.05, "{native}");
+    // circumference: measured 2.41 % at 20 particles per radius (4.5 % when
+    // the flux was spread with the aligned face's profile); bound + 15 %.
+    assert!(native < 0.028, "{native}");
 }
 
 #[test]

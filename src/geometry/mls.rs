@@ -124,7 +124,9 @@ impl Geometry {
             if let Some(coef) = solve_spd(a, m) {
                 let out: Vec<(u32, f64)> = near
                     .iter()
-                    .map(|&(j, u, w)| (j, w * basis(u, order).iter().zip(&coef).take(m).map(|(x, y)| x * y).sum::<f64>()))
+                    .map(|&(j, u, w)| {
+                        (j, w * basis(u, order).iter().zip(&coef).take(m).map(|(x, y)| x * y).sum::<f64>())
+                    })
                     .filter(|x| x.1 != 0.0)
                     .collect();
                 return Some(out);
@@ -170,4 +172,3 @@ mod tests {
         assert_eq!(g.mls(g.position[j], Some(0)), Some(vec![(j as u32, 1.0)]));
     }
 }
-
