@@ -44,20 +44,14 @@ fn basis(u: DVec3, order: usize) -> [f64; QUADRATIC] {
 fn solve_spd(mut a: [[f64; QUADRATIC]; QUADRATIC], m: usize) -> Option<[f64; QUADRATIC]> {
     let scale = (0..m).map(|i| a[i][i]).fold(0.0, f64::max);
     for j in 0..m {
-        let mut d = a[j][j];
-        for k in 0..j {
-            d -= a[j][k] * a[j][k];
-        }
+        let d = a[j][j] - a[j][..j].iter().map(|x| x * x).sum::<f64>();
         if d <= 1e-10 * scale {
             return None;
         }
         let d = d.sqrt();
         a[j][j] = d;
         for i in j + 1..m {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= a[i][k] * a[j][k];
-            }
+            let s = a[i][j] - a[i][..j].iter().zip(&a[j][..j]).map(|(x, y)| x * y).sum::<f64>();
             a[i][j] = s / d;
         }
     }

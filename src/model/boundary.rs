@@ -108,6 +108,9 @@ fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
+/// A ghost point of a body: (body, lattice cell).
+type GhostPoint = (u32, [i64; 3]);
+
 /// One ghost point's closure: its pairs (particle, conductance [W/K]), the
 /// mirror stencil φ, and the fixed wall temperature of an antisymmetric image.
 type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>);
@@ -125,7 +128,7 @@ pub(crate) fn close_surfaces(
     asm: &mut Assembler,
     power: &mut [f64],
 ) -> Result<()> {
-    let mut groups: Vec<((u32, [i64; 3]), (u32, f64))> =
+    let mut groups: Vec<(GhostPoint, (u32, f64))> =
         ghosts.iter().map(|&(i, cell, g)| ((geo.body[i as usize], cell), (i, g))).collect();
     groups.par_sort_unstable_by(|a, b| (a.0, a.1 .0).cmp(&(b.0, b.1 .0)));
     let mut starts: Vec<usize> = (0..groups.len()).filter(|&k| k == 0 || groups[k].0 != groups[k - 1].0).collect();
