@@ -201,6 +201,27 @@ fn probes_outside_every_body_or_with_no_points() {
 }
 
 #[test]
+fn contacts_name_two_existing_bodies_once_with_a_positive_conductance() {
+    let second = "[[body]]\nname = \"lid\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = { type = \"box\", min = [0.0, 0.0, 1.0], max = [1.0, 1.0, 1.2] }\n";
+    let contact = |b: &str, h: &str| format!("{BASE}{second}[[contact]]\nbodies = {b}\nconductance = {h}\n");
+    expect(&contact("[\"cube\", \"nope\"]", "1000.0"), &["contact[0]", "bodies", "nope"]);
+    expect(&contact("[\"cube\", \"cube\"]", "1000.0"), &["contact[0]", "bodies", "twice"]);
+    expect(&contact("[\"cube\", \"lid\"]", "0.0"), &["contact[0]", "conductance", "positive"]);
+    expect(&contact("[\"cube\", \"lid\"]", "-5.0"), &["contact[0]", "conductance"]);
+    expect(&contact("[\"cube\"]", "1000.0"), &["contact", "bodies"]);
+    let twice = format!(
+        "{}[[contact]]\nbodies = [\"lid\", \"cube\"]\nconductance = 10.0\n",
+        contact("[\"cube\", \"lid\"]", "1000.0")
+    );
+    expect(&twice, &["contact[1]", "bodies", "already have contact[0]"]);
+    expect(&with("spacing = 0.1", "spacing = 0.1\ngaps = \"glue\""), &["gaps"]);
+    // The valid forms parse and build.
+    let ok = format!("{}", contact("[\"cube\", \"lid\"]", "1000.0"))
+        .replace("spacing = 0.1", "spacing = 0.1\ngaps = \"insulate\"");
+    Domain::new(Scene::parse(&ok, Path::new(".")).unwrap(), None, None).unwrap();
+}
+
+#[test]
 fn a_source_on_a_missing_body_or_an_empty_region() {
     expect(&format!("{BASE}[[source]]\nbody = \"nope\"\npower_density = 1.0\n"), &["source[0]", "body"]);
     expect(

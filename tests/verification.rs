@@ -210,8 +210,10 @@ fn v6_composite_wall_conductivity_ratio_1e4() {
     // Steady composite wall with k₁/k₂ = 10⁴ (and the reverse): the drops
     // across the slabs are q L/k, flux continuous through the contact. The
     // harmonic-mean pair conductivity resolves the contact within one
-    // smoothing length: measured 0.75 % of the total drop at the outer face
-    // and 0.63 % half a spacing from the contact; bound 1 %.
+    // smoothing length, and ghosts at the edges of the joint continue into
+    // the other body: measured 0.33 % of the total drop at the outer face and
+    // 0.33 % half a spacing from the contact; bound 0.4 %. (Mirrored through
+    // the joint as well, the edge ghosts gave 0.75 %.)
     for (k1, k2) in [(100.0, 0.01), (0.01, 100.0)] {
         let (l1, l2) = (0.5, 0.5);
         let q = if k1 < 1.0 || k2 < 1.0 { 0.1 } else { 1e3 };
@@ -238,9 +240,103 @@ fn v6_composite_wall_conductivity_ratio_1e4() {
             "V6 k1/k2 = {}: outer {outer:.6} ({total:.6}), near contact {contact:.6} ({contact_exact:.6})",
             k1 / k2
         );
-        assert!((outer - total).abs() < 0.01 * total, "outer {outer} vs {total}");
-        assert!((contact - contact_exact).abs() < 0.01 * total, "contact {contact} vs {contact_exact}");
+        assert!((outer - total).abs() < 0.004 * total, "outer {outer} vs {total}");
+        assert!((contact - contact_exact).abs() < 0.004 * total, "contact {contact} vs {contact_exact}");
     }
+}
+
+/// Two steel bodies along x, `a` = [0, 0.1] and `b` = [`b0`, 0.2], 0.01 m
+/// spacing, flux 10 kW/m² into x = 0 of `a`, x = 0.2 held at 300 K, with
+/// `extra` scene text (contacts) and numerics keys `num`.
+fn joint(b0: f64, num: &str, extra: &str) -> calor::Domain {
+    let text = format!(
+        "{}{}{}{}{extra}\
+         [[boundary]]\nname = \"in\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
+         [[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n",
+        numerics(
+            0.01,
+            &format!("precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-13\nsolver_max_iterations = 100000\n{num}")
+        ),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("a", "steel", 300.0, [0.0, 0.0, 0.0], [0.1, 0.04, 0.04]),
+        box_body("b", "steel", 300.0, [b0, 0.0, 0.0], [0.2, 0.04, 0.04]),
+    );
+    domain(&text)
+}
+
+/// Largest |T − exact| over the particles, for the steady profile of
+/// [`joint`] with a jump `jump` [K] between the bodies: linear in each body
+/// at the slope q/k, b's face at x = 0.2 at 300 K.
+fn joint_error(d: &calor::Domain, b0: f64, jump: f64) -> f64 {
+    let q_k = 1e4 / STEEL.2;
+    let t = d.temperature();
+    d.geometry()
+        .position
+        .iter()
+        .zip(&t)
+        .map(|(p, &v)| {
+            let exact =
+                if p.x > b0 { 300.0 + q_k * (0.2 - p.x) } else { 300.0 + q_k * (0.2 - b0) + jump + q_k * (0.1 - p.x) };
+            (v - exact).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn contact_conductance_gives_the_jump_q_over_h() {
+    // Touching bodies with [[contact]] h_c: each crossing pair conducts
+    // through the series path d_i/k + 1/h_c + d_j/k, so the steady profile
+    // is linear in each body with the jump q/h_c between them, exactly:
+    // measured 1e-11 K at every particle (round-off of the CG solve at
+    // 1e-13 on a 25 K rise); bound 1e-8 K. Without the contact the bodies
+    // are one slab (no jump), to the same round-off.
+    let tau = 0.2f64.powi(2) / alpha();
+    for h in [200.0, 2000.0, 1e5] {
+        let mut d = joint(0.1, "", &format!("[[contact]]\nbodies = [\"a\", \"b\"]\nconductance = {h:?}\n"));
+        // The joint's resistance slows the slowest mode: 200 τ in 20 steps.
+        steady(&mut d, 200.0 * tau);
+        let e = joint_error(&d, 0.1, 1e4 / h);
+        assert!(e < 1e-8, "{e}");
+        assert!(d.energy_error() < 1e-9);
+    }
+    let mut d = joint(0.1, "", "");
+    steady(&mut d, 20.0 * tau);
+    let e = joint_error(&d, 0.1, 0.0);
+    println!("perfect contact: largest particle error {e:.2e} K");
+    assert!(e < 1e-8, "{e}");
+}
+
+#[test]
+fn gap_rule_insulates_unless_a_contact_bridges_it() {
+    // `b` starts 0.4 mm (0.4 dx) after `a` ends: no empty lattice point
+    // lies between them, but every pair's segment crosses the gap.
+    let b0 = 0.104;
+    let tau = 0.2f64.powi(2) / alpha();
+    // gaps = "insulate": no heat reaches b, which stays at 300 K (its only
+    // other face is held at 300 K) up to the rounding of the reference
+    // temperature the backends store θ against (1e-13 K measured; bound
+    // 1e-10 K), while a holds all of q A t.
+    let mut d = joint(b0, "gaps = \"insulate\"", "");
+    d.advance_to(0.05 * tau).unwrap();
+    let t = d.temperature();
+    let warm_b =
+        d.geometry().body.iter().zip(&t).filter(|(b, _)| **b == 1).map(|(_, v)| (v - 300.0).abs()).fold(0.0, f64::max);
+    println!("gap, insulated: b's largest departure from 300 K {warm_b:.2e} K, energy error {:.2e}", d.energy_error());
+    assert!(warm_b < 1e-10 && d.energy_error() < 1e-10, "{warm_b}");
+    // The default: the pairs across the gap conduct as if it were closed.
+    let mut d = joint(b0, "", "");
+    d.advance_to(0.05 * tau).unwrap();
+    let t = d.temperature();
+    let warm_b = d.geometry().body.iter().zip(&t).filter(|(b, _)| **b == 1).map(|(_, v)| v - 300.0).fold(0.0, f64::max);
+    assert!(warm_b > 1e-3, "{warm_b}");
+    // A contact across the gap: steady jump q/h_c between the faces, the
+    // depths of the pairs measured from each body's own face. Measured
+    // 1e-11 K; bound 1e-8 K.
+    let mut d = joint(b0, "gaps = \"insulate\"", "[[contact]]\nbodies = [\"b\", \"a\"]\nconductance = 1000.0\n");
+    steady(&mut d, 200.0 * tau);
+    let e = joint_error(&d, b0, 10.0);
+    println!("gap bridged by h_c = 1000: largest particle error {e:.2e} K");
+    assert!(e < 1e-8, "{e}");
 }
 
 #[test]

@@ -55,6 +55,13 @@ impl Assembler {
         self.excess[j as usize] += v;
     }
 
+    /// Row i of a conduction pair: K_ii += Δ, K_ij −= Δ (the pair's other
+    /// row comes with the ordered pair (j, i)).
+    pub fn pair(&mut self, i: u32, j: u32, delta: f64) {
+        self.add(i, i, delta);
+        self.add(i, j, -delta);
+    }
+
     /// The closures of one ghost point: K += Σ_i (G_i/2) v_i v_iᵀ over its
     /// pairs (i, G_i), with v_i = e_i + s φ (s = −1 mirror, +1 antisymmetric image).
     pub fn ghost(&mut self, pairs: &[(u32, f64)], phi: &[(u32, f64)], s: f64) {
@@ -137,10 +144,62 @@ pub(crate) fn close_surfaces(
         .par_windows(2)
         .map(|w| {
             let (b, cell) = groups[w[0]].0;
-            let pairs: Vec<(u32, f64)> = groups[w[0]..w[1]].iter().map(|x| x.1).collect();
-            let (parts, mirror) = geo.shapes[b as usize].beyond(geo.lattice.point(cell));
+            let mut pairs: Vec<(u32, f64)> = groups[w[0]..w[1]].iter().map(|x| x.1).collect();
+            let g = geo.lattice.point(cell);
+            let (mut parts, mut mirror) = geo.shapes[b as usize].beyond(g);
             if parts.is_empty() {
                 return Ok(None);
+            }
+            // At the edge of a joint, a ghost beyond a free face and beyond the
+            // face that touches another body mirrors through the free faces
+            // only: its image continues across the joint into the other body,
+            // as the field does (a mirror through the joint would make the
+            // edge of the joint an insulated wall). A face is joined where
+            // another body holds the point just beyond it (or half a spacing
+            // beyond, when gaps conduct).
+            let mut across = None;
+            if parts.len() > 1 {
+                let dx = geo.lattice.dx;
+                let joined = |p: &crate::geometry::shape::FacePoint| {
+                    geo.shapes.iter().enumerate().position(|(c, s)| {
+                        let bridged = scene.numerics.gaps == crate::scene::GapRule::Conduct
+                            || scene.contact_conductance(b as usize, c).is_some();
+                        c != b as usize && s.contains(p.point + p.normal * if bridged { 0.5 * dx } else { 1e-6 * dx })
+                    })
+                };
+                let joint = parts.iter().find_map(|p| joined(p).map(|c| (*p, c)));
+                let free: Vec<_> = parts.iter().filter(|p| joined(p).is_none()).copied().collect();
+                if let (Some(joint), false) = (joint, free.is_empty()) {
+                    mirror = g - free.iter().map(|p| p.normal * (2.0 * p.depth)).sum::<glam::DVec3>();
+                    parts = free;
+                    let (phi, present) = geo.trilinear(mirror, None);
+                    if present > 1e-6 {
+                        across = Some((phi, joint));
+                    }
+                }
+            }
+            if let Some((phi, (face, o))) = across {
+                // The pair then crosses the joint into body o: its conductance
+                // takes the pair conductivity of the joint for i's own 2 k_i,
+                // the series path of a declared contact (`contact`), else the
+                // harmonic mean.
+                let (kb, ko) = (scene.material_of(b as usize).conductivity, scene.material_of(o).conductivity);
+                for x in &mut pairs {
+                    let kappa = match scene.contact_conductance(b as usize, o) {
+                        Some(h) => {
+                            let xi = geo.position[x.0 as usize];
+                            let (d, di) = ((g - xi).dot(face.normal), (face.point - xi).dot(face.normal));
+                            // Where the image's body begins beyond the joint's face.
+                            let beyond = super::contact::crossing(|s| {
+                                !geo.shapes[o].contains(face.point + face.normal * (s * (d - di)))
+                            });
+                            super::contact::series_conductivity(kb, ko, h, d, di, (1.0 - beyond) * (d - di))
+                        }
+                        None => super::pair_conductivity(kb, ko),
+                    };
+                    x.1 *= kappa / (2.0 * kb);
+                }
+                return Ok(Some((pairs, phi, None)));
             }
             let (mut phi, present) = geo.trilinear(mirror, Some(b));
             if present < 1e-6 {

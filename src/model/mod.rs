@@ -19,6 +19,7 @@
 //! so that it receives exactly q·A.
 
 pub(crate) mod boundary;
+pub(crate) mod contact;
 pub mod kernel;
 pub mod load;
 pub mod probe;
@@ -304,9 +305,19 @@ impl Model {
                     .collect()
             })
             .collect();
-        let ghosts: Vec<_> = ghost_rows.into_iter().flatten().collect();
-        let ghost_pairs = ghosts.len();
+        let mut ghosts: Vec<_> = ghost_rows.into_iter().flatten().collect();
         let mut asm = boundary::Assembler::new(n);
+        contact::join_bodies(
+            scene,
+            geo,
+            &offsets,
+            |o| vol * offsets[o].2 * gamma,
+            |i, j| pair_k[material[i as usize] as usize * nm + material[j as usize] as usize],
+            |i, o| vol * 2.0 * conductivity[i as usize] * offsets[o].2 * gamma,
+            &mut asm,
+            &mut ghosts,
+        );
+        let ghost_pairs = ghosts.len();
         let mut fixed_power = vec![0.0; n];
         boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
         let mut op = asm.finish();

@@ -40,6 +40,9 @@ pub struct Scene {
     /// Probe points recorded at every output time.
     #[serde(rename = "probe", default)]
     pub probes: Vec<Probe>,
+    /// Joints between touching bodies with a contact conductance.
+    #[serde(rename = "contact", default)]
+    pub contacts: Vec<Contact>,
     /// The scene's own text, kept for result files (not a TOML key).
     #[serde(skip)]
     pub text: String,
@@ -96,6 +99,39 @@ pub struct Numerics {
     /// Iteration limit of conjugate gradients [-]. Default 2000; range [1, 10⁶].
     #[serde(default = "default_max_iter")]
     pub solver_max_iterations: usize,
+    /// How bodies closer than the kernel support (2h) that do not touch
+    /// exchange heat. Default `conduct`.
+    #[serde(default)]
+    pub gaps: GapRule,
+}
+
+/// `[numerics] gaps`: the exchange between particles of two bodies whose
+/// joining segment leaves both bodies (a gap narrower than 2h between them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GapRule {
+    /// They conduct as if the bodies touched (the pair's harmonic-mean
+    /// conductivity across the gap).
+    #[default]
+    Conduct,
+    /// They do not conduct: each particle closes the gap as a free surface
+    /// of its own body (mirrored ghosts, insulated unless a boundary says
+    /// otherwise).
+    Insulate,
+}
+
+/// `[[contact]]`: the joint where two bodies touch, with a thermal contact
+/// conductance: the heat flux across it is h_c (T_a − T_b) for the jump
+/// T_a − T_b between the two sides (docs/method.md, "Contacts").
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Contact {
+    /// The two bodies' names (different bodies that touch).
+    pub bodies: [String; 2],
+    /// Contact conductance h_c [W/(m² K)]; required, range (0, ∞). A
+    /// perfect contact (no resistance) is the default for touching bodies
+    /// without a `[[contact]]`.
+    pub conductance: f64,
 }
 
 /// The largest particle count a scene may ask for (validation limit) [-].
@@ -502,6 +538,16 @@ impl ProbePoints {
 }
 
 impl Scene {
+    /// The contact conductance h_c [W/(m² K)] declared between bodies `a`
+    /// and `b` (their indices), if any.
+    pub fn contact_conductance(&self, a: usize, b: usize) -> Option<f64> {
+        let (na, nb) = (&self.bodies[a].name, &self.bodies[b].name);
+        self.contacts
+            .iter()
+            .find(|c| (&c.bodies[0] == na && &c.bodies[1] == nb) || (&c.bodies[0] == nb && &c.bodies[1] == na))
+            .map(|c| c.conductance)
+    }
+
     /// Parses and validates scene text. `base_dir` resolves relative STL paths.
     pub fn parse(text: &str, base_dir: &Path) -> Result<Scene> {
         Scene::parse_as(text, base_dir, false)

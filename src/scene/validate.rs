@@ -198,6 +198,33 @@ pub fn validate(s: &Scene) -> Result<()> {
         region(&t, &src.region)?;
     }
 
+    for (i, c) in s.contacts.iter().enumerate() {
+        let t = format!("contact[{i}]");
+        for name in &c.bodies {
+            if s.body_index(name).is_none() {
+                return Err(CalorError::invalid(&t, "bodies", format!("no [[body]] is named `{name}`")));
+            }
+        }
+        if c.bodies[0] == c.bodies[1] {
+            return Err(CalorError::invalid(
+                &t,
+                "bodies",
+                format!("names body `{}` twice; a contact joins two bodies", c.bodies[0]),
+            ));
+        }
+        positive(&t, "conductance", c.conductance)?;
+        if let Some(j) = s.contacts[..i].iter().position(|d| {
+            (d.bodies[0] == c.bodies[0] && d.bodies[1] == c.bodies[1])
+                || (d.bodies[0] == c.bodies[1] && d.bodies[1] == c.bodies[0])
+        }) {
+            return Err(CalorError::invalid(
+                &t,
+                "bodies",
+                format!("bodies `{}` and `{}` already have contact[{j}]", c.bodies[0], c.bodies[1]),
+            ));
+        }
+    }
+
     if let Some(r) = &s.run {
         positive("run", "end_time", r.end_time)?;
         for (k, &ot) in r.output_times.iter().enumerate() {
