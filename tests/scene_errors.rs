@@ -216,8 +216,7 @@ fn contacts_name_two_existing_bodies_once_with_a_positive_conductance() {
     expect(&twice, &["contact[1]", "bodies", "already have contact[0]"]);
     expect(&with("spacing = 0.1", "spacing = 0.1\ngaps = \"glue\""), &["gaps"]);
     // The valid forms parse and build.
-    let ok = format!("{}", contact("[\"cube\", \"lid\"]", "1000.0"))
-        .replace("spacing = 0.1", "spacing = 0.1\ngaps = \"insulate\"");
+    let ok = contact("[\"cube\", \"lid\"]", "1000.0").replace("spacing = 0.1", "spacing = 0.1\ngaps = \"insulate\"");
     Domain::new(Scene::parse(&ok, Path::new(".")).unwrap(), None, None).unwrap();
 }
 

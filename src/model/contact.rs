@@ -80,15 +80,15 @@ enum Change {
 /// ghosts of insulated gaps to `ghosts`.
 ///
 /// `offsets` are the support offsets with their geometric factors,
-/// `weight(o)` = V F(o) γ, `pair_k(i, j)` the default pair conductivity and
-/// `ghost_conductance(i, o)` the closure conductance of a ghost at offset o.
+/// `weight(o)` = V F(o) γ and `pair_k(i, j)` the default pair conductivity; a
+/// ghost at offset o closes with conductance 2 k_i w_o, as the surface
+/// ghosts do.
 pub(crate) fn join_bodies(
     scene: &Scene,
     geo: &Geometry,
     offsets: &[([i64; 3], glam::DVec3, f64)],
     weight: impl Fn(usize) -> f64 + Sync,
     pair_k: impl Fn(u32, u32) -> f64 + Sync,
-    ghost_conductance: impl Fn(u32, usize) -> f64 + Sync,
     asm: &mut Assembler,
     ghosts: &mut Vec<(u32, [i64; 3], f64)>,
 ) {
@@ -132,7 +132,7 @@ pub(crate) fn join_bodies(
                         out.push(Change::Conductance(i as u32, j, weight(o) * kappa - g));
                     }
                     None if scene.numerics.gaps == GapRule::Insulate && !touching(i as u32, j) => {
-                        out.push(Change::Ghost(i as u32, j, cj, g, ghost_conductance(i as u32, o)));
+                        out.push(Change::Ghost(i as u32, j, cj, g, 2.0 * k[bi] * weight(o)));
                     }
                     None => {}
                 }

@@ -313,7 +313,6 @@ impl Model {
             &offsets,
             |o| vol * offsets[o].2 * gamma,
             |i, j| pair_k[material[i as usize] as usize * nm + material[j as usize] as usize],
-            |i, o| vol * 2.0 * conductivity[i as usize] * offsets[o].2 * gamma,
             &mut asm,
             &mut ghosts,
         );
