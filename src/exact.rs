@@ -211,7 +211,8 @@ mod tests {
         let (q, k, alpha, l, w) = (1e4, 45.0, 1.25e-5, 0.1, 0.1);
         let t = 0.05 * l * l / alpha;
         for (x, y) in [(0.0, 0.01), (0.0, 0.049), (0.02, 0.03), (0.05, 0.0)] {
-            let sum = patch_flux(x, y, t, q, k, alpha, l, w, 0.5 * w) + patch_flux(x, w - y, t, q, k, alpha, l, w, 0.5 * w);
+            let sum =
+                patch_flux(x, y, t, q, k, alpha, l, w, 0.5 * w) + patch_flux(x, w - y, t, q, k, alpha, l, w, 0.5 * w);
             let full = v1(x, t, q, k, alpha, l);
             // The modes' truncation (even and odd modes cancel pairwise).
             assert!((sum - full).abs() < 1e-9 * full.abs().max(1.0), "{x} {y}: {sum} vs {full}");

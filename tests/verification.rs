@@ -340,6 +340,67 @@ fn gap_rule_insulates_unless_a_contact_bridges_it() {
 }
 
 #[test]
+fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
+    // A 0.1 × 0.1 m steel plate (4 particles through z: the insulated z
+    // faces make it the 2D problem exactly), flux 10 kW/m² into x = 0 over
+    // y < 0.05 only: the patch ends mid-face at y = 0.05, and the heated
+    // face meets the insulated face y = 0 at an edge. Against the exact
+    // series (`exact::patch_flux`) at Fo = 0.05, wall temperatures along the
+    // heated face through the patch end and the edge, and along the edge.
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    let text = format!(
+        "{}{}{}[[boundary]]\nname = \"patch\"\nbody = \"plate\"\nfaces = [\"x-\"]\nregion = {{ min = [-1.0, -1.0, -1.0], max = [1.0, 0.05, 1.0] }}\n\
+         type = \"heat_flux\"\nheat_flux = 1.0e4\n",
+        numerics(dx, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("plate", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, 4.0 * dx])
+    );
+    let mut d = domain(&text);
+    let t = 0.05 * l * l / alpha();
+    d.advance_to(t).unwrap();
+    let exact = |x: f64, y: f64| patch_flux(x, y, t, 1e4, STEEL.2, alpha(), l, l, 0.05);
+    let rise = exact(0.0, 0.0);
+    let z = 2.0 * dx;
+    // (largest error away from the patch end, error at the patch end itself)
+    let mut report = Vec::new();
+    let mut away = 0.0f64;
+    let mut at_end = 0.0f64;
+    for (name, pts) in [
+        ("heated face", (0..=40).map(|i| [0.0, i as f64 * l / 40.0]).collect::<Vec<_>>()),
+        ("edge y = 0", (0..=40).map(|i| [i as f64 * l / 40.0, 0.0]).collect()),
+        ("interior x = 1.5 dx", (0..=40).map(|i| [1.5 * dx, i as f64 * l / 40.0]).collect()),
+    ] {
+        let mut w = 0.0f64;
+        for p in pts {
+            let e = (at(&d, [p[0], p[1], z]) - 300.0 - exact(p[0], p[1])).abs() / rise;
+            if p[0] == 0.0 && (p[1] - 0.05).abs() < 1e-12 {
+                at_end = e;
+            } else {
+                away = away.max(e);
+            }
+            w = w.max(e);
+            if name == "edge y = 0" {
+                assert!(e < 7e-4, "edge at x = {}: {e}", p[0]);
+            }
+        }
+        report.push(format!("{name} {:.3} %", 100.0 * w));
+    }
+    println!(
+        "patch and edge, Fo = 0.05, 40 per side: {} of the edge's rise; {:.3} % at most away from the patch end, {:.3} % on it",
+        report.join(", "),
+        100.0 * away,
+        100.0 * at_end
+    );
+    // Measured: along the edge 0.057 % (bound 0.07 %, above); everywhere
+    // but on the patch end 0.37 % (one spacing beside it; bound 0.45 %).
+    // On the end point itself the wall temperature extrapolates with the
+    // flux of the element it falls in, one side of the step: 1.91 % (bound
+    // 2.2 %); the exact value there is the mean of the two sides' limits.
+    assert!(away < 4.5e-3, "{away}");
+    assert!(at_end < 0.022, "{at_end}");
+}
+
+#[test]
 fn wall_two_particles_thick() {
     // A wall of two particle rows, flux on one face, fixed temperature on the
     // other: steady drop q L/k; measured 0.13 % low; bound 0.3 % of the drop.
