@@ -162,7 +162,7 @@ pub fn cylinder_flux(r: f64, t: f64, q: f64, k: f64, alpha: f64, a: f64) -> f64 
     q * a / k * (2.0 * fo + s * s / 2.0 - 0.25 - 2.0 * sum)
 }
 
-/// Rectangle 0 ≤ x ≤ L, 0 ≤ y ≤ W, flux q into x = 0 over 0 ≤ y ≤ a only,
+/// A heated patch: the rectangle 0 ≤ x ≤ L, 0 ≤ y ≤ W, flux q into x = 0 over 0 ≤ y ≤ a only,
 /// every other part of the boundary insulated, T(x, y, 0) = T₀ (a heated
 /// patch ending mid-face at y = a, next to the insulated edge y = 0).
 ///
@@ -171,33 +171,52 @@ pub fn cylinder_flux(r: f64, t: f64, q: f64, k: f64, alpha: f64, a: f64) -> f64 
 /// giving mode m the flux q₀ = q a/W and q_m = 2q sin(mπa/W)/(mπ). Mode 0 is
 /// V1 ([`v1`]); mode m ≥ 1 obeys u_t = α (u_xx − μ² u), μ = mπ/W, with
 ///
-///     u_m = (q_m/k) [cosh(μ(L − x))/(μ sinh μL) − Σ_n s_n e^{−α(ν_n² + μ²)t} cos(ν_n x)/(ν_n² + μ²)],
-///
+/// u_m = (q_m/k) [cosh(μ(L − x))/(μ sinh μL) − Σ_n s_n e^{−α(ν_n² + μ²)t} cos(ν_n x)/(ν_n² + μ²)],
 /// ν_n = nπ/L, s₀ = 1/L, s_n = 2/L: the steady part in closed form and the
 /// transient as its cosine series, which converges exponentially for t > 0.
 /// The modes fall as 1/m² at the heated face; 2·10⁵ of them leave a
 /// truncation below 1e-5 of q a/k.
-pub fn patch_flux(x: f64, y: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64, w: f64, a: f64) -> f64 {
-    let mut total = v1(x, t, q * a / w, k, alpha, l);
-    for m in 1..200_000 {
-        let mu = m as f64 * PI / w;
-        let qm = 2.0 * q * (m as f64 * PI * a / w).sin() / (m as f64 * PI);
-        // cosh(μ(L − x))/sinh(μL) without overflow.
-        let steady = ((-mu * x).exp() + (-mu * (2.0 * l - x)).exp()) / (1.0 - (-2.0 * mu * l).exp()) / mu;
-        let mut transient = 0.0;
-        for n in 0.. {
-            let nu = n as f64 * PI / l;
-            let lam = nu * nu + mu * mu;
-            let decay = (-alpha * lam * t).exp();
-            if decay < 1e-18 {
-                break;
+#[derive(Debug, Clone, Copy)]
+pub struct Patch {
+    /// Flux into the patch q [W/m²].
+    pub q: f64,
+    /// Conductivity k [W/(m K)].
+    pub k: f64,
+    /// Diffusivity α [m²/s].
+    pub alpha: f64,
+    /// Depth L along x \[m\].
+    pub l: f64,
+    /// Width W along y \[m\].
+    pub w: f64,
+    /// Patch width a along y from y = 0 \[m\].
+    pub a: f64,
+}
+
+impl Patch {
+    /// T − T₀ \[K\] at (x, y) and time t \[s\].
+    pub fn rise(&self, x: f64, y: f64, t: f64) -> f64 {
+        let Patch { q, k, alpha, l, w, a } = *self;
+        let mut total = v1(x, t, q * a / w, k, alpha, l);
+        for m in 1..200_000 {
+            let mu = m as f64 * PI / w;
+            let qm = 2.0 * q * (m as f64 * PI * a / w).sin() / (m as f64 * PI);
+            // cosh(μ(L − x))/sinh(μL) without overflow.
+            let steady = ((-mu * x).exp() + (-mu * (2.0 * l - x)).exp()) / (1.0 - (-2.0 * mu * l).exp()) / mu;
+            let mut transient = 0.0;
+            for n in 0.. {
+                let nu = n as f64 * PI / l;
+                let lam = nu * nu + mu * mu;
+                let decay = (-alpha * lam * t).exp();
+                if decay < 1e-18 {
+                    break;
+                }
+                let s = if n == 0 { 1.0 / l } else { 2.0 / l };
+                transient += s * decay * (nu * x).cos() / lam;
             }
-            let s = if n == 0 { 1.0 / l } else { 2.0 / l };
-            transient += s * decay * (nu * x).cos() / lam;
+            total += (m as f64 * PI * y / w).cos() * qm / k * (steady - transient);
         }
-        total += (m as f64 * PI * y / w).cos() * qm / k * (steady - transient);
+        total
     }
-    total
 }
 
 #[cfg(test)]
@@ -211,8 +230,8 @@ mod tests {
         let (q, k, alpha, l, w) = (1e4, 45.0, 1.25e-5, 0.1, 0.1);
         let t = 0.05 * l * l / alpha;
         for (x, y) in [(0.0, 0.01), (0.0, 0.049), (0.02, 0.03), (0.05, 0.0)] {
-            let sum =
-                patch_flux(x, y, t, q, k, alpha, l, w, 0.5 * w) + patch_flux(x, w - y, t, q, k, alpha, l, w, 0.5 * w);
+            let p = Patch { q, k, alpha, l, w, a: 0.5 * w };
+            let sum = p.rise(x, y, t) + p.rise(x, w - y, t);
             let full = v1(x, t, q, k, alpha, l);
             // The modes' truncation (even and odd modes cancel pairwise).
             assert!((sum - full).abs() < 1e-9 * full.abs().max(1.0), "{x} {y}: {sum} vs {full}");
@@ -226,7 +245,7 @@ mod tests {
         // series cancel, to the truncation of the modes (1e-9 of q a/k).
         let (q, k, alpha, l, w) = (1e4, 45.0, 1.25e-5, 0.1, 0.1);
         let t = 1e-3 * l * l / alpha;
-        let v = patch_flux(0.03, 0.02, t, q, k, alpha, l, w, 0.05);
+        let v = Patch { q, k, alpha, l, w, a: 0.05 }.rise(0.03, 0.02, t);
         assert!(v.abs() < 1e-9 * q * 0.05 / k, "{v}");
     }
 }

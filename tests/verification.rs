@@ -345,7 +345,7 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     // faces make it the 2D problem exactly), flux 10 kW/m² into x = 0 over
     // y < 0.05 only: the patch ends mid-face at y = 0.05, and the heated
     // face meets the insulated face y = 0 at an edge. Against the exact
-    // series (`exact::patch_flux`) at Fo = 0.05, wall temperatures along the
+    // series (`exact::Patch`) at Fo = 0.05, wall temperatures along the
     // heated face through the patch end and the edge, and along the edge.
     let (l, dx) = (0.1, 0.1 / 40.0);
     let text = format!(
@@ -358,7 +358,8 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     let mut d = domain(&text);
     let t = 0.05 * l * l / alpha();
     d.advance_to(t).unwrap();
-    let exact = |x: f64, y: f64| patch_flux(x, y, t, 1e4, STEEL.2, alpha(), l, l, 0.05);
+    let patch = Patch { q: 1e4, k: STEEL.2, alpha: alpha(), l, w: l, a: 0.05 };
+    let exact = |x: f64, y: f64| patch.rise(x, y, t);
     let rise = exact(0.0, 0.0);
     let z = 2.0 * dx;
     // (largest error away from the patch end, error at the patch end itself)
