@@ -169,10 +169,9 @@ pub fn cylinder_flux(r: f64, t: f64, q: f64, k: f64, alpha: f64, a: f64) -> f64 
 /// Separation in y with Y_m = cos(mπy/W) (Carslaw & Jaeger ch. III and the
 /// eigenfunction expansion of §6): T − T₀ = Σ_m Y_m(y) u_m(x, t), the patch
 /// giving mode m the flux q₀ = q a/W and q_m = 2q sin(mπa/W)/(mπ). Mode 0 is
-/// V1 ([`v1`]); mode m ≥ 1 obeys u_t = α (u_xx − μ² u), μ = mπ/W, with
-///
+/// V1 ([`v1`]); mode m ≥ 1 obeys u_t = α (u_xx − μ² u), μ = mπ/W:
 /// u_m = (q_m/k) [cosh(μ(L − x))/(μ sinh μL) − Σ_n s_n e^{−α(ν_n² + μ²)t} cos(ν_n x)/(ν_n² + μ²)],
-/// ν_n = nπ/L, s₀ = 1/L, s_n = 2/L: the steady part in closed form and the
+/// with ν_n = nπ/L, s₀ = 1/L, s_n = 2/L: the steady part in closed form and the
 /// transient as its cosine series, which converges exponentially for t > 0.
 /// The modes fall as 1/m² at the heated face; 2·10⁵ of them leave a
 /// truncation below 1e-5 of q a/k.
