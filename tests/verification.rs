@@ -547,6 +547,31 @@ fn cylinder_with_side_flux() {
 }
 
 #[test]
+fn tilted_cylinder_with_side_flux() {
+    // The cylinder of `cylinder_with_side_flux` with its axis 30° off the
+    // lattice's z axis (in the x–z plane), 0.2 m long: its insulated ends are
+    // flat faces not aligned with the lattice, which the infinite cylinder's
+    // solution still satisfies (no axial gradient). Wall temperature around
+    // the whole side at Fo = 0.1, rims included: measured 6.15 % of the
+    // surface rise at 20 per radius (2.41 % aligned: the lattice staircase
+    // depends on the direction); bound + 15 %.
+    let a = 0.2;
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.1, 0.0, 0.17320508075688773], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let t = 0.1 * a * a / alpha();
+    d.advance_to(t).unwrap();
+    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+    let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
+    println!("tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %", 100.0 * around);
+    assert!(around < 0.071, "{around}");
+}
+
+#[test]
 fn cylinder_coupled_through_an_interface_map() {
     // The cylinder above, its side `coupled` instead, driven through an
     // interface map from a flow code's own faces: 64 × 4 faces on (θ, z),
