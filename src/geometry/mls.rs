@@ -6,7 +6,7 @@
 //! Wendland C2 weight w_j = w(|u_j| / R), φ_j = w_j P(u_j)·c where
 //! (Σ_j w_j P(u_j) P(u_j)ᵀ) c = P(0) = e₀. Near a surface, where a
 //! trilinear cell would be incomplete, the fit still uses only particles of
-//! the body, so a mirror or sample point next to the wall keeps the order
+//! the body, so a wall-temperature sample next to the wall keeps the order
 //! of the interpolation instead of dropping to a constant.
 
 use glam::DVec3;

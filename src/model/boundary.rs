@@ -184,8 +184,9 @@ pub(crate) fn close_surfaces(
                 // the series path of a declared contact (`contact`), else the
                 // harmonic mean.
                 let (kb, ko) = (scene.material_of(b as usize).conductivity, scene.material_of(o).conductivity);
+                let h_c = scene.contact_conductance(b as usize, o);
                 for x in &mut pairs {
-                    let kappa = match scene.contact_conductance(b as usize, o) {
+                    let kappa = match h_c {
                         Some(h) => {
                             let xi = geo.position[x.0 as usize];
                             let (d, di) = ((g - xi).dot(face.normal), (face.point - xi).dot(face.normal));
