@@ -93,6 +93,25 @@ fn wide_add(a: vec3<u32>, b: vec3<u32>) -> vec3<u32> {
     return vec3<u32>(x, y, a.z + b.z + cy0 + cy1);
 }
 
+// a · w modulo 2⁹⁶ for 0 ≤ w < 2¹⁶ (exact whenever the product fits, as
+// for the weighted energy sums): each word is split into 16-bit halves so
+// that no partial product exceeds 32 bits.
+fn wide_mul_small(a: vec3<u32>, w: u32) -> vec3<u32> {
+    var out = vec3<u32>(0u, 0u, 0u);
+    var carry = 0u;
+    for (var k = 0; k < 3; k++) {
+        let l = (a[k] & 0xffffu) * w;
+        let h = (a[k] >> 16u) * w;
+        let s0 = l + (h << 16u);
+        let c0 = select(0u, 1u, s0 < l);
+        let s1 = s0 + carry;
+        let c1 = select(0u, 1u, s1 < s0);
+        out[k] = s1;
+        carry = (h >> 16u) + c0 + c1;
+    }
+    return out;
+}
+
 // Workgroup tree sum of 96-bit integers (exact): after the call, the
 // returned value is the workgroup's total on every invocation. Call from
 // uniform control flow with every invocation of the workgroup.

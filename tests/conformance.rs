@@ -462,6 +462,9 @@ fn energy_sums_and_checkpoints_where_the_state_lives() {
     // with a source: on both backends the energy summed where the state
     // lives equals the f64 sum over a full read-back of the same state, and
     // a checkpoint put back after further steps restores the state bit for bit.
+    // The boxes' y+ faces and the copper's x+ face fall inside lattice cells,
+    // so the outer particles of both materials stand for part of a cell and
+    // the sums are weighted by their volumes.
     if !gpu_available() {
         return;
     }
@@ -472,11 +475,16 @@ fn energy_sums_and_checkpoints_where_the_state_lives() {
         numerics(0.02, ""),
         material("steel", 7850.0, 460.0, 45.0),
         material("copper", 8960.0, 385.0, 400.0),
-        box_body("a", "steel", 300.0, [0.0; 3], [0.2, 0.1, 0.1]),
-        box_body("b", "copper", 350.0, [0.2, 0.0, 0.0], [0.4, 0.1, 0.1]),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.2, 0.107, 0.1]),
+        box_body("b", "copper", 350.0, [0.2, 0.0, 0.0], [0.413, 0.107, 0.1]),
     );
     for p in [Precision::F64, Precision::F32] {
         let (mut c, mut g) = pair(&text, std::path::Path::new("."), p);
+        let m = c.model();
+        for mat in 0..2 {
+            let part = (0..m.len()).filter(|&i| m.op.material[i] == mat && m.volume_weight[i] != 64).count();
+            assert!(part > 0, "material {mat}: no particle with part of a cell");
+        }
         for d in [&mut c, &mut g] {
             d.advance_to(40.0).unwrap();
             let (e, e_full) = (d.thermal_energy(), energy_from_state(d));

@@ -484,17 +484,17 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
 #[test]
 fn sphere_with_surface_flux() {
     // Carslaw & Jaeger §9.3. Each particle under the surface receives the
-    // flux its own ghosts bring it below the local tangent plane, and wall
-    // temperatures sample by moving least squares; what remains is the
-    // lattice staircase (the particles' volume is that of the lattice cells,
-    // not of the sphere). Measured: 20 per radius 3.56 % (Fo = 0.02) and
-    // 1.28 % (Fo = 0.1); 30 per radius 0.27 %. Bounds: measured + 15 %, and
-    // the 30-per-radius case must be better than the 20-per-radius one
-    // (convergence).
+    // flux its own ghosts bring it below the local tangent plane, stands for
+    // its own part of the sphere's volume (not the lattice cell's), and wall
+    // temperatures sample by moving least squares. Measured: 20 per radius
+    // 2.38 % (Fo = 0.02) and 0.99 % (Fo = 0.1); 30 per radius 0.16 %. What
+    // remains is in the outermost particles that lie within 0.2 dx of the
+    // surface. Bounds: measured + 15 %, and the 30-per-radius case must be
+    // better than the 20-per-radius one (convergence).
     let e20 = sphere_error(20.0, &[0.02, 0.1]);
-    assert!(e20[0] < 0.041 && e20[1] < 0.0148, "{e20:?}");
+    assert!(e20[0] < 0.0274 && e20[1] < 0.0114, "{e20:?}");
     let e30 = sphere_error(30.0, &[0.1]);
-    assert!(e30[0] < 0.0032 && e30[0] < e20[1], "{e30:?}");
+    assert!(e30[0] < 0.00185 && e30[0] < e20[1], "{e30:?}");
 }
 
 /// A steel cylinder of radius `a` and length 0.1 m at 20 particles per
@@ -513,12 +513,13 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 2.16 % of the surface rise at these
-    // three angles, bound 2.5 %. It is no longer an angle-dependent scatter
-    // but a bias of about −1.4 % common to the whole circumference (the
-    // lattice holds 0.6 % more volume than the cylinder): the wall error
-    // around the whole circumference, asserted below and in the coupled
-    // test, is 2.4 % where the distribution along the normal gave 4.5 %.
+    // series to 1e-7. Measured error 0.71 % of the surface rise at these
+    // three angles, bound + 15 %. Around the whole circumference the wall
+    // temperature is within 1.13 % (asserted below and in the coupled test):
+    // the particles within 0.2 dx of the surface are up to 1.8 % cold, those
+    // deeper than 1.2 dx within 0.25 %. With every particle standing for a
+    // whole lattice cell (0.6 % more volume than the cylinder) these figures
+    // were 2.16 % and 2.41 %.
     let a = 0.2;
     let text = cylinder_scene(a, "type = \"heat_flux\"\nheat_flux = 1.0e4");
     let mut d = domain(&text);
@@ -536,14 +537,14 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.025, "{worst}");
+    assert!(worst < 0.0082, "{worst}");
     let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
     );
-    // Measured 2.41 %; bound + 15 %.
-    assert!(around < 0.028, "{around}");
+    // Measured 1.13 %; bound + 15 %.
+    assert!(around < 0.013, "{around}");
 }
 
 #[test]
@@ -552,9 +553,10 @@ fn tilted_cylinder_with_side_flux() {
     // lattice's z axis (in the x–z plane), 0.2 m long: its insulated ends are
     // flat faces not aligned with the lattice, which the infinite cylinder's
     // solution still satisfies (no axial gradient). Wall temperature around
-    // the whole side at Fo = 0.1, rims included: measured 6.15 % of the
-    // surface rise at 20 per radius (2.41 % aligned: the lattice staircase
-    // depends on the direction); bound + 15 %.
+    // the whole side at Fo = 0.1, rims included: measured 4.41 % of the
+    // surface rise at 20 per radius (1.13 % aligned: the largest errors are
+    // at the rims, where the side meets an end that no lattice plane
+    // follows); bound + 15 %.
     let a = 0.2;
     let text = format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.1, 0.0, 0.17320508075688773], radius = {a:?} }}\n\
@@ -568,7 +570,7 @@ fn tilted_cylinder_with_side_flux() {
     let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
     let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
     println!("tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %", 100.0 * around);
-    assert!(around < 0.071, "{around}");
+    assert!(around < 0.0507, "{around}");
 }
 
 #[test]
@@ -637,9 +639,9 @@ fn cylinder_coupled_through_an_interface_map() {
     // The map adds no error to the solver's own: its fit averages elements.
     assert!(faces <= native, "{faces} > {native}");
     // The staircase error of the lattice surface, around the whole
-    // circumference: measured 2.41 % at 20 particles per radius (4.5 % when
-    // the flux was spread with the aligned face's profile); bound + 15 %.
-    assert!(native < 0.028, "{native}");
+    // circumference: measured 1.13 % at 20 particles per radius (faces
+    // 0.97 %); bound + 15 %.
+    assert!(native < 0.013, "{native}");
 }
 
 #[test]

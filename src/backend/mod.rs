@@ -49,7 +49,7 @@ pub struct ReadoutId(pub(crate) usize);
 /// | operator and updates | storage precision | storage precision |
 /// | CG dot products, residuals | accumulated in f64 | storage precision (tree sums per workgroup, then one workgroup) |
 /// | heat in (boundary power) | accumulated in f64 | per-step device sum in the storage precision, accumulated in f64 on the host |
-/// | energy sums Σ (θ − θ₀) | f64 over hi + lo | exact: 96-bit integer sums of the fixed-point state |
+/// | energy sums Σ w (θ − θ₀) | f64 over hi + lo | exact: 96-bit integer sums of the fixed-point state times the integer volume weight |
 /// | read-outs (probes, walls) | f64 over hi + lo | storage precision from the state's real copy |
 ///
 /// Device→host traffic is counted ([`Backend::readback_bytes`]): a coupling
@@ -83,7 +83,8 @@ pub trait Backend: Send {
     fn replace_readout(&mut self, id: ReadoutId, readout: &Readout) -> Result<()>;
     /// The θ values Σ w θ of a read-out's rows \[K\] (one value per row crosses).
     fn readout(&self, id: ReadoutId) -> Result<Vec<f64>>;
-    /// Per material m, Σ_{i ∈ m} (θ_i − θ₀_i) \[K\] (see [`Model::thermal_energy`]).
+    /// Per material m, Σ_{i ∈ m} w_i (θ_i − θ₀_i) \[K\] with the integer volume
+    /// weights w_i of [`Model::volume_weight`] (see [`Model::thermal_energy`]).
     fn theta_sums(&self) -> Vec<f64>;
     /// Copies the state where it lives, for [`Backend::restore_checkpoint`]
     /// (one copy: a later call replaces it).
@@ -158,7 +159,7 @@ impl Drop for CancelOnDrop {
 
 /// Bytes every backend holds for a domain of `particles` particles on
 /// `cells` lattice cells in `precision`, whatever its surface: the
-/// occupancy (u32 per cell) and, per particle, its cell and material (u32
+/// occupancy (u32 per cell) and, per particle, its cell, material and volume weight (u32
 /// each), seven state, load and work arrays of the precision, and three f64
 /// coefficients. A lower bound of [`Backend::memory_bytes`]: closure rows,
 /// read-outs and checkpoints come on top.
@@ -167,7 +168,7 @@ pub(crate) fn bulk_bytes(precision: Precision, particles: u64, cells: u64) -> u6
         Precision::F32 => 4,
         Precision::F64 => 8,
     };
-    cells * 4 + particles * (4 + 4 + 7 * r + 24)
+    cells * 4 + particles * (4 + 4 + 4 + 7 * r + 24)
 }
 
 /// Picks and builds a backend. `auto` takes a hardware GPU adapter when

@@ -27,10 +27,11 @@ pub(crate) const HOST_BYTES_PER_CELL: u64 = 12;
 
 /// Host bytes per particle that every particle needs, whatever its place:
 /// geometry (position 24, cell 24, body 4), model (capacity, conductivity,
-/// initial, fixed power, excess, diagonal, off-diagonal sum: 7 × 8; cell and
-/// material: 2 × 4; closure row start 8). Surface particles need more (their
-/// closure rows and elements), so the product is a lower bound.
-pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 2 * 4 + 8;
+/// initial, fixed power, excess, diagonal, off-diagonal sum: 7 × 8; cell,
+/// material and volume weight: 3 × 4; closure row start 8). Surface particles
+/// need more (their closure rows and elements), so the product is a lower
+/// bound.
+pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 3 * 4 + 8;
 
 /// Point-triangle tests (cells in the meshes' boxes × triangles) a scene's
 /// STL bodies may cost [-]. The mesh queries of the fill and of the closure
@@ -43,6 +44,12 @@ pub(crate) const MAX_MESH_TESTS: f64 = 1.0e9;
 /// points in the kernel support of a particle under a flat face, 2h = 3 dx
 /// at the default h/dx = 1.5 (about half of the support's 112 points).
 const GHOSTS_PER_SURFACE_PARTICLE: f64 = 50.0;
+
+/// Point tests per cell of a free surface (area / dx²) that the volume
+/// weights take (`geometry::volume`) [-]: the eight extreme sub-cell points
+/// of about three layers of cells around the surface, and the 4³ sub-cell
+/// points of the layer it cuts.
+const VOLUME_TESTS_PER_SURFACE_CELL: f64 = 3.0 * 8.0 + 64.0;
 
 /// The cost of building a scene, from [`BuildCost::of`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -213,10 +220,12 @@ impl BuildCost {
                 // The fill tests every lattice cell in the mesh's box against
                 // every triangle, and the closure every ghost (about
                 // GHOSTS_PER_SURFACE_PARTICLE per particle of the surface,
-                // area / dx²): the mesh queries are brute force.
+                // area / dx²) and the volume weights their sub-cell points:
+                // the mesh queries are brute force.
                 let (l, h) = s.bounds();
                 let boxed: f64 = (0..3).map(|k| ((h[k] - l[k]) / dx).ceil() + 1.0).product();
-                let ghosts = GHOSTS_PER_SURFACE_PARTICLE * mesh.area() / (dx * dx);
+                let surface = mesh.area() / (dx * dx);
+                let ghosts = (GHOSTS_PER_SURFACE_PARTICLE + VOLUME_TESTS_PER_SURFACE_CELL) * surface;
                 mesh_tests += (boxed + ghosts) * mesh.triangles() as f64;
             }
         }

@@ -10,6 +10,7 @@
 pub mod cost;
 mod mls;
 pub mod shape;
+mod volume;
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -19,6 +20,7 @@ use crate::error::{CalorError, Result};
 use crate::scene::Scene;
 pub use cost::BuildCost;
 pub use shape::{FacePoint, Shape, SurfaceSample};
+pub(crate) use volume::VOLUME_UNITS;
 
 /// Marker of an empty lattice point.
 pub const EMPTY: u32 = u32::MAX;

@@ -13,6 +13,7 @@
 use rayon::prelude::*;
 
 use super::Model;
+use crate::geometry::VOLUME_UNITS;
 
 /// The load of a domain as the backends execute it (see the module docs).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -45,13 +46,15 @@ impl Model {
     }
 
     /// The thermal energy E = Σ_i m_i c_i (θ_i − θ₀_i) \[J\] from the backends'
-    /// per-material sums s_m = Σ_{i ∈ m} (θ_i − θ₀_i) \[K\]: every particle of a
-    /// material has the same capacity ρ c dx³ ([`Model::material_capacity`]),
-    /// so E = Σ_m C_m s_m and the per-particle sums can be exact on a device
-    /// (integer fixed point) and compensated on the CPU.
+    /// per-material sums s_m = Σ_{i ∈ m} w_i (θ_i − θ₀_i) \[K\] weighted by the
+    /// integer volume weights w_i ([`Model::volume_weight`]): a particle's
+    /// capacity is C_m w_i / 64 with C_m = ρ c dx³ of its material
+    /// ([`Model::material_capacity`]), so E = Σ_m C_m s_m / 64 and the sums
+    /// can be exact on a device (integer fixed point) and compensated on the
+    /// CPU.
     pub fn thermal_energy(&self, sums: &[f64]) -> f64 {
         debug_assert_eq!(sums.len(), self.material_capacity.len());
-        sums.iter().zip(&self.material_capacity).map(|(s, c)| s * c).sum()
+        sums.iter().zip(&self.material_capacity).map(|(s, c)| s * c).sum::<f64>() / VOLUME_UNITS as f64
     }
 }
 
@@ -88,9 +91,9 @@ mod tests {
             assert_eq!(fl.power[i], f[i] - sink * m.t_ref);
             assert_eq!(fl.diagonal[i], m.op.diag[i] + d[i]);
         }
-        // One material: E = C Σ (θ − θ₀).
+        // One material: E = C Σ w (θ − θ₀) / 64.
         assert_eq!(m.material_capacity, vec![1000.0 * 500.0 * 0.05f64.powi(3)]);
-        assert_eq!(m.thermal_energy(&[2.0]), 2.0 * m.material_capacity[0]);
+        assert_eq!(m.thermal_energy(&[128.0]), 2.0 * m.material_capacity[0]);
         let inv = super::jacobi_inverse(&m.capacity, &fl.diagonal, 0.5);
         assert!((inv[0] * (m.capacity[0] + 0.5 * fl.diagonal[0]) - 1.0).abs() < 1e-15);
     }

@@ -28,7 +28,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{CalorError, Result};
-use crate::geometry::Geometry;
+use crate::geometry::{Geometry, VOLUME_UNITS};
 use crate::scene::{Condition, Scene};
 pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
@@ -153,11 +153,15 @@ pub struct FluxMap {
 pub struct Model {
     /// Conduction and closure operator.
     pub op: Operator,
-    /// Heat capacity m c per particle [J/K].
+    /// Heat capacity m c per particle [J/K]: ρ c of its material times the
+    /// volume of its part of the body, `material_capacity[m] · volume_weight[i] / 64`.
     pub capacity: Vec<f64>,
-    /// Heat capacity ρ c dx³ of one particle of each material [J/K] (every
-    /// particle of a material has it: `capacity[i] == material_capacity[op.material[i]]`).
+    /// Heat capacity ρ c dx³ of a whole lattice cell of each material [J/K].
     pub material_capacity: Vec<f64>,
+    /// Volume of each particle's part of its body, in units of dx³/64
+    /// (64 inside a body; from 16 to 127 in the cells a wall cuts; see
+    /// `geometry::volume`).
+    pub volume_weight: Vec<u32>,
     /// Conductivity per particle [W/(m K)].
     pub conductivity: Vec<f64>,
     /// Initial temperature per particle \[K\].
@@ -244,6 +248,7 @@ impl Model {
             + bytes(&op.diag)
             + bytes(&op.offdiag_abs)
             + bytes(&self.capacity)
+            + bytes(&self.volume_weight)
             + bytes(&self.conductivity)
             + bytes(&self.initial)
             + bytes(&self.fixed_power)
@@ -265,8 +270,14 @@ impl Model {
         let vol = geo.volume();
         let mat: Vec<_> = (0..scene.bodies.len()).map(|b| scene.material_of(b).clone()).collect();
         let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
-        let capacity: Vec<f64> =
-            geo.body.iter().map(|&b| mat[b as usize].density * mat[b as usize].specific_heat * vol).collect();
+        let volume_weight = geo.volume_weights();
+        let share = |i: usize| volume_weight[i] as f64 / VOLUME_UNITS as f64;
+        let capacity: Vec<f64> = geo
+            .body
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
+            .collect();
         let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
         let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
@@ -325,7 +336,6 @@ impl Model {
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
         op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
         let material_capacity: Vec<f64> = scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
-        debug_assert!(material.iter().zip(&capacity).all(|(&m, &c)| c == material_capacity[m as usize]));
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
@@ -339,7 +349,7 @@ impl Model {
             let mut hit = false;
             for (i, p) in fixed_power.iter_mut().enumerate() {
                 if geo.body[i] == b && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
-                    *p += src.power_density * vol;
+                    *p += src.power_density * vol * share(i);
                     hit = true;
                 }
             }
@@ -371,6 +381,7 @@ impl Model {
             op,
             capacity,
             material_capacity,
+            volume_weight,
             conductivity,
             initial,
             t_ref,

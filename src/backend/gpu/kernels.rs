@@ -129,7 +129,7 @@ kernel!(CG_STEP, "cg_step", ["sz": U, "scal": R, "minv": R, "p": R, "ap": R, "x"
     "partial_rz": W, "partial_rr": W], []);
 kernel!(CG_DIRECTION, "cg_direction", ["sz": U, "scal": R, "z": R, "p": W], []);
 kernel!(READOUT, "readout", ["sz": U, "ro_ptr": R, "ro_particle": R, "ro_weight": R, "th": R, "ro_out": W], []);
-kernel!(ENERGY_PARTIAL, "energy_partial", ["sz": U, "material": R, "hi": R, "lo": R, "energy_partial": W],
+kernel!(ENERGY_PARTIAL, "energy_partial", ["sz": U, "material": R, "volume_weight": R, "hi": R, "lo": R, "energy_partial": W],
     ["MULTI_MATERIAL"]);
 kernel!(ENERGY_TOTAL, "energy_total", ["sz": U, "energy_partial": R, "energy_out": W], []);
 

@@ -173,6 +173,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         let inv_cap: Vec<f64> = model.capacity.iter().map(|c| 1.0 / c).collect();
         bufs.add(c, "inv_cap", bytemuck::cast_slice(&rv(&inv_cap)), STORAGE)?;
         bufs.add(c, "cap", bytemuck::cast_slice(&rv(&model.capacity)), STORAGE)?;
+        bufs.add(c, "volume_weight", bytemuck::cast_slice(&model.volume_weight), STORAGE)?;
         let (hi, lo) = to_fixed(&theta0);
         bufs.add(c, "hi", bytemuck::cast_slice(&hi), STORAGE)?;
         bufs.add(c, "lo", bytemuck::cast_slice(&lo), STORAGE)?;
@@ -237,7 +238,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         };
         let mut theta0_sums = vec![0i128; nm];
         for (i, &t) in theta0.iter().enumerate() {
-            theta0_sums[op.material[i] as usize] += fixed(t) as i128;
+            theta0_sums[op.material[i] as usize] += model.volume_weight[i] as i128 * fixed(t) as i128;
         }
         let mut b = GpuBackend {
             n,
