@@ -142,23 +142,7 @@ fn cylinder_and_stl_bodies() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let stl = "solid t\n".to_string()
-        + &[
-            ([0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.0, 0.2, 0.0]),
-            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.2], [0.2, 0.0, 0.0]),
-            ([0.0, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 0.2]),
-            ([0.2, 0.0, 0.0], [0.0, 0.0, 0.2], [0.0, 0.2, 0.0]),
-        ]
-        .iter()
-        .map(|(a, b, c)| {
-            format!(
-                "facet normal 0 0 0\nouter loop\nvertex {} {} {}\nvertex {} {} {}\nvertex {} {} {}\nendloop\nendfacet\n",
-                a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]
-            )
-        })
-        .collect::<String>()
-        + "endsolid t\n";
-    std::fs::write(dir.path().join("tet.stl"), stl).unwrap();
+    std::fs::write(dir.path().join("tet.stl"), tetrahedron_stl(0.2)).unwrap();
     let head = format!("{}{}", numerics(0.01, ""), material("steel", 7850.0, 460.0, 45.0));
     let cyl = format!(
         "{head}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.03, 0.1], radius = 0.05 }}\n\

@@ -1118,6 +1118,7 @@ async fn retried_steps_under_deadlines_are_applied_exactly_once() {
 async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     let d = dir();
     std::fs::write(d.path().join("cube.stl"), common::box_stl([0.0; 3], [1.0; 3])).unwrap();
+    std::fs::write(d.path().join("tet.stl"), common::tetrahedron_stl(1.0)).unwrap();
     let state = d.path().join("state");
     let daemon = Daemon::start(d.path(), &["--state-dir", state.to_str().unwrap()]);
     let mut c = daemon.client().await;
@@ -1134,12 +1135,15 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     };
     let boxed = "{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }";
     let stl = "{ type = \"stl\", path = \"cube.stl\" }";
+    let tet = "{ type = \"stl\", path = \"tet.stl\" }";
     // (scene, expected code, what the message names). 1/292 gives 2.5·10⁷
-    // particles, above the default --max-particles of 2·10⁷; 1/380 gives
+    // particles, above the default --max-particles of 2·10⁷, and so does the
+    // tetrahedron at 1/500 (2.08·10⁷, mesh volume / dx³; its 4 triangles
+    // keep the mesh work at 8.1·10⁸ tests, below the limit); 1/380 gives
     // 5.5·10⁷, above the scene limit of 5·10⁷.
     let cases = [
         (cube(1.0 / 292.0, boxed), Code::ResourceExhausted, "--max-particles"),
-        (cube(1.0 / 300.0, stl), Code::ResourceExhausted, "--max-particles"),
+        (cube(1.0 / 500.0, tet), Code::ResourceExhausted, "--max-particles"),
         (cube(1.0 / 380.0, stl), Code::InvalidArgument, "[numerics] `spacing`"),
         // 441³ cells × 12 triangles: more point-triangle tests than 10⁹.
         (cube(1.0 / 440.0, stl), Code::InvalidArgument, "point-triangle tests"),

@@ -497,13 +497,13 @@ fn sphere_with_surface_flux() {
     assert!(e30[0] < 0.00185 && e30[0] < e20[1], "{e30:?}");
 }
 
-/// A steel cylinder of radius `a` and length 0.1 m at 20 particles per
+/// A steel cylinder of radius `a` and length 0.1 m at `ppr` particles per
 /// radius, its side boundary `f` of the given type (`bc`: its keys).
-fn cylinder_scene(a: f64, bc: &str) -> String {
+fn cylinder_scene(a: f64, ppr: f64, bc: &str) -> String {
     format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\n{bc}\n",
-        numerics(a / 20.0, "precision = \"f64\""),
+        numerics(a / ppr, "precision = \"f64\""),
         material("steel", STEEL.0, STEEL.1, STEEL.2)
     )
 }
@@ -521,7 +521,7 @@ fn cylinder_with_side_flux() {
     // whole lattice cell (0.6 % more volume than the cylinder) these figures
     // were 2.16 % and 2.41 %.
     let a = 0.2;
-    let text = cylinder_scene(a, "type = \"heat_flux\"\nheat_flux = 1.0e4");
+    let text = cylinder_scene(a, 20.0, "type = \"heat_flux\"\nheat_flux = 1.0e4");
     let mut d = domain(&text);
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
@@ -545,6 +545,45 @@ fn cylinder_with_side_flux() {
     );
     // Measured 1.13 %; bound + 15 %.
     assert!(around < 0.013, "{around}");
+}
+
+/// Largest and root-mean-square wall-temperature error around the whole
+/// side of the flux-heated cylinder at `ppr` particles per radius, Fo = 0.1,
+/// in parts of the exact surface rise.
+fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
+    let a = 0.2;
+    let text = cylinder_scene(a, ppr, "type = \"heat_flux\"\nheat_flux = 1.0e4");
+    let mut d = domain(&text);
+    let t = 0.1 * a * a / alpha();
+    d.advance_to(t).unwrap();
+    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+    let e: Vec<f64> = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise) / rise).collect();
+    let max = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    println!(
+        "cylinder {ppr} per radius, Fo = 0.1: wall temperature around the whole side, largest {:.3} %, rms {:.3} %",
+        100.0 * max,
+        100.0 * rms
+    );
+    (max, rms)
+}
+
+#[test]
+fn curved_wall_order_of_accuracy() {
+    // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
+    // per radius. Measured, largest / rms: 1.92 / 0.99 %, 1.13 / 0.67 %,
+    // 0.79 / 0.36 %: observed order 0.81 (largest) and 0.92 (rms) from 10
+    // to 30. Asserted: every refinement lowers both, and the orders from 10
+    // to 30 are at least 0.7 and 0.8 (measured − 0.1; the staircase makes
+    // single steps uneven: 20 → 30 alone gives 0.89 and 1.53).
+    let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p)).collect();
+    for w in e.windows(2) {
+        assert!(w[1].0 < w[0].0 && w[1].1 < w[0].1, "{e:?}");
+    }
+    let order = |a: f64, b: f64| (a / b).ln() / 3f64.ln();
+    let (o_max, o_rms) = (order(e[0].0, e[2].0), order(e[0].1, e[2].1));
+    println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.2}, rms {o_rms:.2}");
+    assert!(o_max > 0.7 && o_rms > 0.8, "orders {o_max} {o_rms}: {e:?}");
 }
 
 #[test]
@@ -585,7 +624,7 @@ fn cylinder_coupled_through_an_interface_map() {
     // own wall temperatures, which carry the lattice's staircase error.
     use calor::coupling::{FaceLoads, InterfaceMap, InterfaceSpec};
     let a = 0.2;
-    let text = cylinder_scene(a, "type = \"coupled\"");
+    let text = cylinder_scene(a, 20.0, "type = \"coupled\"");
     let mut d = domain(&text);
     let (nt, nz) = (64, 4);
     let (dt, dz) = (2.0 * std::f64::consts::PI / nt as f64, 0.1 / nz as f64);
@@ -707,7 +746,7 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
     // of a second-order stencil missed it by 0.28 %, and moved T_w by up to
     // 5.6 K, 2.1 % of the 262 K rise).
     let a = 0.2;
-    let text = cylinder_scene(a, "type = \"coupled\"");
+    let text = cylinder_scene(a, 20.0, "type = \"coupled\"");
     let mut d = domain(&text);
     let n = d.geometry().boundary_elements(0).count();
     let (h, tinf) = (500.0, 800.0);

@@ -61,6 +61,21 @@ fn conv<R: Real>(v: &[f64]) -> Vec<R> {
 /// Rows per parallel task of the operator's application [-].
 const APPLY_CHUNK: usize = 512;
 
+/// Terms per parallel part of a sum [-].
+const SUM_CHUNK: usize = 4096;
+
+/// Σ_{i < n} f(i) in f64, in an order fixed by n alone: fixed parts summed in
+/// parallel, then the parts in order. rayon's own `sum` splits where threads
+/// steal work, so its rounding, and with it the heat in and the CG
+/// iterates, would change from run to run.
+fn ordered_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
+    let parts: Vec<f64> = (0..n.div_ceil(SUM_CHUNK))
+        .into_par_iter()
+        .map(|c| (c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n)).map(&f).sum::<f64>())
+        .collect();
+    parts.iter().sum()
+}
+
 /// The CPU backend.
 pub(crate) struct CpuBackend<R: Real> {
     grid: Vec<u32>,
@@ -186,16 +201,13 @@ impl<R: Real> CpuBackend<R> {
 
     /// Boundary and source power at state x (+ `extra` θ-weighted increment) [W], f64.
     fn boundary_power(&self, dx: Option<(&[R], f64)>) -> f64 {
-        (0..self.hi.len())
-            .into_par_iter()
-            .map(|i| {
-                let mut th = self.hi[i].to_f64() + self.lo[i].to_f64();
-                if let Some((d, w)) = dx {
-                    th += w * d[i].to_f64();
-                }
-                self.power[i].to_f64() - self.sink[i].to_f64() * th
-            })
-            .sum()
+        ordered_sum(self.hi.len(), |i| {
+            let mut th = self.hi[i].to_f64() + self.lo[i].to_f64();
+            if let Some((d, w)) = dx {
+                th += w * d[i].to_f64();
+            }
+            self.power[i].to_f64() - self.sink[i].to_f64() * th
+        })
     }
 
     /// Adds increments with compensation: hi + lo += delta.
@@ -209,7 +221,7 @@ impl<R: Real> CpuBackend<R> {
     }
 
     fn dot(a: &[R], b: &[R]) -> f64 {
-        a.par_iter().zip(b).map(|(x, y)| x.to_f64() * y.to_f64()).sum()
+        ordered_sum(a.len(), |i| a[i].to_f64() * b[i].to_f64())
     }
 }
 
@@ -336,23 +348,22 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn theta_sums(&self) -> Vec<f64> {
         let nm = self.materials;
-        (0..self.hi.len())
+        let parts: Vec<Vec<f64>> = (0..self.hi.len().div_ceil(SUM_CHUNK))
             .into_par_iter()
-            .fold(
-                || vec![0.0; nm],
-                |mut acc, i| {
+            .map(|c| {
+                let mut acc = vec![0.0; nm];
+                for i in c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(self.hi.len()) {
                     acc[self.material[i] as usize] +=
                         self.volume_weight[i] as f64 * ((self.hi[i].to_f64() - self.theta0[i]) + self.lo[i].to_f64());
-                    acc
-                },
-            )
-            .reduce(
-                || vec![0.0; nm],
-                |mut a, b| {
-                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
-                    a
-                },
-            )
+                }
+                acc
+            })
+            .collect();
+        let mut total = vec![0.0; nm];
+        for p in parts {
+            total.iter_mut().zip(p).for_each(|(x, y)| *x += y);
+        }
+        total
     }
 
     fn save_checkpoint(&mut self) {

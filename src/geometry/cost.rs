@@ -46,10 +46,10 @@ pub(crate) const MAX_MESH_TESTS: f64 = 1.0e9;
 const GHOSTS_PER_SURFACE_PARTICLE: f64 = 50.0;
 
 /// Point tests per cell of a free surface (area / dx²) that the volume
-/// weights take (`geometry::volume`) [-]: the eight extreme sub-cell points
-/// of about three layers of cells around the surface, and the 4³ sub-cell
-/// points of the layer it cuts.
-const VOLUME_TESTS_PER_SURFACE_CELL: f64 = 3.0 * 8.0 + 64.0;
+/// weights take (`geometry::volume`) [-]: the eight corners of the two
+/// layers of cells beside the surface (the particles under it and the empty
+/// cells beyond), and the 64 points of each cell it cuts (about one layer).
+const VOLUME_TESTS_PER_SURFACE_CELL: f64 = 2.0 * 8.0 + 64.0;
 
 /// The cost of building a scene, from [`BuildCost::of`].
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -19,6 +19,23 @@ pub fn box_body(name: &str, mat: &str, t0: f64, lo: [f64; 3], hi: [f64; 3]) -> S
     )
 }
 
+/// ASCII STL of the tetrahedron with corners at the origin and at `size` on
+/// each axis (volume size³/6).
+pub fn tetrahedron_stl(size: f64) -> String {
+    let (o, x, y, z) = ([0.0; 3], [size, 0.0, 0.0], [0.0, size, 0.0], [0.0, 0.0, size]);
+    "solid t\n".to_string()
+        + &[(o, x, y), (o, z, x), (o, y, z), (x, z, y)]
+            .iter()
+            .map(|(a, b, c)| {
+                format!(
+                    "facet normal 0 0 0\nouter loop\nvertex {} {} {}\nvertex {} {} {}\nvertex {} {} {}\nendloop\nendfacet\n",
+                    a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2]
+                )
+            })
+            .collect::<String>()
+        + "endsolid t\n"
+}
+
 /// An ASCII STL of an axis-aligned box, two triangles per face, outward.
 pub fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
     let c = |i: usize| {
