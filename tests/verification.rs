@@ -521,13 +521,10 @@ fn cylinder_with_side_flux() {
     // whole lattice cell (0.6 % more volume than the cylinder) these figures
     // were 2.16 % and 2.41 %.
     let a = 0.2;
-    let text = cylinder_scene(a, 20.0, "type = \"heat_flux\"\nheat_flux = 1.0e4");
-    let mut d = domain(&text);
-    let t = 0.1 * a * a / alpha();
-    d.advance_to(t).unwrap();
+    let (mut d, rise) = heated_cylinder(20.0);
+    let t = d.time();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
     assert!((d.heat_in() / exact_heat - 1.0).abs() < 1e-12);
-    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
     let mut worst: f64 = 0.0;
     for ang in [0.0f64, 0.3, std::f64::consts::FRAC_PI_4] {
         for s in [0.0, 0.5, 0.9, 1.0] {
@@ -538,7 +535,7 @@ fn cylinder_with_side_flux() {
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
     assert!(worst < 0.0082, "{worst}");
-    let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
+    let around = wall_error(&mut d, rise).0;
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
@@ -547,19 +544,31 @@ fn cylinder_with_side_flux() {
     assert!(around < 0.013, "{around}");
 }
 
+/// Largest and root-mean-square wall-temperature error over boundary `f` of
+/// a domain started at 300 K, in parts of the exact surface rise `rise`.
+fn wall_error(d: &mut calor::Domain, rise: f64) -> (f64, f64) {
+    let e: Vec<f64> = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise) / rise).collect();
+    let max = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    (max, rms)
+}
+
+/// The flux-heated cylinder of radius 0.2 m at `ppr` particles per radius,
+/// advanced to Fo = 0.1, and its exact surface rise there \[K\].
+fn heated_cylinder(ppr: f64) -> (calor::Domain, f64) {
+    let a = 0.2;
+    let mut d = domain(&cylinder_scene(a, ppr, "type = \"heat_flux\"\nheat_flux = 1.0e4"));
+    let t = 0.1 * a * a / alpha();
+    d.advance_to(t).unwrap();
+    (d, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a))
+}
+
 /// Largest and root-mean-square wall-temperature error around the whole
 /// side of the flux-heated cylinder at `ppr` particles per radius, Fo = 0.1,
 /// in parts of the exact surface rise.
 fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
-    let a = 0.2;
-    let text = cylinder_scene(a, ppr, "type = \"heat_flux\"\nheat_flux = 1.0e4");
-    let mut d = domain(&text);
-    let t = 0.1 * a * a / alpha();
-    d.advance_to(t).unwrap();
-    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
-    let e: Vec<f64> = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise) / rise).collect();
-    let max = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    let (mut d, rise) = heated_cylinder(ppr);
+    let (max, rms) = wall_error(&mut d, rise);
     println!(
         "cylinder {ppr} per radius, Fo = 0.1: wall temperature around the whole side, largest {:.3} %, rms {:.3} %",
         100.0 * max,
@@ -606,8 +615,7 @@ fn tilted_cylinder_with_side_flux() {
     let mut d = domain(&text);
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
-    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
-    let around = d.wall_temperatures("f").unwrap().iter().map(|v| (v - 300.0 - rise).abs() / rise).fold(0.0, f64::max);
+    let around = wall_error(&mut d, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a)).0;
     println!("tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %", 100.0 * around);
     assert!(around < 0.0507, "{around}");
 }

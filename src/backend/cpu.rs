@@ -64,16 +64,19 @@ const APPLY_CHUNK: usize = 512;
 /// Terms per parallel part of a sum [-].
 const SUM_CHUNK: usize = 4096;
 
-/// Σ_{i < n} f(i) in f64, in an order fixed by n alone: fixed parts summed in
-/// parallel, then the parts in order. rayon's own `sum` splits where threads
-/// steal work, so its rounding, and with it the heat in and the CG
-/// iterates, would change from run to run.
+/// `part` of each range of `SUM_CHUNK` consecutive indices below `n`, in
+/// parallel, returned in index order: the parts of a sum whose order is
+/// fixed by `n` alone.
+fn parts<T: Send>(n: usize, part: impl Fn(std::ops::Range<usize>) -> T + Sync) -> Vec<T> {
+    (0..n.div_ceil(SUM_CHUNK)).into_par_iter().map(|c| part(c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n))).collect()
+}
+
+/// Σ_{i < n} f(i) in f64, in an order fixed by n alone: the [`parts`] summed
+/// in order. rayon's own `sum` splits where threads steal work, so its
+/// rounding, and with it the heat in and the CG iterates, would change from
+/// run to run.
 fn ordered_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
-    let parts: Vec<f64> = (0..n.div_ceil(SUM_CHUNK))
-        .into_par_iter()
-        .map(|c| (c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n)).map(&f).sum::<f64>())
-        .collect();
-    parts.iter().sum()
+    parts(n, |r| r.map(&f).sum::<f64>()).iter().sum()
 }
 
 /// The CPU backend.
@@ -348,19 +351,16 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn theta_sums(&self) -> Vec<f64> {
         let nm = self.materials;
-        let parts: Vec<Vec<f64>> = (0..self.hi.len().div_ceil(SUM_CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let mut acc = vec![0.0; nm];
-                for i in c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(self.hi.len()) {
-                    acc[self.material[i] as usize] +=
-                        self.volume_weight[i] as f64 * ((self.hi[i].to_f64() - self.theta0[i]) + self.lo[i].to_f64());
-                }
-                acc
-            })
-            .collect();
+        let chunks = parts(self.hi.len(), |r| {
+            let mut acc = vec![0.0; nm];
+            for i in r {
+                acc[self.material[i] as usize] +=
+                    self.volume_weight[i] as f64 * ((self.hi[i].to_f64() - self.theta0[i]) + self.lo[i].to_f64());
+            }
+            acc
+        });
         let mut total = vec![0.0; nm];
-        for p in parts {
+        for p in chunks {
             total.iter_mut().zip(p).for_each(|(x, y)| *x += y);
         }
         total

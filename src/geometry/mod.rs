@@ -48,6 +48,11 @@ impl Lattice {
         let f = (p - self.origin) / self.dx;
         [f.x.floor() as i64, f.y.floor() as i64, f.z.floor() as i64]
     }
+    /// The cell at linear index `i` (x fastest), the inverse of `linear`.
+    pub(crate) fn cell(&self, i: usize) -> [i64; 3] {
+        let d = self.dims;
+        [(i % d[0]) as i64, ((i / d[0]) % d[1]) as i64, (i / (d[0] * d[1])) as i64]
+    }
     fn linear(&self, c: [i64; 3]) -> Option<usize> {
         if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < self.dims[a]) {
             Some(c[0] as usize + self.dims[0] * (c[1] as usize + self.dims[1] * c[2] as usize))
@@ -109,6 +114,12 @@ pub struct Geometry {
     pub samples: Vec<(u32, SurfaceSample)>,
 }
 
+/// The body owning point `p`: the last of `shapes` that contains it, or
+/// [`EMPTY`].
+pub(crate) fn owner(shapes: &[Shape], p: DVec3) -> u32 {
+    shapes.iter().rposition(|s| s.contains(p)).map_or(EMPTY, |b| b as u32)
+}
+
 /// Lattice cells the lattice extends beyond the bodies: the kernel support
 /// 2h plus two cells for mirror stencils.
 pub(crate) fn margin_cells(h_over_dx: f64) -> i64 {
@@ -136,18 +147,12 @@ impl Geometry {
         let ncell = dims[0] * dims[1] * dims[2];
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).
-        let owner: Vec<u32> = (0..ncell)
-            .into_par_iter()
-            .map(|i| {
-                let c = [(i % dims[0]) as i64, ((i / dims[0]) % dims[1]) as i64, (i / (dims[0] * dims[1])) as i64];
-                let p = lattice.point(c);
-                shapes.iter().rposition(|s| s.contains(p)).map_or(EMPTY, |b| b as u32)
-            })
-            .collect();
+        let owners: Vec<u32> =
+            (0..ncell).into_par_iter().map(|i| owner(&shapes, lattice.point(lattice.cell(i)))).collect();
         let (mut position, mut cell, mut body) = (Vec::new(), Vec::new(), Vec::new());
-        for (i, &o) in owner.iter().enumerate() {
+        for (i, &o) in owners.iter().enumerate() {
             if o != EMPTY {
-                let c = [(i % dims[0]) as i64, ((i / dims[0]) % dims[1]) as i64, (i / (dims[0] * dims[1])) as i64];
+                let c = lattice.cell(i);
                 lattice.occupant[i] = position.len() as u32;
                 position.push(lattice.point(c));
                 cell.push(c);

@@ -61,11 +61,6 @@ fn r2(k: usize) -> [f64; 3] {
 const CORNER_INSET: f64 = 1e-6;
 
 impl Geometry {
-    /// The body owning point `p` (the last that contains it), or [`EMPTY`].
-    fn owner(&self, p: glam::DVec3) -> u32 {
-        self.shapes.iter().rposition(|s| s.contains(p)).map_or(EMPTY, |b| b as u32)
-    }
-
     /// The body of the particle at cell `c`, or [`EMPTY`].
     fn occupant_body(&self, c: [i64; 3]) -> u32 {
         self.lattice.particle_at(c).map_or(EMPTY, |j| self.body[j as usize])
@@ -81,8 +76,7 @@ impl Geometry {
         let s3 = np as u64;
         let dims = self.lattice.dims;
         let ncell = dims[0] * dims[1] * dims[2];
-        let cell_of =
-            |i: usize| [(i % dims[0]) as i64, ((i / dims[0]) % dims[1]) as i64, (i / (dims[0] * dims[1])) as i64];
+        let owner = |p: glam::DVec3| super::owner(&self.shapes, p);
         // A cell can be cut only where its owner differs from a neighbour's.
         let cut = |c: [i64; 3]| {
             let own = self.occupant_body(c);
@@ -97,9 +91,9 @@ impl Geometry {
         // (particle, sub-cell points) of every cut cell.
         let counted: Vec<(u32, u64)> = (0..ncell)
             .into_par_iter()
-            .filter(|&i| cut(cell_of(i)))
+            .filter(|&i| cut(self.lattice.cell(i)))
             .flat_map_iter(|i| {
-                let c = cell_of(i);
+                let c = self.lattice.cell(i);
                 let mut out: Vec<(u32, u64)> = Vec::new();
                 let mut add = |p: glam::DVec3, o: u32, count: u64| {
                     if o == EMPTY {
@@ -117,13 +111,13 @@ impl Geometry {
                     let f = |bit: usize| if bit == 1 { 1.0 - CORNER_INSET } else { CORNER_INSET };
                     at(c, [f(k & 1), f((k >> 1) & 1), f((k >> 2) & 1)])
                 };
-                let o0 = self.owner(corner(0));
-                if (1..8).all(|k| self.owner(corner(k)) == o0) {
+                let o0 = owner(corner(0));
+                if (1..8).all(|k| owner(corner(k)) == o0) {
                     add(self.lattice.point(c), o0, s3);
                 } else {
                     for f in &points {
                         let p = at(c, *f);
-                        add(p, self.owner(p), 1);
+                        add(p, owner(p), 1);
                     }
                 }
                 out
