@@ -84,6 +84,8 @@ pub struct Clock {
     pub heat_in: f64,
     /// CG iterations taken.
     pub cg_iterations: u64,
+    /// RKL2 stages taken (each one operator application).
+    pub stages: u64,
 }
 
 /// A resident domain. Its parts are read through methods; what changes them
@@ -241,6 +243,10 @@ impl Domain {
     pub fn cg_iterations(&self) -> u64 {
         self.clock.cg_iterations
     }
+    /// RKL2 stages taken.
+    pub fn stages(&self) -> u64 {
+        self.clock.stages
+    }
     /// The scene's probes.
     pub fn probes(&self) -> &[ProbeSet] {
         &self.probes
@@ -302,6 +308,7 @@ impl Domain {
         self.clock.steps += st.steps;
         self.clock.heat_in += st.heat_in;
         self.clock.cg_iterations += st.cg_iterations;
+        self.clock.stages += st.stages;
         r?;
         Ok(st)
     }

@@ -74,7 +74,9 @@ enum Command {
         /// Precisions.
         #[arg(long, value_enum, value_delimiter = ',', default_value = "f32,f64")]
         precision: Vec<PrecisionArg>,
-        /// Integrators: explicit, implicit (backward Euler at 100× the explicit bound).
+        /// Integrators: explicit, implicit (backward Euler at 100× the explicit
+        /// bound), rkl2 (at the stable step of max_stages stages);
+        /// with --time-to-accuracy each runs at its scene step (`auto`).
         #[arg(long, value_delimiter = ',', default_value = "explicit,implicit")]
         integrator: Vec<String>,
         /// Cases: plain (one material, one flux face), full (every boundary type, two materials, a source).
@@ -89,6 +91,36 @@ enum Command {
         /// Times snapshot write, read and restore against plain HDF5 calls instead.
         #[arg(long, conflicts_with = "coupling")]
         snapshot: bool,
+        /// Times the seed cube as whole `calor run` processes at the spacings
+        /// of --resolutions and the integrators of --integrator (default
+        /// explicit,rkl2 here), scored against the exact series; and the same
+        /// cube with OpenFOAM's laplacianFoam when it is on the PATH,
+        /// alternately; prints the cheapest run of each code within each of
+        /// --targets and their ratio.
+        #[arg(long, conflicts_with_all = ["coupling", "snapshot"])]
+        time_to_accuracy: bool,
+        /// Particles across the seed cube for --time-to-accuracy, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "16,20,24,28,32,40,56,80")]
+        resolutions: Vec<usize>,
+        /// OpenFOAM cells across the cube for --time-to-accuracy.
+        #[arg(long, value_delimiter = ',', default_value = "12,16,20,24,32,48,64")]
+        foam_cells: Vec<usize>,
+        /// OpenFOAM Crank–Nicolson steps to the end time for --time-to-accuracy.
+        #[arg(long, value_delimiter = ',', default_value = "50,100,200,400,800")]
+        foam_steps: Vec<usize>,
+        /// Error targets for --time-to-accuracy, share of the surface rise.
+        #[arg(long, value_delimiter = ',', default_value = "0.01,0.001")]
+        targets: Vec<f64>,
+        /// `[numerics]` settings of the --time-to-accuracy Calor runs,
+        /// `key=value` (TOML value), repeatable: e.g. `--set max_stages=40`.
+        #[arg(long = "set")]
+        numerics: Vec<String>,
+        /// Runs of each --time-to-accuracy configuration (the fastest counts).
+        #[arg(long, default_value_t = 2)]
+        runs: usize,
+        /// Where --time-to-accuracy draws error against wall time (PNG).
+        #[arg(long)]
+        plot: Option<PathBuf>,
         /// Times the coupling round trip through the service on loopback instead
         /// (transport vs the daemon's work), for the interface sizes of --faces.
         #[arg(long)]
@@ -227,6 +259,9 @@ fn real_main() -> Result<()> {
             println!("  backend            {bname} ({prec})");
             println!("  particles          {}", summary.particles);
             println!("  steps              {}", summary.steps);
+            if summary.stages > 0 {
+                println!("  RKL2 stages        {}", summary.stages);
+            }
             if summary.cg_iterations > 0 {
                 println!("  CG iterations      {}", summary.cg_iterations);
             }
@@ -237,6 +272,31 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
+        Command::Bench {
+            time_to_accuracy: true,
+            resolutions,
+            integrator,
+            precision,
+            foam_cells,
+            foam_steps,
+            targets,
+            numerics,
+            runs,
+            plot,
+            json,
+            ..
+        } => cmd::bench::time_to_accuracy(
+            resolutions,
+            integrator,
+            precision,
+            foam_cells,
+            foam_steps,
+            targets,
+            numerics,
+            runs,
+            plot,
+            json,
+        )?,
         Command::Bench { coupling: true, faces, backend, precision, repeats, json, clients, .. } => {
             cmd::bench::coupling(faces, backend, precision, repeats, clients, json)?
         }

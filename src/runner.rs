@@ -9,7 +9,8 @@ use crate::error::{CalorError, Result};
 use crate::output::{Diagnostics, ResultWriter};
 use crate::snapshot::Snapshot;
 
-/// Energy records per run besides the output times.
+/// Energy records per run besides the output times (about as many; each at
+/// the end of a step the run takes anyway).
 pub(crate) const DIAGNOSTIC_RECORDS: usize = 100;
 
 /// The closing numbers of a run.
@@ -21,6 +22,8 @@ pub struct RunSummary {
     pub steps: u64,
     /// CG iterations (implicit integrators).
     pub cg_iterations: u64,
+    /// RKL2 stages.
+    pub stages: u64,
     /// Wall-clock seconds of the time loop.
     pub wall_seconds: f64,
     /// Final thermal energy \[J\].
@@ -86,23 +89,24 @@ pub(crate) fn run_cancellable(
     let start_time = domain.time();
     let fresh = domain.steps() == 0;
     let mut writer = out.map(|d| ResultWriter::create(d, domain)).transpose()?;
-    // Stops: every output time, DIAGNOSTIC_RECORDS even times for the energy
-    // record, and the snapshot times; (time, output, snapshot).
+    // Hard stops: every output time, the snapshot times, the end and (for a
+    // fresh run) the start; (time, output, snapshot).
     let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * run.end_time;
-    let mut stops: Vec<(f64, bool, bool)> = run.output_times.iter().map(|&t| (t, true, false)).collect();
-    for k in 0..=DIAGNOSTIC_RECORDS {
-        stops.push((run.end_time * k as f64 / DIAGNOSTIC_RECORDS as f64, false, false));
+    let mut hard: Vec<(f64, bool, bool)> = run.output_times.iter().map(|&t| (t, true, false)).collect();
+    hard.push((run.end_time, false, false));
+    if fresh {
+        hard.push((start_time, false, false));
     }
     if let Some(every) = snapshot_every {
         let n = (run.end_time / every).floor() as usize;
         for k in 1..=n.min(1_000_000) {
-            stops.push((k as f64 * every, false, true));
+            hard.push((k as f64 * every, false, true));
         }
     }
-    stops.sort_by(|a, b| a.0.total_cmp(&b.0));
+    hard.sort_by(|a, b| a.0.total_cmp(&b.0));
     // Merge coincident stops.
     let mut merged: Vec<(f64, bool, bool)> = Vec::new();
-    for s in stops {
+    for s in hard {
         match merged.last_mut() {
             Some(m) if near(m.0, s.0) => {
                 m.1 |= s.1;
@@ -115,8 +119,25 @@ pub(crate) fn run_cancellable(
         }
     }
     // A restored domain continues after its time (an output exactly at it was written before).
-    let stops: Vec<(f64, bool, bool)> =
+    let hard: Vec<(f64, bool, bool)> =
         merged.into_iter().filter(|s| if fresh { s.0 >= start_time } else { s.0 > start_time }).collect();
+    // Energy records, about DIAGNOSTIC_RECORDS over the run, at ends of the
+    // steps the integrator takes between the hard stops anyway: they cost no
+    // step of their own.
+    let mut stops = Vec::new();
+    let mut from = start_time;
+    for h in hard {
+        if h.0 > from {
+            let share = (DIAGNOSTIC_RECORDS as f64 * (h.0 - from) / run.end_time).ceil() as usize;
+            for e in domain.stepper().step_ends(from, h.0, share) {
+                if !near(e, h.0) && e > from {
+                    stops.push((e, false, false));
+                }
+            }
+        }
+        from = h.0;
+        stops.push(h);
+    }
     let output_times: Vec<f64> = stops.iter().filter(|s| s.1).map(|s| s.0).collect();
     let mut diag = Diagnostics::default();
     let mut probes = Vec::new();
@@ -164,6 +185,7 @@ pub(crate) fn run_cancellable(
         particles: domain.geometry().len(),
         steps: domain.steps(),
         cg_iterations: domain.cg_iterations(),
+        stages: domain.stages(),
         wall_seconds,
         thermal_energy: domain.thermal_energy(),
         heat_in: domain.heat_in(),

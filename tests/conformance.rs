@@ -521,3 +521,255 @@ fn cg_breakdown_stops_the_solve_on_both_backends() {
         assert_eq!(b.temperature(), t0, "{kind:?}: state changed");
     }
 }
+
+/// The backends this machine can run: the CPU, and the GPU where there is an adapter.
+fn backends() -> Vec<BackendKind> {
+    let mut b = vec![BackendKind::Cpu];
+    if gpu_available() {
+        b.push(BackendKind::Gpu);
+    }
+    b
+}
+
+fn on(text: &str, kind: BackendKind, p: Precision) -> Domain {
+    let s = Scene::parse(text, std::path::Path::new(".")).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    Domain::new(s, Some(kind), Some(p)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+const RKL2: &str = "integrator = \"rkl2\"";
+
+#[test]
+fn rkl2_cases_on_both_backends() {
+    if !gpu_available() {
+        return;
+    }
+    let dir = std::path::Path::new(".");
+    for p in [Precision::F64, Precision::F32] {
+        for (name, bc) in [
+            ("V1 flux", FLUX.to_string()),
+            ("V3 convection", CONV.to_string()),
+            ("V4 temperature", TEMP.to_string()),
+            ("V5 source", SOURCE.to_string()),
+        ] {
+            let (mut c, mut g) = pair(&slab(&bc, RKL2), dir, p);
+            compare(&mut c, &mut g, &[300.0, 1500.0], tol(p), &format!("{name} RKL2 ({p})"));
+            assert!(c.stages() > c.steps() && c.stages() == g.stages(), "{name}: {} stages", c.stages());
+        }
+    }
+}
+
+/// Per backend and precision, the energy balance of RKL2 runs with every
+/// load type and two materials: as tight as the explicit step's.
+#[test]
+fn rkl2_conserves_energy() {
+    let text = format!(
+        "{}{}{}{}{}\
+         [[boundary]]\nname = \"in\"\nbody = \"a\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 5.0e4\n\
+         [[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"convection\"\nheat_transfer_coefficient = 250.0\nambient_temperature = 290.0\n\
+         [[boundary]]\nname = \"w\"\nbody = \"b\"\nfaces = [\"y+\"]\ntype = \"temperature\"\ntemperature = 320.0\n\
+         [[source]]\nbody = \"b\"\npower_density = 2.0e6\nregion = {{ min = [0.2, 0.0, 0.0], max = [0.3, 0.1, 0.1] }}\n",
+        numerics(0.02, &format!("{RKL2}\nmax_stages = 40")),
+        material("steel", 7850.0, 460.0, 45.0),
+        material("copper", 8960.0, 385.0, 400.0),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.2, 0.1, 0.1]),
+        box_body("b", "copper", 350.0, [0.2, 0.0, 0.0], [0.4, 0.1, 0.1]),
+    );
+    for kind in backends() {
+        for p in [Precision::F64, Precision::F32] {
+            let mut d = on(&text, kind, p);
+            d.advance_to(2000.0).unwrap();
+            let e = d.energy_error();
+            println!(
+                "RKL2 energy balance {kind:?} {p}: {e:.2e} after {} steps, {} stages, heat in {:.4e} J",
+                d.steps(),
+                d.stages(),
+                d.heat_in()
+            );
+            // The explicit step's bounds (the same state updates and
+            // per-stage power sums): 1e-12 in f64, 1e-6 in f32.
+            let bound = if p == Precision::F64 { 1e-12 } else { 1e-6 };
+            assert!(e < bound, "{kind:?} {p}: energy balance {e:e}");
+        }
+    }
+}
+
+/// Second order in time (V1 flux and V3 convection, f64): the error against
+/// a run at an eighth of the step falls by about 4 per halving.
+#[test]
+fn rkl2_is_second_order_in_time() {
+    let alpha = 45.0 / (7850.0 * 460.0);
+    let t_end = 0.1 * 0.25 / alpha;
+    for kind in backends() {
+        if kind == BackendKind::Gpu && !calor::backend::gpu::GpuContext::shared().is_ok_and(|c| c.f64) {
+            println!("skipped on the GPU: no f64 shaders");
+            continue;
+        }
+        for (name, bc) in [("V1", FLUX), ("V3", CONV)] {
+            let text = slab(bc, &format!("{RKL2}\nmax_stages = 256"));
+            let run = |dt: f64| {
+                let mut d = on(&text, kind, Precision::F64);
+                d.set_time_step(TimeStep::Fixed(dt)).unwrap();
+                d.advance_to(t_end).unwrap();
+                d.temperature()
+            };
+            let base = t_end / 8.0;
+            let reference = run(base / 16.0);
+            let errs: Vec<f64> = [1.0, 2.0, 4.0].iter().map(|k| max_abs_diff(&run(base / k), &reference)).collect();
+            let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+            println!(
+                "RKL2 {name} {kind:?}: errors {:?} K, orders {orders:.2?}",
+                errs.iter().map(|e| format!("{e:.3e}")).collect::<Vec<_>>()
+            );
+            // Second order: 2 in the limit; the reference's own error (1/16²
+            // of the finest's at order 2) and the start-up transient of the
+            // flux allow 1.8.
+            assert!(orders.iter().all(|&o| o > 1.8), "{name} {kind:?}: orders {orders:?}");
+        }
+    }
+}
+
+/// The largest stage count allowed (256), at the stable step of 256 stages,
+/// from the fastest mode (a checkerboard): it must not grow, in either
+/// precision, on either backend; nor in a two-material slab with a
+/// conductivity ratio of 10⁴.
+#[test]
+fn rkl2_stable_at_the_extremes() {
+    let cube = format!(
+        "{}{}{}",
+        numerics(0.01, &format!("{RKL2}\nmax_stages = 256\nsafety_factor = 1.0")),
+        material("m", 1000.0, 1000.0, 10.0),
+        box_body("a", "m", 300.0, [0.0; 3], [0.06; 3])
+    );
+    for kind in backends() {
+        for p in [Precision::F32, Precision::F64] {
+            let mut d = on(&cube, kind, p);
+            let t0: Vec<f64> = d
+                .geometry()
+                .cell
+                .iter()
+                .map(|k| 300.0 + if (k[0] + k[1] + k[2]) % 2 == 0 { 1.0 } else { -1.0 })
+                .collect();
+            d.set_temperature(&t0).unwrap();
+            let dt = d.stepper().step();
+            assert_eq!(d.stepper().stages(dt), 256);
+            d.set_time_step(TimeStep::Fixed(dt)).unwrap();
+            d.advance_to(20.0 * dt).unwrap();
+            assert_eq!((d.steps(), d.stages()), (20, 20 * 256));
+            let t = d.temperature();
+            let mean = t.iter().sum::<f64>() / t.len() as f64;
+            let spread = t.iter().map(|x| (x - mean).abs()).fold(0.0, f64::max);
+            println!("RKL2 256 stages, 20 steps, {kind:?} {p}: checkerboard spread 1 → {spread:.3e}");
+            assert!(spread <= 1.0, "{kind:?} {p}: spread {spread}");
+        }
+    }
+    // V6-like: 100 and 0.01 W/(m K) side by side; the step is bound by the
+    // conductive side. Against the converged CN run of the same scene.
+    let v6 = |integ: &str| {
+        format!(
+            "{}{}{}{}{}{FLUX}\
+             [[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n",
+            numerics(0.025, &format!("{integ}\nprecision = \"f64\"\nsolver_tolerance = 1e-12\nsolver_max_iterations = 20000")),
+            material("m1", 1000.0, 1000.0, 100.0),
+            material("m2", 1000.0, 1000.0, 0.01),
+            box_body("slab", "m1", 300.0, [0.0; 3], [0.25, 0.1, 0.1]),
+            box_body("b", "m2", 300.0, [0.25, 0.0, 0.0], [0.5, 0.1, 0.1]),
+        )
+    };
+    let mut cn = on(&v6("integrator = \"crank_nicolson\""), BackendKind::Cpu, Precision::F64);
+    cn.set_time_step(TimeStep::Fixed(1.0)).unwrap();
+    cn.advance_to(4000.0).unwrap();
+    let reference = cn.temperature();
+    let rise = reference.iter().map(|t| t - 300.0).fold(0.0, f64::max);
+    for kind in backends() {
+        let mut d = on(&v6(&format!("{RKL2}\nmax_stages = 100")), kind, Precision::F64);
+        d.advance_to(4000.0).unwrap();
+        let e = max_abs_diff(&d.temperature(), &reference) / rise;
+        println!("RKL2 k ratio 1e4 {kind:?}: {} steps, {} stages, {e:.2e} of the rise from CN", d.steps(), d.stages());
+        // The two second-order integrators differ by their time errors at
+        // these steps (RKL2's are hundreds of seconds, CN's 1 s); 1e-3 of the
+        // rise is far below any instability and above the measured difference.
+        assert!(e < 1e-3, "{kind:?}: {e}");
+        assert!(d.energy_error() < 1e-12, "{}", d.energy_error());
+    }
+}
+
+/// Heat fluxes of 10⁸ and 10⁻³ W/m² with RKL2 steps: the same accuracy as
+/// explicit ones (the bounds of `extremes_on_both_backends`).
+#[test]
+fn rkl2_at_extreme_fluxes() {
+    let alpha = 45.0 / (7850.0 * 460.0);
+    let fine = |q: f64, dx: f64, l: f64| {
+        format!(
+            "{}{}{}[[boundary]]\nname = \"f\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = {q:e}\n",
+            numerics(dx, RKL2),
+            material("steel", 7850.0, 460.0, 45.0),
+            box_body("slab", "steel", 300.0, [0.0; 3], [l, 4.0 * dx, 4.0 * dx])
+        )
+    };
+    for kind in backends() {
+        for p in [Precision::F32, Precision::F64] {
+            let mut d = on(&fine(1e8, 2e-5, 2e-3), kind, p);
+            let t = 2e-3;
+            d.advance_to(t).unwrap();
+            let rise = v2(0.0, t, 1e8, 45.0, alpha);
+            let e = (0..10)
+                .map(|i| {
+                    let x = i as f64 * 2e-5;
+                    (at(&d, [x, 4e-5, 4e-5]) - 300.0 - v2(x, t, 1e8, 45.0, alpha)).abs() / rise
+                })
+                .fold(0.0, f64::max);
+            println!(
+                "RKL2 1e8 W/m² ({kind:?}, {p}): {} steps, {} stages, error {:.3} %",
+                d.steps(),
+                d.stages(),
+                100.0 * e
+            );
+            assert!(e < 0.01, "{e}");
+            let mut d = on(&fine(1e-3, 0.025, 1.0), kind, p);
+            let t = 0.05 / alpha;
+            d.advance_to(t).unwrap();
+            let rise = v1(0.0, t, 1e-3, 45.0, alpha, 1.0);
+            let e = (0..=40)
+                .map(|i| {
+                    let x = i as f64 / 40.0;
+                    (at(&d, [x, 0.05, 0.05]) - 300.0 - v1(x, t, 1e-3, 45.0, alpha, 1.0)).abs() / rise
+                })
+                .fold(0.0, f64::max);
+            println!(
+                "RKL2 1e-3 W/m² ({kind:?}, {p}): {} steps, {} stages, error {:.3} %",
+                d.steps(),
+                d.stages(),
+                100.0 * e
+            );
+            assert!(e < 2e-3, "{e}");
+        }
+    }
+}
+
+/// Two runs give the same bits, and a tentative RKL2 step taken again after
+/// a rollback repeats bit for bit.
+#[test]
+fn rkl2_is_bit_deterministic() {
+    let text = slab(&format!("{FLUX}{CONV}"), RKL2);
+    for kind in backends() {
+        for p in [Precision::F32, Precision::F64] {
+            let run = || {
+                let mut d = on(&text, kind, p);
+                d.advance_to(700.0).unwrap();
+                d
+            };
+            let (mut a, b) = (run(), run());
+            let bits = |d: &Domain| d.temperature().iter().map(|t| t.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{kind:?} {p}: two runs");
+            assert_eq!(a.heat_in().to_bits(), b.heat_in().to_bits());
+            let c = a.checkpoint();
+            a.advance_to(1500.0).unwrap();
+            let (first, heat) = (bits(&a), a.heat_in());
+            a.rollback(&c).unwrap();
+            assert_eq!(bits(&a), bits(&b), "{kind:?} {p}: rollback");
+            a.advance_to(1500.0).unwrap();
+            assert_eq!(bits(&a), first, "{kind:?} {p}: the repeated step");
+            assert_eq!(a.heat_in().to_bits(), heat.to_bits());
+        }
+    }
+}

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use super::{Backend, Cancel, ReadoutId, SolveReport};
+use super::{Backend, Cancel, ReadoutId, Rkl2Stages, SolveReport};
 use crate::error::{CalorError, Result};
 use crate::geometry::EMPTY;
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
@@ -253,6 +253,42 @@ impl<R: Real> Backend for CpuBackend<R> {
             delta.par_iter_mut().enumerate().for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
             self.add_increment(&delta);
         }
+        Ok(heat)
+    }
+
+    fn rkl2_step(&mut self, dt: f64, c: &Rkl2Stages, cancel: &Cancel) -> Result<f64> {
+        cancel.check()?;
+        let n = self.hi.len();
+        let p0 = self.boundary_power(None);
+        self.compute_rate();
+        // L(Y₀) = M⁻¹ (f − (K + D) Y₀), then the stages on increments.
+        let l0: Vec<R> = self.rate.par_iter().zip(&self.inv_cap).map(|(&r, &m)| m.mul(r)).collect();
+        let b0 = R::from_f64(dt * c.base[0]);
+        let mut d1: Vec<R> = l0.par_iter().map(|&l| b0.mul(l)).collect();
+        let mut d2 = vec![R::default(); n];
+        let mut next = vec![R::default(); n];
+        let mut y = vec![R::default(); n];
+        // Σ_k h_k S_k with S_k = Σ_i sink_i D_k,i: the state-dependent part of the stages' power.
+        let mut sunk = 0.0;
+        for k in 1..c.stages() {
+            cancel.check()?;
+            sunk += c.heat[k] * ordered_sum(n, |i| self.sink[i].to_f64() * d1[i].to_f64());
+            self.apply(&d1, &mut y);
+            let (mu, nu) = (R::from_f64(c.mu[k]), R::from_f64(c.nu[k]));
+            let (mt, base) = (R::from_f64(dt * c.mu_tilde[k]), R::from_f64(dt * c.base[k]));
+            let zero = R::default();
+            next.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(ch, rows)| {
+                for (q, d) in rows.iter_mut().enumerate() {
+                    let i = ch * APPLY_CHUNK + q;
+                    let g = zero.sub(self.inv_cap[i].mul(y[i]));
+                    *d = mu.mul(d1[i]).add(nu.mul(d2[i])).add(mt.mul(g)).add(base.mul(l0[i]));
+                }
+            });
+            std::mem::swap(&mut d2, &mut d1);
+            std::mem::swap(&mut d1, &mut next);
+        }
+        let heat = dt * (c.heat.iter().sum::<f64>() * p0 - sunk);
+        self.add_increment(&d1);
         Ok(heat)
     }
 

@@ -31,6 +31,41 @@ impl SolveReport {
     }
 }
 
+/// The stage recurrence of one RKL2 step, for a step of unit length
+/// (computed by `crate::integrator::rkl2`): on increments D_j = Y_j − Y₀,
+/// with D₀ = 0 and stage j = k + 1,
+///
+/// D_j = μ_j D_{j−1} + ν_j D_{j−2} + μ̃_j τ G(D_{j−1}) + base_j τ L(Y₀),
+///
+/// where L(Y) = M⁻¹ (f − (K + D) Y) is the forward-Euler rate and G(D) =
+/// −M⁻¹ (K + D) D its linear part. The step ends at Y₀ + D_s. The heat that
+/// entered is τ Σ_k heat_k P(Y_k), P the boundary and source power at
+/// stage state Y_k = Y₀ + D_k.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rkl2Stages {
+    /// μ_j per stage (0 for the first).
+    pub mu: Vec<f64>,
+    /// ν_j per stage (0 for the first).
+    pub nu: Vec<f64>,
+    /// μ̃_j per stage.
+    pub mu_tilde: Vec<f64>,
+    /// The weight of L(Y₀) per stage (μ̃₁ for the first, μ̃_j + γ̃_j after).
+    pub base: Vec<f64>,
+    /// Heat weights h_k of the stage states Y_k, k = 0 … s − 1 (they add up to 1).
+    pub heat: Vec<f64>,
+}
+
+impl Rkl2Stages {
+    /// Stages s.
+    pub fn stages(&self) -> usize {
+        self.mu.len()
+    }
+}
+
+/// The most stages a backend runs in one RKL2 step [-] (the GPU keeps one
+/// boundary-power record per stage in its scalar buffer).
+pub(crate) const RKL2_MAX_STAGES: usize = 256;
+
 /// A read-out registered with [`Backend::add_readout`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ReadoutId(pub(crate) usize);
@@ -66,6 +101,11 @@ pub trait Backend: Send {
     /// is set (the GPU checks between its batches of submitted steps), the
     /// state then partly advanced: the caller puts back a saved one.
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64>;
+    /// One RKL2 step of `dt` \[s\] ([`Rkl2Stages`]); returns the heat that
+    /// entered \[J\]. The state is replaced only when the step ends; a set
+    /// `cancel`, seen before a stage, leaves it as it was
+    /// ([`CalorError::Cancelled`]).
+    fn rkl2_step(&mut self, dt: f64, stages: &Rkl2Stages, cancel: &Cancel) -> Result<f64>;
     /// One θ-method step of `dt` \[s\] solved with Jacobi-preconditioned
     /// conjugate gradients to relative residual `tol` within `max_iter`
     /// iterations; a breakdown (p·Ap ≤ 0) stops the iteration where it is.

@@ -7,6 +7,7 @@
 //! fixed temperature and a source: every code path). Each configuration is
 //! warmed up, then timed over enough steps to last about `seconds`.
 
+pub mod accuracy;
 pub mod coupling;
 
 use std::time::Instant;
@@ -40,7 +41,8 @@ pub struct BenchRow {
     pub step_seconds: f64,
     /// Particle updates per second (N × steps / time).
     pub particle_updates_per_second: f64,
-    /// Pair updates per second (pairs × steps / time; × CG iterations for implicit).
+    /// Pair updates per second (pairs × steps / time; × CG iterations for
+    /// implicit, × stages for RKL2).
     pub pair_updates_per_second: f64,
     /// CG iterations per step (implicit).
     pub cg_iterations_per_step: f64,
@@ -57,7 +59,8 @@ pub struct BenchConfig {
     pub backends: Vec<BackendKind>,
     /// Precisions.
     pub precisions: Vec<Precision>,
-    /// Integrators (implicit = backward Euler at 100× the explicit bound).
+    /// Integrators (implicit = backward Euler at 100× the explicit bound;
+    /// RKL2 at the stable step of `max_stages` stages).
     pub integrators: Vec<IntegratorKind>,
     /// Cases: `plain`, `full`.
     pub cases: Vec<&'static str>,
@@ -109,10 +112,10 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                             }
                         };
                         let build_seconds = t.elapsed().as_secs_f64();
-                        let dt = if integ == IntegratorKind::Explicit {
-                            d.stepper().step()
-                        } else {
-                            100.0 * d.stepper().dt_bound
+                        // Explicit and RKL2 at their auto steps (RKL2's: max_stages stages).
+                        let dt = match integ {
+                            IntegratorKind::Explicit | IntegratorKind::Rkl2 => d.stepper().step(),
+                            _ => 100.0 * d.stepper().dt_bound,
                         };
                         d.set_time_step(TimeStep::Fixed(dt))?;
                         // Warm-up (pipelines, caches), then a calibration step count.
@@ -122,7 +125,7 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                         let per = probe.elapsed().as_secs_f64() / 3.0;
                         let steps = ((cfg.seconds / per.max(1e-9)).ceil() as u64).clamp(3, 100_000);
                         let t = Instant::now();
-                        let (s1, c1) = (d.steps(), d.cg_iterations());
+                        let (s1, c1, g1) = (d.steps(), d.cg_iterations(), d.stages());
                         d.advance_to(d.time() + steps as f64 * dt)?;
                         let secs = t.elapsed().as_secs_f64();
                         let taken = d.steps() - s1;
@@ -130,7 +133,12 @@ pub fn run(cfg: &BenchConfig, mut log: impl FnMut(&BenchRow)) -> Result<Vec<Benc
                         let pairs = d.model().op.conduction_pairs();
                         let np = d.geometry().len();
                         let (bname, prec) = d.backend_info();
-                        let work = if integ == IntegratorKind::Explicit { 1.0 } else { cg.max(1.0) };
+                        // Operator applications per step.
+                        let work = match integ {
+                            IntegratorKind::Explicit => 1.0,
+                            IntegratorKind::Rkl2 => (d.stages() - g1) as f64 / taken as f64,
+                            _ => cg.max(1.0),
+                        };
                         let row = BenchRow {
                             case,
                             backend: bname.to_string(),

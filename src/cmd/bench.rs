@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use crate::{overrides, tempfile_dir, BackendArg, PrecisionArg};
-use calor::scene::BackendKind;
+use calor::scene::{BackendKind, IntegratorKind};
 
 /// `calor bench --snapshot`.
 pub fn snapshot(sizes: Vec<f64>, backend: Vec<BackendArg>, json: PathBuf) -> Result<()> {
@@ -37,6 +37,115 @@ pub fn snapshot(sizes: Vec<f64>, backend: Vec<BackendArg>, json: PathBuf) -> Res
     Ok(())
 }
 
+/// An integrator named on the command line.
+fn integrator_arg(name: &str) -> Result<IntegratorKind> {
+    Ok(match name {
+        "explicit" => IntegratorKind::Explicit,
+        "implicit" => IntegratorKind::Implicit,
+        "crank_nicolson" => IntegratorKind::CrankNicolson,
+        "rkl2" => IntegratorKind::Rkl2,
+        other => anyhow::bail!("--integrator: `{other}` is not explicit, implicit, crank_nicolson or rkl2"),
+    })
+}
+
+/// `calor bench --time-to-accuracy`.
+#[allow(clippy::too_many_arguments)]
+pub fn time_to_accuracy(
+    resolutions: Vec<usize>,
+    integrator: Vec<String>,
+    precision: Vec<PrecisionArg>,
+    foam_cells: Vec<usize>,
+    foam_steps: Vec<usize>,
+    targets: Vec<f64>,
+    numerics: Vec<String>,
+    runs: usize,
+    plot: Option<PathBuf>,
+    json: PathBuf,
+) -> Result<()> {
+    use crate::bench::accuracy::{cheapest, foam_available, scratch, sweep, AccuracyConfig};
+    // The throughput bench's default list means "not given" here.
+    let integrators = if integrator == ["explicit", "implicit"] {
+        vec![IntegratorKind::Explicit, IntegratorKind::Rkl2]
+    } else {
+        integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?
+    };
+    let precision = precision.first().map(|&p| overrides(None, Some(p)).1.expect("given")).unwrap_or_default();
+    let foam = foam_available();
+    if !foam {
+        println!("laplacianFoam or blockMesh not found: Calor only");
+    }
+    let cfg = AccuracyConfig { resolutions, integrators, precision, numerics, foam_cells, foam_steps, repeats: runs };
+    let exe = std::env::current_exe()?;
+    let dir = scratch()?;
+    println!(
+        "{:<9} {:<28} {:>9} {:>6} {:>7} {:>9}   error at each output time",
+        "code", "run", "size", "steps", "applies", "seconds"
+    );
+    let rows = sweep(&cfg, &exe, &dir, foam, |r| {
+        let e: Vec<String> = r.errors.iter().map(|e| format!("{:.3}%", 100.0 * e)).collect();
+        println!(
+            "{:<9} {:<40} {:>9} {:>6} {:>7} {:>9.3}   {}",
+            r.code,
+            r.label,
+            r.size,
+            r.steps,
+            r.applications,
+            r.seconds,
+            e.join(" ")
+        );
+    })?;
+    let _ = std::fs::remove_dir_all(&dir);
+    for &t in &targets {
+        let c = cheapest(&rows, "calor", t);
+        let f = cheapest(&rows, "openfoam", t);
+        let show = |r: Option<&crate::bench::accuracy::AccuracyRun>| {
+            r.map_or("none reached it".to_string(), |r| {
+                format!("{:.3} s ({}, {:.3} %)", r.seconds, r.label, 100.0 * r.error)
+            })
+        };
+        println!("\nwithin {:.2} %: calor {}; openfoam {}", 100.0 * t, show(c), show(f));
+        if let (Some(c), Some(f)) = (c, f) {
+            println!("  calor / openfoam = {:.3}", c.seconds / f.seconds);
+        }
+    }
+    if let Some(p) = &plot {
+        let series: Vec<(&str, plotters::style::RGBColor, Vec<(f64, f64)>)> = [
+            ("calor explicit", plotters::style::RED, "explicit"),
+            ("calor rkl2", plotters::style::MAGENTA, "rkl2"),
+            ("calor crank_nicolson", plotters::style::GREEN, "cranknicolson"),
+        ]
+        .into_iter()
+        .map(|(name, col, integ)| {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.code == "calor" && r.label.contains(&format!(" {integ} ")))
+                .map(|r| (r.seconds, r.error))
+                .collect();
+            (name, col, pts)
+        })
+        .chain(std::iter::once((
+            "openfoam laplacianFoam",
+            plotters::style::BLUE,
+            rows.iter().filter(|r| r.code == "openfoam").map(|r| (r.seconds, r.error)).collect(),
+        )))
+        .filter(|s| !s.2.is_empty())
+        .collect();
+        crate::study::plot::log_log_scatter(
+            "Seed cube: largest error at four output times against wall time",
+            "wall time of the whole process [s]",
+            "max error / heated-face rise",
+            &series,
+            &[],
+            p,
+        )?;
+        println!("written {}", p.display());
+    }
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("written {}", json.display());
+    Ok(())
+}
+
 /// `calor bench`.
 #[allow(clippy::too_many_arguments)]
 pub fn throughput(
@@ -61,14 +170,7 @@ pub fn throughput(
     } else {
         backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
     };
-    let integrators = integrator
-        .iter()
-        .map(|i| match i.as_str() {
-            "explicit" => Ok(calor::scene::IntegratorKind::Explicit),
-            "implicit" => Ok(calor::scene::IntegratorKind::Implicit),
-            other => Err(anyhow::anyhow!("--integrator: `{other}` is not explicit or implicit")),
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let integrators = integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?;
     let cases = case
         .iter()
         .map(|c| match c.as_str() {

@@ -259,7 +259,7 @@ impl Session {
                 what: "integrator steps of one coupling step",
                 value: steps.min(u64::MAX as f64) as u64,
                 limit: max_substeps,
-                flag: "--max-substeps (or use an implicit integrator, or a shorter dt)",
+                flag: "--max-substeps (or use an implicit or rkl2 integrator, or a shorter dt)",
             });
         }
         if !input.tentative {

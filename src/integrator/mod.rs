@@ -1,7 +1,9 @@
 //! Time integration: the step-size policy (stability bound, subcycling,
 //! landing exactly on requested times) over a backend's primitives.
 
-use crate::backend::{Backend, Cancel};
+pub(crate) mod rkl2;
+
+use crate::backend::{Backend, Cancel, Rkl2Stages};
 use crate::error::{CalorError, Result};
 use crate::scene::{IntegratorKind, Numerics, TimeStep};
 
@@ -14,6 +16,8 @@ pub struct AdvanceStats {
     pub heat_in: f64,
     /// Conjugate-gradient iterations (implicit).
     pub cg_iterations: u64,
+    /// RKL2 stages (operator applications).
+    pub stages: u64,
 }
 
 /// The stepping policy of a domain.
@@ -31,7 +35,14 @@ pub struct Stepper {
     pub tol: f64,
     /// CG iteration limit.
     pub max_iter: usize,
+    /// RKL2's most stages per step (see [`Numerics::max_stages`]).
+    pub max_stages: usize,
+    /// RKL2's `auto` step over the time since the start [-] (see
+    /// [`Numerics::step_fraction`]).
+    pub step_fraction: f64,
     warned: bool,
+    /// The last RKL2 coefficient table, by stage count.
+    rkl2: Option<Rkl2Stages>,
 }
 
 impl Stepper {
@@ -44,27 +55,113 @@ impl Stepper {
             requested: num.time_step,
             tol: num.solver_tolerance(),
             max_iter: num.solver_max_iterations,
+            max_stages: num.max_stages,
+            step_fraction: num.step_fraction,
             warned: false,
+            rkl2: None,
         }
+    }
+
+    /// The stable step of an explicit stage: safety × bound \[s\].
+    fn stage_bound(&self) -> f64 {
+        self.safety * self.dt_bound
     }
 
     /// The step the integrator takes \[s\]: `auto` is safety × bound; an
     /// explicit step above the bound is split in substeps of at most
     /// safety × bound (see [`Stepper::advance`]).
+    /// For RKL2, `auto` is the stable step of [`Stepper::max_stages`] stages
+    /// (the longest step; [`Stepper::plan`] shortens it to land on stops).
     pub fn step(&self) -> f64 {
-        match self.requested {
-            TimeStep::Auto => self.safety * self.dt_bound,
-            TimeStep::Fixed(dt) => dt,
+        match (self.requested, self.kind) {
+            (TimeStep::Auto, IntegratorKind::Rkl2) => self.stage_bound() * rkl2::step_ratio(self.max_stages),
+            (TimeStep::Auto, _) => self.stage_bound(),
+            (TimeStep::Fixed(dt), _) => dt,
         }
     }
 
-    /// Explicit substeps for a step of `dt`: 1 when within the bound.
+    /// Substeps for a step of `dt`: 1 when the integrator takes it whole.
+    /// Explicit steps above the bound are split into steps of at most
+    /// safety × bound; RKL2 steps that need more than `max_stages` into
+    /// steps of at most `max_stages` stages.
     pub fn substeps(&self, dt: f64) -> usize {
-        if self.kind != IntegratorKind::Explicit || dt <= self.dt_bound {
-            1
-        } else {
-            (dt / (self.safety * self.dt_bound)).ceil() as usize
+        match self.kind {
+            IntegratorKind::Explicit if dt > self.dt_bound => (dt / self.stage_bound()).ceil() as usize,
+            IntegratorKind::Rkl2 => {
+                let longest = self.stage_bound() * rkl2::step_ratio(self.max_stages);
+                (dt / longest).ceil().max(1.0) as usize
+            }
+            _ => 1,
         }
+    }
+
+    /// RKL2 stages for a step of `dt` (within [`Stepper::substeps`]): the
+    /// fewest that make it stable.
+    pub fn stages(&self, dt: f64) -> usize {
+        rkl2::stages_for(dt / self.stage_bound()).min(self.max_stages)
+    }
+
+    /// The steps from `t0` to `t1`: (length, count) runs, in order. With a
+    /// fixed step, or `auto` for the single-step integrators, whole steps
+    /// then one shorter step that lands on t1 (no sliver below 1e-9 of a
+    /// step). RKL2 with `auto` takes steps that grow with the time since the
+    /// start, each at most [`Stepper::step_fraction`] × t, at least one
+    /// explicit step and at most [`Stepper::step`], scaled to land on t1.
+    pub fn plan(&self, t0: f64, t1: f64) -> Vec<(f64, u64)> {
+        let span = t1 - t0;
+        if span <= 0.0 {
+            return Vec::new();
+        }
+        let dt = self.step();
+        if self.kind == IntegratorKind::Rkl2 && self.requested == TimeStep::Auto {
+            let (lo, hi) = (self.stage_bound(), dt);
+            let mut lens = Vec::new();
+            let mut t = t0;
+            while t < t1 {
+                let l = (self.step_fraction * t).clamp(lo, hi);
+                lens.push(l);
+                t += l;
+            }
+            let scale = span / lens.iter().sum::<f64>();
+            return lens.into_iter().map(|l| (l * scale, 1)).collect();
+        }
+        let mut whole = (span / dt).floor() as u64;
+        let mut rest = span - whole as f64 * dt;
+        if rest < 1e-9 * dt && whole > 0 {
+            whole -= 1;
+            rest += dt;
+        }
+        [(dt, whole), (rest, 1)].into_iter().filter(|r| r.1 > 0 && r.0 > 0.0).collect()
+    }
+
+    /// The end times of the steps from `t0` to `t1` that [`Stepper::advance`]
+    /// takes (substeps not listed), at most `limit` of them evenly picked
+    /// when there are more: stops there cost no extra step.
+    pub fn step_ends(&self, t0: f64, t1: f64, limit: usize) -> Vec<f64> {
+        let mut ends = Vec::new();
+        let mut t = t0;
+        let plan = self.plan(t0, t1);
+        let total: u64 = plan.iter().map(|r| r.1).sum();
+        let stride = total.div_ceil(limit.max(1) as u64).max(1);
+        let mut k = 0u64;
+        for (len, count) in plan {
+            for _ in 0..count {
+                t += len;
+                k += 1;
+                if k % stride == 0 || k == total {
+                    ends.push(if k == total { t1 } else { t });
+                }
+            }
+        }
+        ends
+    }
+
+    /// The coefficients of an `s`-stage RKL2 step (kept for the next step).
+    fn rkl2_coefficients(&mut self, s: usize) -> &Rkl2Stages {
+        if self.rkl2.as_ref().is_none_or(|c| c.stages() != s) {
+            self.rkl2 = Some(rkl2::coefficients(s));
+        }
+        self.rkl2.as_ref().expect("set above")
     }
 
     /// Advances `backend` from `t0` to exactly `t1` \[s\].
@@ -92,16 +189,7 @@ impl Stepper {
         if t1 <= t0 {
             return Ok(());
         }
-        let dt = self.step();
-        let span = t1 - t0;
-        // Whole steps, then one shorter step to land on t1 (no sliver below 1e-9 dt).
-        let mut whole = (span / dt).floor() as u64;
-        let mut rest = span - whole as f64 * dt;
-        if rest < 1e-9 * dt && whole > 0 {
-            whole -= 1;
-            rest += dt;
-        }
-        for (len, count) in [(dt, whole), (rest, 1)] {
+        for (len, count) in self.plan(t0, t1) {
             if count == 0 || len <= 0.0 {
                 continue;
             }
@@ -121,6 +209,28 @@ impl Stepper {
                     st.heat_in += backend.explicit_steps(len / sub as f64, n, cancel).map_err(at(*time))?;
                     st.steps += n as u64;
                     *time += len * count as f64;
+                }
+                IntegratorKind::Rkl2 => {
+                    let sub = self.substeps(len);
+                    if sub > 1 && !self.warned {
+                        tracing::warn!(
+                            requested = len,
+                            longest = self.step(),
+                            max_stages = self.max_stages,
+                            substeps = sub,
+                            "time step above the stable step of max_stages RKL2 stages: subcycling"
+                        );
+                        self.warned = true;
+                    }
+                    let tau = len / sub as f64;
+                    let s = self.stages(tau);
+                    let c = self.rkl2_coefficients(s).clone();
+                    for _ in 0..count * sub as u64 {
+                        st.heat_in += backend.rkl2_step(tau, &c, cancel).map_err(at(*time))?;
+                        st.steps += 1;
+                        st.stages += s as u64;
+                        *time += tau;
+                    }
                 }
                 _ => {
                     for _ in 0..count {

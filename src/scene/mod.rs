@@ -72,9 +72,12 @@ pub struct Numerics {
     /// Time integrator. Default explicit forward Euler.
     #[serde(default)]
     pub integrator: IntegratorKind,
-    /// Time step: `"auto"` (the explicit stability bound times
-    /// `safety_factor`) or seconds, range (0, ∞). An explicit step above the
-    /// bound is subcycled, never taken.
+    /// Time step: `"auto"` or seconds, range (0, ∞). `auto` is the explicit
+    /// stability bound times `safety_factor` (explicit, implicit,
+    /// Crank–Nicolson); for `rkl2` it grows with the time since the start
+    /// (`step_fraction`) up to the stable step of `max_stages` stages. An explicit step above the bound is subcycled,
+    /// never taken; an RKL2 step gets the fewest stages that make it stable,
+    /// and is split when it needs more than `max_stages`.
     #[serde(default)]
     pub time_step: TimeStep,
     /// Floating-point precision of the state and operator. Default f32.
@@ -99,6 +102,19 @@ pub struct Numerics {
     /// Iteration limit of conjugate gradients [-]. Default 2000; range [1, 10⁶].
     #[serde(default = "default_max_iter")]
     pub solver_max_iterations: usize,
+    /// The most stages of one RKL2 step [-] (`integrator = "rkl2"`): an
+    /// s-stage step costs s operator applications and is stable up to
+    /// (s² + s − 2)/4 times the explicit bound. Default 20; range [2, 256].
+    #[serde(default = "default_max_stages")]
+    pub max_stages: usize,
+    /// RKL2 with `time_step = "auto"`: each step is at most this fraction of
+    /// the simulated time so far [-], so that the transient from the initial
+    /// state is followed from its start with steps that grow with it
+    /// (geometrically, by 1 + this fraction per step), never shorter than
+    /// the explicit step nor longer than the stable step of `max_stages`.
+    /// Default 0.2; range (0, 10].
+    #[serde(default = "default_step_fraction")]
+    pub step_fraction: f64,
     /// How bodies closer than the kernel support (2h) that do not touch
     /// exchange heat. Default `conduct`.
     #[serde(default)]
@@ -146,6 +162,14 @@ fn default_safety() -> f64 {
 fn default_true() -> bool {
     true
 }
+fn default_step_fraction() -> f64 {
+    0.2
+}
+
+fn default_max_stages() -> usize {
+    20
+}
+
 fn default_max_iter() -> usize {
     2000
 }
@@ -186,6 +210,10 @@ pub enum IntegratorKind {
     Implicit,
     /// Crank–Nicolson (θ = 1/2), conjugate gradients each step.
     CrankNicolson,
+    /// Runge–Kutta–Legendre super-time-stepping, second order (Meyer,
+    /// Balsara & Aslam 2014): s explicit stages per step, stable for steps
+    /// up to (s² + s − 2)/4 times the explicit bound; no linear solve.
+    Rkl2,
 }
 
 impl IntegratorKind {
@@ -195,6 +223,8 @@ impl IntegratorKind {
             IntegratorKind::Explicit => 0.0,
             IntegratorKind::Implicit => 1.0,
             IntegratorKind::CrankNicolson => 0.5,
+            // Not a θ-method; its stages are explicit.
+            IntegratorKind::Rkl2 => 0.0,
         }
     }
 }

@@ -105,6 +105,21 @@ pub fn validate(s: &Scene) -> Result<()> {
             return Err(CalorError::invalid(t, "solver_tolerance", format!("must be in (0, 0.1], got {tol}")));
         }
     }
+    if !(crate::integrator::rkl2::MIN_STAGES..=crate::backend::RKL2_MAX_STAGES).contains(&n.max_stages) {
+        return Err(CalorError::invalid(
+            t,
+            "max_stages",
+            format!(
+                "must be in [{}, {}], got {}",
+                crate::integrator::rkl2::MIN_STAGES,
+                crate::backend::RKL2_MAX_STAGES,
+                n.max_stages
+            ),
+        ));
+    }
+    if !(n.step_fraction > 0.0 && n.step_fraction <= 10.0) {
+        return Err(CalorError::invalid(t, "step_fraction", format!("must be in (0, 10], got {}", n.step_fraction)));
+    }
     if !(1..=1_000_000).contains(&n.solver_max_iterations) {
         return Err(CalorError::invalid(
             t,

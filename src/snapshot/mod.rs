@@ -143,6 +143,8 @@ pub struct Snapshot {
     pub heat_in: f64,
     /// CG iterations so far.
     pub cg_iterations: u64,
+    /// RKL2 stages so far (absent from files without RKL2 steps: 0).
+    pub stages: u64,
     /// The step in force: NaN for `auto`, else seconds.
     pub time_step: f64,
     /// Particle count.
@@ -174,6 +176,7 @@ impl Snapshot {
             steps: d.steps(),
             heat_in: d.heat_in(),
             cg_iterations: d.cg_iterations(),
+            stages: d.stages(),
             time_step: match d.stepper().requested {
                 TimeStep::Auto => f64::NAN,
                 TimeStep::Fixed(s) => s,
@@ -206,6 +209,10 @@ impl Snapshot {
         }
         h.update(&self.steps.to_le_bytes());
         h.update(&self.cg_iterations.to_le_bytes());
+        // Only RKL2 runs record stages: files without them keep their checksum.
+        if self.stages > 0 {
+            h.update(&self.stages.to_le_bytes());
+        }
         h.update(&(self.particles as u64).to_le_bytes());
         h.update(bytemuck::cast_slice(&self.temperature));
         h.update(self.raw_layout.as_bytes());
@@ -278,6 +285,9 @@ impl Snapshot {
             f.new_attr::<u64>().shape(()).create("steps")?.write_scalar(&self.steps)?;
             f.new_attr::<f64>().shape(()).create("heat_in")?.write_scalar(&self.heat_in)?;
             f.new_attr::<u64>().shape(()).create("cg_iterations")?.write_scalar(&self.cg_iterations)?;
+            if self.stages > 0 {
+                f.new_attr::<u64>().shape(()).create("rkl2_stages")?.write_scalar(&self.stages)?;
+            }
             f.new_attr::<f64>().shape(()).create("time_step")?.write_scalar(&self.time_step)?;
             f.new_attr::<u64>().shape(()).create("particle_count")?.write_scalar(&(self.particles as u64))?;
             let st = f.create_group("state")?;
@@ -393,6 +403,11 @@ impl Snapshot {
                 steps: f.attr("steps")?.read_scalar()?,
                 heat_in: f.attr("heat_in")?.read_scalar()?,
                 cg_iterations: f.attr("cg_iterations")?.read_scalar()?,
+                stages: if f.attr_names()?.iter().any(|a| a == "rkl2_stages") {
+                    f.attr("rkl2_stages")?.read_scalar()?
+                } else {
+                    0
+                },
                 time_step: f.attr("time_step")?.read_scalar()?,
                 particles: n as usize,
                 temperature: sized(st.dataset("temperature")?, n)?.read_raw()?,
@@ -464,6 +479,7 @@ impl Snapshot {
                 steps: self.steps,
                 heat_in: self.heat_in,
                 cg_iterations: self.cg_iterations,
+                stages: self.stages,
             },
             if self.time_step.is_nan() { TimeStep::Auto } else { TimeStep::Fixed(self.time_step) },
         )?;

@@ -69,7 +69,7 @@ pub struct StudyConfig {
     pub precisions: Vec<Precision>,
     /// Backends.
     pub backends: Vec<BackendKind>,
-    /// Step of the implicit integrators, in explicit bounds.
+    /// Step of the implicit integrators, in explicit bounds [-].
     pub implicit_factor: f64,
 }
 
@@ -79,7 +79,12 @@ impl Default for StudyConfig {
             resolutions: vec![20, 40, 80],
             h_ratios: vec![1.3, 1.5, 2.0],
             kernels: vec![KernelKind::WendlandC2, KernelKind::CubicSpline],
-            integrators: vec![IntegratorKind::Explicit, IntegratorKind::Implicit, IntegratorKind::CrankNicolson],
+            integrators: vec![
+                IntegratorKind::Explicit,
+                IntegratorKind::Implicit,
+                IntegratorKind::CrankNicolson,
+                IntegratorKind::Rkl2,
+            ],
             precisions: vec![Precision::F32, Precision::F64],
             backends: vec![BackendKind::Cpu],
             implicit_factor: 10.0,
@@ -138,7 +143,8 @@ pub fn run_one(
         Err(calor::CalorError::BackendUnavailable { .. }) => return Ok(None),
         Err(e) => return Err(e),
     };
-    if integ != IntegratorKind::Explicit {
+    // RKL2 keeps `auto`: equal steps of up to max_stages stages between the output times.
+    if matches!(integ, IntegratorKind::Implicit | IntegratorKind::CrankNicolson) {
         d.set_time_step(TimeStep::Fixed(implicit_factor * d.stepper().dt_bound))?;
     }
     let alpha = K / (RHO * C);

@@ -51,18 +51,48 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
 /// Error against wall time, log-log, one colour per integrator, the Pareto
 /// front joined by a line.
 pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
+    let pts: Vec<&StudyRow> = rows.iter().filter(|r| r.case == case).collect();
+    let colours = [("explicit", RED), ("implicit", BLUE), ("cranknicolson", GREEN), ("rkl2", MAGENTA)];
+    let series: Vec<(&str, RGBColor, Vec<(f64, f64)>)> = colours
+        .iter()
+        .map(|&(name, col)| {
+            (name, col, pts.iter().filter(|r| r.integrator == name).map(|r| (r.seconds, r.error)).collect())
+        })
+        .collect();
+    let front: Vec<(f64, f64)> = pareto(rows, case).into_iter().map(|i| (rows[i].seconds, rows[i].error)).collect();
+    log_log_scatter(
+        &format!("{case}: error against wall time (Pareto front joined)"),
+        "wall time of the time loop [s]",
+        if case == "V1" { "max error / heated-face rise" } else { "max error in θ" },
+        &series,
+        &[("Pareto front", front)],
+        path,
+    )
+}
+
+/// A log-log scatter plot: point series (label, colour, (x, y) points) and
+/// black lines (label, points); points with x or y ≤ 0 are left out.
+pub fn log_log_scatter(
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[(&str, RGBColor, Vec<(f64, f64)>)],
+    lines: &[(&str, Vec<(f64, f64)>)],
+    path: &Path,
+) -> Result<()> {
     font()?;
     let err = plot_err(path);
-    let pts: Vec<&StudyRow> = rows.iter().filter(|r| r.case == case && r.error > 0.0 && r.seconds > 0.0).collect();
-    if pts.is_empty() {
+    let all: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.2.iter().copied()).filter(|&(x, y)| x > 0.0 && y > 0.0).collect();
+    if all.is_empty() {
         return Ok(());
     }
-    let (tmin, tmax) = pts.iter().fold((f64::MAX, 0.0f64), |a, r| (a.0.min(r.seconds), a.1.max(r.seconds)));
-    let (emin, emax) = pts.iter().fold((f64::MAX, 0.0f64), |a, r| (a.0.min(r.error), a.1.max(r.error)));
+    let (tmin, tmax) = all.iter().fold((f64::MAX, 0.0f64), |a, r| (a.0.min(r.0), a.1.max(r.0)));
+    let (emin, emax) = all.iter().fold((f64::MAX, 0.0f64), |a, r| (a.0.min(r.1), a.1.max(r.1)));
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{case}: error against wall time (Pareto front joined)"), ("sans-serif", 26))
+        .caption(title, ("sans-serif", 26))
         .margin(15)
         .x_label_area_size(50)
         .y_label_area_size(80)
@@ -70,26 +100,26 @@ pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
-        .x_desc("wall time of the time loop [s]")
-        .y_desc(if case == "V1" { "max error / heated-face rise" } else { "max error in θ" })
+        .x_desc(x_desc)
+        .y_desc(y_desc)
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(|e| err(e.to_string()))?;
-    let colours = [("explicit", RED), ("implicit", BLUE), ("cranknicolson", GREEN)];
-    for (name, col) in colours {
-        let series: Vec<(f64, f64)> =
-            pts.iter().filter(|r| r.integrator == name).map(|r| (r.seconds, r.error)).collect();
+    for (name, col, pts) in series {
+        let col = *col;
+        let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|&(x, y)| x > 0.0 && y > 0.0).collect();
         chart
-            .draw_series(series.iter().map(|&p| Circle::new(p, 4, col.filled())))
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
             .map_err(|e| err(e.to_string()))?
-            .label(name)
+            .label(*name)
             .legend(move |(x, y)| Circle::new((x, y), 4, col.filled()));
     }
-    let front: Vec<(f64, f64)> = pareto(rows, case).into_iter().map(|i| (rows[i].seconds, rows[i].error)).collect();
-    chart
-        .draw_series(LineSeries::new(front, BLACK.stroke_width(2)))
-        .map_err(|e| err(e.to_string()))?
-        .label("Pareto front");
+    for (name, pts) in lines {
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), BLACK.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(*name);
+    }
     legend(&mut chart).map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())

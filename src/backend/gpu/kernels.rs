@@ -37,6 +37,8 @@ pub(crate) const C_RECORD: usize = 0;
 pub(crate) const C_RANGE: usize = 1;
 /// Word: raised by a CG breakdown (p·Ap ≤ 0).
 pub(crate) const C_BREAKDOWN: usize = 2;
+/// Word: the stage of an RKL2 step that `rkl2_stage` runs next.
+pub(crate) const C_STAGE: usize = 3;
 /// Words of the `counter` buffer.
 pub(crate) const COUNTER_WORDS: usize = 4;
 /// |θ| above which the state is flagged as out of range \[K\]: the fixed-point
@@ -60,6 +62,7 @@ fn wgsl_constants() -> String {
         u("C_RECORD", C_RECORD),
         u("C_RANGE", C_RANGE),
         u("C_BREAKDOWN", C_BREAKDOWN),
+        u("C_STAGE", C_STAGE),
         format!("const RANGE: f32 = {RANGE:.1};\n"),
     ]
     .concat()
@@ -131,10 +134,14 @@ kernel!(CG_DIRECTION, "cg_direction", ["sz": U, "scal": R, "z": R, "p": W], []);
 kernel!(READOUT, "readout", ["sz": U, "ro_ptr": R, "ro_particle": R, "ro_weight": R, "th": R, "ro_out": W], []);
 kernel!(ENERGY_PARTIAL, "energy_partial", ["sz": U, "material": R, "volume_weight": R, "hi": R, "lo": R, "energy_partial": W],
     ["MULTI_MATERIAL"]);
+kernel!(RKL2_FIRST, "rkl2_first", ["sz": U, "coef": R, "inv_cap": R, "power": R, "y": R, "l0": W, "d0": W, "d1": W], []);
+kernel!(RKL2_STAGE, "rkl2_stage", ["sz": U, "coef": R, "counter": R, "inv_cap": R, "y": R, "l0": R, "d1": R, "d2": R,
+    "d": W], []);
+kernel!(RKL2_NEXT, "rkl2_next", ["counter": W], []);
 kernel!(ENERGY_TOTAL, "energy_total", ["sz": U, "energy_partial": R, "energy_out": W], []);
 
 /// Every kernel.
-pub const KERNELS: [KernelDecl; 12] = [
+pub const KERNELS: [KernelDecl; 15] = [
     APPLY,
     EXPLICIT_UPDATE,
     ADD_INCREMENT,
@@ -147,6 +154,9 @@ pub const KERNELS: [KernelDecl; 12] = [
     READOUT,
     ENERGY_PARTIAL,
     ENERGY_TOTAL,
+    RKL2_FIRST,
+    RKL2_STAGE,
+    RKL2_NEXT,
 ];
 
 /// The declarations every stage shares (`shaders/common.wgsl`).

@@ -32,7 +32,7 @@ pub use context::GpuContext;
 use kernels::*;
 
 use super::cpu::Real;
-use super::{Backend, Cancel, ReadoutId, SolveReport};
+use super::{Backend, Cancel, ReadoutId, Rkl2Stages, SolveReport, RKL2_MAX_STAGES};
 use crate::error::{CalorError, Result};
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
@@ -70,7 +70,14 @@ struct Stages {
     readout: Kernel,
     energy_partial: Kernel,
     energy_total: Kernel,
+    rkl2_first: Kernel,
+    rkl2_stage: Kernel,
+    rkl2_next: Kernel,
 }
+
+/// The increments D_k of an RKL2 step live in these three work buffers
+/// (shared with conjugate gradients), D_k in `RKL2_D[k % 3]`; L(Y₀) in `r`.
+const RKL2_D: [&str; 3] = ["x", "p", "z"];
 
 /// Bind groups of the stages over the domain's buffers.
 struct Groups {
@@ -86,6 +93,14 @@ struct Groups {
     cg_dir: wgpu::BindGroup,
     energy_partial: wgpu::BindGroup,
     energy_total: wgpu::BindGroup,
+    rkl2_first: wgpu::BindGroup,
+    /// Per k % 3: the apply on D_k, its sink power, the stage that makes
+    /// D_{k+1} from it, and the increment that ends a step at D_k.
+    rkl2_apply: [wgpu::BindGroup; 3],
+    rkl2_sink: [wgpu::BindGroup; 3],
+    rkl2_stage: [wgpu::BindGroup; 3],
+    rkl2_increment: [wgpu::BindGroup; 3],
+    rkl2_next: wgpu::BindGroup,
 }
 
 /// A read-out's rows on the device.
@@ -187,6 +202,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         let scal = vec![R::default(); S_RECORD + BATCH];
         bufs.add(c, "scal", bytemuck::cast_slice(&scal), STORAGE)?;
         bufs.add(c, "counter", &[0u8; 4 * COUNTER_WORDS], STORAGE)?;
+        bufs.add(c, "rkl2_coef", bytemuck::cast_slice(&vec![R::default(); 4 * RKL2_MAX_STAGES]), STORAGE)?;
         let nm = op.materials;
         bufs.add(c, "energy_partial", &vec![0u8; 12 * nm * groups as usize], STORAGE)?;
         bufs.add(c, "energy_out", &vec![0u8; 12 * nm], STORAGE)?;
@@ -217,7 +233,11 @@ impl<R: Real + Pod> GpuBackend<R> {
             readout: Kernel::new(c, READOUT, precision, &[]),
             energy_partial: Kernel::new(c, ENERGY_PARTIAL, precision, &[("MULTI_MATERIAL", flag(multi))]),
             energy_total: Kernel::new(c, ENERGY_TOTAL, precision, &[]),
+            rkl2_first: Kernel::new(c, RKL2_FIRST, precision, &[]),
+            rkl2_stage: Kernel::new(c, RKL2_STAGE, precision, &[]),
+            rkl2_next: Kernel::new(c, RKL2_NEXT, precision, &[]),
         };
+        let d = |k: usize| bufs.get(RKL2_D[k % 3]);
         let (pa, pb) = (bufs.get("partial_a"), bufs.get("partial_b"));
         let partials = [("partial_rz", pa), ("partial_rr", pb)];
         let bg = Groups {
@@ -235,6 +255,28 @@ impl<R: Real + Pod> GpuBackend<R> {
             cg_dir: stages.cg_dir.bind(c, bufs.with(&[])),
             energy_partial: stages.energy_partial.bind(c, bufs.with(&[])),
             energy_total: stages.energy_total.bind(c, bufs.with(&[])),
+            rkl2_first: stages.rkl2_first.bind(
+                c,
+                bufs.with(&[("coef", bufs.get("rkl2_coef")), ("l0", bufs.get("r")), ("d0", d(0)), ("d1", d(1))]),
+            ),
+            rkl2_apply: std::array::from_fn(|k| stages.apply.bind(c, bufs.with(&[("x", d(k))]))),
+            rkl2_sink: std::array::from_fn(|k| {
+                stages.sink.bind(c, bufs.with(&[("th", d(k)), ("x", d(k)), ("partial", pa)]))
+            }),
+            rkl2_stage: std::array::from_fn(|k| {
+                stages.rkl2_stage.bind(
+                    c,
+                    bufs.with(&[
+                        ("coef", bufs.get("rkl2_coef")),
+                        ("l0", bufs.get("r")),
+                        ("d1", d(k)),
+                        ("d2", d(k + 2)),
+                        ("d", d(k + 1)),
+                    ]),
+                )
+            }),
+            rkl2_increment: std::array::from_fn(|k| stages.increment.bind(c, bufs.with(&[("x", d(k))]))),
+            rkl2_next: stages.rkl2_next.bind(c, bufs.with(&[])),
         };
         let mut theta0_sums = vec![0i128; nm];
         for (i, &t) in theta0.iter().enumerate() {
@@ -386,6 +428,51 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             left -= k;
         }
         Ok(heat)
+    }
+
+    fn rkl2_step(&mut self, dt: f64, c: &Rkl2Stages, cancel: &Cancel) -> Result<f64> {
+        let s = c.stages();
+        if s > RKL2_MAX_STAGES {
+            return Err(CalorError::Internal { reason: format!("{s} RKL2 stages, above {RKL2_MAX_STAGES}") });
+        }
+        cancel.check()?;
+        let coef: Vec<R> =
+            (0..s).flat_map(|k| [c.mu[k], c.nu[k], dt * c.mu_tilde[k], dt * c.base[k]]).map(R::from_f64).collect();
+        self.ctx.queue.write_buffer(self.buf("rkl2_coef"), 0, bytemuck::cast_slice(&coef));
+        self.write_scalars(&[(S_THETA, 0.0)]);
+        self.write_counter(C_RECORD, 0);
+        self.write_counter(C_STAGE, 1);
+        let (st, bg) = (&self.stages, &self.bg);
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            // Record 0: Σ sink θ at Y₀; then one per stage state D_k.
+            if self.has_sink {
+                st.sink.dispatch(&mut pass, &bg.sink, self.groups);
+                st.reduce[R_RECORD].dispatch(&mut pass, &bg.reduce[R_RECORD], 1);
+            }
+            st.apply.dispatch(&mut pass, &bg.apply_state, self.groups);
+            st.rkl2_first.dispatch(&mut pass, &bg.rkl2_first, self.groups);
+            for k in 1..s {
+                if self.has_sink {
+                    st.sink.dispatch(&mut pass, &bg.rkl2_sink[k % 3], self.groups);
+                    st.reduce[R_RECORD].dispatch(&mut pass, &bg.reduce[R_RECORD], 1);
+                }
+                st.apply.dispatch(&mut pass, &bg.rkl2_apply[k % 3], self.groups);
+                st.rkl2_stage.dispatch(&mut pass, &bg.rkl2_stage[k % 3], self.groups);
+                st.rkl2_next.dispatch(&mut pass, &bg.rkl2_next, 1);
+            }
+            st.increment.dispatch(&mut pass, &bg.rkl2_increment[s % 3], self.groups);
+        }
+        // P(Y_k) = Σ power − Σ sink θ₀ − S_k with S_k = Σ sink D_k (S₀ = 0),
+        // recorded in order from S_RECORD.
+        let (rec, _) = self.read_scalars(Some(enc), if self.has_sink { S_RECORD + s } else { 0 })?;
+        let h: f64 = c.heat.iter().sum();
+        if !self.has_sink {
+            return Ok(dt * h * self.power_sum);
+        }
+        let sunk: f64 = (1..s).map(|k| c.heat[k] * rec[S_RECORD + k]).sum();
+        Ok(dt * (h * (self.power_sum - rec[S_RECORD]) - sunk))
     }
 
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize, cancel: &Cancel) -> Result<SolveReport> {
