@@ -169,16 +169,21 @@ impl Domain {
         cancel: &Cancel,
     ) -> Result<Domain> {
         let precision = precision.unwrap_or(scene.numerics.precision);
+        let clock = std::time::Instant::now();
+        let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "domain build");
         let plan = Plan::of(&scene)?;
         budget.check(plan.cost.particles, plan.cost.bytes(precision))?;
         cancel.check()?;
         let geometry = Geometry::fill(&scene, plan)?;
+        lap("fill");
         budget.check(geometry.len() as u64, 0)?;
         cancel.check()?;
         let model = Model::build(&scene, &geometry)?;
+        lap("model");
         cancel.check()?;
         let kind = backend.unwrap_or(scene.numerics.backend);
         let mut be = backend::create(kind, precision, &model)?;
+        lap("backend");
         let stepper = Stepper::new(&scene.numerics, model.stable_dt(&model.fold().diagonal));
         let mut probes = Vec::new();
         for (i, p) in scene.probes.iter().enumerate() {
@@ -191,6 +196,7 @@ impl Domain {
         }
         let rows = Readout::new(probes.iter().flat_map(|p| p.stencils.iter().flat_map(|s| s.rows())));
         let id = be.add_readout(&rows)?;
+        lap("probes");
         let probe_readout = (rows, id);
         Ok(Domain {
             scene,

@@ -342,17 +342,20 @@ fn real_main() -> Result<()> {
                 if substeps > 1 { format!(" ({substeps} substeps)") } else { String::new() }
             );
             if let Some(end) = d.scene().run.as_ref().map(|r| r.end_time) {
-                let steps = (end / dt).ceil() as u64;
-                println!("  steps to end_time  {}", steps * substeps as u64);
-                // The cost of a step on this machine, from a few steps of the
-                // built domain (nothing is written; the run itself starts anew).
-                let k = 5u32;
+                let (steps, applications) = d.stepper().work(0.0, end);
+                println!("  steps to end_time  {steps} ({applications} operator applications)");
+                // The cost of an application on this machine, from the first
+                // few steps of the built domain (nothing is written; the run
+                // itself starts anew).
+                let ends = d.stepper().step_ends(0.0, end, usize::MAX);
+                let upto = ends[ends.len().min(5) - 1];
                 let t = Instant::now();
-                d.advance_to(f64::from(k) * dt)?;
-                let per = t.elapsed().as_secs_f64() / f64::from(k);
+                d.advance_to(upto)?;
+                let taken = d.stepper().work(0.0, upto).1.max(1);
+                let per = t.elapsed().as_secs_f64() / taken as f64;
                 println!(
-                    "  estimated run time {:.1} s ({per:.3e} s per step, timed over {k} steps)",
-                    per * steps as f64
+                    "  estimated run time {:.1} s ({per:.3e} s per application, timed over {taken})",
+                    per * applications as f64
                 );
             }
             println!(

@@ -9,8 +9,7 @@ use crate::error::{CalorError, Result};
 use crate::output::{Diagnostics, ResultWriter};
 use crate::snapshot::Snapshot;
 
-/// Energy records per run besides the output times (about as many; each at
-/// the end of a step the run takes anyway).
+/// Energy records per run besides the output times (see `run_cancellable`).
 pub(crate) const DIAGNOSTIC_RECORDS: usize = 100;
 
 /// The closing numbers of a run.
@@ -89,13 +88,24 @@ pub(crate) fn run_cancellable(
     let start_time = domain.time();
     let fresh = domain.steps() == 0;
     let mut writer = out.map(|d| ResultWriter::create(d, domain)).transpose()?;
-    // Hard stops: every output time, the snapshot times, the end and (for a
-    // fresh run) the start; (time, output, snapshot).
+    // Stops: every output time, the snapshot times, the end and (for a
+    // fresh run) the start; (time, output, snapshot). The energy records add
+    // DIAGNOSTIC_RECORDS evenly spaced stops when the run takes many more
+    // steps than that (each costs at most one shorter step, under 10 %), so
+    // that a snapshot at one of them continues bit for bit like the run
+    // without it; a run of fewer, longer steps (RKL2, implicit) records at
+    // the ends of the steps it takes anyway instead.
     let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * run.end_time;
     let mut hard: Vec<(f64, bool, bool)> = run.output_times.iter().map(|&t| (t, true, false)).collect();
     hard.push((run.end_time, false, false));
     if fresh {
         hard.push((start_time, false, false));
+    }
+    let many = domain.stepper().work(0.0, run.end_time).0 >= 10 * DIAGNOSTIC_RECORDS as u64;
+    if many {
+        for k in 1..DIAGNOSTIC_RECORDS {
+            hard.push((run.end_time * k as f64 / DIAGNOSTIC_RECORDS as f64, false, false));
+        }
     }
     if let Some(every) = snapshot_every {
         let n = (run.end_time / every).floor() as usize;
@@ -121,13 +131,10 @@ pub(crate) fn run_cancellable(
     // A restored domain continues after its time (an output exactly at it was written before).
     let hard: Vec<(f64, bool, bool)> =
         merged.into_iter().filter(|s| if fresh { s.0 >= start_time } else { s.0 > start_time }).collect();
-    // Energy records, about DIAGNOSTIC_RECORDS over the run, at ends of the
-    // steps the integrator takes between the hard stops anyway: they cost no
-    // step of their own.
     let mut stops = Vec::new();
     let mut from = start_time;
     for h in hard {
-        if h.0 > from {
+        if h.0 > from && !many {
             let share = (DIAGNOSTIC_RECORDS as f64 * (h.0 - from) / run.end_time).ceil() as usize;
             for e in domain.stepper().step_ends(from, h.0, share) {
                 if !near(e, h.0) && e > from {

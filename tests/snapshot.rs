@@ -64,15 +64,16 @@ fn continuation_is_bit_exact_on_the_same_backend_and_precision() {
 #[test]
 fn restart_in_a_new_process_gives_the_same_result_file() {
     // Three command-line runs to t₂ = 2000 s: straight through; with a
-    // snapshot at t₁ = 1500 s (every 1500 s; also a diagnostic stop of the
+    // snapshot at t₁ = 1500 s (every 1500 s; also an output time of the
     // straight run, so both take the same steps); and a new process
     // restarted from that snapshot.
     let dir = tempfile::tempdir().unwrap();
     let bin = env!("CARGO_BIN_EXE_calor");
     let plain = dir.path().join("plain.toml");
     let snap = dir.path().join("snap.toml");
-    std::fs::write(&plain, scene_text(2000.0, None)).unwrap();
-    std::fs::write(&snap, scene_text(2000.0, Some(1500.0))).unwrap();
+    let with_output = |t: String| t.replace("output_times = [2000.0]", "output_times = [1500.0, 2000.0]");
+    std::fs::write(&plain, with_output(scene_text(2000.0, None))).unwrap();
+    std::fs::write(&snap, with_output(scene_text(2000.0, Some(1500.0)))).unwrap();
     let run = |args: &[&std::ffi::OsStr]| {
         let o = Command::new(bin).arg("run").args(args).arg("--quiet").output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -213,19 +213,31 @@ impl Geometry {
     /// The particle of body `b` nearest to `p` within `reach` cells.
     pub(crate) fn nearest_particle(&self, p: DVec3, b: u32, reach: i64) -> Option<u32> {
         let c = self.lattice.cell_of(p);
+        // Rings of growing radius r: a particle (at its cell's centre) of a
+        // cell more than r cells away along an axis is at least (r + 1/2) dx
+        // from p, so a best distance below that ends the search with the
+        // same answer, ties included, as the whole cube of `reach` (the cube
+        // is scanned in the same z, y, x order).
         let mut best: Option<(f64, u32)> = None;
-        for dz in -reach..=reach {
-            for dy in -reach..=reach {
-                for dxi in -reach..=reach {
-                    if let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]) {
-                        if self.body[j as usize] == b {
-                            let d = (self.position[j as usize] - p).length_squared();
-                            if best.is_none_or(|(bd, _)| d < bd) {
-                                best = Some((d, j));
+        for r in 1..=reach.max(1) {
+            best = None;
+            for dz in -r..=r {
+                for dy in -r..=r {
+                    for dxi in -r..=r {
+                        if let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]) {
+                            if self.body[j as usize] == b {
+                                let d = (self.position[j as usize] - p).length_squared();
+                                if best.is_none_or(|(bd, _)| d < bd) {
+                                    best = Some((d, j));
+                                }
                             }
                         }
                     }
                 }
+            }
+            let bound = (r as f64 + 0.5) * self.lattice.dx;
+            if best.is_some_and(|(d, _)| d < bound * bound) {
+                break;
             }
         }
         best.map(|(_, j)| j)
@@ -265,19 +277,31 @@ impl Geometry {
         let mut key: HashMap<(u32, u8, Option<u32>), usize> = HashMap::new();
         let mut acc: Vec<(Element, DVec3, DVec3)> = Vec::new();
         for (b, shape) in self.shapes.iter().enumerate() {
-            for s in shape.samples(dx / 3.0) {
-                if self.is_contact(s.point, s.normal, b as u32) {
-                    continue;
-                }
-                let Some(j) = self.nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2) else {
+            // Per sample, in parallel: None on a contact, else the particle
+            // it goes to (None beyond reach) and its boundary.
+            let placed: Vec<_> = shape
+                .samples(dx / 3.0)
+                .into_par_iter()
+                .map(|s| {
+                    if self.is_contact(s.point, s.normal, b as u32) {
+                        return Ok((s, None));
+                    }
+                    let j = self
+                        .nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
+                        .filter(|&j| (self.position[j as usize] - s.point).length() <= 2.0 * dx);
+                    let bc = match j {
+                        Some(_) => Self::boundary_at(scene, b, s.face, s.point)?,
+                        None => None,
+                    };
+                    Ok((s, Some((j, bc))))
+                })
+                .collect::<Result<_>>()?;
+            for (s, place) in placed {
+                let Some((j, bc)) = place else { continue };
+                let Some(j) = j else {
                     self.unassigned_area += s.area;
                     continue;
                 };
-                if (self.position[j as usize] - s.point).length() > 2.0 * dx {
-                    self.unassigned_area += s.area;
-                    continue;
-                }
-                let bc = Self::boundary_at(scene, b, s.face, s.point)?;
                 let e = *key.entry((j, s.face, bc)).or_insert_with(|| {
                     acc.push((
                         Element {

@@ -134,6 +134,20 @@ impl Stepper {
         [(dt, whole), (rest, 1)].into_iter().filter(|r| r.1 > 0 && r.0 > 0.0).collect()
     }
 
+    /// Steps (substeps included) and operator applications (one per
+    /// explicit step, s per RKL2 step; the θ-methods' CG iterations are
+    /// not known before the solve and count as one) from `t0` to `t1`.
+    pub fn work(&self, t0: f64, t1: f64) -> (u64, u64) {
+        let (mut steps, mut applications) = (0, 0);
+        for (len, count) in self.plan(t0, t1) {
+            let sub = self.substeps(len) as u64;
+            let per = if self.kind == IntegratorKind::Rkl2 { self.stages(len / sub as f64) as u64 } else { 1 };
+            steps += count * sub;
+            applications += count * sub * per;
+        }
+        (steps, applications)
+    }
+
     /// The end times of the steps from `t0` to `t1` that [`Stepper::advance`]
     /// takes (substeps not listed), at most `limit` of them evenly picked
     /// when there are more: stops there cost no extra step.

@@ -135,9 +135,23 @@ pub(crate) fn close_surfaces(
     asm: &mut Assembler,
     power: &mut [f64],
 ) -> Result<()> {
-    let mut groups: Vec<(GhostPoint, (u32, f64))> =
+    let groups: Vec<(GhostPoint, (u32, f64))> =
         ghosts.iter().map(|&(i, cell, g)| ((geo.body[i as usize], cell), (i, g))).collect();
-    groups.par_sort_unstable_by(|a, b| (a.0, a.1 .0).cmp(&(b.0, b.1 .0)));
+    // Sorted by (body, cell, particle), with the tuple packed into one
+    // integer of the same order: ghost cells lie within the support radius
+    // of the lattice, so each coordinate offset by `pad` fits in `span`.
+    let pad = ghosts.iter().flat_map(|g| g.1).map(|v| -v).max().unwrap_or(0).max(0) as u128;
+    let top = ghosts.iter().flat_map(|g| g.1).max().unwrap_or(0).max(0) as u128;
+    let span = pad + top + 1;
+    let n = geo.len() as u128;
+    let key = |x: &(GhostPoint, (u32, f64))| {
+        let ((b, c), (i, _)) = *x;
+        let c = c.map(|v| (v as i128 + pad as i128) as u128);
+        (((b as u128 * span + c[0]) * span + c[1]) * span + c[2]) * n + i as u128
+    };
+    let mut keyed: Vec<(u128, u32)> = groups.par_iter().enumerate().map(|(k, x)| (key(x), k as u32)).collect();
+    keyed.par_sort_unstable_by_key(|x| x.0);
+    let groups: Vec<(GhostPoint, (u32, f64))> = keyed.into_par_iter().map(|(_, k)| groups[k as usize]).collect();
     let mut starts: Vec<usize> = (0..groups.len()).filter(|&k| k == 0 || groups[k].0 != groups[k - 1].0).collect();
     starts.push(groups.len());
     let closures: Vec<Result<Option<Closure>>> = starts
@@ -408,11 +422,27 @@ impl Operator {
         let (diag, off): (Vec<f64>, Vec<f64>) = (0..n)
             .into_par_iter()
             .map(|i| {
-                let mut row: Vec<(u32, f64)> = self.neighbours(i).map(|(j, g)| (j as u32, g)).collect();
-                let cond: f64 = row.iter().map(|x| x.1).sum();
-                row.extend((self.row_ptr[i]..self.row_ptr[i + 1]).map(|k| (self.col[k], self.val[k])));
-                merge(&mut row);
-                (self.diag[i] + cond, row.iter().map(|x| x.1.abs()).sum::<f64>())
+                // The closure columns of a row are sorted and unique
+                // (Assembler::finish), the conduction neighbours unique: a
+                // neighbour's entry meets at most one closure entry, found by
+                // bisection, and a row without closure entries (the bulk) is
+                // summed without building it.
+                let (lo, hi) = (self.row_ptr[i], self.row_ptr[i + 1]);
+                let cols = &self.col[lo..hi];
+                let mut met = vec![false; cols.len()];
+                let (mut cond, mut off) = (0.0, 0.0);
+                for (j, g) in self.neighbours(i) {
+                    cond += g;
+                    off += match cols.binary_search(&(j as u32)) {
+                        Ok(k) => {
+                            met[k] = true;
+                            (g + self.val[lo + k]).abs()
+                        }
+                        Err(_) => g.abs(),
+                    };
+                }
+                off += met.iter().zip(&self.val[lo..hi]).filter(|(m, _)| !**m).map(|(_, v)| v.abs()).sum::<f64>();
+                (self.diag[i] + cond, off)
             })
             .unzip();
         self.diag = diag;

@@ -270,7 +270,10 @@ impl Model {
         let vol = geo.volume();
         let mat: Vec<_> = (0..scene.bodies.len()).map(|b| scene.material_of(b).clone()).collect();
         let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
+        let clock = std::time::Instant::now();
+        let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "model build");
         let volume_weight = geo.volume_weights();
+        lap("volume weights");
         let share = |i: usize| volume_weight[i] as f64 / VOLUME_UNITS as f64;
         let capacity: Vec<f64> = geo
             .body
@@ -317,6 +320,7 @@ impl Model {
             })
             .collect();
         let mut ghosts: Vec<_> = ghost_rows.into_iter().flatten().collect();
+        lap("ghost points");
         let mut asm = boundary::Assembler::new(n);
         contact::join_bodies(
             scene,
@@ -328,9 +332,12 @@ impl Model {
             &mut ghosts,
         );
         let ghost_pairs = ghosts.len();
+        lap("contacts");
         let mut fixed_power = vec![0.0; n];
         boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
+        lap("surface closures");
         let mut op = asm.finish();
+        lap("closure rows");
         op.grid = geo.lattice.occupancy().to_vec();
         op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
@@ -342,6 +349,7 @@ impl Model {
         op.finish_conduction();
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
         let flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
+        lap("flux map");
 
         for src in &scene.sources {
             let b = scene.body_index(&src.body).expect("validated") as u32;
