@@ -8,7 +8,10 @@
 //!
 //! The score of a run is the largest error over the 41 axis probes and the
 //! four output times, as a share of the heated face's exact rise at that
-//! time, the seed paper's measure.
+//! time, the seed paper's measure. Calor's are its 41 axis probes (its
+//! reconstruction at those points, the heated face included); OpenFOAM's are
+//! the values of its cells along the axis, scored at their centres, and its
+//! heated face's value.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -98,10 +101,15 @@ impl SeedCase {
     /// The largest error over the probe line at output time `k`, as a share
     /// of the exact surface rise then; `values` are the temperatures at [`SeedCase::x`].
     pub fn error(&self, k: usize, values: &[f64]) -> f64 {
+        self.error_at(k, &self.x, values)
+    }
+
+    /// [`SeedCase::error`] of `values` at the points `x` \[m\] along the axis.
+    pub fn error_at(&self, k: usize, x: &[f64], values: &[f64]) -> f64 {
         let t = self.times[k];
         let exact = |x: f64| calor::exact::v1(x, t, self.flux, self.conductivity, self.diffusivity, self.length);
         let rise = exact(0.0);
-        self.x.iter().zip(values).map(|(&x, &v)| (v - self.initial - exact(x)).abs() / rise).fold(0.0, f64::max)
+        x.iter().zip(values).map(|(&x, &v)| (v - self.initial - exact(x)).abs() / rise).fold(0.0, f64::max)
     }
 
     /// The seed cube's scene text at spacing L/`n` with `integrator` in
@@ -198,7 +206,12 @@ impl SeedCase {
         let end = *self.times.last().ok_or_else(|| anyhow!("no output times"))?;
         let case = dir.join(format!("foam-{cells}-{steps}"));
         let _ = std::fs::remove_dir_all(&case);
-        let probes: String = self.x.iter().map(|x| format!("            ({x} 0.5 0.5)\n")).collect();
+        // One probe at each cell centre along the axis (the line of cells
+        // through the middle), read as that cell's value.
+        let h = self.length / cells as f64;
+        let mid = ((cells / 2) as f64 + 0.5) * h;
+        let centres: Vec<f64> = (0..cells).map(|c| (c as f64 + 0.5) * h).collect();
+        let probes: String = centres.iter().map(|x| format!("            ({x} {mid} {mid})\n")).collect();
         for (path, text) in FOAM_CASE {
             let p = case.join(path);
             std::fs::create_dir_all(p.parent().expect("in a folder"))?;
@@ -214,7 +227,8 @@ impl SeedCase {
         for tool in ["blockMesh", "laplacianFoam"] {
             let o = Command::new(tool).arg("-case").arg(&case).output().with_context(|| format!("running {tool}"))?;
             if !o.status.success() {
-                bail!("{tool} failed in {}: {}", case.display(), String::from_utf8_lossy(&o.stdout));
+                let tail = |b: &[u8]| String::from_utf8_lossy(b).lines().rev().take(12).collect::<Vec<_>>().join("\n");
+                bail!("{tool} failed in {}:\n{}\n{}", case.display(), tail(&o.stdout), tail(&o.stderr));
             }
         }
         let seconds = t.elapsed().as_secs_f64();
@@ -234,7 +248,18 @@ impl SeedCase {
                     .iter()
                     .find(|r| (r[0] - t).abs() <= 0.5 * dt)
                     .ok_or_else(|| anyhow!("no probe row at t = {t} in {}", case.display()))?;
-                Ok(self.error(k, &row[1..]))
+                // OpenFOAM's values are the cells' (scored at their centres)
+                // and the heated face's, that of the fixed-gradient patch:
+                // T_cell + (q/k) h/2 from the first cell.
+                let cellv = &row[1..];
+                if cellv.len() != cells {
+                    bail!("{} probe values for {cells} cells in {}", cellv.len(), case.display());
+                }
+                let mut xs = centres.clone();
+                let mut vs = cellv.to_vec();
+                xs.push(0.0);
+                vs.push(cellv[0] + self.flux / self.conductivity * 0.5 * h);
+                Ok(self.error_at(k, &xs, &vs))
             })
             .collect::<Result<Vec<f64>>>()?;
         let _ = std::fs::remove_dir_all(&case);

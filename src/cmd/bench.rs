@@ -109,7 +109,7 @@ pub fn time_to_accuracy(
         }
     }
     if let Some(p) = &plot {
-        let series: Vec<(&str, plotters::style::RGBColor, Vec<(f64, f64)>)> = [
+        let series: Vec<crate::study::plot::Series> = [
             ("calor explicit", plotters::style::RED, "explicit"),
             ("calor rkl2", plotters::style::MAGENTA, "rkl2"),
             ("calor crank_nicolson", plotters::style::GREEN, "cranknicolson"),

@@ -48,12 +48,15 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
         .map_err(|e| e.to_string())
 }
 
+/// A plot's point series: its label, colour and (x, y) points.
+pub type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
 /// Error against wall time, log-log, one colour per integrator, the Pareto
 /// front joined by a line.
 pub fn error_vs_time(rows: &[StudyRow], case: &str, path: &Path) -> Result<()> {
     let pts: Vec<&StudyRow> = rows.iter().filter(|r| r.case == case).collect();
     let colours = [("explicit", RED), ("implicit", BLUE), ("cranknicolson", GREEN), ("rkl2", MAGENTA)];
-    let series: Vec<(&str, RGBColor, Vec<(f64, f64)>)> = colours
+    let series: Vec<Series> = colours
         .iter()
         .map(|&(name, col)| {
             (name, col, pts.iter().filter(|r| r.integrator == name).map(|r| (r.seconds, r.error)).collect())
@@ -76,7 +79,7 @@ pub fn log_log_scatter(
     title: &str,
     x_desc: &str,
     y_desc: &str,
-    series: &[(&str, RGBColor, Vec<(f64, f64)>)],
+    series: &[Series],
     lines: &[(&str, Vec<(f64, f64)>)],
     path: &Path,
 ) -> Result<()> {

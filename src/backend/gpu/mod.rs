@@ -202,7 +202,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         let scal = vec![R::default(); S_RECORD + BATCH];
         bufs.add(c, "scal", bytemuck::cast_slice(&scal), STORAGE)?;
         bufs.add(c, "counter", &[0u8; 4 * COUNTER_WORDS], STORAGE)?;
-        bufs.add(c, "rkl2_coef", bytemuck::cast_slice(&vec![R::default(); 4 * RKL2_MAX_STAGES]), STORAGE)?;
+        bufs.add(c, "rkl2_coef", bytemuck::cast_slice(&[R::default(); 4 * RKL2_MAX_STAGES]), STORAGE)?;
         let nm = op.materials;
         bufs.add(c, "energy_partial", &vec![0u8; 12 * nm * groups as usize], STORAGE)?;
         bufs.add(c, "energy_out", &vec![0u8; 12 * nm], STORAGE)?;
