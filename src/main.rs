@@ -100,13 +100,15 @@ enum Command {
         #[arg(long, conflicts_with_all = ["coupling", "snapshot"])]
         time_to_accuracy: bool,
         /// Particles across the seed cube for --time-to-accuracy, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "16,20,24,28,32,40,56,80")]
+        #[arg(long, value_delimiter = ',', default_value = "16,20,24,28,32")]
         resolutions: Vec<usize>,
         /// OpenFOAM cells across the cube for --time-to-accuracy.
-        #[arg(long, value_delimiter = ',', default_value = "12,16,20,24,32,48,64")]
+        #[arg(long, value_delimiter = ',', default_value = "12,16,18,20,22,24,32")]
         foam_cells: Vec<usize>,
-        /// OpenFOAM Crank–Nicolson steps to the end time for --time-to-accuracy.
-        #[arg(long, value_delimiter = ',', default_value = "50,100,200,400,800")]
+        /// OpenFOAM Crank–Nicolson steps to the end time for
+        /// --time-to-accuracy (multiples of 50, so that the seed cube's output
+        /// times are step ends).
+        #[arg(long, value_delimiter = ',', default_value = "50,100,150,200,300,400,800")]
         foam_steps: Vec<usize>,
         /// Error targets for --time-to-accuracy, share of the surface rise.
         #[arg(long, value_delimiter = ',', default_value = "0.01,0.001")]

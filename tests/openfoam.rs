@@ -14,13 +14,8 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+use common::foam_bashrc;
 use common::python::{imports, output_text, python};
-
-/// The bashrc of Debian's OpenFOAM package, if installed.
-fn foam_bashrc() -> Option<String> {
-    let out = Command::new("dpkg").args(["-L", "openfoam"]).output().ok()?;
-    String::from_utf8_lossy(&out.stdout).lines().find(|l| l.ends_with("/etc/bashrc")).map(str::to_string)
-}
 
 #[test]
 fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic() {

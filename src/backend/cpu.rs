@@ -79,6 +79,14 @@ fn ordered_sum(n: usize, f: impl Fn(usize) -> f64 + Sync) -> f64 {
     parts(n, |r| r.map(&f).sum::<f64>()).iter().sum()
 }
 
+/// (hi, lo) + d with compensation (Kahan 1965): the new (hi, lo).
+#[inline(always)]
+fn compensated<R: Real>(h: R, l: R, d: R) -> (R, R) {
+    let y = d.sub(l);
+    let t = h.add(y);
+    (t, t.sub(h).sub(y))
+}
+
 /// The CPU backend.
 pub(crate) struct CpuBackend<R: Real> {
     grid: Vec<u32>,
@@ -102,6 +110,10 @@ pub(crate) struct CpuBackend<R: Real> {
     power: Vec<R>,
     /// d + D [W/K].
     sink: Vec<R>,
+    /// Whether any sink is non-zero (else the boundary power is Σ power).
+    has_sink: bool,
+    /// Σ power in f64, in the order of [`ordered_sum`].
+    power_sum: f64,
     /// K_ii + D_i [W/K] (the Jacobi diagonal's).
     diagonal: Vec<f64>,
     hi: Vec<R>,
@@ -138,6 +150,8 @@ impl<R: Real> CpuBackend<R> {
             theta0,
             power: vec![R::default(); n],
             sink: vec![R::default(); n],
+            has_sink: false,
+            power_sum: 0.0,
             diagonal: vec![0.0; n],
             rate: vec![R::default(); n],
             readouts: Vec::new(),
@@ -204,6 +218,10 @@ impl<R: Real> CpuBackend<R> {
 
     /// Boundary and source power at state x (+ `extra` θ-weighted increment) [W], f64.
     fn boundary_power(&self, dx: Option<(&[R], f64)>) -> f64 {
+        if !self.has_sink {
+            // The same terms, in the same order, with s θ = 0.
+            return self.power_sum;
+        }
         ordered_sum(self.hi.len(), |i| {
             let mut th = self.hi[i].to_f64() + self.lo[i].to_f64();
             if let Some((d, w)) = dx {
@@ -216,10 +234,7 @@ impl<R: Real> CpuBackend<R> {
     /// Adds increments with compensation: hi + lo += delta.
     fn add_increment(&mut self, delta: &[R]) {
         self.hi.par_iter_mut().zip(self.lo.par_iter_mut()).zip(delta).for_each(|((h, l), &d)| {
-            let y = d.sub(*l);
-            let t = h.add(y);
-            *l = t.sub(*h).sub(y);
-            *h = t;
+            (*h, *l) = compensated(*h, *l, d);
         });
     }
 
@@ -239,20 +254,39 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn set_load(&mut self, load: &FoldedLoad) {
         self.sink = conv(&load.sink);
         self.power = conv(&load.power);
+        self.has_sink = self.sink.iter().any(|s| s.to_f64() != 0.0);
+        self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
         self.diagonal.clone_from(&load.diagonal);
     }
 
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
         let mut heat = 0.0;
         let dtr = R::from_f64(dt);
-        let mut delta = vec![R::default(); self.hi.len()];
+        // One pass per step: each row's rate, increment and compensated
+        // update, into the spare state; the arithmetic of compute_rate and
+        // add_increment, so the same bits.
+        let mut new_hi = std::mem::take(&mut self.rate);
+        let mut new_lo = vec![R::default(); self.hi.len()];
         for _ in 0..n {
-            cancel.check()?;
+            if let Err(e) = cancel.check() {
+                self.rate = new_hi;
+                return Err(e);
+            }
             heat += dt * self.boundary_power(None);
-            self.compute_rate();
-            delta.par_iter_mut().enumerate().for_each(|(i, d)| *d = dtr.mul(self.inv_cap[i].mul(self.rate[i])));
-            self.add_increment(&delta);
+            new_hi.par_chunks_mut(APPLY_CHUNK).zip(new_lo.par_chunks_mut(APPLY_CHUNK)).enumerate().for_each(
+                |(c, (hs, ls))| {
+                    for (k, (h, l)) in hs.iter_mut().zip(ls.iter_mut()).enumerate() {
+                        let i = c * APPLY_CHUNK + k;
+                        let r = self.power[i].sub(self.row(i, &self.hi));
+                        let d = dtr.mul(self.inv_cap[i].mul(r));
+                        (*h, *l) = compensated(self.hi[i], self.lo[i], d);
+                    }
+                },
+            );
+            std::mem::swap(&mut self.hi, &mut new_hi);
+            std::mem::swap(&mut self.lo, &mut new_lo);
         }
+        self.rate = new_hi;
         Ok(heat)
     }
 
@@ -267,20 +301,21 @@ impl<R: Real> Backend for CpuBackend<R> {
         let mut d1: Vec<R> = l0.par_iter().map(|&l| b0.mul(l)).collect();
         let mut d2 = vec![R::default(); n];
         let mut next = vec![R::default(); n];
-        let mut y = vec![R::default(); n];
         // Σ_k h_k S_k with S_k = Σ_i sink_i D_k,i: the state-dependent part of the stages' power.
         let mut sunk = 0.0;
         for k in 1..c.stages() {
             cancel.check()?;
-            sunk += c.heat[k] * ordered_sum(n, |i| self.sink[i].to_f64() * d1[i].to_f64());
-            self.apply(&d1, &mut y);
+            if self.has_sink {
+                sunk += c.heat[k] * ordered_sum(n, |i| self.sink[i].to_f64() * d1[i].to_f64());
+            }
             let (mu, nu) = (R::from_f64(c.mu[k]), R::from_f64(c.nu[k]));
             let (mt, base) = (R::from_f64(dt * c.mu_tilde[k]), R::from_f64(dt * c.base[k]));
             let zero = R::default();
+            // The operator's row and the stage's combination in one pass.
             next.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(ch, rows)| {
                 for (q, d) in rows.iter_mut().enumerate() {
                     let i = ch * APPLY_CHUNK + q;
-                    let g = zero.sub(self.inv_cap[i].mul(y[i]));
+                    let g = zero.sub(self.inv_cap[i].mul(self.row(i, &d1)));
                     *d = mu.mul(d1[i]).add(nu.mul(d2[i])).add(mt.mul(g)).add(base.mul(l0[i]));
                 }
             });

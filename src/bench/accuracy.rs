@@ -101,12 +101,11 @@ impl SeedCase {
     /// The largest error over the probe line at output time `k`, as a share
     /// of the exact surface rise then; `values` are the temperatures at [`SeedCase::x`].
     pub fn error(&self, k: usize, values: &[f64]) -> f64 {
-        self.error_at(k, &self.x, values)
+        self.error_at(self.times[k], &self.x, values)
     }
 
-    /// [`SeedCase::error`] of `values` at the points `x` \[m\] along the axis.
-    pub fn error_at(&self, k: usize, x: &[f64], values: &[f64]) -> f64 {
-        let t = self.times[k];
+    /// The same for `values` at the points `x` \[m\] along the axis at time `t` \[s\].
+    pub fn error_at(&self, t: f64, x: &[f64], values: &[f64]) -> f64 {
         let exact = |x: f64| calor::exact::v1(x, t, self.flux, self.conductivity, self.diffusivity, self.length);
         let rise = exact(0.0);
         x.iter().zip(values).map(|(&x, &v)| (v - self.initial - exact(x)).abs() / rise).fold(0.0, f64::max)
@@ -243,11 +242,13 @@ impl SeedCase {
             .times
             .iter()
             .enumerate()
-            .map(|(k, &t)| {
-                let row = rows
-                    .iter()
-                    .find(|r| (r[0] - t).abs() <= 0.5 * dt)
-                    .ok_or_else(|| anyhow!("no probe row at t = {t} in {}", case.display()))?;
+            .map(|(_, &t)| {
+                // The output times are the scene's, rounded to 0.01 s: a step
+                // ends within 1e-3 of a step of each when `steps` is a
+                // multiple of 50 (the seed cube's times are end/50, /10, /5, /1).
+                let row = rows.iter().find(|r| (r[0] - t).abs() <= 1e-3 * dt).ok_or_else(|| {
+                    anyhow!("output time {t} s is not the end of one of {steps} steps (use a multiple of 50)")
+                })?;
                 // OpenFOAM's values are the cells' (scored at their centres)
                 // and the heated face's, that of the fixed-gradient patch:
                 // T_cell + (q/k) h/2 from the first cell.
@@ -259,7 +260,7 @@ impl SeedCase {
                 let mut vs = cellv.to_vec();
                 xs.push(0.0);
                 vs.push(cellv[0] + self.flux / self.conductivity * 0.5 * h);
-                Ok(self.error_at(k, &xs, &vs))
+                Ok(self.error_at(row[0], &xs, &vs))
             })
             .collect::<Result<Vec<f64>>>()?;
         let _ = std::fs::remove_dir_all(&case);

@@ -106,3 +106,9 @@ pub fn gpu_available() -> bool {
 pub mod daemon;
 pub mod native;
 pub mod python;
+
+/// The bashrc of Debian's OpenFOAM package, if installed.
+pub fn foam_bashrc() -> Option<String> {
+    let out = std::process::Command::new("dpkg").args(["-L", "openfoam"]).output().ok()?;
+    String::from_utf8_lossy(&out.stdout).lines().find(|l| l.ends_with("/etc/bashrc")).map(str::to_string)
+}
