@@ -241,8 +241,7 @@ impl SeedCase {
         let errors = self
             .times
             .iter()
-            .enumerate()
-            .map(|(_, &t)| {
+            .map(|&t| {
                 // The output times are the scene's, rounded to 0.01 s: a step
                 // ends within 1e-3 of a step of each when `steps` is a
                 // multiple of 50 (the seed cube's times are end/50, /10, /5, /1).
