@@ -99,30 +99,9 @@ enum Command {
         /// --targets and their ratio.
         #[arg(long, conflicts_with_all = ["coupling", "snapshot"])]
         time_to_accuracy: bool,
-        /// Particles across the seed cube for --time-to-accuracy, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "16,20,24,28,32")]
-        resolutions: Vec<usize>,
-        /// OpenFOAM cells across the cube for --time-to-accuracy.
-        #[arg(long, value_delimiter = ',', default_value = "12,16,18,20,22,24,32")]
-        foam_cells: Vec<usize>,
-        /// OpenFOAM Crank–Nicolson steps to the end time for
-        /// --time-to-accuracy (multiples of 50, so that the seed cube's output
-        /// times are step ends).
-        #[arg(long, value_delimiter = ',', default_value = "50,100,150,200,300,400,800")]
-        foam_steps: Vec<usize>,
-        /// Error targets for --time-to-accuracy, share of the surface rise.
-        #[arg(long, value_delimiter = ',', default_value = "0.01,0.001")]
-        targets: Vec<f64>,
-        /// `[numerics]` settings of the --time-to-accuracy Calor runs,
-        /// `key=value` (TOML value), repeatable: e.g. `--set max_stages=40`.
-        #[arg(long = "set")]
-        numerics: Vec<String>,
-        /// Runs of each --time-to-accuracy configuration (the fastest counts).
-        #[arg(long, default_value_t = 2)]
-        runs: usize,
-        /// Where --time-to-accuracy draws error against wall time (PNG).
-        #[arg(long)]
-        plot: Option<PathBuf>,
+        /// The settings of --time-to-accuracy.
+        #[command(flatten)]
+        accuracy: cmd::bench::AccuracyArgs,
         /// Times the coupling round trip through the service on loopback instead
         /// (transport vs the daemon's work), for the interface sizes of --faces.
         #[arg(long)]
@@ -274,31 +253,9 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
-        Command::Bench {
-            time_to_accuracy: true,
-            resolutions,
-            integrator,
-            precision,
-            foam_cells,
-            foam_steps,
-            targets,
-            numerics,
-            runs,
-            plot,
-            json,
-            ..
-        } => cmd::bench::time_to_accuracy(
-            resolutions,
-            integrator,
-            precision,
-            foam_cells,
-            foam_steps,
-            targets,
-            numerics,
-            runs,
-            plot,
-            json,
-        )?,
+        Command::Bench { time_to_accuracy: true, accuracy, integrator, precision, json, .. } => {
+            cmd::bench::time_to_accuracy(accuracy, integrator, precision, json)?
+        }
         Command::Bench { coupling: true, faces, backend, precision, repeats, json, clients, .. } => {
             cmd::bench::coupling(faces, backend, precision, repeats, clients, json)?
         }

@@ -73,21 +73,25 @@ fn tol(p: Precision) -> f64 {
 }
 
 #[test]
-fn explicit_cases_v1_to_v7() {
+fn explicit_and_rkl2_cases_v1_to_v7() {
     if !gpu_available() {
         return;
     }
     let dir = std::path::Path::new(".");
-    for p in [Precision::F64, Precision::F32] {
-        for (name, bc) in [
-            ("V1 flux", FLUX.to_string()),
-            ("V3 convection", CONV.to_string()),
-            ("V4 temperature", TEMP.to_string()),
-            ("V5 source", SOURCE.to_string()),
-            ("V7 temperature + source", format!("{}{SOURCE}", TEMP.replace("[\"x-\"]", "[\"x-\", \"x+\"]"))),
-        ] {
-            let (mut c, mut g) = pair(&slab(&bc, ""), dir, p);
-            compare(&mut c, &mut g, &[300.0, 1500.0], tol(p), &format!("{name} ({p})"));
+    for integ in ["explicit", "rkl2"] {
+        for p in [Precision::F64, Precision::F32] {
+            for (name, bc) in [
+                ("V1 flux", FLUX.to_string()),
+                ("V3 convection", CONV.to_string()),
+                ("V4 temperature", TEMP.to_string()),
+                ("V5 source", SOURCE.to_string()),
+                ("V7 temperature + source", format!("{}{SOURCE}", TEMP.replace("[\"x-\"]", "[\"x-\", \"x+\"]"))),
+            ] {
+                let (mut c, mut g) = pair(&slab(&bc, &format!("integrator = \"{integ}\"")), dir, p);
+                compare(&mut c, &mut g, &[300.0, 1500.0], tol(p), &format!("{name} {integ} ({p})"));
+                assert_eq!(c.stages(), g.stages(), "{name}");
+                assert_eq!(c.stages() > c.steps(), integ == "rkl2", "{name}: {} stages", c.stages());
+            }
         }
     }
 }
@@ -537,26 +541,6 @@ fn on(text: &str, kind: BackendKind, p: Precision) -> Domain {
 }
 
 const RKL2: &str = "integrator = \"rkl2\"";
-
-#[test]
-fn rkl2_cases_on_both_backends() {
-    if !gpu_available() {
-        return;
-    }
-    let dir = std::path::Path::new(".");
-    for p in [Precision::F64, Precision::F32] {
-        for (name, bc) in [
-            ("V1 flux", FLUX.to_string()),
-            ("V3 convection", CONV.to_string()),
-            ("V4 temperature", TEMP.to_string()),
-            ("V5 source", SOURCE.to_string()),
-        ] {
-            let (mut c, mut g) = pair(&slab(&bc, RKL2), dir, p);
-            compare(&mut c, &mut g, &[300.0, 1500.0], tol(p), &format!("{name} RKL2 ({p})"));
-            assert!(c.stages() > c.steps() && c.stages() == g.stages(), "{name}: {} stages", c.stages());
-        }
-    }
-}
 
 /// Per backend and precision, the energy balance of RKL2 runs with every
 /// load type and two materials: as tight as the explicit step's.

@@ -48,20 +48,43 @@ fn integrator_arg(name: &str) -> Result<IntegratorKind> {
     })
 }
 
+/// The flags of `calor bench --time-to-accuracy`.
+#[derive(Debug, clap::Args)]
+pub struct AccuracyArgs {
+    /// Particles across the seed cube for --time-to-accuracy, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "16,20,24,28,32")]
+    pub resolutions: Vec<usize>,
+    /// OpenFOAM cells across the cube for --time-to-accuracy.
+    #[arg(long, value_delimiter = ',', default_value = "12,16,18,20,22,24,32")]
+    pub foam_cells: Vec<usize>,
+    /// OpenFOAM Crank–Nicolson steps to the end time for
+    /// --time-to-accuracy (multiples of 50, so that the seed cube's output
+    /// times are step ends).
+    #[arg(long, value_delimiter = ',', default_value = "50,100,150,200,300,400,800")]
+    pub foam_steps: Vec<usize>,
+    /// Error targets for --time-to-accuracy, share of the surface rise.
+    #[arg(long, value_delimiter = ',', default_value = "0.01,0.001")]
+    pub targets: Vec<f64>,
+    /// `[numerics]` settings of the --time-to-accuracy Calor runs,
+    /// `key=value` (TOML value), repeatable: e.g. `--set max_stages=40`.
+    #[arg(long = "set")]
+    pub numerics: Vec<String>,
+    /// Runs of each --time-to-accuracy configuration (the fastest counts).
+    #[arg(long, default_value_t = 2)]
+    pub runs: usize,
+    /// Where --time-to-accuracy draws error against wall time (PNG).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
 /// `calor bench --time-to-accuracy`.
-#[allow(clippy::too_many_arguments)]
 pub fn time_to_accuracy(
-    resolutions: Vec<usize>,
+    args: AccuracyArgs,
     integrator: Vec<String>,
     precision: Vec<PrecisionArg>,
-    foam_cells: Vec<usize>,
-    foam_steps: Vec<usize>,
-    targets: Vec<f64>,
-    numerics: Vec<String>,
-    runs: usize,
-    plot: Option<PathBuf>,
     json: PathBuf,
 ) -> Result<()> {
+    let AccuracyArgs { resolutions, foam_cells, foam_steps, targets, numerics, runs, plot } = args;
     use crate::bench::accuracy::{cheapest, foam_available, scratch, sweep, AccuracyConfig};
     // The throughput bench's default list means "not given" here.
     let integrators = if integrator == ["explicit", "implicit"] {
