@@ -77,7 +77,8 @@ enum Command {
         /// Integrators: explicit, implicit (backward Euler at 100× the explicit
         /// bound), rkl2 (at the stable step of max_stages stages);
         /// with --time-to-accuracy each runs at its scene step (`auto`).
-        #[arg(long, value_delimiter = ',', default_value = "explicit,implicit")]
+        /// Default explicit,implicit; with --time-to-accuracy explicit,rkl2.
+        #[arg(long, value_delimiter = ',')]
         integrator: Vec<String>,
         /// Cases: plain (one material, one flux face), full (every boundary type, two materials, a source).
         #[arg(long, value_delimiter = ',', default_value = "plain,full")]
@@ -306,8 +307,7 @@ fn real_main() -> Result<()> {
                 // The cost of an application on this machine, from the first
                 // few steps of the built domain (nothing is written; the run
                 // itself starts anew).
-                let ends = d.stepper().step_ends(0.0, end, usize::MAX);
-                let upto = ends[ends.len().min(5) - 1];
+                let upto = d.stepper().step_end_times(0.0, end).take(5).last().unwrap_or(end);
                 let t = Instant::now();
                 d.advance_to(upto)?;
                 let taken = d.stepper().work(0.0, upto).1.max(1);

@@ -56,6 +56,22 @@ pub struct AccuracyRun {
     pub error: f64,
 }
 
+impl AccuracyRun {
+    /// A run of `code` with its `errors` at the output times (the score is their largest).
+    fn new(
+        code: &'static str,
+        label: String,
+        size: usize,
+        steps: u64,
+        applications: u64,
+        seconds: f64,
+        errors: Vec<f64>,
+    ) -> Self {
+        let error = errors.iter().copied().fold(0.0, f64::max);
+        AccuracyRun { code, label, size, steps, applications, seconds, errors, error }
+    }
+}
+
 /// The seed cube's exact solution and probe line, read from the scene.
 pub struct SeedCase {
     scene: Scene,
@@ -186,16 +202,15 @@ impl SeedCase {
         let errors: Vec<f64> = (0..self.times.len()).map(|k| self.error(k, &temp[k * p..(k + 1) * p])).collect();
         let _ = std::fs::remove_dir_all(&out);
         let integ = format!("{integrator:?}").to_lowercase();
-        Ok(AccuracyRun {
-            code: "calor",
-            label: format!("L/{n} {integ} {precision}{}", extra.iter().map(|e| format!(" {e}")).collect::<String>()),
-            size: n * n * n,
+        Ok(AccuracyRun::new(
+            "calor",
+            format!("L/{n} {integ} {precision}{}", extra.iter().map(|e| format!(" {e}")).collect::<String>()),
+            n * n * n,
             steps,
-            applications: if stages > 0 { stages } else { steps },
+            if stages > 0 { stages } else { steps },
             seconds,
-            error: errors.iter().cloned().fold(0.0, f64::max),
             errors,
-        })
+        ))
     }
 
     /// The OpenFOAM case at `cells`³ cells and `steps` Crank–Nicolson steps to
@@ -263,16 +278,15 @@ impl SeedCase {
             })
             .collect::<Result<Vec<f64>>>()?;
         let _ = std::fs::remove_dir_all(&case);
-        Ok(AccuracyRun {
-            code: "openfoam",
-            label: format!("{cells}³ cells, {steps} CN steps"),
-            size: cells * cells * cells,
-            steps: steps as u64,
-            applications: steps as u64,
+        Ok(AccuracyRun::new(
+            "openfoam",
+            format!("{cells}³ cells, {steps} CN steps"),
+            cells * cells * cells,
+            steps as u64,
+            steps as u64,
             seconds,
-            error: errors.iter().cloned().fold(0.0, f64::max),
             errors,
-        })
+        ))
     }
 }
 
@@ -316,42 +330,41 @@ pub fn sweep(
     foam: bool,
     mut log: impl FnMut(&AccuracyRun),
 ) -> Result<Vec<AccuracyRun>> {
+    /// One configuration of either code.
+    enum Job {
+        Calor(usize, IntegratorKind),
+        Foam(usize, usize),
+    }
     let case = SeedCase::new()?;
-    let mut calor: Vec<Box<dyn Fn() -> Result<AccuracyRun> + '_>> = Vec::new();
-    for &n in &cfg.resolutions {
-        for &i in &cfg.integrators {
-            let case = &case;
-            calor.push(Box::new(move || case.run_calor(exe, dir, n, i, cfg.precision, &cfg.numerics)));
-        }
-    }
-    let mut other: Vec<Box<dyn Fn() -> Result<AccuracyRun> + '_>> = Vec::new();
-    if foam {
-        for &c in &cfg.foam_cells {
-            for &s in &cfg.foam_steps {
-                let case = &case;
-                other.push(Box::new(move || case.run_foam(dir, c, s)));
-            }
-        }
-    }
-    let mut runs = Vec::new();
+    let calor: Vec<Job> =
+        cfg.resolutions.iter().flat_map(|&n| cfg.integrators.iter().map(move |&i| Job::Calor(n, i))).collect();
+    let other: Vec<Job> = if foam {
+        cfg.foam_cells.iter().flat_map(|&c| cfg.foam_steps.iter().map(move |&s| Job::Foam(c, s))).collect()
+    } else {
+        Vec::new()
+    };
+    // Alternately, one of each code's configurations in turn.
     let (mut a, mut b) = (calor.into_iter(), other.into_iter());
-    loop {
-        let next: Vec<_> = [a.next(), b.next()].into_iter().flatten().collect();
-        if next.is_empty() {
-            break;
-        }
-        for job in next {
-            let mut best: Option<AccuracyRun> = None;
-            for _ in 0..cfg.repeats.max(1) {
-                let r = job()?;
-                if best.as_ref().is_none_or(|b| r.seconds < b.seconds) {
-                    best = Some(r);
-                }
+    let order = std::iter::from_fn(|| match (a.next(), b.next()) {
+        (None, None) => None,
+        (x, y) => Some([x, y].into_iter().flatten()),
+    })
+    .flatten();
+    let mut runs = Vec::new();
+    for job in order {
+        let mut best: Option<AccuracyRun> = None;
+        for _ in 0..cfg.repeats.max(1) {
+            let r = match job {
+                Job::Calor(n, i) => case.run_calor(exe, dir, n, i, cfg.precision, &cfg.numerics)?,
+                Job::Foam(c, s) => case.run_foam(dir, c, s)?,
+            };
+            if best.as_ref().is_none_or(|b| r.seconds < b.seconds) {
+                best = Some(r);
             }
-            let r = best.expect("at least one run");
-            log(&r);
-            runs.push(r);
         }
+        let r = best.expect("at least one run");
+        log(&r);
+        runs.push(r);
     }
     Ok(runs)
 }

@@ -86,8 +86,7 @@ pub fn time_to_accuracy(
 ) -> Result<()> {
     let AccuracyArgs { resolutions, foam_cells, foam_steps, targets, numerics, runs, plot } = args;
     use crate::bench::accuracy::{cheapest, foam_available, scratch, sweep, AccuracyConfig};
-    // The throughput bench's default list means "not given" here.
-    let integrators = if integrator == ["explicit", "implicit"] {
+    let integrators = if integrator.is_empty() {
         vec![IntegratorKind::Explicit, IntegratorKind::Rkl2]
     } else {
         integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?
@@ -193,7 +192,11 @@ pub fn throughput(
     } else {
         backend.iter().map(|&b| overrides(Some(b), None).0.expect("given")).collect()
     };
-    let integrators = integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?;
+    let integrators = if integrator.is_empty() {
+        vec![IntegratorKind::Explicit, IntegratorKind::Implicit]
+    } else {
+        integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?
+    };
     let cases = case
         .iter()
         .map(|c| match c.as_str() {

@@ -3,7 +3,7 @@
 
 pub(crate) mod rkl2;
 
-use crate::backend::{Backend, Cancel, Rkl2Stages};
+use crate::backend::{Backend, Cancel};
 use crate::error::{CalorError, Result};
 use crate::scene::{IntegratorKind, Numerics, TimeStep};
 
@@ -41,8 +41,6 @@ pub struct Stepper {
     /// [`Numerics::step_fraction`]).
     pub step_fraction: f64,
     warned: bool,
-    /// The last RKL2 coefficient table, by stage count.
-    rkl2: Option<Rkl2Stages>,
 }
 
 impl Stepper {
@@ -58,13 +56,17 @@ impl Stepper {
             max_stages: num.max_stages,
             step_fraction: num.step_fraction,
             warned: false,
-            rkl2: None,
         }
     }
 
     /// The stable step of an explicit stage: safety × bound \[s\].
     fn stage_bound(&self) -> f64 {
         self.safety * self.dt_bound
+    }
+
+    /// The stable step of `max_stages` RKL2 stages \[s\].
+    fn rkl2_longest(&self) -> f64 {
+        self.stage_bound() * rkl2::step_ratio(self.max_stages)
     }
 
     /// The step the integrator takes \[s\]: `auto` is safety × bound; an
@@ -74,7 +76,7 @@ impl Stepper {
     /// (the longest step; [`Stepper::plan`] shortens it to land on stops).
     pub fn step(&self) -> f64 {
         match (self.requested, self.kind) {
-            (TimeStep::Auto, IntegratorKind::Rkl2) => self.stage_bound() * rkl2::step_ratio(self.max_stages),
+            (TimeStep::Auto, IntegratorKind::Rkl2) => self.rkl2_longest(),
             (TimeStep::Auto, _) => self.stage_bound(),
             (TimeStep::Fixed(dt), _) => dt,
         }
@@ -87,10 +89,7 @@ impl Stepper {
     pub fn substeps(&self, dt: f64) -> usize {
         match self.kind {
             IntegratorKind::Explicit if dt > self.dt_bound => (dt / self.stage_bound()).ceil() as usize,
-            IntegratorKind::Rkl2 => {
-                let longest = self.stage_bound() * rkl2::step_ratio(self.max_stages);
-                (dt / longest).ceil().max(1.0) as usize
-            }
+            IntegratorKind::Rkl2 => (dt / self.rkl2_longest()).ceil().max(1.0) as usize,
             _ => 1,
         }
     }
@@ -149,33 +148,46 @@ impl Stepper {
     }
 
     /// The end times of the steps from `t0` to `t1` that [`Stepper::advance`]
-    /// takes (substeps not listed), at most `limit` of them evenly picked
-    /// when there are more: stops there cost no extra step.
-    pub fn step_ends(&self, t0: f64, t1: f64, limit: usize) -> Vec<f64> {
-        let mut ends = Vec::new();
-        let mut t = t0;
+    /// takes (substeps not listed), in order, lazily; the last is t1 itself.
+    pub fn step_end_times(&self, t0: f64, t1: f64) -> impl Iterator<Item = f64> {
         let plan = self.plan(t0, t1);
         let total: u64 = plan.iter().map(|r| r.1).sum();
-        let stride = total.div_ceil(limit.max(1) as u64).max(1);
-        let mut k = 0u64;
-        for (len, count) in plan {
-            for _ in 0..count {
-                t += len;
-                k += 1;
-                if k % stride == 0 || k == total {
-                    ends.push(if k == total { t1 } else { t });
-                }
-            }
-        }
-        ends
+        plan.into_iter().flat_map(|(len, count)| std::iter::repeat_n(len, count as usize)).scan(
+            (t0, 0u64),
+            move |(t, k), len| {
+                *t += len;
+                *k += 1;
+                Some(if *k == total { t1 } else { *t })
+            },
+        )
     }
 
-    /// The coefficients of an `s`-stage RKL2 step (kept for the next step).
-    fn rkl2_coefficients(&mut self, s: usize) -> &Rkl2Stages {
-        if self.rkl2.as_ref().is_none_or(|c| c.stages() != s) {
-            self.rkl2 = Some(rkl2::coefficients(s));
+    /// [`Stepper::step_end_times`], at most `limit` of them evenly picked
+    /// when there are more (the last always): stops there cost no extra step.
+    pub fn step_ends(&self, t0: f64, t1: f64, limit: usize) -> Vec<f64> {
+        let total: u64 = self.plan(t0, t1).iter().map(|r| r.1).sum();
+        let stride = total.div_ceil(limit.max(1) as u64).max(1);
+        self.step_end_times(t0, t1)
+            .enumerate()
+            .filter(|&(k, _)| (k as u64 + 1) % stride == 0 || k as u64 + 1 == total)
+            .map(|(_, t)| t)
+            .collect()
+    }
+
+    /// Warns once that steps of `len` are split into `sub` substeps.
+    fn warn_subcycling(&mut self, len: f64, sub: usize) {
+        if sub > 1 && !self.warned {
+            tracing::warn!(
+                requested = len,
+                explicit_bound = self.dt_bound,
+                longest = self.step(),
+                max_stages = self.max_stages,
+                substeps = sub,
+                integrator = ?self.kind,
+                "time step above the integrator's stable step: subcycling"
+            );
+            self.warned = true;
         }
-        self.rkl2.as_ref().expect("set above")
     }
 
     /// Advances `backend` from `t0` to exactly `t1` \[s\].
@@ -203,22 +215,12 @@ impl Stepper {
         if t1 <= t0 {
             return Ok(());
         }
+        // plan() holds no empty run.
         for (len, count) in self.plan(t0, t1) {
-            if count == 0 || len <= 0.0 {
-                continue;
-            }
             match self.kind {
                 IntegratorKind::Explicit => {
                     let sub = self.substeps(len);
-                    if sub > 1 && !self.warned {
-                        tracing::warn!(
-                            requested = len,
-                            bound = self.dt_bound,
-                            substeps = sub,
-                            "time step above the explicit stability bound: subcycling"
-                        );
-                        self.warned = true;
-                    }
+                    self.warn_subcycling(len, sub);
                     let n = count as usize * sub;
                     st.heat_in += backend.explicit_steps(len / sub as f64, n, cancel).map_err(at(*time))?;
                     st.steps += n as u64;
@@ -226,19 +228,11 @@ impl Stepper {
                 }
                 IntegratorKind::Rkl2 => {
                     let sub = self.substeps(len);
-                    if sub > 1 && !self.warned {
-                        tracing::warn!(
-                            requested = len,
-                            longest = self.step(),
-                            max_stages = self.max_stages,
-                            substeps = sub,
-                            "time step above the stable step of max_stages RKL2 stages: subcycling"
-                        );
-                        self.warned = true;
-                    }
+                    self.warn_subcycling(len, sub);
                     let tau = len / sub as f64;
                     let s = self.stages(tau);
-                    let c = self.rkl2_coefficients(s).clone();
+                    // O(s²) to compute, against s operator applications per step.
+                    let c = rkl2::coefficients(s);
                     for _ in 0..count * sub as u64 {
                         st.heat_in += backend.rkl2_step(tau, &c, cancel).map_err(at(*time))?;
                         st.steps += 1;
