@@ -27,6 +27,7 @@
 
 use rayon::prelude::*;
 
+use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
 use crate::error::Result;
 use crate::geometry::Geometry;
@@ -115,9 +116,6 @@ fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
-/// A ghost point of a body: (body, lattice cell).
-type GhostPoint = (u32, [i64; 3]);
-
 /// One ghost point's closure: its pairs (particle, conductance [W/K]), the
 /// mirror stencil φ, and the fixed wall temperature of an antisymmetric image.
 type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>);
@@ -131,34 +129,15 @@ type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>);
 pub(crate) fn close_surfaces(
     scene: &Scene,
     geo: &Geometry,
-    ghosts: &[(u32, [i64; 3], f64)],
+    ghosts: &Ghosts,
     asm: &mut Assembler,
     power: &mut [f64],
 ) -> Result<()> {
-    let groups: Vec<(GhostPoint, (u32, f64))> =
-        ghosts.iter().map(|&(i, cell, g)| ((geo.body[i as usize], cell), (i, g))).collect();
-    // Sorted by (body, cell, particle), with the tuple packed into one
-    // integer of the same order: ghost cells lie within the support radius
-    // of the lattice, so each coordinate offset by `pad` fits in `span`.
-    let pad = ghosts.iter().flat_map(|g| g.1).map(|v| -v).max().unwrap_or(0).max(0) as u128;
-    let top = ghosts.iter().flat_map(|g| g.1).max().unwrap_or(0).max(0) as u128;
-    let span = pad + top + 1;
-    let n = geo.len() as u128;
-    let key = |x: &(GhostPoint, (u32, f64))| {
-        let ((b, c), (i, _)) = *x;
-        let c = c.map(|v| (v as i128 + pad as i128) as u128);
-        (((b as u128 * span + c[0]) * span + c[1]) * span + c[2]) * n + i as u128
-    };
-    let mut keyed: Vec<(u128, u32)> = groups.par_iter().enumerate().map(|(k, x)| (key(x), k as u32)).collect();
-    keyed.par_sort_unstable_by_key(|x| x.0);
-    let groups: Vec<(GhostPoint, (u32, f64))> = keyed.into_par_iter().map(|(_, k)| groups[k as usize]).collect();
-    let mut starts: Vec<usize> = (0..groups.len()).filter(|&k| k == 0 || groups[k].0 != groups[k - 1].0).collect();
-    starts.push(groups.len());
-    let closures: Vec<Result<Option<Closure>>> = starts
-        .par_windows(2)
-        .map(|w| {
-            let (b, cell) = groups[w[0]].0;
-            let mut pairs: Vec<(u32, f64)> = groups[w[0]..w[1]].iter().map(|x| x.1).collect();
+    let closures: Vec<Result<Option<Closure>>> = (0..ghosts.len())
+        .into_par_iter()
+        .map(|k| {
+            let ((b, cell), pairs) = ghosts.get(k);
+            let mut pairs = pairs.to_vec();
             let g = geo.lattice.point(cell);
             let (mut parts, mut mirror) = geo.shapes[b as usize].beyond(g);
             if parts.is_empty() {

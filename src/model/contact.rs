@@ -76,8 +76,8 @@ enum Change {
     Ghost(u32, u32, [i64; 3], f64, f64),
 }
 
-/// Applies the contacts and the gap rule of `scene` to `asm`, adding the
-/// ghosts of insulated gaps to `ghosts`.
+/// Applies the contacts and the gap rule of `scene` to `asm`, and returns
+/// the ghost pairs (particle, cell, conductance [W/K]) of insulated gaps.
 ///
 /// `offsets` are the support offsets with their geometric factors,
 /// `weight(o)` = V F(o) γ and `pair_k(i, j)` the default pair conductivity; a
@@ -90,10 +90,10 @@ pub(crate) fn join_bodies(
     weight: impl Fn(usize) -> f64 + Sync,
     pair_k: impl Fn(u32, u32) -> f64 + Sync,
     asm: &mut Assembler,
-    ghosts: &mut Vec<(u32, [i64; 3], f64)>,
-) {
+) -> Vec<(u32, [i64; 3], f64)> {
+    let mut ghosts = Vec::new();
     if scene.bodies.len() < 2 || (scene.contacts.is_empty() && scene.numerics.gaps == GapRule::Conduct) {
-        return;
+        return ghosts;
     }
     let nb = scene.bodies.len();
     let h_c: Vec<Option<f64>> = (0..nb * nb).map(|x| scene.contact_conductance(x / nb, x % nb)).collect();
@@ -149,4 +149,5 @@ pub(crate) fn join_bodies(
             }
         }
     }
+    ghosts
 }

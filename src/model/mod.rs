@@ -20,6 +20,7 @@
 
 pub(crate) mod boundary;
 pub(crate) mod contact;
+pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
 pub mod probe;
@@ -37,9 +38,6 @@ pub use probe::{PointStencil, Readout, WallForm, WallStencil};
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).
 pub(crate) const ETA_OVER_H: f64 = 0.1;
-
-/// One particle's ghost pairs (particle, empty lattice cell, conductance [W/K]).
-type GhostRow = Vec<(u32, [i64; 3], f64)>;
 
 /// The symmetric operator K in split form: conduction between lattice
 /// neighbours, computed from the lattice (matrix-free: the pairs of a
@@ -303,35 +301,21 @@ impl Model {
                     pair_conductivity(scene.materials[a].conductivity, scene.materials[b].conductivity);
             }
         }
-        let ghost_rows: Vec<GhostRow> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let c = geo.cell[i];
-                offsets
-                    .iter()
-                    .filter_map(|(o, _, f)| {
-                        let cj = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
-                        geo.lattice
-                            .particle_at(cj)
-                            .is_none()
-                            .then(|| (i as u32, cj, vol * 2.0 * conductivity[i] * f * gamma))
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut ghosts: Vec<_> = ghost_rows.into_iter().flatten().collect();
+        let offset_cells: Vec<[i64; 3]> = offsets.iter().map(|o| o.0).collect();
+        let ghosts =
+            ghost::Ghosts::of_surfaces(geo, &offset_cells, |i, k| vol * 2.0 * conductivity[i] * offsets[k].2 * gamma);
         lap("ghost points");
         let mut asm = boundary::Assembler::new(n);
-        contact::join_bodies(
+        let gap_ghosts = contact::join_bodies(
             scene,
             geo,
             &offsets,
             |o| vol * offsets[o].2 * gamma,
             |i, j| pair_k[material[i as usize] as usize * nm + material[j as usize] as usize],
             &mut asm,
-            &mut ghosts,
         );
-        let ghost_pairs = ghosts.len();
+        let ghosts = ghosts.add(geo, gap_ghosts);
+        let ghost_pairs = ghosts.pair_count();
         lap("contacts");
         let mut fixed_power = vec![0.0; n];
         boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
