@@ -68,6 +68,33 @@ impl Lattice {
     pub(crate) fn particle_at(&self, c: [i64; 3]) -> Option<u32> {
         self.linear(c).map(|i| self.occupant[i]).filter(|&p| p != EMPTY)
     }
+
+    /// `values` (one per cell, x fastest) combined over the box of
+    /// half-width `reach` cells around each cell, within the lattice:
+    /// `combine` is applied along x, then y, then z, so it must be
+    /// associative and commutative (or, min, max).
+    pub(crate) fn box_filter<T: Copy + Send + Sync>(
+        &self,
+        mut values: Vec<T>,
+        reach: i64,
+        combine: impl Fn(T, T) -> T + Sync,
+    ) -> Vec<T> {
+        let dims = self.dims;
+        let stride = [1, dims[0], dims[0] * dims[1]];
+        for a in 0..3 {
+            let prev = values;
+            values = (0..prev.len())
+                .into_par_iter()
+                .map(|i| {
+                    let along = ((i / stride[a]) % dims[a]) as i64;
+                    let (lo, hi) = ((along - reach).max(0), (along + reach).min(dims[a] as i64 - 1));
+                    let at = |t: i64| prev[(i as i64 + (t - along) * stride[a] as i64) as usize];
+                    (lo + 1..=hi).fold(at(lo), |acc, t| combine(acc, at(t)))
+                })
+                .collect();
+        }
+        values
+    }
 }
 
 /// A piece of a free surface represented by one particle: the quadrature
@@ -145,6 +172,7 @@ impl Geometry {
         let dx = scene.numerics.spacing;
         let cost::Plan { shapes, origin, dims, .. } = plan;
         let ncell = dims[0] * dims[1] * dims[2];
+        let t0 = std::time::Instant::now();
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).
         let owners: Vec<u32> =
@@ -159,6 +187,7 @@ impl Geometry {
                 body.push(o);
             }
         }
+        eprintln!("TIMING owners {:?}", t0.elapsed());
         for (b, spec) in scene.bodies.iter().enumerate() {
             if !body.contains(&(b as u32)) {
                 return Err(CalorError::Geometry {
@@ -178,7 +207,9 @@ impl Geometry {
             unassigned_area: 0.0,
             samples: Vec::new(),
         };
+        eprintln!("TIMING before elements {:?}", t0.elapsed());
         g.build_elements(scene)?;
+        eprintln!("TIMING elements {:?}", t0.elapsed());
         Ok(g)
     }
 
@@ -274,8 +305,13 @@ impl Geometry {
 
     fn build_elements(&mut self, scene: &Scene) -> Result<()> {
         let dx = self.lattice.dx;
-        let mut key: HashMap<(u32, u8, Option<u32>), usize> = HashMap::new();
+        // The elements of each particle as a chain through `acc`: the first
+        // element of particle j, then each element's next one (a particle
+        // has a few: one per face and boundary it represents).
+        let mut first = vec![EMPTY; self.len()];
+        let mut next: Vec<u32> = Vec::new();
         let mut acc: Vec<(Element, DVec3, DVec3)> = Vec::new();
+        let t1 = std::time::Instant::now();
         for (b, shape) in self.shapes.iter().enumerate() {
             // Per sample, in parallel: None on a contact, else the particle
             // it goes to (None beyond reach) and its boundary.
@@ -296,13 +332,21 @@ impl Geometry {
                     Ok((s, Some((j, bc))))
                 })
                 .collect::<Result<_>>()?;
+            eprintln!("TIMING placed {:?}", t1.elapsed());
+            self.samples.reserve(placed.len());
             for (s, place) in placed {
                 let Some((j, bc)) = place else { continue };
                 let Some(j) = j else {
                     self.unassigned_area += s.area;
                     continue;
                 };
-                let e = *key.entry((j, s.face, bc)).or_insert_with(|| {
+                let mut link = first[j as usize];
+                while link != EMPTY && (acc[link as usize].0.face, acc[link as usize].0.boundary) != (s.face, bc) {
+                    link = next[link as usize];
+                }
+                let e = if link != EMPTY {
+                    link as usize
+                } else {
                     acc.push((
                         Element {
                             particle: j,
@@ -316,14 +360,17 @@ impl Geometry {
                         DVec3::ZERO,
                         DVec3::ZERO,
                     ));
+                    next.push(first[j as usize]);
+                    first[j as usize] = (acc.len() - 1) as u32;
                     acc.len() - 1
-                });
+                };
                 self.samples.push((e as u32, s));
                 acc[e].0.area += s.area;
                 acc[e].1 += s.point * s.area;
                 acc[e].2 += s.normal * s.area;
             }
         }
+        eprintln!("TIMING keyed {:?}", t1.elapsed());
         for (mut e, pa, na) in acc {
             e.point = pa / e.area;
             e.normal = na.normalize_or_zero();
@@ -420,6 +467,22 @@ mod tests {
         Scene::parse(&text, Path::new(".")).unwrap()
     }
     use std::path::Path;
+
+    #[test]
+    fn dilation_reaches_a_box_of_cells() {
+        let lattice = Lattice { origin: DVec3::ZERO, dx: 1.0, dims: [7, 5, 6], occupant: Vec::new() };
+        let mut mask = vec![false; 7 * 5 * 6];
+        mask[3 + 7 * (2 + 5 * 3)] = true;
+        let d = lattice.box_filter(mask, 2, |a, b| a || b);
+        for z in 0..6 {
+            for y in 0..5 {
+                for x in 0..7 {
+                    let inside = (x as i64 - 3).abs() <= 2 && (y as i64 - 2).abs() <= 2 && (z as i64 - 3).abs() <= 2;
+                    assert_eq!(d[x + 7 * (y + 5 * z)], inside, "{x} {y} {z}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn box_faces_sum_exactly() {

@@ -61,11 +61,6 @@ fn r2(k: usize) -> [f64; 3] {
 const CORNER_INSET: f64 = 1e-6;
 
 impl Geometry {
-    /// The body of the particle at cell `c`, or [`EMPTY`].
-    fn occupant_body(&self, c: [i64; 3]) -> u32 {
-        self.lattice.particle_at(c).map_or(EMPTY, |j| self.body[j as usize])
-    }
-
     /// Volume weight of every particle, in units of dx³ / [`VOLUME_UNITS`],
     /// within [`MIN_WEIGHT`, `MAX_WEIGHT`]; exactly `VOLUME_UNITS` in a cell
     /// the body fills (every particle of a box whose faces lie on cell
@@ -77,13 +72,13 @@ impl Geometry {
         let dims = self.lattice.dims;
         let ncell = dims[0] * dims[1] * dims[2];
         let owner = |p: glam::DVec3| super::owner(&self.shapes, p);
-        // A cell can be cut only where its owner differs from a neighbour's.
-        let cut = |c: [i64; 3]| {
-            let own = self.occupant_body(c);
-            (-1..=1).any(|dz| {
-                (-1..=1).any(|dy| (-1..=1).any(|dx| self.occupant_body([c[0] + dx, c[1] + dy, c[2] + dz]) != own))
-            })
-        };
+        // A cell can be cut only where its owner differs from a neighbour's:
+        // where the least or the largest owner around it is not its own.
+        let own: Vec<u32> =
+            self.lattice.occupancy().iter().map(|&p| if p == EMPTY { EMPTY } else { self.body[p as usize] }).collect();
+        let lowest = self.lattice.box_filter(own.clone(), 1, u32::min);
+        let highest = self.lattice.box_filter(own.clone(), 1, u32::max);
+        let cut = |i: usize| lowest[i] != own[i] || highest[i] != own[i];
         let at = |c: [i64; 3], f: [f64; 3]| {
             self.lattice.origin
                 + glam::DVec3::new(c[0] as f64 + f[0], c[1] as f64 + f[1], c[2] as f64 + f[2]) * self.lattice.dx
@@ -91,7 +86,7 @@ impl Geometry {
         // (particle, sub-cell points) of every cut cell.
         let counted: Vec<(u32, u64)> = (0..ncell)
             .into_par_iter()
-            .filter(|&i| cut(self.lattice.cell(i)))
+            .filter(|&i| cut(i))
             .flat_map_iter(|i| {
                 let c = self.lattice.cell(i);
                 let mut out: Vec<(u32, u64)> = Vec::new();

@@ -27,81 +27,12 @@
 
 use rayon::prelude::*;
 
+use super::assembly::Assembler;
 use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
 use crate::error::Result;
 use crate::geometry::Geometry;
 use crate::scene::Scene;
-
-/// Accumulates the symmetric operator.
-pub(crate) struct Assembler {
-    rows: Vec<Vec<(u32, f64)>>,
-    diag: Vec<f64>,
-    excess: Vec<f64>,
-}
-
-impl Assembler {
-    /// An empty operator on n particles.
-    pub fn new(n: usize) -> Self {
-        Assembler { rows: vec![Vec::new(); n], diag: vec![0.0; n], excess: vec![0.0; n] }
-    }
-
-    /// K_jk += v (and the row sum of j).
-    fn add(&mut self, j: u32, k: u32, v: f64) {
-        if j == k {
-            self.diag[j as usize] += v;
-        } else {
-            self.rows[j as usize].push((k, -v));
-        }
-        self.excess[j as usize] += v;
-    }
-
-    /// Row i of a conduction pair: K_ii += Δ, K_ij −= Δ (the pair's other
-    /// row comes with the ordered pair (j, i)).
-    pub fn pair(&mut self, i: u32, j: u32, delta: f64) {
-        self.add(i, i, delta);
-        self.add(i, j, -delta);
-    }
-
-    /// The closures of one ghost point: K += Σ_i (G_i/2) v_i v_iᵀ over its
-    /// pairs (i, G_i), with v_i = e_i + s φ (s = −1 mirror, +1 antisymmetric image).
-    pub fn ghost(&mut self, pairs: &[(u32, f64)], phi: &[(u32, f64)], s: f64) {
-        let total: f64 = pairs.iter().map(|x| x.1).sum();
-        for &(i, g) in pairs {
-            self.add(i, i, 0.5 * g);
-            for &(j, w) in phi {
-                self.add(i, j, 0.5 * g * s * w);
-                self.add(j, i, 0.5 * g * s * w);
-            }
-        }
-        for &(j, wj) in phi {
-            for &(k, wk) in phi {
-                self.add(j, k, 0.5 * total * wj * wk);
-            }
-        }
-    }
-
-    /// Merges repeated entries into the closure CSR (the conduction part of
-    /// the operator is added by [`Operator::finish_conduction`]).
-    pub(crate) fn finish(self) -> Operator {
-        let mut op = Operator { row_ptr: vec![0], diag: self.diag, excess: self.excess, ..Default::default() };
-        for mut row in self.rows {
-            row.sort_by_key(|x| x.0);
-            let mut last = u32::MAX;
-            for (j, v) in row {
-                if j == last {
-                    *op.val.last_mut().expect("entry") += v;
-                } else {
-                    op.col.push(j);
-                    op.val.push(v);
-                    last = j;
-                }
-            }
-            op.row_ptr.push(op.col.len());
-        }
-        op
-    }
-}
 
 fn merge(v: &mut Vec<(u32, f64)>) {
     v.sort_by_key(|x| x.0);
@@ -220,7 +151,6 @@ pub(crate) fn close_surfaces(
     for c in closures {
         let Some((pairs, phi, wall)) = c? else { continue };
         let sign = if wall.is_some() { 1.0 } else { -1.0 };
-        asm.ghost(&pairs, &phi, sign);
         if let Some(tw) = wall {
             // The source G T_w v of each pair's energy (G/4)(v·T − 2 T_w)².
             let total: f64 = pairs.iter().map(|x| x.1).sum();
@@ -231,6 +161,7 @@ pub(crate) fn close_surfaces(
                 power[j as usize] += total * tw * w;
             }
         }
+        asm.ghost(pairs, phi, sign);
     }
     Ok(())
 }
@@ -328,53 +259,63 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
         .samples
         .par_iter()
         .filter(|(e, _)| wanted(*e))
-        .map(|&(e, s)| {
-            let body = geo.elements[e as usize].body;
-            let n = s.normal;
-            let plane = PlaneFlux::new(offsets, gamma, dx, n);
-            let a = if n.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
-            let t1 = (a - n * a.dot(n)).normalize();
-            let t2 = n.cross(t1);
-            // Cells around the segment from dx above to `depth` below the sample.
-            let (lo, hi) = {
-                let (p0, p1) = (s.point + n * dx, s.point - n * plane.depth());
-                (geo.lattice.cell_of(p0.min(p1) - 1.5 * dx), geo.lattice.cell_of(p0.max(p1) + 1.5 * dx))
-            };
-            let mut list = Vec::new();
-            for cz in lo[2]..=hi[2] {
-                for cy in lo[1]..=hi[1] {
-                    for cx in lo[0]..=hi[0] {
-                        let Some(j) = geo.lattice.particle_at([cx, cy, cz]) else { continue };
-                        if geo.body[j as usize] != body {
-                            continue;
-                        }
-                        let r = geo.position[j as usize] - s.point;
-                        let l = (1.0 - r.dot(t1).abs() / dx).max(0.0) * (1.0 - r.dot(t2).abs() / dx).max(0.0);
-                        if l <= 0.0 {
-                            continue;
-                        }
-                        // A particle just outside the sample's tangent plane (a
-                        // staircase corner of a curved surface) counts at depth 0.
-                        let w = l * plane.raw((-r.dot(n)).max(0.0));
-                        if w > 0.0 {
-                            list.push((j, w));
+        .map_init(
+            || None::<(glam::DVec3, PlaneFlux)>,
+            |cached, &(e, s)| {
+                let body = geo.elements[e as usize].body;
+                let n = s.normal;
+                // Neighbouring samples of a flat face share their normal, and so their plane.
+                if cached.as_ref().is_none_or(|c| c.0 != n) {
+                    *cached = Some((n, PlaneFlux::new(offsets, gamma, dx, n)));
+                }
+                let plane = &cached.as_ref().expect("just set").1;
+                let a = if n.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
+                let t1 = (a - n * a.dot(n)).normalize();
+                let t2 = n.cross(t1);
+                // Cells around the segment from dx above to `depth` below the sample.
+                let (lo, hi) = {
+                    let (p0, p1) = (s.point + n * dx, s.point - n * plane.depth());
+                    (geo.lattice.cell_of(p0.min(p1) - 1.5 * dx), geo.lattice.cell_of(p0.max(p1) + 1.5 * dx))
+                };
+                let mut list = Vec::new();
+                for cz in lo[2]..=hi[2] {
+                    for cy in lo[1]..=hi[1] {
+                        for cx in lo[0]..=hi[0] {
+                            // The tent first: particles sit at their cells' centres.
+                            let c = [cx, cy, cz];
+                            let r = geo.lattice.point(c) - s.point;
+                            let l = (1.0 - r.dot(t1).abs() / dx).max(0.0) * (1.0 - r.dot(t2).abs() / dx).max(0.0);
+                            if l <= 0.0 {
+                                continue;
+                            }
+                            let Some(j) = geo.lattice.particle_at(c) else { continue };
+                            if geo.body[j as usize] != body {
+                                continue;
+                            }
+                            debug_assert_eq!(geo.position[j as usize], geo.lattice.point(c));
+                            // A particle just outside the sample's tangent plane (a
+                            // staircase corner of a curved surface) counts at depth 0.
+                            let w = l * plane.raw((-r.dot(n)).max(0.0));
+                            if w > 0.0 {
+                                list.push((j, w));
+                            }
                         }
                     }
                 }
-            }
-            let total: f64 = list.iter().map(|x| x.1).sum();
-            if total <= 0.0 {
-                list = vec![(geo.elements[e as usize].particle, 1.0)];
-            } else {
-                for x in &mut list {
-                    x.1 /= total;
+                let total: f64 = list.iter().map(|x| x.1).sum();
+                if total <= 0.0 {
+                    list = vec![(geo.elements[e as usize].particle, 1.0)];
+                } else {
+                    for x in &mut list {
+                        x.1 /= total;
+                    }
                 }
-            }
-            for x in &mut list {
-                x.1 *= s.area;
-            }
-            (e, list)
-        })
+                for x in &mut list {
+                    x.1 *= s.area;
+                }
+                (e, list)
+            },
+        )
         .collect();
     let mut per: Vec<Vec<(u32, f64)>> = vec![Vec::new(); geo.elements.len()];
     for (e, list) in spread {

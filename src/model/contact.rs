@@ -31,7 +31,7 @@
 
 use rayon::prelude::*;
 
-use super::boundary::Assembler;
+use super::assembly::Assembler;
 use crate::geometry::Geometry;
 use crate::scene::{GapRule, Scene};
 

@@ -49,7 +49,8 @@ impl Ghosts {
         let lat = &geo.lattice;
         let dims = lat.dims;
         let reach = offsets.iter().flat_map(|o| o.iter().map(|v| v.unsigned_abs())).max().unwrap_or(0) as i64;
-        let near = dilate(lat.occupancy().iter().map(|&p| p != crate::geometry::EMPTY).collect(), dims, reach);
+        let occupied = lat.occupancy().iter().map(|&p| p != crate::geometry::EMPTY).collect();
+        let near = lat.box_filter(occupied, reach, |a, b| a || b);
         // Slabs of constant x, in parallel; each returns its points (with
         // their pair counts) and pairs in order.
         let slabs: Vec<(Vec<(GhostPoint, usize)>, Vec<(u32, f64)>)> = (0..dims[0] as i64)
@@ -160,25 +161,6 @@ impl Ghosts {
     }
 }
 
-/// `mask` dilated by a box of half-width `reach` cells (separably, one axis
-/// at a time): whether a set cell lies within `reach` along every axis.
-fn dilate(mut mask: Vec<bool>, dims: [usize; 3], reach: i64) -> Vec<bool> {
-    let stride = [1, dims[0], dims[0] * dims[1]];
-    for a in 0..3 {
-        let prev = mask;
-        mask = (0..prev.len())
-            .into_par_iter()
-            .map(|i| {
-                let along = ((i / stride[a]) % dims[a]) as i64;
-                let lo = (along - reach).max(0);
-                let hi = (along + reach).min(dims[a] as i64 - 1);
-                (lo..=hi).any(|t| prev[(i as i64 + (t - along) * stride[a] as i64) as usize])
-            })
-            .collect();
-    }
-    mask
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -242,21 +224,5 @@ mod tests {
         }
         taken = rest.add(&geo, extra);
         assert_eq!(taken, ghosts);
-    }
-
-    #[test]
-    fn dilation_reaches_a_box_of_cells() {
-        let dims = [7, 5, 6];
-        let mut mask = vec![false; 7 * 5 * 6];
-        mask[3 + 7 * (2 + 5 * 3)] = true;
-        let d = dilate(mask, dims, 2);
-        for z in 0..6 {
-            for y in 0..5 {
-                for x in 0..7 {
-                    let inside = (x as i64 - 3).abs() <= 2 && (y as i64 - 2).abs() <= 2 && (z as i64 - 3).abs() <= 2;
-                    assert_eq!(d[x + 7 * (y + 5 * z)], inside, "{x} {y} {z}");
-                }
-            }
-        }
     }
 }

@@ -18,6 +18,7 @@
 //! each surface element spreads below itself with the mirrored-ghost profile
 //! so that it receives exactly q·A.
 
+pub(crate) mod assembly;
 pub(crate) mod boundary;
 pub(crate) mod contact;
 pub(crate) mod ghost;
@@ -305,7 +306,7 @@ impl Model {
         let ghosts =
             ghost::Ghosts::of_surfaces(geo, &offset_cells, |i, k| vol * 2.0 * conductivity[i] * offsets[k].2 * gamma);
         lap("ghost points");
-        let mut asm = boundary::Assembler::new(n);
+        let mut asm = assembly::Assembler::new(n);
         let gap_ghosts = contact::join_bodies(
             scene,
             geo,
@@ -331,6 +332,7 @@ impl Model {
         op.pair_k = pair_k;
         op.materials = nm;
         op.finish_conduction();
+        lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
         let flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
         lap("flux map");
