@@ -79,19 +79,24 @@ impl Lattice {
         reach: i64,
         combine: impl Fn(T, T) -> T + Sync,
     ) -> Vec<T> {
-        let dims = self.dims;
-        let stride = [1, dims[0], dims[0] * dims[1]];
+        let [d0, d1, _] = self.dims;
+        let stride = [1, d0, d0 * d1];
         for a in 0..3 {
             let prev = values;
-            values = (0..prev.len())
-                .into_par_iter()
-                .map(|i| {
-                    let along = ((i / stride[a]) % dims[a]) as i64;
-                    let (lo, hi) = ((along - reach).max(0), (along + reach).min(dims[a] as i64 - 1));
-                    let at = |t: i64| prev[(i as i64 + (t - along) * stride[a] as i64) as usize];
-                    (lo + 1..=hi).fold(at(lo), |acc, t| combine(acc, at(t)))
-                })
-                .collect();
+            let mut out = prev.clone();
+            // One z plane per task; the coordinates are counted, not divided out.
+            out.par_chunks_mut(d0 * d1).enumerate().for_each(|(z, plane)| {
+                for y in 0..d1 {
+                    for x in 0..d0 {
+                        let along = [x, y, z][a] as i64;
+                        let (lo, hi) = ((along - reach).max(0), (along + reach).min(self.dims[a] as i64 - 1));
+                        let base = (x + d0 * (y + d1 * z)) as i64 - along * stride[a] as i64;
+                        let at = |t: i64| prev[(base + t * stride[a] as i64) as usize];
+                        plane[x + d0 * y] = (lo + 1..=hi).fold(at(lo), |acc, t| combine(acc, at(t)));
+                    }
+                }
+            });
+            values = out;
         }
         values
     }
@@ -172,12 +177,13 @@ impl Geometry {
         let dx = scene.numerics.spacing;
         let cost::Plan { shapes, origin, dims, .. } = plan;
         let ncell = dims[0] * dims[1] * dims[2];
-        let t0 = std::time::Instant::now();
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
         // Which body owns each cell (the last that contains its centre).
         let owners: Vec<u32> =
             (0..ncell).into_par_iter().map(|i| owner(&shapes, lattice.point(lattice.cell(i)))).collect();
-        let (mut position, mut cell, mut body) = (Vec::new(), Vec::new(), Vec::new());
+        let count = owners.iter().filter(|&&o| o != EMPTY).count();
+        let (mut position, mut cell, mut body) =
+            (Vec::with_capacity(count), Vec::with_capacity(count), Vec::with_capacity(count));
         for (i, &o) in owners.iter().enumerate() {
             if o != EMPTY {
                 let c = lattice.cell(i);
@@ -187,7 +193,6 @@ impl Geometry {
                 body.push(o);
             }
         }
-        eprintln!("TIMING owners {:?}", t0.elapsed());
         for (b, spec) in scene.bodies.iter().enumerate() {
             if !body.contains(&(b as u32)) {
                 return Err(CalorError::Geometry {
@@ -207,9 +212,7 @@ impl Geometry {
             unassigned_area: 0.0,
             samples: Vec::new(),
         };
-        eprintln!("TIMING before elements {:?}", t0.elapsed());
         g.build_elements(scene)?;
-        eprintln!("TIMING elements {:?}", t0.elapsed());
         Ok(g)
     }
 
@@ -250,18 +253,34 @@ impl Geometry {
         // same answer, ties included, as the whole cube of `reach` (the cube
         // is scanned in the same z, y, x order).
         let mut best: Option<(f64, u32)> = None;
+        let dims = self.lattice.dims;
         for r in 1..=reach.max(1) {
             best = None;
-            for dz in -r..=r {
-                for dy in -r..=r {
-                    for dxi in -r..=r {
-                        if let Some(j) = self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]) {
-                            if self.body[j as usize] == b {
-                                let d = (self.position[j as usize] - p).length_squared();
-                                if best.is_none_or(|(bd, _)| d < bd) {
-                                    best = Some((d, j));
-                                }
-                            }
+            let mut consider = |j: u32| {
+                if j != EMPTY && self.body[j as usize] == b {
+                    let d = (self.position[j as usize] - p).length_squared();
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, j));
+                    }
+                }
+            };
+            if (0..3).all(|a| c[a] - r >= 0 && c[a] + r < dims[a] as i64) {
+                // The cube lies inside the lattice: index it directly.
+                let (s1, s2) = (dims[0] as i64, (dims[0] * dims[1]) as i64);
+                let centre = c[0] + s1 * c[1] + s2 * c[2];
+                for dz in -r..=r {
+                    for dy in -r..=r {
+                        let row = centre + s1 * dy + s2 * dz;
+                        for &j in &self.lattice.occupant[(row - r) as usize..=(row + r) as usize] {
+                            consider(j);
+                        }
+                    }
+                }
+            } else {
+                for dz in -r..=r {
+                    for dy in -r..=r {
+                        for dxi in -r..=r {
+                            consider(self.lattice.particle_at([c[0] + dxi, c[1] + dy, c[2] + dz]).unwrap_or(EMPTY));
                         }
                     }
                 }
@@ -311,16 +330,15 @@ impl Geometry {
         let mut first = vec![EMPTY; self.len()];
         let mut next: Vec<u32> = Vec::new();
         let mut acc: Vec<(Element, DVec3, DVec3)> = Vec::new();
-        let t1 = std::time::Instant::now();
         for (b, shape) in self.shapes.iter().enumerate() {
             // Per sample, in parallel: None on a contact, else the particle
             // it goes to (None beyond reach) and its boundary.
-            let placed: Vec<_> = shape
-                .samples(dx / 3.0)
-                .into_par_iter()
+            let samples = shape.samples(dx / 3.0);
+            let placed: Vec<Result<Option<(Option<u32>, Option<u32>)>>> = samples
+                .par_iter()
                 .map(|s| {
                     if self.is_contact(s.point, s.normal, b as u32) {
-                        return Ok((s, None));
+                        return Ok(None);
                     }
                     let j = self
                         .nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
@@ -329,13 +347,12 @@ impl Geometry {
                         Some(_) => Self::boundary_at(scene, b, s.face, s.point)?,
                         None => None,
                     };
-                    Ok((s, Some((j, bc))))
+                    Ok(Some((j, bc)))
                 })
-                .collect::<Result<_>>()?;
-            eprintln!("TIMING placed {:?}", t1.elapsed());
-            self.samples.reserve(placed.len());
-            for (s, place) in placed {
-                let Some((j, bc)) = place else { continue };
+                .collect();
+            self.samples.reserve(samples.len());
+            for (s, place) in samples.into_iter().zip(placed) {
+                let Some((j, bc)) = place? else { continue };
                 let Some(j) = j else {
                     self.unassigned_area += s.area;
                     continue;
@@ -370,7 +387,6 @@ impl Geometry {
                 acc[e].2 += s.normal * s.area;
             }
         }
-        eprintln!("TIMING keyed {:?}", t1.elapsed());
         for (mut e, pa, na) in acc {
             e.point = pa / e.area;
             e.normal = na.normalize_or_zero();

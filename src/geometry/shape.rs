@@ -313,10 +313,13 @@ impl Shape {
         let mut out = Vec::new();
         match self {
             Shape::Box { lo, hi } => {
+                let per_axis = |l: f64| (l / ds).ceil().max(1.0) as usize;
+                let n = (hi - lo).to_array().map(per_axis);
+                out.reserve(2 * (n[0] * n[1] + n[1] * n[2] + n[2] * n[0]));
                 for a in 0..3 {
                     let (b, c) = ((a + 1) % 3, (a + 2) % 3);
                     let (lb, lc) = (hi[b] - lo[b], hi[c] - lo[c]);
-                    let (nb, nc) = ((lb / ds).ceil().max(1.0) as usize, (lc / ds).ceil().max(1.0) as usize);
+                    let (nb, nc) = (n[b], n[c]);
                     let area = (lb / nb as f64) * (lc / nc as f64);
                     for (face, plane, sign) in [(2 * a, lo[a], -1.0), (2 * a + 1, hi[a], 1.0)] {
                         let mut n = DVec3::ZERO;

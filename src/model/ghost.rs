@@ -16,7 +16,7 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::Geometry;
+use crate::geometry::{Geometry, EMPTY};
 
 /// A ghost point: (body, lattice cell).
 pub(crate) type GhostPoint = (u32, [i64; 3]);
@@ -49,7 +49,9 @@ impl Ghosts {
         let lat = &geo.lattice;
         let dims = lat.dims;
         let reach = offsets.iter().flat_map(|o| o.iter().map(|v| v.unsigned_abs())).max().unwrap_or(0) as i64;
-        let occupied = lat.occupancy().iter().map(|&p| p != crate::geometry::EMPTY).collect();
+        let occupant = lat.occupancy();
+        let linear: Vec<i64> = offsets.iter().map(|o| o[0] + dims[0] as i64 * (o[1] + dims[1] as i64 * o[2])).collect();
+        let occupied = occupant.iter().map(|&p| p != EMPTY).collect();
         let near = lat.box_filter(occupied, reach, |a, b| a || b);
         // Slabs of constant x, in parallel; each returns its points (with
         // their pair counts) and pairs in order.
@@ -66,9 +68,19 @@ impl Ghosts {
                             continue;
                         }
                         found.clear();
-                        for (k, o) in offsets.iter().enumerate() {
-                            if let Some(i) = lat.particle_at([c[0] - o[0], c[1] - o[1], c[2] - o[2]]) {
+                        let mut take = |k: usize, i: u32| {
+                            if i != EMPTY {
                                 found.push((geo.body[i as usize], i, conductance(i as usize, k)));
+                            }
+                        };
+                        if (0..3).all(|a| c[a] >= reach && c[a] + reach < dims[a] as i64) {
+                            // The support lies inside the lattice: index it directly.
+                            for (k, &o) in linear.iter().enumerate() {
+                                take(k, occupant[(at as i64 - o) as usize]);
+                            }
+                        } else {
+                            for (k, o) in offsets.iter().enumerate() {
+                                take(k, lat.particle_at([c[0] - o[0], c[1] - o[1], c[2] - o[2]]).unwrap_or(EMPTY));
                             }
                         }
                         found.sort_unstable_by_key(|f| (f.0, f.1));
