@@ -112,7 +112,7 @@ impl Assembler {
             .into_par_iter()
             .map(|b| {
                 let mut block = Block::default();
-                let (mut buf, mut sorted) = (Vec::new(), Vec::new());
+                let (mut buf, mut merged) = (Vec::new(), Vec::new());
                 for r in b * ROWS_PER_TASK..((b + 1) * ROWS_PER_TASK).min(n) {
                     buf.clear();
                     buf.extend_from_slice(entries.row(r));
@@ -124,7 +124,7 @@ impl Assembler {
                             last = Some(k);
                         }
                     }
-                    block.push_row(r as u32, &buf, &mut sorted);
+                    block.push_row(r as u32, &buf, &mut merged);
                 }
                 block
             })
@@ -190,7 +190,7 @@ impl Block {
     /// Row r from its contributions (column, v) of K_rk += v in order: the
     /// diagonal and the row sum summed in that order, the off-diagonal
     /// entries L_rk = −K_rk merged per column in that order.
-    fn push_row(&mut self, r: u32, buf: &[(u32, f64)], sorted: &mut Vec<(u32, u32, f64)>) {
+    fn push_row(&mut self, r: u32, buf: &[(u32, f64)], merged: &mut Vec<(u32, f64)>) {
         let (mut diag, mut excess) = (0.0, 0.0);
         for &(k, v) in buf.iter() {
             if k == r {
@@ -200,19 +200,20 @@ impl Block {
         }
         self.diag.push(diag);
         self.excess.push(excess);
-        // Stable by column: ties keep their order through the sequence number.
-        sorted.clear();
-        sorted.extend(buf.iter().enumerate().filter(|x| x.1 .0 != r).map(|(q, &(k, v))| (k, q as u32, v)));
-        sorted.sort_unstable_by_key(|x| (x.0, x.1));
-        let before = self.col.len();
-        for &(k, _, v) in sorted.iter() {
-            if self.col.len() > before && self.col.last() == Some(&k) {
-                *self.val.last_mut().expect("entry") += -v;
-            } else {
-                self.col.push(k);
-                self.val.push(-v);
+        // Each column's contributions summed in their order (the few
+        // columns of a row are searched from the latest), then the columns
+        // sorted.
+        merged.clear();
+        for &(k, v) in buf.iter().filter(|x| x.0 != r) {
+            match merged.iter_mut().rev().find(|m| m.0 == k) {
+                Some(m) => m.1 += -v,
+                None => merged.push((k, -v)),
             }
         }
+        merged.sort_unstable_by_key(|m| m.0);
+        let before = self.col.len();
+        self.col.extend(merged.iter().map(|m| m.0));
+        self.val.extend(merged.iter().map(|m| m.1));
         self.len.push(self.col.len() - before);
     }
 }
