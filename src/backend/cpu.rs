@@ -87,6 +87,50 @@ fn compensated<R: Real>(h: R, l: R, d: R) -> (R, R) {
     (t, t.sub(h).sub(y))
 }
 
+/// From each particle i, the length (at most 255) of its run: the
+/// particles i, i + 1, … in consecutive cells of one lattice row whose
+/// neighbours are all of their own material and lie alike, so that along the
+/// run grid[cell_i + q + o] = grid[cell_i + o] + q for every support offset o
+/// occupied at i, and empty where it is empty at i. Particles are numbered in
+/// cell order, so a body's interior, and the layers along its faces, are such
+/// runs; 0 where a particle has a neighbour of another material.
+fn lattice_runs(op: &crate::model::Operator) -> Vec<u8> {
+    let n = op.cell.len();
+    let at = |i: usize, o: i32| op.grid[(op.cell[i] as i64 + o as i64) as usize];
+    let uniform: Vec<bool> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            op.offsets.iter().all(|&o| {
+                let j = at(i, o);
+                j == EMPTY || op.material[j as usize] == op.material[i]
+            })
+        })
+        .collect();
+    // Whether particle i continues the run of particle i − 1.
+    let follows: Vec<bool> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            i > 0
+                && uniform[i]
+                && uniform[i - 1]
+                && op.cell[i] == op.cell[i - 1] + 1
+                && op.material[i] == op.material[i - 1]
+                && op.offsets.iter().all(|&o| match (at(i, o), at(i - 1, o)) {
+                    (EMPTY, b) => b == EMPTY,
+                    (a, b) => b != EMPTY && a == b + 1,
+                })
+        })
+        .collect();
+    let mut run = vec![0u8; n];
+    for i in (0..n).rev() {
+        if uniform[i] {
+            let next = if i + 1 < n && follows[i + 1] { run[i + 1] } else { 0 };
+            run[i] = next.saturating_add(1);
+        }
+    }
+    run
+}
+
 /// The CPU backend.
 pub(crate) struct CpuBackend<R: Real> {
     grid: Vec<u32>,
@@ -96,6 +140,9 @@ pub(crate) struct CpuBackend<R: Real> {
     material: Vec<u32>,
     pair_k: Vec<R>,
     materials: usize,
+    /// Runs of rows ([`lattice_runs`]): from each particle, how many
+    /// particles (at most 255) take the lattice sum of [`Self::block`].
+    run: Vec<u8>,
     row_ptr: Vec<u32>,
     col: Vec<u32>,
     val: Vec<R>,
@@ -137,6 +184,7 @@ impl<R: Real> CpuBackend<R> {
             material: op.material.clone(),
             pair_k: conv(&op.pair_k),
             materials: op.materials,
+            run: lattice_runs(op),
             row_ptr: op.row_ptr.iter().map(|&x| x as u32).collect(),
             col: op.col.clone(),
             val: conv(&op.val),
@@ -164,16 +212,70 @@ impl<R: Real> CpuBackend<R> {
     /// y = (K + D) x over state-precision vectors, in split form (see
     /// [`crate::model::Operator`]): lattice conduction, then the closure rows.
     fn apply(&self, x: &[R], y: &mut [R]) {
-        // Rows in chunks, each a plain loop over `row`: the per-row work is
-        // then one inlined loop body rather than a closure call per row
-        // (measured 1.6–1.9× faster on 10⁵ particles in f32). Each row’s
-        // arithmetic is the same whatever the chunking, so results are
-        // bit-identical for any thread count.
-        y.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(c, rows)| {
-            for (k, yi) in rows.iter_mut().enumerate() {
-                *yi = self.row(c * APPLY_CHUNK + k, x);
+        // Rows in chunks, each a plain loop: the per-row work is then one
+        // inlined loop body rather than a closure call per row (measured
+        // 1.6–1.9× faster on 10⁵ particles in f32). Each row’s arithmetic is
+        // the same whatever the chunking, so results are bit-identical for
+        // any thread count.
+        y.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(c, rows)| self.rows(c * APPLY_CHUNK, x, rows));
+    }
+
+    /// out[q] = row first + q of (K + D) x: runs by [`Self::block`],
+    /// the other rows one by one ([`Self::row`]), with the same bits.
+    #[inline(always)]
+    fn rows(&self, first: usize, x: &[R], out: &mut [R]) {
+        let mut q = 0;
+        while q < out.len() {
+            let i = first + q;
+            let len = (self.run[i] as usize).min(out.len() - q);
+            if len > 1 {
+                self.block(i, x, &mut out[q..q + len]);
+                q += len;
+            } else {
+                out[q] = self.row(i, x);
+                q += 1;
             }
-        });
+        }
+    }
+
+    /// Rows first..first + out.len() of (K + D) x, a run ([`lattice_runs`]):
+    /// a support offset o of row first + q holds particle grid[cell_first +
+    /// o] + q, of the row's material, or is empty for every row, so the
+    /// lattice sum runs over offsets with the rows as lanes (contiguous reads
+    /// the compiler vectorises, one occupancy test per offset for all rows).
+    /// Per lane the terms are those of [`Self::row`] in its order, so the
+    /// bits are the same.
+    #[inline(always)]
+    fn block(&self, first: usize, x: &[R], out: &mut [R]) {
+        let len = out.len();
+        let c = self.cell[first] as i64;
+        let xs = &x[first..first + len];
+        let single = self.materials == 1;
+        let m = self.material[first] as usize;
+        let k = self.pair_k[m * self.materials + m];
+        if single {
+            out.fill(R::default());
+        } else {
+            for ((a, &xi), &d) in out.iter_mut().zip(xs).zip(&self.sink[first..first + len]) {
+                *a = d.mul(xi);
+            }
+        }
+        for (&o, &w) in self.offsets.iter().zip(&self.weights) {
+            let j = self.grid[(c + o as i64) as usize];
+            if j == EMPTY {
+                continue;
+            }
+            let j = j as usize;
+            let wk = if single { w } else { w.mul(k) };
+            for ((a, &xi), &xj) in out.iter_mut().zip(xs).zip(&x[j..j + len]) {
+                *a = a.add(wk.mul(xi.sub(xj)));
+            }
+        }
+        for (q, a) in out.iter_mut().enumerate() {
+            let i = first + q;
+            let s = if single { self.sink[i].mul(xs[q]).add(k.mul(*a)) } else { *a };
+            *a = self.closure(i, x, s);
+        }
     }
 
     /// Row i of (K + D) x.
@@ -202,6 +304,13 @@ impl<R: Real> CpuBackend<R> {
                 }
             }
         }
+        self.closure(i, x, s)
+    }
+
+    /// s + row i's closure terms Σ_k L_ik (x_i − x_k), in column order.
+    #[inline(always)]
+    fn closure(&self, i: usize, x: &[R], mut s: R) -> R {
+        let xi = x[i];
         for k in self.row_ptr[i] as usize..self.row_ptr[i + 1] as usize {
             s = s.add(self.val[k].mul(xi.sub(x[self.col[k] as usize])));
         }
@@ -275,9 +384,12 @@ impl<R: Real> Backend for CpuBackend<R> {
             heat += dt * self.boundary_power(None);
             new_hi.par_chunks_mut(APPLY_CHUNK).zip(new_lo.par_chunks_mut(APPLY_CHUNK)).enumerate().for_each(
                 |(c, (hs, ls))| {
-                    for (k, (h, l)) in hs.iter_mut().zip(ls.iter_mut()).enumerate() {
+                    let mut op = [R::default(); APPLY_CHUNK];
+                    let op = &mut op[..hs.len()];
+                    self.rows(c * APPLY_CHUNK, &self.hi, op);
+                    for (k, ((h, l), &ki)) in hs.iter_mut().zip(ls.iter_mut()).zip(op.iter()).enumerate() {
                         let i = c * APPLY_CHUNK + k;
-                        let r = self.power[i].sub(self.row(i, &self.hi));
+                        let r = self.power[i].sub(ki);
                         let d = dtr.mul(self.inv_cap[i].mul(r));
                         (*h, *l) = compensated(self.hi[i], self.lo[i], d);
                     }
@@ -313,9 +425,10 @@ impl<R: Real> Backend for CpuBackend<R> {
             let zero = R::default();
             // The operator's row and the stage's combination in one pass.
             next.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(ch, rows)| {
+                self.rows(ch * APPLY_CHUNK, &d1, rows);
                 for (q, d) in rows.iter_mut().enumerate() {
                     let i = ch * APPLY_CHUNK + q;
-                    let g = zero.sub(self.inv_cap[i].mul(self.row(i, &d1)));
+                    let g = zero.sub(self.inv_cap[i].mul(*d));
                     *d = mu.mul(d1[i]).add(nu.mul(d2[i])).add(mt.mul(g)).add(base.mul(l0[i]));
                 }
             });
@@ -478,6 +591,6 @@ impl<R: Real> Backend for CpuBackend<R> {
         let n = self.hi.len();
         let ck = if self.checkpoint.is_some() { 2 * n * r } else { 0 };
         let bulk = super::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
-        bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + ck
+        bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck
     }
 }
