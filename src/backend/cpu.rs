@@ -87,50 +87,6 @@ fn compensated<R: Real>(h: R, l: R, d: R) -> (R, R) {
     (t, t.sub(h).sub(y))
 }
 
-/// From each particle i, the length (at most 255) of its run: the
-/// particles i, i + 1, … in consecutive cells of one lattice row whose
-/// neighbours are all of their own material and lie alike, so that along the
-/// run grid[cell_i + q + o] = grid[cell_i + o] + q for every support offset o
-/// occupied at i, and empty where it is empty at i. Particles are numbered in
-/// cell order, so a body's interior, and the layers along its faces, are such
-/// runs; 0 where a particle has a neighbour of another material.
-fn lattice_runs(op: &crate::model::Operator) -> Vec<u8> {
-    let n = op.cell.len();
-    let at = |i: usize, o: i32| op.grid[(op.cell[i] as i64 + o as i64) as usize];
-    let uniform: Vec<bool> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            op.offsets.iter().all(|&o| {
-                let j = at(i, o);
-                j == EMPTY || op.material[j as usize] == op.material[i]
-            })
-        })
-        .collect();
-    // Whether particle i continues the run of particle i − 1.
-    let follows: Vec<bool> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            i > 0
-                && uniform[i]
-                && uniform[i - 1]
-                && op.cell[i] == op.cell[i - 1] + 1
-                && op.material[i] == op.material[i - 1]
-                && op.offsets.iter().all(|&o| match (at(i, o), at(i - 1, o)) {
-                    (EMPTY, b) => b == EMPTY,
-                    (a, b) => b != EMPTY && a == b + 1,
-                })
-        })
-        .collect();
-    let mut run = vec![0u8; n];
-    for i in (0..n).rev() {
-        if uniform[i] {
-            let next = if i + 1 < n && follows[i + 1] { run[i + 1] } else { 0 };
-            run[i] = next.saturating_add(1);
-        }
-    }
-    run
-}
-
 /// The CPU backend.
 pub(crate) struct CpuBackend<R: Real> {
     grid: Vec<u32>,
@@ -140,8 +96,8 @@ pub(crate) struct CpuBackend<R: Real> {
     material: Vec<u32>,
     pair_k: Vec<R>,
     materials: usize,
-    /// Runs of rows ([`lattice_runs`]): from each particle, how many
-    /// particles (at most 255) take the lattice sum of [`Self::block`].
+    /// [`crate::model::Operator::run`]: from each particle, how many
+    /// particles take the lattice sum of [`Self::block`] together.
     run: Vec<u8>,
     row_ptr: Vec<u32>,
     col: Vec<u32>,
@@ -184,7 +140,7 @@ impl<R: Real> CpuBackend<R> {
             material: op.material.clone(),
             pair_k: conv(&op.pair_k),
             materials: op.materials,
-            run: lattice_runs(op),
+            run: op.run.clone(),
             row_ptr: op.row_ptr.iter().map(|&x| x as u32).collect(),
             col: op.col.clone(),
             val: conv(&op.val),
@@ -238,7 +194,7 @@ impl<R: Real> CpuBackend<R> {
         }
     }
 
-    /// Rows first..first + out.len() of (K + D) x, a run ([`lattice_runs`]):
+    /// Rows first..first + out.len() of (K + D) x, a run ([`crate::model::Operator::run`]):
     /// a support offset o of row first + q holds particle grid[cell_first +
     /// o] + q, of the row's material, or is empty for every row, so the
     /// lattice sum runs over offsets with the rows as lanes (contiguous reads

@@ -10,9 +10,11 @@
 //!   conducts through the series path of its normal depths below each
 //!   body's surface, d_i/k_i + 1/h_c + d_j/k_j (the resistances of a planar
 //!   joint in series, Carslaw & Jaeger §1.9). With d = |r_ij·n| the pair's
-//!   normal separation, n the normal of i's body where the segment leaves
-//!   it, and d_i = t_out d, d_j = (1 − t_in) d from where the segment
-//!   leaves i's body and enters j's (a gap between them is left to h_c),
+//!   normal separation, n the joint's normal (n_i − n_j normalised, from the
+//!   two bodies' outward normals where the segment leaves i's body and
+//!   enters j's: n_i on a planar joint), and d_i = t_out d, d_j = (1 − t_in)
+//!   d from where the segment leaves i's body and enters j's (a gap between
+//!   them is left to h_c, an overlap of the shapes split at its middle),
 //!   its pair conductivity becomes κ' = 2 / (t_out/k_i + (1 − t_in)/k_j + 1/(h_c d)),
 //!   which is the harmonic mean 4 k_i k_j/(k_i + k_j) for a midway contact
 //!   and h_c → ∞. For the steady flux q through a planar joint, T_i − T_j =
@@ -26,8 +28,9 @@
 //!   stays closed.
 //!
 //! Both are corrections of the lattice's matrix-free conduction, added to
-//! the closure operator pair by pair, so K stays symmetric with zero row
-//! sums and energy is conserved exactly.
+//! the closure operator pair by pair, each pair computed once for both of
+//! its rows, so K stays symmetric with zero row sums and energy is conserved
+//! exactly.
 
 use rayon::prelude::*;
 
@@ -69,11 +72,12 @@ pub(crate) fn series_conductivity(ki: f64, kj: f64, h: f64, d: f64, di: f64, dj:
 
 /// What to change for one ordered pair (i, j).
 enum Change {
-    /// Change the pair's conductance by Δ [W/K].
+    /// Change the pair (i, j)'s conductance by Δ [W/K], both rows.
     Conductance(u32, u32, f64),
-    /// Remove the pair (conductance g [W/K]) and make j's lattice cell a
-    /// ghost of i with closure conductance G [W/K].
-    Ghost(u32, u32, [i64; 3], f64, f64),
+    /// Remove the pair (i, j) (conductance g [W/K]) and make each one's
+    /// lattice cell a ghost of the other: (i, j, cell_j, cell_i, g, G_i,
+    /// G_j), with closure conductances G_i and G_j [W/K].
+    Ghost(u32, u32, [i64; 3], [i64; 3], f64, f64, f64),
 }
 
 /// Applies the contacts and the gap rule of `scene` to `asm`, and returns
@@ -106,6 +110,10 @@ pub(crate) fn join_bodies(
             si.contains(x) || sj.contains(x)
         })
     };
+    // Each pair once, from its lower index i < j, for both of its rows: the
+    // two rows then carry the same conductance to the bit, so K stays
+    // symmetric where the two bodies' surfaces are not mirror images (a
+    // tilted cylinder on a box), and energy is conserved.
     let changes: Vec<Change> = (0..geo.len())
         .into_par_iter()
         .flat_map_iter(|i| {
@@ -116,23 +124,38 @@ pub(crate) fn join_bodies(
                 let cj = [c[0] + off[0], c[1] + off[1], c[2] + off[2]];
                 let Some(j) = geo.lattice.particle_at(cj) else { continue };
                 let bj = geo.body[j as usize] as usize;
-                if bj == bi {
+                if bj == bi || (j as usize) < i {
                     continue;
                 }
                 let g = weight(o) * pair_k(i as u32, j);
                 match h_c[bi * nb + bj] {
                     Some(h) => {
                         let (pi, pj) = (geo.position[i], geo.position[j as usize]);
-                        // Where the segment leaves i's body and enters j's.
+                        // Where the segment leaves i's body and enters j's
+                        // (an overlap of the two shapes is split at its middle).
                         let t_out = crossing(|t| geo.shapes[bi].contains(pi.lerp(pj, t)));
                         let t_in = crossing(|t| !geo.shapes[bj].contains(pi.lerp(pj, t)));
-                        let n = geo.shapes[bi].nearest(pi.lerp(pj, t_out)).normal;
+                        let (t_out, t_in) =
+                            if t_in < t_out { (0.5 * (t_in + t_out), 0.5 * (t_in + t_out)) } else { (t_out, t_in) };
+                        // The joint's normal: the mean of the two bodies'
+                        // outward normals, n_i − n_j (n_i for a planar joint).
+                        let ni = geo.shapes[bi].nearest(pi.lerp(pj, t_out)).normal;
+                        let nj = geo.shapes[bj].nearest(pi.lerp(pj, t_in)).normal;
+                        let n = (ni - nj).try_normalize().unwrap_or(ni);
                         let d = (pj - pi).dot(n).abs();
-                        let kappa = series_conductivity(k[bi], k[bj], h, d, t_out * d, (1.0 - t_in.max(t_out)) * d);
+                        let kappa = series_conductivity(k[bi], k[bj], h, d, t_out * d, (1.0 - t_in) * d);
                         out.push(Change::Conductance(i as u32, j, weight(o) * kappa - g));
                     }
                     None if scene.numerics.gaps == GapRule::Insulate && !touching(i as u32, j) => {
-                        out.push(Change::Ghost(i as u32, j, cj, g, 2.0 * k[bi] * weight(o)));
+                        out.push(Change::Ghost(
+                            i as u32,
+                            j,
+                            cj,
+                            c,
+                            g,
+                            2.0 * k[bi] * weight(o),
+                            2.0 * k[bj] * weight(o),
+                        ));
                     }
                     None => {}
                 }
@@ -142,10 +165,15 @@ pub(crate) fn join_bodies(
         .collect();
     for ch in changes {
         match ch {
-            Change::Conductance(i, j, delta) => asm.pair(i, j, delta),
-            Change::Ghost(i, j, cell, g, ghost) => {
+            Change::Conductance(i, j, delta) => {
+                asm.pair(i, j, delta);
+                asm.pair(j, i, delta);
+            }
+            Change::Ghost(i, j, cell_j, cell_i, g, ghost_i, ghost_j) => {
                 asm.pair(i, j, -g);
-                ghosts.push((i, cell, ghost));
+                asm.pair(j, i, -g);
+                ghosts.push((i, cell_j, ghost_i));
+                ghosts.push((j, cell_i, ghost_j));
             }
         }
     }

@@ -25,6 +25,7 @@ pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
 pub mod probe;
+pub(crate) mod runs;
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -67,6 +68,10 @@ pub struct Operator {
     pub pair_k: Vec<f64>,
     /// Number of materials.
     pub materials: usize,
+    /// Runs of rows whose neighbours lie alike (`src/model/runs.rs`): from
+    /// each particle, how many particles from it on (1 to 255) can be
+    /// evaluated together, 0 where its support holds another material.
+    pub run: Vec<u8>,
     /// Closure rows: starts, length n + 1.
     pub row_ptr: Vec<usize>,
     /// Closure columns (j ≠ i), sorted within a row.
@@ -240,6 +245,7 @@ impl Model {
         bytes(&op.grid)
             + bytes(&op.cell)
             + bytes(&op.material)
+            + bytes(&op.run)
             + bytes(&op.row_ptr)
             + bytes(&op.col)
             + bytes(&op.val)
@@ -331,6 +337,8 @@ impl Model {
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
+        let reach = offset_cells.iter().flat_map(|o| o.iter().map(|c| c.abs())).max().unwrap_or(0);
+        op.run = runs::lattice_runs(&geo.lattice, &op.cell, &op.material, reach);
         op.finish_conduction();
         lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
@@ -502,14 +510,12 @@ mod operator_tests {
     use crate::geometry::Geometry;
     use crate::scene::Scene;
 
-    /// The assembled K on a sphere with a fixed-temperature cap: symmetric
-    /// (x·Ky = y·Kx), zero on a uniform field wherever no fixed temperature
-    /// closes a row, and positive semi-definite on a random field.
-    #[test]
-    fn operator_is_symmetric_and_conservative() {
-        let text = "[numerics]\nspacing = 0.02\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=2.0\n\
-             [[body]]\nname='s'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.2 }\n\
-             [[boundary]]\nname='w'\nbody='s'\nfaces=['surface']\nregion = { min = [0.1, -1.0, -1.0], max = [1.0, 1.0, 1.0] }\ntype='temperature'\ntemperature=300.0\n";
+    /// Checks the assembled K of `text`: symmetric (x·Ky = y·Kx), zero on a
+    /// uniform field wherever no fixed temperature closes a row, conserving
+    /// (Σ_i (Kx)_i = 0 for a random x without fixed temperatures), and
+    /// positive semi-definite on a random field. Returns whether some rows
+    /// have fixed-temperature closures.
+    fn check_operator(text: &str) -> bool {
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
         let g = Geometry::build(&s).unwrap();
         let m = super::Model::build(&s, &g).unwrap();
@@ -527,6 +533,8 @@ mod operator_tests {
         op.apply(&y, &mut ky);
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
         let scale = dot(&x, &kx).abs();
+        // Both sides sum n·85 products of O(1) terms in different orders: a
+        // rounding of order 1e-16 · n · 85 relative, far below 1e-10.
         assert!((dot(&y, &kx) - dot(&x, &ky)).abs() < 1e-10 * scale, "not symmetric");
         assert!(dot(&x, &kx) > 0.0 && dot(&y, &ky) > 0.0);
         let ones = vec![1.0; n];
@@ -537,7 +545,43 @@ mod operator_tests {
                 assert_eq!(k, 0.0, "row {i} does not conserve");
             }
         }
-        assert!(op.excess.iter().any(|&e| e > 0.0), "the fixed-temperature cap closes some rows");
+        let fixed = op.excess.iter().any(|&e| e > 0.0);
+        if !fixed {
+            // Σ (Kx)_i is the heat the operator makes: zero to the rounding
+            // of a sum of n terms of size |Kx|, ~1e-16 · n relative.
+            let (sum, abs) = kx.iter().fold((0.0, 0.0), |(s, a), &v| (s + v, a + v.abs()));
+            assert!(sum.abs() < 1e-12 * abs, "the operator makes heat: Σ Kx = {sum:e} of Σ |Kx| = {abs:e}");
+        }
+        fixed
+    }
+
+    /// A sphere with a fixed-temperature cap.
+    #[test]
+    fn operator_is_symmetric_and_conservative() {
+        let text = "[numerics]\nspacing = 0.02\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=2.0\n\
+             [[body]]\nname='s'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.2 }\n\
+             [[boundary]]\nname='w'\nbody='s'\nfaces=['surface']\nregion = { min = [0.1, -1.0, -1.0], max = [1.0, 1.0, 1.0] }\ntype='temperature'\ntemperature=300.0\n";
+        assert!(check_operator(text), "the fixed-temperature cap closes some rows");
+    }
+
+    /// Contacts whose two surfaces are not mirror images (a tilted cylinder
+    /// on a box: the bodies' normals differ), touching and across a gap, of
+    /// two materials, under both gap rules.
+    #[test]
+    fn contacts_of_unlike_surfaces_keep_the_operator_symmetric_and_conservative() {
+        for (z, gaps) in [(0.5, "conduct"), (0.52, "insulate"), (0.52, "conduct")] {
+            for contact in ["[[contact]]\nbodies = ['a', 'c']\nconductance = 5000.0\n", ""] {
+                let text = format!(
+                    "[numerics]\nspacing = 0.04\ngaps = '{gaps}'\n\
+                     [[material]]\nname='steel'\ndensity=7850.0\nspecific_heat=460.0\nconductivity=45.0\n\
+                     [[material]]\nname='copper'\ndensity=8900.0\nspecific_heat=385.0\nconductivity=400.0\n\
+                     [[body]]\nname='a'\nmaterial='steel'\ninitial_temperature=300.0\nshape = {{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.6, 0.5, 0.5] }}\n\
+                     [[body]]\nname='c'\nmaterial='copper'\ninitial_temperature=320.0\n\
+                     shape = {{ type = 'cylinder', base = [0.2, 0.25, {z}], axis = [0.3, 0.1, 0.3], radius = 0.12 }}\n{contact}"
+                );
+                assert!(!check_operator(&text), "{gaps}, {z}, {contact}: no fixed temperature");
+            }
+        }
     }
 }
 
