@@ -1,11 +1,11 @@
 //! Assembly of the sparse closure part of the operator.
 //!
-//! Contributions come in two kinds: single entries (the pair corrections
+//! Contributions come in two kinds: pair rows (the pair corrections
 //! of contacts and gaps) and ghost-point closures K += Σ_i (G_i/2) v_i v_iᵀ
 //! ([`super::boundary`]). A closure is kept whole until the end, and each
 //! row is then gathered from the closures that touch it, in parallel over
 //! rows. Every (row, column) entry is the sum of its contributions in one
-//! fixed order (single entries first, then the closures in ghost-point
+//! fixed order (pair rows first, then the closures in ghost-point
 //! order, each in the order of its own expansion), so the operator's bits
 //! depend on neither the thread count nor the split of the work; no list
 //! of every contribution (a few per ghost pair) is ever built.
@@ -66,8 +66,8 @@ impl Closure {
 /// Accumulates the symmetric closure operator.
 pub(crate) struct Assembler {
     n: usize,
-    /// Single entries (row, column, v) of K_rk += v, in the order added.
-    entries: Vec<(u32, u32, f64)>,
+    /// Pair rows (i, j, Δ) of K_ii += Δ, K_ij −= Δ, in the order added.
+    pairs: Vec<(u32, u32, f64)>,
     closures: Vec<Closure>,
 }
 
@@ -77,14 +77,13 @@ const ROWS_PER_TASK: usize = 1024;
 impl Assembler {
     /// An empty operator on n particles.
     pub(crate) fn new(n: usize) -> Self {
-        Assembler { n, entries: Vec::new(), closures: Vec::new() }
+        Assembler { n, pairs: Vec::new(), closures: Vec::new() }
     }
 
     /// Row i of a conduction pair: K_ii += Δ, K_ij −= Δ (the pair's other
     /// row comes with the ordered pair (j, i)).
     pub(crate) fn pair(&mut self, i: u32, j: u32, delta: f64) {
-        self.entries.push((i, i, delta));
-        self.entries.push((i, j, -delta));
+        self.pairs.push((i, j, delta));
     }
 
     /// The closures of one ghost point: K += Σ_i (G_i/2) v_i v_iᵀ over its
@@ -100,7 +99,7 @@ impl Assembler {
     /// sorted by column and summed.
     pub(crate) fn finish(self) -> Operator {
         let n = self.n;
-        let entries = Buckets::new(n, self.entries.iter().map(|&(r, k, v)| (r, (k, v))));
+        let pairs = Buckets::new(n, self.pairs.iter().map(|&(i, j, d)| (i, (j, d))));
         let touched = Buckets::new(
             n,
             self.closures
@@ -115,7 +114,10 @@ impl Assembler {
                 let (mut buf, mut merged) = (Vec::new(), Vec::new());
                 for r in b * ROWS_PER_TASK..((b + 1) * ROWS_PER_TASK).min(n) {
                     buf.clear();
-                    buf.extend_from_slice(entries.row(r));
+                    for &(j, d) in pairs.row(r) {
+                        buf.extend([(r as u32, d), (j, -d)]);
+                    }
+                    let paired = buf.len();
                     let mut last = None;
                     for &k in touched.row(r) {
                         // A particle both a pair and in φ of one closure lists it twice.
@@ -124,7 +126,7 @@ impl Assembler {
                             last = Some(k);
                         }
                     }
-                    block.push_row(r as u32, &buf, &mut merged);
+                    block.push_row(r as u32, &buf, paired, &mut merged);
                 }
                 block
             })
@@ -189,14 +191,19 @@ struct Block {
 impl Block {
     /// Row r from its contributions (column, v) of K_rk += v in order: the
     /// diagonal and the row sum summed in that order, the off-diagonal
-    /// entries L_rk = −K_rk merged per column in that order.
-    fn push_row(&mut self, r: u32, buf: &[(u32, f64)], merged: &mut Vec<(u32, f64)>) {
+    /// entries L_rk = −K_rk merged per column in that order. The first
+    /// `paired` contributions are pair rows (Δ, −Δ), which add nothing to
+    /// the row sum: it is left out of their rounding, so that a row without
+    /// fixed temperatures sums to exactly zero.
+    fn push_row(&mut self, r: u32, buf: &[(u32, f64)], paired: usize, merged: &mut Vec<(u32, f64)>) {
         let (mut diag, mut excess) = (0.0, 0.0);
-        for &(k, v) in buf.iter() {
+        for (q, &(k, v)) in buf.iter().enumerate() {
             if k == r {
                 diag += v;
             }
-            excess += v;
+            if q >= paired {
+                excess += v;
+            }
         }
         self.diag.push(diag);
         self.excess.push(excess);

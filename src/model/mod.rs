@@ -514,7 +514,7 @@ mod operator_tests {
     /// uniform field wherever no fixed temperature closes a row, conserving
     /// (Σ_i (Kx)_i = 0 for a random x without fixed temperatures), and
     /// positive semi-definite on a random field. Returns whether some rows
-    /// have fixed-temperature closures.
+    /// have fixed-temperature closures (a row sum above rounding).
     fn check_operator(text: &str) -> bool {
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
         let g = Geometry::build(&s).unwrap();
@@ -545,7 +545,9 @@ mod operator_tests {
                 assert_eq!(k, 0.0, "row {i} does not conserve");
             }
         }
-        let fixed = op.excess.iter().any(|&e| e > 0.0);
+        // A row sum without fixed temperatures is zero up to the rounding of
+        // its closures' O(100) terms of size ≤ K_ii: far below 1e-12 K_ii.
+        let fixed = op.excess.iter().zip(&op.diag).any(|(&e, &d)| e > 1e-12 * d);
         if !fixed {
             // Σ (Kx)_i is the heat the operator makes: zero to the rounding
             // of a sum of n terms of size |Kx|, ~1e-16 · n relative.
