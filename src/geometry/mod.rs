@@ -102,6 +102,10 @@ impl Lattice {
     }
 }
 
+/// Where a surface sample goes: `None` on a contact, else the particle it
+/// goes to (`None` beyond reach) and the boundary that claims it.
+type Placement = Option<(Option<u32>, Option<u32>)>;
+
 /// A piece of a free surface represented by one particle: the quadrature
 /// samples of one face (and one boundary) nearest to that particle.
 #[derive(Debug, Clone, Copy)]
@@ -334,7 +338,7 @@ impl Geometry {
             // Per sample, in parallel: None on a contact, else the particle
             // it goes to (None beyond reach) and its boundary.
             let samples = shape.samples(dx / 3.0);
-            let placed: Vec<Result<Option<(Option<u32>, Option<u32>)>>> = samples
+            let placed: Vec<Result<Placement>> = samples
                 .par_iter()
                 .map(|s| {
                     if self.is_contact(s.point, s.normal, b as u32) {

@@ -37,6 +37,9 @@ fn order(p: &GhostPoint) -> (u32, i64, i64, i64) {
     (p.0, p.1[0], p.1[1], p.1[2])
 }
 
+/// A slab's ghost points (each with its pair count) and their pairs.
+type Slab = (Vec<(GhostPoint, usize)>, Vec<(u32, f64)>);
+
 impl Ghosts {
     /// The empty lattice points inside the support of each body's
     /// particles. `offsets` are the support offsets; the pair of particle i
@@ -55,7 +58,7 @@ impl Ghosts {
         let near = lat.box_filter(occupied, reach, |a, b| a || b);
         // Slabs of constant x, in parallel; each returns its points (with
         // their pair counts) and pairs in order.
-        let slabs: Vec<(Vec<(GhostPoint, usize)>, Vec<(u32, f64)>)> = (0..dims[0] as i64)
+        let slabs: Vec<Slab> = (0..dims[0] as i64)
             .into_par_iter()
             .map(|x| {
                 let (mut points, mut pairs) = (Vec::new(), Vec::new());
