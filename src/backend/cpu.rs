@@ -550,3 +550,61 @@ impl<R: Real> Backend for CpuBackend<R> {
         bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Geometry;
+    use crate::scene::Scene;
+
+    /// The runs of rows give the bits of the row-by-row loop, on a scene with
+    /// runs of every kind: a box's bulk and face layers, a tilted cylinder
+    /// of another material in contact with it, convection (a sink) and a
+    /// fixed temperature (closure rows with row sums), in f32 and f64.
+    fn runs_match_rows<R: Real>() {
+        let text = "[numerics]\nspacing = 0.04\n\
+             [[material]]\nname='steel'\ndensity=7850.0\nspecific_heat=460.0\nconductivity=45.0\n\
+             [[material]]\nname='copper'\ndensity=8900.0\nspecific_heat=385.0\nconductivity=400.0\n\
+             [[body]]\nname='a'\nmaterial='steel'\ninitial_temperature=300.0\nshape = { type = 'box', min = [0.0, 0.0, 0.0], max = [0.8, 0.5, 0.5] }\n\
+             [[body]]\nname='c'\nmaterial='copper'\ninitial_temperature=320.0\n\
+             shape = { type = 'cylinder', base = [0.2, 0.25, 0.5], axis = [0.3, 0.1, 0.3], radius = 0.12 }\n\
+             [[boundary]]\nname='cold'\nbody='a'\nfaces=['x+']\ntype='temperature'\ntemperature=280.0\n\
+             [[boundary]]\nname='conv'\nbody='c'\nfaces=['side']\ntype='convection'\nheat_transfer_coefficient=50.0\nambient_temperature=290.0\n";
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s).unwrap();
+        let m = Model::build(&s, &g).unwrap();
+        let b = CpuBackend::<R>::new(&m);
+        let n = m.len();
+        assert!(b.has_sink, "the convection face gives a sink");
+        let long = b.run.iter().filter(|&&r| r > 1).count();
+        assert!(long * 2 > n, "{long} of {n} rows in runs longer than one");
+        let mut state = 99u64;
+        let x: Vec<R> = (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                R::from_f64(((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 40.0)
+            })
+            .collect();
+        let mut y = vec![R::default(); n];
+        b.apply(&x, &mut y);
+        for (i, &yi) in y.iter().enumerate() {
+            let row = b.row(i, &x);
+            assert_eq!(
+                bytemuck::bytes_of(&yi),
+                bytemuck::bytes_of(&row),
+                "row {i} (run {}): {yi:?} against {row:?}",
+                b.run[i]
+            );
+        }
+    }
+
+    #[test]
+    fn runs_of_rows_give_the_bits_of_single_rows_f32() {
+        runs_match_rows::<f32>();
+    }
+
+    #[test]
+    fn runs_of_rows_give_the_bits_of_single_rows_f64() {
+        runs_match_rows::<f64>();
+    }
+}
