@@ -66,7 +66,8 @@ impl Closure {
 /// Accumulates the symmetric closure operator.
 pub(crate) struct Assembler {
     n: usize,
-    /// Pair rows (i, j, Δ) of K_ii += Δ, K_ij −= Δ, in the order added.
+    /// Pair rows (i, j, Δ) of K_ii += Δ, K_ij −= Δ, in the order added (each
+    /// pair's two rows together).
     pairs: Vec<(u32, u32, f64)>,
     closures: Vec<Closure>,
 }
@@ -80,10 +81,10 @@ impl Assembler {
         Assembler { n, pairs: Vec::new(), closures: Vec::new() }
     }
 
-    /// Row i of a conduction pair: K_ii += Δ, K_ij −= Δ (the pair's other
-    /// row comes with the ordered pair (j, i)).
+    /// A conduction pair's change, both of its rows: K_ii += Δ, K_ij −= Δ,
+    /// K_jj += Δ, K_ji −= Δ (symmetric, zero row sums).
     pub(crate) fn pair(&mut self, i: u32, j: u32, delta: f64) {
-        self.pairs.push((i, j, delta));
+        self.pairs.extend([(i, j, delta), (j, i, delta)]);
     }
 
     /// The closures of one ghost point: K += Σ_i (G_i/2) v_i v_iᵀ over its

@@ -70,14 +70,13 @@ pub(crate) fn series_conductivity(ki: f64, kj: f64, h: f64, d: f64, di: f64, dj:
     }
 }
 
-/// What to change for one ordered pair (i, j).
+/// What to change for one pair.
 enum Change {
-    /// Change the pair (i, j)'s conductance by Δ [W/K], both rows.
+    /// Change the pair (i, j)'s conductance by Δ [W/K] (both rows).
     Conductance(u32, u32, f64),
-    /// Remove the pair (i, j) (conductance g [W/K]) and make each one's
-    /// lattice cell a ghost of the other: (i, j, cell_j, cell_i, g, G_i,
-    /// G_j), with closure conductances G_i and G_j [W/K].
-    Ghost(u32, u32, [i64; 3], [i64; 3], f64, f64, f64),
+    /// Make a lattice cell a ghost of particle i with closure conductance
+    /// G [W/K].
+    Ghost(u32, [i64; 3], f64),
 }
 
 /// Applies the contacts and the gap rule of `scene` to `asm`, and returns
@@ -147,15 +146,11 @@ pub(crate) fn join_bodies(
                         out.push(Change::Conductance(i as u32, j, weight(o) * kappa - g));
                     }
                     None if scene.numerics.gaps == GapRule::Insulate && !touching(i as u32, j) => {
-                        out.push(Change::Ghost(
-                            i as u32,
-                            j,
-                            cj,
-                            c,
-                            g,
-                            2.0 * k[bi] * weight(o),
-                            2.0 * k[bj] * weight(o),
-                        ));
+                        // The pair stops conducting; each one's cell becomes
+                        // a ghost of the other.
+                        out.push(Change::Conductance(i as u32, j, -g));
+                        out.push(Change::Ghost(i as u32, cj, 2.0 * k[bi] * weight(o)));
+                        out.push(Change::Ghost(j, c, 2.0 * k[bj] * weight(o)));
                     }
                     None => {}
                 }
@@ -165,16 +160,8 @@ pub(crate) fn join_bodies(
         .collect();
     for ch in changes {
         match ch {
-            Change::Conductance(i, j, delta) => {
-                asm.pair(i, j, delta);
-                asm.pair(j, i, delta);
-            }
-            Change::Ghost(i, j, cell_j, cell_i, g, ghost_i, ghost_j) => {
-                asm.pair(i, j, -g);
-                asm.pair(j, i, -g);
-                ghosts.push((i, cell_j, ghost_i));
-                ghosts.push((j, cell_i, ghost_j));
-            }
+            Change::Conductance(i, j, delta) => asm.pair(i, j, delta),
+            Change::Ghost(i, cell, ghost) => ghosts.push((i, cell, ghost)),
         }
     }
     ghosts

@@ -51,7 +51,7 @@ impl Ghosts {
     ) -> Ghosts {
         let lat = &geo.lattice;
         let dims = lat.dims;
-        let reach = offsets.iter().flat_map(|o| o.iter().map(|v| v.unsigned_abs())).max().unwrap_or(0) as i64;
+        let reach = super::support_reach(offsets);
         let occupant = lat.occupancy();
         let linear: Vec<i64> = offsets.iter().map(|o| o[0] + dims[0] as i64 * (o[1] + dims[1] as i64 * o[2])).collect();
         let occupied = occupant.iter().map(|&p| p != EMPTY).collect();

@@ -233,6 +233,12 @@ pub(crate) fn pair_conductivity(ki: f64, kj: f64) -> f64 {
     4.0 * ki * kj / (ki + kj)
 }
 
+/// The largest component of the support offsets [cells]: the half-width of
+/// the box of cells that holds every support.
+pub(crate) fn support_reach(offsets: &[[i64; 3]]) -> i64 {
+    offsets.iter().flat_map(|o| o.iter().map(|c| c.abs())).max().unwrap_or(0)
+}
+
 /// Bytes of a slice's elements.
 fn bytes<T>(v: &[T]) -> usize {
     std::mem::size_of_val(v)
@@ -337,8 +343,7 @@ impl Model {
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
-        let reach = offset_cells.iter().flat_map(|o| o.iter().map(|c| c.abs())).max().unwrap_or(0);
-        op.run = runs::lattice_runs(&geo.lattice, &op.cell, &op.material, reach);
+        op.run = runs::lattice_runs(&geo.lattice, &op.cell, &op.material, support_reach(&offset_cells));
         op.finish_conduction();
         lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);

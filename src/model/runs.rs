@@ -74,13 +74,8 @@ mod tests {
         let m = crate::model::Model::build(&s, &g).unwrap();
         let op = &m.op;
         let at = |i: usize, o: i32| op.grid[(op.cell[i] as i64 + o as i64) as usize];
-        let mut covered = 0;
         for i in 0..m.len() {
             let len = op.run[i] as usize;
-            if len == 0 {
-                continue;
-            }
-            covered += 1;
             for q in 0..len {
                 assert_eq!(
                     op.cell[i + q],
@@ -103,6 +98,5 @@ mod tests {
         // bodies (16 to 30 particles across) are in runs longer than one.
         let long = (0..m.len()).filter(|&i| op.run[i] > 1).count();
         assert!(long * 10 > m.len() * 6, "{long} of {} rows in runs longer than one", m.len());
-        assert!(covered <= m.len());
     }
 }
