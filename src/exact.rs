@@ -218,9 +218,139 @@ impl Patch {
     }
 }
 
+/// Two slabs in perfect contact along x: layer 1 on 0 < x < a (k₁, ρc₁),
+/// layer 2 on a < x < L (k₂, ρc₂), the flux q into x = 0, x = L held at the
+/// initial temperature, from a uniform start. By the orthogonal expansion of
+/// composite media (Özişik, *Heat Conduction*, 2nd ed., 1993, §10-3: the
+/// eigenfunctions are orthogonal with the weight ρc), with β_i = λ/√α_i,
+/// X = sin(β₂ b) cos(β₁ x) in layer 1 and cos(β₁ a) sin(β₂ (L − x)) in
+/// layer 2 (b = L − a: continuous at x = a), the eigenvalues the roots of
+/// k₁ β₁ sin(β₁ a) sin(β₂ b) = k₂ β₂ cos(β₁ a) cos(β₂ b) (the flux
+/// continuous), and
+/// T − T₀ = θ_s(x) − Σ_n (P_n/N_n) X_n(x) e^{−λ_n² t}, θ_s the steady
+/// profile (q (a − x)/k₁ + q b/k₂, then q (L − x)/k₂), P_n and N_n the
+/// ρc-weighted integrals of θ_s X_n and X_n², in closed form. The roots are
+/// bracketed on a scan of 1/400 of their mean spacing and bisected; the
+/// series stops where e^{−λ² t} < 1e-17.
+#[derive(Debug, Clone, Copy)]
+pub struct TwoLayer {
+    /// Flux into x = 0 q [W/m²].
+    pub q: f64,
+    /// Conductivities k₁, k₂ [W/(m K)].
+    pub k: [f64; 2],
+    /// Volumetric heat capacities ρc₁, ρc₂ [J/(m³ K)].
+    pub rho_c: [f64; 2],
+    /// Position of the contact a \[m\].
+    pub a: f64,
+    /// Length L \[m\].
+    pub l: f64,
+}
+
+impl TwoLayer {
+    /// The eigenvalues λ_n [1/√s] up to `lam_max`.
+    fn eigenvalues(&self, lam_max: f64) -> Vec<f64> {
+        let (s1, s2) = ((self.rho_c[0] / self.k[0]).sqrt(), (self.rho_c[1] / self.k[1]).sqrt());
+        let b = self.l - self.a;
+        let g = |lam: f64| {
+            let (b1, b2) = (lam * s1, lam * s2);
+            self.k[0] * b1 * (b1 * self.a).sin() * (b2 * b).sin() - self.k[1] * b2 * (b1 * self.a).cos() * (b2 * b).cos()
+        };
+        let step = PI / (self.a * s1 + b * s2) / 400.0;
+        let mut roots = Vec::new();
+        let (mut lo, mut glo) = (step * 1e-3, g(step * 1e-3));
+        while lo < lam_max {
+            let hi = lo + step;
+            let ghi = g(hi);
+            if glo.signum() != ghi.signum() {
+                let (mut x0, mut x1, mut g0) = (lo, hi, glo);
+                for _ in 0..200 {
+                    let m = 0.5 * (x0 + x1);
+                    let gm = g(m);
+                    if gm.signum() == g0.signum() {
+                        (x0, g0) = (m, gm);
+                    } else {
+                        x1 = m;
+                    }
+                    if x1 - x0 < 1e-15 * x1 {
+                        break;
+                    }
+                }
+                roots.push(0.5 * (x0 + x1));
+            }
+            (lo, glo) = (hi, ghi);
+        }
+        roots
+    }
+
+    /// T − T₀ \[K\] at x and time t \[s\].
+    pub fn rise(&self, x: f64, t: f64) -> f64 {
+        let TwoLayer { q, k, rho_c, a, l } = *self;
+        let b = l - a;
+        let steady = if x < a { q * (a - x) / k[0] + q * b / k[1] } else { q * (l - x) / k[1] };
+        let (s1, s2) = ((rho_c[0] / k[0]).sqrt(), (rho_c[1] / k[1]).sqrt());
+        let mut transient = 0.0;
+        for lam in self.eigenvalues((17.0 * 10f64.ln() / t).sqrt()) {
+            let (b1, b2) = (lam * s1, lam * s2);
+            let (c1, c2) = ((b2 * b).sin(), (b1 * a).cos());
+            // ∫ X² and ∫ θ_s X per layer, weighted by ρc.
+            let norm = rho_c[0] * c1 * c1 * (a / 2.0 + (2.0 * b1 * a).sin() / (4.0 * b1))
+                + rho_c[1] * c2 * c2 * (b / 2.0 - (2.0 * b2 * b).sin() / (4.0 * b2));
+            let proj = rho_c[0]
+                * c1
+                * ((q * b / k[1]) * (b1 * a).sin() / b1 + (q / k[0]) * (1.0 - (b1 * a).cos()) / (b1 * b1))
+                + rho_c[1] * c2 * (q / k[1]) * ((b2 * b).sin() / (b2 * b2) - b * (b2 * b).cos() / b2);
+            let mode = if x < a { c1 * (b1 * x).cos() } else { c2 * (b2 * (l - x)).sin() };
+            transient += proj / norm * mode * (-lam * lam * t).exp();
+        }
+        steady - transient
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_layers_of_one_material_are_one_slab() {
+        // One material in both layers: the slab with flux at 0 and a fixed
+        // temperature at L, T − T₀ = q (L − x)/k − Σ 2q/(k L β²) cos(βx) e^{−αβ²t},
+        // β = (n + ½)π/L. Both series are summed to 1e-17 of their decay.
+        let (q, k, rc, l) = (1e4, 45.0, 3.6e6, 0.1);
+        let two = TwoLayer { q, k: [k, k], rho_c: [rc, rc], a: 0.037, l };
+        let alpha = k / rc;
+        for (x, fo) in [(0.0, 0.01), (0.02, 0.05), (0.037, 0.1), (0.06, 0.3), (0.099, 1.0)] {
+            let t = fo * l * l / alpha;
+            let mut one = q * (l - x) / k;
+            for n in 0..100_000 {
+                let beta = (n as f64 + 0.5) * PI / l;
+                let decay = (-alpha * beta * beta * t).exp();
+                if decay < 1e-17 {
+                    break;
+                }
+                one -= 2.0 * q / (k * l * beta * beta) * (beta * x).cos() * decay;
+            }
+            let v = two.rise(x, t);
+            assert!((v - one).abs() < 1e-9 * q * l / k, "x {x}, Fo {fo}: {v} vs {one}");
+        }
+    }
+
+    #[test]
+    fn two_layers_start_cold_and_end_steady() {
+        // Steel on copper: at t → 0 the far field has not moved (1e-8 of the
+        // steady rise: the first neglected modes); late, the steady profile.
+        let two = TwoLayer { q: 1e5, k: [45.0, 400.0], rho_c: [7850.0 * 460.0, 8960.0 * 385.0], a: 0.05, l: 0.1 };
+        let steady = 1e5 * 0.05 / 45.0 + 1e5 * 0.05 / 400.0;
+        assert!(two.rise(0.08, 0.5).abs() < 1e-8 * steady, "{}", two.rise(0.08, 0.5));
+        let late = two.rise(0.0, 1e5);
+        assert!((late - steady).abs() < 1e-9 * steady, "{late} vs {steady}");
+        // The flux is continuous at the contact: the slopes either side, by
+        // differences over 1 µm, stand in the ratio k₂/k₁.
+        let t = 30.0;
+        let (d, a) = (1e-6, 0.05);
+        let left = (two.rise(a - 2.0 * d, t) - two.rise(a - d, t)) / d;
+        let right = (two.rise(a + d, t) - two.rise(a + 2.0 * d, t)) / d;
+        assert!((45.0 * left / (400.0 * right) - 1.0).abs() < 1e-4, "{left} {right}");
+    }
 
     #[test]
     fn half_patches_add_up_to_the_whole_face() {

@@ -5,6 +5,7 @@
 mod common;
 use common::*;
 
+use calor::exact::TwoLayer;
 use calor::scene::TimeStep;
 
 const STEEL: (f64, f64, f64) = (7850.0, 460.0, 45.0);
@@ -298,6 +299,22 @@ fn contact_conductance_gives_the_jump_q_over_h() {
         let e = joint_error(&d, 0.1, 1e4 / h);
         assert!(e < 1e-8, "{e}");
         assert!(d.energy_error() < 1e-9);
+        // Probes on and beside the joint read each body's own side of the
+        // jump: the joint itself belongs to b (the later body). Each side's
+        // profile is fitted to that side's particles and joined by the flux
+        // and the jump, so a linear field is read exactly: measured 3e-13 K;
+        // bound 1e-7 K, the particles' own bound above times the fit's Σ|w|.
+        // Interpolating across the joint read 25 K off on the joint at
+        // h_c = 200 (the wrong side of the 50 K jump).
+        let q_k = 1e4 / STEEL.2;
+        for (x, exact) in [
+            (0.1, 300.0 + q_k * 0.1),
+            (0.097, 300.0 + q_k * 0.103 + 1e4 / h),
+            (0.1025, 300.0 + q_k * 0.0975),
+        ] {
+            let v = at(&d, [x, 0.02, 0.02]);
+            assert!((v - exact).abs() < 1e-7, "h_c {h}, x {x}: {v} vs {exact}");
+        }
     }
     let mut d = joint(0.1, "", "");
     steady(&mut d, 20.0 * tau);
@@ -337,6 +354,74 @@ fn gap_rule_insulates_unless_a_contact_bridges_it() {
     let e = joint_error(&d, b0, 10.0);
     println!("gap bridged by h_c = 1000: largest particle error {e:.2e} K");
     assert!(e < 1e-8, "{e}");
+}
+
+#[test]
+fn steel_on_copper_probes_read_each_side_of_the_contact() {
+    // Steel (x < 0.05) on copper (x > 0.05), flux 100 kW/m² into the steel's
+    // outer face, the copper's outer face held at the start temperature, a
+    // section of 4 × 4 particles with insulated sides (the 1D problem
+    // exactly). Probes on the contact and within a spacing of it against the
+    // exact two-layer series (`exact::TwoLayer`), at three times (explicit)
+    // and steady (backward Euler).
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    const COPPER: (f64, f64, f64) = (8960.0, 385.0, 400.0);
+    let scene = |num: &str| {
+        format!(
+            "{}{}{}{}{}[[boundary]]\nname = \"in\"\nbody = \"steel\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e5\n\
+             [[boundary]]\nname = \"out\"\nbody = \"copper\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n",
+            numerics(dx, &format!("precision = \"f64\"\n{num}")),
+            material("steel", STEEL.0, STEEL.1, STEEL.2),
+            material("copper", COPPER.0, COPPER.1, COPPER.2),
+            box_body("steel", "steel", 300.0, [0.0, 0.0, 0.0], [0.05, 4.0 * dx, 4.0 * dx]),
+            box_body("copper", "copper", 300.0, [0.05, 0.0, 0.0], [l, 4.0 * dx, 4.0 * dx]),
+        )
+    };
+    let exact = TwoLayer {
+        q: 1e5,
+        k: [STEEL.2, COPPER.2],
+        rho_c: [STEEL.0 * STEEL.1, COPPER.0 * COPPER.1],
+        a: 0.05,
+        l,
+    };
+    let xs: Vec<f64> = [-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0].iter().map(|f| 0.05 + f * dx).collect();
+    let mut d = domain(&scene(""));
+    let mut steady_state = domain(&scene(
+        "integrator = \"implicit\"\nsolver_tolerance = 1e-13\nsolver_max_iterations = 100000",
+    ));
+    // Errors in % of the heated face's rise, and at the contact in % of its own rise.
+    let mut worst = (0.0f64, 0.0f64);
+    for t in [20.0, 100.0, 400.0, 1e5] {
+        let d = if t < 1e5 {
+            d.advance_to(t).unwrap();
+            &mut d
+        } else {
+            steady(&mut steady_state, t);
+            &mut steady_state
+        };
+        let (face, contact) = (exact.rise(0.0, t), exact.rise(0.05, t));
+        let errors: Vec<f64> =
+            xs.iter().map(|&x| at(d, [x, 2.0 * dx, 2.0 * dx]) - 300.0 - exact.rise(x, t)).collect();
+        println!(
+            "steel on copper, t = {t} s: rise {face:.3} K at the face, {contact:.4} K at the contact; errors at x − 0.05 = \
+             -1, -0.5, -0.25, 0, 0.25, 0.5, 1 dx in % of the face's rise {:?}, on the contact {:.3} % of its rise",
+            errors.iter().map(|e| format!("{:.4}", 100.0 * e / face)).collect::<Vec<_>>(),
+            100.0 * errors[3] / contact
+        );
+        worst.0 = worst.0.max(errors.iter().fold(0.0f64, |m, e| m.max(e.abs())) / face);
+        if t >= 100.0 {
+            worst.1 = worst.1.max(errors[3].abs() / contact);
+        }
+    }
+    // Measured: at most 0.068 % of the face's rise anywhere within a
+    // spacing of the contact, and 0.42–0.76 % of the contact's own rise on
+    // it at t ≥ 100 s. That is the particles' own error next to the joint
+    // (the steel particle half a spacing from it is 0.062 % of the face's
+    // rise, 0.86 % of the contact's, off at t = 100 s: the harmonic-mean
+    // pairs spread the joint over the kernel's support), which the probes
+    // carry and do not add to. Bounds 0.09 % and 0.9 %. Interpolating
+    // across the joint read 1.04 % and 10.3 % (steady).
+    assert!(worst.0 < 9e-4 && worst.1 < 9e-3, "{worst:?}");
 }
 
 #[test]
@@ -393,12 +478,14 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
         100.0 * at_end
     );
     // Measured: along the edge 0.057 % (bound 0.07 %, above); everywhere
-    // but on the patch end 0.37 % (one spacing beside it; bound 0.45 %).
-    // On the end point itself the wall temperature extrapolates with the
-    // flux of the element it falls in, one side of the step: 1.91 % (bound
-    // 2.2 %); the exact value there is the mean of the two sides' limits.
+    // but on the patch end 0.37 % (one spacing before it, 0.34 % one
+    // spacing after; bound 0.45 %). On the end point itself the wall
+    // temperature extrapolates with the mean flux of its footprint, half
+    // the patch's, which is the flux along the normal through the step:
+    // 0.015 % (bound 0.03 %). With the flux of the element the point falls
+    // in, one side of the step, it read 1.91 %.
     assert!(away < 4.5e-3, "{away}");
-    assert!(at_end < 0.022, "{at_end}");
+    assert!(at_end < 3e-4, "{at_end}");
 }
 
 #[test]

@@ -13,6 +13,7 @@ use glam::DVec3;
 
 use super::{ElementLoad, Model};
 use crate::error::{CalorError, Result};
+use crate::geometry::shape::FacePoint;
 use crate::geometry::Geometry;
 use crate::scene::Scene;
 
@@ -20,7 +21,7 @@ use crate::scene::Scene;
 pub(crate) type Weights = Vec<(u32, f64)>;
 
 /// What fixes the flux at a wall point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum WallCondition {
     /// Insulated free surface.
     Insulated,
@@ -28,6 +29,10 @@ pub enum WallCondition {
     Temperature(f64),
     /// The current load of a surface element.
     Element(u32),
+    /// The mean load over the point's footprint on its face where the
+    /// loads differ there (the end of a heated patch): the elements with
+    /// their shares [-], which sum to at most 1, the rest insulated.
+    Footprint(Vec<(u32, f64)>),
 }
 
 /// Extrapolation to a wall point.
@@ -130,6 +135,22 @@ impl WallStencil {
                     (tw, h * (tinf - tw))
                 }
             },
+            WallCondition::Footprint(ref shares) => {
+                // q = q₀ + Σ w h (T∞ − T_w) with q₀ = Σ w q of the flux loads.
+                let (mut q0, mut h, mut ht) = (0.0, 0.0, 0.0);
+                for &(e, w) in shares {
+                    match loads[e as usize] {
+                        ElementLoad::None => {}
+                        ElementLoad::Flux(q) => q0 += w * q,
+                        ElementLoad::Robin(he, tinf) => {
+                            h += w * he;
+                            ht += w * he * tinf;
+                        }
+                    }
+                }
+                let tw = (a + (q0 + ht) * b / k) / (1.0 + h * b / k);
+                (tw, q0 + ht - h * tw)
+            }
         }
     }
 
@@ -248,6 +269,72 @@ impl Readout {
     }
 }
 
+/// The wall condition of a probe at surface point `fp` of body `b`: the
+/// condition at the point, or, where the loads may differ within a spacing
+/// of it on its face, their mean over the footprint of the flux map's tent
+/// (1 − |u|/dx)(1 − |v|/dx) in the tangent plane (`boundary::flux_map`
+/// spreads each sample's flux with it), on the 8 × 8 points of the plane
+/// that lie on the face, where more than one boundary (or an insulated
+/// part) meets there. At the end of a heated patch that is the mean of the
+/// two sides, which is the flux along the normal through the step point
+/// itself: below a half-plane heated by q on one side of a line, the
+/// Poisson kernel gives −k ∂T/∂n = q/2 at every depth on the normal through
+/// the line (Carslaw & Jaeger §10.2's line source, integrated), where the
+/// point's own element would extrapolate with q. Points of the footprint
+/// that hold a fixed temperature are left out of a flux point's mean;
+/// a fixed-temperature point keeps its temperature.
+pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint) -> Result<WallCondition> {
+    /// Footprint points per direction [-].
+    const POINTS: usize = 8;
+    let own = condition_at(scene, geo, b, fp.face, fp.point)?;
+    if let WallCondition::Temperature(_) = own {
+        return Ok(own);
+    }
+    let dx = geo.lattice.dx;
+    let n = fp.normal;
+    let a = if n.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
+    let t1 = (a - n * a.dot(n)).normalize();
+    let t2 = n.cross(t1);
+    let mut shares: Vec<(Option<u32>, f64)> = Vec::new();
+    for i in 0..POINTS {
+        for j in 0..POINTS {
+            let (u, v) = [i, j].map(|k| ((k as f64 + 0.5) / POINTS as f64 * 2.0 - 1.0) * dx).into();
+            let x = fp.point + t1 * u + t2 * v;
+            let on = geo.shapes[b as usize].nearest(x);
+            let moved = on.point - x;
+            // On the face: projected back along the normal only (a point
+            // beyond an edge moves along the plane to the edge).
+            if on.face != fp.face || (moved - n * moved.dot(n)).length() > 0.1 * dx {
+                continue;
+            }
+            let w = (1.0 - u.abs() / dx) * (1.0 - v.abs() / dx);
+            match condition_at(scene, geo, b, on.face, on.point)? {
+                WallCondition::Temperature(_) => {}
+                WallCondition::Element(e) => shares.push((Some(e), w)),
+                _ => shares.push((None, w)),
+            }
+        }
+    }
+    // One boundary over the whole footprint: the point's own element (the
+    // elements of one boundary carry one load, or a coupled map's smooth one).
+    let total: f64 = shares.iter().map(|x| x.1).sum();
+    let boundary = |e: Option<u32>| e.and_then(|e| geo.elements[e as usize].boundary);
+    let first = shares.first().map(|x| boundary(x.0));
+    if total <= 0.0 || shares.iter().all(|x| Some(boundary(x.0)) == first) {
+        return Ok(own);
+    }
+    let mut out: Vec<(u32, f64)> = shares.iter().filter_map(|&(e, w)| e.map(|e| (e, w / total))).collect();
+    out.sort_by_key(|x| x.0);
+    out.dedup_by(|next, kept| {
+        let same = next.0 == kept.0;
+        if same {
+            kept.1 += next.1;
+        }
+        same
+    });
+    Ok(WallCondition::Footprint(out))
+}
+
 /// The wall condition at surface point `p` of face `face` of body `b`.
 pub(crate) fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: DVec3) -> Result<WallCondition> {
     let bc = Geometry::boundary_at(scene, b as usize, face, p)?;
@@ -259,6 +346,93 @@ pub(crate) fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: D
             None => WallCondition::Insulated,
         },
     })
+}
+
+/// The temperature at depth `depth` below a contact face of body `b` (face
+/// point `fp`), as a linear row of the two bodies' temperatures: each side's
+/// profile T(s) = A + B s + C s² in the depth below its own face, through its
+/// samples of [`WallStencil::new`] (C = 0 where only one fits), with the two
+/// profiles joined by the contact's conditions: the flux q = k_b B_b from b
+/// into the other body continuous, k_b B_b + k_o B_o = 0, and the jump
+/// A_b − A_o = q / h_c of a declared contact conductance (0 for a perfect
+/// contact; q = 0 across a gap that does not conduct). Interpolating across
+/// the joint instead would put a conductivity jump's kink inside one linear
+/// cell: on steel against copper half a spacing either side of the joint it
+/// reads (q dx/4)(1/k_steel − 1/k_copper) too warm at the joint. The
+/// flux-continuous joint of two piecewise profiles is the classical
+/// finite-volume harmonic interface (Patankar, *Numerical Heat Transfer and
+/// Fluid Flow*, 1980, §4.2-3), here with one quadratic per side.
+fn contact_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, depth: f64) -> Weights {
+    let dx = geo.lattice.dx;
+    let beyond = geo.lattice.cell_of(fp.point + fp.normal * (0.5 * dx));
+    let o = geo.lattice.particle_at(beyond).map(|j| geo.body[j as usize]).expect("a contact has a body beyond it");
+    let fo = geo.shapes[o as usize].nearest(fp.point);
+    let (kb, ko) = (scene.material_of(b as usize).conductivity, scene.material_of(o as usize).conductivity);
+    let sides = [
+        WallStencil::new(geo, b, fp.point, fp.normal, kb, WallCondition::Insulated).samples,
+        WallStencil::new(geo, o, fo.point, fo.normal, ko, WallCondition::Insulated).samples,
+    ];
+    // Unknowns (A_b, B_b, C_b, A_o, B_o, C_o); one right-hand side per sample.
+    let columns: usize = sides.iter().map(|s| s.len()).sum();
+    let mut rows: Vec<([f64; 6], Option<usize>)> = Vec::with_capacity(6);
+    let mut column = 0;
+    for (side, samples) in sides.iter().enumerate() {
+        for (_, s) in samples {
+            let mut r = [0.0; 6];
+            r[3 * side..3 * side + 3].copy_from_slice(&[1.0, *s, s * s]);
+            rows.push((r, Some(column)));
+            column += 1;
+        }
+        if samples.len() == 1 {
+            let mut r = [0.0; 6];
+            r[3 * side + 2] = 1.0;
+            rows.push((r, None));
+        }
+    }
+    rows.push(([0.0, kb, 0.0, 0.0, ko, 0.0], None));
+    let bridged = scene.numerics.gaps == crate::scene::GapRule::Conduct;
+    rows.push(match scene.contact_conductance(b as usize, o as usize) {
+        Some(h) => ([1.0, -kb / h, 0.0, -1.0, 0.0, 0.0], None),
+        None if bridged || (fo.point - fp.point).length() < 1e-6 * dx => ([1.0, 0.0, 0.0, -1.0, 0.0, 0.0], None),
+        None => ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], None),
+    });
+    let mut m: Vec<[f64; 6]> = rows.iter().map(|r| r.0).collect();
+    let mut rhs: Vec<Vec<f64>> =
+        rows.iter().map(|r| (0..columns).map(|c| if r.1 == Some(c) { 1.0 } else { 0.0 }).collect()).collect();
+    // Gaussian elimination with partial pivoting; the system is 6 × 6 and
+    // regular (each side's samples lie at distinct depths).
+    for c in 0..6 {
+        let pivot = (c..6).max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs())).expect("rows left");
+        m.swap(c, pivot);
+        rhs.swap(c, pivot);
+        for r in 0..6 {
+            if r != c && m[r][c] != 0.0 {
+                let f = m[r][c] / m[c][c];
+                let (mc, rc) = (m[c], rhs[c].clone());
+                for k in 0..6 {
+                    m[r][k] -= f * mc[k];
+                }
+                for (x, y) in rhs[r].iter_mut().zip(&rc) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    let at = [1.0, depth, depth * depth];
+    let mut out = Weights::new();
+    for (column, (w, _)) in sides.iter().flatten().enumerate() {
+        let c: f64 = (0..3).map(|k| at[k] * rhs[k][column] / m[k][k]).sum();
+        out.extend(w.iter().map(|&(j, x)| (j, c * x)));
+    }
+    out.sort_by_key(|x| x.0);
+    out.dedup_by(|next, kept| {
+        let same = next.0 == kept.0;
+        if same {
+            kept.1 += next.1;
+        }
+        same
+    });
+    out
 }
 
 impl Model {
@@ -280,8 +454,11 @@ impl Model {
         let fp = geo.shapes[b].nearest(p);
         let free = !geo.is_contact(fp.point, fp.normal, b as u32);
         let k = scene.material_of(b).conductivity;
+        if !free && -fp.depth < 1.5 * dx {
+            return Ok(PointStencil::Interior(contact_stencil(scene, geo, b as u32, &fp, -fp.depth.min(0.0))));
+        }
         let wall = |depth: f64| -> Result<PointStencil> {
-            let cond = condition_at(scene, geo, b as u32, fp.face, fp.point)?;
+            let cond = footprint_condition(scene, geo, b as u32, &fp)?;
             Ok(PointStencil::Wall { wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond), depth })
         };
         if free && fp.depth.abs() <= tol {
