@@ -253,7 +253,8 @@ impl TwoLayer {
         let b = self.l - self.a;
         let g = |lam: f64| {
             let (b1, b2) = (lam * s1, lam * s2);
-            self.k[0] * b1 * (b1 * self.a).sin() * (b2 * b).sin() - self.k[1] * b2 * (b1 * self.a).cos() * (b2 * b).cos()
+            self.k[0] * b1 * (b1 * self.a).sin() * (b2 * b).sin()
+                - self.k[1] * b2 * (b1 * self.a).cos() * (b2 * b).cos()
         };
         let step = PI / (self.a * s1 + b * s2) / 400.0;
         let mut roots = Vec::new();

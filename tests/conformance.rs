@@ -166,6 +166,82 @@ fn cylinder_and_stl_bodies() {
 }
 
 #[test]
+fn wall_accuracy_cases_on_both_backends() {
+    // The scenes of the wall-accuracy verification cases (tests/verification.rs),
+    // coarser: a sphere heated through its surface, a flux patch ending
+    // mid-face beside an insulated edge, steel on copper with probes on the
+    // contact, and two bodies with a contact conductance across a gap. The
+    // fields and the probes (the footprint flux at the patch end, the
+    // two-sided profile at the contacts) agree with the CPU reference, whose
+    // accuracy the verification tests measure against the exact solutions.
+    if !gpu_available() {
+        return;
+    }
+    let steel = material("steel", 7850.0, 460.0, 45.0);
+    let copper = material("copper", 8960.0, 385.0, 400.0);
+    let flux = |name: &str, body: &str, faces: &str, region: &str, q: f64| {
+        format!(
+            "[[boundary]]\nname = \"{name}\"\nbody = \"{body}\"\nfaces = {faces}\n{region}type = \"heat_flux\"\nheat_flux = {q:?}\n"
+        )
+    };
+    let fixed =
+        "[[boundary]]\nname = \"out\"\nbody = \"b\"\nfaces = [\"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n";
+    let probe = |from: [f64; 3], to: [f64; 3], count: usize| {
+        format!("[[probe]]\nname = \"p\"\npoints = {{ from = {from:?}, to = {to:?}, count = {count} }}\n")
+    };
+    let sphere = format!(
+        "{}{steel}[[body]]\nname = \"s\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.05 }}\n{}{}",
+        numerics(0.005, ""),
+        flux("f", "s", "[\"surface\"]", "", 2e4),
+        probe([0.0, 0.0, 0.0], [0.05, 0.0, 0.0], 11),
+    );
+    let patch = format!(
+        "{}{steel}{}{}{}",
+        numerics(0.005, ""),
+        box_body("plate", "steel", 300.0, [0.0; 3], [0.1, 0.1, 0.02]),
+        flux("patch", "plate", "[\"x-\"]", "region = { min = [-1.0, -1.0, -1.0], max = [1.0, 0.05, 1.0] }\n", 1e4),
+        probe([0.0, 0.0, 0.01], [0.0, 0.1, 0.01], 21),
+    );
+    let layers = format!(
+        "{}{steel}{copper}{}{}{}{fixed}{}",
+        numerics(0.0025, ""),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.05, 0.01, 0.01]),
+        box_body("b", "copper", 300.0, [0.05, 0.0, 0.0], [0.1, 0.01, 0.01]),
+        flux("in", "a", "[\"x-\"]", "", 1e5),
+        probe([0.0475, 0.005, 0.005], [0.0525, 0.005, 0.005], 9),
+    );
+    let gap = format!(
+        "{}{steel}{}{}{}{fixed}[[contact]]\nbodies = [\"a\", \"b\"]\nconductance = 1000.0\n{}",
+        numerics(0.01, "gaps = \"insulate\""),
+        box_body("a", "steel", 300.0, [0.0; 3], [0.1, 0.04, 0.04]),
+        box_body("b", "steel", 300.0, [0.104, 0.0, 0.0], [0.2, 0.04, 0.04]),
+        flux("in", "a", "[\"x-\"]", "", 1e4),
+        probe([0.092, 0.02, 0.02], [0.116, 0.02, 0.02], 5),
+    );
+    let dir = std::path::Path::new(".");
+    for p in [Precision::F64, Precision::F32] {
+        for (name, text, times) in [
+            ("sphere", &sphere, [5.0, 20.0]),
+            ("patch", &patch, [20.0, 60.0]),
+            ("steel on copper", &layers, [20.0, 60.0]),
+            ("gap with contact", &gap, [100.0, 400.0]),
+        ] {
+            let label = format!("{name} ({p})");
+            let (mut c, mut g) = pair(text, dir, p);
+            compare(&mut c, &mut g, &times, tol(p), &label);
+            let (pc, pg) = (c.probe_values_gathered().unwrap(), g.probe_values_gathered().unwrap());
+            let rise = pc[0].iter().map(|v| (v - 300.0).abs()).fold(0.0, f64::max);
+            let d = max_abs_diff(&pc[0], &pg[0]) / rise;
+            println!("{label}: probes differ by {d:.2e} of the largest rise {rise:.3} K");
+            // The probes' weights have |Σ w| ≤ a few (moving least squares
+            // at edges, the two-sided contact profile): 10× the fields' bound.
+            assert!(d <= 10.0 * tol(p), "{label}: {:?} vs {:?}", pc[0], pg[0]);
+        }
+    }
+}
+
+#[test]
 fn auto_prefers_the_cpu_over_a_software_adapter() {
     let Ok(ctx) = calor::backend::gpu::GpuContext::shared() else {
         if std::env::var("CALOR_REQUIRE_GPU").as_deref() == Ok("1") {

@@ -307,11 +307,9 @@ fn contact_conductance_gives_the_jump_q_over_h() {
         // Interpolating across the joint read 25 K off on the joint at
         // h_c = 200 (the wrong side of the 50 K jump).
         let q_k = 1e4 / STEEL.2;
-        for (x, exact) in [
-            (0.1, 300.0 + q_k * 0.1),
-            (0.097, 300.0 + q_k * 0.103 + 1e4 / h),
-            (0.1025, 300.0 + q_k * 0.0975),
-        ] {
+        for (x, exact) in
+            [(0.1, 300.0 + q_k * 0.1), (0.097, 300.0 + q_k * 0.103 + 1e4 / h), (0.1025, 300.0 + q_k * 0.0975)]
+        {
             let v = at(&d, [x, 0.02, 0.02]);
             assert!((v - exact).abs() < 1e-7, "h_c {h}, x {x}: {v} vs {exact}");
         }
@@ -377,18 +375,12 @@ fn steel_on_copper_probes_read_each_side_of_the_contact() {
             box_body("copper", "copper", 300.0, [0.05, 0.0, 0.0], [l, 4.0 * dx, 4.0 * dx]),
         )
     };
-    let exact = TwoLayer {
-        q: 1e5,
-        k: [STEEL.2, COPPER.2],
-        rho_c: [STEEL.0 * STEEL.1, COPPER.0 * COPPER.1],
-        a: 0.05,
-        l,
-    };
+    let exact =
+        TwoLayer { q: 1e5, k: [STEEL.2, COPPER.2], rho_c: [STEEL.0 * STEEL.1, COPPER.0 * COPPER.1], a: 0.05, l };
     let xs: Vec<f64> = [-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0].iter().map(|f| 0.05 + f * dx).collect();
     let mut d = domain(&scene(""));
-    let mut steady_state = domain(&scene(
-        "integrator = \"implicit\"\nsolver_tolerance = 1e-13\nsolver_max_iterations = 100000",
-    ));
+    let mut steady_state =
+        domain(&scene("integrator = \"implicit\"\nsolver_tolerance = 1e-13\nsolver_max_iterations = 100000"));
     // Errors in % of the heated face's rise, and at the contact in % of its own rise.
     let mut worst = (0.0f64, 0.0f64);
     for t in [20.0, 100.0, 400.0, 1e5] {
@@ -400,8 +392,7 @@ fn steel_on_copper_probes_read_each_side_of_the_contact() {
             &mut steady_state
         };
         let (face, contact) = (exact.rise(0.0, t), exact.rise(0.05, t));
-        let errors: Vec<f64> =
-            xs.iter().map(|&x| at(d, [x, 2.0 * dx, 2.0 * dx]) - 300.0 - exact.rise(x, t)).collect();
+        let errors: Vec<f64> = xs.iter().map(|&x| at(d, [x, 2.0 * dx, 2.0 * dx]) - 300.0 - exact.rise(x, t)).collect();
         println!(
             "steel on copper, t = {t} s: rise {face:.3} K at the face, {contact:.4} K at the contact; errors at x − 0.05 = \
              -1, -0.5, -0.25, 0, 0.25, 0.5, 1 dx in % of the face's rise {:?}, on the contact {:.3} % of its rise",
