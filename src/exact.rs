@@ -191,6 +191,29 @@ pub struct Patch {
     pub a: f64,
 }
 
+/// The x-part of a separated mode μ > 0 heated through x = 0 of a slab
+/// 0 < x < L insulated at x = L, from a uniform start, per unit flux over k
+/// [m]: u_t = α (u_xx − μ² u) with −u_x(0) = 1,
+/// u = cosh(μ(L − x))/(μ sinh μL) − Σ_n s_n e^{−α(ν_n² + μ²)t} cos(ν_n x)/(ν_n² + μ²),
+/// ν_n = nπ/L, s₀ = 1/L, s_n = 2/L (Carslaw & Jaeger §3.3 for the steady
+/// part; the transient is its cosine series).
+fn heated_mode(mu: f64, alpha: f64, l: f64, x: f64, t: f64) -> f64 {
+    // cosh(μ(L − x))/sinh(μL) without overflow.
+    let steady = ((-mu * x).exp() + (-mu * (2.0 * l - x)).exp()) / (1.0 - (-2.0 * mu * l).exp()) / mu;
+    let mut transient = 0.0;
+    for n in 0.. {
+        let nu = n as f64 * PI / l;
+        let lam = nu * nu + mu * mu;
+        let decay = (-alpha * lam * t).exp();
+        if decay < 1e-18 {
+            break;
+        }
+        let s = if n == 0 { 1.0 / l } else { 2.0 / l };
+        transient += s * decay * (nu * x).cos() / lam;
+    }
+    steady - transient
+}
+
 impl Patch {
     /// T − T₀ \[K\] at (x, y) and time t \[s\].
     pub fn rise(&self, x: f64, y: f64, t: f64) -> f64 {
@@ -199,22 +222,78 @@ impl Patch {
         for m in 1..200_000 {
             let mu = m as f64 * PI / w;
             let qm = 2.0 * q * (m as f64 * PI * a / w).sin() / (m as f64 * PI);
-            // cosh(μ(L − x))/sinh(μL) without overflow.
-            let steady = ((-mu * x).exp() + (-mu * (2.0 * l - x)).exp()) / (1.0 - (-2.0 * mu * l).exp()) / mu;
-            let mut transient = 0.0;
-            for n in 0.. {
-                let nu = n as f64 * PI / l;
-                let lam = nu * nu + mu * mu;
-                let decay = (-alpha * lam * t).exp();
-                if decay < 1e-18 {
-                    break;
-                }
-                let s = if n == 0 { 1.0 / l } else { 2.0 / l };
-                transient += s * decay * (nu * x).cos() / lam;
-            }
-            total += (m as f64 * PI * y / w).cos() * qm / k * (steady - transient);
+            total += (m as f64 * PI * y / w).cos() * qm / k * heated_mode(mu, alpha, l, x, t);
         }
         total
+    }
+}
+
+/// The rectangle 0 ≤ x ≤ L, 0 ≤ y ≤ W heated by q through the whole face
+/// x = 0 whose neighbour face y = 0 is held at T₀ (`h` infinite) or cooled
+/// towards T₀ with the heat transfer coefficient h, insulated at x = L and
+/// y = W, from T₀: the edge x = y = 0 where a flux face meets a
+/// fixed-temperature or a convective face. Separated in y (Carslaw & Jaeger
+/// §3.4, §6): Y_m = cos(μ_m (W − y)), the μ_m the roots of
+/// μ tan(μW) = h/k in (mπ/W, (m + ½)π/W) ((m + ½)π/W when h is infinite),
+/// q_m = q ∫Y_m / ∫Y_m² the flux's share, and
+/// T − T₀ = Σ_m Y_m(y) (q_m/k) u_m(x, t) with u_m [`heated_mode`]. The modes
+/// fall as 1/m² on the heated face; 2·10⁵ of them leave a truncation below
+/// 1e-5 of q W/k.
+#[derive(Debug, Clone)]
+pub struct Edge {
+    /// Flux into x = 0 q [W/m²].
+    pub q: f64,
+    /// Conductivity k [W/(m K)].
+    pub k: f64,
+    /// Diffusivity α [m²/s].
+    pub alpha: f64,
+    /// Depth L along x \[m\].
+    pub l: f64,
+    /// Width W along y \[m\].
+    pub w: f64,
+    /// The modes' μ_m [1/m] and shares q_m [W/m²].
+    modes: Vec<(f64, f64)>,
+}
+
+impl Edge {
+    /// The case with the heat transfer coefficient `h` [W/(m² K)] on y = 0
+    /// (`f64::INFINITY`: a fixed temperature).
+    pub fn new(q: f64, k: f64, alpha: f64, l: f64, w: f64, h: f64) -> Edge {
+        let bi = h / k;
+        let modes = (0..200_000)
+            .map(|m| {
+                let (lo, hi) = (m as f64 * PI / w, (m as f64 + 0.5) * PI / w);
+                let mu = if h.is_infinite() {
+                    hi
+                } else {
+                    // μ tan(μW) − h/k rises from −h/k to +∞ on (lo, hi).
+                    let (mut a, mut b) = (lo, hi);
+                    for _ in 0..100 {
+                        let c = 0.5 * (a + b);
+                        if c * (c * w).tan() < bi {
+                            a = c;
+                        } else {
+                            b = c;
+                        }
+                        if b - a < 1e-15 * b {
+                            break;
+                        }
+                    }
+                    0.5 * (a + b)
+                };
+                let (int, int2) = ((mu * w).sin() / mu, w / 2.0 + (2.0 * mu * w).sin() / (4.0 * mu));
+                (mu, q * int / int2)
+            })
+            .collect();
+        Edge { q, k, alpha, l, w, modes }
+    }
+
+    /// T − T₀ \[K\] at (x, y) and time t \[s\].
+    pub fn rise(&self, x: f64, y: f64, t: f64) -> f64 {
+        self.modes
+            .iter()
+            .map(|&(mu, qm)| (mu * (self.w - y)).cos() * qm / self.k * heated_mode(mu, self.alpha, self.l, x, t))
+            .sum()
     }
 }
 
@@ -366,6 +445,34 @@ mod tests {
             // The modes' truncation (even and odd modes cancel pairwise).
             assert!((sum - full).abs() < 1e-9 * full.abs().max(1.0), "{x} {y}: {sum} vs {full}");
         }
+    }
+
+    #[test]
+    fn edges_hold_their_neighbour_face_conditions() {
+        let (q, k, alpha, l, w) = (1e4, 45.0, 1.25e-5, 0.1, 0.1);
+        let t = 0.05 * l * l / alpha;
+        // Held at T₀: zero on y = 0, at the edge too (each mode vanishes there).
+        let fixed = Edge::new(q, k, alpha, l, w, f64::INFINITY);
+        for x in [0.0, 0.02, 0.07] {
+            assert!(fixed.rise(x, 0.0, t).abs() < 1e-12, "{}", fixed.rise(x, 0.0, t));
+        }
+        // Far from the held face the heated face follows V1 (the edge's
+        // influence falls as erfc(y/(2√αt)); at y = W, 2.2 √αt away, it is
+        // below 1e-3 of the rise); the held face draws the rise down.
+        let far = fixed.rise(0.0, w, t);
+        let v = v1(0.0, t, q, k, alpha, l);
+        assert!((far - v).abs() < 1e-3 * v && far < v, "{far} vs {v}");
+        // Convective: h → 0 (1e-3 W/(m² K), a leak of 1e-7 of the heat) is
+        // V1 everywhere; at finite h, the Robin
+        // condition k ∂T/∂y = h T on y = 0, by differences over 1 µm.
+        let insulated = Edge::new(q, k, alpha, l, w, 1e-3);
+        assert!((insulated.rise(0.01, 0.0, t) - v1(0.01, t, q, k, alpha, l)).abs() < 1e-6 * v);
+        let h = 500.0;
+        let robin = Edge::new(q, k, alpha, l, w, h);
+        let (x, d) = (0.01, 1e-6);
+        let t0 = robin.rise(x, 0.0, t);
+        let slope = (robin.rise(x, d, t) - t0) / d;
+        assert!((k * slope - h * t0).abs() < 1e-3 * h * t0, "{} vs {}", k * slope, h * t0);
     }
 
     #[test]

@@ -169,7 +169,8 @@ fn cylinder_and_stl_bodies() {
 fn wall_accuracy_cases_on_both_backends() {
     // The scenes of the wall-accuracy verification cases (tests/verification.rs),
     // coarser: a sphere heated through its surface, a flux patch ending
-    // mid-face beside an insulated edge, steel on copper with probes on the
+    // mid-face beside an insulated edge, a heated face beside a held one
+    // (the edge's odd flux continuation), steel on copper with probes on the
     // contact, and two bodies with a contact conductance across a gap. The
     // fields and the probes (the footprint flux at the patch end, the
     // two-sided profile at the contacts) agree with the CPU reference, whose
@@ -203,6 +204,13 @@ fn wall_accuracy_cases_on_both_backends() {
         flux("patch", "plate", "[\"x-\"]", "region = { min = [-1.0, -1.0, -1.0], max = [1.0, 0.05, 1.0] }\n", 1e4),
         probe([0.0, 0.0, 0.01], [0.0, 0.1, 0.01], 21),
     );
+    let held = format!(
+        "{}{steel}{}{}[[boundary]]\nname = \"held\"\nbody = \"plate\"\nfaces = [\"y-\"]\ntype = \"temperature\"\ntemperature = 300.0\n{}",
+        numerics(0.005, ""),
+        box_body("plate", "steel", 300.0, [0.0; 3], [0.1, 0.1, 0.02]),
+        flux("heated", "plate", "[\"x-\"]", "", 1e4),
+        probe([0.0, 0.0, 0.01], [0.0, 0.02, 0.01], 9),
+    );
     let layers = format!(
         "{}{steel}{copper}{}{}{}{fixed}{}",
         numerics(0.0025, ""),
@@ -224,6 +232,7 @@ fn wall_accuracy_cases_on_both_backends() {
         for (name, text, times) in [
             ("sphere", &sphere, [5.0, 20.0]),
             ("patch", &patch, [20.0, 60.0]),
+            ("edge of a held face", &held, [20.0, 60.0]),
             ("steel on copper", &layers, [20.0, 60.0]),
             ("gap with contact", &gap, [100.0, 400.0]),
         ] {

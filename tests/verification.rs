@@ -479,6 +479,79 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     assert!(at_end < 3e-4, "{at_end}");
 }
 
+/// Largest error of the temperatures along `line` (points (x, y) at
+/// z = `z`) against `exact`, in parts of `rise`, and the point where it is.
+fn line_error(
+    d: &calor::Domain,
+    line: &[[f64; 2]],
+    z: f64,
+    exact: impl Fn(f64, f64) -> f64,
+    rise: f64,
+) -> (f64, [f64; 2]) {
+    line.iter()
+        .map(|p| ((at(d, [p[0], p[1], z]) - 300.0 - exact(p[0], p[1])).abs() / rise, *p))
+        .fold((0.0, [0.0; 2]), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+#[test]
+fn heated_face_meeting_a_fixed_or_a_convective_face() {
+    // The plate of the patch case heated over the whole face x = 0, its
+    // neighbour face y = 0 held at the start temperature, or cooled towards
+    // it with h = 500 W/(m² K) (Bi = h W/k = 1.1): the edge where a flux face
+    // meets a fixed-temperature or a convective face. Against the exact
+    // series (`exact::Edge`) at Fo = 0.05, wall temperatures along both faces
+    // through the edge, and a line 1.5 spacings inside, in % of the heated
+    // face's rise far from the edge.
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    let lines: [(&str, Vec<[f64; 2]>); 3] = [
+        ("heated face", (0..=40).map(|i| [0.0, i as f64 * l / 40.0]).collect()),
+        ("face y = 0", (0..=40).map(|i| [i as f64 * l / 40.0, 0.0]).collect()),
+        ("x = 1.5 dx", (0..=40).map(|i| [1.5 * dx, i as f64 * l / 40.0]).collect()),
+    ];
+    let mut worst = Vec::new();
+    for (name, h, neighbour) in [
+        ("fixed", f64::INFINITY, "type = \"temperature\"\ntemperature = 300.0\n"),
+        (
+            "convective",
+            500.0,
+            "type = \"convection\"\nheat_transfer_coefficient = 500.0\nambient_temperature = 300.0\n",
+        ),
+    ] {
+        let text = format!(
+            "{}{}{}[[boundary]]\nname = \"heated\"\nbody = \"plate\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
+             [[boundary]]\nname = \"edge\"\nbody = \"plate\"\nfaces = [\"y-\"]\n{neighbour}",
+            numerics(dx, "precision = \"f64\""),
+            material("steel", STEEL.0, STEEL.1, STEEL.2),
+            box_body("plate", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, 4.0 * dx])
+        );
+        let mut d = domain(&text);
+        let t = 0.05 * l * l / alpha();
+        d.advance_to(t).unwrap();
+        let edge = calor::exact::Edge::new(1e4, STEEL.2, alpha(), l, l, h);
+        let exact = |x: f64, y: f64| edge.rise(x, y, t);
+        let rise = exact(0.0, l);
+        let errors: Vec<(f64, [f64; 2])> =
+            lines.iter().map(|(_, line)| line_error(&d, line, 2.0 * dx, exact, rise)).collect();
+        println!(
+            "heated face beside a {name} face, Fo = 0.05, 40 per side: {}",
+            lines
+                .iter()
+                .zip(&errors)
+                .map(|((n, _), (e, p))| format!("{n} {:.3} % (at {p:?})", 100.0 * e))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        worst.push(errors.iter().fold(0.0f64, |m, e| m.max(e.0)));
+    }
+    // Measured: beside the held face 0.44 % (the heated face one spacing
+    // from the edge; the edge itself is held exactly), beside the convective
+    // face 0.18 % (on the edge). Bounds 0.5 % and 0.21 %. Before the flux
+    // was continued oddly through the held face (`boundary::close_surfaces`)
+    // the first particle by the held edge was 1.7 % warm and the heated face
+    // 2.4 % off half a spacing from it.
+    assert!(worst[0] < 5e-3 && worst[1] < 2.1e-3, "{worst:?}");
+}
+
 #[test]
 fn wall_two_particles_thick() {
     // A wall of two particle rows, flux on one face, fixed temperature on the

@@ -48,22 +48,37 @@ fn merge(v: &mut Vec<(u32, f64)>) {
 }
 
 /// One ghost point's closure: its pairs (particle, conductance [W/K]), the
-/// mirror stencil φ, and the fixed wall temperature of an antisymmetric image.
-type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>);
+/// mirror stencil φ, the fixed wall temperature of an antisymmetric image,
+/// and the flux faces it also lies beyond at such an edge (element, the
+/// ghost's distance beyond the face \[m\]).
+type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>, Vec<(u32, f64)>);
 
-/// Adds the ghost closures to `asm`, and the constant power of
-/// fixed-temperature closures to `power`.
+/// Adds the ghost closures to `asm`, the constant power of
+/// fixed-temperature closures to `power`, and returns the edge corrections
+/// of the flux faces that meet fixed-temperature faces (element, particle,
+/// area \[m²\], negative; [`super::Model::edge_flux`]).
 ///
 /// The mirror value of a ghost depends on the ghost point and the body only,
 /// so the pairs of one ghost point share one stencil φ (trilinear from the
 /// body's particles), built and expanded once.
+///
+/// At an edge where a flux face N meets a fixed-temperature face F, a ghost
+/// beyond both is the antisymmetric image about F of a ghost beyond N only:
+/// the field continued oddly through F carries the flux −q on N's
+/// continuation, so the flux part of that ghost's value is −(q/k)·2 d_N,
+/// where [`flux_map`] gives every ghost beyond N the +(q/k)·2 d_N of the
+/// plane (d_N the ghost's distance beyond N). Each such pair (i, G)
+/// therefore takes back twice its share, −2 G (q/k)·2 d_N = −q·(4 G d_N / k):
+/// an area of −4 G d_N / k on element e of N. Without it, the particles
+/// along such an edge run warm (1.7 % of the rise at the first particle of
+/// a steel plate at 40 per side, Fo 0.05).
 pub(crate) fn close_surfaces(
     scene: &Scene,
     geo: &Geometry,
     ghosts: &Ghosts,
     asm: &mut Assembler,
     power: &mut [f64],
-) -> Result<()> {
+) -> Result<Vec<(u32, u32, f64)>> {
     let closures: Vec<Result<Option<Closure>>> = (0..ghosts.len())
         .into_par_iter()
         .map(|k| {
@@ -124,7 +139,7 @@ pub(crate) fn close_surfaces(
                     };
                     x.1 *= kappa / (2.0 * kb);
                 }
-                return Ok(Some((pairs, phi, None)));
+                return Ok(Some((pairs, phi, None, Vec::new())));
             }
             let (mut phi, present) = geo.trilinear(mirror, Some(b));
             if present < 1e-6 {
@@ -136,20 +151,36 @@ pub(crate) fn close_surfaces(
             // Antisymmetric about T_w when the ghost lies beyond a fixed-temperature
             // face (the deepest such face at an edge), else a plain mirror.
             let mut wall: Option<(f64, f64)> = None;
+            let mut flux_faces = Vec::new();
             for p in &parts {
                 if let Some(k) = Geometry::boundary_at(scene, b as usize, p.face, p.point)? {
-                    if let Some(t_w) = scene.boundaries[k as usize].condition.fixed_temperature() {
-                        if wall.is_none_or(|(d, _)| p.depth > d) {
-                            wall = Some((p.depth, t_w));
+                    match scene.boundaries[k as usize].condition.fixed_temperature() {
+                        Some(t_w) => {
+                            if wall.is_none_or(|(d, _)| p.depth > d) {
+                                wall = Some((p.depth, t_w));
+                            }
+                        }
+                        None => {
+                            if let Some(e) = geo.element_near(p.point, b, p.face, Some(k)) {
+                                flux_faces.push((e, p.depth));
+                            }
                         }
                     }
                 }
             }
-            Ok(Some((pairs, phi, wall.map(|w| w.1))))
+            if wall.is_none() {
+                flux_faces.clear();
+            }
+            Ok(Some((pairs, phi, wall.map(|w| w.1), flux_faces)))
         })
         .collect();
+    let mut edges = Vec::new();
     for c in closures {
-        let Some((pairs, phi, wall)) = c? else { continue };
+        let Some((pairs, phi, wall, flux_faces)) = c? else { continue };
+        for &(e, d) in &flux_faces {
+            let k = scene.material_of(geo.elements[e as usize].body as usize).conductivity;
+            edges.extend(pairs.iter().map(|&(i, g)| (e, i, -4.0 * g * d / k)));
+        }
         let sign = if wall.is_some() { 1.0 } else { -1.0 };
         if let Some(tw) = wall {
             // The source G T_w v of each pair's energy (G/4)(v·T − 2 T_w)².
@@ -163,7 +194,7 @@ pub(crate) fn close_surfaces(
         }
         asm.ghost(pairs, phi, sign);
     }
-    Ok(())
+    Ok(edges)
 }
 
 /// The mirrored-ghost flux of particles below a plane: for the outward

@@ -177,6 +177,12 @@ pub struct Model {
     pub fixed_power: Vec<f64>,
     /// Element-to-particle distribution of fluxes.
     pub flux_map: FluxMap,
+    /// Where a flux face meets a fixed-temperature face: (element, particle,
+    /// area \[m²\], negative), each adding q·area to the particle under a
+    /// flux load q of the element (the odd continuation of the flux through
+    /// the held face, `boundary::close_surfaces`). Not applied under a
+    /// convective load.
+    pub edge_flux: Vec<(u32, u32, f64)>,
     /// Current load of each surface element.
     pub loads: Vec<ElementLoad>,
     /// Renormalisation factor γ (1 when switched off) [-].
@@ -267,6 +273,7 @@ impl Model {
             + bytes(&self.flux_map.particle)
             + bytes(&self.flux_map.area)
             + bytes(&self.flux_map.depth)
+            + bytes(&self.edge_flux)
             + bytes(&self.loads)
     }
 
@@ -331,7 +338,7 @@ impl Model {
         let ghost_pairs = ghosts.pair_count();
         lap("contacts");
         let mut fixed_power = vec![0.0; n];
-        boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
+        let edge_flux = boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
         lap("surface closures");
         let mut op = asm.finish();
         lap("closure rows");
@@ -394,6 +401,7 @@ impl Model {
             t_ref,
             fixed_power,
             flux_map,
+            edge_flux,
             loads,
             gamma,
             kernel,
@@ -435,6 +443,11 @@ impl Model {
                         d[i] += he * m.area[k];
                     }
                 }
+            }
+        }
+        for &(e, i, a) in &self.edge_flux {
+            if let ElementLoad::Flux(q) = self.loads[e as usize] {
+                f[i as usize] += q * a;
             }
         }
         (f, d)

@@ -282,7 +282,8 @@ impl Readout {
 /// the line (Carslaw & Jaeger §10.2's line source, integrated), where the
 /// point's own element would extrapolate with q. Points of the footprint
 /// that hold a fixed temperature are left out of a flux point's mean;
-/// a fixed-temperature point keeps its temperature.
+/// a fixed-temperature point keeps its temperature, and so does a point on
+/// an edge or a corner where a fixed-temperature face meets its face.
 pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint) -> Result<WallCondition> {
     /// Footprint points per direction [-].
     const POINTS: usize = 8;
@@ -295,6 +296,20 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
     let a = if n.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
     let t1 = (a - n * a.dot(n)).normalize();
     let t2 = n.cross(t1);
+    // A point on an edge or a corner lies on every face that meets there; a
+    // fixed temperature on any of them holds the point (the field is
+    // continuous up to the held face). The faces are those that points just
+    // outside, towards the neighbour faces, lie beyond at the point itself.
+    let eps = 1e-6 * dx;
+    for (u, v) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
+    {
+        let (parts, _) = geo.shapes[b as usize].beyond(fp.point + (n + t1 * u + t2 * v) * eps);
+        for part in parts.iter().filter(|x| x.face != fp.face && (x.point - fp.point).length() < 4.0 * eps) {
+            if let held @ WallCondition::Temperature(_) = condition_at(scene, geo, b, part.face, part.point)? {
+                return Ok(held);
+            }
+        }
+    }
     let mut shares: Vec<(Option<u32>, f64)> = Vec::new();
     for i in 0..POINTS {
         for j in 0..POINTS {
