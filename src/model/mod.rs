@@ -147,7 +147,13 @@ pub struct FluxMap {
     /// Particle.
     pub particle: Vec<u32>,
     /// Area share \[m²\]; the shares of an element sum to its area exactly.
+    /// A convective load spreads with it (each share needs its own positive
+    /// h_k a_k).
     pub area: Vec<f64>,
+    /// Area share of a prescribed flux \[m²\] (`boundary::consistent_flux`):
+    /// the load that makes the discrete equations exact on the linear field
+    /// of the wall's flux; the shares of an element sum to its area exactly.
+    pub flux: Vec<f64>,
     /// Depth of the particle below the element's surface point, along its normal \[m\].
     pub depth: Vec<f64>,
 }
@@ -273,6 +279,7 @@ impl Model {
             + bytes(&self.flux_map.particle)
             + bytes(&self.flux_map.area)
             + bytes(&self.flux_map.depth)
+            + bytes(&self.flux_map.flux)
             + bytes(&self.edge_flux)
             + bytes(&self.loads)
     }
@@ -354,7 +361,8 @@ impl Model {
         op.finish_conduction();
         lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
-        let flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
+        let mut flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
+        boundary::consistent_flux(scene, geo, &op, &conductivity, &mut flux_map)?;
         lap("flux map");
 
         for src in &scene.sources {
@@ -436,7 +444,7 @@ impl Model {
                 let i = m.particle[k] as usize;
                 match *load {
                     ElementLoad::None => {}
-                    ElementLoad::Flux(q) => f[i] += q * m.area[k],
+                    ElementLoad::Flux(q) => f[i] += q * m.flux[k],
                     ElementLoad::Robin(h, t) => {
                         let he = h / (1.0 + h * m.depth[k] / self.conductivity[i]);
                         f[i] += he * m.area[k] * t;
