@@ -921,3 +921,57 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
     assert!((reported / received - 1.0).abs() < 1e-12, "reported {reported} W, received {received} W");
     assert!(tw.iter().all(|&x| x > 300.0 && x < tinf));
 }
+
+#[test]
+#[ignore]
+fn tmp_tilted_breakdown() {
+    let a = 0.2;
+    let ppr: f64 = std::env::var("PPR").ok().and_then(|s| s.parse().ok()).unwrap_or(20.0);
+    let tilted = std::env::var("ALIGNED").is_err();
+    let axis = if tilted { [0.1, 0.0, 0.17320508075688773] } else { [0.0, 0.0, 0.2] };
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {axis:?}, radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
+        numerics(a / ppr, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let fo: f64 = std::env::var("FO").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let t = fo * a * a / alpha();
+    d.advance_to(t).unwrap();
+    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+    let w = d.wall_temperatures("f").unwrap();
+    let dx = a / ppr;
+    let ax = glam::DVec3::from_array(axis).normalize();
+    let len = glam::DVec3::from_array(axis).length();
+    let k = d.scene().boundaries.iter().position(|b| b.name == "f").unwrap() as u32;
+    let els: Vec<_> = d.geometry().boundary_elements(k).map(|(_, e)| e.point).collect();
+    let mut bins = [(0.0f64, 0.0f64, 0usize); 4];
+    for (p, v) in els.iter().zip(&w) {
+        let s = p.dot(ax);
+        let end = s.min(len - s) / dx;
+        let b = if end < 1.0 { 0 } else if end < 2.0 { 1 } else if end < 3.0 { 2 } else { 3 };
+        let e = (v - 300.0 - rise) / rise;
+        bins[b].0 = bins[b].0.max(e.abs());
+        bins[b].1 += e * e;
+        bins[b].2 += 1;
+    }
+    for (b, x) in bins.iter().enumerate() {
+        println!("tilted {tilted} ppr {ppr} Fo {fo}: end distance bin {b}: n {}, max {:.3} %, rms {:.3} %", x.2, 100.0 * x.0, 100.0 * (x.1 / x.2.max(1) as f64).sqrt());
+    }
+    let temp = d.temperature();
+    let mut pb = [(0.0f64, 0usize); 4];
+    for (p, v) in d.geometry().position.iter().zip(&temp) {
+        let s = p.dot(ax);
+        let r = (*p - ax * s).length();
+        if a - r > 1.0 * dx { continue; }
+        let end = s.min(len - s) / dx;
+        let b = if end < 1.0 { 0 } else if end < 2.0 { 1 } else if end < 3.0 { 2 } else { 3 };
+        let e = (v - 300.0 - cylinder_flux(r, t, 1e4, STEEL.2, alpha(), a)) / rise;
+        pb[b].0 = pb[b].0.max(e.abs());
+        pb[b].1 += 1;
+    }
+    for (b, x) in pb.iter().enumerate() {
+        println!("  particles within 1 dx of the side, end distance bin {b}: n {}, max {:.3} %", x.1, 100.0 * x.0);
+    }
+}

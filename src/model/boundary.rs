@@ -18,12 +18,14 @@
 //! into the particle of row r (depth (r − ½) dx) the share f_r of q dx² with
 //! f_r = Σ_{ghost offsets o} V 4 F(o) γ d_o / dx² ([`flux_profile`]), which is
 //! what makes that treatment second order (measured on flat faces). Each
-//! surface element spreads its power q A_e along its inward normal with this
-//! profile, sample by sample of its surface quadrature, point r at depth
-//! (r − ½) dx going to the particles around it with trilinear weights: exact
-//! on aligned faces, smooth on curved and STL surfaces (where the
-//! per-particle ghost sums would follow the lattice staircase), and each
-//! element receives exactly q A_e.
+//! surface element spreads its power q A_e sample by sample of its surface
+//! quadrature to the particles below, each at its own depth ([`flux_map`]);
+//! a prescribed flux is then redistributed so that the discrete equations
+//! hold exactly for the wall's linear field ([`consistent_flux`]), and a
+//! flux face beside a fixed-temperature face gives back the flux of the
+//! ghosts beyond both ([`close_surfaces`]). Each element's map delivers
+//! exactly q A_e; the give-back at such an edge is heat the held face takes
+//! at once.
 
 use rayon::prelude::*;
 
@@ -383,15 +385,18 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
 /// from 1.8 to 0.23 of its dT/dt, and their error from 2.0 % to 0.4 % of the
 /// rise.
 ///
-/// Each particle's shares of [`flux_map`] are scaled by c_i / a_i (a_i the
-/// sum of its shares), with n the shares' mean normal, where that field is
-/// the particle's whole story: its shares come from one boundary, the wall
-/// within a spacing of its nearest surface point (4 × 4 points of the
-/// tangent plane, as the probes' footprint) lies on that boundary, and no
-/// fixed-temperature closure reaches it. Elsewhere (the end of a heated
-/// patch, edges between two boundaries, walls beside a held face) it keeps
-/// its shares. Every element's shares are then scaled to sum to its area,
-/// so each element still delivers exactly q A_e.
+/// Each particle's share is c_i, with n the mean normal of its shares in
+/// [`flux_map`], where that field is the particle's whole story: its shares
+/// come from one boundary, the wall within a spacing of its wall point
+/// (4 × 4 points of the tangent plane, as the probes' footprint) lies on
+/// that boundary or on insulated faces parallel to n (the field has no
+/// gradient across them), and no fixed-temperature closure reaches it.
+/// Elsewhere (the end of a heated patch, edges between two boundaries, walls
+/// beside a held face) a particle keeps its shares. Deeper rows the closure
+/// reaches but the map does not, whose c_i are small and mostly negative,
+/// join the element of their nearest surface point. The shares are then
+/// balanced on the map's pattern ([`balance`]) so that each element still
+/// delivers exactly q A_e.
 pub(crate) fn consistent_flux(
     scene: &Scene,
     geo: &Geometry,
@@ -468,7 +473,12 @@ pub(crate) fn consistent_flux(
                     if (moved - nf * moved.dot(nf)).length() > 0.1 * dx {
                         continue;
                     }
-                    if on.face != fp.face || Geometry::boundary_at(scene, b as usize, on.face, on.point)? != own {
+                    let there = Geometry::boundary_at(scene, b as usize, on.face, on.point)?;
+                    // Another face is the linear field's too where it is
+                    // insulated and parallel to n (a cylinder's end, a box's
+                    // side face): the field has no gradient across it.
+                    let parallel = there.is_none() && on.normal.dot(nf).abs() < 0.1;
+                    if (on.face != fp.face && !parallel) || (on.face == fp.face && there != own) {
                         return Ok(None);
                     }
                 }
