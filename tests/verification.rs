@@ -635,17 +635,20 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
 #[test]
 fn sphere_with_surface_flux() {
     // Carslaw & Jaeger §9.3. Each particle under the surface receives the
-    // flux its own ghosts bring it below the local tangent plane, stands for
-    // its own part of the sphere's volume (not the lattice cell's), and wall
-    // temperatures sample by moving least squares. Measured: 20 per radius
-    // 2.38 % (Fo = 0.02) and 0.99 % (Fo = 0.1); 30 per radius 0.16 %. What
-    // remains is in the outermost particles that lie within 0.2 dx of the
-    // surface. Bounds: measured + 15 %, and the 30-per-radius case must be
-    // better than the 20-per-radius one (convergence).
+    // flux share that makes its equation exact on the wall's linear field
+    // (`boundary::consistent_flux`), stands for its own part of the sphere's
+    // volume (not the lattice cell's), and wall temperatures sample by moving
+    // least squares. Measured: 20 per radius 1.22 % (Fo = 0.02) and 0.37 %
+    // (Fo = 0.1); 30 per radius 0.15 %. At Fo = 0.02 heat has gone
+    // √(αt) = 2.8 spacings in, where a flat wall at that penetration (V1 at
+    // Fo 0.01 and L/28) is already 1.0 % off. Bounds: measured + 15 %, and
+    // the 30-per-radius case must be better than the 20-per-radius one
+    // (convergence). With the tangent plane's shares these were 2.38 %,
+    // 0.99 % and 0.16 %.
     let e20 = sphere_error(20.0, &[0.02, 0.1]);
-    assert!(e20[0] < 0.0274 && e20[1] < 0.0114, "{e20:?}");
+    assert!(e20[0] < 0.0141 && e20[1] < 0.00425, "{e20:?}");
     let e30 = sphere_error(30.0, &[0.1]);
-    assert!(e30[0] < 0.00185 && e30[0] < e20[1], "{e30:?}");
+    assert!(e30[0] < 0.00170 && e30[0] < e20[1], "{e30:?}");
 }
 
 /// A steel cylinder of radius `a` and length 0.1 m at `ppr` particles per
@@ -664,13 +667,13 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 0.71 % of the surface rise at these
+    // series to 1e-7. Measured error 0.18 % of the surface rise at these
     // three angles, bound + 15 %. Around the whole circumference the wall
-    // temperature is within 1.13 % (asserted below and in the coupled test):
-    // the particles within 0.2 dx of the surface are up to 1.8 % cold, those
-    // deeper than 1.2 dx within 0.25 %. With every particle standing for a
-    // whole lattice cell (0.6 % more volume than the cylinder) these figures
-    // were 2.16 % and 2.41 %.
+    // temperature is within 0.38 % (asserted below and in the coupled test);
+    // the particles within 0.25 dx of the surface are within 0.42 %. With the
+    // tangent plane's flux shares these figures were 0.71 % and 1.13 % (the
+    // outermost particles up to 2 % cold), and with every particle standing
+    // for a whole lattice cell 2.16 % and 2.41 %.
     let a = 0.2;
     let (mut d, rise) = heated_cylinder(20.0);
     let t = d.time();
@@ -685,14 +688,14 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.0082, "{worst}");
+    assert!(worst < 0.0021, "{worst}");
     let around = wall_error(&mut d, rise).0;
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
     );
-    // Measured 1.13 %; bound + 15 %.
-    assert!(around < 0.013, "{around}");
+    // Measured 0.378 %; bound + 15 %.
+    assert!(around < 0.00435, "{around}");
 }
 
 /// Largest and root-mean-square wall-temperature error over boundary `f` of
@@ -731,11 +734,12 @@ fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
 #[test]
 fn curved_wall_order_of_accuracy() {
     // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
-    // per radius. Measured, largest / rms: 1.92 / 0.99 %, 1.13 / 0.67 %,
-    // 0.79 / 0.36 %: observed order 0.81 (largest) and 0.92 (rms) from 10
-    // to 30. Asserted: every refinement lowers both, and the orders from 10
-    // to 30 are at least 0.7 and 0.8 (measured − 0.1; the staircase makes
-    // single steps uneven: 20 → 30 alone gives 0.89 and 1.53).
+    // per radius. Measured, largest / rms: 0.886 / 0.395 %, 0.378 / 0.158 %,
+    // 0.174 / 0.084 %: observed order 1.48 (largest) and 1.41 (rms) from 10
+    // to 30 (20 → 30 alone: 1.91 and 1.56; 40 per radius, not run here:
+    // 0.137 / 0.056 %). Asserted: every refinement lowers both, and the
+    // orders from 10 to 30 are at least 1.38 and 1.31 (measured − 0.1).
+    // With the tangent plane's flux shares the orders were 0.81 and 0.92.
     let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p)).collect();
     for w in e.windows(2) {
         assert!(w[1].0 < w[0].0 && w[1].1 < w[0].1, "{e:?}");
@@ -743,7 +747,7 @@ fn curved_wall_order_of_accuracy() {
     let order = |a: f64, b: f64| (a / b).ln() / 3f64.ln();
     let (o_max, o_rms) = (order(e[0].0, e[2].0), order(e[0].1, e[2].1));
     println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.2}, rms {o_rms:.2}");
-    assert!(o_max > 0.7 && o_rms > 0.8, "orders {o_max} {o_rms}: {e:?}");
+    assert!(o_max > 1.38 && o_rms > 1.31, "orders {o_max} {o_rms}: {e:?}");
 }
 
 #[test]
@@ -751,24 +755,50 @@ fn tilted_cylinder_with_side_flux() {
     // The cylinder of `cylinder_with_side_flux` with its axis 30° off the
     // lattice's z axis (in the x–z plane), 0.2 m long: its insulated ends are
     // flat faces not aligned with the lattice, which the infinite cylinder's
-    // solution still satisfies (no axial gradient). Wall temperature around
-    // the whole side at Fo = 0.1, rims included: measured 4.41 % of the
-    // surface rise at 20 per radius (1.13 % aligned: the largest errors are
-    // at the rims, where the side meets an end that no lattice plane
-    // follows); bound + 15 %.
+    // solution still satisfies (no axial gradient). Wall temperature at
+    // Fo = 0.1, 20 per radius, against the aligned cylinder's.
     let a = 0.2;
+    let axis = glam::DVec3::new(0.1, 0.0, 0.17320508075688773);
     let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.1, 0.0, 0.17320508075688773], radius = {a:?} }}\n\
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
         numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        axis.to_array()
     );
     let mut d = domain(&text);
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
-    let around = wall_error(&mut d, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a)).0;
-    println!("tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %", 100.0 * around);
-    assert!(around < 0.0507, "{around}");
+    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+    let w = d.wall_temperatures("f").unwrap();
+    let side = d.scene().boundaries.iter().position(|b| b.name == "f").unwrap() as u32;
+    let (dx, len, ax) = (a / 20.0, axis.length(), axis.normalize());
+    // (whole side with its rims, the side 3 spacings or more from either end)
+    let (mut whole, mut middle) = (0.0f64, 0.0f64);
+    for ((_, e), v) in d.geometry().boundary_elements(side).zip(&w) {
+        let err = (v - 300.0 - rise).abs() / rise;
+        let s = e.point.dot(ax);
+        whole = whole.max(err);
+        if s.min(len - s) >= 3.0 * dx {
+            middle = middle.max(err);
+        }
+    }
+    let (mut aligned, _) = heated_cylinder(20.0);
+    let straight = wall_error(&mut aligned, rise).0;
+    println!(
+        "tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %, \
+         3 spacings or more from the ends {:.3} % (aligned {:.3} %)",
+        100.0 * whole,
+        100.0 * middle,
+        100.0 * straight
+    );
+    // Measured: away from the ends 0.435 % against the aligned 0.378 %, so
+    // the two orientations agree within 0.06 % (required: 0.2 %). With the
+    // rims, where the side meets an end no lattice plane follows: 0.872 %,
+    // bound + 15 %. With the tangent plane's flux shares the whole side was
+    // 4.41 %.
+    assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
+    assert!(whole < 0.0101, "{whole}");
 }
 
 #[test]
@@ -836,10 +866,9 @@ fn cylinder_coupled_through_an_interface_map() {
     );
     // The map adds no error to the solver's own: its fit averages elements.
     assert!(faces <= native, "{faces} > {native}");
-    // The staircase error of the lattice surface, around the whole
-    // circumference: measured 1.13 % at 20 particles per radius (faces
-    // 0.97 %); bound + 15 %.
-    assert!(native < 0.013, "{native}");
+    // Around the whole circumference: measured 0.38 % at 20 particles per
+    // radius (faces 0.36 %); bound + 15 %.
+    assert!(native < 0.00435, "{native}");
 }
 
 #[test]
@@ -920,58 +949,4 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
     // few hundred ulps.
     assert!((reported / received - 1.0).abs() < 1e-12, "reported {reported} W, received {received} W");
     assert!(tw.iter().all(|&x| x > 300.0 && x < tinf));
-}
-
-#[test]
-#[ignore]
-fn tmp_tilted_breakdown() {
-    let a = 0.2;
-    let ppr: f64 = std::env::var("PPR").ok().and_then(|s| s.parse().ok()).unwrap_or(20.0);
-    let tilted = std::env::var("ALIGNED").is_err();
-    let axis = if tilted { [0.1, 0.0, 0.17320508075688773] } else { [0.0, 0.0, 0.2] };
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {axis:?}, radius = {a:?} }}\n\
-         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(a / ppr, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
-    let mut d = domain(&text);
-    let fo: f64 = std::env::var("FO").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
-    let t = fo * a * a / alpha();
-    d.advance_to(t).unwrap();
-    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
-    let w = d.wall_temperatures("f").unwrap();
-    let dx = a / ppr;
-    let ax = glam::DVec3::from_array(axis).normalize();
-    let len = glam::DVec3::from_array(axis).length();
-    let k = d.scene().boundaries.iter().position(|b| b.name == "f").unwrap() as u32;
-    let els: Vec<_> = d.geometry().boundary_elements(k).map(|(_, e)| e.point).collect();
-    let mut bins = [(0.0f64, 0.0f64, 0usize); 4];
-    for (p, v) in els.iter().zip(&w) {
-        let s = p.dot(ax);
-        let end = s.min(len - s) / dx;
-        let b = if end < 1.0 { 0 } else if end < 2.0 { 1 } else if end < 3.0 { 2 } else { 3 };
-        let e = (v - 300.0 - rise) / rise;
-        bins[b].0 = bins[b].0.max(e.abs());
-        bins[b].1 += e * e;
-        bins[b].2 += 1;
-    }
-    for (b, x) in bins.iter().enumerate() {
-        println!("tilted {tilted} ppr {ppr} Fo {fo}: end distance bin {b}: n {}, max {:.3} %, rms {:.3} %", x.2, 100.0 * x.0, 100.0 * (x.1 / x.2.max(1) as f64).sqrt());
-    }
-    let temp = d.temperature();
-    let mut pb = [(0.0f64, 0usize); 4];
-    for (p, v) in d.geometry().position.iter().zip(&temp) {
-        let s = p.dot(ax);
-        let r = (*p - ax * s).length();
-        if a - r > 1.0 * dx { continue; }
-        let end = s.min(len - s) / dx;
-        let b = if end < 1.0 { 0 } else if end < 2.0 { 1 } else if end < 3.0 { 2 } else { 3 };
-        let e = (v - 300.0 - cylinder_flux(r, t, 1e4, STEEL.2, alpha(), a)) / rise;
-        pb[b].0 = pb[b].0.max(e.abs());
-        pb[b].1 += 1;
-    }
-    for (b, x) in pb.iter().enumerate() {
-        println!("  particles within 1 dx of the side, end distance bin {b}: n {}, max {:.3} %", x.1, 100.0 * x.0);
-    }
 }
