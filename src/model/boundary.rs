@@ -694,3 +694,86 @@ impl Operator {
         (cond, off)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::Geometry;
+    use crate::model::{ElementLoad, Model};
+    use crate::scene::Scene;
+
+    fn steel_body(shape: &str, spacing: f64) -> String {
+        format!(
+            "[numerics]\nspacing = {spacing:?}\n[[material]]\nname = \"steel\"\ndensity = 7850.0\nspecific_heat = 460.0\n\
+             conductivity = 45.0\n[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {shape}\n"
+        )
+    }
+
+    fn build(text: &str) -> (Geometry, Model) {
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s).unwrap();
+        let m = Model::build(&s, &g).unwrap();
+        (g, m)
+    }
+
+    #[test]
+    fn flux_shares_make_the_exact_cylinder_consistent_and_deliver_each_element_its_area() {
+        // A cylinder at 10 particles per radius heated through its side: the
+        // exact solution's residual M dT/dt + K T − f on the particles within
+        // a quarter spacing of the wall, relative to dT/dt there, measured
+        // 0.23 with the consistent shares and 0.79 with the tangent plane's
+        // (the flux map's areas; at 20 per radius 0.21 and 1.78); bound 0.35,
+        // and the tangent plane's must stay above 0.6 (the check discerns).
+        let (a, q, k, alpha) = (0.2, 1e4, 45.0, 45.0 / (7850.0 * 460.0));
+        let text = steel_body(
+            &format!("{{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}"),
+            a / 10.0,
+        )
+            + "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+        let (g, m) = build(&text);
+        let map = &m.flux_map;
+        for e in 0..map.ptr.len() - 1 {
+            let r = map.ptr[e]..map.ptr[e + 1];
+            let (area, flux): (f64, f64) = (map.area[r.clone()].iter().sum(), map.flux[r].iter().sum());
+            // Only the side's elements carry a flux.
+            if g.elements[e].boundary.is_some() {
+                assert!((flux / area - 1.0).abs() < 1e-12, "element {e}: {flux} vs {area}");
+            }
+        }
+        let t = 0.1 * a * a / alpha;
+        let radius = |i: usize| g.position[i].truncate().length();
+        let exact = |i: usize, t: f64| crate::exact::cylinder_flux(radius(i), t, q, k, alpha, a);
+        let n = m.len();
+        let temp: Vec<f64> = (0..n).map(|i| exact(i, t)).collect();
+        let mut kt = vec![0.0; n];
+        m.op.apply(&temp, &mut kt);
+        let dt = 1e-4 * t;
+        let rel = |f: &[f64]| {
+            let (mut sum, mut count) = (0.0, 0);
+            for i in (0..n).filter(|&i| a - radius(i) < 0.25 * a / 10.0) {
+                let rate = (exact(i, t + dt) - exact(i, t - dt)) / (2.0 * dt);
+                sum += (m.capacity[i] * rate + kt[i] - f[i]) / (m.capacity[i] * rate);
+                count += 1;
+            }
+            (sum / count as f64).abs()
+        };
+        let consistent = rel(&m.load().0);
+        let mut plane = m.clone();
+        plane.flux_map.flux = plane.flux_map.area.clone();
+        let tangent = rel(&plane.load().0);
+        assert!(consistent < 0.35 && tangent > 0.6, "consistent {consistent}, tangent plane {tangent}");
+    }
+
+    #[test]
+    fn flux_shares_of_an_aligned_face_are_its_ghosts_own() {
+        // On a lattice-aligned face the consistent share is raw(δ) itself:
+        // the map's areas, to round-off.
+        let text = steel_body("{ type = \"box\", min = [0.0, 0.0, 0.0], max = [0.2, 0.1, 0.1] }", 0.01)
+            + "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n";
+        let (_, m) = build(&text);
+        let map = &m.flux_map;
+        assert!(!map.area.is_empty() && m.loads.iter().any(|l| matches!(l, ElementLoad::Flux(_))));
+        for (a, f) in map.area.iter().zip(&map.flux) {
+            assert!((a - f).abs() <= 1e-12 * map.area.iter().fold(0.0f64, |x, y| x.max(*y)), "{a} vs {f}");
+        }
+    }
+}
