@@ -675,6 +675,14 @@ fn cylinder_with_side_flux() {
     // outermost particles up to 2 % cold), and with every particle standing
     // for a whole lattice cell 2.16 % and 2.41 %.
     let a = 0.2;
+    // At Fo = 0.02 first, on the way: around the whole circumference
+    // measured 0.954 % (heat has gone 2.8 spacings in); bound + 15 %.
+    let mut early = domain(&cylinder_scene(a, 20.0, "type = \"heat_flux\"\nheat_flux = 1.0e4"));
+    let t = 0.02 * a * a / alpha();
+    early.advance_to(t).unwrap();
+    let e = wall_error(&mut early, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a)).0;
+    println!("cylinder 20 per radius, Fo = 0.02: wall temperature around the whole circumference {:.3} %", 100.0 * e);
+    assert!(e < 0.011, "{e}");
     let (mut d, rise) = heated_cylinder(20.0);
     let t = d.time();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
