@@ -367,6 +367,10 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
     map
 }
 
+/// A particle's consistent share c_i \[m²\], with its element where the
+/// flux map does not reach it.
+type Share = (Option<u32>, f64);
+
 /// The flux shares that make the discrete equations exact on the wall's
 /// own linear field (`FluxMap::flux`).
 ///
@@ -430,7 +434,7 @@ pub(crate) fn consistent_flux(
     // Per particle: the ratio c_i / a_i of a particle the map reaches, or
     // the element and share c_i of one it does not (deeper rows that the
     // closure reaches, whose share is small and often negative).
-    let found: Vec<Result<Option<(Option<u32>, f64)>>> = (0..n)
+    let found: Vec<Result<Option<Share>>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let reached = total[i] > 0.0;
