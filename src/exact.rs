@@ -236,7 +236,8 @@ impl Patch {
 /// §3.4, §6): Y_m = cos(μ_m (W − y)), the μ_m the roots of
 /// μ tan(μW) = h/k in (mπ/W, (m + ½)π/W) ((m + ½)π/W when h is infinite),
 /// q_m = q ∫Y_m / ∫Y_m² the flux's share, and
-/// T − T₀ = Σ_m Y_m(y) (q_m/k) u_m(x, t) with u_m [`heated_mode`]. The modes
+/// T − T₀ = Σ_m Y_m(y) (q_m/k) u_m(x, t) with u_m the heated mode of [`Patch`]'s
+/// series (flux through x = 0, insulated at x = L, decay rate μ²). The modes
 /// fall as 1/m² on the heated face; 2·10⁵ of them leave a truncation below
 /// 1e-5 of q W/k.
 #[derive(Debug, Clone)]
