@@ -415,6 +415,23 @@ fn steel_on_copper_probes_read_each_side_of_the_contact() {
     assert!(worst.0 < 9e-4 && worst.1 < 9e-3, "{worst:?}");
 }
 
+/// A 0.1 × 0.1 m steel plate at 40 particles per side, 4 particles thick
+/// (its insulated z faces make it the 2D problem exactly), with the given
+/// boundaries, advanced to Fo = 0.05; and that time \[s\].
+fn heated_plate(boundaries: &str) -> (calor::Domain, f64) {
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    let text = format!(
+        "{}{}{}{boundaries}",
+        numerics(dx, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("plate", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, 4.0 * dx])
+    );
+    let mut d = domain(&text);
+    let t = 0.05 * l * l / alpha();
+    d.advance_to(t).unwrap();
+    (d, t)
+}
+
 #[test]
 fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     // A 0.1 × 0.1 m steel plate (4 particles through z: the insulated z
@@ -424,16 +441,10 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     // series (`exact::Patch`) at Fo = 0.05, wall temperatures along the
     // heated face through the patch end and the edge, and along the edge.
     let (l, dx) = (0.1, 0.1 / 40.0);
-    let text = format!(
-        "{}{}{}[[boundary]]\nname = \"patch\"\nbody = \"plate\"\nfaces = [\"x-\"]\nregion = {{ min = [-1.0, -1.0, -1.0], max = [1.0, 0.05, 1.0] }}\n\
+    let (d, t) = heated_plate(
+        "[[boundary]]\nname = \"patch\"\nbody = \"plate\"\nfaces = [\"x-\"]\nregion = { min = [-1.0, -1.0, -1.0], max = [1.0, 0.05, 1.0] }\n\
          type = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(dx, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2),
-        box_body("plate", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, 4.0 * dx])
     );
-    let mut d = domain(&text);
-    let t = 0.05 * l * l / alpha();
-    d.advance_to(t).unwrap();
     let patch = Patch { q: 1e4, k: STEEL.2, alpha: alpha(), l, w: l, a: 0.05 };
     let exact = |x: f64, y: f64| patch.rise(x, y, t);
     let rise = exact(0.0, 0.0);
@@ -517,16 +528,10 @@ fn heated_face_meeting_a_fixed_or_a_convective_face() {
             "type = \"convection\"\nheat_transfer_coefficient = 500.0\nambient_temperature = 300.0\n",
         ),
     ] {
-        let text = format!(
-            "{}{}{}[[boundary]]\nname = \"heated\"\nbody = \"plate\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
-             [[boundary]]\nname = \"edge\"\nbody = \"plate\"\nfaces = [\"y-\"]\n{neighbour}",
-            numerics(dx, "precision = \"f64\""),
-            material("steel", STEEL.0, STEEL.1, STEEL.2),
-            box_body("plate", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, 4.0 * dx])
-        );
-        let mut d = domain(&text);
-        let t = 0.05 * l * l / alpha();
-        d.advance_to(t).unwrap();
+        let (d, t) = heated_plate(&format!(
+            "[[boundary]]\nname = \"heated\"\nbody = \"plate\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
+             [[boundary]]\nname = \"edge\"\nbody = \"plate\"\nfaces = [\"y-\"]\n{neighbour}"
+        ));
         let edge = calor::exact::Edge::new(1e4, STEEL.2, alpha(), l, l, h);
         let exact = |x: f64, y: f64| edge.rise(x, y, t);
         let rise = exact(0.0, l);

@@ -36,7 +36,8 @@ use crate::error::Result;
 use crate::geometry::Geometry;
 use crate::scene::Scene;
 
-fn merge(v: &mut Vec<(u32, f64)>) {
+/// Sorts weights by particle, adds those of one particle and drops zeros.
+pub(crate) fn merge(v: &mut Vec<(u32, f64)>) {
     v.sort_by_key(|x| x.0);
     let mut out: Vec<(u32, f64)> = Vec::with_capacity(v.len());
     for &(j, w) in v.iter() {

@@ -339,14 +339,7 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
         return Ok(own);
     }
     let mut out: Vec<(u32, f64)> = shares.iter().filter_map(|&(e, w)| e.map(|e| (e, w / total))).collect();
-    out.sort_by_key(|x| x.0);
-    out.dedup_by(|next, kept| {
-        let same = next.0 == kept.0;
-        if same {
-            kept.1 += next.1;
-        }
-        same
-    });
+    super::boundary::merge(&mut out);
     Ok(WallCondition::Footprint(out))
 }
 
@@ -439,14 +432,7 @@ fn contact_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, depth:
         let c: f64 = (0..3).map(|k| at[k] * rhs[k][column] / m[k][k]).sum();
         out.extend(w.iter().map(|&(j, x)| (j, c * x)));
     }
-    out.sort_by_key(|x| x.0);
-    out.dedup_by(|next, kept| {
-        let same = next.0 == kept.0;
-        if same {
-            kept.1 += next.1;
-        }
-        same
-    });
+    super::boundary::merge(&mut out);
     out
 }
 
