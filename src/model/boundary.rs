@@ -565,7 +565,9 @@ pub(crate) fn consistent_flux(
 /// cannot be balanced (its fixed shares exceed its area) its shares stay
 /// the map's areas.
 fn balance(map: &mut FluxMap, fixed: &[bool], share: &[Option<f64>], total: &[f64]) {
-    /// Sweeps of the fitting [-]; each halves the rows' mismatch or better.
+    /// Most sweeps of the fitting [-]; on a cylinder at 20 per radius the
+    /// rows are met to 1.5e-3 after 60 (their error then is well below the
+    /// scheme's).
     const SWEEPS: usize = 60;
     let elements = map.ptr.len() - 1;
     let mut target_e = vec![0.0; elements];
@@ -622,6 +624,11 @@ fn balance(map: &mut FluxMap, fixed: &[bool], share: &[Option<f64>], total: &[f6
                     sum_i[map.particle[k] as usize] += map.flux[k];
                 }
             }
+        }
+        // Rows met to round-off (the elements are met after every sweep):
+        // an aligned face, whose consistent shares are the map's, stops here.
+        if (0..n).all(|i| !rows[i] || (sum_i[i] - target_i[i]).abs() <= 1e-13 * target_i[i].abs()) {
+            break;
         }
         for e in 0..elements {
             let r = map.ptr[e]..map.ptr[e + 1];
