@@ -21,6 +21,32 @@ fn small_scene() -> String {
 }
 
 #[test]
+fn result_volumes_are_the_particles_own() {
+    // A sphere of radius 0.05 m at 5 particles per radius: the particles'
+    // volumes in the result file sum to the sphere's (measured 9.5e-4 of it;
+    // whole lattice cells: 5.4e-2).
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{}{}[[body]]\nname = \"s\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.05 }}\n[run]\nend_time = 1.0\n",
+        numerics(0.01, ""),
+        material("steel", 7850.0, 460.0, 45.0)
+    );
+    let mut d = calor::Domain::new(scene_in(&text, dir.path()), None, None).unwrap();
+    calor::runner::run(&mut d, Some(dir.path()), |_, _| {}).unwrap();
+    let f = hdf5::File::open(dir.path().join("result.h5")).unwrap();
+    let v = f.dataset("particles/volume").unwrap().read_raw::<f64>().unwrap();
+    let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.05f64.powi(3);
+    let (sum, cells) = (v.iter().sum::<f64>(), v.len() as f64 * 1e-6);
+    println!(
+        "sphere volume from the result file {:.3e} of it, whole cells {:.3e}",
+        sum / exact - 1.0,
+        cells / exact - 1.0
+    );
+    assert!((sum / exact - 1.0).abs() < 2e-3 && (cells / exact - 1.0).abs() > 1e-2, "{sum} {cells} {exact}");
+}
+
+#[test]
 fn result_file_has_every_dataset_of_the_contract() {
     let dir = tempfile::tempdir().unwrap();
     let mut d = calor::Domain::new(scene_in(&small_scene(), dir.path()), None, None).unwrap();

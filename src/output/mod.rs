@@ -55,7 +55,11 @@ impl ResultWriter {
             let p = file.create_group("particles")?;
             let pos: Vec<f64> = g.position.iter().flat_map(|x| x.to_array()).collect();
             p.new_dataset::<f64>().shape((n, 3)).create("position")?.write_raw(&pos)?;
-            p.new_dataset::<f64>().shape(n).create("volume")?.write_raw(&vec![g.volume(); n])?;
+            // V_i = w_i dx³ / 64, the part of the body each particle stands for.
+            let units = crate::geometry::VOLUME_UNITS as f64;
+            let volume: Vec<f64> =
+                domain.model().volume_weight.iter().map(|&w| w as f64 / units * g.volume()).collect();
+            p.new_dataset::<f64>().shape(n).create("volume")?.write_raw(&volume)?;
             p.new_dataset::<u32>().shape(n).create("body")?.write_raw(&g.body)?;
             p.new_dataset::<f64>().shape(n).create("initial_temperature")?.write_raw(&domain.model().initial)?;
             file.create_group("output")?;
