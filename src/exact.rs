@@ -45,13 +45,22 @@ pub(crate) fn erfc(x: f64) -> f64 {
         }
         1.0 - 2.0 / PI.sqrt() * sum
     } else {
-        // Lentz-free backward evaluation of erfc(x) = exp(−x²)/√π · 1/(x + 1/2/(x + 1/(x + 3/2/(x + ...)))).
-        let mut f = x;
-        for n in (1..60).rev() {
-            f = x + (n as f64 / 2.0) / f;
-        }
-        (-x * x).exp() / PI.sqrt() / f
+        (-x * x).exp() * erfcx(x)
     }
+}
+
+/// The scaled erfcx(x) = exp(x²) erfc(x) for x ≥ 2, by the continued fraction
+/// erfc(x) = exp(−x²)/√π · 1/(x + 1/2/(x + 1/(x + 3/2/(x + ...)))) evaluated
+/// backwards (better than 1e-13 there); below 2 from [`erfc`].
+fn erfcx(x: f64) -> f64 {
+    if x < 2.0 {
+        return (x * x).exp() * erfc(x);
+    }
+    let mut f = x;
+    for n in (1..60).rev() {
+        f = x + (n as f64 / 2.0) / f;
+    }
+    1.0 / (PI.sqrt() * f)
 }
 
 /// V2: semi-infinite solid, constant flux: T − T₀ (Carslaw & Jaeger, ch. II: the semi-infinite solid).
@@ -256,36 +265,50 @@ pub struct Edge {
     modes: Vec<(f64, f64)>,
 }
 
+/// The modes of 0 ≤ y ≤ W cooled through y = 0 with −k u_y + h u = 0
+/// (`bi` = h/k [1/m]; infinite: held, 0: insulated) and insulated at y = W:
+/// Y_m = cos(μ_m (W − y)), the μ_m the roots of μ tan(μW) = h/k in
+/// (mπ/W, (m + ½)π/W) ((m + ½)π/W when h is infinite, mπ/W when it is 0),
+/// each with the share c_m = ∫Y_m / ∫Y_m² of a uniform field
+/// (Carslaw & Jaeger §3.4).
+fn cooled_modes(w: f64, bi: f64, count: usize) -> Vec<(f64, f64)> {
+    (0..count)
+        .map(|m| {
+            let (lo, hi) = (m as f64 * PI / w, (m as f64 + 0.5) * PI / w);
+            let mu = if bi.is_infinite() {
+                hi
+            } else if bi == 0.0 {
+                lo
+            } else {
+                // μ tan(μW) − h/k rises from −h/k to +∞ on (lo, hi).
+                let (mut a, mut b) = (lo, hi);
+                for _ in 0..100 {
+                    let c = 0.5 * (a + b);
+                    if c * (c * w).tan() < bi {
+                        a = c;
+                    } else {
+                        b = c;
+                    }
+                    if b - a < 1e-15 * b {
+                        break;
+                    }
+                }
+                0.5 * (a + b)
+            };
+            if mu == 0.0 {
+                return (0.0, 1.0);
+            }
+            let (int, int2) = ((mu * w).sin() / mu, w / 2.0 + (2.0 * mu * w).sin() / (4.0 * mu));
+            (mu, int / int2)
+        })
+        .collect()
+}
+
 impl Edge {
     /// The case with the heat transfer coefficient `h` [W/(m² K)] on y = 0
     /// (`f64::INFINITY`: a fixed temperature).
     pub fn new(q: f64, k: f64, alpha: f64, l: f64, w: f64, h: f64) -> Edge {
-        let bi = h / k;
-        let modes = (0..200_000)
-            .map(|m| {
-                let (lo, hi) = (m as f64 * PI / w, (m as f64 + 0.5) * PI / w);
-                let mu = if h.is_infinite() {
-                    hi
-                } else {
-                    // μ tan(μW) − h/k rises from −h/k to +∞ on (lo, hi).
-                    let (mut a, mut b) = (lo, hi);
-                    for _ in 0..100 {
-                        let c = 0.5 * (a + b);
-                        if c * (c * w).tan() < bi {
-                            a = c;
-                        } else {
-                            b = c;
-                        }
-                        if b - a < 1e-15 * b {
-                            break;
-                        }
-                    }
-                    0.5 * (a + b)
-                };
-                let (int, int2) = ((mu * w).sin() / mu, w / 2.0 + (2.0 * mu * w).sin() / (4.0 * mu));
-                (mu, q * int / int2)
-            })
-            .collect();
+        let modes = cooled_modes(w, h / k, 200_000).into_iter().map(|(mu, c)| (mu, q * c)).collect();
         Edge { q, k, alpha, l, w, modes }
     }
 
@@ -295,6 +318,157 @@ impl Edge {
             .iter()
             .map(|&(mu, qm)| (mu * (self.w - y)).cos() * qm / self.k * heated_mode(mu, self.alpha, self.l, x, t))
             .sum()
+    }
+}
+
+/// The box 0 ≤ x ≤ L, 0 ≤ y ≤ W, 0 ≤ z ≤ D heated by q through the face
+/// x = 0, its neighbour faces y = 0 and z = 0 each held at T₀, cooled towards
+/// T₀ through a heat transfer coefficient or insulated, every other face
+/// insulated, from T₀: the corner where a flux face meets two other face
+/// conditions.
+///
+/// The problem is separable, so its Green's function is the product of the
+/// three directions' (Cole, Beck, Haji-Sheikh & Litkouhi, *Heat Conduction
+/// Using Green's Functions*, 2nd ed., 2011, §3.3 and ch. 6):
+/// T − T₀ = (q α/k) ∫₀ᵗ G_x(x, s) S_y(y, s) S_z(z, s) ds, with G_x the slab's
+/// Green's function for a source on its face x = 0 (insulated at both ends)
+/// and S_y, S_z what remains of a unit start in 0 ≤ y ≤ W under the y = 0
+/// condition (S = 1 where the face is insulated). Each factor is summed by
+/// images while e^{−W²/(4αs)} < 1e-16 (the semi-infinite forms: Carslaw &
+/// Jaeger §2.7 for the convective face) and by its eigenfunction series
+/// (`cooled_modes`) after, both to better than 1e-15. The time integral is
+/// taken in u = √(s/t), which removes the 1/√s of a face source, by
+/// 16-point Gauss–Legendre on 48 panels halving towards u = 0.
+#[derive(Debug, Clone)]
+pub struct Corner {
+    /// Flux into x = 0 q [W/m²].
+    pub q: f64,
+    /// Conductivity k [W/(m K)].
+    pub k: f64,
+    /// Diffusivity α [m²/s].
+    pub alpha: f64,
+    /// Depth L along x \[m\].
+    pub l: f64,
+    /// The y and z directions.
+    sides: [Cooled; 2],
+}
+
+/// One direction 0 ≤ y ≤ W of a [`Corner`]: a unit start cooled through
+/// y = 0 with h/k = `bi` [1/m], insulated at y = W.
+#[derive(Debug, Clone)]
+struct Cooled {
+    w: f64,
+    bi: f64,
+    /// The series' modes μ_m [1/m] and shares c_m [-].
+    modes: Vec<(f64, f64)>,
+}
+
+impl Cooled {
+    fn new(w: f64, bi: f64) -> Cooled {
+        Cooled { w, bi, modes: cooled_modes(w, bi, 64) }
+    }
+
+    /// S(y, s): what remains at y of the unit start after αs = `at` \[m²\].
+    fn remaining(&self, y: f64, at: f64) -> f64 {
+        if self.bi == 0.0 {
+            return 1.0;
+        }
+        if at < self.w * self.w / 148.0 {
+            let root = at.sqrt();
+            let eta = y / (2.0 * root);
+            let erf = 1.0 - erfc(eta);
+            if self.bi.is_infinite() {
+                return erf;
+            }
+            // erf(η) + e^{Hy + H²αs} erfc(η + H√(αs)), the exponentials joined
+            // as e^{−η²} erfcx(·) so that neither overflows.
+            return erf + (-eta * eta).exp() * erfcx(eta + self.bi * root);
+        }
+        let mut sum = 0.0;
+        for &(mu, c) in &self.modes {
+            let decay = (-mu * mu * at).exp();
+            if decay < 1e-18 {
+                break;
+            }
+            sum += c * (mu * (self.w - y)).cos() * decay;
+        }
+        sum
+    }
+}
+
+/// The 16-point Gauss–Legendre nodes and weights on (−1, 1), by Newton's
+/// method on P₁₆ from Tricomi's first guesses (Abramowitz & Stegun 25.4.29).
+fn gauss_legendre_16() -> [(f64, f64); 16] {
+    let n = 16;
+    let mut out = [(0.0, 0.0); 16];
+    for (i, slot) in out.iter_mut().enumerate() {
+        let mut x = (PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, x);
+            for j in 2..=n {
+                let p2 = ((2 * j - 1) as f64 * x * p1 - (j - 1) as f64 * p0) / j as f64;
+                (p0, p1) = (p1, p2);
+            }
+            dp = n as f64 * (x * p1 - p0) / (x * x - 1.0);
+            let dx = p1 / dp;
+            x -= dx;
+            if dx.abs() < 1e-16 {
+                break;
+            }
+        }
+        *slot = (x, 2.0 / ((1.0 - x * x) * dp * dp));
+    }
+    out
+}
+
+impl Corner {
+    /// The box L × W × D with the heat transfer coefficients `h` [W/(m² K)]
+    /// on y = 0 and z = 0 (`f64::INFINITY`: held at T₀; 0: insulated).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(q: f64, k: f64, alpha: f64, l: f64, w: f64, d: f64, h: [f64; 2]) -> Corner {
+        Corner { q, k, alpha, l, sides: [Cooled::new(w, h[0] / k), Cooled::new(d, h[1] / k)] }
+    }
+
+    /// G_x(x, s) [1/m]: the insulated slab's response at x to a unit source on
+    /// x = 0, αs = `at` \[m²\].
+    fn slab_source(&self, x: f64, at: f64) -> f64 {
+        let l = self.l;
+        if at < l * l / 148.0 {
+            let g = |d: f64| (-d * d / (4.0 * at)).exp();
+            2.0 * (g(x) + g(2.0 * l - x) + g(2.0 * l + x)) / (4.0 * PI * at).sqrt()
+        } else {
+            let mut sum = 1.0;
+            for n in 1.. {
+                let nu = n as f64 * PI / l;
+                let decay = (-nu * nu * at).exp();
+                if decay < 1e-17 {
+                    break;
+                }
+                sum += 2.0 * (nu * x).cos() * decay;
+            }
+            sum / l
+        }
+    }
+
+    /// T − T₀ \[K\] at (x, y, z) and time t \[s\].
+    pub fn rise(&self, x: f64, y: f64, z: f64, t: f64) -> f64 {
+        let gl = gauss_legendre_16();
+        let mut total = 0.0;
+        for panel in 0..48 {
+            let (hi, lo) = (0.5f64.powi(panel), if panel == 47 { 0.0 } else { 0.5f64.powi(panel + 1) });
+            let (mid, half) = (0.5 * (hi + lo), 0.5 * (hi - lo));
+            for &(node, weight) in &gl {
+                let u = mid + half * node;
+                let at = self.alpha * t * u * u;
+                // ds = 2 t u du.
+                total += weight * half * 2.0 * t * u
+                    * self.slab_source(x, at)
+                    * self.sides[0].remaining(y, at)
+                    * self.sides[1].remaining(z, at);
+            }
+        }
+        self.q * self.alpha / self.k * total
     }
 }
 
@@ -390,6 +564,58 @@ impl TwoLayer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn corners_reduce_to_their_edges_and_to_the_slab() {
+        // The product form against the separate series: with z = 0
+        // insulated the corner is `Edge`, with both insulated it is V1. The
+        // forms are independent (image sums and a time integral against
+        // eigenfunction series); measured apart by at most 1.3e-10 of q W/k
+        // (`Edge`'s truncation on the heated face), asserted 1e-9.
+        let (q, k, alpha, l, w) = (1e4, 45.0, 45.0 / 3.611e6, 0.1, 0.1);
+        let t = 0.05 * l * l / alpha;
+        let scale = q * w / k;
+        for h in [f64::INFINITY, 500.0] {
+            let edge = Edge::new(q, k, alpha, l, w, h);
+            let corner = Corner::new(q, k, alpha, l, w, 0.07, [h, 0.0]);
+            for (x, y) in [(0.0, 0.0), (0.0, 0.00125), (0.0, 0.05), (0.00375, 0.0), (0.02, 0.01), (0.1, 0.1)] {
+                let (a, b) = (corner.rise(x, y, 0.03, t), edge.rise(x, y, t));
+                assert!((a - b).abs() < 1e-9 * scale, "h {h} at ({x}, {y}): corner {a}, edge {b}");
+            }
+        }
+        let slab = Corner::new(q, k, alpha, l, w, w, [0.0, 0.0]);
+        for x in [0.0, 0.001, 0.03, 0.1] {
+            for t in [1.0, t] {
+                let (a, b) = (slab.rise(x, 0.02, 0.02, t), v1(x, t, q, k, alpha, l));
+                assert!((a - b).abs() < 1e-9 * scale, "x {x}, t {t}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn corners_hold_each_face_condition() {
+        // Held faces read T₀; swapping the y and z conditions swaps the
+        // axes; the convective face's series and its short-time form agree
+        // where they meet (αs = W²/148).
+        let (q, k, alpha, l) = (1e4, 45.0, 45.0 / 3.611e6, 0.1);
+        let t = 0.05 * l * l / alpha;
+        let c = Corner::new(q, k, alpha, l, l, l, [f64::INFINITY, 500.0]);
+        let swapped = Corner::new(q, k, alpha, l, l, l, [500.0, f64::INFINITY]);
+        for (x, y, z) in [(0.0, 0.0, 0.0), (0.0, 0.0, 0.04), (0.01, 0.0, 0.0), (0.05, 0.0, 0.1)] {
+            assert!(c.rise(x, y, z, t).abs() < 1e-12, "({x}, {y}, {z}): {}", c.rise(x, y, z, t));
+        }
+        for (x, y, z) in [(0.0, 0.01, 0.0), (0.0, 0.03, 0.07), (0.02, 0.05, 0.001)] {
+            let (a, b) = (c.rise(x, y, z, t), swapped.rise(x, z, y, t));
+            assert!((a - b).abs() < 1e-12 * a.abs(), "({x}, {y}, {z}): {a} vs {b}");
+        }
+        let side = Cooled::new(l, 500.0 / k);
+        let at = l * l / 148.0;
+        for y in [0.0, 0.003, 0.02, 0.1] {
+            let series = side.remaining(y, at);
+            let short = side.remaining(y, at * (1.0 - 1e-12));
+            assert!((series - short).abs() < 1e-9, "y {y}: {series} vs {short}");
+        }
+    }
 
     #[test]
     fn two_layers_of_one_material_are_one_slab() {
