@@ -468,7 +468,7 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
             }
             w = w.max(e);
             if name == "edge y = 0" {
-                assert!(e < 7e-4, "edge at x = {}: {e}", p[0]);
+                assert!(e < 5e-4, "edge at x = {}: {e}", p[0]);
             }
         }
         report.push(format!("{name} {:.3} %", 100.0 * w));
@@ -479,7 +479,8 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
         100.0 * away,
         100.0 * at_end
     );
-    // Measured: along the edge 0.057 % (bound 0.07 %, above); everywhere
+    // Measured: along the edge 0.040 % (bound 0.05 %, above; 0.057 % with
+    // the edge point extrapolated along the heated face only); everywhere
     // but on the patch end 0.37 % (one spacing before it, 0.34 % one
     // spacing after; bound 0.45 %). On the end point itself the wall
     // temperature extrapolates with the mean flux of its footprint, half
@@ -550,11 +551,70 @@ fn heated_face_meeting_a_fixed_or_a_convective_face() {
     }
     // Measured: beside the held face 0.44 % (the heated face one spacing
     // from the edge; the edge itself is held exactly), beside the convective
-    // face 0.18 % (on the edge). Bounds 0.5 % and 0.21 %. Before the flux
+    // face 0.043 % (on face y = 0). Bounds 0.5 % and 0.05 %. With the edge
+    // point extrapolated along one face only, through samples that moving
+    // least squares carried onto the other face, the convective edge read
+    // 0.18 % off (`probe::edge_stencil`). Before the flux
     // was continued oddly through the held face (`boundary::close_surfaces`)
     // the first particle by the held edge was 1.7 % warm and the heated face
     // 2.4 % off half a spacing from it.
-    assert!(worst[0] < 5e-3 && worst[1] < 2.1e-3, "{worst:?}");
+    assert!(worst[0] < 5e-3 && worst[1] < 5e-4, "{worst:?}");
+}
+
+#[test]
+fn heated_face_at_a_corner_with_a_fixed_and_a_convective_face() {
+    // A 0.1 m steel cube at 40 particles per side heated by 10 kW/m² through
+    // x = 0; its neighbour face y = 0 is held at the start temperature and
+    // z = 0 is cooled towards it with h = 500 W/(m² K) (Bi = 1.1), the other
+    // faces insulated: the corner (0, 0, 0) where three face conditions
+    // meet. Against the exact product solution (`exact::Corner`) at
+    // Fo = 0.05: wall temperatures along the three edges through the corner
+    // and along the heated face's diagonal, in parts of the heated face's
+    // rise far from both neighbours.
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    let text = format!(
+        "{}{}{}\
+         [[boundary]]\nname = \"heated\"\nbody = \"cube\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n\
+         [[boundary]]\nname = \"held\"\nbody = \"cube\"\nfaces = [\"y-\"]\ntype = \"temperature\"\ntemperature = 300.0\n\
+         [[boundary]]\nname = \"cooled\"\nbody = \"cube\"\nfaces = [\"z-\"]\ntype = \"convection\"\n\
+         heat_transfer_coefficient = 500.0\nambient_temperature = 300.0\n",
+        numerics(dx, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("cube", "steel", 300.0, [0.0, 0.0, 0.0], [l, l, l])
+    );
+    let mut d = domain(&text);
+    let t = 0.05 * l * l / alpha();
+    d.advance_to(t).unwrap();
+    let corner = calor::exact::Corner::new(1e4, STEEL.2, alpha(), l, l, l, [f64::INFINITY, 500.0]);
+    let rise = corner.rise(0.0, l, l, t);
+    let s = |i: usize| i as f64 * l / 40.0;
+    let lines: [(&str, Vec<[f64; 3]>); 5] = [
+        ("heated and held edge", (0..=40).map(|i| [0.0, 0.0, s(i)]).collect()),
+        ("heated and cooled edge", (0..=40).map(|i| [0.0, s(i), 0.0]).collect()),
+        ("held and cooled edge", (0..=40).map(|i| [s(i), 0.0, 0.0]).collect()),
+        ("heated face diagonal", (0..=40).map(|i| [0.0, s(i), s(i)]).collect()),
+        ("diagonal 1.5 dx inside", (0..=40).map(|i| [1.5 * dx, s(i), s(i)]).collect()),
+    ];
+    let mut worst = 0.0f64;
+    let mut report = Vec::new();
+    for (name, line) in &lines {
+        let (e, p) = line
+            .iter()
+            .map(|p| ((at(&d, *p) - 300.0 - corner.rise(p[0], p[1], p[2], t)).abs() / rise, *p))
+            .fold((0.0, [0.0; 3]), |a, b| if b.0 > a.0 { b } else { a });
+        report.push(format!("{name} {:.3} % (at {p:?})", 100.0 * e));
+        worst = worst.max(e);
+    }
+    println!("corner of a heated, a held and a cooled face, Fo = 0.05, 40 per side: {}", report.join(", "));
+    // Measured: 0.459 % on the heated face one spacing from both the held
+    // and the cooled edge ((0, dx, dx): the held edge's 0.44 % of the 2D
+    // case); the heated and cooled edge 0.441 % one spacing from the held
+    // face, 0.010 % far from it; 0.38 % 1.5 spacings inside. The held edges
+    // read their temperature. Bound 0.5 %, the criterion for edges and
+    // corners. Extrapolated along the heated face only, the heated and
+    // cooled edge read 1.07 % off beside the held face and 0.15 % far from
+    // it (`probe::edge_stencil`).
+    assert!(worst < 5e-3, "{worst}");
 }
 
 #[test]
