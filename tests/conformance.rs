@@ -170,8 +170,9 @@ fn wall_accuracy_cases_on_both_backends() {
     // The scenes of the wall-accuracy verification cases (tests/verification.rs),
     // coarser: a sphere heated through its surface, a flux patch ending
     // mid-face beside an insulated edge, a heated face beside a held one
-    // (the edge's odd flux continuation), steel on copper with probes on the
-    // contact, and two bodies with a contact conductance across a gap. The
+    // (the edge's odd flux continuation), a corner of a heated, a held and a
+    // convective face with probes along the heated and convective edge,
+    // steel on copper with probes on the contact, and two bodies with a contact conductance across a gap. The
     // fields and the probes (the footprint flux at the patch end, the
     // two-sided profile at the contacts) agree with the CPU reference, whose
     // accuracy the verification tests measure against the exact solutions.
@@ -227,10 +228,20 @@ fn wall_accuracy_cases_on_both_backends() {
         flux("in", "a", "[\"x-\"]", "", 1e4),
         probe([0.092, 0.02, 0.02], [0.116, 0.02, 0.02], 5),
     );
+    let corner = format!(
+        "{}{steel}{}{}[[boundary]]\nname = \"held\"\nbody = \"cube\"\nfaces = [\"y-\"]\ntype = \"temperature\"\ntemperature = 300.0\n\
+         [[boundary]]\nname = \"cooled\"\nbody = \"cube\"\nfaces = [\"z-\"]\ntype = \"convection\"\n\
+         heat_transfer_coefficient = 500.0\nambient_temperature = 300.0\n{}",
+        numerics(0.005, ""),
+        box_body("cube", "steel", 300.0, [0.0; 3], [0.05, 0.05, 0.05]),
+        flux("heated", "cube", "[\"x-\"]", "", 1e4),
+        probe([0.0, 0.0, 0.0], [0.0, 0.05, 0.0], 11),
+    );
     let dir = std::path::Path::new(".");
     for p in [Precision::F64, Precision::F32] {
         for (name, text, times) in [
             ("sphere", &sphere, [5.0, 20.0]),
+            ("corner of a heated, a held and a cooled face", &corner, [20.0, 60.0]),
             ("patch", &patch, [20.0, 60.0]),
             ("edge of a held face", &held, [20.0, 60.0]),
             ("steel on copper", &layers, [20.0, 60.0]),
@@ -451,6 +462,10 @@ fn probes_and_wall_temperatures_gathered_on_the_device() {
                 calor::model::PointStencil::Interior(w) => w.iter().map(|x| x.1.abs()).sum::<f64>(),
                 calor::model::PointStencil::Wall { wall, .. } => {
                     1.25 * wall.samples.iter().flat_map(|(w, _)| w.iter().map(|x| x.1.abs())).sum::<f64>()
+                }
+                // One profile per face meeting at an edge or a corner: 1.25 each.
+                e @ calor::model::PointStencil::Edge(_) => {
+                    1.25f64.powi(3) * e.rows().iter().flat_map(|w| w.iter().map(|x| x.1.abs())).sum::<f64>()
                 }
             })
             .fold(1.0, f64::max);
