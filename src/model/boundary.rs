@@ -401,14 +401,15 @@ type Share = (Option<u32>, f64);
 /// reaches but the map does not, whose c_i are small and mostly negative,
 /// join the element of their nearest surface point. The shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
-/// delivers exactly q A_e.
+/// delivers exactly q A_e. Returns which particles' shares follow their
+/// rows (c_i, before balancing).
 pub(crate) fn consistent_flux(
     scene: &Scene,
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &mut FluxMap,
-) -> Result<()> {
+) -> Result<Vec<bool>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
     let (mut total, mut normal, mut boundary) = (vec![0.0; n], vec![glam::DVec3::ZERO; n], vec![None; n]);
@@ -511,12 +512,14 @@ pub(crate) fn consistent_flux(
     // [m²] and, for a particle the map does not reach, its element.
     let mut share: Vec<Option<f64>> = vec![None; n];
     let mut extra: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elements];
+    let mut consistent = vec![false; n];
     for (i, f) in found.into_iter().enumerate() {
         match f? {
             Some((None, c)) => share[i] = Some(c),
             Some((Some(e), c)) => extra[e as usize].push((i as u32, c)),
-            None => {}
+            None => continue,
         }
+        consistent[i] = true;
     }
     // The map with the unreached particles' entries (area 0: no convective
     // share), each element's entries by particle; `fixed` marks entries
@@ -552,7 +555,7 @@ pub(crate) fn consistent_flux(
     }
     balance(&mut out, &fixed, &share, &total);
     *map = out;
-    Ok(())
+    Ok(consistent)
 }
 
 /// Scales the free flux shares of `map` (iterative proportional fitting:

@@ -20,6 +20,7 @@
 
 pub(crate) mod assembly;
 pub(crate) mod boundary;
+pub(crate) mod capacity;
 pub(crate) mod contact;
 pub(crate) mod ghost;
 pub mod kernel;
@@ -164,7 +165,9 @@ pub struct Model {
     /// Conduction and closure operator.
     pub op: Operator,
     /// Heat capacity m c per particle [J/K]: ρ c of its material times the
-    /// volume of its part of the body, `material_capacity[m] · volume_weight[i] / 64`.
+    /// volume it stands for, `material_capacity[m] · volume_weight[i] / 64`:
+    /// its part of the body, or under a heated wall the volume that makes its
+    /// row exact on uniformly heating fields (`capacity::consistent_volumes`).
     pub capacity: Vec<f64>,
     /// Heat capacity ρ c dx³ of a whole lattice cell of each material [J/K].
     pub material_capacity: Vec<f64>,
@@ -297,17 +300,8 @@ impl Model {
         let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
         let clock = std::time::Instant::now();
         let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "model build");
-        let volume_weight = geo.volume_weights();
+        let mut volume_weight = geo.volume_weights();
         lap("volume weights");
-        let share = |i: usize| volume_weight[i] as f64 / VOLUME_UNITS as f64;
-        let capacity: Vec<f64> = geo
-            .body
-            .iter()
-            .enumerate()
-            .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
-            .collect();
-        let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
-        let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
         // Conduction is matrix-free over the lattice; the empty support
         // points of each particle are its ghosts.
@@ -362,8 +356,19 @@ impl Model {
         lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
         let mut flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
-        boundary::consistent_flux(scene, geo, &op, &conductivity, &mut flux_map)?;
+        let consistent = boundary::consistent_flux(scene, geo, &op, &conductivity, &mut flux_map)?;
         lap("flux map");
+        capacity::consistent_volumes(geo, &op, &conductivity, &flux_map, &consistent, &mut volume_weight);
+        lap("consistent volumes");
+        let share = |i: usize| volume_weight[i] as f64 / VOLUME_UNITS as f64;
+        let capacity: Vec<f64> = geo
+            .body
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
+            .collect();
+        let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
+        let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
         for src in &scene.sources {
             let b = scene.body_index(&src.body).expect("validated") as u32;
