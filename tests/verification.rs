@@ -826,12 +826,15 @@ fn curved_wall_order_of_accuracy() {
 #[test]
 fn tilted_cylinder_with_side_flux() {
     // The cylinder of `cylinder_with_side_flux` with its axis 30° off the
-    // lattice's z axis (in the x–z plane), 0.2 m long: its insulated ends are
+    // lattice's z axis (in the x–z plane), 0.4 m long: its insulated ends are
     // flat faces not aligned with the lattice, which the infinite cylinder's
     // solution still satisfies (no axial gradient). Wall temperature at
-    // Fo = 0.1, 20 per radius, against the aligned cylinder's.
+    // Fo = 0.1, 20 per radius, against the aligned cylinder's, on the side
+    // beyond two diffusion lengths 2√(αt) (12.6 spacings) from either end,
+    // where the ends' own closure no longer reaches: the side's dependence on
+    // its orientation alone.
     let a = 0.2;
-    let axis = glam::DVec3::new(0.1, 0.0, 0.17320508075688773);
+    let axis = glam::DVec3::new(0.2, 0.0, 0.34641016151377546);
     let text = format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
@@ -846,13 +849,18 @@ fn tilted_cylinder_with_side_flux() {
     let w = d.wall_temperatures("f").unwrap();
     let side = d.scene().boundaries.iter().position(|b| b.name == "f").unwrap() as u32;
     let (dx, len, ax) = (a / 20.0, axis.length(), axis.normalize());
-    // (whole side with its rims, the side 3 spacings or more from either end)
-    let (mut whole, mut middle) = (0.0f64, 0.0f64);
+    let reach = 2.0 * (alpha() * t).sqrt();
+    // (whole side with its rims; 3 spacings or more from either end; beyond
+    // the ends' reach)
+    let (mut whole, mut near, mut middle) = (0.0f64, 0.0f64, 0.0f64);
     for ((_, e), v) in d.geometry().boundary_elements(side).zip(&w) {
         let err = (v - 300.0 - rise).abs() / rise;
         let s = e.point.dot(ax);
         whole = whole.max(err);
         if s.min(len - s) >= 3.0 * dx {
+            near = near.max(err);
+        }
+        if s.min(len - s) >= reach {
             middle = middle.max(err);
         }
     }
@@ -860,18 +868,22 @@ fn tilted_cylinder_with_side_flux() {
     let straight = wall_error(&mut aligned, rise).0;
     println!(
         "tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %, \
-         3 spacings or more from the ends {:.3} % (aligned {:.3} %)",
+         3 spacings or more from the ends {:.3} %, beyond 2√(αt) from them {:.3} % (aligned {:.3} %)",
         100.0 * whole,
+        100.0 * near,
         100.0 * middle,
         100.0 * straight
     );
-    // Measured: away from the ends 0.435 % against the aligned 0.378 %, so
-    // the two orientations agree within 0.06 % (required: 0.2 %). With the
-    // rims, where the side meets an end no lattice plane follows: 0.872 %,
-    // bound + 15 %. With the tangent plane's flux shares the whole side was
-    // 4.41 %.
+    // Measured: beyond the ends' reach 0.159 % against the aligned 0.235 %,
+    // so the two orientations agree within 0.08 % (required: 0.2 %). Nearer
+    // the ends the tilted ends' insulated closure (mirrors interpolated
+    // trilinearly across a plane no lattice plane follows) adds an axial
+    // error that decays over √(αt): 0.437 % from 3 spacings, and with the
+    // rims, where the side meets an end, 0.491 %; bounds + 15 %. (On a 0.2 m
+    // cylinder the ends' reach covers the whole side: there 0.49 % from 3
+    // spacings, 0.72 % with the rims.)
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
-    assert!(whole < 0.0101, "{whole}");
+    assert!(near < 5.1e-3 && whole < 5.7e-3, "{near} {whole}");
 }
 
 #[test]
