@@ -662,10 +662,11 @@ fn v7_steady_source_both_faces_fixed() {
     assert!(worst < 1e-3);
 }
 
-/// Largest error (share of the surface rise) of a sphere of radius 0.2 m at
-/// `ppr` particles per radius, flux into its whole surface, at Fo, over
-/// points at s = r/a ∈ {0, 0.5, 0.9, 1} along three directions.
-fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
+/// Largest errors (shares of the surface rise) of a sphere of radius 0.2 m at
+/// `ppr` particles per radius, flux into its whole surface, at Fo: over
+/// points at s = r/a ∈ {0, 0.5, 0.9, 1} along three directions, and over
+/// the wall temperatures of the whole surface.
+fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<(f64, f64)> {
     let a = 0.2;
     let text = format!(
         "{}{}[[body]]\nname = \"s\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = {a:?} }}\n\
@@ -691,8 +692,17 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
                     worst = worst.max((at(&d, p) - 300.0 - exact).abs() / rise);
                 }
             }
-            println!("sphere {ppr} per radius, Fo = {fo}: {:.3} % of the surface rise", 100.0 * worst);
-            worst
+            let wall = d
+                .wall_temperatures("f")
+                .unwrap()
+                .iter()
+                .fold(0.0f64, |m, v| m.max((v - 300.0 - rise).abs() / rise));
+            println!(
+                "sphere {ppr} per radius, Fo = {fo}: points {:.3} %, wall temperatures over the whole surface {:.3} % of the surface rise",
+                100.0 * worst,
+                100.0 * wall
+            );
+            (worst, wall)
         })
         .collect()
 }
@@ -701,19 +711,23 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<f64> {
 fn sphere_with_surface_flux() {
     // Carslaw & Jaeger §9.3. Each particle under the surface receives the
     // flux share that makes its equation exact on the wall's linear field
-    // (`boundary::consistent_flux`), stands for its own part of the sphere's
-    // volume (not the lattice cell's), and wall temperatures sample by moving
-    // least squares. Measured: 20 per radius 1.22 % (Fo = 0.02) and 0.37 %
-    // (Fo = 0.1); 30 per radius 0.15 %. At Fo = 0.02 heat has gone
-    // √(αt) = 2.8 spacings in, where a flat wall at that penetration (V1 at
-    // Fo 0.01 and L/28) is already 1.0 % off. Bounds: measured + 15 %, and
-    // the 30-per-radius case must be better than the 20-per-radius one
-    // (convergence). With the tangent plane's shares these were 2.38 %,
-    // 0.99 % and 0.16 %.
+    // (`boundary::consistent_flux`) and stands for the volume that makes it
+    // exact on a uniformly heating one (`capacity`), and wall temperatures
+    // sample by moving least squares. Measured at 20 per radius: wall
+    // temperatures over the whole surface 0.355 % (Fo = 0.02) and 0.216 %
+    // (Fo = 0.1); the points 0.995 % and 0.332 %, the larger at s = 0.9, two
+    // spacings in, where trilinear interpolation between particles that are
+    // themselves within 0.3 % reads the steep early profile's curvature
+    // ((dx²/8) T''). 30 per radius: points 0.146 %. Bounds: measured + 15 %,
+    // and the 30-per-radius case must be better than the 20-per-radius one
+    // (convergence). With each particle standing for its part of the sphere
+    // the wall was 1.43 % and 0.49 % off (points 1.22 % and 0.37 %), and
+    // with the tangent plane's shares as well the points 2.38 % and 0.99 %.
     let e20 = sphere_error(20.0, &[0.02, 0.1]);
-    assert!(e20[0] < 0.0141 && e20[1] < 0.00425, "{e20:?}");
+    assert!(e20[0].1 < 0.0041 && e20[1].1 < 0.0025, "{e20:?}");
+    assert!(e20[0].0 < 0.0115 && e20[1].0 < 0.0039, "{e20:?}");
     let e30 = sphere_error(30.0, &[0.1]);
-    assert!(e30[0] < 0.00170 && e30[0] < e20[1], "{e30:?}");
+    assert!(e30[0].0 < 0.00170 && e30[0].0 < e20[1].0, "{e30:?}");
 }
 
 /// A steel cylinder of radius `a` and length 0.1 m at `ppr` particles per
@@ -732,22 +746,23 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 0.18 % of the surface rise at these
+    // series to 1e-7. Measured error 0.200 % of the surface rise at these
     // three angles, bound + 15 %. Around the whole circumference the wall
-    // temperature is within 0.38 % (asserted below and in the coupled test);
-    // the particles within 0.25 dx of the surface are within 0.42 %. With the
-    // tangent plane's flux shares these figures were 0.71 % and 1.13 % (the
-    // outermost particles up to 2 % cold), and with every particle standing
-    // for a whole lattice cell 2.16 % and 2.41 %.
+    // temperature is within 0.235 % (asserted below and in the coupled
+    // test). With each particle standing for its part of the cylinder (not
+    // the volume of `capacity`) it was 0.378 %; with the tangent plane's flux
+    // shares as well 1.13 % (the outermost particles up to 2 % cold), and
+    // with every particle standing for a whole lattice cell 2.41 %.
     let a = 0.2;
     // At Fo = 0.02 first, on the way: around the whole circumference
-    // measured 0.954 % (heat has gone 2.8 spacings in); bound + 15 %.
+    // measured 0.356 % (heat has gone 2.8 spacings in; 0.954 % with each
+    // particle standing for its part of the cylinder); bound + 15 %.
     let mut early = domain(&cylinder_scene(a, 20.0, "type = \"heat_flux\"\nheat_flux = 1.0e4"));
     let t = 0.02 * a * a / alpha();
     early.advance_to(t).unwrap();
     let e = wall_error(&mut early, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a)).0;
     println!("cylinder 20 per radius, Fo = 0.02: wall temperature around the whole circumference {:.3} %", 100.0 * e);
-    assert!(e < 0.011, "{e}");
+    assert!(e < 0.0041, "{e}");
     let (mut d, rise) = heated_cylinder(20.0);
     let t = d.time();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
@@ -761,14 +776,14 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.0021, "{worst}");
+    assert!(worst < 0.0023, "{worst}");
     let around = wall_error(&mut d, rise).0;
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
     );
-    // Measured 0.378 %; bound + 15 %.
-    assert!(around < 0.00435, "{around}");
+    // Measured 0.235 %; bound + 15 %.
+    assert!(around < 0.0027, "{around}");
 }
 
 /// Largest and root-mean-square wall-temperature error over boundary `f` of
@@ -807,20 +822,22 @@ fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
 #[test]
 fn curved_wall_order_of_accuracy() {
     // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
-    // per radius. Measured, largest / rms: 0.886 / 0.395 %, 0.378 / 0.158 %,
-    // 0.174 / 0.084 %: observed order 1.48 (largest) and 1.41 (rms) from 10
-    // to 30 (20 → 30 alone: 1.91 and 1.56; 40 per radius, not run here:
-    // 0.137 / 0.056 %). Asserted: every refinement lowers both, and the
-    // orders from 10 to 30 are at least 1.38 and 1.31 (measured − 0.1).
-    // With the tangent plane's flux shares the orders were 0.81 and 0.92.
+    // per radius. Measured, largest / rms: 0.389 / 0.164 %, 0.235 / 0.108 %,
+    // 0.075 / 0.031 %: observed order 1.496 (largest) and 1.502 (rms) from
+    // 10 to 30. Asserted: every refinement lowers both, and the orders from
+    // 10 to 30 are at least 1.39 and 1.40 (measured − 0.1). With each particle
+    // standing for its part of the cylinder (not `capacity`'s volume) the
+    // figures were 0.886 / 0.395 %, 0.378 / 0.158 %, 0.174 / 0.084 %, orders
+    // 1.48 and 1.41; with the tangent plane's flux shares as well 0.81 and
+    // 0.92.
     let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p)).collect();
     for w in e.windows(2) {
         assert!(w[1].0 < w[0].0 && w[1].1 < w[0].1, "{e:?}");
     }
     let order = |a: f64, b: f64| (a / b).ln() / 3f64.ln();
     let (o_max, o_rms) = (order(e[0].0, e[2].0), order(e[0].1, e[2].1));
-    println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.2}, rms {o_rms:.2}");
-    assert!(o_max > 1.38 && o_rms > 1.31, "orders {o_max} {o_rms}: {e:?}");
+    println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.3}, rms {o_rms:.3}");
+    assert!(o_max > 1.39 && o_rms > 1.40, "orders {o_max} {o_rms}: {e:?}");
 }
 
 #[test]
@@ -951,9 +968,9 @@ fn cylinder_coupled_through_an_interface_map() {
     );
     // The map adds no error to the solver's own: its fit averages elements.
     assert!(faces <= native, "{faces} > {native}");
-    // Around the whole circumference: measured 0.38 % at 20 particles per
-    // radius (faces 0.36 %); bound + 15 %.
-    assert!(native < 0.00435, "{native}");
+    // Around the whole circumference: measured 0.23 % at 20 particles per
+    // radius (faces 0.20 %); bound + 15 %.
+    assert!(native < 0.0027, "{native}");
 }
 
 #[test]
