@@ -462,10 +462,8 @@ impl Corner {
                 let u = mid + half * node;
                 let at = self.alpha * t * u * u;
                 // ds = 2 t u du.
-                total += weight * half * 2.0 * t * u
-                    * self.slab_source(x, at)
-                    * self.sides[0].remaining(y, at)
-                    * self.sides[1].remaining(z, at);
+                let ds = 2.0 * t * u * half * weight;
+                total += ds * self.slab_source(x, at) * self.sides[0].remaining(y, at) * self.sides[1].remaining(z, at);
             }
         }
         self.q * self.alpha / self.k * total

@@ -60,7 +60,7 @@ pub enum PointStencil {
     },
     /// A point on an edge or a corner where free faces meet: the wall
     /// profile along one face's inward normal whose samples are themselves
-    /// the other faces' wall values (see [`edge_stencil`]).
+    /// the other faces' wall values (see [`EdgeStencil`]).
     Edge(Box<EdgeStencil>),
 }
 
@@ -395,9 +395,17 @@ fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
 /// Thomas, *Numerical Partial Differential Equations*, 1995, §1.5, for
 /// the Neumann corner). The samples then lie inside, not on the neighbour
 /// face, where moving least squares would extrapolate one-sidedly across
-/// the edge: a heated face at its edge with a convective face beside a
-/// held one read 1.0 % of the rise off that way, the tensor form 0.2 %.
-fn edge_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, others: &[FacePoint], k: f64) -> Result<PointStencil> {
+/// the edge: a heated face at its edge with a convective face, 1.5
+/// spacings from a held face, read 1.07 % of the rise off that way, and
+/// 0.21 % in the tensor form.
+fn edge_stencil(
+    scene: &Scene,
+    geo: &Geometry,
+    b: u32,
+    fp: &FacePoint,
+    others: &[FacePoint],
+    k: f64,
+) -> Result<PointStencil> {
     let cond = footprint_condition(scene, geo, b, fp)?;
     let Some((next, rest)) = others.split_first() else {
         return Ok(PointStencil::Wall { wall: WallStencil::new(geo, b, fp.point, fp.normal, k, cond), depth: 0.0 });
@@ -410,11 +418,8 @@ fn edge_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, others: &
         let rest: Vec<FacePoint> = rest.iter().map(shift).collect();
         inner.push(edge_stencil(scene, geo, b, &shift(next), &rest, k)?);
     }
-    let outer = WallStencil {
-        samples: depths.iter().map(|&s| (Vec::new(), s)).collect(),
-        conductivity: k,
-        condition: cond,
-    };
+    let outer =
+        WallStencil { samples: depths.iter().map(|&s| (Vec::new(), s)).collect(), conductivity: k, condition: cond };
     Ok(PointStencil::Edge(Box::new(EdgeStencil { outer, inner })))
 }
 
