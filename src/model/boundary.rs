@@ -36,6 +36,14 @@ use crate::error::Result;
 use crate::geometry::Geometry;
 use crate::scene::Scene;
 
+/// Two unit tangents (t₁, t₂) of the plane with unit normal `n`, with
+/// t₁ the projection of x (of y where n is nearly along x) and t₂ = n × t₁.
+pub(crate) fn tangents(n: glam::DVec3) -> (glam::DVec3, glam::DVec3) {
+    let a = if n.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
+    let t1 = (a - n * a.dot(n)).normalize();
+    (t1, n.cross(t1))
+}
+
 /// Sorts weights by particle, adds those of one particle and drops zeros.
 pub(crate) fn merge(v: &mut Vec<(u32, f64)>) {
     v.sort_by_key(|x| x.0);
@@ -303,9 +311,7 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
                     *cached = Some((n, PlaneFlux::new(offsets, gamma, dx, n)));
                 }
                 let plane = &cached.as_ref().expect("just set").1;
-                let a = if n.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
-                let t1 = (a - n * a.dot(n)).normalize();
-                let t2 = n.cross(t1);
+                let (t1, t2) = tangents(n);
                 // Cells around the segment from dx above to `depth` below the sample.
                 let (lo, hi) = {
                     let (p0, p1) = (s.point + n * dx, s.point - n * plane.depth());
@@ -467,9 +473,7 @@ pub(crate) fn consistent_flux(
                 return Ok(None);
             }
             let nf = fp.normal;
-            let a = if nf.x.abs() < 0.9 { glam::DVec3::X } else { glam::DVec3::Y };
-            let t1 = (a - nf * a.dot(nf)).normalize();
-            let t2 = nf.cross(t1);
+            let (t1, t2) = tangents(nf);
             for u in [-0.75, -0.25, 0.25, 0.75] {
                 for v in [-0.75, -0.25, 0.25, 0.75] {
                     let y = fp.point + (t1 * u + t2 * v) * dx;

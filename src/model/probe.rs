@@ -317,9 +317,7 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
     }
     let dx = geo.lattice.dx;
     let n = fp.normal;
-    let a = if n.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
-    let t1 = (a - n * a.dot(n)).normalize();
-    let t2 = n.cross(t1);
+    let (t1, t2) = super::boundary::tangents(n);
     // A point on an edge or a corner lies on every face that meets there; a
     // fixed temperature on any of them holds the point (the field is
     // continuous up to the held face).
@@ -366,9 +364,7 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
 /// outside, towards the neighbour faces, lie beyond at the point itself.
 fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
     let n = fp.normal;
-    let a = if n.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
-    let t1 = (a - n * a.dot(n)).normalize();
-    let t2 = n.cross(t1);
+    let (t1, t2) = super::boundary::tangents(n);
     let eps = 1e-6 * geo.lattice.dx;
     let mut out: Vec<FacePoint> = Vec::new();
     for (u, v) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
