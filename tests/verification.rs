@@ -48,14 +48,16 @@ fn v1_error(d: &mut calor::Domain, fo: f64, y: f64) -> f64 {
 #[test]
 fn v1_slab_second_order_with_mirrored_ghosts() {
     // Measured (f64, dx = L/40, h/dx = 1.5, Wendland C2, renormalised):
-    // 0.505 / 0.107 / 0.054 / 0.013 % at Fo = 0.01 / 0.05 / 0.1 / 0.5, as the
-    // issue's 1D reduction (0.55 / 0.11 / 0.05 / 0.01 %). Bounds: measured + 25 %.
+    // 0.1519 / 0.0300 / 0.0150 / 0.0032 % at Fo = 0.01 / 0.05 / 0.1 / 0.5
+    // through the axis probes' triquadratic interpolation (with trilinear
+    // interpolation 0.505 / 0.107 / 0.054 / 0.013 %, its (dx²/8)·T'' half-way
+    // between particles). Bounds: measured + 25 %.
     let mut d = domain(&slab(40, "precision = \"f64\"", FLUX_X0));
     let w = 2.0 / 40.0;
-    let bounds = [(0.01, 6.6e-3), (0.05, 1.4e-3), (0.1, 7.0e-4), (0.5, 1.7e-4)];
+    let bounds = [(0.01, 1.9e-3), (0.05, 3.8e-4), (0.1, 1.9e-4), (0.5, 4.3e-5)];
     for (fo, bound) in bounds {
         let e = v1_error(&mut d, fo, w);
-        println!("V1 slab L/40: Fo = {fo}: {:.3} %", 100.0 * e);
+        println!("V1 slab L/40: Fo = {fo}: {:.4} %", 100.0 * e);
         assert!(e < bound, "Fo = {fo}: error {e:.3e} ≥ {bound:.1e}");
     }
     // Energy: conservative scheme, q A t to round-off.
@@ -67,14 +69,15 @@ fn v1_slab_second_order_with_mirrored_ghosts() {
 
 #[test]
 fn v1_slab_converges_at_second_order() {
-    // Halving dx must cut the Fo = 0.01 error by about 4 (measured 0.505 % at
-    // L/40, 0.133 % at L/80: ratio 3.8). A ratio above 3 is second order with
-    // room for the pre-asymptotic part; first order would give 2.
+    // Halving dx must cut the Fo = 0.01 error by about 4 (measured 0.152 % at
+    // L/40, 0.038 % at L/80: ratio 4.05; 3.8 with trilinear probes). A ratio
+    // above 3 is second order with room for the pre-asymptotic part; first
+    // order would give 2.
     let e40 = v1_error(&mut domain(&slab(40, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 40.0);
     let e80 = v1_error(&mut domain(&slab(80, "precision = \"f64\"", FLUX_X0)), 0.01, 2.0 / 80.0);
-    println!("V1 Fo = 0.01: L/40 {:.3} %, L/80 {:.3} %, ratio {:.2}", 100.0 * e40, 100.0 * e80, e40 / e80);
+    println!("V1 Fo = 0.01: L/40 {:.4} %, L/80 {:.4} %, ratio {:.2}", 100.0 * e40, 100.0 * e80, e40 / e80);
     assert!(e40 / e80 > 3.0, "convergence ratio {}", e40 / e80);
-    assert!(e80 < 2.0e-3);
+    assert!(e80 < 4.8e-4);
 }
 
 #[test]
@@ -95,7 +98,8 @@ fn v1_renormalisation_removes_the_laplacian_bias() {
 fn v1_seed_cube_as_written() {
     // The shipped scene, f32, explicit: required, the axis probe
     // within 1 % of the heated-face rise at its four output times, and an
-    // energy balance below 1e-6 relative in f32.
+    // energy balance below 1e-6 relative in f32. Measured 0.152 / 0.030 /
+    // 0.015 / 0.0033 % and 1.4e-8.
     let scene = calor::Scene::from_file(std::path::Path::new("scenes/seed-cube.toml")).unwrap();
     let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
     let s = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
@@ -108,7 +112,7 @@ fn v1_seed_cube_as_written() {
                 (probe[i] - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 1.0)).abs() / rise
             })
             .fold(0.0, f64::max);
-        println!("seed cube t = {t}: max axis error {:.3} % of the rise", 100.0 * err);
+        println!("seed cube t = {t}: max axis error {:.4} % of the rise", 100.0 * err);
         assert!(err < 0.01, "t = {t}: {err}");
     }
     println!("seed cube energy balance {:.3e}", s.energy_error);
@@ -118,8 +122,9 @@ fn v1_seed_cube_as_written() {
 #[test]
 fn v2_semi_infinite_early_times() {
     // Early times of a thick slab (penetration 4√(αt) ≤ L/4) behave as the
-    // semi-infinite solid. dx = L/80; measured 0.505 % (t = 200 s, 2.8 dx of
-    // penetration) and 0.133 % (t = 800 s) of the surface rise; bound 0.65 %.
+    // semi-infinite solid. dx = L/80; measured 0.152 % (t = 200 s, 2.8 dx of
+    // penetration) and 0.038 % (t = 800 s) of the surface rise; bound
+    // 0.19 % (+ 25 %).
     let mut d = domain(&slab(80, "precision = \"f64\"", FLUX_X0));
     for t in [200.0, 800.0] {
         d.advance_to(t).unwrap();
@@ -130,8 +135,8 @@ fn v2_semi_infinite_early_times() {
             let e = (at(&d, [x, 0.025, 0.025]) - 300.0 - v2(x, t, 1e4, STEEL.2, alpha())).abs() / rise;
             worst = worst.max(e);
         }
-        println!("V2 t = {t}: {:.3} %", 100.0 * worst);
-        assert!(worst < 6.5e-3, "t = {t}: {worst}");
+        println!("V2 t = {t}: {:.4} %", 100.0 * worst);
+        assert!(worst < 1.9e-3, "t = {t}: {worst}");
     }
 }
 
@@ -159,8 +164,9 @@ fn v3_convection_slab_table() {
 
 #[test]
 fn v4_fixed_temperature_slab() {
-    // Antisymmetric mirrored ghosts about T_w. dx = L/40; measured 0.072 /
-    // 0.015 / 0.006 % of T₀ − T_w at Fo = 0.02 / 0.1 / 0.5; bound 0.1 %.
+    // Antisymmetric mirrored ghosts about T_w. dx = L/40; measured 0.0242 /
+    // 0.0055 / 0.0015 % of T₀ − T_w at Fo = 0.02 / 0.1 / 0.5; bound 0.03 %
+    // (+ 25 %). (0.072 / 0.015 / 0.006 % through trilinear probes.)
     let bc =
         "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"temperature\"\ntemperature = 500.0\n";
     let mut d = domain(&slab(40, "precision = \"f64\"", bc));
@@ -172,8 +178,8 @@ fn v4_fixed_temperature_slab() {
             let exact = 500.0 + (300.0 - 500.0) * v4(x, fo);
             worst = worst.max((at(&d, [x, 0.05, 0.05]) - exact).abs() / 200.0);
         }
-        println!("V4 Fo = {fo}: {:.3} %", 100.0 * worst);
-        assert!(worst < 1e-3, "Fo = {fo}: {worst}");
+        println!("V4 Fo = {fo}: {:.4} %", 100.0 * worst);
+        assert!(worst < 3.1e-4, "Fo = {fo}: {worst}");
         // The heat that entered through the wall is the energy gained, exactly.
         assert!(d.energy_error() < 1e-9, "energy {}", d.energy_error());
     }
@@ -482,7 +488,10 @@ fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     // Measured: along the edge 0.040 % (bound 0.05 %, above; 0.057 % with
     // the edge point extrapolated along the heated face only); everywhere
     // but on the patch end 0.37 % (one spacing before it, 0.34 % one
-    // spacing after; bound 0.45 %). On the end point itself the wall
+    // spacing after; bound 0.45 %); the line 1.5 spacings in 0.133 %, where
+    // the triquadratic interpolation along y crosses the profile's bend
+    // over the patch end (0.039 % with trilinear weights, which do not
+    // overshoot). On the end point itself the wall
     // temperature extrapolates with the mean flux of its footprint, half
     // the patch's, which is the flux along the normal through the step:
     // 0.015 % (bound 0.03 %). With the flux of the element the point falls
@@ -609,7 +618,7 @@ fn heated_face_at_a_corner_with_a_fixed_and_a_convective_face() {
     // Measured: 0.459 % on the heated face one spacing from both the held
     // and the cooled edge ((0, dx, dx): the held edge's 0.44 % of the 2D
     // case); the heated and cooled edge 0.441 % one spacing from the held
-    // face, 0.010 % far from it; 0.38 % 1.5 spacings inside. The held edges
+    // face, 0.010 % far from it; 0.33 % 1.5 spacings inside. The held edges
     // read their temperature. Bound 0.5 %, the criterion for edges and
     // corners. Extrapolated along the heated face only, the heated and
     // cooled edge read 1.07 % off beside the held face and 0.15 % far from
@@ -645,8 +654,11 @@ fn wall_two_particles_thick() {
 #[test]
 fn v7_steady_source_both_faces_fixed() {
     // T = T_w + q‴ x (L − x)/(2k): the closure is exact for the quadratic up
-    // to the renormalised Laplacian's consistency: measured 0.039 % of the
-    // peak rise; bound 0.1 %.
+    // to the renormalised Laplacian's consistency. Every particle reads
+    // 0.098 % of the peak rise high (0.1045 % in the first row), and the
+    // probes, half-way between particles, carry that: measured 0.0981 %;
+    // bound + 15 %. Trilinear probes read 0.039 %, their −(dx²/8)·T'' =
+    // −0.0625 % of the peak half-way between particles offsetting it.
     let bc = "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\", \"x+\"]\ntype = \"temperature\"\ntemperature = 300.0\n\
               [[source]]\nbody = \"slab\"\npower_density = 1.0e5\n";
     let mut d = domain(&slab(40, "precision = \"f64\"\nintegrator = \"implicit\"\nsolver_tolerance = 1e-12", bc));
@@ -659,7 +671,7 @@ fn v7_steady_source_both_faces_fixed() {
         worst = worst.max((at(&d, [x, 0.05, 0.05]) - exact).abs() / peak);
     }
     println!("V7: {:.4} % of the peak", 100.0 * worst);
-    assert!(worst < 1e-3);
+    assert!(worst < 1.13e-3);
 }
 
 /// Largest errors (shares of the surface rise) of a sphere of radius 0.2 m at
@@ -714,20 +726,21 @@ fn sphere_with_surface_flux() {
     // (`boundary::consistent_flux`) and stands for the volume that makes it
     // exact on a uniformly heating one (`capacity`), and wall temperatures
     // sample by moving least squares. Measured at 20 per radius: wall
-    // temperatures over the whole surface 0.355 % (Fo = 0.02) and 0.216 %
-    // (Fo = 0.1); the points 0.995 % and 0.332 %, the larger at s = 0.9, two
-    // spacings in, where trilinear interpolation between particles that are
-    // themselves within 0.3 % reads the steep early profile's curvature
-    // ((dx²/8) T''). 30 per radius: points 0.146 %. Bounds: measured + 15 %,
+    // temperatures over the whole surface 0.354 % (Fo = 0.02) and 0.215 %
+    // (Fo = 0.1); the points (triquadratic interpolation inside) 0.229 % and
+    // 0.154 %; with trilinear interpolation they read 0.995 % and 0.332 %,
+    // the larger at s = 0.9, two spacings in, the steep early profile's
+    // curvature ((dx²/8) T'') between particles themselves within 0.3 %.
+    // 30 per radius: points 0.078 %. Bounds: measured + 15 %,
     // and the 30-per-radius case must be better than the 20-per-radius one
     // (convergence). With each particle standing for its part of the sphere
     // the wall was 1.43 % and 0.49 % off (points 1.22 % and 0.37 %), and
     // with the tangent plane's shares as well the points 2.38 % and 0.99 %.
     let e20 = sphere_error(20.0, &[0.02, 0.1]);
     assert!(e20[0].1 < 0.0041 && e20[1].1 < 0.0025, "{e20:?}");
-    assert!(e20[0].0 < 0.0115 && e20[1].0 < 0.0039, "{e20:?}");
+    assert!(e20[0].0 < 0.00265 && e20[1].0 < 0.00178, "{e20:?}");
     let e30 = sphere_error(30.0, &[0.1]);
-    assert!(e30[0].0 < 0.00170 && e30[0].0 < e20[1].0, "{e30:?}");
+    assert!(e30[0].0 < 0.0009 && e30[0].0 < e20[1].0, "{e30:?}");
 }
 
 /// A steel cylinder of radius `a` and length 0.1 m at `ppr` particles per
@@ -746,9 +759,10 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 0.200 % of the surface rise at these
-    // three angles, bound + 15 %. Around the whole circumference the wall
-    // temperature is within 0.235 % (asserted below and in the coupled
+    // series to 1e-7. Measured error 0.156 % of the surface rise at these
+    // three angles (0.200 % through trilinear probes inside), bound + 15 %.
+    // Around the whole circumference the wall temperature is within 0.227 %
+    // (asserted below and in the coupled
     // test). With each particle standing for its part of the cylinder (not
     // the volume of `capacity`) it was 0.378 %; with the tangent plane's flux
     // shares as well 1.13 % (the outermost particles up to 2 % cold), and
@@ -776,13 +790,13 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.0023, "{worst}");
+    assert!(worst < 0.0018, "{worst}");
     let around = wall_error(&mut d, rise).0;
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
     );
-    // Measured 0.235 %; bound + 15 %.
+    // Measured 0.227 %; bound + 15 %.
     assert!(around < 0.0027, "{around}");
 }
 
@@ -822,10 +836,10 @@ fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
 #[test]
 fn curved_wall_order_of_accuracy() {
     // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
-    // per radius. Measured, largest / rms: 0.389 / 0.164 %, 0.235 / 0.108 %,
-    // 0.075 / 0.031 %: observed order 1.496 (largest) and 1.502 (rms) from
+    // per radius. Measured, largest / rms: 0.389 / 0.166 %, 0.227 / 0.106 %,
+    // 0.075 / 0.031 %: observed order 1.495 (largest) and 1.516 (rms) from
     // 10 to 30. Asserted: every refinement lowers both, and the orders from
-    // 10 to 30 are at least 1.39 and 1.40 (measured − 0.1). With each particle
+    // 10 to 30 are at least 1.39 and 1.41 (measured − 0.1). With each particle
     // standing for its part of the cylinder (not `capacity`'s volume) the
     // figures were 0.886 / 0.395 %, 0.378 / 0.158 %, 0.174 / 0.084 %, orders
     // 1.48 and 1.41; with the tangent plane's flux shares as well 0.81 and
@@ -837,7 +851,7 @@ fn curved_wall_order_of_accuracy() {
     let order = |a: f64, b: f64| (a / b).ln() / 3f64.ln();
     let (o_max, o_rms) = (order(e[0].0, e[2].0), order(e[0].1, e[2].1));
     println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.3}, rms {o_rms:.3}");
-    assert!(o_max > 1.39 && o_rms > 1.40, "orders {o_max} {o_rms}: {e:?}");
+    assert!(o_max > 1.39 && o_rms > 1.41, "orders {o_max} {o_rms}: {e:?}");
 }
 
 #[test]
@@ -891,12 +905,12 @@ fn tilted_cylinder_with_side_flux() {
         100.0 * middle,
         100.0 * straight
     );
-    // Measured: beyond the ends' reach 0.159 % against the aligned 0.235 %,
-    // so the two orientations agree within 0.08 % (required: 0.2 %). Nearer
+    // Measured: beyond the ends' reach 0.159 % against the aligned 0.227 %,
+    // so the two orientations agree within 0.07 % (required: 0.2 %). Nearer
     // the ends the tilted ends' insulated closure (mirrors interpolated
     // trilinearly across a plane no lattice plane follows) adds an axial
-    // error that decays over √(αt): 0.437 % from 3 spacings, and with the
-    // rims, where the side meets an end, 0.491 %; bounds + 15 %. (On a 0.2 m
+    // error that decays over √(αt): 0.439 % from 3 spacings, and with the
+    // rims, where the side meets an end, 0.503 %; bounds 0.51 % and 0.57 %. (On a 0.2 m
     // cylinder the ends' reach covers the whole side: there 0.49 % from 3
     // spacings, 0.72 % with the rims.)
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
@@ -979,9 +993,9 @@ fn stl_box_matches_the_box_shape() {
     // (x- face, selected by a region), others insulated. The STL path (ray
     // parity fill, closest-point mirrors) must agree with the box path in
     // the interior and heat in. At Fo = 0.05 their axis probes differ by
-    // 0.046 % of the rise (the STL surface quadrature differs from the box's
-    // grid); bound 0.1 %. Both are within 0.42 % of V1 (the flat-face error
-    // at this Fo and dx = L/20); bound 0.55 %.
+    // less than 0.001 % of the rise (the STL surface quadrature differs from
+    // the box's grid); bound 0.1 %. Both are within 0.121 % of V1 (the
+    // flat-face error at this Fo and dx = L/20); bound 0.15 %.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("cube.stl"), box_stl([0.0; 3], [0.4; 3])).unwrap();
     let body_stl = "[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = { type = \"stl\", path = \"cube.stl\" }\n";
@@ -1007,8 +1021,8 @@ fn stl_box_matches_the_box_shape() {
         worst_ab = worst_ab.max((ta - tb).abs() / rise);
         worst_exact = worst_exact.max((ta - 300.0 - v1(x, t, 1e4, STEEL.2, alpha(), 0.4)).abs() / rise);
     }
-    println!("STL vs box: {:.3} %, STL vs V1: {:.3} %", 100.0 * worst_ab, 100.0 * worst_exact);
-    assert!(worst_ab < 1e-3 && worst_exact < 5.5e-3, "{worst_ab} {worst_exact}");
+    println!("STL vs box: {:.3} %, STL vs V1: {:.4} %", 100.0 * worst_ab, 100.0 * worst_exact);
+    assert!(worst_ab < 1e-3 && worst_exact < 1.5e-3, "{worst_ab} {worst_exact}");
     // STL stores f32 vertices (0.4 is 0.4 + 6e-9): areas agree to f32's 2⁻²³ ≈ 1.2e-7.
     assert!((a.heat_in() / b.heat_in() - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in(), b.heat_in());
 }
@@ -1016,13 +1030,14 @@ fn stl_box_matches_the_box_shape() {
 #[test]
 fn v1_cubic_spline_kernel() {
     // The cubic spline (same support 2h) on V1 at dx = L/40, h/dx = 1.5.
-    // Measured 0.507 % (Fo = 0.01) and 0.054 % (Fo = 0.1), within 1 % of the
-    // Wendland C2 figures: the renormalised operator and the ghost closure
-    // carry the accuracy, not the kernel's shape. Bounds: measured + 25 %.
+    // Measured 0.1545 % (Fo = 0.01) and 0.0153 % (Fo = 0.1), within 2 % of
+    // the Wendland C2 figures: the renormalised operator and the ghost
+    // closure carry the accuracy, not the kernel's shape. Bounds: measured
+    // + 25 %.
     let mut d = domain(&slab(40, "precision = \"f64\"\nkernel = \"cubic_spline\"", FLUX_X0));
-    for (fo, bound) in [(0.01, 6.4e-3), (0.1, 6.8e-4)] {
+    for (fo, bound) in [(0.01, 1.95e-3), (0.1, 1.95e-4)] {
         let e = v1_error(&mut d, fo, 0.05);
-        println!("V1 cubic spline Fo = {fo}: {:.3} %", 100.0 * e);
+        println!("V1 cubic spline Fo = {fo}: {:.4} %", 100.0 * e);
         assert!(e < bound);
     }
 }

@@ -8,6 +8,7 @@
 //! boundary treatment), can be addressed by integer offsets.
 
 pub mod cost;
+mod lagrange;
 mod mls;
 pub mod shape;
 mod volume;

@@ -375,8 +375,8 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
 }
 
 /// A particle's consistent share c_i \[m²\], with its element where the
-/// flux map does not reach it.
-type Share = (Option<u32>, f64);
+/// flux map does not reach it, and the wall normal it was taken along.
+type Share = (Option<u32>, f64, glam::DVec3);
 
 /// The flux shares that make the discrete equations exact on the wall's
 /// own linear field (`FluxMap::flux`).
@@ -407,15 +407,15 @@ type Share = (Option<u32>, f64);
 /// reaches but the map does not, whose c_i are small and mostly negative,
 /// join the element of their nearest surface point. The shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
-/// delivers exactly q A_e. Returns which particles' shares follow their
-/// rows (c_i, before balancing).
+/// delivers exactly q A_e. Returns, per particle whose shares follow its
+/// row (c_i, before balancing), the wall normal n its share was taken along.
 pub(crate) fn consistent_flux(
     scene: &Scene,
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &mut FluxMap,
-) -> Result<Vec<bool>> {
+) -> Result<Vec<Option<glam::DVec3>>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
     let (mut total, mut normal, mut boundary) = (vec![0.0; n], vec![glam::DVec3::ZERO; n], vec![None; n]);
@@ -509,21 +509,27 @@ pub(crate) fn consistent_flux(
                 sum += (x - geo.position[op.col[k] as usize]) * op.val[k];
             }
             let c = nrm.dot(sum) / conductivity[i];
-            Ok(Some((element, c)))
+            Ok(Some((element, c, nrm)))
         })
         .collect();
     // Per particle: None (keeps its shares), or its consistent share c_i
     // [m²] and, for a particle the map does not reach, its element.
     let mut share: Vec<Option<f64>> = vec![None; n];
     let mut extra: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elements];
-    let mut consistent = vec![false; n];
+    let mut consistent = vec![None; n];
     for (i, f) in found.into_iter().enumerate() {
-        match f? {
-            Some((None, c)) => share[i] = Some(c),
-            Some((Some(e), c)) => extra[e as usize].push((i as u32, c)),
+        let nrm = match f? {
+            Some((None, c, nrm)) => {
+                share[i] = Some(c);
+                nrm
+            }
+            Some((Some(e), c, nrm)) => {
+                extra[e as usize].push((i as u32, c));
+                nrm
+            }
             None => continue,
-        }
-        consistent[i] = true;
+        };
+        consistent[i] = Some(nrm);
     }
     // The map with the unreached particles' entries (area 0: no convective
     // share), each element's entries by particle; `fixed` marks entries

@@ -14,7 +14,7 @@
 //! shares f_ie ([`super::boundary::consistent_flux`]) of P's own wall flux.
 //! The linear part of T drops out because the shares make the row exact on
 //! linear fields, so P may be centred on the particle. It is the wall's own
-//! quadratic, P = (n·(x − x_i))²/2 along the particle's wall normal n: it
+//! quadratic, P = (n·(x − x_i))²/2 along the normal n its flux share was taken along: it
 //! has no gradient across insulated faces parallel to n (a box's side
 //! faces, a cylinder's ends), whose mirrors it passes unchanged, so the rows
 //! of lattice-aligned faces are exact on it already and keep their volumes;
@@ -54,25 +54,19 @@ const RATIO_RANGE: (f64, f64) = (0.5, 2.0);
 /// Replaces the volume weights of the particles whose flux shares follow
 /// their rows (`consistent`) by the volumes W_i that make those rows exact
 /// on uniformly heating fields, body by body with each body's total weight
-/// kept. `conductivity` [W/(m K)] per particle, `map` the balanced flux map.
+/// kept. `conductivity` [W/(m K)] per particle, `map` the balanced flux map,
+/// `normals` the wall normal of each such particle's consistent share.
 pub(crate) fn consistent_volumes(
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &FluxMap,
-    consistent: &[bool],
+    normals: &[Option<DVec3>],
     weights: &mut [u32],
 ) {
     let n = geo.len();
     let cell = geo.volume() / VOLUME_UNITS as f64;
-    // Each particle's wall normal n: the mean of its shares' normals.
-    let mut normal = vec![DVec3::ZERO; n];
-    for e in 0..map.ptr.len() - 1 {
-        for k in map.ptr[e]..map.ptr[e + 1] {
-            normal[map.particle[k] as usize] += geo.elements[e].normal * map.area[k].abs().max(map.flux[k].abs());
-        }
-    }
-    let normal: Vec<DVec3> = normal.iter().map(|v| v.normalize_or_zero()).collect();
+    let normal: Vec<DVec3> = normals.iter().map(|v| v.unwrap_or(DVec3::ZERO)).collect();
     // P(x_i + d) = (n·d)²/2 and its gradient.
     let p = |i: usize, d: DVec3| 0.5 * normal[i].dot(d).powi(2);
     let grad = |i: usize, d: DVec3| normal[i] * normal[i].dot(d);
@@ -88,7 +82,7 @@ pub(crate) fn consistent_volumes(
     // Per body: (particle, target weight in units) of the rows that change.
     let bodies = geo.shapes.len();
     let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); bodies];
-    for i in (0..n).filter(|&i| consistent[i] && weights[i] > 0) {
+    for i in (0..n).filter(|&i| normals[i].is_some() && weights[i] > 0) {
         let x = geo.position[i];
         let mut kp = 0.0;
         for (j, g) in op.neighbours(i) {

@@ -17,7 +17,7 @@ use crate::geometry::shape::FacePoint;
 use crate::geometry::Geometry;
 use crate::scene::Scene;
 
-/// Trilinear weights (particle, weight).
+/// Interpolation weights (particle, weight).
 pub(crate) type Weights = Vec<(u32, f64)>;
 
 /// What fixes the flux at a wall point.
@@ -49,7 +49,8 @@ pub struct WallStencil {
 /// How a probe point is evaluated.
 #[derive(Debug, Clone)]
 pub enum PointStencil {
-    /// Trilinear interpolation inside.
+    /// Interpolation inside: triquadratic from the body's particles
+    /// (trilinear where no full block of 27 of them exists).
     Interior(Weights),
     /// The wall profile of the nearest free surface, at `depth` below it \[m\].
     Wall {
@@ -554,6 +555,14 @@ impl Model {
         // error there is (dx/2)²/2 · T'' on the steepest part of the field.
         if free && -fp.depth < 1.5 * dx {
             return wall(-fp.depth);
+        }
+        // Inside, the triquadratic interpolation of the body's particles:
+        // O(dx³), where trilinear weights would add (dx²/8)·∂²T/∂x² per axis
+        // (on a steep early profile two spacings in, 0.99 % of the rise
+        // on a sphere at 20 particles per radius where the particles
+        // themselves are within 0.3 %).
+        if let Some(w) = geo.triquadratic(p, b as u32) {
+            return Ok(PointStencil::Interior(w));
         }
         let (w, present) = geo.trilinear(p, None);
         if present > 0.999 {
