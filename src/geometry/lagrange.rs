@@ -80,13 +80,7 @@ impl Geometry {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Scene;
-
-    fn sphere() -> Geometry {
-        let text = "[numerics]\nspacing = 0.01\n[[material]]\nname = \"m\"\ndensity = 1.0\nspecific_heat = 1.0\nconductivity = 1.0\n\
-                    [[body]]\nname = \"s\"\nmaterial = \"m\"\ninitial_temperature = 300.0\nshape = { type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.1 }\n";
-        Geometry::build(&Scene::parse(text, std::path::Path::new(".")).unwrap()).unwrap()
-    }
+    use crate::geometry::mls::tests::sphere;
 
     #[test]
     fn reproduces_triquadratics_inside_and_next_to_a_curved_wall() {

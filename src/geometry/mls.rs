@@ -131,11 +131,12 @@ impl Geometry {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::scene::Scene;
 
-    fn sphere() -> Geometry {
+    /// A sphere of radius 0.1 m at spacing 0.01 m.
+    pub(crate) fn sphere() -> Geometry {
         let text = "[numerics]\nspacing = 0.01\n[[material]]\nname = \"m\"\ndensity = 1.0\nspecific_heat = 1.0\nconductivity = 1.0\n\
                     [[body]]\nname = \"s\"\nmaterial = \"m\"\ninitial_temperature = 300.0\nshape = { type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.1 }\n";
         Geometry::build(&Scene::parse(text, std::path::Path::new(".")).unwrap()).unwrap()
