@@ -14,11 +14,11 @@
 //! shares f_ie ([`super::boundary::consistent_flux`]) of P's own wall flux.
 //! The linear part of T drops out because the shares make the row exact on
 //! linear fields, so P may be centred on the particle. It is the wall's own
-//! quadratic, P = (n·(x − x_i))²/2 along the normal n its flux share was taken along: it
-//! has no gradient across insulated faces parallel to n (a box's side
-//! faces, a cylinder's ends), whose mirrors it passes unchanged, so the rows
-//! of lattice-aligned faces are exact on it already and keep their volumes;
-//! and it is the shape of the field under a wall at early times. (The
+//! quadratic, P = (n·(x − x_i))²/2 along the normal n its flux share was
+//! taken along: it has no gradient across insulated faces parallel to n (a
+//! box's side faces, a cylinder's ends), whose mirrors it passes unchanged,
+//! so the rows of lattice-aligned faces are exact on it already and keep
+//! their volumes; and it is the shape of the field under a wall at early times. (The
 //! isotropic |x − x_i|²/6 moves aligned faces' volumes wherever a side face
 //! mirrors it; on the sphere below it gives 0.81 % at Fo 0.02, 0.09 % at
 //! Fo 0.1.) This
@@ -52,7 +52,7 @@ use super::FluxMap;
 const RATIO_RANGE: (f64, f64) = (0.5, 2.0);
 
 /// Replaces the volume weights of the particles whose flux shares follow
-/// their rows (`consistent`) by the volumes W_i that make those rows exact
+/// their rows (those with a normal in `normals`) by the volumes W_i that make those rows exact
 /// on uniformly heating fields, body by body with each body's total weight
 /// kept. `conductivity` [W/(m K)] per particle, `map` the balanced flux map,
 /// `normals` the wall normal of each such particle's consistent share.
