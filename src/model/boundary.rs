@@ -518,17 +518,11 @@ pub(crate) fn consistent_flux(
     let mut extra: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elements];
     let mut consistent = vec![None; n];
     for (i, f) in found.into_iter().enumerate() {
-        let nrm = match f? {
-            Some((None, c, nrm)) => {
-                share[i] = Some(c);
-                nrm
-            }
-            Some((Some(e), c, nrm)) => {
-                extra[e as usize].push((i as u32, c));
-                nrm
-            }
-            None => continue,
-        };
+        let Some((element, c, nrm)) = f? else { continue };
+        match element {
+            None => share[i] = Some(c),
+            Some(e) => extra[e as usize].push((i as u32, c)),
+        }
         consistent[i] = Some(nrm);
     }
     // The map with the unreached particles' entries (area 0: no convective

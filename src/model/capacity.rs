@@ -18,8 +18,8 @@
 //! taken along: it has no gradient across insulated faces parallel to n (a
 //! box's side faces, a cylinder's ends), whose mirrors it passes unchanged,
 //! so the rows of lattice-aligned faces are exact on it already and keep
-//! their volumes; and it is the shape of the field under a wall at early times. (The
-//! isotropic |x − x_i|²/6 moves aligned faces' volumes wherever a side face
+//! their volumes; and it is the shape of the field under a wall at early
+//! times. (The isotropic |x − x_i|²/6 moves aligned faces' volumes wherever a side face
 //! mirrors it; on the sphere below it gives 0.81 % at Fo 0.02, 0.09 % at
 //! Fo 0.1.) This
 //! is the quadratic patch test (Irons & Razzaque, 1972) applied to the
@@ -52,10 +52,11 @@ use super::FluxMap;
 const RATIO_RANGE: (f64, f64) = (0.5, 2.0);
 
 /// Replaces the volume weights of the particles whose flux shares follow
-/// their rows (those with a normal in `normals`) by the volumes W_i that make those rows exact
-/// on uniformly heating fields, body by body with each body's total weight
-/// kept. `conductivity` [W/(m K)] per particle, `map` the balanced flux map,
-/// `normals` the wall normal of each such particle's consistent share.
+/// their rows (those with a normal in `normals`) by the volumes W_i that
+/// make those rows exact on uniformly heating fields, body by body with each
+/// body's total weight kept. `conductivity` [W/(m K)] per particle, `map`
+/// the balanced flux map, `normals` the wall normal of each such particle's
+/// consistent share.
 pub(crate) fn consistent_volumes(
     geo: &Geometry,
     op: &Operator,
@@ -66,10 +67,11 @@ pub(crate) fn consistent_volumes(
 ) {
     let n = geo.len();
     let cell = geo.volume() / VOLUME_UNITS as f64;
-    let normal: Vec<DVec3> = normals.iter().map(|v| v.unwrap_or(DVec3::ZERO)).collect();
-    // P(x_i + d) = (n·d)²/2 and its gradient.
-    let p = |i: usize, d: DVec3| 0.5 * normal[i].dot(d).powi(2);
-    let grad = |i: usize, d: DVec3| normal[i] * normal[i].dot(d);
+    // P(x_i + d) = (n·d)²/2 and its gradient (zero where a particle has no
+    // consistent share).
+    let normal = |i: usize| normals[i].unwrap_or(DVec3::ZERO);
+    let p = |i: usize, d: DVec3| 0.5 * normal(i).dot(d).powi(2);
+    let grad = |i: usize, d: DVec3| normal(i) * normal(i).dot(d);
     // Σ_e f_ie n_e·∇P(x_e).
     let mut wall = vec![0.0; n];
     for e in 0..map.ptr.len() - 1 {
