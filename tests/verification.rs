@@ -80,6 +80,68 @@ fn v1_slab_converges_at_second_order() {
     assert!(e80 < 4.8e-4);
 }
 
+/// V1 with the heated face a fraction `d` of a spacing from the first
+/// particle layer (not the half spacing of a box alone on the lattice): a
+/// second, far body (`frame_shift`) moves the lattice's origin. Returns the
+/// largest particle error and the error of the wall probe at the heated face,
+/// at Fo = 0.1, in parts of the face's rise.
+fn offset_slab_error(n: usize, d: f64) -> (f64, f64) {
+    let dx = 1.0 / n as f64;
+    let w = 4.0 * dx;
+    // The lattice's origin is the lowest corner of all bodies less a margin of
+    // whole spacings, so a body starting at x = −f dx puts the slab's
+    // particles at x = (k + ½ − f) dx.
+    let f = if d < 0.5 { 0.5 - d } else { 1.5 - d };
+    let x0 = -f * dx;
+    let text = slab(n, "precision = \"f64\"", FLUX_X0)
+        + &box_body("frame_shift", "steel", 300.0, [x0, w + 0.3, 0.0], [x0 + 0.2, w + 0.5, w]);
+    let mut dm = domain(&text);
+    let t = 0.1 / alpha();
+    dm.advance_to(t).unwrap();
+    let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), 1.0);
+    let temps = dm.temperature();
+    let geo = dm.geometry();
+    let slab_body = 0;
+    let mut worst: f64 = 0.0;
+    let mut first = f64::INFINITY;
+    for (i, x) in geo.position.iter().enumerate().filter(|(i, _)| geo.body[*i] == slab_body) {
+        let e = (temps[i] - 300.0 - v1(x.x, t, 1e4, STEEL.2, alpha(), 1.0)) / rise;
+        worst = worst.max(e.abs());
+        first = first.min(x.x);
+    }
+    assert!((first / dx - d).abs() < 1e-9, "first layer at {} dx, not {d}", first / dx);
+    let wall = (at(&dm, [0.0, 2.0 * dx, 2.0 * dx]) - 300.0 - rise) / rise;
+    (worst, wall.abs())
+}
+
+#[test]
+fn v1_heated_face_off_the_half_spacing_converges_at_second_order() {
+    // The flat heated face of V1 at 0.1, 0.3, 0.7 and 0.9 spacings from the
+    // first particles, as curved walls cut the lattice. Measured, largest
+    // particle error at L/20 and L/40 (ratio): 0.371 / 0.073 % (5.1),
+    // 0.102 / 0.018 % (5.7), 0.223 / 0.046 % (4.9), 0.391 / 0.081 % (4.8);
+    // wall probe at L/40 0.072 / 0.011 / 0.004 / 0.020 %. When the deeper
+    // closure rows beside the slab's insulated side faces kept no flux share
+    // (their nearest face is the side face), 0.1 and 0.3 converged at first
+    // order: 1.33 / 0.64 % and 0.53 / 0.26 % (ratio 2.1). Asserted: a ratio
+    // above 3.5 for each (second order with room for the pre-asymptotic
+    // part; first order gives 2), and at L/40 the particles within 0.1 % and
+    // the wall probe within 0.085 % (largest measured + 20 %).
+    for d in [0.1, 0.3, 0.7, 0.9] {
+        let (e20, _) = offset_slab_error(20, d);
+        let (e40, wall40) = offset_slab_error(40, d);
+        println!(
+            "V1 heated face {d} dx from the particles, Fo = 0.1: L/20 {:.3} %, L/40 {:.3} % (ratio {:.2}), wall probe at L/40 {:.3} %",
+            100.0 * e20,
+            100.0 * e40,
+            e20 / e40,
+            100.0 * wall40
+        );
+        assert!(e20 / e40 > 3.5, "d = {d}: ratio {}", e20 / e40);
+        assert!(e40 < 1.0e-3 && wall40 < 8.5e-4, "d = {d}: {e40} {wall40}");
+    }
+}
+
 #[test]
 fn v1_renormalisation_removes_the_laplacian_bias() {
     // Without renormalisation the lattice Laplacian is 0.991 of the exact one
@@ -746,10 +808,15 @@ fn sphere_with_surface_flux() {
 /// A steel cylinder of radius `a` and length 0.1 m at `ppr` particles per
 /// radius, its side boundary `f` of the given type (`bc`: its keys).
 fn cylinder_scene(a: f64, ppr: f64, bc: &str) -> String {
+    cylinder_scene_with(a, ppr, bc, "")
+}
+
+/// [`cylinder_scene`] with extra numerics lines `numerics`.
+fn cylinder_scene_with(a: f64, ppr: f64, bc: &str, numerics_lines: &str) -> String {
     format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\n{bc}\n",
-        numerics(a / ppr, "precision = \"f64\""),
+        numerics(a / ppr, &format!("precision = \"f64\"\n{numerics_lines}")),
         material("steel", STEEL.0, STEEL.1, STEEL.2)
     )
 }
@@ -759,9 +826,9 @@ fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
     // lattice-aligned mirrors). At Fo = 0.1 the first six roots carry the
-    // series to 1e-7. Measured error 0.156 % of the surface rise at these
+    // series to 1e-7. Measured error 0.137 % of the surface rise at these
     // three angles (0.200 % through trilinear probes inside), bound + 15 %.
-    // Around the whole circumference the wall temperature is within 0.227 %
+    // Around the whole circumference the wall temperature is within 0.213 %
     // (asserted below and in the coupled
     // test). With each particle standing for its part of the cylinder (not
     // the volume of `capacity`) it was 0.378 %; with the tangent plane's flux
@@ -769,15 +836,15 @@ fn cylinder_with_side_flux() {
     // with every particle standing for a whole lattice cell 2.41 %.
     let a = 0.2;
     // At Fo = 0.02 first, on the way: around the whole circumference
-    // measured 0.356 % (heat has gone 2.8 spacings in; 0.954 % with each
+    // measured 0.308 % (heat has gone 2.8 spacings in; 0.954 % with each
     // particle standing for its part of the cylinder); bound + 15 %.
     let mut early = domain(&cylinder_scene(a, 20.0, "type = \"heat_flux\"\nheat_flux = 1.0e4"));
     let t = 0.02 * a * a / alpha();
     early.advance_to(t).unwrap();
     let e = wall_error(&mut early, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a)).0;
     println!("cylinder 20 per radius, Fo = 0.02: wall temperature around the whole circumference {:.3} %", 100.0 * e);
-    assert!(e < 0.0041, "{e}");
-    let (mut d, rise) = heated_cylinder(20.0);
+    assert!(e < 0.0036, "{e}");
+    let (mut d, rise) = heated_cylinder(20.0, "");
     let t = d.time();
     let exact_heat = 1e4 * 2.0 * std::f64::consts::PI * a * 0.1 * t;
     assert!((d.heat_in() / exact_heat - 1.0).abs() < 1e-12);
@@ -790,14 +857,14 @@ fn cylinder_with_side_flux() {
         }
     }
     println!("cylinder 20 per radius, Fo = 0.1: {:.3} % of the surface rise", 100.0 * worst);
-    assert!(worst < 0.0018, "{worst}");
+    assert!(worst < 0.0016, "{worst}");
     let around = wall_error(&mut d, rise).0;
     println!(
         "cylinder 20 per radius, Fo = 0.1: wall temperature around the whole circumference {:.3} %",
         100.0 * around
     );
-    // Measured 0.227 %; bound + 15 %.
-    assert!(around < 0.0027, "{around}");
+    // Measured 0.213 %; bound + 15 %.
+    assert!(around < 0.0025, "{around}");
 }
 
 /// Largest and root-mean-square wall-temperature error over boundary `f` of
@@ -809,11 +876,12 @@ fn wall_error(d: &mut calor::Domain, rise: f64) -> (f64, f64) {
     (max, rms)
 }
 
-/// The flux-heated cylinder of radius 0.2 m at `ppr` particles per radius,
-/// advanced to Fo = 0.1, and its exact surface rise there \[K\].
-fn heated_cylinder(ppr: f64) -> (calor::Domain, f64) {
+/// The flux-heated cylinder of radius 0.2 m at `ppr` particles per radius
+/// (extra numerics lines `numerics_lines`), advanced to Fo = 0.1, and its exact
+/// surface rise there \[K\].
+fn heated_cylinder(ppr: f64, numerics_lines: &str) -> (calor::Domain, f64) {
     let a = 0.2;
-    let mut d = domain(&cylinder_scene(a, ppr, "type = \"heat_flux\"\nheat_flux = 1.0e4"));
+    let mut d = domain(&cylinder_scene_with(a, ppr, "type = \"heat_flux\"\nheat_flux = 1.0e4", numerics_lines));
     let t = 0.1 * a * a / alpha();
     d.advance_to(t).unwrap();
     (d, cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a))
@@ -822,36 +890,55 @@ fn heated_cylinder(ppr: f64) -> (calor::Domain, f64) {
 /// Largest and root-mean-square wall-temperature error around the whole
 /// side of the flux-heated cylinder at `ppr` particles per radius, Fo = 0.1,
 /// in parts of the exact surface rise.
-fn cylinder_wall_error(ppr: f64) -> (f64, f64) {
-    let (mut d, rise) = heated_cylinder(ppr);
+fn cylinder_wall_error(ppr: f64, numerics_lines: &str) -> (f64, f64) {
+    let (mut d, rise) = heated_cylinder(ppr, numerics_lines);
     let (max, rms) = wall_error(&mut d, rise);
     println!(
-        "cylinder {ppr} per radius, Fo = 0.1: wall temperature around the whole side, largest {:.3} %, rms {:.3} %",
+        "cylinder {ppr} per radius, Fo = 0.1 [{numerics_lines}]: wall temperature around the whole side, largest {:.3} %, rms {:.3} %",
         100.0 * max,
         100.0 * rms
     );
     (max, rms)
 }
 
-#[test]
-fn curved_wall_order_of_accuracy() {
-    // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
-    // per radius. Measured, largest / rms: 0.389 / 0.166 %, 0.227 / 0.106 %,
-    // 0.075 / 0.031 %: observed order 1.495 (largest) and 1.516 (rms) from
-    // 10 to 30. Asserted: every refinement lowers both, and the orders from
-    // 10 to 30 are at least 1.39 and 1.41 (measured − 0.1). With each particle
-    // standing for its part of the cylinder (not `capacity`'s volume) the
-    // figures were 0.886 / 0.395 %, 0.378 / 0.158 %, 0.174 / 0.084 %, orders
-    // 1.48 and 1.41; with the tangent plane's flux shares as well 0.81 and
-    // 0.92.
-    let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p)).collect();
+/// Observed orders (largest, rms) from 10 to 30 particles per radius of
+/// errors `e` at 10, 20 and 30, after checking that each refinement lowers both.
+fn orders_10_to_30(e: &[(f64, f64)]) -> (f64, f64) {
     for w in e.windows(2) {
         assert!(w[1].0 < w[0].0 && w[1].1 < w[0].1, "{e:?}");
     }
     let order = |a: f64, b: f64| (a / b).ln() / 3f64.ln();
-    let (o_max, o_rms) = (order(e[0].0, e[2].0), order(e[0].1, e[2].1));
-    println!("cylinder, observed order from 10 to 30 per radius: largest {o_max:.3}, rms {o_rms:.3}");
-    assert!(o_max > 1.39 && o_rms > 1.41, "orders {o_max} {o_rms}: {e:?}");
+    (order(e[0].0, e[2].0), order(e[0].1, e[2].1))
+}
+
+#[test]
+fn curved_wall_order_of_accuracy() {
+    // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
+    // per radius.
+    //
+    // The closure's own order, with the time step's error made small
+    // (safety_factor 0.2: forward Euler's error, O(Δt) = O(dx²) like the
+    // closure's, is then 6–10 % of the total; at 0.1 the figures move by
+    // 3–5 % and the orders by 0.01). Measured, largest / rms: 0.564 / 0.310 %,
+    // 0.267 / 0.132 %, 0.092 / 0.038 %: orders 1.65 and 1.91 from 10 to 30.
+    // Asserted: every refinement lowers both, and both orders are at least
+    // 1.5.
+    let fine_steps = "safety_factor = 0.2";
+    let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p, fine_steps)).collect();
+    let (o_max, o_rms) = orders_10_to_30(&e);
+    println!("cylinder, observed order of the closure from 10 to 30 per radius: largest {o_max:.3}, rms {o_rms:.3}");
+    assert!(o_max >= 1.5 && o_rms >= 1.5, "orders {o_max} {o_rms}: {e:?}");
+    // With the default step (safety_factor 0.9) its error, of the other sign
+    // at the wall, cancels part of the closure's, unevenly across
+    // resolutions: 0.351 / 0.146 %, 0.213 / 0.096 %, 0.068 / 0.029 %, orders
+    // 1.495 and 1.475. Asserted: every refinement lowers both, orders at
+    // least 1.39 and 1.37 (measured − 0.1).
+    let e: Vec<(f64, f64)> = [10.0, 20.0, 30.0].iter().map(|&p| cylinder_wall_error(p, "")).collect();
+    let (o_max, o_rms) = orders_10_to_30(&e);
+    println!(
+        "cylinder, observed order with the default step from 10 to 30 per radius: largest {o_max:.3}, rms {o_rms:.3}"
+    );
+    assert!(o_max > 1.39 && o_rms > 1.37, "orders {o_max} {o_rms}: {e:?}");
 }
 
 #[test]
@@ -895,7 +982,7 @@ fn tilted_cylinder_with_side_flux() {
             middle = middle.max(err);
         }
     }
-    let (mut aligned, _) = heated_cylinder(20.0);
+    let (mut aligned, _) = heated_cylinder(20.0, "");
     let straight = wall_error(&mut aligned, rise).0;
     println!(
         "tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %, \
@@ -905,16 +992,16 @@ fn tilted_cylinder_with_side_flux() {
         100.0 * middle,
         100.0 * straight
     );
-    // Measured: beyond the ends' reach 0.159 % against the aligned 0.227 %,
-    // so the two orientations agree within 0.07 % (required: 0.2 %). Nearer
+    // Measured: beyond the ends' reach 0.122 % against the aligned 0.213 %,
+    // so the two orientations agree within 0.09 % (required: 0.2 %). Nearer
     // the ends the tilted ends' insulated closure (mirrors interpolated
     // trilinearly across a plane no lattice plane follows) adds an axial
-    // error that decays over √(αt): 0.439 % from 3 spacings, and with the
-    // rims, where the side meets an end, 0.503 %; bounds 0.51 % and 0.57 %. (On a 0.2 m
-    // cylinder the ends' reach covers the whole side: there 0.49 % from 3
-    // spacings, 0.72 % with the rims.)
+    // error that decays over √(αt): 0.384 % from 3 spacings, and with the
+    // rims, where the side meets an end, 0.416 %; bounds + 15 %: 0.44 % and
+    // 0.48 %. (Before the deeper rows beside the ends took their flux share
+    // from the side, 0.439 % and 0.503 %.)
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
-    assert!(near < 5.1e-3 && whole < 5.7e-3, "{near} {whole}");
+    assert!(near < 4.4e-3 && whole < 4.8e-3, "{near} {whole}");
 }
 
 #[test]
@@ -982,9 +1069,9 @@ fn cylinder_coupled_through_an_interface_map() {
     );
     // The map adds no error to the solver's own: its fit averages elements.
     assert!(faces <= native, "{faces} > {native}");
-    // Around the whole circumference: measured 0.23 % at 20 particles per
-    // radius (faces 0.20 %); bound + 15 %.
-    assert!(native < 0.0027, "{native}");
+    // Around the whole circumference: measured 0.21 % at 20 particles per
+    // radius (faces 0.19 %); bound + 15 %.
+    assert!(native < 0.0025, "{native}");
 }
 
 #[test]

@@ -405,7 +405,14 @@ type Share = (Option<u32>, f64, glam::DVec3);
 /// Elsewhere (the end of a heated patch, edges between two boundaries, walls
 /// beside a held face) a particle keeps its shares. Deeper rows the closure
 /// reaches but the map does not, whose c_i are small and mostly negative,
-/// join the element of their nearest surface point. The shares are then
+/// join the element of their nearest surface point, or, where that point is
+/// not on a flux face (an insulated face beside the wall, nearer than the
+/// wall: a box's side face, a cylinder's end), the wall of the nearest
+/// particle of their support that the map reaches. Without their shares the
+/// element's balance gives their c_i to the rows above, and a wall that cuts
+/// the lattice off its half-spacing planes is first order there (a flat
+/// heated face 0.1 spacing from the first particles: 1.33 % of the rise at
+/// L/20, 0.64 % at L/40; with them 0.37 % and 0.073 %). The shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
 /// delivers exactly q A_e. Returns, per particle whose shares follow its
 /// row (c_i, before balancing), the wall normal n its share was taken along.
@@ -464,8 +471,22 @@ pub(crate) fn consistent_flux(
                 }
                 None => {
                     let fp = geo.shapes[b as usize].nearest(x);
-                    let own = Geometry::boundary_at(scene, b as usize, fp.face, fp.point)?;
-                    (fp, own)
+                    match Geometry::boundary_at(scene, b as usize, fp.face, fp.point)? {
+                        Some(k) if scene.boundaries[k as usize].condition.is_flux() => (fp, Some(k)),
+                        // The nearest face is not a flux face (an insulated
+                        // face beside the wall, nearer than the wall itself):
+                        // the wall of the nearest particle the map reaches.
+                        _ => {
+                            let near = op
+                                .neighbours(i)
+                                .filter(|&(j, _)| total[j] > 0.0 && !mixed[j] && geo.body[j] == b)
+                                .map(|(j, _)| (geo.position[j].distance_squared(x), j))
+                                .min_by(|p, q| p.0.total_cmp(&q.0));
+                            let Some((_, j)) = near else { return Ok(None) };
+                            let el = &geo.elements[main[j].1 as usize];
+                            (geo.shapes[b as usize].nearest(el.point), boundary[j].flatten())
+                        }
+                    }
                 }
             };
             let Some(k) = own else { return Ok(None) };
