@@ -992,16 +992,17 @@ fn tilted_cylinder_with_side_flux() {
         100.0 * middle,
         100.0 * straight
     );
-    // Measured: beyond the ends' reach 0.122 % against the aligned 0.213 %,
-    // so the two orientations agree within 0.09 % (required: 0.2 %). Nearer
+    // Measured: beyond the ends' reach 0.159 % against the aligned 0.213 %,
+    // so the two orientations agree within 0.06 % (required: 0.2 %). Nearer
     // the ends the tilted ends' insulated closure (mirrors interpolated
     // trilinearly across a plane no lattice plane follows) adds an axial
-    // error that decays over √(αt): 0.384 % from 3 spacings, and with the
-    // rims, where the side meets an end, 0.416 %; bounds + 15 %: 0.44 % and
-    // 0.48 %. (Before the deeper rows beside the ends took their flux share
-    // from the side, 0.439 % and 0.503 %.)
+    // error that decays over √(αt): 0.439 % from 3 spacings, and with the
+    // rims, where the side meets an end, 0.503 %; bounds 0.51 % and 0.57 %.
+    // (With the deeper rows beside the tilted ends given the side's flux
+    // share, as beside aligned ends, 0.384 % and 0.416 % here but 0.62 % and
+    // 0.65 % at 30 per radius: their residual is partly the ends' own.)
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
-    assert!(near < 4.4e-3 && whole < 4.8e-3, "{near} {whole}");
+    assert!(near < 5.1e-3 && whole < 5.7e-3, "{near} {whole}");
 }
 
 #[test]

@@ -405,10 +405,10 @@ type Share = (Option<u32>, f64, glam::DVec3);
 /// Elsewhere (the end of a heated patch, edges between two boundaries, walls
 /// beside a held face) a particle keeps its shares. Deeper rows the closure
 /// reaches but the map does not, whose c_i are small and mostly negative,
-/// join the element of their nearest surface point, or, where that point is
-/// not on a flux face (an insulated face beside the wall, nearer than the
-/// wall: a box's side face, a cylinder's end), the wall of the nearest
-/// particle of their support that the map reaches. Without their shares the
+/// join the element of their nearest surface point, or, where that point
+/// lies on an insulated lattice-aligned face beside the wall, nearer than
+/// the wall (a box's side face, an aligned cylinder's end), the wall of the
+/// nearest particle of their support that the map reaches. Without their shares the
 /// element's balance gives their c_i to the rows above, and a wall that cuts
 /// the lattice off its half-spacing planes is first order there (a flat
 /// heated face 0.1 spacing from the first particles: 1.33 % of the rise at
@@ -471,12 +471,15 @@ pub(crate) fn consistent_flux(
                 }
                 None => {
                     let fp = geo.shapes[b as usize].nearest(x);
+                    let aligned = fp.normal.abs().max_element() > 1.0 - 1e-12;
                     match Geometry::boundary_at(scene, b as usize, fp.face, fp.point)? {
-                        Some(k) if scene.boundaries[k as usize].condition.is_flux() => (fp, Some(k)),
-                        // The nearest face is not a flux face (an insulated
-                        // face beside the wall, nearer than the wall itself):
+                        // The nearest face is an insulated lattice-aligned
+                        // face beside the wall, nearer than the wall itself,
+                        // whose mirrors are exact on the wall's linear field:
                         // the wall of the nearest particle the map reaches.
-                        _ => {
+                        // (Beside a tilted insulated face the row's residual
+                        // is partly that face's own; such rows stay out.)
+                        None if aligned => {
                             let near = op
                                 .neighbours(i)
                                 .filter(|&(j, _)| total[j] > 0.0 && !mixed[j] && geo.body[j] == b)
@@ -486,6 +489,7 @@ pub(crate) fn consistent_flux(
                             let el = &geo.elements[main[j].1 as usize];
                             (geo.shapes[b as usize].nearest(el.point), boundary[j].flatten())
                         }
+                        own => (fp, own),
                     }
                 }
             };
