@@ -218,6 +218,15 @@ impl PointStencil {
         }
     }
 
+    /// The number of [`PointStencil::rows`], without collecting them.
+    pub(crate) fn row_count(&self) -> usize {
+        match self {
+            PointStencil::Interior(_) => 1,
+            PointStencil::Wall { wall, .. } => wall.samples.len(),
+            PointStencil::Edge(e) => e.inner.iter().map(PointStencil::row_count).sum(),
+        }
+    }
+
     /// Evaluates at temperatures `t` with the current element loads.
     pub fn eval(&self, t: &[f64], loads: &[ElementLoad]) -> f64 {
         let v: Vec<f64> = self.rows().into_iter().map(|w| dot(w, t)).collect();
@@ -233,7 +242,7 @@ impl PointStencil {
                 let mut values = Vec::with_capacity(e.inner.len());
                 let mut at = 0;
                 for p in &e.inner {
-                    let n = p.rows().len();
+                    let n = p.row_count();
                     values.push(p.eval_rows(&v[at..at + n], loads));
                     at += n;
                 }
@@ -395,15 +404,16 @@ fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
 /// the edge: a heated face at its edge with a convective face, 1.5
 /// spacings from a held face, read 1.07 % of the rise off that way, and
 /// 0.21 % in the tensor form.
+///
+/// `cond` is the condition of `fp`'s own footprint ([`footprint_condition`]).
 fn edge_stencil(
     scene: &Scene,
     geo: &Geometry,
     b: u32,
-    fp: &FacePoint,
+    (fp, cond): (&FacePoint, WallCondition),
     others: &[FacePoint],
     k: f64,
 ) -> Result<PointStencil> {
-    let cond = footprint_condition(scene, geo, b, fp)?;
     let Some((next, rest)) = others.split_first() else {
         return Ok(PointStencil::Wall { wall: WallStencil::new(geo, b, fp.point, fp.normal, k, cond), depth: 0.0 });
     };
@@ -413,7 +423,9 @@ fn edge_stencil(
     for s in depths {
         let shift = |f: &FacePoint| FacePoint { point: f.point - fp.normal * s, ..*f };
         let rest: Vec<FacePoint> = rest.iter().map(shift).collect();
-        inner.push(edge_stencil(scene, geo, b, &shift(next), &rest, k)?);
+        let next = shift(next);
+        let next_cond = footprint_condition(scene, geo, b, &next)?;
+        inner.push(edge_stencil(scene, geo, b, (&next, next_cond), &rest, k)?);
     }
     let outer =
         WallStencil { samples: depths.iter().map(|&s| (Vec::new(), s)).collect(), conductivity: k, condition: cond };
@@ -544,11 +556,14 @@ impl Model {
                 .into_iter()
                 .filter(|o| !geo.is_contact(o.point, o.normal, b as u32))
                 .collect();
-            let held = matches!(footprint_condition(scene, geo, b as u32, &fp)?, WallCondition::Temperature(_));
-            if !others.is_empty() && !held {
-                return edge_stencil(scene, geo, b as u32, &fp, &others, k);
+            let cond = footprint_condition(scene, geo, b as u32, &fp)?;
+            if !others.is_empty() && !matches!(cond, WallCondition::Temperature(_)) {
+                return edge_stencil(scene, geo, b as u32, (&fp, cond), &others, k);
             }
-            return wall(0.0);
+            return Ok(PointStencil::Wall {
+                wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
+                depth: 0.0,
+            });
         }
         // Between a free surface and the second particle row the wall profile
         // (quadratic, with the wall flux) beats linear interpolation, whose
