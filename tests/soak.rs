@@ -147,10 +147,13 @@ async fn owner(
 /// An error of a daemon that went away: UNAVAILABLE, or the connection reset under the call.
 fn gone(e: &tonic::Status) -> bool {
     // A kill in the middle of an answer reaches hyper as an h2 error
-    // reading the body (the socket's broken pipe), not as a transport error.
+    // reading the body (the socket's broken pipe), not as a transport error;
+    // one while the request is still going out cancels it, its source the
+    // transport's "connection closed".
     e.code() == Code::Unavailable
         || (e.code() == Code::Unknown
             && (e.message().contains("transport error") || e.message().contains("error reading a body")))
+        || (e.code() == Code::Cancelled && format!("{e:?}").contains("connection closed"))
 }
 
 /// Reads fields and probes of every domain until `stop` (load beside the steps).
