@@ -811,7 +811,7 @@ fn cylinder_scene(a: f64, ppr: f64, bc: &str) -> String {
     cylinder_scene_with(a, ppr, bc, "")
 }
 
-/// [`cylinder_scene`] with extra numerics lines `numerics`.
+/// [`cylinder_scene`] with extra numerics lines `numerics_lines`.
 fn cylinder_scene_with(a: f64, ppr: f64, bc: &str, numerics_lines: &str) -> String {
     format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.1], radius = {a:?} }}\n\

@@ -408,11 +408,12 @@ type Share = (Option<u32>, f64, glam::DVec3);
 /// join the element of their nearest surface point, or, where that point
 /// lies on an insulated lattice-aligned face beside the wall, nearer than
 /// the wall (a box's side face, an aligned cylinder's end), the wall of the
-/// nearest particle of their support that the map reaches. Without their shares the
-/// element's balance gives their c_i to the rows above, and a wall that cuts
-/// the lattice off its half-spacing planes is first order there (a flat
-/// heated face 0.1 spacing from the first particles: 1.33 % of the rise at
-/// L/20, 0.64 % at L/40; with them 0.37 % and 0.073 %). The shares are then
+/// nearest particle of their support that the map reaches. Without their
+/// shares the element's balance gives their c_i to the rows above, and a
+/// wall that cuts the lattice off its half-spacing planes is first order
+/// there (a flat heated face 0.1 spacing from the first particles: 1.33 % of
+/// the rise at L/20, 0.64 % at L/40; with them 0.37 % and 0.073 %). The
+/// shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
 /// delivers exactly q A_e. Returns, per particle whose shares follow its
 /// row (c_i, before balancing), the wall normal n its share was taken along.
@@ -461,14 +462,16 @@ pub(crate) fn consistent_flux(
             }
             let b = geo.body[i];
             let x = geo.position[i];
-            // The wall the particle's flux comes from: its largest share's
-            // element, or the nearest surface point of one the map does not
-            // reach.
+            // The wall of reached particle j: its largest share's element
+            // (its surface point) and that element's boundary.
+            let wall_of = |j: usize| {
+                let el = &geo.elements[main[j].1 as usize];
+                (geo.shapes[b as usize].nearest(el.point), el.boundary)
+            };
+            // The wall the particle's flux comes from: its own, or the
+            // nearest surface point of one the map does not reach.
             let (fp, own) = match boundary[i] {
-                Some(own) => {
-                    let el = &geo.elements[main[i].1 as usize];
-                    (geo.shapes[b as usize].nearest(el.point), own)
-                }
+                Some(_) => wall_of(i),
                 None => {
                     let fp = geo.shapes[b as usize].nearest(x);
                     let aligned = fp.normal.abs().max_element() > 1.0 - 1e-12;
@@ -486,8 +489,7 @@ pub(crate) fn consistent_flux(
                                 .map(|(j, _)| (geo.position[j].distance_squared(x), j))
                                 .min_by(|p, q| p.0.total_cmp(&q.0));
                             let Some((_, j)) = near else { return Ok(None) };
-                            let el = &geo.elements[main[j].1 as usize];
-                            (geo.shapes[b as usize].nearest(el.point), boundary[j].flatten())
+                            wall_of(j)
                         }
                         own => (fp, own),
                     }

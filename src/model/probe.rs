@@ -410,7 +410,8 @@ fn edge_stencil(
     scene: &Scene,
     geo: &Geometry,
     b: u32,
-    (fp, cond): (&FacePoint, WallCondition),
+    fp: &FacePoint,
+    cond: WallCondition,
     others: &[FacePoint],
     k: f64,
 ) -> Result<PointStencil> {
@@ -425,7 +426,7 @@ fn edge_stencil(
         let rest: Vec<FacePoint> = rest.iter().map(shift).collect();
         let next = shift(next);
         let next_cond = footprint_condition(scene, geo, b, &next)?;
-        inner.push(edge_stencil(scene, geo, b, (&next, next_cond), &rest, k)?);
+        inner.push(edge_stencil(scene, geo, b, &next, next_cond, &rest, k)?);
     }
     let outer =
         WallStencil { samples: depths.iter().map(|&s| (Vec::new(), s)).collect(), conductivity: k, condition: cond };
@@ -547,9 +548,12 @@ impl Model {
         if !free && -fp.depth < 1.5 * dx {
             return Ok(PointStencil::Interior(contact_stencil(scene, geo, b as u32, &fp, -fp.depth.min(0.0))));
         }
+        let wall_with = |cond: WallCondition, depth: f64| PointStencil::Wall {
+            wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
+            depth,
+        };
         let wall = |depth: f64| -> Result<PointStencil> {
-            let cond = footprint_condition(scene, geo, b as u32, &fp)?;
-            Ok(PointStencil::Wall { wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond), depth })
+            Ok(wall_with(footprint_condition(scene, geo, b as u32, &fp)?, depth))
         };
         if free && fp.depth.abs() <= tol {
             let others: Vec<FacePoint> = faces_meeting(geo, b as u32, &fp)
@@ -558,12 +562,9 @@ impl Model {
                 .collect();
             let cond = footprint_condition(scene, geo, b as u32, &fp)?;
             if !others.is_empty() && !matches!(cond, WallCondition::Temperature(_)) {
-                return edge_stencil(scene, geo, b as u32, (&fp, cond), &others, k);
+                return edge_stencil(scene, geo, b as u32, &fp, cond, &others, k);
             }
-            return Ok(PointStencil::Wall {
-                wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
-                depth: 0.0,
-            });
+            return Ok(wall_with(cond, 0.0));
         }
         // Between a free surface and the second particle row the wall profile
         // (quadratic, with the wall flux) beats linear interpolation, whose
