@@ -228,6 +228,15 @@ impl Shape {
         }
     }
 
+    /// Whether face `face` is a plane (a box's faces, a cylinder's ends).
+    pub(crate) fn is_flat(&self, face: u8) -> bool {
+        match self {
+            Shape::Box { .. } => true,
+            Shape::Cylinder { .. } => face != 0,
+            Shape::Sphere { .. } | Shape::Mesh(_) => false,
+        }
+    }
+
     /// The nearest surface point to `p` (inside or outside), its face and
     /// outward normal; `depth` is signed (negative inside).
     pub fn nearest(&self, p: DVec3) -> FacePoint {

@@ -58,11 +58,23 @@ pub(crate) fn merge(v: &mut Vec<(u32, f64)>) {
     *v = out;
 }
 
-/// One ghost point's closure: its pairs (particle, conductance [W/K]), the
-/// mirror stencil φ, the fixed wall temperature of an antisymmetric image,
-/// and the flux faces it also lies beyond at such an edge (element, the
-/// ghost's distance beyond the face \[m\]).
-type Closure = (Vec<(u32, f64)>, Vec<(u32, f64)>, Option<f64>, Vec<(u32, f64)>);
+/// One ghost point's closure.
+pub(crate) struct Closure {
+    /// The ghost's pairs (particle, conductance [W/K]).
+    pub(crate) pairs: Vec<(u32, f64)>,
+    /// The mirror stencil φ (particle, weight [-]).
+    pub(crate) phi: Vec<(u32, f64)>,
+    /// The fixed wall temperature \[K\] of an antisymmetric image.
+    wall: Option<f64>,
+    /// The flux faces it also lies beyond at such an edge (element, the
+    /// ghost's distance beyond the face \[m\]).
+    flux_faces: Vec<(u32, f64)>,
+    /// The ghost point \[m\].
+    pub(crate) point: glam::DVec3,
+    /// The outward normal of the one flat face, not a lattice plane, that a
+    /// plain mirror reflects it across ([`super::tangential`]).
+    pub(crate) flat: Option<glam::DVec3>,
+}
 
 /// Adds the ghost closures to `asm`, the constant power of
 /// fixed-temperature closures to `power`, and returns the edge corrections
@@ -150,7 +162,7 @@ pub(crate) fn close_surfaces(
                     };
                     x.1 *= kappa / (2.0 * kb);
                 }
-                return Ok(Some((pairs, phi, None, Vec::new())));
+                return Ok(Some(Closure { pairs, phi, wall: None, flux_faces: Vec::new(), point: g, flat: None }));
             }
             let (mut phi, present) = geo.trilinear(mirror, Some(b));
             if present < 1e-6 {
@@ -182,12 +194,21 @@ pub(crate) fn close_surfaces(
             if wall.is_none() {
                 flux_faces.clear();
             }
-            Ok(Some((pairs, phi, wall.map(|w| w.1), flux_faces)))
+            // A plain mirror across one flat face that no lattice plane
+            // follows (there the image is not a particle).
+            let flat = (wall.is_none()
+                && parts.len() == 1
+                && phi.len() > 1
+                && geo.shapes[b as usize].is_flat(parts[0].face)
+                && parts[0].normal.abs().max_element() < 1.0 - 1e-12)
+                .then_some(parts[0].normal);
+            Ok(Some(Closure { pairs, phi, wall: wall.map(|w| w.1), flux_faces, point: g, flat }))
         })
         .collect();
+    let mut closures: Vec<Closure> = closures.into_iter().filter_map(Result::transpose).collect::<Result<_>>()?;
+    super::tangential::in_plane_exact(geo, &mut closures);
     let mut edges = Vec::new();
-    for c in closures {
-        let Some((pairs, phi, wall, flux_faces)) = c? else { continue };
+    for Closure { pairs, phi, wall, flux_faces, .. } in closures {
         for &(e, d) in &flux_faces {
             let k = scene.material_of(geo.elements[e as usize].body as usize).conductivity;
             edges.extend(pairs.iter().map(|&(i, g)| (e, i, -4.0 * g * d / k)));

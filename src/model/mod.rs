@@ -27,6 +27,7 @@ pub mod kernel;
 pub mod load;
 pub mod probe;
 pub(crate) mod runs;
+pub(crate) mod tangential;
 
 use glam::DVec3;
 use rayon::prelude::*;
