@@ -941,68 +941,84 @@ fn curved_wall_order_of_accuracy() {
     assert!(o_max > 1.39 && o_rms > 1.37, "orders {o_max} {o_rms}: {e:?}");
 }
 
-#[test]
-fn tilted_cylinder_with_side_flux() {
-    // The cylinder of `cylinder_with_side_flux` with its axis 30° off the
-    // lattice's z axis (in the x–z plane), 0.4 m long: its insulated ends are
-    // flat faces not aligned with the lattice, which the infinite cylinder's
-    // solution still satisfies (no axial gradient). Wall temperature at
-    // Fo = 0.1, 20 per radius, against the aligned cylinder's, on the side
-    // beyond two diffusion lengths 2√(αt) (12.6 spacings) from either end,
-    // where the ends' own closure no longer reaches: the side's dependence on
-    // its orientation alone.
+/// The cylinder of `cylinder_with_side_flux` with its axis 30° off the
+/// lattice's z axis (in the x–z plane), 0.4 m long, at `ppr` particles per
+/// radius: per Fourier number of `fos`, its exact surface rise and the
+/// largest wall-temperature error (in parts of it) over the whole side, 3
+/// spacings or more from either end, and beyond two diffusion lengths
+/// 2√(αt) from them.
+fn tilted_cylinder_errors(ppr: f64, fos: &[f64]) -> Vec<(f64, f64, f64, f64)> {
     let a = 0.2;
     let axis = glam::DVec3::new(0.2, 0.0, 0.34641016151377546);
     let text = format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(a / 20.0, "precision = \"f64\""),
+        numerics(a / ppr, "precision = \"f64\""),
         material("steel", STEEL.0, STEEL.1, STEEL.2),
         axis.to_array()
     );
     let mut d = domain(&text);
-    let t = 0.1 * a * a / alpha();
-    d.advance_to(t).unwrap();
-    let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
-    let w = d.wall_temperatures("f").unwrap();
     let side = d.scene().boundaries.iter().position(|b| b.name == "f").unwrap() as u32;
-    let (dx, len, ax) = (a / 20.0, axis.length(), axis.normalize());
-    let reach = 2.0 * (alpha() * t).sqrt();
-    // (whole side with its rims; 3 spacings or more from either end; beyond
-    // the ends' reach)
-    let (mut whole, mut near, mut middle) = (0.0f64, 0.0f64, 0.0f64);
-    for ((_, e), v) in d.geometry().boundary_elements(side).zip(&w) {
-        let err = (v - 300.0 - rise).abs() / rise;
-        let s = e.point.dot(ax);
-        whole = whole.max(err);
-        if s.min(len - s) >= 3.0 * dx {
-            near = near.max(err);
-        }
-        if s.min(len - s) >= reach {
-            middle = middle.max(err);
-        }
-    }
+    let (dx, len, ax) = (a / ppr, axis.length(), axis.normalize());
+    fos.iter()
+        .map(|&fo| {
+            let t = fo * a * a / alpha();
+            d.advance_to(t).unwrap();
+            let rise = cylinder_flux(a, t, 1e4, STEEL.2, alpha(), a);
+            let w = d.wall_temperatures("f").unwrap();
+            let reach = 2.0 * (alpha() * t).sqrt();
+            let (mut whole, mut near, mut middle) = (0.0f64, 0.0f64, 0.0f64);
+            for ((_, e), v) in d.geometry().boundary_elements(side).zip(&w) {
+                let err = (v - 300.0 - rise).abs() / rise;
+                let s = e.point.dot(ax);
+                whole = whole.max(err);
+                if s.min(len - s) >= 3.0 * dx {
+                    near = near.max(err);
+                }
+                if s.min(len - s) >= reach {
+                    middle = middle.max(err);
+                }
+            }
+            println!(
+                "tilted cylinder {ppr} per radius, Fo = {fo}: wall temperature around the whole side {:.3} %, \
+                 3 spacings or more from the ends {:.3} %, beyond 2√(αt) from them {:.3} %",
+                100.0 * whole,
+                100.0 * near,
+                100.0 * middle
+            );
+            (rise, whole, near, middle)
+        })
+        .collect()
+}
+
+#[test]
+fn tilted_cylinder_with_side_flux() {
+    // Its insulated ends are flat faces not aligned with the lattice, which
+    // the infinite cylinder's solution still satisfies (no axial gradient).
+    // Beyond the ends' reach the side's dependence on its orientation alone,
+    // against the aligned cylinder's; nearer the ends, and at the rims where
+    // the side meets an end, the ends' closure as well.
+    let e20 = tilted_cylinder_errors(20.0, &[0.02, 0.1]);
     let (mut aligned, _) = heated_cylinder(20.0, "");
-    let straight = wall_error(&mut aligned, rise).0;
-    println!(
-        "tilted cylinder 20 per radius, Fo = 0.1: wall temperature around the whole side {:.3} %, \
-         3 spacings or more from the ends {:.3} %, beyond 2√(αt) from them {:.3} % (aligned {:.3} %)",
-        100.0 * whole,
-        100.0 * near,
-        100.0 * middle,
-        100.0 * straight
-    );
-    // Measured: beyond the ends' reach 0.159 % against the aligned 0.213 %,
-    // so the two orientations agree within 0.06 % (required: 0.2 %). Nearer
-    // the ends the tilted ends' insulated closure (mirrors interpolated
-    // trilinearly across a plane no lattice plane follows) adds an axial
-    // error that decays over √(αt): 0.439 % from 3 spacings, and with the
-    // rims, where the side meets an end, 0.503 %; bounds 0.51 % and 0.57 %.
-    // (With the deeper rows beside the tilted ends given the side's flux
-    // share, as beside aligned ends, 0.384 % and 0.416 % here but 0.62 % and
-    // 0.65 % at 30 per radius: their residual is partly the ends' own.)
+    let straight = wall_error(&mut aligned, e20[1].0).0;
+    println!("aligned cylinder 20 per radius, Fo = 0.1: {:.3} %", 100.0 * straight);
+    // Measured at Fo 0.1: beyond the ends' reach 0.150 % against the
+    // aligned 0.213 %, so the two orientations agree within 0.07 %
+    // (required: 0.2 %); from 3 spacings 0.181 %, with the rims 0.230 %;
+    // at Fo 0.02 with the rims 0.548 % (required: 1 %). Bounds + 15 %.
+    // With the ends' closure as the symmetric mirror builds it (ghost
+    // conductances not scaled, `model::tangential`) the rows beside the
+    // ends were off by up to 1.3 times their heat rate and the figures
+    // were 0.159, 0.439 and 0.503 %, and 1.012 % at Fo 0.02.
+    let (_, whole, near, middle) = e20[1];
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
-    assert!(near < 5.1e-3 && whole < 5.7e-3, "{near} {whole}");
+    assert!(near < 2.1e-3 && whole < 2.65e-3, "{near} {whole}");
+    assert!(e20[0].1 < 6.3e-3, "{:?}", e20[0]);
+    // At 30 per radius, Fo 0.1: 0.139 % with the rims (was 0.326 %); at 10
+    // per radius 0.645 % (was 0.757 %): order 1.40 from 10 to 30 (was
+    // 0.77). Asserted: it falls from 20, and the bound + 15 %.
+    let e30 = tilted_cylinder_errors(30.0, &[0.1]);
+    assert!(e30[0].1 < 1.6e-3 && e30[0].1 < whole, "{:?}", e30[0]);
 }
 
 #[test]

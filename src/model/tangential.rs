@@ -211,3 +211,58 @@ pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::DVec3;
+
+    use crate::scene::Scene;
+    use crate::{geometry::Geometry, model::Model};
+
+    /// Largest |(K u)_r| / (K_rr dx |∇u|) of the in-plane linear field u of
+    /// the base of an insulated cylinder (radius 0.1 m, 10 spacings; 0.2 m
+    /// long) with its axis along `axis`, over the rows within three spacings
+    /// of the base and more than four under the side (no ghost beyond the
+    /// side), and the K of that model.
+    fn end_rows_residual(axis: DVec3) -> (f64, Model) {
+        let text = format!(
+            "[numerics]\nspacing = 0.01\n[[material]]\nname = \"steel\"\ndensity = 7850.0\nspecific_heat = 460.0\nconductivity = 45.0\n\
+             [[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = 0.1 }}\n",
+            (axis * 0.2).to_array()
+        );
+        let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
+        let geo = Geometry::build(&scene).unwrap();
+        let m = Model::build(&scene, &geo).unwrap();
+        let dx = 0.01;
+        // In the base's plane: perpendicular to the axis.
+        let t = axis.cross(DVec3::Y).try_normalize().unwrap_or(DVec3::X);
+        let u: Vec<f64> = geo.position.iter().map(|x| t.dot(*x)).collect();
+        let mut y = vec![0.0; u.len()];
+        m.op.apply(&u, &mut y);
+        let mut worst: f64 = 0.0;
+        for (r, x) in geo.position.iter().enumerate() {
+            let s = x.dot(axis);
+            let rho = (*x - axis * s).length();
+            if s < 3.0 * dx && rho < 0.1 - 4.0 * dx {
+                worst = worst.max(y[r].abs() / (m.op.diag[r] * dx));
+            }
+        }
+        (worst, m)
+    }
+
+    #[test]
+    fn rows_beside_a_tilted_flat_face_are_exact_in_its_plane() {
+        // Axis 30° off z: the base is a plane no lattice plane follows.
+        // Measured 0.0062 with the scaled conductances (what the
+        // regularisation leaves), 0.076 with the closure's own; bound the
+        // measured + 15 %.
+        let tilted = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
+        let (worst, m) = end_rows_residual(tilted);
+        assert!(worst < 7.1e-3, "{worst}");
+        // Energy is still conserved: zero row sums.
+        assert!(m.op.excess.iter().zip(&m.op.diag).all(|(e, d)| e.abs() <= 1e-12 * d));
+        // Along a lattice axis the base is a lattice plane: exact as built.
+        let (worst, _) = end_rows_residual(DVec3::Z);
+        assert!(worst < 1e-12, "{worst}");
+    }
+}
