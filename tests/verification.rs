@@ -946,14 +946,14 @@ fn curved_wall_order_of_accuracy() {
 /// radius: per Fourier number of `fos`, its exact surface rise and the
 /// largest wall-temperature error (in parts of it) over the whole side, 3
 /// spacings or more from either end, and beyond two diffusion lengths
-/// 2√(αt) from them.
-fn tilted_cylinder_errors(ppr: f64, fos: &[f64]) -> Vec<(f64, f64, f64, f64)> {
+/// 2√(αt) from them; `numerics_lines` adds lines to its `[numerics]`.
+fn tilted_cylinder_errors(ppr: f64, fos: &[f64], numerics_lines: &str) -> Vec<(f64, f64, f64, f64)> {
     let a = 0.2;
     let axis = glam::DVec3::new(0.2, 0.0, 0.34641016151377546);
     let text = format!(
         "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = {a:?} }}\n\
          [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(a / ppr, "precision = \"f64\""),
+        numerics(a / ppr, &format!("precision = \"f64\"\n{numerics_lines}")),
         material("steel", STEEL.0, STEEL.1, STEEL.2),
         axis.to_array()
     );
@@ -980,8 +980,9 @@ fn tilted_cylinder_errors(ppr: f64, fos: &[f64]) -> Vec<(f64, f64, f64, f64)> {
                 }
             }
             println!(
-                "tilted cylinder {ppr} per radius, Fo = {fo}: wall temperature around the whole side {:.3} %, \
+                "tilted cylinder {ppr} per radius, Fo = {fo} [{numerics_lines}]: {} steps, wall temperature around the whole side {:.3} %, \
                  3 spacings or more from the ends {:.3} %, beyond 2√(αt) from them {:.3} %",
+                d.steps(),
                 100.0 * whole,
                 100.0 * near,
                 100.0 * middle
@@ -998,27 +999,32 @@ fn tilted_cylinder_with_side_flux() {
     // Beyond the ends' reach the side's dependence on its orientation alone,
     // against the aligned cylinder's; nearer the ends, and at the rims where
     // the side meets an end, the ends' closure as well.
-    let e20 = tilted_cylinder_errors(20.0, &[0.02, 0.1]);
+    let e20 = tilted_cylinder_errors(20.0, &[0.02, 0.1], "");
     let (mut aligned, _) = heated_cylinder(20.0, "");
     let straight = wall_error(&mut aligned, e20[1].0).0;
     println!("aligned cylinder 20 per radius, Fo = 0.1: {:.3} %", 100.0 * straight);
-    // Measured at Fo 0.1: beyond the ends' reach 0.150 % against the
+    // Measured at Fo 0.1: beyond the ends' reach 0.146 % against the
     // aligned 0.213 %, so the two orientations agree within 0.07 %
-    // (required: 0.2 %); from 3 spacings 0.181 %, with the rims 0.230 %;
-    // at Fo 0.02 with the rims 0.548 % (required: 1 %). Bounds + 15 %.
+    // (required: 0.2 %); from 3 spacings 0.332 %, with the rims 0.371 %;
+    // at Fo 0.02 with the rims 0.736 % (required: 1 %). Bounds + 15 %.
     // With the ends' closure as the symmetric mirror builds it (ghost
     // conductances not scaled, `model::tangential`) the rows beside the
     // ends were off by up to 1.3 times their heat rate and the figures
     // were 0.159, 0.439 and 0.503 %, and 1.012 % at Fo 0.02.
     let (_, whole, near, middle) = e20[1];
     assert!((middle - straight).abs() < 2e-3, "{middle} vs {straight}");
-    assert!(near < 2.1e-3 && whole < 2.65e-3, "{near} {whole}");
-    assert!(e20[0].1 < 6.3e-3, "{:?}", e20[0]);
-    // At 30 per radius, Fo 0.1: 0.139 % with the rims (was 0.326 %); at 10
-    // per radius 0.645 % (was 0.757 %): order 1.40 from 10 to 30 (was
-    // 0.77). Asserted: it falls from 20, and the bound + 15 %.
-    let e30 = tilted_cylinder_errors(30.0, &[0.1]);
-    assert!(e30[0].1 < 1.6e-3 && e30[0].1 < whole, "{:?}", e30[0]);
+    assert!(near < 3.8e-3 && whole < 4.3e-3, "{near} {whole}");
+    assert!(e20[0].1 < 8.5e-3, "{:?}", e20[0]);
+    // At 30 per radius, Fo 0.1: 0.247 % with the rims (was 0.326 %).
+    // Asserted: it falls from 20, and the bound + 15 %.
+    let e30 = tilted_cylinder_errors(30.0, &[0.1], "");
+    assert!(e30[0].1 < 2.85e-3 && e30[0].1 < whole, "{:?}", e30[0]);
+    // A tighter fit (flat_face_regularization 0.01 for the default 1.0):
+    // 0.230 % with the rims at 20 per radius, for 199 explicit steps to
+    // Fo 0.1 instead of 162 (170 as built); its heated rows beside the ends
+    // hold less heat. Asserted: more accurate, bound + 15 %.
+    let tight = tilted_cylinder_errors(20.0, &[0.1], "flat_face_regularization = 0.01");
+    assert!(tight[0].1 < 2.65e-3 && tight[0].1 < whole, "{:?}", tight[0]);
 }
 
 #[test]

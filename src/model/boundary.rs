@@ -206,7 +206,7 @@ pub(crate) fn close_surfaces(
         })
         .collect();
     let mut closures: Vec<Closure> = closures.into_iter().filter_map(Result::transpose).collect::<Result<_>>()?;
-    super::tangential::in_plane_exact(geo, &mut closures);
+    super::tangential::in_plane_exact(geo, &mut closures, scene.numerics.flat_face_regularization);
     let mut edges = Vec::new();
     for Closure { pairs, phi, wall, flux_faces, .. } in closures {
         for &(e, d) in &flux_faces {

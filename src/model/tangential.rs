@@ -31,21 +31,25 @@
 //! ε = −Aᵀ (A Aᵀ + μ I)⁻¹ b (Golub & Van Loan, *Matrix Computations*, 4th
 //! ed., 2013, §6.1.4), by conjugate gradients on A Aᵀ + μ I. On
 //! lattice-aligned faces D_r is zero and nothing changes.
+//!
+//! μ, relative to the mean diagonal of A Aᵀ, is the scene's
+//! `flat_face_regularization`. Smaller meets the rows more closely, with
+//! larger scalings, and makes the heated rows beside such a face hold less
+//! heat for their rows to stay exact on uniformly heating fields
+//! (`capacity`), which shortens the explicit step. On the tilted cylinder
+//! at 10 / 20 / 30 particles per radius (wall error over the whole side at
+//! Fo 0.1, in % of the rise; explicit steps to Fo 0.1): closure as built
+//! 0.757 / 0.503 / 0.326 % (43 / 170 / 395 steps); μ = 1 (the default)
+//! 0.757 / 0.371 / 0.247 % (42 / 162 / 413); μ = 0.3 0.717 / 0.335 / 0.211 %
+//! (42 / 172 / 523); μ = 0.1 – / 0.300 / 0.173 % (– / 182 / 652); μ = 0.01
+//! 0.645 / 0.230 / 0.139 % (43 / 199 / 679), in about 350 iterations
+//! against 40 at μ = 1.
 
 use glam::DVec3;
 use rayon::prelude::*;
 
 use super::boundary::{tangents, Closure};
 use crate::geometry::Geometry;
-
-/// Tikhonov weight μ relative to the mean diagonal of A Aᵀ [-]. Default
-/// 0.01; useful range 1e-3 to 1. Smaller meets the rows more closely, with
-/// larger scalings and more iterations: on the tilted cylinder at 20 / 30
-/// particles per radius (wall error over the whole side at Fo 0.1, before
-/// 0.503 / 0.326 % of the rise) 1e-3 gives 0.198 / 0.123 % in about 1050
-/// iterations, 0.01 gives 0.230 / 0.139 % in 350, 0.1 gives 0.300 / 0.173 %
-/// in 115 and 1 gives 0.371 / 0.247 % in 38.
-const REGULARISATION: f64 = 0.01;
 
 /// Most conjugate-gradient iterations [-].
 const ITERATIONS: usize = 3000;
@@ -55,8 +59,10 @@ const TOLERANCE: f64 = 1e-12;
 
 /// Scales the conductances of the flat-face closures in `closures`
 /// (`Closure::flat`) so that the rows they touch are exact on in-plane
-/// linear fields (module docs).
-pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure]) {
+/// linear fields (module docs), with the Tikhonov weight μ =
+/// `regularization` [-] times the mean diagonal of A Aᵀ
+/// ([`crate::scene::Numerics::flat_face_regularization`]).
+pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure], regularization: f64) {
     let n = geo.len();
     let dx = geo.lattice.dx;
     // Per row: the entries (closure, pair, v_r) of flat closures that touch
@@ -160,7 +166,7 @@ pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure]) {
             .for_each(|(u, o)| *o = (tptr[u]..tptr[u + 1]).map(|q| tval[q] * x[trow[q] as usize]).sum());
     };
     let mean_diag = val.iter().map(|x| x * x).sum::<f64>() / m as f64;
-    let mu = REGULARISATION * mean_diag;
+    let mu = regularization * mean_diag;
     let normal_op = |x: &[f64], tmp: &mut [f64], out: &mut [f64]| {
         at(x, tmp);
         out.par_iter_mut().enumerate().for_each(|(k, o)| {
@@ -223,10 +229,11 @@ mod tests {
     /// the base of an insulated cylinder (radius 0.1 m, 10 spacings; 0.2 m
     /// long) with its axis along `axis`, over the rows within three spacings
     /// of the base and more than four under the side (no ghost beyond the
-    /// side), and the K of that model.
-    fn end_rows_residual(axis: DVec3) -> (f64, Model) {
+    /// side), and the K of that model; `numerics` adds lines to its
+    /// `[numerics]`.
+    fn end_rows_residual(axis: DVec3, numerics: &str) -> (f64, Model) {
         let text = format!(
-            "[numerics]\nspacing = 0.01\n[[material]]\nname = \"steel\"\ndensity = 7850.0\nspecific_heat = 460.0\nconductivity = 45.0\n\
+            "[numerics]\nspacing = 0.01\n{numerics}\n[[material]]\nname = \"steel\"\ndensity = 7850.0\nspecific_heat = 460.0\nconductivity = 45.0\n\
              [[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = {:?}, radius = 0.1 }}\n",
             (axis * 0.2).to_array()
         );
@@ -253,16 +260,18 @@ mod tests {
     #[test]
     fn rows_beside_a_tilted_flat_face_are_exact_in_its_plane() {
         // Axis 30° off z: the base is a plane no lattice plane follows.
-        // Measured 0.0062 with the scaled conductances (what the
-        // regularisation leaves), 0.076 with the closure's own; bound the
-        // measured + 15 %.
+        // Measured 0.0197 with the default regularisation and 0.0062 at
+        // 0.01 (what the regularisation leaves), 0.076 with the closure's
+        // own conductances; bounds the measured + 15 %.
         let tilted = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
-        let (worst, m) = end_rows_residual(tilted);
+        let (worst, _) = end_rows_residual(tilted, "");
+        assert!(worst < 0.0227, "{worst}");
+        let (worst, m) = end_rows_residual(tilted, "flat_face_regularization = 0.01");
         assert!(worst < 7.1e-3, "{worst}");
         // Energy is still conserved: zero row sums.
         assert!(m.op.excess.iter().zip(&m.op.diag).all(|(e, d)| e.abs() <= 1e-12 * d));
         // Along a lattice axis the base is a lattice plane: exact as built.
-        let (worst, _) = end_rows_residual(DVec3::Z);
+        let (worst, _) = end_rows_residual(DVec3::Z, "");
         assert!(worst < 1e-12, "{worst}");
     }
 }

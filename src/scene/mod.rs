@@ -119,6 +119,14 @@ pub struct Numerics {
     /// exchange heat. Default `conduct`.
     #[serde(default)]
     pub gaps: GapRule,
+    /// Tikhonov weight of the fit that scales the ghost conductances of
+    /// flat faces no lattice plane follows, relative to its equations'
+    /// mean diagonal [-] (docs/method.md, "Flat faces off the lattice").
+    /// Smaller meets the rows beside such faces more closely, at the price
+    /// of smaller particle volumes there and so a shorter explicit step.
+    /// Default 1.0; range [1e-3, 1e3].
+    #[serde(default = "default_flat_face_regularization")]
+    pub flat_face_regularization: f64,
 }
 
 /// `[numerics] gaps`: the exchange between particles of two bodies whose
@@ -164,6 +172,9 @@ fn default_true() -> bool {
 }
 fn default_step_fraction() -> f64 {
     0.2
+}
+fn default_flat_face_regularization() -> f64 {
+    1.0
 }
 
 fn default_max_stages() -> usize {

@@ -117,6 +117,13 @@ pub fn validate(s: &Scene) -> Result<()> {
             ),
         ));
     }
+    if !(1e-3..=1e3).contains(&n.flat_face_regularization) {
+        return Err(CalorError::invalid(
+            t,
+            "flat_face_regularization",
+            format!("must be in [1e-3, 1e3], got {}", n.flat_face_regularization),
+        ));
+    }
     if !(n.step_fraction > 0.0 && n.step_fraction <= 10.0) {
         return Err(CalorError::invalid(t, "step_fraction", format!("must be in (0, 10], got {}", n.step_fraction)));
     }
