@@ -109,6 +109,10 @@ fn out_of_range_numerics() {
     expect(&with("spacing = 0.1", "spacing = 0.1\nsafety_factor = 1.5"), &["numerics", "safety_factor"]);
     expect(&with("spacing = 0.1", "spacing = 0.1\nsolver_tolerance = 0.5"), &["numerics", "solver_tolerance"]);
     expect(&with("spacing = 0.1", "spacing = 0.1\ntime_step = -1.0"), &["numerics", "time_step"]);
+    expect(
+        &with("spacing = 0.1", "spacing = 0.1\nflat_face_regularization = 0.0"),
+        &["numerics", "flat_face_regularization", "[1e-3, 1e3]"],
+    );
     // Refused from the lattice's size, before any allocation.
     expect(&with("spacing = 0.1", "spacing = 1e-5"), &["numerics", "spacing", "cells", "coarsen"]);
     // Within the cell limit but above the particle limit: the exact count.
