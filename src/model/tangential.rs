@@ -51,6 +51,10 @@ use rayon::prelude::*;
 use super::boundary::{tangents, Closure};
 use crate::geometry::Geometry;
 
+/// One equation of the fit: its coefficients (unknown, value [W/K]) and
+/// the residual D_r(u) \[W/K\] it cancels.
+type Equation = (Vec<(u32, f64)>, f64);
+
 /// Most conjugate-gradient iterations [-].
 const ITERATIONS: usize = 3000;
 
@@ -95,7 +99,7 @@ pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure], regulariz
     // u = t·(x − x_r)/dx, the coefficients (unknown, (G_p/2) v_r (v_p·u))
     // and D_r(u).
     let closures_ref = &*closures;
-    let equations: Vec<Vec<(Vec<(u32, f64)>, f64)>> = (0..n)
+    let equations: Vec<Vec<Equation>> = (0..n)
         .into_par_iter()
         .map(|r| {
             let entries = &touch[r];
