@@ -67,6 +67,9 @@ const TOLERANCE: f64 = 1e-12;
 /// `regularization` [-] times the mean diagonal of A Aᵀ
 /// ([`crate::scene::Numerics::flat_face_regularization`]).
 pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure], regularization: f64) {
+    if closures.iter().all(|c| c.flat.is_none()) {
+        return;
+    }
     let n = geo.len();
     let dx = geo.lattice.dx;
     // Per row: the entries (closure, pair, v_r) of flat closures that touch
@@ -90,9 +93,6 @@ pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure], regulariz
                 touch[j as usize].push((c as u32, p as u32, -w));
             }
         }
-    }
-    if unknowns == 0 {
-        return;
     }
     // The equations of each row touched by flat closures of one normal and
     // with no ghost beyond another face: per in-plane direction t, with
