@@ -26,7 +26,8 @@
 //! unless the row has ghosts beyond another face (the rows a heated side's
 //! closure reaches: their shares and volumes follow their rows as they are,
 //! [`super::boundary::consistent_flux`], `capacity`). A ε = −b is
-//! underdetermined (about nine pairs per equation), and solved in the
+//! underdetermined (4.5 unknowns per equation on the tilted cylinder at 20
+//! per radius), and solved in the
 //! Tikhonov-regularised least-norm sense,
 //! ε = −Aᵀ (A Aᵀ + μ I)⁻¹ b (Golub & Van Loan, *Matrix Computations*, 4th
 //! ed., 2013, §6.1.4), by conjugate gradients on A Aᵀ + μ I. On
