@@ -151,13 +151,14 @@ impl Assembler {
 
 /// Items bucketed by row, each row's items in the order they came (a
 /// counting sort).
-struct Buckets<T> {
+pub(crate) struct Buckets<T> {
     start: Vec<usize>,
     items: Vec<T>,
 }
 
 impl<T: Copy + Default> Buckets<T> {
-    fn new(n: usize, items: impl Iterator<Item = (u32, T)> + Clone) -> Self {
+    /// The `items` (row, item) in `n` rows.
+    pub(crate) fn new(n: usize, items: impl Iterator<Item = (u32, T)> + Clone) -> Self {
         let mut start = vec![0usize; n + 1];
         for (r, _) in items.clone() {
             start[r as usize + 1] += 1;
@@ -174,7 +175,8 @@ impl<T: Copy + Default> Buckets<T> {
         Buckets { start, items: out }
     }
 
-    fn row(&self, r: usize) -> &[T] {
+    /// Row `r`'s items.
+    pub(crate) fn row(&self, r: usize) -> &[T] {
         &self.items[self.start[r]..self.start[r + 1]]
     }
 }

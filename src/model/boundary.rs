@@ -44,6 +44,11 @@ pub(crate) fn tangents(n: glam::DVec3) -> (glam::DVec3, glam::DVec3) {
     (t1, n.cross(t1))
 }
 
+/// Whether unit normal `n` lies along a lattice axis.
+pub(crate) fn lattice_aligned(n: glam::DVec3) -> bool {
+    n.abs().max_element() > 1.0 - 1e-12
+}
+
 /// Sorts weights by particle, adds those of one particle and drops zeros.
 pub(crate) fn merge(v: &mut Vec<(u32, f64)>) {
     v.sort_by_key(|x| x.0);
@@ -200,8 +205,8 @@ pub(crate) fn close_surfaces(
                 && parts.len() == 1
                 && phi.len() > 1
                 && geo.shapes[b as usize].is_flat(parts[0].face)
-                && parts[0].normal.abs().max_element() < 1.0 - 1e-12)
-                .then_some(parts[0].normal);
+                && !lattice_aligned(parts[0].normal))
+            .then_some(parts[0].normal);
             Ok(Some(Closure { pairs, phi, wall: wall.map(|w| w.1), flux_faces, point: g, flat }))
         })
         .collect();
@@ -495,7 +500,7 @@ pub(crate) fn consistent_flux(
                 Some(_) => wall_of(i),
                 None => {
                     let fp = geo.shapes[b as usize].nearest(x);
-                    let aligned = fp.normal.abs().max_element() > 1.0 - 1e-12;
+                    let aligned = lattice_aligned(fp.normal);
                     match Geometry::boundary_at(scene, b as usize, fp.face, fp.point)? {
                         // The nearest face is an insulated lattice-aligned
                         // face beside the wall, nearer than the wall itself,

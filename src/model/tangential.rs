@@ -49,6 +49,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use super::assembly::Buckets;
 use super::boundary::{tangents, Closure};
 use crate::geometry::Geometry;
 
@@ -148,27 +149,15 @@ pub(crate) fn in_plane_exact(geo: &Geometry, closures: &mut [Closure], regulariz
     if m == 0 {
         return;
     }
-    let mut tptr = vec![0usize; unknowns + 1];
-    for &u in &col {
-        tptr[u as usize + 1] += 1;
-    }
-    for u in 0..unknowns {
-        tptr[u + 1] += tptr[u];
-    }
-    let (mut trow, mut tval) = (vec![0u32; col.len()], vec![0.0; col.len()]);
-    let mut next = tptr.clone();
-    for k in 0..m {
-        for q in ptr[k]..ptr[k + 1] {
-            let u = col[q] as usize;
-            trow[next[u]] = k as u32;
-            tval[next[u]] = val[q];
-            next[u] += 1;
-        }
-    }
+    let (rows_of, col_of, val_of) = (&ptr, &col, &val);
+    let columns = Buckets::new(
+        unknowns,
+        (0..m).flat_map(|k| (rows_of[k]..rows_of[k + 1]).map(move |q| (col_of[q], (k as u32, val_of[q])))),
+    );
     let at = |x: &[f64], out: &mut [f64]| {
         out.par_iter_mut()
             .enumerate()
-            .for_each(|(u, o)| *o = (tptr[u]..tptr[u + 1]).map(|q| tval[q] * x[trow[q] as usize]).sum());
+            .for_each(|(u, o)| *o = columns.row(u).iter().map(|&(k, v)| v * x[k as usize]).sum());
     };
     let mean_diag = val.iter().map(|x| x * x).sum::<f64>() / m as f64;
     let mu = regularization * mean_diag;
