@@ -688,6 +688,111 @@ fn heated_face_at_a_corner_with_a_fixed_and_a_convective_face() {
     assert!(worst < 5e-3, "{worst}");
 }
 
+/// Wall temperatures of `d`'s first boundary, `name`, against `exact` at their
+/// elements' points: the largest error in parts of `rise` and its point.
+fn boundary_wall_error(
+    d: &mut calor::Domain,
+    name: &str,
+    exact: impl Fn([f64; 3]) -> f64,
+    rise: f64,
+) -> (f64, [f64; 3]) {
+    let w = d.wall_temperatures(name).unwrap();
+    d.geometry()
+        .boundary_elements(0)
+        .zip(&w)
+        .map(|((_, e), v)| ((v - 300.0 - exact(e.point.to_array())).abs() / rise, e.point.to_array()))
+        .fold((0.0, [0.0; 3]), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+#[test]
+fn faces_of_one_heated_boundary_meeting_at_an_edge() {
+    // The plate of the cases above heated by 10 kW/m² through x = 0 and
+    // y = 0 as one boundary: the edge between them belongs to both faces.
+    // The exact rise is the sum of the two faces' V1 profiles; at Fo = 0.05
+    // each V1 error is 0.030 % at L/40, so the edge, where both add,
+    // carries 0.060 %. Against the same faces as two boundaries (whose
+    // edge particles take each face's flux share separately) every
+    // particle must agree to round-off: the edge's shares are each face's
+    // own (`boundary::consistent_flux`). Taken along the mean of the faces'
+    // normals they were 1/√2 of it, and the edge read 12 % of the rise
+    // cold at 20 per side.
+    let (l, dx) = (0.1, 0.1 / 40.0);
+    let heated = |name: &str, faces: &str| {
+        format!("[[boundary]]\nname = \"{name}\"\nbody = \"plate\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n")
+    };
+    let (mut one, t) = heated_plate(&heated("f", "\"x-\", \"y-\""));
+    let (two, _) = heated_plate(&(heated("f", "\"x-\"") + &heated("g", "\"y-\"")));
+    let exact = |p: [f64; 3]| v1(p[0], t, 1e4, STEEL.2, alpha(), l) + v1(p[1], t, 1e4, STEEL.2, alpha(), l);
+    let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), l);
+    let apart = max_abs_diff(&one.temperature(), &two.temperature()) / rise;
+    let (wall, at_wall) = boundary_wall_error(&mut one, "f", exact, rise);
+    let inside = (0..=40)
+        .map(|i| {
+            let p = [1.5 * dx, i as f64 * l / 40.0, 2.0 * dx];
+            (at(&one, p) - 300.0 - exact(p)).abs() / rise
+        })
+        .fold(0.0, f64::max);
+    println!(
+        "two faces of one boundary, Fo = 0.05, 40 per side: wall {:.3} % (at {at_wall:?}), x = 1.5 dx {:.3} % of one face's rise; as two boundaries {apart:.1e} apart",
+        100.0 * wall,
+        100.0 * inside
+    );
+    // Measured 0.060 % on the wall (largest at the edge: the two V1
+    // errors), 0.060 % 1.5 spacings in; bound +15 %. The two set-ups
+    // differ by round-off (the shares agree to 1e-12 of an area; bound
+    // 1e-10 of the rise).
+    assert!(wall < 6.9e-4 && inside < 6.9e-4, "{wall} {inside}");
+    assert!(apart < 1e-10, "{apart}");
+}
+
+#[test]
+fn cube_heated_through_all_its_faces_converges_at_second_order() {
+    // A 0.2 m steel cube heated by 10 kW/m² through all six faces as one
+    // boundary: every edge and corner is a meeting of faces of the
+    // boundary. The exact rise is the sum of the three directions' V1
+    // profiles (half-width 0.1 m, the centre planes insulated by symmetry).
+    // Wall temperatures over the whole surface, corners included, in parts
+    // of one face's rise, at 10 and 20 particles per half-width.
+    let (half, c) = (0.1, 0.2);
+    let errors: Vec<(f64, f64)> = [10.0, 20.0]
+        .iter()
+        .map(|&n| {
+            let text = format!(
+                "{}{}{}[[boundary]]\nname = \"f\"\nbody = \"cube\"\nfaces = [\"x-\", \"x+\", \"y-\", \"y+\", \"z-\", \"z+\"]\n\
+                 type = \"heat_flux\"\nheat_flux = 1.0e4\n",
+                numerics(half / n, "precision = \"f64\""),
+                material("steel", STEEL.0, STEEL.1, STEEL.2),
+                box_body("cube", "steel", 300.0, [c - half; 3], [c + half; 3])
+            );
+            let mut d = domain(&text);
+            let mut at_fo = [0.0; 2];
+            for (k, fo) in [0.02, 0.1].into_iter().enumerate() {
+                let t = fo * half * half / alpha();
+                d.advance_to(t).unwrap();
+                let exact = |p: [f64; 3]| p.iter().map(|x| v1(half - (x - c).abs(), t, 1e4, STEEL.2, alpha(), half)).sum();
+                let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), half);
+                let (e, p) = boundary_wall_error(&mut d, "f", exact, rise);
+                println!("cube heated on all faces, {n} per half-width, Fo = {fo}: wall {:.3} % (at {p:?})", 100.0 * e);
+                at_fo[k] = e;
+            }
+            (at_fo[0], at_fo[1])
+        })
+        .collect();
+    // Measured at 10 / 20 per half-width: 3.68 / 0.903 % at Fo 0.02 (the
+    // profile then 2.8 spacings deep at 20), 0.721 / 0.180 % at Fo 0.1,
+    // largest beside the corners, where three faces' V1 errors add: order
+    // 2.0 at both times. Bounds: the finer errors +15 %, and the order above
+    // 1.8 (along the mean normal the corners were 25 % off, order 0.7). The
+    // cube's far side, 0.2 + 0.1, is 0.30000000000000004 m: its faces must
+    // still split into whole spacings (one element more per side, off the
+    // particles' planes, read 0.228 % at Fo 0.1).
+    let order = |a: f64, b: f64| (a / b).log2();
+    let (early, late) = (order(errors[0].0, errors[1].0), order(errors[0].1, errors[1].1));
+    println!("cube heated on all faces: order {early:.2} (Fo 0.02), {late:.2} (Fo 0.1)");
+    assert!(errors[1].0 < 1.04e-2 && errors[1].1 < 2.07e-3, "{errors:?}");
+    assert!(early > 1.8 && late > 1.8, "{early} {late}");
+}
+
 #[test]
 fn wall_two_particles_thick() {
     // A wall of two particle rows, flux on one face, fixed temperature on the

@@ -322,7 +322,7 @@ impl Shape {
         let mut out = Vec::new();
         match self {
             Shape::Box { lo, hi } => {
-                let per_axis = |l: f64| (l / ds).ceil().max(1.0) as usize;
+                let per_axis = |l: f64| pieces(l, ds).max(1);
                 let n = (hi - lo).to_array().map(per_axis);
                 out.reserve(2 * (n[0] * n[1] + n[1] * n[2] + n[2] * n[0]));
                 for a in 0..3 {
@@ -347,8 +347,8 @@ impl Shape {
             }
             Shape::Cylinder { base, axis, length, radius } => {
                 let (u, w) = frame(*axis);
-                let nt = ((2.0 * PI * radius / ds).ceil() as usize).max(8);
-                let nz = ((length / ds).ceil() as usize).max(1);
+                let nt = pieces(2.0 * PI * radius, ds).max(8);
+                let nz = pieces(*length, ds).max(1);
                 let dth = 2.0 * PI / nt as f64;
                 for it in 0..nt {
                     let th = (it as f64 + 0.5) * dth;
@@ -364,12 +364,12 @@ impl Shape {
                     }
                 }
                 // Disks in rings of equal width; each ring split in arcs of length ≤ ds.
-                let nr = ((radius / ds).ceil() as usize).max(1);
+                let nr = pieces(*radius, ds).max(1);
                 for (face, centre, normal) in [(1u8, *base, -*axis), (2u8, *base + *axis * *length, *axis)] {
                     for ir in 0..nr {
                         let (r0, r1) = (radius * ir as f64 / nr as f64, radius * (ir + 1) as f64 / nr as f64);
                         let rm = 0.5 * (r0 + r1);
-                        let na = ((2.0 * PI * rm / ds).ceil() as usize).max(3);
+                        let na = pieces(2.0 * PI * rm, ds).max(3);
                         let area = PI * (r1 * r1 - r0 * r0) / na as f64;
                         for ia in 0..na {
                             let th = (ia as f64 + 0.5) * 2.0 * PI / na as f64;
@@ -385,12 +385,12 @@ impl Shape {
             }
             Shape::Sphere { center, radius } => {
                 // Bands of equal polar angle; band area 2πR²(cos θ0 − cos θ1), split in arcs.
-                let nb = ((PI * radius / ds).ceil() as usize).max(2);
+                let nb = pieces(PI * radius, ds).max(2);
                 for ib in 0..nb {
                     let (t0, t1) = (PI * ib as f64 / nb as f64, PI * (ib + 1) as f64 / nb as f64);
                     let tm = 0.5 * (t0 + t1);
                     let band = 2.0 * PI * radius * radius * (t0.cos() - t1.cos());
-                    let na = ((2.0 * PI * radius * tm.sin() / ds).ceil() as usize).max(3);
+                    let na = pieces(2.0 * PI * radius * tm.sin(), ds).max(3);
                     for ia in 0..na {
                         let ph = (ia as f64 + 0.5) * 2.0 * PI / na as f64;
                         let n = DVec3::new(tm.sin() * ph.cos(), tm.sin() * ph.sin(), tm.cos());
@@ -406,7 +406,7 @@ impl Shape {
             Shape::Mesh(m) => {
                 for (t, n) in m.tris.iter().zip(&m.normals) {
                     let e = [(t[1] - t[0]).length(), (t[2] - t[1]).length(), (t[0] - t[2]).length()];
-                    let k = ((e[0].max(e[1]).max(e[2]) / ds).ceil() as usize).max(1);
+                    let k = pieces(e[0].max(e[1]).max(e[2]), ds).max(1);
                     let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length() / (k * k) as f64;
                     let (a, b) = ((t[1] - t[0]) / k as f64, (t[2] - t[0]) / k as f64);
                     for i in 0..k {
@@ -634,9 +634,26 @@ fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     a + ab * (vb * denom) + ac * (vc * denom)
 }
 
+/// The number of pieces of length at most `ds` \[m\] that a length `l` \[m\]
+/// splits into, a length within 1e-9 of a whole number of pieces counting
+/// as that number: a box side written 0.1 + 0.2 is 0.30000000000000004 m,
+/// and one piece more would put every element of the face off the
+/// particles' half-spacing planes.
+fn pieces(l: f64, ds: f64) -> usize {
+    (l / ds * (1.0 - 1e-9)).ceil() as usize
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_side_a_rounding_over_whole_spacings_keeps_their_count() {
+        // 0.1 + 0.2 = 0.30000000000000004: still 40 elements of 0.005 m.
+        let s = Shape::Box { lo: DVec3::splat(0.1), hi: DVec3::splat(0.1 + 0.2) };
+        assert_eq!(s.samples(0.005).len(), 6 * 40 * 40);
+        assert_eq!(pieces(0.2 * (1.0 + 1e-6), 0.005), 41);
+    }
 
     #[test]
     fn sample_areas_are_exact() {

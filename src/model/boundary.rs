@@ -29,7 +29,7 @@
 
 use rayon::prelude::*;
 
-use super::assembly::Assembler;
+use super::assembly::{Assembler, Buckets};
 use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
 use crate::error::Result;
@@ -401,8 +401,51 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
 }
 
 /// A particle's consistent share c_i \[m²\], with its element where the
-/// flux map does not reach it, and the wall normal it was taken along.
-type Share = (Option<u32>, f64, glam::DVec3);
+/// flux map does not reach it, and the wall normal it was taken along
+/// (`None` where its shares come from several faces).
+type Share = (Option<u32>, f64, Option<glam::DVec3>);
+
+/// Cosine of the angle between two element normals beyond which the
+/// elements under one particle belong to different faces that meet at an
+/// edge (30°: a smooth wall turns by dx/R, 3° at 20 particles per radius,
+/// between a particle's elements; a box's or a cylinder's edges by 90°) [-].
+const EDGE_COSINE: f64 = 0.866;
+
+/// The gradient g of the linear field that carries a unit flux through
+/// each face a particle's shares come from, `shares` (area \[m²\], element
+/// normal) of its map entries: n_f·g = 1 for every face f, the faces the
+/// clusters of normals within [`EDGE_COSINE`] of each other, each face's
+/// normal its area-weighted mean. One face gives its normal; two or three
+/// (an edge, a corner) the least-norm solution g = N (NᵀN)⁻¹ 1 of the
+/// faces' normals N, which sums the faces' normals where they are
+/// orthogonal. Returns g and the number of faces, or `None` beyond three.
+fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, usize)> {
+    let mut faces: Vec<glam::DVec3> = Vec::with_capacity(3);
+    for &(a, n) in shares {
+        match faces.iter_mut().find(|f| f.normalize().dot(n) >= EDGE_COSINE) {
+            Some(f) => *f += n * a,
+            None => faces.push(n * a),
+        }
+    }
+    let faces: Vec<glam::DVec3> = faces.iter().map(|f| f.normalize()).collect();
+    let g = match faces.as_slice() {
+        [n] => *n,
+        [a, b] => {
+            // N (NᵀN)⁻¹ 1 for two unit normals: (a + b) / (1 + a·b).
+            (*a + *b) / (1.0 + a.dot(*b))
+        }
+        [a, b, c] => {
+            // Three independent faces: g solves the three equations exactly.
+            let m = glam::DMat3::from_cols(*a, *b, *c).transpose();
+            if m.determinant().abs() < 1e-6 {
+                return None;
+            }
+            m.inverse() * glam::DVec3::ONE
+        }
+        _ => return None,
+    };
+    Some((g, faces.len()))
+}
 
 /// The flux shares that make the discrete equations exact on the wall's
 /// own linear field (`FluxMap::flux`).
@@ -423,7 +466,11 @@ type Share = (Option<u32>, f64, glam::DVec3);
 /// rise.
 ///
 /// Each particle's share is c_i, with n the mean normal of its shares in
-/// [`flux_map`], where that field is the particle's whole story: its shares
+/// [`flux_map`], or, where those shares come from faces of the boundary
+/// that meet at an edge or a corner, with n replaced by the gradient of the
+/// field that carries q through each face ([`wall_gradient`]; along the mean
+/// normal a box edge took 1/√2 of its flux and read 12 % of the rise cold),
+/// where that field is the particle's whole story: its shares
 /// come from one boundary, the wall within a spacing of its wall point
 /// (4 × 4 points of the tangent plane, as the probes' footprint) lies on
 /// that boundary or on insulated faces parallel to n (the field has no
@@ -452,8 +499,14 @@ pub(crate) fn consistent_flux(
 ) -> Result<Vec<Option<glam::DVec3>>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
-    let (mut total, mut normal, mut boundary) = (vec![0.0; n], vec![glam::DVec3::ZERO; n], vec![None; n]);
+    let (mut total, mut boundary) = (vec![0.0; n], vec![None; n]);
     let mut mixed = vec![false; n];
+    // Each particle's shares (area, element normal), for its faces.
+    let (ptr, particle, area) = (&map.ptr, &map.particle, &map.area);
+    let shares = Buckets::new(
+        n,
+        (0..elements).flat_map(|e| (ptr[e]..ptr[e + 1]).map(move |k| (particle[k], (area[k], geo.elements[e].normal)))),
+    );
     // Each particle's largest share: (area, element).
     let mut main = vec![(0.0, 0u32); n];
     for e in 0..elements {
@@ -461,7 +514,6 @@ pub(crate) fn consistent_flux(
         for k in map.ptr[e]..map.ptr[e + 1] {
             let i = map.particle[k] as usize;
             total[i] += map.area[k];
-            normal[i] += el.normal * map.area[k];
             if map.area[k] > main[i].0 {
                 main[i] = (map.area[k], e as u32);
             }
@@ -546,11 +598,14 @@ pub(crate) fn consistent_flux(
                     }
                 }
             }
-            let (element, nrm) = if reached {
-                (None, normal[i].normalize())
+            let (element, grad, nrm) = if reached {
+                // Several faces at an edge or a corner: the field that carries
+                // the flux through each (its capacity stays its part of the body).
+                let Some((g, faces)) = wall_gradient(shares.row(i)) else { return Ok(None) };
+                (None, g, (faces == 1).then_some(g))
             } else {
                 match geo.element_near(fp.point, b, fp.face, own) {
-                    Some(e) => (Some(e), geo.elements[e as usize].normal),
+                    Some(e) => (Some(e), geo.elements[e as usize].normal, Some(geo.elements[e as usize].normal)),
                     None => return Ok(None),
                 }
             };
@@ -561,7 +616,7 @@ pub(crate) fn consistent_flux(
             for k in op.row_ptr[i]..op.row_ptr[i + 1] {
                 sum += (x - geo.position[op.col[k] as usize]) * op.val[k];
             }
-            let c = nrm.dot(sum) / conductivity[i];
+            let c = grad.dot(sum) / conductivity[i];
             Ok(Some((element, c, nrm)))
         })
         .collect();
@@ -576,7 +631,7 @@ pub(crate) fn consistent_flux(
             None => share[i] = Some(c),
             Some(e) => extra[e as usize].push((i as u32, c)),
         }
-        consistent[i] = Some(nrm);
+        consistent[i] = nrm;
     }
     // The map with the unreached particles' entries (area 0: no convective
     // share), each element's entries by particle; `fixed` marks entries
@@ -833,6 +888,52 @@ mod tests {
         plane.flux_map.flux = plane.flux_map.area.clone();
         let tangent = rel(&plane.load().0);
         assert!(consistent < 0.35 && tangent > 0.6, "consistent {consistent}, tangent plane {tangent}");
+    }
+
+    #[test]
+    fn wall_gradient_carries_a_unit_flux_through_each_face() {
+        use glam::DVec3;
+        let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
+        // A smooth wall (normals 3° apart) is one face: its mean normal.
+        let tilt = (y * 3f64.to_radians().sin() + x * 3f64.to_radians().cos()).normalize();
+        let (g, faces) = super::wall_gradient(&[(1.0, x), (1.0, tilt)]).unwrap();
+        assert_eq!(faces, 1);
+        assert!((g - (x + tilt).normalize()).length() < 1e-12, "{g}");
+        // An edge and a corner of orthogonal faces: the sum of the normals,
+        // whatever the faces' areas.
+        let (g, faces) = super::wall_gradient(&[(0.2, x), (0.7, y)]).unwrap();
+        assert_eq!(faces, 2);
+        assert!((g - (x + y)).length() < 1e-12, "{g}");
+        let (g, faces) = super::wall_gradient(&[(0.2, -x), (0.7, y), (0.1, -z), (0.3, y)]).unwrap();
+        assert_eq!(faces, 3);
+        assert!((g - (y - x - z)).length() < 1e-12, "{g}");
+        // An edge of 60°: n·g = 1 on both faces.
+        let b = (x * 0.5 + y * 0.75f64.sqrt()).normalize();
+        let (g, _) = super::wall_gradient(&[(1.0, x), (1.0, b)]).unwrap();
+        assert!((g.dot(x) - 1.0).abs() < 1e-12 && (g.dot(b) - 1.0).abs() < 1e-12, "{g}");
+        // Four faces have no such field in general.
+        assert!(super::wall_gradient(&[(1.0, x), (1.0, y), (1.0, z), (1.0, -x)]).is_none());
+    }
+
+    #[test]
+    fn flux_shares_at_edges_and_corners_of_one_boundary_are_each_faces_own() {
+        // Faces of one boundary that meet at an edge or a corner: a particle
+        // there takes each face's share, as if the faces were separate
+        // boundaries (the map's areas, to round-off). Along the mean of the
+        // faces' normals it took 1/√2 of its flux at an edge, and the edge
+        // read 12 % of the rise cold.
+        for faces in ["\"x-\", \"y-\"", "\"x-\", \"x+\", \"y-\", \"y+\", \"z-\", \"z+\""] {
+            let text = steel_body("{ type = \"box\", min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }", 0.01)
+                + &format!(
+                    "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n"
+                );
+            let (_, m) = build(&text);
+            let map = &m.flux_map;
+            let largest = map.area.iter().fold(0.0f64, |x, y| x.max(*y));
+            for (a, f) in map.area.iter().zip(&map.flux) {
+                assert!((a - f).abs() <= 1e-12 * largest, "faces {faces}: {a} vs {f}");
+            }
+        }
     }
 
     #[test]
