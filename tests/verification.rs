@@ -732,17 +732,38 @@ fn faces_of_one_heated_boundary_meeting_at_an_edge() {
             (at(&one, p) - 300.0 - exact(p)).abs() / rise
         })
         .fold(0.0, f64::max);
+    // Probes on the face x = 0 between the edge and the first particle row.
+    let near: Vec<f64> = [0.0, 0.05, 0.1, 0.25, 0.4, 0.5]
+        .iter()
+        .map(|j| {
+            let p = [0.0, j * dx, 2.0 * dx];
+            (at(&one, p) - 300.0 - exact(p)) / rise
+        })
+        .collect();
     println!(
-        "two faces of one boundary, Fo = 0.05, 40 per side: wall {:.3} % (at {at_wall:?}), x = 1.5 dx {:.3} % of one face's rise; as two boundaries {apart:.1e} apart",
+        "two faces of one boundary, Fo = 0.05, 40 per side: wall {:.3} % (at {at_wall:?}), x = 1.5 dx {:.3} % of one face's rise; probes 0 to 0.5 dx from the edge {:.3?} %; as two boundaries {apart:.1e} apart",
         100.0 * wall,
-        100.0 * inside
+        100.0 * inside,
+        near.iter().map(|e| 100.0 * e).collect::<Vec<_>>()
     );
     // Measured 0.060 % on the wall (largest at the edge: the two V1
     // errors), 0.060 % 1.5 spacings in; bound +15 %. The two set-ups
     // differ by round-off (the shares agree to 1e-12 of an area; bound
     // 1e-10 of the rise).
+    // The probes between the edge and the first row read 0.060 % too (the
+    // other face's wall profile at each sample, `probe::near_edge_stencil`);
+    // extrapolated there by moving least squares they read −0.160 % a
+    // twentieth of a spacing from the edge and −0.053 % at a quarter.
     assert!(wall < 6.9e-4 && inside < 6.9e-4, "{wall} {inside}");
+    assert!(near.iter().all(|e| e.abs() < 6.9e-4), "{near:?}");
     assert!(apart < 1e-10, "{apart}");
+}
+
+/// The exact rise at p of a cube (centre `c` on each axis, half-width
+/// `half`) heated by 10 kW/m² through all its faces: the sum of the three
+/// directions' V1 profiles (the centre planes insulated by symmetry).
+fn cube_rise(p: [f64; 3], c: f64, half: f64, t: f64) -> f64 {
+    p.iter().map(|x| v1(half - (x - c).abs(), t, 1e4, STEEL.2, alpha(), half)).sum()
 }
 
 #[test]
@@ -769,7 +790,7 @@ fn cube_heated_through_all_its_faces_converges_at_second_order() {
             for (k, fo) in [0.02, 0.1].into_iter().enumerate() {
                 let t = fo * half * half / alpha();
                 d.advance_to(t).unwrap();
-                let exact = |p: [f64; 3]| p.iter().map(|x| v1(half - (x - c).abs(), t, 1e4, STEEL.2, alpha(), half)).sum();
+                let exact = |p: [f64; 3]| cube_rise(p, c, half, t);
                 let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), half);
                 let (e, p) = boundary_wall_error(&mut d, "f", exact, rise);
                 println!("cube heated on all faces, {n} per half-width, Fo = {fo}: wall {:.3} % (at {p:?})", 100.0 * e);
@@ -1240,6 +1261,67 @@ fn stl_box_matches_the_box_shape() {
     assert!(worst_ab < 1e-3 && worst_exact < 1.5e-3, "{worst_ab} {worst_exact}");
     // STL stores f32 vertices (0.4 is 0.4 + 6e-9): areas agree to f32's 2⁻²³ ≈ 1.2e-7.
     assert!((a.heat_in() / b.heat_in() - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in(), b.heat_in());
+}
+
+#[test]
+fn stl_cube_heated_through_all_its_faces_matches_the_box() {
+    // The cube of `cube_heated_through_all_its_faces_converges_at_second_order`
+    // as an STL mesh, one face whose sharp edges the surface elements and
+    // the probes find by the angle between normals, against the box, whose
+    // faces are named. 20 per half-width, Fo = 0.1: wall temperatures over
+    // the whole surface against the exact rise, and probes along an edge
+    // and beside it.
+    let (half, c) = (0.1, 0.2);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("cube.stl"), box_stl([c - half; 3], [c + half; 3])).unwrap();
+    let head =
+        format!("{}{}", numerics(half / 20.0, "precision = \"f64\""), material("steel", STEEL.0, STEEL.1, STEEL.2));
+    let heated = |faces: &str| {
+        format!(
+            "[[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n"
+        )
+    };
+    let stl = format!(
+        "{head}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"stl\", path = \"cube.stl\" }}\n{}",
+        heated("\"surface\"")
+    );
+    let cube = format!(
+        "{head}{}{}",
+        box_body("c", "steel", 300.0, [c - half; 3], [c + half; 3]),
+        heated("\"x-\", \"x+\", \"y-\", \"y+\", \"z-\", \"z+\"")
+    );
+    let t = 0.1 * half * half / alpha();
+    let rise = v1(0.0, t, 1e4, STEEL.2, alpha(), half);
+    let dx = half / 20.0;
+    let mut wall = Vec::new();
+    let mut edge = Vec::new();
+    for text in [stl, cube] {
+        let mut d = calor::Domain::new(scene_in(&text, dir.path()), None, None).unwrap();
+        d.advance_to(t).unwrap();
+        wall.push(boundary_wall_error(&mut d, "f", |p| cube_rise(p, c, half, t), rise).0);
+        // Along the face x = c − half from its edge with y = c − half.
+        edge.push([0.0, 0.1, 0.25, 0.5, 1.0, 1.5].map(|j| {
+            (at(&d, [c - half, c - half + j * dx, c]) - 300.0 - cube_rise([c - half, c - half + j * dx, c], c, half, t))
+                / rise
+        }));
+    }
+    let apart = edge[0].iter().zip(&edge[1]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    println!(
+        "STL cube heated on all faces, 20 per half-width, Fo = 0.1: wall {:.3} % (box {:.3} %); probes from the edge {:.3?} % (box {:.3?} %)",
+        100.0 * wall[0],
+        100.0 * wall[1],
+        edge[0].map(|e| 100.0 * e),
+        edge[1].map(|e| 100.0 * e)
+    );
+    // Measured: the STL's wall 0.182 %, the box's 0.180 % (their elements
+    // differ: the mesh's triangles against the box's grid); bound +15 %.
+    // The probes read 0.122–0.124 % on both and agree to 1e-5 of the rise
+    // (the same stencils; the mesh stores f32 vertices); bound 1e-4. With
+    // one element per particle on the mesh's edges (the mean of the two
+    // faces' normals) the wall was 3.66 % off, and the probe on the edge,
+    // extrapolated along one face, read −0.42 % against the box's 0.124 %.
+    assert!(wall[0] < 2.1e-3, "{wall:?}");
+    assert!(apart < 1e-4, "{edge:?}");
 }
 
 #[test]

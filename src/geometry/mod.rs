@@ -23,6 +23,14 @@ pub use cost::BuildCost;
 pub use shape::{FacePoint, Shape, SurfaceSample};
 pub(crate) use volume::VOLUME_UNITS;
 
+/// Cosine of the angle between two surface normals beyond which two pieces
+/// of a body's surface under one particle belong to different faces that
+/// meet at an edge (30° \[-\]: a smooth wall turns by dx/R between a
+/// particle's pieces, 3° at 20 particles per radius; a box's, a cylinder's
+/// or an STL part's sharp edges by 90° or so). A mesh is one face, and its
+/// sharp edges are found this way.
+pub(crate) const EDGE_COSINE: f64 = 0.866;
+
 /// Marker of an empty lattice point.
 pub const EMPTY: u32 = u32::MAX;
 
@@ -362,8 +370,13 @@ impl Geometry {
                     self.unassigned_area += s.area;
                     continue;
                 };
+                // One element per particle, face and boundary, and per side
+                // of a sharp edge within a face (a mesh's).
+                let same = |a: &(Element, DVec3, DVec3)| {
+                    (a.0.face, a.0.boundary) == (s.face, bc) && a.2.normalize_or_zero().dot(s.normal) >= EDGE_COSINE
+                };
                 let mut link = first[j as usize];
-                while link != EMPTY && (acc[link as usize].0.face, acc[link as usize].0.boundary) != (s.face, bc) {
+                while link != EMPTY && !same(&acc[link as usize]) {
                     link = next[link as usize];
                 }
                 let e = if link != EMPTY {
@@ -534,6 +547,44 @@ mod tests {
                 assert!((sum / exact - 1.0).abs() < 5e-3, "{shape} face {f}: {sum} vs {exact}");
             }
             assert_eq!(g.unassigned_area, 0.0);
+        }
+    }
+
+    #[test]
+    fn a_mesh_s_sharp_edges_split_its_elements() {
+        // An STL cube is one face: each particle along an edge or at a
+        // corner has one element per side of the edge, on that side's
+        // plane and with its normal, as a box's faces give (one element
+        // with the mean normal put the wall profile on the diagonal: 2 % of
+        // the rise cold along the edges of a cube heated through all faces).
+        let dir = tempfile::tempdir().unwrap();
+        let c = |i: usize| [i & 1, (i >> 1) & 1, (i >> 2) & 1].map(|b| 0.1 + 0.2 * b as f64);
+        let mut stl = String::from("solid c\n");
+        for q in [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]] {
+            for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+                stl += "facet normal 0 0 0\nouter loop\n";
+                for v in t {
+                    stl += &format!("vertex {} {} {}\n", c(v)[0], c(v)[1], c(v)[2]);
+                }
+                stl += "endloop\nendfacet\n";
+            }
+        }
+        std::fs::write(dir.path().join("c.stl"), stl + "endsolid c\n").unwrap();
+        let text =
+            "[numerics]\nspacing = 0.02\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=1.0\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type = 'stl', path = 'c.stl' }\n";
+        let g = Geometry::build(&Scene::parse(text, dir.path()).unwrap()).unwrap();
+        let mut area = [0.0; 6];
+        for e in &g.elements {
+            let a = (0..3).max_by(|&a, &b| e.normal[a].abs().total_cmp(&e.normal[b].abs())).unwrap();
+            assert!((e.normal[a].abs() - 1.0).abs() < 1e-12, "normal {}", e.normal);
+            let plane = if e.normal[a] > 0.0 { 0.3 } else { 0.1 };
+            // STL vertices are f32: 0.3 is 0.3 + 1.2e-8.
+            assert!((e.point[a] - plane).abs() < 1e-7, "point {} normal {}", e.point, e.normal);
+            area[2 * a + (e.normal[a] > 0.0) as usize] += e.area;
+        }
+        for a in area {
+            assert!((a / 0.04 - 1.0).abs() < 1e-6, "{area:?}");
         }
     }
 

@@ -519,7 +519,7 @@ impl Mesh {
     /// split over the distinct planes that meet at p (one at a face, two at
     /// a sharp edge, three at a corner) as (normal, depth) with depths ≥ 0,
     /// as a box's per-face parts. Planes within 30° of each other are one
-    /// (a tessellated curved surface is one face).
+    /// (a tessellated curved surface is one face; [`super::EDGE_COSINE`]).
     fn beyond(&self, g: DVec3) -> (DVec3, Vec<(DVec3, f64)>) {
         let mut best = f64::INFINITY;
         let mut close: Vec<(f64, DVec3, DVec3)> = Vec::new();
@@ -539,7 +539,7 @@ impl Mesh {
             if n.dot(off) <= 0.0 {
                 continue;
             }
-            match planes.iter_mut().find(|m| m.normalize().dot(n) > 30f64.to_radians().cos()) {
+            match planes.iter_mut().find(|m| m.normalize().dot(n) >= super::EDGE_COSINE) {
                 Some(m) => *m += n,
                 None => planes.push(n),
             }

@@ -34,6 +34,7 @@ use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
 use crate::error::Result;
 use crate::geometry::Geometry;
+use crate::geometry::EDGE_COSINE;
 use crate::scene::Scene;
 
 /// Two unit tangents (t₁, t₂) of the plane with unit normal `n`, with
@@ -404,12 +405,6 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
 /// flux map does not reach it, and the wall normal it was taken along
 /// (`None` where its shares come from several faces).
 type Share = (Option<u32>, f64, Option<glam::DVec3>);
-
-/// Cosine of the angle between two element normals beyond which the
-/// elements under one particle belong to different faces that meet at an
-/// edge (30°: a smooth wall turns by dx/R, 3° at 20 particles per radius,
-/// between a particle's elements; a box's or a cylinder's edges by 90°) [-].
-const EDGE_COSINE: f64 = 0.866;
 
 /// The gradient g of the linear field that carries a unit flux through
 /// each face a particle's shares come from, `shares` (area \[m²\], element

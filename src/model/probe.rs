@@ -14,7 +14,7 @@ use glam::DVec3;
 use super::{ElementLoad, Model};
 use crate::error::{CalorError, Result};
 use crate::geometry::shape::FacePoint;
-use crate::geometry::Geometry;
+use crate::geometry::{Geometry, EDGE_COSINE};
 use crate::scene::Scene;
 
 /// Interpolation weights (particle, weight).
@@ -380,8 +380,10 @@ fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
     for (u, v) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
     {
         let (parts, _) = geo.shapes[b as usize].beyond(fp.point + (n + t1 * u + t2 * v) * eps);
-        for part in parts.into_iter().filter(|x| x.face != fp.face && (x.point - fp.point).length() < 4.0 * eps) {
-            if out.iter().all(|o| o.face != part.face) {
+        // Another face, or a mesh's face beyond a sharp edge.
+        let other = |a: &FacePoint, b: &FacePoint| a.face != b.face || a.normal.dot(b.normal) < EDGE_COSINE;
+        for part in parts.into_iter().filter(|x| other(x, fp) && (x.point - fp.point).length() < 4.0 * eps) {
+            if out.iter().all(|o| other(o, &part)) {
                 out.push(part);
             }
         }
@@ -431,6 +433,53 @@ fn edge_stencil(
     let outer =
         WallStencil { samples: depths.iter().map(|&s| (Vec::new(), s)).collect(), conductivity: k, condition: cond };
     Ok(PointStencil::Edge(Box::new(EdgeStencil { outer, inner })))
+}
+
+/// The stencil of a point `fp` on a free face of body `b` (conductivity
+/// `k`, footprint condition `cond`) within half a spacing of an edge with
+/// another free face, or `None` where it is not: [`edge_stencil`]'s
+/// profile along `fp`'s inward normal, each of whose samples at depth s
+/// that lies nearer the other face than the first particle row (half a
+/// spacing) is that face's own wall profile at the sample's depth below it,
+/// with that face's condition; the others are the samples of
+/// [`WallStencil::new`]. Moving least squares would extrapolate those
+/// samples towards the other face from particles at least half a spacing
+/// from it, across the steepest part of its profile: on a box heated on
+/// two adjacent faces at 20 per side, Fo 0.05, points a tenth of a spacing
+/// from the edge read 0.52 % of the rise cold (+0.24 % on the edge and
+/// half a spacing from it).
+fn near_edge_stencil(
+    scene: &Scene,
+    geo: &Geometry,
+    b: u32,
+    fp: &FacePoint,
+    cond: &WallCondition,
+    k: f64,
+) -> Result<Option<PointStencil>> {
+    let dx = geo.lattice.dx;
+    let plain = WallStencil::new(geo, b, fp.point, fp.normal, k, cond.clone());
+    if plain.samples.len() != 2 {
+        return Ok(None);
+    }
+    let mut inner = Vec::with_capacity(2);
+    let mut near = false;
+    for (w, s) in &plain.samples {
+        let x = fp.point - fp.normal * *s;
+        let q = geo.shapes[b as usize].nearest(x);
+        let other = q.face != fp.face || q.normal.dot(fp.normal) < EDGE_COSINE;
+        if other && -q.depth < 0.5 * dx && !geo.is_contact(q.point, q.normal, b) {
+            near = true;
+            let c = footprint_condition(scene, geo, b, &q)?;
+            inner.push(PointStencil::Wall { wall: WallStencil::new(geo, b, q.point, q.normal, k, c), depth: -q.depth });
+        } else {
+            inner.push(PointStencil::Interior(w.clone()));
+        }
+    }
+    if !near {
+        return Ok(None);
+    }
+    let outer = WallStencil { samples: plain.samples.iter().map(|&(_, s)| (Vec::new(), s)).collect(), ..plain };
+    Ok(Some(PointStencil::Edge(Box::new(EdgeStencil { outer, inner }))))
 }
 
 /// The wall condition at surface point `p` of face `face` of body `b`.
@@ -561,8 +610,14 @@ impl Model {
                 .filter(|o| !geo.is_contact(o.point, o.normal, b as u32))
                 .collect();
             let cond = footprint_condition(scene, geo, b as u32, &fp)?;
-            if !others.is_empty() && !matches!(cond, WallCondition::Temperature(_)) {
+            if matches!(cond, WallCondition::Temperature(_)) {
+                return Ok(wall_with(cond, 0.0));
+            }
+            if !others.is_empty() {
                 return edge_stencil(scene, geo, b as u32, &fp, cond, &others, k);
+            }
+            if let Some(near) = near_edge_stencil(scene, geo, b as u32, &fp, &cond, k)? {
+                return Ok(near);
             }
             return Ok(wall_with(cond, 0.0));
         }
