@@ -993,6 +993,49 @@ fn cylinder_with_side_flux() {
     assert!(around < 0.0025, "{around}");
 }
 
+#[test]
+fn cylinder_heated_through_its_side_and_ends() {
+    // A cylinder of radius a = 0.2 m and length L = 0.2 m heated by
+    // 10 kW/m² through its side and both ends as one boundary: its rims
+    // join a curved and a flat face of the boundary. The exact rise is the
+    // infinite cylinder's plus the slab's of half-width L/2 (each carries
+    // no flux through the other's faces). 20 per radius; wall temperatures
+    // over the whole surface, rims included, in parts of the exact rise at
+    // the rims.
+    let (a, l) = (0.2, 0.2);
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, {l:?}], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\", \"base\", \"top\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    let exact = |p: [f64; 3], t: f64| {
+        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        cylinder_flux(r, t, 1e4, STEEL.2, alpha(), a) + v1(p[2].min(l - p[2]), t, 1e4, STEEL.2, alpha(), l / 2.0)
+    };
+    let mut errors = Vec::new();
+    for fo in [0.02, 0.1] {
+        let t = fo * a * a / alpha();
+        d.advance_to(t).unwrap();
+        let rise = exact([a, 0.0, 0.0], t);
+        let (e, p) = boundary_wall_error(&mut d, "f", |p| exact(p, t), rise);
+        println!(
+            "cylinder heated through its side and ends, 20 per radius, Fo = {fo}: wall {:.3} % (at {p:?}), {} steps",
+            100.0 * e,
+            d.steps()
+        );
+        errors.push(e);
+    }
+    // Measured 0.270 % (Fo 0.02) and 0.288 % (Fo 0.1), 130 explicit steps;
+    // bound +15 %. With the rims' particles keeping the tangent plane's flux
+    // shares (their footprints reach the other face) 2.66 % and 1.22 %;
+    // with their parts of the body as their volumes (not the mean of their
+    // faces' quadratics, `capacity`) 0.993 % and 0.358 %, in 165 steps.
+    assert!(errors[0] < 3.1e-3 && errors[1] < 3.3e-3, "{errors:?}");
+}
+
 /// Largest and root-mean-square wall-temperature error over boundary `f` of
 /// a domain started at 300 K, in parts of the exact surface rise `rise`.
 fn wall_error(d: &mut calor::Domain, rise: f64) -> (f64, f64) {

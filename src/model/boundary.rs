@@ -402,9 +402,9 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
 }
 
 /// A particle's consistent share c_i \[m²\], with its element where the
-/// flux map does not reach it, and the wall normal it was taken along
-/// (`None` where its shares come from several faces).
-type Share = (Option<u32>, f64, Option<glam::DVec3>);
+/// flux map does not reach it, and the normals of the faces it was taken
+/// through (one, or those meeting at an edge or a corner).
+type Share = (Option<u32>, f64, Vec<glam::DVec3>);
 
 /// The gradient g of the linear field that carries a unit flux through
 /// each face a particle's shares come from, `shares` (area \[m²\], element
@@ -413,8 +413,8 @@ type Share = (Option<u32>, f64, Option<glam::DVec3>);
 /// normal its area-weighted mean. One face gives its normal; two or three
 /// (an edge, a corner) the least-norm solution g = N (NᵀN)⁻¹ 1 of the
 /// faces' normals N, which sums the faces' normals where they are
-/// orthogonal. Returns g and the number of faces, or `None` beyond three.
-fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, usize)> {
+/// orthogonal. Returns g and the faces' normals, or `None` beyond three.
+fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, Vec<glam::DVec3>)> {
     let mut faces: Vec<glam::DVec3> = Vec::with_capacity(3);
     for &(a, n) in shares {
         match faces.iter_mut().find(|f| f.normalize().dot(n) >= EDGE_COSINE) {
@@ -439,7 +439,7 @@ fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, usize)> 
         }
         _ => return None,
     };
-    Some((g, faces.len()))
+    Some((g, faces))
 }
 
 /// The flux shares that make the discrete equations exact on the wall's
@@ -468,8 +468,9 @@ fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, usize)> 
 /// where that field is the particle's whole story: its shares
 /// come from one boundary, the wall within a spacing of its wall point
 /// (4 × 4 points of the tangent plane, as the probes' footprint) lies on
-/// that boundary or on insulated faces parallel to n (the field has no
-/// gradient across them), and no fixed-temperature closure reaches it.
+/// that boundary, on insulated faces parallel to n (the field has no
+/// gradient across them) or on the other faces of the boundary its shares
+/// come from, and no fixed-temperature closure reaches it.
 /// Elsewhere (the end of a heated patch, edges between two boundaries, walls
 /// beside a held face) a particle keeps its shares. Deeper rows the closure
 /// reaches but the map does not, whose c_i are small and mostly negative,
@@ -484,14 +485,15 @@ fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, usize)> 
 /// shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
 /// delivers exactly q A_e. Returns, per particle whose shares follow its
-/// row (c_i, before balancing), the wall normal n its share was taken along.
+/// row (c_i, before balancing), the normals of the faces its share was
+/// taken through.
 pub(crate) fn consistent_flux(
     scene: &Scene,
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &mut FluxMap,
-) -> Result<Vec<Option<glam::DVec3>>> {
+) -> Result<Vec<Option<Vec<glam::DVec3>>>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
     let (mut total, mut boundary) = (vec![0.0; n], vec![None; n]);
@@ -572,6 +574,15 @@ pub(crate) fn consistent_flux(
             if !scene.boundaries[k as usize].condition.is_flux() {
                 return Ok(None);
             }
+            // The faces of a reached particle's shares and the field that
+            // carries the flux through each.
+            let field = match reached {
+                true => match wall_gradient(shares.row(i)) {
+                    Some(f) => Some(f),
+                    None => return Ok(None),
+                },
+                false => None,
+            };
             let nf = fp.normal;
             let (t1, t2) = tangents(nf);
             for u in [-0.75, -0.25, 0.25, 0.75] {
@@ -588,19 +599,20 @@ pub(crate) fn consistent_flux(
                     // insulated and parallel to n (a cylinder's end, a box's
                     // side face): the field has no gradient across it.
                     let parallel = there.is_none() && on.normal.dot(nf).abs() < 0.1;
-                    if (on.face != fp.face && !parallel) || (on.face == fp.face && there != own) {
+                    // And so is another face of the boundary that the
+                    // particle's shares come from (a rim, an edge).
+                    let shared = there == own
+                        && field.as_ref().is_some_and(|(_, f)| f.iter().any(|n| n.dot(on.normal) >= EDGE_COSINE));
+                    if (on.face != fp.face && !parallel && !shared) || (on.face == fp.face && there != own) {
                         return Ok(None);
                     }
                 }
             }
-            let (element, grad, nrm) = if reached {
-                // Several faces at an edge or a corner: the field that carries
-                // the flux through each (its capacity stays its part of the body).
-                let Some((g, faces)) = wall_gradient(shares.row(i)) else { return Ok(None) };
-                (None, g, (faces == 1).then_some(g))
+            let (element, grad, nrm) = if let Some((g, faces)) = field {
+                (None, g, faces)
             } else {
                 match geo.element_near(fp.point, b, fp.face, own) {
-                    Some(e) => (Some(e), geo.elements[e as usize].normal, Some(geo.elements[e as usize].normal)),
+                    Some(e) => (Some(e), geo.elements[e as usize].normal, vec![geo.elements[e as usize].normal]),
                     None => return Ok(None),
                 }
             };
@@ -626,7 +638,7 @@ pub(crate) fn consistent_flux(
             None => share[i] = Some(c),
             Some(e) => extra[e as usize].push((i as u32, c)),
         }
-        consistent[i] = nrm;
+        consistent[i] = Some(nrm);
     }
     // The map with the unreached particles' entries (area 0: no convective
     // share), each element's entries by particle; `fixed` marks entries
@@ -892,15 +904,15 @@ mod tests {
         // A smooth wall (normals 3° apart) is one face: its mean normal.
         let tilt = (y * 3f64.to_radians().sin() + x * 3f64.to_radians().cos()).normalize();
         let (g, faces) = super::wall_gradient(&[(1.0, x), (1.0, tilt)]).unwrap();
-        assert_eq!(faces, 1);
+        assert_eq!(faces.len(), 1);
         assert!((g - (x + tilt).normalize()).length() < 1e-12, "{g}");
         // An edge and a corner of orthogonal faces: the sum of the normals,
         // whatever the faces' areas.
         let (g, faces) = super::wall_gradient(&[(0.2, x), (0.7, y)]).unwrap();
-        assert_eq!(faces, 2);
+        assert_eq!(faces.len(), 2);
         assert!((g - (x + y)).length() < 1e-12, "{g}");
         let (g, faces) = super::wall_gradient(&[(0.2, -x), (0.7, y), (0.1, -z), (0.3, y)]).unwrap();
-        assert_eq!(faces, 3);
+        assert_eq!(faces.len(), 3);
         assert!((g - (y - x - z)).length() < 1e-12, "{g}");
         // An edge of 60°: n·g = 1 on both faces.
         let b = (x * 0.5 + y * 0.75f64.sqrt()).normalize();

@@ -19,7 +19,13 @@
 //! box's side faces, a cylinder's ends), whose mirrors it passes unchanged,
 //! so the rows of lattice-aligned faces are exact on it already and keep
 //! their volumes; and it is the shape of the field under a wall at early
-//! times. (The isotropic |x − x_i|²/6 moves aligned faces' volumes wherever a side face
+//! times. Where the share was taken through several faces of a boundary (an
+//! edge, a corner, a cylinder's rim) P is the mean of their quadratics,
+//! Σ_f (n_f·(x − x_i))²/2m over its m faces, whose Laplacian is still 1: on
+//! a cylinder heated through its side and ends, at 20 particles per radius,
+//! the rims read 0.99 % of the rise off at Fo 0.02 with their parts of the
+//! body as their volumes and 0.27 % with these, and the explicit step grew
+//! by 27 %. (The isotropic |x − x_i|²/6 moves aligned faces' volumes wherever a side face
 //! mirrors it; on the sphere below it gives 0.81 % at Fo 0.02, 0.09 % at
 //! Fo 0.1.) This
 //! is the quadratic patch test (Irons & Razzaque, 1972) applied to the
@@ -55,23 +61,29 @@ const RATIO_RANGE: (f64, f64) = (0.5, 2.0);
 /// their rows (those with a normal in `normals`) by the volumes W_i that
 /// make those rows exact on uniformly heating fields, body by body with each
 /// body's total weight kept. `conductivity` [W/(m K)] per particle, `map`
-/// the balanced flux map, `normals` the wall normal of each such particle's
-/// consistent share.
+/// the balanced flux map, `normals` the normals of the faces each such
+/// particle's consistent share was taken through.
 pub(crate) fn consistent_volumes(
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &FluxMap,
-    normals: &[Option<DVec3>],
+    normals: &[Option<Vec<DVec3>>],
     weights: &mut [u32],
 ) {
     let n = geo.len();
     let cell = geo.volume() / VOLUME_UNITS as f64;
-    // P(x_i + d) = (n·d)²/2 and its gradient (zero where a particle has no
-    // consistent share).
-    let normal = |i: usize| normals[i].unwrap_or(DVec3::ZERO);
-    let p = |i: usize, d: DVec3| 0.5 * normal(i).dot(d).powi(2);
-    let grad = |i: usize, d: DVec3| normal(i) * normal(i).dot(d);
+    // P(x_i + d) = Σ_f (n_f·d)²/(2m) over the particle's m faces and its
+    // gradient (zero where a particle has no consistent share).
+    let faces = |i: usize| normals[i].as_deref().unwrap_or(&[]);
+    let p = |i: usize, d: DVec3| {
+        let f = faces(i);
+        f.iter().map(|n| n.dot(d).powi(2)).sum::<f64>() / (2.0 * f.len().max(1) as f64)
+    };
+    let grad = |i: usize, d: DVec3| {
+        let f = faces(i);
+        f.iter().map(|n| *n * n.dot(d)).sum::<DVec3>() / f.len().max(1) as f64
+    };
     // Σ_e f_ie n_e·∇P(x_e).
     let mut wall = vec![0.0; n];
     for e in 0..map.ptr.len() - 1 {
