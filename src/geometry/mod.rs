@@ -31,6 +31,20 @@ pub(crate) use volume::VOLUME_UNITS;
 /// sharp edges are found this way.
 pub(crate) const EDGE_COSINE: f64 = 0.866;
 
+/// The faces that weighted pieces of surface (weight, unit normal) make:
+/// the pieces clustered by normals within [`EDGE_COSINE`] of a cluster's
+/// mean, each face's normal its pieces' weighted mean (unit).
+pub(crate) fn faces_of(pieces: impl IntoIterator<Item = (f64, DVec3)>) -> Vec<DVec3> {
+    let mut faces: Vec<DVec3> = Vec::with_capacity(3);
+    for (w, n) in pieces {
+        match faces.iter_mut().find(|f| f.normalize().dot(n) >= EDGE_COSINE) {
+            Some(f) => *f += n * w,
+            None => faces.push(n * w),
+        }
+    }
+    faces.iter().map(|f| f.normalize()).collect()
+}
+
 /// Marker of an empty lattice point.
 pub const EMPTY: u32 = u32::MAX;
 

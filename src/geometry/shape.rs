@@ -22,6 +22,15 @@ pub struct FacePoint {
     pub depth: f64,
 }
 
+impl FacePoint {
+    /// Whether `other` lies on another face than this point: another of the
+    /// shape's faces, or beyond a sharp edge of a mesh (normals more than
+    /// 30° apart, [`super::EDGE_COSINE`]).
+    pub(crate) fn on_other_face(&self, other: &FacePoint) -> bool {
+        self.face != other.face || self.normal.dot(other.normal) < super::EDGE_COSINE
+    }
+}
+
 /// A quadrature sample of a face: the areas of a face's samples sum to its
 /// exact area (up to round-off) for boxes, cylinders, spheres and triangles.
 #[derive(Debug, Clone, Copy)]
@@ -519,7 +528,7 @@ impl Mesh {
     /// split over the distinct planes that meet at p (one at a face, two at
     /// a sharp edge, three at a corner) as (normal, depth) with depths ≥ 0,
     /// as a box's per-face parts. Planes within 30° of each other are one
-    /// (a tessellated curved surface is one face; [`super::EDGE_COSINE`]).
+    /// (a tessellated curved surface is one face; [`super::faces_of`]).
     fn beyond(&self, g: DVec3) -> (DVec3, Vec<(DVec3, f64)>) {
         let mut best = f64::INFINITY;
         let mut close: Vec<(f64, DVec3, DVec3)> = Vec::new();
@@ -534,17 +543,7 @@ impl Mesh {
         close.retain(|c| c.0 <= best * (1.0 + 1e-9) + 1e-15);
         let p = close[0].1;
         let off = g - p;
-        let mut planes: Vec<DVec3> = Vec::new();
-        for &(_, _, n) in &close {
-            if n.dot(off) <= 0.0 {
-                continue;
-            }
-            match planes.iter_mut().find(|m| m.normalize().dot(n) >= super::EDGE_COSINE) {
-                Some(m) => *m += n,
-                None => planes.push(n),
-            }
-        }
-        let planes: Vec<DVec3> = planes.into_iter().map(|m| m.normalize()).collect();
+        let planes = super::faces_of(close.iter().filter(|c| c.2.dot(off) > 0.0).map(|c| (1.0, c.2)));
         if planes.len() <= 1 {
             let n = planes.first().copied().unwrap_or_else(|| off.normalize_or_zero());
             return (p, vec![(n, off.length())]);

@@ -33,8 +33,7 @@ use super::assembly::{Assembler, Buckets};
 use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
 use crate::error::Result;
-use crate::geometry::Geometry;
-use crate::geometry::EDGE_COSINE;
+use crate::geometry::{faces_of, Geometry, EDGE_COSINE};
 use crate::scene::Scene;
 
 /// Two unit tangents (t₁, t₂) of the plane with unit normal `n`, with
@@ -415,14 +414,7 @@ type Share = (Option<u32>, f64, Vec<glam::DVec3>);
 /// faces' normals N, which sums the faces' normals where they are
 /// orthogonal. Returns g and the faces' normals, or `None` beyond three.
 fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, Vec<glam::DVec3>)> {
-    let mut faces: Vec<glam::DVec3> = Vec::with_capacity(3);
-    for &(a, n) in shares {
-        match faces.iter_mut().find(|f| f.normalize().dot(n) >= EDGE_COSINE) {
-            Some(f) => *f += n * a,
-            None => faces.push(n * a),
-        }
-    }
-    let faces: Vec<glam::DVec3> = faces.iter().map(|f| f.normalize()).collect();
+    let faces = faces_of(shares.iter().copied());
     let g = match faces.as_slice() {
         [n] => *n,
         [a, b] => {
@@ -611,10 +603,9 @@ pub(crate) fn consistent_flux(
             let (element, grad, nrm) = if let Some((g, faces)) = field {
                 (None, g, faces)
             } else {
-                match geo.element_near(fp.point, b, fp.face, own) {
-                    Some(e) => (Some(e), geo.elements[e as usize].normal, vec![geo.elements[e as usize].normal]),
-                    None => return Ok(None),
-                }
+                let Some(e) = geo.element_near(fp.point, b, fp.face, own) else { return Ok(None) };
+                let normal = geo.elements[e as usize].normal;
+                (Some(e), normal, vec![normal])
             };
             let mut sum = glam::DVec3::ZERO;
             for (j, g) in op.neighbours(i) {

@@ -14,7 +14,7 @@ use glam::DVec3;
 use super::{ElementLoad, Model};
 use crate::error::{CalorError, Result};
 use crate::geometry::shape::FacePoint;
-use crate::geometry::{Geometry, EDGE_COSINE};
+use crate::geometry::Geometry;
 use crate::scene::Scene;
 
 /// Interpolation weights (particle, weight).
@@ -380,10 +380,8 @@ fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
     for (u, v) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
     {
         let (parts, _) = geo.shapes[b as usize].beyond(fp.point + (n + t1 * u + t2 * v) * eps);
-        // Another face, or a mesh's face beyond a sharp edge.
-        let other = |a: &FacePoint, b: &FacePoint| a.face != b.face || a.normal.dot(b.normal) < EDGE_COSINE;
-        for part in parts.into_iter().filter(|x| other(x, fp) && (x.point - fp.point).length() < 4.0 * eps) {
-            if out.iter().all(|o| other(o, &part)) {
+        for part in parts.into_iter().filter(|x| x.on_other_face(fp) && (x.point - fp.point).length() < 4.0 * eps) {
+            if out.iter().all(|o| o.on_other_face(&part)) {
                 out.push(part);
             }
         }
@@ -436,13 +434,13 @@ fn edge_stencil(
 }
 
 /// The stencil of a point `fp` on a free face of body `b` (conductivity
-/// `k`, footprint condition `cond`) within half a spacing of an edge with
-/// another free face, or `None` where it is not: [`edge_stencil`]'s
+/// `k`) whose plain wall stencil is `plain`: within half a spacing of an
+/// edge with another free face, [`edge_stencil`]'s
 /// profile along `fp`'s inward normal, each of whose samples at depth s
 /// that lies nearer the other face than the first particle row (half a
 /// spacing) is that face's own wall profile at the sample's depth below it,
 /// with that face's condition; the others are the samples of
-/// [`WallStencil::new`]. Moving least squares would extrapolate those
+/// `plain`; elsewhere `plain` itself. Moving least squares would extrapolate those
 /// samples towards the other face from particles at least half a spacing
 /// from it, across the steepest part of its profile: on a box heated on
 /// two adjacent faces at 20 per side, Fo 0.05, points a tenth of a spacing
@@ -453,21 +451,20 @@ fn near_edge_stencil(
     geo: &Geometry,
     b: u32,
     fp: &FacePoint,
-    cond: &WallCondition,
+    plain: WallStencil,
     k: f64,
-) -> Result<Option<PointStencil>> {
+) -> Result<PointStencil> {
     let dx = geo.lattice.dx;
-    let plain = WallStencil::new(geo, b, fp.point, fp.normal, k, cond.clone());
+    let wall = |plain| PointStencil::Wall { wall: plain, depth: 0.0 };
     if plain.samples.len() != 2 {
-        return Ok(None);
+        return Ok(wall(plain));
     }
     let mut inner = Vec::with_capacity(2);
     let mut near = false;
     for (w, s) in &plain.samples {
         let x = fp.point - fp.normal * *s;
         let q = geo.shapes[b as usize].nearest(x);
-        let other = q.face != fp.face || q.normal.dot(fp.normal) < EDGE_COSINE;
-        if other && -q.depth < 0.5 * dx && !geo.is_contact(q.point, q.normal, b) {
+        if q.on_other_face(fp) && -q.depth < 0.5 * dx && !geo.is_contact(q.point, q.normal, b) {
             near = true;
             let c = footprint_condition(scene, geo, b, &q)?;
             inner.push(PointStencil::Wall { wall: WallStencil::new(geo, b, q.point, q.normal, k, c), depth: -q.depth });
@@ -476,10 +473,10 @@ fn near_edge_stencil(
         }
     }
     if !near {
-        return Ok(None);
+        return Ok(wall(plain));
     }
     let outer = WallStencil { samples: plain.samples.iter().map(|&(_, s)| (Vec::new(), s)).collect(), ..plain };
-    Ok(Some(PointStencil::Edge(Box::new(EdgeStencil { outer, inner }))))
+    Ok(PointStencil::Edge(Box::new(EdgeStencil { outer, inner })))
 }
 
 /// The wall condition at surface point `p` of face `face` of body `b`.
@@ -616,10 +613,8 @@ impl Model {
             if !others.is_empty() {
                 return edge_stencil(scene, geo, b as u32, &fp, cond, &others, k);
             }
-            if let Some(near) = near_edge_stencil(scene, geo, b as u32, &fp, &cond, k)? {
-                return Ok(near);
-            }
-            return Ok(wall_with(cond, 0.0));
+            let plain = WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond);
+            return near_edge_stencil(scene, geo, b as u32, &fp, plain, k);
         }
         // Between a free surface and the second particle row the wall profile
         // (quadratic, with the wall flux) beats linear interpolation, whose
