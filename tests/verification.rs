@@ -697,8 +697,9 @@ fn boundary_wall_error(
     rise: f64,
 ) -> (f64, [f64; 3]) {
     let w = d.wall_temperatures(name).unwrap();
+    let b = d.scene().boundaries.iter().position(|b| b.name == name).unwrap() as u32;
     d.geometry()
-        .boundary_elements(0)
+        .boundary_elements(b)
         .zip(&w)
         .map(|((_, e), v)| ((v - 300.0 - exact(e.point.to_array())).abs() / rise, e.point.to_array()))
         .fold((0.0, [0.0; 3]), |a, b| if b.0 > a.0 { b } else { a })
@@ -1034,6 +1035,58 @@ fn cylinder_heated_through_its_side_and_ends() {
     // with their parts of the body as their volumes (not the mean of their
     // faces' quadratics, `capacity`) 0.993 % and 0.358 %, in 165 steps.
     assert!(errors[0] < 3.1e-3 && errors[1] < 3.3e-3, "{errors:?}");
+}
+
+#[test]
+fn cylinder_heated_through_its_side_and_ends_as_two_boundaries() {
+    // The cylinder above with its side and its ends as two boundaries, the
+    // ends heated twice as hard: a rim particle takes flux from both, and
+    // its share of each must follow its row (`boundary::consistent_flux`).
+    // The exact rise is again the infinite cylinder's plus the slab's; 20
+    // per radius, each boundary's wall against it, in parts of the rims'
+    // exact rise.
+    let (a, l, qs, qe) = (0.2, 0.2, 1.0e4, 2.0e4);
+    let heated = |name: &str, faces: &str, q: f64| {
+        format!("[[boundary]]\nname = \"{name}\"\nbody = \"c\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = {q:?}\n")
+    };
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, {l:?}], radius = {a:?} }}\n{}{}",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        heated("side", "\"side\"", qs),
+        heated("ends", "\"base\", \"top\"", qe),
+    );
+    let mut d = domain(&text);
+    let exact = |p: [f64; 3], t: f64| {
+        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        cylinder_flux(r, t, qs, STEEL.2, alpha(), a) + v1(p[2].min(l - p[2]), t, qe, STEEL.2, alpha(), l / 2.0)
+    };
+    let mut errors = Vec::new();
+    for fo in [0.02, 0.1] {
+        let t = fo * a * a / alpha();
+        d.advance_to(t).unwrap();
+        let rise = exact([a, 0.0, 0.0], t);
+        let (side, at_side) = boundary_wall_error(&mut d, "side", |p| exact(p, t), rise);
+        let (ends, at_ends) = boundary_wall_error(&mut d, "ends", |p| exact(p, t), rise);
+        println!(
+            "cylinder heated through its side and (twice as hard) its ends as two boundaries, 20 per radius, Fo = {fo}: \
+             side {:.3} % (at {at_side:?}), ends {:.3} % (at {at_ends:?})",
+            100.0 * side,
+            100.0 * ends
+        );
+        errors.push((side, ends));
+    }
+    // Measured side 0.574 / 0.482 %, ends 0.238 / 0.227 % (Fo 0.02 / 0.1);
+    // bound + 15 %. With the rims' particles keeping the tangent plane's
+    // shares: side 2.42 / 1.42 %, ends 3.24 / 1.76 %. The side's largest
+    // errors now lie halfway between the ends, on the lattice's diagonals:
+    // the ends' axial field along the curved side, which the side carries
+    // with the ends heated alone (0.70 % of their rise at Fo 0.1; 0.83 %
+    // with the side undeclared, insulated): a known limit
+    // (docs/verification.md), not the rims'.
+    assert!(errors[0].0 < 6.6e-3 && errors[1].0 < 5.6e-3, "{errors:?}");
+    assert!(errors[0].1 < 2.8e-3 && errors[1].1 < 2.7e-3, "{errors:?}");
 }
 
 /// Largest and root-mean-square wall-temperature error over boundary `f` of

@@ -400,38 +400,71 @@ pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam
     map
 }
 
-/// A particle's consistent share c_i \[m²\], with its element where the
-/// flux map does not reach it, and the normals of the faces it was taken
-/// through (one, or those meeting at an edge or a corner).
-type Share = (Option<u32>, f64, Vec<glam::DVec3>);
+/// A particle's consistent shares: per boundary its shares come from, c_ib
+/// \[m²\] (one, with its element, where the flux map does not reach it), and
+/// the normals of the faces they were taken through (one, or those meeting
+/// at an edge or a corner).
+type Share = (Option<u32>, Vec<(u32, f64)>, Vec<glam::DVec3>);
 
-/// The gradient g of the linear field that carries a unit flux through
-/// each face a particle's shares come from, `shares` (area \[m²\], element
-/// normal) of its map entries: n_f·g = 1 for every face f, the faces the
-/// clusters of normals within [`EDGE_COSINE`] of each other, each face's
-/// normal its area-weighted mean. One face gives its normal; two or three
-/// (an edge, a corner) the least-norm solution g = N (NᵀN)⁻¹ 1 of the
-/// faces' normals N, which sums the faces' normals where they are
-/// orthogonal. Returns g and the faces' normals, or `None` beyond three.
-fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, Vec<glam::DVec3>)> {
-    let faces = faces_of(shares.iter().copied());
-    let g = match faces.as_slice() {
-        [n] => *n,
-        [a, b] => {
-            // N (NᵀN)⁻¹ 1 for two unit normals: (a + b) / (1 + a·b).
-            (*a + *b) / (1.0 + a.dot(*b))
+/// Per boundary b, the gradient g_b of its unit field \[1\] (`wall_gradients`),
+/// and the normals of the faces they were taken through.
+type WallFields = (Vec<(u32, glam::DVec3)>, Vec<glam::DVec3>);
+
+/// The gradients g_b of the linear fields that carry a unit flux through
+/// the faces of boundary b and none through the other faces a particle's
+/// shares come from, `shares` (area \[m²\], element normal, boundary) of its
+/// map entries. Each boundary's faces are the clusters of its normals
+/// within [`EDGE_COSINE`] of each other, each face's normal its
+/// area-weighted mean. With N the faces' normals, the field with a unit
+/// flux through face f alone is h_f = N (NᵀN)⁻¹ e_f (least norm: n_f'·h_f =
+/// δ_ff'), and g_b = Σ_{f ∈ b} h_f. One face gives its normal; faces of one
+/// boundary at an orthogonal edge or corner the sum of their normals; the
+/// g_b of all boundaries sum to the field with a unit flux through every
+/// face. Returns (boundary, g_b) per boundary and the faces' normals, or
+/// `None` beyond three faces, for faces that do not span their space, or
+/// where faces of two boundaries share a plane (the end of a heated patch,
+/// not an edge).
+fn wall_gradients(shares: &[(f64, glam::DVec3, u32)]) -> Option<WallFields> {
+    let mut boundaries: Vec<u32> = shares.iter().map(|s| s.2).collect();
+    boundaries.sort_unstable();
+    boundaries.dedup();
+    let mut faces: Vec<(glam::DVec3, u32)> = Vec::with_capacity(3);
+    for &b in &boundaries {
+        for n in faces_of(shares.iter().filter(|s| s.2 == b).map(|s| (s.0, s.1))) {
+            if faces.iter().any(|f| f.1 != b && f.0.dot(n) >= EDGE_COSINE) {
+                return None;
+            }
+            faces.push((n, b));
         }
-        [a, b, c] => {
-            // Three independent faces: g solves the three equations exactly.
+    }
+    // h_f per face.
+    let unit: Vec<glam::DVec3> = match faces.as_slice() {
+        [(n, _)] => vec![*n],
+        [(a, _), (b, _)] => {
+            // (NᵀN)⁻¹ = [[1, −c], [−c, 1]] / (1 − c²), c = a·b.
+            let c = a.dot(*b);
+            let d = 1.0 - c * c;
+            if d < 1e-6 {
+                return None;
+            }
+            vec![(*a - *b * c) / d, (*b - *a * c) / d]
+        }
+        [(a, _), (b, _), (c, _)] => {
+            // The faces' equations n_f·h = δ: h_f is column f of the inverse.
             let m = glam::DMat3::from_cols(*a, *b, *c).transpose();
             if m.determinant().abs() < 1e-6 {
                 return None;
             }
-            m.inverse() * glam::DVec3::ONE
+            let inv = m.inverse();
+            vec![inv.x_axis, inv.y_axis, inv.z_axis]
         }
         _ => return None,
     };
-    Some((g, faces))
+    let g = boundaries
+        .iter()
+        .map(|&b| (b, faces.iter().zip(&unit).filter(|(f, _)| f.1 == b).map(|(_, h)| *h).sum()))
+        .collect();
+    Some((g, faces.into_iter().map(|f| f.0).collect()))
 }
 
 /// The flux shares that make the discrete equations exact on the wall's
@@ -453,28 +486,31 @@ fn wall_gradient(shares: &[(f64, glam::DVec3)]) -> Option<(glam::DVec3, Vec<glam
 /// rise.
 ///
 /// Each particle's share is c_i, with n the mean normal of its shares in
-/// [`flux_map`], or, where those shares come from faces of the boundary
-/// that meet at an edge or a corner, with n replaced by the gradient of the
-/// field that carries q through each face ([`wall_gradient`]; along the mean
-/// normal a box edge took 1/√2 of its flux and read 12 % of the rise cold),
-/// where that field is the particle's whole story: its shares
-/// come from one boundary, the wall within a spacing of its wall point
-/// (4 × 4 points of the tangent plane, as the probes' footprint) lies on
-/// that boundary, on insulated faces parallel to n (the field has no
-/// gradient across them) or on the other faces of the boundary its shares
-/// come from, and no fixed-temperature closure reaches it.
-/// Elsewhere (the end of a heated patch, edges between two boundaries, walls
-/// beside a held face) a particle keeps its shares. Deeper rows the closure
-/// reaches but the map does not, whose c_i are small and mostly negative,
-/// join the element of their nearest surface point, or, where that point
-/// lies on an insulated lattice-aligned face beside the wall, nearer than
-/// the wall (a box's side face, an aligned cylinder's end), the wall of the
-/// nearest particle of their support that the map reaches. Without their
-/// shares the element's balance gives their c_i to the rows above, and a
-/// wall that cuts the lattice off its half-spacing planes is first order
-/// there (a flat heated face 0.1 spacing from the first particles: 1.33 % of
-/// the rise at L/20, 0.64 % at L/40; with them 0.37 % and 0.073 %). The
-/// shares are then
+/// [`flux_map`], or, where those shares come from faces that meet at an
+/// edge or a corner, one share per boundary b, c_ib = g_b·S_i / k_i, with
+/// g_b the gradient of the field that carries a unit flux through b's faces
+/// and none through the others ([`wall_gradients`]; along the mean normal a
+/// box edge of one boundary took 1/√2 of its flux and read 12 % of the rise
+/// cold; a cylinder's rim between its heated side and its heated ends as
+/// two boundaries, kept at the tangent plane's shares, read 3.3 % of the
+/// rise at 20 per radius). Any combination of the boundaries' fluxes is
+/// then exact on the combined linear field, where that field is the
+/// particle's whole story: its shares come from flux boundaries, the wall
+/// within a spacing of its wall point (4 × 4 points of the tangent plane, as
+/// the probes' footprint) lies on those boundaries, on insulated faces
+/// parallel to n (the field has no gradient across them) or on the other
+/// faces its shares come from, and no fixed-temperature closure reaches it.
+/// Elsewhere (the end of a heated patch, walls beside a held face) a
+/// particle keeps its shares. Deeper rows the closure reaches but the map
+/// does not, whose c_i are small and mostly negative, join the element of
+/// their nearest surface point, or, where that point lies on an insulated
+/// lattice-aligned face beside the wall, nearer than the wall (a box's side
+/// face, an aligned cylinder's end), the wall of the nearest particle of
+/// their support that the map reaches. Without their shares the element's
+/// balance gives their c_i to the rows above, and a wall that cuts the
+/// lattice off its half-spacing planes is first order there (a flat heated
+/// face 0.1 spacing from the first particles: 1.33 % of the rise at L/20,
+/// 0.64 % at L/40; with them 0.37 % and 0.073 %). The shares are then
 /// balanced on the map's pattern ([`balance`]) so that each element still
 /// delivers exactly q A_e. Returns, per particle whose shares follow its
 /// row (c_i, before balancing), the normals of the faces its share was
@@ -488,35 +524,38 @@ pub(crate) fn consistent_flux(
 ) -> Result<Vec<Option<Vec<glam::DVec3>>>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
-    let (mut total, mut boundary) = (vec![0.0; n], vec![None; n]);
-    let mut mixed = vec![false; n];
-    // Each particle's shares (area, element normal), for its faces.
+    let mut total = vec![0.0; n];
+    // Each particle's shares (area, element normal, boundary), for its faces.
     let (ptr, particle, area) = (&map.ptr, &map.particle, &map.area);
     let shares = Buckets::new(
         n,
-        (0..elements).flat_map(|e| (ptr[e]..ptr[e + 1]).map(move |k| (particle[k], (area[k], geo.elements[e].normal)))),
+        (0..elements).flat_map(|e| {
+            let el = &geo.elements[e];
+            (ptr[e]..ptr[e + 1]).map(move |k| (particle[k], (area[k], el.normal, el.boundary)))
+        }),
     );
     // Each particle's largest share: (area, element).
     let mut main = vec![(0.0, 0u32); n];
     for e in 0..elements {
-        let el = &geo.elements[e];
         for k in map.ptr[e]..map.ptr[e + 1] {
             let i = map.particle[k] as usize;
             total[i] += map.area[k];
             if map.area[k] > main[i].0 {
                 main[i] = (map.area[k], e as u32);
             }
-            match boundary[i] {
-                None => boundary[i] = Some(el.boundary),
-                Some(b) if b != el.boundary => mixed[i] = true,
-                _ => {}
-            }
         }
     }
+    // The boundaries a particle's shares come from.
+    // (An insulated element's share makes `None` one of them.)
+    let boundaries_of = |i: usize| {
+        let mut b: Vec<Option<u32>> = shares.row(i).iter().map(|s| s.2).collect();
+        b.sort_unstable();
+        b.dedup();
+        b
+    };
     let dx = geo.lattice.dx;
-    // Per particle: the ratio c_i / a_i of a particle the map reaches, or
-    // the element and share c_i of one it does not (deeper rows that the
-    // closure reaches, whose share is small and often negative).
+    // Per particle: its consistent shares (`Share`), or none where it keeps
+    // the map's.
     let found: Vec<Result<Option<Share>>> = (0..n)
         .into_par_iter()
         .map(|i| {
@@ -524,7 +563,7 @@ pub(crate) fn consistent_flux(
             let closed = op.row_ptr[i] < op.row_ptr[i + 1];
             // A fixed-temperature closure leaves a row sum of the order of its
             // conductance; others only rounding (1e-14 of K_ii on curved walls).
-            if !(reached || closed) || mixed[i] || op.excess[i].abs() > 1e-9 * op.diag[i].abs() {
+            if !(reached || closed) || op.excess[i].abs() > 1e-9 * op.diag[i].abs() {
                 return Ok(None);
             }
             let b = geo.body[i];
@@ -536,40 +575,49 @@ pub(crate) fn consistent_flux(
                 (geo.shapes[b as usize].nearest(el.point), el.boundary)
             };
             // The wall the particle's flux comes from: its own, or the
-            // nearest surface point of one the map does not reach.
-            let (fp, own) = match boundary[i] {
-                Some(_) => wall_of(i),
-                None => {
+            // nearest surface point of one the map does not reach; and the
+            // boundaries it takes flux from.
+            let (fp, own) = match reached {
+                true => match boundaries_of(i).into_iter().collect::<Option<Vec<u32>>>() {
+                    Some(own) => (wall_of(i).0, own),
+                    None => return Ok(None),
+                },
+                false => {
                     let fp = geo.shapes[b as usize].nearest(x);
                     let aligned = lattice_aligned(fp.normal);
                     match Geometry::boundary_at(scene, b as usize, fp.face, fp.point)? {
                         // The nearest face is an insulated lattice-aligned
                         // face beside the wall, nearer than the wall itself,
                         // whose mirrors are exact on the wall's linear field:
-                        // the wall of the nearest particle the map reaches.
-                        // (Beside a tilted insulated face the row's residual
-                        // is partly that face's own; such rows stay out.)
+                        // the wall of the nearest particle the map reaches
+                        // from one boundary. (Beside a tilted insulated face
+                        // the row's residual is partly that face's own; such
+                        // rows stay out.)
                         None if aligned => {
                             let near = op
                                 .neighbours(i)
-                                .filter(|&(j, _)| total[j] > 0.0 && !mixed[j] && geo.body[j] == b)
+                                .filter(|&(j, _)| total[j] > 0.0 && boundaries_of(j).len() == 1 && geo.body[j] == b)
                                 .map(|(j, _)| (geo.position[j].distance_squared(x), j))
                                 .min_by(|p, q| p.0.total_cmp(&q.0));
                             let Some((_, j)) = near else { return Ok(None) };
-                            wall_of(j)
+                            let (fp, k) = wall_of(j);
+                            let Some(k) = k else { return Ok(None) };
+                            (fp, vec![k])
                         }
-                        own => (fp, own),
+                        Some(k) => (fp, vec![k]),
+                        None => return Ok(None),
                     }
                 }
             };
-            let Some(k) = own else { return Ok(None) };
-            if !scene.boundaries[k as usize].condition.is_flux() {
+            if own.iter().any(|&k| !scene.boundaries[k as usize].condition.is_flux()) {
                 return Ok(None);
             }
-            // The faces of a reached particle's shares and the field that
-            // carries the flux through each.
+            // The faces of a reached particle's shares and the fields that
+            // carry each boundary's flux through them.
             let field = match reached {
-                true => match wall_gradient(shares.row(i)) {
+                true => match wall_gradients(
+                    &shares.row(i).iter().map(|s| (s.0, s.1, s.2.expect("flux boundaries"))).collect::<Vec<_>>(),
+                ) {
                     Some(f) => Some(f),
                     None => return Ok(None),
                 },
@@ -587,25 +635,26 @@ pub(crate) fn consistent_flux(
                         continue;
                     }
                     let there = Geometry::boundary_at(scene, b as usize, on.face, on.point)?;
+                    let ours = there.is_some_and(|k| own.contains(&k));
                     // Another face is the linear field's too where it is
                     // insulated and parallel to n (a cylinder's end, a box's
                     // side face): the field has no gradient across it.
                     let parallel = there.is_none() && on.normal.dot(nf).abs() < 0.1;
-                    // And so is another face of the boundary that the
-                    // particle's shares come from (a rim, an edge).
-                    let shared = there == own
-                        && field.as_ref().is_some_and(|(_, f)| f.iter().any(|n| n.dot(on.normal) >= EDGE_COSINE));
-                    if (on.face != fp.face && !parallel && !shared) || (on.face == fp.face && there != own) {
+                    // And so is another face the particle's shares come
+                    // from (a rim, an edge).
+                    let shared =
+                        ours && field.as_ref().is_some_and(|(_, f)| f.iter().any(|n| n.dot(on.normal) >= EDGE_COSINE));
+                    if (on.face != fp.face && !parallel && !shared) || (on.face == fp.face && !ours) {
                         return Ok(None);
                     }
                 }
             }
-            let (element, grad, nrm) = if let Some((g, faces)) = field {
+            let (element, grads, nrm) = if let Some((g, faces)) = field {
                 (None, g, faces)
             } else {
-                let Some(e) = geo.element_near(fp.point, b, fp.face, own) else { return Ok(None) };
+                let Some(e) = geo.element_near(fp.point, b, fp.face, Some(own[0])) else { return Ok(None) };
                 let normal = geo.elements[e as usize].normal;
-                (Some(e), normal, vec![normal])
+                (Some(e), vec![(own[0], normal)], vec![normal])
             };
             let mut sum = glam::DVec3::ZERO;
             for (j, g) in op.neighbours(i) {
@@ -614,70 +663,108 @@ pub(crate) fn consistent_flux(
             for k in op.row_ptr[i]..op.row_ptr[i + 1] {
                 sum += (x - geo.position[op.col[k] as usize]) * op.val[k];
             }
-            let c = grad.dot(sum) / conductivity[i];
+            let c = grads.into_iter().map(|(k, g)| (k, g.dot(sum) / conductivity[i])).collect();
             Ok(Some((element, c, nrm)))
         })
         .collect();
-    // Per particle: None (keeps its shares), or its consistent share c_i
-    // [m²] and, for a particle the map does not reach, its element.
-    let mut share: Vec<Option<f64>> = vec![None; n];
+    // Per particle: its consistent shares per boundary (none where it keeps
+    // the map's), and, per element, the entries of the particles the map
+    // does not reach.
+    let mut share: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
     let mut extra: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elements];
     let mut consistent = vec![None; n];
     for (i, f) in found.into_iter().enumerate() {
         let Some((element, c, nrm)) = f? else { continue };
         match element {
-            None => share[i] = Some(c),
-            Some(e) => extra[e as usize].push((i as u32, c)),
+            None => share[i] = c,
+            Some(e) => extra[e as usize].push((i as u32, c[0].1)),
         }
         consistent[i] = Some(nrm);
     }
+    let group = |b: Option<u32>| b.map_or(0, |b| b as usize + 1);
+    // The rows of the balance: one per particle and boundary of its map
+    // entries, with its map total, its consistent share and its boundary.
+    let mut rows: Vec<Row> = Vec::new();
+    let mut row_of: Vec<Vec<(Option<u32>, usize)>> = vec![Vec::new(); n];
+    for e in 0..elements {
+        let b = geo.elements[e].boundary;
+        for k in map.ptr[e]..map.ptr[e + 1] {
+            let i = map.particle[k] as usize;
+            let r = match row_of[i].iter().find(|x| x.0 == b) {
+                Some(x) => x.1,
+                None => {
+                    let c = b.and_then(|b| share[i].iter().find(|x| x.0 == b)).map(|x| x.1);
+                    rows.push(Row { total: 0.0, share: c, group: group(b) });
+                    row_of[i].push((b, rows.len() - 1));
+                    rows.len() - 1
+                }
+            };
+            rows[r].total += map.area[k];
+        }
+    }
     // The map with the unreached particles' entries (area 0: no convective
     // share), each element's entries by particle; `fixed` marks entries
-    // whose flux share is final.
+    // whose flux share is final, `row` their row.
     let mut out = FluxMap { ptr: vec![0], ..Default::default() };
-    let mut fixed = Vec::new();
+    let (mut fixed, mut row) = (Vec::new(), Vec::new());
     for (e, more) in extra.into_iter().enumerate() {
         let el = &geo.elements[e];
-        let mut entries: Vec<(u32, f64, f64, f64, bool)> = (map.ptr[e]..map.ptr[e + 1])
+        let mut entries: Vec<(u32, f64, f64, f64, Option<usize>)> = (map.ptr[e]..map.ptr[e + 1])
             .map(|k| {
                 let i = map.particle[k] as usize;
-                match share[i] {
+                let r = row_of[i].iter().find(|x| x.0 == el.boundary).expect("every entry has a row").1;
+                match rows[r].share {
                     // A negative share (a deeper row) is split by the map's
                     // fractions and kept.
-                    Some(c) if c <= 0.0 => (i as u32, map.area[k], c * map.area[k] / total[i], map.depth[k], true),
-                    _ => (i as u32, map.area[k], map.area[k], map.depth[k], false),
+                    Some(c) if c <= 0.0 => (i as u32, map.area[k], c * map.area[k] / rows[r].total, map.depth[k], None),
+                    _ => (i as u32, map.area[k], map.area[k], map.depth[k], Some(r)),
                 }
             })
             .collect();
         entries.extend(
             more.into_iter()
-                .map(|(i, c)| (i, 0.0, c, (el.point - geo.position[i as usize]).dot(el.normal).max(0.0), true)),
+                .map(|(i, c)| (i, 0.0, c, (el.point - geo.position[i as usize]).dot(el.normal).max(0.0), None)),
         );
         entries.sort_by_key(|x| x.0);
-        for (i, a, f, d, fix) in entries {
+        for (i, a, f, d, r) in entries {
             out.particle.push(i);
             out.area.push(a);
             out.flux.push(f);
             out.depth.push(d);
-            fixed.push(fix);
+            fixed.push(r.is_none());
+            row.push(r.unwrap_or(usize::MAX));
         }
         out.ptr.push(out.particle.len());
     }
-    balance(&mut out, &fixed, &share, &total);
+    let groups: Vec<usize> = geo.elements.iter().map(|el| group(el.boundary)).collect();
+    balance(&mut out, &fixed, &row, &rows, &groups);
     *map = out;
     Ok(consistent)
 }
 
+/// A row of the flux shares' balance: a particle's entries on one
+/// boundary's elements.
+struct Row {
+    /// The particle's map area on the boundary \[m²\].
+    total: f64,
+    /// Its consistent share there \[m²\], where it has one.
+    share: Option<f64>,
+    /// Its boundary's group: 0 for insulated elements, b + 1 for boundary b.
+    group: usize,
+}
+
 /// Scales the free flux shares of `map` (iterative proportional fitting:
 /// Deming & Stephan, Ann. Math. Stat. 11, 1940) so that every element's
-/// shares sum to its area exactly and every particle's free shares to its
-/// target: λ c_i for a particle with a positive consistent share c_i, its
-/// map total a_i for the others, with one λ for the domain that makes the
-/// two totals agree. Fixed shares (negative, or of particles the map did
-/// not reach) are taken off their elements' areas first. Where an element
-/// cannot be balanced (its fixed shares exceed its area) its shares stay
-/// the map's areas.
-fn balance(map: &mut FluxMap, fixed: &[bool], share: &[Option<f64>], total: &[f64]) {
+/// shares sum to its area exactly and every row's free shares (`row`, per
+/// entry: a particle on one boundary) to its target: λ_b c for a row with a
+/// positive consistent share c, its map total for the others, with one λ_b
+/// per boundary that makes the two totals agree on its elements. Fixed
+/// shares (negative, or of particles the map did not reach) are taken off
+/// their elements' areas first. Where an element cannot be balanced (its
+/// fixed shares exceed its area) its shares stay the map's areas; where a
+/// boundary cannot (no positive shares, or its kept rows exceed its
+/// elements) its rows keep their totals.
+fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group: &[usize]) {
     /// Most sweeps of the fitting [-]; on a cylinder at 20 per radius the
     /// rows are met to 1.5e-3 after 60 (their error then is well below the
     /// scheme's).
@@ -697,67 +784,62 @@ fn balance(map: &mut FluxMap, fixed: &[bool], share: &[Option<f64>], total: &[f6
             }
         }
     }
-    let n = total.len();
-    let free = |k: usize, e: usize| active[e] && !fixed[k];
-    // Row targets, before λ.
-    let (mut consistent, mut kept) = (0.0, 0.0);
-    let mut rows = vec![false; n];
-    for e in 0..elements {
-        for k in map.ptr[e]..map.ptr[e + 1] {
-            if free(k, e) {
-                rows[map.particle[k] as usize] = true;
-            }
+    // Rows with free entries; per boundary the elements' targets and the
+    // rows' consistent and kept totals, before λ_b.
+    let mut live = vec![false; rows.len()];
+    let groups = group.iter().map(|&g| g + 1).max().unwrap_or(0);
+    let (mut want, mut consistent, mut kept) = (vec![0.0; groups], vec![0.0; groups], vec![0.0; groups]);
+    for e in (0..elements).filter(|&e| active[e]) {
+        want[group[e]] += target_e[e];
+        for k in (map.ptr[e]..map.ptr[e + 1]).filter(|&k| !fixed[k]) {
+            live[row[k]] = true;
         }
     }
-    for i in 0..n {
-        if rows[i] {
-            match share[i] {
-                Some(c) if c > 0.0 => consistent += c,
-                _ => kept += total[i],
-            }
+    for (_, x) in rows.iter().enumerate().filter(|(r, _)| live[*r]) {
+        match x.share {
+            Some(c) if c > 0.0 => consistent[x.group] += c,
+            _ => kept[x.group] += x.total,
         }
     }
-    let want: f64 = (0..elements).filter(|&e| active[e]).map(|e| target_e[e]).sum();
-    if consistent <= 0.0 || want <= kept {
-        return;
-    }
-    let lambda = (want - kept) / consistent;
-    let target_i: Vec<f64> = (0..n)
-        .map(|i| match share[i] {
-            Some(c) if c > 0.0 => lambda * c,
-            _ => total[i],
+    let lambda: Vec<Option<f64>> = (0..groups)
+        .map(|g| (consistent[g] > 0.0 && want[g] > kept[g]).then(|| (want[g] - kept[g]) / consistent[g]))
+        .collect();
+    // Only boundaries with a λ_b are fitted; the others keep the map's areas.
+    let scaled: Vec<bool> = (0..elements).map(|e| active[e] && lambda[group[e]].is_some()).collect();
+    let free = |k: usize, e: usize| scaled[e] && !fixed[k];
+    let target: Vec<f64> = rows
+        .iter()
+        .map(|r| match (r.share, lambda[r.group]) {
+            (Some(c), Some(l)) if c > 0.0 => l * c,
+            _ => r.total,
         })
         .collect();
-    let mut sum_i = vec![0.0; n];
+    let fitted: Vec<bool> = rows.iter().enumerate().map(|(r, x)| live[r] && lambda[x.group].is_some()).collect();
+    let mut sum = vec![0.0; rows.len()];
     for _ in 0..SWEEPS {
-        sum_i.iter_mut().for_each(|x| *x = 0.0);
+        sum.iter_mut().for_each(|x| *x = 0.0);
         for e in 0..elements {
             for k in map.ptr[e]..map.ptr[e + 1] {
                 if free(k, e) {
-                    sum_i[map.particle[k] as usize] += map.flux[k];
+                    sum[row[k]] += map.flux[k];
                 }
             }
         }
         // Rows met to round-off (the elements are met after every sweep):
         // an aligned face, whose consistent shares are the map's, stops here.
-        if (0..n).all(|i| !rows[i] || (sum_i[i] - target_i[i]).abs() <= 1e-13 * target_i[i].abs()) {
+        if (0..rows.len()).all(|r| !fitted[r] || (sum[r] - target[r]).abs() <= 1e-13 * target[r].abs()) {
             break;
         }
-        for e in 0..elements {
+        for e in (0..elements).filter(|&e| scaled[e]) {
             let r = map.ptr[e]..map.ptr[e + 1];
             let mut sum_e = 0.0;
-            for k in r.clone() {
-                if free(k, e) {
-                    let i = map.particle[k] as usize;
-                    map.flux[k] *= target_i[i] / sum_i[i];
-                    sum_e += map.flux[k];
-                }
+            for k in r.clone().filter(|&k| !fixed[k]) {
+                map.flux[k] *= target[row[k]] / sum[row[k]];
+                sum_e += map.flux[k];
             }
-            if active[e] && sum_e > 0.0 {
-                for k in r {
-                    if !fixed[k] {
-                        map.flux[k] *= target_e[e] / sum_e;
-                    }
+            if sum_e > 0.0 {
+                for k in r.filter(|&k| !fixed[k]) {
+                    map.flux[k] *= target_e[e] / sum_e;
                 }
             }
         }
@@ -889,28 +971,49 @@ mod tests {
     }
 
     #[test]
-    fn wall_gradient_carries_a_unit_flux_through_each_face() {
+    fn wall_gradients_carry_a_unit_flux_through_each_boundary_s_faces() {
         use glam::DVec3;
         let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
+        let one = |shares: &[(f64, DVec3)]| {
+            let s: Vec<_> = shares.iter().map(|&(a, n)| (a, n, 0)).collect();
+            let (g, faces) = super::wall_gradients(&s).unwrap();
+            assert_eq!(g.len(), 1);
+            (g[0].1, faces)
+        };
         // A smooth wall (normals 3° apart) is one face: its mean normal.
         let tilt = (y * 3f64.to_radians().sin() + x * 3f64.to_radians().cos()).normalize();
-        let (g, faces) = super::wall_gradient(&[(1.0, x), (1.0, tilt)]).unwrap();
+        let (g, faces) = one(&[(1.0, x), (1.0, tilt)]);
         assert_eq!(faces.len(), 1);
         assert!((g - (x + tilt).normalize()).length() < 1e-12, "{g}");
-        // An edge and a corner of orthogonal faces: the sum of the normals,
-        // whatever the faces' areas.
-        let (g, faces) = super::wall_gradient(&[(0.2, x), (0.7, y)]).unwrap();
+        // An edge and a corner of orthogonal faces of one boundary: the sum
+        // of the normals, whatever the faces' areas.
+        let (g, faces) = one(&[(0.2, x), (0.7, y)]);
         assert_eq!(faces.len(), 2);
         assert!((g - (x + y)).length() < 1e-12, "{g}");
-        let (g, faces) = super::wall_gradient(&[(0.2, -x), (0.7, y), (0.1, -z), (0.3, y)]).unwrap();
+        let (g, faces) = one(&[(0.2, -x), (0.7, y), (0.1, -z), (0.3, y)]);
         assert_eq!(faces.len(), 3);
         assert!((g - (y - x - z)).length() < 1e-12, "{g}");
         // An edge of 60°: n·g = 1 on both faces.
         let b = (x * 0.5 + y * 0.75f64.sqrt()).normalize();
-        let (g, _) = super::wall_gradient(&[(1.0, x), (1.0, b)]).unwrap();
+        let (g, _) = one(&[(1.0, x), (1.0, b)]);
         assert!((g.dot(x) - 1.0).abs() < 1e-12 && (g.dot(b) - 1.0).abs() < 1e-12, "{g}");
-        // Four faces have no such field in general.
-        assert!(super::wall_gradient(&[(1.0, x), (1.0, y), (1.0, z), (1.0, -x)]).is_none());
+        // The same edge between two boundaries: each field carries its
+        // boundary's unit flux and none through the other's face, and the
+        // two sum to the one boundary's.
+        let (gs, faces) = super::wall_gradients(&[(1.0, x, 3), (1.0, b, 5)]).unwrap();
+        assert_eq!((faces.len(), gs[0].0, gs[1].0), (2, 3, 5));
+        let (ga, gb) = (gs[0].1, gs[1].1);
+        for (v, want) in [(ga.dot(x), 1.0), (ga.dot(b), 0.0), (gb.dot(x), 0.0), (gb.dot(b), 1.0)] {
+            assert!((v - want).abs() < 1e-12, "{ga} {gb}");
+        }
+        assert!((ga + gb - g).length() < 1e-12);
+        // A corner of three boundaries.
+        let (gs, _) = super::wall_gradients(&[(1.0, -x, 0), (1.0, y, 1), (1.0, -z, 2)]).unwrap();
+        assert!((gs[0].1 + x).length() < 1e-12 && (gs[1].1 - y).length() < 1e-12 && (gs[2].1 + z).length() < 1e-12);
+        // Two boundaries on one plane (the end of a heated patch) and four
+        // faces have no such fields.
+        assert!(super::wall_gradients(&[(1.0, x, 0), (1.0, tilt, 1)]).is_none());
+        assert!(super::wall_gradients(&[(1.0, x, 0), (1.0, y, 0), (1.0, z, 0), (1.0, -x, 0)]).is_none());
     }
 
     #[test]
