@@ -19,8 +19,8 @@
 //! box's side faces, a cylinder's ends), whose mirrors it passes unchanged,
 //! so the rows of lattice-aligned faces are exact on it already and keep
 //! their volumes; and it is the shape of the field under a wall at early
-//! times. Where the share was taken through several faces of a boundary (an
-//! edge, a corner, a cylinder's rim) P is the mean of their quadratics,
+//! times. Where the share was taken through several faces, of one boundary
+//! or of several (an edge, a corner, a cylinder's rim), P is the mean of their quadratics,
 //! Σ_f (n_f·(x − x_i))²/2m over its m faces, whose Laplacian is still 1: on
 //! a cylinder heated through its side and ends, at 20 particles per radius,
 //! the rims read 0.99 % of the rise off at Fo 0.02 with their parts of the
