@@ -994,6 +994,34 @@ fn cylinder_with_side_flux() {
     assert!(around < 0.0025, "{around}");
 }
 
+/// A `[[boundary]]` of the cylinder body "c" over `faces` (quoted face
+/// names) under a flux `q` \[W/m²\].
+fn heated_cylinder_faces(name: &str, faces: &str, q: f64) -> String {
+    format!(
+        "[[boundary]]\nname = \"{name}\"\nbody = \"c\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = {q:?}\n"
+    )
+}
+
+/// The steel cylinder of radius a = 0.2 m and length L = 0.2 m at 20 per
+/// radius with the boundaries `boundaries`, the exact rise \[K\] at a point
+/// and time when its side takes `qs` and its ends `qe` \[W/m²\] (the
+/// infinite cylinder's plus the slab's of half-width L/2: each carries no
+/// flux through the other's faces), and a.
+fn side_and_ends_cylinder(boundaries: &str, qs: f64, qe: f64) -> (calor::Domain, impl Fn([f64; 3], f64) -> f64, f64) {
+    let (a, l) = (0.2, 0.2);
+    let text = format!(
+        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, {l:?}], radius = {a:?} }}\n{boundaries}",
+        numerics(a / 20.0, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+    );
+    let exact = move |p: [f64; 3], t: f64| {
+        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        cylinder_flux(r, t, qs, STEEL.2, alpha(), a) + v1(p[2].min(l - p[2]), t, qe, STEEL.2, alpha(), l / 2.0)
+    };
+    (domain(&text), exact, a)
+}
+
 #[test]
 fn cylinder_heated_through_its_side_and_ends() {
     // A cylinder of radius a = 0.2 m and length L = 0.2 m heated by
@@ -1003,19 +1031,8 @@ fn cylinder_heated_through_its_side_and_ends() {
     // no flux through the other's faces). 20 per radius; wall temperatures
     // over the whole surface, rims included, in parts of the exact rise at
     // the rims.
-    let (a, l) = (0.2, 0.2);
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
-         shape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, {l:?}], radius = {a:?} }}\n\
-         [[boundary]]\nname = \"f\"\nbody = \"c\"\nfaces = [\"side\", \"base\", \"top\"]\ntype = \"heat_flux\"\nheat_flux = 1.0e4\n",
-        numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2)
-    );
-    let mut d = domain(&text);
-    let exact = |p: [f64; 3], t: f64| {
-        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-        cylinder_flux(r, t, 1e4, STEEL.2, alpha(), a) + v1(p[2].min(l - p[2]), t, 1e4, STEEL.2, alpha(), l / 2.0)
-    };
+    let (mut d, exact, a) =
+        side_and_ends_cylinder(&heated_cylinder_faces("f", "\"side\", \"base\", \"top\"", 1e4), 1e4, 1e4);
     let mut errors = Vec::new();
     for fo in [0.02, 0.1] {
         let t = fo * a * a / alpha();
@@ -1045,23 +1062,10 @@ fn cylinder_heated_through_its_side_and_ends_as_two_boundaries() {
     // The exact rise is again the infinite cylinder's plus the slab's; 20
     // per radius, each boundary's wall against it, in parts of the rims'
     // exact rise.
-    let (a, l, qs, qe) = (0.2, 0.2, 1.0e4, 2.0e4);
-    let heated = |name: &str, faces: &str, q: f64| {
-        format!("[[boundary]]\nname = \"{name}\"\nbody = \"c\"\nfaces = [{faces}]\ntype = \"heat_flux\"\nheat_flux = {q:?}\n")
-    };
-    let text = format!(
-        "{}{}[[body]]\nname = \"c\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
-         shape = {{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, {l:?}], radius = {a:?} }}\n{}{}",
-        numerics(a / 20.0, "precision = \"f64\""),
-        material("steel", STEEL.0, STEEL.1, STEEL.2),
-        heated("side", "\"side\"", qs),
-        heated("ends", "\"base\", \"top\"", qe),
-    );
-    let mut d = domain(&text);
-    let exact = |p: [f64; 3], t: f64| {
-        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-        cylinder_flux(r, t, qs, STEEL.2, alpha(), a) + v1(p[2].min(l - p[2]), t, qe, STEEL.2, alpha(), l / 2.0)
-    };
+    let (qs, qe) = (1.0e4, 2.0e4);
+    let boundaries =
+        heated_cylinder_faces("side", "\"side\"", qs) + &heated_cylinder_faces("ends", "\"base\", \"top\"", qe);
+    let (mut d, exact, a) = side_and_ends_cylinder(&boundaries, qs, qe);
     let mut errors = Vec::new();
     for fo in [0.02, 0.1] {
         let t = fo * a * a / alpha();

@@ -553,6 +553,8 @@ pub(crate) fn consistent_flux(
         b.dedup();
         b
     };
+    // Whether they are one.
+    let one_boundary = |i: usize| shares.row(i).windows(2).all(|w| w[0].2 == w[1].2);
     let dx = geo.lattice.dx;
     // Per particle: its consistent shares (`Share`), or none where it keeps
     // the map's.
@@ -596,7 +598,7 @@ pub(crate) fn consistent_flux(
                         None if aligned => {
                             let near = op
                                 .neighbours(i)
-                                .filter(|&(j, _)| total[j] > 0.0 && boundaries_of(j).len() == 1 && geo.body[j] == b)
+                                .filter(|&(j, _)| total[j] > 0.0 && one_boundary(j) && geo.body[j] == b)
                                 .map(|(j, _)| (geo.position[j].distance_squared(x), j))
                                 .min_by(|p, q| p.0.total_cmp(&q.0));
                             let Some((_, j)) = near else { return Ok(None) };
@@ -703,10 +705,10 @@ pub(crate) fn consistent_flux(
         }
     }
     // The map with the unreached particles' entries (area 0: no convective
-    // share), each element's entries by particle; `fixed` marks entries
-    // whose flux share is final, `row` their row.
+    // share), each element's entries by particle; `row` their rows of the
+    // balance, none for entries whose flux share is final.
     let mut out = FluxMap { ptr: vec![0], ..Default::default() };
-    let (mut fixed, mut row) = (Vec::new(), Vec::new());
+    let mut row = Vec::new();
     for (e, more) in extra.into_iter().enumerate() {
         let el = &geo.elements[e];
         let mut entries: Vec<(u32, f64, f64, f64, Option<usize>)> = (map.ptr[e]..map.ptr[e + 1])
@@ -731,13 +733,12 @@ pub(crate) fn consistent_flux(
             out.area.push(a);
             out.flux.push(f);
             out.depth.push(d);
-            fixed.push(r.is_none());
-            row.push(r.unwrap_or(usize::MAX));
+            row.push(r);
         }
         out.ptr.push(out.particle.len());
     }
     let groups: Vec<usize> = geo.elements.iter().map(|el| group(el.boundary)).collect();
-    balance(&mut out, &fixed, &row, &rows, &groups);
+    balance(&mut out, &row, &rows, &groups);
     *map = out;
     Ok(consistent)
 }
@@ -756,7 +757,7 @@ struct Row {
 /// Scales the free flux shares of `map` (iterative proportional fitting:
 /// Deming & Stephan, Ann. Math. Stat. 11, 1940) so that every element's
 /// shares sum to its area exactly and every row's free shares (`row`, per
-/// entry: a particle on one boundary) to its target: λ_b c for a row with a
+/// entry: a particle on one boundary, none for a fixed share) to its target: λ_b c for a row with a
 /// positive consistent share c, its map total for the others, with one λ_b
 /// per boundary that makes the two totals agree on its elements. Fixed
 /// shares (negative, or of particles the map did not reach) are taken off
@@ -764,20 +765,21 @@ struct Row {
 /// fixed shares exceed its area) its shares stay the map's areas; where a
 /// boundary cannot (no positive shares, or its kept rows exceed its
 /// elements) its rows keep their totals.
-fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group: &[usize]) {
+fn balance(map: &mut FluxMap, row: &[Option<usize>], rows: &[Row], group: &[usize]) {
     /// Most sweeps of the fitting [-]; on a cylinder at 20 per radius the
     /// rows are met to 1.5e-3 after 60 (their error then is well below the
     /// scheme's).
     const SWEEPS: usize = 60;
     let elements = map.ptr.len() - 1;
+    let fixed = |k: usize| row[k].is_none();
     let mut target_e = vec![0.0; elements];
     let mut active = vec![true; elements];
     for e in 0..elements {
         let r = map.ptr[e]..map.ptr[e + 1];
         let area: f64 = map.area[r.clone()].iter().sum();
-        let taken: f64 = r.clone().filter(|&k| fixed[k]).map(|k| map.flux[k]).sum();
+        let taken: f64 = r.clone().filter(|&k| fixed(k)).map(|k| map.flux[k]).sum();
         target_e[e] = area - taken;
-        if target_e[e] <= 0.0 || r.clone().all(|k| fixed[k]) {
+        if target_e[e] <= 0.0 || r.clone().all(fixed) {
             active[e] = false;
             for k in r {
                 map.flux[k] = map.area[k];
@@ -791,11 +793,11 @@ fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group
     let (mut want, mut consistent, mut kept) = (vec![0.0; groups], vec![0.0; groups], vec![0.0; groups]);
     for e in (0..elements).filter(|&e| active[e]) {
         want[group[e]] += target_e[e];
-        for k in (map.ptr[e]..map.ptr[e + 1]).filter(|&k| !fixed[k]) {
-            live[row[k]] = true;
+        for r in (map.ptr[e]..map.ptr[e + 1]).filter_map(|k| row[k]) {
+            live[r] = true;
         }
     }
-    for (_, x) in rows.iter().enumerate().filter(|(r, _)| live[*r]) {
+    for (x, _) in rows.iter().zip(&live).filter(|(_, &l)| l) {
         match x.share {
             Some(c) if c > 0.0 => consistent[x.group] += c,
             _ => kept[x.group] += x.total,
@@ -806,7 +808,6 @@ fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group
         .collect();
     // Only boundaries with a λ_b are fitted; the others keep the map's areas.
     let scaled: Vec<bool> = (0..elements).map(|e| active[e] && lambda[group[e]].is_some()).collect();
-    let free = |k: usize, e: usize| scaled[e] && !fixed[k];
     let target: Vec<f64> = rows
         .iter()
         .map(|r| match (r.share, lambda[r.group]) {
@@ -814,14 +815,15 @@ fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group
             _ => r.total,
         })
         .collect();
-    let fitted: Vec<bool> = rows.iter().enumerate().map(|(r, x)| live[r] && lambda[x.group].is_some()).collect();
+    let fitted: Vec<bool> = rows.iter().zip(&live).map(|(x, &l)| l && lambda[x.group].is_some()).collect();
     let mut sum = vec![0.0; rows.len()];
     for _ in 0..SWEEPS {
         sum.iter_mut().for_each(|x| *x = 0.0);
-        for e in 0..elements {
-            for k in map.ptr[e]..map.ptr[e + 1] {
-                if free(k, e) {
-                    sum[row[k]] += map.flux[k];
+        for e in (0..elements).filter(|&e| scaled[e]) {
+            let r = map.ptr[e]..map.ptr[e + 1];
+            for (q, f) in row[r.clone()].iter().zip(&map.flux[r]) {
+                if let Some(q) = q {
+                    sum[*q] += f;
                 }
             }
         }
@@ -833,12 +835,14 @@ fn balance(map: &mut FluxMap, fixed: &[bool], row: &[usize], rows: &[Row], group
         for e in (0..elements).filter(|&e| scaled[e]) {
             let r = map.ptr[e]..map.ptr[e + 1];
             let mut sum_e = 0.0;
-            for k in r.clone().filter(|&k| !fixed[k]) {
-                map.flux[k] *= target[row[k]] / sum[row[k]];
-                sum_e += map.flux[k];
+            for k in r.clone() {
+                if let Some(q) = row[k] {
+                    map.flux[k] *= target[q] / sum[q];
+                    sum_e += map.flux[k];
+                }
             }
             if sum_e > 0.0 {
-                for k in r.filter(|&k| !fixed[k]) {
+                for k in r.filter(|&k| !fixed(k)) {
                     map.flux[k] *= target_e[e] / sum_e;
                 }
             }
