@@ -17,7 +17,9 @@
 #
 #   deploy/test.sh [PART...]        (default: all parts)
 # CALOR: the binary (default target/release/calor); PYTHON: an interpreter
-# with calor_client installed (default python3).
+# with calor_client installed (default python3); BASE_ROOTFS: a minbase
+# bookworm tree (debootstrap) for the container's base image, where Docker
+# has no debian:bookworm-slim (default: debootstrapped here).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 export CALOR=${CALOR:-$root/target/release/calor}
@@ -79,9 +81,15 @@ part_docker() {
     for i in $(seq 50); do docker info >/dev/null 2>&1 && break; sleep 0.2; done
   fi
   if ! docker image inspect debian:bookworm-slim >/dev/null 2>&1; then
-    # No registry: the base image from debootstrap.
-    debootstrap --variant=minbase bookworm "$work/rootfs" >"$work/debootstrap.log" 2>&1
-    tar -C "$work/rootfs" -c . | docker import - debian:bookworm-slim >/dev/null
+    # No registry: the base image from debootstrap (or from BASE_ROOTFS, a
+    # minbase bookworm tree debootstrapped beforehand).
+    local tree=${BASE_ROOTFS:-}
+    if [ -z "$tree" ]; then
+      tree="$work/rootfs"
+      debootstrap --variant=minbase bookworm "$tree" >"$work/debootstrap.log" 2>&1
+    fi
+    [ -x "$tree/bin/sh" ] || { echo "docker: no base tree at $tree" >&2; return 1; }
+    tar -C "$tree" -c . | docker import - debian:bookworm-slim >/dev/null
   fi
   "$root/deploy/docker/build.sh" calor:test >"$work/build.log" 2>&1 || { cat "$work/build.log" >&2; return 1; }
   mkdir -p "$work/out" && chmod 0777 "$work/out"

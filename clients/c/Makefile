@@ -7,7 +7,10 @@
 #
 # Variables: PREFIX, LIBDIR (PREFIX/lib), INCLUDEDIR (PREFIX/include),
 # DATADIR (PREFIX/share), DESTDIR (staging root for packagers), CARGO,
-# CARGO_TARGET_DIR (the repository's target/).
+# CARGO_TARGET_DIR (the repository's target/), CARGO_PACKAGES (what cargo
+# builds: -p calor-client-c, the library alone; --workspace builds it with
+# the daemon's dependency features, so that a target folder holding the
+# daemon's release build recompiles only the library).
 
 VERSION := 0.1.0
 PREFIX ?= /usr/local
@@ -17,13 +20,14 @@ DATADIR ?= $(PREFIX)/share
 CARGO ?= cargo
 HERE := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 CARGO_TARGET_DIR ?= $(abspath $(HERE)/../../target)
+CARGO_PACKAGES ?= -p calor-client-c
 BUILT := $(CARGO_TARGET_DIR)/release
 STRIP ?= strip
 
 .PHONY: all install uninstall
 
 all:
-	CARGO_TARGET_DIR=$(CARGO_TARGET_DIR) $(CARGO) build --release -p calor-client-c --manifest-path $(HERE)/../../Cargo.toml
+	CARGO_TARGET_DIR=$(CARGO_TARGET_DIR) $(CARGO) build --release $(CARGO_PACKAGES) --manifest-path $(HERE)/../../Cargo.toml
 
 install: all
 	install -d $(DESTDIR)$(LIBDIR)/pkgconfig $(DESTDIR)$(LIBDIR)/cmake/Calor $(DESTDIR)$(INCLUDEDIR) \

@@ -29,17 +29,29 @@ pub fn target_dir() -> PathBuf {
 }
 
 /// `make -C clients/c install PREFIX=prefix`, as documented (cargo's build
-/// of the library, in this build's target folder).
+/// of the library, in this build's target folder, with the workspace's
+/// dependency features so that it reuses this build's dependencies).
 pub fn install_c_client(prefix: &Path) {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut make = Command::new("make");
+    // Without the variables cargo sets for this test (OUT_DIR,
+    // CARGO_MANIFEST_DIR, CARGO_PKG_NAME, ...): build scripts such as ring's
+    // rerun when they change, so the nested build would rebuild their crates
+    // and everything above them, and the next outer build again.
+    for (key, _) in std::env::vars_os() {
+        if key.to_str().is_some_and(|k| (k.starts_with("CARGO_") && k != "CARGO_HOME") || k == "OUT_DIR") {
+            make.env_remove(key);
+        }
+    }
     run(
-        Command::new("make")
+        make
             .args(["-s", "-C"])
             .arg(repo.join("clients/c"))
             .arg("install")
             .arg(format!("PREFIX={}", prefix.display()))
             .arg(format!("CARGO={cargo}"))
+            .arg("CARGO_PACKAGES=--workspace")
             .arg(format!("CARGO_TARGET_DIR={}", target_dir().display())),
         "make install",
     );
