@@ -45,8 +45,7 @@ pub fn install_c_client(prefix: &Path) {
         }
     }
     run(
-        make
-            .args(["-s", "-C"])
+        make.args(["-s", "-C"])
             .arg(repo.join("clients/c"))
             .arg("install")
             .arg(format!("PREFIX={}", prefix.display()))
