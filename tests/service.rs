@@ -1233,3 +1233,78 @@ async fn a_cancelled_long_step_frees_its_domain_within_100_ms_at_its_committed_s
         c.step(step(&id, 0.1, false, vec![1e4; n])).await.unwrap();
     }
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let (id, n) = slab(&mut c, &scene).await;
+    let read = |names: Vec<&str>| proto::ReadWallTemperaturesRequest {
+        domain_id: id.clone(),
+        interfaces: names.into_iter().map(str::to_string).collect(),
+    };
+    // Before any step: the initial state, uniform 300 K, at t = 0.
+    let r0 = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
+    assert_eq!((r0.time, r0.committed_time, r0.pending), (0.0, 0.0, false));
+    assert_eq!(r0.temperatures.len(), 1);
+    assert_eq!(r0.temperatures[0].interface, "wet");
+    let w0 = &r0.temperatures[0].t_wall;
+    // The wall read-out sums weights against θ = T − T_ref: round-off of 300 K only.
+    assert!(w0.len() == n && w0.iter().all(|&t| (t - 300.0).abs() < 1e-9), "{w0:?}");
+    // After a plain step: what the step answered, bit for bit, nothing advanced.
+    let a = c.step(step(&id, 2.0, false, vec![2e4; n])).await.unwrap().into_inner();
+    for _ in 0..2 {
+        let r = c.read_wall_temperatures(read(vec!["wet"])).await.unwrap().into_inner();
+        assert_eq!(r.temperatures[0].t_wall, a.temperatures[0].t_wall);
+        assert_eq!((r.time, r.committed_time, r.pending), (2.0, 2.0, false));
+    }
+    let info = c.get_domain(proto::GetDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
+    let info = info.domain.unwrap();
+    assert_eq!((info.time, info.steps), (2.0, a.substeps), "reading advanced the domain");
+    // While a tentative step is pending: its state; after the rollback: the committed one.
+    let b = c.step(step(&id, 1.0, true, vec![5e4; n])).await.unwrap().into_inner();
+    let r = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
+    assert_eq!(r.temperatures[0].t_wall, b.temperatures[0].t_wall);
+    assert_eq!((r.time, r.committed_time, r.pending), (3.0, 2.0, true));
+    c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap();
+    let r = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
+    assert_eq!(r.temperatures[0].t_wall, a.temperatures[0].t_wall);
+    // Refusals: an unknown interface or domain, an interface asked twice.
+    let err = c.read_wall_temperatures(read(vec!["dry"])).await.unwrap_err();
+    assert_eq!(err.code(), Code::NotFound, "{err:?}");
+    assert!(err.message().contains("dry"), "{err:?}");
+    let err = c.read_wall_temperatures(read(vec!["wet", "wet"])).await.unwrap_err();
+    assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");
+    assert!(err.message().contains("interfaces[1]"), "{err:?}");
+    let err = c
+        .read_wall_temperatures(proto::ReadWallTemperaturesRequest { domain_id: "nope".into(), interfaces: vec![] })
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::NotFound, "{err:?}");
+
+    // KEEP: the same step as leaving the interface out, bit for bit, on a
+    // twin domain; a KEEP for an unknown interface is refused.
+    let (twin, _) = slab(&mut c, &scene).await;
+    c.step(step(&twin, 2.0, false, vec![2e4; n])).await.unwrap();
+    let keep = proto::InterfaceLoad { interface: "wet".into(), values: Some(Values::Keep(proto::KeepValues {})) };
+    let plain = |domain_id: &str, loads: Vec<proto::InterfaceLoad>| proto::StepRequest {
+        domain_id: domain_id.into(),
+        dt: 1.0,
+        loads,
+        ..Default::default()
+    };
+    let kept = c.step(plain(&id, vec![keep.clone()])).await.unwrap().into_inner();
+    let left_out = c.step(plain(&twin, vec![])).await.unwrap().into_inner();
+    assert_eq!(kept.temperatures[0].t_wall, left_out.temperatures[0].t_wall);
+    assert!(kept.temperatures[0].t_wall.iter().zip(&a.temperatures[0].t_wall).all(|(k, a)| k > a));
+    let err = c
+        .step(plain(&id, vec![proto::InterfaceLoad { interface: "dry".into(), ..keep.clone() }]))
+        .await
+        .unwrap_err();
+    assert_eq!(err.code(), Code::NotFound, "{err:?}");
+    let err = c.step(plain(&id, vec![keep.clone(), keep])).await.unwrap_err();
+    assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");
+    assert!(err.message().contains("loads[1].interface"), "{err:?}");
+}

@@ -7,52 +7,11 @@
 
 use rayon::prelude::*;
 
-use super::{Backend, Cancel, ReadoutId, Rkl2Stages, SolveReport};
+use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, SolveReport};
 use crate::error::{CalorError, Result};
 use crate::geometry::EMPTY;
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
-
-/// A storage precision.
-pub(crate) trait Real: Copy + Send + Sync + Default + std::fmt::Debug + bytemuck::Pod + 'static {
-    /// Which one.
-    const PRECISION: Precision;
-    /// From f64 (rounded).
-    fn from_f64(v: f64) -> Self;
-    /// To f64 (exact).
-    fn to_f64(self) -> f64;
-    /// a + b.
-    fn add(self, b: Self) -> Self;
-    /// a − b.
-    fn sub(self, b: Self) -> Self;
-    /// a · b.
-    fn mul(self, b: Self) -> Self;
-}
-
-macro_rules! real {
-    ($t:ty, $p:expr) => {
-        impl Real for $t {
-            const PRECISION: Precision = $p;
-            fn from_f64(v: f64) -> Self {
-                v as $t
-            }
-            fn to_f64(self) -> f64 {
-                self as f64
-            }
-            fn add(self, b: Self) -> Self {
-                self + b
-            }
-            fn sub(self, b: Self) -> Self {
-                self - b
-            }
-            fn mul(self, b: Self) -> Self {
-                self * b
-            }
-        }
-    };
-}
-real!(f32, Precision::F32);
-real!(f64, Precision::F64);
 
 fn conv<R: Real>(v: &[f64]) -> Vec<R> {
     v.iter().map(|&x| R::from_f64(x)).collect()
@@ -546,7 +505,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let r = std::mem::size_of::<R>();
         let n = self.hi.len();
         let ck = if self.checkpoint.is_some() { 2 * n * r } else { 0 };
-        let bulk = super::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
+        let bulk = crate::geometry::cost::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
         bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck
     }
 }

@@ -63,8 +63,9 @@ impl Rkl2Stages {
 }
 
 /// The most stages a backend runs in one RKL2 step [-] (the GPU keeps one
-/// boundary-power record per stage in its scalar buffer).
-pub(crate) const RKL2_MAX_STAGES: usize = 256;
+/// boundary-power record per stage in its scalar buffer): the high end of
+/// the scene's `max_stages` range.
+pub(crate) const RKL2_MAX_STAGES: usize = *crate::scene::MAX_STAGES_RANGE.end();
 
 /// A read-out registered with [`Backend::add_readout`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -197,19 +198,47 @@ impl Drop for CancelOnDrop {
     }
 }
 
-/// Bytes every backend holds for a domain of `particles` particles on
-/// `cells` lattice cells in `precision`, whatever its surface: the
-/// occupancy (u32 per cell) and, per particle, its cell, material and volume weight (u32
-/// each), seven state, load and work arrays of the precision, and three f64
-/// coefficients. A lower bound of [`Backend::memory_bytes`]: closure rows,
-/// read-outs and checkpoints come on top.
-pub(crate) fn bulk_bytes(precision: Precision, particles: u64, cells: u64) -> u64 {
-    let r = match precision {
-        Precision::F32 => 4,
-        Precision::F64 => 8,
-    };
-    cells * 4 + particles * (4 + 4 + 4 + 7 * r + 24)
+/// A storage precision of a backend's state and operator (f32 or f64),
+/// shared by the CPU and the GPU backend.
+pub(crate) trait Real: Copy + Send + Sync + Default + std::fmt::Debug + bytemuck::Pod + 'static {
+    /// Which one.
+    const PRECISION: Precision;
+    /// From f64 (rounded).
+    fn from_f64(v: f64) -> Self;
+    /// To f64 (exact).
+    fn to_f64(self) -> f64;
+    /// a + b.
+    fn add(self, b: Self) -> Self;
+    /// a − b.
+    fn sub(self, b: Self) -> Self;
+    /// a · b.
+    fn mul(self, b: Self) -> Self;
 }
+
+macro_rules! real {
+    ($t:ty, $p:expr) => {
+        impl Real for $t {
+            const PRECISION: Precision = $p;
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            fn add(self, b: Self) -> Self {
+                self + b
+            }
+            fn sub(self, b: Self) -> Self {
+                self - b
+            }
+            fn mul(self, b: Self) -> Self {
+                self * b
+            }
+        }
+    };
+}
+real!(f32, Precision::F32);
+real!(f64, Precision::F64);
 
 /// Picks and builds a backend. `auto` takes a hardware GPU adapter when
 /// there is one and the CPU otherwise (a software adapter such as llvmpipe is

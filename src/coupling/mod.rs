@@ -28,7 +28,7 @@ mod index;
 pub(crate) mod session;
 
 pub(crate) use index::PointIndex;
-pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput};
+pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput, WallReading};
 
 use glam::DVec3;
 

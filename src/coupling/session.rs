@@ -36,6 +36,21 @@ pub(crate) enum InterfaceValues {
     Robin(Vec<f64>, Vec<f64>),
     /// q [W/m²], h [W/(m² K)] and T_ref \[K\] per face: q + h (T_ref − T_wall).
     Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
+    /// No new load: the interface keeps the loads it had.
+    Keep,
+}
+
+/// Wall temperatures read with nothing advanced ([`Session::read_walls`]).
+#[derive(Debug, Clone)]
+pub(crate) struct WallReading {
+    /// Simulated time of the state read \[s\].
+    pub time: f64,
+    /// Time of the committed state \[s\].
+    pub committed_time: f64,
+    /// Whether a tentative step is pending (its state was read).
+    pub pending: bool,
+    /// Per interface, its faces' wall temperatures \[K\].
+    pub temperatures: Vec<(String, Vec<f64>)>,
 }
 
 /// How many plain steps' answers a session remembers by request id [-].
@@ -115,6 +130,7 @@ fn fingerprint(input: &StepInput) -> u64 {
             InterfaceValues::Flux(q) => (1, vec![q]),
             InterfaceValues::Robin(h, t) => (2, vec![h, t]),
             InterfaceValues::Mixed(q, h, t) => (3, vec![q, h, t]),
+            InterfaceValues::Keep => (4, vec![]),
         };
         eat(&[tag]);
         for a in arrays {
@@ -194,6 +210,41 @@ impl Session {
     /// Time of the committed state \[s\].
     pub fn committed_time(&self) -> f64 {
         self.committed.as_ref().map_or(self.domain.time(), |c| c.time())
+    }
+
+    /// The wall temperatures \[K\] at the faces of the interfaces `names`
+    /// (empty: every registered one, by name), at the current state (a
+    /// pending tentative step's), with nothing advanced. An unknown name is
+    /// [`CalorError::NotFound`]; a name asked twice,
+    /// [`CalorError::InvalidArgument`] naming `interfaces[i]`.
+    pub(crate) fn wall_temperatures(&mut self, names: &[String]) -> Result<Vec<(String, Vec<f64>)>> {
+        let names: Vec<&String> =
+            if names.is_empty() { self.interfaces.keys().collect() } else { names.iter().collect() };
+        for (i, name) in names.iter().enumerate() {
+            if !self.interfaces.contains_key(*name) {
+                return Err(CalorError::NotFound { kind: "interface", name: name.to_string() });
+            }
+            if names[..i].contains(name) {
+                return Err(invalid(format!("interfaces[{i}]"), format!("`{name}` is listed twice")));
+            }
+        }
+        let mut out = Vec::with_capacity(names.len());
+        for name in names {
+            let et = self.domain.wall_temperatures(name)?;
+            out.push((name.clone(), self.interfaces[name].face_temperatures(&et)));
+        }
+        Ok(out)
+    }
+
+    /// [`Session::wall_temperatures`] with the state's clock.
+    pub(crate) fn read_walls(&mut self, names: &[String]) -> Result<WallReading> {
+        let temperatures = self.wall_temperatures(names)?;
+        Ok(WallReading {
+            time: self.domain.time(),
+            committed_time: self.committed_time(),
+            pending: self.pending(),
+            temperatures,
+        })
     }
 
     /// Registers (or replaces) the interface of a `coupled` boundary and builds its map.
@@ -279,6 +330,7 @@ impl Session {
                 InterfaceValues::Flux(q) => FaceLoads::Flux(q),
                 InterfaceValues::Robin(h, t) => FaceLoads::Robin(h, t),
                 InterfaceValues::Mixed(q, h, t) => FaceLoads::Mixed(q, h, t),
+                InterfaceValues::Keep => continue,
             };
             let (loads, power) = map.element_loads(fl).map_err(|e| match e {
                 CalorError::InvalidArgument { field, reason } => {
@@ -316,11 +368,7 @@ impl Session {
         let (substeps, cg_iterations) = (self.domain.steps() - s0, self.domain.cg_iterations() - c0);
         let heat_in = self.domain.heat_in() - q0;
         let e1 = self.domain.thermal_energy();
-        let mut temperatures = Vec::with_capacity(self.interfaces.len());
-        for (name, map) in &self.interfaces {
-            let et = self.domain.wall_temperatures(name)?;
-            temperatures.push((name.clone(), map.face_temperatures(&et)));
-        }
+        let temperatures = self.wall_temperatures(&[])?;
         let (committed_time, committed_steps) =
             if input.tentative { (before.time(), before.steps()) } else { (self.domain.time(), self.domain.steps()) };
         if input.tentative {

@@ -18,7 +18,7 @@ use glam::DVec3;
 
 use super::{margin_cells, Shape};
 use crate::error::{CalorError, Result};
-use crate::scene::Scene;
+use crate::scene::{Precision, Scene};
 
 /// Host bytes per lattice cell while and after a domain is built: the
 /// lattice's occupancy (u32), the fill's owner map (u32, freed after the
@@ -119,7 +119,7 @@ impl BuildCost {
     /// A lower bound of all the memory the built domain holds in
     /// `precision`, host and backend \[bytes\].
     pub fn bytes(&self, precision: crate::scene::Precision) -> u64 {
-        self.host_bytes + crate::backend::bulk_bytes(precision, self.particles, self.cells)
+        self.host_bytes + bulk_bytes(precision, self.particles, self.cells)
     }
 
     /// The cost of building `scene` (validated), refused with the field and
@@ -333,6 +333,22 @@ fn row_interval(s: &Shape, q: DVec3, a: usize) -> Option<(f64, f64)> {
         }
         Shape::Mesh(_) => None,
     }
+}
+
+/// Bytes every backend holds for a domain of `particles` particles on
+/// `cells` lattice cells in `precision`, whatever its surface: the
+/// occupancy (u32 per cell) and, per particle, its cell, material and volume
+/// weight (u32 each), seven state, load and work arrays of the precision,
+/// and three f64 coefficients. A lower bound of
+/// [`Backend::memory_bytes`](crate::backend::Backend::memory_bytes): closure
+/// rows, read-outs and checkpoints come on top. Declared here, where a
+/// build's cost is decided; the backends report against it.
+pub(crate) fn bulk_bytes(precision: Precision, particles: u64, cells: u64) -> u64 {
+    let r = match precision {
+        Precision::F32 => 4,
+        Precision::F64 => 8,
+    };
+    cells * 4 + particles * (4 + 4 + 4 + 7 * r + 24)
 }
 
 #[cfg(test)]

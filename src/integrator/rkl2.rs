@@ -18,8 +18,9 @@
 
 use crate::backend::Rkl2Stages;
 
-/// The fewest stages RKL2 is defined for [-].
-pub(crate) const MIN_STAGES: usize = 2;
+/// The fewest stages RKL2 is defined for [-] (the low end of the scene's
+/// `max_stages` range).
+pub(crate) const MIN_STAGES: usize = *crate::scene::MAX_STAGES_RANGE.start();
 
 /// Stable step of an `s`-stage step over forward Euler's [-]: (s² + s − 2)/4
 /// (Meyer et al. 2014, eq. 20).

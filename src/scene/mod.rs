@@ -181,6 +181,10 @@ fn default_max_stages() -> usize {
     20
 }
 
+/// The range of `max_stages` [-]: RKL2 is defined from 2 stages (Meyer et
+/// al. 2014), and the backends size their per-stage records for 256.
+pub(crate) const MAX_STAGES_RANGE: std::ops::RangeInclusive<usize> = 2..=256;
+
 fn default_max_iter() -> usize {
     2000
 }

@@ -105,16 +105,11 @@ pub fn validate(s: &Scene) -> Result<()> {
             return Err(CalorError::invalid(t, "solver_tolerance", format!("must be in (0, 0.1], got {tol}")));
         }
     }
-    if !(crate::integrator::rkl2::MIN_STAGES..=crate::backend::RKL2_MAX_STAGES).contains(&n.max_stages) {
+    if !MAX_STAGES_RANGE.contains(&n.max_stages) {
         return Err(CalorError::invalid(
             t,
             "max_stages",
-            format!(
-                "must be in [{}, {}], got {}",
-                crate::integrator::rkl2::MIN_STAGES,
-                crate::backend::RKL2_MAX_STAGES,
-                n.max_stages
-            ),
+            format!("must be in [{}, {}], got {}", MAX_STAGES_RANGE.start(), MAX_STAGES_RANGE.end(), n.max_stages),
         ));
     }
     if !(1e-3..=1e3).contains(&n.flat_face_regularization) {

@@ -264,7 +264,8 @@ impl Calor for CalorService {
                 Some(proto::interface_load::Values::Flux(f)) => InterfaceValues::Flux(f.q),
                 Some(proto::interface_load::Values::Robin(rb)) => InterfaceValues::Robin(rb.h, rb.t_ref),
                 Some(proto::interface_load::Values::Mixed(m)) => InterfaceValues::Mixed(m.q, m.h, m.t_ref),
-                None => return Err(invalid(format!("loads[{i}]"), "no values (flux, robin or mixed)")),
+                Some(proto::interface_load::Values::Keep(_)) => InterfaceValues::Keep,
+                None => return Err(invalid(format!("loads[{i}]"), "no values (flux, robin, mixed or keep)")),
             };
             loads.push((l.interface, v));
         }
@@ -369,6 +370,24 @@ impl Calor for CalorService {
         }
         let values = self.registry.write_temperature(&id, data).await?;
         Ok(Response::new(proto::WriteFieldResponse { values }))
+    }
+
+    async fn read_wall_temperatures(
+        &self,
+        r: Request<proto::ReadWallTemperaturesRequest>,
+    ) -> Reply<proto::ReadWallTemperaturesResponse> {
+        let r = r.into_inner();
+        let w = self.registry.wall_temperatures(&r.domain_id, r.interfaces).await?;
+        Ok(Response::new(proto::ReadWallTemperaturesResponse {
+            time: w.time,
+            committed_time: w.committed_time,
+            pending: w.pending,
+            temperatures: w
+                .temperatures
+                .into_iter()
+                .map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall })
+                .collect(),
+        }))
     }
 
     async fn read_probes(&self, r: Request<proto::ReadProbesRequest>) -> Reply<proto::ReadProbesResponse> {

@@ -23,7 +23,7 @@ use super::Limits;
 use crate::backend::Cancel;
 use crate::coupling::session::coupled_index;
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
-pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput};
+pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput, WallReading};
 use crate::domain::{Budget, Domain};
 use crate::error::{CalorError, Result};
 use crate::scene::{BackendKind, Precision, Scene};
@@ -485,6 +485,12 @@ impl Registry {
             Ok(t.len() as u64)
         })
         .await
+    }
+
+    /// The interfaces' wall temperatures at the current state, with nothing
+    /// advanced (`names` empty: every registered interface).
+    pub async fn wall_temperatures(&self, id: &str, names: Vec<String>) -> Result<WallReading> {
+        self.with(id, move |e| e.read_walls(&names)).await
     }
 
     /// Probe names, points and values at the current state.

@@ -172,6 +172,15 @@ module calor
       type(c_step_options), intent(in) :: options
       type(calor_step_result_t), intent(out) :: result
     end function
+    integer(c_int) function c_read_wall_temperatures(d, name, t_wall, n, time) &
+        bind(c, name="calor_read_wall_temperatures")
+      import :: c_int, c_char, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(out) :: t_wall(*)
+      integer(c_size_t), value :: n
+      real(c_double), intent(out) :: time
+    end function
     integer(c_int) function c_commit(d) bind(c, name="calor_commit")
       import :: c_int, c_ptr
       type(c_ptr), value :: d
@@ -238,7 +247,8 @@ module calor
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
             calor_step_flux, calor_step_robin, calor_step_mixed, &
-            calor_commit, calor_rollback, calor_read_temperature, calor_write_temperature, calor_read_probe, &
+            calor_read_wall_temperatures, calor_commit, calor_rollback, calor_read_temperature, &
+            calor_write_temperature, calor_read_probe, &
             calor_snapshot
 
 contains
@@ -584,6 +594,20 @@ contains
     logical, intent(in), optional :: tentative
     type(calor_step_result_t), intent(out), optional :: result
     call calor_step(domain, dt, [calor_mixed(interface, q, h, t_ref, t_wall)], status, tentative, result)
+  end subroutine
+
+  ! An interface's current wall temperatures t_wall(faces) [K], nothing
+  ! advanced, and the state's time [s] (calor_read_wall_temperatures).
+  subroutine calor_read_wall_temperatures(domain, interface, t_wall, status, time)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(out), contiguous :: t_wall(:)
+    integer, intent(out) :: status
+    real(c_double), intent(out), optional :: time
+    real(c_double) :: t
+    call clear_local()
+    status = c_read_wall_temperatures(domain%ptr, cstr(interface), t_wall, int(size(t_wall), c_size_t), t)
+    if (present(time)) time = t
   end subroutine
 
   subroutine calor_commit(domain, status)

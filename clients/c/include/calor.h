@@ -344,6 +344,17 @@ typedef struct calor_step_result {
 calor_status calor_step(calor_domain *domain, double dt, const calor_load *loads, size_t n_loads,
                         const calor_step_options *options, calor_step_result *result);
 
+/*
+ * The current wall temperatures of a registered interface, with nothing
+ * advanced: those the last step answered (a pending tentative step's while
+ * one is pending), or of the initial state before any step. t_wall receives
+ * `faces` values [K] (NaN for unmatched faces); another count than the
+ * registered faces is CALOR_INVALID_ARGUMENT naming "faces", and nothing is
+ * written. time (may be NULL) receives the state's simulated time [s].
+ */
+calor_status calor_read_wall_temperatures(calor_domain *domain, const char *interface, double *t_wall, size_t faces,
+                                          double *time);
+
 /* Accepts the pending tentative step. */
 calor_status calor_commit(calor_domain *domain);
 /* Discards the pending tentative step: back to the last committed state. */

@@ -204,6 +204,11 @@ class Domain {
     return r;
   }
 
+  // The interface's current wall temperatures [K], nothing advanced (calor_read_wall_temperatures).
+  void wall_temperatures(const std::string& interface, MutView t_wall, double* time = nullptr) {
+    check(calor_read_wall_temperatures(d_, interface.c_str(), t_wall.data, t_wall.size, time));
+  }
+
   void commit() { check(calor_commit(d_)); }
   void rollback() { check(calor_rollback(d_)); }
 

@@ -604,6 +604,33 @@ fn read_field(d: &Domain, field: proto::Field, out: &mut [f64], what: &str, per:
 }
 
 #[no_mangle]
+pub unsafe extern "C" fn calor_read_wall_temperatures(
+    domain: *mut calor_domain,
+    interface: *const c_char,
+    t_wall: *mut f64,
+    faces: usize,
+    time: *mut f64,
+) -> c_int {
+    on_domain(domain, |d, _| {
+        let name = text(interface, "interface")?.to_string();
+        let out = out_slice(t_wall, faces, "t_wall")?;
+        let req = proto::ReadWallTemperaturesRequest { domain_id: d.id(), interfaces: vec![name.clone()] };
+        let r = unary!(&d.conn, read_wall_temperatures, req)?;
+        let t = r.temperatures.iter().find(|t| t.interface == name).ok_or_else(|| {
+            Failure::new(code::NOT_FOUND, format!("interface: the daemon answered no wall temperatures for `{name}`"))
+        })?;
+        if t.t_wall.len() != faces {
+            return Err(Failure::argument("faces", format!("is {faces} but `{name}` has {} registered faces", t.t_wall.len())));
+        }
+        out.copy_from_slice(&t.t_wall);
+        if !time.is_null() {
+            *time = r.time;
+        }
+        Ok(())
+    })
+}
+
+#[no_mangle]
 pub unsafe extern "C" fn calor_read_temperature(domain: *mut calor_domain, values: *mut f64, n: usize) -> c_int {
     on_domain(domain, |d, _| {
         read_field(d, proto::Field::Temperature, out_slice(values, n, "values")?, "temperature", 1)

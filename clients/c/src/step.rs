@@ -106,7 +106,7 @@ pub(crate) unsafe fn request(
         let name = text(l.interface, &format!("loads[{i}].interface"))?.to_string();
         let v = |p, what: &str| values(p, l.faces, &format!("loads[{i}].{what}"));
         let values = match l.kind {
-            LOAD_KEEP => None,
+            LOAD_KEEP => Some(Values::Keep(proto::KeepValues {})),
             LOAD_FLUX => Some(Values::Flux(proto::FluxValues { q: v(l.q, "q")? })),
             LOAD_ROBIN => Some(Values::Robin(proto::RobinValues { h: v(l.h, "h")?, t_ref: v(l.t_ref, "t_ref")? })),
             LOAD_MIXED => Some(Values::Mixed(proto::MixedValues {
@@ -121,9 +121,7 @@ pub(crate) unsafe fn request(
                 ))
             }
         };
-        if values.is_some() {
-            out.push(proto::InterfaceLoad { interface: name, values });
-        }
+        out.push(proto::InterfaceLoad { interface: name, values });
     }
     let tentative = o.is_some_and(|o| o.tentative != 0);
     let request_id = match o {

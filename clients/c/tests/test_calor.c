@@ -335,6 +335,31 @@ static void suite(const char *addr) {
   OK_D(d, calor_domain_get_info(d, &info));
   CHECK(!info.pending && fabs(info.committed_time - committed - dt) < 1e-15, "committed");
 
+  /* ---- wall temperatures without a step; KEEP as leaving the interface out */
+  double *seen = malloc(n * sizeof(double)), *kept = malloc(n * sizeof(double)), t_read = -1.0;
+  OK_D(d, calor_read_wall_temperatures(d, "wet", seen, n, &t_read));
+  CHECK(memcmp(seen, tw, n * sizeof(double)) == 0, "the walls read are the last step's, bit for bit");
+  CHECK(t_read == info.time, "read at %g, the state is at %g", t_read, info.time);
+  OK_D(d, calor_domain_get_info(d, &info));
+  CHECK(info.time == t_read && !info.pending, "reading advanced nothing");
+  OK_D(d, calor_read_wall_temperatures(d, "wet", seen, n, NULL));
+  FAILS_D(d, calor_read_wall_temperatures(d, "wet", seen, n - 1, NULL), CALOR_INVALID_ARGUMENT, "faces");
+  FAILS_D(d, calor_read_wall_temperatures(d, "dry", seen, n, NULL), CALOR_NOT_FOUND, NULL);
+  FAILS_D(d, calor_read_wall_temperatures(d, NULL, seen, n, NULL), CALOR_INVALID_ARGUMENT, "interface");
+  calor_load keep = {"wet", CALOR_LOAD_KEEP, n, NULL, NULL, NULL, kept};
+  OK_D(d, calor_step(d, dt, &keep, 1, &tent, &r));
+  OK_D(d, calor_rollback(d));
+  OK_D(d, calor_step(d, dt, NULL, 0, &tent, &r));
+  OK_D(d, calor_read_wall_temperatures(d, "wet", seen, n, &t_read));
+  CHECK(memcmp(seen, kept, n * sizeof(double)) == 0, "KEEP steps as no load, bit for bit; read while pending");
+  /* The pending step's clock: dt past the committed one, to the f64 rounding
+     of a clock of a few hundred seconds (ulp 1e-13). */
+  CHECK(fabs(t_read - info.time - dt) < 1e-12 * t_read, "the pending step's state is read (%.17g, %.17g + %.17g)", t_read,
+        info.time, dt);
+  OK_D(d, calor_rollback(d));
+  free(seen);
+  free(kept);
+
   /* ---- fields */
   size_t np = (size_t)info.particles;
   double *t = malloc(np * sizeof(double)), *x = malloc(3 * np * sizeof(double));

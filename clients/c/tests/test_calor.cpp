@@ -76,6 +76,11 @@ int main(int argc, char** argv) {
   throws([&] { d.step(0.5, {}); }, CALOR_FAILED_PRECONDITION, "");
   d.rollback();
   CHECK(d.info().time == 0.5, "rolled back");
+  std::vector<double> seen(25, 0.0);
+  double t_read = -1.0;
+  d.wall_temperatures("wet", seen, &t_read);
+  CHECK(t_read == 0.5 && seen[0] > 300.0, "wall temperatures read without a step");
+  throws([&] { d.wall_temperatures("wet", short_q); }, CALOR_INVALID_ARGUMENT, "faces");
   calor::StepOptions stale;
   stale.has_expected_time = true;
   stale.expected_time = 99.0;

@@ -11,7 +11,8 @@ program test_calor_f90
   character(len=256) :: addr
   character(len=:), allocatable :: scene
   real(c_double), allocatable :: points(:, :), normals(:, :), areas(:), t(:)
-  real(c_double), allocatable, target :: q(:), tw(:), tw_short(:), h(:), tg(:)
+  real(c_double), allocatable, target :: q(:), tw(:), tw_short(:), h(:), tg(:), seen(:)
+  real(c_double) :: t_read
   real(c_double) :: values(1)
   integer(c_size_t) :: n
   integer :: status, checks
@@ -74,6 +75,11 @@ program test_calor_f90
   call check(status == CALOR_FAILED_PRECONDITION, 'nothing to commit')
   call calor_step(d, 0.5_c_double, [calor_mixed('wet', q, h, tg, tw)], status, result=r)
   call check(status == CALOR_OK .and. r%time == 1.5d0, 'a mixed step through calor_step')
+  allocate(seen(n))
+  call calor_read_wall_temperatures(d, 'wet', seen, status, time=t_read)
+  call check(status == CALOR_OK .and. all(seen == tw) .and. t_read == 1.5d0, 'wall temperatures read without a step')
+  call calor_read_wall_temperatures(d, 'wet', tw_short, status)
+  call check(status == CALOR_INVALID_ARGUMENT .and. calor_error_field(d) == 'faces', 'a short t_wall read')
 
   allocate(t(info%particles))
   call calor_read_temperature(d, t, status)

@@ -169,10 +169,9 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
   if (!advance && !cc.have_wall) {
     /* A call before the first time step (code_saturne initialises its
        boundary coefficients): the solid's wall temperatures as they are,
-       read by a tentative step of a billionth of the time step, rolled back. */
-    calor_step_options look = {1, NULL, 0, 0.0, 0.0};
-    if (calor_step(cc.domain, 1e-9 * dt, &load, 1, &look, &r) != CALOR_OK) fail_domain("read the wall temperatures");
-    if (calor_rollback(cc.domain) != CALOR_OK) fail_domain("roll back");
+       read without a step. */
+    if (calor_read_wall_temperatures(cc.domain, cc.boundary, cc.t_wall, (size_t)cc.n, NULL) != CALOR_OK)
+      fail_domain("read the wall temperatures");
   } else if (advance) {
     double t0 = cs_timer_wtime();
     if (calor_step(cc.domain, dt, &load, 1, NULL, &r) != CALOR_OK) fail_domain("step");

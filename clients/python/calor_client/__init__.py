@@ -320,11 +320,13 @@ class Domain:
     def step(self, dt: float, *, flux: Optional[Mapping[str, Sequence[float]]] = None,
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
              mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
-             tentative: bool = False, timeout: Optional[float] = None, request_id: Optional[str] = None,
-             expected_time: Optional[float] = None) -> StepResult:
+             keep: Sequence[str] = (), tentative: bool = False, timeout: Optional[float] = None,
+             request_id: Optional[str] = None, expected_time: Optional[float] = None) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
-        (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0).
+        (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0);
+        ``keep=[name, ...]`` sends no new load for those interfaces (they keep
+        the loads they had, as an interface not listed does).
 
         Retries are safe and automatic: every step carries a ``request_id``
         (a new random one unless given) and, on UNAVAILABLE or
@@ -345,6 +347,8 @@ class Domain:
             loads.append(pb.InterfaceLoad(interface=name, mixed=pb.MixedValues(
                 q=_vector(q, f"mixed[{name}].q").tolist(), h=_vector(h, f"mixed[{name}].h").tolist(),
                 t_ref=_vector(t, f"mixed[{name}].t_ref").tolist())))
+        for name in keep:
+            loads.append(pb.InterfaceLoad(interface=name, keep=pb.KeepValues()))
         req = pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads,
                              request_id=request_id or uuid.uuid4().hex)
         if expected_time is not None:
@@ -366,6 +370,14 @@ class Domain:
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
                           r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes,
                           r.replayed, r.committed_time, r.committed_steps)
+
+    def wall_temperatures(self, interfaces: Sequence[str] = ()) -> Dict[str, np.ndarray]:
+        """Interface name → its faces' current wall temperatures [K], with
+        nothing advanced (those the last step answered, a pending tentative
+        step's while one is pending); ``interfaces`` empty: every registered one."""
+        r = self._c._rpc("ReadWallTemperatures", pb.ReadWallTemperaturesRequest(
+            domain_id=self.id, interfaces=list(interfaces)))
+        return {t.interface: np.array(t.t_wall) for t in r.temperatures}
 
     def commit(self) -> pb.Domain:
         """Accepts the pending tentative step."""

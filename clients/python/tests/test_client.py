@@ -82,6 +82,29 @@ class ClientTest(unittest.TestCase):
         # The context manager deleted it.
         self.assertNotIn(domain_id, [i.domain_id for i in self.calor.domains()])
 
+    def test_wall_temperatures_without_a_step_and_keep(self):
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            # The initial state, 300 K up to the read-out's round-off.
+            np.testing.assert_allclose(d.wall_temperatures()["wet"], np.full(16, 300.0), rtol=0, atol=1e-9)
+            a = d.step(1.0, flux={"wet": np.full(16, 2e4)})
+            for _ in range(2):
+                np.testing.assert_array_equal(d.wall_temperatures(["wet"])["wet"], a.temperatures["wet"])
+            self.assertEqual(d.refresh().time, 1.0)
+            # KEEP: the loads it had, as when the interface is left out.
+            k = d.step(1.0, keep=["wet"], tentative=True)
+            d.rollback()
+            o = d.step(1.0, tentative=True)
+            np.testing.assert_array_equal(k.temperatures["wet"], o.temperatures["wet"])
+            np.testing.assert_array_equal(d.wall_temperatures()["wet"], o.temperatures["wet"])
+            d.rollback()
+            with self.assertRaises(NotFound):
+                d.wall_temperatures(["dry"])
+            with self.assertRaises(InvalidArgument) as e:
+                d.wall_temperatures(["wet", "wet"])
+            self.assertEqual(e.exception.field, "interfaces[1]")
+
     def test_a_held_domain_is_reattached_by_id(self):
         # A client that reconnected (or a daemon restarted from its state
         # folder) takes up a domain by its id and carries on stepping it.

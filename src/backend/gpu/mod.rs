@@ -31,8 +31,7 @@ use context::unavailable;
 pub use context::GpuContext;
 use kernels::*;
 
-use super::cpu::Real;
-use super::{Backend, Cancel, ReadoutId, Rkl2Stages, SolveReport, RKL2_MAX_STAGES};
+use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, SolveReport, RKL2_MAX_STAGES};
 use crate::error::{CalorError, Result};
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
