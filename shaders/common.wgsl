@@ -17,7 +17,7 @@ struct Sizes {
 // `scal`, the words C_* of `counter`, RANGE) are prepended by the host from
 // their one definition in `src/backend/gpu/kernels.rs`.
 
-// The temperature state θ = T − T_ref is a 64-bit fixed-point number in units
+// The temperature state θ = T − T_θ is a 64-bit fixed-point number in units
 // of 2⁻⁴⁸ K: hi (i32) · 2³² + lo (u32), range ±2¹⁵ K = ±32 768 K, resolution
 // 3.6e-15 K (a 1e-6 K increment keeps 9 digits).
 // Integer adds keep every increment, whatever the shader compiler does to

@@ -449,7 +449,7 @@ impl Domain {
     /// Probe values read out on the backend (one value per stencil row crosses).
     pub fn probe_values_gathered(&self) -> Result<Vec<Vec<f64>>> {
         let (rows, id) = &self.probe_readout;
-        let v = rows.temperatures(self.model.t_ref, &self.backend.readout(*id)?);
+        let v = rows.temperatures(self.model.theta_origin, &self.backend.readout(*id)?);
         let loads = self.probe_loads();
         let mut k = 0;
         Ok(self
@@ -503,7 +503,7 @@ impl Domain {
             self.backend.replace_readout(w.id, &w.rows)?;
             w.keys = keys;
         }
-        let v = w.rows.temperatures(self.model.t_ref, &self.backend.readout(w.id)?);
+        let v = w.rows.temperatures(self.model.theta_origin, &self.backend.readout(w.id)?);
         Ok(w.forms.iter().zip(&w.elements).zip(v).map(|((f, &e), v)| f.value(v, self.model.loads[e])).collect())
     }
 

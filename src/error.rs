@@ -58,12 +58,12 @@ pub enum CalorError {
         time: f64,
     },
     /// The temperature left the range the GPU backend's fixed-point state holds.
-    #[error("temperature left the GPU state's range |T − T_ref| < {limit} K (T_ref = {t_ref} K): the run diverged or heats beyond it")]
+    #[error("temperature left the GPU state's range |T − T_θ| < {limit} K (T_θ = {theta_origin} K, the state's origin): the run diverged or heats beyond it")]
     StateRange {
-        /// Largest |T − T_ref| held \[K\].
+        /// Largest |T − T_θ| held \[K\].
         limit: f64,
-        /// The reference temperature \[K\].
-        t_ref: f64,
+        /// The origin T_θ of the state θ = T − T_θ (`Model::theta_origin`) \[K\].
+        theta_origin: f64,
     },
     /// A value passed through the library API is not acceptable.
     #[error("argument `{field}`: {reason}")]

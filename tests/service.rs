@@ -1299,10 +1299,8 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     let left_out = c.step(plain(&twin, vec![])).await.unwrap().into_inner();
     assert_eq!(kept.temperatures[0].t_wall, left_out.temperatures[0].t_wall);
     assert!(kept.temperatures[0].t_wall.iter().zip(&a.temperatures[0].t_wall).all(|(k, a)| k > a));
-    let err = c
-        .step(plain(&id, vec![proto::InterfaceLoad { interface: "dry".into(), ..keep.clone() }]))
-        .await
-        .unwrap_err();
+    let err =
+        c.step(plain(&id, vec![proto::InterfaceLoad { interface: "dry".into(), ..keep.clone() }])).await.unwrap_err();
     assert_eq!(err.code(), Code::NotFound, "{err:?}");
     let err = c.step(plain(&id, vec![keep.clone(), keep])).await.unwrap_err();
     assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");

@@ -66,7 +66,7 @@ pub(crate) struct CpuBackend<R: Real> {
     volume_weight: Vec<u32>,
     cap_r: Vec<R>,
     inv_cap: Vec<R>,
-    t_ref: f64,
+    theta_origin: f64,
     theta0: Vec<f64>,
     /// Power in θ form [W], in the precision of the state.
     power: Vec<R>,
@@ -107,7 +107,7 @@ impl<R: Real> CpuBackend<R> {
             volume_weight: model.volume_weight.clone(),
             cap_r: conv(&model.capacity),
             inv_cap: model.capacity.iter().map(|&c| R::from_f64(1.0 / c)).collect(),
-            t_ref: model.t_ref,
+            theta_origin: model.theta_origin,
             hi: conv(&theta0),
             lo: theta0.iter().map(|&t| R::from_f64(t - R::from_f64(t).to_f64())).collect(),
             theta0,
@@ -407,12 +407,12 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn temperature(&self) -> Vec<f64> {
-        self.hi.iter().zip(&self.lo).map(|(h, l)| self.t_ref + h.to_f64() + l.to_f64()).collect()
+        self.hi.iter().zip(&self.lo).map(|(h, l)| self.theta_origin + h.to_f64() + l.to_f64()).collect()
     }
 
     fn set_temperature(&mut self, t: &[f64]) {
         for ((h, l), &ti) in self.hi.iter_mut().zip(self.lo.iter_mut()).zip(t) {
-            let th = ti - self.t_ref;
+            let th = ti - self.theta_origin;
             *h = R::from_f64(th);
             *l = R::from_f64(th - h.to_f64());
         }

@@ -75,7 +75,7 @@ pub struct ReadoutId(pub(crate) usize);
 ///
 /// A backend executes what the model computed ([`crate::model::FoldedLoad`],
 /// `jacobi_inverse`, `Model::theta0`, the capacities); it
-/// computes no physics of its own. The state is θ = T − T_ref.
+/// computes no physics of its own. The state is θ = T − T_θ.
 ///
 /// # Precision and accumulation
 ///

@@ -3,12 +3,12 @@
 //! state θ₀ and the thermal-energy functional. Backends store these in their
 //! own precision and only execute them.
 //!
-//! The backends integrate θ = T − T_ref (T_ref the capacity-weighted mean of
-//! the initial temperatures, [`super::Model::t_ref`]), for which
+//! The backends integrate θ = T − T_θ (T_θ, `Model::theta_origin`, the capacity-weighted mean of
+//! the initial temperatures, [`super::Model::theta_origin`]), for which
 //! M dθ/dt = p − (K + S) θ with
 //! - S = diag(d + D), the sink: the row sums d of fixed-temperature closures
 //!   plus the convective diagonal D ([`super::Model::load`]) [W/K];
-//! - p = f − (d + D) T_ref, the power in θ form \[W\].
+//! - p = f − (d + D) T_θ, the power in θ form \[W\].
 
 use rayon::prelude::*;
 
@@ -20,7 +20,7 @@ use crate::geometry::VOLUME_UNITS;
 pub struct FoldedLoad {
     /// Sink d_i + D_i [W/K], ≥ 0.
     pub sink: Vec<f64>,
-    /// Power in θ form p_i = f_i − (d_i + D_i) T_ref \[W\].
+    /// Power in θ form p_i = f_i − (d_i + D_i) T_θ \[W\].
     pub power: Vec<f64>,
     /// Diagonal of K + D, K_ii + D_i [W/K] (the Jacobi preconditioner's).
     pub diagonal: Vec<f64>,
@@ -32,17 +32,17 @@ impl Model {
     /// The current load folded for the backends (see the module docs).
     pub fn fold(&self) -> FoldedLoad {
         let (f, robin) = self.load();
-        let t_ref = self.t_ref;
+        let theta_origin = self.theta_origin;
         let sink: Vec<f64> = self.op.excess.iter().zip(&robin).map(|(e, d)| e + d).collect();
-        let power = f.iter().zip(&sink).map(|(f, s)| f - s * t_ref).collect();
+        let power = f.iter().zip(&sink).map(|(f, s)| f - s * theta_origin).collect();
         let diagonal = self.op.diag.iter().zip(&robin).map(|(k, d)| k + d).collect();
         let has_sink = sink.iter().any(|&s| s != 0.0);
         FoldedLoad { sink, power, diagonal, has_sink }
     }
 
-    /// The initial state θ₀ = T₀ − T_ref of every particle \[K\].
+    /// The initial state θ₀ = T₀ − T_θ of every particle \[K\].
     pub(crate) fn theta0(&self) -> Vec<f64> {
-        self.initial.iter().map(|t| t - self.t_ref).collect()
+        self.initial.iter().map(|t| t - self.theta_origin).collect()
     }
 
     /// The thermal energy E = Σ_i m_i c_i (θ_i − θ₀_i) \[J\] from the backends'
@@ -71,7 +71,7 @@ mod tests {
 
     /// A convective face and a fixed-temperature face: the folded sink is the
     /// closure row sum plus the convective diagonal, the power is shifted by
-    /// T_ref, and the diagonal is K_ii + D_i, particle by particle.
+    /// T_θ, and the diagonal is K_ii + D_i, particle by particle.
     #[test]
     fn folding_matches_its_definition() {
         let text = "[numerics]\nspacing = 0.05\n[[material]]\nname='m'\ndensity=1000.0\nspecific_heat=500.0\nconductivity=20.0\n\
@@ -88,7 +88,7 @@ mod tests {
         for i in 0..m.len() {
             let sink = m.op.excess[i] + d[i];
             assert_eq!(fl.sink[i], sink);
-            assert_eq!(fl.power[i], f[i] - sink * m.t_ref);
+            assert_eq!(fl.power[i], f[i] - sink * m.theta_origin);
             assert_eq!(fl.diagonal[i], m.op.diag[i] + d[i]);
         }
         // One material: E = C Σ w (θ − θ₀) / 64.

@@ -180,8 +180,10 @@ pub struct Model {
     pub conductivity: Vec<f64>,
     /// Initial temperature per particle \[K\].
     pub initial: Vec<f64>,
-    /// Reference temperature the backends store temperatures relative to \[K\].
-    pub t_ref: f64,
+    /// The origin T_θ of the state the backends integrate, θ = T − T_θ: the
+    /// capacity-weighted mean of the initial temperatures \[K\]. (Not the
+    /// fluid temperature of a Robin load, which the proto calls `t_ref`.)
+    pub theta_origin: f64,
     /// Power that does not depend on boundary values: sources and the
     /// constant part of fixed-temperature closures \[W\].
     pub fixed_power: Vec<f64>,
@@ -369,7 +371,8 @@ impl Model {
             .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
             .collect();
         let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
-        let t_ref = initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
+        let theta_origin =
+            initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
         for src in &scene.sources {
             let b = scene.body_index(&src.body).expect("validated") as u32;
@@ -412,7 +415,7 @@ impl Model {
             volume_weight,
             conductivity,
             initial,
-            t_ref,
+            theta_origin,
             fixed_power,
             flux_map,
             edge_flux,

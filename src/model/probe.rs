@@ -297,9 +297,10 @@ impl Readout {
             .collect()
     }
 
-    /// Row temperatures T_ref Σ w + y \[K\] from the rows' θ values `y`.
-    pub fn temperatures(&self, t_ref: f64, y: &[f64]) -> Vec<f64> {
-        y.iter().zip(&self.weight_sum).map(|(v, w)| t_ref * w + v).collect()
+    /// Row temperatures T_θ Σ w + y \[K\] from the rows' θ values `y`
+    /// (T_θ: the origin θ is measured from, [`Model::theta_origin`]).
+    pub fn temperatures(&self, theta_origin: f64, y: &[f64]) -> Vec<f64> {
+        y.iter().zip(&self.weight_sum).map(|(v, w)| theta_origin * w + v).collect()
     }
 }
 

@@ -78,8 +78,8 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
         CalorError::NonFinite { particle, time } => {
             (R::NonFinite, vec![("particle", particle.to_string()), ("time", num(*time))])
         }
-        CalorError::StateRange { limit, t_ref } => {
-            (R::StateOutOfRange, vec![("limit", num(*limit)), ("t_ref", num(*t_ref))])
+        CalorError::StateRange { limit, theta_origin } => {
+            (R::StateOutOfRange, vec![("limit", num(*limit)), ("theta_origin", num(*theta_origin))])
         }
         CalorError::Io { .. } | CalorError::Hdf5 { .. } | CalorError::Internal { .. } => (R::Internal, vec![]),
     }

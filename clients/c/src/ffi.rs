@@ -620,7 +620,10 @@ pub unsafe extern "C" fn calor_read_wall_temperatures(
             Failure::new(code::NOT_FOUND, format!("interface: the daemon answered no wall temperatures for `{name}`"))
         })?;
         if t.t_wall.len() != faces {
-            return Err(Failure::argument("faces", format!("is {faces} but `{name}` has {} registered faces", t.t_wall.len())));
+            return Err(Failure::argument(
+                "faces",
+                format!("is {faces} but `{name}` has {} registered faces", t.t_wall.len()),
+            ));
         }
         out.copy_from_slice(&t.t_wall);
         if !time.is_null() {

@@ -119,7 +119,7 @@ pub(crate) struct GpuBackend<R: Real + Pod> {
     groups: u32,
     materials: usize,
     has_sink: bool,
-    t_ref: f64,
+    theta_origin: f64,
     capacity: Vec<f64>,
     /// K_ii + D_i [W/K] of the current load.
     diagonal: Vec<f64>,
@@ -155,7 +155,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         if spread >= RANGE {
             return Err(unavailable(format!(
                 "initial temperatures reach {spread:.0} K from their mean {:.1} K; the GPU state holds ±32 000 K",
-                model.t_ref
+                model.theta_origin
             )));
         }
         let groups = (n as u32).div_ceil(WG);
@@ -286,7 +286,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             groups,
             materials: nm,
             has_sink: false,
-            t_ref: model.t_ref,
+            theta_origin: model.theta_origin,
             capacity: model.capacity.clone(),
             diagonal: vec![0.0; n],
             power_sum: 0.0,
@@ -351,7 +351,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         let raw = self.read(&self.stage_flag, cw);
         let words: [u32; COUNTER_WORDS] = bytemuck::pod_read_unaligned(&raw);
         if words[C_RANGE] != 0 {
-            return Err(CalorError::StateRange { limit: RANGE, t_ref: self.t_ref });
+            return Err(CalorError::StateRange { limit: RANGE, theta_origin: self.theta_origin });
         }
         if bytes == 0 {
             return Ok((Vec::new(), words));
@@ -361,7 +361,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         Ok((v.iter().map(|x| x.to_f64()).collect(), words))
     }
 
-    /// θ = T − T_ref of every particle, from the fixed-point state.
+    /// θ = T − T_θ of every particle, from the fixed-point state.
     fn state(&self) -> Vec<f64> {
         let sz = (self.n * 4) as u64;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
@@ -553,11 +553,11 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
     }
 
     fn temperature(&self) -> Vec<f64> {
-        self.state().into_iter().map(|th| self.t_ref + th).collect()
+        self.state().into_iter().map(|th| self.theta_origin + th).collect()
     }
 
     fn set_temperature(&mut self, t: &[f64]) {
-        let theta: Vec<f64> = t.iter().map(|&x| x - self.t_ref).collect();
+        let theta: Vec<f64> = t.iter().map(|&x| x - self.theta_origin).collect();
         let (hi, lo) = to_fixed(&theta);
         let th: Vec<R> = theta.iter().map(|&x| R::from_f64(x)).collect();
         self.ctx.queue.write_buffer(self.buf("hi"), 0, bytemuck::cast_slice(&hi));
