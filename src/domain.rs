@@ -8,7 +8,7 @@ use crate::error::{CalorError, Result};
 use crate::geometry::cost::Plan;
 use crate::geometry::Geometry;
 use crate::integrator::{AdvanceStats, Stepper};
-use crate::model::probe::WallCondition;
+use crate::model::readout::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
 use crate::scene::{BackendKind, Precision, Scene};
 
@@ -470,7 +470,7 @@ impl Domain {
 
     /// Wall temperatures of the elements of a boundary, in element order \[K\]:
     /// each element's [`WallForm`], the one its load is computed from (see
-    /// [`crate::model::probe`]). The forms' rows are evaluated where the
+    /// [`crate::model::readout`]). The forms' rows are evaluated where the
     /// state lives; one value per element crosses.
     pub fn wall_temperatures(&mut self, boundary: &str) -> Result<Vec<f64>> {
         let k = self.boundary_index(boundary)?;

@@ -625,7 +625,7 @@ fn heated_face_meeting_a_fixed_or_a_convective_face() {
     // face 0.043 % (on face y = 0). Bounds 0.5 % and 0.05 %. With the edge
     // point extrapolated along one face only, through samples that moving
     // least squares carried onto the other face, the convective edge read
-    // 0.18 % off (`probe::edge_stencil`). Before the flux
+    // 0.18 % off (`readout::edge_stencil`). Before the flux
     // was continued oddly through the held face (`boundary::close_surfaces`)
     // the first particle by the held edge was 1.7 % warm and the heated face
     // 2.4 % off half a spacing from it.
@@ -684,7 +684,7 @@ fn heated_face_at_a_corner_with_a_fixed_and_a_convective_face() {
     // read their temperature. Bound 0.5 %, the criterion for edges and
     // corners. Extrapolated along the heated face only, the heated and
     // cooled edge read 1.07 % off beside the held face and 0.15 % far from
-    // it (`probe::edge_stencil`).
+    // it (`readout::edge_stencil`).
     assert!(worst < 5e-3, "{worst}");
 }
 
@@ -752,7 +752,7 @@ fn faces_of_one_heated_boundary_meeting_at_an_edge() {
     // differ by round-off (the shares agree to 1e-12 of an area; bound
     // 1e-10 of the rise).
     // The probes between the edge and the first row read 0.060 % too (the
-    // other face's wall profile at each sample, `probe::near_edge_stencil`);
+    // other face's wall profile at each sample, `readout::near_edge_stencil`);
     // extrapolated there by moving least squares they read −0.160 % a
     // twentieth of a spacing from the edge and −0.053 % at a quarter.
     assert!(wall < 6.9e-4 && inside < 6.9e-4, "{wall} {inside}");

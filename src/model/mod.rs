@@ -20,12 +20,13 @@
 
 pub(crate) mod assembly;
 pub(crate) mod boundary;
+mod build;
 pub(crate) mod capacity;
 pub(crate) mod contact;
 pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
-pub mod probe;
+pub mod readout;
 pub(crate) mod runs;
 pub(crate) mod tangential;
 
@@ -33,12 +34,11 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::error::{CalorError, Result};
-use crate::geometry::{Geometry, VOLUME_UNITS};
-use crate::scene::{Condition, Scene};
+use crate::geometry::Geometry;
 pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
-pub use probe::{PointStencil, Readout, WallForm, WallStencil};
+pub use readout::{PointStencil, Readout, WallForm, WallStencil};
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).
 pub(crate) const ETA_OVER_H: f64 = 0.1;
@@ -288,144 +288,6 @@ impl Model {
             + bytes(&self.flux_map.flux)
             + bytes(&self.edge_flux)
             + bytes(&self.loads)
-    }
-
-    /// Assembles the model of a validated scene on its geometry.
-    pub fn build(scene: &Scene, geo: &Geometry) -> Result<Model> {
-        let num = &scene.numerics;
-        let kernel = Kernel { kind: num.kernel, h: num.smoothing_length() };
-        let dx = geo.lattice.dx;
-        let offsets = support_offsets(&kernel, dx);
-        let gamma = if num.renormalize { renormalisation(&offsets) } else { 1.0 };
-        let n = geo.len();
-        let vol = geo.volume();
-        let mat: Vec<_> = (0..scene.bodies.len()).map(|b| scene.material_of(b).clone()).collect();
-        let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
-        let clock = std::time::Instant::now();
-        let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "model build");
-        let mut volume_weight = geo.volume_weights();
-        lap("volume weights");
-
-        // Conduction is matrix-free over the lattice; the empty support
-        // points of each particle are its ghosts.
-        let lin = |o: &[i64; 3]| o[0] + geo.lattice.dims[0] as i64 * (o[1] + geo.lattice.dims[1] as i64 * o[2]);
-        let nm = scene.materials.len();
-        let material: Vec<u32> = geo
-            .body
-            .iter()
-            .map(|&b| {
-                scene.materials.iter().position(|m| m.name == scene.bodies[b as usize].material).expect("validated")
-                    as u32
-            })
-            .collect();
-        let mut pair_k = vec![0.0; nm * nm];
-        for a in 0..nm {
-            for b in 0..nm {
-                pair_k[a * nm + b] =
-                    pair_conductivity(scene.materials[a].conductivity, scene.materials[b].conductivity);
-            }
-        }
-        let offset_cells: Vec<[i64; 3]> = offsets.iter().map(|o| o.0).collect();
-        let ghosts =
-            ghost::Ghosts::of_surfaces(geo, &offset_cells, |i, k| vol * 2.0 * conductivity[i] * offsets[k].2 * gamma);
-        lap("ghost points");
-        let mut asm = assembly::Assembler::new(n);
-        let gap_ghosts = contact::join_bodies(
-            scene,
-            geo,
-            &offsets,
-            |o| vol * offsets[o].2 * gamma,
-            |i, j| pair_k[material[i as usize] as usize * nm + material[j as usize] as usize],
-            &mut asm,
-        );
-        let ghosts = ghosts.add(geo, gap_ghosts);
-        let ghost_pairs = ghosts.pair_count();
-        lap("contacts");
-        let mut fixed_power = vec![0.0; n];
-        let edge_flux = boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
-        lap("surface closures");
-        let mut op = asm.finish();
-        lap("closure rows");
-        op.grid = geo.lattice.occupancy().to_vec();
-        op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
-        op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
-        op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
-        let material_capacity: Vec<f64> = scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
-        op.material = material;
-        op.pair_k = pair_k;
-        op.materials = nm;
-        op.run = runs::lattice_runs(&geo.lattice, &op.cell, &op.material, support_reach(&offset_cells));
-        op.finish_conduction();
-        lap("conduction rows");
-        let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
-        let mut flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
-        let consistent = boundary::consistent_flux(scene, geo, &op, &conductivity, &mut flux_map)?;
-        lap("flux map");
-        capacity::consistent_volumes(geo, &op, &conductivity, &flux_map, &consistent, &mut volume_weight);
-        lap("consistent volumes");
-        let share = |i: usize| volume_weight[i] as f64 / VOLUME_UNITS as f64;
-        let capacity: Vec<f64> = geo
-            .body
-            .iter()
-            .enumerate()
-            .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
-            .collect();
-        let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
-        let theta_origin =
-            initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
-
-        for src in &scene.sources {
-            let b = scene.body_index(&src.body).expect("validated") as u32;
-            let tol = 1e-9 * dx;
-            let mut hit = false;
-            for (i, p) in fixed_power.iter_mut().enumerate() {
-                if geo.body[i] == b && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
-                    *p += src.power_density * vol * share(i);
-                    hit = true;
-                }
-            }
-            if !hit {
-                return Err(CalorError::invalid(
-                    format!("source[{}]", scene.sources.iter().position(|s| std::ptr::eq(s, src)).unwrap_or(0)),
-                    "region",
-                    "contains no particle of the body",
-                ));
-            }
-        }
-
-        let loads = geo
-            .elements
-            .iter()
-            .map(|e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
-                None => ElementLoad::None,
-                Some(bc) => match bc.condition {
-                    Condition::HeatFlux { heat_flux } => ElementLoad::Flux(heat_flux),
-                    Condition::Convection { heat_transfer_coefficient, ambient_temperature } => {
-                        ElementLoad::Robin(heat_transfer_coefficient, ambient_temperature)
-                    }
-                    Condition::Coupled {} => ElementLoad::Flux(0.0),
-                    Condition::Temperature { .. } => ElementLoad::None,
-                },
-            })
-            .collect();
-        Ok(Model {
-            op,
-            capacity,
-            material_capacity,
-            volume_weight,
-            conductivity,
-            initial,
-            theta_origin,
-            fixed_power,
-            flux_map,
-            edge_flux,
-            loads,
-            gamma,
-            kernel,
-            ghost_pairs,
-            flux_profile: profile,
-            flux_profile_sum: profile_sum,
-        })
     }
 
     /// Number of particles.

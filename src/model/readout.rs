@@ -1,5 +1,6 @@
-//! Point values: interior interpolation, and the wall temperature at a free
-//! surface extrapolated with the known flux.
+//! Read-outs: the linear rows that give point values (probes: interior
+//! interpolation) and wall temperatures (coupling, surface probes: the wall
+//! extrapolated with the known flux).
 //!
 //! At a surface point p with outward normal n, samples at depths s₁ < s₂
 //! along −n and the wall flux q (into the body) fix the quadratic profile
