@@ -7,7 +7,8 @@ use crate::backend::{self, Backend, Cancel, ReadoutId};
 use crate::error::{CalorError, Result};
 use crate::geometry::cost::Plan;
 use crate::geometry::Geometry;
-use crate::integrator::{AdvanceStats, Stepper};
+pub use crate::integrator::Clock;
+use crate::integrator::Stepper;
 use crate::model::readout::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
 use crate::scene::{BackendKind, Precision, Scene};
@@ -71,21 +72,6 @@ struct Walls {
     forms: Vec<WallForm>,
     rows: Readout,
     id: ReadoutId,
-}
-
-/// A domain's clock and energy account.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Clock {
-    /// Simulated time \[s\].
-    pub time: f64,
-    /// Integrator steps taken, substeps included.
-    pub steps: u64,
-    /// Heat that entered through boundaries and sources since t = 0 \[J\].
-    pub heat_in: f64,
-    /// CG iterations taken.
-    pub cg_iterations: u64,
-    /// RKL2 stages taken (each one operator application).
-    pub stages: u64,
 }
 
 /// A resident domain. Its parts are read through methods; what changes them
@@ -302,19 +288,17 @@ impl Domain {
     /// account consistent with it. Cancelled ([`CalorError::Cancelled`], see
     /// [`Domain::set_cancel`]), the state may be partly advanced past the
     /// clock: put back a checkpoint (the coupling session does).
-    pub fn advance_to(&mut self, t: f64) -> Result<AdvanceStats> {
+    pub fn advance_to(&mut self, t: f64) -> Result<Clock> {
         if !t.is_finite() || t < self.clock.time {
             return Err(CalorError::InvalidArgument {
                 field: "time".into(),
                 reason: format!("{t} is not a finite time at or after the current {}", self.clock.time),
             });
         }
-        let mut st = AdvanceStats::default();
+        let (t0, mut st) = (self.clock.time, Clock::default());
         let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st, &self.cancel);
-        self.clock.steps += st.steps;
-        self.clock.heat_in += st.heat_in;
-        self.clock.cg_iterations += st.cg_iterations;
-        self.clock.stages += st.stages;
+        st.time = self.clock.time - t0;
+        self.clock.add_counts(&st);
         r?;
         Ok(st)
     }

@@ -221,7 +221,7 @@ fn real_main() -> Result<()> {
                     let (b, p) = overrides(backend, precision);
                     let d = snap.restore(b, p)?;
                     tracing::info!(time = d.time(), steps = d.steps(), "restored from {}", file.display());
-                    (d, format!("{} (restart at t = {} s)", file.display(), snap.time))
+                    (d, format!("{} (restart at t = {} s)", file.display(), snap.clock.time))
                 }
                 (None, None) => unreachable!("clap requires one"),
             };
@@ -240,16 +240,16 @@ fn real_main() -> Result<()> {
             println!("calor run: {label}");
             println!("  backend            {bname} ({prec})");
             println!("  particles          {}", summary.particles);
-            println!("  steps              {}", summary.steps);
-            if summary.stages > 0 {
-                println!("  RKL2 stages        {}", summary.stages);
+            println!("  steps              {}", summary.clock.steps);
+            if summary.clock.stages > 0 {
+                println!("  RKL2 stages        {}", summary.clock.stages);
             }
-            if summary.cg_iterations > 0 {
-                println!("  CG iterations      {}", summary.cg_iterations);
+            if summary.clock.cg_iterations > 0 {
+                println!("  CG iterations      {}", summary.clock.cg_iterations);
             }
             println!("  wall time          {:.2} s", summary.wall_seconds);
             println!("  thermal energy     {:.9e} J", summary.thermal_energy);
-            println!("  heat in            {:.9e} J", summary.heat_in);
+            println!("  heat in            {:.9e} J", summary.clock.heat_in);
             println!("  energy balance     {:.3e} (relative)", summary.energy_error);
             println!("  result             {}", out.join("result.h5").display());
         }

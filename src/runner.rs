@@ -17,18 +17,13 @@ pub(crate) const DIAGNOSTIC_RECORDS: usize = 100;
 pub struct RunSummary {
     /// Particles.
     pub particles: usize,
-    /// Steps taken.
-    pub steps: u64,
-    /// CG iterations (implicit integrators).
-    pub cg_iterations: u64,
-    /// RKL2 stages.
-    pub stages: u64,
+    /// The domain's clock and counters at the end (steps, CG iterations,
+    /// RKL2 stages, heat in since t = 0).
+    pub clock: crate::domain::Clock,
     /// Wall-clock seconds of the time loop.
     pub wall_seconds: f64,
     /// Final thermal energy \[J\].
     pub thermal_energy: f64,
-    /// Heat in \[J\].
-    pub heat_in: f64,
     /// |E − Q| / max(|E|, |Q|).
     pub energy_error: f64,
     /// Probe values at each output time.
@@ -190,12 +185,9 @@ pub(crate) fn run_cancellable(
     }
     Ok(RunSummary {
         particles: domain.geometry().len(),
-        steps: domain.steps(),
-        cg_iterations: domain.cg_iterations(),
-        stages: domain.stages(),
+        clock: domain.clock(),
         wall_seconds,
         thermal_energy: domain.thermal_energy(),
-        heat_in: domain.heat_in(),
         energy_error: domain.energy_error(),
         probes,
         output_times,

@@ -131,7 +131,7 @@ fn a_step_above_the_bound_is_subcycled() {
     b.set_temperature(&t0);
     let mut lying = calor::integrator::Stepper::new(&d.scene().numerics, 10.0 * bound);
     lying.requested = TimeStep::Fixed(5.0 * bound);
-    let (mut time, mut st) = (0.0, calor::integrator::AdvanceStats::default());
+    let (mut time, mut st) = (0.0, calor::integrator::Clock::default());
     lying.advance(b.as_mut(), &mut time, 5.0 * bound, &mut st, &Default::default()).unwrap();
     assert_eq!(st.steps, 1);
     assert!(spread(&b.temperature()) > spread(&t0), "the unsafe step must be visible");

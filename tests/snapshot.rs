@@ -82,7 +82,7 @@ fn restart_in_a_new_process_gives_the_same_result_file() {
     run(&[plain.as_os_str(), "--out".as_ref(), a.as_os_str()]);
     run(&[snap.as_os_str(), "--out".as_ref(), b.as_os_str()]);
     let snapshot = b.join("snapshot.h5");
-    assert_eq!(Snapshot::read(&snapshot).unwrap().time, 1500.0);
+    assert_eq!(Snapshot::read(&snapshot).unwrap().clock.time, 1500.0);
     assert!(b.join("snapshot.xdmf").is_file());
     run(&["--restart".as_ref(), snapshot.as_os_str(), "--out".as_ref(), c.as_os_str()]);
     let last = |d: &std::path::Path| {
@@ -128,7 +128,7 @@ fn damaged_or_incompatible_files_are_refused() {
     let bytes = std::fs::read(&good).unwrap();
     let expect = |path: &std::path::Path, what: &str| match Snapshot::read(path) {
         Err(CalorError::Snapshot { reason, .. }) => assert!(reason.contains(what), "{reason}"),
-        other => panic!("expected a refusal ({what}), got {:?}", other.map(|s| s.time)),
+        other => panic!("expected a refusal ({what}), got {:?}", other.map(|s| s.clock.time)),
     };
     // Truncated.
     let cut = dir.path().join("cut.h5");
@@ -164,7 +164,7 @@ fn damaged_or_incompatible_files_are_refused() {
     std::fs::write(&text, "not hdf5 and not a snapshot either").unwrap();
     expect(&text, "not a Calor snapshot");
     // The good file is still good.
-    assert_eq!(Snapshot::read(&good).unwrap().time, 300.0);
+    assert_eq!(Snapshot::read(&good).unwrap().clock.time, 300.0);
 }
 
 #[test]
@@ -200,7 +200,7 @@ fn sigkill_while_writing_leaves_the_previous_snapshot_loadable() {
         let snap = out.join("snapshot.h5");
         assert!(snap.is_file(), "no snapshot after {delay_ms} ms");
         let s = Snapshot::read(&snap).unwrap_or_else(|e| panic!("after SIGKILL at {delay_ms} ms: {e}"));
-        assert!(s.time > 0.0 && s.particles == 50 * 50 * 40);
-        println!("killed at {delay_ms} ms: snapshot at t = {} s loads", s.time);
+        assert!(s.clock.time > 0.0 && s.particles == 50 * 50 * 40);
+        println!("killed at {delay_ms} ms: snapshot at t = {} s loads", s.clock.time);
     }
 }

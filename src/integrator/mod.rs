@@ -7,17 +7,45 @@ use crate::backend::{Backend, Cancel};
 use crate::error::{CalorError, Result};
 use crate::scene::{IntegratorKind, Numerics, TimeStep};
 
-/// What an advance did.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct AdvanceStats {
-    /// Steps taken (explicit substeps included).
+/// A clock and its counters: simulated time and what it took to get there.
+/// The one record of them, kept by a domain, its checkpoints and snapshots,
+/// and reported by `calor run`, the batch runs and the service; an advance
+/// answers the span it took as one ([`Clock::since`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Clock {
+    /// Simulated time \[s\].
+    pub time: f64,
+    /// Integrator steps taken, explicit substeps included [-].
     pub steps: u64,
-    /// Heat that entered \[J\].
+    /// Heat that entered through boundaries and sources \[J\].
     pub heat_in: f64,
-    /// Conjugate-gradient iterations (implicit).
+    /// Conjugate-gradient iterations (implicit integrators) [-].
     pub cg_iterations: u64,
-    /// RKL2 stages (operator applications).
+    /// RKL2 stages, each one operator application [-].
     pub stages: u64,
+}
+
+impl Clock {
+    /// What was done from `earlier` to this clock: the time span and the
+    /// counts in between.
+    pub fn since(&self, earlier: &Clock) -> Clock {
+        Clock {
+            time: self.time - earlier.time,
+            steps: self.steps - earlier.steps,
+            heat_in: self.heat_in - earlier.heat_in,
+            cg_iterations: self.cg_iterations - earlier.cg_iterations,
+            stages: self.stages - earlier.stages,
+        }
+    }
+
+    /// Adds the counts of `span` (steps, heat, CG iterations, stages), not
+    /// its time: the clock's time is kept by the stepper that advanced it.
+    pub fn add_counts(&mut self, span: &Clock) {
+        self.steps += span.steps;
+        self.heat_in += span.heat_in;
+        self.cg_iterations += span.cg_iterations;
+        self.stages += span.stages;
+    }
 }
 
 /// The stepping policy of a domain.
@@ -192,7 +220,8 @@ impl Stepper {
 
     /// Advances `backend` from `t0` to exactly `t1` \[s\].
     ///
-    /// `time` and `st` are updated as steps complete, so that after an error
+    /// `time` and the counts of `st` (the span so far; its `time` is the
+    /// caller's to set) are updated as steps complete, so that after an error
     /// (a CG solve that did not converge) they describe the state the backend
     /// is left in: the steps before the failed one. A set `cancel` stops it
     /// with [`CalorError::Cancelled`] at the next step or CG check; the state
@@ -202,7 +231,7 @@ impl Stepper {
         backend: &mut dyn Backend,
         time: &mut f64,
         t1: f64,
-        st: &mut AdvanceStats,
+        st: &mut Clock,
         cancel: &Cancel,
     ) -> Result<()> {
         let at = |t: f64| {

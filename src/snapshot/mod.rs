@@ -25,7 +25,7 @@ use std::str::FromStr;
 use hdf5::types::VarLenUnicode;
 
 use crate::coupling::InterfaceSpec;
-use crate::domain::Domain;
+use crate::domain::{Clock, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
 use crate::scene::{BackendKind, Precision, Scene, TimeStep};
@@ -135,16 +135,9 @@ pub struct Snapshot {
     pub backend: String,
     /// Precision it was taken on.
     pub precision: String,
-    /// Simulated time \[s\].
-    pub time: f64,
-    /// Steps taken.
-    pub steps: u64,
-    /// Heat in since t = 0 \[J\].
-    pub heat_in: f64,
-    /// CG iterations so far.
-    pub cg_iterations: u64,
-    /// RKL2 stages so far (absent from files without RKL2 steps: 0).
-    pub stages: u64,
+    /// The domain's clock and counters since t = 0 (RKL2 stages are absent
+    /// from files without RKL2 steps: 0).
+    pub clock: Clock,
     /// The step in force: NaN for `auto`, else seconds.
     pub time_step: f64,
     /// Particle count.
@@ -172,11 +165,7 @@ impl Snapshot {
             base_dir: d.scene().base_dir.clone(),
             backend: b.to_string(),
             precision: p.to_string(),
-            time: d.time(),
-            steps: d.steps(),
-            heat_in: d.heat_in(),
-            cg_iterations: d.cg_iterations(),
-            stages: d.stages(),
+            clock: d.clock(),
             time_step: match d.stepper().requested {
                 TimeStep::Auto => f64::NAN,
                 TimeStep::Fixed(s) => s,
@@ -204,14 +193,14 @@ impl Snapshot {
         h.update(self.scene.as_bytes());
         h.update(self.backend.as_bytes());
         h.update(self.precision.as_bytes());
-        for v in [self.time, self.heat_in, self.time_step] {
+        for v in [self.clock.time, self.clock.heat_in, self.time_step] {
             h.update(&v.to_bits().to_le_bytes());
         }
-        h.update(&self.steps.to_le_bytes());
-        h.update(&self.cg_iterations.to_le_bytes());
+        h.update(&self.clock.steps.to_le_bytes());
+        h.update(&self.clock.cg_iterations.to_le_bytes());
         // Only RKL2 runs record stages: files without them keep their checksum.
-        if self.stages > 0 {
-            h.update(&self.stages.to_le_bytes());
+        if self.clock.stages > 0 {
+            h.update(&self.clock.stages.to_le_bytes());
         }
         h.update(&(self.particles as u64).to_le_bytes());
         h.update(bytemuck::cast_slice(&self.temperature));
@@ -258,8 +247,11 @@ impl Snapshot {
         r?;
         let xdmf = path.with_extension("xdmf");
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        std::fs::write(&xdmf, crate::output::xdmf_fields(&name, self.particles, &[(self.time, "state/temperature")]))
-            .map_err(|source| CalorError::Io { path: xdmf, source })
+        std::fs::write(
+            &xdmf,
+            crate::output::xdmf_fields(&name, self.particles, &[(self.clock.time, "state/temperature")]),
+        )
+        .map_err(|source| CalorError::Io { path: xdmf, source })
     }
 
     fn write_file(&self, path: &Path) -> Result<()> {
@@ -281,12 +273,12 @@ impl Snapshot {
             s("backend", &self.backend)?;
             s("precision", &self.precision)?;
             s("raw_layout", &self.raw_layout)?;
-            f.new_attr::<f64>().shape(()).create("time")?.write_scalar(&self.time)?;
-            f.new_attr::<u64>().shape(()).create("steps")?.write_scalar(&self.steps)?;
-            f.new_attr::<f64>().shape(()).create("heat_in")?.write_scalar(&self.heat_in)?;
-            f.new_attr::<u64>().shape(()).create("cg_iterations")?.write_scalar(&self.cg_iterations)?;
-            if self.stages > 0 {
-                f.new_attr::<u64>().shape(()).create("rkl2_stages")?.write_scalar(&self.stages)?;
+            f.new_attr::<f64>().shape(()).create("time")?.write_scalar(&self.clock.time)?;
+            f.new_attr::<u64>().shape(()).create("steps")?.write_scalar(&self.clock.steps)?;
+            f.new_attr::<f64>().shape(()).create("heat_in")?.write_scalar(&self.clock.heat_in)?;
+            f.new_attr::<u64>().shape(()).create("cg_iterations")?.write_scalar(&self.clock.cg_iterations)?;
+            if self.clock.stages > 0 {
+                f.new_attr::<u64>().shape(()).create("rkl2_stages")?.write_scalar(&self.clock.stages)?;
             }
             f.new_attr::<f64>().shape(()).create("time_step")?.write_scalar(&self.time_step)?;
             f.new_attr::<u64>().shape(()).create("particle_count")?.write_scalar(&(self.particles as u64))?;
@@ -399,14 +391,16 @@ impl Snapshot {
                 backend: s("backend")?,
                 precision: s("precision")?,
                 raw_layout: s("raw_layout")?,
-                time: f.attr("time")?.read_scalar()?,
-                steps: f.attr("steps")?.read_scalar()?,
-                heat_in: f.attr("heat_in")?.read_scalar()?,
-                cg_iterations: f.attr("cg_iterations")?.read_scalar()?,
-                stages: if f.attr_names()?.iter().any(|a| a == "rkl2_stages") {
-                    f.attr("rkl2_stages")?.read_scalar()?
-                } else {
-                    0
+                clock: Clock {
+                    time: f.attr("time")?.read_scalar()?,
+                    steps: f.attr("steps")?.read_scalar()?,
+                    heat_in: f.attr("heat_in")?.read_scalar()?,
+                    cg_iterations: f.attr("cg_iterations")?.read_scalar()?,
+                    stages: if f.attr_names()?.iter().any(|a| a == "rkl2_stages") {
+                        f.attr("rkl2_stages")?.read_scalar()?
+                    } else {
+                        0
+                    },
                 },
                 time_step: f.attr("time_step")?.read_scalar()?,
                 particles: n as usize,
@@ -474,13 +468,7 @@ impl Snapshot {
             &loads,
             (&self.raw_layout, &self.raw),
             &self.temperature,
-            crate::domain::Clock {
-                time: self.time,
-                steps: self.steps,
-                heat_in: self.heat_in,
-                cg_iterations: self.cg_iterations,
-                stages: self.stages,
-            },
+            self.clock,
             if self.time_step.is_nan() { TimeStep::Auto } else { TimeStep::Fixed(self.time_step) },
         )?;
         Ok(d)
