@@ -1,6 +1,7 @@
 //! V1–V7 of docs/verification.md against their exact solutions, plus curved and
 //! STL surfaces. Each tolerance is the measured error of the scheme at the
 //! stated resolution with a margin, and is justified beside its assertion.
+//! Every case runs on every backend (`on_every_backend`, at the end).
 
 mod common;
 use common::*;
@@ -45,7 +46,6 @@ fn v1_error(d: &mut calor::Domain, fo: f64, y: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-#[test]
 fn v1_slab_second_order_with_mirrored_ghosts() {
     // Measured (f64, dx = L/40, h/dx = 1.5, Wendland C2, renormalised):
     // 0.1519 / 0.0300 / 0.0150 / 0.0032 % at Fo = 0.01 / 0.05 / 0.1 / 0.5
@@ -67,7 +67,6 @@ fn v1_slab_second_order_with_mirrored_ghosts() {
     assert!(d.energy_error() < 1e-10, "energy balance {}", d.energy_error());
 }
 
-#[test]
 fn v1_slab_converges_at_second_order() {
     // Halving dx must cut the Fo = 0.01 error by about 4 (measured 0.152 % at
     // L/40, 0.038 % at L/80: ratio 4.05; 3.8 with trilinear probes). A ratio
@@ -114,7 +113,6 @@ fn offset_slab_error(n: usize, d: f64) -> (f64, f64) {
     (worst, wall.abs())
 }
 
-#[test]
 fn v1_heated_face_off_the_half_spacing_converges_at_second_order() {
     // The flat heated face of V1 at 0.1, 0.3, 0.7 and 0.9 spacings from the
     // first particles, as curved walls cut the lattice. Measured, largest
@@ -142,7 +140,6 @@ fn v1_heated_face_off_the_half_spacing_converges_at_second_order() {
     }
 }
 
-#[test]
 fn v1_renormalisation_removes_the_laplacian_bias() {
     // Without renormalisation the lattice Laplacian is 0.991 of the exact one
     // at h/dx = 1.5 (docs/method.md), a visible error against V1; with it
@@ -156,14 +153,13 @@ fn v1_renormalisation_removes_the_laplacian_bias() {
     }
 }
 
-#[test]
 fn v1_seed_cube_as_written() {
     // The shipped scene, f32, explicit: required, the axis probe
     // within 1 % of the heated-face rise at its four output times, and an
     // energy balance below 1e-6 relative in f32. Measured 0.152 / 0.030 /
     // 0.015 / 0.0033 % and 1.4e-8.
     let scene = calor::Scene::from_file(std::path::Path::new("scenes/seed-cube.toml")).unwrap();
-    let mut d = calor::Domain::new(scene, Some(calor::scene::BackendKind::Cpu), None).unwrap();
+    let mut d = calor::Domain::new(scene, Some(backend()), None).unwrap();
     let s = calor::runner::run(&mut d, None, |_, _| {}).unwrap();
     for (k, &t) in s.output_times.iter().enumerate() {
         let probe = &s.probes[k][0];
@@ -181,7 +177,6 @@ fn v1_seed_cube_as_written() {
     assert!(s.energy_error < 1e-6);
 }
 
-#[test]
 fn v2_semi_infinite_early_times() {
     // Early times of a thick slab (penetration 4√(αt) ≤ L/4) behave as the
     // semi-infinite solid. dx = L/80; measured 0.152 % (t = 200 s, 2.8 dx of
@@ -202,7 +197,6 @@ fn v2_semi_infinite_early_times() {
     }
 }
 
-#[test]
 fn v3_convection_slab_table() {
     // Table of docs/verification.md at Fo = 0.2; Robin closure with the
     // flux-extrapolated wall temperature. dx = L/40; measured errors at most
@@ -224,7 +218,6 @@ fn v3_convection_slab_table() {
     }
 }
 
-#[test]
 fn v4_fixed_temperature_slab() {
     // Antisymmetric mirrored ghosts about T_w. dx = L/40; measured 0.0242 /
     // 0.0055 / 0.0015 % of T₀ − T_w at Fo = 0.02 / 0.1 / 0.5; bound 0.03 %
@@ -247,7 +240,6 @@ fn v4_fixed_temperature_slab() {
     }
 }
 
-#[test]
 fn v5_uniform_source_exact_to_round_off() {
     // A sphere (curved ghosts and all) with a uniform source, insulated:
     // every particle must follow T₀ + q‴ t/(ρc) to round-off (1e-12 relative
@@ -274,7 +266,6 @@ fn steady(d: &mut calor::Domain, t_end: f64) {
     d.advance_to(t_end).unwrap();
 }
 
-#[test]
 fn v6_composite_wall_conductivity_ratio_1e4() {
     // Steady composite wall with k₁/k₂ = 10⁴ (and the reverse): the drops
     // across the slabs are q L/k, flux continuous through the contact. The
@@ -351,7 +342,6 @@ fn joint_error(d: &calor::Domain, b0: f64, jump: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-#[test]
 fn contact_conductance_gives_the_jump_q_over_h() {
     // Touching bodies with [[contact]] h_c: each crossing pair conducts
     // through the series path d_i/k + 1/h_c + d_j/k, so the steady profile
@@ -389,7 +379,6 @@ fn contact_conductance_gives_the_jump_q_over_h() {
     assert!(e < 1e-8, "{e}");
 }
 
-#[test]
 fn gap_rule_insulates_unless_a_contact_bridges_it() {
     // `b` starts 0.4 mm (0.4 dx) after `a` ends: no empty lattice point
     // lies between them, but every pair's segment crosses the gap.
@@ -422,7 +411,6 @@ fn gap_rule_insulates_unless_a_contact_bridges_it() {
     assert!(e < 1e-8, "{e}");
 }
 
-#[test]
 fn steel_on_copper_probes_read_each_side_of_the_contact() {
     // Steel (x < 0.05) on copper (x > 0.05), flux 100 kW/m² into the steel's
     // outer face, the copper's outer face held at the start temperature, a
@@ -500,7 +488,6 @@ fn heated_plate(boundaries: &str) -> (calor::Domain, f64) {
     (d, t)
 }
 
-#[test]
 fn heated_patch_ending_mid_face_beside_an_insulated_edge() {
     // A 0.1 × 0.1 m steel plate (4 particles through z: the insulated z
     // faces make it the 2D problem exactly), flux 10 kW/m² into x = 0 over
@@ -576,7 +563,6 @@ fn line_error(
         .fold((0.0, [0.0; 2]), |a, b| if b.0 > a.0 { b } else { a })
 }
 
-#[test]
 fn heated_face_meeting_a_fixed_or_a_convective_face() {
     // The plate of the patch case heated over the whole face x = 0, its
     // neighbour face y = 0 held at the start temperature, or cooled towards
@@ -632,7 +618,6 @@ fn heated_face_meeting_a_fixed_or_a_convective_face() {
     assert!(worst[0] < 5e-3 && worst[1] < 5e-4, "{worst:?}");
 }
 
-#[test]
 fn heated_face_at_a_corner_with_a_fixed_and_a_convective_face() {
     // A 0.1 m steel cube at 40 particles per side heated by 10 kW/m² through
     // x = 0; its neighbour face y = 0 is held at the start temperature and
@@ -705,7 +690,6 @@ fn boundary_wall_error(
         .fold((0.0, [0.0; 3]), |a, b| if b.0 > a.0 { b } else { a })
 }
 
-#[test]
 fn faces_of_one_heated_boundary_meeting_at_an_edge() {
     // The plate of the cases above heated by 10 kW/m² through x = 0 and
     // y = 0 as one boundary: the edge between them belongs to both faces.
@@ -767,7 +751,6 @@ fn cube_rise(p: [f64; 3], c: f64, half: f64, t: f64) -> f64 {
     p.iter().map(|x| v1(half - (x - c).abs(), t, 1e4, STEEL.2, alpha(), half)).sum()
 }
 
-#[test]
 fn cube_heated_through_all_its_faces_converges_at_second_order() {
     // A 0.2 m steel cube heated by 10 kW/m² through all six faces as one
     // boundary: every edge and corner is a meeting of faces of the
@@ -815,7 +798,6 @@ fn cube_heated_through_all_its_faces_converges_at_second_order() {
     assert!(early > 1.8 && late > 1.8, "{early} {late}");
 }
 
-#[test]
 fn wall_two_particles_thick() {
     // A wall of two particle rows, flux on one face, fixed temperature on the
     // other: steady drop q L/k; measured 0.13 % low; bound 0.3 % of the drop.
@@ -840,7 +822,6 @@ fn wall_two_particles_thick() {
     assert!(e.temperature().iter().all(|t| t.is_finite() && *t < 300.0 + 2.0 * drop));
 }
 
-#[test]
 fn v7_steady_source_both_faces_fixed() {
     // T = T_w + q‴ x (L − x)/(2k): the closure is exact for the quadratic up
     // to the renormalised Laplacian's consistency. Every particle reads
@@ -908,7 +889,6 @@ fn sphere_error(ppr: f64, fos: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-#[test]
 fn sphere_with_surface_flux() {
     // Carslaw & Jaeger §9.3. Each particle under the surface receives the
     // flux share that makes its equation exact on the wall's linear field
@@ -948,7 +928,6 @@ fn cylinder_scene_with(a: f64, ppr: f64, bc: &str, numerics_lines: &str) -> Stri
     )
 }
 
-#[test]
 fn cylinder_with_side_flux() {
     // A cylinder of radius a = 0.2 m (20 particles per radius) and length
     // 0.1 m with insulated ends is the infinite cylinder exactly (the ends are
@@ -1022,7 +1001,6 @@ fn side_and_ends_cylinder(boundaries: &str, qs: f64, qe: f64) -> (calor::Domain,
     (domain(&text), exact, a)
 }
 
-#[test]
 fn cylinder_heated_through_its_side_and_ends() {
     // A cylinder of radius a = 0.2 m and length L = 0.2 m heated by
     // 10 kW/m² through its side and both ends as one boundary: its rims
@@ -1054,7 +1032,6 @@ fn cylinder_heated_through_its_side_and_ends() {
     assert!(errors[0] < 3.1e-3 && errors[1] < 3.3e-3, "{errors:?}");
 }
 
-#[test]
 fn cylinder_heated_through_its_side_and_ends_as_two_boundaries() {
     // The cylinder above with its side and its ends as two boundaries, the
     // ends heated twice as hard: a rim particle takes flux from both, and
@@ -1137,7 +1114,6 @@ fn orders_10_to_30(e: &[(f64, f64)]) -> (f64, f64) {
     (order(e[0].0, e[2].0), order(e[0].1, e[2].1))
 }
 
-#[test]
 fn curved_wall_order_of_accuracy() {
     // The cylinder of `cylinder_with_side_flux` at 10, 20 and 30 particles
     // per radius.
@@ -1218,7 +1194,6 @@ fn tilted_cylinder_errors(ppr: f64, fos: &[f64], numerics_lines: &str) -> Vec<(f
         .collect()
 }
 
-#[test]
 fn tilted_cylinder_with_side_flux() {
     // Its insulated ends are flat faces not aligned with the lattice, which
     // the infinite cylinder's solution still satisfies (no axial gradient).
@@ -1253,7 +1228,6 @@ fn tilted_cylinder_with_side_flux() {
     assert!(tight[0].1 < 2.65e-3 && tight[0].1 < whole, "{:?}", tight[0]);
 }
 
-#[test]
 fn cylinder_coupled_through_an_interface_map() {
     // The cylinder above, its side `coupled` instead, driven through an
     // interface map from a flow code's own faces: 64 × 4 faces on (θ, z),
@@ -1323,7 +1297,6 @@ fn cylinder_coupled_through_an_interface_map() {
     assert!(native < 0.0025, "{native}");
 }
 
-#[test]
 fn stl_box_matches_the_box_shape() {
     // The same cube as an STL mesh and as a box, flux into one face region
     // (x- face, selected by a region), others insulated. The STL path (ray
@@ -1363,7 +1336,6 @@ fn stl_box_matches_the_box_shape() {
     assert!((a.heat_in() / b.heat_in() - 1.0).abs() < 2.4e-7, "{} vs {}", a.heat_in(), b.heat_in());
 }
 
-#[test]
 fn stl_cube_heated_through_all_its_faces_matches_the_box() {
     // The cube of `cube_heated_through_all_its_faces_converges_at_second_order`
     // as an STL mesh, one face whose sharp edges the surface elements and
@@ -1424,7 +1396,6 @@ fn stl_cube_heated_through_all_its_faces_matches_the_box() {
     assert!(apart < 1e-4, "{edge:?}");
 }
 
-#[test]
 fn v1_cubic_spline_kernel() {
     // The cubic spline (same support 2h) on V1 at dx = L/40, h/dx = 1.5.
     // Measured 0.1545 % (Fo = 0.01) and 0.0153 % (Fo = 0.1), within 2 % of
@@ -1439,7 +1410,6 @@ fn v1_cubic_spline_kernel() {
     }
 }
 
-#[test]
 fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from() {
     // The cylinder above, its side coupled with a Robin load (h = 500
     // W/(m² K) to 800 K), to Fo = 0.1. The wall temperatures sent back are
@@ -1464,3 +1434,78 @@ fn a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from(
     assert!((reported / received - 1.0).abs() < 1e-12, "reported {reported} W, received {received} W");
     assert!(tw.iter().all(|&x| x > 300.0 && x < tinf));
 }
+
+/// Every case above, written once, instantiated for each backend (as burn
+/// and cubecl instantiate one suite per runtime): `cpu::CASE` on the rayon
+/// reference and `gpu::CASE` on the wgpu backend, with the same scenes and
+/// the same tolerances. Without an adapter the GPU cases say so and pass,
+/// unless CALOR_REQUIRE_GPU=1 (`.ci/run`). Adding a backend is one line.
+///
+/// The cases after `hardware_only:` run on a hardware adapter only: on a
+/// software one (llvmpipe, about 7x slower than the CPU backend on the same
+/// cores) each takes 50-280 s (measured on two cores: the curved-wall
+/// convergence study 275 s, the sphere 147 s, the steel-on-copper probes
+/// 72 s, the STL cube 53 s, the corner 52 s, the tilted cylinder and the
+/// seed cube over 120 s), and their scenes are sized for the accuracy they
+/// prove, so a smaller one would need another tolerance. The 24 others run
+/// on llvmpipe in about 90 s.
+macro_rules! on_every_backend {
+    ($($case:ident),* $(,)?; hardware_only: $($big:ident),* $(,)?) => {
+        mod cpu {
+            $( #[test] fn $case() { super::common::on_backend(calor::scene::BackendKind::Cpu, super::$case) } )*
+            $( #[test] fn $big() { super::common::on_backend(calor::scene::BackendKind::Cpu, super::$big) } )*
+        }
+        mod gpu {
+            $( #[test] fn $case() {
+                if super::common::gpu_available() {
+                    super::common::on_backend(calor::scene::BackendKind::Gpu, super::$case)
+                }
+            } )*
+            $( #[test] fn $big() {
+                if super::common::gpu_available() {
+                    if calor::backend::gpu::GpuContext::shared().is_ok_and(|c| c.is_software()) {
+                        println!("skipped on a software adapter: sized for a hardware one (see on_every_backend)");
+                        return;
+                    }
+                    super::common::on_backend(calor::scene::BackendKind::Gpu, super::$big)
+                }
+            } )*
+        }
+    };
+}
+
+on_every_backend!(
+    v1_slab_second_order_with_mirrored_ghosts,
+    v1_slab_converges_at_second_order,
+    v1_heated_face_off_the_half_spacing_converges_at_second_order,
+    v1_renormalisation_removes_the_laplacian_bias,
+    v2_semi_infinite_early_times,
+    v3_convection_slab_table,
+    v4_fixed_temperature_slab,
+    v5_uniform_source_exact_to_round_off,
+    v6_composite_wall_conductivity_ratio_1e4,
+    contact_conductance_gives_the_jump_q_over_h,
+    gap_rule_insulates_unless_a_contact_bridges_it,
+    heated_patch_ending_mid_face_beside_an_insulated_edge,
+    heated_face_meeting_a_fixed_or_a_convective_face,
+    faces_of_one_heated_boundary_meeting_at_an_edge,
+    cube_heated_through_all_its_faces_converges_at_second_order,
+    wall_two_particles_thick,
+    v7_steady_source_both_faces_fixed,
+    cylinder_with_side_flux,
+    cylinder_heated_through_its_side_and_ends,
+    cylinder_heated_through_its_side_and_ends_as_two_boundaries,
+    cylinder_coupled_through_an_interface_map,
+    stl_box_matches_the_box_shape,
+    v1_cubic_spline_kernel,
+    a_convective_coupled_wall_reports_the_temperature_its_heat_was_computed_from,
+    ;
+    hardware_only:
+    curved_wall_order_of_accuracy,
+    sphere_with_surface_flux,
+    steel_on_copper_probes_read_each_side_of_the_contact,
+    stl_cube_heated_through_all_its_faces_matches_the_box,
+    heated_face_at_a_corner_with_a_fixed_and_a_convective_face,
+    tilted_cylinder_with_side_flux,
+    v1_seed_cube_as_written,
+);

@@ -5,6 +5,7 @@ use std::path::Path;
 
 #[allow(unused_imports)]
 pub use calor::exact::*;
+use calor::scene::BackendKind;
 use calor::{Domain, Scene};
 
 /// A material line.
@@ -60,9 +61,28 @@ pub fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
     s + "endsolid box\n"
 }
 
+thread_local! {
+    /// The backend this test's scenes are built for ([`on_backend`]).
+    static BACKEND: std::cell::Cell<BackendKind> = const { std::cell::Cell::new(BackendKind::Cpu) };
+}
+
+/// The backend the scene builders of this test write into `[numerics]`:
+/// the CPU reference, unless the case runs in a suite instantiated for
+/// another backend ([`on_backend`]).
+pub fn backend() -> BackendKind {
+    BACKEND.with(|b| b.get())
+}
+
+/// Runs `case` with its scenes built for `kind` (libtest runs every test on
+/// its own thread, so the choice holds for this test alone).
+pub fn on_backend(kind: BackendKind, case: fn()) {
+    BACKEND.with(|b| b.set(kind));
+    case();
+}
+
 /// Numerics table.
 pub fn numerics(dx: f64, extra: &str) -> String {
-    format!("[numerics]\nspacing = {dx:?}\nbackend = \"cpu\"\n{extra}\n")
+    format!("[numerics]\nspacing = {dx:?}\nbackend = \"{}\"\n{extra}\n", backend())
 }
 
 /// Parses scene text (relative paths against `dir`).
