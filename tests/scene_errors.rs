@@ -164,6 +164,10 @@ fn boundary_parameters_must_match_the_type() {
     );
     expect(&with("heat_flux = 1.0e4", "heat_flux = 1.0e4\nregoin = 1"), &["boundary[0]", "unknown field", "regoin"]);
     expect(&with("type = \"heat_flux\"", "type = \"radiation\""), &["boundary[0]", "unknown variant", "radiation"]);
+    // A value of the wrong type names its key, as everywhere else.
+    expect(&with("heat_flux = 1.0e4", "heat_flux = \"hot\""), &["boundary[0]", "`heat_flux`", "invalid type", "hot"]);
+    expect(&with("type = \"heat_flux\"", "type = 3"), &["boundary[0]", "`type`", "expected a string"]);
+    expect(&with("type = \"heat_flux\"\n", ""), &["boundary[0]", "missing field `type`"]);
     expect(
         &with(
             "type = \"heat_flux\"\nheat_flux = 1.0e4",

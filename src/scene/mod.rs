@@ -433,9 +433,9 @@ impl Region {
 
 /// What a boundary imposes. The scene's `type` key picks the variant and
 /// only that variant's keys are accepted: a key another type uses, or a
-/// missing one, is rejected with the boundary's path.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+/// missing one, is rejected with the boundary's path and the key
+/// ([`Boundary`] reads it).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Condition {
     /// `type = "heat_flux"`: prescribed heat flux into the body (Neumann).
     HeatFlux {
@@ -493,6 +493,7 @@ impl Condition {
 
 /// `[[boundary]]`.
 #[derive(Debug, Clone, Deserialize)]
+#[serde(try_from = "RawBoundary")]
 pub struct Boundary {
     /// Unique name.
     pub name: String,
@@ -503,11 +504,97 @@ pub struct Boundary {
     /// Only the part of the faces inside this box.
     #[serde(default)]
     pub region: Option<Region>,
-    /// The condition and its values (the `type` key and the keys it takes;
-    /// unknown keys are rejected there, as `deny_unknown_fields` cannot be
-    /// set on a table with a flattened part).
-    #[serde(flatten)]
+    /// The condition and its values: the `type` key and the keys that type
+    /// takes, each refusal naming its key.
     pub condition: Condition,
+}
+
+/// A `[[boundary]]` table as written: the keys every boundary has, and the
+/// rest, which the `type` key's variant of [`Condition`] reads. A tagged
+/// enum flattened into the table would be read from a buffer that loses
+/// the key of a bad value (`heat_flux = "hot"` said only `boundary[0]`);
+/// read here, every refusal names its key: a wrong type or value, a
+/// missing key, a key the type does not take, an unknown type.
+#[derive(Deserialize)]
+struct RawBoundary {
+    name: String,
+    body: String,
+    faces: Vec<String>,
+    #[serde(default)]
+    region: Option<Region>,
+    #[serde(flatten)]
+    rest: toml::Table,
+}
+
+/// The keys of each boundary type, read with their names (`RawBoundary`).
+mod condition_keys {
+    use serde::Deserialize;
+
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub(super) struct HeatFlux {
+        pub heat_flux: f64,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub(super) struct Temperature {
+        pub temperature: f64,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub(super) struct Convection {
+        pub heat_transfer_coefficient: f64,
+        pub ambient_temperature: f64,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub(super) struct Coupled {}
+}
+
+impl TryFrom<RawBoundary> for Boundary {
+    type Error = String;
+
+    fn try_from(raw: RawBoundary) -> std::result::Result<Boundary, String> {
+        const TYPES: &str = "heat_flux, temperature, convection, coupled";
+        let mut rest = raw.rest;
+        let kind = match rest.remove("type") {
+            Some(toml::Value::String(s)) => s,
+            Some(v) => {
+                return Err(format!("`type`: invalid type: {}, expected a string (one of {TYPES})", v.type_str()))
+            }
+            None => return Err(format!("missing field `type` (one of {TYPES})")),
+        };
+        fn keys<T: serde::de::DeserializeOwned>(rest: toml::Table) -> std::result::Result<T, String> {
+            serde_path_to_error::deserialize(toml::Value::Table(rest)).map_err(|e| {
+                let path = e.path().to_string();
+                let inner = e.into_inner().to_string();
+                if path.is_empty() || path == "." {
+                    inner
+                } else {
+                    format!("`{path}`: {inner}")
+                }
+            })
+        }
+        let condition = match kind.as_str() {
+            "heat_flux" => Condition::HeatFlux { heat_flux: keys::<condition_keys::HeatFlux>(rest)?.heat_flux },
+            "temperature" => {
+                Condition::Temperature { temperature: keys::<condition_keys::Temperature>(rest)?.temperature }
+            }
+            "convection" => {
+                let c: condition_keys::Convection = keys(rest)?;
+                Condition::Convection {
+                    heat_transfer_coefficient: c.heat_transfer_coefficient,
+                    ambient_temperature: c.ambient_temperature,
+                }
+            }
+            "coupled" => {
+                keys::<condition_keys::Coupled>(rest)?;
+                Condition::Coupled {}
+            }
+            other => return Err(format!("`type`: unknown variant `{other}`, expected one of {TYPES}")),
+        };
+        Ok(Boundary { name: raw.name, body: raw.body, faces: raw.faces, region: raw.region, condition })
+    }
 }
 
 /// `[[source]]`.

@@ -271,8 +271,10 @@ mod tests {
         ];
         let (r, fixed) = unsafe { request("d1".into(), 0.1, &loads, None) }.unwrap();
         assert!(!fixed && !r.tentative && r.request_id.len() == 32);
-        assert_eq!(r.loads.len(), 2, "a KEEP load sends nothing");
+        assert_eq!(r.loads.len(), 3, "a KEEP load is sent as keep");
         assert_eq!(r.loads[0].values, Some(Values::Flux(proto::FluxValues { q: q.to_vec() })));
+        assert_eq!(r.loads[2].values, Some(Values::Keep(proto::KeepValues {})));
+        assert_eq!(r.loads[2].interface, "top");
         let mut bad = loads;
         bad[1].t_ref = std::ptr::null();
         let e = unsafe { request("d1".into(), 0.1, &bad, None) }.unwrap_err();
