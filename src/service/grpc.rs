@@ -115,6 +115,12 @@ fn run(r: RunRecord) -> proto::BatchRun {
     }
 }
 
+/// Per interface, its faces' wall temperatures as the proto carries them
+/// (a step's answer and `ReadWallTemperatures` alike).
+fn interface_temperatures(t: Vec<(String, Vec<f64>)>) -> Vec<proto::InterfaceTemperature> {
+    t.into_iter().map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall }).collect()
+}
+
 fn flat(v: &[DVec3]) -> Vec<f64> {
     v.iter().flat_map(|p| p.to_array()).collect()
 }
@@ -280,11 +286,7 @@ impl Calor for CalorService {
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
-            temperatures: out
-                .temperatures
-                .into_iter()
-                .map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall })
-                .collect(),
+            temperatures: interface_temperatures(out.temperatures),
             energy: Some(proto::EnergyBalance {
                 heat_in: out.heat_in,
                 interface_heat: out.interface_heat,
@@ -382,11 +384,7 @@ impl Calor for CalorService {
             time: w.time,
             committed_time: w.committed_time,
             pending: w.pending,
-            temperatures: w
-                .temperatures
-                .into_iter()
-                .map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall })
-                .collect(),
+            temperatures: interface_temperatures(w.temperatures),
         }))
     }
 
