@@ -11,7 +11,7 @@ pub use crate::integrator::Clock;
 use crate::integrator::Stepper;
 use crate::model::readout::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
-use crate::scene::{BackendKind, Precision, Scene};
+use crate::scene::{BackendKind, Precision, Scene, Setup};
 
 /// A probe's points and their stencils.
 #[derive(Debug, Clone)]
@@ -80,6 +80,8 @@ struct Walls {
 /// backend's load, the stable step and the clock consistent.
 pub struct Domain {
     scene: Scene,
+    /// The scene in indices, what the geometry and the model were built from.
+    setup: Setup,
     geometry: Geometry,
     model: Model,
     backend: Box<dyn Backend>,
@@ -157,14 +159,15 @@ impl Domain {
         let precision = precision.unwrap_or(scene.numerics.precision);
         let clock = std::time::Instant::now();
         let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "domain build");
-        let plan = Plan::of(&scene)?;
+        let setup = scene.setup();
+        let plan = Plan::of(&setup)?;
         budget.check(plan.cost.particles, plan.cost.bytes(precision))?;
         cancel.check()?;
-        let geometry = Geometry::fill(&scene, plan)?;
+        let geometry = Geometry::fill(&setup, plan)?;
         lap("fill");
         budget.check(geometry.len() as u64, 0)?;
         cancel.check()?;
-        let model = Model::build(&scene, &geometry)?;
+        let model = Model::build(&setup, &geometry)?;
         lap("model");
         cancel.check()?;
         let kind = backend.unwrap_or(scene.numerics.backend);
@@ -172,13 +175,12 @@ impl Domain {
         lap("backend");
         let stepper = Stepper::new(&scene.numerics, model.stable_dt(&model.fold().diagonal));
         let mut probes = Vec::new();
-        for (i, p) in scene.probes.iter().enumerate() {
-            let points: Vec<DVec3> = p.points.points().into_iter().map(DVec3::from_array).collect();
+        for (i, (p, points)) in scene.probes.iter().zip(&setup.probes).enumerate() {
             let stencils = points
                 .iter()
-                .map(|&x| model.point_stencil(&scene, &geometry, x, &format!("probe[{i}]")))
+                .map(|&x| model.point_stencil(&setup, &geometry, x, &format!("probe[{i}]")))
                 .collect::<Result<Vec<_>>>()?;
-            probes.push(ProbeSet { name: p.name.clone(), points, stencils });
+            probes.push(ProbeSet { name: p.name.clone(), points: points.clone(), stencils });
         }
         let rows = Readout::new(probes.iter().flat_map(|p| p.stencils.iter().flat_map(|s| s.rows())));
         let id = be.add_readout(&rows)?;
@@ -186,6 +188,7 @@ impl Domain {
         let probe_readout = (rows, id);
         Ok(Domain {
             scene,
+            setup,
             geometry,
             model,
             backend: be,
@@ -202,6 +205,11 @@ impl Domain {
     /// The scene it was built from.
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// The scene in indices ([`Setup::resolve`]), what it was built from.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
     }
     /// Particles and surface elements.
     pub fn geometry(&self) -> &Geometry {
@@ -459,7 +467,7 @@ impl Domain {
     pub fn wall_temperatures(&mut self, boundary: &str) -> Result<Vec<f64>> {
         let k = self.boundary_index(boundary)?;
         if !self.walls.contains_key(&k) {
-            let spec = &self.scene.boundaries[k];
+            let spec = &self.setup.boundaries[k];
             let (elements, stencils): (Vec<usize>, Vec<WallStencil>) = self
                 .geometry
                 .boundary_elements(k as u32)
@@ -468,7 +476,7 @@ impl Domain {
                         Some(t_w) => WallCondition::Temperature(t_w),
                         None => WallCondition::Element(id as u32),
                     };
-                    let kmat = self.scene.material_of(e.body as usize).conductivity;
+                    let kmat = self.setup.material_of(e.body).conductivity;
                     (id, WallStencil::new(&self.geometry, e.body, e.point, e.normal, kmat, cond))
                 })
                 .unzip();
@@ -493,7 +501,7 @@ impl Domain {
 
     /// The temperature at an arbitrary point (a surface point gets the wall value) \[K\].
     pub fn temperature_at(&self, p: DVec3) -> Result<f64> {
-        let s = self.model.point_stencil(&self.scene, &self.geometry, p, "point")?;
+        let s = self.model.point_stencil(&self.setup, &self.geometry, p, "point")?;
         Ok(s.eval(&self.temperature(), &self.model.loads))
     }
 

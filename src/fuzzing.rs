@@ -28,14 +28,15 @@ const MAX_PARTICLES: u64 = 2_000;
 /// empty folder: STL paths resolve there, confined as a daemon's are.
 pub fn scene(text: &str, dir: &Path) {
     let Ok(scene) = Scene::parse_confined(text, dir) else { return };
-    let Ok(plan) = Plan::of(&scene) else { return };
+    let setup = scene.setup();
+    let Ok(plan) = Plan::of(&setup) else { return };
     let cost = plan.cost;
     if cost.particles > MAX_PARTICLES || cost.cells > 50 * MAX_PARTICLES {
         return;
     }
-    if let Ok(g) = Geometry::fill(&scene, plan) {
+    if let Ok(g) = Geometry::fill(&setup, plan) {
         assert_eq!(g.len() as u64, cost.particles, "the cost check's count is the fill's");
-        let _ = Model::build(&scene, &g);
+        let _ = Model::build(&setup, &g);
     }
 }
 
@@ -53,19 +54,20 @@ pub fn stl(bytes: &[u8], file: &Path) {
          shape = {{ type = \"stl\", path = \"{name}\" }}\n"
     );
     let Ok(mut scene) = Scene::parse(&text, file.parent().unwrap_or(Path::new("."))) else { return };
-    let Ok(cost) = BuildCost::of(&scene) else { return };
+    let Ok(cost) = BuildCost::of(&scene.setup()) else { return };
     // Scale the spacing so that the fill stays small, from the mesh's volume.
     if cost.particles > MAX_PARTICLES {
         scene.numerics.spacing *= (cost.particles as f64 / MAX_PARTICLES as f64).cbrt() * 1.5;
     }
-    let Ok(plan) = Plan::of(&scene) else { return };
+    let setup = scene.setup();
+    let Ok(plan) = Plan::of(&setup) else { return };
     let cost = plan.cost;
     // The closure's mesh queries cost particles × triangles as the fill does.
     if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES || cost.mesh_tests > 1e7 {
         return;
     }
-    if let Ok(g) = Geometry::fill(&scene, plan) {
-        let _ = Model::build(&scene, &g);
+    if let Ok(g) = Geometry::fill(&setup, plan) {
+        let _ = Model::build(&setup, &g);
     }
 }
 

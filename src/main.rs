@@ -269,7 +269,7 @@ fn real_main() -> Result<()> {
         Command::Check { scene, backend, precision, max_particles, max_memory } => {
             let parsed = Scene::from_file(&scene).with_context(|| format!("reading scene {}", scene.display()))?;
             let (b, p) = overrides(backend, precision);
-            let cost = calor::geometry::BuildCost::of(&parsed)?;
+            let cost = calor::geometry::BuildCost::of(&parsed.setup())?;
             let bytes = cost.bytes(p.unwrap_or(parsed.numerics.precision));
             let kind = if cost.exact { "exact" } else { "estimate: mesh volume / spacing³" };
             println!("calor check: {}", scene.display());

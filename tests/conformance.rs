@@ -622,8 +622,8 @@ fn cg_breakdown_stops_the_solve_on_both_backends() {
     }
     let text = slab(FLUX, "integrator = \"implicit\"\nsolver_max_iterations = 200");
     let s = Scene::parse(&text, std::path::Path::new(".")).unwrap();
-    let g = calor::geometry::Geometry::build(&s).unwrap();
-    let mut m = calor::model::Model::build(&s, &g).unwrap();
+    let g = calor::geometry::Geometry::build(&s.setup()).unwrap();
+    let mut m = calor::model::Model::build(&s.setup(), &g).unwrap();
     m.capacity.iter_mut().for_each(|c| *c = -*c);
     for kind in [BackendKind::Cpu, BackendKind::Gpu] {
         let mut b = calor::backend::create(kind, Precision::F64, &m).unwrap();

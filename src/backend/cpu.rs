@@ -530,8 +530,8 @@ mod tests {
              [[boundary]]\nname='cold'\nbody='a'\nfaces=['x+']\ntype='temperature'\ntemperature=280.0\n\
              [[boundary]]\nname='conv'\nbody='c'\nfaces=['side']\ntype='convection'\nheat_transfer_coefficient=50.0\nambient_temperature=290.0\n";
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
-        let m = Model::build(&s, &g).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = Model::build(&s.setup(), &g).unwrap();
         let b = CpuBackend::<R>::new(&m);
         let n = m.len();
         assert!(b.has_sink, "the convection face gives a sink");

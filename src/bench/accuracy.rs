@@ -90,7 +90,7 @@ impl SeedCase {
     /// The shipped seed cube.
     pub fn new() -> Result<Self> {
         let scene = Scene::parse(SEED_CUBE, Path::new("."))?;
-        let mat = scene.material_of(0).clone();
+        let mat = *scene.setup().material_of(0);
         let flux = match scene.boundaries[0].condition {
             Condition::HeatFlux { heat_flux } => heat_flux,
             _ => bail!("the seed cube's first boundary is not a heat flux"),

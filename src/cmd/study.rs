@@ -56,7 +56,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let mut d = Domain::new(scene, Some(BackendKind::Cpu), None)?;
     let s = calor::runner::run(&mut d, None, |_, _| {})?;
     let x: Vec<f64> = d.probes()[0].points.iter().map(|p| p.x).collect();
-    let mat = d.scene().material_of(0).clone();
+    let mat = *d.setup().material_of(0);
     let q = match d.scene().boundaries[0].condition {
         calor::scene::Condition::HeatFlux { heat_flux } => heat_flux,
         _ => 0.0,

@@ -444,7 +444,7 @@ type = "coupled"
 end_time = 1.0
 "#;
         let scene = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let geo = Geometry::build(&scene).unwrap();
+        let geo = Geometry::build(&scene.setup()).unwrap();
         (scene, geo)
     }
 

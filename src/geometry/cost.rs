@@ -18,7 +18,7 @@ use glam::DVec3;
 
 use super::{margin_cells, Shape};
 use crate::error::{CalorError, Result};
-use crate::scene::{Precision, Scene};
+use crate::scene::{Precision, Setup};
 
 /// Host bytes per lattice cell while and after a domain is built: the
 /// lattice's occupancy (u32), the fill's owner map (u32, freed after the
@@ -80,15 +80,15 @@ pub(crate) struct Plan {
 }
 
 impl Plan {
-    /// Reads the shapes of `scene` (validated) and checks their cost (see [`BuildCost::of`]).
-    pub(crate) fn of(scene: &Scene) -> Result<Plan> {
-        let shapes = scene
+    /// Reads the shapes of `setup` and checks their cost (see [`BuildCost::of`]).
+    pub(crate) fn of(setup: &Setup) -> Result<Plan> {
+        let shapes = setup
             .bodies
             .iter()
-            .map(|b| Shape::from_spec(&b.shape, &scene.base_dir, &b.name))
+            .map(|b| Shape::from_spec(&b.shape, &setup.base_dir, &b.label))
             .collect::<Result<Vec<_>>>()?;
-        let m = margin_cells(scene.numerics.smoothing_length_ratio);
-        let (cost, origin, dims) = BuildCost::of_shapes(&shapes, scene.numerics.spacing, m)?;
+        let m = margin_cells(setup.numerics.smoothing_length_ratio);
+        let (cost, origin, dims) = BuildCost::of_shapes(&shapes, setup.numerics.spacing, m)?;
         Ok(Plan { cost, shapes, origin, dims })
     }
 }
@@ -122,11 +122,11 @@ impl BuildCost {
         self.host_bytes + bulk_bytes(precision, self.particles, self.cells)
     }
 
-    /// The cost of building `scene` (validated), refused with the field and
+    /// The cost of building `setup`, refused with the field and
     /// the figure when the lattice would exceed 8 × [`crate::scene::MAX_PARTICLES`]
     /// cells or the bodies more than [`crate::scene::MAX_PARTICLES`] particles.
-    pub fn of(scene: &Scene) -> Result<BuildCost> {
-        Plan::of(scene).map(|p| p.cost)
+    pub fn of(setup: &Setup) -> Result<BuildCost> {
+        Plan::of(setup).map(|p| p.cost)
     }
 
     /// The cost of `shapes` at spacing `dx` with `m` margin cells, and the

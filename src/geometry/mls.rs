@@ -139,7 +139,7 @@ pub(crate) mod tests {
     pub(crate) fn sphere() -> Geometry {
         let text = "[numerics]\nspacing = 0.01\n[[material]]\nname = \"m\"\ndensity = 1.0\nspecific_heat = 1.0\nconductivity = 1.0\n\
                     [[body]]\nname = \"s\"\nmaterial = \"m\"\ninitial_temperature = 300.0\nshape = { type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.1 }\n";
-        Geometry::build(&Scene::parse(text, std::path::Path::new(".")).unwrap()).unwrap()
+        Geometry::build(&Scene::parse(text, std::path::Path::new(".")).unwrap().setup()).unwrap()
     }
 
     #[test]

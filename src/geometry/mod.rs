@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 
 use crate::error::{CalorError, Result};
-use crate::scene::Scene;
+use crate::scene::Setup;
 pub use cost::BuildCost;
 pub use shape::{FacePoint, Shape, SurfaceSample};
 pub(crate) use volume::VOLUME_UNITS;
@@ -192,16 +192,20 @@ impl Geometry {
         self.elements.iter().enumerate().filter(move |(_, e)| e.boundary == Some(k))
     }
 
-    /// Fills the bodies of a validated scene and builds their surface
+    /// Fills the bodies of a resolved scene and builds their surface
     /// elements; the cost check ([`BuildCost`]) refuses lattices and particle
     /// counts beyond the scene limits before anything is allocated.
-    pub fn build(scene: &Scene) -> Result<Geometry> {
-        Self::fill(scene, cost::Plan::of(scene)?)
+    ///
+    /// Two refusals depend on the lattice and so come from the fill: a body
+    /// that holds no particle at the scene's spacing, and a source whose
+    /// region holds no particle of its body.
+    pub fn build(setup: &Setup) -> Result<Geometry> {
+        Self::fill(setup, cost::Plan::of(setup)?)
     }
 
     /// [`Geometry::build`] from its checked plan.
-    pub(crate) fn fill(scene: &Scene, plan: cost::Plan) -> Result<Geometry> {
-        let dx = scene.numerics.spacing;
+    pub(crate) fn fill(setup: &Setup, plan: cost::Plan) -> Result<Geometry> {
+        let dx = setup.numerics.spacing;
         let cost::Plan { shapes, origin, dims, .. } = plan;
         let ncell = dims[0] * dims[1] * dims[2];
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
@@ -220,12 +224,19 @@ impl Geometry {
                 body.push(o);
             }
         }
-        for (b, spec) in scene.bodies.iter().enumerate() {
+        for (b, spec) in setup.bodies.iter().enumerate() {
             if !body.contains(&(b as u32)) {
                 return Err(CalorError::Geometry {
-                    body: spec.name.clone(),
+                    body: spec.label.clone(),
                     reason: format!("holds no particle at spacing {dx} m (too thin, or covered by a later body)"),
                 });
+            }
+        }
+        for (k, src) in setup.sources.iter().enumerate() {
+            let tol = 1e-9 * dx;
+            let held = |(p, &b): (&DVec3, &u32)| b == src.body && src.region.is_none_or(|r| r.contains(p.to_array(), tol));
+            if !position.iter().zip(&body).any(held) {
+                return Err(CalorError::invalid(format!("source[{k}]"), "region", "contains no particle of the body"));
             }
         }
         let mut g = Geometry {
@@ -239,7 +250,7 @@ impl Geometry {
             unassigned_area: 0.0,
             samples: Vec::new(),
         };
-        g.build_elements(scene)?;
+        g.build_elements(setup);
         Ok(g)
     }
 
@@ -320,36 +331,7 @@ impl Geometry {
         best.map(|(_, j)| j)
     }
 
-    /// The boundary of `scene` that claims point `p` of face `face` of body `b`.
-    pub(crate) fn boundary_at(scene: &Scene, b: usize, face: u8, p: DVec3) -> Result<Option<u32>> {
-        let body = &scene.bodies[b];
-        let fname = body.shape.face_names()[face as usize];
-        let tol = 1e-9 * (1.0 + p.abs().max_element());
-        let mut found = None;
-        for (k, bc) in scene.boundaries.iter().enumerate() {
-            if bc.body == body.name
-                && bc.faces.iter().any(|f| f == fname)
-                && bc.region.is_none_or(|r| r.contains(p.to_array(), tol))
-            {
-                if let Some(prev) = found {
-                    return Err(CalorError::invalid(
-                        format!("boundary[{k}]"),
-                        "region",
-                        format!(
-                            "overlaps boundary[{prev}] `{}` on face `{fname}` of body `{}` at {:?}",
-                            scene.boundaries[prev as usize].name,
-                            body.name,
-                            p.to_array()
-                        ),
-                    ));
-                }
-                found = Some(k as u32);
-            }
-        }
-        Ok(found)
-    }
-
-    fn build_elements(&mut self, scene: &Scene) -> Result<()> {
+    fn build_elements(&mut self, setup: &Setup) {
         let dx = self.lattice.dx;
         // The elements of each particle as a chain through `acc`: the first
         // element of particle j, then each element's next one (a particle
@@ -361,25 +343,22 @@ impl Geometry {
             // Per sample, in parallel: None on a contact, else the particle
             // it goes to (None beyond reach) and its boundary.
             let samples = shape.samples(dx / 3.0);
-            let placed: Vec<Result<Placement>> = samples
+            let placed: Vec<Placement> = samples
                 .par_iter()
                 .map(|s| {
                     if self.is_contact(s.point, s.normal, b as u32) {
-                        return Ok(None);
+                        return None;
                     }
                     let j = self
                         .nearest_particle(s.point - s.normal * (0.5 * dx), b as u32, 2)
                         .filter(|&j| (self.position[j as usize] - s.point).length() <= 2.0 * dx);
-                    let bc = match j {
-                        Some(_) => Self::boundary_at(scene, b, s.face, s.point)?,
-                        None => None,
-                    };
-                    Ok(Some((j, bc)))
+                    let bc = j.and_then(|_| setup.boundary_at(b as u32, s.face, s.point));
+                    Some((j, bc))
                 })
                 .collect();
             self.samples.reserve(samples.len());
             for (s, place) in samples.into_iter().zip(placed) {
-                let Some((j, bc)) = place? else { continue };
+                let Some((j, bc)) = place else { continue };
                 let Some(j) = j else {
                     self.unassigned_area += s.area;
                     continue;
@@ -429,7 +408,6 @@ impl Geometry {
             self.elements_of.entry(e.particle).or_default().push(id);
             self.elements.push(e);
         }
-        Ok(())
     }
 
     /// Whether surface point `p` (outward normal `n`) of body `b` touches
@@ -535,7 +513,7 @@ mod tests {
     #[test]
     fn box_faces_sum_exactly() {
         let s = scene("{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.1] }", 0.02);
-        let g = Geometry::build(&s).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
         assert_eq!(g.len(), 15 * 10 * 5);
         for f in 0..6u8 {
             let sum: f64 = g.elements.iter().filter(|e| e.face == f).map(|e| e.area).sum();
@@ -553,7 +531,7 @@ mod tests {
             "{ type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.5 }",
         ] {
             let s = scene(shape, 0.025);
-            let g = Geometry::build(&s).unwrap();
+            let g = Geometry::build(&s.setup()).unwrap();
             let faces = s.bodies[0].shape.face_names().len() as u8;
             for f in 0..faces {
                 let sum: f64 = g.elements.iter().filter(|e| e.face == f).map(|e| e.area).sum();
@@ -587,7 +565,7 @@ mod tests {
         let text =
             "[numerics]\nspacing = 0.02\n[[material]]\nname='m'\ndensity=1.0\nspecific_heat=1.0\nconductivity=1.0\n\
              [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type = 'stl', path = 'c.stl' }\n";
-        let g = Geometry::build(&Scene::parse(text, dir.path()).unwrap()).unwrap();
+        let g = Geometry::build(&Scene::parse(text, dir.path()).unwrap().setup()).unwrap();
         let mut area = [0.0; 6];
         for e in &g.elements {
             let a = (0..3).max_by(|&a, &b| e.normal[a].abs().total_cmp(&e.normal[b].abs())).unwrap();
@@ -608,7 +586,7 @@ mod tests {
              [[body]]\nname='a'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type='box', min=[0.0,0.0,0.0], max=[1.0,1.0,1.0] }\n\
              [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=300.0\nshape = { type='box', min=[1.0,0.0,0.0], max=[2.0,1.0,1.0] }\n";
         let s = Scene::parse(text, Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
         assert!(!g.elements.iter().any(|e| e.body == 0 && e.face == 1));
         assert!(!g.elements.iter().any(|e| e.body == 1 && e.face == 0));
         assert_eq!(g.len(), 2000);

@@ -149,7 +149,7 @@ mod tests {
             "[numerics]\nspacing = {spacing}\n[[material]]\nname = \"m\"\ndensity = 1.0\nspecific_heat = 1.0\n\
              conductivity = 1.0\n[[body]]\nname = \"s\"\nmaterial = \"m\"\ninitial_temperature = 300.0\nshape = {shape}\n"
         );
-        Geometry::build(&Scene::parse(&text, std::path::Path::new(".")).unwrap()).unwrap()
+        Geometry::build(&Scene::parse(&text, std::path::Path::new(".")).unwrap().setup()).unwrap()
     }
 
     #[test]

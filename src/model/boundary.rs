@@ -32,9 +32,8 @@ use rayon::prelude::*;
 use super::assembly::{Assembler, Buckets};
 use super::ghost::Ghosts;
 use super::{FluxMap, Operator};
-use crate::error::Result;
 use crate::geometry::{faces_of, Geometry, EDGE_COSINE};
-use crate::scene::Scene;
+use crate::scene::Setup;
 
 /// Two unit tangents (t₁, t₂) of the plane with unit normal `n`, with
 /// t₁ the projection of x (of y where n is nearly along x) and t₂ = n × t₁.
@@ -101,13 +100,13 @@ pub(crate) struct Closure {
 /// along such an edge run warm (1.7 % of the rise at the first particle of
 /// a steel plate at 40 per side, Fo 0.05).
 pub(crate) fn close_surfaces(
-    scene: &Scene,
+    setup: &Setup,
     geo: &Geometry,
     ghosts: &Ghosts,
     asm: &mut Assembler,
     power: &mut [f64],
-) -> Result<Vec<(u32, u32, f64)>> {
-    let closures: Vec<Result<Option<Closure>>> = (0..ghosts.len())
+) -> Vec<(u32, u32, f64)> {
+    let closures: Vec<Option<Closure>> = (0..ghosts.len())
         .into_par_iter()
         .map(|k| {
             let ((b, cell), pairs) = ghosts.get(k);
@@ -115,7 +114,7 @@ pub(crate) fn close_surfaces(
             let g = geo.lattice.point(cell);
             let (mut parts, mut mirror) = geo.shapes[b as usize].beyond(g);
             if parts.is_empty() {
-                return Ok(None);
+                return None;
             }
             // At the edge of a joint, a ghost beyond a free face and beyond the
             // face that touches another body mirrors through the free faces
@@ -129,8 +128,8 @@ pub(crate) fn close_surfaces(
                 let dx = geo.lattice.dx;
                 let joined = |p: &crate::geometry::shape::FacePoint| {
                     geo.shapes.iter().enumerate().position(|(c, s)| {
-                        let bridged = scene.numerics.gaps == crate::scene::GapRule::Conduct
-                            || scene.contact_conductance(b as usize, c).is_some();
+                        let bridged = setup.numerics.gaps == crate::scene::GapRule::Conduct
+                            || setup.contact_conductance(b, c as u32).is_some();
                         c != b as usize && s.contains(p.point + p.normal * if bridged { 0.5 * dx } else { 1e-6 * dx })
                     })
                 };
@@ -150,8 +149,8 @@ pub(crate) fn close_surfaces(
                 // takes the pair conductivity of the joint for i's own 2 k_i,
                 // the series path of a declared contact (`contact`), else the
                 // harmonic mean.
-                let (kb, ko) = (scene.material_of(b as usize).conductivity, scene.material_of(o).conductivity);
-                let h_c = scene.contact_conductance(b as usize, o);
+                let (kb, ko) = (setup.material_of(b).conductivity, setup.material_of(o as u32).conductivity);
+                let h_c = setup.contact_conductance(b, o as u32);
                 for x in &mut pairs {
                     let kappa = match h_c {
                         Some(h) => {
@@ -167,13 +166,13 @@ pub(crate) fn close_surfaces(
                     };
                     x.1 *= kappa / (2.0 * kb);
                 }
-                return Ok(Some(Closure { pairs, phi, wall: None, flux_faces: Vec::new(), point: g, flat: None }));
+                return Some(Closure { pairs, phi, wall: None, flux_faces: Vec::new(), point: g, flat: None });
             }
             let (mut phi, present) = geo.trilinear(mirror, Some(b));
             if present < 1e-6 {
                 match geo.nearest_particle(mirror, b, 2) {
                     Some(j) => phi = vec![(j, 1.0)],
-                    None => return Ok(None),
+                    None => return None,
                 }
             }
             // Antisymmetric about T_w when the ghost lies beyond a fixed-temperature
@@ -181,8 +180,8 @@ pub(crate) fn close_surfaces(
             let mut wall: Option<(f64, f64)> = None;
             let mut flux_faces = Vec::new();
             for p in &parts {
-                if let Some(k) = Geometry::boundary_at(scene, b as usize, p.face, p.point)? {
-                    match scene.boundaries[k as usize].condition.fixed_temperature() {
+                if let Some(k) = setup.boundary_at(b, p.face, p.point) {
+                    match setup.condition(k).fixed_temperature() {
                         Some(t_w) => {
                             if wall.is_none_or(|(d, _)| p.depth > d) {
                                 wall = Some((p.depth, t_w));
@@ -207,15 +206,15 @@ pub(crate) fn close_surfaces(
                 && geo.shapes[b as usize].is_flat(parts[0].face)
                 && !lattice_aligned(parts[0].normal))
             .then_some(parts[0].normal);
-            Ok(Some(Closure { pairs, phi, wall: wall.map(|w| w.1), flux_faces, point: g, flat }))
+            Some(Closure { pairs, phi, wall: wall.map(|w| w.1), flux_faces, point: g, flat })
         })
         .collect();
-    let mut closures: Vec<Closure> = closures.into_iter().filter_map(Result::transpose).collect::<Result<_>>()?;
-    super::tangential::in_plane_exact(geo, &mut closures, scene.numerics.flat_face_regularization);
+    let mut closures: Vec<Closure> = closures.into_iter().flatten().collect();
+    super::tangential::in_plane_exact(geo, &mut closures, setup.numerics.flat_face_regularization);
     let mut edges = Vec::new();
     for Closure { pairs, phi, wall, flux_faces, .. } in closures {
         for &(e, d) in &flux_faces {
-            let k = scene.material_of(geo.elements[e as usize].body as usize).conductivity;
+            let k = setup.material_of(geo.elements[e as usize].body).conductivity;
             edges.extend(pairs.iter().map(|&(i, g)| (e, i, -4.0 * g * d / k)));
         }
         let sign = if wall.is_some() { 1.0 } else { -1.0 };
@@ -231,7 +230,7 @@ pub(crate) fn close_surfaces(
         }
         asm.ghost(pairs, phi, sign);
     }
-    Ok(edges)
+    edges
 }
 
 /// The mirrored-ghost flux of particles below a plane: for the outward
@@ -319,10 +318,9 @@ pub fn flux_profile(offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64, dx: f6
 /// close under the surface receives more than one deeper down, as its
 /// ghosts are closer. The shares of a sample sum to one, so every element
 /// receives exactly q A_e.
-pub(crate) fn flux_map(scene: &Scene, geo: &Geometry, offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64) -> FluxMap {
+pub(crate) fn flux_map(setup: &Setup, geo: &Geometry, offsets: &[([i64; 3], glam::DVec3, f64)], gamma: f64) -> FluxMap {
     let dx = geo.lattice.dx;
-    let wanted =
-        |e: u32| geo.elements[e as usize].boundary.is_some_and(|b| scene.boundaries[b as usize].condition.is_flux());
+    let wanted = |e: u32| geo.elements[e as usize].boundary.is_some_and(|k| setup.condition(k).is_flux());
     let spread: Vec<(u32, Vec<(u32, f64)>)> = geo
         .samples
         .par_iter()
@@ -516,12 +514,12 @@ fn wall_gradients(shares: &[(f64, glam::DVec3, u32)]) -> Option<WallFields> {
 /// row (c_i, before balancing), the normals of the faces its share was
 /// taken through.
 pub(crate) fn consistent_flux(
-    scene: &Scene,
+    setup: &Setup,
     geo: &Geometry,
     op: &Operator,
     conductivity: &[f64],
     map: &mut FluxMap,
-) -> Result<Vec<Option<Vec<glam::DVec3>>>> {
+) -> Vec<Option<Vec<glam::DVec3>>> {
     let n = geo.len();
     let elements = map.ptr.len() - 1;
     let mut total = vec![0.0; n];
@@ -558,7 +556,7 @@ pub(crate) fn consistent_flux(
     let dx = geo.lattice.dx;
     // Per particle: its consistent shares (`Share`), or none where it keeps
     // the map's.
-    let found: Vec<Result<Option<Share>>> = (0..n)
+    let found: Vec<Option<Share>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let reached = total[i] > 0.0;
@@ -566,7 +564,7 @@ pub(crate) fn consistent_flux(
             // A fixed-temperature closure leaves a row sum of the order of its
             // conductance; others only rounding (1e-14 of K_ii on curved walls).
             if !(reached || closed) || op.excess[i].abs() > 1e-9 * op.diag[i].abs() {
-                return Ok(None);
+                return None;
             }
             let b = geo.body[i];
             let x = geo.position[i];
@@ -582,12 +580,12 @@ pub(crate) fn consistent_flux(
             let (fp, own) = match reached {
                 true => match boundaries_of(i).into_iter().collect::<Option<Vec<u32>>>() {
                     Some(own) => (wall_of(i).0, own),
-                    None => return Ok(None),
+                    None => return None,
                 },
                 false => {
                     let fp = geo.shapes[b as usize].nearest(x);
                     let aligned = lattice_aligned(fp.normal);
-                    match Geometry::boundary_at(scene, b as usize, fp.face, fp.point)? {
+                    match setup.boundary_at(b, fp.face, fp.point) {
                         // The nearest face is an insulated lattice-aligned
                         // face beside the wall, nearer than the wall itself,
                         // whose mirrors are exact on the wall's linear field:
@@ -601,18 +599,18 @@ pub(crate) fn consistent_flux(
                                 .filter(|&(j, _)| total[j] > 0.0 && one_boundary(j) && geo.body[j] == b)
                                 .map(|(j, _)| (geo.position[j].distance_squared(x), j))
                                 .min_by(|p, q| p.0.total_cmp(&q.0));
-                            let Some((_, j)) = near else { return Ok(None) };
+                            let (_, j) = near?;
                             let (fp, k) = wall_of(j);
-                            let Some(k) = k else { return Ok(None) };
+                            let k = k?;
                             (fp, vec![k])
                         }
                         Some(k) => (fp, vec![k]),
-                        None => return Ok(None),
+                        None => return None,
                     }
                 }
             };
-            if own.iter().any(|&k| !scene.boundaries[k as usize].condition.is_flux()) {
-                return Ok(None);
+            if own.iter().any(|&k| !setup.condition(k).is_flux()) {
+                return None;
             }
             // The faces of a reached particle's shares and the fields that
             // carry each boundary's flux through them.
@@ -621,7 +619,7 @@ pub(crate) fn consistent_flux(
                     &shares.row(i).iter().map(|s| (s.0, s.1, s.2.expect("flux boundaries"))).collect::<Vec<_>>(),
                 ) {
                     Some(f) => Some(f),
-                    None => return Ok(None),
+                    None => return None,
                 },
                 false => None,
             };
@@ -636,7 +634,7 @@ pub(crate) fn consistent_flux(
                     if (moved - nf * moved.dot(nf)).length() > 0.1 * dx {
                         continue;
                     }
-                    let there = Geometry::boundary_at(scene, b as usize, on.face, on.point)?;
+                    let there = setup.boundary_at(b, on.face, on.point);
                     let ours = there.is_some_and(|k| own.contains(&k));
                     // Another face is the linear field's too where it is
                     // insulated and parallel to n (a cylinder's end, a box's
@@ -647,14 +645,14 @@ pub(crate) fn consistent_flux(
                     let shared =
                         ours && field.as_ref().is_some_and(|(_, f)| f.iter().any(|n| n.dot(on.normal) >= EDGE_COSINE));
                     if (on.face != fp.face && !parallel && !shared) || (on.face == fp.face && !ours) {
-                        return Ok(None);
+                        return None;
                     }
                 }
             }
             let (element, grads, nrm) = if let Some((g, faces)) = field {
                 (None, g, faces)
             } else {
-                let Some(e) = geo.element_near(fp.point, b, fp.face, Some(own[0])) else { return Ok(None) };
+                let e = geo.element_near(fp.point, b, fp.face, Some(own[0]))?;
                 let normal = geo.elements[e as usize].normal;
                 (Some(e), vec![(own[0], normal)], vec![normal])
             };
@@ -666,7 +664,7 @@ pub(crate) fn consistent_flux(
                 sum += (x - geo.position[op.col[k] as usize]) * op.val[k];
             }
             let c = grads.into_iter().map(|(k, g)| (k, g.dot(sum) / conductivity[i])).collect();
-            Ok(Some((element, c, nrm)))
+            Some((element, c, nrm))
         })
         .collect();
     // Per particle: its consistent shares per boundary (none where it keeps
@@ -676,7 +674,7 @@ pub(crate) fn consistent_flux(
     let mut extra: Vec<Vec<(u32, f64)>> = vec![Vec::new(); elements];
     let mut consistent = vec![None; n];
     for (i, f) in found.into_iter().enumerate() {
-        let Some((element, c, nrm)) = f? else { continue };
+        let Some((element, c, nrm)) = f else { continue };
         match element {
             None => share[i] = c,
             Some(e) => extra[e as usize].push((i as u32, c[0].1)),
@@ -740,7 +738,7 @@ pub(crate) fn consistent_flux(
     let groups: Vec<usize> = geo.elements.iter().map(|el| group(el.boundary)).collect();
     balance(&mut out, &row, &rows, &groups);
     *map = out;
-    Ok(consistent)
+    consistent
 }
 
 /// A row of the flux shares' balance: a particle's entries on one
@@ -921,8 +919,8 @@ mod tests {
 
     fn build(text: &str) -> (Geometry, Model) {
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
-        let m = Model::build(&s, &g).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = Model::build(&s.setup(), &g).unwrap();
         (g, m)
     }
 

@@ -8,22 +8,21 @@ use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
     support_reach, ElementLoad, Kernel, Model,
 };
-use crate::error::{CalorError, Result};
+use crate::error::Result;
 use crate::geometry::{Geometry, VOLUME_UNITS};
-use crate::scene::{Condition, Scene};
+use crate::scene::{Condition, Setup};
 
 impl Model {
-    /// Assembles the model of a validated scene on its geometry.
-    pub fn build(scene: &Scene, geo: &Geometry) -> Result<Model> {
-        let num = &scene.numerics;
+    /// Assembles the model of a resolved scene on its geometry.
+    pub fn build(setup: &Setup, geo: &Geometry) -> Result<Model> {
+        let num = &setup.numerics;
         let kernel = Kernel { kind: num.kernel, h: num.smoothing_length() };
         let dx = geo.lattice.dx;
         let offsets = support_offsets(&kernel, dx);
         let gamma = if num.renormalize { renormalisation(&offsets) } else { 1.0 };
         let n = geo.len();
         let vol = geo.volume();
-        let mat: Vec<_> = (0..scene.bodies.len()).map(|b| scene.material_of(b).clone()).collect();
-        let conductivity: Vec<f64> = geo.body.iter().map(|&b| mat[b as usize].conductivity).collect();
+        let conductivity: Vec<f64> = geo.body.iter().map(|&b| setup.material_of(b).conductivity).collect();
         let clock = std::time::Instant::now();
         let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "model build");
         let mut volume_weight = geo.volume_weights();
@@ -32,20 +31,13 @@ impl Model {
         // Conduction is matrix-free over the lattice; the empty support
         // points of each particle are its ghosts.
         let lin = |o: &[i64; 3]| o[0] + geo.lattice.dims[0] as i64 * (o[1] + geo.lattice.dims[1] as i64 * o[2]);
-        let nm = scene.materials.len();
-        let material: Vec<u32> = geo
-            .body
-            .iter()
-            .map(|&b| {
-                scene.materials.iter().position(|m| m.name == scene.bodies[b as usize].material).expect("validated")
-                    as u32
-            })
-            .collect();
+        let nm = setup.materials.len();
+        let material: Vec<u32> = geo.body.iter().map(|&b| setup.bodies[b as usize].material).collect();
         let mut pair_k = vec![0.0; nm * nm];
         for a in 0..nm {
             for b in 0..nm {
                 pair_k[a * nm + b] =
-                    pair_conductivity(scene.materials[a].conductivity, scene.materials[b].conductivity);
+                    pair_conductivity(setup.materials[a].conductivity, setup.materials[b].conductivity);
             }
         }
         let offset_cells: Vec<[i64; 3]> = offsets.iter().map(|o| o.0).collect();
@@ -54,7 +46,7 @@ impl Model {
         lap("ghost points");
         let mut asm = assembly::Assembler::new(n);
         let gap_ghosts = contact::join_bodies(
-            scene,
+            setup,
             geo,
             &offsets,
             |o| vol * offsets[o].2 * gamma,
@@ -65,7 +57,7 @@ impl Model {
         let ghost_pairs = ghosts.pair_count();
         lap("contacts");
         let mut fixed_power = vec![0.0; n];
-        let edge_flux = boundary::close_surfaces(scene, geo, &ghosts, &mut asm, &mut fixed_power)?;
+        let edge_flux = boundary::close_surfaces(setup, geo, &ghosts, &mut asm, &mut fixed_power);
         lap("surface closures");
         let mut op = asm.finish();
         lap("closure rows");
@@ -73,7 +65,7 @@ impl Model {
         op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
         op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
-        let material_capacity: Vec<f64> = scene.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
+        let material_capacity: Vec<f64> = setup.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
@@ -81,8 +73,8 @@ impl Model {
         op.finish_conduction();
         lap("conduction rows");
         let (profile, profile_sum) = boundary::flux_profile(&offsets, gamma, dx);
-        let mut flux_map = boundary::flux_map(scene, geo, &offsets, gamma);
-        let consistent = boundary::consistent_flux(scene, geo, &op, &conductivity, &mut flux_map)?;
+        let mut flux_map = boundary::flux_map(setup, geo, &offsets, gamma);
+        let consistent = boundary::consistent_flux(setup, geo, &op, &conductivity, &mut flux_map);
         lap("flux map");
         capacity::consistent_volumes(geo, &op, &conductivity, &flux_map, &consistent, &mut volume_weight);
         lap("consistent volumes");
@@ -91,37 +83,31 @@ impl Model {
             .body
             .iter()
             .enumerate()
-            .map(|(i, &b)| mat[b as usize].density * mat[b as usize].specific_heat * vol * share(i))
+            .map(|(i, &b)| {
+                let m = setup.material_of(b);
+                m.density * m.specific_heat * vol * share(i)
+            })
             .collect();
-        let initial: Vec<f64> = geo.body.iter().map(|&b| scene.bodies[b as usize].initial_temperature).collect();
+        let initial: Vec<f64> = geo.body.iter().map(|&b| setup.bodies[b as usize].initial_temperature).collect();
         let theta_origin =
             initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
-        for src in &scene.sources {
-            let b = scene.body_index(&src.body).expect("validated") as u32;
+        // Every source holds a particle of its body (the fill checks).
+        for src in &setup.sources {
             let tol = 1e-9 * dx;
-            let mut hit = false;
             for (i, p) in fixed_power.iter_mut().enumerate() {
-                if geo.body[i] == b && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
+                if geo.body[i] == src.body && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
                     *p += src.power_density * vol * share(i);
-                    hit = true;
                 }
-            }
-            if !hit {
-                return Err(CalorError::invalid(
-                    format!("source[{}]", scene.sources.iter().position(|s| std::ptr::eq(s, src)).unwrap_or(0)),
-                    "region",
-                    "contains no particle of the body",
-                ));
             }
         }
 
         let loads = geo
             .elements
             .iter()
-            .map(|e| match e.boundary.map(|b| &scene.boundaries[b as usize]) {
+            .map(|e| match e.boundary.map(|k| setup.condition(k)) {
                 None => ElementLoad::None,
-                Some(bc) => match bc.condition {
+                Some(condition) => match *condition {
                     Condition::HeatFlux { heat_flux } => ElementLoad::Flux(heat_flux),
                     Condition::Convection { heat_transfer_coefficient, ambient_temperature } => {
                         ElementLoad::Robin(heat_transfer_coefficient, ambient_temperature)

@@ -156,8 +156,8 @@ mod tests {
 
     fn model(text: &str) -> (Geometry, Model) {
         let scene = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let geo = Geometry::build(&scene).unwrap();
-        let m = Model::build(&scene, &geo).unwrap();
+        let geo = Geometry::build(&scene.setup()).unwrap();
+        let m = Model::build(&scene.setup(), &geo).unwrap();
         (geo, m)
     }
 

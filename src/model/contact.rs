@@ -36,7 +36,7 @@ use rayon::prelude::*;
 
 use super::assembly::Assembler;
 use crate::geometry::Geometry;
-use crate::scene::{GapRule, Scene};
+use crate::scene::{GapRule, Setup};
 
 /// Points along a pair's segment tested for lying inside either body.
 const SEGMENT_SAMPLES: usize = 8;
@@ -79,7 +79,7 @@ enum Change {
     Ghost(u32, [i64; 3], f64),
 }
 
-/// Applies the contacts and the gap rule of `scene` to `asm`, and returns
+/// Applies the contacts and the gap rule of `setup` to `asm`, and returns
 /// the ghost pairs (particle, cell, conductance [W/K]) of insulated gaps.
 ///
 /// `offsets` are the support offsets with their geometric factors,
@@ -87,7 +87,7 @@ enum Change {
 /// ghost at offset o closes with conductance 2 k_i w_o, as the surface
 /// ghosts do.
 pub(crate) fn join_bodies(
-    scene: &Scene,
+    setup: &Setup,
     geo: &Geometry,
     offsets: &[([i64; 3], glam::DVec3, f64)],
     weight: impl Fn(usize) -> f64 + Sync,
@@ -95,12 +95,11 @@ pub(crate) fn join_bodies(
     asm: &mut Assembler,
 ) -> Vec<(u32, [i64; 3], f64)> {
     let mut ghosts = Vec::new();
-    if scene.bodies.len() < 2 || (scene.contacts.is_empty() && scene.numerics.gaps == GapRule::Conduct) {
+    if setup.bodies.len() < 2 || (!setup.has_contacts() && setup.numerics.gaps == GapRule::Conduct) {
         return ghosts;
     }
-    let nb = scene.bodies.len();
-    let h_c: Vec<Option<f64>> = (0..nb * nb).map(|x| scene.contact_conductance(x / nb, x % nb)).collect();
-    let k: Vec<f64> = (0..nb).map(|b| scene.material_of(b).conductivity).collect();
+    let nb = setup.bodies.len() as u32;
+    let k: Vec<f64> = (0..nb).map(|b| setup.material_of(b).conductivity).collect();
     let touching = |i: u32, j: u32| {
         let (pi, pj) = (geo.position[i as usize], geo.position[j as usize]);
         let (si, sj) = (&geo.shapes[geo.body[i as usize] as usize], &geo.shapes[geo.body[j as usize] as usize]);
@@ -127,7 +126,7 @@ pub(crate) fn join_bodies(
                     continue;
                 }
                 let g = weight(o) * pair_k(i as u32, j);
-                match h_c[bi * nb + bj] {
+                match setup.contact_conductance(bi as u32, bj as u32) {
                     Some(h) => {
                         let (pi, pj) = (geo.position[i], geo.position[j as usize]);
                         // Where the segment leaves i's body and enters j's
@@ -145,7 +144,7 @@ pub(crate) fn join_bodies(
                         let kappa = series_conductivity(k[bi], k[bj], h, d, t_out * d, (1.0 - t_in) * d);
                         out.push(Change::Conductance(i as u32, j, weight(o) * kappa - g));
                     }
-                    None if scene.numerics.gaps == GapRule::Insulate && !touching(i as u32, j) => {
+                    None if setup.numerics.gaps == GapRule::Insulate && !touching(i as u32, j) => {
                         // The pair stops conducting; each one's cell becomes
                         // a ghost of the other.
                         out.push(Change::Conductance(i as u32, j, -g));

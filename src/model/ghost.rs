@@ -207,7 +207,7 @@ mod tests {
                     [[body]]\nname = \"b\"\nmaterial = \"m\"\ninitial_temperature = 300.0\n\
                     shape = { type = \"sphere\", center = [0.5, 0.1, 0.1], radius = 0.14 }\n";
         let scene = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let geo = Geometry::build(&scene).unwrap();
+        let geo = Geometry::build(&scene.setup()).unwrap();
         let kernel = crate::model::Kernel { kind: scene.numerics.kernel, h: scene.numerics.smoothing_length() };
         let offsets: Vec<[i64; 3]> =
             crate::model::support_offsets(&kernel, geo.lattice.dx).iter().map(|o| o.0).collect();

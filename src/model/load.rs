@@ -79,8 +79,8 @@ mod tests {
              [[boundary]]\nname='h'\nbody='b'\nfaces=['x-']\ntype='convection'\nheat_transfer_coefficient=300.0\nambient_temperature=800.0\n\
              [[boundary]]\nname='t'\nbody='b'\nfaces=['x+']\ntype='temperature'\ntemperature=300.0\n";
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
-        let m = super::Model::build(&s, &g).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = super::Model::build(&s.setup(), &g).unwrap();
         let (f, d) = m.load();
         let fl = m.fold();
         assert!(fl.has_sink);

@@ -414,8 +414,8 @@ mod operator_tests {
     /// have fixed-temperature closures (a row sum above rounding).
     fn check_operator(text: &str) -> bool {
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
-        let m = super::Model::build(&s, &g).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = super::Model::build(&s.setup(), &g).unwrap();
         let n = m.len();
         let op = &m.op;
         let mut state = 12345u64;

@@ -16,7 +16,7 @@ use super::{ElementLoad, Model};
 use crate::error::{CalorError, Result};
 use crate::geometry::shape::FacePoint;
 use crate::geometry::Geometry;
-use crate::scene::Scene;
+use crate::scene::Setup;
 
 /// Interpolation weights (particle, weight).
 pub(crate) type Weights = Vec<(u32, f64)>;
@@ -320,12 +320,12 @@ impl Readout {
 /// that hold a fixed temperature are left out of a flux point's mean;
 /// a fixed-temperature point keeps its temperature, and so does a point on
 /// an edge or a corner where a fixed-temperature face meets its face.
-pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint) -> Result<WallCondition> {
+pub(crate) fn footprint_condition(setup: &Setup, geo: &Geometry, b: u32, fp: &FacePoint) -> WallCondition {
     /// Footprint points per direction [-].
     const POINTS: usize = 8;
-    let own = condition_at(scene, geo, b, fp.face, fp.point)?;
+    let own = condition_at(setup, geo, b, fp.face, fp.point);
     if let WallCondition::Temperature(_) = own {
-        return Ok(own);
+        return own;
     }
     let dx = geo.lattice.dx;
     let n = fp.normal;
@@ -334,8 +334,8 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
     // fixed temperature on any of them holds the point (the field is
     // continuous up to the held face).
     for part in faces_meeting(geo, b, fp) {
-        if let held @ WallCondition::Temperature(_) = condition_at(scene, geo, b, part.face, part.point)? {
-            return Ok(held);
+        if let held @ WallCondition::Temperature(_) = condition_at(setup, geo, b, part.face, part.point) {
+            return held;
         }
     }
     let mut shares: Vec<(Option<u32>, f64)> = Vec::new();
@@ -351,7 +351,7 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
                 continue;
             }
             let w = (1.0 - u.abs() / dx) * (1.0 - v.abs() / dx);
-            match condition_at(scene, geo, b, on.face, on.point)? {
+            match condition_at(setup, geo, b, on.face, on.point) {
                 WallCondition::Temperature(_) => {}
                 WallCondition::Element(e) => shares.push((Some(e), w)),
                 _ => shares.push((None, w)),
@@ -364,11 +364,11 @@ pub(crate) fn footprint_condition(scene: &Scene, geo: &Geometry, b: u32, fp: &Fa
     let boundary = |e: Option<u32>| e.and_then(|e| geo.elements[e as usize].boundary);
     let first = shares.first().map(|x| boundary(x.0));
     if total <= 0.0 || shares.iter().all(|x| Some(boundary(x.0)) == first) {
-        return Ok(own);
+        return own;
     }
     let mut out: Vec<(u32, f64)> = shares.iter().filter_map(|&(e, w)| e.map(|e| (e, w / total))).collect();
     super::boundary::merge(&mut out);
-    Ok(WallCondition::Footprint(out))
+    WallCondition::Footprint(out)
 }
 
 /// The other faces of body `b` that meet at the surface point `fp` (an edge:
@@ -409,16 +409,16 @@ fn faces_meeting(geo: &Geometry, b: u32, fp: &FacePoint) -> Vec<FacePoint> {
 ///
 /// `cond` is the condition of `fp`'s own footprint ([`footprint_condition`]).
 fn edge_stencil(
-    scene: &Scene,
+    setup: &Setup,
     geo: &Geometry,
     b: u32,
     fp: &FacePoint,
     cond: WallCondition,
     others: &[FacePoint],
     k: f64,
-) -> Result<PointStencil> {
+) -> PointStencil {
     let Some((next, rest)) = others.split_first() else {
-        return Ok(PointStencil::Wall { wall: WallStencil::new(geo, b, fp.point, fp.normal, k, cond), depth: 0.0 });
+        return PointStencil::Wall { wall: WallStencil::new(geo, b, fp.point, fp.normal, k, cond), depth: 0.0 };
     };
     let dx = geo.lattice.dx;
     let depths = [0.5 * dx, 1.5 * dx];
@@ -427,12 +427,12 @@ fn edge_stencil(
         let shift = |f: &FacePoint| FacePoint { point: f.point - fp.normal * s, ..*f };
         let rest: Vec<FacePoint> = rest.iter().map(shift).collect();
         let next = shift(next);
-        let next_cond = footprint_condition(scene, geo, b, &next)?;
-        inner.push(edge_stencil(scene, geo, b, &next, next_cond, &rest, k)?);
+        let next_cond = footprint_condition(setup, geo, b, &next);
+        inner.push(edge_stencil(setup, geo, b, &next, next_cond, &rest, k));
     }
     let outer =
         WallStencil { samples: depths.iter().map(|&s| (Vec::new(), s)).collect(), conductivity: k, condition: cond };
-    Ok(PointStencil::Edge(Box::new(EdgeStencil { outer, inner })))
+    PointStencil::Edge(Box::new(EdgeStencil { outer, inner }))
 }
 
 /// The stencil of a point `fp` on a free face of body `b` (conductivity
@@ -449,17 +449,17 @@ fn edge_stencil(
 /// from the edge read 0.52 % of the rise cold (+0.24 % on the edge and
 /// half a spacing from it).
 fn near_edge_stencil(
-    scene: &Scene,
+    setup: &Setup,
     geo: &Geometry,
     b: u32,
     fp: &FacePoint,
     plain: WallStencil,
     k: f64,
-) -> Result<PointStencil> {
+) -> PointStencil {
     let dx = geo.lattice.dx;
     let wall = |plain| PointStencil::Wall { wall: plain, depth: 0.0 };
     if plain.samples.len() != 2 {
-        return Ok(wall(plain));
+        return wall(plain);
     }
     let mut inner = Vec::with_capacity(2);
     let mut near = false;
@@ -468,30 +468,30 @@ fn near_edge_stencil(
         let q = geo.shapes[b as usize].nearest(x);
         if q.on_other_face(fp) && -q.depth < 0.5 * dx && !geo.is_contact(q.point, q.normal, b) {
             near = true;
-            let c = footprint_condition(scene, geo, b, &q)?;
+            let c = footprint_condition(setup, geo, b, &q);
             inner.push(PointStencil::Wall { wall: WallStencil::new(geo, b, q.point, q.normal, k, c), depth: -q.depth });
         } else {
             inner.push(PointStencil::Interior(w.clone()));
         }
     }
     if !near {
-        return Ok(wall(plain));
+        return wall(plain);
     }
     let outer = WallStencil { samples: plain.samples.iter().map(|&(_, s)| (Vec::new(), s)).collect(), ..plain };
-    Ok(PointStencil::Edge(Box::new(EdgeStencil { outer, inner })))
+    PointStencil::Edge(Box::new(EdgeStencil { outer, inner }))
 }
 
 /// The wall condition at surface point `p` of face `face` of body `b`.
-pub(crate) fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: DVec3) -> Result<WallCondition> {
-    let bc = Geometry::boundary_at(scene, b as usize, face, p)?;
-    let Some(k) = bc else { return Ok(WallCondition::Insulated) };
-    Ok(match scene.boundaries[k as usize].condition.fixed_temperature() {
+pub(crate) fn condition_at(setup: &Setup, geo: &Geometry, b: u32, face: u8, p: DVec3) -> WallCondition {
+    let bc = setup.boundary_at(b, face, p);
+    let Some(k) = bc else { return WallCondition::Insulated };
+    match setup.condition(k).fixed_temperature() {
         Some(t_w) => WallCondition::Temperature(t_w),
         None => match geo.element_near(p, b, face, bc) {
             Some(e) => WallCondition::Element(e),
             None => WallCondition::Insulated,
         },
-    })
+    }
 }
 
 /// The temperature at depth `depth` below a contact face of body `b` (face
@@ -508,12 +508,12 @@ pub(crate) fn condition_at(scene: &Scene, geo: &Geometry, b: u32, face: u8, p: D
 /// flux-continuous joint of two piecewise profiles is the classical
 /// finite-volume harmonic interface (Patankar, *Numerical Heat Transfer and
 /// Fluid Flow*, 1980, §4.2-3), here with one quadratic per side.
-fn contact_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, depth: f64) -> Weights {
+fn contact_stencil(setup: &Setup, geo: &Geometry, b: u32, fp: &FacePoint, depth: f64) -> Weights {
     let dx = geo.lattice.dx;
     let beyond = geo.lattice.cell_of(fp.point + fp.normal * (0.5 * dx));
     let o = geo.lattice.particle_at(beyond).map(|j| geo.body[j as usize]).expect("a contact has a body beyond it");
     let fo = geo.shapes[o as usize].nearest(fp.point);
-    let (kb, ko) = (scene.material_of(b as usize).conductivity, scene.material_of(o as usize).conductivity);
+    let (kb, ko) = (setup.material_of(b).conductivity, setup.material_of(o).conductivity);
     let sides = [
         WallStencil::new(geo, b, fp.point, fp.normal, kb, WallCondition::Insulated).samples,
         WallStencil::new(geo, o, fo.point, fo.normal, ko, WallCondition::Insulated).samples,
@@ -536,8 +536,8 @@ fn contact_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, depth:
         }
     }
     rows.push(([0.0, kb, 0.0, 0.0, ko, 0.0], None));
-    let bridged = scene.numerics.gaps == crate::scene::GapRule::Conduct;
-    rows.push(match scene.contact_conductance(b as usize, o as usize) {
+    let bridged = setup.numerics.gaps == crate::scene::GapRule::Conduct;
+    rows.push(match setup.contact_conductance(b, o) {
         Some(h) => ([1.0, -kb / h, 0.0, -1.0, 0.0, 0.0], None),
         None if bridged || (fo.point - fp.point).length() < 1e-6 * dx => ([1.0, 0.0, 0.0, -1.0, 0.0, 0.0], None),
         None => ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], None),
@@ -576,7 +576,7 @@ fn contact_stencil(scene: &Scene, geo: &Geometry, b: u32, fp: &FacePoint, depth:
 
 impl Model {
     /// The stencil of a probe point; `table` names the probe for errors.
-    pub fn point_stencil(&self, scene: &Scene, geo: &Geometry, p: DVec3, table: &str) -> Result<PointStencil> {
+    pub fn point_stencil(&self, setup: &Setup, geo: &Geometry, p: DVec3, table: &str) -> Result<PointStencil> {
         let dx = geo.lattice.dx;
         let tol = 1e-6 * dx;
         let owner = (0..geo.shapes.len()).rev().find(|&b| {
@@ -592,37 +592,35 @@ impl Model {
         };
         let fp = geo.shapes[b].nearest(p);
         let free = !geo.is_contact(fp.point, fp.normal, b as u32);
-        let k = scene.material_of(b).conductivity;
+        let k = setup.material_of(b as u32).conductivity;
         if !free && -fp.depth < 1.5 * dx {
-            return Ok(PointStencil::Interior(contact_stencil(scene, geo, b as u32, &fp, -fp.depth.min(0.0))));
+            return Ok(PointStencil::Interior(contact_stencil(setup, geo, b as u32, &fp, -fp.depth.min(0.0))));
         }
         let wall_with = |cond: WallCondition, depth: f64| PointStencil::Wall {
             wall: WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond),
             depth,
         };
-        let wall = |depth: f64| -> Result<PointStencil> {
-            Ok(wall_with(footprint_condition(scene, geo, b as u32, &fp)?, depth))
-        };
+        let wall = |depth: f64| wall_with(footprint_condition(setup, geo, b as u32, &fp), depth);
         if free && fp.depth.abs() <= tol {
             let others: Vec<FacePoint> = faces_meeting(geo, b as u32, &fp)
                 .into_iter()
                 .filter(|o| !geo.is_contact(o.point, o.normal, b as u32))
                 .collect();
-            let cond = footprint_condition(scene, geo, b as u32, &fp)?;
+            let cond = footprint_condition(setup, geo, b as u32, &fp);
             if matches!(cond, WallCondition::Temperature(_)) {
                 return Ok(wall_with(cond, 0.0));
             }
             if !others.is_empty() {
-                return edge_stencil(scene, geo, b as u32, &fp, cond, &others, k);
+                return Ok(edge_stencil(setup, geo, b as u32, &fp, cond, &others, k));
             }
             let plain = WallStencil::new(geo, b as u32, fp.point, fp.normal, k, cond);
-            return near_edge_stencil(scene, geo, b as u32, &fp, plain, k);
+            return Ok(near_edge_stencil(setup, geo, b as u32, &fp, plain, k));
         }
         // Between a free surface and the second particle row the wall profile
         // (quadratic, with the wall flux) beats linear interpolation, whose
         // error there is (dx/2)²/2 · T'' on the steepest part of the field.
         if free && -fp.depth < 1.5 * dx {
-            return wall(-fp.depth);
+            return Ok(wall(-fp.depth));
         }
         // Inside, the triquadratic interpolation of the body's particles:
         // O(dx³), where trilinear weights would add (dx²/8)·∂²T/∂x² per axis
@@ -637,7 +635,7 @@ impl Model {
             return Ok(PointStencil::Interior(w));
         }
         if free && -fp.depth < 2.0 * dx {
-            return wall(-fp.depth);
+            return Ok(wall(-fp.depth));
         }
         if present > 0.0 {
             return Ok(PointStencil::Interior(w));

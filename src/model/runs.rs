@@ -70,8 +70,8 @@ mod tests {
              [[body]]\nname='box'\nmaterial='a'\ninitial_temperature=300.0\nshape = { type = 'box', min = [-0.3, -0.3, -0.5], max = [0.3, 0.3, -0.1] }\n\
              [[body]]\nname='s'\nmaterial='b'\ninitial_temperature=300.0\nshape = { type = 'sphere', center = [0.0, 0.0, 0.0], radius = 0.2 }\n";
         let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
-        let g = Geometry::build(&s).unwrap();
-        let m = crate::model::Model::build(&s, &g).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = crate::model::Model::build(&s.setup(), &g).unwrap();
         let op = &m.op;
         let at = |i: usize, o: i32| op.grid[(op.cell[i] as i64 + o as i64) as usize];
         for i in 0..m.len() {

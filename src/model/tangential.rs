@@ -232,8 +232,8 @@ mod tests {
             (axis * 0.2).to_array()
         );
         let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
-        let geo = Geometry::build(&scene).unwrap();
-        let m = Model::build(&scene, &geo).unwrap();
+        let geo = Geometry::build(&scene.setup()).unwrap();
+        let m = Model::build(&scene.setup(), &geo).unwrap();
         let dx = 0.01;
         // In the base's plane: perpendicular to the axis.
         let t = axis.cross(DVec3::Y).try_normalize().unwrap_or(DVec3::X);

@@ -4,6 +4,7 @@
 //! are rejected with the dotted path of the key) and then [`validate`]s every
 //! value, so that nothing runs on a scene with a bad value in it.
 
+mod setup;
 mod validate;
 
 use serde::Deserialize;
@@ -11,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{CalorError, Result};
 
+pub use setup::{BodySetup, BoundarySetup, Properties, Setup, SourceSetup};
 pub use validate::validate;
 
 /// A whole scene file.
@@ -670,16 +672,6 @@ impl ProbePoints {
 }
 
 impl Scene {
-    /// The contact conductance h_c [W/(m² K)] declared between bodies `a`
-    /// and `b` (their indices), if any.
-    pub fn contact_conductance(&self, a: usize, b: usize) -> Option<f64> {
-        let (na, nb) = (&self.bodies[a].name, &self.bodies[b].name);
-        self.contacts
-            .iter()
-            .find(|c| (&c.bodies[0] == na && &c.bodies[1] == nb) || (&c.bodies[0] == nb && &c.bodies[1] == na))
-            .map(|c| c.conductance)
-    }
-
     /// Parses and validates scene text. `base_dir` resolves relative STL paths.
     pub fn parse(text: &str, base_dir: &Path) -> Result<Scene> {
         Scene::parse_as(text, base_dir, false)
@@ -718,10 +710,10 @@ impl Scene {
         Scene::parse(&text, &dir)
     }
 
-    /// The material of body `b`.
-    pub fn material_of(&self, b: usize) -> &Material {
-        let name = &self.bodies[b].material;
-        self.materials.iter().find(|m| &m.name == name).expect("validated material reference")
+    /// The scene in indices, what the geometry and the model build from
+    /// ([`Setup::resolve`]).
+    pub fn setup(&self) -> Setup {
+        Setup::resolve(self)
     }
 
     /// Index of the body named `name`.

@@ -114,7 +114,7 @@ impl Batches {
         // Refused here, before the run is accepted, when it would not fit
         // (BuildCost reads bounds only; the build checks again).
         let budget = registry.budget();
-        let cost = crate::geometry::BuildCost::of(&scene)?;
+        let cost = crate::geometry::BuildCost::of(&scene.setup())?;
         budget.check(cost.particles, cost.bytes(precision.unwrap_or(scene.numerics.precision)))?;
         let out = self.dir.join(name);
         let cancel = Cancel::default();

@@ -152,7 +152,7 @@ pub fn run_one(
     let xs: Vec<f64> = (0..=40).map(|i| i as f64 / 40.0).collect();
     let stencils: Vec<_> = xs
         .iter()
-        .map(|&x| d.model().point_stencil(d.scene(), d.geometry(), DVec3::new(x, w, w), "study"))
+        .map(|&x| d.model().point_stencil(d.setup(), d.geometry(), DVec3::new(x, w, w), "study"))
         .collect::<Result<_>>()?;
     let eval = |d: &Domain| {
         let t = d.temperature();
