@@ -227,3 +227,59 @@ impl Block {
         self.len.push(self.col.len() - before);
     }
 }
+
+impl Operator {
+    /// Adds the conduction pairs' share of the diagonal and of the
+    /// Gershgorin sums, with conduction and closure entries of a row merged.
+    pub(crate) fn finish_conduction(&mut self) {
+        /// Rows per parallel task [-].
+        const ROWS: usize = 1024;
+        let n = self.cell.len();
+        let (mut diag, mut off) = (vec![0.0; n], vec![0.0; n]);
+        diag.par_chunks_mut(ROWS).zip(off.par_chunks_mut(ROWS)).enumerate().for_each(|(c, (d, o))| {
+            // A row without closure entries that continues the run of the
+            // row before (`Operator::run`) has its neighbours shifted by one,
+            // with the same weights and conductivities in the same order:
+            // its sums are the same numbers.
+            let mut prev: Option<(f64, f64)> = None;
+            for (q, (d, o)) in d.iter_mut().zip(o.iter_mut()).enumerate() {
+                let i = c * ROWS + q;
+                let plain = self.row_ptr[i] == self.row_ptr[i + 1];
+                let continues = q > 0 && self.run.get(i - 1).is_some_and(|&r| r > 1);
+                let (cond, sum) = match prev {
+                    Some(p) if plain && continues => p,
+                    _ => self.conduction_sums(i),
+                };
+                prev = plain.then_some((cond, sum));
+                (*d, *o) = (self.diag[i] + cond, sum);
+            }
+        });
+        self.diag = diag;
+        self.offdiag_abs = off;
+    }
+
+    /// Row i's conduction sum Σ g and its Gershgorin sum Σ_{j≠i} |K_ij|.
+    fn conduction_sums(&self, i: usize) -> (f64, f64) {
+        // The closure columns of a row are sorted and unique
+        // (Assembler::finish), the conduction neighbours unique: a
+        // neighbour's entry meets at most one closure entry, found by
+        // bisection, and a row without closure entries (the bulk) is summed
+        // without building it.
+        let (lo, hi) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        let cols = &self.col[lo..hi];
+        let mut met = vec![false; cols.len()];
+        let (mut cond, mut off) = (0.0, 0.0);
+        for (j, g) in self.neighbours(i) {
+            cond += g;
+            off += match cols.binary_search(&(j as u32)) {
+                Ok(k) => {
+                    met[k] = true;
+                    (g + self.val[lo + k]).abs()
+                }
+                Err(_) => g.abs(),
+            };
+        }
+        off += met.iter().zip(&self.val[lo..hi]).filter(|(m, _)| !**m).map(|(_, v)| v.abs()).sum::<f64>();
+        (cond, off)
+    }
+}
