@@ -141,6 +141,25 @@ fn two_boundaries_claiming_the_same_surface() {
     expect(&format!("{BASE}{}{}", r(0.0, 0.6, "a"), r(0.4, 1.0, "b")), &["boundary[2]", "faces"]);
     let ok = format!("{BASE}{}{}", r(0.0, 0.5, "a"), r(0.5, 1.0, "b"));
     Domain::new(Scene::parse(&ok, Path::new(".")).unwrap(), None, None).unwrap();
+    // Regions that touch on a line of surface samples: the face's 30 sample
+    // columns per side (a third of the spacing) sit at x = (i + 1/2)/30, so
+    // the seam x = 0.55 holds column 16. The seam goes to the earlier
+    // boundary: `a` holds 17 columns, `b` 13 (the areas are sums of exact
+    // sample areas, so to round-off).
+    let seam = format!("{BASE}{}{}", r(0.0, 0.55, "a"), r(0.55, 1.0, "b"));
+    let d = Domain::new(Scene::parse(&seam, Path::new(".")).unwrap(), Some(calor::scene::BackendKind::Cpu), None)
+        .unwrap();
+    let area = |k: u32| d.geometry().boundary_elements(k).map(|(_, e)| e.area).sum::<f64>();
+    assert!((area(1) - 17.0 / 30.0).abs() < 1e-12, "a: {}", area(1));
+    assert!((area(2) - 13.0 / 30.0).abs() < 1e-12, "b: {}", area(2));
+}
+
+#[test]
+fn a_body_with_no_particle() {
+    // Covered by a later body, and thinner than the lattice resolves.
+    let cover = "[[body]]\nname = \"cover\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = { type = \"box\", min = [-0.5, -0.5, -0.5], max = [1.5, 1.5, 1.5] }\n";
+    expect(&format!("{BASE}{cover}"), &["cube", "holds no particle"]);
+    expect(&with("max = [1.0, 1.0, 1.0]", "max = [1.0, 1.0, 0.01]"), &["cube", "holds no particle"]);
 }
 
 #[test]
