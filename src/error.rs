@@ -154,6 +154,13 @@ pub enum CalorError {
         /// Simulated time reached \[s\].
         time: f64,
     },
+    /// A call that did not end before its caller's deadline (gRPC's
+    /// `grpc-timeout`); a step is stopped and undone.
+    #[error("the caller's deadline of {seconds} s passed before the call ended; nothing was applied")]
+    DeadlineExceeded {
+        /// The caller's deadline, from the call's start \[s\].
+        seconds: f64,
+    },
     /// An HDF5 call failed.
     #[error("HDF5 {path}: {source}")]
     Hdf5 {

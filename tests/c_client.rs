@@ -8,6 +8,8 @@
 //!   their exceptions and refusals;
 //! - a C client killed mid-step leaves the domain committed;
 //! - a stopped daemon is UNAVAILABLE;
+//! - the clients' shared retry-protocol test (`common::retry`), through
+//!   `clients/c/tests/retry_driver.c`;
 //! - the C, C++ and Fortran examples agree; the Fortran gas duct (a small
 //!   flow code) balances its energy and meets its steady state; and the round-trip example runs
 //!   in `calor bench --coupling --client`.
@@ -24,6 +26,7 @@ use std::time::{Duration, Instant};
 
 use common::daemon::Daemon;
 use common::native::{cmake_build, have, install_c_client, run};
+use common::retry::retry_protocol;
 
 fn pkg_config(prefix: &Path, args: &[&str]) -> Vec<String> {
     let out = run(
@@ -192,4 +195,13 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     daemon.wait(Duration::from_secs(20));
     let out = run(Command::new(&shared).arg(&addr).arg("dead"), "test_calor dead");
     assert!(out.contains("checks passed"), "{out}");
+
+    // The retry protocol, through the C driver.
+    let driver = tmp.path().join("retry_driver");
+    let mut cc = Command::new("cc");
+    cc.args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-g"]).arg(repo.join("clients/c/tests/retry_driver.c"));
+    cc.args(pkg_config(&prefix, &["--cflags", "--libs"]));
+    cc.arg(format!("-Wl,-rpath,{}", prefix.join("lib").display())).arg("-o").arg(&driver);
+    run(&mut cc, "cc (retry driver)");
+    retry_protocol("C", Command::new(&driver));
 }

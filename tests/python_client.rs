@@ -1,5 +1,6 @@
 //! The Python client (clients/python) against the real daemon over a real
-//! socket: its unit tests and both coupled examples, with a bearer token.
+//! socket: its unit tests and both coupled examples, with a bearer token,
+//! and the clients' shared retry-protocol test (`common::retry`).
 //!
 //! Needs the client installed (`pip install ./clients/python`; `.ci/run`
 //! builds the sdist and the wheel and installs the wheel into a fresh venv,
@@ -13,6 +14,7 @@ use std::process::Command;
 
 use common::daemon::{dir, Daemon};
 use common::python::{imports, output_text, python};
+use common::retry::retry_protocol;
 
 #[test]
 fn python_client_tests_and_examples_pass_against_the_daemon() {
@@ -39,4 +41,7 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
     let text = output_text(&out);
     assert!(out.status.success(), "the Python tests failed");
     assert!(text.contains("Ran 10 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
+    let mut driver = Command::new(python());
+    driver.arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/retry_driver.py"));
+    retry_protocol("Python", driver);
 }

@@ -121,6 +121,46 @@ fn interface_temperatures(t: Vec<(String, Vec<f64>)>) -> Vec<proto::InterfaceTem
     t.into_iter().map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall }).collect()
 }
 
+/// How much earlier than the caller's deadline a call is answered
+/// DEADLINE_EXCEEDED \[s\]: 10 ms, at most a tenth of the deadline. The
+/// transport's own timer (tonic's server, started as the request arrives)
+/// answers an expired deadline with CANCELLED, which the clients' retry
+/// protocol does not retry; answering a little earlier makes the answer
+/// the deadline's.
+const DEADLINE_MARGIN: f64 = 0.010;
+
+/// The caller's deadline from its `grpc-timeout` metadata (gRPC over
+/// HTTP/2: at most 8 digits and a unit, H M S m u n), if it sent one.
+fn deadline(metadata: &tonic::metadata::MetadataMap) -> Option<f64> {
+    let v = metadata.get("grpc-timeout")?.to_str().ok()?;
+    let (digits, unit) = v.split_at(v.len().checked_sub(1)?);
+    if digits.is_empty() || digits.len() > 8 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let n: f64 = digits.parse().ok()?;
+    let per = match unit {
+        "H" => 3600.0,
+        "M" => 60.0,
+        "S" => 1.0,
+        "m" => 1e-3,
+        "u" => 1e-6,
+        "n" => 1e-9,
+        _ => return None,
+    };
+    Some(n * per)
+}
+
+/// Runs `call` within the caller's deadline (`deadline` seconds, if any):
+/// past it (less [`DEADLINE_MARGIN`]) the call is dropped, which stops and
+/// undoes a step (`Registry::step`), and the answer is DEADLINE_EXCEEDED.
+async fn within<T>(deadline: Option<f64>, call: impl std::future::Future<Output = crate::Result<T>>) -> crate::Result<T> {
+    let Some(seconds) = deadline else { return call.await };
+    let budget = (seconds - DEADLINE_MARGIN.min(0.1 * seconds)).max(0.0);
+    tokio::time::timeout(std::time::Duration::from_secs_f64(budget), call)
+        .await
+        .unwrap_or(Err(CalorError::DeadlineExceeded { seconds }))
+}
+
 fn flat(v: &[DVec3]) -> Vec<f64> {
     v.iter().flat_map(|p| p.to_array()).collect()
 }
@@ -263,6 +303,7 @@ impl Calor for CalorService {
     }
 
     async fn step(&self, r: Request<proto::StepRequest>) -> Reply<proto::StepResponse> {
+        let deadline = deadline(r.metadata());
         let r = r.into_inner();
         let mut loads = Vec::with_capacity(r.loads.len());
         for (i, l) in r.loads.into_iter().enumerate() {
@@ -282,7 +323,7 @@ impl Calor for CalorService {
             tentative: r.tentative,
             loads,
         };
-        let out = self.registry.step(&r.domain_id, input).await?;
+        let out = within(deadline, self.registry.step(&r.domain_id, input)).await?;
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
@@ -457,5 +498,29 @@ impl Calor for CalorService {
 
     async fn cancel_batch_run(&self, r: Request<proto::CancelBatchRunRequest>) -> Reply<proto::CancelBatchRunResponse> {
         Ok(Response::new(proto::CancelBatchRunResponse { run: Some(run(self.batches.cancel(&r.into_inner().name)?)) }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::deadline;
+
+    #[test]
+    fn grpc_timeouts_read_in_seconds() {
+        let of = |v: &str| {
+            let mut m = tonic::metadata::MetadataMap::new();
+            m.insert("grpc-timeout", v.parse().unwrap());
+            deadline(&m)
+        };
+        assert_eq!(of("200m"), Some(0.2));
+        assert_eq!(of("3S"), Some(3.0));
+        assert_eq!(of("2M"), Some(120.0));
+        assert_eq!(of("1H"), Some(3600.0));
+        assert_eq!(of("1500u"), Some(1.5e-3));
+        assert_eq!(of("99999999n"), Some(99999999.0 * 1e-9));
+        for bad in ["", "m", "123456789S", "10x", "-1S", "1.5S"] {
+            assert_eq!(of(bad), None, "{bad:?}");
+        }
+        assert_eq!(deadline(&tonic::metadata::MetadataMap::new()), None);
     }
 }

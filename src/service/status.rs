@@ -29,6 +29,7 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::Limit { .. } => Code::ResourceExhausted,
         CalorError::Unavailable { .. } | CalorError::BackendUnavailable { .. } => Code::Unavailable,
         CalorError::Cancelled { .. } => Code::Cancelled,
+        CalorError::DeadlineExceeded { .. } => Code::DeadlineExceeded,
         CalorError::Snapshot { .. } => Code::FailedPrecondition,
         // A solve that cannot go on from this state and these loads: the
         // caller's inputs, not a fault of the daemon.
@@ -65,6 +66,7 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
         CalorError::Unavailable { .. } => (R::ShuttingDown, vec![]),
         CalorError::BackendUnavailable { backend, .. } => (R::BackendUnavailable, vec![("backend", backend.clone())]),
         CalorError::Cancelled { time } => (R::Cancelled, vec![("time", num(*time))]),
+        CalorError::DeadlineExceeded { seconds } => (R::DeadlineExceeded, vec![("deadline_seconds", num(*seconds))]),
         CalorError::Snapshot { .. } => (R::SnapshotUnusable, vec![]),
         CalorError::SolverDiverged { iterations, residual, tolerance, time } => (
             R::SolverDiverged,

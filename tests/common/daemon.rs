@@ -23,8 +23,14 @@ pub struct Daemon {
 impl Daemon {
     /// `calor serve --listen 127.0.0.1:0 --batch-dir DIR/batch --drain 0.3 ARGS...` in `dir`.
     pub fn start(dir: &Path, args: &[&str]) -> Daemon {
+        Daemon::start_on(dir, "127.0.0.1:0", args)
+    }
+
+    /// [`Daemon::start`] listening on `listen` (a daemon started again on
+    /// the address of one that stopped).
+    pub fn start_on(dir: &Path, listen: &str, args: &[&str]) -> Daemon {
         let mut child = Command::new(env!("CARGO_BIN_EXE_calor"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--batch-dir"])
+            .args(["serve", "--listen", listen, "--batch-dir"])
             .arg(dir.join("batch"))
             .args(if args.contains(&"--drain") { &[][..] } else { &["--drain", "0.3"][..] })
             .args(args)

@@ -126,6 +126,7 @@ pub fn gpu_available() -> bool {
 pub mod daemon;
 pub mod native;
 pub mod python;
+pub mod retry;
 
 /// The bashrc of Debian's OpenFOAM package, if installed.
 pub fn foam_bashrc() -> Option<String> {

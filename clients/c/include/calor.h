@@ -140,7 +140,7 @@ calor_status calor_connect(const char *address, const char *token, const char *c
 void calor_client_free(calor_client *client);
 
 /*
- * How often a plain step is sent again after CALOR_UNAVAILABLE or
+ * How often a step (plain or tentative) is sent again after CALOR_UNAVAILABLE or
  * CALOR_DEADLINE_EXCEEDED (retries, 0..100, default 3), and the wait before
  * the k-th retry, k * wait_s (0..60 s, default 0.2 s). Applies to the domain
  * handles made from this client afterwards.
@@ -325,7 +325,8 @@ typedef struct calor_step_result {
   uint64_t committed_steps; /* integrator steps of that state since t = 0 [-] */
   double compute_seconds;   /* the daemon's time setting loads and advancing [s] */
   double server_seconds;    /* the daemon's time in the whole call [s] */
-  int attempts;             /* times the step was sent (1 + retries) [-] */
+  int attempts;             /* times the step was sent (1 + retries) [-]; the
+                               only field written when the step fails */
 } calor_step_result;
 
 /*
@@ -334,7 +335,8 @@ typedef struct calor_step_result {
  * step, each load's t_wall (when not NULL) receives `faces` wall
  * temperatures; if the daemon answers another count the call fails with
  * CALOR_INVALID_ARGUMENT naming "loads[i].faces" and writes nothing.
- * result may be NULL.
+ * result may be NULL. On a failure only result->attempts is written: how
+ * often the step was sent (docs/coupling.md, "The clients' retry protocol").
  *
  * A plain step carries a request id and, on a retry, the committed time the
  * first attempt started from: after a lost answer the daemon replays its

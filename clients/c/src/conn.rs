@@ -192,7 +192,9 @@ impl Conn {
     /// Sleeps on this runtime (between retries).
     pub fn sleep(&self, d: Duration) {
         let _quiet = SigpipeBlocked::new();
-        self.rt.block_on(tokio::time::sleep(d));
+        // The timer is made inside the runtime (a `sleep` made outside it
+        // panics: no reactor).
+        self.rt.block_on(async { tokio::time::sleep(d).await });
     }
 }
 

@@ -158,10 +158,10 @@ pub(crate) unsafe fn run(
     let id = req.request_id.clone();
     let start_from = st.committed_time;
     let mut attempt = 0u32;
-    let r = loop {
+    let sent = loop {
         let call = d.conn.request(req, timeout);
         match d.conn.run(timeout, async { d.conn.client().step(call).await }) {
-            Ok(r) => break r.into_inner(),
+            Ok(r) => break Ok(r.into_inner()),
             Err(f)
                 if (f.code == code::UNAVAILABLE || f.code == code::DEADLINE_EXCEEDED) && attempt < st.retry.retries =>
             {
@@ -176,7 +176,17 @@ pub(crate) unsafe fn run(
                 }
                 d.conn.sleep(st.retry.wait * attempt);
             }
-            Err(f) => return Err(f),
+            Err(f) => break Err(f),
+        }
+    };
+    let r = match sent {
+        Ok(r) => r,
+        Err(f) => {
+            // A failed step reports how often it was sent, and nothing else.
+            if let Some(out) = result {
+                *out = StepResult { attempts: attempt as i32 + 1, ..Default::default() };
+            }
+            return Err(f);
         }
     };
     st.committed_time = r.committed_time;

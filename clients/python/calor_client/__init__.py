@@ -59,10 +59,12 @@ class CalorError(Exception):
 
     ``reason``: the ErrorInfo reason (``"INVALID_ARGUMENT"``, ``"SOLVER_DIVERGED"``, ...);
     ``metadata``: its diagnosis (strings; e.g. ``residual``, ``limit``, ``flag``);
-    ``field``: the request field a BadRequest names; ``resource``: (type, name) of an unknown id.
+    ``field``: the request field a BadRequest names; ``resource``: (type, name) of an unknown id;
+    ``attempts``: for a step, how often it was sent (1 + retries).
     """
 
     code: grpc.StatusCode = grpc.StatusCode.UNKNOWN
+    attempts: int = 1
 
     def __init__(self, message: str, code: Optional[grpc.StatusCode] = None, reason: str = "",
                  metadata: Optional[Dict[str, str]] = None, field: str = "",
@@ -243,6 +245,7 @@ class StepResult:
     replayed: bool = False  #: the daemon's remembered answer to this request id (a retry); nothing applied again
     committed_time: float = 0.0  #: time of the committed state after the step (a tentative one: before it) [s]
     committed_steps: int = 0  #: integrator steps since t = 0 of that committed state
+    attempts: int = 1  #: times the step was sent (1 + retries)
 
 
 class Domain:
@@ -359,8 +362,9 @@ class Domain:
             try:
                 r = self._c._rpc("Step", req, timeout=timeout)
                 break
-            except (Unavailable, DeadlineExceeded):
-                if attempt >= self._c.retries:
+            except CalorError as e:
+                if not isinstance(e, (Unavailable, DeadlineExceeded)) or attempt >= self._c.retries:
+                    e.attempts = attempt + 1
                     raise
                 attempt += 1
                 if expected_time is None:
@@ -369,7 +373,7 @@ class Domain:
         self.info.committed_time = r.committed_time
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
                           r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes,
-                          r.replayed, r.committed_time, r.committed_steps)
+                          r.replayed, r.committed_time, r.committed_steps, attempt + 1)
 
     def wall_temperatures(self, interfaces: Sequence[str] = ()) -> Dict[str, np.ndarray]:
         """Interface name → its faces' current wall temperatures [K], with
