@@ -31,5 +31,18 @@ pub use domain::Domain;
 pub use error::{CalorError, Result};
 pub use scene::Scene;
 
+/// The entry types, for `use calor::prelude::*`: a scene and its resolved
+/// setup, a resident domain with its clock, the per-element load a coupled
+/// wall takes, a run of a scene file, a snapshot, and the error type.
+/// Everything else is reached through its layer's module.
+pub mod prelude {
+    pub use crate::domain::{Clock, Domain};
+    pub use crate::error::{CalorError, Result};
+    pub use crate::model::ElementLoad;
+    pub use crate::runner::{run, RunSummary};
+    pub use crate::scene::{BackendKind, Precision, Scene, Setup, TimeStep};
+    pub use crate::snapshot::Snapshot;
+}
+
 /// The code version written into result files.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

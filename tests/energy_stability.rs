@@ -4,9 +4,7 @@
 mod common;
 use common::*;
 
-use calor::scene::BackendKind;
-use calor::scene::TimeStep;
-use calor::CalorError;
+use calor::prelude::{BackendKind, CalorError, TimeStep};
 
 /// Two materials in contact (steel and copper), flux into one face,
 /// convection on the opposite one, a source in part of the copper.

@@ -147,8 +147,8 @@ fn two_boundaries_claiming_the_same_surface() {
     // boundary: `a` holds 17 columns, `b` 13 (the areas are sums of exact
     // sample areas, so to round-off).
     let seam = format!("{BASE}{}{}", r(0.0, 0.55, "a"), r(0.55, 1.0, "b"));
-    let d = Domain::new(Scene::parse(&seam, Path::new(".")).unwrap(), Some(calor::scene::BackendKind::Cpu), None)
-        .unwrap();
+    let d =
+        Domain::new(Scene::parse(&seam, Path::new(".")).unwrap(), Some(calor::scene::BackendKind::Cpu), None).unwrap();
     let area = |k: u32| d.geometry().boundary_elements(k).map(|(_, e)| e.area).sum::<f64>();
     assert!((area(1) - 17.0 / 30.0).abs() < 1e-12, "a: {}", area(1));
     assert!((area(2) - 13.0 / 30.0).abs() < 1e-12, "b: {}", area(2));

@@ -156,7 +156,11 @@ impl Setup {
             materials: scene
                 .materials
                 .iter()
-                .map(|m| Properties { density: m.density, specific_heat: m.specific_heat, conductivity: m.conductivity })
+                .map(|m| Properties {
+                    density: m.density,
+                    specific_heat: m.specific_heat,
+                    conductivity: m.conductivity,
+                })
                 .collect(),
             bodies,
             boundaries,

@@ -153,7 +153,10 @@ fn deadline(metadata: &tonic::metadata::MetadataMap) -> Option<f64> {
 /// Runs `call` within the caller's deadline (`deadline` seconds, if any):
 /// past it (less [`DEADLINE_MARGIN`]) the call is dropped, which stops and
 /// undoes a step (`Registry::step`), and the answer is DEADLINE_EXCEEDED.
-async fn within<T>(deadline: Option<f64>, call: impl std::future::Future<Output = crate::Result<T>>) -> crate::Result<T> {
+async fn within<T>(
+    deadline: Option<f64>,
+    call: impl std::future::Future<Output = crate::Result<T>>,
+) -> crate::Result<T> {
     let Some(seconds) = deadline else { return call.await };
     let budget = (seconds - DEADLINE_MARGIN.min(0.1 * seconds)).max(0.0);
     tokio::time::timeout(std::time::Duration::from_secs_f64(budget), call)

@@ -38,8 +38,8 @@ mod flux_map;
 
 pub(crate) use closure::{close_surfaces, Closure};
 pub(crate) use consistent::consistent_flux;
-pub use flux_map::flux_profile;
 pub(crate) use flux_map::flux_map;
+pub use flux_map::flux_profile;
 
 /// Two unit tangents (t₁, t₂) of the plane with unit normal `n`, with
 /// t₁ the projection of x (of y where n is nearly along x) and t₂ = n × t₁.
