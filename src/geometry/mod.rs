@@ -233,10 +233,7 @@ impl Geometry {
             }
         }
         for (k, src) in setup.sources.iter().enumerate() {
-            let tol = 1e-9 * dx;
-            let held =
-                |(p, &b): (&DVec3, &u32)| b == src.body && src.region.is_none_or(|r| r.contains(p.to_array(), tol));
-            if !position.iter().zip(&body).any(held) {
+            if !position.iter().zip(&body).any(|(&p, &b)| src.holds(b, p, dx)) {
                 return Err(CalorError::invalid(format!("source[{k}]"), "region", "contains no particle of the body"));
             }
         }

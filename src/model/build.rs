@@ -65,7 +65,7 @@ impl Model {
         op.cell = geo.cell.iter().map(|c| lin(c) as u32).collect();
         op.offsets = offsets.iter().map(|(o, _, _)| lin(o) as i32).collect();
         op.weights = offsets.iter().map(|(_, _, f)| vol * f * gamma).collect();
-        let material_capacity: Vec<f64> = setup.materials.iter().map(|m| m.density * m.specific_heat * vol).collect();
+        let material_capacity: Vec<f64> = setup.materials.iter().map(|m| m.volumetric_capacity() * vol).collect();
         op.material = material;
         op.pair_k = pair_k;
         op.materials = nm;
@@ -83,10 +83,7 @@ impl Model {
             .body
             .iter()
             .enumerate()
-            .map(|(i, &b)| {
-                let m = setup.material_of(b);
-                m.density * m.specific_heat * vol * share(i)
-            })
+            .map(|(i, &b)| setup.material_of(b).volumetric_capacity() * vol * share(i))
             .collect();
         let initial: Vec<f64> = geo.body.iter().map(|&b| setup.bodies[b as usize].initial_temperature).collect();
         let theta_origin =
@@ -94,9 +91,8 @@ impl Model {
 
         // Every source holds a particle of its body (the fill checks).
         for src in &setup.sources {
-            let tol = 1e-9 * dx;
             for (i, p) in fixed_power.iter_mut().enumerate() {
-                if geo.body[i] == src.body && src.region.is_none_or(|r| r.contains(geo.position[i].to_array(), tol)) {
+                if src.holds(geo.body[i], geo.position[i], dx) {
                     *p += src.power_density * vol * share(i);
                 }
             }

@@ -101,6 +101,15 @@ pub struct SourceSetup {
     pub region: Option<Region>,
 }
 
+impl SourceSetup {
+    /// Whether the source heats a particle of body `body` at `p` \[m\] on a
+    /// lattice of spacing `dx` \[m\]: its body, and inside its region (closed,
+    /// within 10⁻⁹ dx).
+    pub fn holds(&self, body: u32, p: DVec3, dx: f64) -> bool {
+        body == self.body && self.region.is_none_or(|r| r.contains(p.to_array(), 1e-9 * dx))
+    }
+}
+
 impl Setup {
     /// Resolves the names of a validated scene into indices.
     ///
