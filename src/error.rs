@@ -161,6 +161,22 @@ pub enum CalorError {
         /// The caller's deadline, from the call's start \[s\].
         seconds: f64,
     },
+    /// A collective call of a partitioned participant that failed for every
+    /// part: parts that did not arrive in time, or that were gone before it
+    /// ended. Nothing was applied.
+    #[error("{what} of {parts} parts failed, nothing applied: {reason} (missing parts: {})", list(missing))]
+    PartsMissing {
+        /// The call ("the step", "the registration of `wall`", ...).
+        what: String,
+        /// The participant's part count [-].
+        parts: usize,
+        /// The parts missing, by index.
+        missing: Vec<usize>,
+        /// What happened (the wait that passed, the part that left).
+        reason: String,
+        /// How long the first part waited \[s\].
+        waited_seconds: f64,
+    },
     /// An HDF5 call failed.
     #[error("HDF5 {path}: {source}")]
     Hdf5 {
@@ -172,7 +188,56 @@ pub enum CalorError {
     },
 }
 
+/// Indices as a message lists them: `1, 3`.
+fn list(v: &[usize]) -> String {
+    v.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
+}
+
 impl CalorError {
+    /// A copy of the error, for answering every part of a collective call
+    /// the same failure: I/O and HDF5 errors, whose causes cannot be
+    /// copied, become [`CalorError::Internal`] with their message (the same
+    /// status code).
+    pub(crate) fn duplicate(&self) -> CalorError {
+        use CalorError as E;
+        match self {
+            E::SceneFormat { path, reason } => E::SceneFormat { path: path.clone(), reason: reason.clone() },
+            E::SceneInvalid { table, key, reason } => {
+                E::SceneInvalid { table: table.clone(), key: key.clone(), reason: reason.clone() }
+            }
+            E::Geometry { body, reason } => E::Geometry { body: body.clone(), reason: reason.clone() },
+            E::SolverDiverged { iterations, residual, tolerance, time } => E::SolverDiverged {
+                iterations: *iterations,
+                residual: *residual,
+                tolerance: *tolerance,
+                time: *time,
+            },
+            E::NonFinite { particle, time } => E::NonFinite { particle: *particle, time: *time },
+            E::StateRange { limit, theta_origin } => E::StateRange { limit: *limit, theta_origin: *theta_origin },
+            E::InvalidArgument { field, reason } => E::InvalidArgument { field: field.clone(), reason: reason.clone() },
+            E::BackendUnavailable { backend, reason } => {
+                E::BackendUnavailable { backend: backend.clone(), reason: reason.clone() }
+            }
+            E::Snapshot { path, reason } => E::Snapshot { path: path.clone(), reason: reason.clone() },
+            E::NotFound { kind, name } => E::NotFound { kind, name: name.clone() },
+            E::Precondition { reason } => E::Precondition { reason: reason.clone() },
+            E::Stale { expected, committed } => E::Stale { expected: *expected, committed: *committed },
+            E::Limit { what, value, limit, flag } => E::Limit { what, value: *value, limit: *limit, flag },
+            E::Unavailable { reason } => E::Unavailable { reason: reason.clone() },
+            E::Internal { reason } => E::Internal { reason: reason.clone() },
+            E::Cancelled { time } => E::Cancelled { time: *time },
+            E::DeadlineExceeded { seconds } => E::DeadlineExceeded { seconds: *seconds },
+            E::PartsMissing { what, parts, missing, reason, waited_seconds } => E::PartsMissing {
+                what: what.clone(),
+                parts: *parts,
+                missing: missing.clone(),
+                reason: reason.clone(),
+                waited_seconds: *waited_seconds,
+            },
+            E::Io { .. } | E::Hdf5 { .. } => E::Internal { reason: self.to_string() },
+        }
+    }
+
     /// Shorthand for [`CalorError::SceneInvalid`].
     pub(crate) fn invalid(table: impl Into<String>, key: impl Into<String>, reason: impl Into<String>) -> Self {
         CalorError::SceneInvalid { table: table.into(), key: key.into(), reason: reason.into() }

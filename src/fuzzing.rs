@@ -132,6 +132,7 @@ impl Requests {
                 max_message: 1 << 20,
                 max_domains: 3,
                 max_substeps: 200,
+                part_wait: 1.0,
             };
             let dir = &self.dir.0;
             let registry = Arc::new(Registry::new(limits, Some(dir.join("state")), dir.clone()));

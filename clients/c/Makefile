@@ -12,7 +12,7 @@
 # the daemon's dependency features, so that a target folder holding the
 # daemon's release build recompiles only the library).
 
-VERSION := 0.1.0
+VERSION := 0.2.0
 PREFIX ?= /usr/local
 LIBDIR ?= $(PREFIX)/lib
 INCLUDEDIR ?= $(PREFIX)/include

@@ -37,6 +37,10 @@ pub struct ServeArgs {
     /// Most integrator steps one coupling step may take [-] (≥ 1).
     #[arg(long, default_value_t = Limits::default().max_substeps)]
     pub max_substeps: u64,
+    /// Seconds the parts of a collective call (partitioned interfaces) wait
+    /// for the last part before the call fails for all [s] (0.001 to 86400).
+    #[arg(long, default_value_t = Limits::default().part_wait)]
+    pub part_wait: f64,
     /// Snapshot folder: domains saved here on SIGTERM and restored (with their ids) on start.
     #[arg(long)]
     pub state_dir: Option<PathBuf>,
@@ -66,7 +70,11 @@ pub fn run(a: ServeArgs) -> Result<()> {
         max_message: a.max_message,
         max_domains: a.max_domains,
         max_substeps: a.max_substeps,
+        part_wait: a.part_wait,
     };
+    if !(1e-3..=86_400.0).contains(&limits.part_wait) {
+        bail!("--part-wait {} is outside 0.001 to 86400 s", limits.part_wait);
+    }
     if limits.max_particles == 0 || limits.max_memory == 0 || limits.max_domains == 0 || limits.max_substeps == 0 {
         bail!("--max-particles, --max-memory, --max-domains and --max-substeps must be at least 1");
     }

@@ -25,9 +25,11 @@
 //!   nearest element's value is used.
 
 mod index;
+pub(crate) mod parts;
 pub(crate) mod session;
 
 pub(crate) use index::PointIndex;
+pub use parts::Part;
 pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput, WallReading};
 
 use glam::DVec3;
@@ -50,6 +52,48 @@ pub struct InterfaceSpec {
     pub tolerance: Option<f64>,
     /// Leave faces beyond the tolerance unmatched instead of refusing them.
     pub allow_unmatched: bool,
+    /// A partitioned interface's face count per part, in part order: the
+    /// centres and areas hold part 0's faces, then part 1's, and so on
+    /// (docs/coupling.md, "Partitioned interfaces"). Empty: one part.
+    pub parts: Vec<usize>,
+}
+
+impl InterfaceSpec {
+    /// The parts' face counts (one part of every face when not partitioned).
+    pub fn part_faces(&self) -> Vec<usize> {
+        if self.parts.is_empty() {
+            vec![self.centres.len()]
+        } else {
+            self.parts.clone()
+        }
+    }
+
+    /// Face `f` (in registration order) as its part and its index there.
+    pub fn part_of(&self, f: usize) -> (usize, usize) {
+        let mut start = 0;
+        for (k, &n) in self.part_faces().iter().enumerate() {
+            if f < start + n {
+                return (k, f - start);
+            }
+            start += n;
+        }
+        (0, f)
+    }
+
+    /// How a message names face `f`: `centres[f]`, or `part 2's centres[f]` when partitioned.
+    fn field(&self, name: &str, f: usize) -> String {
+        if self.parts.len() > 1 {
+            let (k, i) = self.part_of(f);
+            format!("parts[{k}].{name}[{i}]")
+        } else {
+            format!("{name}[{f}]")
+        }
+    }
+}
+
+/// A point as a message prints it: (x, y, z) in metres.
+pub(crate) fn show_point(p: DVec3) -> String {
+    format!("({:.6e}, {:.6e}, {:.6e}) m", p.x, p.y, p.z)
 }
 
 /// The quality of a map, as the registration answers it.
@@ -72,12 +116,20 @@ pub struct MapQuality {
 }
 
 /// A built map (see the module docs).
+///
+/// The map is built on the faces in a canonical order (by centre, then
+/// area), not in the order they were registered: the same faces registered
+/// in any order, or split over any number of parts, give the same map and
+/// the same values bit for bit. The loads and temperatures it takes and
+/// gives are in registration order.
 #[derive(Debug, Clone)]
 pub struct InterfaceMap {
     /// What was registered.
     pub spec: InterfaceSpec,
-    /// Its quality.
+    /// Its quality (face indices in registration order).
     pub quality: MapQuality,
+    /// The registration index of each face in canonical order.
+    order: Vec<u32>,
     /// Element areas of the boundary, in element order [m²].
     element_area: Vec<f64>,
     /// Σ areas of the elements some face feeds [m²].
@@ -100,6 +152,38 @@ pub enum FaceLoads<'a> {
     /// Per face q + h (T_ref − T_wall): flux [W/m²], coefficient [W/(m² K)],
     /// reference temperature \[K\] (a face chooses by h = 0 or q = 0).
     Mixed(&'a [f64], &'a [f64], &'a [f64]),
+}
+
+impl FaceLoads<'_> {
+    /// Checks the values of `n` faces: each array of length `n`, heat fluxes
+    /// finite, coefficients finite and ≥ 0, reference temperatures finite and
+    /// > 0 K. An error names the array and the face (`flux.q[3]`).
+    pub fn check(&self, n: usize) -> Result<()> {
+        let check = |name: &str, v: &[f64], ok: &dyn Fn(f64) -> bool, what: &str| -> Result<()> {
+            if v.len() != n {
+                return Err(invalid(name, format!("{} values for {} faces", v.len(), n)));
+            }
+            match v.iter().position(|&x| !ok(x)) {
+                Some(i) => Err(invalid(format!("{name}[{i}]"), format!("{} is not {what}", v[i]))),
+                None => Ok(()),
+            }
+        };
+        let flux = |x: f64| x.is_finite();
+        let coefficient = |x: f64| x.is_finite() && x >= 0.0;
+        let temperature = |x: f64| x.is_finite() && x > 0.0;
+        match *self {
+            FaceLoads::Flux(q) => check("flux.q", q, &flux, "a finite heat flux"),
+            FaceLoads::Robin(h, t) => {
+                check("robin.h", h, &coefficient, "a finite coefficient >= 0")?;
+                check("robin.t_ref", t, &temperature, "a finite temperature > 0 K")
+            }
+            FaceLoads::Mixed(q, h, t) => {
+                check("mixed.q", q, &flux, "a finite heat flux")?;
+                check("mixed.h", h, &coefficient, "a finite coefficient >= 0")?;
+                check("mixed.t_ref", t, &temperature, "a finite temperature > 0 K")
+            }
+        }
+    }
 }
 
 /// The element load of a flux q and a convection h (T_ref − T): q + h (T_ref − T)
@@ -130,19 +214,56 @@ impl InterfaceMap {
         if spec.areas.len() != n {
             return Err(invalid("areas", format!("{} areas for {} face centres", spec.areas.len(), n)));
         }
+        if !spec.parts.is_empty() && spec.parts.iter().sum::<usize>() != n {
+            return Err(invalid("parts", format!("the parts hold {} faces, not {n}", spec.parts.iter().sum::<usize>())));
+        }
         if n == 0 {
             return Err(invalid("centres", "no faces"));
         }
         if let Some(i) = spec.centres.iter().position(|c| !c.is_finite()) {
-            return Err(invalid(format!("centres[{i}]"), format!("{:?} is not finite", spec.centres[i])));
+            return Err(invalid(spec.field("centres", i), format!("{} is not finite", show_point(spec.centres[i]))));
         }
         if let Some(i) = spec.areas.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
-            return Err(invalid(format!("areas[{i}]"), format!("{} is not a finite area > 0", spec.areas[i])));
+            return Err(invalid(spec.field("areas", i), format!("{} is not a finite area > 0", spec.areas[i])));
         }
         let tol = spec.tolerance.unwrap_or(h);
         if !(tol.is_finite() && tol > 0.0) {
             return Err(invalid("tolerance", format!("{tol} is not a finite length > 0")));
         }
+        // The canonical order: by centre (x, then y, then z), then area.
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.sort_by(|&a, &b| {
+            let (pa, pb) = (spec.centres[a as usize], spec.centres[b as usize]);
+            (pa.x.total_cmp(&pb.x))
+                .then(pa.y.total_cmp(&pb.y))
+                .then(pa.z.total_cmp(&pb.z))
+                .then(spec.areas[a as usize].total_cmp(&spec.areas[b as usize]))
+        });
+        let canonical = InterfaceSpec {
+            centres: order.iter().map(|&f| spec.centres[f as usize]).collect(),
+            areas: order.iter().map(|&f| spec.areas[f as usize]).collect(),
+            ..spec.clone()
+        };
+        let mut map = Self::build_ordered(geo, boundary, &canonical, tol, |f| spec.field("centres", order[f] as usize))?;
+        for f in &mut map.quality.unmatched {
+            *f = order[*f] as usize;
+        }
+        map.quality.unmatched.sort_unstable();
+        map.spec = spec;
+        map.order = order;
+        Ok(map)
+    }
+
+    /// [`InterfaceMap::build`] on faces already in canonical order; `name`
+    /// names face `f` for a message.
+    fn build_ordered(
+        geo: &Geometry,
+        boundary: u32,
+        spec: &InterfaceSpec,
+        tol: f64,
+        name: impl Fn(usize) -> String,
+    ) -> Result<InterfaceMap> {
+        let n = spec.centres.len();
         let ids: Vec<usize> = geo.boundary_elements(boundary).map(|(i, _)| i).collect();
         let elems: Vec<_> = ids.iter().map(|&i| geo.elements[i]).collect();
         if elems.is_empty() {
@@ -176,7 +297,7 @@ impl InterfaceMap {
                             Some((_, d)) => format!("{d:.3e} m from the surface, beyond the tolerance {tol:.3e} m"),
                             None => format!("no surface element of `{}` within {reach:.3e} m", spec.boundary),
                         };
-                        return Err(invalid(format!("centres[{f}]"), format!("face {f} at {c:?} is {why}")));
+                        return Err(invalid(name(f), format!("the face at {} is {why}", show_point(c))));
                     }
                     quality.unmatched.push(f);
                 }
@@ -271,8 +392,9 @@ impl InterfaceMap {
             to_elem_ptr.push(to_elem.len());
         }
         Ok(InterfaceMap {
-            spec,
+            spec: spec.clone(),
             quality,
+            order: Vec::new(),
             element_area: elems.iter().map(|e| e.area).collect(),
             fed_area,
             to_elem_ptr,
@@ -288,47 +410,37 @@ impl InterfaceMap {
     }
 
     /// The element loads of face loads (see the module docs), and Σ q A of
-    /// the matched faces' fluxes \[W\] (flux and mixed loads; 0 for Robin). Lengths and values are checked
-    /// (finite; h ≥ 0; T_ref > 0) before anything is mapped.
+    /// the matched faces' fluxes \[W\] (flux and mixed loads; 0 for Robin).
+    /// Lengths and values are checked ([`FaceLoads::check`]) before anything is mapped.
     pub fn element_loads(&self, loads: FaceLoads<'_>) -> Result<(Vec<ElementLoad>, f64)> {
-        let n = self.faces();
-        let check = |name: &str, v: &[f64], ok: &dyn Fn(f64) -> bool, what: &str| -> Result<()> {
-            if v.len() != n {
-                return Err(invalid(name, format!("{} values for {} faces", v.len(), n)));
-            }
-            match v.iter().position(|&x| !ok(x)) {
-                Some(i) => Err(invalid(format!("{name}[{i}]"), format!("{} is not {what}", v[i]))),
-                None => Ok(()),
-            }
-        };
+        loads.check(self.faces())?;
+        let c = |v: &[f64]| -> Vec<f64> { self.order.iter().map(|&f| v[f as usize]).collect() };
         match loads {
             FaceLoads::Flux(q) => {
-                check("flux.q", q, &|x| x.is_finite(), "a finite heat flux")?;
-                let (qe, power) = self.flux(q);
+                let (qe, power) = self.flux(&c(q));
                 Ok((qe.into_iter().map(ElementLoad::Flux).collect(), power))
             }
             FaceLoads::Robin(h, t) => {
-                check("robin.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
-                check("robin.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
-                Ok((self.robin(h, t).into_iter().map(|(h, t)| robin_load(0.0, h, t)).collect(), 0.0))
+                Ok((self.robin(&c(h), &c(t)).into_iter().map(|(h, t)| robin_load(0.0, h, t)).collect(), 0.0))
             }
             FaceLoads::Mixed(q, h, t) => {
-                check("mixed.q", q, &|x| x.is_finite(), "a finite heat flux")?;
-                check("mixed.h", h, &|x| x.is_finite() && x >= 0.0, "a finite coefficient >= 0")?;
-                check("mixed.t_ref", t, &|x| x.is_finite() && x > 0.0, "a finite temperature > 0 K")?;
-                let (qe, power) = self.flux(q);
-                let out = qe.into_iter().zip(self.robin(h, t)).map(|(q, (h, t))| robin_load(q, h, t)).collect();
+                let (qe, power) = self.flux(&c(q));
+                let out = qe.into_iter().zip(self.robin(&c(h), &c(t))).map(|(q, (h, t))| robin_load(q, h, t)).collect();
                 Ok((out, power))
             }
         }
+    }
+
+    /// Area of face `f` of the canonical order \[m²\].
+    fn area(&self, f: usize) -> f64 {
+        self.spec.areas[self.order[f] as usize]
     }
 
     /// Element fluxes of (checked) face fluxes, and Σ q A of the matched faces
     /// [W]: the reconstruction plus the uniform correction over the fed
     /// elements that makes Σ q_e a_e = Σ q_f A_f exactly.
     fn flux(&self, q: &[f64]) -> (Vec<f64>, f64) {
-        let a = &self.spec.areas;
-        let power: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| q[f] * a[f]).sum();
+        let power: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| q[f] * self.area(f)).sum();
         let mut qe: Vec<f64> =
             (0..self.element_area.len()).map(|e| self.feeds(e).map(|(f, c)| c * q[f]).sum()).collect();
         let mapped: f64 = qe.iter().zip(&self.element_area).map(|(q, a)| q * a).sum();
@@ -344,8 +456,7 @@ impl InterfaceMap {
     /// Element (h, T_ref) of (checked) face (h, T_ref): h reconstructed with a
     /// factor that makes Σ h_e a_e = Σ h_f A_f exact, T_ref the h-weighted mean.
     fn robin(&self, h: &[f64], t: &[f64]) -> Vec<(f64, f64)> {
-        let a = &self.spec.areas;
-        let ha_faces: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| h[f] * a[f]).sum();
+        let ha_faces: f64 = (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| h[f] * self.area(f)).sum();
         let (he, hte): (Vec<f64>, Vec<f64>) = (0..self.element_area.len())
             .map(|e| self.feeds(e).fold((0.0, 0.0), |(x, y), (f, c)| (x + c * h[f], y + c * h[f] * t[f])))
             .unzip();
@@ -368,18 +479,17 @@ impl InterfaceMap {
         self.to_elem[self.to_elem_ptr[e]..self.to_elem_ptr[e + 1]].iter().map(|&(f, s)| (f as usize, s))
     }
 
-    /// Face temperatures from element wall temperatures (NaN for unmatched faces) \[K\].
+    /// Face temperatures from element wall temperatures (NaN for unmatched
+    /// faces), in registration order \[K\].
     pub fn face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
-        (0..self.faces())
-            .map(|f| {
-                let w = &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]];
-                if w.is_empty() {
-                    f64::NAN
-                } else {
-                    w.iter().map(|&(e, wt)| wt * element_t[e as usize]).sum()
-                }
-            })
-            .collect()
+        let mut out = vec![f64::NAN; self.faces()];
+        for (f, &r) in self.order.iter().enumerate() {
+            let w = &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]];
+            if !w.is_empty() {
+                out[r as usize] = w.iter().map(|&(e, wt)| wt * element_t[e as usize]).sum();
+            }
+        }
+        out
     }
 }
 
@@ -463,6 +573,7 @@ end_time = 1.0
             centres,
             tolerance: None,
             allow_unmatched: false,
+            parts: Vec::new(),
         }
     }
 

@@ -22,6 +22,8 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Instant;
 
+use crate::backend::Cancel;
+use crate::coupling::parts::{self, Part};
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
 use crate::domain::{relative_balance, Checkpoint, Domain};
 use crate::error::{CalorError, Result};
@@ -112,11 +114,14 @@ pub(crate) struct StepOutput {
 struct Answered {
     id: String,
     fingerprint: u64,
+    /// A collective step's per-part fingerprints (empty: a step of one part).
+    parts: Vec<u64>,
+    /// The whole answer (a collective step's over the whole interfaces).
     out: StepOutput,
 }
 
 /// FNV-1a over a step's dt and loads: a reused request id must carry the same step.
-fn fingerprint(input: &StepInput) -> u64 {
+pub(crate) fn fingerprint(input: &StepInput) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
         for &b in bytes {
@@ -155,6 +160,11 @@ pub(crate) struct Session {
     answered: VecDeque<Answered>,
     /// Whether the latest step's answer is the newest of `answered`.
     last_remembered: bool,
+    /// The parts of the pending tentative step (1 when not partitioned).
+    pending_parts: usize,
+    /// Whether the latest change of state was a commit: a Commit retried
+    /// after an applied one answers as the first did.
+    just_committed: bool,
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
@@ -180,6 +190,8 @@ impl Session {
             before_last: None,
             answered: VecDeque::new(),
             last_remembered: false,
+            pending_parts: 1,
+            just_committed: false,
         };
         for spec in interfaces {
             s.register(spec)?;
@@ -247,14 +259,36 @@ impl Session {
         })
     }
 
+    /// The registered interfaces' maps, by boundary name.
+    pub(crate) fn maps(&self) -> &BTreeMap<String, InterfaceMap> {
+        &self.interfaces
+    }
+
+    /// Registers (or replaces) a partitioned interface from every part's
+    /// registration (`specs[k]` is part k's; see [`super::parts`]).
+    /// Nothing is registered when `cancel` is set by the time the map is built.
+    pub(crate) fn register_parts(&mut self, specs: Vec<InterfaceSpec>, cancel: &Cancel) -> Result<MapQuality> {
+        let map = self.build_map(super::parts::join_specs(specs)?)?;
+        cancel.check()?;
+        Ok(self.insert_map(map))
+    }
+
     /// Registers (or replaces) the interface of a `coupled` boundary and builds its map.
     pub(crate) fn register(&mut self, spec: InterfaceSpec) -> Result<MapQuality> {
+        let map = self.build_map(spec)?;
+        Ok(self.insert_map(map))
+    }
+
+    fn build_map(&self, spec: InterfaceSpec) -> Result<InterfaceMap> {
         let k = coupled_index(&self.domain, &spec.boundary)?;
         let h = self.domain.scene().numerics.smoothing_length();
-        let map = InterfaceMap::build(self.domain.geometry(), k as u32, spec, h)?;
+        InterfaceMap::build(self.domain.geometry(), k as u32, spec, h)
+    }
+
+    fn insert_map(&mut self, map: InterfaceMap) -> MapQuality {
         let q = map.quality.clone();
         self.interfaces.insert(map.spec.boundary.clone(), map);
-        Ok(q)
+        q
     }
 
     fn refuse_if_pending(&self, what: &str) -> Result<()> {
@@ -373,8 +407,10 @@ impl Session {
             if input.tentative { (before.time(), before.steps()) } else { (self.domain.time(), self.domain.steps()) };
         if input.tentative {
             self.committed = Some(before.clone());
+            self.pending_parts = 1;
         }
         self.before_last = Some(before);
+        self.just_committed = false;
         let out = StepOutput {
             time: self.domain.time(),
             substeps,
@@ -398,10 +434,58 @@ impl Session {
             if self.answered.len() == REPLAY_DEPTH {
                 self.answered.pop_front();
             }
-            self.answered.push_back(Answered { id: input.request_id.clone(), fingerprint, out: out.clone() });
+            self.answered.push_back(Answered {
+                id: input.request_id.clone(),
+                fingerprint,
+                parts: Vec::new(),
+                out: out.clone(),
+            });
             self.last_remembered = true;
         }
         Ok(out)
+    }
+
+    /// A collective step of a partitioned participant: `parts[k]` is part
+    /// k's input, each checked by [`parts::check_part`] as it arrived. The
+    /// inputs are joined into one step ([`parts::join_steps`]), taken as
+    /// [`Session::step`] takes it, and answered per part with its own faces.
+    pub(crate) fn step_parts(&mut self, inputs: &[StepInput], max_substeps: u64) -> Result<Vec<StepOutput>> {
+        let count = inputs.len();
+        let whole = parts::join_steps(&self.interfaces, inputs)?;
+        let out = self.step(&whole, max_substeps)?;
+        if whole.tentative {
+            self.pending_parts = count;
+        }
+        if self.last_remembered {
+            if let Some(a) = self.answered.back_mut() {
+                a.parts = parts::fingerprints(inputs);
+            }
+        }
+        Ok((0..count).map(|index| parts::part_output(&self.interfaces, &out, Part { index, count })).collect())
+    }
+
+    /// A part's retry of a collective plain step that was applied: its
+    /// answer again, marked `replayed`, when `input.request_id` is among the
+    /// remembered steps (a part's loads that differ from what it sent then are
+    /// INVALID_ARGUMENT); `None` when the id is not remembered.
+    pub(crate) fn replay_part(&mut self, input: &StepInput, part: Part) -> Option<Result<StepOutput>> {
+        if input.request_id.is_empty() {
+            return None;
+        }
+        let a = self.answered.iter().find(|a| a.id == input.request_id)?;
+        let same = a.parts.len() == part.count && a.parts[part.index] == fingerprint(input) && !input.tentative;
+        if !same {
+            return Some(Err(invalid(
+                "request_id",
+                format!("`{}` was a different step (ids must not be reused)", input.request_id),
+            )));
+        }
+        let mut out = parts::part_output(&self.interfaces, &a.out, part);
+        out.replayed = true;
+        out.server_seconds = 0.0;
+        self.before_last = None;
+        self.last_remembered = false;
+        Some(Ok(out))
     }
 
     /// Takes back the latest step, plain or tentative: the domain returns to
@@ -409,6 +493,7 @@ impl Session {
     /// After a replayed answer there is nothing to undo (see `step`).
     pub(crate) fn undo_step(&mut self) -> Result<()> {
         self.committed = None;
+        self.just_committed = false;
         if std::mem::take(&mut self.last_remembered) {
             // Undone, so not answered: a retry of its id runs it again.
             self.answered.pop_back();
@@ -419,13 +504,44 @@ impl Session {
         }
     }
 
-    /// Accepts the pending tentative step.
+    /// Accepts the pending tentative step. Retry-safe: with nothing pending
+    /// right after a commit (nothing stepped or written since), a Commit
+    /// answers as the applied one did; with nothing pending otherwise it is
+    /// [`CalorError::Precondition`].
     pub fn commit(&mut self) -> Result<()> {
-        if self.committed.take().is_none() {
+        self.commit_parts(1)
+    }
+
+    /// [`Session::commit`] of a participant of `count` parts (collective):
+    /// the pending step must have been taken by as many parts.
+    pub(crate) fn commit_parts(&mut self, count: usize) -> Result<()> {
+        if self.committed.is_none() {
+            if self.just_committed {
+                return Ok(());
+            }
             return Err(CalorError::Precondition { reason: "no tentative step is pending to commit".into() });
         }
+        self.check_pending_parts(count)?;
+        self.committed = None;
         self.before_last = None;
+        self.just_committed = true;
         Ok(())
+    }
+
+    fn check_pending_parts(&self, count: usize) -> Result<()> {
+        if self.pending() && self.pending_parts != count {
+            return Err(invalid(
+                "part.count",
+                format!("the pending step was taken in {} part(s), not {count}", self.pending_parts),
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`Session::rollback`] of a participant of `count` parts (collective).
+    pub(crate) fn rollback_parts(&mut self, count: usize) -> Result<()> {
+        self.check_pending_parts(count)?;
+        self.rollback()
     }
 
     /// Discards the pending tentative step (nothing pending: nothing to do).
@@ -442,6 +558,7 @@ impl Session {
         self.refuse_if_pending("writing the field")?;
         self.domain.set_temperature(t)?;
         self.before_last = None;
+        self.just_committed = false;
         Ok(())
     }
 
@@ -483,6 +600,7 @@ mod tests {
             areas: els.iter().map(|e| e.area).collect(),
             tolerance: None,
             allow_unmatched: false,
+            parts: Vec::new(),
         };
         (Session::new(d, vec![spec]).unwrap(), els.len())
     }

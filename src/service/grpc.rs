@@ -12,7 +12,7 @@ use tonic::{Request, Response, Status, Streaming};
 use super::batch::{Batches, RunRecord, RunState};
 use super::proto::{self, calor_service_server::CalorService as Calor};
 use super::registry::{BoundarySurface, DomainSummary, FieldKind, InterfaceValues, Registry, StepInput};
-use crate::coupling::InterfaceSpec;
+use crate::coupling::{InterfaceSpec, Part};
 use crate::error::CalorError;
 use crate::scene::{BackendKind, Precision};
 
@@ -164,6 +164,23 @@ async fn within<T>(
         .unwrap_or(Err(CalorError::DeadlineExceeded { seconds }))
 }
 
+/// The part a call comes from (absent: the whole participant).
+fn part(p: Option<proto::Part>) -> Result<Part, Status> {
+    Ok(p.map(|p| Part::new(p.index.into(), p.count.into())).transpose()?.unwrap_or(Part::WHOLE))
+}
+
+impl CalorService {
+    /// How long a part of a collective call waits for the others: the
+    /// daemon's `--part-wait`, or less where the caller's deadline is
+    /// nearer (nine tenths of it, so that the gathering's failure, which
+    /// names the missing parts, comes before the deadline's).
+    fn part_wait(&self, deadline: Option<f64>) -> std::time::Duration {
+        let limit = self.registry.limits().part_wait;
+        let wait = deadline.map_or(limit, |d| limit.min(0.9 * (d - DEADLINE_MARGIN.min(0.1 * d)).max(0.0)));
+        std::time::Duration::from_secs_f64(wait)
+    }
+}
+
 fn flat(v: &[DVec3]) -> Vec<f64> {
     v.iter().flat_map(|p| p.to_array()).collect()
 }
@@ -281,15 +298,19 @@ impl Calor for CalorService {
         &self,
         r: Request<proto::RegisterInterfaceRequest>,
     ) -> Reply<proto::RegisterInterfaceResponse> {
+        let wait = self.part_wait(deadline(r.metadata()));
         let r = r.into_inner();
+        let part = part(r.part)?;
         let spec = InterfaceSpec {
             boundary: r.boundary.clone(),
             centres: vectors("centres", &r.centres)?,
             areas: r.areas,
             tolerance: if r.tolerance == 0.0 { None } else { Some(r.tolerance) },
             allow_unmatched: r.allow_unmatched,
+            parts: Vec::new(),
         };
-        let q = self.registry.register(&r.domain_id, spec).await?;
+        let p = self.registry.register_part(&r.domain_id, spec, part, wait).await?;
+        let q = p.quality;
         Ok(Response::new(proto::RegisterInterfaceResponse {
             quality: Some(proto::InterfaceQuality {
                 interface: r.boundary,
@@ -297,10 +318,13 @@ impl Calor for CalorService {
                 max_distance: q.max_distance,
                 area_mismatch: q.area_mismatch,
                 unmatched: q.unmatched.len() as u64,
-                unmatched_faces: q.unmatched.iter().take(100).map(|&f| f as u64).collect(),
+                unmatched_faces: p.part_unmatched.iter().take(100).map(|&f| f as u64).collect(),
                 solid_area: q.solid_area,
                 face_area: q.face_area,
                 elements_without_faces: q.elements_without_faces as u64,
+                parts: p.parts as u32,
+                part_faces: p.part_faces as u64,
+                part_unmatched: p.part_unmatched.len() as u64,
             }),
         }))
     }
@@ -326,7 +350,8 @@ impl Calor for CalorService {
             tentative: r.tentative,
             loads,
         };
-        let out = within(deadline, self.registry.step(&r.domain_id, input)).await?;
+        let (part, wait) = (part(r.part)?, self.part_wait(deadline));
+        let out = within(deadline, self.registry.step_part(&r.domain_id, input, part, wait)).await?;
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
@@ -350,12 +375,16 @@ impl Calor for CalorService {
     }
 
     async fn commit(&self, r: Request<proto::CommitRequest>) -> Reply<proto::CommitResponse> {
-        let domain = info(self.registry.commit(&r.into_inner().domain_id).await?);
+        let wait = self.part_wait(deadline(r.metadata()));
+        let r = r.into_inner();
+        let domain = info(self.registry.end_part(&r.domain_id, false, part(r.part)?, wait).await?);
         Ok(Response::new(proto::CommitResponse { domain: Some(domain) }))
     }
 
     async fn rollback(&self, r: Request<proto::RollbackRequest>) -> Reply<proto::RollbackResponse> {
-        let domain = info(self.registry.rollback(&r.into_inner().domain_id).await?);
+        let wait = self.part_wait(deadline(r.metadata()));
+        let r = r.into_inner();
+        let domain = info(self.registry.end_part(&r.domain_id, true, part(r.part)?, wait).await?);
         Ok(Response::new(proto::RollbackResponse { domain: Some(domain) }))
     }
 
@@ -423,7 +452,7 @@ impl Calor for CalorService {
         r: Request<proto::ReadWallTemperaturesRequest>,
     ) -> Reply<proto::ReadWallTemperaturesResponse> {
         let r = r.into_inner();
-        let w = self.registry.wall_temperatures(&r.domain_id, r.interfaces).await?;
+        let w = self.registry.wall_temperatures(&r.domain_id, r.interfaces, part(r.part)?).await?;
         Ok(Response::new(proto::ReadWallTemperaturesResponse {
             time: w.time,
             committed_time: w.committed_time,

@@ -2,12 +2,14 @@
 //!
 //! - `registry`: the domains and the verbs on them, transport-free;
 //! - `batch`: batch runs of whole scenes;
+//! - `gather`: the rendezvous of a partitioned participant's parts;
 //! - `grpc`: the thin adapter (validate, convert, call the core);
 //! - `status`: the one mapping of [`crate::CalorError`] to gRPC status codes;
 //! - [`server`]: health, reflection, authentication, TLS, limits, shutdown
 //!   (the public entry point, [`server::serve`]).
 
 pub(crate) mod batch;
+pub(crate) mod gather;
 pub(crate) mod grpc;
 pub(crate) mod registry;
 pub mod server;
@@ -40,6 +42,12 @@ pub struct Limits {
     /// stability bound is refused instead of holding the domain for hours.
     /// Default 10⁶; range ≥ 1. Flag `--max-substeps`.
     pub max_substeps: u64,
+    /// How long the parts of a collective call (a partitioned interface's
+    /// registration, step, commit or rollback) wait for the last part \[s\]:
+    /// past it the call fails for every part, naming the missing ones.
+    /// A part's own deadline, when shorter, bounds its wait too. Default
+    /// 60 s; range 0.001 – 86 400 s. Flag `--part-wait`.
+    pub part_wait: f64,
 }
 
 impl Default for Limits {
@@ -50,6 +58,7 @@ impl Default for Limits {
             max_message: 64 << 20,
             max_domains: 64,
             max_substeps: 1_000_000,
+            part_wait: 60.0,
         }
     }
 }

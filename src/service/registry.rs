@@ -19,9 +19,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use glam::DVec3;
 use tokio::sync::oneshot;
 
+use super::gather::{Gatherer, Key};
 use super::Limits;
 use crate::backend::Cancel;
 use crate::coupling::session::coupled_index;
+use crate::coupling::parts::{self, Part};
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
 pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput, WallReading};
 use crate::domain::{Budget, Domain};
@@ -96,6 +98,44 @@ struct Slot {
     summary: Mutex<DomainSummary>,
     /// When the domain was last saved to the state folder (or created).
     saved: Mutex<std::time::Instant>,
+    /// Collective registrations of partitioned interfaces.
+    registrations: Gatherer<InterfaceSpec, PartRegistration>,
+    /// Collective steps.
+    steps: Gatherer<StepInput, StepOutput>,
+    /// Collective commits and rollbacks.
+    ends: Gatherer<(), ()>,
+}
+
+/// What one part of a partitioned registration is answered.
+#[derive(Debug, Clone)]
+pub(crate) struct PartRegistration {
+    /// The whole interface's quality (face indices over all parts).
+    pub quality: MapQuality,
+    /// Parts the interface is registered in [-].
+    pub parts: usize,
+    /// This part's faces [-].
+    pub part_faces: usize,
+    /// This part's faces beyond the tolerance, in its own numbering.
+    pub part_unmatched: Vec<usize>,
+}
+
+impl PartRegistration {
+    /// Part `index`'s answer of the joined interface `spec`'s `quality`.
+    fn of(quality: &MapQuality, spec: &InterfaceSpec, index: usize) -> PartRegistration {
+        let counts = spec.part_faces();
+        PartRegistration {
+            quality: quality.clone(),
+            parts: counts.len(),
+            part_faces: counts[index],
+            part_unmatched: quality
+                .unmatched
+                .iter()
+                .map(|&f| spec.part_of(f))
+                .filter(|&(k, _)| k == index)
+                .map(|(_, i)| i)
+                .collect(),
+        }
+    }
 }
 
 /// Periodic saves: the state folder and the period.
@@ -313,6 +353,9 @@ impl Registry {
             state: Mutex::new(session),
             summary: Mutex::new(DomainSummary::default()),
             saved: Mutex::new(std::time::Instant::now()),
+            registrations: Gatherer::default(),
+            steps: Gatherer::default(),
+            ends: Gatherer::default(),
         });
         slot.refresh(&*slot.lock()?);
         let mut map = self.map();
@@ -398,6 +441,38 @@ impl Registry {
         self.with(id, move |e| e.register(spec)).await
     }
 
+    /// Registers part `part` of a partitioned interface (`spec` holds this
+    /// part's faces); the map is built once every part has registered
+    /// (`wait`: see [`super::gather`]), and each part is answered the whole
+    /// interface's quality with its own unmatched faces.
+    pub async fn register_part(
+        &self,
+        id: &str,
+        spec: InterfaceSpec,
+        part: Part,
+        wait: std::time::Duration,
+    ) -> Result<PartRegistration> {
+        self.ensure_open()?;
+        if part.is_whole() {
+            let spec = InterfaceSpec { parts: Vec::new(), ..spec };
+            let q = self.register(id, spec.clone()).await?;
+            return Ok(PartRegistration::of(&q, &spec, 0));
+        }
+        let slot = self.slot(id)?;
+        let s = slot.clone();
+        let name = spec.boundary.clone();
+        slot.registrations
+            .join(Key::Register(name.clone()), part, spec, wait, move |specs, cancel| {
+                let mut e = s.lock()?;
+                let r = e.register_parts(specs, cancel);
+                s.refresh(&e);
+                let q = r?;
+                let spec = &e.maps()[&name].spec;
+                Ok((0..part.count).map(|k| PartRegistration::of(&q, spec, k)).collect())
+            })
+            .await
+    }
+
     /// One coupling step (see the module docs). Everything is validated
     /// before the state is touched; a solver failure leaves the domain at its
     /// last committed state; so does a caller that is gone when the step ends.
@@ -428,21 +503,106 @@ impl Registry {
             let r = e.step(&input, max_substeps);
             e.set_cancel(Cancel::default());
             let ok = r.is_ok();
+            // The summary shows the step before its caller reads the answer.
+            slot.refresh(&e);
             if tx.send(r).is_err() && ok {
                 tracing::info!(domain = %slot.id, "caller gone before the step ended: rolled back");
                 if let Err(err) = e.undo_step() {
                     tracing::error!(domain = %slot.id, %err, "rollback after a lost caller failed");
                 }
+                slot.refresh(&e);
             } else if ok {
                 saver.after(&slot, &e);
             }
-            slot.refresh(&e);
         });
         let r = rx.await.unwrap_or_else(|_| {
             Err(CalorError::Internal { reason: "the step's worker ended without an answer".into() })
         });
         guard.disarm();
         r
+    }
+
+    /// Part `part` of a collective step (`input` holds this part's faces'
+    /// loads): checked against this part's faces as it arrives, replayed
+    /// when its request id was applied already, and otherwise run once
+    /// every part has arrived (`wait`: see [`super::gather`]). A part that
+    /// leaves while the step runs stops it, and the step is undone.
+    pub async fn step_part(
+        &self,
+        id: &str,
+        input: StepInput,
+        part: Part,
+        wait: std::time::Duration,
+    ) -> Result<StepOutput> {
+        if part.is_whole() {
+            return self.step(id, input).await;
+        }
+        self.ensure_open()?;
+        if !(input.dt.is_finite() && input.dt > 0.0) {
+            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
+        }
+        let slot = self.slot(id)?;
+        let (s, checked) = (slot.clone(), input.clone());
+        let replay = blocking(move || {
+            let mut e = s.lock()?;
+            if let Some(r) = e.replay_part(&checked, part) {
+                return r.map(Some);
+            }
+            parts::check_part(e.maps(), &checked, part)?;
+            Ok(None)
+        })
+        .await?;
+        if let Some(out) = replay {
+            return Ok(out);
+        }
+        let (s, max_substeps, saver) = (slot.clone(), self.limits.max_substeps, self.saver());
+        let key = Key::Step(input.request_id.clone());
+        slot.steps
+            .join(key, part, input, wait, move |inputs, cancel| {
+                let mut e = s.lock()?;
+                cancel.check()?;
+                e.set_cancel(cancel.clone());
+                let r = e.step_parts(&inputs, max_substeps);
+                e.set_cancel(Cancel::default());
+                if r.is_ok() && cancel.is_cancelled() {
+                    tracing::info!(domain = %s.id, "a part left before the collective step ended: rolled back");
+                    e.undo_step()?;
+                } else if r.is_ok() {
+                    saver.after(&s, &e);
+                }
+                s.refresh(&e);
+                r
+            })
+            .await
+    }
+
+    /// Part `part` of a collective commit (`rollback` false) or rollback:
+    /// applied once every part has sent it.
+    pub async fn end_part(
+        &self,
+        id: &str,
+        rollback: bool,
+        part: Part,
+        wait: std::time::Duration,
+    ) -> Result<DomainSummary> {
+        if part.is_whole() {
+            return if rollback { self.rollback(id).await } else { self.commit(id).await };
+        }
+        let slot = self.slot(id)?;
+        let (s, saver) = (slot.clone(), self.saver());
+        let key = if rollback { Key::Rollback } else { Key::Commit };
+        slot.ends
+            .join(key, part, (), wait, move |_, _| {
+                let mut e = s.lock()?;
+                let r = if rollback { e.rollback_parts(part.count) } else { e.commit_parts(part.count) };
+                if r.is_ok() && !rollback {
+                    saver.after(&s, &e);
+                }
+                s.refresh(&e);
+                r.map(|()| vec![(); part.count])
+            })
+            .await?;
+        Ok(slot.summary())
     }
 
     /// Accepts the pending tentative step.
@@ -489,8 +649,15 @@ impl Registry {
 
     /// The interfaces' wall temperatures at the current state, with nothing
     /// advanced (`names` empty: every registered interface).
-    pub async fn wall_temperatures(&self, id: &str, names: Vec<String>) -> Result<WallReading> {
-        self.with(id, move |e| e.read_walls(&names)).await
+    /// Of a partitioned participant's `part`: its faces of the interfaces
+    /// registered in `part.count` parts.
+    pub async fn wall_temperatures(&self, id: &str, names: Vec<String>, part: Part) -> Result<WallReading> {
+        self.with(id, move |e| {
+            let mut w = e.read_walls(&names)?;
+            w.temperatures = parts::part_temperatures(e.maps(), w.temperatures, part);
+            Ok(w)
+        })
+        .await
     }
 
     /// Probe names, points and values at the current state.

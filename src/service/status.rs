@@ -25,7 +25,7 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::Geometry { .. } => Code::InvalidArgument,
         CalorError::NotFound { .. } => Code::NotFound,
         CalorError::Precondition { .. } => Code::FailedPrecondition,
-        CalorError::Stale { .. } => Code::Aborted,
+        CalorError::Stale { .. } | CalorError::PartsMissing { .. } => Code::Aborted,
         CalorError::Limit { .. } => Code::ResourceExhausted,
         CalorError::Unavailable { .. } | CalorError::BackendUnavailable { .. } => Code::Unavailable,
         CalorError::Cancelled { .. } => Code::Cancelled,
@@ -67,6 +67,14 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
         CalorError::BackendUnavailable { backend, .. } => (R::BackendUnavailable, vec![("backend", backend.clone())]),
         CalorError::Cancelled { time } => (R::Cancelled, vec![("time", num(*time))]),
         CalorError::DeadlineExceeded { seconds } => (R::DeadlineExceeded, vec![("deadline_seconds", num(*seconds))]),
+        CalorError::PartsMissing { parts, missing, waited_seconds, .. } => (
+            R::PartsMissing,
+            vec![
+                ("parts", parts.to_string()),
+                ("missing_parts", missing.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")),
+                ("waited_seconds", num(*waited_seconds)),
+            ],
+        ),
         CalorError::Snapshot { .. } => (R::SnapshotUnusable, vec![]),
         CalorError::SolverDiverged { iterations, residual, tolerance, time } => (
             R::SolverDiverged,

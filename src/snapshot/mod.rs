@@ -219,6 +219,12 @@ impl Snapshot {
                 h.update(bytemuck::cast_slice(&c.to_array()));
             }
             h.update(bytemuck::cast_slice(&i.areas));
+            // Only partitioned interfaces record parts: other files keep their checksum.
+            if i.parts.len() > 1 {
+                for &n in &i.parts {
+                    h.update(&(n as u64).to_le_bytes());
+                }
+            }
         }
         h.finish()
     }
@@ -302,6 +308,10 @@ impl Snapshot {
                 let c: Vec<f64> = i.centres.iter().flat_map(|c| c.to_array()).collect();
                 g.new_dataset::<f64>().shape([i.centres.len(), 3]).create("centres")?.write_raw(&c)?;
                 g.new_dataset::<f64>().shape(i.areas.len()).create("areas")?.write_raw(&i.areas)?;
+                if i.parts.len() > 1 {
+                    let parts: Vec<u64> = i.parts.iter().map(|&n| n as u64).collect();
+                    g.new_dataset::<u64>().shape(parts.len()).create("parts")?.write_raw(&parts)?;
+                }
             }
             f.new_attr::<u64>().shape(()).create("checksum")?.write_scalar(&self.checksum())?;
             Ok(())
@@ -382,6 +392,12 @@ impl Snapshot {
                         areas: sized(g.dataset("areas")?, elements)?.read_raw()?,
                         tolerance: if tol.is_nan() { None } else { Some(tol) },
                         allow_unmatched: g.attr("allow_unmatched")?.read_scalar::<u8>()? != 0,
+                        parts: if g.link_exists("parts") {
+                            let p: Vec<u64> = sized(g.dataset("parts")?, elements)?.read_raw()?;
+                            p.into_iter().map(|n| n as usize).collect()
+                        } else {
+                            Vec::new()
+                        },
                     });
                 }
             }

@@ -66,6 +66,8 @@ module calor
     integer(c_int64_t) :: unmatched, first_unmatched
     real(c_double) :: solid_area, face_area
     integer(c_int64_t) :: elements_without_faces
+    integer(c_int32_t) :: parts
+    integer(c_int64_t) :: part_faces, part_unmatched
   end type
 
   ! One interface's load in a step: made by calor_flux, calor_robin or
@@ -181,6 +183,17 @@ module calor
       integer(c_size_t), value :: n
       real(c_double), intent(out) :: time
     end function
+    integer(c_int) function c_domain_open(c, id, out) bind(c, name="calor_domain_open")
+      import :: c_int, c_ptr, c_char
+      type(c_ptr), value :: c
+      character(kind=c_char), intent(in) :: id(*)
+      type(c_ptr), intent(out) :: out
+    end function
+    integer(c_int) function c_domain_set_part(d, index, count) bind(c, name="calor_domain_set_part")
+      import :: c_int, c_ptr, c_int32_t
+      type(c_ptr), value :: d
+      integer(c_int32_t), value :: index, count
+    end function
     integer(c_int) function c_commit(d) bind(c, name="calor_commit")
       import :: c_int, c_ptr
       type(c_ptr), value :: d
@@ -243,6 +256,7 @@ module calor
     module procedure client_error_field, domain_error_field
   end interface
 
+  public :: calor_domain_open, calor_domain_set_part
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
@@ -378,6 +392,28 @@ contains
     if (present(precision)) p = int(precision, c_int)
     call clear_local()
     status = c_domain_create(client%ptr, cstr(scene_toml), b, p, domain%ptr)
+  end subroutine
+
+  ! A handle on a domain the daemon already holds, by its id (e.g. the one
+  ! rank 0 created, broadcast to the other ranks).
+  subroutine calor_domain_open(client, domain_id, domain, status)
+    type(calor_client_t), intent(in) :: client
+    character(len=*), intent(in) :: domain_id
+    type(calor_domain_t), intent(out) :: domain
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_open(client%ptr, cstr(domain_id), domain%ptr)
+  end subroutine
+
+  ! Makes the handle speak for part `index` (0-based, e.g. the MPI rank) of
+  ! `count` parts (calor_domain_set_part of calor.h): registrations, steps,
+  ! commits and rollbacks become collective, each part with its own faces.
+  subroutine calor_domain_set_part(domain, index, count, status)
+    type(calor_domain_t), intent(in) :: domain
+    integer, intent(in) :: index, count
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_set_part(domain%ptr, int(index, c_int32_t), int(count, c_int32_t))
   end subroutine
 
   ! Builds a domain from a snapshot file in the daemon's state folder.

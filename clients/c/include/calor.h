@@ -56,7 +56,7 @@ extern "C" {
 
 /* The library's version, "MAJOR.MINOR.PATCH". */
 #define CALOR_VERSION_MAJOR 0
-#define CALOR_VERSION_MINOR 1
+#define CALOR_VERSION_MINOR 2
 #define CALOR_VERSION_PATCH 0
 
 /* The status of a call: the gRPC status codes. */
@@ -77,7 +77,9 @@ typedef enum calor_status {
   /* a call out of order (a tentative step pending), or a solve that failed:
      the domain is at its last committed state */
   CALOR_FAILED_PRECONDITION = 9,
-  /* a step whose expected time is not the committed state's: nothing applied */
+  /* a step whose expected time is not the committed state's, or a collective
+     call of a partitioned participant whose parts did not all arrive:
+     nothing applied */
   CALOR_ABORTED = 10,
   /* a message over the daemon's --max-message */
   CALOR_OUT_OF_RANGE = 11,
@@ -111,7 +113,7 @@ typedef struct calor_client calor_client;
 typedef struct calor_domain calor_domain;
 typedef struct calor_id_list calor_id_list;
 
-/* "0.1.0". Static storage. */
+/* "0.2.0". Static storage. */
 const char *calor_version(void);
 
 /* The status code's name, e.g. "INVALID_ARGUMENT". Static storage. */
@@ -221,6 +223,28 @@ const char *calor_domain_error_detail(const calor_domain *domain, const char *ke
 /* Coupled boundaries and interfaces                                   */
 /* ------------------------------------------------------------------ */
 
+/*
+ * Makes this handle speak for part `index` of a participant of `count` parts
+ * (one rank of an MPI-parallel flow code: index = rank, count = size; see
+ * docs/coupling.md, "Partitioned interfaces"). Each part opens its own handle
+ * on the domain (calor_domain_open with the id rank 0 created) over its own
+ * connection. From then on the handle's calls are its part's:
+ * - calor_register_interface registers this part's faces (faces may be 0);
+ *   it returns once every part has registered, with the whole interface's
+ *   quality (and this part's counts in part_faces, part_unmatched);
+ * - calor_step sends this part's faces' loads and receives their wall
+ *   temperatures; the daemon steps once every part has sent the step. The
+ *   parts must step in lockstep: the default request id is made of the
+ *   committed time and the handle's step count, alike on every part;
+ * - calor_commit and calor_rollback are collective the same way;
+ * - calor_read_wall_temperatures reads this part's faces.
+ * A part that does not arrive in time (the daemon's --part-wait, or a
+ * caller's deadline) fails the call for every part with CALOR_ABORTED,
+ * reason "PARTS_MISSING", detail "missing_parts" ("1,3"); nothing is
+ * applied. count = 1 makes the handle whole again. index < count <= 4096.
+ */
+calor_status calor_domain_set_part(calor_domain *domain, uint32_t index, uint32_t count);
+
 /* The scene's `coupled` boundaries, in scene order (known to handles made by
    create and restore; 0 for calor_domain_open). */
 size_t calor_domain_boundary_count(const calor_domain *domain);
@@ -249,6 +273,10 @@ typedef struct calor_interface_quality {
   double solid_area;               /* sum of the boundary's element areas [m^2] */
   double face_area;                /* sum of the matched faces' areas [m^2] */
   uint64_t elements_without_faces; /* elements that receive heat from no face [-] */
+  uint32_t parts;                  /* parts the interface is registered in (1: not partitioned) [-] */
+  uint64_t part_faces;             /* faces of this handle's part [-] */
+  uint64_t part_unmatched;         /* this part's faces beyond the tolerance [-]; first_unmatched
+                                      indexes this part's faces */
 } calor_interface_quality;
 
 /*
@@ -357,7 +385,8 @@ calor_status calor_step(calor_domain *domain, double dt, const calor_load *loads
 calor_status calor_read_wall_temperatures(calor_domain *domain, const char *interface, double *t_wall, size_t faces,
                                           double *time);
 
-/* Accepts the pending tentative step. */
+/* Accepts the pending tentative step. A commit repeated right after one that
+   was applied (nothing stepped since) answers CALOR_OK again. */
 calor_status calor_commit(calor_domain *domain);
 /* Discards the pending tentative step: back to the last committed state. */
 calor_status calor_rollback(calor_domain *domain);

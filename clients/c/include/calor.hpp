@@ -209,6 +209,9 @@ class Domain {
     check(calor_read_wall_temperatures(d_, interface.c_str(), t_wall.data, t_wall.size, time));
   }
 
+  // This handle speaks for part `index` of `count` (calor_domain_set_part).
+  void set_part(std::uint32_t index, std::uint32_t count) { check(calor_domain_set_part(d_, index, count)); }
+
   void commit() { check(calor_commit(d_)); }
   void rollback() { check(calor_rollback(d_)); }
 

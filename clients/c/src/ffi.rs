@@ -48,6 +48,9 @@ pub struct calor_interface_quality {
     pub solid_area: f64,
     pub face_area: f64,
     pub elements_without_faces: u64,
+    pub parts: u32,
+    pub part_faces: u64,
+    pub part_unmatched: u64,
 }
 
 /// The caller's out-pointer, or the argument named.
@@ -225,6 +228,8 @@ fn new_domain(
         retry,
         boundaries: boundaries.iter().map(|b| BoundaryName { name: c_string(&b.name), elements: b.elements }).collect(),
         committed_time: info.committed_time,
+        part: None,
+        steps_from: (info.committed_time, 0),
     };
     let d = Domain { conn: conn.clone(), id: c_string(&info.domain_id), state: Mutex::new(state) };
     // SAFETY: `out` was checked non-NULL by the caller.
@@ -503,7 +508,7 @@ pub unsafe extern "C" fn calor_register_interface(
     allow_unmatched: c_int,
     quality: *mut calor_interface_quality,
 ) -> c_int {
-    on_domain(domain, |d, _| {
+    on_domain(domain, |d, st| {
         let req = proto::RegisterInterfaceRequest {
             domain_id: d.id(),
             boundary: text(boundary, "boundary")?.to_string(),
@@ -511,6 +516,7 @@ pub unsafe extern "C" fn calor_register_interface(
             areas: in_slice(areas, faces, "areas")?.to_vec(),
             tolerance,
             allow_unmatched: allow_unmatched != 0,
+            part: st.part,
         };
         let r = unary!(&d.conn, register_interface, req)?;
         if let Some(out) = quality.as_mut() {
@@ -524,6 +530,9 @@ pub unsafe extern "C" fn calor_register_interface(
                 solid_area: q.solid_area,
                 face_area: q.face_area,
                 elements_without_faces: q.elements_without_faces,
+                parts: q.parts.max(1),
+                part_faces: if q.parts > 1 { q.part_faces } else { q.faces },
+                part_unmatched: if q.parts > 1 { q.part_unmatched } else { q.unmatched },
             };
         }
         Ok(())
@@ -552,9 +561,23 @@ pub unsafe extern "C" fn calor_step(
 }
 
 #[no_mangle]
+pub unsafe extern "C" fn calor_domain_set_part(domain: *mut calor_domain, index: u32, count: u32) -> c_int {
+    on_domain(domain, |_, st| {
+        if count == 0 || count > 4096 {
+            return Err(Failure::argument("count", format!("is {count}; give 1..=4096 parts")));
+        }
+        if index >= count {
+            return Err(Failure::argument("index", format!("is {index}, not below the count {count}")));
+        }
+        st.part = (count > 1).then_some(proto::Part { index, count });
+        Ok(())
+    })
+}
+
+#[no_mangle]
 pub unsafe extern "C" fn calor_commit(domain: *mut calor_domain) -> c_int {
     on_domain(domain, |d, st| {
-        let req = proto::CommitRequest { domain_id: d.id() };
+        let req = proto::CommitRequest { domain_id: d.id(), part: st.part };
         let r = unary!(&d.conn, commit, req)?;
         if let Some(i) = r.domain {
             st.committed_time = i.committed_time;
@@ -566,7 +589,7 @@ pub unsafe extern "C" fn calor_commit(domain: *mut calor_domain) -> c_int {
 #[no_mangle]
 pub unsafe extern "C" fn calor_rollback(domain: *mut calor_domain) -> c_int {
     on_domain(domain, |d, st| {
-        let req = proto::RollbackRequest { domain_id: d.id() };
+        let req = proto::RollbackRequest { domain_id: d.id(), part: st.part };
         let r = unary!(&d.conn, rollback, req)?;
         if let Some(i) = r.domain {
             st.committed_time = i.committed_time;
@@ -589,7 +612,12 @@ fn read_field(d: &Domain, field: proto::Field, out: &mut [f64], what: &str, per:
             if ch.total as usize != n {
                 return Ok(Err(Failure::argument(
                     "n",
-                    format!("is {} but the domain's {what} has {} values ({} per particle)", n / per, ch.total, per),
+                    format!(
+                        "is {} particles but the domain's {what} holds {} particles ({} values)",
+                        n / per,
+                        ch.total as usize / per,
+                        ch.total
+                    ),
                 )));
             }
             scratch.extend_from_slice(&ch.values);
@@ -611,10 +639,11 @@ pub unsafe extern "C" fn calor_read_wall_temperatures(
     faces: usize,
     time: *mut f64,
 ) -> c_int {
-    on_domain(domain, |d, _| {
+    on_domain(domain, |d, st| {
         let name = text(interface, "interface")?.to_string();
         let out = out_slice(t_wall, faces, "t_wall")?;
-        let req = proto::ReadWallTemperaturesRequest { domain_id: d.id(), interfaces: vec![name.clone()] };
+        let req =
+            proto::ReadWallTemperaturesRequest { domain_id: d.id(), interfaces: vec![name.clone()], part: st.part };
         let r = unary!(&d.conn, read_wall_temperatures, req)?;
         let t = r.temperatures.iter().find(|t| t.interface == name).ok_or_else(|| {
             Failure::new(code::NOT_FOUND, format!("interface: the daemon answered no wall temperatures for `{name}`"))

@@ -6,6 +6,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use crate::conn::Conn;
+use crate::proto;
 use crate::failure::{code, Failure, LastError};
 
 /// How a plain step is retried (calor_client_set_retries).
@@ -55,6 +56,12 @@ pub(crate) struct DomainState {
     /// The committed time of the daemon's last answer [s]: where a retried
     /// step must find the domain.
     pub committed_time: f64,
+    /// The part this handle speaks for (calor_domain_set_part); None: the whole.
+    pub part: Option<proto::Part>,
+    /// Steps this handle sent from `committed_time`: with a part, the
+    /// default request id is made of both, so that every part of one
+    /// participant names a collective step alike.
+    pub steps_from: (f64, u64),
 }
 
 /// `calor_id_list`.

@@ -136,6 +136,7 @@ pub(crate) unsafe fn request(
         loads: out,
         request_id: request_id.unwrap_or_else(fresh_request_id),
         expected_time,
+        part: None,
     };
     Ok((req, expected_time.is_some()))
 }
@@ -155,6 +156,27 @@ pub(crate) unsafe fn run(
 ) -> Result<(), Failure> {
     let timeout = seconds(o.map_or(0.0, |o| o.timeout_s), "options.timeout_s")?;
     let (mut req, fixed_time) = request(d.id(), dt, loads, o)?;
+    if let Some(part) = st.part {
+        req.part = Some(part);
+        let given = match o {
+            Some(o) => optional_text(o.request_id, "options.request_id")?.is_some_and(|s| !s.is_empty()),
+            None => false,
+        };
+        if !given {
+            // Every part of a participant must name the step alike: by the
+            // committed time it starts from and how many steps this handle
+            // sent from there (the parts step in lockstep).
+            let at = st.committed_time;
+            let n = if st.steps_from.0.to_bits() == at.to_bits() { st.steps_from.1 } else { 0 };
+            st.steps_from = (at, n + 1);
+            req.request_id = format!("parts-{:016x}-{n}", at.to_bits());
+        }
+        // Every attempt of every part states where the step starts, so that
+        // a retry agrees with the parts that did not need one.
+        if !fixed_time {
+            req.expected_time = Some(st.committed_time);
+        }
+    }
     let id = req.request_id.clone();
     let start_from = st.committed_time;
     let mut attempt = 0u32;
@@ -171,6 +193,7 @@ pub(crate) unsafe fn run(
                 // committed time the first attempt started from.
                 req = request(d.id(), dt, loads, o)?.0;
                 req.request_id = id.clone();
+                req.part = st.part;
                 if !fixed_time {
                     req.expected_time = Some(start_from);
                 }

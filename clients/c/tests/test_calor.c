@@ -151,7 +151,7 @@ static void threads(calor_client *c) {
 
 static void suite(const char *addr) {
   /* ---- connection and its errors */
-  CHECK(strcmp(calor_version(), "0.1.0") == 0, "version %s", calor_version());
+  CHECK(strcmp(calor_version(), "0.2.0") == 0, "version %s", calor_version());
   CHECK(strcmp(calor_status_name(CALOR_ABORTED), "ABORTED") == 0, "status name");
   calor_client *bad = NULL;
   calor_status s = calor_connect("127.0.0.1:1", NULL, NULL, 5.0, &bad);

@@ -23,6 +23,7 @@ e.g. ``"SOLVER_DIVERGED"``), ``field`` (the refused request field),
 from __future__ import annotations
 
 import dataclasses
+import struct
 import time
 import uuid
 from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
@@ -207,6 +208,8 @@ def _enum(table, value, name):
 
 def _points(a, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
+    if a.size == 0:
+        a = a.reshape(0, 3)  # a part that holds no face
     if a.ndim != 2 or a.shape[1] != 3:
         raise InvalidArgument(f"{name}: expected an (n, 3) array, got shape {a.shape}")
     return a
@@ -274,6 +277,30 @@ class Domain:
             for b in created.boundaries:
                 self.boundaries[b.name] = self._read_boundary(b.name, b.elements)
         self.interfaces: Dict[str, int] = {}
+        #: (index, count) of the part this handle speaks for (:meth:`set_part`), or None.
+        self.part: Optional[Tuple[int, int]] = None
+        self._steps_from = (self.info.committed_time, 0)
+
+    def set_part(self, index: int, count: int) -> None:
+        """Makes this handle speak for part ``index`` of a participant of ``count``
+        parts (one rank of an MPI-parallel flow code: its rank and size; see
+        docs/coupling.md, "Partitioned interfaces"). Each part opens its own
+        handle (:meth:`Client.domain` with the id rank 0 created) on its own
+        connection. From then on :meth:`register_interface` registers this
+        part's faces (none is valid) and returns once every part has; :meth:`step`
+        sends and receives this part's faces, and the daemon steps once every
+        part has sent the step (the parts step in lockstep: the default request
+        id is made of the committed time and this handle's step count, alike on
+        every part); :meth:`commit` and :meth:`rollback` are collective the same
+        way. A part that does not arrive in time fails the call for every part
+        (:class:`Aborted`, reason ``PARTS_MISSING``). ``count=1``: whole again."""
+        if not (1 <= count <= 4096 and 0 <= index < count):
+            raise InvalidArgument(f"part: index {index} of count {count} is not 0 <= index < count <= 4096",
+                                  field="part")
+        self.part = (index, count) if count > 1 else None
+
+    def _part(self):
+        return pb.Part(index=self.part[0], count=self.part[1]) if self.part else None
 
     def _read_boundary(self, name: str, n: Optional[int] = None) -> Boundary:
         pts = nrm = area = None
@@ -316,7 +343,7 @@ class Domain:
         a = _vector(areas, "areas")
         q = self._c._rpc("RegisterInterface", pb.RegisterInterfaceRequest(
             domain_id=self.id, boundary=boundary, centres=c.ravel().tolist(), areas=a.tolist(),
-            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched)).quality
+            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched, part=self._part())).quality
         self.interfaces[boundary] = len(a)
         return q
 
@@ -352,11 +379,20 @@ class Domain:
                 t_ref=_vector(t, f"mixed[{name}].t_ref").tolist())))
         for name in keep:
             loads.append(pb.InterfaceLoad(interface=name, keep=pb.KeepValues()))
+        start_from = self.info.committed_time
+        if self.part and not request_id:
+            # Every part names the step alike (see set_part).
+            at, n = self._steps_from
+            n = n if at == start_from else 0
+            self._steps_from = (start_from, n + 1)
+            request_id = "parts-%016x-%d" % (struct.unpack("<Q", struct.pack("<d", start_from))[0], n)
         req = pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads,
-                             request_id=request_id or uuid.uuid4().hex)
+                             request_id=request_id or uuid.uuid4().hex, part=self._part())
         if expected_time is not None:
             req.expected_time = float(expected_time)
-        start_from = self.info.committed_time
+        elif self.part:
+            # Every attempt of every part states where the step starts.
+            req.expected_time = start_from
         attempt = 0
         while True:
             try:
@@ -380,17 +416,18 @@ class Domain:
         nothing advanced (those the last step answered, a pending tentative
         step's while one is pending); ``interfaces`` empty: every registered one."""
         r = self._c._rpc("ReadWallTemperatures", pb.ReadWallTemperaturesRequest(
-            domain_id=self.id, interfaces=list(interfaces)))
+            domain_id=self.id, interfaces=list(interfaces), part=self._part()))
         return {t.interface: np.array(t.t_wall) for t in r.temperatures}
 
     def commit(self) -> pb.Domain:
-        """Accepts the pending tentative step."""
-        self.info = self._c._rpc("Commit", pb.CommitRequest(domain_id=self.id)).domain
+        """Accepts the pending tentative step (collective for a part; repeated
+        right after an applied commit, it answers as that one did)."""
+        self.info = self._c._rpc("Commit", pb.CommitRequest(domain_id=self.id, part=self._part())).domain
         return self.info
 
     def rollback(self) -> pb.Domain:
         """Back to the last committed state."""
-        self.info = self._c._rpc("Rollback", pb.RollbackRequest(domain_id=self.id)).domain
+        self.info = self._c._rpc("Rollback", pb.RollbackRequest(domain_id=self.id, part=self._part())).domain
         return self.info
 
     def _read(self, field, chunk_values: int = 0) -> np.ndarray:

@@ -1,0 +1,273 @@
+//! Partitioned interfaces: a flow code of P ranks registers one interface
+//! in P parts, each rank its own faces, and steps it collectively
+//! (docs/coupling.md, "Partitioned interfaces").
+//!
+//! The parts' faces are joined in part order (part 0's faces, then part
+//! 1's, ...) into one [`InterfaceSpec`]; the map is built on the joined
+//! faces in its canonical order ([`InterfaceMap`]), so the same faces split
+//! over any number of parts, in any order, give the same values bit for
+//! bit. A collective step's inputs are joined the same way into one step
+//! over the whole interfaces, and its answer is cut back into each part's
+//! faces. Everything here is synchronous and transport-free: waiting for the
+//! parts to arrive is the service's (`service::gather`).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::ops::Range;
+
+use super::session::{fingerprint, InterfaceValues, StepInput, StepOutput};
+use super::{FaceLoads, InterfaceMap, InterfaceSpec};
+use crate::error::{CalorError, Result};
+
+/// Most parts one interface may have [-]: far above the ranks of a flow
+/// code that shares one daemon, and a bound on what a request can make the
+/// daemon hold while it waits.
+pub const MAX_PARTS: usize = 4096;
+
+/// Which part of a partitioned participant a call comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Part {
+    /// The part's index, `0 ≤ index < count` [-].
+    pub index: usize,
+    /// The participant's parts, `1 ≤ count ≤ MAX_PARTS` [-].
+    pub count: usize,
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
+    CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
+}
+
+impl Part {
+    /// A call that is not partitioned: the only part of one.
+    pub const WHOLE: Part = Part { index: 0, count: 1 };
+
+    /// Part `index` of `count`; a count of 0 (a message without a part) is
+    /// [`Part::WHOLE`] when the index is 0 too.
+    pub fn new(index: u64, count: u64) -> Result<Part> {
+        if count == 0 && index == 0 {
+            return Ok(Part::WHOLE);
+        }
+        if count == 0 || count > MAX_PARTS as u64 {
+            return Err(invalid("part.count", format!("{count} is not a part count in 1..={MAX_PARTS}")));
+        }
+        if index >= count {
+            return Err(invalid("part.index", format!("{index} is not below the part count {count}")));
+        }
+        Ok(Part { index: index as usize, count: count as usize })
+    }
+
+    /// Whether the call is not partitioned.
+    pub fn is_whole(&self) -> bool {
+        self.count == 1
+    }
+}
+
+/// The range of part `k`'s faces in the joined face arrays of `spec`.
+pub(crate) fn faces_of(spec: &InterfaceSpec, k: usize) -> Range<usize> {
+    let counts = spec.part_faces();
+    let start: usize = counts[..k].iter().sum();
+    start..start + counts[k]
+}
+
+/// Joins the registrations of every part (`specs[k]` is part k's) into one
+/// spec. The parts must agree on the boundary, the tolerance and
+/// `allow_unmatched`.
+pub(crate) fn join_specs(specs: Vec<InterfaceSpec>) -> Result<InterfaceSpec> {
+    let first = specs.first().ok_or_else(|| invalid("part", "no part registered"))?.clone();
+    let mut joined = InterfaceSpec { centres: Vec::new(), areas: Vec::new(), parts: Vec::new(), ..first.clone() };
+    for (k, s) in specs.into_iter().enumerate() {
+        if s.boundary != first.boundary {
+            return Err(invalid(format!("parts[{k}].boundary"), format!("`{}`, part 0 `{}`", s.boundary, first.boundary)));
+        }
+        if s.tolerance.map(f64::to_bits) != first.tolerance.map(f64::to_bits) {
+            return Err(invalid(
+                format!("parts[{k}].tolerance"),
+                format!("{:?} m, part 0 {:?} m: the parts of one interface share one tolerance", s.tolerance, first.tolerance),
+            ));
+        }
+        if s.allow_unmatched != first.allow_unmatched {
+            return Err(invalid(format!("parts[{k}].allow_unmatched"), "differs from part 0's"));
+        }
+        if s.areas.len() != s.centres.len() {
+            return Err(invalid(
+                format!("parts[{k}].areas"),
+                format!("{} areas for {} face centres", s.areas.len(), s.centres.len()),
+            ));
+        }
+        joined.parts.push(s.centres.len());
+        joined.centres.extend(s.centres);
+        joined.areas.extend(s.areas);
+    }
+    Ok(joined)
+}
+
+/// The face loads of `values` (none for `Keep`).
+fn face_loads(values: &InterfaceValues) -> Option<FaceLoads<'_>> {
+    match values {
+        InterfaceValues::Flux(q) => Some(FaceLoads::Flux(q)),
+        InterfaceValues::Robin(h, t) => Some(FaceLoads::Robin(h, t)),
+        InterfaceValues::Mixed(q, h, t) => Some(FaceLoads::Mixed(q, h, t)),
+        InterfaceValues::Keep => None,
+    }
+}
+
+fn kind(values: &InterfaceValues) -> &'static str {
+    match values {
+        InterfaceValues::Flux(_) => "flux",
+        InterfaceValues::Robin(..) => "robin",
+        InterfaceValues::Mixed(..) => "mixed",
+        InterfaceValues::Keep => "keep",
+    }
+}
+
+/// Checks one part's step as it arrives, against its own faces: every
+/// interface it loads is registered in `part.count` parts, and its arrays
+/// hold this part's faces with valid values. Errors name the part's own
+/// fields (`loads[0].flux.q[12]`), so that the rank at fault reads them.
+pub(crate) fn check_part(maps: &BTreeMap<String, InterfaceMap>, input: &StepInput, part: Part) -> Result<()> {
+    for (i, (name, values)) in input.loads.iter().enumerate() {
+        let map = maps.get(name).ok_or_else(|| CalorError::NotFound { kind: "interface", name: name.clone() })?;
+        let counts = map.spec.part_faces();
+        if counts.len() != part.count {
+            return Err(invalid(
+                format!("loads[{i}].interface"),
+                format!("`{name}` is registered in {} part(s); this step is part of {}", counts.len(), part.count),
+            ));
+        }
+        if input.loads[..i].iter().any(|(n, _)| n == name) {
+            return Err(invalid(format!("loads[{i}].interface"), format!("`{name}` is listed twice")));
+        }
+        if let Some(fl) = face_loads(values) {
+            fl.check(counts[part.index]).map_err(|e| match e {
+                CalorError::InvalidArgument { field, reason } => {
+                    invalid(format!("loads[{i}].{field}"), format!("interface `{name}`, part {}: {reason}", part.index))
+                }
+                e => e,
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// Joins the parts' steps (`parts[k]` is part k's, each checked by
+/// [`check_part`]) into one step over the whole interfaces. The parts must
+/// agree on dt, tentative, expected_time and request_id, and send one kind
+/// of load per interface; a part that holds no face of an interface may
+/// leave it out.
+pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInput]) -> Result<StepInput> {
+    let first = parts.first().ok_or_else(|| invalid("part", "no part arrived"))?;
+    for (k, p) in parts.iter().enumerate().skip(1) {
+        let differs = |field: &str, a: String, b: String| {
+            invalid(format!("parts[{k}].{field}"), format!("{a}, part 0 {b}: the parts of one step must agree"))
+        };
+        if p.dt.to_bits() != first.dt.to_bits() {
+            return Err(differs("dt", format!("{} s", p.dt), format!("{} s", first.dt)));
+        }
+        if p.tentative != first.tentative {
+            return Err(differs("tentative", p.tentative.to_string(), first.tentative.to_string()));
+        }
+        if p.expected_time.map(f64::to_bits) != first.expected_time.map(f64::to_bits) {
+            return Err(differs("expected_time", format!("{:?}", p.expected_time), format!("{:?}", first.expected_time)));
+        }
+        if p.request_id != first.request_id {
+            return Err(differs("request_id", format!("`{}`", p.request_id), format!("`{}`", first.request_id)));
+        }
+    }
+    let names: BTreeSet<&String> = parts.iter().flat_map(|p| p.loads.iter().map(|(n, _)| n)).collect();
+    let mut loads = Vec::with_capacity(names.len());
+    for name in names {
+        let map = &maps[name];
+        let counts = map.spec.part_faces();
+        let of = |k: usize| parts[k].loads.iter().find(|(n, _)| n == name).map(|(_, v)| v);
+        // The kind the parts with values send; those without must hold no face.
+        let sent: Vec<(usize, &InterfaceValues)> =
+            (0..parts.len()).filter_map(|k| of(k).filter(|v| !matches!(v, InterfaceValues::Keep)).map(|v| (k, v))).collect();
+        let Some(&(k0, v0)) = sent.first() else {
+            loads.push((name.clone(), InterfaceValues::Keep));
+            continue;
+        };
+        if let Some(&(k, v)) = sent.iter().find(|(_, v)| kind(v) != kind(v0)) {
+            return Err(invalid(
+                format!("parts[{k}].loads"),
+                format!(
+                    "part {k} sends {} values for `{name}`, part {k0} {}: the parts send one kind per interface",
+                    kind(v),
+                    kind(v0)
+                ),
+            ));
+        }
+        if let Some(k) = (0..parts.len()).find(|&k| counts[k] > 0 && !sent.iter().any(|(j, _)| *j == k)) {
+            return Err(invalid(
+                format!("parts[{k}].loads"),
+                format!("part {k} holds {} faces of `{name}` and sends no values for them; part {k0} does", counts[k]),
+            ));
+        }
+        let cat = |pick: fn(&InterfaceValues) -> &Vec<f64>| -> Vec<f64> {
+            (0..parts.len()).filter_map(|k| of(k)).filter(|v| !matches!(v, InterfaceValues::Keep)).flat_map(|v| pick(v).iter().copied()).collect()
+        };
+        let values = match v0 {
+            InterfaceValues::Flux(_) => InterfaceValues::Flux(cat(|v| match v {
+                InterfaceValues::Flux(q) => q,
+                _ => unreachable!("one kind"),
+            })),
+            InterfaceValues::Robin(..) => InterfaceValues::Robin(
+                cat(|v| match v {
+                    InterfaceValues::Robin(h, _) => h,
+                    _ => unreachable!("one kind"),
+                }),
+                cat(|v| match v {
+                    InterfaceValues::Robin(_, t) => t,
+                    _ => unreachable!("one kind"),
+                }),
+            ),
+            InterfaceValues::Mixed(..) => InterfaceValues::Mixed(
+                cat(|v| match v {
+                    InterfaceValues::Mixed(q, _, _) => q,
+                    _ => unreachable!("one kind"),
+                }),
+                cat(|v| match v {
+                    InterfaceValues::Mixed(_, h, _) => h,
+                    _ => unreachable!("one kind"),
+                }),
+                cat(|v| match v {
+                    InterfaceValues::Mixed(_, _, t) => t,
+                    _ => unreachable!("one kind"),
+                }),
+            ),
+            InterfaceValues::Keep => unreachable!("keep is not sent"),
+        };
+        loads.push((name.clone(), values));
+    }
+    Ok(StepInput { loads, ..first.clone() })
+}
+
+/// Per-part fingerprints of a collective step, for its parts' retries.
+pub(crate) fn fingerprints(parts: &[StepInput]) -> Vec<u64> {
+    parts.iter().map(fingerprint).collect()
+}
+
+/// Part `part`'s share of wall temperatures over whole interfaces: the
+/// interfaces registered in `part.count` parts, each cut to the part's faces.
+pub(crate) fn part_temperatures(
+    maps: &BTreeMap<String, InterfaceMap>,
+    temperatures: Vec<(String, Vec<f64>)>,
+    part: Part,
+) -> Vec<(String, Vec<f64>)> {
+    if part.is_whole() {
+        return temperatures;
+    }
+    temperatures
+        .into_iter()
+        .filter_map(|(name, t)| {
+            let spec = &maps.get(&name)?.spec;
+            (spec.part_faces().len() == part.count).then(|| {
+                let r = faces_of(spec, part.index);
+                (name, t[r].to_vec())
+            })
+        })
+        .collect()
+}
+
+/// Part `part`'s answer of a collective step's answer.
+pub(crate) fn part_output(maps: &BTreeMap<String, InterfaceMap>, out: &StepOutput, part: Part) -> StepOutput {
+    StepOutput { temperatures: part_temperatures(maps, out.temperatures.clone(), part), ..out.clone() }
+}
