@@ -6,7 +6,7 @@ mod common;
 use std::time::Duration;
 
 use calor::service::proto::{self, interface_load::Values, FluxValues, RobinValues};
-use common::daemon::{dir, field, slab, slab_scene, status_bytes, step, Daemon};
+use common::daemon::{dir, field, flux, slab, slab_scene, status_bytes, step, Daemon};
 use tonic::{Code, Request};
 use tonic_types::StatusExt;
 
@@ -39,18 +39,18 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
     // A plain step while one is pending is out of order.
     let err = c.step(step(&id, 2.0, false, q1.clone())).await.unwrap_err();
     assert_eq!(err.code(), Code::FailedPrecondition, "{err:?}");
-    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
+    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
     assert!(!info.pending && info.time == 0.0 && info.steps == 0, "{info:?}");
     let (t, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
     assert!(t.iter().all(|&v| v == 300.0), "rollback restores the initial field exactly");
     let again = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
     assert_eq!(wall(&again), wall(&a));
-    let info = c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
+    let info = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
     assert!(!info.pending && info.time == 2.0 && info.committed_time == 2.0, "{info:?}");
-    let err = c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap_err();
+    let err = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap_err();
     assert_eq!(err.code(), Code::FailedPrecondition);
     // Committed: a rollback now has nothing to undo.
-    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap().into_inner().domain.unwrap();
+    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
     assert_eq!(info.time, 2.0);
     // A plain step commits itself; Robin loads work the same way.
     let robin = proto::InterfaceLoad {
@@ -624,7 +624,7 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
     let id = grid_slab(&mut c, &scene).await;
     for k in 0..3 {
         c.step(restart_step(&id, k, true)).await.unwrap();
-        c.commit(proto::CommitRequest { domain_id: id.clone() }).await.unwrap();
+        c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap();
     }
     // A tentative step is pending when the daemon is stopped: it is rolled back.
     c.step(restart_step(&id, 99, true)).await.unwrap();
@@ -870,7 +870,7 @@ async fn gpu_domains_repeat_tentative_steps_bit_for_bit_and_agree_with_the_cpu()
         let a = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
         let again = c.step(step(&id, 20.0, true, vec![3e4; n])).await.unwrap().into_inner();
         assert_eq!(wall(&a), wall(&again), "{backend:?}: a repeated tentative step is bit for bit the same");
-        c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap();
+        c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap();
         assert!(field(&mut c, &id, proto::Field::Temperature, 0).await.0.iter().all(|&t| t == 300.0));
         let r = c.step(step(&id, 20.0, false, vec![3e4; n])).await.unwrap().into_inner();
         assert_eq!(wall(&r), wall(&a));
@@ -1244,6 +1244,7 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     let read = |names: Vec<&str>| proto::ReadWallTemperaturesRequest {
         domain_id: id.clone(),
         interfaces: names.into_iter().map(str::to_string).collect(),
+        part: None,
     };
     // Before any step: the initial state, uniform 300 K, at t = 0.
     let r0 = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
@@ -1268,7 +1269,7 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     let r = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
     assert_eq!(r.temperatures[0].t_wall, b.temperatures[0].t_wall);
     assert_eq!((r.time, r.committed_time, r.pending), (3.0, 2.0, true));
-    c.rollback(proto::RollbackRequest { domain_id: id.clone() }).await.unwrap();
+    c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap();
     let r = c.read_wall_temperatures(read(vec![])).await.unwrap().into_inner();
     assert_eq!(r.temperatures[0].t_wall, a.temperatures[0].t_wall);
     // Refusals: an unknown interface or domain, an interface asked twice.
@@ -1279,7 +1280,7 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");
     assert!(err.message().contains("interfaces[1]"), "{err:?}");
     let err = c
-        .read_wall_temperatures(proto::ReadWallTemperaturesRequest { domain_id: "nope".into(), interfaces: vec![] })
+        .read_wall_temperatures(proto::ReadWallTemperaturesRequest { domain_id: "nope".into(), interfaces: vec![], part: None })
         .await
         .unwrap_err();
     assert_eq!(err.code(), Code::NotFound, "{err:?}");
@@ -1305,4 +1306,293 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     let err = c.step(plain(&id, vec![keep.clone(), keep])).await.unwrap_err();
     assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");
     assert!(err.message().contains("loads[1].interface"), "{err:?}");
+}
+
+/// The parts of a participant: part k's faces, by their index among all faces.
+fn split(faces: usize, parts: usize, shuffle: bool) -> Vec<Vec<usize>> {
+    let mut order: Vec<usize> = (0..faces).collect();
+    if shuffle {
+        // A fixed permutation (a decomposition numbers faces its own way).
+        order.sort_by_key(|&f| (f * 7919) % faces);
+    }
+    // The last part holds no face when there are several (a rank without the patch).
+    let holding = if parts > 2 { parts - 1 } else { parts };
+    let mut out = vec![Vec::new(); parts];
+    for (i, f) in order.into_iter().enumerate() {
+        out[i * holding / faces].push(f);
+    }
+    out
+}
+
+fn part(index: usize, count: usize) -> Option<proto::Part> {
+    Some(proto::Part { index: index as u32, count: count as u32 })
+}
+
+/// Registers the grid faces of the slab's `wet` face in `parts` (each part
+/// on its own connection, in reverse order) and answers each part's quality.
+async fn register_parts(
+    daemon: &Daemon,
+    id: &str,
+    centres: &[f64],
+    areas: &[f64],
+    parts: &[Vec<usize>],
+) -> Vec<proto::InterfaceQuality> {
+    let mut calls = Vec::new();
+    for (k, faces) in parts.iter().enumerate().rev() {
+        let mut c = daemon.client().await;
+        let req = proto::RegisterInterfaceRequest {
+            domain_id: id.into(),
+            boundary: "wet".into(),
+            centres: faces.iter().flat_map(|&f| centres[3 * f..3 * f + 3].to_vec()).collect(),
+            areas: faces.iter().map(|&f| areas[f]).collect(),
+            part: part(k, parts.len()),
+            ..Default::default()
+        };
+        calls.push(tokio::spawn(async move { c.register_interface(req).await.map(|r| r.into_inner().quality.unwrap()) }));
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let mut out = Vec::new();
+    for c in calls {
+        out.push(c.await.unwrap().unwrap());
+    }
+    out.reverse();
+    out
+}
+
+/// One collective step: part k sends `q` at its faces; answers the wall
+/// temperatures of every face, gathered back into the global order, and part 0's answer.
+async fn step_parts(
+    clients: &mut [Client],
+    id: &str,
+    parts: &[Vec<usize>],
+    q: &[f64],
+    dt: f64,
+    tentative: bool,
+    request_id: &str,
+) -> (Vec<f64>, proto::StepResponse) {
+    let mut calls = Vec::new();
+    for (k, faces) in parts.iter().enumerate() {
+        let mut c = clients[k].clone();
+        let mut req = step(id, dt, tentative, faces.iter().map(|&f| q[f]).collect());
+        req.part = part(k, parts.len());
+        req.request_id = request_id.into();
+        calls.push(tokio::spawn(async move { c.step(req).await.map(|r| r.into_inner()) }));
+    }
+    let mut t = vec![f64::NAN; q.len()];
+    let mut first = None;
+    for (k, call) in calls.into_iter().enumerate() {
+        let r = call.await.unwrap().unwrap();
+        let tw = &r.temperatures[0].t_wall;
+        assert_eq!(tw.len(), parts[k].len(), "part {k} is answered its own faces");
+        for (i, &f) in parts[k].iter().enumerate() {
+            t[f] = tw[i];
+        }
+        first.get_or_insert(r);
+    }
+    (t, first.unwrap())
+}
+
+/// A participant of 1, 2 or 4 parts (ranks), each registering and stepping
+/// only its own faces over its own connection, in any order and with one
+/// part holding no face, gets the temperatures of the unpartitioned
+/// interface bit for bit; collective tentative steps and commits too.
+#[tokio::test(flavor = "multi_thread")]
+async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_bit() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    // Faces finer than the elements (several per quadrature sample), so
+    // that the order of the map's sums shows in the last bits.
+    let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 13, 17);
+    let n = areas.len();
+    let q = |k: usize| -> Vec<f64> { (0..n).map(|f| 2e4 + 917.3 * (f as f64 * 0.71).sin() - 3e3 * k as f64).collect() };
+    let mut reference: Option<Vec<Vec<u64>>> = None;
+    for (parts, shuffle) in [(1, false), (2, true), (4, true), (4, false)] {
+        let split = split(n, parts, shuffle);
+        let mut c = daemon.client().await;
+        let id = c
+            .create_domain(proto::CreateDomainRequest { scene_toml: scene.clone(), ..Default::default() })
+            .await
+            .unwrap()
+            .into_inner()
+            .domain
+            .unwrap()
+            .domain_id;
+        let qualities = register_parts(&daemon, &id, &centres, &areas, &split).await;
+        for (k, qa) in qualities.iter().enumerate() {
+            // The quality covers the whole interface; the part's own counts beside it.
+            assert_eq!((qa.faces, qa.parts, qa.part_faces), (n as u64, parts as u32, split[k].len() as u64), "{qa:?}");
+            assert!(qa.area_mismatch.abs() < 1e-12 && qa.unmatched == 0, "{qa:?}");
+        }
+        let mut clients = Vec::new();
+        for _ in 0..parts {
+            clients.push(daemon.client().await);
+        }
+        let mut walls = Vec::new();
+        for k in 0..3 {
+            let (t, r) = step_parts(&mut clients, &id, &split, &q(k), 2.0, false, &format!("s{k}")).await;
+            assert!(!r.replayed && r.time == 2.0 * (k + 1) as f64, "{r:?}");
+            walls.push(t.iter().map(|t| t.to_bits()).collect::<Vec<_>>());
+        }
+        // Two tentative iterations of one step, then a collective commit.
+        let (t1, _) = step_parts(&mut clients, &id, &split, &q(7), 2.0, true, "").await;
+        let (t2, r) = step_parts(&mut clients, &id, &split, &q(8), 2.0, true, "").await;
+        assert!(r.tentative && r.committed_time == 6.0 && t1 != t2, "{r:?}");
+        let mut commits = Vec::new();
+        for (k, c) in clients.iter().enumerate() {
+            let mut c = c.clone();
+            let req = proto::CommitRequest { domain_id: id.clone(), part: part(k, parts) };
+            commits.push(tokio::spawn(async move { c.commit(req).await.map(|r| r.into_inner().domain.unwrap()) }));
+        }
+        for call in commits {
+            let dom = call.await.unwrap().unwrap();
+            assert!(!dom.pending && dom.committed_time == 8.0, "{dom:?}");
+        }
+        walls.push(t2.iter().map(|t| t.to_bits()).collect());
+        match &reference {
+            None => reference = Some(walls),
+            Some(r) => assert_eq!(r, &walls, "{parts} parts (shuffled: {shuffle}) differ from the whole interface"),
+        }
+        // A part's retry of an applied step is answered again, applied once.
+        if parts > 1 {
+            let k = 1;
+            let mut req = step(&id, 2.0, false, split[k].iter().map(|&f| q(2)[f]).collect());
+            req.part = part(k, parts);
+            req.request_id = "s2".into();
+            let again = clients[k].step(req.clone()).await.unwrap().into_inner();
+            assert!(again.replayed, "{again:?}");
+            let bits: Vec<u64> = split[k].iter().map(|&f| reference.as_ref().unwrap()[2][f]).collect();
+            assert_eq!(again.temperatures[0].t_wall.iter().map(|t| t.to_bits()).collect::<Vec<_>>(), bits);
+            req.loads = flux(vec![1.0; split[k].len()]);
+            let e = clients[k].step(req).await.unwrap_err();
+            assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+            let dom = c.get_domain(proto::GetDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
+            assert_eq!(dom.domain.unwrap().time, 8.0, "nothing applied by the retries");
+        }
+    }
+}
+
+/// A part that never arrives fails the step for the parts that did, ABORTED
+/// with the missing part named and nothing applied; so does a part whose
+/// call ends while it waits (a killed rank), at once; a part that leaves
+/// while the step runs stops it, and the step is undone.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_missing_or_killed_part_fails_the_collective_step_with_nothing_applied() {
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &["--part-wait", "0.5"]);
+    let mut c = daemon.client().await;
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let id = c
+        .create_domain(proto::CreateDomainRequest { scene_toml: scene, ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner()
+        .domain
+        .unwrap()
+        .domain_id;
+    let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
+    let split = split(areas.len(), 3, false);
+    register_parts(&daemon, &id, &centres, &areas, &split).await;
+    let req = |k: usize, dt: f64| {
+        let mut r = step(&id, dt, false, vec![3e4; split[k].len()]);
+        r.part = part(k, 3);
+        r
+    };
+    let time = |mut c: Client, id: String| async move {
+        c.get_domain(proto::GetDomainRequest { domain_id: id }).await.unwrap().into_inner().domain.unwrap()
+    };
+    // Part 1 never comes: parts 0 and 2 are refused after the wait, naming it.
+    let started = std::time::Instant::now();
+    let (mut c0, mut c2) = (daemon.client().await, daemon.client().await);
+    let (a, b) = tokio::join!(c0.step(req(0, 1.0)), c2.step(req(2, 1.0)));
+    for e in [a.unwrap_err(), b.unwrap_err()] {
+        assert_eq!(e.code(), Code::Aborted, "{e:?}");
+        let info = e.get_error_details().error_info().cloned().unwrap();
+        assert_eq!((info.reason.as_str(), info.metadata["missing_parts"].as_str()), ("PARTS_MISSING", "1"), "{info:?}");
+        assert!(e.message().contains("missing parts: 1"), "{}", e.message());
+    }
+    assert!(started.elapsed() >= Duration::from_millis(450), "{:?}", started.elapsed());
+    let dom = time(c.clone(), id.clone()).await;
+    assert!(dom.time == 0.0 && dom.steps == 0, "{dom:?}");
+
+    // Part 2's call is dropped while it waits (its rank killed): part 0,
+    // waiting too, is refused at once, long before the wait would end.
+    let mut c0 = daemon.client().await;
+    let r0 = req(0, 1.0);
+    let waiting = tokio::spawn(async move { c0.step(r0).await });
+    let mut c2 = daemon.client().await;
+    let r2 = req(2, 1.0);
+    let killed = tokio::spawn(async move { c2.step(r2).await });
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let cut = std::time::Instant::now();
+    killed.abort();
+    let e = waiting.await.unwrap().unwrap_err();
+    assert_eq!(e.code(), Code::Aborted, "{e:?}");
+    let info = e.get_error_details().error_info().cloned().unwrap();
+    assert_eq!(info.metadata["missing_parts"], "1,2", "{info:?}");
+    assert!(cut.elapsed() < Duration::from_millis(300), "{:?}", cut.elapsed());
+
+    // Every part arrives with a step of many explicit substeps; part 1 is
+    // killed while it runs: the others get an error, and the domain is at
+    // its committed state.
+    let mut calls = Vec::new();
+    for k in 0..3 {
+        let mut ck = daemon.client().await;
+        let r = req(k, 2.0e5);
+        calls.push(tokio::spawn(async move { ck.step(r).await }));
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    calls[1].abort();
+    for (k, call) in calls.into_iter().enumerate() {
+        if k == 1 {
+            continue;
+        }
+        let e = call.await.unwrap().unwrap_err();
+        assert_eq!(e.code(), Code::Aborted, "part {k}: {e:?}");
+    }
+    let dom = time(c.clone(), id.clone()).await;
+    assert!(dom.time == 0.0 && dom.steps == 0 && !dom.pending, "{dom:?}");
+    // And the parts step again afterwards.
+    let mut calls = Vec::new();
+    for k in 0..3 {
+        let mut ck = daemon.client().await;
+        let r = req(k, 1.0);
+        calls.push(tokio::spawn(async move { ck.step(r).await }));
+    }
+    for call in calls {
+        assert_eq!(call.await.unwrap().unwrap().into_inner().time, 1.0);
+    }
+}
+
+/// GetDomain after a Step has answered shows that step (the summary is
+/// written before the answer, also with periodic saves); a Commit retried
+/// after an applied one answers as it did; page tokens are only those issued.
+#[tokio::test(flavor = "multi_thread")]
+async fn answers_are_what_the_domain_is_and_retried_commits_and_bad_tokens_are_handled() {
+    let d = dir();
+    let state = d.path().join("state");
+    let daemon = Daemon::start(d.path(), &["--state-dir", &common::daemon::s(state), "--save-every", "0.001"]);
+    let mut c = daemon.client().await;
+    let (id, n) = slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
+    for k in 0..20 {
+        let r = c.step(step(&id, 0.25, false, vec![1e4; n])).await.unwrap().into_inner();
+        let got = c.get_domain(proto::GetDomainRequest { domain_id: id.clone() }).await.unwrap().into_inner();
+        assert_eq!(got.domain.unwrap().time, r.time, "step {k}");
+    }
+    c.step(step(&id, 0.25, true, vec![1e4; n])).await.unwrap();
+    let first = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner();
+    let again = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner();
+    assert_eq!(first.domain, again.domain);
+    c.step(step(&id, 0.25, false, vec![1e4; n])).await.unwrap();
+    let e = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap_err();
+    assert_eq!(e.code(), Code::FailedPrecondition, "{e:?}");
+    slab(&mut c, &slab_scene(0.05, 0.02, 0.02, 0.005)).await;
+    let p = c.list_domains(proto::ListDomainsRequest { page_size: 1, page_token: String::new() }).await.unwrap();
+    let token = p.into_inner().next_page_token;
+    for bad in ["not-a-token".to_string(), format!("{token}x")] {
+        let e = c.list_domains(proto::ListDomainsRequest { page_size: 1, page_token: bad }).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+    }
+    let next = c.list_domains(proto::ListDomainsRequest { page_size: 1, page_token: token }).await.unwrap();
+    assert_eq!(next.into_inner().domains.len(), 1);
 }

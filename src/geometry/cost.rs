@@ -133,19 +133,31 @@ impl BuildCost {
     /// lattice's origin and cells per axis.
     fn of_shapes(shapes: &[Shape], dx: f64, m: i64) -> Result<(BuildCost, DVec3, [usize; 3])> {
         let max_cells = 8.0 * crate::scene::MAX_PARTICLES;
-        let too_many = |cells: String| {
+        // The lattice's cells from the bodies' bounds, in f64 (no overflow).
+        let extent = shapes.iter().map(Shape::bounds).fold(None, |acc: Option<(DVec3, DVec3)>, (l, h)| {
+            Some(acc.map_or((l, h), |(a, b)| (a.min(l), b.max(h))))
+        });
+        let estimate = extent.map_or(0.0, |(l, h)| {
+            let n = (h - l) / dx + DVec3::splat(2.0 * m as f64 + 1.0);
+            n.x * n.y * n.z
+        });
+        let too_many = |cells: f64| {
             CalorError::invalid(
                 "numerics",
                 "spacing",
                 format!(
-                    "the bounding lattice would hold {cells} cells, more than {max_cells:.0e}; coarsen the spacing"
+                    "{dx:e} m gives a bounding lattice of {cells:.3e} cells, more than the limit of {max_cells:.0e} \
+                     cells (8 × the {:.0e}-particle limit): bodies that filled their bounds would hold {cells:.3e} \
+                     particles; a spacing of at least {:.3e} m fits",
+                    crate::scene::MAX_PARTICLES,
+                    dx * (cells / max_cells).cbrt()
                 ),
             )
         };
-        let (origin, dims) = frame(shapes, dx, m).ok_or_else(|| too_many("more than 2^64".into()))?;
+        let (origin, dims) = frame(shapes, dx, m).ok_or_else(|| too_many(estimate))?;
         let cells = (dims[0] * dims[1] * dims[2]) as u64;
         if cells as f64 > max_cells {
-            return Err(too_many(cells.to_string()));
+            return Err(too_many(cells as f64));
         }
         // Rows along the longest axis `a`; (b, c) index the rows.
         let a = (0..3).max_by_key(|&k| dims[k]).unwrap_or(0);

@@ -68,14 +68,47 @@ fn page_size(v: i32) -> Result<usize, Status> {
     }
 }
 
-/// The next page's token: the last key of this page (opaque to clients), or
-/// empty on the last page.
+/// A per-daemon key that signs page tokens: a token is valid only as this
+/// daemon issued it.
+fn token_key() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    static KEY: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *KEY.get_or_init(|| {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u128(std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+        h.finish()
+    })
+}
+
+fn token_tag(last: &str) -> u64 {
+    let mut h = crate::snapshot::Fnv::default();
+    h.update(&token_key().to_le_bytes());
+    h.update(last.as_bytes());
+    h.finish()
+}
+
+/// The next page's token (AIP-158, opaque to clients): the last key of this
+/// page with a tag that only this daemon makes, or empty on the last page.
 fn next_token(more: bool, last: Option<&str>) -> String {
-    if more {
-        last.unwrap_or_default().to_string()
-    } else {
-        String::new()
+    match (more, last) {
+        (true, Some(last)) => format!("{last}.{:016x}", token_tag(last)),
+        _ => String::new(),
     }
+}
+
+/// The key a page token continues after ("" for the first page). A token
+/// this daemon did not issue (altered, made up, or from before a restart)
+/// is INVALID_ARGUMENT (AIP-158).
+fn page_after(token: &str) -> Result<String, Status> {
+    if token.is_empty() {
+        return Ok(String::new());
+    }
+    let bad = || invalid("page_token", "not a token this daemon issued (list again from the first page)");
+    let (last, tag) = token.rsplit_once('.').ok_or_else(bad)?;
+    if tag.len() != 16 || u64::from_str_radix(tag, 16).ok() != Some(token_tag(last)) {
+        return Err(bad());
+    }
+    Ok(last.to_string())
 }
 
 fn backend_out(name: &str) -> i32 {
@@ -152,7 +185,9 @@ fn deadline(metadata: &tonic::metadata::MetadataMap) -> Option<f64> {
 
 /// Runs `call` within the caller's deadline (`deadline` seconds, if any):
 /// past it (less [`DEADLINE_MARGIN`]) the call is dropped, which stops and
-/// undoes a step (`Registry::step`), and the answer is DEADLINE_EXCEEDED.
+/// undoes a step (`Registry::step`), stops a build, or fails a collective
+/// call for its other parts, and the answer is DEADLINE_EXCEEDED. Every
+/// call that can run long goes through it.
 async fn within<T>(
     deadline: Option<f64>,
     call: impl std::future::Future<Output = crate::Result<T>>,
@@ -245,10 +280,12 @@ fn opt_name(s: String) -> Option<String> {
 #[tonic::async_trait]
 impl Calor for CalorService {
     async fn create_domain(&self, r: Request<proto::CreateDomainRequest>) -> Reply<proto::CreateDomainResponse> {
+        let deadline = deadline(r.metadata());
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
         let max = self.registry.limits().max_message;
-        let (domain, boundaries, surfaces_omitted) = created(self.registry.create(r.scene_toml, b, p).await?, max);
+        let made = within(deadline, self.registry.create(r.scene_toml, b, p)).await?;
+        let (domain, boundaries, surfaces_omitted) = created(made, max);
         Ok(Response::new(proto::CreateDomainResponse { domain: Some(domain), boundaries, surfaces_omitted }))
     }
 
@@ -260,7 +297,7 @@ impl Calor for CalorService {
 
     async fn list_domains(&self, r: Request<proto::ListDomainsRequest>) -> Reply<proto::ListDomainsResponse> {
         let r = r.into_inner();
-        let (page, more) = self.registry.list_page(&r.page_token, page_size(r.page_size)?);
+        let (page, more) = self.registry.list_page(&page_after(&r.page_token)?, page_size(r.page_size)?);
         let next_page_token = next_token(more, page.last().map(|d| d.id.as_str()));
         Ok(Response::new(proto::ListDomainsResponse { domains: page.into_iter().map(info).collect(), next_page_token }))
     }
@@ -298,7 +335,8 @@ impl Calor for CalorService {
         &self,
         r: Request<proto::RegisterInterfaceRequest>,
     ) -> Reply<proto::RegisterInterfaceResponse> {
-        let wait = self.part_wait(deadline(r.metadata()));
+        let deadline = deadline(r.metadata());
+        let wait = self.part_wait(deadline);
         let r = r.into_inner();
         let part = part(r.part)?;
         let spec = InterfaceSpec {
@@ -309,7 +347,7 @@ impl Calor for CalorService {
             allow_unmatched: r.allow_unmatched,
             parts: Vec::new(),
         };
-        let p = self.registry.register_part(&r.domain_id, spec, part, wait).await?;
+        let p = within(deadline, self.registry.register_part(&r.domain_id, spec, part, wait)).await?;
         let q = p.quality;
         Ok(Response::new(proto::RegisterInterfaceResponse {
             quality: Some(proto::InterfaceQuality {
@@ -375,16 +413,18 @@ impl Calor for CalorService {
     }
 
     async fn commit(&self, r: Request<proto::CommitRequest>) -> Reply<proto::CommitResponse> {
-        let wait = self.part_wait(deadline(r.metadata()));
+        let deadline = deadline(r.metadata());
+        let wait = self.part_wait(deadline);
         let r = r.into_inner();
-        let domain = info(self.registry.end_part(&r.domain_id, false, part(r.part)?, wait).await?);
+        let domain = info(within(deadline, self.registry.end_part(&r.domain_id, false, part(r.part)?, wait)).await?);
         Ok(Response::new(proto::CommitResponse { domain: Some(domain) }))
     }
 
     async fn rollback(&self, r: Request<proto::RollbackRequest>) -> Reply<proto::RollbackResponse> {
-        let wait = self.part_wait(deadline(r.metadata()));
+        let deadline = deadline(r.metadata());
+        let wait = self.part_wait(deadline);
         let r = r.into_inner();
-        let domain = info(self.registry.end_part(&r.domain_id, true, part(r.part)?, wait).await?);
+        let domain = info(within(deadline, self.registry.end_part(&r.domain_id, true, part(r.part)?, wait)).await?);
         Ok(Response::new(proto::RollbackResponse { domain: Some(domain) }))
     }
 
@@ -473,17 +513,20 @@ impl Calor for CalorService {
     }
 
     async fn snapshot_domain(&self, r: Request<proto::SnapshotDomainRequest>) -> Reply<proto::SnapshotDomainResponse> {
+        let deadline = deadline(r.metadata());
         let r = r.into_inner();
-        let (path, time) = self.registry.snapshot(&r.domain_id, opt_name(r.name)).await?;
+        let (path, time) = within(deadline, self.registry.snapshot(&r.domain_id, opt_name(r.name))).await?;
         let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         Ok(Response::new(proto::SnapshotDomainResponse { path: path.display().to_string(), time, bytes }))
     }
 
     async fn restore_domain(&self, r: Request<proto::RestoreDomainRequest>) -> Reply<proto::RestoreDomainResponse> {
+        let deadline = deadline(r.metadata());
         let r = r.into_inner();
         let (b, p) = (backend(r.backend)?, precision(r.precision)?);
         let max = self.registry.limits().max_message;
-        let (domain, boundaries, surfaces_omitted) = created(self.registry.restore(&r.name, b, p).await?, max);
+        let made = within(deadline, self.registry.restore(&r.name, b, p)).await?;
+        let (domain, boundaries, surfaces_omitted) = created(made, max);
         Ok(Response::new(proto::RestoreDomainResponse { domain: Some(domain), boundaries, surfaces_omitted }))
     }
 
@@ -500,7 +543,7 @@ impl Calor for CalorService {
 
     async fn list_batch_runs(&self, r: Request<proto::ListBatchRunsRequest>) -> Reply<proto::ListBatchRunsResponse> {
         let r = r.into_inner();
-        let (page, more) = self.batches.list(&r.page_token, page_size(r.page_size)?);
+        let (page, more) = self.batches.list(&page_after(&r.page_token)?, page_size(r.page_size)?);
         let next_page_token = next_token(more, page.last().map(|x| x.name.as_str()));
         Ok(Response::new(proto::ListBatchRunsResponse { runs: page.into_iter().map(run).collect(), next_page_token }))
     }
@@ -535,7 +578,20 @@ impl Calor for CalorService {
 
 #[cfg(test)]
 mod tests {
-    use super::deadline;
+    use super::{deadline, next_token, page_after};
+
+    #[test]
+    fn page_tokens_are_only_those_issued() {
+        let t = next_token(true, Some("d00ab"));
+        assert_eq!(page_after(&t).unwrap(), "d00ab");
+        assert_eq!(page_after("").unwrap(), "");
+        assert_eq!(next_token(false, Some("d00ab")), "");
+        for bad in ["not-a-token", "d00ab", &format!("{t}x"), &format!("x{t}"), &t[..t.len() - 1]] {
+            let e = page_after(bad).unwrap_err();
+            assert_eq!(e.code(), tonic::Code::InvalidArgument, "{bad:?}");
+            assert!(e.message().contains("page_token"), "{}", e.message());
+        }
+    }
 
     #[test]
     fn grpc_timeouts_read_in_seconds() {
