@@ -206,12 +206,9 @@ impl CalorError {
                 E::SceneInvalid { table: table.clone(), key: key.clone(), reason: reason.clone() }
             }
             E::Geometry { body, reason } => E::Geometry { body: body.clone(), reason: reason.clone() },
-            E::SolverDiverged { iterations, residual, tolerance, time } => E::SolverDiverged {
-                iterations: *iterations,
-                residual: *residual,
-                tolerance: *tolerance,
-                time: *time,
-            },
+            E::SolverDiverged { iterations, residual, tolerance, time } => {
+                E::SolverDiverged { iterations: *iterations, residual: *residual, tolerance: *tolerance, time: *time }
+            }
             E::NonFinite { particle, time } => E::NonFinite { particle: *particle, time: *time },
             E::StateRange { limit, theta_origin } => E::StateRange { limit: *limit, theta_origin: *theta_origin },
             E::InvalidArgument { field, reason } => E::InvalidArgument { field: field.clone(), reason: reason.clone() },

@@ -110,6 +110,11 @@ enum Command {
         /// Interface faces for --coupling, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "1000,10000,100000")]
         faces: Vec<usize>,
+        /// Part counts for --coupling, comma-separated: 1 steps the whole
+        /// interface from one client; P > 1 registers it in P parts and times
+        /// the collective step (P connections, to the last answer).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        parts: Vec<usize>,
         /// Coupling steps timed per size for --coupling.
         #[arg(long, default_value_t = 30)]
         repeats: usize,
@@ -257,8 +262,8 @@ fn real_main() -> Result<()> {
         Command::Bench { time_to_accuracy: true, accuracy, integrator, precision, json, .. } => {
             cmd::bench::time_to_accuracy(accuracy, integrator, precision, json)?
         }
-        Command::Bench { coupling: true, faces, backend, precision, repeats, json, clients, .. } => {
-            cmd::bench::coupling(faces, backend, precision, repeats, clients, json)?
+        Command::Bench { coupling: true, faces, parts, backend, precision, repeats, json, clients, .. } => {
+            cmd::bench::coupling(faces, parts, backend, precision, repeats, clients, json)?
         }
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, .. } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?

@@ -114,7 +114,11 @@ fn out_of_range_numerics() {
         &["numerics", "flat_face_regularization", "[1e-3, 1e3]"],
     );
     // Refused from the lattice's size, before any allocation.
-    expect(&with("spacing = 0.1", "spacing = 1e-5"), &["numerics", "spacing", "cells", "coarsen"]);
+    // A 1 m cube at 10 µm: the cap, how many particles that is, and the spacing that fits.
+    expect(
+        &with("spacing = 0.1", "spacing = 1e-5"),
+        &["numerics", "spacing", "4e8 cells", "1.000e15 particles", "coarsen", "1.357e-3 m"],
+    );
     // Within the cell limit but above the particle limit: the exact count.
     expect(&with("spacing = 0.1", "spacing = 0.0025"), &["numerics", "spacing", "64000000 particles", "coarsen"]);
 }

@@ -39,18 +39,37 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
     // A plain step while one is pending is out of order.
     let err = c.step(step(&id, 2.0, false, q1.clone())).await.unwrap_err();
     assert_eq!(err.code(), Code::FailedPrecondition, "{err:?}");
-    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
+    let info = c
+        .rollback(proto::RollbackRequest { domain_id: id.clone(), part: None })
+        .await
+        .unwrap()
+        .into_inner()
+        .domain
+        .unwrap();
     assert!(!info.pending && info.time == 0.0 && info.steps == 0, "{info:?}");
     let (t, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
     assert!(t.iter().all(|&v| v == 300.0), "rollback restores the initial field exactly");
     let again = c.step(step(&id, 2.0, true, q1.clone())).await.unwrap().into_inner();
     assert_eq!(wall(&again), wall(&a));
-    let info = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
+    let info = c
+        .commit(proto::CommitRequest { domain_id: id.clone(), part: None })
+        .await
+        .unwrap()
+        .into_inner()
+        .domain
+        .unwrap();
     assert!(!info.pending && info.time == 2.0 && info.committed_time == 2.0, "{info:?}");
-    let err = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap_err();
-    assert_eq!(err.code(), Code::FailedPrecondition);
+    // A retried commit answers as the applied one did.
+    let retried = c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner();
+    assert_eq!(retried.domain.unwrap(), info);
     // Committed: a rollback now has nothing to undo.
-    let info = c.rollback(proto::RollbackRequest { domain_id: id.clone(), part: None }).await.unwrap().into_inner().domain.unwrap();
+    let info = c
+        .rollback(proto::RollbackRequest { domain_id: id.clone(), part: None })
+        .await
+        .unwrap()
+        .into_inner()
+        .domain
+        .unwrap();
     assert_eq!(info.time, 2.0);
     // A plain step commits itself; Robin loads work the same way.
     let robin = proto::InterfaceLoad {
@@ -1280,7 +1299,11 @@ async fn wall_temperatures_are_read_without_a_step_and_keep_loads_change_nothing
     assert_eq!(err.code(), Code::InvalidArgument, "{err:?}");
     assert!(err.message().contains("interfaces[1]"), "{err:?}");
     let err = c
-        .read_wall_temperatures(proto::ReadWallTemperaturesRequest { domain_id: "nope".into(), interfaces: vec![], part: None })
+        .read_wall_temperatures(proto::ReadWallTemperaturesRequest {
+            domain_id: "nope".into(),
+            interfaces: vec![],
+            part: None,
+        })
         .await
         .unwrap_err();
     assert_eq!(err.code(), Code::NotFound, "{err:?}");
@@ -1348,7 +1371,9 @@ async fn register_parts(
             part: part(k, parts.len()),
             ..Default::default()
         };
-        calls.push(tokio::spawn(async move { c.register_interface(req).await.map(|r| r.into_inner().quality.unwrap()) }));
+        calls.push(tokio::spawn(
+            async move { c.register_interface(req).await.map(|r| r.into_inner().quality.unwrap()) },
+        ));
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     let mut out = Vec::new();

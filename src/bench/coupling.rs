@@ -21,6 +21,9 @@ pub struct CouplingRow {
     pub precision: String,
     /// Interface faces (one per surface element of the coupled face).
     pub faces: usize,
+    /// Parts the interface is registered and stepped in, each on its own
+    /// connection (1: a whole, unpartitioned interface) [-].
+    pub parts: usize,
     /// Particles of the wall.
     pub particles: u64,
     /// Encoded step request \[bytes\].
@@ -157,12 +160,89 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Times `repeats` collective plain steps of the interface of `faces`
+/// (points `centres`, `areas`) registered in `p` contiguous parts, each
+/// part on its own connection: per step, from sending every part to the
+/// last answer. Answers (round trips, the daemon's times, solve times) [s].
+async fn time_parts(
+    url: &str,
+    id: &str,
+    centres: &[f64],
+    areas: &[f64],
+    p: usize,
+    dt: f64,
+    repeats: usize,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let n = areas.len();
+    let range = |k: usize| k * n / p..(k + 1) * n / p;
+    let mut clients = Vec::new();
+    for _ in 0..p {
+        clients.push(CalorClient::connect(url.to_string()).await.map_err(err)?.max_decoding_message_size(1 << 30));
+    }
+    let part = |k: usize| Some(proto::Part { index: k as u32, count: p as u32 });
+    let mut calls = Vec::new();
+    for (k, c) in clients.iter().enumerate() {
+        let mut c = c.clone();
+        let r = range(k);
+        let req = proto::RegisterInterfaceRequest {
+            domain_id: id.into(),
+            boundary: "wall".into(),
+            centres: centres[3 * r.start..3 * r.end].to_vec(),
+            areas: areas[r].to_vec(),
+            part: part(k),
+            ..Default::default()
+        };
+        calls.push(tokio::spawn(async move { c.register_interface(req).await }));
+    }
+    for c in calls {
+        c.await.map_err(err)?.map_err(err)?;
+    }
+    let (mut rtt, mut server, mut compute) = (Vec::new(), Vec::new(), Vec::new());
+    for s in 0..repeats + 1 {
+        let t = Instant::now();
+        let mut calls = Vec::new();
+        for (k, c) in clients.iter().enumerate() {
+            let mut c = c.clone();
+            let req = proto::StepRequest {
+                domain_id: id.into(),
+                dt,
+                loads: vec![proto::InterfaceLoad {
+                    interface: "wall".into(),
+                    values: Some(proto::interface_load::Values::Flux(proto::FluxValues {
+                        q: range(k).map(|f| 1e4 + (f + s) as f64).collect(),
+                    })),
+                }],
+                request_id: format!("bench-{p}-{s}"),
+                part: part(k),
+                ..Default::default()
+            };
+            calls.push(tokio::spawn(async move { c.step(req).await }));
+        }
+        let mut first = None;
+        for c in calls {
+            let out = c.await.map_err(err)?.map_err(err)?.into_inner();
+            first.get_or_insert(out);
+        }
+        let dt = t.elapsed().as_secs_f64();
+        let out = first.unwrap_or_default();
+        if s > 0 {
+            rtt.push(dt);
+            server.push(out.server_seconds);
+            compute.push(out.compute_seconds);
+        }
+    }
+    Ok((rtt, server, compute))
+}
+
 /// Serves a daemon on a loopback port inside this process and times
 /// `repeats` plain coupling steps (one explicit step each: the protocol's
 /// overhead, not the solver's, is what this measures) per interface size,
-/// backend and precision.
+/// backend, precision and part count (`parts`: 1 is the whole interface
+/// from one client; P > 1 the collective step of P parts, each on its own
+/// connection, timed from sending every part to the last answer).
 pub fn round_trip(
     sizes: &[usize],
+    parts: &[usize],
     configs: &[(BackendKind, Precision)],
     repeats: usize,
     clients: &[ExternalClient],
@@ -233,6 +313,13 @@ pub fn round_trip(
                     readback_bytes = readback_bytes.max(out.readback_bytes);
                 }
             }
+            let mut extra = Vec::new();
+            for &p in parts.iter().filter(|&&p| p > 1) {
+                let url = format!("http://{addr}");
+                let (rtt, server, compute) =
+                    time_parts(&url, &info.domain_id, &b.points, &b.areas, p, info.time_step, repeats).await?;
+                extra.push((p, rtt, server, compute));
+            }
             let mut others = Vec::new();
             for x in clients {
                 let (x, a, id) = (x.clone(), addr.to_string(), info.domain_id.clone());
@@ -247,6 +334,7 @@ pub fn round_trip(
                 backend: if info.backend == proto::Backend::Gpu as i32 { "gpu" } else { "cpu" }.into(),
                 precision: precision.to_string(),
                 faces,
+                parts: 1,
                 particles: info.particles,
                 request_bytes,
                 response_bytes,
@@ -259,8 +347,27 @@ pub fn round_trip(
                 readback_bytes,
                 clients: others,
             };
-            log(&row);
-            rows.push(row);
+            if parts.contains(&1) {
+                log(&row);
+                rows.push(row.clone());
+            }
+            for (p, rtt, server, compute) in extra {
+                let transport: Vec<f64> = rtt.iter().zip(&server).map(|(r, s)| r - s).collect();
+                let r = CouplingRow {
+                    parts: p,
+                    request_bytes: row.request_bytes / p,
+                    response_bytes: row.response_bytes / p,
+                    round_trip_min: rtt.iter().copied().fold(f64::INFINITY, f64::min),
+                    round_trip: median(rtt),
+                    server: median(server),
+                    compute: median(compute),
+                    transport: median(transport),
+                    clients: Vec::new(),
+                    ..row.clone()
+                };
+                log(&r);
+                rows.push(r);
+            }
         }
         let _ = stop_tx.send(());
         server.await.map_err(err)??;

@@ -275,6 +275,7 @@ pub fn throughput(
 /// backend (default: the CPU) and precision.
 pub fn coupling(
     faces: Vec<usize>,
+    parts: Vec<usize>,
     backend: Vec<BackendArg>,
     precision: Vec<PrecisionArg>,
     repeats: usize,
@@ -282,6 +283,7 @@ pub fn coupling(
     json: PathBuf,
 ) -> Result<()> {
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
+    anyhow::ensure!(parts.iter().all(|&p| (1..=4096).contains(&p)), "--parts: each count in 1..=4096");
     let clients =
         clients.iter().map(|c| crate::bench::coupling::ExternalClient::parse(c)).collect::<calor::Result<Vec<_>>>()?;
     let backends: Vec<BackendKind> = if backend.is_empty() {
@@ -294,10 +296,11 @@ pub fn coupling(
     let configs: Vec<_> = backends.iter().flat_map(|&b| precisions.iter().map(move |&p| (b, p))).collect();
     println!("coupling round trip on loopback (tonic client and daemon in one process, one explicit step)");
     println!(
-        "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11} {:>11} {:>11} {:>11} {:>11} {:>12}",
+        "{:>4} {:>4} {:>8} {:>5} {:>9} {:>10} {:>10} {:>11} {:>11} {:>11} {:>11} {:>11} {:>12} {:>7}",
         "be",
         "prec",
         "faces",
+        "parts",
         "particles",
         "req [B]",
         "resp [B]",
@@ -306,14 +309,22 @@ pub fn coupling(
         "server [ms]",
         "solve [ms]",
         "transp [ms]",
-        "readback [B]"
+        "readback [B]",
+        "vs 1"
     );
-    let rows = crate::bench::coupling::round_trip(&faces, &configs, repeats, &clients, |r| {
+    let mut whole = std::collections::HashMap::new();
+    let rows = crate::bench::coupling::round_trip(&faces, &parts, &configs, repeats, &clients, |r| {
+        let key = (r.backend.clone(), r.precision.clone(), r.faces);
+        if r.parts == 1 {
+            whole.insert(key.clone(), r.round_trip);
+        }
+        let ratio = whole.get(&key).map_or(String::new(), |w| format!("{:.2}×", r.round_trip / w));
         println!(
-            "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>12}",
+            "{:>4} {:>4} {:>8} {:>5} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>12} {:>7}",
             r.backend,
             r.precision,
             r.faces,
+            r.parts,
             r.particles,
             r.request_bytes,
             r.response_bytes,
@@ -322,7 +333,8 @@ pub fn coupling(
             1e3 * r.server,
             1e3 * r.compute,
             1e3 * r.transport,
-            r.readback_bytes
+            r.readback_bytes,
+            ratio
         );
         for c in &r.clients {
             println!(

@@ -215,7 +215,10 @@ impl InterfaceMap {
             return Err(invalid("areas", format!("{} areas for {} face centres", spec.areas.len(), n)));
         }
         if !spec.parts.is_empty() && spec.parts.iter().sum::<usize>() != n {
-            return Err(invalid("parts", format!("the parts hold {} faces, not {n}", spec.parts.iter().sum::<usize>())));
+            return Err(invalid(
+                "parts",
+                format!("the parts hold {} faces, not {n}", spec.parts.iter().sum::<usize>()),
+            ));
         }
         if n == 0 {
             return Err(invalid("centres", "no faces"));
@@ -244,7 +247,8 @@ impl InterfaceMap {
             areas: order.iter().map(|&f| spec.areas[f as usize]).collect(),
             ..spec.clone()
         };
-        let mut map = Self::build_ordered(geo, boundary, &canonical, tol, |f| spec.field("centres", order[f] as usize))?;
+        let mut map =
+            Self::build_ordered(geo, boundary, &canonical, tol, |f| spec.field("centres", order[f] as usize))?;
         for f in &mut map.quality.unmatched {
             *f = order[*f] as usize;
         }

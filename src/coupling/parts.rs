@@ -76,12 +76,18 @@ pub(crate) fn join_specs(specs: Vec<InterfaceSpec>) -> Result<InterfaceSpec> {
     let mut joined = InterfaceSpec { centres: Vec::new(), areas: Vec::new(), parts: Vec::new(), ..first.clone() };
     for (k, s) in specs.into_iter().enumerate() {
         if s.boundary != first.boundary {
-            return Err(invalid(format!("parts[{k}].boundary"), format!("`{}`, part 0 `{}`", s.boundary, first.boundary)));
+            return Err(invalid(
+                format!("parts[{k}].boundary"),
+                format!("`{}`, part 0 `{}`", s.boundary, first.boundary),
+            ));
         }
         if s.tolerance.map(f64::to_bits) != first.tolerance.map(f64::to_bits) {
             return Err(invalid(
                 format!("parts[{k}].tolerance"),
-                format!("{:?} m, part 0 {:?} m: the parts of one interface share one tolerance", s.tolerance, first.tolerance),
+                format!(
+                    "{:?} m, part 0 {:?} m: the parts of one interface share one tolerance",
+                    s.tolerance, first.tolerance
+                ),
             ));
         }
         if s.allow_unmatched != first.allow_unmatched {
@@ -166,7 +172,11 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
             return Err(differs("tentative", p.tentative.to_string(), first.tentative.to_string()));
         }
         if p.expected_time.map(f64::to_bits) != first.expected_time.map(f64::to_bits) {
-            return Err(differs("expected_time", format!("{:?}", p.expected_time), format!("{:?}", first.expected_time)));
+            return Err(differs(
+                "expected_time",
+                format!("{:?}", p.expected_time),
+                format!("{:?}", first.expected_time),
+            ));
         }
         if p.request_id != first.request_id {
             return Err(differs("request_id", format!("`{}`", p.request_id), format!("`{}`", first.request_id)));
@@ -179,8 +189,9 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
         let counts = map.spec.part_faces();
         let of = |k: usize| parts[k].loads.iter().find(|(n, _)| n == name).map(|(_, v)| v);
         // The kind the parts with values send; those without must hold no face.
-        let sent: Vec<(usize, &InterfaceValues)> =
-            (0..parts.len()).filter_map(|k| of(k).filter(|v| !matches!(v, InterfaceValues::Keep)).map(|v| (k, v))).collect();
+        let sent: Vec<(usize, &InterfaceValues)> = (0..parts.len())
+            .filter_map(|k| of(k).filter(|v| !matches!(v, InterfaceValues::Keep)).map(|v| (k, v)))
+            .collect();
         let Some(&(k0, v0)) = sent.first() else {
             loads.push((name.clone(), InterfaceValues::Keep));
             continue;
@@ -202,7 +213,11 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
             ));
         }
         let cat = |pick: fn(&InterfaceValues) -> &Vec<f64>| -> Vec<f64> {
-            (0..parts.len()).filter_map(|k| of(k)).filter(|v| !matches!(v, InterfaceValues::Keep)).flat_map(|v| pick(v).iter().copied()).collect()
+            (0..parts.len())
+                .filter_map(|k| of(k))
+                .filter(|v| !matches!(v, InterfaceValues::Keep))
+                .flat_map(|v| pick(v).iter().copied())
+                .collect()
         };
         let values = match v0 {
             InterfaceValues::Flux(_) => InterfaceValues::Flux(cat(|v| match v {

@@ -704,11 +704,16 @@ mod tests {
         assert_eq!(s.domain().temperature(), t);
         s.commit().unwrap();
         assert!(!s.pending() && s.committed_time() == 2.0);
-        assert!(matches!(s.commit(), Err(CalorError::Precondition { .. })));
+        // A commit retried right after the applied one answers as it did.
+        s.commit().unwrap();
+        assert!(!s.pending() && s.committed_time() == 2.0);
         // Rollback of a later tentative step returns to the commit.
         s.step(&flux(5e4, n, 1.0, true), u64::MAX).unwrap();
         s.rollback().unwrap();
         assert_eq!((s.domain().time(), s.domain().temperature()), (2.0, t));
+        // After a step, a commit with nothing pending is out of order.
+        s.step(&flux(5e4, n, 1.0, false), u64::MAX).unwrap();
+        assert!(matches!(s.commit(), Err(CalorError::Precondition { .. })));
     }
 
     #[test]

@@ -134,9 +134,10 @@ impl BuildCost {
     fn of_shapes(shapes: &[Shape], dx: f64, m: i64) -> Result<(BuildCost, DVec3, [usize; 3])> {
         let max_cells = 8.0 * crate::scene::MAX_PARTICLES;
         // The lattice's cells from the bodies' bounds, in f64 (no overflow).
-        let extent = shapes.iter().map(Shape::bounds).fold(None, |acc: Option<(DVec3, DVec3)>, (l, h)| {
-            Some(acc.map_or((l, h), |(a, b)| (a.min(l), b.max(h))))
-        });
+        let extent = shapes
+            .iter()
+            .map(Shape::bounds)
+            .fold(None, |acc: Option<(DVec3, DVec3)>, (l, h)| Some(acc.map_or((l, h), |(a, b)| (a.min(l), b.max(h)))));
         let estimate = extent.map_or(0.0, |(l, h)| {
             let n = (h - l) / dx + DVec3::splat(2.0 * m as f64 + 1.0);
             n.x * n.y * n.z
@@ -148,7 +149,7 @@ impl BuildCost {
                 format!(
                     "{dx:e} m gives a bounding lattice of {cells:.3e} cells, more than the limit of {max_cells:.0e} \
                      cells (8 × the {:.0e}-particle limit): bodies that filled their bounds would hold {cells:.3e} \
-                     particles; a spacing of at least {:.3e} m fits",
+                     particles; coarsen the spacing to at least {:.3e} m",
                     crate::scene::MAX_PARTICLES,
                     dx * (cells / max_cells).cbrt()
                 ),

@@ -234,7 +234,8 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
         let mut leave = Leave { gatherer: self, shared: shared.clone(), index: part.index, attempt, armed: true };
         if let Some((taken, cancel)) = complete {
             self.remove(&shared);
-            let (inputs, replies): (Vec<W>, Vec<Reply<A>>) = taken.into_iter().flatten().map(|(w, r, _)| (w, r)).unzip();
+            let (inputs, replies): (Vec<W>, Vec<Reply<A>>) =
+                taken.into_iter().flatten().map(|(w, r, _)| (w, r)).unzip();
             let s = shared.clone();
             tokio::task::spawn_blocking(move || {
                 let r = work(inputs, &cancel);
@@ -271,7 +272,8 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
                 let still_gathering = matches!(&*shared.phase(), Phase::Gathering(_));
                 if still_gathering {
                     leave.armed = false;
-                    let reason = format!("not every part arrived within {waited:.3} s (--part-wait or a part's deadline)");
+                    let reason =
+                        format!("not every part arrived within {waited:.3} s (--part-wait or a part's deadline)");
                     self.fail_waiting(&shared, reason);
                 }
                 rx.await

@@ -6,8 +6,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use crate::conn::Conn;
-use crate::proto;
 use crate::failure::{code, Failure, LastError};
+use crate::proto;
 
 /// How a plain step is retried (calor_client_set_retries).
 #[derive(Clone, Copy, Debug, PartialEq)]

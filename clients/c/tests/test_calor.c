@@ -149,6 +149,123 @@ static void threads(calor_client *c) {
   }
 }
 
+/* One rank of a two-part participant: its own connection and handle on the
+   domain `id`, its half of the faces (part 1 takes the even faces, part 0
+   the odd ones: any numbering will do), three plain steps, two tentative
+   iterations and a collective commit; the wall temperatures land in `t`
+   at the faces' global indices. */
+typedef struct {
+  const char *addr, *id;
+  int index, faces, failures;
+  const double *pts, *areas;
+  double *t;
+  char error[256];
+} rank_t;
+
+static double part_flux(int f, int k) { return 2e4 + 917.3 * sin(0.71 * f) - 3e3 * k; }
+
+static void *rank_work(void *p) {
+  rank_t *r = p;
+  calor_client *c = NULL;
+  calor_domain *d = NULL;
+  int mine[512], n = 0;
+  double centres[3 * 512], areas[512], q[512], tw[512];
+  for (int f = 0; f < r->faces; ++f)
+    if (f % 2 != r->index) {
+      mine[n] = f;
+      memcpy(&centres[3 * n], &r->pts[3 * f], 3 * sizeof(double));
+      areas[n++] = r->areas[f];
+    }
+#define RANK_OK(call)                                                                              \
+  do {                                                                                             \
+    if ((call) != CALOR_OK) {                                                                      \
+      snprintf(r->error, sizeof r->error, "rank %d: %s: %s", r->index, #call,                      \
+               d ? calor_domain_error_message(d) : calor_client_error_message(c));                 \
+      r->failures++;                                                                               \
+      goto done;                                                                                   \
+    }                                                                                              \
+  } while (0)
+  RANK_OK(calor_connect(r->addr, NULL, NULL, 30.0, &c));
+  RANK_OK(calor_domain_open(c, r->id, &d));
+  RANK_OK(calor_domain_set_part(d, (uint32_t)r->index, 2));
+  calor_interface_quality qa;
+  RANK_OK(calor_register_interface(d, "wet", centres, areas, (size_t)n, 0.0, 0, &qa));
+  if (qa.faces != (uint64_t)r->faces || qa.parts != 2 || qa.part_faces != (uint64_t)n) {
+    snprintf(r->error, sizeof r->error, "rank %d: quality %llu faces, %u parts", r->index,
+             (unsigned long long)qa.faces, qa.parts);
+    r->failures++;
+    goto done;
+  }
+  for (int k = 0; k < 5; ++k) {
+    for (int i = 0; i < n; ++i) q[i] = part_flux(mine[i], k);
+    calor_load l = {"wet", CALOR_LOAD_FLUX, (size_t)n, q, NULL, NULL, tw};
+    calor_step_options o = {k >= 3, NULL, 0, 0.0, 0.0};
+    RANK_OK(calor_step(d, 0.5, &l, 1, &o, NULL));
+  }
+  RANK_OK(calor_commit(d));
+  for (int i = 0; i < n; ++i) r->t[mine[i]] = tw[i];
+done:
+  calor_domain_free(d);
+  calor_client_free(c);
+  return NULL;
+}
+
+/* Partitioned interfaces from C: two ranks, each its own faces, give the
+   whole interface's wall temperatures bit for bit; a rank that does not come
+   fails the step of the one that did, ABORTED, naming it. */
+static void parts(const char *addr) {
+  calor_client *c = connect_or_die(addr, 30.0);
+  calor_domain *whole = NULL, *split = NULL;
+  OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, CALOR_PRECISION_F64, &whole));
+  OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, CALOR_PRECISION_F64, &split));
+  enum { NY = 9, NZ = 11, N = NY * NZ };
+  static double pts[3 * N], areas[N], q[N], tw[N], t_parts[N];
+  for (int k = 0; k < NZ; ++k)
+    for (int j = 0; j < NY; ++j) {
+      int f = k * NY + j;
+      pts[3 * f] = 0.1, pts[3 * f + 1] = (j + 0.5) * 0.05 / NY, pts[3 * f + 2] = (k + 0.5) * 0.05 / NZ;
+      areas[f] = 0.05 * 0.05 / N;
+    }
+  OK_D(whole, calor_register_interface(whole, "wet", pts, areas, N, 0.0, 0, NULL));
+  for (int k = 0; k < 5; ++k) {
+    for (int f = 0; f < N; ++f) q[f] = part_flux(f, k);
+    calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, tw};
+    calor_step_options o = {k >= 3, NULL, 0, 0.0, 0.0};
+    OK_D(whole, calor_step(whole, 0.5, &l, 1, &o, NULL));
+  }
+  OK_D(whole, calor_commit(whole));
+  pthread_t th[2];
+  rank_t r[2];
+  for (int i = 0; i < 2; ++i) {
+    r[i] = (rank_t){addr, calor_domain_id(split), i, N, 0, pts, areas, t_parts, ""};
+    CHECK(pthread_create(&th[i], NULL, rank_work, &r[i]) == 0, "rank thread %d", i);
+  }
+  for (int i = 0; i < 2; ++i) pthread_join(th[i], NULL);
+  for (int i = 0; i < 2; ++i) CHECK(r[i].failures == 0, "%s", r[i].error);
+  for (int f = 0; f < N; ++f)
+    CHECK(memcmp(&tw[f], &t_parts[f], sizeof(double)) == 0, "face %d: %.17g whole, %.17g in parts", f, tw[f],
+          t_parts[f]);
+  /* Rank 0 alone: refused before its deadline, naming rank 1; nothing applied. */
+  calor_domain *alone = NULL;
+  OK_C(c, calor_domain_open(c, calor_domain_id(split), &alone));
+  OK_D(alone, calor_domain_set_part(alone, 0, 2));
+  FAILS_D(alone, calor_domain_set_part(alone, 2, 2), CALOR_INVALID_ARGUMENT, "index");
+  calor_step_options quick = {0, NULL, 0, 0.0, 0.5};
+  FAILS_D(alone, calor_step(alone, 0.5, NULL, 0, &quick, NULL), CALOR_ABORTED, NULL);
+  CHECK(strcmp(calor_domain_error_reason(alone), "PARTS_MISSING") == 0, "%s", calor_domain_error_reason(alone));
+  CHECK(strcmp(calor_domain_error_detail(alone, "missing_parts"), "1") == 0, "%s",
+        calor_domain_error_detail(alone, "missing_parts"));
+  calor_domain_info info;
+  OK_D(split, calor_domain_get_info(split, &info));
+  CHECK(info.committed_time == 2.5 && !info.pending, "committed at %g", info.committed_time);
+  OK_D(whole, calor_domain_delete(whole, NULL));
+  OK_D(split, calor_domain_delete(split, NULL));
+  calor_domain_free(alone);
+  calor_domain_free(whole);
+  calor_domain_free(split);
+  calor_client_free(c);
+}
+
 static void suite(const char *addr) {
   /* ---- connection and its errors */
   CHECK(strcmp(calor_version(), "0.2.0") == 0, "version %s", calor_version());
@@ -430,6 +547,7 @@ static void suite(const char *addr) {
   /* ---- threads: four domains stepped at once through one connection,
      and one handle shared by two threads (its calls serialised) */
   threads(c);
+  parts(addr);
 
   /* ---- delete; the handles go in any order */
   uint64_t freed = 0;

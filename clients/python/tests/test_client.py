@@ -82,6 +82,44 @@ class ClientTest(unittest.TestCase):
         # The context manager deleted it.
         self.assertNotIn(domain_id, [i.domain_id for i in self.calor.domains()])
 
+    def test_ranks_couple_their_own_faces_as_parts(self):
+        """Three ranks (threads, each its own connection), one holding no face:
+        the collective steps give the whole interface's temperatures bit for bit."""
+        import threading
+        with self.calor.create_domain(SCENE) as whole, self.calor.create_domain(SCENE) as split:
+            wet = whole.boundaries["wet"]
+            n = len(wet.areas)
+            q = lambda k: 2e4 + 917.3 * np.sin(0.71 * np.arange(n)) - 3e3 * k
+            whole.register_interface("wet", wet.points, wet.areas)
+            for k in range(3):
+                ref = whole.step(0.5, flux={"wet": q(k)}, tentative=k == 2).temperatures["wet"]
+            whole.commit()
+            mine = [np.arange(n)[1::2], np.arange(n)[0::2], np.arange(0)]
+            got, errors = np.full(n, np.nan), []
+
+            def rank(i):
+                try:
+                    with Client(ADDRESS, token=TOKEN) as c:
+                        d = c.domain(split.id)
+                        d.set_part(i, 3)
+                        qa = d.register_interface("wet", wet.points[mine[i]], wet.areas[mine[i]])
+                        assert (qa.faces, qa.parts, qa.part_faces) == (n, 3, len(mine[i])), qa
+                        for k in range(3):
+                            r = d.step(0.5, flux={"wet": q(k)[mine[i]]}, tentative=k == 2)
+                        d.commit()
+                        got[mine[i]] = r.temperatures["wet"]
+                except Exception as e:  # reported by the main thread
+                    errors.append(e)
+
+            threads = [threading.Thread(target=rank, args=(i,)) for i in range(3)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            self.assertEqual(errors, [])
+            np.testing.assert_array_equal(got, ref)
+            self.assertEqual(split.refresh().committed_time, 1.5)
+
     def test_wall_temperatures_without_a_step_and_keep(self):
         with self.calor.create_domain(SCENE) as d:
             wet = d.boundaries["wet"]
