@@ -53,3 +53,95 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
     assert!(out.status.success(), "the calor-openfoam tests failed");
     assert!(text.contains("Ran 16 tests") && !text.contains("skipped"), "{text}");
 }
+
+/// The compiled plug-in (clients/openfoam/native): built as documented
+/// against the installed OpenFOAM and C client, it couples laplacianFoam's
+/// bar to a Calor slab serial and decomposed (the interface split over 2
+/// and 4 ranks, and 2 ranks of which one holds none of it), Robin and flux
+/// exchanges, and stops OpenFOAM with the cause when the daemon is gone or
+/// the walls disagree.
+#[test]
+fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
+    use common::daemon::Daemon;
+    use common::native::{have, install_c_client, run, text};
+    let required = std::env::var("CALOR_REQUIRE_OPENFOAM").as_deref() == Ok("1");
+    let Some(bashrc) = foam_bashrc().filter(|_| have("mpirun") && have("g++") && have("curl")) else {
+        assert!(!required, "CALOR_REQUIRE_OPENFOAM=1 but OpenFOAM, mpirun, g++ or curl is missing");
+        eprintln!("skipped: OpenFOAM, mpirun, g++ or curl is not installed");
+        return;
+    };
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = tmp.path().join("prefix");
+    install_c_client(&prefix);
+    let lib = tmp.path().join("lib");
+    let build = repo.join("clients/openfoam/native/build");
+    let built = run(Command::new(&build).arg("--prefix").arg(&prefix).arg("--out").arg(&lib), "the plug-in's build");
+    assert!(built.contains("libcalorOpenFOAM.so"), "{built}");
+    let daemon = Daemon::start(tmp.path(), &[]);
+    let bar = |name: &str, args: &str, daemon: &str| {
+        let out = tmp.path().join(name);
+        let o = Command::new("bash")
+            .arg("-c")
+            .arg(format!(
+                "source '{bashrc}' >/dev/null 2>&1; exec '{}' '{}' {args}",
+                repo.join("clients/openfoam/native/tests/run_bar").display(),
+                out.display()
+            ))
+            .env("CALOR_OPENFOAM_LIB", lib.join("libcalorOpenFOAM.so"))
+            .env("CALOR_DAEMON", daemon)
+            .output()
+            .unwrap();
+        let log = std::fs::read_to_string(out.join("log.laplacianFoam")).unwrap_or_default();
+        (o.status.success(), format!("{}\n{log}", text(&o)), out)
+    };
+    let walls = |out: &Path| -> Vec<f64> {
+        let t = std::fs::read_to_string(out.join("interface.txt")).unwrap();
+        t.lines().map(|l| l.trim().parse().unwrap()).collect()
+    };
+    // Steady state: T_i = (k1/L1 T_hot + k2/L2 T_cold) / (k1/L1 + k2/L2)
+    // with the bar's k1/L1 = 10/0.1 and the slab's k2/L2 = 50/0.05.
+    let exact = (100.0 * 400.0 + 1000.0 * 300.0) / 1100.0;
+    let mut serial = Vec::new();
+    for (name, args) in [
+        ("robin-1", "--exchange robin"),
+        ("robin-2", "--np 2 --exchange robin"),
+        ("robin-4", "--np 4 --exchange robin"),
+        ("robin-2x", "--np 2 --along x --exchange robin"),
+        ("flux-1", "--exchange flux"),
+        ("flux-2", "--np 2 --exchange flux"),
+    ] {
+        let (ok, log, out) = bar(name, args, &daemon.addr);
+        assert!(ok, "{name}: {log}");
+        assert!(log.contains("calorCoupledTemperature: patch interface coupled"), "{name}: {log}");
+        let t = walls(&out);
+        assert_eq!(t.len(), 16, "{name}");
+        for v in &t {
+            // Both discretisations are exact on the steady linear profile;
+            // what is left is the transient's tail at t = 40 s and the
+            // exchange's own consistency (measured: 3.4e-6 K Robin, 1.0e-6 K
+            // flux, of a 100 K drop).
+            assert!((v - exact).abs() < 1e-5, "{name}: {v} vs {exact}");
+        }
+        if args.contains("--np") {
+            // The same faces in parts give the same map; what differs is
+            // OpenFOAM's own decomposed solve, to its 1e-14 tolerance.
+            let s: &Vec<f64> = &serial;
+            let diff = t.iter().zip(s).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(diff <= 1e-9, "{name}: {diff} K from the serial run");
+        } else {
+            serial = t;
+        }
+    }
+    // No daemon at the address: a FatalError naming it, at once.
+    let (ok, log, _) = bar("no-daemon", "", "127.0.0.1:1");
+    assert!(!ok && log.contains("FOAM FATAL ERROR") && log.contains("no daemon at 127.0.0.1:1"), "{log}");
+    // A Calor wall of another area than the patch's: refused, naming both.
+    let scene = tmp.path().join("wide.toml");
+    let wide = std::fs::read_to_string(repo.join("clients/openfoam/native/tests/bar/solid.toml"))
+        .unwrap()
+        .replace("max = [0.15, 0.04, 0.04]", "max = [0.15, 0.05, 0.04]");
+    std::fs::write(&scene, wide).unwrap();
+    let (ok, log, _) = bar("wide", &format!("--scene '{}'", scene.display()), &daemon.addr);
+    assert!(!ok && log.contains("do not describe the same wall"), "{log}");
+}

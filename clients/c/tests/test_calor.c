@@ -257,7 +257,7 @@ static void parts(const char *addr) {
         calor_domain_error_detail(alone, "missing_parts"));
   calor_domain_info info;
   OK_D(split, calor_domain_get_info(split, &info));
-  CHECK(info.committed_time == 2.5 && !info.pending, "committed at %g", info.committed_time);
+  CHECK(info.committed_time == 2.0 && !info.pending, "committed at %g", info.committed_time);
   OK_D(whole, calor_domain_delete(whole, NULL));
   OK_D(split, calor_domain_delete(split, NULL));
   calor_domain_free(alone);

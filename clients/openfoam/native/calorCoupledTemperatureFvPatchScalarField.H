@@ -1,0 +1,132 @@
+/*---------------------------------------------------------------------------*\
+Class
+    Foam::calorCoupledTemperatureFvPatchScalarField
+
+Description
+    A fluid wall temperature coupled to a solid held by Calor's coupling
+    service (docs/openfoam.md in the Calor repository). Part of the Calor
+    OpenFOAM plug-in (GPL-3.0-or-later, see COPYING).
+
+    Every evaluation of the patch (updateCoeffs) sends the wall's heat load
+    to Calor as a tentative step of the OpenFOAM time step and sets the
+    wall temperature Calor answers (valueFraction 1). Evaluations within one
+    time step (PIMPLE outer correctors, chtMultiRegionFoam's energyCoupling
+    loop) are coupling iterations of that step; the step is committed when
+    the next time step begins, at a write time, and at exit. In a decomposed
+    run every rank sends its own faces as one part of a partitioned
+    interface: no rank gathers the patch.
+
+Usage
+    \verbatim
+    wall
+    {
+        type        calorCoupledTemperature;
+        daemon      "127.0.0.1:50051";  // calor serve's address ($VAR expanded)
+        scene       "solid.toml";       // a scene file (case-relative), or:
+        // domain   "d0123456789ab";     // a domain the daemon holds
+        boundary    interface;          // the scene's `coupled` boundary
+        exchange    robin;              // robin (h = kappa deltaCoeff, T_ref
+                                        // = the cell's T) or flux
+                                        // (q = -kappa snGrad T)
+        kappa       0.0262;             // fluid conductivity [W/(m K)], > 0
+        relaxation  1;                  // omega of the wall T set, (0, 1]
+        timeout     60;                 // each call's deadline [s], > 0
+        value       uniform 300;
+    }
+    \endverbatim
+
+\*---------------------------------------------------------------------------*/
+
+#ifndef calorCoupledTemperatureFvPatchScalarField_H
+#define calorCoupledTemperatureFvPatchScalarField_H
+
+#include "mixedFvPatchFields.H"
+
+namespace Foam
+{
+
+class calorCoupledTemperatureFvPatchScalarField
+:
+    public mixedFvPatchScalarField
+{
+    // Entries (see Usage)
+
+        string daemon_;
+        fileName scene_;
+        string domainId_;
+        word boundary_;
+        word exchange_;
+        scalar kappa_;
+        scalar relaxation_;
+        scalar timeout_;
+
+    //- Checks the entries (FatalIOError naming the entry)
+    void check(const dictionary& dict) const;
+
+public:
+
+    TypeName("calorCoupledTemperature");
+
+        calorCoupledTemperatureFvPatchScalarField
+        (
+            const fvPatch&,
+            const DimensionedField<scalar, volMesh>&
+        );
+
+        calorCoupledTemperatureFvPatchScalarField
+        (
+            const fvPatch&,
+            const DimensionedField<scalar, volMesh>&,
+            const dictionary&
+        );
+
+        calorCoupledTemperatureFvPatchScalarField
+        (
+            const calorCoupledTemperatureFvPatchScalarField&,
+            const fvPatch&,
+            const DimensionedField<scalar, volMesh>&,
+            const fvPatchFieldMapper&
+        );
+
+        calorCoupledTemperatureFvPatchScalarField
+        (
+            const calorCoupledTemperatureFvPatchScalarField&
+        );
+
+        virtual tmp<fvPatchScalarField> clone() const
+        {
+            return tmp<fvPatchScalarField>
+            (
+                new calorCoupledTemperatureFvPatchScalarField(*this)
+            );
+        }
+
+        calorCoupledTemperatureFvPatchScalarField
+        (
+            const calorCoupledTemperatureFvPatchScalarField&,
+            const DimensionedField<scalar, volMesh>&
+        );
+
+        virtual tmp<fvPatchScalarField> clone
+        (
+            const DimensionedField<scalar, volMesh>& iF
+        ) const
+        {
+            return tmp<fvPatchScalarField>
+            (
+                new calorCoupledTemperatureFvPatchScalarField(*this, iF)
+            );
+        }
+
+    // Member Functions
+
+        //- One coupling iteration: loads to Calor, wall temperatures back
+        virtual void updateCoeffs();
+
+        //- Writes the entries; at a write time, commits the pending step
+        virtual void write(Ostream&) const;
+};
+
+} // End namespace Foam
+
+#endif
