@@ -5,7 +5,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(calor_examples C CXX Fortran)
 
-find_package(Calor 0.1 REQUIRED)
+find_package(Calor 0.2 REQUIRED)
 
 add_executable(slab_c slab.c)
 target_link_libraries(slab_c PRIVATE Calor::client)

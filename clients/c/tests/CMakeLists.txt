@@ -5,7 +5,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(calor_binding_tests CXX Fortran)
 
-find_package(Calor 0.1 REQUIRED)
+find_package(Calor 0.2 REQUIRED)
 
 add_executable(test_calor_cpp test_calor.cpp)
 target_compile_features(test_calor_cpp PRIVATE cxx_std_17)

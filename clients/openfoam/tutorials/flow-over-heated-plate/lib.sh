@@ -15,6 +15,9 @@ daemon=""              # calor-openfoam --daemon ADDR (default: it starts one)
 restart=""             # continue the run in its folder from OpenFOAM's latest time
 out=""                 # run folder (default: partitioned/ or monolithic/ here)
 steady=""              # steady state: chtMultiRegionSimpleFoam, one exchange every $every iterations
+adapter=native         # native: the compiled plug-in; external: calor-openfoam over externalCoupled
+np=1                   # --adapter native: ranks of the decomposed fluid (each couples its own faces)
+lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients/openfoam/native/build/)
 every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
 
 usage() {
@@ -39,6 +42,9 @@ parse_options() {
       --out) out="$2"; shift 2 ;;
       --steady) steady=1; shift ;;
       --every) every="$2"; shift 2 ;;
+      --adapter) adapter="$2"; shift 2 ;;
+      --np) np="$2"; shift 2 ;;
+      --lib) lib="$2"; shift 2 ;;
       -h|--help) usage 0 ;;
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
@@ -47,6 +53,8 @@ parse_options() {
   solver=chtMultiRegionFoam
   [ -z "$steady" ] || solver=chtMultiRegionSimpleFoam
   [[ "$iterations" =~ ^[0-9]+$ ]] || { echo "--iterations $iterations: a whole number ≥ 0" >&2; exit 2; }
+  case "$adapter" in native|external) ;; *) echo "--adapter $adapter: native or external" >&2; exit 2 ;; esac
+  [[ "$np" =~ ^[1-9][0-9]*$ ]] || { echo "--np $np: a whole number ≥ 1" >&2; exit 2; }
 }
 
 foam_env() {
