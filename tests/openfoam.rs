@@ -1,8 +1,13 @@
-//! calor-openfoam (clients/openfoam) against the real daemon: its error
-//! paths (a stand-in for OpenFOAM's side of the handshake) and, with
-//! OpenFOAM, the flow-over-heated-plate tutorial's coarse case partitioned
-//! against the monolithic chtMultiRegionFoam run, a stop and restart, and a
-//! killed adapter (clients/openfoam/tests/test_adapter.py).
+//! OpenFOAM coupled to the real daemon, both ways:
+//! - calor-openfoam (clients/openfoam): its error paths (a stand-in for
+//!   OpenFOAM's side of the handshake) and, with OpenFOAM, the
+//!   flow-over-heated-plate tutorial's coarse case partitioned against the
+//!   monolithic chtMultiRegionFoam run, a stop and restart, and a killed
+//!   adapter (clients/openfoam/tests/test_adapter.py);
+//! - the compiled plug-in (clients/openfoam/native), built as documented:
+//!   the same coarse tutorial serial and on 2 ranks (test_adapter.py), and a
+//!   laplacianFoam bar against its exact steady state, serial and
+//!   decomposed, with its error paths.
 //!
 //! Needs the Python client and calor-openfoam installed in CALOR_PYTHON's
 //! environment (its console scripts beside it) and OpenFOAM (Debian's
@@ -16,6 +21,27 @@ use std::process::Command;
 
 use common::foam_bashrc;
 use common::python::{imports, output_text, python};
+
+/// The plug-in, built once for this binary's tests as documented: the C
+/// client installed (`make install`), then `clients/openfoam/native/build`
+/// against it; None where OpenFOAM, mpirun, g++ or curl is missing.
+fn plug_in() -> Option<&'static Path> {
+    use common::native::{have, install_c_client, run};
+    static LIB: std::sync::OnceLock<Option<std::path::PathBuf>> = std::sync::OnceLock::new();
+    LIB.get_or_init(|| {
+        foam_bashrc().filter(|_| ["mpirun", "g++", "curl", "pkg-config"].iter().all(|t| have(t)))?;
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = tempfile::tempdir().unwrap().keep();
+        let prefix = dir.join("prefix");
+        install_c_client(&prefix);
+        let lib = dir.join("lib");
+        let build = repo.join("clients/openfoam/native/build");
+        let out = run(Command::new(&build).arg("--prefix").arg(&prefix).arg("--out").arg(&lib), "the plug-in's build");
+        assert!(out.contains("libcalorOpenFOAM.so"), "{out}");
+        Some(lib.join("libcalorOpenFOAM.so"))
+    })
+    .as_deref()
+}
 
 #[test]
 fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic() {
@@ -39,6 +65,7 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
         Path::new(calor).parent().unwrap().display()
     );
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/clients/openfoam/tests/test_adapter.py");
+    let lib = plug_in().expect("OpenFOAM is here: the plug-in builds");
     let out = Command::new("bash")
         .arg("-c")
         .arg(format!(
@@ -47,11 +74,12 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
         ))
         .env("CALOR_BIN", calor)
         .env("CALOR_REQUIRE_OPENFOAM", "1")
+        .env("CALOR_OPENFOAM_LIB", lib)
         .output()
         .unwrap();
     let text = output_text(&out);
     assert!(out.status.success(), "the calor-openfoam tests failed");
-    assert!(text.contains("Ran 16 tests") && !text.contains("skipped"), "{text}");
+    assert!(text.contains("Ran 17 tests") && !text.contains("skipped"), "{text}");
 }
 
 /// The compiled plug-in (clients/openfoam/native): built as documented
@@ -63,21 +91,15 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
 #[test]
 fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
     use common::daemon::Daemon;
-    use common::native::{have, install_c_client, run, text};
+    use common::native::text;
     let required = std::env::var("CALOR_REQUIRE_OPENFOAM").as_deref() == Ok("1");
-    let Some(bashrc) = foam_bashrc().filter(|_| have("mpirun") && have("g++") && have("curl")) else {
-        assert!(!required, "CALOR_REQUIRE_OPENFOAM=1 but OpenFOAM, mpirun, g++ or curl is missing");
-        eprintln!("skipped: OpenFOAM, mpirun, g++ or curl is not installed");
+    let (Some(bashrc), Some(lib)) = (foam_bashrc(), plug_in()) else {
+        assert!(!required, "CALOR_REQUIRE_OPENFOAM=1 but OpenFOAM, mpirun, g++, pkg-config or curl is missing");
+        eprintln!("skipped: OpenFOAM, mpirun, g++, pkg-config or curl is not installed");
         return;
     };
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
     let tmp = tempfile::tempdir().unwrap();
-    let prefix = tmp.path().join("prefix");
-    install_c_client(&prefix);
-    let lib = tmp.path().join("lib");
-    let build = repo.join("clients/openfoam/native/build");
-    let built = run(Command::new(&build).arg("--prefix").arg(&prefix).arg("--out").arg(&lib), "the plug-in's build");
-    assert!(built.contains("libcalorOpenFOAM.so"), "{built}");
     let daemon = Daemon::start(tmp.path(), &[]);
     let bar = |name: &str, args: &str, daemon: &str| {
         let out = tmp.path().join(name);
@@ -88,7 +110,7 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
                 repo.join("clients/openfoam/native/tests/run_bar").display(),
                 out.display()
             ))
-            .env("CALOR_OPENFOAM_LIB", lib.join("libcalorOpenFOAM.so"))
+            .env("CALOR_OPENFOAM_LIB", lib)
             .env("CALOR_DAEMON", daemon)
             .output()
             .unwrap();

@@ -12,6 +12,7 @@
 
 #include "calorLink.H"
 
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -50,7 +51,8 @@ calorCoupledTemperatureFvPatchScalarField
     exchange_("robin"),
     kappa_(-1),
     relaxation_(1),
-    timeout_(60)
+    timeout_(60),
+    log_()
 {
     refValue() = 0;
     refGrad() = 0;
@@ -74,7 +76,8 @@ calorCoupledTemperatureFvPatchScalarField
     exchange_(dict.lookupOrDefault<word>("exchange", "robin")),
     kappa_(dict.get<scalar>("kappa")),
     relaxation_(dict.lookupOrDefault<scalar>("relaxation", 1)),
-    timeout_(dict.lookupOrDefault<scalar>("timeout", 60))
+    timeout_(dict.lookupOrDefault<scalar>("timeout", 60)),
+    log_(dict.lookupOrDefault<fileName>("log", fileName()))
 {
     // "$VAR" and "~" in the strings, as OpenFOAM expands file names.
     daemon_.expand();
@@ -104,7 +107,8 @@ calorCoupledTemperatureFvPatchScalarField
     exchange_(ptf.exchange_),
     kappa_(ptf.kappa_),
     relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_)
+    timeout_(ptf.timeout_),
+    log_(ptf.log_)
 {}
 
 
@@ -122,7 +126,8 @@ calorCoupledTemperatureFvPatchScalarField
     exchange_(ptf.exchange_),
     kappa_(ptf.kappa_),
     relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_)
+    timeout_(ptf.timeout_),
+    log_(ptf.log_)
 {}
 
 
@@ -141,7 +146,8 @@ calorCoupledTemperatureFvPatchScalarField
     exchange_(ptf.exchange_),
     kappa_(ptf.kappa_),
     relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_)
+    timeout_(ptf.timeout_),
+    log_(ptf.log_)
 {}
 
 
@@ -344,16 +350,40 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     }
     calor_step_options options{1, nullptr, 0, 0.0, 0.0};
     calor_step_result r;
+    const auto sent = std::chrono::steady_clock::now();
     calor_status s = calor_step(l.domain, time.deltaTValue(), &load, 1, &options, &r);
+    const double roundTrip = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
     if (s != CALOR_OK)
     {
         fail(name, calor::error(l, s, "calor_step"));
     }
     l.timeIndex = time.timeIndex();
     ++l.iterations;
+    // The heat rate from the wall into the fluid under these loads [W], and
+    // the change of the wall temperature [K], over every rank.
+    scalar heat = 0, change = 0;
+    const scalarField& sf = patch().magSf();
     for (size_t f = 0; f < n; ++f)
     {
+        const double q = exchange_ == "flux" ? -a[f] : a[f]*(tw[f] - b[f]);
+        heat += q*sf[f];
+        change = max(change, mag(tw[f] - Tp[f]));
         refValue()[f] = relaxation_*tw[f] + (1 - relaxation_)*Tp[f];
+    }
+    reduce(heat, sumOp<scalar>());
+    reduce(change, maxOp<scalar>());
+    if (!log_.empty() && Pstream::master())
+    {
+        const fileName path = fileName(time.rootPath()/time.globalCaseName()/log_).expand();
+        const bool fresh = !isFile(path);
+        std::ofstream out(path.c_str(), std::ios::app);
+        if (fresh)
+        {
+            out << "exchange,step,time,iteration,wait_s,calor_s,residual_K,omega,plate_heat_W\n";
+        }
+        out.precision(9);
+        out << l.exchanges++ << ',' << time.timeIndex() << ',' << time.value() << ',' << l.iterations - 1
+            << ",0," << roundTrip << ',' << change << ',' << relaxation_ << ',' << heat << '\n';
     }
     refGrad() = 0;
     valueFraction() = 1;
@@ -395,6 +425,10 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     os.writeEntry("kappa", kappa_);
     os.writeEntry("relaxation", relaxation_);
     os.writeEntry("timeout", timeout_);
+    if (!log_.empty())
+    {
+        os.writeEntry("log", log_);
+    }
     writeEntry("value", os);
 }
 

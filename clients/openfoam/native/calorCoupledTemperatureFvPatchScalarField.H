@@ -31,6 +31,8 @@ Usage
         kappa       0.0262;             // fluid conductivity [W/(m K)], > 0
         relaxation  1;                  // omega of the wall T set, (0, 1]
         timeout     60;                 // each call's deadline [s], > 0
+        log         "calor-exchanges.csv"; // optional, case-relative: one
+                                        // row per coupling iteration
         value       uniform 300;
     }
     \endverbatim
@@ -59,6 +61,7 @@ class calorCoupledTemperatureFvPatchScalarField
         scalar kappa_;
         scalar relaxation_;
         scalar timeout_;
+        fileName log_;
 
     //- Checks the entries (FatalIOError naming the entry)
     void check(const dictionary& dict) const;

@@ -37,6 +37,8 @@ struct Link
     long timeIndex = -1;
     //- Coupling iterations (tentative steps) in the current time step
     int iterations = 0;
+    //- Coupling iterations since the start
+    long exchanges = 0;
 };
 
 //- The link named `key` (daemon, domain and boundary), made empty on first

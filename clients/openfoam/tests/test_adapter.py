@@ -322,6 +322,9 @@ class WithOpenFOAM(unittest.TestCase):
         shutil.rmtree(self.tmp, ignore_errors=True)
 
     def allrun(self, out, *args, script="Allrun"):
+        # These tests are the externalCoupled adapter's (Allrun's default is the plug-in).
+        if script == "Allrun":
+            args = ("--adapter", "external", *args)
         p = subprocess.run([os.path.join(TUTORIAL, script), "--mesh", "coarse", "--out", out, *args],
                            capture_output=True, text=True, timeout=600, env=tutorial_env())
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
@@ -345,6 +348,43 @@ class WithOpenFOAM(unittest.TestCase):
         print(p.stdout, file=sys.stderr)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
 
+    @unittest.skipUnless(os.environ.get("CALOR_OPENFOAM_LIB"), "the plug-in is not built (CALOR_OPENFOAM_LIB)")
+    def test_the_plug_in_matches_monolithic_serial_and_on_two_ranks_openfoam(self):
+        # The tutorial on the compiled plug-in (Allrun's default adapter),
+        # 2 outer correctors and 20 energy sweeps per step (each a coupling
+        # iteration), coarse mesh to t = 0.1 s, against the monolithic run
+        # with the same sweeps: the tutorial's acceptance bounds (max |dθ|
+        # 0.01, mean 0.003, heat 1e-3); measured 0.0097 (the leading
+        # corner's first face), 0.0010, 7.2e-6. Decomposed on 2 ranks (each
+        # couples its own faces, a partitioned interface) the same bounds,
+        # and the serial run's wall temperatures to 1e-3 K: the gas's
+        # intermediate solves stop at relTol 0.01 (p_rgh) and 0.1 (U), where
+        # decomposed preconditioners stop elsewhere (measured 3.9e-5 K of a
+        # 10 K range).
+        lib = os.environ["CALOR_OPENFOAM_LIB"]
+        mono = os.path.join(self.tmp, "monolithic")
+        self.allrun(mono, "--end-time", "0.1", "--iterations", "20", script="Allrun.monolithic")
+        runs = {}
+        for np_ in ("1", "2"):
+            run = os.path.join(self.tmp, f"native-{np_}")
+            p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--adapter", "native", "--lib", lib, "--mesh",
+                                "coarse", "--out", run, "--end-time", "0.1", "--iterations", "20", "--np", np_],
+                               capture_output=True, text=True, timeout=600, env=tutorial_env())
+            self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+            self.assertIn(f"native adapter, {np_} rank(s)", p.stdout)
+            c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
+                                "--monolithic", mono, "--max-dtheta", "0.01", "--mean-dtheta", "0.003",
+                                "--max-energy", "1e-3"], capture_output=True, text=True, env=ADAPTER_ENV)
+            print(c.stdout, file=sys.stderr)
+            self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+            runs[np_] = results.read_interface_csv(os.path.join(run, "interface.csv"))
+        for t, serial in runs["1"].items():
+            decomposed = runs["2"][t]
+            self.assertEqual(serial.shape, decomposed.shape)
+            diff = float(np.abs(serial[:, 3] - decomposed[:, 3]).max())
+            print(f"plug-in at t = {t}: 2 ranks against 1, max |dT| {diff:.2e} K", file=sys.stderr)
+            self.assertLess(diff, 1e-3, f"t = {t}")
+
     def test_stop_and_restart_continue_the_run_and_a_mismatched_pair_is_refused_openfoam(self):
         ref = os.path.join(self.tmp, "ref")
         self.allrun(ref, "--end-time", "0.06", "--iterations", "2")
@@ -352,7 +392,8 @@ class WithOpenFOAM(unittest.TestCase):
         # Stopped by SIGTERM part-way: OpenFOAM writes and stops at the end
         # of the time step, Calor snapshots the same time.
         env = tutorial_env()
-        p = subprocess.Popen([os.path.join(TUTORIAL, "Allrun"), "--mesh", "coarse", "--out", run, "--end-time",
+        p = subprocess.Popen([os.path.join(TUTORIAL, "Allrun"), "--adapter", "external", "--mesh", "coarse", "--out",
+                              run, "--end-time",
                               "0.06", "--iterations", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, env=env, start_new_session=True)
         wait_for_lines(os.path.join(run, "calor-exchanges.csv"), 4, 120, poll=0.1)
@@ -371,7 +412,8 @@ class WithOpenFOAM(unittest.TestCase):
         saved = dict(rec)
         rec["snapshots"] = {t: n for t, n in rec["snapshots"].items() if float(t) != latest}
         write_json(os.path.join(run, "calor-openfoam.json"), rec)
-        r = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--out", run, "--restart", "--mesh", "coarse",
+        r = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--adapter", "external", "--out", run, "--restart",
+                            "--mesh", "coarse",
                             "--iterations", "2"], capture_output=True, text=True, env=env, timeout=120)
         self.assertNotEqual(r.returncode, 0)
         self.assertIn(f"OpenFOAM restarts from t = {latest:.9g} s, but no Calor snapshot", r.stdout + r.stderr)

@@ -17,7 +17,7 @@ out=""                 # run folder (default: partitioned/ or monolithic/ here)
 steady=""              # steady state: chtMultiRegionSimpleFoam, one exchange every $every iterations
 adapter=native         # native: the compiled plug-in; external: calor-openfoam over externalCoupled
 np=1                   # --adapter native: ranks of the decomposed fluid (each couples its own faces)
-lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients/openfoam/native/build/)
+lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients/openfoam/native/lib/)
 every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
 
 usage() {
