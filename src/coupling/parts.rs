@@ -116,6 +116,16 @@ fn face_loads(values: &InterfaceValues) -> Option<FaceLoads<'_>> {
     }
 }
 
+/// The arrays of a load, in the order of its kind's fields.
+fn arrays(values: &InterfaceValues) -> Vec<&[f64]> {
+    match values {
+        InterfaceValues::Flux(q) => vec![q],
+        InterfaceValues::Robin(h, t) => vec![h, t],
+        InterfaceValues::Mixed(q, h, t) => vec![q, h, t],
+        InterfaceValues::Keep => vec![],
+    }
+}
+
 fn kind(values: &InterfaceValues) -> &'static str {
     match values {
         InterfaceValues::Flux(_) => "flux",
@@ -212,43 +222,20 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
                 format!("part {k} holds {} faces of `{name}` and sends no values for them; part {k0} does", counts[k]),
             ));
         }
-        let cat = |pick: fn(&InterfaceValues) -> &Vec<f64>| -> Vec<f64> {
-            (0..parts.len())
-                .filter_map(|k| of(k))
-                .filter(|v| !matches!(v, InterfaceValues::Keep))
-                .flat_map(|v| pick(v).iter().copied())
-                .collect()
-        };
-        let values = match v0 {
-            InterfaceValues::Flux(_) => InterfaceValues::Flux(cat(|v| match v {
-                InterfaceValues::Flux(q) => q,
-                _ => unreachable!("one kind"),
-            })),
-            InterfaceValues::Robin(..) => InterfaceValues::Robin(
-                cat(|v| match v {
-                    InterfaceValues::Robin(h, _) => h,
-                    _ => unreachable!("one kind"),
-                }),
-                cat(|v| match v {
-                    InterfaceValues::Robin(_, t) => t,
-                    _ => unreachable!("one kind"),
-                }),
-            ),
-            InterfaceValues::Mixed(..) => InterfaceValues::Mixed(
-                cat(|v| match v {
-                    InterfaceValues::Mixed(q, _, _) => q,
-                    _ => unreachable!("one kind"),
-                }),
-                cat(|v| match v {
-                    InterfaceValues::Mixed(_, h, _) => h,
-                    _ => unreachable!("one kind"),
-                }),
-                cat(|v| match v {
-                    InterfaceValues::Mixed(_, _, t) => t,
-                    _ => unreachable!("one kind"),
-                }),
-            ),
-            InterfaceValues::Keep => unreachable!("keep is not sent"),
+        // Each array of the kind, the parts' values one after the other.
+        let mut joined: Vec<Vec<f64>> = vec![Vec::new(); arrays(v0).len()];
+        for (_, v) in &sent {
+            for (all, part) in joined.iter_mut().zip(arrays(v)) {
+                all.extend_from_slice(part);
+            }
+        }
+        let values = match (v0, joined.as_mut_slice()) {
+            (InterfaceValues::Flux(_), [q]) => InterfaceValues::Flux(std::mem::take(q)),
+            (InterfaceValues::Robin(..), [h, t]) => InterfaceValues::Robin(std::mem::take(h), std::mem::take(t)),
+            (InterfaceValues::Mixed(..), [q, h, t]) => {
+                InterfaceValues::Mixed(std::mem::take(q), std::mem::take(h), std::mem::take(t))
+            }
+            _ => unreachable!("keep is not sent, and each kind has its arrays"),
         };
         loads.push((name.clone(), values));
     }
