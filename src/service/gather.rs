@@ -154,10 +154,10 @@ impl<W, A> Gatherer<W, A> {
     }
 
     /// The wait passed while gathering: every part that arrived fails,
-    /// naming the missing ones.
-    fn fail_waiting(&self, shared: &Arc<Shared<W, A>>, reason: String) {
+    /// naming the missing ones. False when the gathering had completed.
+    fn fail_waiting(&self, shared: &Arc<Shared<W, A>>, reason: String) -> bool {
         let mut phase = shared.phase();
-        let Phase::Gathering(slots) = &mut *phase else { return };
+        let Phase::Gathering(slots) = &mut *phase else { return false };
         let taken = std::mem::take(slots);
         let missing: Vec<usize> = (0..shared.count).filter(|&k| taken[k].is_none()).collect();
         *phase = Phase::Done;
@@ -166,6 +166,7 @@ impl<W, A> Gatherer<W, A> {
         for (_, reply, _) in taken.into_iter().flatten() {
             let _ = reply.send(Err(shared.failure(missing.clone(), reason.clone())));
         }
+        true
     }
 }
 
@@ -186,31 +187,33 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
     ) -> Result<A> {
         let (tx, rx) = oneshot::channel();
         let attempt = self.attempts.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let shared = {
-            let mut open = self.open.lock().unwrap_or_else(|p| p.into_inner());
-            let shared = open
-                .entry(key.clone())
-                .or_insert_with(|| {
-                    Arc::new(Shared {
-                        key: key.clone(),
-                        count: part.count,
-                        started: Instant::now(),
-                        phase: Mutex::new(Phase::Gathering((0..part.count).map(|_| None).collect())),
+        let (shared, complete) = loop {
+            let shared = {
+                let mut open = self.open.lock().unwrap_or_else(|p| p.into_inner());
+                open.entry(key.clone())
+                    .or_insert_with(|| {
+                        Arc::new(Shared {
+                            key: key.clone(),
+                            count: part.count,
+                            started: Instant::now(),
+                            phase: Mutex::new(Phase::Gathering((0..part.count).map(|_| None).collect())),
+                        })
                     })
-                })
-                .clone();
+                    .clone()
+            };
             if shared.count != part.count {
                 return Err(CalorError::InvalidArgument {
                     field: "part.count".into(),
                     reason: format!("{} parts, but {} gathers {}", part.count, key.what(), shared.count),
                 });
             }
-            shared
-        };
-        let complete = {
             let mut phase = shared.phase();
             let Phase::Gathering(slots) = &mut *phase else {
-                unreachable!("an open gathering is gathering");
+                // Completed or failed a moment ago, and not yet out of the
+                // map: take it out and gather anew.
+                drop(phase);
+                self.remove(&shared);
+                continue;
             };
             if let Some((_, earlier, _)) = slots[part.index].take() {
                 let _ = earlier.send(Err(CalorError::PartsMissing {
@@ -222,14 +225,16 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
                 }));
             }
             slots[part.index] = Some((input, tx, attempt));
-            if slots.iter().all(Option::is_some) {
+            let complete = if slots.iter().all(Option::is_some) {
                 let taken = std::mem::take(slots);
                 let cancel = Cancel::default();
                 *phase = Phase::Running { cancel: cancel.clone(), gone: Vec::new() };
                 Some((taken, cancel))
             } else {
                 None
-            }
+            };
+            drop(phase);
+            break (shared, complete);
         };
         let mut leave = Leave { gatherer: self, shared: shared.clone(), index: part.index, attempt, armed: true };
         if let Some((taken, cancel)) = complete {
@@ -269,12 +274,9 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
             Ok(r) => r,
             Err(_) => {
                 let waited = shared.started.elapsed().as_secs_f64();
-                let still_gathering = matches!(&*shared.phase(), Phase::Gathering(_));
-                if still_gathering {
+                let reason = format!("not every part arrived within {waited:.3} s (--part-wait or a part's deadline)");
+                if self.fail_waiting(&shared, reason) {
                     leave.armed = false;
-                    let reason =
-                        format!("not every part arrived within {waited:.3} s (--part-wait or a part's deadline)");
-                    self.fail_waiting(&shared, reason);
                 }
                 rx.await
             }
