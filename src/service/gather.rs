@@ -285,3 +285,48 @@ impl<W: Send + 'static, A: Send + 'static> Gatherer<W, A> {
         r.unwrap_or_else(|_| Err(CalorError::Internal { reason: format!("{} ended without an answer", key.what()) }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use super::*;
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn the_work_runs_once_for_every_part_and_a_missing_part_is_named() {
+        let g: Gatherer<u32, u32> = Gatherer::default();
+        let runs = Arc::new(AtomicUsize::new(0));
+        let part = |index| Part { index, count: 2 };
+        let join = |k: usize| {
+            let runs = runs.clone();
+            g.join(Key::Commit, part(k), 10 * k as u32, Duration::from_secs(5), move |inputs, _| {
+                runs.fetch_add(1, Ordering::SeqCst);
+                Ok(inputs.iter().map(|x| x + 1).collect())
+            })
+        };
+        // The inputs in part order, each part its own answer, the work once.
+        let (b, a) = tokio::join!(join(1), join(0));
+        assert_eq!((a.unwrap(), b.unwrap()), (1, 11));
+        assert_eq!(runs.load(Ordering::SeqCst), 1);
+        // Part 1 of 3 alone: refused after the wait, naming parts 0 and 2.
+        let t = Instant::now();
+        let e = g
+            .join(Key::Rollback, Part { index: 1, count: 3 }, 0, Duration::from_millis(50), |_, _| {
+                panic!("the work must not run")
+            })
+            .await
+            .unwrap_err();
+        assert!(t.elapsed() >= Duration::from_millis(50));
+        assert!(matches!(e, CalorError::PartsMissing { ref missing, parts: 3, .. } if missing == &[0, 2]), "{e}");
+        assert!(g.open.lock().unwrap().is_empty(), "a failed gathering is gone");
+        // Another part count than the open gathering's is refused.
+        let waiting = g.join(Key::Commit, part(0), 0, Duration::from_millis(200), |_, _| Ok(vec![0, 0]));
+        let other = async {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            g.join(Key::Commit, Part { index: 0, count: 3 }, 0, Duration::from_millis(10), |_, _| Ok(vec![0; 3])).await
+        };
+        let (w, o) = tokio::join!(waiting, other);
+        assert!(matches!(o, Err(CalorError::InvalidArgument { ref field, .. }) if field == "part.count"));
+        assert!(matches!(w, Err(CalorError::PartsMissing { ref missing, .. }) if missing == &[1]));
+    }
+}
