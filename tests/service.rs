@@ -600,15 +600,14 @@ fn grid_faces(lx: f64, ly: f64, lz: f64, ny: usize, nz: usize) -> (Vec<f64>, Vec
     (c, vec![dy * dz; ny * nz])
 }
 
+/// Creates a domain from `scene`; answers its id.
+async fn create(c: &mut Client, scene: &str) -> String {
+    let r = c.create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() }).await;
+    r.unwrap().into_inner().domain.unwrap().domain_id
+}
+
 async fn grid_slab(c: &mut Client, scene: &str) -> String {
-    let id = c
-        .create_domain(proto::CreateDomainRequest { scene_toml: scene.into(), ..Default::default() })
-        .await
-        .unwrap()
-        .into_inner()
-        .domain
-        .unwrap()
-        .domain_id;
+    let id = create(c, scene).await;
     let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
     let q = c
         .register_interface(proto::RegisterInterfaceRequest {
@@ -1435,14 +1434,7 @@ async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_b
     for (parts, shuffle) in [(1, false), (2, true), (4, true), (4, false)] {
         let split = split(n, parts, shuffle);
         let mut c = daemon.client().await;
-        let id = c
-            .create_domain(proto::CreateDomainRequest { scene_toml: scene.clone(), ..Default::default() })
-            .await
-            .unwrap()
-            .into_inner()
-            .domain
-            .unwrap()
-            .domain_id;
+        let id = create(&mut c, &scene).await;
         let qualities = register_parts(&daemon, &id, &centres, &areas, &split).await;
         for (k, qa) in qualities.iter().enumerate() {
             // The quality covers the whole interface; the part's own counts beside it.
@@ -1507,14 +1499,7 @@ async fn a_missing_or_killed_part_fails_the_collective_step_with_nothing_applied
     let daemon = Daemon::start(d.path(), &["--part-wait", "0.5"]);
     let mut c = daemon.client().await;
     let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
-    let id = c
-        .create_domain(proto::CreateDomainRequest { scene_toml: scene, ..Default::default() })
-        .await
-        .unwrap()
-        .into_inner()
-        .domain
-        .unwrap()
-        .domain_id;
+    let id = create(&mut c, &scene).await;
     let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
     let split = split(areas.len(), 3, false);
     register_parts(&daemon, &id, &centres, &areas, &split).await;

@@ -251,25 +251,24 @@ pub(crate) fn fingerprints(parts: &[StepInput]) -> Vec<u64> {
 /// interfaces registered in `part.count` parts, each cut to the part's faces.
 pub(crate) fn part_temperatures(
     maps: &BTreeMap<String, InterfaceMap>,
-    temperatures: Vec<(String, Vec<f64>)>,
+    temperatures: &[(String, Vec<f64>)],
     part: Part,
 ) -> Vec<(String, Vec<f64>)> {
-    if part.is_whole() {
-        return temperatures;
-    }
     temperatures
-        .into_iter()
+        .iter()
         .filter_map(|(name, t)| {
-            let spec = &maps.get(&name)?.spec;
-            (spec.part_faces().len() == part.count).then(|| {
-                let r = faces_of(spec, part.index);
-                (name, t[r].to_vec())
-            })
+            let spec = &maps.get(name)?.spec;
+            (spec.part_faces().len() == part.count).then(|| (name.clone(), t[faces_of(spec, part.index)].to_vec()))
         })
         .collect()
 }
 
-/// Part `part`'s answer of a collective step's answer.
-pub(crate) fn part_output(maps: &BTreeMap<String, InterfaceMap>, out: &StepOutput, part: Part) -> StepOutput {
-    StepOutput { temperatures: part_temperatures(maps, out.temperatures.clone(), part), ..out.clone() }
+/// Part `part`'s answer of a collective step's answer `out`: its scalars,
+/// and only its own faces' temperatures (the whole interfaces' are not
+/// copied: they are taken out of `out` for the moment and put back).
+pub(crate) fn part_output(maps: &BTreeMap<String, InterfaceMap>, out: &mut StepOutput, part: Part) -> StepOutput {
+    let whole = std::mem::take(&mut out.temperatures);
+    let answer = StepOutput { temperatures: part_temperatures(maps, &whole, part), ..out.clone() };
+    out.temperatures = whole;
+    answer
 }

@@ -171,6 +171,15 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
     CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
 }
 
+/// A coupling step's length: finite and > 0 \[s\], else INVALID_ARGUMENT naming `dt`.
+pub(crate) fn check_dt(dt: f64) -> Result<()> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid("dt", format!("{dt} is not a finite step > 0 s")))
+    }
+}
+
 /// The scene index of `coupled` boundary `name`.
 pub(crate) fn coupled_index(d: &Domain, name: &str) -> Result<usize> {
     match d.scene().boundaries.iter().position(|b| b.name == name) {
@@ -306,9 +315,7 @@ impl Session {
     /// more than `max_substeps` integrator steps is refused before it runs.
     pub fn step(&mut self, input: &StepInput, max_substeps: u64) -> Result<StepOutput> {
         let verb = Instant::now();
-        if !(input.dt.is_finite() && input.dt > 0.0) {
-            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
-        }
+        check_dt(input.dt)?;
         // Only steps with an id are remembered, so only they are hashed.
         let fp = (!input.request_id.is_empty()).then(|| fingerprint(input));
         if let Some(fp) = fp {
@@ -452,7 +459,7 @@ impl Session {
     pub(crate) fn step_parts(&mut self, inputs: &[StepInput], max_substeps: u64) -> Result<Vec<StepOutput>> {
         let count = inputs.len();
         let whole = parts::join_steps(&self.interfaces, inputs)?;
-        let out = self.step(&whole, max_substeps)?;
+        let mut out = self.step(&whole, max_substeps)?;
         if whole.tentative {
             self.pending_parts = count;
         }
@@ -461,7 +468,7 @@ impl Session {
                 a.parts = parts::fingerprints(inputs);
             }
         }
-        Ok((0..count).map(|index| parts::part_output(&self.interfaces, &out, Part { index, count })).collect())
+        Ok((0..count).map(|index| parts::part_output(&self.interfaces, &mut out, Part { index, count })).collect())
     }
 
     /// A part's retry of a collective plain step that was applied: its
@@ -472,7 +479,7 @@ impl Session {
         if input.request_id.is_empty() {
             return None;
         }
-        let a = self.answered.iter().find(|a| a.id == input.request_id)?;
+        let a = self.answered.iter_mut().find(|a| a.id == input.request_id)?;
         let same = a.parts.len() == part.count && a.parts[part.index] == fingerprint(input) && !input.tentative;
         if !same {
             return Some(Err(invalid(
@@ -480,7 +487,7 @@ impl Session {
                 format!("`{}` was a different step (ids must not be reused)", input.request_id),
             )));
         }
-        let mut out = parts::part_output(&self.interfaces, &a.out, part);
+        let mut out = parts::part_output(&self.interfaces, &mut a.out, part);
         out.replayed = true;
         out.server_seconds = 0.0;
         self.before_last = None;

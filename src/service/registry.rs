@@ -23,7 +23,7 @@ use super::gather::{Gatherer, Key};
 use super::Limits;
 use crate::backend::Cancel;
 use crate::coupling::parts::{self, Part};
-use crate::coupling::session::coupled_index;
+use crate::coupling::session::{check_dt, coupled_index};
 use crate::coupling::{InterfaceSpec, MapQuality, Session};
 pub(crate) use crate::coupling::{InterfaceValues, StepInput, StepOutput, WallReading};
 use crate::domain::{Budget, Domain};
@@ -538,9 +538,7 @@ impl Registry {
             return self.step(id, input).await;
         }
         self.ensure_open()?;
-        if !(input.dt.is_finite() && input.dt > 0.0) {
-            return Err(invalid("dt", format!("{} is not a finite step > 0 s", input.dt)));
-        }
+        check_dt(input.dt)?;
         let slot = self.slot(id)?;
         let (s, checked) = (slot.clone(), input.clone());
         let replay = blocking(move || {
@@ -654,7 +652,9 @@ impl Registry {
     pub async fn wall_temperatures(&self, id: &str, names: Vec<String>, part: Part) -> Result<WallReading> {
         self.with(id, move |e| {
             let mut w = e.read_walls(&names)?;
-            w.temperatures = parts::part_temperatures(e.maps(), w.temperatures, part);
+            if !part.is_whole() {
+                w.temperatures = parts::part_temperatures(e.maps(), &w.temperatures, part);
+            }
             Ok(w)
         })
         .await

@@ -44,15 +44,7 @@ calorCoupledTemperatureFvPatchScalarField
 )
 :
     mixedFvPatchScalarField(p, iF),
-    daemon_("127.0.0.1:50051"),
-    scene_(),
-    domainId_(),
-    boundary_(),
-    exchange_("robin"),
-    kappa_(-1),
-    relaxation_(1),
-    timeout_(60),
-    log_()
+    settings_()
 {
     refValue() = 0;
     refGrad() = 0;
@@ -69,19 +61,21 @@ calorCoupledTemperatureFvPatchScalarField
 )
 :
     mixedFvPatchScalarField(p, iF),
-    daemon_(dict.lookupOrDefault<string>("daemon", "127.0.0.1:50051")),
-    scene_(dict.lookupOrDefault<fileName>("scene", fileName())),
-    domainId_(dict.lookupOrDefault<string>("domain", string())),
-    boundary_(dict.get<word>("boundary")),
-    exchange_(dict.lookupOrDefault<word>("exchange", "robin")),
-    kappa_(dict.get<scalar>("kappa")),
-    relaxation_(dict.lookupOrDefault<scalar>("relaxation", 1)),
-    timeout_(dict.lookupOrDefault<scalar>("timeout", 60)),
-    log_(dict.lookupOrDefault<fileName>("log", fileName()))
+    settings_()
 {
+    Settings& e = settings_;
+    e.daemon = dict.lookupOrDefault<string>("daemon", e.daemon);
+    e.scene = dict.lookupOrDefault<fileName>("scene", e.scene);
+    e.domainId = dict.lookupOrDefault<string>("domain", e.domainId);
+    e.boundary = dict.get<word>("boundary");
+    e.exchange = dict.lookupOrDefault<word>("exchange", e.exchange);
+    e.kappa = dict.get<scalar>("kappa");
+    e.relaxation = dict.lookupOrDefault<scalar>("relaxation", e.relaxation);
+    e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
+    e.log = dict.lookupOrDefault<fileName>("log", e.log);
     // "$VAR" and "~" in the strings, as OpenFOAM expands file names.
-    daemon_.expand();
-    domainId_.expand();
+    e.daemon.expand();
+    e.domainId.expand();
     check(dict);
     fvPatchScalarField::operator=(scalarField("value", dict, p.size()));
     refValue() = *this;
@@ -100,15 +94,7 @@ calorCoupledTemperatureFvPatchScalarField
 )
 :
     mixedFvPatchScalarField(ptf, p, iF, mapper),
-    daemon_(ptf.daemon_),
-    scene_(ptf.scene_),
-    domainId_(ptf.domainId_),
-    boundary_(ptf.boundary_),
-    exchange_(ptf.exchange_),
-    kappa_(ptf.kappa_),
-    relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_),
-    log_(ptf.log_)
+    settings_(ptf.settings_)
 {}
 
 
@@ -119,15 +105,7 @@ calorCoupledTemperatureFvPatchScalarField
 )
 :
     mixedFvPatchScalarField(ptf),
-    daemon_(ptf.daemon_),
-    scene_(ptf.scene_),
-    domainId_(ptf.domainId_),
-    boundary_(ptf.boundary_),
-    exchange_(ptf.exchange_),
-    kappa_(ptf.kappa_),
-    relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_),
-    log_(ptf.log_)
+    settings_(ptf.settings_)
 {}
 
 
@@ -139,15 +117,7 @@ calorCoupledTemperatureFvPatchScalarField
 )
 :
     mixedFvPatchScalarField(ptf, iF),
-    daemon_(ptf.daemon_),
-    scene_(ptf.scene_),
-    domainId_(ptf.domainId_),
-    boundary_(ptf.boundary_),
-    exchange_(ptf.exchange_),
-    kappa_(ptf.kappa_),
-    relaxation_(ptf.relaxation_),
-    timeout_(ptf.timeout_),
-    log_(ptf.log_)
+    settings_(ptf.settings_)
 {}
 
 
@@ -165,26 +135,34 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
             << ": entry `" << entry << "` " << why.c_str()
             << exit(FatalIOError);
     };
-    if (scene_.empty() == domainId_.empty())
+    if (settings_.scene.empty() == settings_.domainId.empty())
     {
         refuse("scene", "or `domain`: give exactly one (a scene file, or a domain the daemon holds)");
     }
-    if (exchange_ != "robin" && exchange_ != "flux")
+    if (settings_.exchange != "robin" && settings_.exchange != "flux")
     {
-        refuse("exchange", "is `" + exchange_ + "`; give robin or flux");
+        refuse("exchange", "is `" + settings_.exchange + "`; give robin or flux");
     }
-    if (!(kappa_ > 0) || !std::isfinite(kappa_))
+    if (!(settings_.kappa > 0) || !std::isfinite(settings_.kappa))
     {
         refuse("kappa", "must be a conductivity > 0 [W/(m K)]");
     }
-    if (!(relaxation_ > 0 && relaxation_ <= 1))
+    if (!(settings_.relaxation > 0 && settings_.relaxation <= 1))
     {
         refuse("relaxation", "must be in (0, 1]");
     }
-    if (!(timeout_ > 0) || !std::isfinite(timeout_))
+    if (!(settings_.timeout > 0) || !std::isfinite(settings_.timeout))
     {
         refuse("timeout", "must be a duration > 0 [s]");
     }
+}
+
+
+std::string Foam::calorCoupledTemperatureFvPatchScalarField::key() const
+{
+    const Settings& e = settings_;
+    return std::string(e.daemon) + "|" + (e.domainId.empty() ? std::string(e.scene) : std::string(e.domainId)) + "|"
+         + std::string(e.boundary);
 }
 
 
@@ -196,30 +174,27 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     }
     const Time& time = db().time();
     const word& name = patch().name();
-    const std::string key =
-        std::string(daemon_) + "|" + (domainId_.empty() ? std::string(scene_) : std::string(domainId_))
-      + "|" + std::string(boundary_);
     bool fresh = false;
-    calor::Link& l = calor::link(key, fresh);
+    calor::Link& l = calor::link(key(), fresh);
     const size_t n = patch().size();
     if (fresh)
     {
         l.patch = name;
-        l.boundary = boundary_;
-        calor_status s = calor_connect(daemon_.c_str(), nullptr, nullptr, timeout_, &l.client);
+        l.boundary = settings_.boundary;
+        calor_status s = calor_connect(settings_.daemon.c_str(), nullptr, nullptr, settings_.timeout, &l.client);
         if (s != CALOR_OK)
         {
-            fail(name, "no daemon at " + std::string(daemon_) + ": " + calor::error(l, s, "calor_connect"));
+            fail(name, "no daemon at " + std::string(settings_.daemon) + ": " + calor::error(l, s, "calor_connect"));
         }
         // The domain: the master creates it from the scene file and tells
         // every rank its id; or the one named.
-        string id(domainId_);
+        string id(settings_.domainId);
         if (id.empty())
         {
             string problem;
             if (Pstream::master())
             {
-                const fileName path = fileName(time.rootPath()/time.globalCaseName()/scene_).expand();
+                const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.scene).expand();
                 std::ifstream in(path.c_str());
                 std::stringstream text;
                 text << in.rdbuf();
@@ -279,28 +254,28 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
             areas[f] = sf[f];
         }
         calor_interface_quality q;
-        s = calor_register_interface(l.domain, boundary_.c_str(), centres.data(), areas.data(), n, 0.0, 0, &q);
+        s = calor_register_interface(l.domain, settings_.boundary.c_str(), centres.data(), areas.data(), n, 0.0, 0, &q);
         if (s != CALOR_OK)
         {
-            fail(name, "boundary `" + std::string(boundary_) + "` of domain " + std::string(id) + ": "
+            fail(name, "boundary `" + std::string(settings_.boundary) + "` of domain " + std::string(id) + ": "
                      + calor::error(l, s, "calor_register_interface"));
         }
         if (std::abs(q.area_mismatch) > 0.01)
         {
             std::ostringstream why;
-            why << "the patch's faces cover " << q.face_area << " m^2 and Calor's boundary `" << boundary_
+            why << "the patch's faces cover " << q.face_area << " m^2 and Calor's boundary `" << settings_.boundary
                 << "` " << q.solid_area << " m^2 (" << 100*q.area_mismatch
                 << " %, more than 1 %): the meshes do not describe the same wall";
             fail(name, why.str());
         }
         l.faces = n;
-        Info<< "calorCoupledTemperature: patch " << name << " coupled to boundary " << boundary_
+        Info<< "calorCoupledTemperature: patch " << name << " coupled to boundary " << settings_.boundary
             << " of domain " << id.c_str() << " (" << label(q.faces) << " faces in " << label(q.parts)
             << " part(s), area mismatch " << q.area_mismatch << ")" << endl;
     }
     else if (l.patch != name)
     {
-        fail(name, "boundary `" + std::string(boundary_) + "` of this domain is coupled to patch " + l.patch
+        fail(name, "boundary `" + std::string(settings_.boundary) + "` of this domain is coupled to patch " + l.patch
                  + " already: couple each patch to its own boundary");
     }
 
@@ -319,28 +294,28 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     const scalarField Tc(patchInternalField());
     const scalarField& dc = patch().deltaCoeffs();
     std::vector<double> a(n), b(n), tw(n);
-    calor_load load{boundary_.c_str(), CALOR_LOAD_ROBIN, n, nullptr, a.data(), b.data(), tw.data()};
-    if (exchange_ == "flux")
+    calor_load load{settings_.boundary.c_str(), CALOR_LOAD_ROBIN, n, nullptr, a.data(), b.data(), tw.data()};
+    if (settings_.exchange == "flux")
     {
         // Heat flux into the solid: minus the fluid's conduction into the wall.
         for (size_t f = 0; f < n; ++f)
         {
-            a[f] = -kappa_*dc[f]*(Tp[f] - Tc[f]);
+            a[f] = -settings_.kappa*dc[f]*(Tp[f] - Tc[f]);
         }
-        load = calor_load{boundary_.c_str(), CALOR_LOAD_FLUX, n, a.data(), nullptr, nullptr, tw.data()};
+        load = calor_load{settings_.boundary.c_str(), CALOR_LOAD_FLUX, n, a.data(), nullptr, nullptr, tw.data()};
     }
     else
     {
         // q = h (T_ref - T_wall): the wall cell's conductance and temperature.
         for (size_t f = 0; f < n; ++f)
         {
-            a[f] = kappa_*dc[f];
+            a[f] = settings_.kappa*dc[f];
             b[f] = Tc[f];
         }
     }
     for (size_t f = 0; f < n; ++f)
     {
-        if (!std::isfinite(a[f]) || (exchange_ == "robin" && !std::isfinite(b[f])))
+        if (!std::isfinite(a[f]) || (settings_.exchange == "robin" && !std::isfinite(b[f])))
         {
             std::ostringstream why;
             why << "the load of face " << f << " is not finite (T_wall " << Tp[f] << ", T_cell " << Tc[f]
@@ -365,16 +340,16 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     const scalarField& sf = patch().magSf();
     for (size_t f = 0; f < n; ++f)
     {
-        const double q = exchange_ == "flux" ? -a[f] : a[f]*(tw[f] - b[f]);
+        const double q = settings_.exchange == "flux" ? -a[f] : a[f]*(tw[f] - b[f]);
         heat += q*sf[f];
         change = max(change, mag(tw[f] - Tp[f]));
-        refValue()[f] = relaxation_*tw[f] + (1 - relaxation_)*Tp[f];
+        refValue()[f] = settings_.relaxation*tw[f] + (1 - settings_.relaxation)*Tp[f];
     }
     reduce(heat, sumOp<scalar>());
     reduce(change, maxOp<scalar>());
-    if (!log_.empty() && Pstream::master())
+    if (!settings_.log.empty() && Pstream::master())
     {
-        const fileName path = fileName(time.rootPath()/time.globalCaseName()/log_).expand();
+        const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.log).expand();
         const bool fresh = !isFile(path);
         std::ofstream out(path.c_str(), std::ios::app);
         if (fresh)
@@ -383,7 +358,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         }
         out.precision(9);
         out << l.exchanges++ << ',' << time.timeIndex() << ',' << time.value() << ',' << l.iterations - 1
-            << ",0," << roundTrip << ',' << change << ',' << relaxation_ << ',' << heat << '\n';
+            << ",0," << roundTrip << ',' << change << ',' << settings_.relaxation << ',' << heat << '\n';
     }
     refGrad() = 0;
     valueFraction() = 1;
@@ -396,10 +371,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
 {
     // At a write time the step is over: commit it, so that what OpenFOAM
     // writes and what Calor holds are the same time.
-    const std::string key =
-        std::string(daemon_) + "|" + (domainId_.empty() ? std::string(scene_) : std::string(domainId_))
-      + "|" + std::string(boundary_);
-    calor::Link* l = calor::find(key);
+    calor::Link* l = calor::find(key());
     if (l && l->domain && l->timeIndex >= 0 && db().time().writeTime())
     {
         calor_status s = calor_commit(l->domain);
@@ -411,23 +383,23 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
         l->iterations = 0;
     }
     fvPatchScalarField::write(os);
-    os.writeEntry("daemon", daemon_);
-    if (!scene_.empty())
+    os.writeEntry("daemon", settings_.daemon);
+    if (!settings_.scene.empty())
     {
-        os.writeEntry("scene", scene_);
+        os.writeEntry("scene", settings_.scene);
     }
-    if (!domainId_.empty())
+    if (!settings_.domainId.empty())
     {
-        os.writeEntry("domain", domainId_);
+        os.writeEntry("domain", settings_.domainId);
     }
-    os.writeEntry("boundary", boundary_);
-    os.writeEntry("exchange", exchange_);
-    os.writeEntry("kappa", kappa_);
-    os.writeEntry("relaxation", relaxation_);
-    os.writeEntry("timeout", timeout_);
-    if (!log_.empty())
+    os.writeEntry("boundary", settings_.boundary);
+    os.writeEntry("exchange", settings_.exchange);
+    os.writeEntry("kappa", settings_.kappa);
+    os.writeEntry("relaxation", settings_.relaxation);
+    os.writeEntry("timeout", settings_.timeout);
+    if (!settings_.log.empty())
     {
-        os.writeEntry("log", log_);
+        os.writeEntry("log", settings_.log);
     }
     writeEntry("value", os);
 }

@@ -51,20 +51,27 @@ class calorCoupledTemperatureFvPatchScalarField
 :
     public mixedFvPatchScalarField
 {
-    // Entries (see Usage)
+    //- The entries (see Usage), copied whole with the condition
+    struct Settings
+    {
+        string daemon = "127.0.0.1:50051";
+        fileName scene;
+        string domainId;
+        word boundary;
+        word exchange = "robin";
+        scalar kappa = -1;
+        scalar relaxation = 1;
+        scalar timeout = 60;
+        fileName log;
+    };
 
-        string daemon_;
-        fileName scene_;
-        string domainId_;
-        word boundary_;
-        word exchange_;
-        scalar kappa_;
-        scalar relaxation_;
-        scalar timeout_;
-        fileName log_;
+        Settings settings_;
 
     //- Checks the entries (FatalIOError naming the entry)
     void check(const dictionary& dict) const;
+
+    //- The name of this condition's link to Calor: daemon, domain, boundary
+    std::string key() const;
 
 public:
 
