@@ -3,8 +3,11 @@
 //! same case: the tutorial `heated-slab-channel` at its default size (a
 //! 80 x 10 channel over a slab 4 cells or particles thick, 1000 steps of
 //! 0.02 s), run both ways by its Allrun and compared by its compare script;
-//! and the Calor run stopped half-way and restarted from the case's
-//! checkpoint and Calor's snapshot, against the uninterrupted one.
+//! then both again with code_saturne (and SYRTHES) on 2 MPI ranks, each
+//! rank coupling its own faces as a part of one partitioned interface,
+//! against the serial runs; and the 2-rank Calor run stopped half-way and
+//! restarted from the case's checkpoint and Calor's snapshot, against the
+//! uninterrupted one.
 //!
 //! Needs code_saturne 6 and SYRTHES 4 (Debian: code-saturne-bin
 //! code-saturne-include code-saturne-data syrthes syrthes-tools gfortran),
@@ -64,21 +67,70 @@ fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
     assert!(listing.contains("zone `3` (80 faces) on boundary `wet`"), "{listing}");
     assert!(listing.contains("Calor coupling: 1000 steps"), "{listing}");
 
-    // Stopped at step 500 (the case's checkpoint, Calor's snapshot) and
-    // restarted to 1000: the same wall, bit for bit (both codes restart
-    // exactly; the daemon restores its snapshot's state).
+    // On 2 ranks (code_saturne's own partitioning: 40 faces of the wall
+    // each), each rank registering and stepping its own faces.
+    let np2 = tmp.path().join("np2");
+    let log = run(
+        Command::new(tutorial.join("Allrun"))
+            .args(["--np", "2", "--out"])
+            .arg(&np2)
+            .env("PATH", &path)
+            .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")),
+        "Allrun --np 2",
+    );
+    eprintln!("{log}");
+    let listing = std::fs::read_to_string(np2.join("calor/listing")).unwrap();
+    assert!(listing.contains("zone `3` (80 faces) on boundary `wet`"), "{listing}");
+    assert!(listing.contains("2 ranks, each its own part of the interface (2 parts): 40 to 40 faces"), "{listing}");
+    let cmp = run(
+        Command::new(tutorial.join("compare")).arg(&np2).args(["--max-dtheta", "0.05", "--max-heat", "0.08"]),
+        "compare (2 ranks)",
+    );
+    eprintln!("{cmp}");
+    // Tolerance: code_saturne on 2 ranks is not bit-identical to its serial
+    // run (its solvers' sums run in another order and stop at their
+    // tolerance): with SYRTHES as the solid, the wall moves 1.4e-6 K between
+    // 1 and 2 ranks; with Calor 1.5e-6 K (Calor itself gives bit-identical
+    // temperatures for any split, tests/service.rs). 1e-5 K bounds both, of
+    // a 3.1 K rise; a rank's faces sent to another rank's place would be off
+    // by tenths of a kelvin.
+    for solid in ["calor", "syrthes"] {
+        let wall = |dir: &Path| -> Vec<(f64, f64)> {
+            let text = std::fs::read_to_string(dir.join(solid).join("interface.csv")).unwrap();
+            let mut rows: Vec<(f64, f64)> = text
+                .lines()
+                .skip(1)
+                .map(|l| {
+                    let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                    (v[0], v[3])
+                })
+                .collect();
+            rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+            rows
+        };
+        let (serial, ranks) = (wall(&out), wall(&np2));
+        assert_eq!(serial.len(), ranks.len(), "{solid}: interface faces");
+        let worst = serial.iter().zip(&ranks).map(|(a, b)| (a.1 - b.1).abs()).fold(0.0, f64::max);
+        eprintln!("{solid}: 2 ranks against serial, largest wall difference {worst:.3e} K");
+        assert!(worst < 1e-5, "{solid}: the wall on 2 ranks is {worst:.3e} K off the serial run's");
+    }
+
+    // On 2 ranks, stopped at step 500 (the case's checkpoint, Calor's
+    // snapshot) and restarted to 1000: the same wall, bit for bit (both
+    // codes restart exactly; the daemon restores its snapshot's state and
+    // the ranks register their parts again).
     let split = tmp.path().join("split");
     let log = run(
         Command::new(tutorial.join("Allrun"))
-            .args(["--solid", "calor", "--split", "500", "--out"])
+            .args(["--solid", "calor", "--np", "2", "--split", "500", "--out"])
             .arg(&split)
             .env("PATH", &path)
             .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig")),
-        "Allrun --split 500",
+        "Allrun --np 2 --split 500",
     );
     let restarted = std::fs::read_to_string(split.join("calor/FLUID/RESU/last/listing")).unwrap();
     assert!(restarted.contains("Calor coupling: 500 steps"), "{log}\n{restarted}");
-    let whole = std::fs::read_to_string(out.join("calor/interface.csv")).unwrap();
+    let whole = std::fs::read_to_string(np2.join("calor/interface.csv")).unwrap();
     let again = std::fs::read_to_string(split.join("calor/interface.csv")).unwrap();
     assert_eq!(whole, again, "the restarted run's wall differs from the uninterrupted one's");
     let heat = std::fs::read_to_string(split.join("calor/heat.csv")).unwrap();

@@ -19,6 +19,7 @@ static struct {
   double fluid_heat;       /* sum over the steps of the fluid's wall heat, into the solid [J] */
   double solid_heat;       /* sum of Calor's heat_in [J] */
   double solid_energy;     /* sum of Calor's energy_change [J] */
+  int rank, ranks;         /* this rank and the run's rank count (1: serial) */
   double calor_seconds;    /* wall time inside calor_step [s] */
   double solve_seconds;    /* of which the daemon's loads and solve (compute_seconds) [s] */
   int steps;
@@ -64,11 +65,17 @@ void cs_calor_coupling_define(const char *zone_criteria) {
   strcpy(cc.criteria, zone_criteria);
 }
 
+/* Every rank's domain id and boundary name travel as fixed-size text. */
+#define NAME_LEN 256
+
 /* Connects, creates (or, after a restart of the case, restores) the solid
-   and registers the zone's faces. */
+   and registers the zone's faces. On several ranks, each rank connects on
+   its own: rank 0 creates or restores the domain and tells the others its
+   id, every rank opens it as its part of a partitioned interface and
+   registers its own faces (a rank may hold none of the zone). */
 static void start(void) {
-  if (cs_glob_n_ranks > 1)
-    bft_error(__FILE__, __LINE__, 0, "Calor coupling: runs on one rank (the zone's faces are registered as one set)");
+  cc.rank = cs_glob_rank_id > 0 ? cs_glob_rank_id : 0;
+  cc.ranks = cs_glob_n_ranks > 1 ? cs_glob_n_ranks : 1;
   const char *address = setting("CALOR_ADDRESS", NULL);
   if (!address) bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_ADDRESS is not set (host:port of calor serve)");
   double timeout = atof(setting("CALOR_TIMEOUT", "600"));
@@ -78,35 +85,54 @@ static void start(void) {
   cc.flux = strcmp(exchange, "flux") == 0;
   if (calor_connect(address, NULL, NULL, timeout, &cc.client) != CALOR_OK) fail_client("connect");
 
-  const char *snapshot = setting("CALOR_SNAPSHOT", DEFAULT_SNAPSHOT);
-  if (cs_restart_present()) {
-    if (calor_domain_restore(cc.client, snapshot, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) !=
-        CALOR_OK)
-      fail_client("restore (the case restarts: the solid comes from its snapshot)");
-  } else {
-    const char *scene_path = setting("CALOR_SCENE", NULL);
-    if (!scene_path) bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SCENE is not set (the solid's scene file)");
-    char *scene = slurp(scene_path);
-    if (calor_domain_create(cc.client, scene, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) != CALOR_OK)
-      fail_client("create");
-    free(scene);
+  /* Rank 0's domain id and boundary, for every rank. */
+  char names[2 * NAME_LEN] = {0};
+  if (cc.rank == 0) {
+    const char *snapshot = setting("CALOR_SNAPSHOT", DEFAULT_SNAPSHOT);
+    if (cs_restart_present()) {
+      if (calor_domain_restore(cc.client, snapshot, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) !=
+          CALOR_OK)
+        fail_client("restore (the case restarts: the solid comes from its snapshot)");
+    } else {
+      const char *scene_path = setting("CALOR_SCENE", NULL);
+      if (!scene_path)
+        bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SCENE is not set (the solid's scene file)");
+      char *scene = slurp(scene_path);
+      if (calor_domain_create(cc.client, scene, CALOR_BACKEND_DEFAULT, CALOR_PRECISION_DEFAULT, &cc.domain) !=
+          CALOR_OK)
+        fail_client("create");
+      free(scene);
+    }
+    const char *b = setting("CALOR_BOUNDARY", NULL);
+    if (!b) {
+      if (calor_domain_boundary_count(cc.domain) == 0)
+        bft_error(__FILE__, __LINE__, 0, "Calor coupling: the scene has no `coupled` boundary");
+      b = calor_domain_boundary_name(cc.domain, 0);
+    }
+    if (strlen(b) >= NAME_LEN || strlen(calor_domain_id(cc.domain)) >= NAME_LEN)
+      bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_BOUNDARY or the domain id is longer than %d bytes",
+                NAME_LEN - 1);
+    snprintf(names, NAME_LEN, "%s", calor_domain_id(cc.domain));
+    snprintf(names + NAME_LEN, NAME_LEN, "%s", b);
   }
-  const char *b = setting("CALOR_BOUNDARY", NULL);
-  if (!b) {
-    if (calor_domain_boundary_count(cc.domain) == 0)
-      bft_error(__FILE__, __LINE__, 0, "Calor coupling: the scene has no `coupled` boundary");
-    b = calor_domain_boundary_name(cc.domain, 0);
-  }
-  snprintf(cc.boundary, sizeof cc.boundary, "%s", b);
+  cs_parall_bcast(0, 2 * NAME_LEN, CS_CHAR, names);
+  snprintf(cc.boundary, sizeof cc.boundary, "%s", names + NAME_LEN);
+  if (cc.rank > 0 && calor_domain_open(cc.client, names, &cc.domain) != CALOR_OK)
+    fail_client("open rank 0's domain");
+  if (cc.ranks > 1 && calor_domain_set_part(cc.domain, (uint32_t)cc.rank, (uint32_t)cc.ranks) != CALOR_OK)
+    fail_domain("make this rank a part of the interface");
 
   const cs_mesh_t *m = cs_glob_mesh;
   const cs_mesh_quantities_t *mq = cs_glob_mesh_quantities;
-  BFT_MALLOC(cc.faces, m->n_b_faces, cs_lnum_t);
+  BFT_MALLOC(cc.faces, m->n_b_faces + 1, cs_lnum_t);
   cs_selector_get_b_face_list(cc.criteria, &cc.n, cc.faces);
-  if (cc.n == 0) bft_error(__FILE__, __LINE__, 0, "Calor coupling: the zone `%s` has no boundary faces", cc.criteria);
+  cs_gnum_t total = (cs_gnum_t)cc.n;
+  cs_parall_counter(&total, 1);
+  if (total == 0) bft_error(__FILE__, __LINE__, 0, "Calor coupling: the zone `%s` has no boundary faces", cc.criteria);
+  /* A rank without faces of the zone sends empty arrays (never NULL). */
   double *centres, *areas;
-  BFT_MALLOC(centres, 3 * cc.n, double);
-  BFT_MALLOC(areas, cc.n, double);
+  BFT_MALLOC(centres, 3 * cc.n + 3, double);
+  BFT_MALLOC(areas, cc.n + 1, double);
   for (cs_lnum_t i = 0; i < cc.n; ++i) {
     cs_lnum_t f = cc.faces[i];
     for (int k = 0; k < 3; ++k) centres[3 * i + k] = mq->b_face_cog[3 * f + k];
@@ -115,16 +141,25 @@ static void start(void) {
   calor_interface_quality q;
   if (calor_register_interface(cc.domain, cc.boundary, centres, areas, cc.n, 0.0, 0, &q) != CALOR_OK)
     fail_domain("register the zone's faces");
-  bft_printf("Calor coupling: zone `%s` (%ld faces) on boundary `%s` of domain %s: area mismatch %.3g, "
+  /* bft_printf writes rank 0's listing: the whole interface's report, and
+     how the faces lie over the ranks. */
+  cs_lnum_t fewest = cc.n, most = cc.n;
+  cs_parall_counter_max(&most, 1);
+  fewest = -fewest;
+  cs_parall_counter_max(&fewest, 1);
+  bft_printf("Calor coupling: zone `%s` (%llu faces) on boundary `%s` of domain %s: area mismatch %.3g, "
              "largest distance %.3g m, %s exchange\n",
-             cc.criteria, (long)cc.n, cc.boundary, calor_domain_id(cc.domain), q.area_mismatch, q.max_distance,
-             cc.flux ? "flux" : "Robin");
+             cc.criteria, (unsigned long long)total, cc.boundary, calor_domain_id(cc.domain), q.area_mismatch,
+             q.max_distance, cc.flux ? "flux" : "Robin");
+  if (cc.ranks > 1)
+    bft_printf("Calor coupling: %d ranks, each its own part of the interface (%u parts): %ld to %ld faces a rank\n",
+               cc.ranks, q.parts, (long)-fewest, (long)most);
   BFT_FREE(centres);
   BFT_FREE(areas);
-  BFT_MALLOC(cc.h, cc.n, double);
-  BFT_MALLOC(cc.t_ref, cc.n, double);
-  BFT_MALLOC(cc.q, cc.n, double);
-  BFT_MALLOC(cc.t_wall, cc.n, double);
+  BFT_MALLOC(cc.h, cc.n + 1, double);
+  BFT_MALLOC(cc.t_ref, cc.n + 1, double);
+  BFT_MALLOC(cc.q, cc.n + 1, double);
+  BFT_MALLOC(cc.t_wall, cc.n + 1, double);
   cc.last_nt = -1;
   cc.last_snapshot = -1.0;
 }
@@ -197,12 +232,15 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
   CS_UNUSED(nvar);
 }
 
+/* The daemon's snapshot of the whole solid, taken by rank 0 (every part's
+   step is applied once rank 0's step has answered). */
 static void snapshot(void) {
   if (cc.last_snapshot == cs_glob_time_step->t_cur) return;
+  cc.last_snapshot = cs_glob_time_step->t_cur;
+  if (cc.rank > 0) return;
   const char *name = setting("CALOR_SNAPSHOT", DEFAULT_SNAPSHOT);
   double time = 0;
   if (calor_snapshot(cc.domain, name, &time, NULL) != CALOR_OK) fail_domain("snapshot");
-  cc.last_snapshot = cs_glob_time_step->t_cur;
   bft_printf("Calor coupling: snapshot %s at t = %.9g s\n", name, time);
 }
 
@@ -215,12 +253,21 @@ void cs_calor_coupling_finalize(void) {
   if (!cc.domain) return;
   snapshot();
   int n = cc.steps ? cc.steps : 1;
+  /* The heat the fluid gave is every rank's faces'; the time in calor_step
+     the slowest rank's (the step is collective: every rank waits for the
+     last). The solid's figures are the whole domain's on every rank. */
+  cs_parall_sum(1, CS_DOUBLE, &cc.fluid_heat);
+  cs_parall_max(1, CS_DOUBLE, &cc.calor_seconds);
   bft_printf("Calor coupling: %d steps, %.6f s in calor_step (%.3f ms a step, of which the solid's solve %.3f ms); "
              "solid heat in %.9g J, its energy change %.9g J; heat the fluid gave the wall %.9g J\n",
              cc.steps, cc.calor_seconds, 1e3 * cc.calor_seconds / n, 1e3 * cc.solve_seconds / n, cc.solid_heat,
              cc.solid_energy, cc.fluid_heat);
-  /* The solid lives on in its snapshot; the daemon's copy is freed. */
-  if (calor_domain_delete(cc.domain, NULL) != CALOR_OK) fail_domain("delete");
+  /* The solid lives on in its snapshot; the daemon's copy is freed, by rank
+     0 once every rank is done with it. */
+#if defined(HAVE_MPI)
+  if (cc.ranks > 1) MPI_Barrier(cs_glob_mpi_comm);
+#endif
+  if (cc.rank == 0 && calor_domain_delete(cc.domain, NULL) != CALOR_OK) fail_domain("delete");
   calor_domain_free(cc.domain);
   calor_client_free(cc.client);
   cc.domain = NULL;

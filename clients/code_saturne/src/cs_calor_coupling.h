@@ -14,7 +14,9 @@
  *     Dirichlet condition for the step.
  * The zone's face centres and areas are registered once, on the scene's
  * `coupled` boundary; a checkpoint of the case snapshots the solid, and a
- * restarted case restores it.
+ * restarted case restores it. On several MPI ranks, rank 0 creates (or
+ * restores) the domain and every rank registers and steps only its own
+ * faces, as one part of a partitioned interface (a rank may hold none).
  *
  * Settings (environment of the run):
  *   CALOR_ADDRESS   the daemon, host:port (required)
