@@ -86,8 +86,10 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
 /// against the installed OpenFOAM and C client, it couples laplacianFoam's
 /// bar to a Calor slab serial and decomposed (the interface split over 2
 /// and 4 ranks, and 2 ranks of which one holds none of it), Robin and flux
-/// exchanges, and stops OpenFOAM with the cause when the daemon is gone or
-/// the walls disagree.
+/// exchanges; restarts from a write time (serial and on 2 ranks) bit for
+/// bit with the solid restored from the snapshot its field names; and stops
+/// OpenFOAM with the cause when the daemon is gone, the walls disagree or a
+/// field and a snapshot are not a pair.
 #[test]
 fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
     use common::daemon::Daemon;
@@ -100,7 +102,9 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
     };
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
     let tmp = tempfile::tempdir().unwrap();
-    let daemon = Daemon::start(tmp.path(), &[]);
+    let state = tmp.path().join("state");
+    std::fs::create_dir_all(&state).unwrap();
+    let daemon = Daemon::start(tmp.path(), &["--state-dir", state.to_str().unwrap()]);
     let bar = |name: &str, args: &str, daemon: &str| {
         let out = tmp.path().join(name);
         let o = Command::new("bash")
@@ -155,6 +159,36 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
             serial = t;
         }
     }
+    // Stopped at t = 20 s (a write time, 0.012 K short of the steady wall)
+    // and restarted from it to 40 s, serial and on 2 ranks: the
+    // uninterrupted run's wall bit for bit (the field is written with 17
+    // digits, and the solid comes back from its snapshot).
+    for (name, args, whole) in [("split-1", "--split 20", "robin-1"), ("split-2", "--np 2 --split 20", "robin-2")] {
+        let (ok, log, out) = bar(name, args, &daemon.addr);
+        assert!(ok, "{name}: {log}");
+        assert!(log.contains(&format!("restored from snapshot \"{name}-interface-20.h5\" at t = 20")), "{name}: {log}");
+        assert_eq!(walls(&out), walls(&tmp.path().join(whole)), "{name}: the restarted wall differs");
+    }
+    // A field whose snapshot is of another time: refused, naming both.
+    let mismatched = tmp.path().join("split-1");
+    let t20 = mismatched.join("20/T");
+    let field = std::fs::read_to_string(&t20).unwrap().replace("split-1-interface-20.h5", "split-1-interface-40.h5");
+    std::fs::write(&t20, field).unwrap();
+    std::fs::remove_dir_all(mismatched.join("40")).unwrap();
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(format!("source '{bashrc}' >/dev/null 2>&1; exec laplacianFoam -case '{}'", mismatched.display()))
+        .env("CALOR_OPENFOAM_LIB", lib)
+        .env("CALOR_DAEMON", &daemon.addr)
+        .env("CALOR_EXCHANGE", "robin")
+        .output()
+        .unwrap();
+    let log = text(&o);
+    assert!(
+        !o.status.success()
+            && log.contains("restarts at t = 20 s but snapshot split-1-interface-40.h5 holds the solid at t = 40 s"),
+        "{log}"
+    );
     // No daemon at the address: a FatalError naming it, at once.
     let (ok, log, _) = bar("no-daemon", "", "127.0.0.1:1");
     assert!(!ok && log.contains("FOAM FATAL ERROR") && log.contains("no daemon at 127.0.0.1:1"), "{log}");

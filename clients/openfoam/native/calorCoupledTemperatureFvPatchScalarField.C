@@ -9,9 +9,11 @@
 #include "volFields.H"
 #include "Time.H"
 #include "Pstream.H"
+#include "Switch.H"
 
 #include "calorLink.H"
 
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -73,6 +75,8 @@ calorCoupledTemperatureFvPatchScalarField
     e.relaxation = dict.lookupOrDefault<scalar>("relaxation", e.relaxation);
     e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
     e.log = dict.lookupOrDefault<fileName>("log", e.log);
+    e.snapshots = dict.lookupOrDefault<Switch>("snapshots", Switch(e.snapshots));
+    e.snapshot = dict.lookupOrDefault<fileName>("snapshot", e.snapshot);
     // "$VAR" and "~" in the strings, as OpenFOAM expands file names.
     e.daemon.expand();
     e.domainId.expand();
@@ -155,6 +159,27 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     {
         refuse("timeout", "must be a duration > 0 [s]");
     }
+    if (!settings_.snapshot.empty() && !settings_.domainId.empty())
+    {
+        refuse("snapshot", "restores a solid built from `scene`; a `domain` the daemon holds is used as it is");
+    }
+}
+
+
+std::string Foam::calorCoupledTemperatureFvPatchScalarField::snapshotName() const
+{
+    const Time& time = db().time();
+    // Letters, digits, '-', '_' and '.': the daemon's rule for file names.
+    std::string out = std::string(time.globalCaseName()) + "-" + std::string(patch().name()) + "-"
+                    + std::string(time.timeName()) + ".h5";
+    for (char& c : out)
+    {
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.')
+        {
+            c = '_';
+        }
+    }
+    return out;
 }
 
 
@@ -192,7 +217,44 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         if (id.empty())
         {
             string problem;
-            if (Pstream::master())
+            if (Pstream::master() && !settings_.snapshot.empty())
+            {
+                // A restart: the solid of the snapshot this time's field
+                // names, at the time the run starts from.
+                s = calor_domain_restore(l.client, settings_.snapshot.c_str(), CALOR_BACKEND_DEFAULT,
+                                         CALOR_PRECISION_DEFAULT, &l.domain);
+                calor_domain_info info;
+                const scalar start = time.startTime().value();
+                const std::string startName(time.timeName(start));
+                if (s != CALOR_OK)
+                {
+                    problem = "the run restarts at t = " + startName + " from snapshot "
+                            + std::string(settings_.snapshot) + ", which the daemon cannot restore: "
+                            + calor::error(l, s, "calor_domain_restore");
+                }
+                else if ((s = calor_domain_get_info(l.domain, &info)) != CALOR_OK)
+                {
+                    problem = calor::error(l, s, "calor_domain_get_info");
+                }
+                else if (std::abs(info.committed_time - start) > 1e-3*time.deltaTValue())
+                {
+                    // Write times differ by at least one step: a snapshot
+                    // within a thousandth of a step is this time's.
+                    std::ostringstream why;
+                    why.precision(12);
+                    why << "the run restarts at t = " << startName << " s but snapshot " << settings_.snapshot
+                        << " holds the solid at t = " << info.committed_time
+                        << " s: the field and the snapshot are not a pair (restore the snapshot written with this "
+                           "time, or start from 0)";
+                    problem = why.str();
+                    calor_domain_delete(l.domain, nullptr);
+                }
+                else
+                {
+                    id = calor_domain_id(l.domain);
+                }
+            }
+            else if (Pstream::master())
             {
                 const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.scene).expand();
                 std::ifstream in(path.c_str());
@@ -271,7 +333,13 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         l.faces = n;
         Info<< "calorCoupledTemperature: patch " << name << " coupled to boundary " << settings_.boundary
             << " of domain " << id.c_str() << " (" << label(q.faces) << " faces in " << label(q.parts)
-            << " part(s), area mismatch " << q.area_mismatch << ")" << endl;
+            << " part(s), area mismatch " << q.area_mismatch << ")";
+        if (!settings_.snapshot.empty())
+        {
+            Info<< ", restored from snapshot " << settings_.snapshot << " at t = "
+                << time.timeName(time.startTime().value());
+        }
+        Info<< endl;
     }
     else if (l.patch != name)
     {
@@ -372,7 +440,9 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     // At a write time the step is over: commit it, so that what OpenFOAM
     // writes and what Calor holds are the same time.
     calor::Link* l = calor::find(key());
-    if (l && l->domain && l->timeIndex >= 0 && db().time().writeTime())
+    const Time& time = db().time();
+    const bool writing = l && l->domain && time.writeTime();
+    if (writing && l->timeIndex >= 0)
     {
         calor_status s = calor_commit(l->domain);
         if (s != CALOR_OK)
@@ -381,6 +451,26 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
         }
         l->timeIndex = -1;
         l->iterations = 0;
+    }
+    // The committed solid of this write time, once (the field may be
+    // written more than once), by the master: every rank's part of the
+    // commit is applied once the master's commit has answered.
+    std::string snapshot;
+    if (writing && settings_.snapshots)
+    {
+        snapshot = snapshotName();
+        if (l->snapshotIndex != time.timeIndex() && Pstream::master())
+        {
+            double t = 0;
+            calor_status s = calor_snapshot(l->domain, snapshot.c_str(), &t, nullptr);
+            if (s != CALOR_OK)
+            {
+                fail(patch().name(), "snapshot " + snapshot + " at t = " + std::string(time.timeName()) + ": "
+                                   + calor::error(*l, s, "calor_snapshot")
+                                   + " (start the daemon with --state-dir, or set `snapshots no`)");
+            }
+        }
+        l->snapshotIndex = time.timeIndex();
     }
     fvPatchScalarField::write(os);
     os.writeEntry("daemon", settings_.daemon);
@@ -400,6 +490,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     if (!settings_.log.empty())
     {
         os.writeEntry("log", settings_.log);
+    }
+    os.writeEntry("snapshots", Switch(settings_.snapshots));
+    if (!snapshot.empty())
+    {
+        os.writeEntry("snapshot", fileName(snapshot));
     }
     writeEntry("value", os);
 }

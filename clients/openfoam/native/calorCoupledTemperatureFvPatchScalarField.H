@@ -16,6 +16,13 @@ Description
     run every rank sends its own faces as one part of a partitioned
     interface: no rank gathers the patch.
 
+    At every write time the committed solid is snapshotted into the
+    daemon's state folder as <case>-<patch>-<time>.h5, and the written field
+    names it (`snapshot`). A run restarted from that time (startFrom
+    latestTime) restores the snapshot its field names instead of building
+    the solid from the scene, and refuses a snapshot whose time is not the
+    run's start time, naming both.
+
 Usage
     \verbatim
     wall
@@ -33,6 +40,10 @@ Usage
         timeout     60;                 // each call's deadline [s], > 0
         log         "calor-exchanges.csv"; // optional, case-relative: one
                                         // row per coupling iteration
+        snapshots   yes;                // a snapshot at every write time
+                                        // (the daemon needs --state-dir)
+        // snapshot "case-wall-0.5.h5"; // written by the plug-in: the
+                                        // snapshot a restart restores
         value       uniform 300;
     }
     \endverbatim
@@ -63,6 +74,9 @@ class calorCoupledTemperatureFvPatchScalarField
         scalar relaxation = 1;
         scalar timeout = 60;
         fileName log;
+        bool snapshots = true;
+        //- The snapshot to restore (read from a written time's field)
+        fileName snapshot;
     };
 
         Settings settings_;
@@ -72,6 +86,9 @@ class calorCoupledTemperatureFvPatchScalarField
 
     //- The name of this condition's link to Calor: daemon, domain, boundary
     std::string key() const;
+
+    //- The snapshot's name for the time being written: <case>-<patch>-<time>.h5
+    std::string snapshotName() const;
 
 public:
 

@@ -39,6 +39,8 @@ struct Link
     int iterations = 0;
     //- Coupling iterations since the start
     long exchanges = 0;
+    //- OpenFOAM time index of the last snapshot (-1: none)
+    long snapshotIndex = -1;
 };
 
 //- The link named `key` (daemon, domain and boundary), made empty on first
