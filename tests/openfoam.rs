@@ -159,6 +159,35 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
             serial = t;
         }
     }
+    // Both ends coupled to one domain of two slabs (patch hot to boundary
+    // inlet, patch interface to boundary interface): one step per coupling
+    // iteration with both patches' loads. Steady state of three conductors
+    // in series (slab 1000, bar 100, slab 1000 W/(m^2 K)) between 400 K and
+    // 300 K: q = 100 / 0.012 W/m^2, the walls at 400 - q/1000 and
+    // 300 + q/1000 (measured 1.5e-7 K off). On 2 ranks split along x each
+    // rank holds the faces of one patch and none of the other's.
+    let q = 100.0 / 0.012;
+    let mut serial = (Vec::new(), Vec::new());
+    for (name, args) in [("both-1", "--both-ends"), ("both-2x", "--both-ends --np 2 --along x")] {
+        let (ok, log, out) = bar(name, args, &daemon.addr);
+        assert!(ok, "{name}: {log}");
+        assert!(log.contains("patch hot coupled to boundary inlet of domain"), "{name}: {log}");
+        let hot: Vec<f64> =
+            std::fs::read_to_string(out.join("hot.txt")).unwrap().lines().map(|l| l.trim().parse().unwrap()).collect();
+        let cold = walls(&out);
+        assert_eq!((hot.len(), cold.len()), (16, 16), "{name}");
+        // Tolerance: as the single-end bar above (the transient's tail at
+        // 40 s and the exchange's consistency).
+        assert!(hot.iter().all(|v| (v - (400.0 - q / 1000.0)).abs() < 1e-5), "{name}: hot end {hot:?}");
+        assert!(cold.iter().all(|v| (v - (300.0 + q / 1000.0)).abs() < 1e-5), "{name}: cold end {cold:?}");
+        if serial.0.is_empty() {
+            serial = (hot, cold);
+        } else {
+            let d = hot.iter().chain(&cold).zip(serial.0.iter().chain(&serial.1)).map(|(a, b)| (a - b).abs());
+            let diff = d.fold(0.0, f64::max);
+            assert!(diff <= 1e-9, "{name}: {diff} K from the serial run");
+        }
+    }
     // Stopped at t = 20 s (a write time, 0.012 K short of the steady wall)
     // and restarted from it to 40 s, serial and on 2 ranks: the
     // uninterrupted run's wall bit for bit (the field is written with 17

@@ -75,6 +75,7 @@ calorCoupledTemperatureFvPatchScalarField
     e.relaxation = dict.lookupOrDefault<scalar>("relaxation", e.relaxation);
     e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
     e.log = dict.lookupOrDefault<fileName>("log", e.log);
+    e.tolerance = dict.lookupOrDefault<scalar>("tolerance", e.tolerance);
     e.snapshots = dict.lookupOrDefault<Switch>("snapshots", Switch(e.snapshots));
     e.snapshot = dict.lookupOrDefault<fileName>("snapshot", e.snapshot);
     // "$VAR" and "~" in the strings, as OpenFOAM expands file names.
@@ -159,18 +160,39 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     {
         refuse("timeout", "must be a duration > 0 [s]");
     }
+    if (!(settings_.tolerance >= 0) || !std::isfinite(settings_.tolerance))
+    {
+        refuse("tolerance", "must be a temperature change >= 0 [K]");
+    }
     if (!settings_.snapshot.empty() && !settings_.domainId.empty())
     {
         refuse("snapshot", "restores a solid built from `scene`; a `domain` the daemon holds is used as it is");
     }
 }
 
+std::string Foam::calorCoupledTemperatureFvPatchScalarField::key() const
+{
+    const Settings& e = settings_;
+    return std::string(e.daemon) + "|" + (e.domainId.empty() ? std::string(e.scene) : std::string(e.domainId));
+}
 
-std::string Foam::calorCoupledTemperatureFvPatchScalarField::snapshotName() const
+
+std::string Foam::calorCoupledTemperatureFvPatchScalarField::shared() const
+{
+    const Settings& e = settings_;
+    std::ostringstream out;
+    out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
+        << (e.snapshot.empty() ? std::string("(none)") : std::string(e.snapshot));
+    return out.str();
+}
+
+
+std::string Foam::calorCoupledTemperatureFvPatchScalarField::snapshotName(const calor::Link& l) const
 {
     const Time& time = db().time();
-    // Letters, digits, '-', '_' and '.': the daemon's rule for file names.
-    std::string out = std::string(time.globalCaseName()) + "-" + std::string(patch().name()) + "-"
+    // Named by the domain's first patch, alike for every member. Letters,
+    // digits, '-', '_' and '.': the daemon's rule for file names.
+    std::string out = std::string(time.globalCaseName()) + "-" + std::string(l.members.front().patch) + "-"
                     + std::string(time.timeName()) + ".h5";
     for (char& c : out)
     {
@@ -183,129 +205,180 @@ std::string Foam::calorCoupledTemperatureFvPatchScalarField::snapshotName() cons
 }
 
 
-std::string Foam::calorCoupledTemperatureFvPatchScalarField::key() const
+void Foam::calorCoupledTemperatureFvPatchScalarField::gather(calor::Link& l) const
 {
-    const Settings& e = settings_;
-    return std::string(e.daemon) + "|" + (e.domainId.empty() ? std::string(e.scene) : std::string(e.domainId)) + "|"
-         + std::string(e.boundary);
+    // Every patch of this type on the same field in any region of the run
+    // that names this domain, in region and patch order (alike on every
+    // rank and in every run).
+    const Time& time = db().time();
+    const word& field = internalField().name();
+    const std::string mine = key();
+    wordList regions(time.sortedNames<fvMesh>());
+    for (const word& region : regions)
+    {
+        const fvMesh& mesh = time.lookupObject<fvMesh>(region);
+        if (!mesh.foundObject<volScalarField>(field))
+        {
+            continue;
+        }
+        const volScalarField& T = mesh.lookupObject<volScalarField>(field);
+        forAll(T.boundaryField(), patchi)
+        {
+            const auto* other = isA<calorCoupledTemperatureFvPatchScalarField>(T.boundaryField()[patchi]);
+            if (!other || other->key() != mine)
+            {
+                continue;
+            }
+            const Settings& e = other->settings_;
+            const std::string who = std::string(region) + "/" + std::string(T.boundaryField()[patchi].patch().name());
+            if (l.members.empty())
+            {
+                l.shared = other->shared();
+                l.sharedBy = who;
+            }
+            else if (other->shared() != l.shared)
+            {
+                fail(patch().name(), "patch " + who + " couples to the domain of patch " + l.sharedBy
+                                         + " with other settings (" + other->shared() + " against " + l.shared
+                                         + "): the patches of one domain share timeout, tolerance, snapshots and "
+                                         "snapshot");
+            }
+            for (const calor::Member& m : l.members)
+            {
+                if (m.boundary == std::string(e.boundary))
+                {
+                    fail(patch().name(), "boundary `" + std::string(e.boundary) + "` of the domain is coupled to "
+                                             "patches " + std::string(m.mesh->name()) + "/" + std::string(m.patch)
+                                             + " and " + who + ": couple each patch to its own boundary");
+                }
+            }
+            calor::Member m;
+            m.mesh = &mesh;
+            m.field = field;
+            m.patch = T.boundaryField()[patchi].patch().name();
+            m.boundary = e.boundary;
+            m.flux = e.exchange == "flux";
+            m.kappa = e.kappa;
+            l.members.push_back(m);
+        }
+    }
+    if (!l.member(patch().boundaryMesh().mesh(), patch().name()))
+    {
+        fail(patch().name(), "field " + std::string(field) + " of this patch is not registered with its region");
+    }
 }
 
 
-void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
+void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) const
 {
-    if (updated())
-    {
-        return;
-    }
     const Time& time = db().time();
     const word& name = patch().name();
-    bool fresh = false;
-    calor::Link& l = calor::link(key(), fresh);
-    const size_t n = patch().size();
-    if (fresh)
+    gather(l);
+    calor_status s = calor_connect(settings_.daemon.c_str(), nullptr, nullptr, settings_.timeout, &l.client);
+    if (s != CALOR_OK)
     {
-        l.patch = name;
-        l.boundary = settings_.boundary;
-        calor_status s = calor_connect(settings_.daemon.c_str(), nullptr, nullptr, settings_.timeout, &l.client);
-        if (s != CALOR_OK)
+        fail(name, "no daemon at " + std::string(settings_.daemon) + ": " + calor::error(l, s, "calor_connect"));
+    }
+    // The domain: the master creates it from the scene file (or restores
+    // the snapshot the field names) and tells every rank its id; or the one
+    // named.
+    string id(settings_.domainId);
+    if (id.empty())
+    {
+        string problem;
+        if (Pstream::master() && !settings_.snapshot.empty())
         {
-            fail(name, "no daemon at " + std::string(settings_.daemon) + ": " + calor::error(l, s, "calor_connect"));
-        }
-        // The domain: the master creates it from the scene file and tells
-        // every rank its id; or the one named.
-        string id(settings_.domainId);
-        if (id.empty())
-        {
-            string problem;
-            if (Pstream::master() && !settings_.snapshot.empty())
+            // A restart: the solid of the snapshot this time's field
+            // names, at the time the run starts from.
+            s = calor_domain_restore(l.client, settings_.snapshot.c_str(), CALOR_BACKEND_DEFAULT,
+                                     CALOR_PRECISION_DEFAULT, &l.domain);
+            calor_domain_info info;
+            const scalar start = time.startTime().value();
+            const std::string startName(time.timeName(start));
+            if (s != CALOR_OK)
             {
-                // A restart: the solid of the snapshot this time's field
-                // names, at the time the run starts from.
-                s = calor_domain_restore(l.client, settings_.snapshot.c_str(), CALOR_BACKEND_DEFAULT,
-                                         CALOR_PRECISION_DEFAULT, &l.domain);
-                calor_domain_info info;
-                const scalar start = time.startTime().value();
-                const std::string startName(time.timeName(start));
+                problem = "the run restarts at t = " + startName + " from snapshot " + std::string(settings_.snapshot)
+                        + ", which the daemon cannot restore: " + calor::error(l, s, "calor_domain_restore");
+            }
+            else if ((s = calor_domain_get_info(l.domain, &info)) != CALOR_OK)
+            {
+                problem = calor::error(l, s, "calor_domain_get_info");
+            }
+            else if (std::abs(info.committed_time - start) > 1e-3*time.deltaTValue())
+            {
+                // Write times differ by at least one step: a snapshot
+                // within a thousandth of a step is this time's.
+                std::ostringstream why;
+                why.precision(12);
+                why << "the run restarts at t = " << startName << " s but snapshot " << settings_.snapshot
+                    << " holds the solid at t = " << info.committed_time
+                    << " s: the field and the snapshot are not a pair (restore the snapshot written with this "
+                       "time, or start from 0)";
+                problem = why.str();
+                calor_domain_delete(l.domain, nullptr);
+            }
+            else
+            {
+                id = calor_domain_id(l.domain);
+            }
+        }
+        else if (Pstream::master())
+        {
+            const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.scene).expand();
+            std::ifstream in(path.c_str());
+            std::stringstream text;
+            text << in.rdbuf();
+            if (!in)
+            {
+                problem = "cannot read the scene file " + std::string(path);
+            }
+            else
+            {
+                s = calor_domain_create(l.client, text.str().c_str(), CALOR_BACKEND_DEFAULT,
+                                        CALOR_PRECISION_DEFAULT, &l.domain);
                 if (s != CALOR_OK)
                 {
-                    problem = "the run restarts at t = " + startName + " from snapshot "
-                            + std::string(settings_.snapshot) + ", which the daemon cannot restore: "
-                            + calor::error(l, s, "calor_domain_restore");
-                }
-                else if ((s = calor_domain_get_info(l.domain, &info)) != CALOR_OK)
-                {
-                    problem = calor::error(l, s, "calor_domain_get_info");
-                }
-                else if (std::abs(info.committed_time - start) > 1e-3*time.deltaTValue())
-                {
-                    // Write times differ by at least one step: a snapshot
-                    // within a thousandth of a step is this time's.
-                    std::ostringstream why;
-                    why.precision(12);
-                    why << "the run restarts at t = " << startName << " s but snapshot " << settings_.snapshot
-                        << " holds the solid at t = " << info.committed_time
-                        << " s: the field and the snapshot are not a pair (restore the snapshot written with this "
-                           "time, or start from 0)";
-                    problem = why.str();
-                    calor_domain_delete(l.domain, nullptr);
+                    problem = "the scene " + std::string(path) + " was refused: "
+                            + calor::error(l, s, "calor_domain_create");
                 }
                 else
                 {
                     id = calor_domain_id(l.domain);
                 }
             }
-            else if (Pstream::master())
-            {
-                const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.scene).expand();
-                std::ifstream in(path.c_str());
-                std::stringstream text;
-                text << in.rdbuf();
-                if (!in)
-                {
-                    problem = "cannot read the scene file " + std::string(path);
-                }
-                else
-                {
-                    s = calor_domain_create(l.client, text.str().c_str(), CALOR_BACKEND_DEFAULT,
-                                            CALOR_PRECISION_DEFAULT, &l.domain);
-                    if (s != CALOR_OK)
-                    {
-                        problem = "the scene " + std::string(path) + " was refused: "
-                                + calor::error(l, s, "calor_domain_create");
-                    }
-                    else
-                    {
-                        id = calor_domain_id(l.domain);
-                    }
-                }
-            }
-            Pstream::scatter(problem);
-            Pstream::scatter(id);
-            if (!problem.empty())
-            {
-                fail(name, problem);
-            }
         }
-        if (!l.domain)
+        Pstream::scatter(problem);
+        Pstream::scatter(id);
+        if (!problem.empty())
         {
-            s = calor_domain_open(l.client, id.c_str(), &l.domain);
-            if (s != CALOR_OK)
-            {
-                fail(name, "domain " + std::string(id) + ": " + calor::error(l, s, "calor_domain_open"));
-            }
+            fail(name, problem);
         }
-        l.id = id;
-        if (Pstream::parRun())
+    }
+    if (!l.domain)
+    {
+        s = calor_domain_open(l.client, id.c_str(), &l.domain);
+        if (s != CALOR_OK)
         {
-            s = calor_domain_set_part(l.domain, Pstream::myProcNo(), Pstream::nProcs());
-            if (s != CALOR_OK)
-            {
-                fail(name, calor::error(l, s, "calor_domain_set_part"));
-            }
+            fail(name, "domain " + std::string(id) + ": " + calor::error(l, s, "calor_domain_open"));
         }
-        // This rank's faces (possibly none) as its part of the interface.
-        const vectorField& cf = patch().Cf();
-        const scalarField& sf = patch().magSf();
+    }
+    l.id = id;
+    if (Pstream::parRun())
+    {
+        s = calor_domain_set_part(l.domain, Pstream::myProcNo(), Pstream::nProcs());
+        if (s != CALOR_OK)
+        {
+            fail(name, calor::error(l, s, "calor_domain_set_part"));
+        }
+    }
+    // Each member's faces on this rank (possibly none) as this rank's part
+    // of its interface.
+    for (calor::Member& m : l.members)
+    {
+        const fvPatch& p = m.mesh->boundary()[m.patch];
+        const size_t n = p.size();
+        const vectorField& cf = p.Cf();
+        const scalarField& sf = p.magSf();
         std::vector<double> centres(3*n), areas(n);
         for (size_t f = 0; f < n; ++f)
         {
@@ -316,24 +389,31 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
             areas[f] = sf[f];
         }
         calor_interface_quality q;
-        s = calor_register_interface(l.domain, settings_.boundary.c_str(), centres.data(), areas.data(), n, 0.0, 0, &q);
+        s = calor_register_interface(l.domain, m.boundary.c_str(), centres.data(), areas.data(), n, 0.0, 0, &q);
         if (s != CALOR_OK)
         {
-            fail(name, "boundary `" + std::string(settings_.boundary) + "` of domain " + std::string(id) + ": "
-                     + calor::error(l, s, "calor_register_interface"));
+            fail(m.patch, "boundary `" + m.boundary + "` of domain " + std::string(id) + ": "
+                              + calor::error(l, s, "calor_register_interface"));
         }
         if (std::abs(q.area_mismatch) > 0.01)
         {
             std::ostringstream why;
-            why << "the patch's faces cover " << q.face_area << " m^2 and Calor's boundary `" << settings_.boundary
-                << "` " << q.solid_area << " m^2 (" << 100*q.area_mismatch
+            why << "the patch's faces cover " << q.face_area << " m^2 and Calor's boundary `" << m.boundary << "` "
+                << q.solid_area << " m^2 (" << 100*q.area_mismatch
                 << " %, more than 1 %): the meshes do not describe the same wall";
-            fail(name, why.str());
+            fail(m.patch, why.str());
         }
-        l.faces = n;
-        Info<< "calorCoupledTemperature: patch " << name << " coupled to boundary " << settings_.boundary
-            << " of domain " << id.c_str() << " (" << label(q.faces) << " faces in " << label(q.parts)
-            << " part(s), area mismatch " << q.area_mismatch << ")";
+        m.faces = n;
+        m.a.assign(n, 0.0);
+        m.b.assign(n, 0.0);
+        m.tw.assign(n, 0.0);
+        Info<< "calorCoupledTemperature: patch " << m.patch;
+        if (m.mesh->name() != polyMesh::defaultRegion)
+        {
+            Info<< " of region " << m.mesh->name();
+        }
+        Info<< " coupled to boundary " << m.boundary.c_str() << " of domain " << id.c_str() << " (" << label(q.faces)
+            << " faces in " << label(q.parts) << " part(s), area mismatch " << q.area_mismatch << ")";
         if (!settings_.snapshot.empty())
         {
             Info<< ", restored from snapshot " << settings_.snapshot << " at t = "
@@ -341,10 +421,97 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         }
         Info<< endl;
     }
-    else if (l.patch != name)
+}
+
+
+void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l) const
+{
+    const Time& time = db().time();
+    std::vector<calor_load> loads;
+    for (calor::Member& m : l.members)
     {
-        fail(name, "boundary `" + std::string(settings_.boundary) + "` of this domain is coupled to patch " + l.patch
-                 + " already: couple each patch to its own boundary");
+        // The member's wall as its field holds it now: this patch's values
+        // of this evaluation, another region's of its last.
+        const fvPatchScalarField& pf =
+            m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[m.mesh->boundary().findPatchID(m.patch)];
+        const scalarField Tp(pf);
+        const scalarField Tc(pf.patchInternalField());
+        const scalarField& dc = pf.patch().deltaCoeffs();
+        for (size_t f = 0; f < m.faces; ++f)
+        {
+            if (m.flux)
+            {
+                // Heat flux into the solid: minus the fluid's conduction into the wall.
+                m.a[f] = -m.kappa*dc[f]*(Tp[f] - Tc[f]);
+            }
+            else
+            {
+                // q = h (T_ref - T_wall): the wall cell's conductance and temperature.
+                m.a[f] = m.kappa*dc[f];
+                m.b[f] = Tc[f];
+            }
+            if (!std::isfinite(m.a[f]) || !std::isfinite(m.b[f]))
+            {
+                std::ostringstream why;
+                why << "the load of face " << f << " is not finite (T_wall " << Tp[f] << ", T_cell " << Tc[f]
+                    << "): the fluid solution diverged";
+                fail(m.patch, why.str());
+            }
+        }
+        loads.push_back(m.flux
+            ? calor_load{m.boundary.c_str(), CALOR_LOAD_FLUX, m.faces, m.a.data(), nullptr, nullptr, m.tw.data()}
+            : calor_load{m.boundary.c_str(), CALOR_LOAD_ROBIN, m.faces, nullptr, m.a.data(), m.b.data(), m.tw.data()});
+    }
+    calor_step_options options{1, nullptr, 0, 0.0, 0.0};
+    calor_step_result r;
+    const auto sent = std::chrono::steady_clock::now();
+    calor_status s = calor_step(l.domain, time.deltaTValue(), loads.data(), loads.size(), &options, &r);
+    l.roundTrip = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+    if (s != CALOR_OK)
+    {
+        fail(patch().name(), calor::error(l, s, "calor_step"));
+    }
+    l.timeIndex = time.timeIndex();
+    ++l.iterations;
+    ++l.steps;
+    // Each member's heat rate from the wall into the fluid under these
+    // loads [W] and the change of its wall temperature [K], over every
+    // rank (every rank steps at the same evaluations, members in order).
+    for (calor::Member& m : l.members)
+    {
+        const fvPatch& p = m.mesh->boundary()[m.patch];
+        const scalarField& sf = p.magSf();
+        const scalarField Tp(m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[p.index()]);
+        m.heat = 0;
+        m.change = 0;
+        for (size_t f = 0; f < m.faces; ++f)
+        {
+            const double q = m.flux ? -m.a[f] : m.a[f]*(m.tw[f] - m.b[f]);
+            m.heat += q*sf[f];
+            m.change = max(m.change, mag(m.tw[f] - Tp[f]));
+        }
+        reduce(m.heat, sumOp<scalar>());
+        reduce(m.change, maxOp<scalar>());
+    }
+}
+
+
+void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
+{
+    if (updated())
+    {
+        return;
+    }
+    const Time& time = db().time();
+    calor::Link& l = calor::link(key());
+    if (!l.domain)
+    {
+        connect(l);
+    }
+    calor::Member* m = l.member(patch().boundaryMesh().mesh(), patch().name());
+    if (!m)
+    {
+        fail(patch().name(), "this patch was not among the domain's patches when its coupling started");
     }
 
     // A new time step commits the last one's iterations.
@@ -353,80 +520,52 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         calor_status s = calor_commit(l.domain);
         if (s != CALOR_OK)
         {
-            fail(name, calor::error(l, s, "calor_commit"));
+            fail(patch().name(), calor::error(l, s, "calor_commit"));
         }
+        l.timeIndex = -1;
         l.iterations = 0;
     }
-
+    // This patch has taken the last step's wall already (or none was
+    // sent): a new coupling iteration, with every member's loads, unless
+    // the last iteration of this time step moved the wall less than the
+    // tolerance (alike on every rank: the change is reduced).
+    if (m->taken == l.steps)
+    {
+        scalar change = 0;
+        for (const calor::Member& o : l.members)
+        {
+            change = max(change, o.change);
+        }
+        const bool converged = l.iterations > 0 && settings_.tolerance > 0 && change < settings_.tolerance;
+        if (!converged)
+        {
+            step(l);
+        }
+        else
+        {
+            ++l.skipped;
+        }
+    }
+    const bool fresh = m->taken != l.steps;
+    m->taken = l.steps;
     const scalarField Tp(*this);
-    const scalarField Tc(patchInternalField());
-    const scalarField& dc = patch().deltaCoeffs();
-    std::vector<double> a(n), b(n), tw(n);
-    calor_load load{settings_.boundary.c_str(), CALOR_LOAD_ROBIN, n, nullptr, a.data(), b.data(), tw.data()};
-    if (settings_.exchange == "flux")
+    for (size_t f = 0; f < m->faces; ++f)
     {
-        // Heat flux into the solid: minus the fluid's conduction into the wall.
-        for (size_t f = 0; f < n; ++f)
-        {
-            a[f] = -settings_.kappa*dc[f]*(Tp[f] - Tc[f]);
-        }
-        load = calor_load{settings_.boundary.c_str(), CALOR_LOAD_FLUX, n, a.data(), nullptr, nullptr, tw.data()};
+        refValue()[f] = settings_.relaxation*m->tw[f] + (1 - settings_.relaxation)*Tp[f];
     }
-    else
-    {
-        // q = h (T_ref - T_wall): the wall cell's conductance and temperature.
-        for (size_t f = 0; f < n; ++f)
-        {
-            a[f] = settings_.kappa*dc[f];
-            b[f] = Tc[f];
-        }
-    }
-    for (size_t f = 0; f < n; ++f)
-    {
-        if (!std::isfinite(a[f]) || (settings_.exchange == "robin" && !std::isfinite(b[f])))
-        {
-            std::ostringstream why;
-            why << "the load of face " << f << " is not finite (T_wall " << Tp[f] << ", T_cell " << Tc[f]
-                << "): the fluid solution diverged";
-            fail(name, why.str());
-        }
-    }
-    calor_step_options options{1, nullptr, 0, 0.0, 0.0};
-    calor_step_result r;
-    const auto sent = std::chrono::steady_clock::now();
-    calor_status s = calor_step(l.domain, time.deltaTValue(), &load, 1, &options, &r);
-    const double roundTrip = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
-    if (s != CALOR_OK)
-    {
-        fail(name, calor::error(l, s, "calor_step"));
-    }
-    l.timeIndex = time.timeIndex();
-    ++l.iterations;
-    // The heat rate from the wall into the fluid under these loads [W], and
-    // the change of the wall temperature [K], over every rank.
-    scalar heat = 0, change = 0;
-    const scalarField& sf = patch().magSf();
-    for (size_t f = 0; f < n; ++f)
-    {
-        const double q = settings_.exchange == "flux" ? -a[f] : a[f]*(tw[f] - b[f]);
-        heat += q*sf[f];
-        change = max(change, mag(tw[f] - Tp[f]));
-        refValue()[f] = settings_.relaxation*tw[f] + (1 - settings_.relaxation)*Tp[f];
-    }
-    reduce(heat, sumOp<scalar>());
-    reduce(change, maxOp<scalar>());
-    if (!settings_.log.empty() && Pstream::master())
+    if (fresh && !settings_.log.empty() && Pstream::master())
     {
         const fileName path = fileName(time.rootPath()/time.globalCaseName()/settings_.log).expand();
-        const bool fresh = !isFile(path);
+        const bool header = !isFile(path);
         std::ofstream out(path.c_str(), std::ios::app);
-        if (fresh)
+        if (header)
         {
-            out << "exchange,step,time,iteration,wait_s,calor_s,residual_K,omega,plate_heat_W\n";
+            out << "exchange,step,time,iteration,wait_s,calor_s,residual_K,omega,plate_heat_W,patch\n";
         }
         out.precision(9);
-        out << l.exchanges++ << ',' << time.timeIndex() << ',' << time.value() << ',' << l.iterations - 1
-            << ",0," << roundTrip << ',' << change << ',' << settings_.relaxation << ',' << heat << '\n';
+        out << l.steps - 1 << ',' << time.timeIndex() << ',' << time.value() << ',' << l.iterations - 1 << ",0,"
+            << l.roundTrip << ',' << m->change << ',' << settings_.relaxation << ',' << m->heat << ','
+            << patch().name() << '\n';
     }
     refGrad() = 0;
     valueFraction() = 1;
@@ -458,7 +597,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     std::string snapshot;
     if (writing && settings_.snapshots)
     {
-        snapshot = snapshotName();
+        snapshot = snapshotName(*l);
         if (l->snapshotIndex != time.timeIndex() && Pstream::master())
         {
             double t = 0;

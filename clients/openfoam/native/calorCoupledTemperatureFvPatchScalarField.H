@@ -9,7 +9,10 @@ Description
 
     Every evaluation of the patch (updateCoeffs) sends the wall's heat load
     to Calor as a tentative step of the OpenFOAM time step and sets the
-    wall temperature Calor answers (valueFraction 1). Evaluations within one
+    wall temperature Calor answers (valueFraction 1). Several patches, of
+    one region or several, may couple to boundaries of one domain (the same
+    daemon and scene, or domain): the domain then steps once per coupling
+    iteration with the loads of all of them (calorLink.H). Evaluations within one
     time step (PIMPLE outer correctors, chtMultiRegionFoam's energyCoupling
     loop) are coupling iterations of that step; the step is committed when
     the next time step begins, at a write time, and at exit. In a decomposed
@@ -40,6 +43,9 @@ Usage
         timeout     60;                 // each call's deadline [s], > 0
         log         "calor-exchanges.csv"; // optional, case-relative: one
                                         // row per coupling iteration
+        tolerance   0;                  // [K], >= 0: once an iteration moved
+                                        // the wall less, no more steps in
+                                        // this time step (0: never)
         snapshots   yes;                // a snapshot at every write time
                                         // (the daemon needs --state-dir)
         // snapshot "case-wall-0.5.h5"; // written by the plug-in: the
@@ -58,6 +64,11 @@ Usage
 namespace Foam
 {
 
+namespace calor
+{
+struct Link;
+}
+
 class calorCoupledTemperatureFvPatchScalarField
 :
     public mixedFvPatchScalarField
@@ -74,6 +85,7 @@ class calorCoupledTemperatureFvPatchScalarField
         scalar relaxation = 1;
         scalar timeout = 60;
         fileName log;
+        scalar tolerance = 0;
         bool snapshots = true;
         //- The snapshot to restore (read from a written time's field)
         fileName snapshot;
@@ -84,11 +96,25 @@ class calorCoupledTemperatureFvPatchScalarField
     //- Checks the entries (FatalIOError naming the entry)
     void check(const dictionary& dict) const;
 
-    //- The name of this condition's link to Calor: daemon, domain, boundary
+    //- The name of this condition's link to Calor: daemon and domain (or
+    //  scene). Patches with the same key couple to one domain.
     std::string key() const;
 
-    //- The snapshot's name for the time being written: <case>-<patch>-<time>.h5
-    std::string snapshotName() const;
+    //- The settings every patch of one domain must share, as text
+    std::string shared() const;
+
+    //- The snapshot's name for the time being written:
+    //  <case>-<first patch of the domain>-<time>.h5
+    std::string snapshotName(const calor::Link&) const;
+
+    //- Finds every patch of the run (any region) coupled to this domain
+    void gather(calor::Link&) const;
+
+    //- Connects, creates or restores the domain, registers every member
+    void connect(calor::Link&) const;
+
+    //- One coupling iteration of the domain with every member's loads
+    void step(calor::Link&) const;
 
 public:
 

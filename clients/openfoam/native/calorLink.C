@@ -32,12 +32,23 @@ Link* find(const std::string& key)
     return it == table().end() ? nullptr : it->second.get();
 }
 
-Link& link(const std::string& key, bool& created)
+Member* Link::member(const fvMesh& mesh, const word& patch)
+{
+    for (Member& m : members)
+    {
+        if (m.mesh == &mesh && m.patch == patch)
+        {
+            return &m;
+        }
+    }
+    return nullptr;
+}
+
+Link& link(const std::string& key)
 {
     auto& t = table();
     auto it = t.find(key);
-    created = it == t.end();
-    if (!created)
+    if (it != t.end())
     {
         return *it->second;
     }

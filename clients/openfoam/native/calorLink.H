@@ -1,9 +1,17 @@
 /*---------------------------------------------------------------------------*\
-    calorLink: one process's connections to Calor's coupling service, shared
-    by every copy of the boundary conditions that use them.
+    calorLink: one process's connections to Calor's coupling service, one
+    per Calor domain, shared by every patch (of any region) that couples to
+    that domain.
 
     Part of the Calor OpenFOAM plug-in (GPL-3.0-or-later, see COPYING). It
     calls Calor's C client (calor.h).
+
+    A domain advances once per coupling iteration with the loads of all its
+    patches: the first patch evaluated in an iteration steps the domain with
+    every member patch's current loads (read from its field), and the other
+    members take their wall temperatures from that step when they are
+    evaluated. Patches of other regions, solved later in the same
+    iteration, thus send the loads of their last evaluation.
 \*---------------------------------------------------------------------------*/
 
 #ifndef calorLink_H
@@ -13,39 +21,70 @@
 #include <vector>
 
 #include "calor.h"
+#include "fvMesh.H"
 
 namespace Foam
 {
 namespace calor
 {
 
-//- One coupled patch's link to a domain: the connection, the domain handle
-//  (this process's part when decomposed), and the coupling-step bookkeeping.
+//- One patch coupled to a Calor boundary of the link's domain.
+struct Member
+{
+    //- The region's mesh and the field, which outlive the run's links
+    const fvMesh* mesh = nullptr;
+    word field;
+    word patch;
+    //- The Calor boundary this patch couples to
+    std::string boundary;
+    //- true: exchange flux; false: Robin
+    bool flux = false;
+    //- The fluid's conductivity [W/(m K)]
+    scalar kappa = 0;
+    //- Faces of this process's part of the patch
+    size_t faces = 0;
+    //- Loads of the last step (Robin: h, T_ref; flux: q in a) and the wall
+    //  temperatures it answered
+    std::vector<double> a, b, tw;
+    //- The heat rate into the fluid [W] and the largest change of the wall
+    //  temperature [K] of the last step, over every rank
+    scalar heat = 0, change = 0;
+    //- The link's steps this member has taken its wall temperatures from
+    long taken = 0;
+};
+
+//- One domain's link: the connection, the domain handle (this process's part
+//  when decomposed), its member patches and the coupling-step bookkeeping.
 struct Link
 {
     calor_client* client = nullptr;
     calor_domain* domain = nullptr;
     //- The domain's id on the daemon
     std::string id;
-    //- The Calor boundary this patch couples to
-    std::string boundary;
-    //- The OpenFOAM patch that owns the link
-    std::string patch;
-    //- Faces of this process's part
-    size_t faces = 0;
+    //- The patches coupled to the domain, in the order they were read
+    std::vector<Member> members;
+    //- The settings every member must share (daemon, domain or scene,
+    //  timeout, snapshots), as text, and the first member that gave them
+    std::string shared, sharedBy;
+    //- Coupling iterations (steps) sent since the start
+    long steps = 0;
     //- OpenFOAM time index of the pending tentative step (-1: none)
     long timeIndex = -1;
     //- Coupling iterations (tentative steps) in the current time step
     int iterations = 0;
-    //- Coupling iterations since the start
-    long exchanges = 0;
+    //- Evaluations that sent no step (the tolerance met), since the start
+    long skipped = 0;
     //- OpenFOAM time index of the last snapshot (-1: none)
     long snapshotIndex = -1;
+    //- Wall time of the last step's call [s]
+    double roundTrip = 0;
+
+    //- The member for (region, patch), or nullptr
+    Member* member(const fvMesh& mesh, const word& patch);
 };
 
-//- The link named `key` (daemon, domain and boundary), made empty on first
-//  use (`created` says so): the boundary condition connects it.
-Link& link(const std::string& key, bool& created);
+//- The link named `key` (daemon and domain), made empty on first use.
+Link& link(const std::string& key);
 
 //- The link named `key`, or nullptr when none was made.
 Link* find(const std::string& key);

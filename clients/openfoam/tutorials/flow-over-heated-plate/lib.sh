@@ -18,6 +18,7 @@ steady=""              # steady state: chtMultiRegionSimpleFoam, one exchange ev
 adapter=native         # native: the compiled plug-in; external: calor-openfoam over externalCoupled
 np=1                   # --adapter native: ranks of the decomposed fluid (each couples its own faces)
 lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients/openfoam/native/lib/)
+tolerance=0            # --adapter native: [K] no more exchanges in a time step once one moved the wall less (0: never)
 every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
 
 usage() {
@@ -45,6 +46,7 @@ parse_options() {
       --adapter) adapter="$2"; shift 2 ;;
       --np) np="$2"; shift 2 ;;
       --lib) lib="$2"; shift 2 ;;
+      --tolerance) tolerance="$2"; shift 2 ;;
       -h|--help) usage 0 ;;
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
@@ -55,6 +57,8 @@ parse_options() {
   [[ "$iterations" =~ ^[0-9]+$ ]] || { echo "--iterations $iterations: a whole number ≥ 0" >&2; exit 2; }
   case "$adapter" in native|external) ;; *) echo "--adapter $adapter: native or external" >&2; exit 2 ;; esac
   [[ "$np" =~ ^[1-9][0-9]*$ ]] || { echo "--np $np: a whole number ≥ 1" >&2; exit 2; }
+  python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 0 else 1)" "$tolerance" 2>/dev/null ||
+    { echo "--tolerance $tolerance: a temperature change ≥ 0 [K]" >&2; exit 2; }
 }
 
 foam_env() {
