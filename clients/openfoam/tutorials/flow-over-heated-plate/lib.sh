@@ -4,7 +4,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 
 end_time=""            # [s]; default: system/controlDict's endTime (1 s)
-mesh=fine              # fine: preCICE's 293 x 41 cells; coarse: 42 x 8 (tests)
+mesh=fine              # fine: preCICE's 293 x 41 cells; coarse: 42 x 8 (tests); duct: 3D, 62 x 12 x 12
 iterations=8           # exchanges (energy sweeps) per time step; Allrun.monolithic: 24
 ks=100                 # plate conductivity [W/(m K)]; the gas has 100
 scheme=robin           # calor-openfoam --scheme (measured: docs/openfoam.md)
@@ -51,7 +51,7 @@ parse_options() {
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
   done
-  case "$mesh" in fine|coarse) ;; *) echo "--mesh $mesh: fine or coarse" >&2; exit 2 ;; esac
+  case "$mesh" in fine|coarse|duct) ;; *) echo "--mesh $mesh: fine, coarse or duct" >&2; exit 2 ;; esac
   solver=chtMultiRegionFoam
   [ -z "$steady" ] || solver=chtMultiRegionSimpleFoam
   [[ "$iterations" =~ ^[0-9]+$ ]] || { echo "--iterations $iterations: a whole number ≥ 0" >&2; exit 2; }
@@ -83,6 +83,18 @@ new_case() {
   if [ "$mesh" = coarse ]; then
     sed -i -e 's/^nxIn .*/nxIn    10;/' -e 's/^nxPlate .*/nxPlate 20;/' -e 's/^nxOut .*/nxOut   12;/' \
       -e 's/^nyFluid .*/nyFluid 8;/' -e 's/^nySolid .*/nySolid 8;/' "$dir/system/meshSettings"
+  fi
+  if [ "$mesh" = duct ]; then
+    # 3D: the channel 0.5 m deep between no-slip side walls (frontAndBack a
+    # wall: zero gradient of T, no slip; the pressures' catch-all), the
+    # plate across the whole depth.
+    sed -i -e 's/^depth .*/depth   0.5;/' -e 's/^nxIn .*/nxIn    10;/' -e 's/^nxPlate .*/nxPlate 40;/' \
+      -e 's/^nxOut .*/nxOut   12;/' -e 's/^nyFluid .*/nyFluid 12;/' -e 's/^nySolid .*/nySolid 10;/' \
+      -e 's/^nz .*/nz      12;/' -e 's/^sides .*/sides   wall;/' "$dir/system/meshSettings"
+    sed -i 's/frontAndBack { type empty; }/frontAndBack { type zeroGradient; }/' "$dir/0/fluid/T" "$dir/0/solid/T"
+    sed -i 's/frontAndBack { type empty; }/frontAndBack { type noSlip; }/' "$dir/0/fluid/U"
+    sed -i '/frontAndBack { type empty; }/d' "$dir/0/fluid/p" "$dir/0/fluid/p_rgh" "$dir/0/solid/p"
+    ! grep -q "type empty" "$dir"/0/*/* || { echo "new_case: an empty patch is left in the duct's fields" >&2; exit 1; }
   fi
   if [ -n "$end_time" ]; then
     # Written every 0.1 s (10 steps) and at the end: every gcd(10, steps) steps.
