@@ -5,7 +5,8 @@
 //!   monolithic chtMultiRegionFoam run, a stop and restart, and a killed
 //!   adapter (clients/openfoam/tests/test_adapter.py);
 //! - the compiled plug-in (clients/openfoam/native), built as documented:
-//!   the same coarse tutorial serial and on 2 ranks (test_adapter.py), and a
+//!   the same coarse tutorial serial and on 2 ranks and its 3D duct on 2
+//!   ranks (test_adapter.py), and a
 //!   laplacianFoam bar against its exact steady state, serial and
 //!   decomposed, with its error paths.
 //!
@@ -79,7 +80,7 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
         .unwrap();
     let text = output_text(&out);
     assert!(out.status.success(), "the calor-openfoam tests failed");
-    assert!(text.contains("Ran 17 tests") && !text.contains("skipped"), "{text}");
+    assert!(text.contains("Ran 18 tests") && !text.contains("skipped"), "{text}");
 }
 
 /// The compiled plug-in (clients/openfoam/native): built as documented

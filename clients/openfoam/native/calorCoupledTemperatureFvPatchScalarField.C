@@ -76,6 +76,7 @@ calorCoupledTemperatureFvPatchScalarField
     e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
     e.log = dict.lookupOrDefault<fileName>("log", e.log);
     e.tolerance = dict.lookupOrDefault<scalar>("tolerance", e.tolerance);
+    e.every = dict.lookupOrDefault<label>("every", e.every);
     e.snapshots = dict.lookupOrDefault<Switch>("snapshots", Switch(e.snapshots));
     e.snapshot = dict.lookupOrDefault<fileName>("snapshot", e.snapshot);
     // "$VAR" and "~" in the strings, as OpenFOAM expands file names.
@@ -164,6 +165,15 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     {
         refuse("tolerance", "must be a temperature change >= 0 [K]");
     }
+    if (settings_.every < 1)
+    {
+        refuse("every", "must be a whole number of iterations >= 1");
+    }
+    if (settings_.every > 1 && word(patch().boundaryMesh().mesh().ddtScheme("default")) != "steadyState")
+    {
+        refuse("every", "> 1 needs a steady solver (ddtSchemes default steadyState): in a transient run one "
+                        "step of N deltaT would apply one time step's loads for N");
+    }
     if (!settings_.snapshot.empty() && !settings_.domainId.empty())
     {
         refuse("snapshot", "restores a solid built from `scene`; a `domain` the daemon holds is used as it is");
@@ -181,7 +191,7 @@ std::string Foam::calorCoupledTemperatureFvPatchScalarField::shared() const
 {
     const Settings& e = settings_;
     std::ostringstream out;
-    out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
+    out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", every " << e.every << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
         << (e.snapshot.empty() ? std::string("(none)") : std::string(e.snapshot));
     return out.str();
 }
@@ -240,8 +250,8 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::gather(calor::Link& l) con
             {
                 fail(patch().name(), "patch " + who + " couples to the domain of patch " + l.sharedBy
                                          + " with other settings (" + other->shared() + " against " + l.shared
-                                         + "): the patches of one domain share timeout, tolerance, snapshots and "
-                                         "snapshot");
+                                         + "): the patches of one domain share timeout, tolerance, every, "
+                                         "snapshots and snapshot");
             }
             for (const calor::Member& m : l.members)
             {
@@ -424,7 +434,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
 }
 
 
-void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l) const
+void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const scalar dt) const
 {
     const Time& time = db().time();
     std::vector<calor_load> loads;
@@ -465,7 +475,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l) const
     calor_step_options options{1, nullptr, 0, 0.0, 0.0};
     calor_step_result r;
     const auto sent = std::chrono::steady_clock::now();
-    calor_status s = calor_step(l.domain, time.deltaTValue(), loads.data(), loads.size(), &options, &r);
+    calor_status s = calor_step(l.domain, dt, loads.data(), loads.size(), &options, &r);
     l.roundTrip = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
     if (s != CALOR_OK)
     {
@@ -529,7 +539,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     // sent): a new coupling iteration, with every member's loads, unless
     // the last iteration of this time step moved the wall less than the
     // tolerance (alike on every rank: the change is reduced).
-    if (m->taken == l.steps)
+    // A steady solver with `every` N exchanges at its 1st, (N+1)th, ...
+    // iteration, a step of N pseudo time steps; in between the wall stays.
+    const label every = settings_.every;
+    const bool exchanging = every == 1 || (time.timeIndex() - time.startTimeIndex() - 1) % every == 0;
+    if (m->taken == l.steps && exchanging)
     {
         scalar change = 0;
         for (const calor::Member& o : l.members)
@@ -539,7 +553,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         const bool converged = l.iterations > 0 && settings_.tolerance > 0 && change < settings_.tolerance;
         if (!converged)
         {
-            step(l);
+            step(l, every*time.deltaTValue());
         }
         else
         {

@@ -43,6 +43,8 @@ Usage
         timeout     60;                 // each call's deadline [s], > 0
         log         "calor-exchanges.csv"; // optional, case-relative: one
                                         // row per coupling iteration
+        every       1;                  // steady solvers: a coupling step
+                                        // every N iterations, of N deltaT
         tolerance   0;                  // [K], >= 0: once an iteration moved
                                         // the wall less, no more steps in
                                         // this time step (0: never)
@@ -86,6 +88,7 @@ class calorCoupledTemperatureFvPatchScalarField
         scalar timeout = 60;
         fileName log;
         scalar tolerance = 0;
+        label every = 1;
         bool snapshots = true;
         //- The snapshot to restore (read from a written time's field)
         fileName snapshot;
@@ -113,8 +116,9 @@ class calorCoupledTemperatureFvPatchScalarField
     //- Connects, creates or restores the domain, registers every member
     void connect(calor::Link&) const;
 
-    //- One coupling iteration of the domain with every member's loads
-    void step(calor::Link&) const;
+    //- One coupling iteration of the domain with every member's loads,
+    //  a step of dt [s]
+    void step(calor::Link&, scalar dt) const;
 
 public:
 

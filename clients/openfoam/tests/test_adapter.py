@@ -385,6 +385,33 @@ class WithOpenFOAM(unittest.TestCase):
             print(f"plug-in at t = {t}: 2 ranks against 1, max |dT| {diff:.2e} K", file=sys.stderr)
             self.assertLess(diff, 1e-3, f"t = {t}")
 
+    def test_the_plug_in_on_the_3d_duct_on_two_ranks_openfoam(self):
+        # The 3D case (--mesh duct: no-slip side walls, 480 interface faces
+        # over x and z), 20 energy sweeps, to t = 0.05 s, decomposed across
+        # the depth so that each rank couples its own half of the plate,
+        # against the monolithic run with the same sweeps. Bounds: max
+        # |dθ| 0.02 and mean 0.003, the 1 s figures of the full run (0.0189
+        # and 0.0028, docs/openfoam.md): what is left is Calor's uniform
+        # 0.025 m lattice against the gas's cells graded fivefold towards
+        # the leading edge, where the largest difference sits; the plate's
+        # and the gas's heat agree to 1e-3 (the coupling converged).
+        lib = os.environ["CALOR_OPENFOAM_LIB"]
+        mono = os.path.join(self.tmp, "duct-monolithic")
+        self.allrun(mono, "--mesh", "duct", "--end-time", "0.05", "--iterations", "20", script="Allrun.monolithic")
+        run = os.path.join(self.tmp, "duct-2")
+        p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--lib", lib, "--mesh", "duct", "--out", run,
+                            "--end-time", "0.05", "--iterations", "20", "--np", "2"],
+                           capture_output=True, text=True, timeout=600, env=tutorial_env())
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertIn("native adapter, 2 rank(s)", p.stdout)
+        log = open(os.path.join(run, "log.chtMultiRegionFoam"), encoding="utf-8").read()
+        self.assertIn("(480 faces in 2 part(s)", log)
+        c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
+                            "--monolithic", mono, "--max-dtheta", "0.02", "--mean-dtheta", "0.003",
+                            "--max-energy", "1e-3"], capture_output=True, text=True, env=ADAPTER_ENV)
+        print(c.stdout, file=sys.stderr)
+        self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+
     def test_stop_and_restart_continue_the_run_and_a_mismatched_pair_is_refused_openfoam(self):
         ref = os.path.join(self.tmp, "ref")
         self.allrun(ref, "--end-time", "0.06", "--iterations", "2")
