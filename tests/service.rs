@@ -1394,26 +1394,49 @@ async fn step_parts(
     tentative: bool,
     request_id: &str,
 ) -> (Vec<f64>, proto::StepResponse) {
+    let (t, _, r) = step_parts_with(clients, id, parts, q, dt, tentative, request_id, false).await;
+    (t, r)
+}
+
+/// [`step_parts`], with the solid's conductances asked for (`response`) and
+/// gathered back into the global order as the temperatures are.
+#[allow(clippy::too_many_arguments)]
+async fn step_parts_with(
+    clients: &mut [Client],
+    id: &str,
+    parts: &[Vec<usize>],
+    q: &[f64],
+    dt: f64,
+    tentative: bool,
+    request_id: &str,
+    response: bool,
+) -> (Vec<f64>, Vec<f64>, proto::StepResponse) {
     let mut calls = Vec::new();
     for (k, faces) in parts.iter().enumerate() {
         let mut c = clients[k].clone();
         let mut req = step(id, dt, tentative, faces.iter().map(|&f| q[f]).collect());
         req.part = part(k, parts.len());
         req.request_id = request_id.into();
+        req.response = response;
         calls.push(tokio::spawn(async move { c.step(req).await.map(|r| r.into_inner()) }));
     }
     let mut t = vec![f64::NAN; q.len()];
+    let mut h = vec![f64::NAN; q.len()];
     let mut first = None;
     for (k, call) in calls.into_iter().enumerate() {
         let r = call.await.unwrap().unwrap();
-        let tw = &r.temperatures[0].t_wall;
+        let (tw, hs) = (&r.temperatures[0].t_wall, &r.temperatures[0].h_solid);
         assert_eq!(tw.len(), parts[k].len(), "part {k} is answered its own faces");
+        assert_eq!(hs.len(), if response { tw.len() } else { 0 }, "part {k}'s conductances");
         for (i, &f) in parts[k].iter().enumerate() {
             t[f] = tw[i];
+            if response {
+                h[f] = hs[i];
+            }
         }
         first.get_or_insert(r);
     }
-    (t, first.unwrap())
+    (t, h, first.unwrap())
 }
 
 /// A participant of 1, 2 or 4 parts (ranks), each registering and stepping
@@ -1451,10 +1474,14 @@ async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_b
             assert!(!r.replayed && r.time == 2.0 * (k + 1) as f64, "{r:?}");
             walls.push(t.iter().map(|t| t.to_bits()).collect::<Vec<_>>());
         }
-        // Two tentative iterations of one step, then a collective commit.
-        let (t1, _) = step_parts(&mut clients, &id, &split, &q(7), 2.0, true, "").await;
+        // Two tentative iterations of one step, the first with the solid's
+        // response (each part answered its own faces' conductances, the same
+        // for every split), then a collective commit.
+        let (t1, h, _) = step_parts_with(&mut clients, &id, &split, &q(7), 2.0, true, "", true).await;
+        assert!(h.iter().all(|h| h.is_finite() && *h > 0.0), "{h:?}");
         let (t2, r) = step_parts(&mut clients, &id, &split, &q(8), 2.0, true, "").await;
         assert!(r.tentative && r.committed_time == 6.0 && t1 != t2, "{r:?}");
+        walls.push(h.iter().map(|h| h.to_bits()).collect());
         let mut commits = Vec::new();
         for (k, c) in clients.iter().enumerate() {
             let mut c = c.clone();

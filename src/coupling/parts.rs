@@ -166,7 +166,7 @@ pub(crate) fn check_part(maps: &BTreeMap<String, InterfaceMap>, input: &StepInpu
 
 /// Joins the parts' steps (`parts[k]` is part k's, each checked by
 /// [`check_part`]) into one step over the whole interfaces. The parts must
-/// agree on dt, tentative, expected_time and request_id, and send one kind
+/// agree on dt, tentative, expected_time, response and request_id, and send one kind
 /// of load per interface; a part that holds no face of an interface may
 /// leave it out.
 pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInput]) -> Result<StepInput> {
@@ -187,6 +187,9 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
                 format!("{:?}", p.expected_time),
                 format!("{:?}", first.expected_time),
             ));
+        }
+        if p.response != first.response {
+            return Err(differs("response", p.response.to_string(), first.response.to_string()));
         }
         if p.request_id != first.request_id {
             return Err(differs("request_id", format!("`{}`", p.request_id), format!("`{}`", first.request_id)));
@@ -247,8 +250,9 @@ pub(crate) fn fingerprints(parts: &[StepInput]) -> Vec<u64> {
     parts.iter().map(fingerprint).collect()
 }
 
-/// Part `part`'s share of wall temperatures over whole interfaces: the
-/// interfaces registered in `part.count` parts, each cut to the part's faces.
+/// Part `part`'s share of per-face values (wall temperatures, conductances)
+/// over whole interfaces: the interfaces registered in `part.count` parts,
+/// each cut to the part's faces.
 pub(crate) fn part_temperatures(
     maps: &BTreeMap<String, InterfaceMap>,
     temperatures: &[(String, Vec<f64>)],
@@ -268,7 +272,13 @@ pub(crate) fn part_temperatures(
 /// copied: they are taken out of `out` for the moment and put back).
 pub(crate) fn part_output(maps: &BTreeMap<String, InterfaceMap>, out: &mut StepOutput, part: Part) -> StepOutput {
     let whole = std::mem::take(&mut out.temperatures);
-    let answer = StepOutput { temperatures: part_temperatures(maps, &whole, part), ..out.clone() };
+    let conductances = std::mem::take(&mut out.conductances);
+    let answer = StepOutput {
+        temperatures: part_temperatures(maps, &whole, part),
+        conductances: part_temperatures(maps, &conductances, part),
+        ..out.clone()
+    };
     out.temperatures = whole;
+    out.conductances = conductances;
     answer
 }

@@ -71,6 +71,9 @@ pub(crate) struct StepInput {
     pub tentative: bool,
     /// Loads per interface (boundary name); unlisted interfaces keep theirs.
     pub loads: Vec<(String, InterfaceValues)>,
+    /// Also answer, per face of every interface loaded in this step, the
+    /// solid's conductance h_s for this step ([`Session::step`]).
+    pub response: bool,
 }
 
 /// A coupling step's answer.
@@ -82,6 +85,10 @@ pub(crate) struct StepOutput {
     pub substeps: u64,
     /// Face wall temperatures per interface \[K\].
     pub temperatures: Vec<(String, Vec<f64>)>,
+    /// With [`StepInput::response`]: per interface loaded in the step, each
+    /// face's solid conductance h_s = δq / δT_w for this step
+    /// \[W/(m² K)\] (∞ for a face the solid does not see).
+    pub conductances: Vec<(String, Vec<f64>)>,
     /// Heat in during the step \[J\].
     pub heat_in: f64,
     /// Σ q A dt of the flux faces sent \[J\].
@@ -129,6 +136,10 @@ pub(crate) fn fingerprint(input: &StepInput) -> u64 {
         }
     };
     eat(&input.dt.to_bits().to_le_bytes());
+    if input.response {
+        // Only then: the fingerprints of steps without it stay as they were.
+        eat(b"response");
+    }
     for (name, vals) in &input.loads {
         eat(name.as_bytes());
         let (tag, arrays): (u8, Vec<&Vec<f64>>) = match vals {
@@ -146,6 +157,19 @@ pub(crate) fn fingerprint(input: &StepInput) -> u64 {
         }
     }
     h
+}
+
+/// A face's solid conductance for a step from its wall's response δT to a
+/// uniform flux change δq into the solid over that step: h_s = δq / δT
+/// \[W/(m² K)\], so that δT_w ≈ δq / h_s for flux changes smooth over the
+/// interface (exactly so for a uniform one); ∞ when the wall does not
+/// answer (a face the solid does not see).
+pub(crate) fn conductance(dq: f64, dt_wall: f64) -> f64 {
+    if dt_wall > 0.0 && dt_wall.is_finite() {
+        dq / dt_wall
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// A domain in a coupling (see the module docs).
@@ -391,9 +415,22 @@ impl Session {
             }
             None => self.domain.checkpoint(),
         };
+        let started = Instant::now();
+        let perturbed = if input.response {
+            match self.perturbed_walls(input, &mapped, &before) {
+                Ok(p) => p,
+                Err(err) => {
+                    self.domain.rollback(&before)?;
+                    self.before_last = None;
+                    self.last_remembered = false;
+                    return Err(err);
+                }
+            }
+        } else {
+            Vec::new()
+        };
         let (e0, q0, s0, c0) =
             (before.energy(), self.domain.heat_in(), self.domain.steps(), self.domain.cg_iterations());
-        let started = Instant::now();
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
         let r = self.domain.set_coupled_many(&sets).and_then(|_| {
             let t1 = self.domain.time() + input.dt;
@@ -410,6 +447,14 @@ impl Session {
         let heat_in = self.domain.heat_in() - q0;
         let e1 = self.domain.thermal_energy();
         let temperatures = self.wall_temperatures(&[])?;
+        let conductances = perturbed
+            .into_iter()
+            .map(|(name, dq, walls)| {
+                let now = &temperatures.iter().find(|(n, _)| *n == name).expect("a loaded interface is read").1;
+                let h = walls.iter().zip(now).map(|(p, t)| conductance(dq, p - t)).collect();
+                (name, h)
+            })
+            .collect();
         let (committed_time, committed_steps) =
             if input.tentative { (before.time(), before.steps()) } else { (self.domain.time(), self.domain.steps()) };
         if input.tentative {
@@ -422,6 +467,7 @@ impl Session {
             time: self.domain.time(),
             substeps,
             temperatures,
+            conductances,
             heat_in,
             interface_heat: interface_power * input.dt,
             energy_change: e1 - e0,
@@ -450,6 +496,64 @@ impl Session {
             self.last_remembered = true;
         }
         Ok(out)
+    }
+
+    /// The wall temperatures of this step taken once more per interface
+    /// loaded in it, with that interface's flux raised by a uniform δq on
+    /// every face, each from the committed state `before` (put back after
+    /// each): per interface, its name, δq \[W/m²\] and its faces' walls
+    /// \[K\]. The step is linear in its loads, so the difference from the
+    /// unperturbed step's walls is exactly the response to δq of the step's
+    /// operator, whatever the integrator (see [`conductance`]).
+    fn perturbed_walls(
+        &mut self,
+        input: &StepInput,
+        mapped: &[(String, Vec<ElementLoad>)],
+        before: &Checkpoint,
+    ) -> Result<Vec<(String, f64, Vec<f64>)>> {
+        let dq = self.probe_flux();
+        let mut out = Vec::new();
+        for (k, (name, _)) in mapped.iter().enumerate() {
+            let vals = &input.loads.iter().find(|(n, _)| n == name).expect("mapped from the input").1;
+            let raised = |q: &[f64]| q.iter().map(|v| v + dq).collect::<Vec<f64>>();
+            let map = &self.interfaces[name];
+            let uniform = vec![dq; map.spec.centres.len()];
+            let (raised_q, fl);
+            match vals {
+                InterfaceValues::Flux(q) => {
+                    raised_q = raised(q);
+                    fl = FaceLoads::Flux(&raised_q);
+                }
+                InterfaceValues::Robin(h, t) => fl = FaceLoads::Mixed(&uniform, h, t),
+                InterfaceValues::Mixed(q, h, t) => {
+                    raised_q = raised(q);
+                    fl = FaceLoads::Mixed(&raised_q, h, t);
+                }
+                InterfaceValues::Keep => continue,
+            }
+            let (loads, _) = map.element_loads(fl)?;
+            let mut sets: Vec<(&str, &[ElementLoad])> =
+                mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
+            sets[k].1 = &loads;
+            self.domain.set_coupled_many(&sets)?;
+            let t1 = self.domain.time() + input.dt;
+            self.domain.advance_to(t1)?;
+            let walls = self.wall_temperatures(std::slice::from_ref(name))?.pop().expect("one interface read").1;
+            self.domain.rollback(before)?;
+            out.push((name.clone(), dq, walls));
+        }
+        Ok(out)
+    }
+
+    /// The flux change the response is probed with \[W/m²\]: 1 K over the
+    /// most conductive material's k / dx, so that a wall changes by about
+    /// 1 K × (k/dx) / h_s: from a few hundredths of a kelvin at the
+    /// explicit bound to many kelvin for long steps, far above the
+    /// round-off of a stored temperature in either precision.
+    fn probe_flux(&self) -> f64 {
+        let scene = self.domain.scene();
+        let k = scene.materials.iter().map(|m| m.conductivity).fold(0.0, f64::max);
+        (k / scene.numerics.spacing).max(f64::MIN_POSITIVE)
     }
 
     /// A collective step of a partitioned participant: `parts[k]` is part
@@ -587,6 +691,7 @@ impl Session {
 mod tests {
     use super::*;
     use crate::scene::Scene;
+    use glam::DVec3;
 
     /// A steel plate whose top (coupled) has 4 × 4 elements, one face per element.
     fn session(integrator: &str) -> (Session, usize) {
@@ -619,6 +724,7 @@ mod tests {
             dt,
             tentative,
             loads: vec![("wall".into(), InterfaceValues::Flux(vec![q; n]))],
+            response: false,
         }
     }
 
@@ -769,5 +875,120 @@ mod tests {
         s.undo_step().unwrap();
         assert!(!s.pending());
         assert_eq!(s.domain().temperature(), t);
+    }
+
+    /// A session on `shape` (a scene shape table) of a steel with its
+    /// `face` coupled, one face per boundary element, stepped by
+    /// `integrator` with `time_step` ("auto" or seconds).
+    fn session_on(shape: &str, face: &str, integrator: &str, time_step: &str) -> (Session, Vec<DVec3>) {
+        let text = format!(
+            "[numerics]\nspacing = 0.01\nbackend = 'cpu'\nprecision = 'f64'\nintegrator = '{integrator}'\n\
+             time_step = {time_step}\n\
+             [[material]]\nname='steel'\ndensity=7800.0\nspecific_heat=500.0\nconductivity=20.0\n\
+             [[body]]\nname='p'\nmaterial='steel'\ninitial_temperature=300.0\nshape = {shape}\n\
+             [[boundary]]\nname='wall'\nbody='p'\nfaces=['{face}']\ntype='coupled'\n"
+        );
+        let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
+        let d = Domain::new(scene, None, None).unwrap();
+        let k = coupled_index(&d, "wall").unwrap() as u32;
+        let els: Vec<_> = d.geometry().boundary_elements(k).map(|(_, e)| *e).collect();
+        let spec = InterfaceSpec {
+            boundary: "wall".into(),
+            centres: els.iter().map(|e| e.point).collect(),
+            areas: els.iter().map(|e| e.area).collect(),
+            tolerance: None,
+            allow_unmatched: false,
+            parts: Vec::new(),
+        };
+        let centres = spec.centres.clone();
+        (Session::new(d, vec![spec]).unwrap(), centres)
+    }
+
+    /// The walls of a tentative flux step of `q` from the committed state,
+    /// and its conductances when asked.
+    fn walls(s: &mut Session, q: &[f64], dt: f64, response: bool) -> (Vec<f64>, Vec<f64>) {
+        let input = StepInput {
+            loads: vec![("wall".into(), InterfaceValues::Flux(q.to_vec()))],
+            response,
+            ..flux(0.0, 0, dt, true)
+        };
+        let out = s.step(&input, u64::MAX).unwrap();
+        let h = out.conductances.into_iter().next().map(|(_, h)| h).unwrap_or_default();
+        (out.temperatures.into_iter().next().unwrap().1, h)
+    }
+
+    /// The shapes of the response's verification: a flat wall on the
+    /// lattice, a cylinder's curved side, and a plate 3 particles thick.
+    const SHAPES: [(&str, &str, &str); 3] = [
+        ("flat", "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.08, 0.08, 0.06] }", "z+"),
+        ("curved", "{ type = 'cylinder', base = [0.0, 0.0, 0.0], axis = [0.0, 0.0, 0.06], radius = 0.04 }", "side"),
+        ("thin", "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.08, 0.08, 0.03] }", "z+"),
+    ];
+
+    /// h_s against the finite difference of two tentative steps, on flat,
+    /// curved and thin walls, explicit and implicit, Δt from the explicit
+    /// bound to 10⁴ of it: for a uniform δq it is the response itself (the
+    /// step is linear in its loads); a smooth δq (a cosine of wavelength
+    /// twice the wall or the wall, ±50 %) is predicted as δq/h_s to the
+    /// figures printed, which `docs/coupling.md` ("The solid's response")
+    /// tabulates.
+    #[test]
+    fn the_solid_conductance_is_the_response_of_two_tentative_steps() {
+        println!("shape   integrator  dt/bound  h_s min..max [W/(m2 K)]  uniform err  λ = 2L    λ = L");
+        for (name, shape, face) in SHAPES {
+            for integrator in ["explicit", "implicit"] {
+                let (probe, _) = session_on(shape, face, integrator, "'auto'");
+                let bound = probe.domain().stepper().dt_bound;
+                for ratio in [1.0, 10.0, 100.0, 1e4] {
+                    if integrator == "explicit" && ratio > 100.0 {
+                        // 10^4 substeps per step; the explicit response at
+                        // long steps is the implicit one's limit anyway.
+                        continue;
+                    }
+                    let dt = 0.9 * bound * ratio;
+                    let step = if integrator == "implicit" { format!("{dt}") } else { "'auto'".into() };
+                    let (mut s, centres) = session_on(shape, face, integrator, &step);
+                    let n = centres.len();
+                    let q0 = vec![5e4; n];
+                    let (t0, h) = walls(&mut s, &q0, dt, true);
+                    // The step asked for its response is the step without it.
+                    assert_eq!(walls(&mut s, &q0, dt, false).0, t0, "{name} {integrator} {ratio}");
+                    // Uniform: the finite difference with another δq.
+                    let dq = 37.0;
+                    let (t1, _) = walls(&mut s, &q0.iter().map(|q| q + dq).collect::<Vec<_>>(), dt, false);
+                    let uniform = (0..n).map(|i| (dq / (t1[i] - t0[i]) / h[i] - 1.0).abs()).fold(0.0, f64::max);
+                    // Tolerance: the response is exact in exact arithmetic;
+                    // what differs is round-off of walls near 300 K against
+                    // changes of 1e-3 K and more (measured below 1e-7).
+                    assert!(uniform < 1e-6, "{name} {integrator} {ratio}: uniform δq off by {uniform:e}");
+                    // Smooth: δq = 100 (1 + 0.5 cos(2π x / λ)) W/m², λ twice
+                    // the wall and the wall (0.08 m), predicted as δq / h_s.
+                    let mut errs = [0.0; 2];
+                    for (e, lambda) in errs.iter_mut().zip([0.16, 0.08]) {
+                        let dq: Vec<f64> = centres
+                            .iter()
+                            .map(|c| 100.0 * (1.0 + 0.5 * (std::f64::consts::TAU * c.x / lambda).cos()))
+                            .collect();
+                        let q: Vec<f64> = q0.iter().zip(&dq).map(|(q, d)| q + d).collect();
+                        let (t2, _) = walls(&mut s, &q, dt, false);
+                        let dmax = (0..n).map(|i| (t2[i] - t0[i]).abs()).fold(0.0, f64::max);
+                        *e = (0..n).map(|i| ((t2[i] - t0[i]) - dq[i] / h[i]).abs()).fold(0.0, f64::max) / dmax;
+                    }
+                    if ratio == 1.0 {
+                        // At the explicit bound the wall's response is local
+                        // (heat spreads about one spacing in a step): a per-face
+                        // conductance predicts a smooth change to the few
+                        // percent lateral spreading leaves (measured 0.022 at
+                        // most, the cylinder's side).
+                        assert!(errs[0] < 0.03, "{name} {integrator}: λ = 2L predicted {} off", errs[0]);
+                    }
+                    let (lo, hi) = h.iter().fold((f64::MAX, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+                    println!(
+                        "{name:7} {integrator:10} {ratio:8} {lo:10.4e}..{hi:10.4e}  {uniform:11.2e}  {:8.3}  {:8.3}",
+                        errs[0], errs[1]
+                    );
+                }
+            }
+        }
     }
 }

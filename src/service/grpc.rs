@@ -150,8 +150,18 @@ fn run(r: RunRecord) -> proto::BatchRun {
 
 /// Per interface, its faces' wall temperatures as the proto carries them
 /// (a step's answer and `ReadWallTemperatures` alike).
-fn interface_temperatures(t: Vec<(String, Vec<f64>)>) -> Vec<proto::InterfaceTemperature> {
-    t.into_iter().map(|(interface, t_wall)| proto::InterfaceTemperature { interface, t_wall }).collect()
+/// The answer's per-interface walls, with each interface's solid
+/// conductances where the step computed them.
+fn interface_temperatures(
+    t: Vec<(String, Vec<f64>)>,
+    mut h: Vec<(String, Vec<f64>)>,
+) -> Vec<proto::InterfaceTemperature> {
+    t.into_iter()
+        .map(|(interface, t_wall)| {
+            let h_solid = h.iter().position(|(n, _)| *n == interface).map(|i| h.swap_remove(i).1).unwrap_or_default();
+            proto::InterfaceTemperature { interface, t_wall, h_solid }
+        })
+        .collect()
 }
 
 /// How much earlier than the caller's deadline a call is answered
@@ -387,13 +397,14 @@ impl Calor for CalorService {
             dt: r.dt,
             tentative: r.tentative,
             loads,
+            response: r.response,
         };
         let (part, wait) = (part(r.part)?, self.part_wait(deadline));
         let out = within(deadline, self.registry.step_part(&r.domain_id, input, part, wait)).await?;
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
-            temperatures: interface_temperatures(out.temperatures),
+            temperatures: interface_temperatures(out.temperatures, out.conductances),
             energy: Some(proto::EnergyBalance {
                 heat_in: out.heat_in,
                 interface_heat: out.interface_heat,
@@ -497,7 +508,7 @@ impl Calor for CalorService {
             time: w.time,
             committed_time: w.committed_time,
             pending: w.pending,
-            temperatures: interface_temperatures(w.temperatures),
+            temperatures: interface_temperatures(w.temperatures, Vec::new()),
         }))
     }
 

@@ -194,6 +194,18 @@ module calor
       type(c_ptr), value :: d
       integer(c_int32_t), value :: index, count
     end function
+    integer(c_int) function c_domain_set_response(d, on) bind(c, name="calor_domain_set_response")
+      import :: c_int, c_ptr
+      type(c_ptr), value :: d
+      integer(c_int), value :: on
+    end function
+    integer(c_int) function c_step_h_solid(d, name, h, n) bind(c, name="calor_step_h_solid")
+      import :: c_int, c_char, c_ptr, c_size_t, c_double
+      type(c_ptr), value :: d
+      character(kind=c_char), intent(in) :: name(*)
+      real(c_double), intent(out) :: h(*)
+      integer(c_size_t), value :: n
+    end function
     integer(c_int) function c_commit(d) bind(c, name="calor_commit")
       import :: c_int, c_ptr
       type(c_ptr), value :: d
@@ -256,7 +268,7 @@ module calor
     module procedure client_error_field, domain_error_field
   end interface
 
-  public :: calor_domain_open, calor_domain_set_part
+  public :: calor_domain_open, calor_domain_set_part, calor_domain_set_response, calor_step_h_solid
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
@@ -414,6 +426,27 @@ contains
     integer, intent(out) :: status
     call clear_local()
     status = c_domain_set_part(domain%ptr, int(index, c_int32_t), int(count, c_int32_t))
+  end subroutine
+
+  ! From now on the handle's steps also ask for the solid's response
+  ! (calor_domain_set_response of calor.h); read it with calor_step_h_solid.
+  subroutine calor_domain_set_response(domain, on, status)
+    type(calor_domain_t), intent(in) :: domain
+    logical, intent(in) :: on
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_set_response(domain%ptr, merge(1_c_int, 0_c_int, on))
+  end subroutine
+
+  ! The last step's solid conductances h(faces) of an interface [W/(m^2 K)]
+  ! (calor_step_h_solid of calor.h).
+  subroutine calor_step_h_solid(domain, interface, h, status)
+    type(calor_domain_t), intent(in) :: domain
+    character(len=*), intent(in) :: interface
+    real(c_double), intent(out), contiguous :: h(:)
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_step_h_solid(domain%ptr, cstr(interface), h, int(size(h), c_size_t))
   end subroutine
 
   ! Builds a domain from a snapshot file in the daemon's state folder.

@@ -245,6 +245,24 @@ const char *calor_domain_error_detail(const calor_domain *domain, const char *ke
  */
 calor_status calor_domain_set_part(calor_domain *domain, uint32_t index, uint32_t count);
 
+/*
+ * on = 1: from now on every calor_step of this handle also asks for the
+ * solid's response (docs/coupling.md, "The solid's response"): for each
+ * face of every interface loaded in the step, the solid's conductance for
+ * that step, h_s = dq / dT_w [W/(m^2 K)] for a flux change dq into the
+ * solid, uniform over the interface (INFINITY for a face the solid does
+ * not see); read it with calor_step_h_solid. Each such step costs one more
+ * step of the same dt per loaded interface. on = 0 turns it off. The
+ * parts of a partitioned interface must all ask, or none.
+ */
+calor_status calor_domain_set_response(calor_domain *domain, int on);
+
+/* The last calor_step's solid conductances of `interface`, one per face of
+   this handle's part (faces must match), into h_solid [W/(m^2 K)].
+   CALOR_FAILED_PRECONDITION when that step did not ask for them or did not
+   load `interface`. */
+calor_status calor_step_h_solid(calor_domain *domain, const char *interface, double *h_solid, size_t faces);
+
 /* The scene's `coupled` boundaries, in scene order (known to handles made by
    create and restore; 0 for calor_domain_open). */
 size_t calor_domain_boundary_count(const calor_domain *domain);

@@ -212,6 +212,14 @@ class Domain {
   // This handle speaks for part `index` of `count` (calor_domain_set_part).
   void set_part(std::uint32_t index, std::uint32_t count) { check(calor_domain_set_part(d_, index, count)); }
 
+  // Steps ask for the solid's response from now on (calor_domain_set_response).
+  void set_response(bool on) { check(calor_domain_set_response(d_, on ? 1 : 0)); }
+
+  // The last step's solid conductances of the interface [W/(m^2 K)] (calor_step_h_solid).
+  void h_solid(const std::string& interface, MutView h) {
+    check(calor_step_h_solid(d_, interface.c_str(), h.data, h.size));
+  }
+
   void commit() { check(calor_commit(d_)); }
   void rollback() { check(calor_rollback(d_)); }
 

@@ -230,6 +230,8 @@ fn new_domain(
         committed_time: info.committed_time,
         part: None,
         steps_from: (info.committed_time, 0),
+        response: false,
+        h_solid: Vec::new(),
     };
     let d = Domain { conn: conn.clone(), id: c_string(&info.domain_id), state: Mutex::new(state) };
     // SAFETY: `out` was checked non-NULL by the caller.
@@ -570,6 +572,41 @@ pub unsafe extern "C" fn calor_domain_set_part(domain: *mut calor_domain, index:
             return Err(Failure::argument("index", format!("is {index}, not below the count {count}")));
         }
         st.part = (count > 1).then_some(proto::Part { index, count });
+        Ok(())
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_domain_set_response(domain: *mut calor_domain, on: c_int) -> c_int {
+    on_domain(domain, |_, st| {
+        st.response = on != 0;
+        Ok(())
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_step_h_solid(
+    domain: *mut calor_domain,
+    interface: *const c_char,
+    h_solid: *mut f64,
+    faces: usize,
+) -> c_int {
+    on_domain(domain, |_, st| {
+        let name = text(interface, "interface")?;
+        let out = out_slice(h_solid, faces, "h_solid")?;
+        let (_, h) = st.h_solid.iter().find(|(n, _)| n == name).ok_or_else(|| {
+            Failure::new(
+                code::FAILED_PRECONDITION,
+                format!(
+                    "interface: the last step answered no conductances for `{name}` (ask with \
+                     calor_domain_set_response before the step, and load `{name}` in it)"
+                ),
+            )
+        })?;
+        if h.len() != faces {
+            return Err(Failure::argument("faces", format!("is {faces} but `{name}` has {} faces here", h.len())));
+        }
+        out.copy_from_slice(h);
         Ok(())
     })
 }

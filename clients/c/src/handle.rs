@@ -62,6 +62,11 @@ pub(crate) struct DomainState {
     /// default request id is made of both, so that every part of one
     /// participant names a collective step alike.
     pub steps_from: (f64, u64),
+    /// Steps ask for the solid's response (calor_domain_set_response).
+    pub response: bool,
+    /// The last step's solid conductances per interface [W/(m² K)]
+    /// (calor_step_h_solid); empty unless it asked for them.
+    pub h_solid: Vec<(String, Vec<f64>)>,
 }
 
 /// `calor_id_list`.

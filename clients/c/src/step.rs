@@ -137,6 +137,7 @@ pub(crate) unsafe fn request(
         request_id: request_id.unwrap_or_else(fresh_request_id),
         expected_time,
         part: None,
+        response: false,
     };
     Ok((req, expected_time.is_some()))
 }
@@ -156,6 +157,8 @@ pub(crate) unsafe fn run(
 ) -> Result<(), Failure> {
     let timeout = seconds(o.map_or(0.0, |o| o.timeout_s), "options.timeout_s")?;
     let (mut req, fixed_time) = request(d.id(), dt, loads, o)?;
+    req.response = st.response;
+    st.h_solid.clear();
     if let Some(part) = st.part {
         req.part = Some(part);
         let given = match o {
@@ -194,6 +197,7 @@ pub(crate) unsafe fn run(
                 req = request(d.id(), dt, loads, o)?.0;
                 req.request_id = id.clone();
                 req.part = st.part;
+                req.response = st.response;
                 if !fixed_time {
                     req.expected_time = Some(start_from);
                 }
@@ -234,6 +238,12 @@ pub(crate) unsafe fn run(
     for (dst, src) in outputs {
         std::ptr::copy_nonoverlapping(src.as_ptr(), dst, src.len());
     }
+    st.h_solid = r
+        .temperatures
+        .iter()
+        .filter(|t| !t.h_solid.is_empty())
+        .map(|t| (t.interface.clone(), t.h_solid.clone()))
+        .collect();
     if let Some(out) = result {
         let e = r.energy.unwrap_or_default();
         *out = StepResult {

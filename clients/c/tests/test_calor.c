@@ -266,6 +266,44 @@ static void parts(const char *addr) {
   calor_client_free(c);
 }
 
+/* The solid's response: with calor_domain_set_response a step answers each
+   face's h_s, which is the finite difference of two tentative steps for a
+   uniform flux change; a step that did not ask has none to read. */
+static void response(const char *addr) {
+  calor_client *c = connect_or_die(addr, 30.0);
+  calor_domain *d = NULL;
+  OK_C(c, calor_domain_create(c, slab(0.1, 0.01), CALOR_BACKEND_CPU, CALOR_PRECISION_F64, &d));
+  enum { N = 25 };
+  static double pts[3 * N], areas[N], q[N], t0[N], t1[N], h[N];
+  for (int f = 0; f < N; ++f) {
+    pts[3 * f] = 0.1, pts[3 * f + 1] = (f % 5 + 0.5) * 0.01, pts[3 * f + 2] = (f / 5 + 0.5) * 0.01;
+    areas[f] = 1e-4;
+  }
+  OK_D(d, calor_register_interface(d, "wet", pts, areas, N, 0.0, 0, NULL));
+  calor_step_options o = {1, NULL, 0, 0.0, 0.0};
+  for (int f = 0; f < N; ++f) q[f] = part_flux(f, 0);
+  calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, t0};
+  OK_D(d, calor_domain_set_response(d, 1));
+  OK_D(d, calor_step(d, 2.0, &l, 1, &o, NULL));
+  OK_D(d, calor_step_h_solid(d, "wet", h, N));
+  FAILS_D(d, calor_step_h_solid(d, "wet", h, N - 1), CALOR_INVALID_ARGUMENT, "faces");
+  OK_D(d, calor_domain_set_response(d, 0));
+  for (int f = 0; f < N; ++f) q[f] += 37.0;
+  l.t_wall = t1;
+  OK_D(d, calor_step(d, 2.0, &l, 1, &o, NULL));
+  for (int f = 0; f < N; ++f) {
+    /* Exact but for round-off of walls near 300 K against changes of
+       hundredths of a kelvin (docs/coupling.md). */
+    double fd = 37.0 / (t1[f] - t0[f]);
+    CHECK(isfinite(h[f]) && h[f] > 0 && fabs(fd / h[f] - 1) < 1e-6, "face %d: h_s %g, finite difference %g", f, h[f],
+          fd);
+  }
+  FAILS_D(d, calor_step_h_solid(d, "wet", h, N), CALOR_FAILED_PRECONDITION, "interface");
+  OK_D(d, calor_domain_delete(d, NULL));
+  calor_domain_free(d);
+  calor_client_free(c);
+}
+
 static void suite(const char *addr) {
   /* ---- connection and its errors */
   CHECK(strcmp(calor_version(), "0.2.0") == 0, "version %s", calor_version());
@@ -548,6 +586,7 @@ static void suite(const char *addr) {
      and one handle shared by two threads (its calls serialised) */
   threads(c);
   parts(addr);
+  response(addr);
 
   /* ---- delete; the handles go in any order */
   uint64_t freed = 0;

@@ -249,6 +249,10 @@ class StepResult:
     committed_time: float = 0.0  #: time of the committed state after the step (a tentative one: before it) [s]
     committed_steps: int = 0  #: integrator steps since t = 0 of that committed state
     attempts: int = 1  #: times the step was sent (1 + retries)
+    #: with ``response=True``: per interface loaded in the step, each face's
+    #: solid conductance for this step, h_s = δq/δT_w [W/(m² K)] (∞: a face
+    #: the solid does not see)
+    h_solid: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 class Domain:
@@ -351,7 +355,8 @@ class Domain:
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
              mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
              keep: Sequence[str] = (), tentative: bool = False, timeout: Optional[float] = None,
-             request_id: Optional[str] = None, expected_time: Optional[float] = None) -> StepResult:
+             request_id: Optional[str] = None, expected_time: Optional[float] = None,
+             response: bool = False) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
         (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0);
@@ -366,7 +371,12 @@ class Domain:
         time the first attempt started from (``expected_time``), so a step
         that a restarted daemon no longer remembers is refused
         (:class:`Aborted`) rather than applied twice. ``expected_time`` given
-        here is sent on every attempt."""
+        here is sent on every attempt.
+
+        ``response=True`` also answers each loaded interface's solid
+        conductance per face for this step (``h_solid``), at the cost of one
+        more step of ``dt`` per such interface (docs/coupling.md, "The
+        solid's response")."""
         loads = []
         for name, q in (flux or {}).items():
             loads.append(pb.InterfaceLoad(interface=name, flux=pb.FluxValues(q=_vector(q, f"flux[{name}]").tolist())))
@@ -387,7 +397,7 @@ class Domain:
             self._steps_from = (start_from, n + 1)
             request_id = "parts-%016x-%d" % (struct.unpack("<Q", struct.pack("<d", start_from))[0], n)
         req = pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads,
-                             request_id=request_id or uuid.uuid4().hex, part=self._part())
+                             request_id=request_id or uuid.uuid4().hex, part=self._part(), response=response)
         if expected_time is not None:
             req.expected_time = float(expected_time)
         elif self.part:
@@ -409,7 +419,8 @@ class Domain:
         self.info.committed_time = r.committed_time
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
                           r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes,
-                          r.replayed, r.committed_time, r.committed_steps, attempt + 1)
+                          r.replayed, r.committed_time, r.committed_steps, attempt + 1,
+                          {t.interface: np.array(t.h_solid) for t in r.temperatures if t.h_solid})
 
     def wall_temperatures(self, interfaces: Sequence[str] = ()) -> Dict[str, np.ndarray]:
         """Interface name → its faces' current wall temperatures [K], with
