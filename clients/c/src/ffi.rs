@@ -594,8 +594,9 @@ pub unsafe extern "C" fn calor_step_h_solid(
     on_domain(domain, |_, st| {
         let name = text(interface, "interface")?;
         let out = out_slice(h_solid, faces, "h_solid")?;
-        let (_, h) = st.h_solid.iter().find(|(n, _)| n == name).ok_or_else(|| {
-            Failure::new(
+        let (_, h) = st.h_solid.iter().find(|(n, _)| n == name).ok_or_else(|| Failure {
+            field: "interface".into(),
+            ..Failure::new(
                 code::FAILED_PRECONDITION,
                 format!(
                     "interface: the last step answered no conductances for `{name}` (ask with \

@@ -68,6 +68,19 @@ class ClientTest(unittest.TestCase):
             m = d.step(1.0, mixed={"wet": (np.full(16, 2e4), np.zeros(16), np.full(16, 300.0))}, tentative=True)
             np.testing.assert_array_equal(m.temperatures["wet"], a.temperatures["wet"])
             self.assertEqual(m.energy.interface_heat, a.energy.interface_heat)
+            # The solid's response of a Robin step: h_s per face, the step
+            # itself unchanged, and the wall's answer to 37 W/m² more.
+            h, t_ref = np.full(16, 500.0), np.full(16, 350.0)
+            r = d.step(1.0, robin={"wet": (h, t_ref)}, tentative=True, response=True)
+            self.assertEqual(r.h_solid["wet"].shape, (16,))
+            self.assertTrue((r.h_solid["wet"] > 0).all() and np.isfinite(r.h_solid["wet"]).all())
+            plain = d.step(1.0, robin={"wet": (h, t_ref)}, tentative=True)
+            np.testing.assert_array_equal(plain.temperatures["wet"], r.temperatures["wet"])
+            self.assertEqual(plain.h_solid, {})
+            more = d.step(1.0, mixed={"wet": (np.full(16, 37.0), h, t_ref)}, tentative=True)
+            # Exact but for round-off of walls near 300 K (docs/coupling.md).
+            np.testing.assert_allclose(37.0 / (more.temperatures["wet"] - r.temperatures["wet"]), r.h_solid["wet"],
+                                       rtol=1e-6)
             self.assertEqual(d.rollback().time, 0.0)
             d.step(1.0, flux={"wet": np.full(16, 2e4)}, tentative=True)
             self.assertEqual(d.commit().time, 1.0)
