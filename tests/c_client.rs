@@ -165,9 +165,11 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
     for exe in ["slab_c", "slab_c_static", "slab_cpp", "slab_f90"] {
         let out = run(Command::new(build.join(exe)).arg(&addr).arg(&scene), exe);
         eprintln!("{exe}: {}", out.trim());
-        // "t = 20 s, faces = 100, mean wall temperature = 305.594583 K, heat in = ...": the same
-        // figures from every language (printed to 6 decimals; the Fortran's time as 20.0).
-        let figures = out.split(", ").skip(1).take(3).collect::<Vec<_>>().join(", ");
+        // "t = 20 s, faces = 100, mean wall temperature = 305.594583 K, heat in = ..., solid
+        // conductance = ...": the same figures from every language (printed to 6 and 3
+        // decimals; the Fortran's time as 20.0).
+        let figures = out.split(", ").skip(1).take(4).collect::<Vec<_>>().join(", ");
+        assert!(figures.contains("solid conductance = ") && !figures.contains("= 0.000"), "{exe}: {out}");
         assert!(figures.starts_with("faces = 100, mean wall temperature = 30"), "{exe}: {out}");
         lines.push(figures);
     }

@@ -57,8 +57,21 @@ int main(int argc, char **argv) {
   }
   double mean = 0.0;
   for (size_t i = 0; i < n; ++i) mean += tw[i] * a[i] / q.solid_area;
-  printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, energy error = %.3g\n", r.time, n,
-         mean, heat, r.total_error);
+  /* The solid's conductance for a next step (a tentative one, rolled back). */
+  double *hs = malloc(n * sizeof *hs), *tn = malloc(n * sizeof *tn), conductance = 0.0;
+  calor_load next = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tn};
+  calor_step_options tentative = {1, NULL, 0, 0.0, 0.0};
+  if (calor_domain_set_response(d, 1) != CALOR_OK || calor_step(d, 1.0, &next, 1, &tentative, NULL) != CALOR_OK ||
+      calor_step_h_solid(d, "wall", hs, n) != CALOR_OK || calor_rollback(d) != CALOR_OK) {
+    fprintf(stderr, "response: %s\n", calor_domain_error_message(d));
+    free(hs), free(tn);
+    goto free_arrays;
+  }
+  for (size_t i = 0; i < n; ++i) conductance += hs[i] * a[i] / q.solid_area;
+  free(hs), free(tn);
+  printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, solid conductance = %.3f W/(m2 K), "
+         "energy error = %.3g\n",
+         r.time, n, mean, heat, conductance, r.total_error);
   rc = calor_domain_delete(d, NULL) == CALOR_OK ? 0 : 1;
 free_arrays:
   free(x), free(a), free(h), free(tg), free(tw);

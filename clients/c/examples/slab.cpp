@@ -28,8 +28,20 @@ int main(int argc, char** argv) {
     }
     double mean = 0.0;
     for (std::size_t i = 0; i < t_wall.size(); ++i) mean += t_wall[i] * b.areas[i] / q.solid_area;
-    std::printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, energy error = %.3g\n", r.time,
-                b.elements(), mean, heat, r.total_error);
+    // The solid's conductance for a next step (a tentative one, rolled back).
+    std::vector<double> hs(b.elements()), t_next(b.elements());
+    d.set_response(true);
+    calor::StepOptions tentative;
+    tentative.tentative = true;
+    d.step(1.0, {calor::Load::robin("wall", h, t_gas, t_next)}, tentative);
+    d.h_solid("wall", hs);
+    d.rollback();
+    double conductance = 0.0;
+    for (std::size_t i = 0; i < hs.size(); ++i) conductance += hs[i] * b.areas[i] / q.solid_area;
+    std::printf(
+        "t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, solid conductance = %.3f W/(m2 K), "
+        "energy error = %.3g\n",
+        r.time, b.elements(), mean, heat, conductance, r.total_error);
     d.remove();
   } catch (const calor::Error& e) {
     std::cerr << e.what() << " (field '" << e.field() << "')\n";

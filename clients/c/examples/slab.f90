@@ -10,7 +10,7 @@ program slab
   type(calor_interface_quality_t) :: q
   character(len=256) :: addr, path
   character(len=:), allocatable :: scene
-  real(c_double), allocatable :: points(:, :), normals(:, :), areas(:), h(:), t_gas(:), t_wall(:)
+  real(c_double), allocatable :: points(:, :), normals(:, :), areas(:), h(:), t_gas(:), t_wall(:), h_solid(:), t_next(:)
   integer(c_size_t) :: n
   integer :: status, k, unit, size_bytes
   real(c_double) :: heat
@@ -42,9 +42,19 @@ program slab
     call check(status, calor_error_message(domain))
     heat = heat + r%heat_in
   end do
-  write(*, "(a, f0.1, a, i0, a, f0.6, a, f0.6, a, es9.2)") "t = ", r%time, " s, faces = ", n, &
+  ! The solid's conductance for a next step (a tentative one, rolled back).
+  allocate(h_solid(n), t_next(n))
+  call calor_domain_set_response(domain, .true., status)
+  call check(status, calor_error_message(domain))
+  call calor_step_robin(domain, "wall", 1.0_c_double, h, t_gas, t_next, status, tentative=.true.)
+  call check(status, calor_error_message(domain))
+  call calor_step_h_solid(domain, "wall", h_solid, status)
+  call check(status, calor_error_message(domain))
+  call calor_rollback(domain, status)
+  call check(status, calor_error_message(domain))
+  write(*, "(a, f0.1, a, i0, a, f0.6, a, f0.6, a, f0.3, a, es9.2)") "t = ", r%time, " s, faces = ", n, &
     ", mean wall temperature = ", sum(t_wall * areas) / q%solid_area, " K, heat in = ", heat, &
-    " J, energy error = ", r%total_error
+    " J, solid conductance = ", sum(h_solid * areas) / q%solid_area, " W/(m2 K), energy error = ", r%total_error
   call calor_domain_delete(domain, status)
   call check(status, calor_error_message(domain))
   call calor_free(domain)
