@@ -1384,24 +1384,11 @@ async fn register_parts(
 }
 
 /// One collective step: part k sends `q` at its faces; answers the wall
-/// temperatures of every face, gathered back into the global order, and part 0's answer.
-async fn step_parts(
-    clients: &mut [Client],
-    id: &str,
-    parts: &[Vec<usize>],
-    q: &[f64],
-    dt: f64,
-    tentative: bool,
-    request_id: &str,
-) -> (Vec<f64>, proto::StepResponse) {
-    let (t, _, r) = step_parts_with(clients, id, parts, q, dt, tentative, request_id, false).await;
-    (t, r)
-}
-
-/// [`step_parts`], with the solid's conductances asked for (`response`) and
-/// gathered back into the global order as the temperatures are.
+/// temperatures of every face, gathered back into the global order, the
+/// solid's conductances the same way when `response` asks for them (else
+/// NaN), and part 0's answer.
 #[allow(clippy::too_many_arguments)]
-async fn step_parts_with(
+async fn step_parts(
     clients: &mut [Client],
     id: &str,
     parts: &[Vec<usize>],
@@ -1470,16 +1457,16 @@ async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_b
         }
         let mut walls = Vec::new();
         for k in 0..3 {
-            let (t, r) = step_parts(&mut clients, &id, &split, &q(k), 2.0, false, &format!("s{k}")).await;
+            let (t, _, r) = step_parts(&mut clients, &id, &split, &q(k), 2.0, false, &format!("s{k}"), false).await;
             assert!(!r.replayed && r.time == 2.0 * (k + 1) as f64, "{r:?}");
             walls.push(t.iter().map(|t| t.to_bits()).collect::<Vec<_>>());
         }
         // Two tentative iterations of one step, the first with the solid's
         // response (each part answered its own faces' conductances, the same
         // for every split), then a collective commit.
-        let (t1, h, _) = step_parts_with(&mut clients, &id, &split, &q(7), 2.0, true, "", true).await;
+        let (t1, h, _) = step_parts(&mut clients, &id, &split, &q(7), 2.0, true, "", true).await;
         assert!(h.iter().all(|h| h.is_finite() && *h > 0.0), "{h:?}");
-        let (t2, r) = step_parts(&mut clients, &id, &split, &q(8), 2.0, true, "").await;
+        let (t2, _, r) = step_parts(&mut clients, &id, &split, &q(8), 2.0, true, "", false).await;
         assert!(r.tentative && r.committed_time == 6.0 && t1 != t2, "{r:?}");
         walls.push(h.iter().map(|h| h.to_bits()).collect());
         let mut commits = Vec::new();

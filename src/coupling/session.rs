@@ -416,32 +416,26 @@ impl Session {
             None => self.domain.checkpoint(),
         };
         let started = Instant::now();
-        let perturbed = if input.response {
-            match self.perturbed_walls(input, &mapped, &before) {
-                Ok(p) => p,
-                Err(err) => {
-                    self.domain.rollback(&before)?;
-                    self.before_last = None;
-                    self.last_remembered = false;
-                    return Err(err);
-                }
-            }
-        } else {
-            Vec::new()
-        };
+        // The response's extra steps first, each put back to `before`, so
+        // that the step as sent is the last and its counts its own.
+        let perturbed = if input.response { self.perturbed_walls(input, &mapped, &before) } else { Ok(Vec::new()) };
         let (e0, q0, s0, c0) =
             (before.energy(), self.domain.heat_in(), self.domain.steps(), self.domain.cg_iterations());
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
-        let r = self.domain.set_coupled_many(&sets).and_then(|_| {
+        let r = perturbed.and_then(|p| {
+            self.domain.set_coupled_many(&sets)?;
             let t1 = self.domain.time() + input.dt;
-            self.domain.advance_to(t1)
+            self.domain.advance_to(t1).map(|_| p)
         });
-        if let Err(err) = r {
-            self.domain.rollback(&before)?;
-            self.before_last = None;
-            self.last_remembered = false;
-            return Err(err);
-        }
+        let perturbed = match r {
+            Ok(p) => p,
+            Err(err) => {
+                self.domain.rollback(&before)?;
+                self.before_last = None;
+                self.last_remembered = false;
+                return Err(err);
+            }
+        };
         let compute_seconds = started.elapsed().as_secs_f64();
         let (substeps, cg_iterations) = (self.domain.steps() - s0, self.domain.cg_iterations() - c0);
         let heat_in = self.domain.heat_in() - q0;
@@ -516,22 +510,23 @@ impl Session {
         for (k, (name, _)) in mapped.iter().enumerate() {
             let vals = &input.loads.iter().find(|(n, _)| n == name).expect("mapped from the input").1;
             let raised = |q: &[f64]| q.iter().map(|v| v + dq).collect::<Vec<f64>>();
-            let map = &self.interfaces[name];
-            let uniform = vec![dq; map.spec.centres.len()];
-            let (raised_q, fl);
-            match vals {
+            let raised_q: Vec<f64>;
+            let fl = match vals {
                 InterfaceValues::Flux(q) => {
                     raised_q = raised(q);
-                    fl = FaceLoads::Flux(&raised_q);
+                    FaceLoads::Flux(&raised_q)
                 }
-                InterfaceValues::Robin(h, t) => fl = FaceLoads::Mixed(&uniform, h, t),
+                InterfaceValues::Robin(h, t) => {
+                    raised_q = vec![dq; h.len()];
+                    FaceLoads::Mixed(&raised_q, h, t)
+                }
                 InterfaceValues::Mixed(q, h, t) => {
                     raised_q = raised(q);
-                    fl = FaceLoads::Mixed(&raised_q, h, t);
+                    FaceLoads::Mixed(&raised_q, h, t)
                 }
                 InterfaceValues::Keep => continue,
-            }
-            let (loads, _) = map.element_loads(fl)?;
+            };
+            let (loads, _) = self.interfaces[name].element_loads(fl)?;
             let mut sets: Vec<(&str, &[ElementLoad])> =
                 mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
             sets[k].1 = &loads;
@@ -695,26 +690,9 @@ mod tests {
 
     /// A steel plate whose top (coupled) has 4 × 4 elements, one face per element.
     fn session(integrator: &str) -> (Session, usize) {
-        let text = format!(
-            "[numerics]\nspacing = 0.01\nbackend = 'cpu'\nprecision = 'f64'\nintegrator = '{integrator}'\n\
-             [[material]]\nname='steel'\ndensity=7800.0\nspecific_heat=500.0\nconductivity=20.0\n\
-             [[body]]\nname='p'\nmaterial='steel'\ninitial_temperature=300.0\n\
-             shape = {{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.04, 0.04, 0.03] }}\n\
-             [[boundary]]\nname='wall'\nbody='p'\nfaces=['z+']\ntype='coupled'\n"
-        );
-        let scene = Scene::parse(&text, std::path::Path::new(".")).unwrap();
-        let d = Domain::new(scene, None, None).unwrap();
-        let k = coupled_index(&d, "wall").unwrap() as u32;
-        let els: Vec<_> = d.geometry().boundary_elements(k).map(|(_, e)| *e).collect();
-        let spec = InterfaceSpec {
-            boundary: "wall".into(),
-            centres: els.iter().map(|e| e.point).collect(),
-            areas: els.iter().map(|e| e.area).collect(),
-            tolerance: None,
-            allow_unmatched: false,
-            parts: Vec::new(),
-        };
-        (Session::new(d, vec![spec]).unwrap(), els.len())
+        let shape = "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.04, 0.04, 0.03] }";
+        let (s, centres) = session_on(shape, "z+", integrator, "'auto'");
+        (s, centres.len())
     }
 
     fn flux(q: f64, n: usize, dt: f64, tentative: bool) -> StepInput {

@@ -438,13 +438,17 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const
 {
     const Time& time = db().time();
     std::vector<calor_load> loads;
+    // Each member's wall as its field holds it now (this patch's values of
+    // this evaluation, another region's of its last), kept for the change
+    // the step makes.
+    std::vector<scalarField> walls;
+    walls.reserve(l.members.size());
     for (calor::Member& m : l.members)
     {
-        // The member's wall as its field holds it now: this patch's values
-        // of this evaluation, another region's of its last.
         const fvPatchScalarField& pf =
             m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[m.mesh->boundary().findPatchID(m.patch)];
-        const scalarField Tp(pf);
+        walls.emplace_back(pf);
+        const scalarField& Tp = walls.back();
         const scalarField Tc(pf.patchInternalField());
         const scalarField& dc = pf.patch().deltaCoeffs();
         for (size_t f = 0; f < m.faces; ++f)
@@ -487,11 +491,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const
     // Each member's heat rate from the wall into the fluid under these
     // loads [W] and the change of its wall temperature [K], over every
     // rank (every rank steps at the same evaluations, members in order).
-    for (calor::Member& m : l.members)
+    for (size_t k = 0; k < l.members.size(); ++k)
     {
-        const fvPatch& p = m.mesh->boundary()[m.patch];
-        const scalarField& sf = p.magSf();
-        const scalarField Tp(m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[p.index()]);
+        calor::Member& m = l.members[k];
+        const scalarField& sf = m.mesh->boundary()[m.patch].magSf();
+        const scalarField& Tp = walls[k];
         m.heat = 0;
         m.change = 0;
         for (size_t f = 0; f < m.faces; ++f)
