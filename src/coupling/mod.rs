@@ -25,10 +25,12 @@
 //!   nearest element's value is used.
 
 mod index;
+pub(crate) mod acceleration;
 pub(crate) mod parts;
 pub(crate) mod session;
 
 pub(crate) use index::PointIndex;
+pub use acceleration::{Acceleration, Method};
 pub use parts::Part;
 pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput, WallReading};
 
@@ -56,6 +58,10 @@ pub struct InterfaceSpec {
     /// centres and areas hold part 0's faces, then part 1's, and so on
     /// (docs/coupling.md, "Partitioned interfaces"). Empty: one part.
     pub parts: Vec<usize>,
+    /// How the daemon answers the coupling steps' iterations on this
+    /// interface (docs/coupling.md, "Acceleration"); `None`: the solid's
+    /// walls as they are.
+    pub acceleration: Option<Acceleration>,
 }
 
 impl InterfaceSpec {
@@ -486,12 +492,33 @@ impl InterfaceMap {
     /// Face temperatures from element wall temperatures (NaN for unmatched
     /// faces), in registration order \[K\].
     pub fn face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
+        self.from_canonical(&self.canonical_face_temperatures(element_t))
+    }
+
+    /// [`InterfaceMap::face_temperatures`] in canonical face order \[K\].
+    pub(crate) fn canonical_face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
+        (0..self.faces())
+            .map(|f| {
+                let w = &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]];
+                if w.is_empty() {
+                    f64::NAN
+                } else {
+                    w.iter().map(|&(e, wt)| wt * element_t[e as usize]).sum()
+                }
+            })
+            .collect()
+    }
+
+    /// Per-face values in registration order, put in canonical order.
+    pub(crate) fn to_canonical(&self, v: &[f64]) -> Vec<f64> {
+        self.order.iter().map(|&r| v[r as usize]).collect()
+    }
+
+    /// Per-face values in canonical order, put in registration order.
+    pub(crate) fn from_canonical(&self, v: &[f64]) -> Vec<f64> {
         let mut out = vec![f64::NAN; self.faces()];
         for (f, &r) in self.order.iter().enumerate() {
-            let w = &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]];
-            if !w.is_empty() {
-                out[r as usize] = w.iter().map(|&(e, wt)| wt * element_t[e as usize]).sum();
-            }
+            out[r as usize] = v[f];
         }
         out
     }
@@ -578,6 +605,7 @@ end_time = 1.0
             tolerance: None,
             allow_unmatched: false,
             parts: Vec::new(),
+            acceleration: None,
         }
     }
 

@@ -93,6 +93,12 @@ pub(crate) fn join_specs(specs: Vec<InterfaceSpec>) -> Result<InterfaceSpec> {
         if s.allow_unmatched != first.allow_unmatched {
             return Err(invalid(format!("parts[{k}].allow_unmatched"), "differs from part 0's"));
         }
+        if s.acceleration != first.acceleration {
+            return Err(invalid(
+                format!("parts[{k}].acceleration"),
+                format!("{:?}, part 0 {:?}: the parts of one interface share one acceleration", s.acceleration, first.acceleration),
+            ));
+        }
         if s.areas.len() != s.centres.len() {
             return Err(invalid(
                 format!("parts[{k}].areas"),
@@ -276,6 +282,12 @@ pub(crate) fn part_output(maps: &BTreeMap<String, InterfaceMap>, out: &mut StepO
     let answer = StepOutput {
         temperatures: part_temperatures(maps, &whole, part),
         conductances: part_temperatures(maps, &conductances, part),
+        convergence: out
+            .convergence
+            .iter()
+            .filter(|(name, _)| maps.get(name).is_some_and(|m| m.spec.part_faces().len() == part.count))
+            .cloned()
+            .collect(),
         ..out.clone()
     };
     out.temperatures = whole;

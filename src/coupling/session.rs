@@ -23,6 +23,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::time::Instant;
 
 use crate::backend::Cancel;
+use crate::coupling::acceleration::{Accelerator, Convergence};
 use crate::coupling::parts::{self, Part};
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
 use crate::domain::{relative_balance, Checkpoint, Domain};
@@ -89,6 +90,9 @@ pub(crate) struct StepOutput {
     /// face's solid conductance h_s = δq / δT_w for this step
     /// \[W/(m² K)\] (∞ for a face the solid does not see).
     pub conductances: Vec<(String, Vec<f64>)>,
+    /// Per accelerated interface, where its iteration stands; the wall
+    /// temperatures answered for it are the accelerated ones.
+    pub convergence: Vec<(String, Convergence)>,
     /// Heat in during the step \[J\].
     pub heat_in: f64,
     /// Σ q A dt of the flux faces sent \[J\].
@@ -189,6 +193,13 @@ pub(crate) struct Session {
     /// Whether the latest change of state was a commit: a Commit retried
     /// after an applied one answers as the first did.
     just_committed: bool,
+    /// The accelerated interfaces' iteration states, by boundary name.
+    accelerators: BTreeMap<String, Accelerator>,
+    /// Whether the latest step iterated the accelerators (an undo takes that back).
+    accelerated_last: bool,
+    /// The pending tentative step's answer by request id: a retry of it
+    /// answers it again without iterating once more.
+    last_tentative: Option<Answered>,
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
@@ -225,6 +236,9 @@ impl Session {
             last_remembered: false,
             pending_parts: 1,
             just_committed: false,
+            accelerators: BTreeMap::new(),
+            accelerated_last: false,
+            last_tentative: None,
         };
         for spec in interfaces {
             s.register(spec)?;
@@ -320,6 +334,11 @@ impl Session {
 
     fn insert_map(&mut self, map: InterfaceMap) -> MapQuality {
         let q = map.quality.clone();
+        // A new map starts its iterations afresh.
+        match &map.spec.acceleration {
+            Some(a) => self.accelerators.insert(map.spec.boundary.clone(), Accelerator::new(a.clone())),
+            None => self.accelerators.remove(&map.spec.boundary),
+        };
         self.interfaces.insert(map.spec.boundary.clone(), map);
         q
     }
@@ -357,6 +376,24 @@ impl Session {
                 // undo: an undo now must not take back the step it replays.
                 self.before_last = None;
                 self.last_remembered = false;
+                self.accelerated_last = false;
+                return Ok(out);
+            }
+        }
+        if let (Some(fp), true) = (fp, input.tentative) {
+            if let Some(a) = self.last_tentative.as_ref().filter(|a| a.id == input.request_id) {
+                if a.fingerprint != fp {
+                    return Err(invalid(
+                        "request_id",
+                        format!("`{}` was a different step (ids must not be reused)", input.request_id),
+                    ));
+                }
+                let mut out = a.out.clone();
+                out.replayed = true;
+                out.server_seconds = verb.elapsed().as_secs_f64();
+                self.before_last = None;
+                self.last_remembered = false;
+                self.accelerated_last = false;
                 return Ok(out);
             }
         }
@@ -366,6 +403,10 @@ impl Session {
                 return Err(CalorError::Stale { expected, committed });
             }
         }
+        // This step is not a retry of the pending one, and whatever undo
+        // comes next is of this step.
+        self.last_tentative = None;
+        self.accelerated_last = false;
         // Integrator steps this dt takes at the current loads' bound (new
         // Robin loads can only shorten the bound, so this is a lower estimate).
         let st = &self.domain.stepper();
@@ -415,6 +456,14 @@ impl Session {
             }
             None => self.domain.checkpoint(),
         };
+        // The walls a first iteration starts from: the committed state's.
+        let mut starts = BTreeMap::new();
+        for (name, a) in &self.accelerators {
+            if a.needs_start() {
+                let et = self.domain.wall_temperatures(name)?;
+                starts.insert(name.clone(), self.interfaces[name].canonical_face_temperatures(&et));
+            }
+        }
         let started = Instant::now();
         // The response's extra steps first, each put back to `before`, so
         // that the step as sent is the last and its counts its own.
@@ -440,7 +489,17 @@ impl Session {
         let (substeps, cg_iterations) = (self.domain.steps() - s0, self.domain.cg_iterations() - c0);
         let heat_in = self.domain.heat_in() - q0;
         let e1 = self.domain.thermal_energy();
-        let temperatures = self.wall_temperatures(&[])?;
+        let mut temperatures = self.wall_temperatures(&[])?;
+        let mut convergence = Vec::with_capacity(self.accelerators.len());
+        for (name, walls) in temperatures.iter_mut() {
+            if let Some(a) = self.accelerators.get_mut(name) {
+                let map = &self.interfaces[name.as_str()];
+                let it = a.iterate(&map.to_canonical(walls), starts.remove(name.as_str()), input.dt, input.tentative);
+                *walls = map.from_canonical(&it.answer);
+                convergence.push((name.clone(), it.convergence));
+            }
+        }
+        self.accelerated_last = !convergence.is_empty();
         let conductances = perturbed
             .into_iter()
             .map(|(name, dq, walls)| {
@@ -462,6 +521,7 @@ impl Session {
             substeps,
             temperatures,
             conductances,
+            convergence,
             heat_in,
             interface_heat: interface_power * input.dt,
             energy_change: e1 - e0,
@@ -477,6 +537,12 @@ impl Session {
             committed_steps,
         };
         self.last_remembered = false;
+        self.last_tentative = match (fp, input.tentative) {
+            (Some(fingerprint), true) => {
+                Some(Answered { id: input.request_id.clone(), fingerprint, parts: Vec::new(), out: out.clone() })
+            }
+            _ => None,
+        };
         if let (Some(fingerprint), false) = (fp, input.tentative) {
             if self.answered.len() == REPLAY_DEPTH {
                 self.answered.pop_front();
@@ -591,6 +657,7 @@ impl Session {
         out.server_seconds = 0.0;
         self.before_last = None;
         self.last_remembered = false;
+        self.accelerated_last = false;
         Some(Ok(out))
     }
 
@@ -598,16 +665,20 @@ impl Session {
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
     /// After a replayed answer there is nothing to undo (see `step`).
     pub(crate) fn undo_step(&mut self) -> Result<()> {
+        let Some(before) = self.before_last.take() else {
+            return Ok(());
+        };
         self.committed = None;
         self.just_committed = false;
+        self.last_tentative = None;
+        if std::mem::take(&mut self.accelerated_last) {
+            self.accelerators.values_mut().for_each(Accelerator::undo);
+        }
         if std::mem::take(&mut self.last_remembered) {
             // Undone, so not answered: a retry of its id runs it again.
             self.answered.pop_back();
         }
-        match self.before_last.take() {
-            Some(c) => self.domain.rollback(&c),
-            None => Ok(()),
-        }
+        self.domain.rollback(&before)
     }
 
     /// Accepts the pending tentative step. Retry-safe: with nothing pending
@@ -631,6 +702,9 @@ impl Session {
         self.committed = None;
         self.before_last = None;
         self.just_committed = true;
+        self.last_tentative = None;
+        self.accelerated_last = false;
+        self.accelerators.values_mut().for_each(Accelerator::commit);
         Ok(())
     }
 
@@ -653,6 +727,11 @@ impl Session {
     /// Discards the pending tentative step (nothing pending: nothing to do).
     pub fn rollback(&mut self) -> Result<()> {
         self.before_last = None;
+        self.last_tentative = None;
+        if self.pending() {
+            self.accelerated_last = false;
+            self.accelerators.values_mut().for_each(Accelerator::rollback);
+        }
         match self.committed.take() {
             Some(c) => self.domain.rollback(&c),
             None => Ok(()),
@@ -664,6 +743,7 @@ impl Session {
         self.refuse_if_pending("writing the field")?;
         self.domain.set_temperature(t)?;
         self.before_last = None;
+        self.accelerated_last = false;
         self.just_committed = false;
         Ok(())
     }
@@ -687,6 +767,7 @@ mod tests {
     use super::*;
     use crate::scene::Scene;
     use glam::DVec3;
+    use crate::coupling::{Acceleration, Method};
 
     /// A steel plate whose top (coupled) has 4 × 4 elements, one face per element.
     fn session(integrator: &str) -> (Session, usize) {
@@ -877,6 +958,7 @@ mod tests {
             tolerance: None,
             allow_unmatched: false,
             parts: Vec::new(),
+            acceleration: None,
         };
         let centres = spec.centres.clone();
         (Session::new(d, vec![spec]).unwrap(), centres)
@@ -968,5 +1050,151 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// An accelerated session over `session_on`'s flat plate, implicit at
+    /// `dt`, and the same plate unaccelerated, whose walls a Robin load
+    /// gives directly: the reference.
+    fn accelerated(method: Method, relaxation: f64, dt: f64) -> (Session, Session, usize) {
+        let shape = "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.08, 0.08, 0.06] }";
+        // CG to 1e-13 of the right-hand side: the walls' noise (that times
+        // a step's change of up to 3e3 K) far below the tolerance below.
+        let numerics = format!("{dt}\nsolver_tolerance = 1e-13");
+        let (reference, centres) = session_on(shape, "z+", "implicit", &numerics);
+        let (mut s, _) = session_on(shape, "z+", "implicit", &numerics);
+        let mut spec = s.maps()["wall"].spec.clone();
+        let mut a = Acceleration::new(method);
+        a.relaxation = relaxation;
+        a.max_residual = 1e-8;
+        spec.acceleration = Some(a);
+        s.register(spec).unwrap();
+        (s, reference, centres.len())
+    }
+
+    /// A flow code whose flux into the wall is h_f (T_gas − T_w) at the
+    /// walls it was answered, iterated within each coupling step of `dt`
+    /// (Dirichlet–Neumann) until the daemon says it has converged: the
+    /// iterations of each step, or `None` once the residual passes 1e5 K
+    /// (diverging). After each step, the walls are checked against the
+    /// exact fixed point of the same discrete step, solved directly from
+    /// its response matrix on the unaccelerated `reference`, which follows
+    /// with that fixed point's flux.
+    fn iterate_steps(s: &mut Session, reference: &mut Session, n: usize, h_f: f64, dt: f64) -> Option<Vec<u32>> {
+        let t_gas = 600.0;
+        // The response matrix of the step: column j, the walls' answer to a
+        // flux on face j alone (the step is affine in its loads).
+        let zero = walls(reference, &vec![0.0; n], dt, false).0;
+        let unit = 1e4;
+        let response: Vec<Vec<f64>> = (0..n)
+            .map(|j| {
+                let mut q = vec![0.0; n];
+                q[j] = unit;
+                let t = walls(reference, &q, dt, false).0;
+                t.iter().zip(&zero).map(|(a, b)| (a - b) / unit).collect()
+            })
+            .collect();
+        reference.rollback().unwrap();
+        let mut x = s.read_walls(&[]).unwrap().temperatures.remove(0).1;
+        let mut counts = Vec::new();
+        for _ in 0..3 {
+            // (I + h_f R) T = T0 + h_f R T_gas, by Gaussian elimination.
+            let t0 = walls(reference, &vec![0.0; n], dt, false).0;
+            let mut a: Vec<Vec<f64>> = (0..n)
+                .map(|i| {
+                    let mut row: Vec<f64> = (0..n).map(|j| h_f * response[j][i] + f64::from(u8::from(i == j))).collect();
+                    row.push(t0[i] + h_f * t_gas * (0..n).map(|j| response[j][i]).sum::<f64>());
+                    row
+                })
+                .collect();
+            for k in 0..n {
+                let p = (k..n).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs())).unwrap();
+                a.swap(k, p);
+                for i in k + 1..n {
+                    let f = a[i][k] / a[k][k];
+                    for j in k..=n {
+                        a[i][j] -= f * a[k][j];
+                    }
+                }
+            }
+            let mut exact = vec![0.0; n];
+            for i in (0..n).rev() {
+                exact[i] = (a[i][n] - (i + 1..n).map(|j| a[i][j] * exact[j]).sum::<f64>()) / a[i][i];
+            }
+            let q_exact: Vec<f64> = exact.iter().map(|t| h_f * (t_gas - t)).collect();
+            walls(reference, &q_exact, dt, false);
+            reference.commit().unwrap();
+            loop {
+                let q: Vec<f64> = x.iter().map(|t| h_f * (t_gas - t)).collect();
+                let mut out = s.step(&flux_values(q, dt), u64::MAX).unwrap();
+                let (_, c) = out.convergence.remove(0);
+                x = out.temperatures.remove(0).1;
+                if c.residual > 1e5 || c.iteration > 200 {
+                    return None;
+                }
+                if c.converged {
+                    counts.push(c.iteration);
+                    break;
+                }
+            }
+            s.commit().unwrap();
+            // The converged walls are the fixed point to the tolerance
+            // (1e-8 K) times about (1 + h_s/h_f) < 1.1, and the direct solve
+            // is exact to the CG noise (3e-10 K, see `accelerated`).
+            let err = x.iter().zip(&exact).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(err < 2e-8, "walls {err} K off the exact fixed point");
+        }
+        Some(counts)
+    }
+
+    fn flux_values(q: Vec<f64>, dt: f64) -> StepInput {
+        StepInput { loads: vec![("wall".into(), InterfaceValues::Flux(q))], ..flux(0.0, 0, dt, true) }
+    }
+
+    /// Accelerated in the daemon, a flow code ten times stiffer than the
+    /// wall (h_f = 3e4 W/(m² K) against h_s of about 3e3 at Δt = 10 s)
+    /// converges to the monolithic answer, where the plain exchange
+    /// diverges; IQN-ILS reuses the earlier steps.
+    #[test]
+    fn an_accelerated_interface_converges_to_the_monolithic_answer_where_the_plain_exchange_diverges() {
+        let (dt, h_f) = (10.0, 3e4);
+        let (mut plain, mut reference, n) = accelerated(Method::Constant, 1.0, dt);
+        assert!(iterate_steps(&mut plain, &mut reference, n, h_f, dt).is_none(), "the plain exchange should diverge");
+        let (mut s, mut reference, n) = accelerated(Method::IqnIls, 0.1, dt);
+        let iqn = iterate_steps(&mut s, &mut reference, n, h_f, dt).expect("IQN-ILS converges");
+        let (mut s, mut reference, n) = accelerated(Method::Aitken, 0.1, dt);
+        let aitken = iterate_steps(&mut s, &mut reference, n, h_f, dt).expect("Aitken converges");
+        println!("iterations per step: IQN-ILS {iqn:?}, Aitken {aitken:?}");
+        // The faces all see the same h_f: the map is nearly one mode (3
+        // iterations to 1e-8 K from a first residual of 3e3 K, measured),
+        // and IQN-ILS needs 2 once it reuses the first step's columns.
+        assert!(iqn[0] <= 4 && iqn[1..].iter().all(|&k| k <= 2), "{iqn:?}");
+        assert!(aitken.iter().all(|&k| k <= 4), "{aitken:?}");
+    }
+
+    /// A retried tentative step (the same request id) is answered again
+    /// without another iteration; after an undo or a rollback the
+    /// iterations start where they were.
+    #[test]
+    fn a_retried_iteration_is_answered_again_and_an_undone_one_is_taken_back() {
+        let dt = 10.0;
+        let (mut s, _, n) = accelerated(Method::IqnIls, 0.1, dt);
+        let step = |s: &mut Session, q: f64, id: &str| {
+            let input = StepInput { request_id: id.into(), ..flux_values(vec![q; n], dt) };
+            let out = s.step(&input, u64::MAX).unwrap();
+            (out.temperatures[0].1.clone(), out.convergence[0].1, out.replayed)
+        };
+        let first = step(&mut s, 1e4, "a");
+        let second = step(&mut s, 2e4, "b");
+        s.undo_step().unwrap();
+        let redo = step(&mut s, 2e4, "c");
+        assert_eq!((redo.0.clone(), redo.1), (second.0, second.1), "an undone iteration, taken again, answers the same");
+        let again = step(&mut s, 2e4, "c");
+        assert!(again.2 && again.0 == redo.0 && again.1 == redo.1, "a retry answers the same");
+        // Nothing to undo after a replay: the pending step stays pending.
+        s.undo_step().unwrap();
+        assert!(s.pending());
+        s.rollback().unwrap();
+        let restart = step(&mut s, 1e4, "d");
+        assert_eq!((restart.0, restart.1), (first.0, first.1), "after a rollback the iterations start again");
     }
 }

@@ -12,7 +12,8 @@ use tonic::{Request, Response, Status, Streaming};
 use super::batch::{Batches, RunRecord, RunState};
 use super::proto::{self, calor_service_server::CalorService as Calor};
 use super::registry::{BoundarySurface, DomainSummary, FieldKind, InterfaceValues, Registry, StepInput};
-use crate::coupling::{InterfaceSpec, Part};
+use crate::coupling::acceleration::Convergence;
+use crate::coupling::{Acceleration, InterfaceSpec, Method, Part};
 use crate::error::CalorError;
 use crate::scene::{BackendKind, Precision};
 
@@ -149,19 +150,51 @@ fn run(r: RunRecord) -> proto::BatchRun {
 }
 
 /// Per interface, its faces' wall temperatures as the proto carries them
-/// (a step's answer and `ReadWallTemperatures` alike).
-/// The answer's per-interface walls, with each interface's solid
-/// conductances where the step computed them.
+/// (a step's answer and `ReadWallTemperatures` alike), with each
+/// interface's solid conductances and convergence where the step has them.
 fn interface_temperatures(
     t: Vec<(String, Vec<f64>)>,
     mut h: Vec<(String, Vec<f64>)>,
+    c: &[(String, Convergence)],
 ) -> Vec<proto::InterfaceTemperature> {
     t.into_iter()
         .map(|(interface, t_wall)| {
             let h_solid = h.iter().position(|(n, _)| *n == interface).map(|i| h.swap_remove(i).1).unwrap_or_default();
-            proto::InterfaceTemperature { interface, t_wall, h_solid }
+            let mut out = proto::InterfaceTemperature { t_wall, h_solid, ..Default::default() };
+            if let Some((_, c)) = c.iter().find(|(n, _)| *n == interface) {
+                out.residual = c.residual;
+                out.relative_residual = c.relative_residual;
+                out.converged = c.converged;
+                out.iteration = c.iteration;
+            }
+            out.interface = interface;
+            out
         })
         .collect()
+}
+
+/// An interface's acceleration as the proto carries it, defaults filled in and checked.
+fn acceleration(a: Option<proto::Acceleration>) -> Result<Option<Acceleration>, Status> {
+    use proto::acceleration::Method as M;
+    let Some(a) = a else { return Ok(None) };
+    let method = match M::try_from(a.method) {
+        Ok(M::Constant) => Method::Constant,
+        Ok(M::Aitken) => Method::Aitken,
+        Ok(M::IqnIls) => Method::IqnIls,
+        _ => return Err(invalid("acceleration.method", format!("{} is not constant, aitken or iqn_ils", a.method))),
+    };
+    let or = |v: f64, d: f64| if v == 0.0 { d } else { v };
+    let acc = Acceleration {
+        method,
+        relaxation: or(a.relaxation, Acceleration::RELAXATION),
+        max_residual: a.max_residual,
+        relative_residual: a.relative_residual,
+        reuse_steps: a.reuse_steps.unwrap_or(Acceleration::REUSE_STEPS),
+        filter: or(a.filter, Acceleration::FILTER),
+        max_columns: if a.max_columns == 0 { Acceleration::MAX_COLUMNS } else { a.max_columns },
+    };
+    acc.check()?;
+    Ok(Some(acc))
 }
 
 /// How much earlier than the caller's deadline a call is answered
@@ -356,6 +389,7 @@ impl Calor for CalorService {
             tolerance: if r.tolerance == 0.0 { None } else { Some(r.tolerance) },
             allow_unmatched: r.allow_unmatched,
             parts: Vec::new(),
+            acceleration: acceleration(r.acceleration)?,
         };
         let p = within(deadline, self.registry.register_part(&r.domain_id, spec, part, wait)).await?;
         let q = p.quality;
@@ -404,7 +438,7 @@ impl Calor for CalorService {
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,
-            temperatures: interface_temperatures(out.temperatures, out.conductances),
+            temperatures: interface_temperatures(out.temperatures, out.conductances, &out.convergence),
             energy: Some(proto::EnergyBalance {
                 heat_in: out.heat_in,
                 interface_heat: out.interface_heat,
@@ -420,6 +454,7 @@ impl Calor for CalorService {
             replayed: out.replayed,
             committed_time: out.committed_time,
             committed_steps: out.committed_steps,
+            converged: !out.convergence.is_empty() && out.convergence.iter().all(|(_, c)| c.converged),
         }))
     }
 
@@ -508,7 +543,7 @@ impl Calor for CalorService {
             time: w.time,
             committed_time: w.committed_time,
             pending: w.pending,
-            temperatures: interface_temperatures(w.temperatures, Vec::new()),
+            temperatures: interface_temperatures(w.temperatures, Vec::new(), &[]),
         }))
     }
 

@@ -24,7 +24,7 @@ use std::str::FromStr;
 
 use hdf5::types::VarLenUnicode;
 
-use crate::coupling::InterfaceSpec;
+use crate::coupling::{Acceleration, InterfaceSpec};
 use crate::domain::{Clock, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
@@ -225,6 +225,10 @@ impl Snapshot {
                     h.update(&(n as u64).to_le_bytes());
                 }
             }
+            // Likewise only accelerated ones their acceleration.
+            if let Some(a) = &i.acceleration {
+                h.update(bytemuck::cast_slice(&a.to_values()));
+            }
         }
         h.finish()
     }
@@ -312,6 +316,9 @@ impl Snapshot {
                     let parts: Vec<u64> = i.parts.iter().map(|&n| n as u64).collect();
                     g.new_dataset::<u64>().shape(parts.len()).create("parts")?.write_raw(&parts)?;
                 }
+                if let Some(a) = &i.acceleration {
+                    g.new_dataset::<f64>().shape(7).create("acceleration")?.write_raw(&a.to_values())?;
+                }
             }
             f.new_attr::<u64>().shape(()).create("checksum")?.write_scalar(&self.checksum())?;
             Ok(())
@@ -397,6 +404,15 @@ impl Snapshot {
                             p.into_iter().map(|n| n as usize).collect()
                         } else {
                             Vec::new()
+                        },
+                        acceleration: if g.link_exists("acceleration") {
+                            let v: Vec<f64> = sized(g.dataset("acceleration")?, 7)?.read_raw()?;
+                            match Acceleration::from_values(&v) {
+                                Ok(a) => Some(a),
+                                Err(e) => return Ok(Err(bad(format!("interfaces/{k}/acceleration: {e}")))),
+                            }
+                        } else {
+                            None
                         },
                     });
                 }

@@ -232,6 +232,8 @@ fn new_domain(
         steps_from: (info.committed_time, 0),
         response: false,
         h_solid: Vec::new(),
+        acceleration: None,
+        convergence: Vec::new(),
     };
     let d = Domain { conn: conn.clone(), id: c_string(&info.domain_id), state: Mutex::new(state) };
     // SAFETY: `out` was checked non-NULL by the caller.
@@ -519,6 +521,7 @@ pub unsafe extern "C" fn calor_register_interface(
             tolerance,
             allow_unmatched: allow_unmatched != 0,
             part: st.part,
+            acceleration: st.acceleration,
         };
         let r = unary!(&d.conn, register_interface, req)?;
         if let Some(out) = quality.as_mut() {
