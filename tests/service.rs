@@ -1358,6 +1358,7 @@ async fn register_parts(
     centres: &[f64],
     areas: &[f64],
     parts: &[Vec<usize>],
+    acceleration: Option<proto::Acceleration>,
 ) -> Vec<proto::InterfaceQuality> {
     let mut calls = Vec::new();
     for (k, faces) in parts.iter().enumerate().rev() {
@@ -1368,6 +1369,7 @@ async fn register_parts(
             centres: faces.iter().flat_map(|&f| centres[3 * f..3 * f + 3].to_vec()).collect(),
             areas: faces.iter().map(|&f| areas[f]).collect(),
             part: part(k, parts.len()),
+            acceleration,
             ..Default::default()
         };
         calls.push(tokio::spawn(
@@ -1445,7 +1447,7 @@ async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_b
         let split = split(n, parts, shuffle);
         let mut c = daemon.client().await;
         let id = create(&mut c, &scene).await;
-        let qualities = register_parts(&daemon, &id, &centres, &areas, &split).await;
+        let qualities = register_parts(&daemon, &id, &centres, &areas, &split, None).await;
         for (k, qa) in qualities.iter().enumerate() {
             // The quality covers the whole interface; the part's own counts beside it.
             assert_eq!((qa.faces, qa.parts, qa.part_faces), (n as u64, parts as u32, split[k].len() as u64), "{qa:?}");
@@ -1503,6 +1505,103 @@ async fn partitioned_interfaces_give_the_whole_interfaces_temperatures_bit_for_b
     }
 }
 
+/// An accelerated interface, iterated by a flow code over 1, 2 or 4 parts,
+/// gets the same iterates, residuals and iteration counts bit for bit; the
+/// acceleration survives a snapshot and a restore; bad settings are refused
+/// naming the field.
+#[tokio::test(flavor = "multi_thread")]
+async fn accelerated_interfaces_iterate_alike_over_any_parts_and_survive_a_restore() {
+    let d = dir();
+    let state = d.path().join("state");
+    let daemon = Daemon::start(d.path(), &["--state-dir", state.to_str().unwrap()]);
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 4, 4);
+    let n = areas.len();
+    let acceleration = proto::Acceleration {
+        method: proto::acceleration::Method::IqnIls as i32,
+        relaxation: 0.2,
+        max_residual: 1e-6,
+        ..Default::default()
+    };
+    // A flow code ten times stiffer than the wall at this step: the plain
+    // exchange would diverge.
+    let (h_f, t_gas, dt) = (5e4, 600.0, 2.0);
+    let mut reference: Option<Vec<u64>> = None;
+    let mut first_id = String::new();
+    for (parts, shuffle) in [(1, false), (2, true), (4, true)] {
+        let split = split(n, parts, shuffle);
+        let mut c = daemon.client().await;
+        let id = create(&mut c, &scene).await;
+        register_parts(&daemon, &id, &centres, &areas, &split, Some(acceleration)).await;
+        let mut clients = Vec::new();
+        for _ in 0..parts {
+            clients.push(daemon.client().await);
+        }
+        let mut x = vec![300.0; n];
+        let mut record = Vec::new();
+        for step in 0..2 {
+            for k in 1..=20 {
+                let q: Vec<f64> = x.iter().map(|t| h_f * (t_gas - t)).collect();
+                let (t, _, r) = step_parts(&mut clients, &id, &split, &q, dt, true, &format!("{step}-{k}"), false).await;
+                let it = &r.temperatures[0];
+                assert_eq!(it.iteration, k, "{it:?}");
+                record.extend([it.residual.to_bits(), it.relative_residual.to_bits()]);
+                record.extend(t.iter().map(|t| t.to_bits()));
+                x = t;
+                if r.converged {
+                    assert!(it.converged && it.residual <= 1e-6, "{it:?}");
+                    break;
+                }
+                assert!(k < 20, "no convergence in 20 iterations: {it:?}");
+            }
+            let mut commits = Vec::new();
+            for (k, c) in clients.iter().enumerate() {
+                let mut c = c.clone();
+                let req = proto::CommitRequest { domain_id: id.clone(), part: part(k, parts) };
+                commits.push(tokio::spawn(async move { c.commit(req).await }));
+            }
+            for call in commits {
+                call.await.unwrap().unwrap();
+            }
+        }
+        match &reference {
+            None => reference = Some(record),
+            Some(r) => assert_eq!(r, &record, "{parts} parts (shuffled: {shuffle}) iterate otherwise"),
+        }
+        if parts == 1 {
+            first_id = id;
+        }
+    }
+    // Snapshot and restore: the interface is accelerated still (its first
+    // iteration reports a residual against the restored walls).
+    let mut c = daemon.client().await;
+    c.snapshot_domain(proto::SnapshotDomainRequest { domain_id: first_id, name: "acc.h5".into() }).await.unwrap();
+    let r = c.restore_domain(proto::RestoreDomainRequest { name: "acc.h5".into(), ..Default::default() }).await;
+    let id = r.unwrap().into_inner().domain.unwrap().domain_id;
+    let r = c.step(step(&id, dt, true, vec![2e4; n])).await.unwrap().into_inner();
+    assert!(r.temperatures[0].iteration == 1 && r.temperatures[0].residual > 0.0, "{r:?}");
+    let one = proto::RegisterInterfaceRequest {
+        domain_id: id.clone(),
+        boundary: "wet".into(),
+        centres: centres.clone(),
+        areas: areas.clone(),
+        ..Default::default()
+    };
+    // Bad settings name their field.
+    for (bad, field) in [
+        (proto::Acceleration { relaxation: 1.5, ..acceleration }, "acceleration.relaxation"),
+        (proto::Acceleration { max_residual: 0.0, ..acceleration }, "acceleration.max_residual"),
+        (proto::Acceleration { method: 0, ..acceleration }, "acceleration.method"),
+        (proto::Acceleration { filter: 2.0, ..acceleration }, "acceleration.filter"),
+    ] {
+        let e = c
+            .register_interface(proto::RegisterInterfaceRequest { acceleration: Some(bad), ..one.clone() })
+            .await
+            .unwrap_err();
+        assert!(e.code() == Code::InvalidArgument && e.message().contains(field), "{e:?}");
+    }
+}
+
 /// A part that never arrives fails the step for the parts that did, ABORTED
 /// with the missing part named and nothing applied; so does a part whose
 /// call ends while it waits (a killed rank), at once; a part that leaves
@@ -1516,7 +1615,7 @@ async fn a_missing_or_killed_part_fails_the_collective_step_with_nothing_applied
     let id = create(&mut c, &scene).await;
     let (centres, areas) = grid_faces(0.05, 0.02, 0.02, 3, 5);
     let split = split(areas.len(), 3, false);
-    register_parts(&daemon, &id, &centres, &areas, &split).await;
+    register_parts(&daemon, &id, &centres, &areas, &split, None).await;
     let req = |k: usize, dt: f64| {
         let mut r = step(&id, dt, false, vec![3e4; split[k].len()]);
         r.part = part(k, 3);
