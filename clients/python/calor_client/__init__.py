@@ -38,6 +38,8 @@ from ._proto import calor_pb2_grpc as pb_grpc
 __all__ = [
     "Client",
     "Domain",
+    "Acceleration",
+    "Convergence",
     "CalorError",
     "InvalidArgument",
     "NotFound",
@@ -232,6 +234,46 @@ class Boundary:
     areas: np.ndarray  #: (n,) element areas [m²]
 
 
+_METHODS = {"constant": pb.Acceleration.METHOD_CONSTANT, "aitken": pb.Acceleration.METHOD_AITKEN,
+            "iqn-ils": pb.Acceleration.METHOD_IQN_ILS}
+
+
+@dataclasses.dataclass
+class Acceleration:
+    """How the daemon answers an interface's iterations within a coupling step
+    (tentative steps of one dt): with x the walls answered before and x̃ those
+    the solid computed from the loads sent, the residual is r = x̃ − x; the
+    answer is x̃ once converged, else the method's next iterate
+    (docs/coupling.md, "Acceleration"). At least one tolerance is > 0."""
+
+    method: str = "iqn-ils"  #: "constant", "aitken" or "iqn-ils"
+    relaxation: float = 0.5  #: ω of constant relaxation, and of Aitken's and IQN-ILS's first iteration, in (0, 1] [-]
+    max_residual: float = 0.0  #: converged when max |r| ≤ this; 0: not used [K]
+    relative_residual: float = 0.0  #: converged when |r|₂/|x̃|₂ ≤ this; 0: not used [-]
+    reuse_steps: int = 8  #: IQN-ILS: earlier coupling steps reused, 0–100 [-]
+    filter: float = 1e-2  #: IQN-ILS: QR2 filter threshold, in (0, 1) [-]
+    max_columns: int = 100  #: IQN-ILS: most columns, 1–1000 [-]
+
+    def _pb(self) -> pb.Acceleration:
+        if self.method not in _METHODS:
+            raise InvalidArgument("acceleration.method: %r is not one of %s" % (self.method, ", ".join(_METHODS)),
+                                  field="acceleration.method")
+        return pb.Acceleration(method=_METHODS[self.method], relaxation=float(self.relaxation),
+                               max_residual=float(self.max_residual), relative_residual=float(self.relative_residual),
+                               reuse_steps=int(self.reuse_steps), filter=float(self.filter),
+                               max_columns=int(self.max_columns))
+
+
+@dataclasses.dataclass
+class Convergence:
+    """Where an accelerated interface's iteration stands after a step."""
+
+    residual: float  #: max |x̃ − x| over the faces [K]
+    relative_residual: float  #: |x̃ − x|₂ / |x̃|₂ [-]
+    converged: bool  #: the registered tolerances hold (the walls answered are then the solid's own)
+    iteration: int  #: this answer's iteration in its coupling step, from 1
+
+
 @dataclasses.dataclass
 class StepResult:
     """What a coupling step answers."""
@@ -253,6 +295,11 @@ class StepResult:
     #: solid conductance for this step, h_s = δq/δT_w [W/(m² K)] (∞: a face
     #: the solid does not see)
     h_solid: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    #: per accelerated interface, where its iteration stands (its
+    #: ``temperatures`` are the walls to use next)
+    convergence: Dict[str, Convergence] = dataclasses.field(default_factory=dict)
+    #: every accelerated interface of the step has converged (False when none is)
+    converged: bool = False
 
 
 class Domain:
@@ -341,13 +388,18 @@ class Domain:
         return _PRECISION_NAMES[self.info.precision]
 
     def register_interface(self, boundary: str, centres, areas, *, tolerance: Optional[float] = None,
-                           allow_unmatched: bool = False) -> pb.InterfaceQuality:
-        """Registers the flow code's faces (centres (n, 3) [m], areas (n,) [m²]) on a coupled boundary."""
+                           allow_unmatched: bool = False,
+                           acceleration: Optional[Acceleration] = None) -> pb.InterfaceQuality:
+        """Registers the flow code's faces (centres (n, 3) [m], areas (n,) [m²]) on a coupled boundary.
+        With ``acceleration``, the daemon accelerates the coupling steps' iterations on it: each
+        tentative step answers the walls to use next, with ``convergence`` and ``converged``."""
         c = _points(centres, "centres")
         a = _vector(areas, "areas")
+        acc = acceleration._pb() if acceleration is not None else None
         q = self._c._rpc("RegisterInterface", pb.RegisterInterfaceRequest(
             domain_id=self.id, boundary=boundary, centres=c.ravel().tolist(), areas=a.tolist(),
-            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched, part=self._part())).quality
+            tolerance=float(tolerance or 0.0), allow_unmatched=allow_unmatched, part=self._part(),
+            acceleration=acc)).quality
         self.interfaces[boundary] = len(a)
         return q
 
@@ -420,7 +472,9 @@ class Domain:
         return StepResult(r.time, r.substeps, {t.interface: np.array(t.t_wall) for t in r.temperatures}, r.energy,
                           r.tentative, r.cg_iterations, r.compute_seconds, r.server_seconds, r.readback_bytes,
                           r.replayed, r.committed_time, r.committed_steps, attempt + 1,
-                          {t.interface: np.array(t.h_solid) for t in r.temperatures if t.h_solid})
+                          {t.interface: np.array(t.h_solid) for t in r.temperatures if t.h_solid},
+                          {t.interface: Convergence(t.residual, t.relative_residual, t.converged, t.iteration)
+                           for t in r.temperatures if t.iteration}, r.converged)
 
     def wall_temperatures(self, interfaces: Sequence[str] = ()) -> Dict[str, np.ndarray]:
         """Interface name → its faces' current wall temperatures [K], with

@@ -95,6 +95,46 @@ class ClientTest(unittest.TestCase):
         # The context manager deleted it.
         self.assertNotIn(domain_id, [i.domain_id for i in self.calor.domains()])
 
+    def test_the_daemon_accelerates_a_stiff_flow_codes_iterations(self):
+        """A flow code ten times stiffer than the wall (q = h_f (T_gas − T_w)
+        at the walls answered): the plain exchange diverges, IQN-ILS in the
+        daemon converges in a few iterations per step, each answer carrying
+        the residual; bad settings are refused by field."""
+        h_f, t_gas = 2e5, 600.0
+
+        def iterate(acceleration, steps=2, limit=30):
+            with self.calor.create_domain(SCENE) as d:
+                wet = d.boundaries["wet"]
+                d.register_interface("wet", wet.points, wet.areas, acceleration=acceleration)
+                x, counts = np.full(16, 300.0), []
+                for _ in range(steps):
+                    for k in range(1, limit + 1):
+                        r = d.step(1.0, flux={"wet": h_f * (t_gas - x)}, tentative=True)
+                        c = r.convergence["wet"]
+                        self.assertEqual(c.iteration, k)
+                        x = r.temperatures["wet"]
+                        if r.converged or c.residual > 1e5:
+                            break
+                    if not r.converged:
+                        return None
+                    counts.append(c.iteration)
+                    d.commit()
+                return counts
+
+        plain = calor_client.Acceleration("constant", relaxation=1.0, max_residual=1e-6)
+        self.assertIsNone(iterate(plain), "the plain exchange should diverge")
+        counts = iterate(calor_client.Acceleration("iqn-ils", relaxation=0.1, max_residual=1e-6))
+        self.assertIsNotNone(counts)
+        self.assertLessEqual(max(counts), 6, counts)
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            with self.assertRaises(InvalidArgument) as e:
+                d.register_interface("wet", wet.points, wet.areas,
+                                     acceleration=calor_client.Acceleration(relaxation=1.5, max_residual=1e-6))
+            self.assertEqual(e.exception.field, "acceleration.relaxation")
+            with self.assertRaises(InvalidArgument):
+                d.register_interface("wet", wet.points, wet.areas, acceleration=calor_client.Acceleration("newton"))
+
     def test_ranks_couple_their_own_faces_as_parts(self):
         """Three ranks (threads, each its own connection), one holding no face:
         the collective steps give the whole interface's temperatures bit for bit."""
