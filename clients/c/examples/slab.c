@@ -1,6 +1,9 @@
 /* A wall under a hot gas, coupled by Robin: 20 steps of 1 s with
    h = 100 W/(m^2 K) and T_gas = 400 K on the slab's coupled face, the flow
-   code's faces being Calor's own elements.
+   code's faces being Calor's own elements. Then the solid's conductance for
+   a next step, and two steps of a flow code far stiffer than the wall
+   (q = 2e5 (600 - T_w) at the walls it is answered), iterated until the
+   daemon's IQN-ILS says converged.
      slab_c ADDR SCENE */
 #include <stdio.h>
 #include <stdlib.h>
@@ -69,9 +72,40 @@ int main(int argc, char **argv) {
   }
   for (size_t i = 0; i < n; ++i) conductance += hs[i] * a[i] / q.solid_area;
   free(hs), free(tn);
+  /* The stiff flow code, accelerated by the daemon. */
+  calor_acceleration acc = {CALOR_ACCELERATION_IQN_ILS, 0.1, 1e-6, 0.0, -1, 0.0, 0};
+  double *qf = malloc(n * sizeof *qf), *tx = malloc(n * sizeof *tx);
+  calor_load dn = {"wall", CALOR_LOAD_FLUX, n, qf, NULL, NULL, tx};
+  calor_convergence cv = {0};
+  unsigned iterations[2] = {0, 0};
+  if (calor_domain_set_acceleration(d, &acc) != CALOR_OK ||
+      calor_register_interface(d, "wall", x, a, n, 0.0, 0, NULL) != CALOR_OK ||
+      calor_read_wall_temperatures(d, "wall", tx, n, NULL) != CALOR_OK) {
+    fprintf(stderr, "acceleration: %s (%s)\n", calor_domain_error_message(d), calor_domain_error_field(d));
+    free(qf), free(tx);
+    goto free_arrays;
+  }
+  for (int s = 0; s < 2; ++s) {
+    for (int k = 0; k < 30 && !cv.converged; ++k) {
+      for (size_t i = 0; i < n; ++i) qf[i] = 2e5 * (600.0 - tx[i]);
+      if (calor_step(d, 1.0, &dn, 1, &tentative, NULL) != CALOR_OK || calor_step_convergence(d, "wall", &cv) != CALOR_OK) {
+        fprintf(stderr, "accelerated step: %s\n", calor_domain_error_message(d));
+        free(qf), free(tx);
+        goto free_arrays;
+      }
+    }
+    iterations[s] = cv.iteration;
+    cv.converged = 0;
+    if (calor_commit(d) != CALOR_OK) {
+      fprintf(stderr, "commit: %s\n", calor_domain_error_message(d));
+      free(qf), free(tx);
+      goto free_arrays;
+    }
+  }
+  free(qf), free(tx);
   printf("t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, solid conductance = %.3f W/(m2 K), "
-         "energy error = %.3g\n",
-         r.time, n, mean, heat, conductance, r.total_error);
+         "accelerated iterations = %u+%u, energy error = %.3g\n",
+         r.time, n, mean, heat, conductance, iterations[0], iterations[1], r.total_error);
   rc = calor_domain_delete(d, NULL) == CALOR_OK ? 0 : 1;
 free_arrays:
   free(x), free(a), free(h), free(tg), free(tw);

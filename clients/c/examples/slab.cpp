@@ -38,10 +38,27 @@ int main(int argc, char** argv) {
     d.rollback();
     double conductance = 0.0;
     for (std::size_t i = 0; i < hs.size(); ++i) conductance += hs[i] * b.areas[i] / q.solid_area;
+    // A flow code far stiffer than the wall, accelerated by the daemon.
+    calor_acceleration acc{CALOR_ACCELERATION_IQN_ILS, 0.1, 1e-6, 0.0, -1, 0.0, 0};
+    d.set_acceleration(&acc);
+    d.register_interface("wall", b.points, b.areas);
+    std::vector<double> qf(b.elements()), tx(b.elements());
+    d.wall_temperatures("wall", tx);
+    unsigned iterations[2] = {0, 0};
+    for (unsigned& count : iterations) {
+      calor_convergence cv{};
+      for (int k = 0; k < 30 && !cv.converged; ++k) {
+        for (std::size_t i = 0; i < qf.size(); ++i) qf[i] = 2e5 * (600.0 - tx[i]);
+        d.step(1.0, {calor::Load::flux("wall", qf, tx)}, tentative);
+        cv = d.convergence("wall");
+      }
+      count = cv.iteration;
+      d.commit();
+    }
     std::printf(
         "t = %g s, faces = %zu, mean wall temperature = %.6f K, heat in = %.6f J, solid conductance = %.3f W/(m2 K), "
-        "energy error = %.3g\n",
-        r.time, b.elements(), mean, heat, conductance, r.total_error);
+        "accelerated iterations = %u+%u, energy error = %.3g\n",
+        r.time, b.elements(), mean, heat, conductance, iterations[0], iterations[1], r.total_error);
     d.remove();
   } catch (const calor::Error& e) {
     std::cerr << e.what() << " (field '" << e.field() << "')\n";

@@ -8,11 +8,14 @@ program slab
   type(calor_domain_t) :: domain
   type(calor_step_result_t) :: r
   type(calor_interface_quality_t) :: q
+  type(calor_acceleration_t) :: acc
+  type(calor_convergence_t) :: cv
   character(len=256) :: addr, path
   character(len=:), allocatable :: scene
   real(c_double), allocatable :: points(:, :), normals(:, :), areas(:), h(:), t_gas(:), t_wall(:), h_solid(:), t_next(:)
+  real(c_double), allocatable :: qf(:), tx(:)
   integer(c_size_t) :: n
-  integer :: status, k, unit, size_bytes
+  integer :: status, k, s, unit, size_bytes, iterations(2)
   real(c_double) :: heat
 
   call get_command_argument(1, addr)
@@ -52,9 +55,35 @@ program slab
   call check(status, calor_error_message(domain))
   call calor_rollback(domain, status)
   call check(status, calor_error_message(domain))
-  write(*, "(a, f0.1, a, i0, a, f0.6, a, f0.6, a, f0.3, a, es9.2)") "t = ", r%time, " s, faces = ", n, &
+  ! A flow code far stiffer than the wall, accelerated by the daemon.
+  acc%method = CALOR_ACCELERATION_IQN_ILS
+  acc%relaxation = 0.1_c_double
+  acc%max_residual = 1e-6_c_double
+  call calor_domain_set_acceleration(domain, acc, status)
+  call check(status, calor_error_message(domain))
+  call calor_register_interface(domain, "wall", points, areas, status)
+  call check(status, calor_error_message(domain))
+  allocate(qf(n), tx(n))
+  call calor_read_wall_temperatures(domain, "wall", tx, status)
+  call check(status, calor_error_message(domain))
+  do s = 1, 2
+    cv%converged = 0
+    do k = 1, 30
+      qf = 2e5_c_double * (600.0_c_double - tx)
+      call calor_step_flux(domain, "wall", 1.0_c_double, qf, tx, status, tentative=.true.)
+      call check(status, calor_error_message(domain))
+      call calor_step_convergence(domain, cv, status, interface="wall")
+      call check(status, calor_error_message(domain))
+      if (cv%converged /= 0) exit
+    end do
+    iterations(s) = int(cv%iteration)
+    call calor_commit(domain, status)
+    call check(status, calor_error_message(domain))
+  end do
+  write(*, "(a, f0.1, a, i0, a, f0.6, a, f0.6, a, f0.3, a, i0, a, i0, a, es9.2)") "t = ", r%time, " s, faces = ", n, &
     ", mean wall temperature = ", sum(t_wall * areas) / q%solid_area, " K, heat in = ", heat, &
-    " J, solid conductance = ", sum(h_solid * areas) / q%solid_area, " W/(m2 K), energy error = ", r%total_error
+    " J, solid conductance = ", sum(h_solid * areas) / q%solid_area, " W/(m2 K), accelerated iterations = ", &
+    iterations(1), "+", iterations(2), ", energy error = ", r%total_error
   call calor_domain_delete(domain, status)
   call check(status, calor_error_message(domain))
   call calor_free(domain)

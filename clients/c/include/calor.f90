@@ -46,6 +46,24 @@ module calor
     integer(c_int) :: attempts
   end type
 
+  ! calor_acceleration of calor.h; the defaults select the daemon's.
+  integer, parameter, public :: CALOR_ACCELERATION_NONE = 0, CALOR_ACCELERATION_CONSTANT = 1, &
+                                CALOR_ACCELERATION_AITKEN = 2, CALOR_ACCELERATION_IQN_ILS = 3
+  type, public, bind(c) :: calor_acceleration_t
+    integer(c_int) :: method = 0
+    real(c_double) :: relaxation = 0, max_residual = 0, relative_residual = 0
+    integer(c_int) :: reuse_steps = -1
+    real(c_double) :: filter = 0
+    integer(c_int32_t) :: max_columns = 0
+  end type
+
+  ! calor_convergence of calor.h.
+  type, public, bind(c) :: calor_convergence_t
+    real(c_double) :: residual, relative_residual
+    integer(c_int) :: converged
+    integer(c_int32_t) :: iteration
+  end type
+
   ! calor_domain_info of calor.h.
   type, public, bind(c) :: calor_domain_info_t
     integer(c_int64_t) :: particles
@@ -199,6 +217,16 @@ module calor
       type(c_ptr), value :: d
       integer(c_int), value :: on
     end function
+    integer(c_int) function c_domain_set_acceleration(d, a) bind(c, name="calor_domain_set_acceleration")
+      import :: c_int, c_ptr, calor_acceleration_t
+      type(c_ptr), value :: d
+      type(calor_acceleration_t), intent(in) :: a
+    end function
+    integer(c_int) function c_step_convergence(d, name, out) bind(c, name="calor_step_convergence")
+      import :: c_int, c_ptr, calor_convergence_t
+      type(c_ptr), value :: d, name
+      type(calor_convergence_t), intent(out) :: out
+    end function
     integer(c_int) function c_step_h_solid(d, name, h, n) bind(c, name="calor_step_h_solid")
       import :: c_int, c_char, c_ptr, c_size_t, c_double
       type(c_ptr), value :: d
@@ -269,6 +297,7 @@ module calor
   end interface
 
   public :: calor_domain_open, calor_domain_set_part, calor_domain_set_response, calor_step_h_solid
+  public :: calor_domain_set_acceleration, calor_step_convergence
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
@@ -436,6 +465,33 @@ contains
     integer, intent(out) :: status
     call clear_local()
     status = c_domain_set_response(domain%ptr, merge(1_c_int, 0_c_int, on))
+  end subroutine
+
+  ! The acceleration the following registrations ask for
+  ! (calor_domain_set_acceleration of calor.h); method CALOR_ACCELERATION_NONE: none.
+  subroutine calor_domain_set_acceleration(domain, acceleration, status)
+    type(calor_domain_t), intent(in) :: domain
+    type(calor_acceleration_t), intent(in) :: acceleration
+    integer, intent(out) :: status
+    call clear_local()
+    status = c_domain_set_acceleration(domain%ptr, acceleration)
+  end subroutine
+
+  ! The last step's convergence of an accelerated interface, or of all
+  ! together when `interface` is absent (calor_step_convergence of calor.h).
+  subroutine calor_step_convergence(domain, convergence, status, interface)
+    type(calor_domain_t), intent(in) :: domain
+    type(calor_convergence_t), intent(out) :: convergence
+    integer, intent(out) :: status
+    character(len=*), intent(in), optional :: interface
+    character(kind=c_char), allocatable, target :: name(:)
+    call clear_local()
+    if (present(interface)) then
+      name = cstr(interface)
+      status = c_step_convergence(domain%ptr, c_loc(name), convergence)
+    else
+      status = c_step_convergence(domain%ptr, c_null_ptr, convergence)
+    end if
   end subroutine
 
   ! The last step's solid conductances h(faces) of an interface [W/(m^2 K)]

@@ -263,6 +263,61 @@ calor_status calor_domain_set_response(calor_domain *domain, int on);
    load `interface`. */
 calor_status calor_step_h_solid(calor_domain *domain, const char *interface, double *h_solid, size_t faces);
 
+/* How the daemon iterates an interface's coupling steps (calor_domain_set_acceleration). */
+typedef enum calor_acceleration_method {
+  CALOR_ACCELERATION_NONE = 0,     /* the solid's walls as they are */
+  CALOR_ACCELERATION_CONSTANT = 1, /* x + w r */
+  CALOR_ACCELERATION_AITKEN = 2,   /* Aitken's dynamic relaxation */
+  CALOR_ACCELERATION_IQN_ILS = 3   /* interface quasi-Newton, least-squares inverse Jacobian */
+} calor_acceleration_method;
+
+typedef struct calor_acceleration {
+  calor_acceleration_method method;
+  /* Relaxation w of constant relaxation, and of the first iteration of
+     Aitken and IQN-ILS; 0 selects 0.5; range (0, 1] [-]. */
+  double relaxation;
+  /* Converged when max |r| over the faces <= this; 0: not used [K]. */
+  double max_residual;
+  /* Converged when |r|_2 / |x~|_2 <= this; 0: not used [-]. One of the two
+     tolerances is > 0; with both, both must hold. */
+  double relative_residual;
+  /* IQN-ILS: earlier coupling steps reused; < 0 selects 8; range 0-100 [-]. */
+  int reuse_steps;
+  /* IQN-ILS: QR2 filter threshold; 0 selects 1e-2; range (0, 1) [-]. */
+  double filter;
+  /* IQN-ILS: most columns; 0 selects 100; range 1-1000 [-]. */
+  uint32_t max_columns;
+} calor_acceleration;
+
+/*
+ * The acceleration the following calor_register_interface calls of this
+ * handle ask for (docs/coupling.md, "Acceleration"); NULL or method NONE:
+ * none. With it, within a coupling step (tentative steps of one dt from the
+ * committed state) each calor_step answers in t_wall the wall temperatures
+ * the flow code should use next: with x the walls answered before and x~ the
+ * walls the solid computed from the loads sent, r = x~ - x; once converged,
+ * x~ itself, the state a commit keeps. Read the residual and the converged
+ * flag with calor_step_convergence. The parts of a partitioned interface
+ * give the same. Bad settings are refused by calor_register_interface with
+ * CALOR_INVALID_ARGUMENT naming "acceleration.<field>".
+ */
+calor_status calor_domain_set_acceleration(calor_domain *domain, const calor_acceleration *acceleration);
+
+/* Where an accelerated interface's iteration stands after a step. */
+typedef struct calor_convergence {
+  double residual;          /* max |x~ - x| over the faces [K] */
+  double relative_residual; /* |x~ - x|_2 / |x~|_2 [-] */
+  int converged;            /* 1 when the registered tolerances hold */
+  uint32_t iteration;       /* this answer's iteration in its coupling step, from 1 [-] */
+} calor_convergence;
+
+/* The last calor_step's convergence of accelerated `interface`; with
+   interface NULL, of all the step's accelerated interfaces together (the
+   largest residuals and iteration, converged when all are).
+   CALOR_FAILED_PRECONDITION when no accelerated interface (or not that
+   one) was answered. */
+calor_status calor_step_convergence(calor_domain *domain, const char *interface, calor_convergence *out);
+
 /* The scene's `coupled` boundaries, in scene order (known to handles made by
    create and restore; 0 for calor_domain_open). */
 size_t calor_domain_boundary_count(const calor_domain *domain);

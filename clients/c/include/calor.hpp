@@ -215,6 +215,19 @@ class Domain {
   // Steps ask for the solid's response from now on (calor_domain_set_response).
   void set_response(bool on) { check(calor_domain_set_response(d_, on ? 1 : 0)); }
 
+  // The acceleration of the following registrations (calor_domain_set_acceleration); nullptr: none.
+  void set_acceleration(const calor_acceleration* acceleration) {
+    check(calor_domain_set_acceleration(d_, acceleration));
+  }
+
+  // The last step's convergence of an accelerated interface, or of all
+  // together for an empty name (calor_step_convergence).
+  calor_convergence convergence(const std::string& interface = "") {
+    calor_convergence c{};
+    check(calor_step_convergence(d_, interface.empty() ? nullptr : interface.c_str(), &c));
+    return c;
+  }
+
   // The last step's solid conductances of the interface [W/(m^2 K)] (calor_step_h_solid).
   void h_solid(const std::string& interface, MutView h) {
     check(calor_step_h_solid(d_, interface.c_str(), h.data, h.size));

@@ -587,6 +587,91 @@ pub unsafe extern "C" fn calor_domain_set_response(domain: *mut calor_domain, on
     })
 }
 
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct calor_acceleration {
+    pub method: c_int,
+    pub relaxation: f64,
+    pub max_residual: f64,
+    pub relative_residual: f64,
+    pub reuse_steps: c_int,
+    pub filter: f64,
+    pub max_columns: u32,
+}
+
+#[repr(C)]
+pub struct calor_convergence {
+    pub residual: f64,
+    pub relative_residual: f64,
+    pub converged: c_int,
+    pub iteration: u32,
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_domain_set_acceleration(
+    domain: *mut calor_domain,
+    acceleration: *const calor_acceleration,
+) -> c_int {
+    on_domain(domain, |_, st| {
+        st.acceleration = match acceleration.as_ref() {
+            None => None,
+            Some(a) if a.method == 0 => None,
+            Some(a) => {
+                if !(1..=3).contains(&a.method) {
+                    return Err(Failure::argument(
+                        "acceleration.method",
+                        format!("{} is not CALOR_ACCELERATION_NONE, _CONSTANT, _AITKEN or _IQN_ILS", a.method),
+                    ));
+                }
+                // The daemon checks the rest and names the field.
+                Some(proto::Acceleration {
+                    method: a.method,
+                    relaxation: a.relaxation,
+                    max_residual: a.max_residual,
+                    relative_residual: a.relative_residual,
+                    reuse_steps: u32::try_from(a.reuse_steps).ok(),
+                    filter: a.filter,
+                    max_columns: a.max_columns,
+                })
+            }
+        };
+        Ok(())
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_step_convergence(
+    domain: *mut calor_domain,
+    interface: *const c_char,
+    out: *mut calor_convergence,
+) -> c_int {
+    on_domain(domain, |_, st| {
+        let name = optional_text(interface, "interface")?;
+        let out = out.as_mut().ok_or_else(|| Failure::argument("out", "is NULL".to_string()))?;
+        let picked: Vec<&(f64, f64, bool, u32)> =
+            st.convergence.iter().filter(|(n, _)| name.is_none_or(|m| m == n)).map(|(_, c)| c).collect();
+        if picked.is_empty() {
+            return Err(Failure {
+                field: "interface".into(),
+                ..Failure::new(
+                    code::FAILED_PRECONDITION,
+                    match name {
+                        Some(n) => format!("interface: the last step answered no convergence for `{n}` (is it registered with an acceleration?)"),
+                        None => "interface: the last step answered no accelerated interface".to_string(),
+                    },
+                )
+            });
+        }
+        *out = calor_convergence {
+            residual: picked.iter().map(|c| c.0).fold(0.0, f64::max),
+            relative_residual: picked.iter().map(|c| c.1).fold(0.0, f64::max),
+            converged: picked.iter().all(|c| c.2) as c_int,
+            iteration: picked.iter().map(|c| c.3).max().unwrap_or(0),
+        };
+        Ok(())
+    })
+}
+
 #[no_mangle]
 pub unsafe extern "C" fn calor_step_h_solid(
     domain: *mut calor_domain,

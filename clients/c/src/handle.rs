@@ -69,8 +69,10 @@ pub(crate) struct DomainState {
     pub h_solid: Vec<(String, Vec<f64>)>,
     /// The acceleration the next registrations ask for (calor_domain_set_acceleration).
     pub acceleration: Option<proto::Acceleration>,
-    /// The last step's convergence per accelerated interface (calor_step_convergence).
-    pub convergence: Vec<(String, proto::InterfaceTemperature)>,
+    /// The last step's convergence per accelerated interface
+    /// (calor_step_convergence): residual [K], relative residual [-],
+    /// converged, iteration [-].
+    pub convergence: Vec<(String, (f64, f64, bool, u32))>,
 }
 
 /// `calor_id_list`.

@@ -159,6 +159,7 @@ pub(crate) unsafe fn run(
     let (mut req, fixed_time) = request(d.id(), dt, loads, o)?;
     req.response = st.response;
     st.h_solid.clear();
+    st.convergence.clear();
     if let Some(part) = st.part {
         req.part = Some(part);
         let given = match o {
@@ -243,6 +244,12 @@ pub(crate) unsafe fn run(
         .iter()
         .filter(|t| !t.h_solid.is_empty())
         .map(|t| (t.interface.clone(), t.h_solid.clone()))
+        .collect();
+    st.convergence = r
+        .temperatures
+        .iter()
+        .filter(|t| t.iteration > 0)
+        .map(|t| (t.interface.clone(), (t.residual, t.relative_residual, t.converged, t.iteration)))
         .collect();
     if let Some(out) = result {
         let e = r.energy.unwrap_or_default();

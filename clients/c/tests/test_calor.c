@@ -299,6 +299,30 @@ static void response(const char *addr) {
           fd);
   }
   FAILS_D(d, calor_step_h_solid(d, "wet", h, N), CALOR_FAILED_PRECONDITION, "interface");
+  /* Acceleration: bad settings are refused by field; an accelerated
+     interface answers its convergence, the first iteration of a step first. */
+  FAILS_D(d, calor_step_convergence(d, NULL, &(calor_convergence){0}), CALOR_FAILED_PRECONDITION, "interface");
+  calor_acceleration acc = {(calor_acceleration_method)7, 0.5, 1e-6, 0.0, -1, 0.0, 0};
+  FAILS_D(d, calor_domain_set_acceleration(d, &acc), CALOR_INVALID_ARGUMENT, "acceleration.method");
+  acc.method = CALOR_ACCELERATION_AITKEN, acc.relaxation = 1.5;
+  OK_D(d, calor_domain_set_acceleration(d, &acc));
+  FAILS_D(d, calor_register_interface(d, "wet", pts, areas, N, 0.0, 0, NULL), CALOR_INVALID_ARGUMENT,
+          "acceleration.relaxation");
+  acc.relaxation = 0.5;
+  OK_D(d, calor_domain_set_acceleration(d, &acc));
+  OK_D(d, calor_register_interface(d, "wet", pts, areas, N, 0.0, 0, NULL));
+  OK_D(d, calor_step(d, 2.0, &l, 1, &o, NULL));
+  calor_convergence cv = {0}, all = {0};
+  OK_D(d, calor_step_convergence(d, "wet", &cv));
+  OK_D(d, calor_step_convergence(d, NULL, &all));
+  CHECK(cv.iteration == 1 && cv.residual > 0 && !cv.converged && all.residual == cv.residual, "iteration %u, %g K",
+        cv.iteration, cv.residual);
+  OK_D(d, calor_step(d, 2.0, &l, 1, &o, NULL));
+  OK_D(d, calor_step_convergence(d, "wet", &cv));
+  CHECK(cv.iteration == 2, "iteration %u", cv.iteration);
+  FAILS_D(d, calor_step_convergence(d, "dry", &cv), CALOR_FAILED_PRECONDITION, "interface");
+  OK_D(d, calor_domain_set_acceleration(d, NULL));
+  OK_D(d, calor_rollback(d));
   OK_D(d, calor_domain_delete(d, NULL));
   calor_domain_free(d);
   calor_client_free(c);

@@ -73,6 +73,7 @@ calorCoupledTemperatureFvPatchScalarField
     e.exchange = dict.lookupOrDefault<word>("exchange", e.exchange);
     e.kappa = dict.get<scalar>("kappa");
     e.relaxation = dict.lookupOrDefault<scalar>("relaxation", e.relaxation);
+    e.acceleration = dict.lookupOrDefault<word>("acceleration", e.acceleration);
     e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
     e.log = dict.lookupOrDefault<fileName>("log", e.log);
     e.tolerance = dict.lookupOrDefault<scalar>("tolerance", e.tolerance);
@@ -157,6 +158,15 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     {
         refuse("relaxation", "must be in (0, 1]");
     }
+    if (accelerationMethod() < 0)
+    {
+        refuse("acceleration", "is `" + settings_.acceleration + "`; give none, constant, aitken or iqn-ils");
+    }
+    if (accelerationMethod() > 0 && !(settings_.tolerance > 0))
+    {
+        refuse("tolerance", "must be > 0 [K] with an acceleration: the interface residual at which the daemon "
+                            "says a time step's iterations have converged");
+    }
     if (!(settings_.timeout > 0) || !std::isfinite(settings_.timeout))
     {
         refuse("timeout", "must be a duration > 0 [s]");
@@ -180,6 +190,17 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     }
 }
 
+int Foam::calorCoupledTemperatureFvPatchScalarField::accelerationMethod() const
+{
+    const word& a = settings_.acceleration;
+    return a == "none" ? CALOR_ACCELERATION_NONE
+         : a == "constant" ? CALOR_ACCELERATION_CONSTANT
+         : a == "aitken" ? CALOR_ACCELERATION_AITKEN
+         : a == "iqn-ils" ? CALOR_ACCELERATION_IQN_ILS
+         : -1;
+}
+
+
 std::string Foam::calorCoupledTemperatureFvPatchScalarField::key() const
 {
     const Settings& e = settings_;
@@ -191,7 +212,8 @@ std::string Foam::calorCoupledTemperatureFvPatchScalarField::shared() const
 {
     const Settings& e = settings_;
     std::ostringstream out;
-    out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", every " << e.every << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
+    out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", every " << e.every << ", acceleration "
+        << e.acceleration << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
         << (e.snapshot.empty() ? std::string("(none)") : std::string(e.snapshot));
     return out.str();
 }
@@ -381,6 +403,17 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
             fail(name, calor::error(l, s, "calor_domain_set_part"));
         }
     }
+    // The daemon accelerates every member's iterations, or none's.
+    if (accelerationMethod() > 0)
+    {
+        const calor_acceleration a{calor_acceleration_method(accelerationMethod()), settings_.relaxation,
+                                   settings_.tolerance, 0.0, -1, 0.0, 0};
+        s = calor_domain_set_acceleration(l.domain, &a);
+        if (s != CALOR_OK)
+        {
+            fail(patch().name(), calor::error(l, s, "calor_domain_set_acceleration"));
+        }
+    }
     // Each member's faces on this rank (possibly none) as this rank's part
     // of its interface.
     for (calor::Member& m : l.members)
@@ -507,6 +540,26 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const
         reduce(m.heat, sumOp<scalar>());
         reduce(m.change, maxOp<scalar>());
     }
+    // Accelerated: the daemon's residual and verdict, over the whole
+    // interfaces (alike on every rank).
+    if (accelerationMethod() > 0)
+    {
+        calor_convergence all{};
+        s = calor_step_convergence(l.domain, nullptr, &all);
+        if (s != CALOR_OK)
+        {
+            fail(patch().name(), calor::error(l, s, "calor_step_convergence"));
+        }
+        l.converged = all.converged != 0;
+        for (calor::Member& m : l.members)
+        {
+            calor_convergence c{};
+            if (calor_step_convergence(l.domain, m.boundary.c_str(), &c) == CALOR_OK)
+            {
+                m.change = c.residual;
+            }
+        }
+    }
 }
 
 
@@ -538,6 +591,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         }
         l.timeIndex = -1;
         l.iterations = 0;
+        l.converged = false;
     }
     // This patch has taken the last step's wall already (or none was
     // sent): a new coupling iteration, with every member's loads, unless
@@ -554,7 +608,8 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         {
             change = max(change, o.change);
         }
-        const bool converged = l.iterations > 0 && settings_.tolerance > 0 && change < settings_.tolerance;
+        const bool converged = l.iterations > 0
+            && (accelerationMethod() > 0 ? l.converged : settings_.tolerance > 0 && change < settings_.tolerance);
         if (!converged)
         {
             step(l, every*time.deltaTValue());
@@ -567,9 +622,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     const bool fresh = m->taken != l.steps;
     m->taken = l.steps;
     const scalarField Tp(*this);
+    // Accelerated, the daemon has relaxed the wall already.
+    const scalar omega = accelerationMethod() > 0 ? 1 : settings_.relaxation;
     for (size_t f = 0; f < m->faces; ++f)
     {
-        refValue()[f] = settings_.relaxation*m->tw[f] + (1 - settings_.relaxation)*Tp[f];
+        refValue()[f] = omega*m->tw[f] + (1 - omega)*Tp[f];
     }
     if (fresh && !settings_.log.empty() && Pstream::master())
     {
@@ -608,6 +665,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
         }
         l->timeIndex = -1;
         l->iterations = 0;
+        l->converged = false;
     }
     // The committed solid of this write time, once (the field may be
     // written more than once), by the master: every rank's part of the
@@ -643,7 +701,10 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     os.writeEntry("exchange", settings_.exchange);
     os.writeEntry("kappa", settings_.kappa);
     os.writeEntry("relaxation", settings_.relaxation);
+    os.writeEntry("acceleration", settings_.acceleration);
     os.writeEntry("timeout", settings_.timeout);
+    os.writeEntry("tolerance", settings_.tolerance);
+    os.writeEntry("every", settings_.every);
     if (!settings_.log.empty())
     {
         os.writeEntry("log", settings_.log);

@@ -40,6 +40,11 @@ Usage
                                         // (q = -kappa snGrad T)
         kappa       0.0262;             // fluid conductivity [W/(m K)], > 0
         relaxation  1;                  // omega of the wall T set, (0, 1]
+                                        // (with acceleration: the daemon's)
+        acceleration none;              // none, constant, aitken or iqn-ils:
+                                        // the daemon accelerates the
+                                        // iterations of each time step and
+                                        // says when they have converged
         timeout     60;                 // each call's deadline [s], > 0
         log         "calor-exchanges.csv"; // optional, case-relative: one
                                         // row per coupling iteration
@@ -47,7 +52,10 @@ Usage
                                         // every N iterations, of N deltaT
         tolerance   0;                  // [K], >= 0: once an iteration moved
                                         // the wall less, no more steps in
-                                        // this time step (0: never)
+                                        // this time step (0: never); with
+                                        // acceleration (then > 0): once the
+                                        // daemon's interface residual is
+                                        // at most this
         snapshots   yes;                // a snapshot at every write time
                                         // (the daemon needs --state-dir)
         // snapshot "case-wall-0.5.h5"; // written by the plug-in: the
@@ -85,6 +93,7 @@ class calorCoupledTemperatureFvPatchScalarField
         word exchange = "robin";
         scalar kappa = -1;
         scalar relaxation = 1;
+        word acceleration = "none";
         scalar timeout = 60;
         fileName log;
         scalar tolerance = 0;
@@ -98,6 +107,10 @@ class calorCoupledTemperatureFvPatchScalarField
 
     //- Checks the entries (FatalIOError naming the entry)
     void check(const dictionary& dict) const;
+
+    //- The acceleration entry as calor.h's calor_acceleration_method, -1
+    //  when it names none
+    int accelerationMethod() const;
 
     //- The name of this condition's link to Calor: daemon and domain (or
     //  scene). Patches with the same key couple to one domain.

@@ -72,6 +72,8 @@ struct Link
     long timeIndex = -1;
     //- Coupling iterations (tentative steps) in the current time step
     int iterations = 0;
+    //- Accelerated: the daemon said the last iteration converged
+    bool converged = false;
     //- Evaluations that sent no step (the tolerance met), since the start
     long skipped = 0;
     //- OpenFOAM time index of the last snapshot (-1: none)

@@ -20,6 +20,7 @@ np=1                   # --adapter native: ranks of the decomposed fluid (each c
 lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients/openfoam/native/lib/)
 tolerance=0            # --adapter native: [K] no more exchanges in a time step once one moved the wall less (0: never)
 every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
+acceleration=none      # --adapter native: none, constant, aitken or iqn-ils (the daemon's; needs --tolerance > 0)
 
 usage() {
   sed -n '2,/^$/s/^# \{0,1\}//p' "$0"
@@ -47,6 +48,7 @@ parse_options() {
       --np) np="$2"; shift 2 ;;
       --lib) lib="$2"; shift 2 ;;
       --tolerance) tolerance="$2"; shift 2 ;;
+      --acceleration) acceleration="$2"; shift 2 ;;
       -h|--help) usage 0 ;;
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
@@ -59,6 +61,8 @@ parse_options() {
   [[ "$np" =~ ^[1-9][0-9]*$ ]] || { echo "--np $np: a whole number ≥ 1" >&2; exit 2; }
   python3 -c "import sys; sys.exit(0 if float(sys.argv[1]) >= 0 else 1)" "$tolerance" 2>/dev/null ||
     { echo "--tolerance $tolerance: a temperature change ≥ 0 [K]" >&2; exit 2; }
+  case "$acceleration" in none|constant|aitken|iqn-ils) ;;
+    *) echo "--acceleration $acceleration: none, constant, aitken or iqn-ils" >&2; exit 2 ;; esac
 }
 
 foam_env() {
