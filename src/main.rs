@@ -125,6 +125,12 @@ enum Command {
         /// (clients/c/examples/round_trip.c, clients/python/examples/round_trip.py).
         #[arg(long = "client", requires = "coupling")]
         clients: Vec<String>,
+        /// The coupling numerics' table instead: a Calor bar under a
+        /// finite-volume flow, iterated through the service with each of the
+        /// daemon's accelerations, over k_s/k_f and Biot numbers
+        /// (docs/coupling.md, "Acceleration").
+        #[arg(long, conflicts_with_all = ["coupling", "snapshot", "time_to_accuracy"])]
+        coupling_numerics: bool,
     },
     /// Sweeps spacing × h/dx × kernel × integrator × precision × backend on V1
     /// and V3 against their exact solutions; writes study.csv, the error
@@ -262,6 +268,7 @@ fn real_main() -> Result<()> {
         Command::Bench { time_to_accuracy: true, accuracy, integrator, precision, json, .. } => {
             cmd::bench::time_to_accuracy(accuracy, integrator, precision, json)?
         }
+        Command::Bench { coupling_numerics: true, json, .. } => cmd::bench::coupling_numerics(json)?,
         Command::Bench { coupling: true, faces, parts, backend, precision, repeats, json, clients, .. } => {
             cmd::bench::coupling(faces, parts, backend, precision, repeats, clients, json)?
         }

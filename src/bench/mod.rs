@@ -9,6 +9,7 @@
 
 pub mod accuracy;
 pub mod coupling;
+pub mod numerics;
 
 use std::time::Instant;
 

@@ -271,6 +271,31 @@ pub fn throughput(
     Ok(())
 }
 
+/// `calor bench --coupling-numerics`: iterations per coupling step of each
+/// acceleration, over k_s/k_f = 10⁻², 1, 10², 10⁴ and Bi = 10⁻³, 1, 10³.
+pub fn coupling_numerics(json: PathBuf) -> Result<()> {
+    use crate::bench::numerics::{study, METHODS};
+    println!("iterations per coupling step to a 1e-8 K interface residual (mean of 5 steps; - : not within 100)");
+    print!("{:>8} {:>8} {:>11}", "ks/kf", "Bi", "dt [s]");
+    for m in METHODS {
+        print!(" {m:>9}");
+    }
+    println!(" {:>10}", "explicit");
+    let rows = study(&[1e-2, 1.0, 1e2, 1e4], &[1e-3, 1.0, 1e3], |r| {
+        print!("{:>8.0e} {:>8.0e} {:>11.3e}", r.ratio, r.biot, r.dt);
+        for (_, k) in &r.iterations {
+            match k {
+                Some(k) => print!(" {k:>9.1}"),
+                None => print!(" {:>9}", "-"),
+            }
+        }
+        println!(" {:>10}", if r.explicit_stable { "stable" } else { "unstable" });
+    })?;
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)?;
+    println!("\nwritten {}", json.display());
+    Ok(())
+}
+
 /// `calor bench --coupling`: the coupling step's round trip on loopback, per
 /// backend (default: the CPU) and precision.
 pub fn coupling(
