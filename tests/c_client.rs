@@ -172,10 +172,7 @@ fn c_client_every_call_leaks_kill_and_the_cmake_examples() {
         assert!(figures.contains("solid conductance = ") && !figures.contains("= 0.000"), "{exe}: {out}");
         // The stiff flow code converges in a few iterations a step (not the 30 allowed).
         let its = figures.split("accelerated iterations = ").nth(1).unwrap_or("");
-        assert!(
-            its.split('+').all(|k| k.parse::<u32>().is_ok_and(|k| (1..=8).contains(&k))),
-            "{exe}: {out}"
-        );
+        assert!(its.split('+').all(|k| k.parse::<u32>().is_ok_and(|k| (1..=8).contains(&k))), "{exe}: {out}");
         assert!(figures.starts_with("faces = 100, mean wall temperature = 30"), "{exe}: {out}");
         lines.push(figures);
     }

@@ -1542,7 +1542,8 @@ async fn accelerated_interfaces_iterate_alike_over_any_parts_and_survive_a_resto
         for step in 0..2 {
             for k in 1..=20 {
                 let q: Vec<f64> = x.iter().map(|t| h_f * (t_gas - t)).collect();
-                let (t, _, r) = step_parts(&mut clients, &id, &split, &q, dt, true, &format!("{step}-{k}"), false).await;
+                let (t, _, r) =
+                    step_parts(&mut clients, &id, &split, &q, dt, true, &format!("{step}-{k}"), false).await;
                 let it = &r.temperatures[0];
                 assert_eq!(it.iteration, k, "{it:?}");
                 record.extend([it.residual.to_bits(), it.relative_residual.to_bits()]);

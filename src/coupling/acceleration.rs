@@ -323,7 +323,9 @@ impl Accelerator {
                     };
                     relax(&x, &r, self.omega)
                 }
-                Method::IqnIls => self.quasi_newton(solid, &xs, &r).unwrap_or_else(|| relax(&x, &r, self.config.relaxation)),
+                Method::IqnIls => {
+                    self.quasi_newton(solid, &xs, &r).unwrap_or_else(|| relax(&x, &r, self.config.relaxation))
+                }
             }
         };
         self.residuals.push(r);

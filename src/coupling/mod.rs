@@ -24,15 +24,17 @@
 //!   and reproduce linear fields exactly; where the fit is degenerate the
 //!   nearest element's value is used.
 
-mod index;
 pub(crate) mod acceleration;
+mod index;
 pub(crate) mod parts;
 pub(crate) mod session;
+pub(crate) mod subcycle;
 
-pub(crate) use index::PointIndex;
 pub use acceleration::{Acceleration, Method};
+pub(crate) use index::PointIndex;
 pub use parts::Part;
 pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput, WallReading};
+pub use subcycle::Window;
 
 use glam::DVec3;
 

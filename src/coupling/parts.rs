@@ -96,7 +96,10 @@ pub(crate) fn join_specs(specs: Vec<InterfaceSpec>) -> Result<InterfaceSpec> {
         if s.acceleration != first.acceleration {
             return Err(invalid(
                 format!("parts[{k}].acceleration"),
-                format!("{:?}, part 0 {:?}: the parts of one interface share one acceleration", s.acceleration, first.acceleration),
+                format!(
+                    "{:?}, part 0 {:?}: the parts of one interface share one acceleration",
+                    s.acceleration, first.acceleration
+                ),
             ));
         }
         if s.areas.len() != s.centres.len() {
@@ -172,7 +175,7 @@ pub(crate) fn check_part(maps: &BTreeMap<String, InterfaceMap>, input: &StepInpu
 
 /// Joins the parts' steps (`parts[k]` is part k's, each checked by
 /// [`check_part`]) into one step over the whole interfaces. The parts must
-/// agree on dt, tentative, expected_time, response and request_id, and send one kind
+/// agree on dt, tentative, expected_time, response, solid_dt and request_id, and send one kind
 /// of load per interface; a part that holds no face of an interface may
 /// leave it out.
 pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInput]) -> Result<StepInput> {
@@ -196,6 +199,9 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
         }
         if p.response != first.response {
             return Err(differs("response", p.response.to_string(), first.response.to_string()));
+        }
+        if p.solid_dt.map(f64::to_bits) != first.solid_dt.map(f64::to_bits) {
+            return Err(differs("solid_dt", format!("{:?}", p.solid_dt), format!("{:?}", first.solid_dt)));
         }
         if p.request_id != first.request_id {
             return Err(differs("request_id", format!("`{}`", p.request_id), format!("`{}`", first.request_id)));

@@ -25,10 +25,12 @@ use std::time::Instant;
 use crate::backend::Cancel;
 use crate::coupling::acceleration::{Accelerator, Convergence};
 use crate::coupling::parts::{self, Part};
+use crate::coupling::subcycle::Window;
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
 use crate::domain::{relative_balance, Checkpoint, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
+use crate::snapshot::Snapshot;
 
 /// Loads for one interface in a step, as received.
 #[derive(Debug, Clone)]
@@ -75,6 +77,10 @@ pub(crate) struct StepInput {
     /// Also answer, per face of every interface loaded in this step, the
     /// solid's conductance h_s for this step ([`Session::step`]).
     pub response: bool,
+    /// Sub-cycling: the solid's own step \[s\], ≥ dt; the step's fluxes are
+    /// added to the open window, and the solid advances once the window's
+    /// length reaches it ([`super::subcycle`]). `None`: the solid steps dt.
+    pub solid_dt: Option<f64>,
 }
 
 /// A coupling step's answer.
@@ -93,6 +99,9 @@ pub(crate) struct StepOutput {
     /// Per accelerated interface, where its iteration stands; the wall
     /// temperatures answered for it are the accelerated ones.
     pub convergence: Vec<(String, Convergence)>,
+    /// Sub-cycling: Σ q A Δt of the open window's steps, not yet applied
+    /// to the solid \[J\] (0 without a window).
+    pub window_heat: f64,
     /// Heat in during the step \[J\].
     pub heat_in: f64,
     /// Σ q A dt of the flux faces sent \[J\].
@@ -143,6 +152,10 @@ pub(crate) fn fingerprint(input: &StepInput) -> u64 {
     if input.response {
         // Only then: the fingerprints of steps without it stay as they were.
         eat(b"response");
+    }
+    if let Some(s) = input.solid_dt {
+        eat(b"solid_dt");
+        eat(&s.to_bits().to_le_bytes());
     }
     for (name, vals) in &input.loads {
         eat(name.as_bytes());
@@ -200,6 +213,11 @@ pub(crate) struct Session {
     /// The pending tentative step's answer by request id: a retry of it
     /// answers it again without iterating once more.
     last_tentative: Option<Answered>,
+    /// The open sub-cycling window ([`super::subcycle`]).
+    window: Option<Window>,
+    /// The window as it was before the latest step, when that step added
+    /// to one (an undo puts it back).
+    window_before: Option<Option<Window>>,
 }
 
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
@@ -239,6 +257,8 @@ impl Session {
             accelerators: BTreeMap::new(),
             accelerated_last: false,
             last_tentative: None,
+            window: None,
+            window_before: None,
         };
         for spec in interfaces {
             s.register(spec)?;
@@ -268,7 +288,8 @@ impl Session {
 
     /// Time of the committed state \[s\].
     pub fn committed_time(&self) -> f64 {
-        self.committed.as_ref().map_or(self.domain.time(), |c| c.time())
+        let window = self.window.as_ref().map_or(0.0, |w| w.elapsed);
+        self.committed.as_ref().map_or(self.domain.time(), |c| c.time()) + window
     }
 
     /// The wall temperatures \[K\] at the faces of the interfaces `names`
@@ -375,6 +396,7 @@ impl Session {
                 // This call applied nothing, so there is nothing of it to
                 // undo: an undo now must not take back the step it replays.
                 self.before_last = None;
+                self.window_before = None;
                 self.last_remembered = false;
                 self.accelerated_last = false;
                 return Ok(out);
@@ -392,6 +414,7 @@ impl Session {
                 out.replayed = true;
                 out.server_seconds = verb.elapsed().as_secs_f64();
                 self.before_last = None;
+                self.window_before = None;
                 self.last_remembered = false;
                 self.accelerated_last = false;
                 return Ok(out);
@@ -410,7 +433,8 @@ impl Session {
         // Integrator steps this dt takes at the current loads' bound (new
         // Robin loads can only shorten the bound, so this is a lower estimate).
         let st = &self.domain.stepper();
-        let steps = (input.dt / st.step()).ceil() * st.substeps(st.step().min(input.dt)) as f64;
+        let span = input.solid_dt.unwrap_or(input.dt);
+        let steps = (span / st.step()).ceil() * st.substeps(st.step().min(span)) as f64;
         if steps > max_substeps as f64 {
             return Err(CalorError::Limit {
                 what: "integrator steps of one coupling step",
@@ -447,6 +471,11 @@ impl Session {
             interface_power += power;
             mapped.push((name.clone(), loads));
         }
+        if input.solid_dt.is_some() || self.window.is_some() {
+            let out = self.subcycle(input, interface_power, verb)?;
+            return Ok(self.remember(fp, input, out));
+        }
+        self.window_before = None;
         // Everything is valid: start from the committed state.
         let read0 = self.domain.readback_bytes();
         let before = match self.committed.take() {
@@ -481,6 +510,7 @@ impl Session {
             Err(err) => {
                 self.domain.rollback(&before)?;
                 self.before_last = None;
+                self.window_before = None;
                 self.last_remembered = false;
                 return Err(err);
             }
@@ -523,6 +553,7 @@ impl Session {
             conductances,
             convergence,
             heat_in,
+            window_heat: 0.0,
             interface_heat: interface_power * input.dt,
             energy_change: e1 - e0,
             step_error: relative_balance(e1 - e0, heat_in),
@@ -536,6 +567,13 @@ impl Session {
             committed_time,
             committed_steps,
         };
+        Ok(self.remember(fp, input, out))
+    }
+
+    /// Remembers a step's answer by its request id (fingerprint `fp`): a
+    /// plain step's among the last [`REPLAY_DEPTH`], a tentative one's until
+    /// the next step.
+    fn remember(&mut self, fp: Option<u64>, input: &StepInput, out: StepOutput) -> StepOutput {
         self.last_remembered = false;
         self.last_tentative = match (fp, input.tentative) {
             (Some(fingerprint), true) => {
@@ -555,7 +593,142 @@ impl Session {
             });
             self.last_remembered = true;
         }
-        Ok(out)
+        out
+    }
+
+    /// A step of a sub-cycled coupling ([`super::subcycle`]): checks it,
+    /// adds its fluxes to the window (opening one with its predicted end
+    /// walls), and advances the solid when the window is full. The step's
+    /// loads are valid (mapped by [`Session::step`]), `interface_power` their
+    /// Σ q A \[W\].
+    fn subcycle(&mut self, input: &StepInput, interface_power: f64, verb: Instant) -> Result<StepOutput> {
+        let Some(solid_dt) = input.solid_dt else {
+            return Err(CalorError::Precondition {
+                reason: format!(
+                    "a sub-cycling window is open ({} s of solid_dt {} s sent): send solid_dt until it closes",
+                    self.window.as_ref().map_or(0.0, |w| w.elapsed),
+                    self.window.as_ref().map_or(0.0, |w| w.solid_dt)
+                ),
+            });
+        };
+        if !(solid_dt.is_finite() && solid_dt >= input.dt) {
+            return Err(invalid("solid_dt", format!("{solid_dt} s is not a finite step >= dt ({} s)", input.dt)));
+        }
+        if input.tentative || input.response {
+            return Err(invalid("solid_dt", "sub-cycles plain steps: not with tentative or response"));
+        }
+        if let Some(w) = &self.window {
+            if w.solid_dt.to_bits() != solid_dt.to_bits() {
+                return Err(invalid(
+                    "solid_dt",
+                    format!("{solid_dt} s while the open window closes at {} s: keep it until then", w.solid_dt),
+                ));
+            }
+        }
+        // Every interface sends a flux each step: the window's heat is then
+        // exactly what was sent.
+        let mut fluxes: Vec<(String, &[f64])> = Vec::new();
+        for name in self.interfaces.keys() {
+            match input.loads.iter().find(|(n, _)| n == name) {
+                Some((_, InterfaceValues::Flux(q))) => fluxes.push((name.clone(), q.as_slice())),
+                _ => {
+                    return Err(invalid(
+                        "loads",
+                        format!("with solid_dt every interface sends a flux each step; `{name}` sent none"),
+                    ))
+                }
+            }
+        }
+        let read0 = self.domain.readback_bytes();
+        let (s0, c0, q0, e0) =
+            (self.domain.steps(), self.domain.cg_iterations(), self.domain.heat_in(), self.domain.thermal_energy());
+        let started = Instant::now();
+        let before = self.window.clone();
+        let mut window = match self.window.take() {
+            Some(w) => w,
+            None => self.open_window(solid_dt, &fluxes)?,
+        };
+        window.add(input.dt, &fluxes);
+        let mut checkpoint = None;
+        let temperatures = if window.full() {
+            // The solid's step over the whole window, with its mean fluxes.
+            let c = self.domain.checkpoint();
+            let r = self.close_window(&window);
+            if let Err(e) = r {
+                self.domain.rollback(&c)?;
+                self.window = before;
+                return Err(e);
+            }
+            checkpoint = Some(c);
+            self.wall_temperatures(&[])?
+        } else {
+            let t = self.interfaces.keys().map(|n| (n.clone(), window.walls(n))).collect();
+            self.window = Some(window);
+            t
+        };
+        self.window_before = Some(before);
+        self.before_last = checkpoint;
+        self.just_committed = false;
+        let heat_in = self.domain.heat_in() - q0;
+        let e1 = self.domain.thermal_energy();
+        let window_heat =
+            self.window.as_ref().map_or(0.0, |w| w.pending_heat(|n| self.interfaces[n].spec.areas.clone()));
+        Ok(StepOutput {
+            time: self.committed_time(),
+            substeps: self.domain.steps() - s0,
+            temperatures,
+            conductances: Vec::new(),
+            convergence: Vec::new(),
+            heat_in,
+            window_heat,
+            interface_heat: interface_power * input.dt,
+            energy_change: e1 - e0,
+            step_error: relative_balance(e1 - e0, heat_in),
+            total_error: relative_balance(e1, self.domain.heat_in()),
+            tentative: false,
+            cg_iterations: self.domain.cg_iterations() - c0,
+            readback_bytes: self.domain.readback_bytes() - read0,
+            compute_seconds: started.elapsed().as_secs_f64(),
+            server_seconds: verb.elapsed().as_secs_f64(),
+            replayed: false,
+            committed_time: self.committed_time(),
+            committed_steps: self.domain.steps(),
+        })
+    }
+
+    /// A new window of `solid_dt`: the walls now, and those of a step of
+    /// `solid_dt` with the first fluxes (taken and put back).
+    fn open_window(&mut self, solid_dt: f64, fluxes: &[(String, &[f64])]) -> Result<Window> {
+        let start_walls: BTreeMap<String, Vec<f64>> = self.wall_temperatures(&[])?.into_iter().collect();
+        let c = self.domain.checkpoint();
+        let predicted = self.advance_with(fluxes.iter().map(|(n, q)| (n.clone(), q.to_vec())).collect(), solid_dt);
+        let end_walls = predicted.and_then(|_| self.wall_temperatures(&[]));
+        self.domain.rollback(&c)?;
+        Ok(Window {
+            solid_dt,
+            elapsed: 0.0,
+            heat: BTreeMap::new(),
+            start_walls,
+            end_walls: end_walls?.into_iter().collect(),
+        })
+    }
+
+    /// Advances the solid by the window's length with its mean fluxes.
+    fn close_window(&mut self, w: &Window) -> Result<()> {
+        let means = self.interfaces.keys().map(|n| (n.clone(), w.mean_flux(n))).collect();
+        self.advance_with(means, w.elapsed)
+    }
+
+    /// Sets flux loads per interface (face values, registration order) and advances by `dt`.
+    fn advance_with(&mut self, fluxes: Vec<(String, Vec<f64>)>, dt: f64) -> Result<()> {
+        let mut mapped = Vec::with_capacity(fluxes.len());
+        for (name, q) in &fluxes {
+            mapped.push((name.as_str(), self.interfaces[name].element_loads(FaceLoads::Flux(q))?.0));
+        }
+        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (*n, l.as_slice())).collect();
+        self.domain.set_coupled_many(&sets)?;
+        let t1 = self.domain.time() + dt;
+        self.domain.advance_to(t1).map(|_| ())
     }
 
     /// The wall temperatures of this step taken once more per interface
@@ -656,6 +829,7 @@ impl Session {
         out.replayed = true;
         out.server_seconds = 0.0;
         self.before_last = None;
+        self.window_before = None;
         self.last_remembered = false;
         self.accelerated_last = false;
         Some(Ok(out))
@@ -665,6 +839,17 @@ impl Session {
     /// the state before it and nothing is pending. Nothing to undo: nothing done.
     /// After a replayed answer there is nothing to undo (see `step`).
     pub(crate) fn undo_step(&mut self) -> Result<()> {
+        if let Some(w) = self.window_before.take() {
+            // A sub-cycled step: its fluxes leave the window (and a step
+            // that closed it is taken back below).
+            self.window = w;
+            if std::mem::take(&mut self.last_remembered) {
+                self.answered.pop_back();
+            }
+            if self.before_last.is_none() {
+                return Ok(());
+            }
+        }
         let Some(before) = self.before_last.take() else {
             return Ok(());
         };
@@ -701,6 +886,7 @@ impl Session {
         self.check_pending_parts(count)?;
         self.committed = None;
         self.before_last = None;
+        self.window_before = None;
         self.just_committed = true;
         self.last_tentative = None;
         self.accelerated_last = false;
@@ -727,6 +913,7 @@ impl Session {
     /// Discards the pending tentative step (nothing pending: nothing to do).
     pub fn rollback(&mut self) -> Result<()> {
         self.before_last = None;
+        self.window_before = None;
         self.last_tentative = None;
         if self.pending() {
             self.accelerated_last = false;
@@ -741,33 +928,53 @@ impl Session {
     /// Replaces the temperature field \[K\] (not while a tentative step is pending).
     pub(crate) fn write_temperature(&mut self, t: &[f64]) -> Result<()> {
         self.refuse_if_pending("writing the field")?;
+        if let Some(w) = &self.window {
+            return Err(CalorError::Precondition {
+                reason: format!(
+                    "a sub-cycling window is open ({} s of {} s): write the field once it closes",
+                    w.elapsed, w.solid_dt
+                ),
+            });
+        }
         self.domain.set_temperature(t)?;
         self.before_last = None;
+        self.window_before = None;
         self.accelerated_last = false;
         self.just_committed = false;
         Ok(())
     }
 
-    /// The domain for a snapshot, with the specs of its interfaces (not while
-    /// a tentative step is pending).
-    pub(crate) fn for_snapshot(&self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+    /// A snapshot of the committed state: the domain, the specs of its
+    /// interfaces and the open sub-cycling window (not while a tentative
+    /// step is pending).
+    pub(crate) fn snapshot(&self) -> Result<Snapshot> {
         self.refuse_if_pending("a snapshot")?;
-        Ok((&self.domain, self.interfaces.values().map(|m| m.spec.clone()).collect()))
+        let mut snap = Snapshot::of(&self.domain);
+        snap.interfaces = self.interfaces.values().map(|m| m.spec.clone()).collect();
+        snap.window = self.window.clone();
+        Ok(snap)
     }
 
-    /// At shutdown: rolls back a pending step, then [`Session::for_snapshot`].
-    pub(crate) fn settle_for_snapshot(&mut self) -> Result<(&Domain, Vec<InterfaceSpec>)> {
+    /// At shutdown: rolls back a pending step, then [`Session::snapshot`].
+    pub(crate) fn settle_for_snapshot(&mut self) -> Result<Snapshot> {
         self.rollback()?;
-        self.for_snapshot()
+        self.snapshot()
+    }
+
+    /// A session restored from a snapshot's domain, interfaces and window.
+    pub(crate) fn restore(domain: Domain, snap: Snapshot) -> Result<Session> {
+        let mut s = Session::new(domain, snap.interfaces)?;
+        s.window = snap.window;
+        Ok(s)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coupling::{Acceleration, Method};
     use crate::scene::Scene;
     use glam::DVec3;
-    use crate::coupling::{Acceleration, Method};
 
     /// A steel plate whose top (coupled) has 4 × 4 elements, one face per element.
     fn session(integrator: &str) -> (Session, usize) {
@@ -784,6 +991,7 @@ mod tests {
             tentative,
             loads: vec![("wall".into(), InterfaceValues::Flux(vec![q; n]))],
             response: false,
+            solid_dt: None,
         }
     }
 
@@ -1101,7 +1309,8 @@ mod tests {
             let t0 = walls(reference, &vec![0.0; n], dt, false).0;
             let mut a: Vec<Vec<f64>> = (0..n)
                 .map(|i| {
-                    let mut row: Vec<f64> = (0..n).map(|j| h_f * response[j][i] + f64::from(u8::from(i == j))).collect();
+                    let mut row: Vec<f64> =
+                        (0..n).map(|j| h_f * response[j][i] + f64::from(u8::from(i == j))).collect();
                     row.push(t0[i] + h_f * t_gas * (0..n).map(|j| response[j][i]).sum::<f64>());
                     row
                 })
@@ -1187,7 +1396,11 @@ mod tests {
         let second = step(&mut s, 2e4, "b");
         s.undo_step().unwrap();
         let redo = step(&mut s, 2e4, "c");
-        assert_eq!((redo.0.clone(), redo.1), (second.0, second.1), "an undone iteration, taken again, answers the same");
+        assert_eq!(
+            (redo.0.clone(), redo.1),
+            (second.0, second.1),
+            "an undone iteration, taken again, answers the same"
+        );
         let again = step(&mut s, 2e4, "c");
         assert!(again.2 && again.0 == redo.0 && again.1 == redo.1, "a retry answers the same");
         // Nothing to undo after a replay: the pending step stays pending.
@@ -1196,5 +1409,88 @@ mod tests {
         s.rollback().unwrap();
         let restart = step(&mut s, 1e4, "d");
         assert_eq!((restart.0, restart.1), (first.0, first.1), "after a rollback the iterations start again");
+    }
+
+    /// A plate under a hot gas (q = h (T_gas − T_w) at the walls answered,
+    /// h = 500 W/(m² K), 600 K) stepped at Δt_f = 10⁻⁴ s to 1 s, the solid
+    /// together with it, and sub-cycled at Δt_s = 0.1 s: the heat the solid
+    /// took is the heat sent to round-off, the walls are within 0.5 % of the
+    /// rise of the run stepped together, and the bookkeeping survives a
+    /// retry and an undo.
+    #[test]
+    fn sub_cycled_solid_steps_take_exactly_the_heat_sent_and_follow_the_run_stepped_together() {
+        let shape = "{ type = 'box', min = [0.0, 0.0, 0.0], max = [0.08, 0.08, 0.06] }";
+        let (h, t_gas, dt_f, dt_s, end) = (500.0, 600.0, 1e-4, 0.1, 10_000);
+        let run = |solid_dt: Option<f64>| {
+            let (mut s, centres) = session_on(shape, "z+", "explicit", "'auto'");
+            let n = centres.len();
+            let mut x = vec![300.0; n];
+            let (mut sent, mut taken, mut last) = (0.0, 0.0, None);
+            let started = Instant::now();
+            for k in 0..end {
+                let q: Vec<f64> = x.iter().map(|t| h * (t_gas - t)).collect();
+                let input = StepInput { request_id: format!("f{k}"), solid_dt, ..flux_values(q, dt_f) };
+                let input = StepInput { tentative: false, ..input };
+                let mut out = s.step(&input, u64::MAX).unwrap();
+                sent += out.interface_heat;
+                taken += out.heat_in;
+                x = out.temperatures.remove(0).1;
+                last = Some(out);
+            }
+            let seconds = started.elapsed().as_secs_f64();
+            (s, x, sent, taken, last.unwrap(), seconds)
+        };
+        let (_, together, sent_t, taken_t, _, wall_t) = run(None);
+        let (mut s, sub, sent, taken, last, wall_s) = run(Some(dt_s));
+        // 10⁴ steps of 10⁻⁴ s sum to 1 s within the window's closing
+        // tolerance: the last window has closed and nothing is pending.
+        assert_eq!(last.window_heat, 0.0);
+        // The heat taken is the heat sent: the windows' sums of q A Δt_f,
+        // applied as their mean over their length (round-off of 10⁴ terms).
+        assert!((taken - sent).abs() <= 1e-12 * sent, "taken {taken} J, sent {sent} J");
+        assert!((taken_t - sent_t).abs() <= 1e-12 * sent_t, "together: taken {taken_t} J, sent {sent_t} J");
+        assert!(last.total_error < 1e-10, "{}", last.total_error);
+        let rise = together.iter().sum::<f64>() / together.len() as f64 - 300.0;
+        let off = sub.iter().zip(&together).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        println!(
+            "sub-cycled at {dt_s} s: walls {:.3} % of the rise ({rise:.3} K) off the run stepped together; \
+             heat {sent:.6} J against {sent_t:.6} J; wall time {wall_s:.2} s against {wall_t:.2} s",
+            100.0 * off / rise
+        );
+        assert!(off < 0.005 * rise, "walls {off} K off, rise {rise} K");
+        // A retry is answered again and adds nothing; an undo takes the
+        // step's heat out of the window.
+        let n = sub.len();
+        let step = |s: &mut Session, id: &str| {
+            let input = StepInput { request_id: id.into(), solid_dt: Some(dt_s), ..flux_values(vec![1e4; n], dt_f) };
+            s.step(&StepInput { tentative: false, ..input }, u64::MAX).unwrap()
+        };
+        let a = step(&mut s, "a");
+        let again = step(&mut s, "a");
+        assert!(again.replayed && again.window_heat == a.window_heat, "{}", again.window_heat);
+        let b = step(&mut s, "b");
+        assert!(b.window_heat > a.window_heat);
+        s.undo_step().unwrap();
+        assert_eq!(s.committed_time().to_bits(), a.committed_time.to_bits());
+        let b2 = step(&mut s, "b2");
+        assert_eq!(b2.window_heat.to_bits(), b.window_heat.to_bits());
+        // What a window refuses, naming the field or the cause.
+        let bad = |s: &mut Session, input: StepInput| match s.step(&input, u64::MAX) {
+            Err(CalorError::InvalidArgument { field, .. }) => field,
+            Err(CalorError::Precondition { reason }) => reason,
+            other => panic!("{:?}", other.map(|o| o.time)),
+        };
+        let tentative = StepInput { solid_dt: Some(dt_s), ..flux_values(vec![1e4; n], dt_f) };
+        assert_eq!(bad(&mut s, tentative), "solid_dt");
+        let plain = StepInput { tentative: false, ..flux_values(vec![1e4; n], dt_f) };
+        assert!(bad(&mut s, plain.clone()).contains("window is open"));
+        let other = StepInput { solid_dt: Some(0.2), ..plain.clone() };
+        assert_eq!(bad(&mut s, other), "solid_dt");
+        let robin = StepInput {
+            loads: vec![("wall".into(), InterfaceValues::Robin(vec![10.0; n], vec![400.0; n]))],
+            solid_dt: Some(dt_s),
+            ..plain
+        };
+        assert_eq!(bad(&mut s, robin), "loads");
     }
 }

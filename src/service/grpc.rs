@@ -432,6 +432,7 @@ impl Calor for CalorService {
             tentative: r.tentative,
             loads,
             response: r.response,
+            solid_dt: r.solid_dt,
         };
         let (part, wait) = (part(r.part)?, self.part_wait(deadline));
         let out = within(deadline, self.registry.step_part(&r.domain_id, input, part, wait)).await?;
@@ -445,6 +446,7 @@ impl Calor for CalorService {
                 energy_change: out.energy_change,
                 step_error: out.step_error,
                 total_error: out.total_error,
+                window_heat: out.window_heat,
             }),
             tentative: out.tentative,
             cg_iterations: out.cg_iterations,

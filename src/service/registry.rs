@@ -154,8 +154,7 @@ impl Saver {
         if e.pending() || saved.elapsed() < every {
             return;
         }
-        let r =
-            e.for_snapshot().and_then(|(d, specs)| snapshot_of(d, specs).write(&dir.join(format!("{}.h5", slot.id))));
+        let r = e.snapshot().and_then(|s| s.write(&dir.join(format!("{}.h5", slot.id))));
         match r {
             Ok(()) => {
                 *saved = std::time::Instant::now();
@@ -685,9 +684,8 @@ impl Registry {
         safe_name("name", &name)?;
         let path = self.state_dir()?.join(&name);
         self.with(id, move |e| {
-            let (d, specs) = e.for_snapshot()?;
-            snapshot_of(d, specs).write(&path)?;
-            Ok((path, d.time()))
+            e.snapshot()?.write(&path)?;
+            Ok((path, e.domain().time()))
         })
         .await
     }
@@ -718,10 +716,7 @@ impl Registry {
         let slots: Vec<Arc<Slot>> = self.map().values().cloned().collect();
         let mut saved = 0;
         for slot in &slots {
-            let r = slot.lock().and_then(|mut e| {
-                let (d, specs) = e.settle_for_snapshot()?;
-                snapshot_of(d, specs).write(&dir.join(format!("{}.h5", slot.id)))
-            });
+            let r = slot.lock().and_then(|mut e| e.settle_for_snapshot()?.write(&dir.join(format!("{}.h5", slot.id))));
             match r {
                 Ok(()) => saved += 1,
                 Err(err) => tracing::error!(domain = %slot.id, %err, "domain not saved at shutdown"),
@@ -767,14 +762,7 @@ fn restore_file(
     let snap = Snapshot::read_within(path, budget)?;
     cancel.check()?;
     let d = snap.restore_within(backend, precision, budget, cancel)?;
-    Session::new(d, snap.interfaces)
-}
-
-/// A snapshot of a domain with its registered interfaces.
-fn snapshot_of(d: &Domain, interfaces: Vec<InterfaceSpec>) -> Snapshot {
-    let mut snap = Snapshot::of(d);
-    snap.interfaces = interfaces;
-    snap
+    Session::restore(d, snap)
 }
 
 fn coupled_surfaces(d: &Domain) -> Vec<BoundarySurface> {

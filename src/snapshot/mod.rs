@@ -19,12 +19,13 @@
 //! process). Files of formats 1 and 2, written before the seal, are refused
 //! for the same reason.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use hdf5::types::VarLenUnicode;
 
-use crate::coupling::{Acceleration, InterfaceSpec};
+use crate::coupling::{Acceleration, InterfaceSpec, Window};
 use crate::domain::{Clock, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
@@ -153,6 +154,9 @@ pub struct Snapshot {
     /// The coupled interfaces registered on the domain (the service's); their
     /// maps are rebuilt from these on restore (the build is deterministic).
     pub interfaces: Vec<InterfaceSpec>,
+    /// The open sub-cycling window of a coupled domain: heat sent that the
+    /// solid has not taken yet.
+    pub window: Option<Window>,
 }
 
 impl Snapshot {
@@ -185,6 +189,7 @@ impl Snapshot {
                 })
                 .collect(),
             interfaces: Vec::new(),
+            window: None,
         }
     }
 
@@ -228,6 +233,17 @@ impl Snapshot {
             // Likewise only accelerated ones their acceleration.
             if let Some(a) = &i.acceleration {
                 h.update(bytemuck::cast_slice(&a.to_values()));
+            }
+        }
+        // And only sub-cycled domains their window.
+        if let Some(w) = &self.window {
+            h.update(&w.solid_dt.to_bits().to_le_bytes());
+            h.update(&w.elapsed.to_bits().to_le_bytes());
+            for map in [&w.heat, &w.start_walls, &w.end_walls] {
+                for (name, v) in map {
+                    h.update(name.as_bytes());
+                    h.update(bytemuck::cast_slice(v));
+                }
             }
         }
         h.finish()
@@ -318,6 +334,17 @@ impl Snapshot {
                 }
                 if let Some(a) = &i.acceleration {
                     g.new_dataset::<f64>().shape(7).create("acceleration")?.write_raw(&a.to_values())?;
+                }
+            }
+            if let Some(w) = &self.window {
+                let wg = f.create_group("window")?;
+                wg.new_attr::<f64>().shape(()).create("solid_dt")?.write_scalar(&w.solid_dt)?;
+                wg.new_attr::<f64>().shape(()).create("elapsed")?.write_scalar(&w.elapsed)?;
+                for (part, map) in [("heat", &w.heat), ("start_walls", &w.start_walls), ("end_walls", &w.end_walls)] {
+                    let pg = wg.create_group(part)?;
+                    for (name, v) in map {
+                        pg.new_dataset::<f64>().shape(v.len()).create(name.as_str())?.write_raw(v)?;
+                    }
                 }
             }
             f.new_attr::<u64>().shape(()).create("checksum")?.write_scalar(&self.checksum())?;
@@ -417,6 +444,26 @@ impl Snapshot {
                     });
                 }
             }
+            let window = if f.link_exists("window") {
+                let wg = f.group("window")?;
+                let read = |part: &str| -> hdf5::Result<BTreeMap<String, Vec<f64>>> {
+                    let pg = wg.group(part)?;
+                    let mut out = BTreeMap::new();
+                    for name in pg.member_names()? {
+                        out.insert(name.clone(), sized(pg.dataset(&name)?, elements)?.read_raw()?);
+                    }
+                    Ok(out)
+                };
+                Some(Window {
+                    solid_dt: wg.attr("solid_dt")?.read_scalar()?,
+                    elapsed: wg.attr("elapsed")?.read_scalar()?,
+                    heat: read("heat")?,
+                    start_walls: read("start_walls")?,
+                    end_walls: read("end_walls")?,
+                })
+            } else {
+                None
+            };
             Ok(Ok(Snapshot {
                 scene: s("scene")?,
                 base_dir: PathBuf::from(s("base_dir")?),
@@ -440,6 +487,7 @@ impl Snapshot {
                 raw: sized(st.dataset("raw")?, 16 * n)?.read_raw()?,
                 loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
                 interfaces,
+                window,
             }))
         };
         let snap = r().map_err(|e| bad(format!("incomplete or incompatible: {e}")))??;

@@ -318,6 +318,21 @@ typedef struct calor_convergence {
    one) was answered. */
 calor_status calor_step_convergence(calor_domain *domain, const char *interface, calor_convergence *out);
 
+/*
+ * Sub-cycling (docs/coupling.md, "Solid steps longer than the flow's"):
+ * solid_dt > 0 makes every following plain calor_step of this handle add
+ * its fluxes (every interface sends CALOR_LOAD_FLUX) to the daemon's open
+ * window instead of stepping the solid; the solid advances by the window's
+ * length with its mean fluxes once that length reaches solid_dt [s], and
+ * the walls answered in between are interpolated linearly in time.
+ * solid_dt = 0 turns it off (once the window has closed).
+ */
+calor_status calor_domain_set_solid_dt(calor_domain *domain, double solid_dt);
+
+/* The last calor_step's heat sent in the open window that the solid has
+   not taken yet [J] (0 once it closed, or without sub-cycling). */
+calor_status calor_step_window_heat(calor_domain *domain, double *heat);
+
 /* The scene's `coupled` boundaries, in scene order (known to handles made by
    create and restore; 0 for calor_domain_open). */
 size_t calor_domain_boundary_count(const calor_domain *domain);

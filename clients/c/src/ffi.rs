@@ -234,6 +234,8 @@ fn new_domain(
         h_solid: Vec::new(),
         acceleration: None,
         convergence: Vec::new(),
+        solid_dt: None,
+        window_heat: 0.0,
     };
     let d = Domain { conn: conn.clone(), id: c_string(&info.domain_id), state: Mutex::new(state) };
     // SAFETY: `out` was checked non-NULL by the caller.
@@ -635,6 +637,26 @@ pub unsafe extern "C" fn calor_domain_set_acceleration(
                 })
             }
         };
+        Ok(())
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_domain_set_solid_dt(domain: *mut calor_domain, solid_dt: f64) -> c_int {
+    on_domain(domain, |_, st| {
+        if !(solid_dt.is_finite() && solid_dt >= 0.0) {
+            return Err(Failure::argument("solid_dt", format!("{solid_dt} is not a step >= 0 s")));
+        }
+        st.solid_dt = (solid_dt > 0.0).then_some(solid_dt);
+        Ok(())
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_step_window_heat(domain: *mut calor_domain, heat: *mut f64) -> c_int {
+    on_domain(domain, |_, st| {
+        let out = heat.as_mut().ok_or_else(|| Failure::argument("heat", "is NULL".to_string()))?;
+        *out = st.window_heat;
         Ok(())
     })
 }

@@ -67,6 +67,10 @@ pub(crate) struct DomainState {
     /// The last step's solid conductances per interface [W/(m² K)]
     /// (calor_step_h_solid); empty unless it asked for them.
     pub h_solid: Vec<(String, Vec<f64>)>,
+    /// The solid's own step of sub-cycled steps [s] (calor_domain_set_solid_dt).
+    pub solid_dt: Option<f64>,
+    /// The last step's heat sent but not yet taken by the solid [J] (calor_step_window_heat).
+    pub window_heat: f64,
     /// The acceleration the next registrations ask for (calor_domain_set_acceleration).
     pub acceleration: Option<proto::Acceleration>,
     /// The last step's convergence per accelerated interface

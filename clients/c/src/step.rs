@@ -138,6 +138,7 @@ pub(crate) unsafe fn request(
         expected_time,
         part: None,
         response: false,
+        solid_dt: None,
     };
     Ok((req, expected_time.is_some()))
 }
@@ -158,6 +159,7 @@ pub(crate) unsafe fn run(
     let timeout = seconds(o.map_or(0.0, |o| o.timeout_s), "options.timeout_s")?;
     let (mut req, fixed_time) = request(d.id(), dt, loads, o)?;
     req.response = st.response;
+    req.solid_dt = st.solid_dt;
     st.h_solid.clear();
     st.convergence.clear();
     if let Some(part) = st.part {
@@ -199,6 +201,7 @@ pub(crate) unsafe fn run(
                 req.request_id = id.clone();
                 req.part = st.part;
                 req.response = st.response;
+                req.solid_dt = st.solid_dt;
                 if !fixed_time {
                     req.expected_time = Some(start_from);
                 }
@@ -245,6 +248,7 @@ pub(crate) unsafe fn run(
         .filter(|t| !t.h_solid.is_empty())
         .map(|t| (t.interface.clone(), t.h_solid.clone()))
         .collect();
+    st.window_heat = r.energy.as_ref().map_or(0.0, |e| e.window_heat);
     st.convergence = r
         .temperatures
         .iter()

@@ -373,8 +373,9 @@ class WithOpenFOAM(unittest.TestCase):
             self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
             self.assertIn(f"native adapter, {np_} rank(s)", p.stdout)
             c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
-                                "--monolithic", mono, "--max-dtheta", "0.01", "--mean-dtheta", "0.003",
-                                "--max-energy", "1e-3"], capture_output=True, text=True, env=ADAPTER_ENV)
+                                "--monolithic", mono, "--png", os.path.join(self.tmp, "compare.png"),
+                                "--max-dtheta", "0.01", "--mean-dtheta", "0.003", "--max-energy", "1e-3"],
+                               capture_output=True, text=True, env=ADAPTER_ENV)
             print(c.stdout, file=sys.stderr)
             self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
             runs[np_] = results.read_interface_csv(os.path.join(run, "interface.csv"))
@@ -384,6 +385,31 @@ class WithOpenFOAM(unittest.TestCase):
             diff = float(np.abs(serial[:, 3] - decomposed[:, 3]).max())
             print(f"plug-in at t = {t}: 2 ranks against 1, max |dT| {diff:.2e} K", file=sys.stderr)
             self.assertLess(diff, 1e-3, f"t = {t}")
+        # Accelerated by the daemon (IQN-ILS, Dirichlet–Neumann: flux to
+        # Calor, ω 0.1, residual 1e-4 K): the same bounds in fewer
+        # exchanges than the 22 of the unaccelerated run (measured 5.4 a
+        # step to 1 s, 0.0063, 0.0007, 1.9e-7), each step's count and last
+        # residual in coupling.csv.
+        run = os.path.join(self.tmp, "native-iqn")
+        p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--lib", lib, "--mesh", "coarse", "--out", run,
+                            "--end-time", "0.1", "--iterations", "20", "--scheme", "flux", "--acceleration",
+                            "iqn-ils", "--relaxation", "0.1", "--tolerance", "1e-4"],
+                           capture_output=True, text=True, timeout=600, env=tutorial_env())
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
+                            "--monolithic", mono, "--png", os.path.join(self.tmp, "compare.png"),
+                            "--max-dtheta", "0.01", "--mean-dtheta", "0.003", "--max-energy", "1e-3"],
+                           capture_output=True, text=True, env=ADAPTER_ENV)
+        print(c.stdout, file=sys.stderr)
+        self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+        with open(os.path.join(run, "coupling.csv"), encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual(len(rows), 10)
+        mean = sum(int(r["iterations"]) for r in rows) / len(rows)
+        print(f"plug-in with IQN-ILS: {mean:.2f} exchanges per step", file=sys.stderr)
+        self.assertLess(mean, 12, rows)
+        # A step that ran out of sweeps before converging shows its residual.
+        self.assertTrue(all(float(r["residual"]) <= 1e-4 or int(r["iterations"]) >= 20 for r in rows), rows)
 
     def test_the_plug_in_on_the_3d_duct_on_two_ranks_openfoam(self):
         # The 3D case (--mesh duct: no-slip side walls, 480 interface faces
