@@ -80,7 +80,7 @@ fn calor_openfoam_error_paths_restart_and_the_coarse_tutorial_against_monolithic
         .unwrap();
     let text = output_text(&out);
     assert!(out.status.success(), "the calor-openfoam tests failed");
-    assert!(text.contains("Ran 18 tests") && !text.contains("skipped"), "{text}");
+    assert!(text.contains("Ran 19 tests") && !text.contains("skipped"), "{text}");
 }
 
 /// The compiled plug-in (clients/openfoam/native): built as documented

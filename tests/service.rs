@@ -700,6 +700,62 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
     assert_eq!(e.code(), Code::InvalidArgument);
 }
 
+/// Sub-cycled step k: 0.5 s of flux (varying by face and step) into a
+/// window of 2 s.
+fn window_step(id: &str, k: usize) -> proto::StepRequest {
+    let q = (0..15).map(|f| 1e4 + 500.0 * f as f64 + 1e3 * k as f64).collect();
+    proto::StepRequest { solid_dt: Some(2.0), request_id: format!("w{k}"), ..step(id, 0.5, false, q) }
+}
+
+/// A sub-cycled run stopped with its window part full and restarted from
+/// its state folder continues bit for bit, the window's heat kept exactly
+/// once: the daemon saved it with the solid.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_sub_cycled_window_survives_a_daemon_restart_bit_for_bit() {
+    let d = dir();
+    let state = d.path().join("state");
+    let args = ["--state-dir", state.to_str().unwrap()];
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let mut first = Daemon::start(d.path(), &args);
+    let mut c = first.client().await;
+    let id = grid_slab(&mut c, &scene).await;
+    let mut pending = 0.0;
+    for k in 0..7 {
+        let r = c.step(window_step(&id, k)).await.unwrap().into_inner();
+        let e = r.energy.unwrap();
+        // Steps 0-3 fill the first window (closed by step 3); 4-6 the second.
+        assert_eq!(e.window_heat == 0.0, k == 3, "step {k}: {e:?}");
+        assert_eq!(r.time, 0.5 * (k + 1) as f64);
+        pending = e.window_heat;
+    }
+    first.term();
+    assert!(first.wait(Duration::from_secs(60)).success());
+
+    let second = Daemon::start(d.path(), &args);
+    let mut c = second.client().await;
+    let mut resumed = Vec::new();
+    for k in 7..12 {
+        let r = c.step(window_step(&id, k)).await.unwrap().into_inner();
+        if k == 7 {
+            // The window came back: step 7 closes it with steps 4-6's heat.
+            assert!(pending > 0.0 && r.energy.as_ref().unwrap().window_heat == 0.0, "{r:?}");
+            let e = r.energy.as_ref().unwrap();
+            assert!((e.heat_in - (pending + e.interface_heat)).abs() <= 1e-12 * e.heat_in, "{e:?}");
+        }
+        resumed = r.temperatures[0].t_wall.clone();
+    }
+    let fresh = grid_slab(&mut c, &scene).await;
+    let mut straight = Vec::new();
+    for k in 0..12 {
+        straight = c.step(window_step(&fresh, k)).await.unwrap().into_inner().temperatures[0].t_wall.clone();
+    }
+    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&resumed), bits(&straight));
+    let (a, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    let (b, _) = field(&mut c, &fresh, proto::Field::Temperature, 0).await;
+    assert_eq!(bits(&a), bits(&b));
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn tls_serves_with_the_given_certificate() {
     let d = dir();

@@ -323,6 +323,18 @@ static void response(const char *addr) {
   FAILS_D(d, calor_step_convergence(d, "dry", &cv), CALOR_FAILED_PRECONDITION, "interface");
   OK_D(d, calor_domain_set_acceleration(d, NULL));
   OK_D(d, calor_rollback(d));
+  /* Sub-cycling: plain steps of 0.5 s into a window of 2 s, whose heat
+     waits in it; no other step while it is open. */
+  FAILS_D(d, calor_domain_set_solid_dt(d, -1.0), CALOR_INVALID_ARGUMENT, "solid_dt");
+  OK_D(d, calor_domain_set_solid_dt(d, 2.0));
+  double waiting = 0.0;
+  OK_D(d, calor_step(d, 0.5, &l, 1, NULL, NULL));
+  OK_D(d, calor_step_window_heat(d, &waiting));
+  double sent = 0.0;
+  for (int f = 0; f < N; ++f) sent += q[f] * areas[f] * 0.5;
+  CHECK(fabs(waiting - sent) <= 1e-12 * sent, "window heat %g J, sent %g J", waiting, sent);
+  OK_D(d, calor_domain_set_solid_dt(d, 0.0));
+  FAILS_D(d, calor_step(d, 0.5, &l, 1, NULL, NULL), CALOR_FAILED_PRECONDITION, NULL);
   OK_D(d, calor_domain_delete(d, NULL));
   calor_domain_free(d);
   calor_client_free(c);

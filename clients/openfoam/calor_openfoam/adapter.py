@@ -64,6 +64,10 @@ class Options:
     log: Optional[str] = None  #: OpenFOAM's log, to check the time of every step against
     tolerance: Optional[float] = None  #: RegisterInterface's distance tolerance [m]
     robin_h: str = "secant"  #: the Robin exchange's h: "secant" or "cell" (:class:`Conductance`)
+    #: the daemon's acceleration of the sub-iterations ("constant", "aitken",
+    #: "iqn-ils"; None: the adapter's own relaxation), with ω = ``relaxation``
+    acceleration: Optional[str] = None
+    residual: float = 1e-4  #: with ``acceleration``: the residual [K] at which the daemon says a step converged
 
 
 RESTART_FILE = "calor-openfoam.json"
@@ -170,6 +174,10 @@ class Adapter:
             raise AdapterError(f"--scheme {opts.scheme!r}: use robin or flux")
         if not 0 < opts.relaxation <= 1:
             raise AdapterError(f"--relaxation {opts.relaxation}: must be in (0, 1]")
+        if opts.acceleration is not None and opts.aitken:
+            raise AdapterError("--acceleration and --aitken: give one (the daemon's, or the adapter's Aitken)")
+        if not opts.residual > 0:
+            raise AdapterError(f"--residual {opts.residual}: must be a temperature > 0 [K]")
         geo = self.s.folder
         if not os.path.exists(os.path.join(geo, "patchFaces")):
             raise AdapterError(f"no patch geometry in {geo} (patch `{self.s.group}` of region `{self.s.region}`): "
@@ -196,6 +204,11 @@ class Adapter:
         self.calor_seconds = 0.0
 
     # --- set-up ---------------------------------------------------------------------------------
+
+    def _acceleration(self) -> Optional[cc.Acceleration]:
+        if self.o.acceleration is None:
+            return None
+        return cc.Acceleration(self.o.acceleration, relaxation=self.o.relaxation, max_residual=self.o.residual)
 
     def _restart_record(self) -> dict:
         p = os.path.join(self.o.case, RESTART_FILE)
@@ -243,7 +256,8 @@ class Adapter:
             self.boundary = self._boundary(dom)
             self.out(f"calor-openfoam: domain {dom.id}: {dom.info.particles} particles, backend {dom.backend} "
                      f"{dom.precision}, boundary `{self.boundary}` {len(dom.boundaries[self.boundary].areas)} elements")
-            q = dom.register_interface(self.boundary, self.centres, self.areas, tolerance=self.o.tolerance)
+            q = dom.register_interface(self.boundary, self.centres, self.areas, tolerance=self.o.tolerance,
+                                       acceleration=self._acceleration())
             rec = {"scene_sha256": self.digest, "faces": len(self.areas), "boundary": self.boundary,
                    "patch": f"{s.region}/{s.group}", "snapshots": {}}
         else:
@@ -276,7 +290,8 @@ class Adapter:
         mode = (f"{s.iterations} sub-iterations per time step (energyCoupling)" if s.sub_iterations
                 else f"explicit, every {s.period} time step(s)")
         self.out(f"calor-openfoam: Δt {s.dt} s from t = {s.start_time} to {s.end_time} s, {mode}, scheme "
-                 f"{self.o.scheme}, ω {self.o.relaxation}{' + Aitken' if self.o.aitken else ''}")
+                 f"{self.o.scheme}, ω {self.o.relaxation}{' + Aitken' if self.o.aitken else ''}"
+                 f"{f', the daemon accelerates ({self.o.acceleration})' if self.o.acceleration else ''}")
 
     # --- the loop ---------------------------------------------------------------------------------
 
@@ -394,8 +409,13 @@ class Adapter:
                 t_new = r.temperatures[b]
                 if not np.all(np.isfinite(t_new)):
                     raise AdapterError(f"Calor answered non-finite wall temperatures at t = {r.time} s")
-                residual = float(np.abs(t_new - t_sent).max())
-                t_send = self.relax.next(t_sent, t_new) if s.sub_iterations else t_new
+                if self.o.acceleration and s.sub_iterations:
+                    # The daemon's iterate and residual (it relaxed the walls already).
+                    residual = r.convergence[b].residual
+                    t_send = t_new
+                else:
+                    residual = float(np.abs(t_new - t_sent).max())
+                    t_send = self.relax.next(t_sent, t_new) if s.sub_iterations else t_new
                 last_of_step = it == K - 1 or not s.sub_iterations
                 write_now = self.stop_requested and last_of_step
                 self.hand.answer(t_send, write_now=write_now)

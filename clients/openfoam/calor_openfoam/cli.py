@@ -50,6 +50,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--relaxation", type=float, default=1.0,
                    help="ω of the wall temperature sent, (0, 1] (default 1; the first ω with --aitken)")
     p.add_argument("--aitken", action="store_true", help="Aitken's dynamic ω across sub-iterations")
+    p.add_argument("--acceleration", choices=("constant", "aitken", "iqn-ils"),
+                   help="the daemon accelerates the sub-iterations (ω --relaxation; docs/coupling.md, "
+                        "\"Acceleration\") instead of the adapter's relaxation")
+    p.add_argument("--residual", type=float, default=1e-4,
+                   help="with --acceleration: the interface residual [K] the daemon calls converged (default 1e-4)")
     p.add_argument("--timeout", type=float, help="longest wait for one exchange [s] (default: timeOut + 10)")
     p.add_argument("--tolerance", type=float, help="face-to-surface distance tolerance [m] (default: h)")
     p.add_argument("--snapshot-prefix", help="snapshot names' prefix (default: the case folder's name)")
@@ -137,7 +142,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         opts = Options(case=case, scene=a.scene, boundary=a.boundary, patch=a.patch, function=a.function,
                        scheme=a.scheme, relaxation=a.relaxation, aitken=a.aitken, timeout=a.timeout,
                        snapshot_prefix=a.snapshot_prefix, log=log, tolerance=a.tolerance,
-                       robin_h=a.robin_h)
+                       robin_h=a.robin_h, acceleration=a.acceleration, residual=a.residual)
         adapter = Adapter(client, opts)
         for p in adapter.hand.clear_stale() if solver_cmd else []:
             print(f"calor-openfoam: removed a stale exchange file from an earlier run: {p}", file=sys.stderr)

@@ -215,6 +215,23 @@ class ErrorPaths(unittest.TestCase):
         rec = read_json(os.path.join(self.case, "calor-openfoam.json"))
         self.assertEqual(sorted(rec["snapshots"], key=float), ["0.01", "0.02", "0.03"])
 
+    def test_the_daemon_accelerates_the_sub_iterations(self):
+        # With --acceleration the adapter registers the interface with the
+        # daemon's IQN-ILS and sends the walls it answers; the exchange log's
+        # residual is the daemon's (fake_foam's T.out is the same each
+        # exchange, so the iterations converge).
+        rc, out, _ = run_adapter(self.case, "--acceleration", "iqn-ils", "--relaxation", "0.5",
+                                 fake_args=["--exchanges", "6"])
+        self.assertEqual(rc, 0, out)
+        self.assertIn("the daemon accelerates (iqn-ils)", out)
+        self.assertIn("done at t = 0.03 s: 6 exchanges, 3 Calor steps committed", out)
+        rows = list(csv.DictReader(open(os.path.join(self.case, "calor-exchanges.csv"), encoding="utf-8")))
+        self.assertEqual(len(rows), 6)
+        self.assertTrue(all(float(r["residual_K"]) >= 0 for r in rows), rows)
+        rc, out, _ = run_adapter(self.case, "--acceleration", "iqn-ils", "--aitken", fake_args=["--exchanges", "6"])
+        self.assertNotEqual(rc, 0)
+        self.assertIn("--acceleration and --aitken", out)
+
     def test_explicit_coupling_follows_calc_frequency(self):
         # Without energyCoupling OpenFOAM exchanges after steps 1, 6, 11, 16
         # of 20 (calcFrequency 5); the solid takes 1, 5, 5, 5 steps and the

@@ -408,7 +408,7 @@ class Domain:
              mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
              keep: Sequence[str] = (), tentative: bool = False, timeout: Optional[float] = None,
              request_id: Optional[str] = None, expected_time: Optional[float] = None,
-             response: bool = False) -> StepResult:
+             response: bool = False, solid_dt: Optional[float] = None) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
         (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0);
@@ -428,7 +428,15 @@ class Domain:
         ``response=True`` also answers each loaded interface's solid
         conductance per face for this step (``h_solid``), at the cost of one
         more step of ``dt`` per such interface (docs/coupling.md, "The
-        solid's response")."""
+        solid's response").
+
+        ``solid_dt`` [s] (≥ dt) sub-cycles the solid: a plain step with it
+        adds its fluxes (every interface sends ``flux``) to the daemon's open
+        window, and the solid advances by the window's length with its mean
+        fluxes once that reaches ``solid_dt``; in between the walls answered
+        are interpolated linearly in time, and ``energy.window_heat`` [J] is
+        the heat sent that the solid has not taken yet (docs/coupling.md,
+        "Solid steps longer than the flow's")."""
         loads = []
         for name, q in (flux or {}).items():
             loads.append(pb.InterfaceLoad(interface=name, flux=pb.FluxValues(q=_vector(q, f"flux[{name}]").tolist())))
@@ -450,6 +458,8 @@ class Domain:
             request_id = "parts-%016x-%d" % (struct.unpack("<Q", struct.pack("<d", start_from))[0], n)
         req = pb.StepRequest(domain_id=self.id, dt=float(dt), tentative=tentative, loads=loads,
                              request_id=request_id or uuid.uuid4().hex, part=self._part(), response=response)
+        if solid_dt is not None:
+            req.solid_dt = float(solid_dt)
         if expected_time is not None:
             req.expected_time = float(expected_time)
         elif self.part:

@@ -135,6 +135,26 @@ class ClientTest(unittest.TestCase):
             with self.assertRaises(InvalidArgument):
                 d.register_interface("wet", wet.points, wet.areas, acceleration=calor_client.Acceleration("newton"))
 
+    def test_sub_cycled_steps_keep_the_heat_for_the_solid(self):
+        """Steps of 0.5 s into a window of 2 s: the heat waits in the window
+        and the solid takes all of it when the window closes."""
+        with self.calor.create_domain(SCENE) as d:
+            wet = d.boundaries["wet"]
+            d.register_interface("wet", wet.points, wet.areas)
+            q = np.linspace(1e4, 2e4, 16)
+            sent, waiting = 0.0, []
+            for k in range(4):
+                r = d.step(0.5, flux={"wet": q}, solid_dt=2.0)
+                sent += r.energy.interface_heat
+                waiting.append(r.energy.window_heat)
+                self.assertAlmostEqual(r.time, 0.5 * (k + 1), places=12)
+            self.assertEqual(waiting[3], 0.0)
+            np.testing.assert_allclose(waiting[:3], [sent / 4, sent / 2, 3 * sent / 4], rtol=1e-12)
+            self.assertAlmostEqual(r.energy.heat_in / sent, 1.0, places=12)
+            with self.assertRaises(InvalidArgument) as e:
+                d.step(0.5, robin={"wet": (np.full(16, 10.0), np.full(16, 400.0))}, solid_dt=2.0)
+            self.assertEqual(e.exception.field, "loads")
+
     def test_ranks_couple_their_own_faces_as_parts(self):
         """Three ranks (threads, each its own connection), one holding no face:
         the collective steps give the whole interface's temperatures bit for bit."""
