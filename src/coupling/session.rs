@@ -316,11 +316,19 @@ impl Session {
         Ok(out)
     }
 
-    /// [`Session::wall_temperatures`] with the state's clock.
+    /// [`Session::wall_temperatures`] with the state's clock; while a
+    /// sub-cycling window is open, the walls a step answers now
+    /// (interpolated) at the flow's time.
     pub(crate) fn read_walls(&mut self, names: &[String]) -> Result<WallReading> {
-        let temperatures = self.wall_temperatures(names)?;
+        let mut temperatures = self.wall_temperatures(names)?;
+        if let Some(w) = &self.window {
+            // Sub-cycling: the walls a step answers now, interpolated.
+            for (name, t) in &mut temperatures {
+                *t = w.walls(name);
+            }
+        }
         Ok(WallReading {
-            time: self.domain.time(),
+            time: self.domain.time() + self.window.as_ref().map_or(0.0, |w| w.elapsed),
             committed_time: self.committed_time(),
             pending: self.pending(),
             temperatures,
@@ -348,6 +356,14 @@ impl Session {
     }
 
     fn build_map(&self, spec: InterfaceSpec) -> Result<InterfaceMap> {
+        if let Some(w) = &self.window {
+            return Err(CalorError::Precondition {
+                reason: format!(
+                    "a sub-cycling window is open ({} s of {} s): register interfaces once it closes",
+                    w.elapsed, w.solid_dt
+                ),
+            });
+        }
         let k = coupled_index(&self.domain, &spec.boundary)?;
         let h = self.domain.scene().numerics.smoothing_length();
         InterfaceMap::build(self.domain.geometry(), k as u32, spec, h)
@@ -1474,6 +1490,11 @@ mod tests {
         assert_eq!(s.committed_time().to_bits(), a.committed_time.to_bits());
         let b2 = step(&mut s, "b2");
         assert_eq!(b2.window_heat.to_bits(), b.window_heat.to_bits());
+        // Reading the walls answers what a step answered; registering waits.
+        let read = s.read_walls(&[]).unwrap();
+        assert_eq!((read.temperatures[0].1.clone(), read.time), (b2.temperatures[0].1.clone(), b2.time));
+        let spec = s.maps()["wall"].spec.clone();
+        assert!(matches!(s.register(spec), Err(CalorError::Precondition { .. })));
         // What a window refuses, naming the field or the cause.
         let bad = |s: &mut Session, input: StepInput| match s.step(&input, u64::MAX) {
             Err(CalorError::InvalidArgument { field, .. }) => field,
