@@ -195,6 +195,9 @@ pub(crate) struct Iterate {
     pub convergence: Convergence,
 }
 
+/// A coupling step's residuals and solid walls, one per iteration, and its dt \[s\].
+type StepLists = (Vec<Vec<f64>>, Vec<Vec<f64>>, f64);
+
 /// What an iteration changed, so that [`Accelerator::undo`] can take it back.
 #[derive(Debug, Clone)]
 struct Undo {
@@ -204,7 +207,7 @@ struct Undo {
     /// The iteration pushed its residual and walls (a tentative one).
     pushed: bool,
     /// The step's lists it replaced (a tentative step of another dt).
-    replaced: Option<(Vec<Vec<f64>>, Vec<Vec<f64>>, f64)>,
+    replaced: Option<StepLists>,
 }
 
 /// One interface's iteration state (see the module docs).

@@ -494,7 +494,7 @@ impl InterfaceMap {
     /// Face temperatures from element wall temperatures (NaN for unmatched
     /// faces), in registration order \[K\].
     pub fn face_temperatures(&self, element_t: &[f64]) -> Vec<f64> {
-        self.from_canonical(&self.canonical_face_temperatures(element_t))
+        self.in_registration_order(&self.canonical_face_temperatures(element_t))
     }
 
     /// [`InterfaceMap::face_temperatures`] in canonical face order \[K\].
@@ -517,7 +517,7 @@ impl InterfaceMap {
     }
 
     /// Per-face values in canonical order, put in registration order.
-    pub(crate) fn from_canonical(&self, v: &[f64]) -> Vec<f64> {
+    pub(crate) fn in_registration_order(&self, v: &[f64]) -> Vec<f64> {
         let mut out = vec![f64::NAN; self.faces()];
         for (f, &r) in self.order.iter().enumerate() {
             out[r as usize] = v[f];

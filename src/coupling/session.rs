@@ -541,7 +541,7 @@ impl Session {
             if let Some(a) = self.accelerators.get_mut(name) {
                 let map = &self.interfaces[name.as_str()];
                 let it = a.iterate(&map.to_canonical(walls), starts.remove(name.as_str()), input.dt, input.tentative);
-                *walls = map.from_canonical(&it.answer);
+                *walls = map.in_registration_order(&it.answer);
                 convergence.push((name.clone(), it.convergence));
             }
         }
@@ -1334,11 +1334,10 @@ mod tests {
             for k in 0..n {
                 let p = (k..n).max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs())).unwrap();
                 a.swap(k, p);
-                for i in k + 1..n {
-                    let f = a[i][k] / a[k][k];
-                    for j in k..=n {
-                        a[i][j] -= f * a[k][j];
-                    }
+                let pivot = a[k].clone();
+                for row in a.iter_mut().skip(k + 1) {
+                    let f = row[k] / pivot[k];
+                    row.iter_mut().zip(&pivot).skip(k).for_each(|(v, p)| *v -= f * p);
                 }
             }
             let mut exact = vec![0.0; n];
