@@ -9,10 +9,11 @@ x = L. It is cut in two at x = L/2:
   (backward Euler, one column per interface face) and receives the
   interface temperature (the Dirichlet side).
 
-Each coupling step is iterated with tentative Calor steps and Aitken
-relaxation of the interface temperature (Irons & Tuck 1969; Küttler & Wall
-2008, eq. 44) until the interface temperature changes by less than `tol`,
-then both sides commit. The result is compared with the exact solution of
+Each coupling step is iterated with tentative Calor steps until the daemon
+says the interface has converged: the interface is registered with the
+daemon's Aitken relaxation (docs/coupling.md, "Acceleration"), so each
+step answers the interface temperature to use next and the residual; the
+example carries no coupling numerics of its own. Then both sides commit. The result is compared with the exact solution of
 the whole slab and with a monolithic Calor run of the whole slab at the same
 spacing and coupling step.
 
@@ -27,7 +28,7 @@ import sys
 
 import numpy as np
 
-from calor_client import Client
+from calor_client import Acceleration, Client
 
 # Steel [SI].
 K, RHO, CP = 20.0, 7800.0, 500.0
@@ -159,27 +160,27 @@ def run(address: str, token: str | None = None, steps: int = 200, dx: float = 1e
     out = {}
     with Client(address, token=token) as calor:
         with calor.create_domain(scene(0.0, a, width, dx, "coupled", xs_left)) as left:
-            q = left.register_interface("interface", centres, areas)
+            # Converged when the interface temperature moves by less than
+            # 1e-9 of the rise (2e-7 K).
+            acceleration = Acceleration("aitken", relaxation=0.5, max_residual=1e-9 * Q0 * length / K)
+            q = left.register_interface("interface", centres, areas, acceleration=acceleration)
             out["map"] = dict(max_distance=q.max_distance, area_mismatch=q.area_mismatch)
             fd = FdColumns(len(centres), a, length, 80, 300.0)
             t_gamma = np.full(len(centres), 300.0)
             iterations = []
             for n in range(steps):
-                omega, r_prev, x = 0.5, None, t_gamma.copy()
+                x = t_gamma.copy()
                 for k in range(1, 51):
                     new, q_fd = fd.solve(x, dt)
                     # Heat that leaves Calor's half through x = a enters the FD half.
                     res = left.step(dt, flux={"interface": -q_fd}, tentative=True)
-                    r = res.temperatures["interface"] - x
-                    if np.abs(r).max() < 1e-9 * Q0 * length / K:
+                    # The daemon's next iterate (the solid's own walls once converged).
+                    x = res.temperatures["interface"]
+                    if res.converged:
                         break
-                    if r_prev is not None:
-                        dr = r - r_prev
-                        omega = -omega * float(r_prev @ dr) / float(dr @ dr)
-                        omega = max(min(omega, 1.0), -1.0) if abs(omega) > 1e-3 else 0.5
-                    x, r_prev = x + omega * r, r
                 else:
-                    raise RuntimeError(f"coupling step {n}: not converged in 50 iterations (|r| = {abs(r).max():.3e} K)")
+                    r = res.convergence["interface"].residual
+                    raise RuntimeError(f"coupling step {n}: not converged in 50 iterations (|r| = {r:.3e} K)")
                 left.commit()
                 fd.T = new
                 t_gamma = res.temperatures["interface"]
@@ -213,7 +214,7 @@ def run(address: str, token: str | None = None, steps: int = 200, dx: float = 1e
     if verbose:
         print(f"slab L = {length} m cut at {a} m, Fo = 0.1 (t = {t_end:.2f} s), {steps} coupling steps of {dt:.4f} s")
         print(f"map: largest face distance {out['map']['max_distance']:.2e} m, area mismatch {out['map']['area_mismatch']:.2e}")
-        print(f"Aitken iterations per step: mean {out['iterations_mean']:.2f}, max {out['iterations_max']}")
+        print(f"iterations per step (the daemon's Aitken): mean {out['iterations_mean']:.2f}, max {out['iterations_max']}")
         print("   x [m]    exact [K]   partitioned   monolithic")
         for x, e, p, m in zip(xs, ref, t_part, t_mono):
             print(f"  {x:.4f}  {e:10.4f}  {p:12.4f}  {m:11.4f}")
