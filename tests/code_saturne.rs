@@ -67,6 +67,33 @@ fn code_saturne_with_calor_agrees_with_code_saturne_with_syrthes() {
     assert!(listing.contains("zone `3` (80 faces) on boundary `wet`"), "{listing}");
     assert!(listing.contains("Calor coupling: 1000 steps"), "{listing}");
 
+    // Sub-cycled: the flux exchange with the solid stepping 0.2 s (10 of
+    // the fluid's steps) at a time, against the serial run's SYRTHES with
+    // the same bounds (measured: 1.75 % and 2.0 %, as the flux exchange
+    // stepped every step; the solid's solve 0.11 ms a step against 0.33);
+    // the window closed at the end, so no heat sent is left untaken.
+    let sub = tmp.path().join("sub");
+    let log = run(
+        Command::new(tutorial.join("Allrun"))
+            .args(["--solid", "calor", "--out"])
+            .arg(&sub)
+            .env("PATH", &path)
+            .env("PKG_CONFIG_PATH", prefix.join("lib/pkgconfig"))
+            .env("CALOR_EXCHANGE", "flux")
+            .env("CALOR_SOLID_DT", "0.2"),
+        "Allrun (sub-cycled)",
+    );
+    eprintln!("{log}");
+    let listing = std::fs::read_to_string(sub.join("calor/listing")).unwrap();
+    assert!(listing.contains("the solid sub-cycled at 0.2 s; 0 J sent still in its open window"), "{listing}");
+    let copied = run(Command::new("cp").arg("-r").arg(out.join("syrthes")).arg(&sub), "cp");
+    assert!(copied.is_empty(), "{copied}");
+    let cmp = run(
+        Command::new(tutorial.join("compare")).arg(&sub).args(["--max-dtheta", "0.05", "--max-heat", "0.08"]),
+        "compare (sub-cycled)",
+    );
+    eprintln!("{cmp}");
+
     // On 2 ranks (code_saturne's own partitioning: 40 faces of the wall
     // each), each rank registering and stepping its own faces.
     let np2 = tmp.path().join("np2");

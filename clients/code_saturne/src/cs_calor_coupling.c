@@ -18,6 +18,8 @@ static struct {
   double *h, *t_ref, *q, *t_wall;
   double fluid_heat;       /* sum over the steps of the fluid's wall heat, into the solid [J] */
   double solid_heat;       /* sum of Calor's heat_in [J] */
+  double window_heat;      /* sub-cycling: heat sent that the solid has not taken yet [J] */
+  double solid_dt;         /* sub-cycling: the solid's step (CALOR_SOLID_DT) [s]; 0: every step */
   double solid_energy;     /* sum of Calor's energy_change [J] */
   int rank, ranks;         /* this rank and the run's rank count (1: serial) */
   double calor_seconds;    /* wall time inside calor_step [s] */
@@ -121,6 +123,18 @@ static void start(void) {
     fail_client("open rank 0's domain");
   if (cc.ranks > 1 && calor_domain_set_part(cc.domain, (uint32_t)cc.rank, (uint32_t)cc.ranks) != CALOR_OK)
     fail_domain("make this rank a part of the interface");
+  /* Sub-cycling: the solid steps CALOR_SOLID_DT seconds at a time, taking
+     the fluid's fluxes of all its steps in between (docs/code_saturne.md). */
+  const char *solid_dt = setting("CALOR_SOLID_DT", NULL);
+  if (solid_dt) {
+    char *end = NULL;
+    double s = strtod(solid_dt, &end);
+    if (!cc.flux)
+      bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SOLID_DT sub-cycles flux steps: set CALOR_EXCHANGE=flux");
+    if (end == solid_dt || *end || calor_domain_set_solid_dt(cc.domain, s) != CALOR_OK)
+      bft_error(__FILE__, __LINE__, 0, "Calor coupling: CALOR_SOLID_DT is `%s`; give a step >= dt [s]", solid_dt);
+    cc.solid_dt = s;
+  }
 
   const cs_mesh_t *m = cs_glob_mesh;
   const cs_mesh_quantities_t *mq = cs_glob_mesh_quantities;
@@ -213,6 +227,7 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
     cc.calor_seconds += cs_timer_wtime() - t0;
     cc.solve_seconds += r.compute_seconds;
     cc.solid_heat += r.heat_in;
+    if (calor_step_window_heat(cc.domain, &cc.window_heat) != CALOR_OK) fail_domain("window heat");
     cc.solid_energy += r.energy_change;
     cc.steps++;
     cc.last_nt = nt;
@@ -262,6 +277,9 @@ void cs_calor_coupling_finalize(void) {
              "solid heat in %.9g J, its energy change %.9g J; heat the fluid gave the wall %.9g J\n",
              cc.steps, cc.calor_seconds, 1e3 * cc.calor_seconds / n, 1e3 * cc.solve_seconds / n, cc.solid_heat,
              cc.solid_energy, cc.fluid_heat);
+  if (cc.solid_dt > 0)
+    bft_printf("Calor coupling: the solid sub-cycled at %g s; %.9g J sent still in its open window\n", cc.solid_dt,
+               cc.window_heat);
   /* The solid lives on in its snapshot; the daemon's copy is freed, by rank
      0 once every rank is done with it. */
 #if defined(HAVE_MPI)
