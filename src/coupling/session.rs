@@ -224,6 +224,11 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
     CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
 }
 
+/// A request id given again with another step.
+fn reused_id(id: &str) -> CalorError {
+    invalid("request_id", format!("`{id}` was a different step (ids must not be reused)"))
+}
+
 /// A coupling step's length: finite and > 0 \[s\], else INVALID_ARGUMENT naming `dt`.
 pub(crate) fn check_dt(dt: f64) -> Result<()> {
     if dt.is_finite() && dt > 0.0 {
@@ -399,41 +404,16 @@ impl Session {
         // Only steps with an id are remembered, so only they are hashed.
         let fp = (!input.request_id.is_empty()).then(|| fingerprint(input));
         if let Some(fp) = fp {
-            if let Some(a) = self.answered.iter().find(|a| a.id == input.request_id) {
-                if a.fingerprint != fp || input.tentative {
-                    return Err(invalid(
-                        "request_id",
-                        format!("`{}` was a different step (ids must not be reused)", input.request_id),
-                    ));
+            // A plain step's id among the remembered ones (a tentative step
+            // may not reuse it), or the pending tentative step's.
+            let plain = self.answered.iter().find(|a| a.id == input.request_id).map(|a| (a, !input.tentative));
+            let pending = || self.last_tentative.as_ref().filter(|a| input.tentative && a.id == input.request_id);
+            if let Some((a, same_kind)) = plain.or_else(|| pending().map(|a| (a, true))) {
+                if a.fingerprint != fp || !same_kind {
+                    return Err(reused_id(&input.request_id));
                 }
-                let mut out = a.out.clone();
-                out.replayed = true;
-                out.server_seconds = verb.elapsed().as_secs_f64();
-                // This call applied nothing, so there is nothing of it to
-                // undo: an undo now must not take back the step it replays.
-                self.before_last = None;
-                self.window_before = None;
-                self.last_remembered = false;
-                self.accelerated_last = false;
-                return Ok(out);
-            }
-        }
-        if let (Some(fp), true) = (fp, input.tentative) {
-            if let Some(a) = self.last_tentative.as_ref().filter(|a| a.id == input.request_id) {
-                if a.fingerprint != fp {
-                    return Err(invalid(
-                        "request_id",
-                        format!("`{}` was a different step (ids must not be reused)", input.request_id),
-                    ));
-                }
-                let mut out = a.out.clone();
-                out.replayed = true;
-                out.server_seconds = verb.elapsed().as_secs_f64();
-                self.before_last = None;
-                self.window_before = None;
-                self.last_remembered = false;
-                self.accelerated_last = false;
-                return Ok(out);
+                let out = a.out.clone();
+                return Ok(self.replayed(out, verb.elapsed().as_secs_f64()));
             }
         }
         if let Some(expected) = input.expected_time {
@@ -836,19 +816,23 @@ impl Session {
         let a = self.answered.iter_mut().find(|a| a.id == input.request_id)?;
         let same = a.parts.len() == part.count && a.parts[part.index] == fingerprint(input) && !input.tentative;
         if !same {
-            return Some(Err(invalid(
-                "request_id",
-                format!("`{}` was a different step (ids must not be reused)", input.request_id),
-            )));
+            return Some(Err(reused_id(&input.request_id)));
         }
-        let mut out = parts::part_output(&self.interfaces, &mut a.out, part);
+        let out = parts::part_output(&self.interfaces, &mut a.out, part);
+        Some(Ok(self.replayed(out, 0.0)))
+    }
+
+    /// A remembered answer given again, marked `replayed`. This call
+    /// applied nothing, so there is nothing of it to undo: an undo now must
+    /// not take back the step it replays.
+    fn replayed(&mut self, mut out: StepOutput, server_seconds: f64) -> StepOutput {
         out.replayed = true;
-        out.server_seconds = 0.0;
+        out.server_seconds = server_seconds;
         self.before_last = None;
         self.window_before = None;
         self.last_remembered = false;
         self.accelerated_last = false;
-        Some(Ok(out))
+        out
     }
 
     /// Takes back the latest step, plain or tentative: the domain returns to
