@@ -248,15 +248,7 @@ pub fn round_trip(
     clients: &[ExternalClient],
     mut log: impl FnMut(&CouplingRow),
 ) -> Result<Vec<CouplingRow>> {
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
-    rt.block_on(async {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.map_err(err)?;
-        let addr = listener.local_addr().map_err(err)?;
-        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let cfg = ServeConfig { drain: Duration::ZERO, ..Default::default() };
-        let server = tokio::spawn(serve(cfg, listener, async {
-            let _ = stop_rx.await;
-        }));
+    on_loopback(|addr| async move {
         let mut c = CalorClient::connect(format!("http://{addr}"))
             .await
             .map_err(err)?
@@ -369,9 +361,31 @@ pub fn round_trip(
                 rows.push(r);
             }
         }
-        let _ = stop_tx.send(());
-        server.await.map_err(err)??;
         Ok(rows)
+    })
+}
+
+/// Runs `body` on a runtime of its own with the address of a daemon served
+/// in this process on a loopback port; the daemon stops once `body` is done.
+pub fn on_loopback<T, F>(body: impl FnOnce(std::net::SocketAddr) -> F) -> Result<T>
+where
+    F: std::future::Future<Output = Result<T>>,
+{
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
+    rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.map_err(err)?;
+        let addr = listener.local_addr().map_err(err)?;
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let cfg = ServeConfig { drain: Duration::ZERO, ..Default::default() };
+        let server = tokio::spawn(serve(cfg, listener, async {
+            let _ = stop_rx.await;
+        }));
+        let out = body(addr).await;
+        let _ = stop_tx.send(());
+        let stopped = server.await.map_err(err)?;
+        let out = out?;
+        stopped?;
+        Ok(out)
     })
 }
 

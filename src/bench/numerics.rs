@@ -15,13 +15,10 @@
 //! k_s/k_f sets the solid; the Biot number Bi = (k_f / L_f) L_s / k_s sets
 //! L_f. Each configuration takes 5 coupling steps of Δt = 0.1 L_s² ρc_s / k_s.
 
-use std::time::Duration;
-
 use serde::Serialize;
 
 use calor::error::{CalorError, Result};
 use calor::service::proto::{self, calor_service_client::CalorServiceClient as CalorClient};
-use calor::service::server::{serve, ServeConfig};
 
 /// Solid length, width \[m\] and spacing \[m\].
 const LS: f64 = 0.02;
@@ -176,15 +173,7 @@ pub const METHODS: [&str; 4] = ["plain", "constant", "aitken", "iqn-ils"];
 /// Runs every configuration (k_s/k_f of `ratios` × Bi of `biots`), calling
 /// `log` with each row as it is done.
 pub fn study(ratios: &[f64], biots: &[f64], mut log: impl FnMut(&NumericsRow)) -> Result<Vec<NumericsRow>> {
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(err)?;
-    rt.block_on(async {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.map_err(err)?;
-        let addr = listener.local_addr().map_err(err)?;
-        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let cfg = ServeConfig { drain: Duration::ZERO, ..Default::default() };
-        let server = tokio::spawn(serve(cfg, listener, async {
-            let _ = stop_rx.await;
-        }));
+    super::coupling::on_loopback(|addr| async move {
         let mut c = CalorClient::connect(format!("http://{addr}")).await.map_err(err)?;
         let mut rows = Vec::new();
         for &ratio in ratios {
@@ -202,8 +191,6 @@ pub fn study(ratios: &[f64], biots: &[f64], mut log: impl FnMut(&NumericsRow)) -
                 rows.push(row);
             }
         }
-        let _ = stop_tx.send(());
-        let _ = server.await;
         Ok(rows)
     })
 }
