@@ -667,8 +667,7 @@ impl Session {
         self.just_committed = false;
         let heat_in = self.domain.heat_in() - q0;
         let e1 = self.domain.thermal_energy();
-        let window_heat =
-            self.window.as_ref().map_or(0.0, |w| w.pending_heat(|n| self.interfaces[n].spec.areas.clone()));
+        let window_heat = self.window.as_ref().map_or(0.0, |w| w.pending_heat(|n| &self.interfaces[n].spec.areas));
         Ok(StepOutput {
             time: self.committed_time(),
             substeps: self.domain.steps() - s0,
@@ -697,7 +696,7 @@ impl Session {
     fn open_window(&mut self, solid_dt: f64, fluxes: &[(String, &[f64])]) -> Result<Window> {
         let start_walls: BTreeMap<String, Vec<f64>> = self.wall_temperatures(&[])?.into_iter().collect();
         let c = self.domain.checkpoint();
-        let predicted = self.advance_with(fluxes.iter().map(|(n, q)| (n.clone(), q.to_vec())).collect(), solid_dt);
+        let predicted = self.advance_with(fluxes, solid_dt);
         let end_walls = predicted.and_then(|_| self.wall_temperatures(&[]));
         self.domain.rollback(&c)?;
         Ok(Window {
@@ -711,14 +710,15 @@ impl Session {
 
     /// Advances the solid by the window's length with its mean fluxes.
     fn close_window(&mut self, w: &Window) -> Result<()> {
-        let means = self.interfaces.keys().map(|n| (n.clone(), w.mean_flux(n))).collect();
-        self.advance_with(means, w.elapsed)
+        let means: Vec<(String, Vec<f64>)> = self.interfaces.keys().map(|n| (n.clone(), w.mean_flux(n))).collect();
+        let means: Vec<(String, &[f64])> = means.iter().map(|(n, q)| (n.clone(), q.as_slice())).collect();
+        self.advance_with(&means, w.elapsed)
     }
 
     /// Sets flux loads per interface (face values, registration order) and advances by `dt`.
-    fn advance_with(&mut self, fluxes: Vec<(String, Vec<f64>)>, dt: f64) -> Result<()> {
+    fn advance_with(&mut self, fluxes: &[(String, &[f64])], dt: f64) -> Result<()> {
         let mut mapped = Vec::with_capacity(fluxes.len());
-        for (name, q) in &fluxes {
+        for (name, q) in fluxes {
             mapped.push((name.as_str(), self.interfaces[name].element_loads(FaceLoads::Flux(q))?.0));
         }
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (*n, l.as_slice())).collect();

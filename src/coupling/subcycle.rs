@@ -53,7 +53,7 @@ impl Window {
     }
 
     /// Σ q A Δt_f not yet applied, with the faces' areas per interface \[J\].
-    pub fn pending_heat(&self, areas: impl Fn(&str) -> Vec<f64>) -> f64 {
+    pub fn pending_heat<'a>(&self, areas: impl Fn(&str) -> &'a [f64]) -> f64 {
         self.heat.iter().map(|(name, h)| h.iter().zip(areas(name)).map(|(h, a)| h * a).sum::<f64>()).sum()
     }
 
@@ -90,6 +90,6 @@ mod tests {
         }
         assert!(w.full());
         assert_eq!(w.mean_flux("a"), vec![150.0, 50.0]);
-        assert_eq!(w.pending_heat(|_| vec![2.0, 1.0]), 2.0 * 150.0 + 50.0);
+        assert_eq!(w.pending_heat(|_| &[2.0, 1.0]), 2.0 * 150.0 + 50.0);
     }
 }
