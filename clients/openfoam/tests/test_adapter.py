@@ -347,6 +347,23 @@ class WithOpenFOAM(unittest.TestCase):
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         return p.stdout + p.stderr
 
+    def plug_in(self, lib, out, *args):
+        """Allrun on the compiled plug-in ``lib`` into ``out``: its output."""
+        p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--adapter", "native", "--lib", lib, "--out", out, *args],
+                           capture_output=True, text=True, timeout=600, env=tutorial_env())
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        return p.stdout
+
+    def compare(self, run, mono, max_dtheta="0.01"):
+        """compare's bounds on ``run`` against ``mono``: max |dθ| ``max_dtheta``,
+        mean 0.003, plate-gas heat 1e-3 (the tutorial's acceptance figures)."""
+        c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
+                            "--monolithic", mono, "--png", os.path.join(self.tmp, "compare.png"),
+                            "--max-dtheta", max_dtheta, "--mean-dtheta", "0.003", "--max-energy", "1e-3"],
+                           capture_output=True, text=True, env=ADAPTER_ENV)
+        print(c.stdout, file=sys.stderr)
+        self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+
     def test_partitioned_matches_monolithic_on_the_coarse_mesh_openfoam(self):
         # The tutorial as Allrun runs it (robin exchange, 8 sub-iterations)
         # on the 42 x 8 mesh to t = 0.1 s, against chtMultiRegionFoam with
@@ -358,12 +375,7 @@ class WithOpenFOAM(unittest.TestCase):
         self.allrun(mono, "--end-time", "0.1", script="Allrun.monolithic")
         out = self.allrun(part, "--end-time", "0.1")
         self.assertIn("done at t = 0.1 s: 80 exchanges, 10 Calor steps committed", out)
-        p = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", part, "--monolithic",
-                            mono, "--png", os.path.join(self.tmp, "compare.png"), "--max-dtheta", "0.01",
-                            "--mean-dtheta", "0.003", "--max-energy", "1e-3"], capture_output=True, text=True,
-                           env=ADAPTER_ENV)
-        print(p.stdout, file=sys.stderr)
-        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.compare(part, mono)
 
     @unittest.skipUnless(os.environ.get("CALOR_OPENFOAM_LIB"), "the plug-in is not built (CALOR_OPENFOAM_LIB)")
     def test_the_plug_in_matches_monolithic_serial_and_on_two_ranks_openfoam(self):
@@ -384,17 +396,9 @@ class WithOpenFOAM(unittest.TestCase):
         runs = {}
         for np_ in ("1", "2"):
             run = os.path.join(self.tmp, f"native-{np_}")
-            p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--adapter", "native", "--lib", lib, "--mesh",
-                                "coarse", "--out", run, "--end-time", "0.1", "--iterations", "20", "--np", np_],
-                               capture_output=True, text=True, timeout=600, env=tutorial_env())
-            self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
-            self.assertIn(f"native adapter, {np_} rank(s)", p.stdout)
-            c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
-                                "--monolithic", mono, "--png", os.path.join(self.tmp, "compare.png"),
-                                "--max-dtheta", "0.01", "--mean-dtheta", "0.003", "--max-energy", "1e-3"],
-                               capture_output=True, text=True, env=ADAPTER_ENV)
-            print(c.stdout, file=sys.stderr)
-            self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+            out = self.plug_in(lib, run, "--mesh", "coarse", "--end-time", "0.1", "--iterations", "20", "--np", np_)
+            self.assertIn(f"native adapter, {np_} rank(s)", out)
+            self.compare(run, mono)
             runs[np_] = results.read_interface_csv(os.path.join(run, "interface.csv"))
         for t, serial in runs["1"].items():
             decomposed = runs["2"][t]
@@ -408,17 +412,9 @@ class WithOpenFOAM(unittest.TestCase):
         # step to 1 s, 0.0063, 0.0007, 1.9e-7), each step's count and last
         # residual in coupling.csv.
         run = os.path.join(self.tmp, "native-iqn")
-        p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--lib", lib, "--mesh", "coarse", "--out", run,
-                            "--end-time", "0.1", "--iterations", "20", "--scheme", "flux", "--acceleration",
-                            "iqn-ils", "--relaxation", "0.1", "--tolerance", "1e-4"],
-                           capture_output=True, text=True, timeout=600, env=tutorial_env())
-        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
-        c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
-                            "--monolithic", mono, "--png", os.path.join(self.tmp, "compare.png"),
-                            "--max-dtheta", "0.01", "--mean-dtheta", "0.003", "--max-energy", "1e-3"],
-                           capture_output=True, text=True, env=ADAPTER_ENV)
-        print(c.stdout, file=sys.stderr)
-        self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+        self.plug_in(lib, run, "--mesh", "coarse", "--end-time", "0.1", "--iterations", "20", "--scheme", "flux",
+                     "--acceleration", "iqn-ils", "--relaxation", "0.1", "--tolerance", "1e-4")
+        self.compare(run, mono)
         with open(os.path.join(run, "coupling.csv"), encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
         self.assertEqual(len(rows), 10)
@@ -442,18 +438,11 @@ class WithOpenFOAM(unittest.TestCase):
         mono = os.path.join(self.tmp, "duct-monolithic")
         self.allrun(mono, "--mesh", "duct", "--end-time", "0.05", "--iterations", "20", script="Allrun.monolithic")
         run = os.path.join(self.tmp, "duct-2")
-        p = subprocess.run([os.path.join(TUTORIAL, "Allrun"), "--lib", lib, "--mesh", "duct", "--out", run,
-                            "--end-time", "0.05", "--iterations", "20", "--np", "2"],
-                           capture_output=True, text=True, timeout=600, env=tutorial_env())
-        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
-        self.assertIn("native adapter, 2 rank(s)", p.stdout)
+        out = self.plug_in(lib, run, "--mesh", "duct", "--end-time", "0.05", "--iterations", "20", "--np", "2")
+        self.assertIn("native adapter, 2 rank(s)", out)
         log = open(os.path.join(run, "log.chtMultiRegionFoam"), encoding="utf-8").read()
         self.assertIn("(480 faces in 2 part(s)", log)
-        c = subprocess.run([sys.executable, os.path.join(TUTORIAL, "compare"), "--partitioned", run,
-                            "--monolithic", mono, "--max-dtheta", "0.02", "--mean-dtheta", "0.003",
-                            "--max-energy", "1e-3"], capture_output=True, text=True, env=ADAPTER_ENV)
-        print(c.stdout, file=sys.stderr)
-        self.assertEqual(c.returncode, 0, c.stdout + c.stderr)
+        self.compare(run, mono, max_dtheta="0.02")
 
     def test_stop_and_restart_continue_the_run_and_a_mismatched_pair_is_refused_openfoam(self):
         ref = os.path.join(self.tmp, "ref")
