@@ -628,7 +628,22 @@ async fn grid_slab(c: &mut Client, scene: &str) -> String {
 
 /// Coupling step k of the restart test (flux varies by face and step).
 fn restart_step(id: &str, k: usize, tentative: bool) -> proto::StepRequest {
-    step(id, 3.0, tentative, (0..15).map(|f| 1e4 + 500.0 * f as f64 + 1e3 * k as f64).collect())
+    step(id, 3.0, tentative, restart_flux(k))
+}
+
+/// The restart tests' flux of step k, varying by face and step [W/m²].
+fn restart_flux(k: usize) -> Vec<f64> {
+    (0..15).map(|f| 1e4 + 500.0 * f as f64 + 1e3 * k as f64).collect()
+}
+
+/// A resumed run against the same run without a restart: the last walls
+/// each answered and the whole fields, bit for bit.
+async fn assert_same_run(c: &mut Client, resumed: (&str, &[f64]), straight: (&str, &[f64])) {
+    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(resumed.1), bits(straight.1));
+    let (a, _) = field(c, resumed.0, proto::Field::Temperature, 0).await;
+    let (b, _) = field(c, straight.0, proto::Field::Temperature, 0).await;
+    assert_eq!(bits(&a), bits(&b));
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -666,11 +681,7 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
     for k in 0..6 {
         straight = c.step(restart_step(&fresh, k, false)).await.unwrap().into_inner().temperatures[0].t_wall.clone();
     }
-    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&resumed), bits(&straight));
-    let (a, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
-    let (b, _) = field(&mut c, &fresh, proto::Field::Temperature, 0).await;
-    assert_eq!(bits(&a), bits(&b));
+    assert_same_run(&mut c, (&id, &resumed), (&fresh, &straight)).await;
     // A deleted domain's state file goes with it.
     c.delete_domain(proto::DeleteDomainRequest { domain_id: id.clone() }).await.unwrap();
     assert!(!state.join(format!("{id}.h5")).exists());
@@ -703,8 +714,7 @@ async fn a_daemon_restart_with_a_state_folder_continues_a_coupled_run_bit_for_bi
 /// Sub-cycled step k: 0.5 s of flux (varying by face and step) into a
 /// window of 2 s.
 fn window_step(id: &str, k: usize) -> proto::StepRequest {
-    let q = (0..15).map(|f| 1e4 + 500.0 * f as f64 + 1e3 * k as f64).collect();
-    proto::StepRequest { solid_dt: Some(2.0), request_id: format!("w{k}"), ..step(id, 0.5, false, q) }
+    proto::StepRequest { solid_dt: Some(2.0), request_id: format!("w{k}"), ..step(id, 0.5, false, restart_flux(k)) }
 }
 
 /// A sub-cycled run stopped with its window part full and restarted from
@@ -749,11 +759,7 @@ async fn a_sub_cycled_window_survives_a_daemon_restart_bit_for_bit() {
     for k in 0..12 {
         straight = c.step(window_step(&fresh, k)).await.unwrap().into_inner().temperatures[0].t_wall.clone();
     }
-    let bits = |v: &[f64]| v.iter().map(|t| t.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&resumed), bits(&straight));
-    let (a, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
-    let (b, _) = field(&mut c, &fresh, proto::Field::Temperature, 0).await;
-    assert_eq!(bits(&a), bits(&b));
+    assert_same_run(&mut c, (&id, &resumed), (&fresh, &straight)).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
