@@ -52,8 +52,17 @@
 //! **Measuring h_f.** Within a coupling step (tentative steps of one Δt from
 //! the committed state), the flow code answers two wall vectors `x_k`,
 //! `x_{k+1}` with fluxes `q_k`, `q_{k+1}`; per face the least-squares secant
-//! over the pairs is `h_f = −Σ Δq Δx / Σ Δx²`. The sums of each committed
-//! step are kept with those of earlier steps, halved each step, so the
+//! over the pairs is `h_f = −Σ Δq Δx / Σ Δx²`, its sums pooled over the
+//! faces that share the face's wall elements
+//! ([`crate::coupling::InterfaceMap::neighbourhoods`]). The solid resolves
+//! the walls only at its elements, and where the flow's mesh is finer its
+//! faces answer each other's walls: a face's own secant is then
+//! `h_ff + Σ_g h_fg Δx_g/Δx_f`, which leaves the flow's response wherever
+//! the walls move unevenly (on a graded leading edge, measured: 1.6·10³ to
+//! 2.4·10⁴ W/(m² K) on neighbouring faces, and the iterations slowed
+//! fourfold). Pooled, it is a Rayleigh quotient of the neighbourhood's
+//! response, within its eigenvalues whatever the walls did. The sums of each committed
+//! step are kept with those of earlier steps, scaled by 0.9 each step, so the
 //! estimate follows a flow whose response drifts. A face whose walls barely
 //! moved (its Σ Δx² below 10⁻⁴ of the interface's largest) or whose secant
 //! is not positive takes the interface's area-weighted mean; without a
@@ -115,8 +124,13 @@ const MOVED: f64 = 1e-4;
 /// A relative change of a coefficient that makes the relaxed map another [-].
 pub(crate) const CHANGED: f64 = 0.05;
 
-/// How much of the earlier steps' sums each committed step keeps [-].
-const KEEP: f64 = 0.5;
+/// How much of the earlier steps' sums each committed step keeps [-]: a
+/// memory of about ten steps. The sums weigh each pair by its Δx², so the
+/// steps whose walls moved most dominate; with a memory of two steps (0.5)
+/// the tutorial's insulating plate, whose walls move by millikelvin once it
+/// has warmed, measured its faces from those small uneven moves and took
+/// 5.2 exchanges a step where 0.9 takes 3.7 (t ≤ 0.5 s).
+const KEEP: f64 = 0.9;
 
 /// Per face, the secant's sums Σ Δx² \[K²\] and Σ Δx Δq \[K W/m²\].
 #[derive(Debug, Clone, Default)]
@@ -153,6 +167,9 @@ pub(crate) struct Exchanger {
     config: Exchange,
     /// Face areas, canonical order \[m²\].
     areas: Vec<f64>,
+    /// Per face, the faces its secant is pooled over, with weights
+    /// ([`crate::coupling::InterfaceMap::neighbourhoods`]).
+    pool: Vec<Vec<(u32, f64)>>,
     state: State,
     /// The solid's conductance per face and the dt's bits it is for.
     solid: Option<(u64, Vec<f64>)>,
@@ -161,12 +178,14 @@ pub(crate) struct Exchanger {
 
 impl Exchanger {
     /// A fresh state for a checked `config` over faces of `areas`
-    /// (canonical order \[m²\]), the flow code holding `walls` \[K\].
-    pub fn new(config: Exchange, areas: Vec<f64>, walls: Vec<f64>) -> Exchanger {
+    /// (canonical order \[m²\]) whose secants are pooled over `pool`, the
+    /// flow code holding `walls` \[K\].
+    pub fn new(config: Exchange, areas: Vec<f64>, pool: Vec<Vec<(u32, f64)>>, walls: Vec<f64>) -> Exchanger {
         let n = areas.len();
         Exchanger {
             config,
             areas,
+            pool,
             state: State {
                 held: walls,
                 held_at_start: None,
@@ -272,8 +291,12 @@ impl Exchanger {
     fn coefficients(&self) -> Vec<f64> {
         let s = &self.state;
         let n = self.areas.len();
-        let xx: Vec<f64> = (0..n).map(|f| s.history.xx[f] + s.step.xx[f]).collect();
-        let xq: Vec<f64> = (0..n).map(|f| s.history.xq[f] + s.step.xq[f]).collect();
+        let own_xx: Vec<f64> = (0..n).map(|f| s.history.xx[f] + s.step.xx[f]).collect();
+        let own_xq: Vec<f64> = (0..n).map(|f| s.history.xq[f] + s.step.xq[f]).collect();
+        let pooled = |v: &[f64]| -> Vec<f64> {
+            self.pool.iter().map(|p| p.iter().map(|&(g, w)| w * v[g as usize]).sum()).collect()
+        };
+        let (xx, xq) = (pooled(&own_xx), pooled(&own_xq));
         let (axx, axq) = (0..n).fold((0.0, 0.0), |(a, b), f| (a + self.areas[f] * xx[f], b + self.areas[f] * xq[f]));
         let mean = if axx > 0.0 && -axq / axx > 0.0 { Some(-axq / axx) } else { None };
         let fallback = mean.or(self.config.fluid_h).unwrap_or(0.0);
@@ -343,6 +366,11 @@ impl Exchanger {
 mod tests {
     use super::*;
 
+    /// Each face pooled with itself only.
+    fn own(n: usize) -> Vec<Vec<(u32, f64)>> {
+        (0..n).map(|f| vec![(f as u32, 1.0)]).collect()
+    }
+
     /// A model face pair: the flow answers q = h_f (T_g − x), the solid
     /// x̃ = T_0 + q / h_s; the answer is the relaxed walls.
     fn iterate(ex: &mut Exchanger, h_f: &[f64], h_s: f64, tentative: bool, hold: bool) -> Vec<f64> {
@@ -368,7 +396,7 @@ mod tests {
         // on the other: the flux exchange diverges (factor −10, −100).
         let h_f = [1e4, 1e5];
         let h_s = 1e3;
-        let mut ex = Exchanger::new(Exchange { fluid_h: None }, vec![1.0, 2.0], vec![300.0; 2]);
+        let mut ex = Exchanger::new(Exchange { fluid_h: None }, vec![1.0, 2.0], own(2), vec![300.0; 2]);
         // First iteration: nothing measured, the flux exchange.
         iterate(&mut ex, &h_f, h_s, true, false);
         assert_eq!(ex.state.alpha, &[0.0, 0.0]);
@@ -393,7 +421,7 @@ mod tests {
     fn plain_steps_use_the_registered_conductance_and_stay_stable_where_the_flux_exchange_diverges() {
         let (h_f, h_s) = ([3e4], 1e3);
         // fluid_h twice the flow's: factor (6e4 − 3e4)/(6e4 + 1e3) ≈ 0.49.
-        let mut ex = Exchanger::new(Exchange { fluid_h: Some(6e4) }, vec![1.0], vec![300.0]);
+        let mut ex = Exchanger::new(Exchange { fluid_h: Some(6e4) }, vec![1.0], own(1), vec![300.0]);
         let mut err = Vec::new();
         for _ in 0..30 {
             let t = iterate(&mut ex, &h_f, h_s, false, false);
@@ -407,14 +435,50 @@ mod tests {
         // the ratio of two errors ~1e-5 and ~1e-8 of 100 K.
         assert!((rate - 3e4 / 6.1e4).abs() < 1e-6, "{rate}");
         // The flux exchange: −30 per exchange.
-        let mut flux = Exchanger::new(Exchange { fluid_h: None }, vec![1.0], vec![300.0]);
+        let mut flux = Exchanger::new(Exchange { fluid_h: None }, vec![1.0], own(1), vec![300.0]);
         let t = (0..3).map(|_| iterate(&mut flux, &h_f, h_s, false, false)[0]).last().unwrap();
         assert!((t - exact(h_f[0], h_s)).abs() > 1e3, "{t}");
     }
 
     #[test]
+    fn a_pooled_secant_stays_within_the_flows_response_where_a_faces_own_leaves_it() {
+        // Two faces that share their wall elements, and a flow whose flux at
+        // each face answers the other's wall too: q = −H x with H = [[a, b],
+        // [b, a]] (a finer flow mesh than the solid's, where the faces of one
+        // element see each other). The walls move unevenly, as iterations
+        // between faces do: face 0 little, face 1 much, alike in sign.
+        let (a, b) = (8e3, 3e3);
+        let steps = [[0.1, 1.0], [0.05, 0.8], [-0.02, -0.5]];
+        let run = |pool: Vec<Vec<(u32, f64)>>| {
+            let mut ex = Exchanger::new(Exchange { fluid_h: None }, vec![1.0, 1.0], pool, vec![300.0, 300.0]);
+            let mut x = [300.0, 300.0];
+            ex.begin();
+            for d in steps {
+                let q: Vec<f64> = (0..2).map(|f| -(a * x[f] + b * x[1 - f])).collect();
+                ex.record(&q, 1.0, true, false);
+                x = [x[0] + d[0], x[1] + d[1]];
+                ex.answered(x.to_vec());
+            }
+            let q: Vec<f64> = (0..2).map(|f| -(a * x[f] + b * x[1 - f])).collect();
+            ex.record(&q, 1.0, true, false);
+            ex.state.alpha.clone()
+        };
+        // Each face's own secant a + b Σ Δx_f Δx_g / Σ Δx_f² is outside the
+        // eigenvalues a ± b of H on face 0 (the walls it moved little while
+        // the other moved much).
+        let own = run(own(2));
+        assert!(own.iter().any(|&h| !(a - b..=a + b).contains(&h)), "{own:?}");
+        // Pooled, it is a Rayleigh quotient of H: within a ± b whatever the
+        // walls did (to round-off).
+        let pooled = run(vec![vec![(0, 1.0), (1, 1.0)]; 2]);
+        for h in &pooled {
+            assert!((a - b - 1e-6..=a + b + 1e-6).contains(h), "{pooled:?}");
+        }
+    }
+
+    #[test]
     fn a_face_that_did_not_move_takes_the_mean_and_rollback_and_undo_restore_the_state() {
-        let mut ex = Exchanger::new(Exchange { fluid_h: None }, vec![1.0, 1.0], vec![300.0, 300.0]);
+        let mut ex = Exchanger::new(Exchange { fluid_h: None }, vec![1.0, 1.0], own(2), vec![300.0, 300.0]);
         let q = [1e3, 1e3];
         ex.begin();
         ex.record(&q, 1.0, true, false);

@@ -517,6 +517,33 @@ impl InterfaceMap {
             .collect()
     }
 
+    /// Per face of the canonical order, the faces that share its wall
+    /// elements, with weights: Σ over the elements e its temperature reads
+    /// (weights w_fe) of |w_fe| times each feeding face's share of e's load.
+    /// The solid resolves the flow only at its elements, so quantities
+    /// measured per face are pooled over these neighbourhoods (the face
+    /// itself included; an unmatched face has none).
+    pub(crate) fn neighbourhoods(&self) -> Vec<Vec<(u32, f64)>> {
+        (0..self.faces())
+            .map(|f| {
+                let mut out: Vec<(u32, f64)> = Vec::new();
+                for &(e, w) in &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]] {
+                    out.extend(self.feeds(e as usize).map(|(g, s)| (g as u32, w.abs() * s)));
+                }
+                out.sort_by_key(|x| x.0);
+                out.dedup_by(|b, a| {
+                    if a.0 == b.0 {
+                        a.1 += b.1;
+                        true
+                    } else {
+                        false
+                    }
+                });
+                out
+            })
+            .collect()
+    }
+
     /// Per-face values in registration order, put in canonical order.
     pub(crate) fn to_canonical(&self, v: &[f64]) -> Vec<f64> {
         self.order.iter().map(|&r| v[r as usize]).collect()

@@ -422,7 +422,7 @@ impl Session {
         let exchanger = match &map.spec.exchange {
             Some(e) => {
                 let walls = solid_walls(&mut self.domain, &map)?;
-                Some(Exchanger::new(e.clone(), map.to_canonical(&map.spec.areas), walls))
+                Some(Exchanger::new(e.clone(), map.to_canonical(&map.spec.areas), map.neighbourhoods(), walls))
             }
             None => None,
         };

@@ -33,6 +33,24 @@ namespace
     std::abort(); // not reached: exit(FatalError) does not return
 }
 
+//- PIMPLE's outer correctors of a region: the larger of its own
+//  (system/<region>/fvSolution) and the case's (system/fvSolution, where
+//  chtMultiRegionFoam reads them); 1 without PIMPLE.
+Foam::label outerCorrectors(const Foam::fvMesh& mesh)
+{
+    using namespace Foam;
+    auto of = [](const dictionary& d)
+    {
+        return d.found("PIMPLE") ? d.subDict("PIMPLE").lookupOrDefault<label>("nOuterCorrectors", 1) : label(1);
+    };
+    const Time& time = mesh.time();
+    const IOdictionary top
+    (
+        IOobject("fvSolution", time.system(), time, IOobject::READ_IF_PRESENT, IOobject::NO_WRITE, false)
+    );
+    return max(of(mesh.solutionDict()), of(top));
+}
+
 } // End anonymous namespace
 
 
@@ -74,6 +92,7 @@ calorCoupledTemperatureFvPatchScalarField
     e.kappa = dict.get<scalar>("kappa");
     e.relaxation = dict.lookupOrDefault<scalar>("relaxation", e.relaxation);
     e.acceleration = dict.lookupOrDefault<word>("acceleration", e.acceleration);
+    e.reuse = dict.lookupOrDefault<label>("reuse", e.reuse);
     e.timeout = dict.lookupOrDefault<scalar>("timeout", e.timeout);
     e.log = dict.lookupOrDefault<fileName>("log", e.log);
     e.tolerance = dict.lookupOrDefault<scalar>("tolerance", e.tolerance);
@@ -162,6 +181,14 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::check
     {
         refuse("acceleration", "is `" + settings_.acceleration + "`; give none, constant, aitken or iqn-ils");
     }
+    if (dict.found("reuse") && !(settings_.reuse >= 0 && settings_.reuse <= 100))
+    {
+        refuse("reuse", "must be a whole number of time steps in 0-100");
+    }
+    if (dict.found("reuse") && settings_.acceleration != "iqn-ils")
+    {
+        refuse("reuse", "is IQN-ILS's: give it with `acceleration iqn-ils`");
+    }
     if (accelerationMethod() > 0 && !(settings_.tolerance > 0))
     {
         refuse("tolerance", "must be > 0 [K] with an acceleration: the interface residual at which the daemon "
@@ -213,7 +240,7 @@ std::string Foam::calorCoupledTemperatureFvPatchScalarField::shared() const
     const Settings& e = settings_;
     std::ostringstream out;
     out << "timeout " << e.timeout << ", tolerance " << e.tolerance << ", every " << e.every << ", acceleration "
-        << e.acceleration << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
+        << e.acceleration << ", reuse " << e.reuse << ", snapshots " << (e.snapshots ? "yes" : "no") << ", snapshot "
         << (e.snapshot.empty() ? std::string("(none)") : std::string(e.snapshot));
     return out.str();
 }
@@ -273,7 +300,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::gather(calor::Link& l) con
                 fail(patch().name(), "patch " + who + " couples to the domain of patch " + l.sharedBy
                                          + " with other settings (" + other->shared() + " against " + l.shared
                                          + "): the patches of one domain share timeout, tolerance, every, "
-                                         "snapshots and snapshot");
+                                         "acceleration, reuse, snapshots and snapshot");
             }
             for (const calor::Member& m : l.members)
             {
@@ -291,6 +318,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::gather(calor::Link& l) con
             m.boundary = e.boundary;
             m.flux = e.exchange == "flux" || e.exchange == "daemon";
             m.kappa = e.kappa;
+            m.defers = word(mesh.ddtScheme("default")) != "steadyState" && outerCorrectors(mesh) > 1;
             l.members.push_back(m);
         }
     }
@@ -407,7 +435,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
     if (accelerationMethod() > 0)
     {
         const calor_acceleration a{calor_acceleration_method(accelerationMethod()), settings_.relaxation,
-                                   settings_.tolerance, 0.0, -1, 0.0, 0};
+                                   settings_.tolerance, 0.0, int(settings_.reuse), 0.0, 0};
         s = calor_domain_set_acceleration(l.domain, &a);
         if (s != CALOR_OK)
         {
@@ -470,7 +498,10 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
         m.faces = n;
         m.a.assign(n, 0.0);
         m.b.assign(n, 0.0);
-        m.tw.assign(n, 0.0);
+        // The walls as the field holds them until a step answers.
+        const scalarField& held =
+            m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[m.mesh->boundary().findPatchID(m.patch)];
+        m.tw.assign(held.begin(), held.end());
         Info<< "calorCoupledTemperature: patch " << m.patch;
         if (m.mesh->name() != polyMesh::defaultRegion)
         {
@@ -488,9 +519,14 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
 }
 
 
-void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const scalar dt) const
+void Foam::calorCoupledTemperatureFvPatchScalarField::step
+(
+    calor::Link& l,
+    const scalar dt,
+    const label index,
+    const scalar t
+) const
 {
-    const Time& time = db().time();
     std::vector<calor_load> loads;
     // Each member's wall as its field holds it now (this patch's values of
     // this evaluation, another region's of its last), kept for the change
@@ -539,7 +575,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const
     {
         fail(patch().name(), calor::error(l, s, "calor_step"));
     }
-    l.timeIndex = time.timeIndex();
+    l.timeIndex = index;
+    l.owed = -1;
+    l.stepIndex = index;
+    l.stepTime = t;
+    l.stepIteration = l.iterations;
     ++l.iterations;
     ++l.steps;
     // Each member's heat rate from the wall into the fluid under these
@@ -605,6 +645,29 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::step(calor::Link& l, const
 }
 
 
+void Foam::calorCoupledTemperatureFvPatchScalarField::commit(calor::Link& l) const
+{
+    calor_status s = calor_commit(l.domain);
+    if (s != CALOR_OK)
+    {
+        fail(patch().name(), calor::error(l, s, "calor_commit"));
+    }
+    l.timeIndex = -1;
+    l.iterations = 0;
+    l.converged = false;
+}
+
+
+void Foam::calorCoupledTemperatureFvPatchScalarField::settle(calor::Link& l) const
+{
+    const Time& time = db().time();
+    // Its end time: this one, or one step back when a later step owes it.
+    const scalar t = l.owed == time.timeIndex() ? time.value() : time.value() - time.deltaTValue();
+    step(l, l.owedDt, l.owed, t);
+    commit(l);
+}
+
+
 void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
 {
     if (updated())
@@ -623,18 +686,19 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         fail(patch().name(), "this patch was not among the domain's patches when its coupling started");
     }
 
-    // A new time step commits the last one's iterations.
-    if (l.timeIndex >= 0 && l.timeIndex != time.timeIndex())
+    const label now = time.timeIndex();
+    // A new time step commits the last one's iterations, or sends and
+    // commits the step it owes.
+    if (l.timeIndex >= 0 && l.timeIndex != now)
     {
-        calor_status s = calor_commit(l.domain);
-        if (s != CALOR_OK)
-        {
-            fail(patch().name(), calor::error(l, s, "calor_commit"));
-        }
-        l.timeIndex = -1;
-        l.iterations = 0;
-        l.converged = false;
+        commit(l);
     }
+    if (l.owed >= 0 && l.owed != now)
+    {
+        settle(l);
+    }
+    const bool first = m->seen != now;
+    m->seen = now;
     // This patch has taken the last step's wall already (or none was
     // sent): a new coupling iteration, with every member's loads, unless
     // the last iteration of this time step moved the wall less than the
@@ -652,9 +716,18 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         }
         const bool converged = l.iterations > 0
             && (accelerationMethod() > 0 ? l.converged : settings_.tolerance > 0 && change < settings_.tolerance);
-        if (!converged)
+        if (first && m->defers)
         {
-            step(l, every*time.deltaTValue());
+            // The fluid has not been solved in this time step yet.
+            if (l.timeIndex != now)
+            {
+                l.owed = now;
+                l.owedDt = every*time.deltaTValue();
+            }
+        }
+        else if (!converged)
+        {
+            step(l, every*time.deltaTValue(), now, time.value());
         }
         else
         {
@@ -663,12 +736,15 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     }
     const bool fresh = m->taken != l.steps;
     m->taken = l.steps;
-    const scalarField Tp(*this);
-    // Accelerated, the daemon has relaxed the wall already.
-    const scalar omega = accelerationMethod() > 0 ? 1 : settings_.relaxation;
-    for (size_t f = 0; f < m->faces; ++f)
+    if (fresh)
     {
-        refValue()[f] = omega*m->tw[f] + (1 - omega)*Tp[f];
+        const scalarField Tp(*this);
+        // Accelerated, the daemon has relaxed the wall already.
+        const scalar omega = accelerationMethod() > 0 ? 1 : settings_.relaxation;
+        for (size_t f = 0; f < m->faces; ++f)
+        {
+            refValue()[f] = omega*m->tw[f] + (1 - omega)*Tp[f];
+        }
     }
     if (fresh && !settings_.log.empty() && Pstream::master())
     {
@@ -680,7 +756,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
             out << "exchange,step,time,iteration,wait_s,calor_s,residual_K,omega,plate_heat_W,patch,exchange_h\n";
         }
         out.precision(9);
-        out << l.steps - 1 << ',' << time.timeIndex() << ',' << time.value() << ',' << l.iterations - 1 << ",0,"
+        out << l.steps - 1 << ',' << l.stepIndex << ',' << l.stepTime << ',' << l.stepIteration << ",0,"
             << l.roundTrip << ',' << m->change << ',' << settings_.relaxation << ',' << m->heat << ','
             << patch().name() << ',' << m->exchangeH << '\n';
     }
@@ -700,14 +776,11 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     const bool writing = l && l->domain && time.writeTime();
     if (writing && l->timeIndex >= 0)
     {
-        calor_status s = calor_commit(l->domain);
-        if (s != CALOR_OK)
-        {
-            fail(patch().name(), calor::error(*l, s, "calor_commit"));
-        }
-        l->timeIndex = -1;
-        l->iterations = 0;
-        l->converged = false;
+        commit(*l);
+    }
+    if (writing && l->owed >= 0)
+    {
+        settle(*l);
     }
     // The committed solid of this write time, once (the field may be
     // written more than once), by the master: every rank's part of the
@@ -744,6 +817,10 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::write(Ostream& os) const
     os.writeEntry("kappa", settings_.kappa);
     os.writeEntry("relaxation", settings_.relaxation);
     os.writeEntry("acceleration", settings_.acceleration);
+    if (settings_.reuse >= 0)
+    {
+        os.writeEntry("reuse", settings_.reuse);
+    }
     os.writeEntry("timeout", settings_.timeout);
     os.writeEntry("tolerance", settings_.tolerance);
     os.writeEntry("every", settings_.every);

@@ -15,7 +15,16 @@ Description
     iteration with the loads of all of them (calorLink.H). Evaluations within one
     time step (PIMPLE outer correctors, chtMultiRegionFoam's energyCoupling
     loop) are coupling iterations of that step; the step is committed when
-    the next time step begins, at a write time, and at exit. In a decomposed
+    the next time step begins, at a write time, and at exit. Where a
+    transient run's time steps iterate (PIMPLE nOuterCorrectors > 1), the
+    first evaluation of a time step sends no step: the fluid there is still
+    that of the step before, so its loads would pair the walls of this step
+    with the fluid of the last one (the daemon's exchange and acceleration
+    measure the fluid's response from those pairs). The walls stay as the
+    step before left them until the fluid has been solved once; a time step
+    whose later evaluations sent nothing either (outer correctors cut short
+    by residualControl) sends its step at the next evaluation or write
+    time, with the loads the fluid ended it with. In a decomposed
     run every rank sends its own faces as one part of a partitioned
     interface: no rank gathers the patch.
 
@@ -47,6 +56,9 @@ Usage
                                         // the daemon accelerates the
                                         // iterations of each time step and
                                         // says when they have converged
+        reuse       8;                  // iqn-ils: earlier time steps whose
+                                        // iterations it reuses, 0-100
+                                        // (default: the daemon's, 8)
         timeout     60;                 // each call's deadline [s], > 0
         log         "calor-exchanges.csv"; // optional, case-relative: one
                                         // row per coupling iteration
@@ -96,6 +108,7 @@ class calorCoupledTemperatureFvPatchScalarField
         scalar kappa = -1;
         scalar relaxation = 1;
         word acceleration = "none";
+        label reuse = -1;
         scalar timeout = 60;
         fileName log;
         scalar tolerance = 0;
@@ -132,8 +145,14 @@ class calorCoupledTemperatureFvPatchScalarField
     void connect(calor::Link&) const;
 
     //- One coupling iteration of the domain with every member's loads,
-    //  a step of dt [s]
-    void step(calor::Link&, scalar dt) const;
+    //  a step of dt [s] of OpenFOAM's time step `index` ending at t [s]
+    void step(calor::Link&, scalar dt, label index, scalar t) const;
+
+    //- Commits the pending tentative step
+    void commit(calor::Link&) const;
+
+    //- The step a time step owes (see the description): sent and committed
+    void settle(calor::Link&) const;
 
 public:
 

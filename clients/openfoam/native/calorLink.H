@@ -54,6 +54,12 @@ struct Member
     scalar exchangeH = 0;
     //- The link's steps this member has taken its wall temperatures from
     long taken = 0;
+    //- Its first evaluation of a time step sends no step: a transient run
+    //  whose time steps iterate (PIMPLE nOuterCorrectors > 1), where that
+    //  evaluation still sees the fluid of the step before
+    bool defers = false;
+    //- OpenFOAM time index of its last evaluation (-1: none yet)
+    long seen = -1;
 };
 
 //- One domain's link: the connection, the domain handle (this process's part
@@ -73,6 +79,15 @@ struct Link
     long steps = 0;
     //- OpenFOAM time index of the pending tentative step (-1: none)
     long timeIndex = -1;
+    //- OpenFOAM time index of a time step whose first evaluation deferred
+    //  its step and that has sent none since (-1: none), and its step [s]
+    long owed = -1;
+    scalar owedDt = 0;
+    //- OpenFOAM time index, time [s] and iteration within it of the last
+    //  step sent (the log's)
+    long stepIndex = -1;
+    scalar stepTime = 0;
+    int stepIteration = 0;
     //- Coupling iterations (tentative steps) in the current time step
     int iterations = 0;
     //- Accelerated: the daemon said the last iteration converged

@@ -383,8 +383,8 @@ class WithOpenFOAM(unittest.TestCase):
         # 2 outer correctors and 20 energy sweeps per step (each a coupling
         # iteration), coarse mesh to t = 0.1 s, against the monolithic run
         # with the same sweeps: the tutorial's acceptance bounds (max |dθ|
-        # 0.01, mean 0.003, heat 1e-3); measured 0.0097 (the leading
-        # corner's first face), 0.0010, 7.2e-6. Decomposed on 2 ranks (each
+        # 0.01, mean 0.003, heat 1e-3); measured 0.0098 (the leading
+        # corner's first face), 0.0009, 3.8e-5. Decomposed on 2 ranks (each
         # couples its own faces, a partitioned interface) the same bounds,
         # and the serial run's wall temperatures to 1e-3 K: the gas's
         # intermediate solves stop at relTol 0.01 (p_rgh) and 0.1 (U), where
@@ -406,23 +406,26 @@ class WithOpenFOAM(unittest.TestCase):
             diff = float(np.abs(serial[:, 3] - decomposed[:, 3]).max())
             print(f"plug-in at t = {t}: 2 ranks against 1, max |dT| {diff:.2e} K", file=sys.stderr)
             self.assertLess(diff, 1e-3, f"t = {t}")
-        # Accelerated by the daemon (IQN-ILS, Dirichlet–Neumann: flux to
-        # Calor, ω 0.1, residual 1e-4 K): the same bounds in fewer
-        # exchanges than the 22 of the unaccelerated run (measured 5.4 a
-        # step to 1 s, 0.0063, 0.0007, 1.9e-7), each step's count and last
-        # residual in coupling.csv.
+        # The daemon's exchange under its IQN-ILS (ω 1, residual 1e-3 K):
+        # the same bounds in a fraction of the 21 exchanges a step of the
+        # run above, each step's count and last residual in coupling.csv.
+        # Measured: max 0.0040, mean 0.0003, heat 1.1e-4; 10, 7, 5
+        # exchanges in the first three steps (the gas's conductance not yet
+        # measured, the walls' first rise), then 2 or 3 (3.7 a step). Bound:
+        # every step from the fourth on in at most 3, the goal of the
+        # daemon's exchange (the fine mesh to 1 s: docs/openfoam.md).
         run = os.path.join(self.tmp, "native-iqn")
-        self.plug_in(lib, run, "--mesh", "coarse", "--end-time", "0.1", "--iterations", "20", "--scheme", "flux",
-                     "--acceleration", "iqn-ils", "--relaxation", "0.1", "--tolerance", "1e-4")
+        self.plug_in(lib, run, "--mesh", "coarse", "--end-time", "0.1", "--iterations", "20", "--scheme", "daemon",
+                     "--acceleration", "iqn-ils", "--relaxation", "1", "--tolerance", "1e-3")
         self.compare(run, mono)
         with open(os.path.join(run, "coupling.csv"), encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
         self.assertEqual(len(rows), 10)
         mean = sum(int(r["iterations"]) for r in rows) / len(rows)
-        print(f"plug-in with IQN-ILS: {mean:.2f} exchanges per step", file=sys.stderr)
-        self.assertLess(mean, 12, rows)
-        # A step that ran out of sweeps before converging shows its residual.
-        self.assertTrue(all(float(r["residual"]) <= 1e-4 or int(r["iterations"]) >= 20 for r in rows), rows)
+        print(f"plug-in, the daemon's exchange with IQN-ILS: {mean:.2f} exchanges per step", file=sys.stderr)
+        self.assertTrue(all(int(r["iterations"]) <= 3 for r in rows[3:]), rows)
+        # Every step converged within its sweeps.
+        self.assertTrue(all(float(r["residual"]) <= 1e-3 for r in rows), rows)
 
     def test_the_plug_in_on_the_3d_duct_on_two_ranks_openfoam(self):
         # The 3D case (--mesh duct: no-slip side walls, 480 interface faces

@@ -21,6 +21,7 @@ lib=""                 # --adapter native: libcalorOpenFOAM.so (default: clients
 tolerance=0            # --adapter native: [K] no more exchanges in a time step once one moved the wall less (0: never)
 every=20               # --steady: SIMPLE iterations between exchanges (calcFrequency)
 acceleration=none      # --adapter native: none, constant, aitken or iqn-ils (the daemon's; needs --tolerance > 0)
+reuse=""               # --adapter native, iqn-ils: earlier time steps reused (default: the daemon's)
 
 usage() {
   sed -n '2,/^$/s/^# \{0,1\}//p' "$0"
@@ -49,6 +50,7 @@ parse_options() {
       --lib) lib="$2"; shift 2 ;;
       --tolerance) tolerance="$2"; shift 2 ;;
       --acceleration) acceleration="$2"; shift 2 ;;
+      --reuse) reuse="$2"; shift 2 ;;
       -h|--help) usage 0 ;;
       *) echo "$(basename "$0"): unknown option $1" >&2; usage 2 ;;
     esac
@@ -63,6 +65,8 @@ parse_options() {
     { echo "--tolerance $tolerance: a temperature change ≥ 0 [K]" >&2; exit 2; }
   case "$acceleration" in none|constant|aitken|iqn-ils) ;;
     *) echo "--acceleration $acceleration: none, constant, aitken or iqn-ils" >&2; exit 2 ;; esac
+  [ -z "$reuse" ] || [[ "$reuse" =~ ^[0-9]+$ && "$reuse" -le 100 && "$acceleration" = iqn-ils ]] ||
+    { echo "--reuse $reuse: a whole number of time steps in 0-100, with --acceleration iqn-ils" >&2; exit 2; }
 }
 
 foam_env() {
