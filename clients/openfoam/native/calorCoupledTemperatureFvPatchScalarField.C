@@ -318,7 +318,8 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::gather(calor::Link& l) con
             m.boundary = e.boundary;
             m.flux = e.exchange == "flux" || e.exchange == "daemon";
             m.kappa = e.kappa;
-            m.defers = word(mesh.ddtScheme("default")) != "steadyState" && outerCorrectors(mesh) > 1;
+            m.defers = (e.exchange == "daemon" || e.acceleration != "none")
+                    && word(mesh.ddtScheme("default")) != "steadyState" && outerCorrectors(mesh) > 1;
             l.members.push_back(m);
         }
     }

@@ -15,13 +15,16 @@ Description
     iteration with the loads of all of them (calorLink.H). Evaluations within one
     time step (PIMPLE outer correctors, chtMultiRegionFoam's energyCoupling
     loop) are coupling iterations of that step; the step is committed when
-    the next time step begins, at a write time, and at exit. Where a
-    transient run's time steps iterate (PIMPLE nOuterCorrectors > 1), the
-    first evaluation of a time step sends no step: the fluid there is still
-    that of the step before, so its loads would pair the walls of this step
-    with the fluid of the last one (the daemon's exchange and acceleration
-    measure the fluid's response from those pairs). The walls stay as the
-    step before left them until the fluid has been solved once; a time step
+    the next time step begins, at a write time, and at exit. With the
+    daemon's exchange or an acceleration, where a transient run's time
+    steps iterate (PIMPLE nOuterCorrectors > 1), the first evaluation of a
+    time step sends no step: the fluid there is still that of the step
+    before, so its loads would pair the walls of this step with the fluid
+    of the last one, and the daemon measures (exchange) and models
+    (acceleration) the fluid's response from those pairs. The walls stay as
+    the step before left them until the fluid has been solved once (without
+    either, that first step is kept: a predictor, the solid advanced with
+    the loads of the step before); a time step
     whose later evaluations sent nothing either (outer correctors cut short
     by residualControl) sends its step at the next evaluation or write
     time, with the loads the fluid ended it with. In a decomposed

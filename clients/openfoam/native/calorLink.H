@@ -54,9 +54,10 @@ struct Member
     scalar exchangeH = 0;
     //- The link's steps this member has taken its wall temperatures from
     long taken = 0;
-    //- Its first evaluation of a time step sends no step: a transient run
-    //  whose time steps iterate (PIMPLE nOuterCorrectors > 1), where that
-    //  evaluation still sees the fluid of the step before
+    //- Its first evaluation of a time step sends no step: the daemon's
+    //  exchange or an acceleration in a transient run whose time steps
+    //  iterate (PIMPLE nOuterCorrectors > 1), where that evaluation still
+    //  sees the fluid of the step before
     bool defers = false;
     //- OpenFOAM time index of its last evaluation (-1: none yet)
     long seen = -1;

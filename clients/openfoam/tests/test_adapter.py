@@ -383,8 +383,8 @@ class WithOpenFOAM(unittest.TestCase):
         # 2 outer correctors and 20 energy sweeps per step (each a coupling
         # iteration), coarse mesh to t = 0.1 s, against the monolithic run
         # with the same sweeps: the tutorial's acceptance bounds (max |dθ|
-        # 0.01, mean 0.003, heat 1e-3); measured 0.0098 (the leading
-        # corner's first face), 0.0009, 3.8e-5. Decomposed on 2 ranks (each
+        # 0.01, mean 0.003, heat 1e-3); measured 0.0097 (the leading
+        # corner's first face), 0.0010, 7.2e-6. Decomposed on 2 ranks (each
         # couples its own faces, a partitioned interface) the same bounds,
         # and the serial run's wall temperatures to 1e-3 K: the gas's
         # intermediate solves stop at relTol 0.01 (p_rgh) and 0.1 (U), where
@@ -407,7 +407,7 @@ class WithOpenFOAM(unittest.TestCase):
             print(f"plug-in at t = {t}: 2 ranks against 1, max |dT| {diff:.2e} K", file=sys.stderr)
             self.assertLess(diff, 1e-3, f"t = {t}")
         # The daemon's exchange under its IQN-ILS (ω 1, residual 1e-3 K):
-        # the same bounds in a fraction of the 21 exchanges a step of the
+        # the same bounds in a fraction of the 22 exchanges a step of the
         # run above, each step's count and last residual in coupling.csv.
         # Measured: max 0.0040, mean 0.0003, heat 1.1e-4; 10, 7, 5
         # exchanges in the first three steps (the gas's conductance not yet
