@@ -210,6 +210,19 @@ fn robin_load(q: f64, h: f64, t: f64) -> ElementLoad {
     }
 }
 
+/// Sorts (index, weight) pairs by index and sums the weights of each index.
+fn merge_weights(v: &mut Vec<(u32, f64)>) {
+    v.sort_by_key(|x| x.0);
+    v.dedup_by(|b, a| {
+        if a.0 == b.0 {
+            a.1 += b.1;
+            true
+        } else {
+            false
+        }
+    });
+}
+
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> CalorError {
     CalorError::InvalidArgument { field: field.into(), reason: reason.into() }
 }
@@ -377,17 +390,7 @@ impl InterfaceMap {
             }
         }
         // One coefficient per (element, face).
-        for v in &mut feeds {
-            v.sort_by_key(|x| x.0);
-            v.dedup_by(|b, a| {
-                if a.0 == b.0 {
-                    a.1 += b.1;
-                    true
-                } else {
-                    false
-                }
-            });
-        }
+        feeds.iter_mut().for_each(merge_weights);
         quality.elements_without_faces = feeds.iter().filter(|v| v.is_empty()).count();
         let fed_area: f64 = feeds.iter().zip(&elems).filter(|(v, _)| !v.is_empty()).map(|(_, e)| e.area).sum();
         quality.solid_area = elems.iter().map(|e| e.area).sum();
@@ -530,15 +533,7 @@ impl InterfaceMap {
                 for &(e, w) in &self.to_face[self.to_face_ptr[f]..self.to_face_ptr[f + 1]] {
                     out.extend(self.feeds(e as usize).map(|(g, s)| (g as u32, w.abs() * s)));
                 }
-                out.sort_by_key(|x| x.0);
-                out.dedup_by(|b, a| {
-                    if a.0 == b.0 {
-                        a.1 += b.1;
-                        true
-                    } else {
-                        false
-                    }
-                });
+                merge_weights(&mut out);
                 out
             })
             .collect()
@@ -673,6 +668,29 @@ end_time = 1.0
             // A uniform flux stays uniform, on coarser, matching and finer faces.
             let (u, _) = map.element_loads(FaceLoads::Flux(&vec![5e3; map.faces()])).unwrap();
             assert!(u.iter().all(|l| matches!(l, ElementLoad::Flux(q) if (q - 5e3).abs() < 1e-9)), "{nx}x{ny}: {u:?}");
+        }
+    }
+
+    #[test]
+    fn a_neighbourhood_holds_the_face_and_those_sharing_its_elements_and_no_far_one() {
+        let (scene, geo) = slab();
+        // Faces of a quarter of the 1 cm particles' spacing: several a particle.
+        let map = InterfaceMap::build(&geo, 0, faces(40, 32, 0.0), scene.numerics.smoothing_length()).unwrap();
+        let hoods = map.neighbourhoods();
+        assert_eq!(hoods.len(), map.faces());
+        for (f, hood) in hoods.iter().enumerate() {
+            assert!(hood.iter().any(|&(g, _)| g as usize == f), "face {f} is not in its own neighbourhood");
+            assert!(hood.iter().all(|&(_, w)| w > 0.0 && w.is_finite()), "face {f}: {hood:?}");
+            assert!(hood.windows(2).all(|p| p[0].0 < p[1].0), "face {f}: not one weight a neighbour");
+            // More than the face itself, and only faces within two
+            // particles (the elements its temperature reads, and the faces
+            // that feed those).
+            assert!(hood.len() > 1, "face {f}");
+            let centre = |f: usize| map.spec.centres[map.order[f] as usize];
+            for &(g, _) in hood {
+                let d = (centre(g as usize) - centre(f)).length();
+                assert!(d < 0.03, "face {f}: neighbour {g} at {d} m");
+            }
         }
     }
 
