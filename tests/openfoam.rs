@@ -189,6 +189,25 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
             assert!(diff <= 1e-9, "{name}: {diff} K from the serial run");
         }
     }
+    // Every time step's only evaluation deferred (--owed: accelerated, with
+    // PIMPLE outer correctors that laplacianFoam ignores): each step is sent
+    // as the one its time step owes, at the next time step or write time,
+    // with the loads the bar ended it with, and the solid's time stays
+    // OpenFOAM's at every write (the split run restores the snapshot of
+    // t = 20 s). The steady wall as above (tolerance as above); the
+    // restarted run's first step starts from the walls the field was
+    // written with, one answer older than the uninterrupted run's, so it
+    // is compared with the exact wall only.
+    for (name, args) in [("owed-1", "--exchange flux --owed"), ("owed-split", "--exchange flux --owed --split 20")] {
+        let (ok, log, out) = bar(name, args, &daemon.addr);
+        assert!(ok, "{name}: {log}");
+        if args.contains("--split") {
+            assert!(log.contains(&format!("restored from snapshot \"{name}-interface-20.h5\" at t = 20")), "{name}: {log}");
+        }
+        let t = walls(&out);
+        assert_eq!(t.len(), 16, "{name}");
+        assert!(t.iter().all(|v| (v - exact).abs() < 1e-5), "{name}: {t:?} vs {exact}");
+    }
     // Stopped at t = 20 s (a write time, 0.012 K short of the steady wall)
     // and restarted from it to 40 s, serial and on 2 ranks: the
     // uninterrupted run's wall bit for bit (the field is written with 17

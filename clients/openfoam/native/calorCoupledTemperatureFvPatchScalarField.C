@@ -708,7 +708,17 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
     // iteration, a step of N pseudo time steps; in between the wall stays.
     const label every = settings_.every;
     const bool exchanging = every == 1 || (time.timeIndex() - time.startTimeIndex() - 1) % every == 0;
-    if (m->taken == l.steps && exchanging)
+    if (first && m->defers)
+    {
+        // The fluid has not been solved in this time step yet (the walls
+        // stay, or are those of the step just settled).
+        if (l.timeIndex != now)
+        {
+            l.owed = now;
+            l.owedDt = every*time.deltaTValue();
+        }
+    }
+    else if (m->taken == l.steps && exchanging)
     {
         scalar change = 0;
         for (const calor::Member& o : l.members)
@@ -717,16 +727,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::updateCoeffs()
         }
         const bool converged = l.iterations > 0
             && (accelerationMethod() > 0 ? l.converged : settings_.tolerance > 0 && change < settings_.tolerance);
-        if (first && m->defers)
-        {
-            // The fluid has not been solved in this time step yet.
-            if (l.timeIndex != now)
-            {
-                l.owed = now;
-                l.owedDt = every*time.deltaTValue();
-            }
-        }
-        else if (!converged)
+        if (!converged)
         {
             step(l, every*time.deltaTValue(), now, time.value());
         }
