@@ -8,7 +8,8 @@
 //!   the same coarse tutorial serial and on 2 ranks and its 3D duct on 2
 //!   ranks (test_adapter.py), and a
 //!   laplacianFoam bar against its exact steady state, serial and
-//!   decomposed, with its error paths.
+//!   decomposed, with its error paths, and the bar as a gas in
+//!   buoyantPimpleFoam and buoyantSimpleFoam.
 //!
 //! Needs the Python client and calor-openfoam installed in CALOR_PYTHON's
 //! environment (its console scripts beside it) and OpenFOAM (Debian's
@@ -119,7 +120,7 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
             .env("CALOR_DAEMON", daemon)
             .output()
             .unwrap();
-        let log = std::fs::read_to_string(out.join("log.laplacianFoam")).unwrap_or_default();
+        let log = std::fs::read_to_string(out.join("log.solver")).unwrap_or_default();
         (o.status.success(), format!("{}\n{log}", text(&o)), out)
     };
     let walls = |out: &Path| -> Vec<f64> {
@@ -204,6 +205,25 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
         if args.contains("--split") {
             assert!(log.contains(&format!("restored from snapshot \"{name}-interface-20.h5\" at t = 20")), "{name}: {log}");
         }
+        let t = walls(&out);
+        assert_eq!(t.len(), 16, "{name}");
+        assert!(t.iter().all(|v| (v - exact).abs() < 1e-5), "{name}: {t:?} vs {exact}");
+    }
+    // The bar as a gas at rest (tests/gas: the bar's conductivity and heat
+    // capacity, g = 0) in OpenFOAM's buoyant solvers: buoyantPimpleFoam, 3
+    // outer correctors a time step, each a coupling iteration (Robin, and
+    // the daemon's exchange, whose first evaluation of each step is
+    // deferred), and buoyantSimpleFoam with an exchange every 20 SIMPLE
+    // iterations. The same steady wall to the same tolerance (measured:
+    // 2.2e-7, 8.2e-7 and 1.5e-7 K off).
+    for (name, args) in [
+        ("gas-pimple", "--solver buoyantPimpleFoam --exchange robin"),
+        ("gas-pimple-daemon", "--solver buoyantPimpleFoam --exchange daemon"),
+        ("gas-simple", "--solver buoyantSimpleFoam --exchange robin"),
+    ] {
+        let (ok, log, out) = bar(name, args, &daemon.addr);
+        assert!(ok, "{name}: {log}");
+        assert!(log.contains("calorCoupledTemperature: patch interface coupled"), "{name}: {log}");
         let t = walls(&out);
         assert_eq!(t.len(), 16, "{name}");
         assert!(t.iter().all(|v| (v - exact).abs() < 1e-5), "{name}: {t:?} vs {exact}");
