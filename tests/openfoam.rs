@@ -203,7 +203,10 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
         let (ok, log, out) = bar(name, args, &daemon.addr);
         assert!(ok, "{name}: {log}");
         if args.contains("--split") {
-            assert!(log.contains(&format!("restored from snapshot \"{name}-interface-20.h5\" at t = 20")), "{name}: {log}");
+            assert!(
+                log.contains(&format!("restored from snapshot \"{name}-interface-20.h5\" at t = 20")),
+                "{name}: {log}"
+            );
         }
         let t = walls(&out);
         assert_eq!(t.len(), 16, "{name}");
