@@ -138,6 +138,16 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
         ("robin-2x", "--np 2 --along x --exchange robin"),
         ("flux-1", "--exchange flux"),
         ("flux-2", "--np 2 --exchange flux"),
+        // The bar as a gas at rest (tests/gas: the bar's conductivity and
+        // heat capacity, g = 0) in OpenFOAM's buoyant solvers:
+        // buoyantPimpleFoam, 3 outer correctors a time step, each a
+        // coupling iteration (Robin, and the daemon's exchange, whose first
+        // evaluation of each step is deferred), and buoyantSimpleFoam with
+        // an exchange every 20 SIMPLE iterations (measured: 2.2e-7, 8.2e-7
+        // and 1.5e-7 K off).
+        ("gas-pimple", "--solver buoyantPimpleFoam --exchange robin"),
+        ("gas-pimple-daemon", "--solver buoyantPimpleFoam --exchange daemon"),
+        ("gas-simple", "--solver buoyantSimpleFoam --exchange robin"),
     ] {
         let (ok, log, out) = bar(name, args, &daemon.addr);
         assert!(ok, "{name}: {log}");
@@ -208,25 +218,6 @@ fn the_compiled_plug_in_couples_serial_and_decomposed_runs_alike() {
                 "{name}: {log}"
             );
         }
-        let t = walls(&out);
-        assert_eq!(t.len(), 16, "{name}");
-        assert!(t.iter().all(|v| (v - exact).abs() < 1e-5), "{name}: {t:?} vs {exact}");
-    }
-    // The bar as a gas at rest (tests/gas: the bar's conductivity and heat
-    // capacity, g = 0) in OpenFOAM's buoyant solvers: buoyantPimpleFoam, 3
-    // outer correctors a time step, each a coupling iteration (Robin, and
-    // the daemon's exchange, whose first evaluation of each step is
-    // deferred), and buoyantSimpleFoam with an exchange every 20 SIMPLE
-    // iterations. The same steady wall to the same tolerance (measured:
-    // 2.2e-7, 8.2e-7 and 1.5e-7 K off).
-    for (name, args) in [
-        ("gas-pimple", "--solver buoyantPimpleFoam --exchange robin"),
-        ("gas-pimple-daemon", "--solver buoyantPimpleFoam --exchange daemon"),
-        ("gas-simple", "--solver buoyantSimpleFoam --exchange robin"),
-    ] {
-        let (ok, log, out) = bar(name, args, &daemon.addr);
-        assert!(ok, "{name}: {log}");
-        assert!(log.contains("calorCoupledTemperature: patch interface coupled"), "{name}: {log}");
         let t = walls(&out);
         assert_eq!(t.len(), 16, "{name}");
         assert!(t.iter().all(|v| (v - exact).abs() < 1e-5), "{name}: {t:?} vs {exact}");
