@@ -499,10 +499,7 @@ void Foam::calorCoupledTemperatureFvPatchScalarField::connect(calor::Link& l) co
         m.faces = n;
         m.a.assign(n, 0.0);
         m.b.assign(n, 0.0);
-        // The walls as the field holds them until a step answers.
-        const scalarField& held =
-            m.mesh->lookupObject<volScalarField>(m.field).boundaryField()[m.mesh->boundary().findPatchID(m.patch)];
-        m.tw.assign(held.begin(), held.end());
+        m.tw.assign(n, 0.0);
         Info<< "calorCoupledTemperature: patch " << m.patch;
         if (m.mesh->name() != polyMesh::defaultRegion)
         {
