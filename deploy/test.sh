@@ -92,9 +92,14 @@ part_docker() {
     tar -C "$tree" -c . | docker import - debian:bookworm-slim >/dev/null
   fi
   "$root/deploy/docker/build.sh" calor:test >"$work/build.log" 2>&1 || { cat "$work/build.log" >&2; return 1; }
-  mkdir -p "$work/out" && chmod 0777 "$work/out"
-  docker run --rm -v "$work/out:/out" calor:test run /usr/share/calor/scenes/seed-cube.toml --out /out/seed --quiet >"$work/seed.log" 2>&1 || { cat "$work/seed.log" >&2; return 1; }
-  test -s "$work/out/seed/result.h5"
+  # docs/deploy.md's run as written: out/ made by Docker (root's), then made
+  # beforehand by a user, whose the results must be.
+  (cd "$work" && docker run --rm -v "$PWD/out:/out" calor:test run /usr/share/calor/scenes/seed-cube.toml --out /out/seed-cube) >"$work/seed.log" 2>&1 || { cat "$work/seed.log" >&2; return 1; }
+  test -s "$work/out/seed-cube/result.h5" || { cat "$work/seed.log" >&2; echo "docker: no result" >&2; return 1; }
+  mkdir -p "$work/user/out" && chown 1234:1234 "$work/user/out"
+  (cd "$work/user" && docker run --rm -v "$PWD/out:/out" calor:test run /usr/share/calor/scenes/seed-cube.toml --out /out/seed-cube --quiet) >"$work/seed.log" 2>&1 || { cat "$work/seed.log" >&2; return 1; }
+  [ "$(stat -c %u:%g "$work/user/out/seed-cube/result.h5")" = 1234:1234 ] || { ls -ln "$work/user/out/seed-cube" >&2; echo "docker: the result is not out/'s owner's" >&2; return 1; }
+  if grep -qi error "$work/seed.log"; then cat "$work/seed.log" >&2; echo "docker: error lines on a working run" >&2; return 1; fi
   docker rm -f "$name" >/dev/null 2>&1 || true
   docker volume rm "$vol" >/dev/null 2>&1 || true
   docker run -d --name "$name" -p "127.0.0.1:$port:50051" -v "$vol:/var/lib/calor" calor:test >/dev/null
@@ -122,7 +127,7 @@ sys.exit(0 if '$id' in ids else 'restarted container lacks domain $id: %s' % ids
   docker stop -t 60 "$name" >/dev/null
   docker rm "$name" >/dev/null
   docker volume rm "$vol" >/dev/null
-  echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run, healthy, stopped with its state saved, restarted with domain $id"
+  echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run as documented (out/ Docker's and a user's), healthy, stopped with its state saved, restarted with domain $id"
 }
 
 part_podman() {

@@ -17,6 +17,9 @@ use calor::{Domain, Scene};
 #[derive(Parser)]
 #[command(name = "calor", version, about = "SPH heat conduction in solid walls, for conjugate heat transfer")]
 struct Cli {
+    /// Log lines on stderr: text for people, json (one object per line) for log collectors.
+    #[arg(long, global = true, value_enum, default_value_t = cmd::log::LogFormat::Text)]
+    log_format: cmd::log::LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -208,22 +211,20 @@ pub(crate) fn tempfile_dir() -> Result<PathBuf> {
 }
 
 fn main() -> std::process::ExitCode {
+    cmd::log::quiet_headless_vulkan();
     match real_main() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", cmd::log::report(&e));
             std::process::ExitCode::FAILURE
         }
     }
 }
 
 fn real_main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "calor=info".into()))
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    cmd::log::init(cli.log_format);
+    match cli.command {
         Command::Run { scene, restart, snapshot_every, out, backend, precision, quiet } => {
             let (mut d, label) = match (&scene, &restart) {
                 (Some(scene), _) => (load(scene, backend, precision)?, scene.display().to_string()),

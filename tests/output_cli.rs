@@ -245,3 +245,53 @@ fn later_bodies_win_overlaps_and_contacts_conduct() {
     assert!(b_rise > 0.0);
     assert!(d.energy_error() < 1e-10);
 }
+
+/// A first run as a newcomer makes it, on a machine with no desktop session:
+/// no error line for a fallback that works, one line that says which backend
+/// runs and why, log lines as JSON objects when asked, and an error that
+/// names its cause once.
+#[test]
+fn first_run_prints_no_error_lines_and_errors_say_their_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, small_scene()).unwrap();
+    let bin = env!("CARGO_BIN_EXE_calor");
+    let run = |extra: &[&str], out: &std::path::Path| {
+        Command::new(bin)
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(out)
+            .args(["--backend", "auto", "--quiet"])
+            .args(extra)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("NODEVICE_SELECT")
+            .env_remove("MESA_VK_DEVICE_SELECT")
+            .env("RUST_LOG", "calor=info")
+            .output()
+            .unwrap()
+    };
+    let r = run(&[], &dir.path().join("text"));
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{stderr}");
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.to_lowercase().contains("error")).collect();
+    assert!(errors.is_empty(), "error lines on a working run:\n{stderr}");
+    let backend: Vec<&str> = stderr.lines().filter(|l| l.contains(" INFO ") && l.contains("backend")).collect();
+    assert_eq!(backend.len(), 1, "one INFO line names the backend:\n{stderr}");
+
+    let j = run(&["--log-format", "json"], &dir.path().join("json"));
+    let stderr = String::from_utf8_lossy(&j.stderr);
+    assert!(j.status.success(), "{stderr}");
+    let events: Vec<serde_json::Value> =
+        stderr.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}"))).collect();
+    assert!(events.iter().any(|e| e["fields"]["message"] == "domain built" && e["level"] == "INFO"), "{stderr}");
+
+    // An output folder below a file: the OS's reason, once.
+    let b = run(&[], &scene.join("out"));
+    let stderr = String::from_utf8_lossy(&b.stderr);
+    assert!(!b.status.success());
+    let cause = std::io::Error::from_raw_os_error(20).to_string(); // ENOTDIR
+    let last = stderr.lines().last().unwrap_or_default();
+    assert!(last.starts_with("error: ") && last.contains(&cause), "{stderr}");
+    assert_eq!(last.matches(&cause).count(), 1, "the cause said more than once: {last}");
+}

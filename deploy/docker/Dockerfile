@@ -3,12 +3,14 @@
 #   cargo build --release
 #   deploy/docker/build.sh [--gpu] [TAG]      # stages the binary and scenes, runs docker build
 #
-# ENTRYPOINT is `calor`; the default command serves the coupling service on
+# ENTRYPOINT runs `calor` as the owner of the folder the command writes to
+# (entrypoint.sh: the daemon as `calor`, uid 10001, on its state volume; a
+# run as the owner of its --out mount); the default command serves the coupling service on
 # 0.0.0.0:50051 with its state (saved domains, batch results) on the volume
 # /var/lib/calor. Any other `calor` command line replaces it:
 #
 #   docker run -d --name calor -p 50051:50051 -v calor-state:/var/lib/calor calor
-#   docker run --rm -v "$PWD/out:/out" calor run /usr/share/calor/scenes/seed-cube.toml --out /out/seed-cube
+#   mkdir -p out && docker run --rm -v "$PWD/out:/out" calor run /usr/share/calor/scenes/seed-cube.toml --out /out/seed-cube
 #
 # GPU=1 adds the Vulkan loader; the NVIDIA container toolkit then mounts the
 # driver and its Vulkan ICD into the container (docker run --gpus all), which
@@ -28,7 +30,7 @@ ENV NVIDIA_VISIBLE_DEVICES=all \
     RUST_LOG=calor=info
 COPY calor /usr/local/bin/calor
 COPY scenes/ /usr/share/calor/scenes/
-USER calor
+COPY entrypoint.sh /usr/local/bin/calor-entrypoint
 WORKDIR /var/lib/calor
 VOLUME ["/var/lib/calor"]
 EXPOSE 50051
@@ -37,5 +39,5 @@ EXPOSE 50051
 STOPSIGNAL SIGTERM
 HEALTHCHECK --interval=10s --timeout=5s --start-period=5s --retries=3 \
     CMD ["calor", "health", "--address", "127.0.0.1:50051", "--timeout", "4"]
-ENTRYPOINT ["calor"]
+ENTRYPOINT ["/usr/local/bin/calor-entrypoint"]
 CMD ["serve", "--listen", "0.0.0.0:50051", "--state-dir", "/var/lib/calor/domains", "--batch-dir", "/var/lib/calor/batch", "--drain", "1"]

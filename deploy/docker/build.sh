@@ -16,4 +16,5 @@ cp "$bin" "$ctx/calor"
 strip "$ctx/calor" 2>/dev/null || true
 cp -r "$root/scenes" "$ctx/scenes"
 cp "$root/deploy/docker/Dockerfile" "$ctx/Dockerfile"
+cp "$root/deploy/docker/entrypoint.sh" "$ctx/entrypoint.sh"
 docker build --build-arg GPU="$gpu" --build-arg BASE="${BASE:-debian:bookworm-slim}" -t "$tag" "$ctx"

@@ -2,5 +2,6 @@
 
 pub mod bench;
 pub mod health;
+pub mod log;
 pub mod serve;
 pub mod study;

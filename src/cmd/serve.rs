@@ -53,6 +53,11 @@ pub struct ServeArgs {
     /// Folder of batch results (`<dir>/<job>/result.h5`).
     #[arg(long, default_value = "calor-batch")]
     pub batch_dir: PathBuf,
+    /// Serves Prometheus metrics at http://ADDR/metrics (port 0: any free
+    /// port; the address is printed on the second line). The series are in
+    /// docs/operations.md.
+    #[arg(long, value_name = "ADDR")]
+    pub metrics: Option<String>,
     /// Seconds health reports NOT_SERVING before the server stops on SIGTERM [s] (≥ 0).
     #[arg(long, default_value_t = 1.0)]
     pub drain: f64,
@@ -107,6 +112,13 @@ pub fn run(a: ServeArgs) -> Result<()> {
         (Some(c), Some(k)) => Some((read(c, "TLS certificate")?, read(k, "TLS key")?)),
         _ => None,
     };
+    let metrics = match &a.metrics {
+        Some(addr) => {
+            Some(std::net::TcpListener::bind(addr).with_context(|| format!("--metrics: listening on {addr}"))?)
+        }
+        None => None,
+    };
+    let metrics_addr = metrics.as_ref().map(|l| l.local_addr()).transpose()?;
     let cfg = ServeConfig {
         token,
         tls,
@@ -116,6 +128,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         base_dir: std::env::current_dir()?,
         drain: Duration::from_secs_f64(a.drain),
         save_every: a.save_every.map(Duration::from_secs_f64),
+        metrics,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     rt.block_on(async move {
@@ -124,6 +137,10 @@ pub fn run(a: ServeArgs) -> Result<()> {
         let addr = listener.local_addr()?;
         // The first line on stdout is the address (tests and scripts read it).
         println!("calor serve: listening on {addr}");
+        if let Some(m) = metrics_addr {
+            println!("calor serve: metrics on http://{m}/metrics");
+            tracing::info!(addr = %m, "serving /metrics");
+        }
         tracing::info!(%addr, tls = cfg.tls.is_some(), token = cfg.token.is_some(), "serving calor.v1");
         let shutdown = async {
             let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())

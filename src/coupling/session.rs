@@ -135,6 +135,8 @@ pub(crate) struct StepOutput {
     pub tentative: bool,
     /// CG iterations.
     pub cg_iterations: u64,
+    /// RKL2 stages taken (0 with the other integrators) [-].
+    pub rkl2_stages: u64,
     /// Device→host bytes the step read back (0 on the CPU backend) \[bytes\].
     pub readback_bytes: u64,
     /// Wall time of setting the loads and advancing \[s\].
@@ -585,8 +587,13 @@ impl Session {
             })
             .collect();
         let perturbed = self.perturbed_walls(input, &mapped, &probe, &before);
-        let (e0, q0, s0, c0) =
-            (before.energy(), self.domain.heat_in(), self.domain.steps(), self.domain.cg_iterations());
+        let (e0, q0, s0, c0, g0) = (
+            before.energy(),
+            self.domain.heat_in(),
+            self.domain.steps(),
+            self.domain.cg_iterations(),
+            self.domain.stages(),
+        );
         let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
         let r = perturbed.and_then(|p| {
             self.domain.set_coupled_many(&sets)?;
@@ -668,6 +675,7 @@ impl Session {
             total_error: relative_balance(e1, self.domain.heat_in()),
             tentative: input.tentative,
             cg_iterations,
+            rkl2_stages: self.domain.stages() - g0,
             readback_bytes: self.domain.readback_bytes() - read0,
             compute_seconds,
             server_seconds: verb.elapsed().as_secs_f64(),
@@ -767,8 +775,13 @@ impl Session {
             }
         }
         let read0 = self.domain.readback_bytes();
-        let (s0, c0, q0, e0) =
-            (self.domain.steps(), self.domain.cg_iterations(), self.domain.heat_in(), self.domain.thermal_energy());
+        let (s0, c0, q0, e0, g0) = (
+            self.domain.steps(),
+            self.domain.cg_iterations(),
+            self.domain.heat_in(),
+            self.domain.thermal_energy(),
+            self.domain.stages(),
+        );
         let started = Instant::now();
         let before = self.window.clone();
         let mut window = match self.window.take() {
@@ -814,6 +827,7 @@ impl Session {
             total_error: relative_balance(e1, self.domain.heat_in()),
             tentative: false,
             cg_iterations: self.domain.cg_iterations() - c0,
+            rkl2_stages: self.domain.stages() - g0,
             readback_bytes: self.domain.readback_bytes() - read0,
             compute_seconds: started.elapsed().as_secs_f64(),
             server_seconds: verb.elapsed().as_secs_f64(),

@@ -10,6 +10,7 @@ use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
 use super::batch::{Batches, RunRecord, RunState};
+use super::layer::CallNote;
 use super::proto::{self, calor_service_server::CalorService as Calor};
 use super::registry::{BoundarySurface, DomainSummary, FieldKind, InterfaceValues, Registry, StepInput};
 use crate::coupling::acceleration::Convergence;
@@ -422,6 +423,7 @@ impl Calor for CalorService {
 
     async fn step(&self, r: Request<proto::StepRequest>) -> Reply<proto::StepResponse> {
         let deadline = deadline(r.metadata());
+        let note = r.extensions().get::<CallNote>().cloned();
         let r = r.into_inner();
         let mut loads = Vec::with_capacity(r.loads.len());
         for (i, l) in r.loads.into_iter().enumerate() {
@@ -444,7 +446,11 @@ impl Calor for CalorService {
             solid_dt: r.solid_dt,
         };
         let (part, wait) = (part(r.part)?, self.part_wait(deadline));
+        let core = std::time::Instant::now();
         let out = within(deadline, self.registry.step_part(&r.domain_id, input, part, wait)).await?;
+        if let Some(note) = note {
+            note.step(&r.domain_id, core.elapsed());
+        }
         Ok(Response::new(proto::StepResponse {
             time: out.time,
             substeps: out.substeps,

@@ -4,6 +4,8 @@
 //! - `batch`: batch runs of whole scenes;
 //! - `gather`: the rendezvous of a partitioned participant's parts;
 //! - `grpc`: the thin adapter (validate, convert, call the core);
+//! - `metrics`: the Prometheus series `calor serve --metrics` serves, and
+//!   `layer`, which counts and times every call;
 //! - `status`: the one mapping of [`crate::CalorError`] to gRPC status codes;
 //! - [`server`]: health, reflection, authentication, TLS, limits, shutdown
 //!   (the public entry point, [`server::serve`]).
@@ -11,6 +13,8 @@
 pub(crate) mod batch;
 pub(crate) mod gather;
 pub(crate) mod grpc;
+pub(crate) mod layer;
+pub(crate) mod metrics;
 pub(crate) mod registry;
 pub mod server;
 pub(crate) mod status;

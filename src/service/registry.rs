@@ -20,6 +20,7 @@ use glam::DVec3;
 use tokio::sync::oneshot;
 
 use super::gather::{Gatherer, Key};
+use super::metrics::Metrics;
 use super::Limits;
 use crate::backend::Cancel;
 use crate::coupling::parts::{self, Part};
@@ -60,6 +61,8 @@ pub(crate) struct DomainSummary {
     pub committed_time: f64,
     /// Registered interfaces (boundary names).
     pub interfaces: Vec<String>,
+    /// Relative energy balance error since t = 0 [-].
+    pub energy_error: f64,
 }
 
 impl DomainSummary {
@@ -142,6 +145,15 @@ impl PartRegistration {
 struct Saver {
     dir: Option<PathBuf>,
     every: Option<std::time::Duration>,
+    metrics: Arc<Metrics>,
+}
+
+/// Writes a snapshot to `path`, timed and sized for the metrics.
+fn write_snapshot(metrics: &Metrics, snap: Result<Snapshot>, path: &Path) -> Result<()> {
+    let t = std::time::Instant::now();
+    snap?.write(path)?;
+    metrics.snapshot(true, t.elapsed(), std::fs::metadata(path).map_or(0, |m| m.len()));
+    Ok(())
 }
 
 impl Saver {
@@ -154,8 +166,7 @@ impl Saver {
         if e.pending() || saved.elapsed() < every {
             return;
         }
-        let r = e.snapshot().and_then(|s| s.write(&dir.join(format!("{}.h5", slot.id))));
-        match r {
+        match write_snapshot(&self.metrics, e.snapshot(), &dir.join(format!("{}.h5", slot.id))) {
             Ok(()) => {
                 *saved = std::time::Instant::now();
                 tracing::debug!(domain = %slot.id, time = e.domain().time(), "saved");
@@ -189,6 +200,7 @@ impl Slot {
             pending: e.pending(),
             committed_time: e.committed_time(),
             interfaces: e.interfaces().map(|m| m.spec.boundary.clone()).collect(),
+            energy_error: d.energy_error(),
         };
         *self.summary.lock().unwrap_or_else(|p| p.into_inner()) = s;
     }
@@ -210,6 +222,8 @@ pub(crate) struct Registry {
     base_dir: PathBuf,
     /// Periodic saves to the state folder (see [`super::server::ServeConfig::save_every`]).
     pub(crate) save_every: Option<std::time::Duration>,
+    /// What `/metrics` serves.
+    pub(crate) metrics: Arc<Metrics>,
 }
 
 fn not_found(kind: &'static str, name: &str) -> CalorError {
@@ -261,12 +275,13 @@ impl Registry {
             state_dir,
             base_dir,
             save_every: None,
+            metrics: Arc::new(Metrics::new()),
         }
     }
 
     /// What a worker needs to save a domain after its step (see [`Saver::after`]).
     fn saver(&self) -> Saver {
-        Saver { dir: self.state_dir.clone(), every: self.save_every }
+        Saver { dir: self.state_dir.clone(), every: self.save_every, metrics: self.metrics.clone() }
     }
 
     /// The limits in force.
@@ -401,6 +416,7 @@ impl Registry {
     /// at the next start; answers the bytes freed.
     pub(crate) fn delete(&self, id: &str) -> Result<u64> {
         let slot = self.map().remove(id).ok_or_else(|| not_found("domain", id))?;
+        self.metrics.forget(id);
         if let Some(dir) = &self.state_dir {
             for ext in ["h5", "xdmf"] {
                 let _ = std::fs::remove_file(dir.join(format!("{id}.{ext}")));
@@ -502,6 +518,9 @@ impl Registry {
             let r = e.step(&input, max_substeps);
             e.set_cancel(Cancel::default());
             let ok = r.is_ok();
+            if let Ok(out) = &r {
+                saver.metrics.stepped(&slot.id, out);
+            }
             // The summary shows the step before its caller reads the answer.
             slot.refresh(&e);
             if tx.send(r).is_err() && ok {
@@ -533,6 +552,15 @@ impl Registry {
         part: Part,
         wait: std::time::Duration,
     ) -> Result<StepOutput> {
+        let t = std::time::Instant::now();
+        let r = self.step_any(id, input, part, wait).await;
+        if let Ok(out) = &r {
+            self.metrics.phases(id, out.server_seconds, t.elapsed());
+        }
+        r
+    }
+
+    async fn step_any(&self, id: &str, input: StepInput, part: Part, wait: std::time::Duration) -> Result<StepOutput> {
         if part.is_whole() {
             return self.step(id, input).await;
         }
@@ -564,7 +592,10 @@ impl Registry {
                 if r.is_ok() && cancel.is_cancelled() {
                     tracing::info!(domain = %s.id, "a part left before the collective step ended: rolled back");
                     e.undo_step()?;
-                } else if r.is_ok() {
+                } else if let Ok(outs) = &r {
+                    if let Some(out) = outs.first() {
+                        saver.metrics.stepped(&s.id, out);
+                    }
                     saver.after(&s, &e);
                 }
                 s.refresh(&e);
@@ -696,8 +727,9 @@ impl Registry {
         let name = name.unwrap_or_else(|| format!("{id}.h5"));
         safe_name("name", &name)?;
         let path = self.state_dir()?.join(&name);
+        let metrics = self.metrics.clone();
         self.with(id, move |e| {
-            e.snapshot()?.write(&path)?;
+            write_snapshot(&metrics, e.snapshot(), &path)?;
             Ok((path, e.domain().time()))
         })
         .await
@@ -716,8 +748,9 @@ impl Registry {
         if !path.is_file() {
             return Err(not_found("snapshot", name));
         }
-        let budget = self.budget();
-        let session = cancellable(move |cancel| restore_file(&path, backend, precision, budget, cancel)).await?;
+        let (budget, metrics) = (self.budget(), self.metrics.clone());
+        let session =
+            cancellable(move |cancel| restore_file(&metrics, &path, backend, precision, budget, cancel)).await?;
         self.insert(self.new_id(), session)
     }
 
@@ -729,7 +762,8 @@ impl Registry {
         let slots: Vec<Arc<Slot>> = self.map().values().cloned().collect();
         let mut saved = 0;
         for slot in &slots {
-            let r = slot.lock().and_then(|mut e| e.settle_for_snapshot()?.write(&dir.join(format!("{}.h5", slot.id))));
+            let path = dir.join(format!("{}.h5", slot.id));
+            let r = slot.lock().and_then(|mut e| write_snapshot(&self.metrics, e.settle_for_snapshot(), &path));
             match r {
                 Ok(()) => saved += 1,
                 Err(err) => tracing::error!(domain = %slot.id, %err, "domain not saved at shutdown"),
@@ -754,7 +788,7 @@ impl Registry {
             if !id.starts_with('d') || safe_name("id", id).is_err() {
                 continue;
             }
-            match restore_file(&p, None, None, self.budget(), &Cancel::default())
+            match restore_file(&self.metrics, &p, None, None, self.budget(), &Cancel::default())
                 .and_then(|session| self.insert(id.to_string(), session))
             {
                 Ok(_) => ids.push(id.to_string()),
@@ -766,13 +800,16 @@ impl Registry {
 }
 
 fn restore_file(
+    metrics: &Metrics,
     path: &Path,
     backend: Option<BackendKind>,
     precision: Option<Precision>,
     budget: Budget,
     cancel: &Cancel,
 ) -> Result<Session> {
+    let t = std::time::Instant::now();
     let snap = Snapshot::read_within(path, budget)?;
+    metrics.snapshot(false, t.elapsed(), std::fs::metadata(path).map_or(0, |m| m.len()));
     cancel.check()?;
     let d = snap.restore_within(backend, precision, budget, cancel)?;
     Session::restore(d, snap)

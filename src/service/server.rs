@@ -21,13 +21,14 @@ use tonic::{Request, Status};
 
 use super::batch::Batches;
 use super::grpc::CalorService;
+use super::layer::CallLayer;
 use super::proto::calor_service_server::CalorServiceServer as CalorServer;
 use super::registry::Registry;
 use super::Limits;
 use crate::error::{CalorError, Result};
 
 /// How a daemon is set up.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ServeConfig {
     /// Bearer token every Calor call must carry (`authorization: Bearer <token>`);
     /// health and reflection stay open.
@@ -48,6 +49,9 @@ pub struct ServeConfig {
     /// step or commit that ends this long after its last save \[s\]. Default
     /// none (saved at shutdown only); range > 0.
     pub save_every: Option<Duration>,
+    /// Where `/metrics` is served (Prometheus' text exposition,
+    /// `docs/operations.md`); none: not served.
+    pub metrics: Option<std::net::TcpListener>,
 }
 
 impl Default for ServeConfig {
@@ -61,6 +65,7 @@ impl Default for ServeConfig {
             base_dir: PathBuf::from("."),
             drain: Duration::from_secs(1),
             save_every: None,
+            metrics: None,
         }
     }
 }
@@ -105,6 +110,18 @@ pub async fn serve(cfg: ServeConfig, listener: TcpListener, shutdown: impl Futur
         }
     }
     let batches = Arc::new(Batches::new(cfg.batch_dir.clone()));
+    let (metrics_stop, metrics_stopped) = tokio::sync::oneshot::channel::<()>();
+    if let Some(l) = cfg.metrics {
+        let l = l
+            .set_nonblocking(true)
+            .and_then(|()| TcpListener::from_std(l))
+            .map_err(|e| startup(format!("metrics listener: {e}")))?;
+        let (r, b) = (registry.clone(), batches.clone());
+        let page = Arc::new(move || r.metrics.render(&r.list(), &b));
+        tokio::spawn(super::metrics::serve_http(l, page, async {
+            let _ = metrics_stopped.await;
+        }));
+    }
     let svc = CalorService { registry: registry.clone(), batches: batches.clone() };
     let calor = CalorServer::new(svc)
         .max_decoding_message_size(cfg.limits.max_message)
@@ -124,7 +141,7 @@ pub async fn serve(cfg: ServeConfig, listener: TcpListener, shutdown: impl Futur
         .build_v1alpha()
         .map_err(|e| startup(format!("reflection: {e}")))?;
 
-    let mut builder = Server::builder();
+    let mut builder = Server::builder().layer(CallLayer { metrics: registry.metrics.clone() });
     if let Some((cert, key)) = &cfg.tls {
         builder = builder
             .tls_config(ServerTlsConfig::new().identity(Identity::from_pem(cert, key)))
@@ -158,6 +175,7 @@ pub async fn serve(cfg: ServeConfig, listener: TcpListener, shutdown: impl Futur
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+    let _ = metrics_stop.send(());
     if cfg.state_dir.is_some() {
         let r = registry.clone();
         let n = tokio::task::spawn_blocking(move || r.save_all()).await.map_err(|e| startup(e.to_string()))??;

@@ -1,0 +1,159 @@
+//! The layer every call passes through: it counts the call by method and
+//! gRPC status code when its response has been sent, times it, and gives a
+//! step's handler a [`CallNote`] through which the step's transport share
+//! is measured ([`super::metrics`]).
+
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::{Arc, Mutex};
+use std::task::{Context, Poll};
+use std::time::{Duration, Instant};
+
+use super::metrics::Metrics;
+
+/// What a handler tells the layer about its call: the domain it stepped and
+/// how long the core took, so that the rest of the call is its transport.
+#[derive(Clone, Default)]
+pub(crate) struct CallNote(Arc<Mutex<Option<(String, Duration)>>>);
+
+impl CallNote {
+    /// The call stepped `domain`; the core's share took `core`.
+    pub(crate) fn step(&self, domain: &str, core: Duration) {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some((domain.to_string(), core));
+    }
+
+    fn take(&self) -> Option<(String, Duration)> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
+}
+
+/// The layer ([`tower_layer::Layer`]) of [`Observed`] calls.
+#[derive(Clone)]
+pub(crate) struct CallLayer {
+    pub(crate) metrics: Arc<Metrics>,
+}
+
+impl<S> tower_layer::Layer<S> for CallLayer {
+    type Service = CallService<S>;
+    fn layer(&self, inner: S) -> CallService<S> {
+        CallService { inner, metrics: self.metrics.clone() }
+    }
+}
+
+/// A service wrapped by [`CallLayer`].
+#[derive(Clone)]
+pub(crate) struct CallService<S> {
+    inner: S,
+    metrics: Arc<Metrics>,
+}
+
+/// The gRPC status code in a header map (`grpc-status`).
+fn status_of(h: &http::HeaderMap) -> Option<u32> {
+    h.get("grpc-status")?.to_str().ok()?.parse().ok()
+}
+
+/// A call's record, written once when its response has ended (or was dropped).
+struct Done {
+    metrics: Arc<Metrics>,
+    path: String,
+    start: Instant,
+    note: CallNote,
+    code: Option<u32>,
+}
+
+impl Done {
+    fn finish(self, ended: bool) {
+        let took = self.start.elapsed();
+        // A response dropped before its end (the client left): CANCELLED;
+        // one that ended without a status: UNKNOWN (gRPC's own reading).
+        let code = self.code.unwrap_or(if ended { 2 } else { 1 });
+        self.metrics.rpc(&self.path, code, took);
+        if let Some((domain, core)) = self.note.take() {
+            self.metrics.transport(&domain, took.saturating_sub(core));
+        }
+    }
+}
+
+impl<S, B, R> tower_service::Service<http::Request<B>> for CallService<S>
+where
+    S: tower_service::Service<http::Request<B>, Response = http::Response<R>>,
+    S::Future: Send + 'static,
+{
+    type Response = http::Response<Observed<R>>;
+    type Error = S::Error;
+    type Future = Pin<Box<dyn Future<Output = Result<Self::Response, S::Error>> + Send>>;
+
+    fn poll_ready(&mut self, cx: &mut Context<'_>) -> Poll<Result<(), S::Error>> {
+        self.inner.poll_ready(cx)
+    }
+
+    fn call(&mut self, mut req: http::Request<B>) -> Self::Future {
+        let start = Instant::now();
+        let path = req.uri().path().to_string();
+        let note = CallNote::default();
+        req.extensions_mut().insert(note.clone());
+        let metrics = self.metrics.clone();
+        let fut = self.inner.call(req);
+        Box::pin(async move {
+            let resp = fut.await?;
+            let code = status_of(resp.headers());
+            let done = Done { metrics, path, start, note, code };
+            Ok(resp.map(|body| Observed { body, done: Some(done) }))
+        })
+    }
+}
+
+/// A response body that records its call when it ends: the status from
+/// the trailers (or from the headers of a trailers-only answer).
+pub(crate) struct Observed<B> {
+    body: B,
+    done: Option<Done>,
+}
+
+impl<B> Drop for Observed<B> {
+    fn drop(&mut self) {
+        if let Some(d) = self.done.take() {
+            d.finish(false);
+        }
+    }
+}
+
+impl<B: http_body::Body + Unpin> http_body::Body for Observed<B> {
+    type Data = B::Data;
+    type Error = B::Error;
+
+    fn poll_frame(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<http_body::Frame<B::Data>, B::Error>>> {
+        let this = &mut *self;
+        let r = Pin::new(&mut this.body).poll_frame(cx);
+        match &r {
+            Poll::Ready(Some(Ok(frame))) => {
+                if let (Some(t), Some(d)) = (frame.trailers_ref(), this.done.as_mut()) {
+                    d.code = status_of(t).or(d.code);
+                }
+            }
+            Poll::Ready(None) | Poll::Ready(Some(Err(_))) => {
+                if let Some(d) = this.done.take() {
+                    d.finish(true);
+                }
+            }
+            Poll::Pending => {}
+        }
+        if this.body.is_end_stream() {
+            if let Some(d) = this.done.take() {
+                d.finish(true);
+            }
+        }
+        r
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.body.is_end_stream()
+    }
+
+    fn size_hint(&self) -> http_body::SizeHint {
+        self.body.size_hint()
+    }
+}
