@@ -74,6 +74,15 @@ part_slurm() {
   return "$rc"
 }
 
+# Fails unless http://ADDR/metrics serves the series of domain ID's steps.
+scraped() {
+  "$py" - "$1" "$2" <<'PY' || { echo "$3: no step series of domain $2 at http://$1/metrics" >&2; return 1; }
+import sys, urllib.request
+text = urllib.request.urlopen(f"http://{sys.argv[1]}/metrics", timeout=10).read().decode()
+sys.exit(0 if f'calor_steps_total{{domain="{sys.argv[2]}"}}' in text else 1)
+PY
+}
+
 part_docker() {
   local name=calor-deploy-test vol=calor-deploy-test-state port=50251 s i
   if ! docker info >/dev/null 2>&1; then
@@ -102,7 +111,7 @@ part_docker() {
   if grep -qi error "$work/seed.log"; then cat "$work/seed.log" >&2; echo "docker: error lines on a working run" >&2; return 1; fi
   docker rm -f "$name" >/dev/null 2>&1 || true
   docker volume rm "$vol" >/dev/null 2>&1 || true
-  docker run -d --name "$name" -p "127.0.0.1:$port:50051" -v "$vol:/var/lib/calor" calor:test >/dev/null
+  docker run -d --name "$name" -p "127.0.0.1:$port:50051" -p "127.0.0.1:$((port + 1)):9464" -v "$vol:/var/lib/calor" calor:test >/dev/null
   for i in $(seq 120); do
     s=$(docker inspect -f '{{.State.Health.Status}}' "$name")
     [ "$s" = healthy ] && break
@@ -111,6 +120,7 @@ part_docker() {
   [ "$s" = healthy ] || { docker logs "$name" >&2; echo "docker: not healthy: $s" >&2; return 1; }
   "$CALOR" health --address "127.0.0.1:$port" >/dev/null
   id=$(CALOR_ADDRESS="127.0.0.1:$port" "$py" "$root/deploy/test/flow_standin.py" | tail -1)
+  scraped "127.0.0.1:$((port + 1))" "$id" docker
   docker stop -t 60 "$name" >/dev/null
   [ "$(docker inspect -f '{{.State.ExitCode}}' "$name")" = 0 ] || { docker logs "$name" >&2; return 1; }
   docker logs "$name" 2>&1 | grep -q "saved=1" || { docker logs "$name" >&2; return 1; }
@@ -127,7 +137,7 @@ sys.exit(0 if '$id' in ids else 'restarted container lacks domain $id: %s' % ids
   docker stop -t 60 "$name" >/dev/null
   docker rm "$name" >/dev/null
   docker volume rm "$vol" >/dev/null
-  echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run as documented (out/ Docker's and a user's), healthy, stopped with its state saved, restarted with domain $id"
+  echo "docker: image $(docker image inspect -f '{{.Size}}' calor:test | awk '{printf "%.0f MB", $1 / 1e6}'), seed cube run as documented (out/ Docker's and a user's), healthy, stopped with its state saved, metrics scraped, restarted with domain $id"
 }
 
 part_podman() {
@@ -145,6 +155,7 @@ part_podman() {
   podman kube play "$yaml" >/dev/null
   "$CALOR" health --address "127.0.0.1:$port" --wait 60 >/dev/null
   id=$(CALOR_ADDRESS="127.0.0.1:$port" "$py" "$root/deploy/test/flow_standin.py" | tail -1)
+  scraped 127.0.0.1:50352 "$id" podman
   # The pod stopped (SIGTERM: state saved) and started again on its claim.
   podman pod stop -t 60 calor-pod-0 >/dev/null 2>&1
   podman logs calor-pod-0-calor 2>&1 | grep -q "saved=1" || { podman logs calor-pod-0-calor >&2; return 1; }
@@ -159,7 +170,7 @@ with Client(os.environ['CALOR_ADDRESS']) as c:
   podman volume rm -f calor-state >/dev/null
   unset CONTAINERS_CONF
   [[ " $ids " == *" $id "* ]] || { echo "podman: the restarted pod lacks domain $id ($ids)" >&2; return 1; }
-  echo "podman: kube play of the Deployment, SERVING, pod restarted with domain $id restored from its claim"
+  echo "podman: kube play of the Deployment, SERVING, metrics scraped, pod restarted with domain $id restored from its claim"
 }
 
 part_netns() {

@@ -33,11 +33,11 @@ COPY scenes/ /usr/share/calor/scenes/
 COPY entrypoint.sh /usr/local/bin/calor-entrypoint
 WORKDIR /var/lib/calor
 VOLUME ["/var/lib/calor"]
-EXPOSE 50051
+EXPOSE 50051 9464
 # SIGTERM: health turns NOT_SERVING, running steps finish, every domain is
 # saved to --state-dir; give `docker stop` time for large domains (-t 120).
 STOPSIGNAL SIGTERM
 HEALTHCHECK --interval=10s --timeout=5s --start-period=5s --retries=3 \
     CMD ["calor", "health", "--address", "127.0.0.1:50051", "--timeout", "4"]
 ENTRYPOINT ["/usr/local/bin/calor-entrypoint"]
-CMD ["serve", "--listen", "0.0.0.0:50051", "--state-dir", "/var/lib/calor/domains", "--batch-dir", "/var/lib/calor/batch", "--drain", "1"]
+CMD ["serve", "--listen", "0.0.0.0:50051", "--state-dir", "/var/lib/calor/domains", "--batch-dir", "/var/lib/calor/batch", "--drain", "1", "--metrics", "0.0.0.0:9464"]

@@ -120,6 +120,7 @@ pub(crate) struct Metrics {
     residual: Family<InterfaceLabels, FloatGauge>,
     /// The interfaces each domain has a residual series of.
     interfaces: Mutex<std::collections::HashMap<String, HashSet<String>>>,
+    in_flight: Family<DomainLabel, Gauge>,
     rpcs: Family<RpcLabels, Counter>,
     rpc_seconds: Histograms<MethodLabel>,
     snapshot_seconds: Histograms<OpLabel>,
@@ -151,6 +152,7 @@ impl Metrics {
             rkl2_stages: Family::default(),
             residual: Family::default(),
             interfaces: Mutex::default(),
+            in_flight: Family::default(),
             rpcs: Family::default(),
             rpc_seconds: Histograms::new_with_constructor(latency_buckets),
             snapshot_seconds: Histograms::new_with_constructor(latency_buckets),
@@ -185,6 +187,11 @@ impl Metrics {
             "An accelerated interface's last iteration residual, max |x~ - x| over its faces",
             Unit::Other("kelvin".into()),
             m.residual.clone(),
+        );
+        r.register(
+            "calor_steps_in_flight",
+            "Step calls on a domain not yet answered (waiting or solving)",
+            m.in_flight.clone(),
         );
         r.register("calor_rpcs", "Calls answered, by method and gRPC status code", m.rpcs.clone());
         r.register_with_unit(
@@ -261,6 +268,13 @@ impl Metrics {
         self.step_seconds.get_or_create(&phase("wait")).observe(called.as_secs_f64() - solve);
     }
 
+    /// A step call begins on `domain`: counted in flight until the guard drops.
+    pub(crate) fn begin(self: &Arc<Self>, domain: &str) -> InFlight {
+        let d = DomainLabel { domain: domain.to_string() };
+        self.in_flight.get_or_create(&d).inc();
+        InFlight { metrics: self.clone(), domain: d }
+    }
+
     /// A step taken (once, however many parts asked for it): its counts.
     pub(crate) fn stepped(&self, domain: &str, out: &StepOutput) {
         let d = DomainLabel { domain: domain.to_string() };
@@ -306,6 +320,7 @@ impl Metrics {
         for f in [&self.steps, &self.iterations, &self.integrator_steps, &self.cg_iterations, &self.rkl2_stages] {
             f.remove(&d);
         }
+        self.in_flight.remove(&d);
         for phase in ["wait", "solve", "transport"] {
             self.step_seconds.remove(&PhaseLabels { domain: domain.to_string(), phase });
         }
@@ -354,6 +369,21 @@ impl Metrics {
         let mut text = String::new();
         prometheus_client::encoding::text::encode(&mut text, &self.encoder).expect("writing to a String");
         text
+    }
+}
+
+/// A step call in flight ([`Metrics::begin`]).
+pub(crate) struct InFlight {
+    metrics: Arc<Metrics>,
+    domain: DomainLabel,
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        // Not re-created when the domain was deleted meanwhile.
+        if let Some(g) = self.metrics.in_flight.get(&self.domain) {
+            g.dec();
+        }
     }
 }
 

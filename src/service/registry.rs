@@ -553,6 +553,8 @@ impl Registry {
         wait: std::time::Duration,
     ) -> Result<StepOutput> {
         let t = std::time::Instant::now();
+        // Only a domain that exists gets series (ids sent are not labels).
+        let _flight = self.slot(id).is_ok().then(|| self.metrics.begin(id));
         let r = self.step_any(id, input, part, wait).await;
         if let Ok(out) = &r {
             self.metrics.phases(id, out.server_seconds, t.elapsed());

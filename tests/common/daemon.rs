@@ -18,6 +18,8 @@ pub struct Daemon {
     pub child: Child,
     /// host:port it listens on.
     pub addr: String,
+    /// With `--metrics`: the metrics page's URL (`http://host:port/metrics`).
+    pub metrics: Option<String>,
 }
 
 impl Daemon {
@@ -41,13 +43,22 @@ impl Daemon {
             .spawn()
             .expect("starting calor serve");
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        out.read_line(&mut line).unwrap();
         let addr = line
             .trim()
             .strip_prefix("calor serve: listening on ")
             .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
             .to_string();
-        Daemon { child, addr }
+        let metrics = args.contains(&"--metrics").then(|| {
+            line.clear();
+            out.read_line(&mut line).unwrap();
+            line.trim()
+                .strip_prefix("calor serve: metrics on ")
+                .unwrap_or_else(|| panic!("unexpected second line {line:?}"))
+                .to_string()
+        });
+        Daemon { child, addr, metrics }
     }
 
     /// `http://host:port`.

@@ -29,11 +29,16 @@ spec:
             - --state-dir=/var/lib/calor/domains
             - --batch-dir=/var/lib/calor/batch
             - --drain=5
+            # Prometheus metrics (docs/operations.md): the `metrics` port.
+            - --metrics=0.0.0.0:9464
             # Keep below the memory limit: domains are refused beyond it.
             - --max-memory=12884901888
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics
+              containerPort: 9464
               protocol: TCP
           # Native gRPC probes (grpc.health.v1); they carry no token, which
           # the health service does not need.

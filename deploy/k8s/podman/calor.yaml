@@ -39,10 +39,15 @@ spec:
             - --state-dir=/var/lib/calor/domains
             - --batch-dir=/var/lib/calor/batch
             - --drain=1
+            - --metrics=0.0.0.0:9464
           ports:
             - name: grpc
               containerPort: 50051
               hostPort: 50351
+              hostIP: 127.0.0.1
+            - name: metrics
+              containerPort: 9464
+              hostPort: 50352
               hostIP: 127.0.0.1
           livenessProbe:
             grpc:
