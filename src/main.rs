@@ -118,6 +118,11 @@ enum Command {
         /// the collective step (P connections, to the last answer).
         #[arg(long, value_delimiter = ',', default_value = "1")]
         parts: Vec<usize>,
+        /// With --coupling: also times each size with the daemon's spans
+        /// exported over OTLP/gRPC to this collector (`http://host:4317`),
+        /// alternately with and without (the tracing overhead).
+        #[arg(long, value_name = "ENDPOINT", requires = "coupling")]
+        otlp: Option<String>,
         /// Coupling steps timed per size for --coupling.
         #[arg(long, default_value_t = 30)]
         repeats: usize,
@@ -223,7 +228,12 @@ fn main() -> std::process::ExitCode {
 
 fn real_main() -> Result<()> {
     let cli = Cli::parse();
-    cmd::log::init(cli.log_format);
+    let otlp = match &cli.command {
+        Command::Serve(a) => a.otlp.as_deref(),
+        Command::Bench { otlp, .. } => otlp.as_deref(),
+        _ => None,
+    };
+    let mut telemetry = cmd::log::init(cli.log_format, otlp)?;
     match cli.command {
         Command::Run { scene, restart, snapshot_every, out, backend, precision, quiet } => {
             let (mut d, label) = match (&scene, &restart) {
@@ -270,13 +280,18 @@ fn real_main() -> Result<()> {
             cmd::bench::time_to_accuracy(accuracy, integrator, precision, json)?
         }
         Command::Bench { coupling_numerics: true, json, .. } => cmd::bench::coupling_numerics(json)?,
-        Command::Bench { coupling: true, faces, parts, backend, precision, repeats, json, clients, .. } => {
-            cmd::bench::coupling(faces, parts, backend, precision, repeats, clients, json)?
+        Command::Bench { coupling: true, faces, parts, backend, precision, repeats, json, clients, otlp, .. } => {
+            let exporting = otlp.is_some().then_some(&*telemetry.exporting);
+            cmd::bench::coupling(faces, parts, backend, precision, repeats, clients, exporting, json)?
         }
         Command::Bench { sizes, backend, precision, integrator, case, seconds, json, .. } => {
             cmd::bench::throughput(sizes, backend, precision, integrator, case, seconds, json)?
         }
-        Command::Serve(a) => cmd::serve::run(a)?,
+        Command::Serve(a) => {
+            let r = cmd::serve::run(a);
+            telemetry.stop_export();
+            r?
+        }
         Command::Health(a) => cmd::health::run(a)?,
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision, max_particles, max_memory } => {
@@ -337,5 +352,6 @@ fn real_main() -> Result<()> {
             );
         }
     }
+    telemetry.stop_export();
     Ok(())
 }

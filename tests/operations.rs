@@ -184,3 +184,37 @@ fn prometheus_scrapes_a_coupled_run_and_the_rules_hold() {
     drop(daemon);
     let _ = prom_child.0.kill();
 }
+
+#[test]
+fn a_trace_started_in_the_python_client_holds_the_daemons_spans() {
+    use common::python::{imports, output_text, python};
+    use std::io::{BufRead, BufReader};
+    if !imports("calor_client, opentelemetry.sdk.trace, opentelemetry.proto.collector.trace.v1") {
+        assert!(
+            std::env::var("CALOR_REQUIRE_PYTHON").as_deref() != Ok("1"),
+            "CALOR_REQUIRE_PYTHON=1 but the client or the OpenTelemetry packages are missing \
+             (pip install ./clients/python opentelemetry-sdk opentelemetry-proto)"
+        );
+        eprintln!("skipped: calor_client, opentelemetry-sdk or opentelemetry-proto not installed");
+        return;
+    }
+    let dir = dir();
+    let mut script = Command::new(python())
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/trace_join.py"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(script.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let otlp = line.trim().strip_prefix("otlp ").unwrap_or_else(|| panic!("unexpected line {line:?}")).to_string();
+    let daemon = Daemon::start(dir.path(), &["--otlp", &format!("http://{otlp}")]);
+    writeln!(script.stdin.take().unwrap(), "{}", daemon.addr).unwrap();
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    let o = script.wait_with_output().unwrap();
+    let text = format!("{rest}{}", output_text(&o));
+    assert!(o.status.success() && text.contains("joined: trace"), "{text}");
+}

@@ -47,6 +47,11 @@ pub struct CouplingRow {
     pub readback_bytes: u64,
     /// The other clients timed on the same domain after the Rust client.
     pub clients: Vec<ClientRow>,
+    /// With `--otlp`: the round trip of the steps taken, alternately with
+    /// the others, while the daemon's spans were exported (median) \[s\];
+    /// `round_trip` is then the other steps'.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub round_trip_traced: Option<f64>,
 }
 
 /// Another client's figures on the same domain (medians over its repeats) \[s\].
@@ -246,6 +251,7 @@ pub fn round_trip(
     configs: &[(BackendKind, Precision)],
     repeats: usize,
     clients: &[ExternalClient],
+    exporting: Option<&std::sync::atomic::AtomicBool>,
     mut log: impl FnMut(&CouplingRow),
 ) -> Result<Vec<CouplingRow>> {
     on_loopback(|addr| async move {
@@ -290,20 +296,32 @@ pub fn round_trip(
             };
             let (mut rtt, mut server, mut compute) = (Vec::new(), Vec::new(), Vec::new());
             let (mut request_bytes, mut response_bytes, mut readback_bytes) = (0, 0, 0);
-            for k in 0..repeats + 1 {
+            let mut traced = Vec::new();
+            // With the exporter, every other step exports its spans.
+            let steps = if exporting.is_some() { 2 * repeats } else { repeats };
+            for k in 0..steps + 1 {
+                let on = exporting.is_some() && k % 2 == 0 && k > 0;
+                if let Some(flag) = exporting {
+                    flag.store(on, std::sync::atomic::Ordering::Relaxed);
+                }
                 let r = req(k);
                 request_bytes = r.encoded_len();
                 let t = Instant::now();
                 let out = c.step(r).await.map_err(err)?.into_inner();
                 let dt = t.elapsed().as_secs_f64();
                 response_bytes = out.encoded_len();
-                if k > 0 {
+                if on {
+                    traced.push(dt);
+                } else if k > 0 {
                     // The first step is a warm-up (wall stencils are built on first use).
                     rtt.push(dt);
                     server.push(out.server_seconds);
                     compute.push(out.compute_seconds);
                     readback_bytes = readback_bytes.max(out.readback_bytes);
                 }
+            }
+            if let Some(flag) = exporting {
+                flag.store(false, std::sync::atomic::Ordering::Relaxed);
             }
             let mut extra = Vec::new();
             for &p in parts.iter().filter(|&&p| p > 1) {
@@ -338,6 +356,7 @@ pub fn round_trip(
                 transport: median(transport),
                 readback_bytes,
                 clients: others,
+                round_trip_traced: (!traced.is_empty()).then(|| median(traced)),
             };
             if parts.contains(&1) {
                 log(&row);
@@ -355,6 +374,7 @@ pub fn round_trip(
                     compute: median(compute),
                     transport: median(transport),
                     clients: Vec::new(),
+                    round_trip_traced: None,
                     ..row.clone()
                 };
                 log(&r);

@@ -306,6 +306,7 @@ pub fn coupling(
     precision: Vec<PrecisionArg>,
     repeats: usize,
     clients: Vec<String>,
+    exporting: Option<&std::sync::atomic::AtomicBool>,
     json: PathBuf,
 ) -> Result<()> {
     anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
@@ -339,7 +340,7 @@ pub fn coupling(
         "vs 1"
     );
     let mut whole = std::collections::HashMap::new();
-    let rows = crate::bench::coupling::round_trip(&faces, &parts, &configs, repeats, &clients, |r| {
+    let rows = crate::bench::coupling::round_trip(&faces, &parts, &configs, repeats, &clients, exporting, |r| {
         let key = (r.backend.clone(), r.precision.clone(), r.faces);
         if r.parts == 1 {
             whole.insert(key.clone(), r.round_trip);
@@ -362,6 +363,18 @@ pub fn coupling(
             r.readback_bytes,
             ratio
         );
+        if let Some(t) = r.round_trip_traced {
+            println!(
+                "{:>4} {:>4} {:>8} {:>5}  spans exported over OTLP: round trip {:.3} ms, {:+.2} % of the {:.3} ms without",
+                "",
+                "",
+                r.faces,
+                r.parts,
+                1e3 * t,
+                100.0 * (t / r.round_trip - 1.0),
+                1e3 * r.round_trip
+            );
+        }
         for c in &r.clients {
             println!(
                 "{:>4} {:>4} {:>8} {:>9} {:>10} {:>10} {:>11.3} {:>11.3} {:>11.3} {:>11} {:>11.3}  {}: round trip {:.3}×, transport {:.3}× the Rust client's",

@@ -1,8 +1,15 @@
 //! How the `calor` binary reports: its log lines (text for people, JSON for
-//! machines), its error messages, and the Vulkan loader's environment on
-//! machines without a desktop session.
+//! machines), its traces (OTLP, `calor serve --otlp`), its error messages,
+//! and the Vulkan loader's environment on machines without a desktop session.
 
 use std::io::IsTerminal;
+
+use anyhow::Context as _;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use tracing_subscriber::layer::SubscriberExt as _;
+use tracing_subscriber::util::SubscriberInitExt as _;
+use tracing_subscriber::{filter, fmt, EnvFilter, Layer};
 
 /// The format of the log lines on stderr.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -15,14 +22,72 @@ pub enum LogFormat {
     Json,
 }
 
-/// Installs the global subscriber: `RUST_LOG` filters (default `calor=info`).
-pub fn init(format: LogFormat) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("calor=info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    match format {
-        LogFormat::Text => builder.with_ansi(std::io::stderr().is_terminal()).init(),
-        LogFormat::Json => builder.json().with_current_span(true).with_span_list(true).init(),
+/// The installed subscriber: log lines on stderr and, with an OTLP
+/// endpoint, spans exported to it.
+pub struct Telemetry {
+    /// Spans go to the exporter while this holds (`calor bench --coupling
+    /// --otlp` times the round trip with it on and off).
+    pub exporting: Arc<AtomicBool>,
+    provider: Option<opentelemetry_sdk::trace::SdkTracerProvider>,
+    /// The runtime the exporter's gRPC channel runs on.
+    runtime: Option<tokio::runtime::Runtime>,
+}
+
+/// Installs the global subscriber: `RUST_LOG` filters the log lines
+/// (default `calor=info`); with `otlp` (`http://host:4317`), Calor's spans
+/// (one per call, and per step phase: `docs/operations.md`) are also
+/// exported over OTLP/gRPC in batches, with the resource
+/// `service.name = calor`.
+pub fn init(format: LogFormat, otlp: Option<&str>) -> anyhow::Result<Telemetry> {
+    use opentelemetry::trace::TracerProvider as _;
+    use opentelemetry_otlp::WithExportConfig as _;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("calor=info"));
+    let exporting = Arc::new(AtomicBool::new(otlp.is_some()));
+    let (mut provider, mut runtime, mut layer) = (None, None, None);
+    if let Some(endpoint) = otlp {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
+        let exporter = {
+            let _in = rt.enter();
+            opentelemetry_otlp::SpanExporter::builder()
+                .with_tonic()
+                .with_endpoint(endpoint)
+                .build()
+                .with_context(|| format!("--otlp {endpoint}"))?
+        };
+        let p = opentelemetry_sdk::trace::SdkTracerProvider::builder()
+            .with_batch_exporter(exporter)
+            .with_resource(opentelemetry_sdk::Resource::builder().with_service_name("calor").build())
+            .build();
+        let on = exporting.clone();
+        // Calor's own spans only, and only while exporting is on.
+        let only = filter::filter_fn(move |m| on.load(Ordering::Relaxed) && m.target().starts_with("calor"));
+        layer = Some(tracing_opentelemetry::layer().with_tracer(p.tracer("calor")).with_filter(only));
+        provider = Some(p);
+        runtime = Some(rt);
+    }
+    let registry = tracing_subscriber::registry().with(layer);
+    let logs = match format {
+        LogFormat::Text => fmt::layer().with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal()).boxed(),
+        LogFormat::Json => {
+            fmt::layer().json().with_current_span(true).with_span_list(true).with_writer(std::io::stderr).boxed()
+        }
+    };
+    registry.with(logs.with_filter(filter)).init();
+    Ok(Telemetry { exporting, provider, runtime })
+}
+
+impl Telemetry {
+    /// Sends the spans still held and stops exporting.
+    pub fn stop_export(&mut self) {
+        self.exporting.store(false, Ordering::Relaxed);
+        if let Some(p) = self.provider.take() {
+            if let Err(err) = p.shutdown() {
+                tracing::warn!(%err, "the last spans were not all exported");
+            }
+        }
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_background();
+        }
     }
 }
 

@@ -58,6 +58,11 @@ pub struct ServeArgs {
     /// docs/operations.md.
     #[arg(long, value_name = "ADDR")]
     pub metrics: Option<String>,
+    /// Exports traces over OTLP/gRPC to this collector (`http://host:4317`):
+    /// a span per call, joined to the caller's trace through its W3C
+    /// `traceparent` metadata, and per step phase (docs/operations.md).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub otlp: Option<String>,
     /// Seconds health reports NOT_SERVING before the server stops on SIGTERM [s] (≥ 0).
     #[arg(long, default_value_t = 1.0)]
     pub drain: f64,
@@ -132,6 +137,9 @@ pub fn run(a: ServeArgs) -> Result<()> {
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     rt.block_on(async move {
+        if let Some(endpoint) = &a.otlp {
+            tracing::info!(%endpoint, "exporting traces over OTLP");
+        }
         let listener =
             tokio::net::TcpListener::bind(&a.listen).await.with_context(|| format!("listening on {}", a.listen))?;
         let addr = listener.local_addr()?;

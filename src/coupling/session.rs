@@ -598,6 +598,7 @@ impl Session {
         let r = perturbed.and_then(|p| {
             self.domain.set_coupled_many(&sets)?;
             let t1 = self.domain.time() + input.dt;
+            let _advancing = tracing::info_span!("advance", dt = input.dt).entered();
             self.domain.advance_to(t1).map(|_| p)
         });
         let perturbed = match r {

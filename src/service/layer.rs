@@ -1,7 +1,9 @@
-//! The layer every call passes through: it counts the call by method and
-//! gRPC status code when its response has been sent, times it, and gives a
-//! step's handler a [`CallNote`] through which the step's transport share
-//! is measured ([`super::metrics`]).
+//! The layer every call passes through: it opens the call's span (a child
+//! of the caller's trace when the request carries W3C `traceparent`
+//! metadata), counts the call by method and gRPC status code when its
+//! response has been sent, times it, and gives a step's handler a
+//! [`CallNote`] through which the step's transport share is measured
+//! ([`super::metrics`]).
 
 use std::future::Future;
 use std::pin::Pin;
@@ -93,14 +95,48 @@ where
         let note = CallNote::default();
         req.extensions_mut().insert(note.clone());
         let metrics = self.metrics.clone();
-        let fut = self.inner.call(req);
-        Box::pin(async move {
-            let resp = fut.await?;
-            let code = status_of(resp.headers());
-            let done = Done { metrics, path, start, note, code };
-            Ok(resp.map(|body| Observed { body, done: Some(done) }))
-        })
+        let span = call_span(&path, req.headers());
+        let fut = {
+            let _entered = span.enter();
+            self.inner.call(req)
+        };
+        Box::pin(tracing::Instrument::instrument(
+            async move {
+                let resp = fut.await?;
+                let code = status_of(resp.headers());
+                let done = Done { metrics, path, start, note, code };
+                Ok(resp.map(|body| Observed { body, done: Some(done) }))
+            },
+            span,
+        ))
     }
+}
+
+/// Reads W3C trace context from request headers.
+struct Headers<'a>(&'a http::HeaderMap);
+
+impl opentelemetry::propagation::Extractor for Headers<'_> {
+    fn get(&self, key: &str) -> Option<&str> {
+        self.0.get(key).and_then(|v| v.to_str().ok())
+    }
+    fn keys(&self) -> Vec<&str> {
+        self.0.keys().map(|k| k.as_str()).collect()
+    }
+}
+
+/// The call's span, `calor.v1.CalorService/Step` say, as a child of the
+/// caller's span when its `traceparent` (W3C Trace Context) is valid.
+fn call_span(path: &str, headers: &http::HeaderMap) -> tracing::Span {
+    use opentelemetry::propagation::TextMapPropagator as _;
+    use tracing_opentelemetry::OpenTelemetrySpanExt as _;
+    let method = path.trim_start_matches('/');
+    let span = tracing::info_span!("rpc", otel.name = method, otel.kind = "server", rpc.system = "grpc");
+    if headers.contains_key("traceparent") {
+        let cx = opentelemetry_sdk::propagation::TraceContextPropagator::new().extract(&Headers(headers));
+        // Fails only where no OpenTelemetry layer is installed: nothing to join.
+        let _ = span.set_parent(cx);
+    }
+    span
 }
 
 /// A response body that records its call when it ends: the status from

@@ -501,7 +501,9 @@ impl Registry {
         let cancel = Cancel::default();
         let guard = cancel.on_drop();
         let saver = self.saver();
+        let call = tracing::Span::current();
         tokio::task::spawn_blocking(move || {
+            let waiting = tracing::info_span!(parent: &call, "wait").entered();
             let mut e = match slot.lock() {
                 Ok(e) => e,
                 Err(err) => {
@@ -509,6 +511,8 @@ impl Registry {
                     return;
                 }
             };
+            drop(waiting);
+            let _solving = tracing::info_span!(parent: &call, "solve").entered();
             if cancel.is_cancelled() {
                 // Gone while the step waited for the domain: it never starts.
                 let _ = tx.send(Err(CalorError::Cancelled { time: e.domain().time() }));
@@ -584,9 +588,13 @@ impl Registry {
         }
         let (s, max_substeps, saver) = (slot.clone(), self.limits.max_substeps, self.saver());
         let key = Key::Step(input.request_id.clone());
+        let call = tracing::Span::current();
         slot.steps
             .join(key, part, input, wait, move |inputs, cancel| {
+                let waiting = tracing::info_span!(parent: &call, "wait").entered();
                 let mut e = s.lock()?;
+                drop(waiting);
+                let _solving = tracing::info_span!(parent: &call, "solve", parts = part.count).entered();
                 cancel.check()?;
                 e.set_cancel(cancel.clone());
                 let r = e.step_parts(&inputs, max_substeps);

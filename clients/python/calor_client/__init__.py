@@ -35,6 +35,11 @@ from google.rpc import error_details_pb2, status_pb2
 from ._proto import calor_pb2 as pb
 from ._proto import calor_pb2_grpc as pb_grpc
 
+try:  # Optional: the caller's trace context travels with each call (pip install calor-client[tracing]).
+    from opentelemetry.propagate import inject as _inject
+except ImportError:  # pragma: no cover - exercised where opentelemetry-api is absent
+    _inject = None
+
 __all__ = [
     "Client",
     "Domain",
@@ -621,13 +626,24 @@ class Client:
     def close(self):
         self._channel.close()
 
+    def _call_metadata(self):
+        """The token and the caller's trace context (W3C ``traceparent`` and
+        ``tracestate``): the current OpenTelemetry span's, when the
+        ``opentelemetry-api`` package is installed and a span is recording,
+        so that the daemon's spans join the caller's trace."""
+        if _inject is None:
+            return self._metadata
+        carrier: Dict[str, str] = {}
+        _inject(carrier)
+        return self._metadata + [(k, v) for k, v in carrier.items() if k in ("traceparent", "tracestate")]
+
     def _rpc(self, name, request, timeout: Optional[float] = None):
-        return _call(getattr(self._stub, name), request, metadata=self._metadata,
+        return _call(getattr(self._stub, name), request, metadata=self._call_metadata(),
                      timeout=timeout if timeout is not None else self.timeout)
 
     def _stream(self, name, request) -> Iterable:
         try:
-            yield from getattr(self._stub, name)(request, metadata=self._metadata, timeout=self.timeout)
+            yield from getattr(self._stub, name)(request, metadata=self._call_metadata(), timeout=self.timeout)
         except grpc.RpcError as e:
             _raise(e)
 
