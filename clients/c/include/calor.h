@@ -149,6 +149,18 @@ void calor_client_free(calor_client *client);
  */
 calor_status calor_client_set_retries(calor_client *client, int retries, double wait_s);
 
+/*
+ * The caller's trace context, sent with every later call of this client and
+ * of its domain handles (W3C Trace Context metadata), so that the daemon's
+ * spans (calor serve --otlp) join the flow code's trace.
+ * traceparent: "00-<32 hex trace id>-<16 hex parent span id>-<2 hex flags>",
+ *              lowercase; NULL or "" stops sending one.
+ * tracestate:  the vendor entries to pass along, or NULL / "".
+ * Set it again for each span the calls belong to (for instance once per
+ * time step).
+ */
+calor_status calor_client_set_trace_context(calor_client *client, const char *traceparent, const char *tracestate);
+
 /* The last failed call's diagnosis on this handle; "" after a success. */
 const char *calor_client_error_message(const calor_client *client);
 /* The request field at fault ("" if none), e.g. "scene_toml". */

@@ -324,6 +324,10 @@ class Client {
   calor_client* get() const noexcept { return c_; }
 
   void set_retries(int retries, double wait_s) { check(calor_client_set_retries(c_, retries, wait_s)); }
+  /* The caller's W3C trace context for the later calls ("" stops it): calor_client_set_trace_context. */
+  void set_trace_context(const std::string& traceparent, const std::string& tracestate = "") {
+    check(calor_client_set_trace_context(c_, traceparent.c_str(), tracestate.c_str()));
+  }
 
   Domain create_domain(const std::string& scene_toml, calor_backend b = CALOR_BACKEND_DEFAULT,
                        calor_precision p = CALOR_PRECISION_DEFAULT) {

@@ -77,8 +77,54 @@ pub(crate) struct Conn {
     rt: tokio::runtime::Runtime,
     channel: Channel,
     auth: Option<MetadataValue<Ascii>>,
+    /// The caller's W3C trace context (`traceparent`, `tracestate`), sent
+    /// with every call ([`Conn::set_trace`]).
+    trace: std::sync::Mutex<Option<TraceContext>>,
     pub timeout: Option<Duration>,
     pub address: String,
+}
+
+/// A W3C Trace Context (https://www.w3.org/TR/trace-context/) to send.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct TraceContext {
+    traceparent: MetadataValue<Ascii>,
+    tracestate: Option<MetadataValue<Ascii>>,
+}
+
+impl TraceContext {
+    /// Checks `traceparent` (`version-traceid-parentid-flags`, lowercase
+    /// hex; version `ff` and all-zero ids are invalid) and `tracestate`
+    /// (printable ASCII, at most 512 characters; empty: none).
+    pub fn parse(traceparent: &str, tracestate: &str) -> Result<TraceContext, Failure> {
+        let bad = |why: &str| Failure::argument("traceparent", format!("`{traceparent}` {why}"));
+        let parts: Vec<&str> = traceparent.split('-').collect();
+        let hex = |p: &str, n: usize| p.len() == n && p.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+        if parts.len() < 4 || !hex(parts[0], 2) || !hex(parts[1], 32) || !hex(parts[2], 16) || !hex(parts[3], 2) {
+            return Err(bad("is not version-traceid-parentid-flags in lowercase hex (00-<32>-<16>-<2>)"));
+        }
+        if parts[0] == "ff" || (parts[0] == "00" && parts.len() != 4) {
+            return Err(bad("has an invalid version"));
+        }
+        if parts[1].bytes().all(|b| b == b'0') || parts[2].bytes().all(|b| b == b'0') {
+            return Err(bad("has an all-zero trace or parent id"));
+        }
+        let tracestate = match tracestate {
+            "" => None,
+            t if t.len() <= 512 && t.bytes().all(|b| (0x20..0x7f).contains(&b)) => {
+                Some(t.parse().map_err(|_| Failure::argument("tracestate", "holds characters a header cannot carry"))?)
+            }
+            _ => return Err(Failure::argument("tracestate", "is not printable ASCII of at most 512 characters")),
+        };
+        let traceparent = traceparent.parse().map_err(|_| bad("holds characters a header cannot carry"))?;
+        Ok(TraceContext { traceparent, tracestate })
+    }
+
+    fn apply(&self, m: &mut tonic::metadata::MetadataMap) {
+        m.insert("traceparent", self.traceparent.clone());
+        if let Some(s) = &self.tracestate {
+            m.insert("tracestate", s.clone());
+        }
+    }
 }
 
 /// The URL of an address given as host:port, http:// or https://.
@@ -138,7 +184,19 @@ impl Conn {
             let _quiet = SigpipeBlocked::new();
             rt.block_on(ep.connect()).map_err(|e| Failure::transport(o.address, &e))?
         };
-        Ok(Conn { rt, channel, auth, timeout: o.timeout, address: o.address.to_string() })
+        Ok(Conn {
+            rt,
+            channel,
+            auth,
+            trace: std::sync::Mutex::new(None),
+            timeout: o.timeout,
+            address: o.address.to_string(),
+        })
+    }
+
+    /// The trace context every later call carries (None: none).
+    pub fn set_trace(&self, t: Option<TraceContext>) {
+        *self.trace.lock().unwrap_or_else(|p| p.into_inner()) = t;
     }
 
     /// The generated client on this connection.
@@ -153,6 +211,9 @@ impl Conn {
         let mut r = tonic::Request::new(msg);
         if let Some(a) = &self.auth {
             r.metadata_mut().insert("authorization", a.clone());
+        }
+        if let Some(t) = &*self.trace.lock().unwrap_or_else(|p| p.into_inner()) {
+            t.apply(r.metadata_mut());
         }
         if let Some(t) = timeout.or(self.timeout) {
             r.set_timeout(t);
@@ -274,5 +335,34 @@ mod tests {
         let e = Conn::open(&o).err().expect("no daemon on port 1");
         assert_eq!(e.code, code::UNAVAILABLE);
         assert!(e.message.contains("127.0.0.1:1"), "{}", e.message);
+    }
+}
+
+#[cfg(test)]
+mod trace_tests {
+    use super::TraceContext;
+
+    #[test]
+    fn a_w3c_traceparent_is_taken_and_anything_else_is_refused_naming_the_field() {
+        let good = "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01";
+        let t = TraceContext::parse(good, "congo=t61rcWkgMzE").unwrap();
+        let mut m = tonic::metadata::MetadataMap::new();
+        t.apply(&mut m);
+        assert_eq!(m.get("traceparent").unwrap(), good);
+        assert_eq!(m.get("tracestate").unwrap(), "congo=t61rcWkgMzE");
+        for bad in [
+            "",
+            "00-4BF92F3577B34DA6A3CE929D0E0E4736-00f067aa0ba902b7-01",
+            "00-00000000000000000000000000000000-00f067aa0ba902b7-01",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-0000000000000000-01",
+            "ff-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7",
+            "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01-extra",
+        ] {
+            let e = TraceContext::parse(bad, "").unwrap_err();
+            assert!(e.message.contains("traceparent"), "{bad}: {}", e.message);
+        }
+        let e = TraceContext::parse(good, "bad\u{7f}state").unwrap_err();
+        assert!(e.message.contains("tracestate"), "{}", e.message);
     }
 }

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 
 use tokio_stream::StreamExt;
 
-use crate::conn::{seconds, unary, Conn, ConnectOptions};
+use crate::conn::{seconds, unary, Conn, ConnectOptions, TraceContext};
 use crate::failure::{c_string, code, optional_text, text, Failure, LastError, NAMES};
 use crate::handle::{
     catch, finish, lock, on_client, on_domain, BoundaryName, Client, Domain, DomainState, IdList, Retry,
@@ -159,6 +159,24 @@ pub unsafe extern "C" fn calor_client_set_retries(client: *mut calor_client, ret
             return Err(Failure::argument("wait_s", format!("is {wait_s}; give 0..60 s")));
         }
         st.retry = Retry { retries, wait: std::time::Duration::from_secs_f64(wait_s) };
+        Ok(())
+    })();
+    finish(&mut st.err, r)
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn calor_client_set_trace_context(
+    client: *mut calor_client,
+    traceparent: *const c_char,
+    tracestate: *const c_char,
+) -> c_int {
+    let Some(c) = client.as_ref() else { return code::INVALID_ARGUMENT };
+    let mut st = lock(&c.state);
+    let r = (|| {
+        let conn = c.conn.as_ref().ok_or_else(|| Failure::new(code::FAILED_PRECONDITION, "the client is not connected"))?;
+        let parent = optional_text(traceparent, "traceparent")?.unwrap_or("");
+        let state = optional_text(tracestate, "tracestate")?.unwrap_or("");
+        conn.set_trace(if parent.is_empty() { None } else { Some(TraceContext::parse(parent, state)?) });
         Ok(())
     })();
     finish(&mut st.err, r)

@@ -376,6 +376,10 @@ static void suite(const char *addr) {
   FAILS_C(c, calor_client_set_retries(c, 2, 100.0), CALOR_INVALID_ARGUMENT, "wait_s");
   OK_C(c, calor_client_set_retries(c, 2, 0.05));
   CHECK(strlen(calor_client_error_message(c)) == 0, "a success clears the error");
+  /* The caller's trace context: checked, then sent with the calls below. */
+  FAILS_C(c, calor_client_set_trace_context(c, "00-XYZ-00f067aa0ba902b7-01", NULL), CALOR_INVALID_ARGUMENT,
+          "traceparent");
+  OK_C(c, calor_client_set_trace_context(c, "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01", "calor=1"));
 
   /* ---- domains */
   calor_domain *d = NULL;
