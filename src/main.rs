@@ -1,4 +1,4 @@
-//! The `calor` command line: `calor run`, `check`, `serve`, `bench` and `study`.
+//! The `calor` command line: `calor run`, `check`, `serve`, `health`, `status`, `bench` and `study`.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -158,6 +158,9 @@ enum Command {
     Serve(cmd::serve::ServeArgs),
     /// Asks a daemon's gRPC health service whether it serves (exit 0: SERVING).
     Health(cmd::health::HealthArgs),
+    /// Shows a daemon's domains (time, steps, rates, energy balance, size,
+    /// pending steps) and batch runs with their progress; --watch refreshes.
+    Status(cmd::status::StatusArgs),
     /// Validates a scene and prints its size, stable step and cost, without running it.
     Check {
         /// The scene file.
@@ -293,6 +296,7 @@ fn real_main() -> Result<()> {
             r?
         }
         Command::Health(a) => cmd::health::run(a)?,
+        Command::Status(a) => cmd::status::run(a)?,
         Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
         Command::Check { scene, backend, precision, max_particles, max_memory } => {
             let parsed = Scene::from_file(&scene).with_context(|| format!("reading scene {}", scene.display()))?;

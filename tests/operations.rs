@@ -218,3 +218,27 @@ fn a_trace_started_in_the_python_client_holds_the_daemons_spans() {
     let text = format!("{rest}{}", output_text(&o));
     assert!(o.status.success() && text.contains("joined: trace"), "{text}");
 }
+
+/// `calor status ADDR` against the real daemon: a stepped domain's row.
+#[test]
+fn calor_status_shows_a_daemons_domains() {
+    let dir = dir();
+    let daemon = Daemon::start(dir.path(), &[]);
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (id, steps) = rt.block_on(async {
+        let mut c = daemon.client().await;
+        let (id, faces) = slab(&mut c, &slab_scene(0.1, 0.05, 0.05, 0.01)).await;
+        let r = c.step(step(&id, 2.0, false, vec![5e3; faces])).await.unwrap().into_inner();
+        (id, r.committed_steps)
+    });
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_calor")).args(["status", &daemon.addr, "--interval", "0.2"]).output().unwrap();
+    let text = common::native::text(&o);
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("1 domains, 0 batch runs"), "{text}");
+    let row = text.lines().find(|l| l.starts_with(&id)).unwrap_or_else(|| panic!("no row of {id}:\n{text}"));
+    let cols: Vec<&str> = row.split_whitespace().collect();
+    // time, integrator steps, and no steps in the 0.2 s between the readings.
+    assert_eq!(&cols[1..5], ["2.000000", &steps.to_string(), "0.0", "0.000"], "{row}");
+    assert!(row.contains("cpu/f64") && row.ends_with("wet"), "{row}");
+}

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use tonic::transport::{Certificate, ClientTlsConfig, Endpoint};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
 use tonic_health::pb::HealthCheckRequest;
@@ -34,16 +34,32 @@ pub struct HealthArgs {
     pub wait: f64,
 }
 
-async fn ask(a: &HealthArgs, url: &str, timeout: Duration) -> Result<ServingStatus> {
+/// The URL of `address` (`host:port`, or a URL): https with a CA file.
+pub(crate) fn url(address: &str, tls_ca: Option<&PathBuf>) -> String {
+    if address.contains("://") {
+        address.to_string()
+    } else if tls_ca.is_some() {
+        format!("https://{address}")
+    } else {
+        format!("http://{address}")
+    }
+}
+
+/// A channel to the daemon at `url`, each call bounded by `timeout`.
+pub(crate) async fn channel(url: &str, tls_ca: Option<&PathBuf>, timeout: Duration) -> Result<Channel> {
     let mut ep = Endpoint::from_shared(url.to_string())
         .with_context(|| format!("--address {url} is not an address"))?
         .connect_timeout(timeout)
         .timeout(timeout);
-    if let Some(ca) = &a.tls_ca {
+    if let Some(ca) = tls_ca {
         let pem = std::fs::read(ca).with_context(|| format!("reading --tls-ca {}", ca.display()))?;
         ep = ep.tls_config(ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem)))?;
     }
-    let channel = ep.connect().await.with_context(|| format!("connecting to {url}"))?;
+    ep.connect().await.with_context(|| format!("connecting to {url}"))
+}
+
+async fn ask(a: &HealthArgs, url: &str, timeout: Duration) -> Result<ServingStatus> {
+    let channel = channel(url, a.tls_ca.as_ref(), timeout).await?;
     let reply = HealthClient::new(channel)
         .check(HealthCheckRequest { service: a.service.clone() })
         .await
@@ -59,13 +75,7 @@ pub fn run(a: HealthArgs) -> Result<()> {
     if !(a.wait.is_finite() && a.wait >= 0.0) {
         bail!("--wait {} is not a duration >= 0 s", a.wait);
     }
-    let url = if a.address.contains("://") {
-        a.address.clone()
-    } else if a.tls_ca.is_some() {
-        format!("https://{}", a.address)
-    } else {
-        format!("http://{}", a.address)
-    };
+    let url = url(&a.address, a.tls_ca.as_ref());
     let timeout = Duration::from_secs_f64(a.timeout);
     let until = Instant::now() + Duration::from_secs_f64(a.wait);
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

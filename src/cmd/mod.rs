@@ -4,4 +4,5 @@ pub mod bench;
 pub mod health;
 pub mod log;
 pub mod serve;
+pub mod status;
 pub mod study;

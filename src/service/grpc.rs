@@ -291,6 +291,7 @@ fn info(s: DomainSummary) -> proto::Domain {
         pending: s.pending,
         committed_time: s.committed_time,
         interfaces: s.interfaces,
+        energy_error: s.energy_error,
     }
 }
 

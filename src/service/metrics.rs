@@ -222,7 +222,7 @@ impl Metrics {
         );
         r.register_with_unit(
             "calor_energy_balance_error",
-            "A domain's relative energy balance error since t = 0, |E - E0 - heat in| / max(|heat in|, |E|)",
+            "A domain's relative energy balance error since t = 0 as of its last step, |dE - Q| / max(|dE|, |Q|)",
             Unit::Other("ratio".into()),
             m.energy_error.clone(),
         );

@@ -61,7 +61,7 @@ pub(crate) struct DomainSummary {
     pub committed_time: f64,
     /// Registered interfaces (boundary names).
     pub interfaces: Vec<String>,
-    /// Relative energy balance error since t = 0 [-].
+    /// Relative energy balance error since t = 0, as of the last step [-].
     pub energy_error: f64,
 }
 
@@ -101,6 +101,9 @@ struct Slot {
     summary: Mutex<DomainSummary>,
     /// When the domain was last saved to the state folder (or created).
     saved: Mutex<std::time::Instant>,
+    /// The energy balance error as of the last step answered (f64 bits):
+    /// kept here, since computing it reads the whole field.
+    energy_error: AtomicU64,
     /// Collective registrations of partitioned interfaces.
     registrations: Gatherer<InterfaceSpec, PartRegistration>,
     /// Collective steps.
@@ -200,7 +203,7 @@ impl Slot {
             pending: e.pending(),
             committed_time: e.committed_time(),
             interfaces: e.interfaces().map(|m| m.spec.boundary.clone()).collect(),
-            energy_error: d.energy_error(),
+            energy_error: f64::from_bits(self.energy_error.load(Ordering::Relaxed)),
         };
         *self.summary.lock().unwrap_or_else(|p| p.into_inner()) = s;
     }
@@ -362,11 +365,13 @@ impl Registry {
 
     fn insert(&self, id: String, session: Session) -> Result<(DomainSummary, Vec<BoundarySurface>)> {
         let surfaces = coupled_surfaces(session.domain());
+        let energy_error = session.domain().energy_error();
         let slot = Arc::new(Slot {
             id: id.clone(),
             state: Mutex::new(session),
             summary: Mutex::new(DomainSummary::default()),
             saved: Mutex::new(std::time::Instant::now()),
+            energy_error: AtomicU64::new(energy_error.to_bits()),
             registrations: Gatherer::default(),
             steps: Gatherer::default(),
             ends: Gatherer::default(),
@@ -524,6 +529,7 @@ impl Registry {
             let ok = r.is_ok();
             if let Ok(out) = &r {
                 saver.metrics.stepped(&slot.id, out);
+                slot.energy_error.store(out.total_error.to_bits(), Ordering::Relaxed);
             }
             // The summary shows the step before its caller reads the answer.
             slot.refresh(&e);
@@ -605,6 +611,7 @@ impl Registry {
                 } else if let Ok(outs) = &r {
                     if let Some(out) = outs.first() {
                         saver.metrics.stepped(&s.id, out);
+                        s.energy_error.store(out.total_error.to_bits(), Ordering::Relaxed);
                     }
                     saver.after(&s, &e);
                 }

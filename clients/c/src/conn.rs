@@ -98,7 +98,8 @@ impl TraceContext {
     pub fn parse(traceparent: &str, tracestate: &str) -> Result<TraceContext, Failure> {
         let bad = |why: &str| Failure::argument("traceparent", format!("`{traceparent}` {why}"));
         let parts: Vec<&str> = traceparent.split('-').collect();
-        let hex = |p: &str, n: usize| p.len() == n && p.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+        let hex =
+            |p: &str, n: usize| p.len() == n && p.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
         if parts.len() < 4 || !hex(parts[0], 2) || !hex(parts[1], 32) || !hex(parts[2], 16) || !hex(parts[3], 2) {
             return Err(bad("is not version-traceid-parentid-flags in lowercase hex (00-<32>-<16>-<2>)"));
         }

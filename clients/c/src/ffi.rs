@@ -173,7 +173,8 @@ pub unsafe extern "C" fn calor_client_set_trace_context(
     let Some(c) = client.as_ref() else { return code::INVALID_ARGUMENT };
     let mut st = lock(&c.state);
     let r = (|| {
-        let conn = c.conn.as_ref().ok_or_else(|| Failure::new(code::FAILED_PRECONDITION, "the client is not connected"))?;
+        let conn =
+            c.conn.as_ref().ok_or_else(|| Failure::new(code::FAILED_PRECONDITION, "the client is not connected"))?;
         let parent = optional_text(traceparent, "traceparent")?.unwrap_or("");
         let state = optional_text(tracestate, "tracestate")?.unwrap_or("");
         conn.set_trace(if parent.is_empty() { None } else { Some(TraceContext::parse(parent, state)?) });
