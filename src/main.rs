@@ -153,6 +153,10 @@ enum Command {
         /// The seed cube scene for Figure 1.
         #[arg(long, default_value = "scenes/seed-cube.toml")]
         seed: PathBuf,
+        /// Redraws the plots from OUT/study.csv (and Figure 1 from the seed
+        /// cube) instead of running the sweep.
+        #[arg(long)]
+        replot: bool,
     },
     /// Serves the coupling service (gRPC, `proto/calor/v1/calor.proto`) until SIGTERM.
     Serve(cmd::serve::ServeArgs),
@@ -297,7 +301,7 @@ fn real_main() -> Result<()> {
         }
         Command::Health(a) => cmd::health::run(a)?,
         Command::Status(a) => cmd::status::run(a)?,
-        Command::Study { out, backend, seed } => cmd::study::study(out, backend, seed)?,
+        Command::Study { out, backend, seed, replot } => cmd::study::study(out, backend, seed, replot)?,
         Command::Check { scene, backend, precision, max_particles, max_memory } => {
             let parsed = Scene::from_file(&scene).with_context(|| format!("reading scene {}", scene.display()))?;
             let (b, p) = overrides(backend, precision);

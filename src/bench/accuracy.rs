@@ -36,9 +36,10 @@ const FOAM_CASE: [(&str, &str); 6] = [
 ];
 
 /// One timed run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct AccuracyRun {
     /// `calor` or `openfoam`.
+    #[serde(deserialize_with = "code_name")]
     pub code: &'static str,
     /// What was run, e.g. `L/28 rkl2 f32` or `24³ cells, 200 CN steps`.
     pub label: String,
@@ -54,6 +55,16 @@ pub struct AccuracyRun {
     pub errors: Vec<f64>,
     /// The largest of them [-].
     pub error: f64,
+}
+
+/// A recorded run's code, as one of the two names.
+fn code_name<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<&'static str, D::Error> {
+    let s = <String as serde::Deserialize>::deserialize(d)?;
+    match s.as_str() {
+        "calor" => Ok("calor"),
+        "openfoam" => Ok("openfoam"),
+        other => Err(serde::de::Error::custom(format!("code `{other}` is neither calor nor openfoam"))),
+    }
 }
 
 impl AccuracyRun {

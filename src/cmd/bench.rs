@@ -75,6 +75,10 @@ pub struct AccuracyArgs {
     /// Where --time-to-accuracy draws error against wall time (PNG).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Draws --plot and prints the targets from the runs an earlier
+    /// --time-to-accuracy wrote to this JSON file, without running anything.
+    #[arg(long, value_name = "JSON")]
+    pub replot: Option<PathBuf>,
 }
 
 /// `calor bench --time-to-accuracy`.
@@ -84,39 +88,53 @@ pub fn time_to_accuracy(
     precision: Vec<PrecisionArg>,
     json: PathBuf,
 ) -> Result<()> {
-    let AccuracyArgs { resolutions, foam_cells, foam_steps, targets, numerics, runs, plot } = args;
+    let AccuracyArgs { resolutions, foam_cells, foam_steps, targets, numerics, runs, plot, replot } = args;
     use crate::bench::accuracy::{cheapest, foam_available, scratch, sweep, AccuracyConfig};
     let integrators = if integrator.is_empty() {
         vec![IntegratorKind::Explicit, IntegratorKind::Rkl2]
     } else {
         integrator.iter().map(|i| integrator_arg(i)).collect::<Result<Vec<_>>>()?
     };
-    let precision = precision.first().map(|&p| overrides(None, Some(p)).1.expect("given")).unwrap_or_default();
-    let foam = foam_available();
-    if !foam {
-        println!("laplacianFoam or blockMesh not found: Calor only");
-    }
-    let cfg = AccuracyConfig { resolutions, integrators, precision, numerics, foam_cells, foam_steps, repeats: runs };
-    let exe = std::env::current_exe()?;
-    let dir = scratch()?;
-    println!(
-        "{:<9} {:<28} {:>9} {:>6} {:>7} {:>9}   error at each output time",
-        "code", "run", "size", "steps", "applies", "seconds"
-    );
-    let rows = sweep(&cfg, &exe, &dir, foam, |r| {
-        let e: Vec<String> = r.errors.iter().map(|e| format!("{:.3}%", 100.0 * e)).collect();
-        println!(
-            "{:<9} {:<40} {:>9} {:>6} {:>7} {:>9.3}   {}",
-            r.code,
-            r.label,
-            r.size,
-            r.steps,
-            r.applications,
-            r.seconds,
-            e.join(" ")
-        );
-    })?;
-    let _ = std::fs::remove_dir_all(&dir);
+    let rows = match &replot {
+        Some(recorded) => {
+            let text = std::fs::read_to_string(recorded)
+                .with_context(|| format!("reading --replot {}", recorded.display()))?;
+            // The runs name their code by a `&'static str`: a one-shot read.
+            let text: &'static str = Box::leak(text.into_boxed_str());
+            serde_json::from_str::<Vec<crate::bench::accuracy::AccuracyRun>>(text)
+                .with_context(|| format!("--replot {}: not the runs --time-to-accuracy writes", recorded.display()))?
+        }
+        None => {
+            let precision = precision.first().map(|&p| overrides(None, Some(p)).1.expect("given")).unwrap_or_default();
+            let foam = foam_available();
+            if !foam {
+                println!("laplacianFoam or blockMesh not found: Calor only");
+            }
+            let cfg =
+                AccuracyConfig { resolutions, integrators, precision, numerics, foam_cells, foam_steps, repeats: runs };
+            let exe = std::env::current_exe()?;
+            let dir = scratch()?;
+            println!(
+                "{:<9} {:<28} {:>9} {:>6} {:>7} {:>9}   error at each output time",
+                "code", "run", "size", "steps", "applies", "seconds"
+            );
+            let rows = sweep(&cfg, &exe, &dir, foam, |r| {
+                let e: Vec<String> = r.errors.iter().map(|e| format!("{:.3}%", 100.0 * e)).collect();
+                println!(
+                    "{:<9} {:<40} {:>9} {:>6} {:>7} {:>9.3}   {}",
+                    r.code,
+                    r.label,
+                    r.size,
+                    r.steps,
+                    r.applications,
+                    r.seconds,
+                    e.join(" ")
+                );
+            })?;
+            let _ = std::fs::remove_dir_all(&dir);
+            rows
+        }
+    };
     for &t in &targets {
         let c = cheapest(&rows, "calor", t);
         let f = cheapest(&rows, "openfoam", t);
@@ -131,40 +149,68 @@ pub fn time_to_accuracy(
         }
     }
     if let Some(p) = &plot {
-        let series: Vec<crate::study::plot::Series> = [
-            ("calor explicit", plotters::style::RED, "explicit"),
-            ("calor rkl2", plotters::style::MAGENTA, "rkl2"),
-            ("calor crank_nicolson", plotters::style::GREEN, "cranknicolson"),
-        ]
-        .into_iter()
-        .map(|(name, col, integ)| {
-            let pts: Vec<(f64, f64)> = rows
-                .iter()
-                .filter(|r| r.code == "calor" && r.label.contains(&format!(" {integ} ")))
-                .map(|r| (r.seconds, r.error))
+        use crate::study::plot::Series;
+        // Colour by code and integrator, marker by precision, each point
+        // labelled by its spacing; each code's cheapest runs as a front.
+        let groups = [
+            ("calor explicit", "calor", " explicit "),
+            ("calor rkl2", "calor", " rkl2 "),
+            ("calor crank_nicolson", "calor", " cranknicolson "),
+            ("openfoam laplacianFoam", "openfoam", ""),
+        ];
+        let point = |r: &crate::bench::accuracy::AccuracyRun| {
+            // `L/24 rkl2 f32` → L/24; `24³ cells, 200 CN steps` → 24³ × 200.
+            let mut words = r.label.split_whitespace();
+            let first = words.next().unwrap_or("").to_string();
+            let spacing =
+                if r.code == "openfoam" { format!("{first} × {}", words.nth(1).unwrap_or("")) } else { first };
+            (r.seconds, r.error, usize::from(r.label.contains("f64")), spacing)
+        };
+        let series: Vec<Series> = groups
+            .iter()
+            .map(|&(name, code, integ)| Series {
+                name: name.into(),
+                points: rows
+                    .iter()
+                    .filter(|r| r.code == code && format!(" {} ", r.label).contains(integ))
+                    .map(point)
+                    .collect(),
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect();
+        let front = |code: &str| {
+            let mut pts: Vec<(f64, f64)> =
+                rows.iter().filter(|r| r.code == code).map(|r| (r.seconds, r.error)).collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut best = f64::INFINITY;
+            pts.retain(|p| {
+                let keep = p.1 < best;
+                best = best.min(p.1);
+                keep
+            });
+            pts
+        };
+        let fronts: Vec<(&str, Vec<(f64, f64)>)> =
+            [("calor front", front("calor")), ("openfoam front", front("openfoam"))]
+                .into_iter()
+                .filter(|f| !f.1.is_empty())
                 .collect();
-            (name, col, pts)
-        })
-        .chain(std::iter::once((
-            "openfoam laplacianFoam",
-            plotters::style::BLUE,
-            rows.iter().filter(|r| r.code == "openfoam").map(|r| (r.seconds, r.error)).collect(),
-        )))
-        .filter(|s| !s.2.is_empty())
-        .collect();
         crate::study::plot::log_log_scatter(
             "Seed cube: largest error at four output times against wall time",
             "wall time of the whole process [s]",
-            "max error / heated-face rise",
+            "max error / heated-face rise [-]",
             &series,
-            &[],
+            &["f32", "f64"],
+            &fronts,
             p,
         )?;
         println!("written {}", p.display());
     }
-    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
-        .with_context(|| format!("writing {}", json.display()))?;
-    println!("written {}", json.display());
+    if replot.is_none() {
+        std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("writing {}", json.display()))?;
+        println!("written {}", json.display());
+    }
     Ok(())
 }
 

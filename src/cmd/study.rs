@@ -10,8 +10,14 @@ use calor::scene::BackendKind;
 use calor::{Domain, Scene};
 
 /// `calor study`.
-pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()> {
+pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf, replot: bool) -> Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    if replot {
+        let csv = out.join("study.csv");
+        let text = std::fs::read_to_string(&csv).with_context(|| format!("reading {}", csv.display()))?;
+        let rows = crate::study::from_csv(&text).map_err(anyhow::Error::msg)?;
+        return plots(&rows, &out, &seed);
+    }
     let backends: Vec<BackendKind> = if backend.is_empty() {
         let mut v = vec![BackendKind::Cpu];
         if calor::backend::gpu::GpuContext::shared().is_ok() {
@@ -33,6 +39,12 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
     let rows = crate::study::sweep(&cfg, |_| bar.inc(1))?;
     bar.finish_and_clear();
     std::fs::write(out.join("study.csv"), crate::study::csv(&rows))?;
+    plots(&rows, &out, &seed)
+}
+
+/// The error plots, the Pareto fronts and knob effects printed, and Figure 1.
+fn plots(rows: &[crate::study::StudyRow], out: &std::path::Path, seed: &std::path::Path) -> Result<()> {
+    let rows = rows.to_vec();
     for case in ["V1", "V3"] {
         crate::study::plot::error_vs_time(&rows, case, &out.join(format!("error_{}.png", case.to_lowercase())))?;
         println!("Pareto front {case} (seconds, error, configuration):");
@@ -52,7 +64,7 @@ pub fn study(out: PathBuf, backend: Vec<BackendArg>, seed: PathBuf) -> Result<()
         );
     }
     // Figure 1 of the seed paper, remade from the seed cube as written (CPU).
-    let scene = Scene::from_file(&seed).with_context(|| format!("reading {}", seed.display()))?;
+    let scene = Scene::from_file(seed).with_context(|| format!("reading {}", seed.display()))?;
     let mut d = Domain::new(scene, Some(BackendKind::Cpu), None)?;
     let s = calor::runner::run(&mut d, None, |_, _| {})?;
     let x: Vec<f64> = d.probes()[0].points.iter().map(|p| p.x).collect();

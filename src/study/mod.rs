@@ -238,6 +238,37 @@ pub fn pareto(rows: &[StudyRow], case: &str) -> Vec<usize> {
 }
 
 /// CSV text of the rows.
+/// Rows read back from [`csv`]'s text (for replotting a recorded study).
+pub fn from_csv(text: &str) -> std::result::Result<Vec<StudyRow>, String> {
+    let mut rows = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1).filter(|(_, l)| !l.trim().is_empty()) {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = |what: &str| format!("study.csv line {}: {what}", n + 1);
+        if f.len() != 11 {
+            return Err(bad(&format!("{} fields, not 11", f.len())));
+        }
+        let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad(&format!("`{}` is not a number", f[i])));
+        rows.push(StudyRow {
+            case: match f[0] {
+                "V1" => "V1",
+                "V3" => "V3",
+                c => return Err(bad(&format!("case `{c}` is neither V1 nor V3"))),
+            },
+            resolution: num(1)? as usize,
+            h_ratio: num(2)?,
+            kernel: f[3].into(),
+            integrator: f[4].into(),
+            precision: f[5].into(),
+            backend: f[6].into(),
+            particles: num(7)? as usize,
+            steps: num(8)? as u64,
+            seconds: num(9)?,
+            error: num(10)?,
+        });
+    }
+    Ok(rows)
+}
+
 pub fn csv(rows: &[StudyRow]) -> String {
     let mut s =
         String::from("case,resolution,h_ratio,kernel,integrator,precision,backend,particles,steps,seconds,error\n");
