@@ -345,6 +345,7 @@ pub fn coupling_numerics(json: PathBuf) -> Result<()> {
 
 /// `calor bench --coupling`: the coupling step's round trip on loopback, per
 /// backend (default: the CPU) and precision.
+#[allow(clippy::too_many_arguments)]
 pub fn coupling(
     faces: Vec<usize>,
     parts: Vec<usize>,

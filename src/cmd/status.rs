@@ -132,7 +132,7 @@ fn render(url: &str, before: &Reading, now: &Reading) -> String {
             "batch run", "state", "progress", "time [s]", "steps", "energy err", "wall [s]"
         );
         for r in &now.runs {
-            let p = r.progress.clone().unwrap_or_default();
+            let p = r.progress.unwrap_or_default();
             let state = BatchRunState::try_from(r.state).map(|s| s.as_str_name()).unwrap_or("UNKNOWN");
             let done = if p.end_time > 0.0 { 100.0 * (p.time / p.end_time).clamp(0.0, 1.0) } else { 0.0 };
             out += &format!(

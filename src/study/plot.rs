@@ -161,8 +161,8 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
 /// m · 10^k written out: "0.002", "50", "1e-5" beyond five places.
 fn decimal(m: u32, k: i32) -> String {
     match k {
-        k if k >= 0 && k <= 5 => format!("{m}{}", "0".repeat(k as usize)),
-        k if k < 0 && k >= -5 => format!("0.{}{m}", "0".repeat((-k - 1) as usize)),
+        k if (0..=5).contains(&k) => format!("{m}{}", "0".repeat(k as usize)),
+        k if (-5..0).contains(&k) => format!("0.{}{m}", "0".repeat((-k - 1) as usize)),
         k => format!("{m}e{k}"),
     }
 }
