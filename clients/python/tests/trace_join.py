@@ -14,6 +14,7 @@ there.
 HOST:PORT``) until its stdin closes, then prints the spans received: the
 collector of ``calor bench --coupling --otlp`` (docs/operations.md)."""
 
+import os
 import sys
 import threading
 import time
@@ -21,33 +22,14 @@ from concurrent import futures
 
 import grpc
 import numpy as np
-from opentelemetry import trace
 from opentelemetry.proto.collector.trace.v1 import trace_service_pb2, trace_service_pb2_grpc
 from opentelemetry.sdk.trace import TracerProvider
 
 from calor_client import Client
 
-SCENE = """
-[numerics]
-spacing = 0.01
-backend = "cpu"
-precision = "f64"
-[[material]]
-name = "steel"
-density = 7800.0
-specific_heat = 500.0
-conductivity = 20.0
-[[body]]
-name = "wall"
-material = "steel"
-shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.05, 0.02, 0.02] }
-initial_temperature = 300.0
-[[boundary]]
-name = "wet"
-body = "wall"
-faces = ["x+"]
-type = "coupled"
-"""
+# The client tests' slab: 16 coupled faces on `wet`.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from test_client import SCENE  # noqa: E402
 
 
 class Receiver(trace_service_pb2_grpc.TraceServiceServicer):
