@@ -28,6 +28,10 @@ program slab
 
   call calor_connect(client, trim(addr), status, timeout=60.0_c_double)
   call check(status, calor_error_message(client))
+  ! The flow code's trace context travels with the calls (a daemon with
+  ! --otlp puts its spans under this parent span).
+  call calor_set_trace_context(client, "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01", status)
+  call check(status, calor_error_message(client))
   call calor_domain_create(client, scene, domain, status)
   call check(status, calor_error_message(client))
   call calor_boundary_elements(domain, "wall", n, status)

@@ -120,6 +120,12 @@ module calor
       real(c_double), value :: timeout_s
       type(c_ptr), intent(out) :: out
     end function
+    integer(c_int) function c_client_set_trace_context(c, traceparent, tracestate) &
+        bind(c, name="calor_client_set_trace_context")
+      import :: c_int, c_char, c_ptr
+      type(c_ptr), value :: c
+      character(kind=c_char), intent(in) :: traceparent(*), tracestate(*)
+    end function
     subroutine c_client_free(c) bind(c, name="calor_client_free")
       import :: c_ptr
       type(c_ptr), value :: c
@@ -315,6 +321,7 @@ module calor
   public :: calor_domain_open, calor_domain_set_part, calor_domain_set_response, calor_step_h_solid
   public :: calor_domain_set_acceleration, calor_step_convergence
   public :: calor_domain_set_exchange, calor_step_exchange_h
+  public :: calor_set_trace_context
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
@@ -385,6 +392,20 @@ contains
     if (present(timeout)) t = timeout
     call clear_local()
     status = c_connect(cstr(address), cstr(tok), cstr(ca), t, client%ptr)
+  end subroutine
+
+  ! The caller's W3C trace context for the client's later calls
+  ! (calor_client_set_trace_context); traceparent "" stops sending one.
+  subroutine calor_set_trace_context(client, traceparent, status, tracestate)
+    type(calor_client_t), intent(in) :: client
+    character(len=*), intent(in) :: traceparent
+    integer, intent(out) :: status
+    character(len=*), intent(in), optional :: tracestate
+    character(len=:), allocatable :: ts
+    ts = ""
+    if (present(tracestate)) ts = tracestate
+    call clear_local()
+    status = c_client_set_trace_context(client%ptr, cstr(traceparent), cstr(ts))
   end subroutine
 
   subroutine free_client(client)
