@@ -253,9 +253,12 @@ pub fn log_log_scatter(
         side.draw(&text(&s.name, 36, y)).map_err(|x| e(&x))?;
         y += 26;
     }
-    if markers.len() > 1 {
+    // The marker shapes the points use, when they tell more than one thing apart.
+    let used: Vec<usize> =
+        (0..markers.len()).filter(|&k| series.iter().any(|s| s.points.iter().any(|p| p.2 == k))).collect();
+    if used.len() > 1 {
         y += 12;
-        for (k, m) in markers.iter().enumerate() {
+        for (k, m) in used.iter().map(|&k| (k, markers[k])) {
             side.draw(&marker_at(k, (20, y + 8), 6.0, RGBColor(90, 90, 90))).map_err(|x| e(&x))?;
             side.draw(&text(m, 36, y)).map_err(|x| e(&x))?;
             y += 26;
