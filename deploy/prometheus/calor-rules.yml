@@ -22,9 +22,9 @@ groups:
         expr: sum by (instance, method, code) (rate(calor_rpcs_total{code!="OK"}[5m]))
   - name: calor-alerts
     rules:
-      # The energy balance since t = 0 beyond what f32 accumulates over a
-      # long run (about 1e-5; f64 stays near 1e-12): heat is being lost or
-      # made, a model or coupling error worth stopping for.
+      # The energy balance since t = 0 far beyond round-off (the seed cube
+      # in f32 ends at 1.4e-8, coupled f64 runs near 1e-13): heat is being
+      # lost or made, a model or coupling error worth stopping for.
       - alert: CalorEnergyBalanceDrift
         expr: calor_energy_balance_error_ratio > 1e-4
         for: 5m
