@@ -1,6 +1,8 @@
 //! Bad scenes: one test per rule of docs/scene.md, each asserting that the error
 //! names the table and the key (and the reason) before anything runs.
 
+mod common;
+
 use std::path::Path;
 
 use calor::{CalorError, Domain, Scene};
@@ -268,5 +270,39 @@ fn errors_are_typed() {
             assert_eq!(key, "density");
         }
         other => panic!("{other:?}"),
+    }
+}
+
+/// An STL that does not bound a volume is refused at reading, naming the
+/// body, the file and the first offending triangle, before any particle
+/// is built.
+#[test]
+fn open_or_inconsistent_stl_meshes_are_refused_naming_the_triangle() {
+    let dir = tempfile::tempdir().unwrap();
+    let closed = common::box_stl([0.0; 3], [1.0; 3]);
+    // The first facet dropped: a hole; the first two vertices of the
+    // second facet swapped: that facet flipped against its neighbours.
+    let facets: Vec<&str> = closed.split("facet normal").collect();
+    let open = format!("{}facet normal{}", facets[0], facets[2..].join("facet normal"));
+    let flipped = closed.replacen("vertex 0 1 0\nvertex 0 1 1", "vertex 0 1 1\nvertex 0 1 0", 1);
+    assert_ne!(flipped, closed);
+    for (name, text, words) in
+        [("open.stl", open, &["not closed", "triangle 0"][..]), ("flipped.stl", flipped, &["inconsistently oriented"])]
+    {
+        std::fs::write(dir.path().join(name), text).unwrap();
+        let scene = BASE
+            .replacen(
+                "shape = { type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }",
+                &format!("shape = {{ type = \"stl\", path = \"{name}\" }}"),
+                1,
+            )
+            .replacen("faces = [\"x-\"]", "faces = [\"surface\"]", 1);
+        let e = match Scene::parse(&scene, dir.path()) {
+            Ok(s) => Domain::new(s, None, None).map(|_| ()).unwrap_err().to_string(),
+            Err(e) => e.to_string(),
+        };
+        for w in words.iter().chain(&["cube", name]) {
+            assert!(e.contains(w), "`{e}` lacks `{w}`");
+        }
     }
 }

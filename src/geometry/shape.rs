@@ -434,9 +434,80 @@ impl Shape {
     }
 }
 
+/// Refuses a triangle soup that does not bound a volume the inside test
+/// and the wall normals can trust, naming the first offender in file order
+/// (triangles numbered from 0, as the file lists them; vertices \[m\]):
+/// - a degenerate triangle: a repeated vertex, or an area below 10⁻¹² of
+///   its longest edge squared (collinear to round-off);
+/// - an open edge (one triangle only): the mesh is not closed;
+/// - an edge of three or more triangles: not manifold;
+/// - an edge its two triangles run the same way: inconsistently oriented
+///   (the normals of a patch would point inward).
+///
+/// Vertices are shared where the file repeats them exactly (`stl_io`'s index).
+fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(), String> {
+    let at = |v: usize| {
+        let p = vert[v];
+        format!("({:.6}, {:.6}, {:.6}) m", p.x, p.y, p.z)
+    };
+    for (i, f) in faces.iter().enumerate() {
+        let [a, b, c] = f.map(|v| vert[v]);
+        let longest = (b - a).length_squared().max((c - b).length_squared()).max((a - c).length_squared());
+        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] || (b - a).cross(c - a).length() <= 1e-12 * longest {
+            return Err(format!(
+                "triangle {i} is degenerate (no area): vertices {}, {}, {}",
+                at(f[0]),
+                at(f[1]),
+                at(f[2])
+            ));
+        }
+    }
+    // Each undirected edge: the triangles that use it, and the way each runs it.
+    let mut edges: std::collections::HashMap<(usize, usize), Vec<(usize, bool)>> =
+        std::collections::HashMap::with_capacity(faces.len() * 3 / 2);
+    for (i, f) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (u, v) = (f[k], f[(k + 1) % 3]);
+            edges.entry((u.min(v), u.max(v))).or_default().push((i, u < v));
+        }
+    }
+    let mut worst: Option<(usize, String)> = None;
+    for (&(u, v), uses) in &edges {
+        let first = uses.iter().map(|&(i, _)| i).min().unwrap_or(0);
+        let why = match uses.as_slice() {
+            [(i, _)] => format!(
+                "the mesh is not closed: the edge {} – {} of triangle {i} has no neighbouring triangle",
+                at(u),
+                at(v)
+            ),
+            [(i, a), (j, b)] if a == b => format!(
+                "the mesh is inconsistently oriented: triangles {} and {} run their shared edge {} – {} the same way",
+                i.min(j),
+                i.max(j),
+                at(u),
+                at(v)
+            ),
+            [_, _] => continue,
+            more => format!(
+                "the mesh is not manifold: the edge {} – {} is shared by {} triangles ({})",
+                at(u),
+                at(v),
+                more.len(),
+                more.iter().map(|(i, _)| i.to_string()).collect::<Vec<_>>().join(", ")
+            ),
+        };
+        if worst.as_ref().is_none_or(|(w, _)| first < *w) {
+            worst = Some((first, why));
+        }
+    }
+    worst.map_or(Ok(()), |(_, why)| Err(why))
+}
+
 impl Mesh {
     /// Reads an STL file (ASCII or binary) with `stl_io`, scaled to metres,
-    /// and orients it outward (positive enclosed volume). Messages name the
+    /// checks that it is closed, manifold, consistently oriented and free of
+    /// degenerate triangles ([`check_topology`]), and orients it outward
+    /// (positive enclosed volume). Messages name the
     /// file as `shown` (the path as the scene wrote it), never the full path.
     pub fn read(full: &Path, shown: &Path, scale: f64, body: &str) -> Result<Mesh> {
         let err = |reason: String| CalorError::Geometry { body: body.to_string(), reason };
@@ -444,9 +515,9 @@ impl Mesh {
         let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", shown.display())))?;
         let vert: Vec<DVec3> =
             stl.vertices.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale).collect();
-        let mut tris: Vec<[DVec3; 3]> =
-            stl.faces.iter().map(|f| [vert[f.vertices[0]], vert[f.vertices[1]], vert[f.vertices[2]]]).collect();
-        tris.retain(|t| (t[1] - t[0]).cross(t[2] - t[0]).length_squared() > 0.0);
+        let faces: Vec<[usize; 3]> = stl.faces.iter().map(|f| f.vertices).collect();
+        check_topology(&vert, &faces).map_err(|why| err(format!("{}: {why}", shown.display())))?;
+        let mut tris: Vec<[DVec3; 3]> = faces.iter().map(|f| [vert[f[0]], vert[f[1]], vert[f[2]]]).collect();
         if tris.len() < 4 {
             return Err(err(format!(
                 "{}: {} non-degenerate triangles cannot close a volume",
@@ -645,6 +716,47 @@ fn pieces(l: f64, ds: f64) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A unit cube: 8 corners, 12 outward triangles.
+    fn cube() -> (Vec<DVec3>, Vec<[usize; 3]>) {
+        let v = (0..8).map(|i| DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)).collect();
+        let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
+        let f = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        (v, f)
+    }
+
+    #[test]
+    fn a_closed_manifold_mesh_passes_and_each_defect_is_named_with_its_triangle() {
+        let (v, f) = cube();
+        assert_eq!(check_topology(&v, &f), Ok(()));
+        // A triangle removed: open edges; the message names the first triangle beside the hole.
+        let open: Vec<_> = f[1..].to_vec();
+        let e = check_topology(&v, &open).unwrap_err();
+        assert!(e.contains("not closed") && e.contains("triangle 0 "), "{e}");
+        // One triangle flipped: its edges run the same way as its neighbours'.
+        let mut flipped = f.clone();
+        flipped[5].swap(1, 2);
+        let e = check_topology(&v, &flipped).unwrap_err();
+        assert!(e.contains("inconsistently oriented") && e.contains("triangles"), "{e}");
+        // A fin on an edge: three triangles share it.
+        let mut fin = f.clone();
+        let mut vf = v.clone();
+        vf.push(DVec3::new(0.5, -1.0, 0.5));
+        fin.push([0, 1, 8]);
+        let e = check_topology(&vf, &fin).unwrap_err();
+        assert!(e.contains("not manifold") && e.contains("3 triangles"), "{e}");
+        // A repeated vertex and a collinear triangle: degenerate, by number.
+        let mut degenerate = f.clone();
+        degenerate[7] = [3, 3, 5];
+        let e = check_topology(&v, &degenerate).unwrap_err();
+        assert!(e.starts_with("triangle 7 is degenerate"), "{e}");
+        let mut line = v.clone();
+        line.push(DVec3::new(2.0, 0.0, 0.0));
+        let mut collinear = f.clone();
+        collinear.insert(0, [0, 1, 8]);
+        let e = check_topology(&line, &collinear).unwrap_err();
+        assert!(e.starts_with("triangle 0 is degenerate"), "{e}");
+    }
 
     #[test]
     fn a_side_a_rounding_over_whole_spacings_keeps_their_count() {
