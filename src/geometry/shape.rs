@@ -506,7 +506,7 @@ fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(
 impl Mesh {
     /// Reads an STL file (ASCII or binary) with `stl_io`, scaled to metres,
     /// checks that it is closed, manifold, consistently oriented and free of
-    /// degenerate triangles ([`check_topology`]), and orients it outward
+    /// degenerate triangles (`check_topology`), and orients it outward
     /// (positive enclosed volume). Messages name the
     /// file as `shown` (the path as the scene wrote it), never the full path.
     pub fn read(full: &Path, shown: &Path, scale: f64, body: &str) -> Result<Mesh> {
