@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use calor::service::proto::calor_service_client::CalorServiceClient;
 use calor::service::proto::{self, BatchRunState};
-use tonic::metadata::MetadataValue;
+use tonic::metadata::{Ascii, MetadataValue};
 use tonic::transport::Channel;
 
 /// Flags of `calor status`.
@@ -41,24 +41,20 @@ struct Reading {
     runs: Vec<proto::BatchRun>,
 }
 
-async fn read(
-    c: &mut CalorServiceClient<Channel>,
-    token: Option<&MetadataValue<tonic::metadata::Ascii>>,
-) -> Result<Reading> {
-    let ask = |msg| {
-        let mut r = tonic::Request::new(msg);
-        if let Some(t) = token {
-            r.metadata_mut().insert("authorization", t.clone());
-        }
-        r
-    };
+/// `msg` as a request carrying the token, if any.
+fn authed<T>(msg: T, token: Option<&MetadataValue<Ascii>>) -> tonic::Request<T> {
+    let mut r = tonic::Request::new(msg);
+    if let Some(t) = token {
+        r.metadata_mut().insert("authorization", t.clone());
+    }
+    r
+}
+
+async fn read(c: &mut CalorServiceClient<Channel>, token: Option<&MetadataValue<Ascii>>) -> Result<Reading> {
     let (mut domains, mut runs, mut page) = (Vec::new(), Vec::new(), String::new());
     loop {
-        let r = c
-            .list_domains(ask(proto::ListDomainsRequest { page_size: 1000, page_token: page }))
-            .await
-            .context("ListDomains")?
-            .into_inner();
+        let ask = proto::ListDomainsRequest { page_size: 1000, page_token: page };
+        let r = c.list_domains(authed(ask, token)).await.context("ListDomains")?.into_inner();
         domains.extend(r.domains);
         if r.next_page_token.is_empty() {
             break;
@@ -67,11 +63,8 @@ async fn read(
     }
     let mut page = String::new();
     loop {
-        let mut r = tonic::Request::new(proto::ListBatchRunsRequest { page_size: 1000, page_token: page });
-        if let Some(t) = token {
-            r.metadata_mut().insert("authorization", t.clone());
-        }
-        let r = c.list_batch_runs(r).await.context("ListBatchRuns")?.into_inner();
+        let ask = proto::ListBatchRunsRequest { page_size: 1000, page_token: page };
+        let r = c.list_batch_runs(authed(ask, token)).await.context("ListBatchRuns")?.into_inner();
         runs.extend(r.runs);
         if r.next_page_token.is_empty() {
             break;

@@ -164,20 +164,13 @@ impl<B: http_body::Body + Unpin> http_body::Body for Observed<B> {
     ) -> Poll<Option<Result<http_body::Frame<B::Data>, B::Error>>> {
         let this = &mut *self;
         let r = Pin::new(&mut this.body).poll_frame(cx);
-        match &r {
-            Poll::Ready(Some(Ok(frame))) => {
-                if let (Some(t), Some(d)) = (frame.trailers_ref(), this.done.as_mut()) {
-                    d.code = status_of(t).or(d.code);
-                }
+        if let (Poll::Ready(Some(Ok(frame))), Some(d)) = (&r, this.done.as_mut()) {
+            if let Some(t) = frame.trailers_ref() {
+                d.code = status_of(t).or(d.code);
             }
-            Poll::Ready(None) | Poll::Ready(Some(Err(_))) => {
-                if let Some(d) = this.done.take() {
-                    d.finish(true);
-                }
-            }
-            Poll::Pending => {}
         }
-        if this.body.is_end_stream() {
+        let ended = matches!(r, Poll::Ready(None) | Poll::Ready(Some(Err(_)))) || this.body.is_end_stream();
+        if ended {
             if let Some(d) = this.done.take() {
                 d.finish(true);
             }

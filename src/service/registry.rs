@@ -208,6 +208,13 @@ impl Slot {
         *self.summary.lock().unwrap_or_else(|p| p.into_inner()) = s;
     }
 
+    /// A step taken (once, however many parts asked for it): its counts
+    /// and the domain's energy balance as of it.
+    fn stepped(&self, metrics: &Metrics, out: &StepOutput) {
+        metrics.stepped(&self.id, out);
+        self.energy_error.store(out.total_error.to_bits(), Ordering::Relaxed);
+    }
+
     fn summary(&self) -> DomainSummary {
         self.summary.lock().unwrap_or_else(|p| p.into_inner()).clone()
     }
@@ -528,8 +535,7 @@ impl Registry {
             e.set_cancel(Cancel::default());
             let ok = r.is_ok();
             if let Ok(out) = &r {
-                saver.metrics.stepped(&slot.id, out);
-                slot.energy_error.store(out.total_error.to_bits(), Ordering::Relaxed);
+                slot.stepped(&saver.metrics, out);
             }
             // The summary shows the step before its caller reads the answer.
             slot.refresh(&e);
@@ -610,8 +616,7 @@ impl Registry {
                     e.undo_step()?;
                 } else if let Ok(outs) = &r {
                     if let Some(out) = outs.first() {
-                        saver.metrics.stepped(&s.id, out);
-                        s.energy_error.store(out.total_error.to_bits(), Ordering::Relaxed);
+                        s.stepped(&saver.metrics, out);
                     }
                     saver.after(&s, &e);
                 }
