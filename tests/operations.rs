@@ -142,24 +142,30 @@ fn prometheus_scrapes_a_coupled_run_and_the_rules_hold() {
     // A coupled run: tentative iterations and commits, for as long as
     // Prometheus needs a few scrapes of the histograms while they grow.
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let (id, total_error) = rt.block_on(async {
+    let (id, total_error, n) = rt.block_on(async {
         let mut c = daemon.client().await;
         let (id, faces) = slab(&mut c, &slab_scene(0.1, 0.05, 0.05, 0.01)).await;
         let mut last = 0.0;
+        let mut n = 0u32;
         let t = Instant::now();
         while t.elapsed() < Duration::from_secs(4) {
             for _ in 0..2 {
                 let r = c.step(step(&id, 0.5, true, vec![5e3; faces])).await.unwrap().into_inner();
                 last = r.energy.unwrap().total_error;
+                n += 1;
             }
             c.commit(calor::service::proto::CommitRequest { domain_id: id.clone(), ..Default::default() })
                 .await
                 .unwrap();
         }
-        (id, last)
+        (id, last, n)
     });
 
     let sel = format!("domain=\"{id}\"");
+    // The latest scrape may have been taken mid-run, with a step counted by
+    // the core and its call not yet by the layer: every figure below is read
+    // once a scrape after the run's last step has landed.
+    let steps = until(&prom, &format!("calor_steps_total{{{sel}}}"), |r| r.len() == 1 && r[0].1 == f64::from(n));
     // The step latency's 90th percentile, solve phase, from the histogram's rate.
     let q = format!(
         "histogram_quantile(0.9, sum by (le) (rate(calor_step_duration_seconds_bucket{{{sel},phase=\"solve\"}}[30s])))"
@@ -171,7 +177,6 @@ fn prometheus_scrapes_a_coupled_run_and_the_rules_hold() {
     let e = until(&prom, &format!("calor_energy_balance_error_ratio{{{sel}}}"), |r| r.len() == 1);
     assert!((e[0].1 - total_error).abs() <= 1e-15 + 1e-9 * total_error.abs(), "{} vs {total_error}", e[0].1);
     // Steps and coupling iterations counted: two iterations per committed step.
-    let steps = until(&prom, &format!("calor_steps_total{{{sel}}}"), |r| r.len() == 1 && r[0].1 >= 4.0);
     let iterations = query(&prom, &format!("calor_coupling_iterations_total{{{sel}}}"));
     assert_eq!(steps[0].1, iterations[0].1, "every step was tentative");
     // The recorded rules evaluated on the live series.
