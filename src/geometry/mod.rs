@@ -9,6 +9,7 @@
 
 pub mod cost;
 mod lagrange;
+pub mod mesh;
 mod mls;
 pub mod shape;
 mod volume;

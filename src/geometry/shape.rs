@@ -5,7 +5,8 @@ use glam::DVec3;
 use std::f64::consts::PI;
 use std::path::Path;
 
-use crate::error::{CalorError, Result};
+use crate::error::Result;
+use super::mesh::Mesh;
 use crate::scene::ShapeSpec;
 
 /// A point on a face of a shape.
@@ -43,17 +44,6 @@ pub struct SurfaceSample {
     pub area: f64,
     /// Face index.
     pub face: u8,
-}
-
-/// A closed triangle mesh (outward-oriented).
-#[derive(Debug, Clone)]
-pub struct Mesh {
-    tris: Vec<[DVec3; 3]>,
-    normals: Vec<DVec3>,
-    lo: DVec3,
-    hi: DVec3,
-    /// Enclosed volume \[m³\].
-    volume: f64,
 }
 
 /// A body's geometry.
@@ -116,7 +106,7 @@ impl Shape {
     /// Host bytes of a mesh's triangles and normals (0 for analytic shapes).
     pub(crate) fn heap_bytes(&self) -> usize {
         match self {
-            Shape::Mesh(m) => std::mem::size_of_val(m.tris.as_slice()) + std::mem::size_of_val(m.normals.as_slice()),
+            Shape::Mesh(m) => m.heap_bytes(),
             _ => 0,
         }
     }
@@ -434,282 +424,12 @@ impl Shape {
     }
 }
 
-/// Refuses a triangle soup that does not bound a volume the inside test
-/// and the wall normals can trust, naming the first offender in file order
-/// (triangles numbered from 0, as the file lists them; vertices \[m\]):
-/// - a degenerate triangle: a repeated vertex, or an area below 10⁻¹² of
-///   its longest edge squared (collinear to round-off);
-/// - an open edge (one triangle only): the mesh is not closed;
-/// - an edge of three or more triangles: not manifold;
-/// - an edge its two triangles run the same way: inconsistently oriented
-///   (the normals of a patch would point inward).
-///
-/// Vertices are shared where the file repeats them exactly (`stl_io`'s index).
-fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(), String> {
-    let at = |v: usize| {
-        let p = vert[v];
-        format!("({:.6}, {:.6}, {:.6}) m", p.x, p.y, p.z)
-    };
-    for (i, f) in faces.iter().enumerate() {
-        let [a, b, c] = f.map(|v| vert[v]);
-        let longest = (b - a).length_squared().max((c - b).length_squared()).max((a - c).length_squared());
-        if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] || (b - a).cross(c - a).length() <= 1e-12 * longest {
-            return Err(format!(
-                "triangle {i} is degenerate (no area): vertices {}, {}, {}",
-                at(f[0]),
-                at(f[1]),
-                at(f[2])
-            ));
-        }
-    }
-    // Each undirected edge: the triangles that use it, and the way each runs it.
-    let mut edges: std::collections::HashMap<(usize, usize), Vec<(usize, bool)>> =
-        std::collections::HashMap::with_capacity(faces.len() * 3 / 2);
-    for (i, f) in faces.iter().enumerate() {
-        for k in 0..3 {
-            let (u, v) = (f[k], f[(k + 1) % 3]);
-            edges.entry((u.min(v), u.max(v))).or_default().push((i, u < v));
-        }
-    }
-    let mut worst: Option<(usize, String)> = None;
-    for (&(u, v), uses) in &edges {
-        let first = uses.iter().map(|&(i, _)| i).min().unwrap_or(0);
-        let why = match uses.as_slice() {
-            [(i, _)] => format!(
-                "the mesh is not closed: the edge {} – {} of triangle {i} has no neighbouring triangle",
-                at(u),
-                at(v)
-            ),
-            [(i, a), (j, b)] if a == b => format!(
-                "the mesh is inconsistently oriented: triangles {} and {} run their shared edge {} – {} the same way",
-                i.min(j),
-                i.max(j),
-                at(u),
-                at(v)
-            ),
-            [_, _] => continue,
-            more => format!(
-                "the mesh is not manifold: the edge {} – {} is shared by {} triangles ({})",
-                at(u),
-                at(v),
-                more.len(),
-                more.iter().map(|(i, _)| i.to_string()).collect::<Vec<_>>().join(", ")
-            ),
-        };
-        if worst.as_ref().is_none_or(|(w, _)| first < *w) {
-            worst = Some((first, why));
-        }
-    }
-    worst.map_or(Ok(()), |(_, why)| Err(why))
-}
-
-impl Mesh {
-    /// Reads an STL file (ASCII or binary) with `stl_io`, scaled to metres,
-    /// checks that it is closed, manifold, consistently oriented and free of
-    /// degenerate triangles (`check_topology`), and orients it outward
-    /// (positive enclosed volume). Messages name the
-    /// file as `shown` (the path as the scene wrote it), never the full path.
-    pub fn read(full: &Path, shown: &Path, scale: f64, body: &str) -> Result<Mesh> {
-        let err = |reason: String| CalorError::Geometry { body: body.to_string(), reason };
-        let mut f = std::fs::File::open(full).map_err(|e| err(format!("{}: {e}", shown.display())))?;
-        let stl = stl_io::read_stl(&mut f).map_err(|e| err(format!("{}: not a readable STL: {e}", shown.display())))?;
-        let vert: Vec<DVec3> =
-            stl.vertices.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale).collect();
-        let faces: Vec<[usize; 3]> = stl.faces.iter().map(|f| f.vertices).collect();
-        check_topology(&vert, &faces).map_err(|why| err(format!("{}: {why}", shown.display())))?;
-        let mut tris: Vec<[DVec3; 3]> = faces.iter().map(|f| [vert[f[0]], vert[f[1]], vert[f[2]]]).collect();
-        if tris.len() < 4 {
-            return Err(err(format!(
-                "{}: {} non-degenerate triangles cannot close a volume",
-                shown.display(),
-                tris.len()
-            )));
-        }
-        let volume: f64 = tris.iter().map(|t| t[0].dot(t[1].cross(t[2])) / 6.0).sum();
-        if volume.abs() <= 0.0 || !volume.is_finite() {
-            return Err(err(format!("{}: the mesh encloses no volume", shown.display())));
-        }
-        if volume < 0.0 {
-            for t in &mut tris {
-                t.swap(1, 2);
-            }
-        }
-        let normals = tris.iter().map(|t| (t[1] - t[0]).cross(t[2] - t[0]).normalize()).collect();
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for t in &tris {
-            for p in t {
-                lo = lo.min(*p);
-                hi = hi.max(*p);
-            }
-        }
-        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs() })
-    }
-
-    /// Enclosed volume, Σ a·(b × c)/6 over the outward triangles \[m³\].
-    pub fn volume(&self) -> f64 {
-        self.volume
-    }
-
-    /// Number of (non-degenerate) triangles.
-    pub fn triangles(&self) -> usize {
-        self.tris.len()
-    }
-
-    /// Surface area, Σ |(b − a) × (c − a)|/2 \[m²\].
-    pub fn area(&self) -> f64 {
-        self.tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum()
-    }
-
-    /// Parity of crossings of a ray from `p` in a fixed irrational-ish
-    /// direction (avoids hitting edges of axis-aligned meshes exactly).
-    fn contains(&self, p: DVec3) -> bool {
-        if p.cmplt(self.lo).any() || p.cmpgt(self.hi).any() {
-            return false;
-        }
-        let d = DVec3::new(0.000_123_7, 0.000_311_9, 1.0).normalize();
-        let mut inside = false;
-        for t in &self.tris {
-            // Möller–Trumbore ray–triangle intersection.
-            let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
-            let pv = d.cross(e2);
-            let det = e1.dot(pv);
-            if det.abs() < 1e-300 {
-                continue;
-            }
-            let inv = 1.0 / det;
-            let tv = p - t[0];
-            let u = tv.dot(pv) * inv;
-            if !(0.0..=1.0).contains(&u) {
-                continue;
-            }
-            let q = tv.cross(e1);
-            let w = d.dot(q) * inv;
-            if w < 0.0 || u + w > 1.0 {
-                continue;
-            }
-            if e2.dot(q) * inv > 0.0 {
-                inside = !inside;
-            }
-        }
-        inside
-    }
-
-    /// For an outside point g: its closest point p, and the offset g − p
-    /// split over the distinct planes that meet at p (one at a face, two at
-    /// a sharp edge, three at a corner) as (normal, depth) with depths ≥ 0,
-    /// as a box's per-face parts. Planes within 30° of each other are one
-    /// (a tessellated curved surface is one face; [`super::faces_of`]).
-    fn beyond(&self, g: DVec3) -> (DVec3, Vec<(DVec3, f64)>) {
-        let mut best = f64::INFINITY;
-        let mut close: Vec<(f64, DVec3, DVec3)> = Vec::new();
-        for (t, n) in self.tris.iter().zip(&self.normals) {
-            let q = closest_on_triangle(g, t[0], t[1], t[2]);
-            let d = (g - q).length();
-            if d <= best * (1.0 + 1e-9) + 1e-15 {
-                best = best.min(d);
-                close.push((d, q, *n));
-            }
-        }
-        close.retain(|c| c.0 <= best * (1.0 + 1e-9) + 1e-15);
-        let p = close[0].1;
-        let off = g - p;
-        let planes = super::faces_of(close.iter().filter(|c| c.2.dot(off) > 0.0).map(|c| (1.0, c.2)));
-        if planes.len() <= 1 {
-            let n = planes.first().copied().unwrap_or_else(|| off.normalize_or_zero());
-            return (p, vec![(n, off.length())]);
-        }
-        // Least squares off = Σ c_k n_k (normal equations), depths clamped at 0.
-        let k = planes.len().min(3);
-        let mut a = [[0.0; 3]; 3];
-        let mut b = [0.0; 3];
-        for r in 0..k {
-            for c in 0..k {
-                a[r][c] = planes[r].dot(planes[c]);
-            }
-            b[r] = planes[r].dot(off);
-        }
-        let c = solve3(a, b, k);
-        (p, (0..k).map(|r| (planes[r], c[r].max(0.0))).collect())
-    }
-
-    /// Closest point on the mesh to `p` and the normal of its triangle.
-    fn closest(&self, p: DVec3) -> (DVec3, DVec3) {
-        let mut best = (f64::INFINITY, DVec3::ZERO, DVec3::Z);
-        for (t, n) in self.tris.iter().zip(&self.normals) {
-            let q = closest_on_triangle(p, t[0], t[1], t[2]);
-            let d = (p - q).length_squared();
-            if d < best.0 {
-                best = (d, q, *n);
-            }
-        }
-        (best.1, best.2)
-    }
-}
-
-/// Solves the leading k×k block of a x = b by Gaussian elimination with
-/// partial pivoting (k ≤ 3; a is symmetric positive definite here).
-fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3], k: usize) -> [f64; 3] {
-    for col in 0..k {
-        let piv = (col..k).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs())).expect("rows");
-        a.swap(col, piv);
-        b.swap(col, piv);
-        for r in col + 1..k {
-            let f = a[r][col] / a[col][col];
-            let pivot_row = a[col];
-            for (c, v) in a[r].iter_mut().enumerate().take(k).skip(col) {
-                *v -= f * pivot_row[c];
-            }
-            b[r] -= f * b[col];
-        }
-    }
-    let mut x = [0.0; 3];
-    for r in (0..k).rev() {
-        let s: f64 = (r + 1..k).map(|c| a[r][c] * x[c]).sum();
-        x[r] = (b[r] - s) / a[r][r];
-    }
-    x
-}
-
-/// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, §5.1.5).
-fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return a;
-    }
-    let bp = p - b;
-    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return b;
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return a + ab * (d1 / (d1 - d3));
-    }
-    let cp = p - c;
-    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return c;
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return a + ac * (d2 / (d2 - d6));
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-    }
-    let denom = 1.0 / (va + vb + vc);
-    a + ab * (vb * denom) + ac * (vc * denom)
-}
-
 /// The number of pieces of length at most `ds` \[m\] that a length `l` \[m\]
 /// splits into, a length within 1e-9 of a whole number of pieces counting
 /// as that number: a box side written 0.1 + 0.2 is 0.30000000000000004 m,
 /// and one piece more would put every element of the face off the
 /// particles' half-spacing planes.
-fn pieces(l: f64, ds: f64) -> usize {
+pub(super) fn pieces(l: f64, ds: f64) -> usize {
     (l / ds * (1.0 - 1e-9)).ceil() as usize
 }
 
@@ -717,46 +437,6 @@ fn pieces(l: f64, ds: f64) -> usize {
 mod tests {
     use super::*;
 
-    /// A unit cube: 8 corners, 12 outward triangles.
-    fn cube() -> (Vec<DVec3>, Vec<[usize; 3]>) {
-        let v = (0..8).map(|i| DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)).collect();
-        let quads = [[0, 2, 6, 4], [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6], [0, 1, 3, 2], [4, 6, 7, 5]];
-        let f = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
-        (v, f)
-    }
-
-    #[test]
-    fn a_closed_manifold_mesh_passes_and_each_defect_is_named_with_its_triangle() {
-        let (v, f) = cube();
-        assert_eq!(check_topology(&v, &f), Ok(()));
-        // A triangle removed: open edges; the message names the first triangle beside the hole.
-        let open: Vec<_> = f[1..].to_vec();
-        let e = check_topology(&v, &open).unwrap_err();
-        assert!(e.contains("not closed") && e.contains("triangle 0 "), "{e}");
-        // One triangle flipped: its edges run the same way as its neighbours'.
-        let mut flipped = f.clone();
-        flipped[5].swap(1, 2);
-        let e = check_topology(&v, &flipped).unwrap_err();
-        assert!(e.contains("inconsistently oriented") && e.contains("triangles"), "{e}");
-        // A fin on an edge: three triangles share it.
-        let mut fin = f.clone();
-        let mut vf = v.clone();
-        vf.push(DVec3::new(0.5, -1.0, 0.5));
-        fin.push([0, 1, 8]);
-        let e = check_topology(&vf, &fin).unwrap_err();
-        assert!(e.contains("not manifold") && e.contains("3 triangles"), "{e}");
-        // A repeated vertex and a collinear triangle: degenerate, by number.
-        let mut degenerate = f.clone();
-        degenerate[7] = [3, 3, 5];
-        let e = check_topology(&v, &degenerate).unwrap_err();
-        assert!(e.starts_with("triangle 7 is degenerate"), "{e}");
-        let mut line = v.clone();
-        line.push(DVec3::new(2.0, 0.0, 0.0));
-        let mut collinear = f.clone();
-        collinear.insert(0, [0, 1, 8]);
-        let e = check_topology(&line, &collinear).unwrap_err();
-        assert!(e.starts_with("triangle 0 is degenerate"), "{e}");
-    }
 
     #[test]
     fn a_side_a_rounding_over_whole_spacings_keeps_their_count() {
