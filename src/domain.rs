@@ -145,9 +145,8 @@ impl Domain {
     }
 
     /// [`Domain::new`] within a `budget` (a daemon's limits): the [`BuildCost`](crate::geometry::BuildCost) is
-    /// checked against it before anything large is allocated, and the built
-    /// domain's exact particle count after the fill (a mesh body's count is
-    /// an estimate until then). A set `cancel` stops the build between its
+    /// checked against it before anything large is allocated (its particle
+    /// count is exact, its memory an estimate that counts the surface). A set `cancel` stops the build between its
     /// phases (fill, assembly, backend) with [`CalorError::Cancelled`].
     pub fn new_within(
         scene: Scene,

@@ -62,8 +62,7 @@ pub fn stl(bytes: &[u8], file: &Path) {
     let setup = scene.setup();
     let Ok(plan) = Plan::of(&setup) else { return };
     let cost = plan.cost;
-    // The closure's mesh queries cost particles × triangles as the fill does.
-    if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES || cost.mesh_tests > 1e7 {
+    if cost.cells > 50 * MAX_PARTICLES || cost.particles > MAX_PARTICLES {
         return;
     }
     if let Ok(g) = Geometry::fill(&setup, plan) {

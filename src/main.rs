@@ -307,11 +307,11 @@ fn real_main() -> Result<()> {
             let (b, p) = overrides(backend, precision);
             let cost = calor::geometry::BuildCost::of(&parsed.setup())?;
             let bytes = cost.bytes(p.unwrap_or(parsed.numerics.precision));
-            let kind = if cost.exact { "exact" } else { "estimate: mesh volume / spacing³" };
             println!("calor check: {}", scene.display());
             println!("  lattice cells      {}", cost.cells);
-            println!("  particles          {} ({kind})", cost.particles);
-            println!("  memory at least    {:.1} MiB (host and backend, before closures)", bytes as f64 / 1048576.0);
+            println!("  particles          {} (exact)", cost.particles);
+            println!("  surface cells      {} (area / spacing²)", cost.surface_cells);
+            println!("  memory estimate    {:.1} MiB (host and backend, before the build)", bytes as f64 / 1048576.0);
             // The build checks the same cost against the budget before it allocates.
             let budget = calor::domain::Budget { max_particles, max_memory, used_memory: 0 };
             let t = Instant::now();

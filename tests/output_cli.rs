@@ -120,7 +120,7 @@ fn command_line_run_and_check() {
     assert!(c.status.success());
     for w in [
         "particles          250 (exact)",
-        "memory at least",
+        "memory estimate",
         "is valid: builds 250 particles",
         "stable step",
         "steps to end_time",

@@ -306,3 +306,39 @@ fn open_or_inconsistent_stl_meshes_are_refused_naming_the_triangle() {
         }
     }
 }
+
+/// The memory a build is checked against before it allocates bounds what
+/// the built domain holds (host and CPU backend), and by no more than 1.6×,
+/// on flat, curved and meshed surfaces, thick and thin, in both precisions:
+/// a refusal for memory comes before the build, and a domain that passes
+/// the check does not outgrow it.
+#[test]
+fn the_memory_estimate_bounds_what_the_build_holds() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("torus.stl"), common::torus_stl([0.5, 0.5, 0.3], 0.2, 0.06, 64, 32)).unwrap();
+    std::fs::write(d.path().join("plate.stl"), common::box_stl([0.0; 3], [0.1, 0.1, 0.01])).unwrap();
+    let shapes = [
+        (0.04, "{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }"),
+        (0.0025, "{ type = \"box\", min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.01] }"),
+        (0.04, "{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = 0.5 }"),
+        (0.015, "{ type = \"cylinder\", base = [0.0, 0.0, 0.0], axis = [0.3, 0.2, 0.5], radius = 0.1 }"),
+        (0.01, "{ type = \"stl\", path = \"torus.stl\" }"),
+        (0.0025, "{ type = \"stl\", path = \"plate.stl\" }"),
+    ];
+    for (dx, shape) in shapes {
+        for precision in ["f32", "f64"] {
+            let text = format!(
+                "[numerics]\nspacing = {dx}\nprecision = \"{precision}\"\nbackend = \"cpu\"\n{}[[body]]\nname = \"b\"\n\
+                 material = \"steel\"\ninitial_temperature = 300.0\nshape = {shape}\n[run]\nend_time = 1.0\n",
+                common::material("steel", 7850.0, 460.0, 45.0)
+            );
+            let scene = Scene::parse(&text, d.path()).unwrap();
+            let estimate = calor::geometry::BuildCost::of(&scene.setup()).unwrap().bytes(scene.numerics.precision);
+            let built = Domain::new(scene, None, None).unwrap();
+            let held = (built.host_bytes() + built.memory_bytes()) as f64;
+            let ratio = estimate as f64 / held;
+            println!("{shape} at {dx} in {precision}: estimate {estimate} bytes, held {held}, ratio {ratio:.3}");
+            assert!((1.0..=1.6).contains(&ratio), "{shape} at {dx} in {precision}: estimate / held = {ratio:.3}");
+        }
+    }
+}

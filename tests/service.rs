@@ -1218,15 +1218,13 @@ async fn oversized_scenes_are_refused_before_anything_is_allocated() {
     let tet = "{ type = \"stl\", path = \"tet.stl\" }";
     // (scene, expected code, what the message names). 1/292 gives 2.5·10⁷
     // particles, above the default --max-particles of 2·10⁷, and so does the
-    // tetrahedron at 1/500 (2.08·10⁷, mesh volume / dx³; its 4 triangles
-    // keep the mesh work at 8.1·10⁸ tests, below the limit); 1/380 gives
-    // 5.5·10⁷, above the scene limit of 5·10⁷.
+    // tetrahedron at 1/500 (about 2.08·10⁷, its volume / dx³, counted row
+    // by row as every body is); 1/380 gives 5.5·10⁷, above the scene limit
+    // of 5·10⁷.
     let cases = [
         (cube(1.0 / 292.0, boxed), Code::ResourceExhausted, "--max-particles"),
         (cube(1.0 / 500.0, tet), Code::ResourceExhausted, "--max-particles"),
         (cube(1.0 / 380.0, stl), Code::InvalidArgument, "[numerics] `spacing`"),
-        // 441³ cells × 12 triangles: more point-triangle tests than 10⁹.
-        (cube(1.0 / 440.0, stl), Code::InvalidArgument, "point-triangle tests"),
         (cube(1e-4, boxed), Code::InvalidArgument, "[numerics] `spacing`"),
     ];
     for (k, (scene, code, names)) in cases.iter().enumerate() {

@@ -1,20 +1,19 @@
 //! What building a scene will cost, known before anything large is allocated.
 //!
-//! [`BuildCost::of`] reads only the shapes' bounds (an STL file is read, its
-//! triangles are the only allocation) and counts the lattice points inside
-//! the bodies row by row: a lattice row meets a box, cylinder or sphere in
-//! one interval (they are convex), so each row costs a few operations per
-//! body and the count is exact, endpoint by endpoint, against
-//! [`Shape::contains`], the test the fill itself uses. The work is
-//! O(Σ rows of each body + planes × bodies) with rows along the lattice's
-//! longest axis, at most `cells^(2/3)` per body: about 10⁵ rows, a few
-//! milliseconds, at the cell limit.
-//!
-//! A mesh body is bounded by its enclosed volume (the signed-volume sum of
-//! its triangles, Zhang & Chen 2001) divided by dx³, which is the count up to
-//! a surface term of order area/dx²: an estimate, marked as one.
+//! [`BuildCost::of`] reads only the shapes (an STL file is read, its
+//! triangles and their hierarchy are the only allocation) and counts the
+//! lattice points inside the bodies row by row: a lattice row meets a box,
+//! cylinder or sphere in one interval (they are convex), and a mesh in the
+//! spans between its crossings ([`super::mesh::Mesh::row_spans`]), so each
+//! row costs a few operations per body and the count is exact, endpoint by
+//! endpoint, against [`Shape::contains`], the test the fill itself uses. The
+//! work is O(Σ rows of each body + planes × bodies) with rows along the
+//! lattice's longest axis, at most `cells^(2/3)` per body: about 10⁵ rows, a
+//! few milliseconds, at the cell limit (a mesh row adds O(log T) for T
+//! triangles).
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use super::{margin_cells, Shape};
 use crate::error::{CalorError, Result};
@@ -33,37 +32,40 @@ pub(crate) const HOST_BYTES_PER_CELL: u64 = 12;
 /// bound.
 pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 3 * 4 + 8;
 
-/// Point-triangle tests (cells in the meshes' boxes × triangles) a scene's
-/// STL bodies may cost [-]. The mesh queries of the fill and of the closure
-/// test every triangle: the 12-triangle cube at 1/100 m (1.6·10⁷ tests)
-/// builds in 8 s on two cores, so 10⁹ is about eight minutes. Beyond it a
-/// scene needs a coarser spacing or a mesh with fewer triangles.
-pub(crate) const MAX_MESH_TESTS: f64 = 1.0e9;
+/// Bytes per cell of a body's surface (area / dx²) that its closure rows,
+/// surface elements, quadrature samples and wall read-outs take on the host
+/// and the backend together, by shape: flat faces (a box), curved analytic
+/// faces (a cylinder, a sphere: their closures fit more rows), a mesh's
+/// faces (the planes beyond each ghost, their sub-cell volume points) [bytes].
+/// Envelopes of what the CPU backend's domains held, less the bulk, per
+/// surface cell, in f64 (f32 holds 5–15 % less): 1.80 kB (a cube, a plate
+/// four particles thick), 4.71 kB (a sphere) and 4.17 kB (a tilted
+/// cylinder), 7.39 kB (an STL torus) and 6.48 kB (an STL plate);
+/// `domain::tests::the_memory_estimate_bounds_what_the_build_holds` keeps
+/// them so.
+const SURFACE_BYTES_PER_CELL: [f64; 3] = [2048.0, 5120.0, 8192.0];
 
-/// Ghost queries per particle of a free surface [-]: the empty lattice
-/// points in the kernel support of a particle under a flat face, 2h = 3 dx
-/// at the default h/dx = 1.5 (about half of the support's 112 points).
-const GHOSTS_PER_SURFACE_PARTICLE: f64 = 50.0;
-
-/// Point tests per cell of a free surface (area / dx²) that the volume
-/// weights take (`geometry::volume`) [-]: the eight corners of the two
-/// layers of cells beside the surface (the particles under it and the empty
-/// cells beyond), and the 64 points of each cell it cuts (about one layer).
-const VOLUME_TESTS_PER_SURFACE_CELL: f64 = 2.0 * 8.0 + 64.0;
+/// [`SURFACE_BYTES_PER_CELL`] of a shape's kind [bytes].
+fn surface_bytes_per_cell(s: &Shape) -> f64 {
+    match s {
+        Shape::Box { .. } => SURFACE_BYTES_PER_CELL[0],
+        Shape::Cylinder { .. } | Shape::Sphere { .. } => SURFACE_BYTES_PER_CELL[1],
+        Shape::Mesh(_) => SURFACE_BYTES_PER_CELL[2],
+    }
+}
 
 /// The cost of building a scene, from [`BuildCost::of`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuildCost {
     /// Cells of the bounding lattice (bodies plus the closure margin).
     pub cells: u64,
-    /// Particles the fill will make: exact when [`BuildCost::exact`].
+    /// Particles the fill will make (exact).
     pub particles: u64,
-    /// Whether `particles` is the exact count (no mesh body).
-    pub exact: bool,
-    /// Point-triangle tests the STL bodies' fill takes (0 without one) [-].
-    pub mesh_tests: f64,
-    /// A lower bound of the host memory the built domain holds \[bytes\]
-    /// (the backend's own memory comes on top).
+    /// Cells of the bodies' surfaces, Σ area / dx² (the closures' rows and
+    /// the surface elements grow with it).
+    pub surface_cells: u64,
+    /// The host memory the built domain holds: bulk, meshes and surface
+    /// \[bytes\] (the backend's bulk comes on top, [`BuildCost::bytes`]).
     pub host_bytes: u64,
 }
 
@@ -116,8 +118,9 @@ fn frame(shapes: &[Shape], dx: f64, m: i64) -> Option<(DVec3, [usize; 3])> {
 }
 
 impl BuildCost {
-    /// A lower bound of all the memory the built domain holds in
-    /// `precision`, host and backend \[bytes\].
+    /// The memory the built domain holds in `precision`, host and backend
+    /// \[bytes\]: the bulk, the meshes and the surface (its closures,
+    /// elements and read-outs, [`SURFACE_BYTES_PER_CELL`] per surface cell).
     pub fn bytes(&self, precision: crate::scene::Precision) -> u64 {
         self.host_bytes + bulk_bytes(precision, self.particles, self.cells)
     }
@@ -171,10 +174,9 @@ impl BuildCost {
             p
         };
         let idx = |x: f64, o: f64| ((x - o) / dx - 0.5).floor() as i64;
-        // Each analytic body with the rows its bounds can meet, (b0, b1, c0, c1).
-        let analytic: Vec<(&Shape, [i64; 4])> = shapes
+        // Each body with the rows its bounds can meet, (b0, b1, c0, c1).
+        let ranged: Vec<(&Shape, [i64; 4])> = shapes
             .iter()
-            .filter(|s| !matches!(s, Shape::Mesh(_)))
             .map(|s| {
                 let (l, h) = s.bounds();
                 let range =
@@ -183,25 +185,27 @@ impl BuildCost {
                 (s, [b0, b1, c0, c1])
             })
             .collect();
-        let mut particles = 0u64;
-        let mut spans: Vec<(i64, i64)> = Vec::with_capacity(analytic.len());
-        let mut active: Vec<(&Shape, [i64; 4])> = Vec::with_capacity(analytic.len());
         let n = dims[a] as i64;
-        let c_lo = analytic.iter().map(|x| x.1[2]).min().unwrap_or(0);
-        let c_hi = analytic.iter().map(|x| x.1[3]).max().unwrap_or(-1);
-        for ic in c_lo..=c_hi {
-            active.clear();
-            active.extend(analytic.iter().filter(|x| (x.1[2]..=x.1[3]).contains(&ic)));
+        let c_lo = ranged.iter().map(|x| x.1[2]).min().unwrap_or(0);
+        let c_hi = ranged.iter().map(|x| x.1[3]).max().unwrap_or(-1);
+        // One plane of rows (fixed c) at a time, planes in parallel.
+        let plane = |ic: i64| -> u64 {
+            let mut count = 0u64;
+            let mut spans: Vec<(i64, i64)> = Vec::with_capacity(ranged.len());
+            let active: Vec<&(&Shape, [i64; 4])> = ranged.iter().filter(|x| (x.1[2]..=x.1[3]).contains(&ic)).collect();
             let b_lo = active.iter().map(|x| x.1[0]).min().unwrap_or(0);
             let b_hi = active.iter().map(|x| x.1[1]).max().unwrap_or(-1);
             for ib in b_lo..=b_hi {
                 spans.clear();
-                let q = point(0, ib, ic);
                 for (s, r) in &active {
                     if !(r[0]..=r[1]).contains(&ib) {
                         continue;
                     }
-                    let Some((x0, x1)) = row_interval(s, q, a) else { continue };
+                    if let Shape::Mesh(m) = s {
+                        spans.extend(m.row_spans(a, n, dx, |ia| point(ia, ib, ic)));
+                        continue;
+                    }
+                    let Some((x0, x1)) = row_interval(s, point(0, ib, ic), a) else { continue };
                     let (mut i0, mut i1) = ((idx(x0, origin[a]) + 1).max(0), idx(x1, origin[a]).min(n - 1));
                     // Settle the ends against `contains` itself: the
                     // interval's rounding moves them by one at most.
@@ -221,51 +225,26 @@ impl BuildCost {
                         spans.push((i0, i1));
                     }
                 }
-                particles += union_len(&mut spans);
+                count += union_len(&mut spans);
             }
-        }
-        let mut exact = true;
-        let mut mesh_tests = 0.0;
-        for s in shapes {
-            if let Shape::Mesh(mesh) = s {
-                exact = false;
-                particles += (mesh.volume() / dx.powi(3)).ceil() as u64;
-                // The fill tests every lattice cell in the mesh's box against
-                // every triangle, and the closure every ghost (about
-                // GHOSTS_PER_SURFACE_PARTICLE per particle of the surface,
-                // area / dx²) and the volume weights their sub-cell points:
-                // the mesh queries are brute force.
-                let (l, h) = s.bounds();
-                let boxed: f64 = (0..3).map(|k| ((h[k] - l[k]) / dx).ceil() + 1.0).product();
-                let surface = mesh.area() / (dx * dx);
-                let ghosts = (GHOSTS_PER_SURFACE_PARTICLE + VOLUME_TESTS_PER_SURFACE_CELL) * surface;
-                mesh_tests += (boxed + ghosts) * mesh.triangles() as f64;
-            }
-        }
-        if mesh_tests > MAX_MESH_TESTS {
-            return Err(CalorError::invalid(
-                "numerics",
-                "spacing",
-                format!(
-                    "filling and closing the STL bodies takes {mesh_tests:.2e} point-triangle tests ((cells in \
-                     their boxes + ghosts) × triangles), more than {MAX_MESH_TESTS:.0e} (minutes of building); coarsen the spacing or use \
-                     a mesh with fewer triangles"
-                ),
-            ));
-        }
+            count
+        };
+        let particles: u64 = (c_lo..=c_hi).into_par_iter().map(plane).sum();
         if particles as f64 > crate::scene::MAX_PARTICLES {
             return Err(CalorError::invalid(
                 "numerics",
                 "spacing",
                 format!(
-                    "the bodies would hold {particles} particles{}, more than {:.0e}; coarsen the spacing",
-                    if exact { "" } else { " (mesh volume / spacing³)" },
+                    "the bodies would hold {particles} particles, more than {:.0e}; coarsen the spacing",
                     crate::scene::MAX_PARTICLES
                 ),
             ));
         }
-        let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE;
-        Ok((BuildCost { cells, particles, exact, mesh_tests, host_bytes }, origin, dims))
+        let surface_cells = shapes.iter().map(|s| s.area() / (dx * dx)).sum::<f64>().ceil() as u64;
+        let surface = shapes.iter().map(|s| s.area() / (dx * dx) * surface_bytes_per_cell(s)).sum::<f64>() as u64;
+        let meshes: u64 = shapes.iter().map(|s| s.heap_bytes() as u64).sum();
+        let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE + meshes + surface;
+        Ok((BuildCost { cells, particles, surface_cells, host_bytes }, origin, dims))
     }
 }
 
@@ -383,12 +362,13 @@ mod tests {
     }
 
     #[test]
-    fn row_count_equals_the_fill_for_every_analytic_shape_and_their_unions() {
+    fn row_count_equals_the_fill_for_every_shape_and_their_unions() {
         let b = Shape::Box { lo: DVec3::new(0.0, 0.0, 0.0), hi: DVec3::new(1.0, 0.5, 0.3) };
         let s = Shape::Sphere { center: DVec3::new(0.9, 0.4, 0.2), radius: 0.31 };
         let axis = DVec3::new(1.0, 2.0, 0.5).normalize();
         let c = Shape::Cylinder { base: DVec3::new(0.1, -0.2, 0.1), axis, length: 0.8, radius: 0.17 };
         let z = Shape::Cylinder { base: DVec3::new(0.5, 0.25, -0.1), axis: DVec3::Z, length: 0.5, radius: 0.2 };
+        let torus = Shape::Mesh(super::super::mesh::tests::torus(DVec3::new(0.5, 0.3, 0.2), 0.4, 0.15, 32, 16));
         for (set, dx) in [
             (vec![b.clone()], 0.05),
             // A box whose faces sit exactly on lattice points: ties go to `contains`.
@@ -396,10 +376,14 @@ mod tests {
             (vec![s.clone()], 0.033),
             (vec![c.clone()], 0.029),
             (vec![z.clone()], 0.05),
-            (vec![b, s, c, z], 0.041),
+            (vec![b.clone(), s.clone(), c.clone(), z.clone()], 0.041),
+            // A tilted torus, alone and in a union, on rows along each axis
+            // (the longest axis of the lattice picks the rows).
+            (vec![torus.clone()], 0.043),
+            (vec![Shape::Mesh(super::super::mesh::tests::torus(DVec3::ZERO, 0.9, 0.1, 40, 12))], 0.037),
+            (vec![b, torus, s], 0.039),
         ] {
             let (cost, ..) = BuildCost::of_shapes(&set, dx, 3).unwrap();
-            assert!(cost.exact);
             assert_eq!(cost.particles, count_by_fill(&set, dx, 3), "{set:?} at {dx}");
         }
     }

@@ -309,25 +309,23 @@ impl Mesh {
     }
 
     /// The cells of a lattice row inside the mesh, as inclusive index spans
-    /// in increasing order: the row runs along axis `a` through `q` (its
-    /// other two coordinates), cell i at coordinate `x0 + i·dx` for i in
-    /// 0..n. The row's crossings with the triangles whose boxes it meets
-    /// give the spans, and the cell on each side of every crossing is
-    /// settled with [`Mesh::contains`], the test every other query uses, so
-    /// the spans are the per-cell test's answer at a cost of O(log T +
-    /// crossings) per row instead of O(n log T). A row that grazes an edge
+    /// in increasing order: the row runs along axis `a`, cell i (for i in
+    /// 0..n) centred at `point(i)`, whose coordinate `a` is about
+    /// `point(0)[a] + i·dx` (the exact point is the caller's, so that the
+    /// settling test sees the very points the fill makes). The row's crossings with the triangles whose boxes it meets
+    /// give the spans, and a cell at a crossing is settled with
+    /// [`Mesh::contains`], the test every other query uses, so the spans are
+    /// the per-cell test's answer at a cost of O(log T + crossings) per row
+    /// instead of O(n log T). A row that grazes an edge
     /// or a vertex, or lies in a face's plane, is tested cell by cell.
-    pub(crate) fn row_spans(&self, q: DVec3, a: usize, x0: f64, dx: f64, n: i64) -> Vec<(i64, i64)> {
+    pub(crate) fn row_spans(&self, a: usize, n: i64, dx: f64, point: impl Fn(i64) -> DVec3) -> Vec<(i64, i64)> {
         let (b, c) = ((a + 1) % 3, (a + 2) % 3);
         let mut out = Vec::new();
+        let q = point(0);
+        let x0 = q[a];
         if q[b] < self.lo[b] || q[b] > self.hi[b] || q[c] < self.lo[c] || q[c] > self.hi[c] || n <= 0 {
             return out;
         }
-        let point = |i: i64| {
-            let mut p = q;
-            p[a] = x0 + i as f64 * dx;
-            p
-        };
         let (mut l, mut h) = (q, q);
         l[a] = self.lo[a];
         h[a] = self.hi[a];
@@ -354,7 +352,13 @@ impl Mesh {
             }
         }
         let index = |x: f64| ((x - x0) / dx).floor() as i64;
-        let settle = |i: i64| (0..n).contains(&i) && self.contains(point(i));
+        // A cell within 10⁻⁶ dx of a crossing (along the row) is settled by
+        // the cell test; one farther off lies as far from the surface as
+        // rounding allows, where the row's crossings and the cell test's ray
+        // agree (they can differ only where that ray runs through an edge,
+        // and there the crossings are right).
+        let delta = 1e-6 * dx;
+        let near = |i: i64, x: f64| (0..n).contains(&i) && (point(i)[a] - x).abs() <= delta;
         if graze || xs.len() % 2 == 1 {
             let (i0, i1) = (index(self.lo[a]).max(0), (index(self.hi[a]) + 1).min(n - 1));
             let mut run: Option<(i64, i64)> = None;
@@ -370,16 +374,16 @@ impl Mesh {
         }
         xs.sort_unstable_by(f64::total_cmp);
         for pair in xs.chunks_exact(2) {
-            // Cells strictly inside the crossings, each end settled by the cell test.
+            // Cells strictly between the crossings, each end settled.
             let (mut s, mut e) = (index(pair[0]) + 1, index(pair[1]));
-            if settle(s - 1) {
+            if near(s - 1, pair[0]) && self.contains(point(s - 1)) {
                 s -= 1;
-            } else if s <= e && !settle(s) {
+            } else if s <= e && near(s, pair[0]) && !self.contains(point(s)) {
                 s += 1;
             }
-            if settle(e + 1) {
+            if near(e + 1, pair[1]) && self.contains(point(e + 1)) {
                 e += 1;
-            } else if e >= s && !settle(e) {
+            } else if e >= s && near(e, pair[1]) && !self.contains(point(e)) {
                 e -= 1;
             }
             let (s, e) = (s.max(0), e.min(n - 1));
@@ -393,7 +397,6 @@ impl Mesh {
         out
     }
 }
-
 
 /// Solves the leading k×k block of a x = b by Gaussian elimination with
 /// partial pivoting (k ≤ 3; a is symmetric positive definite here).
@@ -453,7 +456,7 @@ fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
     /// A unit cube: 8 corners, 12 outward triangles.
@@ -589,10 +592,14 @@ mod tests {
                         let mut q = DVec3::ZERO;
                         q[b] = x0 + jb as f64 * dx;
                         q[c] = x0 + jc as f64 * dx;
-                        let spans = m.row_spans(q, a, x0, dx, n);
-                        for i in 0..n {
+                        let point = |i: i64| {
                             let mut p = q;
                             p[a] = x0 + i as f64 * dx;
+                            p
+                        };
+                        let spans = m.row_spans(a, n, dx, point);
+                        for i in 0..n {
+                            let p = point(i);
                             let by_span = spans.iter().any(|&(s, e)| (s..=e).contains(&i));
                             assert_eq!(by_span, m.contains(p), "cell {i} of row {a} {q}: {spans:?}");
                         }

@@ -180,6 +180,40 @@ pub(crate) fn owner(shapes: &[Shape], p: DVec3) -> u32 {
     shapes.iter().rposition(|s| s.contains(p)).map_or(EMPTY, |b| b as u32)
 }
 
+/// The body owning each cell of `lattice` (x fastest), as [`owner`] of its
+/// centre, row by row along x: a mesh's cells of a row from the row's
+/// crossings ([`mesh::Mesh::row_spans`]), an analytic shape's by its test
+/// over the cells its bounds can hold.
+fn owners(shapes: &[Shape], lattice: &Lattice) -> Vec<u32> {
+    let [nx, ny, _] = lattice.dims;
+    let mut out = vec![EMPTY; lattice.occupant.len()];
+    out.par_chunks_mut(nx).enumerate().for_each(|(r, row)| {
+        let (j, k) = ((r % ny) as i64, (r / ny) as i64);
+        let point = |i: i64| lattice.point([i, j, k]);
+        for (b, s) in shapes.iter().enumerate() {
+            if let Shape::Mesh(m) = s {
+                for (s0, e0) in m.row_spans(0, nx as i64, lattice.dx, point) {
+                    row[s0 as usize..=e0 as usize].fill(b as u32);
+                }
+                continue;
+            }
+            let (lo, hi) = s.bounds();
+            let c = |p: DVec3| lattice.cell_of(p);
+            let (cl, ch) = (c(lo), c(hi));
+            if j + 1 < cl[1] || j > ch[1] + 1 || k + 1 < cl[2] || k > ch[2] + 1 {
+                continue;
+            }
+            let (i0, i1) = ((cl[0] - 1).max(0), (ch[0] + 1).min(nx as i64 - 1));
+            for i in i0..=i1 {
+                if s.contains(point(i)) {
+                    row[i as usize] = b as u32;
+                }
+            }
+        }
+    });
+    out
+}
+
 /// Lattice cells the lattice extends beyond the bodies: the kernel support
 /// 2h plus two cells for mirror stencils.
 pub(crate) fn margin_cells(h_over_dx: f64) -> i64 {
@@ -210,9 +244,7 @@ impl Geometry {
         let cost::Plan { shapes, origin, dims, .. } = plan;
         let ncell = dims[0] * dims[1] * dims[2];
         let mut lattice = Lattice { origin, dx, dims, occupant: vec![EMPTY; ncell] };
-        // Which body owns each cell (the last that contains its centre).
-        let owners: Vec<u32> =
-            (0..ncell).into_par_iter().map(|i| owner(&shapes, lattice.point(lattice.cell(i)))).collect();
+        let owners = owners(&shapes, &lattice);
         let count = owners.iter().filter(|&&o| o != EMPTY).count();
         let (mut position, mut cell, mut body) =
             (Vec::with_capacity(count), Vec::with_capacity(count), Vec::with_capacity(count));

@@ -5,8 +5,8 @@ use glam::DVec3;
 use std::f64::consts::PI;
 use std::path::Path;
 
-use crate::error::Result;
 use super::mesh::Mesh;
+use crate::error::Result;
 use crate::scene::ShapeSpec;
 
 /// A point on a face of a shape.
@@ -296,6 +296,19 @@ impl Shape {
         }
     }
 
+    /// Surface area \[m²\].
+    pub fn area(&self) -> f64 {
+        match self {
+            Shape::Box { lo, hi } => {
+                let e = *hi - *lo;
+                2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+            }
+            Shape::Cylinder { length, radius, .. } => 2.0 * PI * radius * (length + radius),
+            Shape::Sphere { radius, .. } => 4.0 * PI * radius * radius,
+            Shape::Mesh(m) => m.area(),
+        }
+    }
+
     /// Exact area of face `face` \[m²\] (the tests check the samples
     /// against it).
     #[cfg(test)]
@@ -436,7 +449,6 @@ pub(super) fn pieces(l: f64, ds: f64) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-
 
     #[test]
     fn a_side_a_rounding_over_whole_spacings_keeps_their_count() {

@@ -133,3 +133,27 @@ pub fn foam_bashrc() -> Option<String> {
     let out = std::process::Command::new("dpkg").args(["-L", "openfoam"]).output().ok()?;
     String::from_utf8_lossy(&out.stdout).lines().find(|l| l.ends_with("/etc/bashrc")).map(str::to_string)
 }
+
+/// An ASCII STL of a torus about z through `c` (radii `r0` > `r1`), of
+/// 2·n·m outward triangles.
+pub fn torus_stl(c: [f64; 3], r0: f64, r1: f64, n: usize, m: usize) -> String {
+    let tau = std::f64::consts::TAU;
+    let p = |i: usize, j: usize| {
+        let (u, v) = (tau * (i % n) as f64 / n as f64, tau * (j % m) as f64 / m as f64);
+        let r = r0 + r1 * v.cos();
+        [c[0] + r * u.cos(), c[1] + r * u.sin(), c[2] + r1 * v.sin()]
+    };
+    let mut s = String::from("solid torus\n");
+    for i in 0..n {
+        for j in 0..m {
+            for t in [[p(i, j), p(i + 1, j), p(i + 1, j + 1)], [p(i, j), p(i + 1, j + 1), p(i, j + 1)]] {
+                s += "facet normal 0 0 0\nouter loop\n";
+                for v in t {
+                    s += &format!("vertex {:?} {:?} {:?}\n", v[0], v[1], v[2]);
+                }
+                s += "endloop\nendfacet\n";
+            }
+        }
+    }
+    s + "endsolid torus\n"
+}
