@@ -22,9 +22,9 @@ use std::path::Path;
 
 use crate::error::{CalorError, Result};
 
-/// The direction of the inside test's ray: irrational-ish, so that a ray
-/// from a lattice point does not run along the edges or faces of a mesh
-/// aligned with the lattice.
+/// The direction of the inside test's ray, before it is turned onto the
+/// mesh's thinnest axis: irrational-ish, so that a ray from a lattice point
+/// does not run along the edges or faces of a mesh aligned with the lattice.
 const RAY: DVec3 = DVec3::new(0.000_123_7, 0.000_311_9, 1.0);
 
 /// Padding of each triangle's box, relative to the mesh's diagonal [-]:
@@ -41,6 +41,9 @@ pub struct Mesh {
     /// Enclosed volume \[m³\].
     volume: f64,
     bvh: Bvh,
+    /// The axis the inside test's rays run along: the box's thinnest (the
+    /// last of equals), where a ray meets the fewest boxes.
+    ray_axis: usize,
 }
 
 impl std::fmt::Debug for Mesh {
@@ -179,7 +182,9 @@ impl Mesh {
             })
             .collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes);
-        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs(), bvh })
+        let e = hi - lo;
+        let ray_axis = (0..3).rev().min_by(|&a, &b| e[a].total_cmp(&e[b])).expect("three axes");
+        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs(), bvh, ray_axis })
     }
 
     /// Enclosed volume, Σ a·(b × c)/6 over the outward triangles \[m³\].
@@ -204,7 +209,37 @@ impl Mesh {
             + self.bvh.heap_memory_size()
     }
 
-    /// Whether the ray from `p` along [`RAY`] crosses triangle `t`
+    /// Quadrature samples of every triangle at spacing at most `ds` \[m\]:
+    /// each triangle is split at the midpoint of its longest edge (Rivara's
+    /// longest-edge bisection) until no edge is longer than √2 ds, the
+    /// diagonal of the ds × ds cell an analytic face's sample stands for,
+    /// and each piece gives its centroid, with its exact area. A sliver,
+    /// long and narrow as CAD meshes' are, so takes about √2 L / ds pieces
+    /// for its length L, where a k × k split would take (L / ds)².
+    pub(super) fn samples(&self, ds: f64, out: &mut Vec<super::SurfaceSample>) {
+        let limit = 2.0 * ds * ds * (1.0 + 1e-9);
+        let mut stack: Vec<[DVec3; 3]> = Vec::new();
+        for (t, n) in self.tris.iter().zip(&self.normals) {
+            stack.push(*t);
+            while let Some(t) = stack.pop() {
+                let e =
+                    [(t[1] - t[0]).length_squared(), (t[2] - t[1]).length_squared(), (t[0] - t[2]).length_squared()];
+                let k = (0..3).max_by(|&a, &b| e[a].total_cmp(&e[b])).expect("three edges");
+                if e[k] <= limit {
+                    let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
+                    out.push(super::SurfaceSample { point: (t[0] + t[1] + t[2]) / 3.0, normal: *n, area, face: 0 });
+                    continue;
+                }
+                // Edge k runs from t[k] to t[k + 1]; the opposite vertex is t[k + 2].
+                let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                let m = (a + b) * 0.5;
+                stack.push([a, m, c]);
+                stack.push([m, b, c]);
+            }
+        }
+    }
+
+    /// Whether the ray from `p` along `d` crosses triangle `t`
     /// (Möller–Trumbore, its far side counted: w > 0).
     fn crosses(t: &[DVec3; 3], p: DVec3, d: DVec3) -> bool {
         let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
@@ -227,13 +262,27 @@ impl Mesh {
         e2.dot(q) * inv > 0.0
     }
 
-    /// Parity of the crossings of the ray from `p` along [`RAY`], over the
-    /// triangles whose boxes the ray meets.
+    /// The inside test's ray from `p`: [`RAY`] turned onto the thinnest
+    /// axis, towards the nearer side of the box (the shorter way out).
+    fn ray(&self, p: DVec3) -> DVec3 {
+        let k = self.ray_axis;
+        let mut d = DVec3::ZERO;
+        for j in 0..3 {
+            d[(k + 1 + j) % 3] = RAY[j];
+        }
+        if p[k] - self.lo[k] < self.hi[k] - p[k] {
+            d[k] = -d[k];
+        }
+        d.normalize()
+    }
+
+    /// Parity of the crossings of the ray from `p` ([`Mesh::ray`]), over
+    /// the triangles whose boxes the ray meets.
     pub(super) fn contains(&self, p: DVec3) -> bool {
         if p.cmplt(self.lo).any() || p.cmpgt(self.hi).any() {
             return false;
         }
-        let d = RAY.normalize();
+        let d = self.ray(p);
         let ray = Ray::new(pv(p), pv(d));
         let mut inside = false;
         for i in self.bvh.leaves(|n| n.cast_ray(&ray, f64::MAX) < f64::MAX) {
@@ -529,7 +578,7 @@ pub(super) mod tests {
         if p.cmplt(m.lo).any() || p.cmpgt(m.hi).any() {
             return false;
         }
-        let d = RAY.normalize();
+        let d = m.ray(p);
         m.tris.iter().fold(false, |inside, t| inside ^ Mesh::crosses(t, p, d))
     }
 

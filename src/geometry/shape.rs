@@ -415,23 +415,7 @@ impl Shape {
                     }
                 }
             }
-            Shape::Mesh(m) => {
-                for (t, n) in m.tris.iter().zip(&m.normals) {
-                    let e = [(t[1] - t[0]).length(), (t[2] - t[1]).length(), (t[0] - t[2]).length()];
-                    let k = pieces(e[0].max(e[1]).max(e[2]), ds).max(1);
-                    let area = 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length() / (k * k) as f64;
-                    let (a, b) = ((t[1] - t[0]) / k as f64, (t[2] - t[0]) / k as f64);
-                    for i in 0..k {
-                        for j in 0..k - i {
-                            let o = t[0] + a * i as f64 + b * j as f64;
-                            out.push(SurfaceSample { point: o + (a + b) / 3.0, normal: *n, area, face: 0 });
-                            if i + j + 1 < k {
-                                out.push(SurfaceSample { point: o + (a + b) * (2.0 / 3.0), normal: *n, area, face: 0 });
-                            }
-                        }
-                    }
-                }
-            }
+            Shape::Mesh(m) => m.samples(ds, &mut out),
         }
         out
     }

@@ -120,7 +120,25 @@ pub(crate) fn flux_map(setup: &Setup, geo: &Geometry, offsets: &[([i64; 3], glam
                 let mut list = Vec::new();
                 for cz in lo[2]..=hi[2] {
                     for cy in lo[1]..=hi[1] {
-                        for cx in lo[0]..=hi[0] {
+                        // Along x, the tent is nonzero where |r·t₁| < dx and
+                        // |r·t₂| < dx, r linear in cx: only that interval,
+                        // padded by a cell for rounding, is visited.
+                        let r0 = geo.lattice.point([0, cy, cz]) - s.point;
+                        let (mut x0, mut x1) = (lo[0] as f64, hi[0] as f64);
+                        for t in [t1, t2] {
+                            let (f0, g) = (r0.dot(t), t.x * dx);
+                            if g.abs() > 1e-12 * dx {
+                                let (a, b) = ((-dx - f0) / g, (dx - f0) / g);
+                                x0 = x0.max(a.min(b) - 1.0);
+                                x1 = x1.min(a.max(b) + 1.0);
+                            } else if f0.abs() >= dx {
+                                x1 = x0 - 1.0;
+                            }
+                        }
+                        if x1 < x0 {
+                            continue;
+                        }
+                        for cx in (x0.floor() as i64).max(lo[0])..=(x1.ceil() as i64).min(hi[0]) {
                             // The tent first: particles sit at their cells' centres.
                             let c = [cx, cy, cz];
                             let r = geo.lattice.point(c) - s.point;
