@@ -95,6 +95,12 @@ enum Command {
         /// Times snapshot write, read and restore against plain HDF5 calls instead.
         #[arg(long, conflicts_with = "coupling")]
         snapshot: bool,
+        /// Times building these STL parts (comma-separated files) at the
+        /// particle counts of --sizes instead, phase by phase (plan, fill,
+        /// model), beside a cube of the same count
+        /// (scenes/blade/make_blade.py writes parts of any size).
+        #[arg(long, value_delimiter = ',', value_name = "FILES", conflicts_with_all = ["coupling", "snapshot"])]
+        stl: Vec<PathBuf>,
         /// Times the seed cube as whole `calor run` processes at the spacings
         /// of --resolutions and the integrators of --integrator (default
         /// explicit,rkl2 here), scored against the exact series; and the same
@@ -283,6 +289,7 @@ fn real_main() -> Result<()> {
             println!("  result             {}", out.join("result.h5").display());
         }
         Command::Bench { sizes, backend, snapshot: true, json, .. } => cmd::bench::snapshot(sizes, backend, json)?,
+        Command::Bench { sizes, stl, json, .. } if !stl.is_empty() => cmd::bench::stl(stl, sizes, json)?,
         Command::Bench { time_to_accuracy: true, accuracy, integrator, precision, json, .. } => {
             cmd::bench::time_to_accuracy(accuracy, integrator, precision, json)?
         }

@@ -10,6 +10,7 @@
 pub mod accuracy;
 pub mod coupling;
 pub mod numerics;
+pub mod stl;
 
 use std::time::Instant;
 

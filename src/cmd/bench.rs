@@ -37,6 +37,33 @@ pub fn snapshot(sizes: Vec<f64>, backend: Vec<BackendArg>, json: PathBuf) -> Res
     Ok(())
 }
 
+/// `calor bench --stl`.
+pub fn stl(files: Vec<PathBuf>, sizes: Vec<f64>, json: PathBuf) -> Result<()> {
+    println!(
+        "{:<28} {:>9} {:>9} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9}",
+        "part", "triangles", "target", "N", "surface", "plan s", "fill s", "model s", "total s"
+    );
+    let sizes: Vec<usize> = sizes.iter().map(|&n| n as usize).collect();
+    let rows = crate::bench::stl::stl_timing(&files, &sizes, |r| {
+        println!(
+            "{:<28} {:>9} {:>9} {:>9} {:>10} {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+            r.part,
+            r.triangles,
+            r.target,
+            r.particles,
+            r.surface_cells,
+            r.plan_seconds,
+            r.fill_seconds,
+            r.model_seconds,
+            r.plan_seconds + r.fill_seconds + r.model_seconds
+        );
+    })?;
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("\nwritten {}", json.display());
+    Ok(())
+}
+
 /// An integrator named on the command line.
 fn integrator_arg(name: &str) -> Result<IntegratorKind> {
     Ok(match name {

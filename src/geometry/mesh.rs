@@ -349,12 +349,24 @@ impl Mesh {
         (p, (0..k).map(|r| (planes[r], c[r].max(0.0))).collect())
     }
 
-    /// Closest point on the mesh to `p` and the normal of its triangle (the
-    /// first in file order where several are as close).
-    pub(super) fn closest(&self, p: DVec3) -> (DVec3, DVec3) {
+    /// The closest point on the mesh to `p`, its triangle's normal, and the
+    /// signed distance (negative inside). Where the closest point lies
+    /// inside its triangle (not on an edge or at a vertex, to 10⁻⁹ of the
+    /// triangle in barycentric terms) that triangle's plane decides the side,
+    /// exactly for a closed manifold mesh; elsewhere the inside test does.
+    pub(super) fn nearest(&self, p: DVec3) -> (DVec3, DVec3, f64) {
         let near = self.nearest_triangles(p);
         let best = near.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("a mesh has triangles");
-        (best.2, self.normals[best.0])
+        let (q, n, d) = (best.2, self.normals[best.0], best.1);
+        let t = &self.tris[best.0];
+        let (e0, e1, e2) = (t[1] - t[0], t[2] - t[0], q - t[0]);
+        let (d00, d01, d11, d20, d21) = (e0.dot(e0), e0.dot(e1), e1.dot(e1), e2.dot(e0), e2.dot(e1));
+        let den = d00 * d11 - d01 * d01;
+        let (v, w) = ((d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den);
+        let interior = v > 1e-9 && w > 1e-9 && 1.0 - v - w > 1e-9;
+        let off = (p - q).dot(n);
+        let inside = if interior && off.abs() > 1e-12 * d.max(f64::MIN_POSITIVE) { off < 0.0 } else { self.contains(p) };
+        (q, n, if inside { -d } else { d })
     }
 
     /// The cells of a lattice row inside the mesh, as inclusive index spans
@@ -618,9 +630,13 @@ pub(super) mod tests {
     fn the_hierarchys_answers_are_the_brute_force_scans() {
         let m = torus(DVec3::new(0.3, -0.2, 0.1), 0.5, 0.2, 48, 24);
         for p in probes(&m, 4000) {
-            assert_eq!(m.contains(p), contains_scan(&m, p), "inside test at {p}");
-            let ((q, n), (qs, ns)) = (m.closest(p), closest_scan(&m, p));
+            let inside = contains_scan(&m, p);
+            assert_eq!(m.contains(p), inside, "inside test at {p}");
+            let ((q, n, _), (qs, ns)) = (m.nearest(p), closest_scan(&m, p));
             assert!(q == qs && n == ns, "closest point to {p}: {q} {n} against {qs} {ns}");
+            // The signed distance's side is the inside test's off the surface.
+            let (_, _, depth) = m.nearest(p);
+            assert!(depth == 0.0 || (depth < 0.0) == inside, "side of {p}: depth {depth}, inside {inside}");
         }
     }
 

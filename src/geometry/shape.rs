@@ -289,9 +289,8 @@ impl Shape {
                 FacePoint { face: 0, point: *center + n * *radius, normal: n, depth: r - radius }
             }
             Shape::Mesh(m) => {
-                let (q, n) = m.closest(p);
-                let dist = (p - q).length();
-                FacePoint { face: 0, point: q, normal: n, depth: if m.contains(p) { -dist } else { dist } }
+                let (point, normal, depth) = m.nearest(p);
+                FacePoint { face: 0, point, normal, depth }
             }
         }
     }
