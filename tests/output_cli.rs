@@ -295,3 +295,61 @@ fn first_run_prints_no_error_lines_and_errors_say_their_cause_once() {
     assert!(last.starts_with("error: ") && last.contains(&cause), "{stderr}");
     assert_eq!(last.matches(&cause).count(), 1, "the cause said more than once: {last}");
 }
+
+/// The blade part in `scenes/` is what its script writes, byte for byte, and
+/// builds: its particle count is the cost check's exact count, its memory
+/// within the estimate, and the particles' volumes sum to the mesh's
+/// enclosed volume (measured 4.5e-4 of it at 1 mm; each of the 6 000 cut cells is counted on 64 points to
+/// 1/64 of a cell, so the sum is within 6 000 / 64 cells of 10⁴, 1 %, even
+/// were every error of one sign).
+#[test]
+fn the_blade_part_is_its_scripts_output_and_fills_its_volume() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let dir = tempfile::tempdir().unwrap();
+    let written = dir.path().join("blade.stl");
+    match Command::new(common::python::python())
+        .arg(root.join("blade/make_blade.py"))
+        .arg("--out")
+        .arg(&written)
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            let (a, b) = (std::fs::read(&written).unwrap(), std::fs::read(root.join("blade/blade.stl")).unwrap());
+            assert!(
+                a == b,
+                "scenes/blade/blade.stl differs from make_blade.py's output ({} and {} bytes)",
+                b.len(),
+                a.len()
+            );
+        }
+        other => {
+            assert!(
+                std::env::var("CALOR_REQUIRE_PYTHON").as_deref() != Ok("1"),
+                "make_blade.py did not run: {other:?}"
+            );
+            eprintln!("skipped the byte comparison: no Python");
+        }
+    }
+    let text = std::fs::read_to_string(root.join("blade.toml")).unwrap();
+    let coarse =
+        text.replace("spacing = 0.0005 ", "spacing = 0.001 ").replace("backend = \"auto\"", "backend = \"cpu\"");
+    assert_ne!(coarse, text, "scenes/blade.toml: spacing or backend line changed");
+    let scene = calor::Scene::parse(&coarse, &root).unwrap();
+    let cost = calor::geometry::BuildCost::of(&scene.setup()).unwrap();
+    let estimate = cost.bytes(scene.numerics.precision) as f64;
+    let d = calor::Domain::new(scene, None, None).unwrap();
+    assert_eq!(d.geometry().len() as u64, cost.particles);
+    // The memory check's estimate bounds what the part's build holds (as
+    // `scene_errors.rs` asks of simpler bodies).
+    let held = (d.host_bytes() + d.memory_bytes()) as f64;
+    assert!((1.0..=1.6).contains(&(estimate / held)), "memory estimate {estimate} bytes, held {held}");
+    let calor::geometry::Shape::Mesh(mesh) = &d.geometry().shapes[0] else { panic!("an STL body") };
+    let held: f64 = d.model().volume_weight.iter().map(|&w| w as f64 / 64.0).sum::<f64>() * 1e-9;
+    let err = held / mesh.volume() - 1.0;
+    println!(
+        "blade: {} particles, {} triangles, particle volumes {err:.2e} of the mesh's",
+        cost.particles,
+        mesh.triangles()
+    );
+    assert!(err.abs() < 1e-2, "particle volumes {held} m³ against the mesh's {} m³", mesh.volume());
+}

@@ -59,7 +59,8 @@ fn scene_text(shape: &str, dx: f64) -> String {
 /// Builds `shape` at about `target` particles and times its phases.
 fn time_build(part: &str, triangles: usize, shape: &str, target: usize, dir: &Path) -> Result<StlRow> {
     // The spacing from a coarse count, then corrected once from the exact one.
-    let count = |dx: f64| -> Result<u64> { Ok(BuildCost::of(&Scene::parse(&scene_text(shape, dx), dir)?.setup())?.particles) };
+    let count =
+        |dx: f64| -> Result<u64> { Ok(BuildCost::of(&Scene::parse(&scene_text(shape, dx), dir)?.setup())?.particles) };
     let mut dx = 0.05;
     for _ in 0..2 {
         let n = count(dx)?.max(1) as f64;

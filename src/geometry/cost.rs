@@ -4,7 +4,7 @@
 //! triangles and their hierarchy are the only allocation) and counts the
 //! lattice points inside the bodies row by row: a lattice row meets a box,
 //! cylinder or sphere in one interval (they are convex), and a mesh in the
-//! spans between its crossings ([`super::mesh::Mesh::row_spans`]), so each
+//! spans between its crossings (`Mesh::row_spans`), so each
 //! row costs a few operations per body and the count is exact, endpoint by
 //! endpoint, against [`Shape::contains`], the test the fill itself uses. The
 //! work is O(Σ rows of each body + planes × bodies) with rows along the
@@ -34,23 +34,30 @@ pub(crate) const HOST_BYTES_PER_PARTICLE: u64 = 24 + 24 + 4 + 7 * 8 + 3 * 4 + 8;
 
 /// Bytes per cell of a body's surface (area / dx²) that its closure rows,
 /// surface elements, quadrature samples and wall read-outs take on the host
-/// and the backend together, by shape: flat faces (a box), curved analytic
-/// faces (a cylinder, a sphere: their closures fit more rows), a mesh's
-/// faces (the planes beyond each ghost, their sub-cell volume points) [bytes].
-/// Envelopes of what the CPU backend's domains held, less the bulk, per
-/// surface cell, in f64 (f32 holds 5–15 % less): 1.80 kB (a cube, a plate
-/// four particles thick), 4.71 kB (a sphere) and 4.17 kB (a tilted
-/// cylinder), 7.39 kB (an STL torus) and 6.48 kB (an STL plate);
-/// `domain::tests::the_memory_estimate_bounds_what_the_build_holds` keeps
-/// them so.
-const SURFACE_BYTES_PER_CELL: [f64; 3] = [2048.0, 5120.0, 8192.0];
+/// and the backend together: faces on lattice planes (a box's; a mesh's
+/// triangles whose normal is a lattice axis), curved analytic faces (a
+/// cylinder's, a sphere's: their closures fit about four times the rows),
+/// the other faces of a mesh (curved or tilted, and sampled per triangle)
+/// [bytes]. Envelopes of what the CPU backend's domains held, less the bulk,
+/// per surface cell, in f64 (f32 holds 5–15 % less): 1.80 kB (a cube, a
+/// plate four particles thick), 3.0 kB (the plate as an STL), 4.71 kB (a
+/// sphere) and 4.17 kB (a tilted cylinder), 6.0 kB (an STL torus) and
+/// 7.0 kB (the 9 672-triangle blade of `scenes/blade.toml`, in f32);
+/// `tests/scene_errors.rs`, `the_memory_estimate_bounds_what_the_build_holds`,
+/// keeps them so.
+const SURFACE_BYTES_PER_CELL: [f64; 4] = [2048.0, 4096.0, 5120.0, 8192.0];
 
-/// [`SURFACE_BYTES_PER_CELL`] of a shape's kind [bytes].
-fn surface_bytes_per_cell(s: &Shape) -> f64 {
+/// The surface bytes of a shape at spacing `dx` ([`SURFACE_BYTES_PER_CELL`]).
+fn surface_bytes(s: &Shape, dx: f64) -> f64 {
+    let [aligned, aligned_mesh, curved, mesh] = SURFACE_BYTES_PER_CELL;
+    let cells = s.area() / (dx * dx);
     match s {
-        Shape::Box { .. } => SURFACE_BYTES_PER_CELL[0],
-        Shape::Cylinder { .. } | Shape::Sphere { .. } => SURFACE_BYTES_PER_CELL[1],
-        Shape::Mesh(_) => SURFACE_BYTES_PER_CELL[2],
+        Shape::Box { .. } => aligned * cells,
+        Shape::Cylinder { .. } | Shape::Sphere { .. } => curved * cells,
+        Shape::Mesh(m) => {
+            let flat = m.aligned_area() / (dx * dx);
+            aligned_mesh * flat + mesh * (cells - flat)
+        }
     }
 }
 
@@ -120,7 +127,7 @@ fn frame(shapes: &[Shape], dx: f64, m: i64) -> Option<(DVec3, [usize; 3])> {
 impl BuildCost {
     /// The memory the built domain holds in `precision`, host and backend
     /// \[bytes\]: the bulk, the meshes and the surface (its closures,
-    /// elements and read-outs, [`SURFACE_BYTES_PER_CELL`] per surface cell).
+    /// elements and read-outs, by the surface cells of each kind of face).
     pub fn bytes(&self, precision: crate::scene::Precision) -> u64 {
         self.host_bytes + bulk_bytes(precision, self.particles, self.cells)
     }
@@ -241,7 +248,7 @@ impl BuildCost {
             ));
         }
         let surface_cells = shapes.iter().map(|s| s.area() / (dx * dx)).sum::<f64>().ceil() as u64;
-        let surface = shapes.iter().map(|s| s.area() / (dx * dx) * surface_bytes_per_cell(s)).sum::<f64>() as u64;
+        let surface = shapes.iter().map(|s| surface_bytes(s, dx)).sum::<f64>() as u64;
         let meshes: u64 = shapes.iter().map(|s| s.heap_bytes() as u64).sum();
         let host_bytes = cells * HOST_BYTES_PER_CELL + particles * HOST_BYTES_PER_PARTICLE + meshes + surface;
         Ok((BuildCost { cells, particles, surface_cells, host_bytes }, origin, dims))

@@ -41,6 +41,8 @@ pub struct Mesh {
     /// Enclosed volume \[m³\].
     volume: f64,
     bvh: Bvh,
+    /// Area of the triangles whose normal is a lattice axis \[m²\].
+    aligned_area: f64,
     /// The axis the inside test's rays run along: the box's thinnest (the
     /// last of equals), where a ray meets the fewest boxes.
     ray_axis: usize,
@@ -184,7 +186,13 @@ impl Mesh {
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes);
         let e = hi - lo;
         let ray_axis = (0..3).rev().min_by(|&a, &b| e[a].total_cmp(&e[b])).expect("three axes");
-        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs(), bvh, ray_axis })
+        let aligned_area = tris
+            .iter()
+            .zip(&normals)
+            .filter(|(_, n): &(_, &DVec3)| n.abs().max_element() > 1.0 - 1e-9)
+            .map(|(t, _)| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length())
+            .sum();
+        Ok(Mesh { tris, normals, lo, hi, volume: volume.abs(), bvh, aligned_area, ray_axis })
     }
 
     /// Enclosed volume, Σ a·(b × c)/6 over the outward triangles \[m³\].
@@ -200,6 +208,12 @@ impl Mesh {
     /// Surface area, Σ |(b − a) × (c − a)|/2 \[m²\].
     pub fn area(&self) -> f64 {
         self.tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum()
+    }
+
+    /// Area of the triangles whose normal is a lattice axis, whose walls
+    /// close as a box's faces do \[m²\].
+    pub(crate) fn aligned_area(&self) -> f64 {
+        self.aligned_area
     }
 
     /// Host bytes of the triangles, their normals and the hierarchy.
@@ -365,7 +379,8 @@ impl Mesh {
         let (v, w) = ((d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den);
         let interior = v > 1e-9 && w > 1e-9 && 1.0 - v - w > 1e-9;
         let off = (p - q).dot(n);
-        let inside = if interior && off.abs() > 1e-12 * d.max(f64::MIN_POSITIVE) { off < 0.0 } else { self.contains(p) };
+        let inside =
+            if interior && off.abs() > 1e-12 * d.max(f64::MIN_POSITIVE) { off < 0.0 } else { self.contains(p) };
         (q, n, if inside { -d } else { d })
     }
 
