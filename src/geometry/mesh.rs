@@ -72,7 +72,9 @@ fn pv(p: DVec3) -> parry3d_f64::math::Vector {
 /// - an open edge (one triangle only): the mesh is not closed;
 /// - an edge of three or more triangles: not manifold;
 /// - an edge its two triangles run the same way: inconsistently oriented
-///   (the normals of a patch would point inward).
+///   (the normals of a patch would point inward);
+/// - a vertex where sheets touch only at that point: not manifold
+///   ([`check_vertex_fans`]).
 ///
 /// Vertices are shared where the file repeats them exactly (`stl_io`'s index).
 fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(), String> {
@@ -92,25 +94,27 @@ fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(
             ));
         }
     }
-    // Each undirected edge: the triangles that use it, and the way each runs it.
-    let mut edges: std::collections::HashMap<(usize, usize), Vec<(usize, bool)>> =
-        std::collections::HashMap::with_capacity(faces.len() * 3 / 2);
+    // Each undirected edge with the triangle that uses it and the way it
+    // runs it, sorted so that an edge's uses lie together.
+    let mut edges: Vec<((usize, usize), usize, bool)> = Vec::with_capacity(faces.len() * 3);
     for (i, f) in faces.iter().enumerate() {
         for k in 0..3 {
             let (u, v) = (f[k], f[(k + 1) % 3]);
-            edges.entry((u.min(v), u.max(v))).or_default().push((i, u < v));
+            edges.push(((u.min(v), u.max(v)), i, u < v));
         }
     }
+    edges.sort_unstable();
     let mut worst: Option<(usize, String)> = None;
-    for (&(u, v), uses) in &edges {
-        let first = uses.iter().map(|&(i, _)| i).min().unwrap_or(0);
-        let why = match uses.as_slice() {
-            [(i, _)] => format!(
+    for uses in edges.chunk_by(|a, b| a.0 == b.0) {
+        let (u, v) = uses[0].0;
+        let first = uses[0].1;
+        let why = match uses {
+            [(_, i, _)] => format!(
                 "the mesh is not closed: the edge {} – {} of triangle {i} has no neighbouring triangle",
                 at(u),
                 at(v)
             ),
-            [(i, a), (j, b)] if a == b => format!(
+            [(_, i, a), (_, j, b)] if a == b => format!(
                 "the mesh is inconsistently oriented: triangles {} and {} run their shared edge {} – {} the same way",
                 i.min(j),
                 i.max(j),
@@ -123,11 +127,55 @@ fn check_topology(vert: &[DVec3], faces: &[[usize; 3]]) -> std::result::Result<(
                 at(u),
                 at(v),
                 more.len(),
-                more.iter().map(|(i, _)| i.to_string()).collect::<Vec<_>>().join(", ")
+                more.iter().map(|(_, i, _)| i.to_string()).collect::<Vec<_>>().join(", ")
             ),
         };
         if worst.as_ref().is_none_or(|(w, _)| first < *w) {
             worst = Some((first, why));
+        }
+    }
+    if let Some((_, why)) = worst {
+        return Err(why);
+    }
+    check_vertex_fans(faces, &at)
+}
+
+/// Refuses a vertex where sheets meet only at that point (two cones tip to
+/// tip, two cubes sharing a corner): with every edge shared by exactly two
+/// triangles, the triangles around a vertex of a manifold mesh form one fan,
+/// their far edges one cycle. Names the vertex and the first triangle of
+/// each fan after the first, by the first such vertex in triangle order.
+fn check_vertex_fans(faces: &[[usize; 3]], at: &dyn Fn(usize) -> String) -> std::result::Result<(), String> {
+    // Each vertex's far edges (the two other corners of each triangle at it).
+    let mut link: Vec<(usize, usize, usize, usize)> = Vec::with_capacity(faces.len() * 3);
+    for (i, f) in faces.iter().enumerate() {
+        for k in 0..3 {
+            link.push((f[k], i, f[(k + 1) % 3], f[(k + 2) % 3]));
+        }
+    }
+    link.sort_unstable();
+    let mut worst: Option<(usize, String)> = None;
+    for fan in link.chunk_by(|a, b| a.0 == b.0) {
+        // Walk the cycle from the first triangle: each far edge's end is the
+        // next one's start (the orientation is consistent by now).
+        let next: std::collections::HashMap<usize, usize> = fan.iter().map(|&(_, _, b, c)| (b, c)).collect();
+        let start = fan[0].2;
+        let (mut at_v, mut steps) = (next[&start], 1);
+        while at_v != start && steps <= fan.len() {
+            at_v = next.get(&at_v).copied().unwrap_or(start);
+            steps += 1;
+        }
+        if steps < fan.len() {
+            let first = fan.iter().map(|x| x.1).min().unwrap_or(0);
+            let why = format!(
+                "the mesh is not manifold: {} triangles meet at the vertex {} but only {steps} of them \
+                 form its fan (sheets touching at a point; triangle {first} is one of them)",
+                fan.len(),
+                at(fan[0].0)
+            );
+            if worst.as_ref().is_none_or(|(w, _)| first < *w) {
+                worst = Some((first, why));
+            }
         }
     }
     worst.map_or(Ok(()), |(_, why)| Err(why))
@@ -563,6 +611,14 @@ pub(super) mod tests {
         fin.push([0, 1, 8]);
         let e = check_topology(&vf, &fin).unwrap_err();
         assert!(e.contains("not manifold") && e.contains("3 triangles"), "{e}");
+        // Two cubes sharing only a corner: every edge has two triangles, but
+        // the corner's triangles form two fans.
+        let mut two = v.clone();
+        two.extend(v.iter().map(|p| *p + DVec3::ONE));
+        let mut faces2 = f.clone();
+        faces2.extend(f.iter().map(|t| t.map(|k| if k == 0 { 7 } else { k + 8 })));
+        let e = check_topology(&two, &faces2).unwrap_err();
+        assert!(e.contains("not manifold") && e.contains("vertex (1.000000, 1.000000, 1.000000) m"), "{e}");
         // A repeated vertex and a collinear triangle: degenerate, by number.
         let mut degenerate = f.clone();
         degenerate[7] = [3, 3, 5];
