@@ -417,10 +417,8 @@ impl Mesh {
     /// triangle in barycentric terms) that triangle's plane decides the side,
     /// exactly for a closed manifold mesh; elsewhere the inside test does.
     pub(super) fn nearest(&self, p: DVec3) -> (DVec3, DVec3, f64) {
-        let near = self.nearest_triangles(p);
-        let best = near.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("a mesh has triangles");
-        let (q, n, d) = (best.2, self.normals[best.0], best.1);
-        let t = &self.tris[best.0];
+        let (q, n, d, k) = self.closest(p);
+        let t = &self.tris[k];
         let (e0, e1, e2) = (t[1] - t[0], t[2] - t[0], q - t[0]);
         let (d00, d01, d11, d20, d21) = (e0.dot(e0), e0.dot(e1), e1.dot(e1), e2.dot(e0), e2.dot(e1));
         let den = d00 * d11 - d01 * d01;
@@ -430,6 +428,21 @@ impl Mesh {
         let inside =
             if interior && off.abs() > 1e-12 * d.max(f64::MIN_POSITIVE) { off < 0.0 } else { self.contains(p) };
         (q, n, if inside { -d } else { d })
+    }
+
+    /// The closest point on the mesh to `p`, its triangle's normal and the
+    /// unsigned distance.
+    pub(super) fn project(&self, p: DVec3) -> (DVec3, DVec3, f64) {
+        let (q, n, d, _) = self.closest(p);
+        (q, n, d)
+    }
+
+    /// The closest point, its triangle's normal, the distance and the
+    /// triangle (the first in file order where several are as close).
+    fn closest(&self, p: DVec3) -> (DVec3, DVec3, f64, usize) {
+        let near = self.nearest_triangles(p);
+        let best = near.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("a mesh has triangles");
+        (best.2, self.normals[best.0], best.1, best.0)
     }
 
     /// The cells of a lattice row inside the mesh, as inclusive index spans

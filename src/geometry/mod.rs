@@ -433,7 +433,7 @@ impl Geometry {
             e.point = pa / e.area;
             e.normal = na.normalize_or_zero();
             // Centroids of curved pieces fall slightly inside: put them back on the surface.
-            let fp = self.shapes[e.body as usize].nearest(e.point);
+            let fp = self.shapes[e.body as usize].project(e.point);
             e.point = fp.point;
             let id = self.elements.len() as u32;
             self.elements_of.entry(e.particle).or_default().push(id);

@@ -308,6 +308,23 @@ impl Shape {
         }
     }
 
+    /// The nearest surface point to `p`, its face and outward normal, as
+    /// [`Shape::nearest`] but with `depth` the unsigned distance: the query
+    /// for callers that know or do not need the side, which on a mesh skips
+    /// the inside test.
+    pub(crate) fn project(&self, p: DVec3) -> FacePoint {
+        match self {
+            Shape::Mesh(m) => {
+                let (point, normal, depth) = m.project(p);
+                FacePoint { face: 0, point, normal, depth }
+            }
+            _ => {
+                let fp = self.nearest(p);
+                FacePoint { depth: fp.depth.abs(), ..fp }
+            }
+        }
+    }
+
     /// Exact area of face `face` \[m²\] (the tests check the samples
     /// against it).
     #[cfg(test)]

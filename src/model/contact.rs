@@ -137,8 +137,8 @@ pub(crate) fn join_bodies(
                             if t_in < t_out { (0.5 * (t_in + t_out), 0.5 * (t_in + t_out)) } else { (t_out, t_in) };
                         // The joint's normal: the mean of the two bodies'
                         // outward normals, n_i − n_j (n_i for a planar joint).
-                        let ni = geo.shapes[bi].nearest(pi.lerp(pj, t_out)).normal;
-                        let nj = geo.shapes[bj].nearest(pi.lerp(pj, t_in)).normal;
+                        let ni = geo.shapes[bi].project(pi.lerp(pj, t_out)).normal;
+                        let nj = geo.shapes[bj].project(pi.lerp(pj, t_in)).normal;
                         let n = (ni - nj).try_normalize().unwrap_or(ni);
                         let d = (pj - pi).dot(n).abs();
                         let kappa = series_conductivity(k[bi], k[bj], h, d, t_out * d, (1.0 - t_in) * d);

@@ -343,7 +343,7 @@ pub(crate) fn footprint_condition(setup: &Setup, geo: &Geometry, b: u32, fp: &Fa
         for j in 0..POINTS {
             let (u, v) = [i, j].map(|k| ((k as f64 + 0.5) / POINTS as f64 * 2.0 - 1.0) * dx).into();
             let x = fp.point + t1 * u + t2 * v;
-            let on = geo.shapes[b as usize].nearest(x);
+            let on = geo.shapes[b as usize].project(x);
             let moved = on.point - x;
             // On the face: projected back along the normal only (a point
             // beyond an edge moves along the plane to the edge).

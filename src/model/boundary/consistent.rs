@@ -185,7 +185,7 @@ pub(crate) fn consistent_flux(
             // (its surface point) and that element's boundary.
             let wall_of = |j: usize| {
                 let el = &geo.elements[main[j].1 as usize];
-                (geo.shapes[b as usize].nearest(el.point), el.boundary)
+                (geo.shapes[b as usize].project(el.point), el.boundary)
             };
             // The wall the particle's flux comes from: its own, or the
             // nearest surface point of one the map does not reach; and the
@@ -196,7 +196,7 @@ pub(crate) fn consistent_flux(
                     None => return None,
                 },
                 false => {
-                    let fp = geo.shapes[b as usize].nearest(x);
+                    let fp = geo.shapes[b as usize].project(x);
                     let aligned = lattice_aligned(fp.normal);
                     match setup.boundary_at(b, fp.face, fp.point) {
                         // The nearest face is an insulated lattice-aligned
@@ -241,7 +241,7 @@ pub(crate) fn consistent_flux(
             for u in [-0.75, -0.25, 0.25, 0.75] {
                 for v in [-0.75, -0.25, 0.25, 0.75] {
                     let y = fp.point + (t1 * u + t2 * v) * dx;
-                    let on = geo.shapes[b as usize].nearest(y);
+                    let on = geo.shapes[b as usize].project(y);
                     let moved = on.point - y;
                     // Beyond an edge of the face (moved along the plane): not the face's.
                     if (moved - nf * moved.dot(nf)).length() > 0.1 * dx {
