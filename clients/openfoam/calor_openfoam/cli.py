@@ -66,15 +66,26 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _die_with_parent():
-    """Runs in a child before exec: SIGTERM when the adapter dies (Linux's
+def _with_parent_death(cmd: List[str], cwd: Optional[str] = None) -> List[str]:
+    """``cmd`` started so that it gets SIGTERM when the adapter dies (Linux's
     PR_SET_PDEATHSIG), so a killed adapter leaves no daemon or solver behind:
-    the daemon saves its domains on that SIGTERM."""
-    try:
-        import ctypes
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):
-        pass
+    the daemon saves its domains on that SIGTERM. util-linux's ``setpriv
+    --pdeathsig TERM`` sets it between fork and exec; Python code there (a
+    ``preexec_fn``) is unsafe beside the gRPC client's threads (a solver
+    started that way was once found dead of SIGABRT before its first
+    exchange). Without setpriv
+    the child is started plainly and outlives a killed adapter. The command
+    is resolved first (on PATH, or relative to ``cwd`` where it names a
+    path), so that a missing one is an OSError here as before."""
+    if os.sep in cmd[0]:
+        path = os.path.join(cwd or ".", cmd[0])
+        exe = os.path.abspath(path) if os.access(path, os.X_OK) else None
+    else:
+        exe = shutil.which(cmd[0])
+    if exe is None:
+        raise FileNotFoundError(2, os.strerror(2), cmd[0])
+    setpriv = shutil.which("setpriv")
+    return [setpriv, "--pdeathsig", "TERM", "--", exe, *cmd[1:]] if setpriv else [exe, *cmd[1:]]
 
 
 class _Daemon:
@@ -84,9 +95,9 @@ class _Daemon:
         exe = shutil.which(calor) or calor
         os.makedirs(state, exist_ok=True)
         try:
-            self.proc = subprocess.Popen([exe, "serve", "--listen", "127.0.0.1:0", "--state-dir", state],
-                                         stdout=subprocess.PIPE, stderr=None, text=True,
-                                         start_new_session=True, preexec_fn=_die_with_parent)
+            self.proc = subprocess.Popen(_with_parent_death([exe, "serve", "--listen", "127.0.0.1:0",
+                                                             "--state-dir", state]),
+                                         stdout=subprocess.PIPE, stderr=None, text=True, start_new_session=True)
         except OSError as e:
             raise AdapterError(f"cannot start the daemon `{calor} serve` ({e.strerror}); put calor on PATH, "
                                "give --calor, or --daemon ADDR") from None
@@ -157,8 +168,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         if solver_cmd:
             logf = open(log, "w", encoding="utf-8")
             try:
-                solver = subprocess.Popen(solver_cmd, cwd=case, stdout=logf, stderr=subprocess.STDOUT,
-                                          start_new_session=True, preexec_fn=_die_with_parent)
+                solver = subprocess.Popen(_with_parent_death(solver_cmd, case), cwd=case, stdout=logf,
+                                          stderr=subprocess.STDOUT, start_new_session=True)
             except OSError as e:
                 raise AdapterError(f"cannot start `{' '.join(solver_cmd)}` ({e.strerror})") from None
             adapter.hand.solver = solver
