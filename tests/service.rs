@@ -889,8 +889,10 @@ async fn large_boundaries_stream_and_oversize_messages_are_refused() {
 #[tokio::test(flavor = "multi_thread")]
 async fn memory_and_domain_limits_are_enforced() {
     let d = dir();
-    // Two small domains take about 0.43 MB (backend and host), the large one ~8 MB.
-    let daemon = Daemon::start(d.path(), &["--max-domains", "2", "--max-memory", "1000000"]);
+    // Two small domains are estimated at 1.17 MB (backend and host, their
+    // surfaces included: every particle of these 160 lies on one), the large
+    // one at several MB.
+    let daemon = Daemon::start(d.path(), &["--max-domains", "2", "--max-memory", "2000000"]);
     let mut c = daemon.client().await;
     let small = slab_scene(0.05, 0.02, 0.02, 0.005);
     let (a, _) = slab(&mut c, &small).await;
