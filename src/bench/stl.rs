@@ -57,7 +57,7 @@ fn scene_text(shape: &str, dx: f64) -> String {
 }
 
 /// Builds `shape` at about `target` particles and times its phases.
-fn time_build(part: &str, triangles: usize, shape: &str, target: usize, dir: &Path) -> Result<StlRow> {
+fn time_build(part: &str, shape: &str, target: usize, dir: &Path) -> Result<StlRow> {
     // The spacing from a coarse count, then corrected once from the exact one.
     let count =
         |dx: f64| -> Result<u64> { Ok(BuildCost::of(&Scene::parse(&scene_text(shape, dx), dir)?.setup())?.particles) };
@@ -78,6 +78,10 @@ fn time_build(part: &str, triangles: usize, shape: &str, target: usize, dir: &Pa
     let model = Model::build(&setup, &geometry)?;
     let model_seconds = t.elapsed().as_secs_f64();
     drop(model);
+    let triangles = match &geometry.shapes[0] {
+        calor::geometry::Shape::Mesh(m) => m.triangles(),
+        _ => 12,
+    };
     Ok(StlRow {
         part: part.to_string(),
         triangles,
@@ -96,7 +100,7 @@ pub fn stl_timing(stl: &[PathBuf], sizes: &[usize], mut each: impl FnMut(&StlRow
     let mut rows = Vec::new();
     for &n in sizes {
         let cube = "{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }";
-        let r = time_build("box", 12, cube, n, Path::new("."))?;
+        let r = time_build("box", cube, n, Path::new("."))?;
         each(&r);
         rows.push(r);
         for file in stl {
@@ -105,19 +109,10 @@ pub fn stl_timing(stl: &[PathBuf], sizes: &[usize], mut each: impl FnMut(&StlRow
             let dir = full.parent().unwrap_or(Path::new("/"));
             let name = full.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
             let shape = format!("{{ type = \"stl\", path = {name:?} }}");
-            let triangles = triangles_of(&full)?;
-            let r = time_build(&file.display().to_string(), triangles, &shape, n, dir)?;
+            let r = time_build(&file.display().to_string(), &shape, n, dir)?;
             each(&r);
             rows.push(r);
         }
     }
     Ok(rows)
-}
-
-/// The triangle count of a binary or ASCII STL file.
-fn triangles_of(path: &Path) -> Result<usize> {
-    let io = |source| calor::CalorError::Io { path: path.to_path_buf(), source };
-    let mut f = std::fs::File::open(path).map_err(io)?;
-    let stl = stl_io::read_stl(&mut f).map_err(io)?;
-    Ok(stl.faces.len())
 }
