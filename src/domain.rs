@@ -303,11 +303,51 @@ impl Domain {
             });
         }
         let (t0, mut st) = (self.clock.time, Clock::default());
-        let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st, &self.cancel);
+        let r = if self.model.schedule.is_empty() {
+            self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st, &self.cancel)
+        } else {
+            self.advance_scheduled(t, &mut st)
+        };
         st.time = self.clock.time - t0;
         self.clock.add_counts(&st);
         r?;
         Ok(st)
+    }
+
+    /// [`Domain::advance_to`] with values in time (`model::schedule`): the
+    /// span is cut at every breakpoint; where every value holds one value
+    /// the span is one advance with that load, elsewhere each step applies
+    /// the values' means over itself. At the end the loads are the values
+    /// at `t`, which read-outs at `t` report.
+    fn advance_scheduled(&mut self, t: f64, st: &mut Clock) -> Result<()> {
+        let breaks = self.model.schedule.breakpoints();
+        let r = (|| {
+            while self.clock.time < t {
+                let now = self.clock.time;
+                let stop = breaks.iter().copied().find(|&b| b > now && b < t).unwrap_or(t);
+                let end = if self.model.schedule.is_constant_over(now, stop) {
+                    stop
+                } else {
+                    self.stepper.step_end_times(now, stop).next().unwrap_or(stop)
+                };
+                self.model.schedule.apply(now, end, &mut self.model.loads);
+                self.upload_loads();
+                self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?;
+            }
+            Ok(())
+        })();
+        self.refresh_schedule();
+        r
+    }
+
+    /// Sets the tabled loads to their values at the clock's time (after an
+    /// advance, a rollback or a restore) and sends them to the backend.
+    fn refresh_schedule(&mut self) {
+        if !self.model.schedule.is_empty() {
+            let now = self.clock.time;
+            self.model.schedule.apply(now, now, &mut self.model.loads);
+            self.upload_loads();
+        }
     }
 
     /// Temperatures \[K\].
@@ -363,6 +403,7 @@ impl Domain {
         }
         self.clock = clock;
         self.stepper.requested = step;
+        self.refresh_schedule();
         Ok(())
     }
 
@@ -393,6 +434,7 @@ impl Domain {
         self.model.loads.clone_from(&c.loads);
         self.upload_loads();
         self.clock = c.clock;
+        self.refresh_schedule();
         Ok(())
     }
 
@@ -472,7 +514,7 @@ impl Domain {
                 .boundary_elements(k as u32)
                 .map(|(id, e)| {
                     let cond = match spec.condition.fixed_temperature() {
-                        Some(t_w) => WallCondition::Temperature(t_w),
+                        Some(t_w) => WallCondition::Temperature(t_w.at(0.0), Some(id as u32)),
                         None => WallCondition::Element(id as u32),
                     };
                     let kmat = self.setup.material_of(e.body).conductivity;

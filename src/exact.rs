@@ -25,6 +25,71 @@ pub fn v1(x: f64, t: f64, q: f64, k: f64, alpha: f64, l: f64) -> f64 {
     q * l / k * (fo + 1.0 / 3.0 - xi + xi * xi / 2.0 - 2.0 / (PI * PI) * s)
 }
 
+/// V1's rise under a flux that grows at `rate` [W/(m² s)] from t = 0, q = rate·t:
+/// the time integral of [`v1`]'s response to a unit flux (Duhamel's theorem,
+/// Carslaw & Jaeger §1.14), term by term:
+/// (rate L³/(k α)) [Fo²/2 + (1/3 − ξ + ξ²/2) Fo − (2/π²) Σ n⁻² (1 − e^{−n²π² Fo})/(n²π²) cos(nπξ)].
+pub fn v1_ramp(x: f64, t: f64, rate: f64, k: f64, alpha: f64, l: f64) -> f64 {
+    let fo = alpha * t / (l * l);
+    let xi = x / l;
+    let mut s = 0.0;
+    for n in 1..20000 {
+        let nf = n as f64;
+        let lambda = nf * nf * PI * PI;
+        let term = (1.0 - (-lambda * fo).exp()) / (nf * nf * lambda);
+        s += term * (nf * PI * xi).cos();
+        if term < 1e-17 {
+            break;
+        }
+    }
+    rate * l * l * l / (k * alpha) * (fo * fo / 2.0 + (1.0 / 3.0 - xi + xi * xi / 2.0) * fo - 2.0 / (PI * PI) * s)
+}
+
+/// The response at time `t` \[s\] to a value given as a table of
+/// (`time`, `value`) breakpoints, linear between them (`step` false) or
+/// holding each value to the next breakpoint (`step` true), the first value
+/// holding from t = 0 and the last after the table (`docs/scene.md`, "Values
+/// in time"), by Duhamel superposition: the value is v₀ H(t) plus a jump
+/// Δv_j H(t − t_j) at each later breakpoint of a step table, or a change of
+/// slope Δs_j (t − t_j)₊ at each breakpoint of a linear one; `unit(t)` is
+/// the response to a unit value switched on at t = 0 and `ramp(t)` to a
+/// unit rate (the integral of `unit`).
+pub fn history(
+    time: &[f64],
+    value: &[f64],
+    step: bool,
+    t: f64,
+    unit: impl Fn(f64) -> f64,
+    ramp: impl Fn(f64) -> f64,
+) -> f64 {
+    let mut r = value[0] * unit(t);
+    if step {
+        for j in 1..time.len() {
+            if t > time[j] {
+                r += (value[j] - value[j - 1]) * unit(t - time[j]);
+            }
+        }
+        return r;
+    }
+    let slope = |j: usize| -> f64 {
+        // The slope over [t_j, t_{j+1}]; none before the first time or after the last.
+        if j + 1 < time.len() {
+            (value[j + 1] - value[j]) / (time[j + 1] - time[j])
+        } else {
+            0.0
+        }
+    };
+    let mut before = 0.0;
+    for (j, &tj) in time.iter().enumerate() {
+        let s = slope(j);
+        if t > tj {
+            r += (s - before) * ramp(t - tj);
+        }
+        before = s;
+    }
+    r
+}
+
 /// erfc, by the continued fraction for x > 2 and the Maclaurin series of erf below
 /// (both to better than 1e-13 in the range used).
 pub(crate) fn erfc(x: f64) -> f64 {
@@ -99,6 +164,22 @@ pub fn v4(xi: f64, fo: f64) -> f64 {
             4.0 / (m * PI) * (m * PI * xi / 2.0).sin() * (-m * m * PI * PI * fo / 4.0).exp()
         })
         .sum()
+}
+
+/// V4's wall temperature ramped: the slab at T₀ whose face x = 0 rises
+/// as T_w = T₀ + rate·t (x = L insulated): T − T₀ = rate ∫₀ᵗ (1 − [`v4`]) ds
+/// (Duhamel's theorem, Carslaw & Jaeger §1.14), term by term:
+/// rate [t − (L²/α) Σ (4/(mπ)) sin(mπξ/2) (1 − e^{−λ Fo})/λ], m = 2n + 1, λ = m²π²/4.
+pub fn v4_ramp(x: f64, t: f64, rate: f64, alpha: f64, l: f64) -> f64 {
+    let (xi, fo) = (x / l, alpha * t / (l * l));
+    let s: f64 = (0..20000)
+        .map(|n| {
+            let m = (2 * n + 1) as f64;
+            let lambda = m * m * PI * PI / 4.0;
+            4.0 / (m * PI) * (m * PI * xi / 2.0).sin() * (1.0 - (-lambda * fo).exp()) / lambda
+        })
+        .sum();
+    rate * (t - l * l / alpha * s)
 }
 
 /// Sphere of radius a, constant flux q into its whole surface (Carslaw & Jaeger
@@ -709,5 +790,24 @@ mod tests {
         let t = 1e-3 * l * l / alpha;
         let v = Patch { q, k, alpha, l, w, a: 0.05 }.rise(0.03, 0.02, t);
         assert!(v.abs() < 1e-9 * q * 0.05 / k, "{v}");
+    }
+
+    #[test]
+    fn a_ramps_rate_of_rise_is_the_constant_flux_response_and_histories_superpose() {
+        let (k, alpha, l) = (45.0, 1.25e-5, 0.1);
+        let (x, t, dt) = (0.02, 200.0, 1e-3);
+        // d/dt of the ramp's rise is the rise under the flux q = rate.
+        let d = (v1_ramp(x, t + dt, 50.0, k, alpha, l) - v1_ramp(x, t - dt, 50.0, k, alpha, l)) / (2.0 * dt);
+        assert!((d - v1(x, t, 50.0, k, alpha, l)).abs() < 1e-6 * d, "{d}");
+        let unit = |s: f64| v1(x, s, 1.0, k, alpha, l);
+        let ramp = |s: f64| v1_ramp(x, s, 1.0, k, alpha, l);
+        // A constant table is the constant; a ramp to a plateau at 100 s is
+        // the ramp less the ramp delayed by 100 s.
+        assert_eq!(history(&[0.0], &[7.0], false, t, unit, ramp), 7.0 * unit(t));
+        let plateau = history(&[0.0, 100.0], &[0.0, 1e4], false, t, unit, ramp);
+        assert!((plateau - 100.0 * (ramp(t) - ramp(t - 100.0))).abs() < 1e-12 * plateau);
+        // On for [50, 120) s: the unit response less the one delayed by 70 s.
+        let pulse = history(&[0.0, 50.0, 120.0], &[0.0, 1e4, 0.0], true, t, unit, ramp);
+        assert!((pulse - 1e4 * (unit(t - 50.0) - unit(t - 120.0))).abs() < 1e-12 * pulse);
     }
 }

@@ -260,6 +260,171 @@ fn v5_uniform_source_exact_to_round_off() {
     assert!(d.energy_error() < 1e-12);
 }
 
+/// The V1 slab at L/40 under a heat flux written as a table in time, against
+/// the exact rise by Duhamel superposition of V1 (`exact::history`): the
+/// largest probe error at each time as a share of the heated face's rise
+/// then, and the heat that entered against ∫ q A dt of the table.
+fn flux_history_errors(n: usize, time: &[f64], value: &[f64], step: bool, fos: &[f64]) -> Vec<f64> {
+    let table = format!(
+        "heat_flux = {{ time = {time:?}, value = {value:?}, interpolation = \"{}\" }}\n",
+        if step { "step" } else { "linear" }
+    );
+    let bc = FLUX_X0.replace("heat_flux = 1.0e4\n", &table);
+    let mut d = domain(&slab(n, "precision = \"f64\"", &bc));
+    let a = alpha();
+    let rise = |x: f64, t: f64| {
+        let unit = |s: f64| v1(x, s, 1.0, STEEL.2, a, 1.0);
+        let ramp = |s: f64| calor::exact::v1_ramp(x, s, 1.0, STEEL.2, a, 1.0);
+        calor::exact::history(time, value, step, t, unit, ramp)
+    };
+    fos.iter()
+        .map(|&fo| {
+            let t = fo / a;
+            d.advance_to(t).unwrap();
+            let face = rise(0.0, t);
+            let worst = (0..=40)
+                .map(|i| {
+                    let x = i as f64 / 40.0;
+                    (at(&d, [x, 0.05, 0.05]) - 300.0 - rise(x, t)).abs() / face
+                })
+                .fold(0.0, f64::max);
+            // Heat in: the column's area (4 dx)² times ∫ q dt, the
+            // slab's energy being ρ c times ∫ (T − T₀) dx, so the rise's
+            // mean over x times ρ c L; both to round-off.
+            let q_dt = calor::scene::Value::Table(calor::scene::TimeTable {
+                time: time.to_vec(),
+                value: value.to_vec(),
+                interpolation: if step {
+                    calor::scene::Interpolation::Step
+                } else {
+                    calor::scene::Interpolation::Linear
+                },
+            })
+            .mean(0.0, t)
+                * t;
+            let exact = q_dt * (4.0 / n as f64).powi(2);
+            assert!((d.heat_in() - exact).abs() < 1e-12 * exact, "heat in {} vs ∫ q A dt {exact}", d.heat_in());
+            assert!(d.energy_error() < 1e-10, "energy balance {}", d.energy_error());
+            worst
+        })
+        .collect()
+}
+
+fn ramped_and_switched_heat_flux() {
+    let a = alpha();
+    let t = |fo: f64| fo / a;
+    // A ramp from 0 to 20 kW/m² over Fo 0 → 0.05, then held.
+    let fos = [0.02, 0.05, 0.1];
+    let ramp_table = ([0.0, t(0.05)], [0.0, 2.0e4]);
+    let ramp = flux_history_errors(40, &ramp_table.0, &ramp_table.1, false, &fos);
+    // A heater switched on at Fo 0.01 and off at Fo 0.05.
+    let fos_switched = [0.03, 0.05, 0.06, 0.1];
+    let switched = flux_history_errors(40, &[0.0, t(0.01), t(0.05)], &[0.0, 1.0e4, 0.0], true, &fos_switched);
+    for (fo, e) in fos.iter().zip(&ramp) {
+        println!("ramped heat flux L/40, Fo = {fo}: {:.4} % of the face's rise", 100.0 * e);
+    }
+    for (fo, e) in fos_switched.iter().zip(&switched) {
+        println!("switched heat flux L/40, Fo = {fo}: {:.4} % of the face's rise", 100.0 * e);
+    }
+    // The ramp at L/20 against L/40, at the end of the ramp (Fo 0.05).
+    let coarse = flux_history_errors(20, &ramp_table.0, &ramp_table.1, false, &[0.05]);
+    let order = (coarse[0] / ramp[1]).log2();
+    println!(
+        "ramped heat flux, Fo = 0.05: L/20 {:.4} %, L/40 {:.4} %, order {order:.2}",
+        100.0 * coarse[0],
+        100.0 * ramp[1]
+    );
+    // Measured (f64, L/40): ramp 0.2346 / 0.0920 / 0.0203 %, switched
+    // 0.0753 / 0.0375 / 0.0687 / 0.0225 % (the largest just after each
+    // switch, V1's early-time error); bounds measured + 25 %, under the
+    // 0.5 % asked of every case in time. Order 2.0 measured; bound 1.8.
+    for (e, bound) in ramp.iter().zip([2.94e-3, 1.15e-3, 2.6e-4]) {
+        assert!(*e < bound, "ramp {ramp:?}");
+    }
+    for (e, bound) in switched.iter().zip([9.4e-4, 4.7e-4, 8.6e-4, 2.9e-4]) {
+        assert!(*e < bound, "switched {switched:?}");
+    }
+    assert!(order > 1.8, "order {order}");
+}
+
+fn ramped_wall_temperature() {
+    // V4's face ramped from 300 K by 200 K over Fo 0 → 0.05, then held,
+    // against `exact::v4_ramp` superposed (`exact::history`).
+    let a = alpha();
+    let (time, value) = ([0.0, 0.05 / a], [300.0, 500.0]);
+    let bc = format!(
+        "[[boundary]]\nname = \"w\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"temperature\"\n\
+         temperature = {{ time = {time:?}, value = {value:?} }}\n"
+    );
+    let mut d = domain(&slab(40, "precision = \"f64\"", &bc));
+    let rise = |x: f64, t: f64| {
+        let unit = |s: f64| 1.0 - v4(x, a * s);
+        let ramp = |s: f64| calor::exact::v4_ramp(x, s, 1.0, a, 1.0);
+        // The table less its initial 300 K, which the slab starts at.
+        calor::exact::history(&time, &[0.0, 200.0], false, t, unit, ramp)
+    };
+    for fo in [0.02, 0.05, 0.1] {
+        d.advance_to(fo / a).unwrap();
+        let worst = (0..=40)
+            .map(|i| {
+                let x = i as f64 / 40.0;
+                (at(&d, [x, 0.05, 0.05]) - 300.0 - rise(x, fo / a)).abs() / rise(0.0, fo / a)
+            })
+            .fold(0.0, f64::max);
+        println!("ramped wall temperature, Fo = {fo}: {:.4} % of the wall's rise", 100.0 * worst);
+        // The probe on the wall reads the table's value now.
+        let wall = at(&d, [0.0, 0.05, 0.05]);
+        assert!((wall - 300.0 - rise(0.0, fo / a)).abs() < 1e-9, "wall {wall}");
+        // Measured 0.2355 / 0.0965 / 0.0069 % (V4's antisymmetric ghosts
+        // while the wall still moves); bound 0.3 %, under the 0.5 % asked.
+        assert!(worst < 3e-3, "Fo = {fo}: {worst}");
+        assert!(d.energy_error() < 1e-9, "energy {}", d.energy_error());
+    }
+}
+
+fn source_and_ambient_in_time() {
+    // A source in time, insulated: every particle follows T₀ + ∫ q‴ dt/(ρc)
+    // to round-off, on a linear table of three pieces.
+    let a_cube = box_body("s", "steel", 300.0, [0.0, 0.0, 0.0], [0.1, 0.1, 0.1]);
+    let text = format!(
+        "{}{}{a_cube}[[source]]\nbody = \"s\"\npower_density = {{ time = [10.0, 50.0, 80.0], value = [0.0, 2.0e6, -1.0e6] }}\n",
+        numerics(0.01, "precision = \"f64\""),
+        material("steel", STEEL.0, STEEL.1, STEEL.2)
+    );
+    let mut d = domain(&text);
+    for t in [30.0, 80.0, 120.0] {
+        d.advance_to(t).unwrap();
+        // ∫ q‴ dt: 0 to 10 s, the ramps' trapezoids, then −1e6 held.
+        let integral = match t {
+            30.0 => 0.5 * 20.0 * 1.0e6,
+            80.0 => 0.5 * 40.0 * 2.0e6 + 0.5 * 30.0 * 1.0e6,
+            _ => 0.5 * 40.0 * 2.0e6 + 0.5 * 30.0 * 1.0e6 - 40.0 * 1.0e6,
+        };
+        let rise = integral / (STEEL.0 * STEEL.1);
+        let worst = d.temperature().iter().map(|x| (x - 300.0 - rise).abs()).fold(0.0, f64::max);
+        println!("source in time, t = {t} s: rise {rise:.6} K, worst deviation {worst:.3e} K");
+        assert!(worst < 1e-10 * rise.abs().max(1.0), "{worst}");
+    }
+    // An ambient temperature stepped at 40 s is the constant ambient
+    // restarted from the state at 40 s: the same steps, to round-off.
+    let conv = |ambient: &str| {
+        format!(
+            "[[boundary]]\nname = \"c\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"convection\"\n\
+             heat_transfer_coefficient = 500.0\nambient_temperature = {ambient}\n"
+        )
+    };
+    let stepped = conv("{ time = [0.0, 40.0], value = [400.0, 900.0], interpolation = \"step\" }");
+    let mut d = domain(&slab(20, "precision = \"f64\"\ntime_step = 2.0", &stepped));
+    d.advance_to(40.0).unwrap();
+    let mut e = domain(&slab(20, "precision = \"f64\"\ntime_step = 2.0", &conv("900.0")));
+    e.set_temperature(&d.temperature()).unwrap();
+    d.advance_to(100.0).unwrap();
+    e.advance_to(60.0).unwrap();
+    let diff = max_abs_diff(&d.temperature(), &e.temperature());
+    println!("stepped ambient against its restart: {diff:.3e} K");
+    assert!(diff < 1e-9, "{diff}");
+}
+
 /// Steady state by backward Euler with steps far above the explicit bound.
 fn steady(d: &mut calor::Domain, t_end: f64) {
     d.set_time_step(TimeStep::Fixed(t_end / 20.0)).unwrap();
@@ -1479,6 +1644,9 @@ macro_rules! on_every_backend {
 
 on_every_backend!(
     v1_slab_second_order_with_mirrored_ghosts,
+    ramped_and_switched_heat_flux,
+    ramped_wall_temperature,
+    source_and_ambient_in_time,
     v1_slab_converges_at_second_order,
     v1_heated_face_off_the_half_spacing_converges_at_second_order,
     v1_renormalisation_removes_the_laplacian_bias,

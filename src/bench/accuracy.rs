@@ -102,8 +102,8 @@ impl SeedCase {
     pub fn new() -> Result<Self> {
         let scene = Scene::parse(SEED_CUBE, Path::new("."))?;
         let mat = *scene.setup().material_of(0);
-        let flux = match scene.boundaries[0].condition {
-            Condition::HeatFlux { heat_flux } => heat_flux,
+        let flux = match &scene.boundaries[0].condition {
+            Condition::HeatFlux { heat_flux } => heat_flux.at(0.0),
             _ => bail!("the seed cube's first boundary is not a heat flux"),
         };
         let x = match &scene.probes[0].points {

@@ -69,8 +69,8 @@ fn plots(rows: &[crate::study::StudyRow], out: &std::path::Path, seed: &std::pat
     let s = calor::runner::run(&mut d, None, |_, _| {})?;
     let x: Vec<f64> = d.probes()[0].points.iter().map(|p| p.x).collect();
     let mat = *d.setup().material_of(0);
-    let q = match d.scene().boundaries[0].condition {
-        calor::scene::Condition::HeatFlux { heat_flux } => heat_flux,
+    let q = match &d.scene().boundaries[0].condition {
+        calor::scene::Condition::HeatFlux { heat_flux } => heat_flux.at(0.0),
         _ => 0.0,
     };
     let alpha = mat.diffusivity();

@@ -757,7 +757,7 @@ end_time = 1.0
             match *l {
                 ElementLoad::Flux(v) => assert!((v - 1e4).abs() < 1e-9, "{v}"),
                 ElementLoad::Robin(hv, tv) => assert!((hv - 100.0).abs() < 1e-9 && (tv - 900.0).abs() < 1e-9),
-                ElementLoad::None => panic!(),
+                ElementLoad::None | ElementLoad::Held(_) => panic!(),
             }
         }
         // Both at once on one face: q + h (T − T_w) = h (T + q/h − T_w).

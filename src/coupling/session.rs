@@ -213,7 +213,9 @@ pub(crate) fn conductance(dq: f64, dt_wall: f64) -> f64 {
 /// An element load with `dq` \[W/m²\] more heat flux into the solid.
 fn raise(load: ElementLoad, dq: f64) -> ElementLoad {
     match load {
+        // Coupled elements are never held; a held one keeps its temperature.
         ElementLoad::None => ElementLoad::Flux(dq),
+        held @ ElementLoad::Held(_) => held,
         ElementLoad::Flux(q) => ElementLoad::Flux(q + dq),
         ElementLoad::Robin(h, t) => super::robin_load(dq, h, t),
     }

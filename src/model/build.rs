@@ -4,9 +4,10 @@
 //! particles on the device"). The data types it fills are in the parent
 //! module; each stage is one of its sibling modules.
 
+use super::schedule::Scheduled;
 use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
-    support_reach, ElementLoad, Kernel, Model,
+    support_reach, ElementLoad, Kernel, Model, Schedule,
 };
 use crate::error::Result;
 use crate::geometry::{Geometry, VOLUME_UNITS};
@@ -57,7 +58,8 @@ impl Model {
         let ghost_pairs = ghosts.pair_count();
         lap("contacts");
         let mut fixed_power = vec![0.0; n];
-        let edge_flux = boundary::close_surfaces(setup, geo, &ghosts, &mut asm, &mut fixed_power);
+        let mut held = Vec::new();
+        let edge_flux = boundary::close_surfaces(setup, geo, &ghosts, &mut asm, &mut fixed_power, &mut held);
         lap("surface closures");
         let mut op = asm.finish();
         lap("closure rows");
@@ -89,30 +91,61 @@ impl Model {
         let theta_origin =
             initial.iter().zip(&capacity).map(|(t, c)| t * c).sum::<f64>() / capacity.iter().sum::<f64>();
 
-        // Every source holds a particle of its body (the fill checks).
+        // Every source holds a particle of its body (the fill checks). A
+        // source in time keeps its particles' volumes for the schedule.
+        let mut items = Vec::new();
         for src in &setup.sources {
+            if src.power_density.varies() {
+                let power = (0..n)
+                    .filter(|&i| src.holds(geo.body[i], geo.position[i], dx))
+                    .map(|i| (i as u32, vol * share(i)))
+                    .collect();
+                items.push(Scheduled::Source { value: src.power_density.clone(), power, now: 0.0 });
+                continue;
+            }
+            let q = src.power_density.at(0.0);
             for (i, p) in fixed_power.iter_mut().enumerate() {
                 if src.holds(geo.body[i], geo.position[i], dx) {
-                    *p += src.power_density * vol * share(i);
+                    *p += q * vol * share(i);
                 }
             }
         }
 
-        let loads = geo
+        let mut loads: Vec<ElementLoad> = geo
             .elements
             .iter()
             .map(|e| match e.boundary.map(|k| setup.condition(k)) {
                 None => ElementLoad::None,
-                Some(condition) => match *condition {
-                    Condition::HeatFlux { heat_flux } => ElementLoad::Flux(heat_flux),
+                Some(condition) => match condition {
+                    Condition::HeatFlux { heat_flux } => ElementLoad::Flux(heat_flux.at(0.0)),
                     Condition::Convection { heat_transfer_coefficient, ambient_temperature } => {
-                        ElementLoad::Robin(heat_transfer_coefficient, ambient_temperature)
+                        ElementLoad::Robin(heat_transfer_coefficient.at(0.0), ambient_temperature.at(0.0))
                     }
                     Condition::Coupled {} => ElementLoad::Flux(0.0),
-                    Condition::Temperature { .. } => ElementLoad::None,
+                    Condition::Temperature { temperature } => ElementLoad::Held(temperature.at(0.0)),
                 },
             })
             .collect();
+        for (k, b) in setup.boundaries.iter().enumerate() {
+            let elements = || geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
+            match &b.condition {
+                Condition::HeatFlux { heat_flux: value } if value.varies() => {
+                    items.push(Scheduled::Flux { value: value.clone(), elements: elements() })
+                }
+                Condition::Convection { heat_transfer_coefficient: h, ambient_temperature: t }
+                    if h.varies() || t.varies() =>
+                {
+                    items.push(Scheduled::Robin { h: h.clone(), ambient: t.clone(), elements: elements() })
+                }
+                Condition::Temperature { temperature: value } if value.varies() => {
+                    let power = held.iter().filter(|x| x.0 == k as u32).map(|x| (x.1, x.2)).collect();
+                    items.push(Scheduled::Held { value: value.clone(), elements: elements(), power, now: 0.0 })
+                }
+                _ => {}
+            }
+        }
+        let mut schedule = Schedule { items };
+        schedule.apply(0.0, 0.0, &mut loads);
         Ok(Model {
             op,
             capacity,
@@ -125,6 +158,7 @@ impl Model {
             flux_map,
             edge_flux,
             loads,
+            schedule,
             gamma,
             kernel,
             ghost_pairs,

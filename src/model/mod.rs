@@ -28,6 +28,7 @@ pub mod kernel;
 pub mod load;
 pub mod readout;
 pub(crate) mod runs;
+mod schedule;
 pub(crate) mod tangential;
 
 use glam::DVec3;
@@ -39,6 +40,7 @@ pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
 pub use readout::{PointStencil, Readout, WallForm, WallStencil};
+pub use schedule::Schedule;
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).
 pub(crate) const ETA_OVER_H: f64 = 0.1;
@@ -128,8 +130,8 @@ impl Operator {
     }
 }
 
-/// What a surface element receives: nothing (insulated), a flux, or a
-/// convective exchange.
+/// What a surface element receives: nothing (insulated), a flux, a
+/// convective exchange, or the wall temperature a held face is closed with.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ElementLoad {
     /// No heat crosses (insulated, contact, or fixed temperature: those are in K).
@@ -138,6 +140,10 @@ pub enum ElementLoad {
     Flux(f64),
     /// Convection (Robin): h [W/(m² K)], reference temperature \[K\].
     Robin(f64, f64),
+    /// A fixed-temperature face's wall temperature now \[K\]: no load (its
+    /// closures hold it, their power is in [`Model::fixed_power`] or the
+    /// [`Schedule`]); read-outs of the face report it.
+    Held(f64),
 }
 
 /// How each element's load reaches particles: per element, the particles
@@ -197,6 +203,9 @@ pub struct Model {
     pub edge_flux: Vec<(u32, u32, f64)>,
     /// Current load of each surface element.
     pub loads: Vec<ElementLoad>,
+    /// The values the scene writes as tables in time, and what they set
+    /// (empty without tables).
+    pub schedule: Schedule,
     /// Renormalisation factor γ (1 when switched off) [-].
     pub gamma: f64,
     /// Kernel.
@@ -314,7 +323,7 @@ impl Model {
             for k in m.ptr[e]..m.ptr[e + 1] {
                 let i = m.particle[k] as usize;
                 match *load {
-                    ElementLoad::None => {}
+                    ElementLoad::None | ElementLoad::Held(_) => {}
                     ElementLoad::Flux(q) => f[i] += q * m.flux[k],
                     ElementLoad::Robin(h, t) => {
                         let he = h / (1.0 + h * m.depth[k] / self.conductivity[i]);
@@ -329,6 +338,7 @@ impl Model {
                 f[i as usize] += q * a;
             }
         }
+        self.schedule.add_power(&mut f);
         (f, d)
     }
 
@@ -366,6 +376,8 @@ impl Model {
                 // The reference may be an effective one (a flux folded into a
                 // convection, see `coupling`), so only finiteness is asked of it.
                 ElementLoad::Robin(h, t) => h.is_finite() && h >= 0.0 && t.is_finite(),
+                // A coupled boundary is closed by a flux.
+                ElementLoad::Held(_) => false,
             };
             if !ok {
                 return Err(CalorError::InvalidArgument {

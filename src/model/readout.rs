@@ -26,14 +26,31 @@ pub(crate) type Weights = Vec<(u32, f64)>;
 pub enum WallCondition {
     /// Insulated free surface.
     Insulated,
-    /// Fixed temperature \[K\].
-    Temperature(f64),
+    /// Fixed temperature: its value at t = 0 \[K\], and an element of the
+    /// held face whose [`ElementLoad::Held`] load, where it holds one,
+    /// gives the value now (a wall temperature in time).
+    Temperature(f64, Option<u32>),
     /// The current load of a surface element.
     Element(u32),
     /// The mean load over the point's footprint on its face where the
     /// loads differ there (the end of a heated patch): the elements with
     /// their shares [-], which sum to at most 1, the rest insulated.
     Footprint(Vec<(u32, f64)>),
+}
+
+/// A held wall's temperature now: element `e`'s [`ElementLoad::Held`]
+/// value where it holds one (`loads` the elements' loads; with `e` None,
+/// `loads` is the one element's), else `t0`, its value at t = 0 (before a
+/// first step, read-outs see no loads).
+fn held(t0: f64, e: Option<u32>, loads: &[ElementLoad]) -> f64 {
+    let load = match e {
+        Some(e) => loads.get(e as usize),
+        None => loads.first(),
+    };
+    match load {
+        Some(ElementLoad::Held(t)) => *t,
+        _ => t0,
+    }
 }
 
 /// Extrapolation to a wall point.
@@ -144,9 +161,13 @@ impl WallStencil {
         let k = self.conductivity;
         match self.condition {
             WallCondition::Insulated => (a, 0.0),
-            WallCondition::Temperature(tw) => (tw, k * (tw - a) / b.max(f64::MIN_POSITIVE)),
+            WallCondition::Temperature(tw, e) => {
+                let tw = held(tw, e, loads);
+                (tw, k * (tw - a) / b.max(f64::MIN_POSITIVE))
+            }
             WallCondition::Element(e) => match loads[e as usize] {
                 ElementLoad::None => (a, 0.0),
+                ElementLoad::Held(tw) => (tw, k * (tw - a) / b.max(f64::MIN_POSITIVE)),
                 ElementLoad::Flux(q) => (a + q * b / k, q),
                 ElementLoad::Robin(h, tinf) => {
                     let tw = (a + h * b / k * tinf) / (1.0 + h * b / k);
@@ -158,7 +179,7 @@ impl WallStencil {
                 let (mut q0, mut h, mut ht) = (0.0, 0.0, 0.0);
                 for &(e, w) in shares {
                     match loads[e as usize] {
-                        ElementLoad::None => {}
+                        ElementLoad::None | ElementLoad::Held(_) => {}
                         ElementLoad::Flux(q) => q0 += w * q,
                         ElementLoad::Robin(he, tinf) => {
                             h += w * he;
@@ -178,7 +199,7 @@ impl WallStencil {
         if s <= 0.0 {
             return tw;
         }
-        if let WallCondition::Temperature(_) = self.condition {
+        if let WallCondition::Temperature(..) = self.condition {
             // Piecewise linear through the wall value and the samples: the
             // antisymmetric closure carries an O(d² T'') error near the wall
             // that a quadratic through these points would amplify.
@@ -324,7 +345,7 @@ pub(crate) fn footprint_condition(setup: &Setup, geo: &Geometry, b: u32, fp: &Fa
     /// Footprint points per direction [-].
     const POINTS: usize = 8;
     let own = condition_at(setup, geo, b, fp.face, fp.point);
-    if let WallCondition::Temperature(_) = own {
+    if let WallCondition::Temperature(..) = own {
         return own;
     }
     let dx = geo.lattice.dx;
@@ -334,7 +355,7 @@ pub(crate) fn footprint_condition(setup: &Setup, geo: &Geometry, b: u32, fp: &Fa
     // fixed temperature on any of them holds the point (the field is
     // continuous up to the held face).
     for part in faces_meeting(geo, b, fp) {
-        if let held @ WallCondition::Temperature(_) = condition_at(setup, geo, b, part.face, part.point) {
+        if let held @ WallCondition::Temperature(..) = condition_at(setup, geo, b, part.face, part.point) {
             return held;
         }
     }
@@ -352,7 +373,7 @@ pub(crate) fn footprint_condition(setup: &Setup, geo: &Geometry, b: u32, fp: &Fa
             }
             let w = (1.0 - u.abs() / dx) * (1.0 - v.abs() / dx);
             match condition_at(setup, geo, b, on.face, on.point) {
-                WallCondition::Temperature(_) => {}
+                WallCondition::Temperature(..) => {}
                 WallCondition::Element(e) => shares.push((Some(e), w)),
                 _ => shares.push((None, w)),
             }
@@ -486,7 +507,7 @@ pub(crate) fn condition_at(setup: &Setup, geo: &Geometry, b: u32, face: u8, p: D
     let bc = setup.boundary_at(b, face, p);
     let Some(k) = bc else { return WallCondition::Insulated };
     match setup.condition(k).fixed_temperature() {
-        Some(t_w) => WallCondition::Temperature(t_w),
+        Some(t_w) => WallCondition::Temperature(t_w.at(0.0), geo.element_near(p, b, face, bc)),
         None => match geo.element_near(p, b, face, bc) {
             Some(e) => WallCondition::Element(e),
             None => WallCondition::Insulated,
@@ -607,7 +628,7 @@ impl Model {
                 .filter(|o| !geo.is_contact(o.point, o.normal, b as u32))
                 .collect();
             let cond = footprint_condition(setup, geo, b as u32, &fp);
-            if matches!(cond, WallCondition::Temperature(_)) {
+            if matches!(cond, WallCondition::Temperature(..)) {
                 return Ok(wall_with(cond, 0.0));
             }
             if !others.is_empty() {
@@ -691,7 +712,7 @@ impl WallForm {
     /// The wall temperature from the row's value Σ w T \[K\] and the element's load.
     pub fn value(&self, row: f64, load: ElementLoad) -> f64 {
         match (self, load) {
-            (WallForm::Fixed(t), _) => *t,
+            (WallForm::Fixed(t), load) => held(*t, None, &[load]),
             (WallForm::Convective { weights }, ElementLoad::Robin(_, tinf)) => {
                 tinf * (1.0 - weights.iter().map(|x| x.1).sum::<f64>()) + row
             }
@@ -714,7 +735,7 @@ impl WallForm {
 impl Model {
     /// The [`WallForm`] of surface element `e`, whose wall stencil is `stencil`.
     pub(crate) fn wall_form(&self, e: usize, stencil: &WallStencil) -> WallForm {
-        if let WallCondition::Temperature(t) = stencil.condition {
+        if let WallCondition::Temperature(t, _) = stencil.condition {
             return WallForm::Fixed(t);
         }
         if let ElementLoad::Robin(h, _) = self.loads[e] {

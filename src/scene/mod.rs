@@ -4,6 +4,7 @@
 //! are rejected with the dotted path of the key) and then [`validate`]s every
 //! value, so that nothing runs on a scene with a bad value in it.
 
+mod schedule;
 mod setup;
 mod validate;
 
@@ -12,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{CalorError, Result};
 
+pub use schedule::{Interpolation, TimeTable, Value};
 pub use setup::{BodySetup, BoundarySetup, Properties, Setup, SourceSetup};
 pub use validate::validate;
 
@@ -436,26 +438,27 @@ impl Region {
 /// What a boundary imposes. The scene's `type` key picks the variant and
 /// only that variant's keys are accepted: a key another type uses, or a
 /// missing one, is rejected with the boundary's path and the key
-/// ([`Boundary`] reads it).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// ([`Boundary`] reads it). Each value is a number or a table in time
+/// ([`Value`]).
+#[derive(Debug, Clone, PartialEq)]
 pub enum Condition {
     /// `type = "heat_flux"`: prescribed heat flux into the body (Neumann).
     HeatFlux {
         /// Flux into the body [W/m²]; finite, any sign.
-        heat_flux: f64,
+        heat_flux: Value,
     },
     /// `type = "temperature"`: prescribed wall temperature (Dirichlet).
     Temperature {
         /// Wall temperature \[K\]; range (0, ∞).
-        temperature: f64,
+        temperature: Value,
     },
     /// `type = "convection"`: convection to an ambient (Robin),
     /// q = h (T∞ − T_w) into the body.
     Convection {
         /// Heat-transfer coefficient h [W/(m² K)]; range [0, ∞).
-        heat_transfer_coefficient: f64,
+        heat_transfer_coefficient: Value,
         /// Ambient temperature T∞ \[K\]; range (0, ∞).
-        ambient_temperature: f64,
+        ambient_temperature: Value,
     },
     /// `type = "coupled"`: loads set each coupling step by a coupled code
     /// (insulated until the first one arrives).
@@ -474,10 +477,23 @@ impl Condition {
     }
 
     /// The prescribed wall temperature \[K\] of a `temperature` boundary.
-    pub fn fixed_temperature(&self) -> Option<f64> {
-        match *self {
+    pub fn fixed_temperature(&self) -> Option<&Value> {
+        match self {
             Condition::Temperature { temperature } => Some(temperature),
             _ => None,
+        }
+    }
+
+    /// Its values, with their keys (none for `coupled`).
+    pub fn values(&self) -> Vec<(&'static str, &Value)> {
+        match self {
+            Condition::HeatFlux { heat_flux } => vec![("heat_flux", heat_flux)],
+            Condition::Temperature { temperature } => vec![("temperature", temperature)],
+            Condition::Convection { heat_transfer_coefficient, ambient_temperature } => vec![
+                ("heat_transfer_coefficient", heat_transfer_coefficient),
+                ("ambient_temperature", ambient_temperature),
+            ],
+            Condition::Coupled {} => Vec::new(),
         }
     }
 
@@ -535,18 +551,18 @@ mod condition_keys {
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     pub(super) struct HeatFlux {
-        pub heat_flux: f64,
+        pub heat_flux: super::Value,
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     pub(super) struct Temperature {
-        pub temperature: f64,
+        pub temperature: super::Value,
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
     pub(super) struct Convection {
-        pub heat_transfer_coefficient: f64,
-        pub ambient_temperature: f64,
+        pub heat_transfer_coefficient: super::Value,
+        pub ambient_temperature: super::Value,
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
@@ -605,8 +621,9 @@ impl TryFrom<RawBoundary> for Boundary {
 pub struct Source {
     /// A body's name.
     pub body: String,
-    /// Volumetric power q‴ [W/m³], finite, any sign.
-    pub power_density: f64,
+    /// Volumetric power q‴ [W/m³], finite, any sign; a number or a table
+    /// in time ([`Value`]).
+    pub power_density: Value,
     /// Only the part of the body inside this box.
     #[serde(default)]
     pub region: Option<Region>,

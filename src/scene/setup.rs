@@ -80,7 +80,7 @@ pub struct BodySetup {
 }
 
 /// A boundary.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct BoundarySetup {
     /// Its body's index.
     pub body: u32,
@@ -91,12 +91,12 @@ pub struct BoundarySetup {
 }
 
 /// A volumetric source.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct SourceSetup {
     /// Its body's index.
     pub body: u32,
-    /// Volumetric power q‴ [W/m³], finite, any sign.
-    pub power_density: f64,
+    /// Volumetric power q‴ [W/m³], finite, any sign (a number or a table in time).
+    pub power_density: super::Value,
     /// Only the part of the body inside this box.
     pub region: Option<Region>,
 }
@@ -145,13 +145,17 @@ impl Setup {
                         bodies[body as usize].faces[f].push(k as u32);
                     }
                 }
-                BoundarySetup { body, region: bc.region, condition: bc.condition }
+                BoundarySetup { body, region: bc.region, condition: bc.condition.clone() }
             })
             .collect();
         let sources = scene
             .sources
             .iter()
-            .map(|s| SourceSetup { body: body_index(&s.body), power_density: s.power_density, region: s.region })
+            .map(|s| SourceSetup {
+                body: body_index(&s.body),
+                power_density: s.power_density.clone(),
+                region: s.region,
+            })
             .collect();
         let nb = scene.bodies.len();
         let mut contact = vec![None; nb * nb];

@@ -20,6 +20,48 @@ fn positive(table: &str, key: &str, v: f64) -> Result<f64> {
     }
 }
 
+fn non_negative(table: &str, key: &str, v: f64) -> Result<f64> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CalorError::invalid(table, key, format!("must be finite and ≥ 0, got {v}")))
+    }
+}
+
+/// A number or a table in time ([`Value`]): a number passes `check`; a
+/// table has as many values as times, at least one, its times finite, ≥ 0
+/// and strictly increasing, and each value passes `check` (the key then
+/// names the entry, `heat_flux.value[2]`).
+fn value(table: &str, key: &str, v: &Value, check: fn(&str, &str, f64) -> Result<f64>) -> Result<()> {
+    let Value::Table(t) = v else {
+        return check(table, key, v.at(0.0)).map(drop);
+    };
+    if t.time.is_empty() {
+        return Err(CalorError::invalid(table, format!("{key}.time"), "must hold at least one time"));
+    }
+    if t.value.len() != t.time.len() {
+        return Err(CalorError::invalid(
+            table,
+            format!("{key}.value"),
+            format!("holds {} values for {} times", t.value.len(), t.time.len()),
+        ));
+    }
+    for (i, &time) in t.time.iter().enumerate() {
+        non_negative(table, &format!("{key}.time[{i}]"), time)?;
+        if i > 0 && time <= t.time[i - 1] {
+            return Err(CalorError::invalid(
+                table,
+                format!("{key}.time[{i}]"),
+                format!("{time} s is not after the time before it, {} s: times must increase", t.time[i - 1]),
+            ));
+        }
+    }
+    for (i, &x) in t.value.iter().enumerate() {
+        check(table, &format!("{key}.value[{i}]"), x)?;
+    }
+    Ok(())
+}
+
 fn point(table: &str, key: &str, p: [f64; 3]) -> Result<()> {
     for v in p {
         finite(table, key, v)?;
@@ -174,22 +216,12 @@ pub fn validate(s: &Scene) -> Result<()> {
             }
         }
         region(&t, &b.region)?;
-        match b.condition {
-            Condition::HeatFlux { heat_flux } => {
-                finite(&t, "heat_flux", heat_flux)?;
-            }
-            Condition::Temperature { temperature } => {
-                positive(&t, "temperature", temperature)?;
-            }
+        match &b.condition {
+            Condition::HeatFlux { heat_flux } => value(&t, "heat_flux", heat_flux, finite)?,
+            Condition::Temperature { temperature } => value(&t, "temperature", temperature, positive)?,
             Condition::Convection { heat_transfer_coefficient: h, ambient_temperature } => {
-                if !(h >= 0.0 && h.is_finite()) {
-                    return Err(CalorError::invalid(
-                        &t,
-                        "heat_transfer_coefficient",
-                        format!("must be finite and ≥ 0, got {h}"),
-                    ));
-                }
-                positive(&t, "ambient_temperature", ambient_temperature)?;
+                value(&t, "heat_transfer_coefficient", h, non_negative)?;
+                value(&t, "ambient_temperature", ambient_temperature, positive)?;
             }
             Condition::Coupled {} => {}
         }
@@ -211,7 +243,7 @@ pub fn validate(s: &Scene) -> Result<()> {
         if s.body_index(&src.body).is_none() {
             return Err(CalorError::invalid(&t, "body", format!("no [[body]] is named `{}`", src.body)));
         }
-        finite(&t, "power_density", src.power_density)?;
+        value(&t, "power_density", &src.power_density, finite)?;
         region(&t, &src.region)?;
     }
 

@@ -186,6 +186,7 @@ impl Snapshot {
                     ElementLoad::None => (0, 0.0, 0.0),
                     ElementLoad::Flux(q) => (1, q, 0.0),
                     ElementLoad::Robin(h, t) => (2, h, t),
+                    ElementLoad::Held(t) => (3, t, 0.0),
                 })
                 .collect(),
             interfaces: Vec::new(),
@@ -557,6 +558,7 @@ impl Snapshot {
             .map(|&(k, a, b)| match k {
                 1 => ElementLoad::Flux(a),
                 2 => ElementLoad::Robin(a, b),
+                3 => ElementLoad::Held(a),
                 _ => ElementLoad::None,
             })
             .collect();

@@ -17,8 +17,9 @@ pub(crate) struct Closure {
     pub(crate) pairs: Vec<(u32, f64)>,
     /// The mirror stencil φ (particle, weight [-]).
     pub(crate) phi: Vec<(u32, f64)>,
-    /// The fixed wall temperature \[K\] of an antisymmetric image.
-    wall: Option<f64>,
+    /// The fixed-temperature boundary of an antisymmetric image, and its
+    /// wall temperature at t = 0 \[K\].
+    wall: Option<(u32, f64)>,
     /// The flux faces it also lies beyond at such an edge (element, the
     /// ghost's distance beyond the face \[m\]).
     flux_faces: Vec<(u32, f64)>,
@@ -29,8 +30,9 @@ pub(crate) struct Closure {
     pub(crate) flat: Option<glam::DVec3>,
 }
 
-/// Adds the ghost closures to `asm`, the constant power of
-/// fixed-temperature closures to `power`, and returns the edge corrections
+/// Adds the ghost closures to `asm`, the power of fixed-temperature
+/// closures to `power` (or, for a wall temperature that varies in time, its
+/// power per kelvin to `held` as (boundary, particle, W/K)), and returns the edge corrections
 /// of the flux faces that meet fixed-temperature faces (element, particle,
 /// area \[m²\], negative; [`crate::model::Model::edge_flux`]).
 ///
@@ -54,6 +56,7 @@ pub(crate) fn close_surfaces(
     ghosts: &Ghosts,
     asm: &mut Assembler,
     power: &mut [f64],
+    held: &mut Vec<(u32, u32, f64)>,
 ) -> Vec<(u32, u32, f64)> {
     let closures: Vec<Option<Closure>> = (0..ghosts.len())
         .into_par_iter()
@@ -126,14 +129,14 @@ pub(crate) fn close_surfaces(
             }
             // Antisymmetric about T_w when the ghost lies beyond a fixed-temperature
             // face (the deepest such face at an edge), else a plain mirror.
-            let mut wall: Option<(f64, f64)> = None;
+            let mut wall: Option<(f64, u32, f64)> = None;
             let mut flux_faces = Vec::new();
             for p in &parts {
                 if let Some(k) = setup.boundary_at(b, p.face, p.point) {
                     match setup.condition(k).fixed_temperature() {
                         Some(t_w) => {
-                            if wall.is_none_or(|(d, _)| p.depth > d) {
-                                wall = Some((p.depth, t_w));
+                            if wall.is_none_or(|(d, _, _)| p.depth > d) {
+                                wall = Some((p.depth, k, t_w.at(0.0)));
                             }
                         }
                         None => {
@@ -155,7 +158,7 @@ pub(crate) fn close_surfaces(
                 && geo.shapes[b as usize].is_flat(parts[0].face)
                 && !lattice_aligned(parts[0].normal))
             .then_some(parts[0].normal);
-            Some(Closure { pairs, phi, wall: wall.map(|w| w.1), flux_faces, point: g, flat })
+            Some(Closure { pairs, phi, wall: wall.map(|w| (w.1, w.2)), flux_faces, point: g, flat })
         })
         .collect();
     let mut closures: Vec<Closure> = closures.into_iter().flatten().collect();
@@ -167,14 +170,19 @@ pub(crate) fn close_surfaces(
             edges.extend(pairs.iter().map(|&(i, g)| (e, i, -4.0 * g * d / k)));
         }
         let sign = if wall.is_some() { 1.0 } else { -1.0 };
-        if let Some(tw) = wall {
+        if let Some((k, tw)) = wall {
             // The source G T_w v of each pair's energy (G/4)(v·T − 2 T_w)².
             let total: f64 = pairs.iter().map(|x| x.1).sum();
-            for &(i, g) in &pairs {
-                power[i as usize] += g * tw;
-            }
-            for &(j, w) in &phi {
-                power[j as usize] += total * tw * w;
+            if setup.condition(k).fixed_temperature().is_some_and(|v| v.varies()) {
+                held.extend(pairs.iter().map(|&(i, g)| (k, i, g)));
+                held.extend(phi.iter().map(|&(j, w)| (k, j, total * w)));
+            } else {
+                for &(i, g) in &pairs {
+                    power[i as usize] += g * tw;
+                }
+                for &(j, w) in &phi {
+                    power[j as usize] += total * tw * w;
+                }
             }
         }
         asm.ghost(pairs, phi, sign);
