@@ -175,6 +175,46 @@ fn an_output_time_past_end_time_or_out_of_order() {
 }
 
 #[test]
+fn a_value_in_time_names_the_entry_at_fault() {
+    let table = |t: &str| with("heat_flux = 1.0e4", &format!("heat_flux = {t}"));
+    expect(
+        &table("{ time = [0.0, 10.0, 10.0], value = [0.0, 1.0, 2.0] }"),
+        &["boundary[0]", "heat_flux.time[2]", "increase"],
+    );
+    expect(&table("{ time = [-1.0, 10.0], value = [0.0, 1.0] }"), &["boundary[0]", "heat_flux.time[0]", "≥ 0"]);
+    expect(
+        &table("{ time = [0.0, 10.0], value = [1.0] }"),
+        &["boundary[0]", "heat_flux.value", "1 values for 2 times"],
+    );
+    expect(&table("{ time = [], value = [] }"), &["boundary[0]", "heat_flux.time", "at least one"]);
+    expect(&table("{ time = [0.0, 1.0], value = [0.0, nan] }"), &["boundary[0]", "heat_flux.value[1]", "finite"]);
+    expect(&table("{ time = [0.0], values = [1.0] }"), &["boundary[0]", "heat_flux", "unknown field", "values"]);
+    expect(
+        &table("{ time = [0.0], value = [1.0], interpolation = \"cubic\" }"),
+        &["boundary[0]", "heat_flux", "cubic"],
+    );
+    expect(&table("\"hot\""), &["boundary[0]", "`heat_flux`", "a number, or a table"]);
+    // Each entry keeps its key's range.
+    expect(
+        &with(
+            "type = \"heat_flux\"\nheat_flux = 1.0e4",
+            "type = \"convection\"\nheat_transfer_coefficient = { time = [0.0, 5.0], value = [10.0, -1.0] }\nambient_temperature = 300.0",
+        ),
+        &["boundary[0]", "heat_transfer_coefficient.value[1]", "≥ 0"],
+    );
+    expect(
+        &with(
+            "type = \"heat_flux\"\nheat_flux = 1.0e4",
+            "type = \"temperature\"\ntemperature = { time = [0.0, 5.0], value = [300.0, 0.0] }",
+        ),
+        &["boundary[0]", "temperature.value[1]", "positive"],
+    );
+    let source =
+        format!("{BASE}\n[[source]]\nbody = \"cube\"\npower_density = {{ time = [0.0, 1.0], value = [0.0, inf] }}\n");
+    expect(&source, &["source[0]", "power_density.value[1]", "finite"]);
+}
+
+#[test]
 fn boundary_parameters_must_match_the_type() {
     expect(&with("heat_flux = 1.0e4", ""), &["boundary[0]", "missing field", "heat_flux"]);
     expect(
