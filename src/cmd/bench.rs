@@ -275,7 +275,8 @@ pub fn throughput(
         .map(|c| match c.as_str() {
             "plain" => Ok("plain"),
             "full" => Ok("full"),
-            other => Err(anyhow::anyhow!("--case: `{other}` is not plain or full")),
+            "in-time" => Ok("in-time"),
+            other => Err(anyhow::anyhow!("--case: `{other}` is not plain, full or in-time")),
         })
         .collect::<Result<Vec<_>>>()?;
     if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
