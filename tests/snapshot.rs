@@ -61,6 +61,63 @@ fn continuation_is_bit_exact_on_the_same_backend_and_precision() {
     }
 }
 
+/// `scene_text` with every value a table in time: the flux ramps and is
+/// then switched down, h ramps, T∞ steps, the source ramps.
+fn scene_in_time() -> String {
+    scene_text(2000.0, None)
+        .replace(
+            "heat_flux = 2.0e4",
+            "heat_flux = { time = [0.0, 500.0, 1000.0], value = [0.0, 2.0e4, 5.0e3], interpolation = \"linear\" }",
+        )
+        .replace(
+            "heat_transfer_coefficient = 300.0",
+            "heat_transfer_coefficient = { time = [0.0, 900.0], value = [100.0, 300.0] }",
+        )
+        .replace(
+            "ambient_temperature = 350.0",
+            "ambient_temperature = { time = [0.0, 800.0], value = [350.0, 450.0], interpolation = \"step\" }",
+        )
+        .replace("power_density = 1.0e4", "power_density = { time = [300.0, 1500.0], value = [0.0, 2.0e4] }")
+}
+
+#[test]
+fn values_in_time_continue_bit_exactly_after_a_rollback_and_a_restart() {
+    // A checkpoint at 700 s, an advance across three breakpoints, a rollback,
+    // and the same advance again; and a snapshot at 700 s restored: both
+    // end at 2000 s with the straight run's fields and heat, bit for bit
+    // (the tabled loads are set again from the clock's time).
+    let dir = tempfile::tempdir().unwrap();
+    let s = Scene::parse(&scene_in_time(), dir.path()).unwrap();
+    let mut kinds = vec![BackendKind::Cpu];
+    if gpu() {
+        kinds.push(BackendKind::Gpu);
+    }
+    for kind in kinds {
+        for p in [Precision::F32, Precision::F64] {
+            let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            a.advance_to(700.0).unwrap();
+            a.advance_to(2000.0).unwrap();
+            let mut b = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            b.advance_to(700.0).unwrap();
+            let c = b.checkpoint();
+            b.advance_to(1200.0).unwrap();
+            b.rollback(&c).unwrap();
+            let file = dir.path().join("snap.h5");
+            Snapshot::of(&b).write(&file).unwrap();
+            b.advance_to(2000.0).unwrap();
+            assert_eq!(b.temperature(), a.temperature(), "{kind:?} {p}: rolled back: fields differ");
+            assert_eq!(b.heat_in().to_bits(), a.heat_in().to_bits(), "{kind:?} {p}: rolled back: heat in differs");
+            let mut r = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
+            r.advance_to(2000.0).unwrap();
+            assert_eq!(r.temperature(), a.temperature(), "{kind:?} {p}: restarted: fields differ");
+            assert_eq!(r.heat_in().to_bits(), a.heat_in().to_bits(), "{kind:?} {p}: restarted: heat in differs");
+            assert_eq!((r.steps(), b.steps()), (a.steps(), a.steps()));
+            // The tables' heat, q A and the source's, entered: the balance holds.
+            assert!(a.energy_error() < if p == Precision::F64 { 1e-12 } else { 1e-6 }, "{}", a.energy_error());
+        }
+    }
+}
+
 #[test]
 fn restart_in_a_new_process_gives_the_same_result_file() {
     // Three command-line runs to t₂ = 2000 s: straight through; with a
