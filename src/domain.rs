@@ -94,6 +94,9 @@ pub struct Domain {
     walls: std::collections::HashMap<usize, Walls>,
     /// Which backend checkpoint is the latest (see [`Domain::checkpoint`]).
     generation: u64,
+    /// The folded power without the tabled values, where those change no
+    /// sink: a step then sends only its power ([`Domain::upload_scheduled`]).
+    power_base: Option<Vec<f64>>,
     /// Looked at by every advance (see [`Domain::set_cancel`]).
     cancel: Cancel,
 }
@@ -185,6 +188,7 @@ impl Domain {
         let id = be.add_readout(&rows)?;
         lap("probes");
         let probe_readout = (rows, id);
+        let power_base = Self::power_base(&model);
         Ok(Domain {
             scene,
             setup,
@@ -197,6 +201,7 @@ impl Domain {
             probe_readout,
             walls: Default::default(),
             generation: 0,
+            power_base,
             cancel: Cancel::default(),
         })
     }
@@ -331,7 +336,7 @@ impl Domain {
                     self.stepper.step_end_times(now, stop).next().unwrap_or(stop)
                 };
                 self.model.schedule.apply(now, end, &mut self.model.loads);
-                self.upload_loads();
+                self.upload_scheduled();
                 self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?;
             }
             Ok(())
@@ -346,7 +351,7 @@ impl Domain {
         if !self.model.schedule.is_empty() {
             let now = self.clock.time;
             self.model.schedule.apply(now, now, &mut self.model.loads);
-            self.upload_loads();
+            self.upload_scheduled();
         }
     }
 
@@ -592,5 +597,25 @@ impl Domain {
         let load = self.model.fold();
         self.backend.set_load(&load);
         self.stepper.dt_bound = self.model.stable_dt(&load.diagonal);
+        self.power_base = Self::power_base(&self.model);
+    }
+
+    /// The base of [`Domain::upload_scheduled`]'s power: the folded power
+    /// without the tabled values, for a schedule whose values change no sink.
+    fn power_base(model: &Model) -> Option<Vec<f64>> {
+        (!model.schedule.is_empty() && !model.schedule.changes_sinks()).then(|| model.unscheduled_power())
+    }
+
+    /// Sends the loads the schedule has just set: only the power where no
+    /// tabled value changes a sink (the sink, the diagonal and the stable
+    /// step stay), else the whole load.
+    fn upload_scheduled(&mut self) {
+        match &self.power_base {
+            Some(base) => {
+                let p = self.model.schedule.power(base, &self.model.loads, &self.model.flux_map);
+                self.backend.set_power(&p);
+            }
+            None => self.upload_loads(),
+        }
     }
 }

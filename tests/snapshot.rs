@@ -61,23 +61,27 @@ fn continuation_is_bit_exact_on_the_same_backend_and_precision() {
     }
 }
 
-/// `scene_text` with every value a table in time: the flux ramps and is
-/// then switched down, h ramps, T∞ steps, the source ramps.
-fn scene_in_time() -> String {
-    scene_text(2000.0, None)
+/// `scene_text` with its values tables in time: the flux ramps and is
+/// then switched down, the source ramps, and with `convection` h ramps and
+/// T∞ steps.
+fn scene_in_time(convection: bool) -> String {
+    let t = scene_text(2000.0, None)
         .replace(
             "heat_flux = 2.0e4",
             "heat_flux = { time = [0.0, 500.0, 1000.0], value = [0.0, 2.0e4, 5.0e3], interpolation = \"linear\" }",
         )
-        .replace(
-            "heat_transfer_coefficient = 300.0",
-            "heat_transfer_coefficient = { time = [0.0, 900.0], value = [100.0, 300.0] }",
-        )
-        .replace(
-            "ambient_temperature = 350.0",
-            "ambient_temperature = { time = [0.0, 800.0], value = [350.0, 450.0], interpolation = \"step\" }",
-        )
-        .replace("power_density = 1.0e4", "power_density = { time = [300.0, 1500.0], value = [0.0, 2.0e4] }")
+        .replace("power_density = 1.0e4", "power_density = { time = [300.0, 1500.0], value = [0.0, 2.0e4] }");
+    if !convection {
+        return t;
+    }
+    t.replace(
+        "heat_transfer_coefficient = 300.0",
+        "heat_transfer_coefficient = { time = [0.0, 900.0], value = [100.0, 300.0] }",
+    )
+    .replace(
+        "ambient_temperature = 350.0",
+        "ambient_temperature = { time = [0.0, 800.0], value = [350.0, 450.0], interpolation = \"step\" }",
+    )
 }
 
 #[test]
@@ -86,14 +90,20 @@ fn values_in_time_continue_bit_exactly_after_a_rollback_and_a_restart() {
     // and the same advance again; and a snapshot at 700 s restored: both
     // end at 2000 s with the straight run's fields and heat, bit for bit
     // (the tabled loads are set again from the clock's time).
+    // Both ways a step sends its loads: the whole load (h and T∞ in time),
+    // and the power alone (the convection constant).
     let dir = tempfile::tempdir().unwrap();
-    let s = Scene::parse(&scene_in_time(), dir.path()).unwrap();
+    let (all, power_only) = (scene_in_time(true), scene_in_time(false));
     let mut kinds = vec![BackendKind::Cpu];
     if gpu() {
         kinds.push(BackendKind::Gpu);
     }
-    for kind in kinds {
-        for p in [Precision::F32, Precision::F64] {
+    for (text, kind, p) in [&all, &power_only]
+        .into_iter()
+        .flat_map(|t| kinds.iter().flat_map(move |&k| [Precision::F32, Precision::F64].map(|p| (t, k, p))))
+    {
+        {
+            let s = Scene::parse(text, dir.path()).unwrap();
             let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
             a.advance_to(700.0).unwrap();
             a.advance_to(2000.0).unwrap();

@@ -277,10 +277,14 @@ impl<R: Real> Backend for CpuBackend<R> {
 
     fn set_load(&mut self, load: &FoldedLoad) {
         self.sink = conv(&load.sink);
-        self.power = conv(&load.power);
+        self.set_power(&load.power);
         self.has_sink = self.sink.iter().any(|s| s.to_f64() != 0.0);
-        self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
         self.diagonal.clone_from(&load.diagonal);
+    }
+
+    fn set_power(&mut self, power: &[f64]) {
+        self.power = conv(power);
+        self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
     }
 
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {

@@ -97,6 +97,10 @@ pub trait Backend: Send {
     fn precision(&self) -> Precision;
     /// Replaces the load (see [`crate::model::FoldedLoad`]).
     fn set_load(&mut self, load: &FoldedLoad);
+    /// Replaces the power p only, the sink and the diagonal staying as the
+    /// last [`Backend::set_load`] left them (values in time that change no
+    /// sink, `model::schedule`) \[W\].
+    fn set_power(&mut self, power: &[f64]);
     /// `n` forward-Euler steps of `dt` \[s\]; returns the heat that entered
     /// \[J\]. Stops with [`CalorError::Cancelled`] before a step once `cancel`
     /// is set (the GPU checks between its batches of submitted steps), the

@@ -82,17 +82,23 @@ pub fn cube_scene(n: usize, case: &str) -> String {
         "plain" => format!(
             "{head}[[body]]\nname = \"a\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }}\n{flux}"
         ),
-        "in-time" => {
-            // The full case with every value a linear table in time, so that
-            // each step applies new loads (`model::schedule`); over the
-            // bench's span the tables stay on their first piece.
+        "in-time" | "in-time-convection" => {
+            // The full case with its values linear tables in time, so that
+            // each step applies new loads (`model::schedule`): the flux, the
+            // wall temperature and the source (each step sends its power
+            // only), and with `-convection` h and T∞ too (each step folds
+            // and sends the whole load). Over the bench's span the tables
+            // stay on their first piece.
             let table = |a: f64, b: f64| format!("{{ time = [0.0, 1.0e9], value = [{a:?}, {b:?}] }}");
-            cube_scene(n, "full")
+            let t = cube_scene(n, "full")
                 .replace("heat_flux = 1.0e4", &format!("heat_flux = {}", table(1.0e4, 2.0e4)))
-                .replace("heat_transfer_coefficient = 500.0", &format!("heat_transfer_coefficient = {}", table(500.0, 600.0)))
-                .replace("ambient_temperature = 900.0", &format!("ambient_temperature = {}", table(900.0, 1000.0)))
                 .replace("temperature = 290.0", &format!("temperature = {}", table(290.0, 390.0)))
-                .replace("power_density = 1.0e4", &format!("power_density = {}", table(1.0e4, 2.0e4)))
+                .replace("power_density = 1.0e4", &format!("power_density = {}", table(1.0e4, 2.0e4)));
+            if case == "in-time" {
+                return t;
+            }
+            t.replace("heat_transfer_coefficient = 500.0", &format!("heat_transfer_coefficient = {}", table(500.0, 600.0)))
+                .replace("ambient_temperature = 900.0", &format!("ambient_temperature = {}", table(900.0, 1000.0)))
         }
         _ => format!(
             "{head}[[material]]\nname = \"copper\"\ndensity = 8960.0\nspecific_heat = 385.0\nconductivity = 400.0\n\

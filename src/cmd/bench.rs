@@ -276,7 +276,8 @@ pub fn throughput(
             "plain" => Ok("plain"),
             "full" => Ok("full"),
             "in-time" => Ok("in-time"),
-            other => Err(anyhow::anyhow!("--case: `{other}` is not plain, full or in-time")),
+            "in-time-convection" => Ok("in-time-convection"),
+            other => Err(anyhow::anyhow!("--case: `{other}` is not plain, full, in-time or in-time-convection")),
         })
         .collect::<Result<Vec<_>>>()?;
     if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {

@@ -130,7 +130,13 @@ impl Model {
             let elements = || geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
             match &b.condition {
                 Condition::HeatFlux { heat_flux: value } if value.varies() => {
-                    items.push(Scheduled::Flux { value: value.clone(), elements: elements() })
+                    let elements: Vec<u32> = elements();
+                    let edges = edge_flux
+                        .iter()
+                        .filter(|x| geo.elements[x.0 as usize].boundary == Some(k as u32))
+                        .map(|x| (x.1, x.2))
+                        .collect();
+                    items.push(Scheduled::Flux { value: value.clone(), elements, edges })
                 }
                 Condition::Convection { heat_transfer_coefficient: h, ambient_temperature: t }
                     if h.varies() || t.varies() =>

@@ -31,7 +31,20 @@ pub struct FoldedLoad {
 impl Model {
     /// The current load folded for the backends (see the module docs).
     pub fn fold(&self) -> FoldedLoad {
-        let (f, robin) = self.load();
+        self.fold_of(&self.loads, &self.schedule)
+    }
+
+    /// The folded power without the tabled fluxes, held walls and sources
+    /// (`model::schedule`): the base their current values add to
+    /// ([`super::Schedule::power`]) \[W\].
+    pub(crate) fn unscheduled_power(&self) -> Vec<f64> {
+        let mut loads = self.loads.clone();
+        let zero = self.schedule.zeroed(&mut loads);
+        self.fold_of(&loads, &zero).power
+    }
+
+    fn fold_of(&self, loads: &[super::ElementLoad], schedule: &super::Schedule) -> FoldedLoad {
+        let (f, robin) = self.load_of(loads, schedule);
         let theta_origin = self.theta_origin;
         let sink: Vec<f64> = self.op.excess.iter().zip(&robin).map(|(e, d)| e + d).collect();
         let power = f.iter().zip(&sink).map(|(f, s)| f - s * theta_origin).collect();

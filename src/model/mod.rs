@@ -316,10 +316,15 @@ impl Model {
     /// normal with the flux itself, T_wall = T_i + q δ_i / k_i (docs/method.md), so
     /// q = h (T∞ − T_i) / (1 + h δ_i / k_i): linear in T_i and diagonal.
     pub fn load(&self) -> (Vec<f64>, Vec<f64>) {
+        self.load_of(&self.loads, &self.schedule)
+    }
+
+    /// [`Model::load`] for element loads `loads` and tabled values `schedule`.
+    pub(crate) fn load_of(&self, loads: &[ElementLoad], schedule: &Schedule) -> (Vec<f64>, Vec<f64>) {
         let mut f = self.fixed_power.clone();
         let mut d = vec![0.0; self.len()];
         let m = &self.flux_map;
-        for (e, load) in self.loads.iter().enumerate() {
+        for (e, load) in loads.iter().enumerate() {
             for k in m.ptr[e]..m.ptr[e + 1] {
                 let i = m.particle[k] as usize;
                 match *load {
@@ -334,11 +339,11 @@ impl Model {
             }
         }
         for &(e, i, a) in &self.edge_flux {
-            if let ElementLoad::Flux(q) = self.loads[e as usize] {
+            if let ElementLoad::Flux(q) = loads[e as usize] {
                 f[i as usize] += q * a;
             }
         }
-        self.schedule.add_power(&mut f);
+        schedule.add_power(&mut f);
         (f, d)
     }
 

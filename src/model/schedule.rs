@@ -20,8 +20,9 @@ use crate::scene::Value;
 /// One tabled value and what it sets.
 #[derive(Debug, Clone)]
 pub(crate) enum Scheduled {
-    /// A `heat_flux` boundary's elements.
-    Flux { value: Value, elements: Vec<u32> },
+    /// A `heat_flux` boundary's elements, and its give-backs where it meets
+    /// a held face ((particle, area [m²]) of [`super::Model::edge_flux`]).
+    Flux { value: Value, elements: Vec<u32>, edges: Vec<(u32, f64)> },
     /// A `convection` boundary's elements (h and T∞, either or both tabled).
     Robin { h: Value, ambient: Value, elements: Vec<u32> },
     /// A `temperature` boundary: its elements (read-outs report the value)
@@ -90,7 +91,7 @@ impl Schedule {
         };
         for s in &mut self.items {
             match s {
-                Scheduled::Flux { value, elements } => {
+                Scheduled::Flux { value, elements, .. } => {
                     let q = mean(value, &one);
                     elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(q));
                 }
@@ -109,6 +110,53 @@ impl Schedule {
         }
     }
 
+    /// Whether some tabled value changes a sink (a convective h or T∞):
+    /// then a step's new loads are folded whole, else only the power
+    /// changes ([`Schedule::power`]).
+    pub(crate) fn changes_sinks(&self) -> bool {
+        self.items.iter().any(|s| matches!(s, Scheduled::Robin { .. }))
+    }
+
+    /// The same schedule with every value zero: what the loads are without
+    /// the tabled fluxes, held walls and sources.
+    pub(crate) fn zeroed(&self, loads: &mut [ElementLoad]) -> Schedule {
+        let mut zero = self.clone();
+        for s in &mut zero.items {
+            match s {
+                Scheduled::Flux { elements, .. } => {
+                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(0.0));
+                }
+                Scheduled::Held { now, .. } | Scheduled::Source { now, .. } => *now = 0.0,
+                Scheduled::Robin { .. } => {}
+            }
+        }
+        zero
+    }
+
+    /// The folded power \[W\] with the current values: `base`, the folded
+    /// power without them ([`Schedule::zeroed`]), plus each tabled flux,
+    /// held wall and source, which add to the power linearly and change no
+    /// sink (not for a schedule that [`Schedule::changes_sinks`]).
+    pub(crate) fn power(&self, base: &[f64], loads: &[ElementLoad], map: &super::FluxMap) -> Vec<f64> {
+        let mut p = base.to_vec();
+        self.add_power(&mut p);
+        for s in &self.items {
+            if let Scheduled::Flux { elements, edges, .. } = s {
+                let Some(&e0) = elements.first() else { continue };
+                let ElementLoad::Flux(q) = loads[e0 as usize] else { continue };
+                for &e in elements {
+                    for k in map.ptr[e as usize]..map.ptr[e as usize + 1] {
+                        p[map.particle[k] as usize] += q * map.flux[k];
+                    }
+                }
+                for &(i, a) in edges {
+                    p[i as usize] += q * a;
+                }
+            }
+        }
+        p
+    }
+
     /// Adds the current power of the held walls and the sources to `f` \[W\].
     pub(crate) fn add_power(&self, f: &mut [f64]) {
         for s in &self.items {
@@ -117,6 +165,42 @@ impl Schedule {
                     f[i as usize] += now * c;
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::Geometry;
+    use crate::scene::Scene;
+
+    /// The power-only refresh is the whole fold's power: a flux patch that
+    /// meets a held face (its give-backs), a held wall and a source, each a
+    /// table, at the means of a step.
+    #[test]
+    fn the_power_alone_is_the_whole_folds() {
+        let text = "[numerics]\nspacing = 0.05\n[[material]]\nname='m'\ndensity=1000.0\nspecific_heat=500.0\nconductivity=20.0\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=350.0\nshape = { type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.2] }\n\
+             [[boundary]]\nname='h'\nbody='b'\nfaces=['x-']\ntype='heat_flux'\nheat_flux = { time = [0.0, 10.0], value = [1.0e3, 5.0e3] }\n\
+             [[boundary]]\nname='t'\nbody='b'\nfaces=['y-']\ntype='temperature'\ntemperature = { time = [0.0, 10.0], value = [300.0, 400.0] }\n\
+             [[boundary]]\nname='c'\nbody='b'\nfaces=['x+']\ntype='convection'\nheat_transfer_coefficient=30.0\nambient_temperature=500.0\n\
+             [[source]]\nbody='b'\npower_density = { time = [2.0, 8.0], value = [0.0, 1.0e5], interpolation = 'step' }\n";
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let mut m = crate::model::Model::build(&s.setup(), &g).unwrap();
+        assert!(
+            !m.schedule.changes_sinks() && m.edge_flux.iter().any(|x| g.elements[x.0 as usize].boundary == Some(0))
+        );
+        let base = m.unscheduled_power();
+        for (t0, t1) in [(0.0, 0.0), (1.0, 3.5), (9.0, 12.0)] {
+            let mut loads = m.loads.clone();
+            m.schedule.apply(t0, t1, &mut loads);
+            m.loads = loads;
+            let whole = m.fold().power;
+            let fast = m.schedule.power(&base, &m.loads, &m.flux_map);
+            let scale = whole.iter().map(|p| p.abs()).fold(0.0, f64::max);
+            let worst = whole.iter().zip(&fast).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(worst < 1e-12 * scale, "[{t0}, {t1}]: {worst} of {scale}");
         }
     }
 }

@@ -389,11 +389,15 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
 
     fn set_load(&mut self, load: &FoldedLoad) {
         let sink: Vec<R> = load.sink.iter().map(|&x| R::from_f64(x)).collect();
-        let pw: Vec<R> = load.power.iter().map(|&x| R::from_f64(x)).collect();
-        self.power_sum = pw.iter().map(|x| x.to_f64()).sum();
         self.has_sink = load.has_sink;
         self.diagonal.clone_from(&load.diagonal);
         self.ctx.queue.write_buffer(self.buf("sink"), 0, bytemuck::cast_slice(&sink));
+        self.set_power(&load.power);
+    }
+
+    fn set_power(&mut self, power: &[f64]) {
+        let pw: Vec<R> = power.iter().map(|&x| R::from_f64(x)).collect();
+        self.power_sum = pw.iter().map(|x| x.to_f64()).sum();
         self.ctx.queue.write_buffer(self.buf("power"), 0, bytemuck::cast_slice(&pw));
     }
 
