@@ -112,6 +112,34 @@ async fn tentative_steps_repeat_bit_for_bit_commit_and_roll_back() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
+async fn a_heater_in_time_beside_a_coupled_face_steps_tentatively_and_balances() {
+    // The slab's x- face holds a heater switched on at 1 s (a step table)
+    // while a flow code couples x+: a tentative step across the switch
+    // repeats bit for bit, and the heat in is the interface's plus exactly
+    // the table's, q A over the second it was on.
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let heater = "[[boundary]]\nname = \"heater\"\nbody = \"wall\"\nfaces = [\"x-\"]\ntype = \"heat_flux\"\n\
+                  heat_flux = { time = [0.0, 1.0], value = [0.0, 1.0e4], interpolation = \"step\" }\n";
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005).replace("[[probe]]", &format!("{heater}[[probe]]"));
+    let (id, n) = slab(&mut c, &scene).await;
+    let a = c.step(step(&id, 2.0, true, vec![2e4; n])).await.unwrap().into_inner();
+    let b = c.step(step(&id, 2.0, true, vec![2e4; n])).await.unwrap().into_inner();
+    assert_eq!(wall(&a), wall(&b), "a repeated tentative step across the switch gives the same output");
+    let e = a.energy.unwrap();
+    let (interface, table) = (2e4 * 0.02 * 0.02 * 2.0, 1e4 * 0.02 * 0.02 * 1.0);
+    assert!((e.interface_heat - interface).abs() < 1e-10 * interface, "{e:?}");
+    assert!((e.heat_in - interface - table).abs() < 1e-10 * table, "{e:?}");
+    assert!(e.step_error < 1e-10 && e.total_error < 1e-10, "{e:?}");
+    c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap();
+    // The next step has the heater on throughout.
+    let r = c.step(step(&id, 1.0, false, vec![0.0; n])).await.unwrap().into_inner();
+    let e = r.energy.unwrap();
+    assert!((e.heat_in - 1e4 * 0.02 * 0.02).abs() < 1e-10, "{e:?}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
 async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
     let d = dir();
     let daemon = Daemon::start(d.path(), &["--max-particles", "5000"]);
