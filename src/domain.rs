@@ -329,6 +329,7 @@ impl Domain {
         let r = (|| {
             while self.clock.time < t {
                 let now = self.clock.time;
+                self.stepper.transient_origin = Self::transient_origin(&breaks, now);
                 let stop = breaks.iter().copied().find(|&b| b > now && b < t).unwrap_or(t);
                 let end = if self.model.schedule.is_constant_over(now, stop) {
                     stop
@@ -345,11 +346,18 @@ impl Domain {
         r
     }
 
+    /// Where RKL2's transient starts at time `now` \[s\]: the last
+    /// breakpoint at or before it (the loads change there), else 0.
+    fn transient_origin(breaks: &[f64], now: f64) -> f64 {
+        breaks.iter().copied().filter(|&b| b <= now).fold(0.0, f64::max)
+    }
+
     /// Sets the tabled loads to their values at the clock's time (after an
     /// advance, a rollback or a restore) and sends them to the backend.
     fn refresh_schedule(&mut self) {
         if !self.model.schedule.is_empty() {
             let now = self.clock.time;
+            self.stepper.transient_origin = Self::transient_origin(&self.model.schedule.breakpoints(), now);
             self.model.schedule.apply(now, now, &mut self.model.loads);
             self.upload_scheduled();
         }

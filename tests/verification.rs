@@ -265,12 +265,17 @@ fn v5_uniform_source_exact_to_round_off() {
 /// largest probe error at each time as a share of the heated face's rise
 /// then, and the heat that entered against ∫ q A dt of the table.
 fn flux_history_errors(n: usize, time: &[f64], value: &[f64], step: bool, fos: &[f64]) -> Vec<f64> {
+    flux_history_errors_with(n, "", time, value, step, fos)
+}
+
+/// [`flux_history_errors`] with more `[numerics]` lines (an integrator and its step).
+fn flux_history_errors_with(n: usize, num: &str, time: &[f64], value: &[f64], step: bool, fos: &[f64]) -> Vec<f64> {
     let table = format!(
         "heat_flux = {{ time = {time:?}, value = {value:?}, interpolation = \"{}\" }}\n",
         if step { "step" } else { "linear" }
     );
     let bc = FLUX_X0.replace("heat_flux = 1.0e4\n", &table);
-    let mut d = domain(&slab(n, "precision = \"f64\"", &bc));
+    let mut d = domain(&slab(n, &format!("precision = \"f64\"\n{num}"), &bc));
     let a = alpha();
     let rise = |x: f64, t: f64| {
         let unit = |s: f64| v1(x, s, 1.0, STEEL.2, a, 1.0);
@@ -345,6 +350,40 @@ fn ramped_and_switched_heat_flux() {
         assert!(*e < bound, "switched {switched:?}");
     }
     assert!(order > 1.8, "order {order}");
+}
+
+fn values_in_time_under_every_integrator() {
+    // The ramp and the heater switched on at Fo 0.01 and off at Fo 0.05,
+    // under Crank–Nicolson and backward Euler at steps of Fo 0.001 (15× the
+    // explicit bound at L/40) and RKL2 at its auto step: each lands on the
+    // breakpoints (the heat in is the table's to 1e-12, asserted inside),
+    // and the fields follow the exact superposition as far as each
+    // integrator's step allows. Bounds: measured + 25 %.
+    let a = alpha();
+    let t = |fo: f64| fo / a;
+    let dt = format!("time_step = {:?}", t(0.001));
+    for (name, num, bounds) in [
+        // Measured 0.149 / 0.110 %.
+        ("crank_nicolson", format!("integrator = \"crank_nicolson\"\n{dt}"), (1.87e-3, 1.38e-3)),
+        // Measured 1.749 / 0.703 %: first order in time (the constant flux
+        // at these steps: 0.68 %).
+        ("implicit", format!("integrator = \"implicit\"\n{dt}"), (2.19e-2, 8.8e-3)),
+        // Measured 3.459 / 0.146 %. Each RKL2 step holds its load at the
+        // step's mean through its stages, and its auto steps, 0.2 of the
+        // time since the transient began, are long against a ramp from
+        // zero (0.634 % at step_fraction 0.05; the constant flux 0.093 %
+        // at 0.2). Its steps restart short at each breakpoint: without that
+        // the switched heater read 13.1 %.
+        ("rkl2", "integrator = \"rkl2\"".to_string(), (4.33e-2, 1.83e-3)),
+        ("rkl2, step_fraction 0.05", "integrator = \"rkl2\"\nstep_fraction = 0.05".to_string(), (7.9e-3, 1.6e-3)),
+    ] {
+        let ramp = flux_history_errors_with(40, &num, &[0.0, t(0.05)], &[0.0, 2.0e4], false, &[0.02, 0.05, 0.1]);
+        let switched =
+            flux_history_errors_with(40, &num, &[0.0, t(0.01), t(0.05)], &[0.0, 1.0e4, 0.0], true, &[0.03, 0.06, 0.1]);
+        let (r, s) = (ramp.iter().copied().fold(0.0, f64::max), switched.iter().copied().fold(0.0, f64::max));
+        println!("values in time, {name}: ramp {:.3} %, switched {:.3} % of the face's rise", 100.0 * r, 100.0 * s);
+        assert!(r < bounds.0 && s < bounds.1, "{name}: {ramp:?} {switched:?}");
+    }
 }
 
 fn ramped_wall_temperature() {
@@ -1645,6 +1684,7 @@ macro_rules! on_every_backend {
 on_every_backend!(
     v1_slab_second_order_with_mirrored_ghosts,
     ramped_and_switched_heat_flux,
+    values_in_time_under_every_integrator,
     ramped_wall_temperature,
     source_and_ambient_in_time,
     v1_slab_converges_at_second_order,

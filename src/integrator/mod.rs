@@ -68,6 +68,10 @@ pub struct Stepper {
     /// RKL2's `auto` step over the time since the start [-] (see
     /// [`Numerics::step_fraction`]).
     pub step_fraction: f64,
+    /// Where RKL2's `auto` steps measure their transient from \[s\]: 0, or
+    /// the last breakpoint of a value in time, where the loads change
+    /// and a new transient starts (`Domain::advance_scheduled`).
+    pub transient_origin: f64,
     warned: bool,
 }
 
@@ -83,6 +87,7 @@ impl Stepper {
             max_iter: num.solver_max_iterations,
             max_stages: num.max_stages,
             step_fraction: num.step_fraction,
+            transient_origin: 0.0,
             warned: false,
         }
     }
@@ -132,7 +137,8 @@ impl Stepper {
     /// fixed step, or `auto` for the single-step integrators, whole steps
     /// then one shorter step that lands on t1 (no sliver below 1e-9 of a
     /// step). RKL2 with `auto` takes steps that grow with the time since the
-    /// start, each at most [`Stepper::step_fraction`] × t, at least one
+    /// start (or [`Stepper::transient_origin`]), each at most
+    /// [`Stepper::step_fraction`] × that time, at least one
     /// explicit step and at most [`Stepper::step`], scaled to land on t1.
     pub fn plan(&self, t0: f64, t1: f64) -> Vec<(f64, u64)> {
         let span = t1 - t0;
@@ -145,7 +151,7 @@ impl Stepper {
             let mut lens = Vec::new();
             let mut t = t0;
             while t < t1 {
-                let l = (self.step_fraction * t).clamp(lo, hi);
+                let l = (self.step_fraction * (t - self.transient_origin)).clamp(lo, hi);
                 lens.push(l);
                 t += l;
             }
