@@ -336,9 +336,33 @@ impl Domain {
                 } else {
                     self.stepper.step_end_times(now, stop).next().unwrap_or(stop)
                 };
-                self.model.schedule.apply(now, end, &mut self.model.loads);
-                self.upload_scheduled();
-                self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?;
+                // RKL2 evaluates a power that changes linearly over the step
+                // at each stage's time; every other integrator, and RKL2
+                // where a sink changes or the step is cut in substeps,
+                // applies the step's mean.
+                let staged = self.stepper.kind == crate::scene::IntegratorKind::Rkl2
+                    && end > now
+                    && !self.model.schedule.is_constant_over(now, end)
+                    && self.stepper.substeps(end - now) == 1;
+                match (&self.power_base, staged) {
+                    (Some(base), true) => {
+                        let (schedule, map) = (&mut self.model.schedule, &self.model.flux_map);
+                        schedule.apply_at(end, true, &mut self.model.loads);
+                        let p1 = schedule.power(base, &self.model.loads, map);
+                        schedule.apply_at(now, false, &mut self.model.loads);
+                        let p0 = schedule.power(base, &self.model.loads, map);
+                        let rate: Vec<f64> = p1.iter().zip(&p0).map(|(b, a)| (b - a) / (end - now)).collect();
+                        self.backend.set_power(&p0);
+                        self.backend.set_power_rate(Some(&rate));
+                    }
+                    _ => {
+                        self.model.schedule.apply(now, end, &mut self.model.loads);
+                        self.upload_scheduled();
+                    }
+                }
+                let r = self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel);
+                self.backend.set_power_rate(None);
+                r?;
             }
             Ok(())
         })();

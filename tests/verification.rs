@@ -368,14 +368,11 @@ fn values_in_time_under_every_integrator() {
         // Measured 1.749 / 0.703 %: first order in time (the constant flux
         // at these steps: 0.68 %).
         ("implicit", format!("integrator = \"implicit\"\n{dt}"), (2.19e-2, 8.8e-3)),
-        // Measured 3.459 / 0.146 %. Each RKL2 step holds its load at the
-        // step's mean through its stages, and its auto steps, 0.2 of the
-        // time since the transient began, are long against a ramp from
-        // zero (0.634 % at step_fraction 0.05; the constant flux 0.093 %
-        // at 0.2). Its steps restart short at each breakpoint: without that
-        // the switched heater read 13.1 %.
-        ("rkl2", "integrator = \"rkl2\"".to_string(), (4.33e-2, 1.83e-3)),
-        ("rkl2, step_fraction 0.05", "integrator = \"rkl2\"\nstep_fraction = 0.05".to_string(), (7.9e-3, 1.6e-3)),
+        // Measured 0.127 / 0.146 %: each stage evaluates the ramp's power
+        // at its own time (holding the step's mean through the stages read
+        // 3.459 % on the ramp), and the steps restart short at each
+        // breakpoint (without that the switched heater read 13.1 %).
+        ("rkl2", "integrator = \"rkl2\"".to_string(), (1.6e-3, 1.83e-3)),
     ] {
         let ramp = flux_history_errors_with(40, &num, &[0.0, t(0.05)], &[0.0, 2.0e4], false, &[0.02, 0.05, 0.1]);
         let switched =

@@ -76,6 +76,9 @@ pub(crate) struct CpuBackend<R: Real> {
     has_sink: bool,
     /// Σ power in f64, in the order of [`ordered_sum`].
     power_sum: f64,
+    /// M⁻¹ dp/dt [K/s²] and Σ dp/dt [W/s] within RKL2 steps
+    /// ([`Backend::set_power_rate`]); `None` for a constant power.
+    power_rate: Option<(Vec<R>, f64)>,
     /// K_ii + D_i [W/K] (the Jacobi diagonal's).
     diagonal: Vec<f64>,
     hi: Vec<R>,
@@ -115,6 +118,7 @@ impl<R: Real> CpuBackend<R> {
             sink: vec![R::default(); n],
             has_sink: false,
             power_sum: 0.0,
+            power_rate: None,
             diagonal: vec![0.0; n],
             rate: vec![R::default(); n],
             readouts: Vec::new(),
@@ -287,6 +291,13 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
     }
 
+    fn set_power_rate(&mut self, rate: Option<&[f64]>) {
+        self.power_rate = rate.map(|r| {
+            let scaled = r.iter().zip(&self.capacity).map(|(&x, &c)| R::from_f64(x / c)).collect();
+            (scaled, ordered_sum(r.len(), |i| r[i]))
+        });
+    }
+
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
         let mut heat = 0.0;
         let dtr = R::from_f64(dt);
@@ -341,6 +352,8 @@ impl<R: Real> Backend for CpuBackend<R> {
             }
             let (mu, nu) = (R::from_f64(c.mu[k]), R::from_f64(c.nu[k]));
             let (mt, base) = (R::from_f64(dt * c.mu_tilde[k]), R::from_f64(dt * c.base[k]));
+            // The load at stage state Y_k's time: + μ̃_j τ · c_k τ M⁻¹ dp/dt.
+            let rate = self.power_rate.as_ref().map(|(r, _)| (r, R::from_f64(dt * dt * c.mu_tilde[k] * c.time[k])));
             let zero = R::default();
             // The operator's row and the stage's combination in one pass.
             next.par_chunks_mut(APPLY_CHUNK).enumerate().for_each(|(ch, rows)| {
@@ -349,12 +362,19 @@ impl<R: Real> Backend for CpuBackend<R> {
                     let i = ch * APPLY_CHUNK + q;
                     let g = zero.sub(self.inv_cap[i].mul(*d));
                     *d = mu.mul(d1[i]).add(nu.mul(d2[i])).add(mt.mul(g)).add(base.mul(l0[i]));
+                    if let Some((r, e)) = rate {
+                        *d = d.add(e.mul(r[i]));
+                    }
                 }
             });
             std::mem::swap(&mut d2, &mut d1);
             std::mem::swap(&mut d1, &mut next);
         }
-        let heat = dt * (c.heat.iter().sum::<f64>() * p0 - sunk);
+        let mut heat = dt * (c.heat.iter().sum::<f64>() * p0 - sunk);
+        if let Some((_, sum)) = &self.power_rate {
+            // τ Σ_k h_k c_k τ Σ dp/dt: the power's part at the stage times.
+            heat += dt * dt * c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum::<f64>() * sum;
+        }
         self.add_increment(&d1);
         Ok(heat)
     }

@@ -53,6 +53,10 @@ pub struct Rkl2Stages {
     pub base: Vec<f64>,
     /// Heat weights h_k of the stage states Y_k, k = 0 … s − 1 (they add up to 1).
     pub heat: Vec<f64>,
+    /// Times c_k of the stage states Y_k over the step, k = 0 … s − 1
+    /// (c₀ = 0; c_s = 1): where a load that changes within the step is
+    /// evaluated ([`Backend::set_power_rate`]).
+    pub time: Vec<f64>,
 }
 
 impl Rkl2Stages {
@@ -101,6 +105,12 @@ pub trait Backend: Send {
     /// last [`Backend::set_load`] left them (values in time that change no
     /// sink, `model::schedule`) \[W\].
     fn set_power(&mut self, power: &[f64]);
+    /// The rate of change of the power within the next RKL2 steps, dp/dt
+    /// [W/s] (a value in time on a linear piece, `model::schedule`): each
+    /// stage then evaluates the power at its own time, p + c_k τ dp/dt, and
+    /// the step's heat integrates it. `None`: the power is constant, as it
+    /// is for every other integrator.
+    fn set_power_rate(&mut self, rate: Option<&[f64]>);
     /// `n` forward-Euler steps of `dt` \[s\]; returns the heat that entered
     /// \[J\]. Stops with [`CalorError::Cancelled`] before a step once `cancel`
     /// is set (the GPU checks between its batches of submitted steps), the

@@ -98,7 +98,15 @@ pub(crate) fn coefficients(s: usize) -> Rkl2Stages {
         a[0] += gt;
         a_prev2 = std::mem::replace(&mut a_prev, a);
     }
-    Rkl2Stages { mu, nu, mu_tilde, base, heat: a_prev }
+    // The stage states' times: the recurrence on y' = 1 (L ≡ 1, G = 0),
+    // c_j = μ_j c_{j−1} + ν_j c_{j−2} + base_j, with c_0 = 0 and c_s = 1.
+    let mut time = vec![0.0; s + 1];
+    for j in 1..=s {
+        let k = j - 1;
+        time[j] = mu[k] * time[j - 1] + nu[k] * if j >= 2 { time[j - 2] } else { 0.0 } + base[k];
+    }
+    time.truncate(s);
+    Rkl2Stages { mu, nu, mu_tilde, base, heat: a_prev, time }
 }
 
 #[cfg(test)]
@@ -115,6 +123,22 @@ mod tests {
             d1 = d;
         }
         1.0 + d1
+    }
+
+    /// The stage times end the step at 1 and weight the heat at its mean
+    /// time: Σ h_k c_k = 1/2, so a load linear in time enters exactly.
+    #[test]
+    fn stage_times_end_at_one_and_integrate_a_linear_load() {
+        for s in [2, 3, 4, 7, 10, 25, 64, 200] {
+            let c = coefficients(s);
+            // D_s for y' = 1: the recurrence once more from the last two times.
+            let k = s - 1;
+            let prev2 = if s >= 2 { c.time[s - 2] } else { 0.0 };
+            let end = c.mu[k] * c.time[s - 1] + c.nu[k] * prev2 + c.base[k];
+            assert!((end - 1.0).abs() < 1e-12, "s = {s}: c_s = {end}");
+            let mean: f64 = c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum();
+            assert!((mean - 0.5).abs() < 1e-12, "s = {s}: Σ h c = {mean}");
+        }
     }
 
     #[test]

@@ -110,6 +110,32 @@ impl Schedule {
         }
     }
 
+    /// Sets the loads to the values at time `t` \[s\]: just after it, or
+    /// just before it with `before` (they differ at a step table's
+    /// breakpoint), in `loads` and in the items. The ends of a step's span,
+    /// for an integrator that evaluates the load within the step
+    /// ([`crate::backend::Backend::set_power_rate`]).
+    pub(crate) fn apply_at(&mut self, t: f64, before: bool, loads: &mut [ElementLoad]) {
+        let at = |v: &Value| if before { v.before(t) } else { v.at(t) };
+        for s in &mut self.items {
+            match s {
+                Scheduled::Flux { value, elements, .. } => {
+                    let q = at(value);
+                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(q));
+                }
+                Scheduled::Robin { h, ambient, elements } => {
+                    let (h, t) = (at(h), at(ambient));
+                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Robin(h, t));
+                }
+                Scheduled::Held { value, elements, now, .. } => {
+                    *now = at(value);
+                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Held(*now));
+                }
+                Scheduled::Source { value, now, .. } => *now = at(value),
+            }
+        }
+    }
+
     /// Whether some tabled value changes a sink (a convective h or T∞):
     /// then a step's new loads are folded whole, else only the power
     /// changes ([`Schedule::power`]).

@@ -136,7 +136,7 @@ kernel!(ENERGY_PARTIAL, "energy_partial", ["sz": U, "material": R, "volume_weigh
     ["MULTI_MATERIAL"]);
 kernel!(RKL2_FIRST, "rkl2_first", ["sz": U, "coef": R, "inv_cap": R, "power": R, "y": R, "l0": W, "d0": W, "d1": W], []);
 kernel!(RKL2_STAGE, "rkl2_stage", ["sz": U, "coef": R, "counter": R, "inv_cap": R, "y": R, "l0": R, "d1": R, "d2": R,
-    "d": W], []);
+    "d": W, "rate": R], []);
 kernel!(RKL2_NEXT, "rkl2_next", ["counter": W], []);
 kernel!(ENERGY_TOTAL, "energy_total", ["sz": U, "energy_partial": R, "energy_out": W], []);
 

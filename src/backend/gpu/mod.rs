@@ -125,6 +125,10 @@ pub(crate) struct GpuBackend<R: Real + Pod> {
     diagonal: Vec<f64>,
     /// Σ of the uploaded power (as rounded to R) [W].
     power_sum: f64,
+    /// M⁻¹ dp/dt [K/s²] and Σ dp/dt [W/s] within RKL2 steps
+    /// ([`Backend::set_power_rate`]), uploaded into `minv` by each RKL2
+    /// step; `None` for a constant power.
+    power_rate: Option<(Vec<R>, f64)>,
     /// Per material, Σ of the initial fixed-point state (the energy's zero).
     theta0_sums: Vec<i128>,
     bufs: Buffers,
@@ -201,7 +205,7 @@ impl<R: Real + Pod> GpuBackend<R> {
         let scal = vec![R::default(); S_RECORD + BATCH];
         bufs.add(c, "scal", bytemuck::cast_slice(&scal), STORAGE)?;
         bufs.add(c, "counter", &[0u8; 4 * COUNTER_WORDS], STORAGE)?;
-        bufs.add(c, "rkl2_coef", bytemuck::cast_slice(&[R::default(); 4 * RKL2_MAX_STAGES]), STORAGE)?;
+        bufs.add(c, "rkl2_coef", bytemuck::cast_slice(&[R::default(); 5 * RKL2_MAX_STAGES]), STORAGE)?;
         let nm = op.materials;
         bufs.add(c, "energy_partial", &vec![0u8; 12 * nm * groups as usize], STORAGE)?;
         bufs.add(c, "energy_out", &vec![0u8; 12 * nm], STORAGE)?;
@@ -271,6 +275,8 @@ impl<R: Real + Pod> GpuBackend<R> {
                         ("d1", d(k)),
                         ("d2", d(k + 2)),
                         ("d", d(k + 1)),
+                        // M⁻¹ dp/dt, in the CG preconditioner's buffer (unused by RKL2).
+                        ("rate", bufs.get("minv")),
                     ]),
                 )
             }),
@@ -290,6 +296,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             capacity: model.capacity.clone(),
             diagonal: vec![0.0; n],
             power_sum: 0.0,
+            power_rate: None,
             theta0_sums,
             bufs,
             stages,
@@ -401,6 +408,13 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         self.ctx.queue.write_buffer(self.buf("power"), 0, bytemuck::cast_slice(&pw));
     }
 
+    fn set_power_rate(&mut self, rate: Option<&[f64]>) {
+        self.power_rate = rate.map(|r| {
+            let scaled = r.iter().zip(&self.capacity).map(|(&x, &c)| R::from_f64(x / c)).collect();
+            (scaled, r.iter().sum())
+        });
+    }
+
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
         let mut heat = 0.0;
         let mut left = n;
@@ -439,9 +453,19 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
             return Err(CalorError::Internal { reason: format!("{s} RKL2 stages, above {RKL2_MAX_STAGES}") });
         }
         cancel.check()?;
-        let coef: Vec<R> =
-            (0..s).flat_map(|k| [c.mu[k], c.nu[k], dt * c.mu_tilde[k], dt * c.base[k]]).map(R::from_f64).collect();
+        // The rate term's coefficient τ² μ̃_j c_{j−1} is 0 for a constant power.
+        let rated = self.power_rate.is_some();
+        let coef: Vec<R> = (0..s)
+            .flat_map(|k| {
+                let e = if rated { dt * dt * c.mu_tilde[k] * c.time[k] } else { 0.0 };
+                [c.mu[k], c.nu[k], dt * c.mu_tilde[k], dt * c.base[k], e]
+            })
+            .map(R::from_f64)
+            .collect();
         self.ctx.queue.write_buffer(self.buf("rkl2_coef"), 0, bytemuck::cast_slice(&coef));
+        if let Some((rate, _)) = &self.power_rate {
+            self.ctx.queue.write_buffer(self.buf("minv"), 0, bytemuck::cast_slice(rate));
+        }
         self.write_scalars(&[(S_THETA, 0.0)]);
         self.write_counter(C_RECORD, 0);
         self.write_counter(C_STAGE, 1);
@@ -471,11 +495,16 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         // recorded in order from S_RECORD.
         let (rec, _) = self.read_scalars(Some(enc), if self.has_sink { S_RECORD + s } else { 0 })?;
         let h: f64 = c.heat.iter().sum();
+        // τ Σ_k h_k c_k τ Σ dp/dt: the power's part at the stage times.
+        let rated = self
+            .power_rate
+            .as_ref()
+            .map_or(0.0, |(_, sum)| dt * dt * c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum::<f64>() * sum);
         if !self.has_sink {
-            return Ok(dt * h * self.power_sum);
+            return Ok(dt * h * self.power_sum + rated);
         }
         let sunk: f64 = (1..s).map(|k| c.heat[k] * rec[S_RECORD + k]).sum();
-        Ok(dt * (h * (self.power_sum - rec[S_RECORD]) - sunk))
+        Ok(dt * (h * (self.power_sum - rec[S_RECORD]) - sunk) + rated)
     }
 
     fn theta_step(&mut self, dt: f64, theta: f64, tol: f64, max_iter: usize, cancel: &Cancel) -> Result<SolveReport> {
