@@ -89,25 +89,7 @@ impl Schedule {
                 a.before(t0) * b.before(t0)
             }
         };
-        for s in &mut self.items {
-            match s {
-                Scheduled::Flux { value, elements, .. } => {
-                    let q = mean(value, &one);
-                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(q));
-                }
-                Scheduled::Robin { h, ambient, elements } => {
-                    let hm = mean(h, &one);
-                    // T̄∞ = mean(h T∞) / h̄; with h̄ = 0 no heat crosses and T∞ is its mean.
-                    let t = if hm > 0.0 { mean(h, ambient) / hm } else { mean(ambient, &one) };
-                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Robin(hm, t));
-                }
-                Scheduled::Held { value, elements, now, .. } => {
-                    *now = mean(value, &one);
-                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Held(*now));
-                }
-                Scheduled::Source { value, now, .. } => *now = mean(value, &one),
-            }
-        }
+        self.set(loads, |v| mean(v, &one), mean);
     }
 
     /// Sets the loads to the values at time `t` \[s\]: just after it, or
@@ -117,21 +99,34 @@ impl Schedule {
     /// ([`crate::backend::Backend::set_power_rate`]).
     pub(crate) fn apply_at(&mut self, t: f64, before: bool, loads: &mut [ElementLoad]) {
         let at = |v: &Value| if before { v.before(t) } else { v.at(t) };
+        self.set(loads, at, |a, b| at(a) * at(b));
+    }
+
+    /// Sets each item's loads from its values: `value` of a value, and
+    /// `product` of a convective h and T∞ (the reference is product / h).
+    fn set(
+        &mut self,
+        loads: &mut [ElementLoad],
+        value: impl Fn(&Value) -> f64,
+        product: impl Fn(&Value, &Value) -> f64,
+    ) {
         for s in &mut self.items {
             match s {
-                Scheduled::Flux { value, elements, .. } => {
-                    let q = at(value);
+                Scheduled::Flux { value: q, elements, .. } => {
+                    let q = value(q);
                     elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(q));
                 }
                 Scheduled::Robin { h, ambient, elements } => {
-                    let (h, t) = (at(h), at(ambient));
-                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Robin(h, t));
+                    let hm = value(h);
+                    // T̄∞ = mean(h T∞) / h̄; with h̄ = 0 no heat crosses and T∞ is its mean.
+                    let t = if hm > 0.0 { product(h, ambient) / hm } else { value(ambient) };
+                    elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Robin(hm, t));
                 }
-                Scheduled::Held { value, elements, now, .. } => {
-                    *now = at(value);
+                Scheduled::Held { value: v, elements, now, .. } => {
+                    *now = value(v);
                     elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Held(*now));
                 }
-                Scheduled::Source { value, now, .. } => *now = at(value),
+                Scheduled::Source { value: v, now, .. } => *now = value(v),
             }
         }
     }
