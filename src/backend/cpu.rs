@@ -373,7 +373,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let mut heat = dt * (c.heat.iter().sum::<f64>() * p0 - sunk);
         if let Some((_, sum)) = &self.power_rate {
             // τ Σ_k h_k c_k τ Σ dp/dt: the power's part at the stage times.
-            heat += dt * dt * c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum::<f64>() * sum;
+            heat += dt * dt * c.mean_time() * sum;
         }
         self.add_increment(&d1);
         Ok(heat)

@@ -64,6 +64,13 @@ impl Rkl2Stages {
     pub fn stages(&self) -> usize {
         self.mu.len()
     }
+
+    /// Σ_k h_k c_k, the heat weights' mean stage time (½ for a
+    /// second-order step): the step's heat from a power rate ṗ is
+    /// τ² Σ_k h_k c_k Σ ṗ ([`Backend::set_power_rate`]).
+    pub fn mean_time(&self) -> f64 {
+        self.heat.iter().zip(&self.time).map(|(h, t)| h * t).sum()
+    }
 }
 
 /// The most stages a backend runs in one RKL2 step [-] (the GPU keeps one

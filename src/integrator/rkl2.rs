@@ -136,7 +136,7 @@ mod tests {
             let prev2 = if s >= 2 { c.time[s - 2] } else { 0.0 };
             let end = c.mu[k] * c.time[s - 1] + c.nu[k] * prev2 + c.base[k];
             assert!((end - 1.0).abs() < 1e-12, "s = {s}: c_s = {end}");
-            let mean: f64 = c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum();
+            let mean = c.mean_time();
             assert!((mean - 0.5).abs() < 1e-12, "s = {s}: Σ h c = {mean}");
         }
     }

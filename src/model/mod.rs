@@ -166,6 +166,15 @@ pub struct FluxMap {
     pub depth: Vec<f64>,
 }
 
+impl FluxMap {
+    /// Adds map entry `k`'s share of a flux `q` [W/m²] to its particle's
+    /// power in `f` \[W\] (one definition for the whole fold,
+    /// [`Model::load`], and the tabled fluxes' refresh, `Schedule::power`).
+    pub(crate) fn add_flux(&self, k: usize, q: f64, f: &mut [f64]) {
+        f[self.particle[k] as usize] += q * self.flux[k];
+    }
+}
+
 /// The assembled model of a domain.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -329,7 +338,7 @@ impl Model {
                 let i = m.particle[k] as usize;
                 match *load {
                     ElementLoad::None | ElementLoad::Held(_) => {}
-                    ElementLoad::Flux(q) => f[i] += q * m.flux[k],
+                    ElementLoad::Flux(q) => m.add_flux(k, q, &mut f),
                     ElementLoad::Robin(h, t) => {
                         let he = h / (1.0 + h * m.depth[k] / self.conductivity[i]);
                         f[i] += he * m.area[k] * t;

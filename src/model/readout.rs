@@ -38,15 +38,10 @@ pub enum WallCondition {
     Footprint(Vec<(u32, f64)>),
 }
 
-/// A held wall's temperature now: element `e`'s [`ElementLoad::Held`]
-/// value where it holds one (`loads` the elements' loads; with `e` None,
-/// `loads` is the one element's), else `t0`, its value at t = 0 (before a
-/// first step, read-outs see no loads).
-fn held(t0: f64, e: Option<u32>, loads: &[ElementLoad]) -> f64 {
-    let load = match e {
-        Some(e) => loads.get(e as usize),
-        None => loads.first(),
-    };
+/// A held wall's temperature now: its element's [`ElementLoad::Held`]
+/// value where the element holds one, else `t0`, its value at t = 0
+/// (before a first step, read-outs see no loads).
+fn held(t0: f64, load: Option<&ElementLoad>) -> f64 {
     match load {
         Some(ElementLoad::Held(t)) => *t,
         _ => t0,
@@ -162,7 +157,7 @@ impl WallStencil {
         match self.condition {
             WallCondition::Insulated => (a, 0.0),
             WallCondition::Temperature(tw, e) => {
-                let tw = held(tw, e, loads);
+                let tw = held(tw, e.and_then(|e| loads.get(e as usize)));
                 (tw, k * (tw - a) / b.max(f64::MIN_POSITIVE))
             }
             WallCondition::Element(e) => match loads[e as usize] {
@@ -712,7 +707,7 @@ impl WallForm {
     /// The wall temperature from the row's value Σ w T \[K\] and the element's load.
     pub fn value(&self, row: f64, load: ElementLoad) -> f64 {
         match (self, load) {
-            (WallForm::Fixed(t), load) => held(*t, None, &[load]),
+            (WallForm::Fixed(t), load) => held(*t, Some(&load)),
             (WallForm::Convective { weights }, ElementLoad::Robin(_, tinf)) => {
                 tinf * (1.0 - weights.iter().map(|x| x.1).sum::<f64>()) + row
             }

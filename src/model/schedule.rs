@@ -166,9 +166,7 @@ impl Schedule {
                 let Some(&e0) = elements.first() else { continue };
                 let ElementLoad::Flux(q) = loads[e0 as usize] else { continue };
                 for &e in elements {
-                    for k in map.ptr[e as usize]..map.ptr[e as usize + 1] {
-                        p[map.particle[k] as usize] += q * map.flux[k];
-                    }
+                    (map.ptr[e as usize]..map.ptr[e as usize + 1]).for_each(|k| map.add_flux(k, q, &mut p));
                 }
                 for &(i, a) in edges {
                     p[i as usize] += q * a;

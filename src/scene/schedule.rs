@@ -74,12 +74,6 @@ impl<'de> Deserialize<'de> for Value {
     }
 }
 
-impl From<f64> for Value {
-    fn from(v: f64) -> Self {
-        Value::Constant(v)
-    }
-}
-
 impl TimeTable {
     /// The index of the last breakpoint at or before `t` (0 before the first).
     fn segment(&self, t: f64) -> usize {

@@ -496,10 +496,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         let (rec, _) = self.read_scalars(Some(enc), if self.has_sink { S_RECORD + s } else { 0 })?;
         let h: f64 = c.heat.iter().sum();
         // τ Σ_k h_k c_k τ Σ dp/dt: the power's part at the stage times.
-        let rated = self
-            .power_rate
-            .as_ref()
-            .map_or(0.0, |(_, sum)| dt * dt * c.heat.iter().zip(&c.time).map(|(h, t)| h * t).sum::<f64>() * sum);
+        let rated = self.power_rate.as_ref().map_or(0.0, |(_, sum)| dt * dt * c.mean_time() * sum);
         if !self.has_sink {
             return Ok(dt * h * self.power_sum + rated);
         }
