@@ -11,7 +11,7 @@ pub use crate::integrator::Clock;
 use crate::integrator::Stepper;
 use crate::model::readout::WallCondition;
 use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
-use crate::scene::{BackendKind, Precision, Scene, Setup};
+use crate::scene::{BackendKind, IntegratorKind, Precision, Scene, Setup};
 
 /// A probe's points and their stencils.
 #[derive(Debug, Clone)]
@@ -97,6 +97,12 @@ pub struct Domain {
     /// The folded power without the tabled values, where those change no
     /// sink: a step then sends only its power ([`Domain::upload_scheduled`]).
     power_base: Option<Vec<f64>>,
+    /// The read-out of the radiating walls' particles
+    /// ([`crate::model::Radiating::readout`]), with radiation.
+    radiation_readout: Option<ReadoutId>,
+    /// The wall temperatures T_w* the radiating elements are linearised
+    /// about now \[K\].
+    radiation_walls: Vec<f64>,
     /// Looked at by every advance (see [`Domain::set_cancel`]).
     cancel: Cancel,
 }
@@ -189,6 +195,8 @@ impl Domain {
         lap("probes");
         let probe_readout = (rows, id);
         let power_base = Self::power_base(&model);
+        let radiation_readout =
+            if model.radiation.is_empty() { None } else { Some(be.add_readout(&model.radiation.readout())?) };
         Ok(Domain {
             scene,
             setup,
@@ -202,6 +210,8 @@ impl Domain {
             walls: Default::default(),
             generation: 0,
             power_base,
+            radiation_readout,
+            radiation_walls: Vec::new(),
             cancel: Cancel::default(),
         })
     }
@@ -308,7 +318,9 @@ impl Domain {
             });
         }
         let (t0, mut st) = (self.clock.time, Clock::default());
-        let r = if self.model.schedule.is_empty() {
+        let r = if !self.model.radiation.is_empty() {
+            self.advance_radiating(t, &mut st)
+        } else if self.model.schedule.is_empty() {
             self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, t, &mut st, &self.cancel)
         } else {
             self.advance_scheduled(t, &mut st)
@@ -366,8 +378,121 @@ impl Domain {
             }
             Ok(())
         })();
-        self.refresh_schedule();
+        self.refresh_loads();
         r
+    }
+
+    /// [`Domain::advance_to`] with radiating walls (`model::radiation`): one
+    /// step at a time, each with the radiation linearised about the state
+    /// at its start (explicit, RKL2: forward Euler's rate is then exactly
+    /// the non-linear law's) or about the step's θ-mean iterated to
+    /// convergence (implicit integrators, [`Domain::newton_step`]). Values
+    /// in time are cut at their breakpoints and applied as step means, as
+    /// in [`Domain::advance_scheduled`].
+    fn advance_radiating(&mut self, t: f64, st: &mut Clock) -> Result<()> {
+        let mut breaks = self.model.schedule.breakpoints();
+        breaks.extend(self.model.radiation.breakpoints());
+        breaks.sort_by(f64::total_cmp);
+        breaks.dedup();
+        let varies = !self.model.schedule.is_empty() || self.model.radiation.varies();
+        let r = (|| {
+            while self.clock.time < t {
+                let now = self.clock.time;
+                self.stepper.transient_origin = Self::transient_origin(&breaks, now);
+                let stop = breaks.iter().copied().find(|&b| b > now && b < t).unwrap_or(t);
+                let start = self.radiating_temperatures()?;
+                // The stable step at the state now, then the step it allows
+                // (one substep of a step the integrator would split).
+                self.linearise(&start, (now, now));
+                self.upload_loads();
+                let first = self.stepper.step_end_times(now, stop).next().unwrap_or(stop);
+                let sub = self.stepper.substeps(first - now);
+                let end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
+                if varies {
+                    self.model.schedule.apply(now, end, &mut self.model.loads);
+                    self.linearise(&start, (now, end));
+                    self.upload_loads();
+                }
+                match self.stepper.kind {
+                    IntegratorKind::Explicit | IntegratorKind::Rkl2 => {
+                        self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?
+                    }
+                    IntegratorKind::Implicit | IntegratorKind::CrankNicolson => {
+                        self.newton_step(&start, now, end, st)?
+                    }
+                }
+            }
+            Ok(())
+        })();
+        self.refresh_loads();
+        r
+    }
+
+    /// One θ-method step from `now` to `end` with radiating walls, the
+    /// radiation linearised about the wall temperatures of the step's
+    /// θ-mean state θ T¹ + (1 − θ) T⁰, and solved again from the same start
+    /// until those move by at most the tolerance (Newton's iteration where
+    /// the walls are hotter than their surroundings, `model::radiation`).
+    /// The first solve takes the linearisation the caller set, about T⁰.
+    /// `start` holds T⁰ of the radiating walls' particles \[K\]. On failure
+    /// the state is the step's start.
+    fn newton_step(&mut self, start: &[f64], now: f64, end: f64, st: &mut Clock) -> Result<()> {
+        let theta = self.stepper.kind.theta();
+        let (tol, max) = (self.stepper.radiation_tol, self.stepper.radiation_max_iter);
+        self.backend.save_checkpoint(backend::Slot::Step);
+        let mut cg = 0;
+        for iteration in 1..=max {
+            let (mut span, mut time) = (Clock::default(), now);
+            let r = self.stepper.advance(self.backend.as_mut(), &mut time, end, &mut span, &self.cancel);
+            cg += span.cg_iterations;
+            let fail = |d: &mut Domain, st: &mut Clock, e| {
+                d.backend.restore_checkpoint(backend::Slot::Step);
+                st.cg_iterations += cg;
+                Err(e)
+            };
+            if let Err(e) = r {
+                return fail(self, st, e);
+            }
+            let reached = self.radiating_temperatures()?;
+            let mean: Vec<f64> = reached.iter().zip(start).map(|(b, a)| theta * b + (1.0 - theta) * a).collect();
+            let before = std::mem::take(&mut self.radiation_walls);
+            self.linearise(&mean, (now, end));
+            let change = before
+                .iter()
+                .zip(&self.radiation_walls)
+                .map(|(a, b)| ((b - a) / b).abs())
+                .fold(0.0, f64::max);
+            tracing::trace!(iteration, change, time = now, "radiation Newton iteration");
+            if change <= tol {
+                span.cg_iterations = cg;
+                st.add_counts(&span);
+                self.clock.time = end;
+                return Ok(());
+            }
+            if iteration == max {
+                let e = CalorError::RadiationDiverged { iterations: iteration, change, tolerance: tol, time: now };
+                return fail(self, st, e);
+            }
+            self.upload_loads();
+            self.backend.restore_checkpoint(backend::Slot::Step);
+        }
+        unreachable!("the last iteration returns")
+    }
+
+    /// The temperatures of the radiating walls' particles \[K\]
+    /// ([`crate::model::Radiating::particles`]; one value per particle crosses).
+    fn radiating_temperatures(&self) -> Result<Vec<f64>> {
+        let id = self.radiation_readout.ok_or_else(|| CalorError::Internal { reason: "no radiating walls".into() })?;
+        let o = self.model.theta_origin;
+        Ok(self.backend.readout(id)?.into_iter().map(|v| v + o).collect())
+    }
+
+    /// Linearises the radiating walls about the temperatures `t` of their
+    /// particles, with the values in time of the span ([`crate::model::Radiating`]),
+    /// in the model's loads (not yet sent to the backend).
+    fn linearise(&mut self, t: &[f64], span: (f64, f64)) {
+        let m = &mut self.model;
+        m.radiation.linearise(&m.flux_map, &m.conductivity, t, span, &mut m.loads, &mut self.radiation_walls);
     }
 
     /// Where RKL2's transient starts at time `now` \[s\]: the last
@@ -376,13 +501,23 @@ impl Domain {
         breaks.iter().copied().filter(|&b| b <= now).fold(0.0, f64::max)
     }
 
-    /// Sets the tabled loads to their values at the clock's time (after an
-    /// advance, a rollback or a restore) and sends them to the backend.
-    fn refresh_schedule(&mut self) {
+    /// Sets the tabled loads to their values at the clock's time and the
+    /// radiating walls' to their linearisation about the state (after an
+    /// advance, a rollback or a restore: the loads read-outs then report),
+    /// and sends them to the backend.
+    fn refresh_loads(&mut self) {
+        let now = self.clock.time;
         if !self.model.schedule.is_empty() {
-            let now = self.clock.time;
             self.stepper.transient_origin = Self::transient_origin(&self.model.schedule.breakpoints(), now);
             self.model.schedule.apply(now, now, &mut self.model.loads);
+        }
+        if !self.model.radiation.is_empty() {
+            // A read-out that fails leaves the linearisation as it was.
+            if let Ok(t) = self.radiating_temperatures() {
+                self.linearise(&t, (now, now));
+            }
+        }
+        if !self.model.schedule.is_empty() || !self.model.radiation.is_empty() {
             self.upload_scheduled();
         }
     }
@@ -440,7 +575,7 @@ impl Domain {
         }
         self.clock = clock;
         self.stepper.requested = step;
-        self.refresh_schedule();
+        self.refresh_loads();
         Ok(())
     }
 
@@ -448,7 +583,7 @@ impl Domain {
     /// copy of the state: a later checkpoint replaces it, and rolling back to
     /// an earlier one is refused.
     pub fn checkpoint(&mut self) -> Checkpoint {
-        self.backend.save_checkpoint();
+        self.backend.save_checkpoint(backend::Slot::Rollback);
         self.generation += 1;
         Checkpoint {
             loads: self.model.loads.clone(),
@@ -465,13 +600,13 @@ impl Domain {
                 reason: format!("checkpoint {} is not the latest ({})", c.generation, self.generation),
             });
         }
-        if c.loads.len() != self.model.loads.len() || !self.backend.restore_checkpoint() {
+        if c.loads.len() != self.model.loads.len() || !self.backend.restore_checkpoint(backend::Slot::Rollback) {
             return Err(CalorError::Internal { reason: "the checkpoint does not belong to this domain".into() });
         }
         self.model.loads.clone_from(&c.loads);
         self.upload_loads();
         self.clock = c.clock;
-        self.refresh_schedule();
+        self.refresh_loads();
         Ok(())
     }
 
@@ -635,7 +770,8 @@ impl Domain {
     /// The base of [`Domain::upload_scheduled`]'s power: the folded power
     /// without the tabled values, for a schedule whose values change no sink.
     fn power_base(model: &Model) -> Option<Vec<f64>> {
-        (!model.schedule.is_empty() && !model.schedule.changes_sinks()).then(|| model.unscheduled_power())
+        (!model.schedule.is_empty() && !model.schedule.changes_sinks() && model.radiation.is_empty())
+            .then(|| model.unscheduled_power())
     }
 
     /// Sends the loads the schedule has just set: only the power where no

@@ -49,6 +49,21 @@ pub enum CalorError {
         /// Simulated time at which the step started \[s\].
         time: f64,
     },
+    /// The Newton iteration of an implicit step with radiating walls did not
+    /// settle the wall temperatures its radiation is linearised about.
+    #[error(
+        "the radiation Newton iteration did not converge in {iterations} iterations: wall temperatures still moved by {change:.3e} of themselves > tolerance {tolerance:.3e} (t = {time} s; a shorter time_step, or a larger radiation_max_iterations)"
+    )]
+    RadiationDiverged {
+        /// Iterations done.
+        iterations: usize,
+        /// The largest relative change of a wall temperature in the last iteration [-].
+        change: f64,
+        /// The requested tolerance (`radiation_tolerance`) [-].
+        tolerance: f64,
+        /// Simulated time at which the step started \[s\].
+        time: f64,
+    },
     /// The state became non-finite (a NaN or infinity in the temperature).
     #[error("temperature became non-finite at particle {particle} at t = {time} s")]
     NonFinite {
@@ -208,6 +223,9 @@ impl CalorError {
             E::Geometry { body, reason } => E::Geometry { body: body.clone(), reason: reason.clone() },
             E::SolverDiverged { iterations, residual, tolerance, time } => {
                 E::SolverDiverged { iterations: *iterations, residual: *residual, tolerance: *tolerance, time: *time }
+            }
+            E::RadiationDiverged { iterations, change, tolerance, time } => {
+                E::RadiationDiverged { iterations: *iterations, change: *change, tolerance: *tolerance, time: *time }
             }
             E::NonFinite { particle, time } => E::NonFinite { particle: *particle, time: *time },
             E::StateRange { limit, theta_origin } => E::StateRange { limit: *limit, theta_origin: *theta_origin },

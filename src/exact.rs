@@ -640,6 +640,147 @@ impl TwoLayer {
     }
 }
 
+/// Lumped radiation: the time \[s\] a body of capacity C = ρ c V \[J/K\] and
+/// area A \[m²\] at uniform temperature takes from `t0` to `t` \[K\] under
+/// q = ε σ (T_sur⁴ − T⁴) over its whole surface, C dT/dt = −ε σ A (T⁴ − T_sur⁴):
+/// t(T) = C/(ε σ A) [F(T₀) − F(T)] with F(T) = (ln|(T − a)/(T + a)| − 2 atan(T/a))/(4 a³),
+/// a = T_sur, an antiderivative of 1/(T⁴ − a⁴) on either side of a (Incropera
+/// et al., *Fundamentals of Heat and Mass Transfer*, 6th ed., eq. 5.18);
+/// F(T) = −1/(3 T³) where T_sur = 0.
+pub fn lumped_radiation_time(t: f64, t0: f64, t_sur: f64, capacity: f64, eps_area: f64) -> f64 {
+    let s = capacity / (eps_area * crate::scene::STEFAN_BOLTZMANN);
+    let f = |x: f64| {
+        if t_sur > 0.0 {
+            (((x - t_sur) / (x + t_sur)).abs().ln() - 2.0 * (x / t_sur).atan()) / (4.0 * t_sur.powi(3))
+        } else {
+            -1.0 / (3.0 * x.powi(3))
+        }
+    };
+    s * (f(t0) - f(t))
+}
+
+/// The temperature \[K\] of the lumped body of [`lumped_radiation_time`] at
+/// time `time` \[s\], by bisection of t(T) between T₀ and T_sur (t(T) is
+/// monotone there) to 1e-12 K.
+pub fn lumped_radiation(time: f64, t0: f64, t_sur: f64, capacity: f64, eps_area: f64) -> f64 {
+    let (mut lo, mut hi) = (t0.min(t_sur), t0.max(t_sur));
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        let tm = lumped_radiation_time(mid, t0, t_sur, capacity, eps_area);
+        // Between T₀ and T_sur, t(T) grows from 0 as T moves away from T₀.
+        let past = !(tm.is_finite() && tm <= time);
+        if (mid > t0) == past {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+        if hi - lo < 1e-12 {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// A slab [0, L] radiating at x = 0, q = ε σ (T_sur⁴ − T(0)⁴) into it, and
+/// insulated at x = L, from a uniform `t0`: the temperatures \[K\] at the
+/// `points` x \[m\] at each of the `times` \[s\] (increasing), from a
+/// vertex-centred finite-volume solution on `cells` cells (node 0 on the
+/// radiating face with half a cell) stepped by Crank–Nicolson with Newton's
+/// iteration on the face node to 1e-13 K, `steps` steps per unit of the
+/// largest time; linear interpolation between nodes. Second order in space
+/// and time: the tests take the reference at 800 cells, whose difference
+/// to 1600 cells they state.
+#[allow(clippy::too_many_arguments)]
+pub fn radiating_slab(
+    l: f64,
+    k: f64,
+    rho_c: f64,
+    t0: f64,
+    (eps, t_sur): (f64, f64),
+    points: &[f64],
+    times: &[f64],
+    (cells, steps): (usize, usize),
+) -> Vec<Vec<f64>> {
+    let n = cells + 1;
+    let dx = l / cells as f64;
+    let g = k / dx;
+    // Node capacities per unit area: half cells at the two faces.
+    let cap: Vec<f64> = (0..n).map(|i| rho_c * dx * if i == 0 || i == cells { 0.5 } else { 1.0 }).collect();
+    let es = eps * crate::scene::STEFAN_BOLTZMANN;
+    let q = |t: f64| es * (t_sur.powi(4) - t.powi(4));
+    let dq = |t: f64| -4.0 * es * t.powi(3);
+    // (K T)_i, the conduction out of node i per unit area.
+    let kt = |t: &[f64], i: usize| {
+        let mut s = 0.0;
+        if i > 0 {
+            s += g * (t[i] - t[i - 1]);
+        }
+        if i < cells {
+            s += g * (t[i] - t[i + 1]);
+        }
+        s
+    };
+    let mut t = vec![t0; n];
+    let mut out = Vec::new();
+    let mut now = 0.0;
+    let dt_max = times.last().copied().unwrap_or(0.0) / steps as f64;
+    for &stop in times {
+        while now < stop {
+            let dt = dt_max.min(stop - now);
+            // C (T¹ − T⁰)/dt = −½ K (T¹ + T⁰) + ½ (q(T¹) + q(T⁰)) e₀.
+            let rhs: Vec<f64> = (0..n)
+                .map(|i| cap[i] / dt * t[i] - 0.5 * kt(&t, i) + if i == 0 { 0.5 * q(t[0]) } else { 0.0 })
+                .collect();
+            let mut x = t.clone();
+            for _ in 0..50 {
+                // Tridiagonal: a (sub), b (diagonal), c (super); the face node
+                // linearised about its iterate.
+                let mut b: Vec<f64> = (0..n)
+                    .map(|i| cap[i] / dt + 0.5 * g * if i == 0 || i == cells { 1.0 } else { 2.0 })
+                    .collect();
+                let off = -0.5 * g;
+                let mut d = rhs.clone();
+                b[0] -= 0.5 * dq(x[0]);
+                d[0] += 0.5 * (q(x[0]) - dq(x[0]) * x[0]);
+                // Thomas algorithm.
+                let mut cp = vec![0.0; n];
+                let mut dp = vec![0.0; n];
+                cp[0] = off / b[0];
+                dp[0] = d[0] / b[0];
+                for i in 1..n {
+                    let m = b[i] - off * cp[i - 1];
+                    cp[i] = off / m;
+                    dp[i] = (d[i] - off * dp[i - 1]) / m;
+                }
+                let mut y = vec![0.0; n];
+                y[n - 1] = dp[n - 1];
+                for i in (0..n - 1).rev() {
+                    y[i] = dp[i] - cp[i] * y[i + 1];
+                }
+                let change = (y[0] - x[0]).abs();
+                x = y;
+                if change < 1e-13 * x[0] {
+                    break;
+                }
+            }
+            t = x;
+            now += dt;
+        }
+        out.push(
+            points
+                .iter()
+                .map(|&p| {
+                    let s = (p / dx).clamp(0.0, cells as f64);
+                    let i = (s.floor() as usize).min(cells - 1);
+                    let f = s - i as f64;
+                    t[i] * (1.0 - f) + t[i + 1] * f
+                })
+                .collect(),
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -809,5 +950,25 @@ mod tests {
         // On for [50, 120) s: the unit response less the one delayed by 70 s.
         let pulse = history(&[0.0, 50.0, 120.0], &[0.0, 1e4, 0.0], true, t, unit, ramp);
         assert!((pulse - 1e4 * (unit(t - 50.0) - unit(t - 120.0))).abs() < 1e-12 * pulse);
+    }
+
+    /// The lumped t(T) inverts, matches the closed form without
+    /// surroundings, and a thin, highly conducting radiating slab is the
+    /// lumped body: the two definitions check each other.
+    #[test]
+    fn lumped_and_slab_radiation_agree() {
+        let (c, ea) = (7850.0 * 460.0 * 0.01, 0.8);
+        let t = lumped_radiation_time(900.0, 1500.0, 0.0, c, ea);
+        let closed = c / (ea * crate::scene::STEFAN_BOLTZMANN) / 3.0 * (1.0 / 900f64.powi(3) - 1.0 / 1500f64.powi(3));
+        assert!((t - closed).abs() < 1e-12 * closed);
+        for (t0, ts) in [(1500.0, 300.0), (300.0, 1500.0), (3000.0, 300.0)] {
+            for time in [10.0, 100.0, 1000.0] {
+                let tt = lumped_radiation(time, t0, ts, c, ea);
+                assert!((lumped_radiation_time(tt, t0, ts, c, ea) - time).abs() < 1e-6 * time, "{t0} {ts} {time}");
+                // A slab 1 cm thick, k = 10⁵: Bi = 4 ε σ T³ L/k < 2e-5.
+                let slab = radiating_slab(0.01, 1e5, 7850.0 * 460.0, t0, (0.8, ts), &[0.0], &[time], (20, 2000));
+                assert!((slab[0][0] - tt).abs() < 1e-4 * (t0 - ts).abs(), "{t0} {ts} {time}: {} vs {tt}", slab[0][0]);
+            }
+        }
     }
 }

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, SolveReport};
+use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, Slot, SolveReport};
 use crate::error::{CalorError, Result};
 use crate::geometry::EMPTY;
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
@@ -85,7 +85,7 @@ pub(crate) struct CpuBackend<R: Real> {
     lo: Vec<R>,
     rate: Vec<R>,
     readouts: Vec<Readout>,
-    checkpoint: Option<(Vec<R>, Vec<R>)>,
+    checkpoint: [Option<(Vec<R>, Vec<R>)>; 2],
 }
 
 impl<R: Real> CpuBackend<R> {
@@ -122,7 +122,7 @@ impl<R: Real> CpuBackend<R> {
             diagonal: vec![0.0; n],
             rate: vec![R::default(); n],
             readouts: Vec::new(),
-            checkpoint: None,
+            checkpoint: [None, None],
         };
         b.set_load(&model.fold());
         b
@@ -489,12 +489,18 @@ impl<R: Real> Backend for CpuBackend<R> {
         total
     }
 
-    fn save_checkpoint(&mut self) {
-        self.checkpoint = Some((self.hi.clone(), self.lo.clone()));
+    fn save_checkpoint(&mut self, slot: Slot) {
+        match &mut self.checkpoint[slot.index()] {
+            Some((h, l)) => {
+                h.clone_from(&self.hi);
+                l.clone_from(&self.lo);
+            }
+            none => *none = Some((self.hi.clone(), self.lo.clone())),
+        }
     }
 
-    fn restore_checkpoint(&mut self) -> bool {
-        match &self.checkpoint {
+    fn restore_checkpoint(&mut self, slot: Slot) -> bool {
+        match &self.checkpoint[slot.index()] {
             Some((h, l)) => {
                 self.hi.clone_from(h);
                 self.lo.clone_from(l);
@@ -528,7 +534,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     fn memory_bytes(&self) -> usize {
         let r = std::mem::size_of::<R>();
         let n = self.hi.len();
-        let ck = if self.checkpoint.is_some() { 2 * n * r } else { 0 };
+        let ck = self.checkpoint.iter().flatten().count() * 2 * n * r;
         let bulk = crate::geometry::cost::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
         bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck
     }

@@ -78,6 +78,22 @@ impl Rkl2Stages {
 /// the scene's `max_stages` range.
 pub(crate) const RKL2_MAX_STAGES: usize = *crate::scene::MAX_STAGES_RANGE.end();
 
+/// Where [`Backend::save_checkpoint`] keeps a copy of the state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Slot {
+    /// A domain's checkpoint, to roll back to (a tentative coupling step).
+    Rollback,
+    /// The start of one step that is solved again (the Newton iteration of
+    /// an implicit step with radiating walls); allocated only when used.
+    Step,
+}
+
+impl Slot {
+    pub(crate) fn index(self) -> usize {
+        self as usize
+    }
+}
+
 /// A read-out registered with [`Backend::add_readout`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ReadoutId(pub(crate) usize);
@@ -148,12 +164,13 @@ pub trait Backend: Send {
     /// Per material m, Σ_{i ∈ m} w_i (θ_i − θ₀_i) \[K\] with the integer volume
     /// weights w_i of [`Model::volume_weight`] (see [`Model::thermal_energy`]).
     fn theta_sums(&self) -> Vec<f64>;
-    /// Copies the state where it lives, for [`Backend::restore_checkpoint`]
-    /// (one copy: a later call replaces it).
-    fn save_checkpoint(&mut self);
-    /// Puts back the state of the last [`Backend::save_checkpoint`], bit for
-    /// bit; false (and nothing changed) when there is none.
-    fn restore_checkpoint(&mut self) -> bool;
+    /// Copies the state where it lives into `slot`, for
+    /// [`Backend::restore_checkpoint`] (one copy per slot: a later call
+    /// replaces it).
+    fn save_checkpoint(&mut self, slot: Slot);
+    /// Puts back the state of the last [`Backend::save_checkpoint`] into
+    /// `slot`, bit for bit; false (and nothing changed) when there is none.
+    fn restore_checkpoint(&mut self, slot: Slot) -> bool;
     /// Bytes the backend holds for the domain.
     fn memory_bytes(&self) -> usize;
     /// Device→host bytes read back since the backend was built (0 on the CPU).

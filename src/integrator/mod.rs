@@ -72,6 +72,11 @@ pub struct Stepper {
     /// the last breakpoint of a value in time, where the loads change
     /// and a new transient starts (`Domain::advance_scheduled`).
     pub transient_origin: f64,
+    /// The radiation Newton iteration's tolerance [-] (see
+    /// [`Numerics::radiation_tolerance`]).
+    pub radiation_tol: f64,
+    /// Its iteration limit [-].
+    pub radiation_max_iter: usize,
     warned: bool,
 }
 
@@ -88,6 +93,8 @@ impl Stepper {
             max_stages: num.max_stages,
             step_fraction: num.step_fraction,
             transient_origin: 0.0,
+            radiation_tol: num.radiation_tolerance(),
+            radiation_max_iter: num.radiation_max_iterations,
             warned: false,
         }
     }

@@ -7,7 +7,7 @@
 use super::schedule::Scheduled;
 use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
-    support_reach, ElementLoad, Kernel, Model, Schedule,
+    support_reach, ElementLoad, Kernel, Model, Radiating, Schedule,
 };
 use crate::error::Result;
 use crate::geometry::{Geometry, VOLUME_UNITS};
@@ -122,6 +122,8 @@ impl Model {
                         ElementLoad::Robin(heat_transfer_coefficient.at(0.0), ambient_temperature.at(0.0))
                     }
                     Condition::Coupled {} => ElementLoad::Flux(0.0),
+                    // Linearised below, at the initial temperatures.
+                    Condition::Radiation { .. } | Condition::ConvectionRadiation { .. } => ElementLoad::None,
                     Condition::Temperature { temperature } => ElementLoad::Held(temperature.at(0.0)),
                 },
             })
@@ -152,6 +154,24 @@ impl Model {
         }
         let mut schedule = Schedule { items };
         schedule.apply(0.0, 0.0, &mut loads);
+        let radiation = Radiating::new(
+            setup
+                .boundaries
+                .iter()
+                .enumerate()
+                .filter_map(|(k, b)| {
+                    let (r, convection) = b.condition.radiation()?;
+                    let elements = geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
+                    let convection = convection.map(|(h, a)| (h.clone(), a.clone()));
+                    Some((r.emissivity.clone(), r.surroundings_temperature.clone(), convection, elements))
+                })
+                .collect(),
+            &flux_map,
+        );
+        if !radiation.is_empty() {
+            let t: Vec<f64> = radiation.particles.iter().map(|&p| initial[p as usize]).collect();
+            radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads, &mut Vec::new());
+        }
         Ok(Model {
             op,
             capacity,
@@ -165,6 +185,7 @@ impl Model {
             edge_flux,
             loads,
             schedule,
+            radiation,
             gamma,
             kernel,
             ghost_pairs,

@@ -27,6 +27,7 @@ pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
 pub mod readout;
+mod radiation;
 pub(crate) mod runs;
 mod schedule;
 pub(crate) mod tangential;
@@ -40,6 +41,7 @@ pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
 pub use readout::{PointStencil, Readout, WallForm, WallStencil};
+pub use radiation::Radiating;
 pub use schedule::Schedule;
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).
@@ -215,6 +217,9 @@ pub struct Model {
     /// The values the scene writes as tables in time, and what they set
     /// (empty without tables).
     pub schedule: Schedule,
+    /// The walls that radiate to their surroundings, linearised each step
+    /// (empty without radiation).
+    pub radiation: Radiating,
     /// Renormalisation factor γ (1 when switched off) [-].
     pub gamma: f64,
     /// Kernel.

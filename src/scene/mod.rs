@@ -4,6 +4,7 @@
 //! are rejected with the dotted path of the key) and then [`validate`]s every
 //! value, so that nothing runs on a scene with a bad value in it.
 
+mod property;
 mod schedule;
 mod setup;
 mod validate;
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{CalorError, Result};
 
+pub use property::{Property, TemperatureTable};
 pub use schedule::{Interpolation, TimeTable, Value};
 pub use setup::{BodySetup, BoundarySetup, Properties, Setup, SourceSetup};
 pub use validate::validate;
@@ -106,6 +108,18 @@ pub struct Numerics {
     /// Iteration limit of conjugate gradients [-]. Default 2000; range [1, 10⁶].
     #[serde(default = "default_max_iter")]
     pub solver_max_iterations: usize,
+    /// Walls that radiate, implicit integrators: the Newton iteration of a
+    /// step stops when no wall temperature its radiation is linearised
+    /// about moved by more than this fraction of itself since the last
+    /// iteration [-] (docs/method.md, "Radiation"). Default 1e-10 in f64,
+    /// 1e-6 in f32; range (0, 0.1].
+    #[serde(default)]
+    pub radiation_tolerance: Option<f64>,
+    /// Iteration limit of that Newton iteration [-]: a step that does not
+    /// meet `radiation_tolerance` within it fails with the change it reached.
+    /// Default 50; range [1, 10⁴].
+    #[serde(default = "default_radiation_iterations")]
+    pub radiation_max_iterations: usize,
     /// The most stages of one RKL2 step [-] (`integrator = "rkl2"`): an
     /// s-stage step costs s operator applications and is stable up to
     /// (s² + s − 2)/4 times the explicit bound. Default 20; range [2, 256].
@@ -193,10 +207,21 @@ fn default_max_iter() -> usize {
     2000
 }
 
+fn default_radiation_iterations() -> usize {
+    50
+}
+
 impl Numerics {
     /// The CG tolerance in force: the scene's, or the precision's default.
     pub fn solver_tolerance(&self) -> f64 {
         self.solver_tolerance.unwrap_or(match self.precision {
+            Precision::F32 => 1e-6,
+            Precision::F64 => 1e-10,
+        })
+    }
+    /// The radiation Newton tolerance in force: the scene's, or the precision's default.
+    pub fn radiation_tolerance(&self) -> f64 {
+        self.radiation_tolerance.unwrap_or(match self.precision {
             Precision::F32 => 1e-6,
             Precision::F64 => 1e-10,
         })
@@ -460,9 +485,40 @@ pub enum Condition {
         /// Ambient temperature T∞ \[K\]; range (0, ∞).
         ambient_temperature: Value,
     },
+    /// `type = "radiation"`: grey, diffuse radiation to surroundings at
+    /// T_sur, q = ε σ (T_sur⁴ − T_w⁴) into the body (σ = [`STEFAN_BOLTZMANN`]).
+    Radiation {
+        /// Radiation to surroundings.
+        radiation: Radiation,
+    },
+    /// `type = "convection_radiation"`: both at once on the same wall,
+    /// q = h (T∞ − T_w) + ε σ (T_sur⁴ − T_w⁴) into the body.
+    ConvectionRadiation {
+        /// Heat-transfer coefficient h [W/(m² K)]; range [0, ∞).
+        heat_transfer_coefficient: Value,
+        /// Ambient temperature T∞ \[K\]; range (0, ∞).
+        ambient_temperature: Value,
+        /// Radiation to surroundings.
+        radiation: Radiation,
+    },
     /// `type = "coupled"`: loads set each coupling step by a coupled code
     /// (insulated until the first one arrives).
     Coupled {},
+}
+
+/// The Stefan–Boltzmann constant σ [W/(m² K⁴)] (CODATA 2018, exact in the SI).
+pub const STEFAN_BOLTZMANN: f64 = 5.670374419e-8;
+
+/// A wall's radiation to surroundings: grey, diffuse, through a
+/// non-participating medium.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Radiation {
+    /// Emissivity ε [-], a number or a table in the wall temperature
+    /// ([`Property`]); each value in (0, 1].
+    pub emissivity: Property,
+    /// Temperature of the surroundings T_sur \[K\], a number or a table in
+    /// time ([`Value`]); range (0, ∞).
+    pub surroundings_temperature: Value,
 }
 
 impl Condition {
@@ -472,6 +528,8 @@ impl Condition {
             Condition::HeatFlux { .. } => "heat_flux",
             Condition::Temperature { .. } => "temperature",
             Condition::Convection { .. } => "convection",
+            Condition::Radiation { .. } => "radiation",
+            Condition::ConvectionRadiation { .. } => "convection_radiation",
             Condition::Coupled {} => "coupled",
         }
     }
@@ -493,6 +551,14 @@ impl Condition {
                 ("heat_transfer_coefficient", heat_transfer_coefficient),
                 ("ambient_temperature", ambient_temperature),
             ],
+            Condition::Radiation { radiation } => {
+                vec![("surroundings_temperature", &radiation.surroundings_temperature)]
+            }
+            Condition::ConvectionRadiation { heat_transfer_coefficient, ambient_temperature, radiation } => vec![
+                ("heat_transfer_coefficient", heat_transfer_coefficient),
+                ("ambient_temperature", ambient_temperature),
+                ("surroundings_temperature", &radiation.surroundings_temperature),
+            ],
             Condition::Coupled {} => Vec::new(),
         }
     }
@@ -501,6 +567,18 @@ impl Condition {
     /// included) rather than a temperature.
     pub fn is_flux(&self) -> bool {
         !matches!(self, Condition::Temperature { .. })
+    }
+
+    /// Its radiation to surroundings, and the convection beside it ((h, T∞)
+    /// of `convection_radiation`).
+    pub fn radiation(&self) -> Option<(&Radiation, Option<(&Value, &Value)>)> {
+        match self {
+            Condition::Radiation { radiation } => Some((radiation, None)),
+            Condition::ConvectionRadiation { heat_transfer_coefficient, ambient_temperature, radiation } => {
+                Some((radiation, Some((heat_transfer_coefficient, ambient_temperature))))
+            }
+            _ => None,
+        }
     }
 
     /// Whether a coupled code sets this boundary's loads.
@@ -566,6 +644,20 @@ mod condition_keys {
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
+    pub(super) struct Radiation {
+        pub emissivity: super::Property,
+        pub surroundings_temperature: super::Value,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub(super) struct ConvectionRadiation {
+        pub heat_transfer_coefficient: super::Value,
+        pub ambient_temperature: super::Value,
+        pub emissivity: super::Property,
+        pub surroundings_temperature: super::Value,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
     pub(super) struct Coupled {}
 }
 
@@ -573,7 +665,7 @@ impl TryFrom<RawBoundary> for Boundary {
     type Error = String;
 
     fn try_from(raw: RawBoundary) -> std::result::Result<Boundary, String> {
-        const TYPES: &str = "heat_flux, temperature, convection, coupled";
+        const TYPES: &str = "heat_flux, temperature, convection, radiation, convection_radiation, coupled";
         let mut rest = raw.rest;
         let kind = match rest.remove("type") {
             Some(toml::Value::String(s)) => s,
@@ -603,6 +695,26 @@ impl TryFrom<RawBoundary> for Boundary {
                 Condition::Convection {
                     heat_transfer_coefficient: c.heat_transfer_coefficient,
                     ambient_temperature: c.ambient_temperature,
+                }
+            }
+            "radiation" => {
+                let c: condition_keys::Radiation = keys(rest)?;
+                Condition::Radiation {
+                    radiation: Radiation {
+                        emissivity: c.emissivity,
+                        surroundings_temperature: c.surroundings_temperature,
+                    },
+                }
+            }
+            "convection_radiation" => {
+                let c: condition_keys::ConvectionRadiation = keys(rest)?;
+                Condition::ConvectionRadiation {
+                    heat_transfer_coefficient: c.heat_transfer_coefficient,
+                    ambient_temperature: c.ambient_temperature,
+                    radiation: Radiation {
+                        emissivity: c.emissivity,
+                        surroundings_temperature: c.surroundings_temperature,
+                    },
                 }
             }
             "coupled" => {

@@ -62,6 +62,55 @@ fn value(table: &str, key: &str, v: &Value, check: fn(&str, &str, f64) -> Result
     Ok(())
 }
 
+/// A number or a table in temperature ([`Property`]): a number passes
+/// `check`; a table has as many values as temperatures, at least one, its
+/// temperatures finite, > 0 and strictly increasing, and each value passes
+/// `check` (the key then names the entry, `emissivity.value[1]`).
+fn property(table: &str, key: &str, p: &Property, check: fn(&str, &str, f64) -> Result<f64>) -> Result<()> {
+    let Property::Table(t) = p else {
+        return check(table, key, p.at(0.0).0).map(drop);
+    };
+    if t.temperature.is_empty() {
+        return Err(CalorError::invalid(table, format!("{key}.temperature"), "must hold at least one temperature"));
+    }
+    if t.value.len() != t.temperature.len() {
+        return Err(CalorError::invalid(
+            table,
+            format!("{key}.value"),
+            format!("holds {} values for {} temperatures", t.value.len(), t.temperature.len()),
+        ));
+    }
+    for (i, &x) in t.temperature.iter().enumerate() {
+        positive(table, &format!("{key}.temperature[{i}]"), x)?;
+        if i > 0 && x <= t.temperature[i - 1] {
+            return Err(CalorError::invalid(
+                table,
+                format!("{key}.temperature[{i}]"),
+                format!("{x} K is not above the temperature before it, {} K: temperatures must increase", t.temperature[i - 1]),
+            ));
+        }
+    }
+    for (i, &x) in t.value.iter().enumerate() {
+        check(table, &format!("{key}.value[{i}]"), x)?;
+    }
+    Ok(())
+}
+
+/// An emissivity in (0, 1].
+fn emissivity(table: &str, key: &str, v: f64) -> Result<f64> {
+    positive(table, key, v)?;
+    if v > 1.0 {
+        return Err(CalorError::invalid(table, key, format!("must be in (0, 1], got {v}")));
+    }
+    Ok(v)
+}
+
+/// A wall's radiation: ε in (0, 1] (a number or a table in T), T_sur > 0 K.
+fn radiating(table: &str, r: &Radiation) -> Result<()> {
+    property(table, "emissivity", &r.emissivity, emissivity)?;
+    value(table, "surroundings_temperature", &r.surroundings_temperature, positive)
+}
+
 fn point(table: &str, key: &str, p: [f64; 3]) -> Result<()> {
     for v in p {
         finite(table, key, v)?;
@@ -164,6 +213,19 @@ pub fn validate(s: &Scene) -> Result<()> {
     if !(n.step_fraction > 0.0 && n.step_fraction <= 10.0) {
         return Err(CalorError::invalid(t, "step_fraction", format!("must be in (0, 10], got {}", n.step_fraction)));
     }
+    if let Some(tol) = n.radiation_tolerance {
+        positive(t, "radiation_tolerance", tol)?;
+        if tol > 0.1 {
+            return Err(CalorError::invalid(t, "radiation_tolerance", format!("must be in (0, 0.1], got {tol}")));
+        }
+    }
+    if !(1..=10_000).contains(&n.radiation_max_iterations) {
+        return Err(CalorError::invalid(
+            t,
+            "radiation_max_iterations",
+            format!("must be in [1, 10000], got {}", n.radiation_max_iterations),
+        ));
+    }
     if !(1..=1_000_000).contains(&n.solver_max_iterations) {
         return Err(CalorError::invalid(
             t,
@@ -222,6 +284,12 @@ pub fn validate(s: &Scene) -> Result<()> {
             Condition::Convection { heat_transfer_coefficient: h, ambient_temperature } => {
                 value(&t, "heat_transfer_coefficient", h, non_negative)?;
                 value(&t, "ambient_temperature", ambient_temperature, positive)?;
+            }
+            Condition::Radiation { radiation } => radiating(&t, radiation)?,
+            Condition::ConvectionRadiation { heat_transfer_coefficient: h, ambient_temperature, radiation } => {
+                value(&t, "heat_transfer_coefficient", h, non_negative)?;
+                value(&t, "ambient_temperature", ambient_temperature, positive)?;
+                radiating(&t, radiation)?;
             }
             Condition::Coupled {} => {}
         }

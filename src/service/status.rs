@@ -33,9 +33,10 @@ pub fn code(e: &CalorError) -> Code {
         CalorError::Snapshot { .. } => Code::FailedPrecondition,
         // A solve that cannot go on from this state and these loads: the
         // caller's inputs, not a fault of the daemon.
-        CalorError::SolverDiverged { .. } | CalorError::NonFinite { .. } | CalorError::StateRange { .. } => {
-            Code::FailedPrecondition
-        }
+        CalorError::SolverDiverged { .. }
+        | CalorError::RadiationDiverged { .. }
+        | CalorError::NonFinite { .. }
+        | CalorError::StateRange { .. } => Code::FailedPrecondition,
         CalorError::Io { .. } | CalorError::Hdf5 { .. } | CalorError::Internal { .. } => Code::Internal,
     }
 }
@@ -81,6 +82,17 @@ fn reason(e: &CalorError) -> (ErrorReason, Vec<(&'static str, String)>) {
             vec![
                 ("iterations", iterations.to_string()),
                 ("residual", num(*residual)),
+                ("tolerance", num(*tolerance)),
+                ("time", num(*time)),
+            ],
+        ),
+        // The same reason as the linear solver's: a step's iteration that did not converge.
+        CalorError::RadiationDiverged { iterations, change, tolerance, time } => (
+            R::SolverDiverged,
+            vec![
+                ("solver", "radiation_newton".into()),
+                ("iterations", iterations.to_string()),
+                ("change", num(*change)),
                 ("tolerance", num(*tolerance)),
                 ("time", num(*time)),
             ],

@@ -31,7 +31,7 @@ use context::unavailable;
 pub use context::GpuContext;
 use kernels::*;
 
-use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, SolveReport, RKL2_MAX_STAGES};
+use super::{Backend, Cancel, ReadoutId, Real, Rkl2Stages, Slot, SolveReport, RKL2_MAX_STAGES};
 use crate::error::{CalorError, Result};
 use crate::model::{jacobi_inverse, FoldedLoad, Model, Readout};
 use crate::scene::Precision;
@@ -140,7 +140,7 @@ pub(crate) struct GpuBackend<R: Real + Pod> {
     stage_energy: wgpu::Buffer,
     readouts: Vec<DeviceReadout>,
     /// Device copies of hi, lo and th (see [`Backend::save_checkpoint`]).
-    checkpoint: Option<[wgpu::Buffer; 3]>,
+    checkpoint: [Option<[wgpu::Buffer; 3]>; 2],
     readback: AtomicU64,
     _marker: std::marker::PhantomData<R>,
 }
@@ -306,7 +306,7 @@ impl<R: Real + Pod> GpuBackend<R> {
             stage_state,
             stage_energy,
             readouts: Vec::new(),
-            checkpoint: None,
+            checkpoint: [None, None],
             readback: AtomicU64::new(0),
             ctx,
             _marker: std::marker::PhantomData,
@@ -663,8 +663,8 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         words.chunks(3).zip(&self.theta0_sums).map(|(w, s0)| (wide_value(w) - s0) as f64 * FIXED_UNIT).collect()
     }
 
-    fn save_checkpoint(&mut self) {
-        if self.checkpoint.is_none() {
+    fn save_checkpoint(&mut self, slot: Slot) {
+        if self.checkpoint[slot.index()].is_none() {
             let rs = std::mem::size_of::<R>();
             let mut make = |name, size: usize| {
                 self.bufs.bytes += size;
@@ -675,9 +675,10 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
                     mapped_at_creation: false,
                 })
             };
-            self.checkpoint = Some([make("ck_hi", 4 * self.n), make("ck_lo", 4 * self.n), make("ck_th", rs * self.n)]);
+            self.checkpoint[slot.index()] =
+                Some([make("ck_hi", 4 * self.n), make("ck_lo", 4 * self.n), make("ck_th", rs * self.n)]);
         }
-        let ck = self.checkpoint.as_ref().expect("allocated");
+        let ck = self.checkpoint[slot.index()].as_ref().expect("allocated");
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         for (src, dst) in self.state_buffers().into_iter().zip(ck) {
             enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
@@ -685,8 +686,8 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
         self.ctx.queue.submit([enc.finish()]);
     }
 
-    fn restore_checkpoint(&mut self) -> bool {
-        let Some(ck) = &self.checkpoint else { return false };
+    fn restore_checkpoint(&mut self, slot: Slot) -> bool {
+        let Some(ck) = &self.checkpoint[slot.index()] else { return false };
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         for (dst, src) in self.state_buffers().into_iter().zip(ck) {
             enc.copy_buffer_to_buffer(src, 0, dst, 0, src.size());
