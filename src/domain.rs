@@ -431,8 +431,8 @@ impl Domain {
     /// One θ-method step from `now` to `end` with radiating walls, the
     /// radiation linearised about the wall temperatures of the step's
     /// θ-mean state θ T¹ + (1 − θ) T⁰, and solved again from the same start
-    /// until those move by at most the tolerance (Newton's iteration where
-    /// the walls are hotter than their surroundings, `model::radiation`).
+    /// until those move by at most the tolerance (Newton's iteration,
+    /// `model::radiation`).
     /// The first solve takes the linearisation the caller set, about T⁰.
     /// `start` holds T⁰ of the radiating walls' particles \[K\]. On failure
     /// the state is the step's start.
@@ -457,11 +457,7 @@ impl Domain {
             let mean: Vec<f64> = reached.iter().zip(start).map(|(b, a)| theta * b + (1.0 - theta) * a).collect();
             let before = std::mem::take(&mut self.radiation_walls);
             self.linearise(&mean, (now, end));
-            let change = before
-                .iter()
-                .zip(&self.radiation_walls)
-                .map(|(a, b)| ((b - a) / b).abs())
-                .fold(0.0, f64::max);
+            let change = before.iter().zip(&self.radiation_walls).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
             tracing::trace!(iteration, change, time = now, "radiation Newton iteration");
             if change <= tol {
                 span.cg_iterations = cg;

@@ -659,14 +659,42 @@ pub fn lumped_radiation_time(t: f64, t0: f64, t_sur: f64, capacity: f64, eps_are
     s * (f(t0) - f(t))
 }
 
-/// The temperature \[K\] of the lumped body of [`lumped_radiation_time`] at
-/// time `time` \[s\], by bisection of t(T) between T₀ and T_sur (t(T) is
-/// monotone there) to 1e-12 K.
-pub fn lumped_radiation(time: f64, t0: f64, t_sur: f64, capacity: f64, eps_area: f64) -> f64 {
+/// [`lumped_radiation_time`] with an emissivity ε(T) that varies with the
+/// body's temperature: t(T) = C/(σ A) ∫_T^{T₀} dT'/(ε(T') (T'⁴ − T_sur⁴)), by
+/// 16-point Gauss–Legendre on 400 equal pieces (the integrand is smooth on
+/// each piece of a piecewise-linear ε away from T_sur; 1e-10 of t measured
+/// against the closed form at constant ε).
+pub fn lumped_radiation_time_with(
+    t: f64,
+    t0: f64,
+    t_sur: f64,
+    capacity: f64,
+    area: f64,
+    eps: impl Fn(f64) -> f64,
+) -> f64 {
+    let gl = gauss_legendre_16();
+    let n = 400;
+    let h = (t0 - t) / n as f64;
+    let mut sum = 0.0;
+    for j in 0..n {
+        let mid = t + (j as f64 + 0.5) * h;
+        for &(x, w) in &gl {
+            let y = mid + 0.5 * h * x;
+            sum += w * 0.5 * h / (eps(y) * (y.powi(4) - t_sur.powi(4)));
+        }
+    }
+    capacity / (crate::scene::STEFAN_BOLTZMANN * area) * sum
+}
+
+/// The temperature \[K\] of a lumped radiating body at time `time` \[s\]
+/// from its t(T), `time_of` ([`lumped_radiation_time`],
+/// [`lumped_radiation_time_with`]), by bisection between T₀ and T_sur
+/// (t(T) is monotone there) to 1e-12 K.
+pub fn lumped_radiation(time: f64, t0: f64, t_sur: f64, time_of: impl Fn(f64) -> f64) -> f64 {
     let (mut lo, mut hi) = (t0.min(t_sur), t0.max(t_sur));
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        let tm = lumped_radiation_time(mid, t0, t_sur, capacity, eps_area);
+        let tm = time_of(mid);
         // Between T₀ and T_sur, t(T) grows from 0 as T moves away from T₀.
         let past = !(tm.is_finite() && tm <= time);
         if (mid > t0) == past {
@@ -735,9 +763,8 @@ pub fn radiating_slab(
             for _ in 0..50 {
                 // Tridiagonal: a (sub), b (diagonal), c (super); the face node
                 // linearised about its iterate.
-                let mut b: Vec<f64> = (0..n)
-                    .map(|i| cap[i] / dt + 0.5 * g * if i == 0 || i == cells { 1.0 } else { 2.0 })
-                    .collect();
+                let mut b: Vec<f64> =
+                    (0..n).map(|i| cap[i] / dt + 0.5 * g * if i == 0 || i == cells { 1.0 } else { 2.0 }).collect();
                 let off = -0.5 * g;
                 let mut d = rhs.clone();
                 b[0] -= 0.5 * dq(x[0]);
@@ -952,6 +979,16 @@ mod tests {
         assert!((pulse - 1e4 * (unit(t - 50.0) - unit(t - 120.0))).abs() < 1e-12 * pulse);
     }
 
+    /// The quadrature of a varying ε reduces to the closed form at a constant one.
+    #[test]
+    fn the_lumped_quadrature_is_the_closed_form_at_constant_emissivity() {
+        for (t, t0, ts) in [(900.0, 1500.0, 300.0), (1400.0, 300.0, 1500.0)] {
+            let a = lumped_radiation_time(t, t0, ts, 1e4, 0.7);
+            let b = lumped_radiation_time_with(t, t0, ts, 1e4, 1.0, |_| 0.7);
+            assert!((a - b).abs() < 1e-10 * a, "{a} vs {b}");
+        }
+    }
+
     /// The lumped t(T) inverts, matches the closed form without
     /// surroundings, and a thin, highly conducting radiating slab is the
     /// lumped body: the two definitions check each other.
@@ -963,7 +1000,7 @@ mod tests {
         assert!((t - closed).abs() < 1e-12 * closed);
         for (t0, ts) in [(1500.0, 300.0), (300.0, 1500.0), (3000.0, 300.0)] {
             for time in [10.0, 100.0, 1000.0] {
-                let tt = lumped_radiation(time, t0, ts, c, ea);
+                let tt = lumped_radiation(time, t0, ts, |t| lumped_radiation_time(t, t0, ts, c, ea));
                 assert!((lumped_radiation_time(tt, t0, ts, c, ea) - time).abs() < 1e-6 * time, "{t0} {ts} {time}");
                 // A slab 1 cm thick, k = 10⁵: Bi = 4 ε σ T³ L/k < 2e-5.
                 let slab = radiating_slab(0.01, 1e5, 7850.0 * 460.0, t0, (0.8, ts), &[0.0], &[time], (20, 2000));

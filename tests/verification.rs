@@ -462,6 +462,272 @@ fn source_and_ambient_in_time() {
 }
 
 /// Steady state by backward Euler with steps far above the explicit bound.
+/// A steel slab [0, 1 m] of `n` particles along x and 4 across, from `t0`
+/// radiating at x = 0 (ε, T_sur) and insulated elsewhere, against the
+/// converged 1D reference ([`calor::exact::radiating_slab`]): per Fo, the
+/// largest error on the axis as a share of the face's change |T(0) − T₀|;
+/// the energy account is checked inside.
+fn radiating_slab_errors(n: usize, num: &str, t0: f64, (eps, t_sur): (f64, f64), fos: &[f64]) -> Vec<f64> {
+    let dx = 1.0 / n as f64;
+    let w = 4.0 * dx;
+    let text = format!(
+        "{}{}{}[[boundary]]\nname = \"r\"\nbody = \"slab\"\nfaces = [\"x-\"]\ntype = \"radiation\"\nemissivity = {eps:?}\nsurroundings_temperature = {t_sur:?}\n",
+        numerics(dx, num),
+        material("steel", STEEL.0, STEEL.1, STEEL.2),
+        box_body("slab", "steel", t0, [0.0, 0.0, 0.0], [1.0, w, w]),
+    );
+    let mut d = domain(&text);
+    let times: Vec<f64> = fos.iter().map(|fo| fo / alpha()).collect();
+    let points: Vec<f64> = (0..=40).map(|i| i as f64 / 40.0).collect();
+    // 800 cells, 20 000 steps: against 1600 cells and 40 000 steps the face
+    // moves by under 1e-5 of its change (measured below 3e-6).
+    let reference =
+        calor::exact::radiating_slab(1.0, STEEL.2, STEEL.0 * STEEL.1, t0, (eps, t_sur), &points, &times, (800, 20_000));
+    times
+        .iter()
+        .zip(&reference)
+        .map(|(&t, r)| {
+            d.advance_to(t).unwrap();
+            let change = (r[0] - t0).abs();
+            let worst = points.iter().zip(r).map(|(&x, &e)| (at(&d, [x, w / 2.0, w / 2.0]) - e).abs()).fold(0.0, f64::max);
+            let wall = d.wall_temperatures("r").unwrap();
+            let wall_err = wall.iter().map(|v| (v - r[0]).abs()).fold(0.0, f64::max);
+            println!(
+                "radiating slab L/{n} {t0} K → {t_sur} K, Fo {:.3}: face {:.1} K (reference {:.1} K), field {:.4} %, walls {:.4} % of the change; energy {:.1e}",
+                t * alpha(), at(&d, [0.0, w / 2.0, w / 2.0]), r[0], 100.0 * worst / change, 100.0 * wall_err / change, d.energy_error()
+            );
+            worst / change
+        })
+        .collect()
+}
+
+fn radiating_slab_heated_and_cooled() {
+    // A slab heated from 300 K by surroundings at 1500 K (ε = 0.8) and one
+    // cooling from 3000 K to surroundings at 300 K (ε = 1), at L/40 under
+    // every integrator against the converged 1D reference. Bounds: measured
+    // + 25 %, per case and Fo.
+    let f64 = "precision = \"f64\"";
+    let heat = (300.0, (0.8, 1500.0));
+    let cool = (3000.0, (1.0, 300.0));
+    let fos = [0.005, 0.02, 0.05];
+    let explicit20: Vec<Vec<f64>> =
+        [heat, cool].iter().map(|&(t0, r)| radiating_slab_errors(20, f64, t0, r, &fos)).collect();
+    for (name, num, bounds) in [
+        // Measured 0.260 / 0.041 / 0.009 % heated, 0.143 / 0.049 / 0.019 % cooled.
+        ("explicit", f64.to_string(), [[3.25e-3, 5.1e-4, 1.2e-4], [1.79e-3, 6.2e-4, 2.4e-4]]),
+        // Measured 0.310 / 0.112 / 0.057 %, 0.798 / 0.218 / 0.088 %: the
+        // limit of dt → 0 (0.31 / 0.11 / 0.06 %, 0.81 / 0.22 / 0.09 % at
+        // 0.5 s), the semi-discrete error of L/40 (explicit's auto step
+        // happens to offset part of it at Fo 0.005).
+        (
+            "crank_nicolson",
+            format!("{f64}\nintegrator = \"crank_nicolson\"\ntime_step = 20.0"),
+            [[3.9e-3, 1.4e-3, 7.2e-4], [1.0e-2, 2.73e-3, 1.1e-3]],
+        ),
+        // Measured 0.920 / 0.280 / 0.124 %, 1.642 / 0.425 / 0.171 %: first order in time.
+        (
+            "implicit",
+            format!("{f64}\nintegrator = \"implicit\"\ntime_step = 20.0"),
+            [[1.15e-2, 3.5e-3, 1.56e-3], [2.05e-2, 5.31e-3, 2.14e-3]],
+        ),
+        // Measured 0.338 / 0.127 / 0.079 %, 0.895 / 0.274 / 0.128 %.
+        ("rkl2", format!("{f64}\nintegrator = \"rkl2\""), [[4.22e-3, 1.58e-3, 9.9e-4], [1.12e-2, 3.43e-3, 1.6e-3]]),
+    ] {
+        for (case, ((t0, r), bound)) in [heat, cool].into_iter().zip(bounds).enumerate() {
+            let e = radiating_slab_errors(40, &num, t0, r, &fos);
+            println!(
+                "radiating slab, {name}, {t0} K → {} K: {:.3?} % of the face's change",
+                r.1,
+                e.iter().map(|x| 100.0 * x).collect::<Vec<_>>()
+            );
+            for ((e, b), fo) in e.iter().zip(bound).zip(fos) {
+                assert!(e < &b, "{name}, {t0} K, Fo {fo}: {e} ≥ {b}");
+            }
+            // Within 0.5 % of the change once the transient spans a few particles.
+            assert!(e[1] < 5e-3 && e[2] < 5e-3, "{name}: {e:?}");
+            if name == "explicit" {
+                // Second order in space at Fo 0.05, where the time error is
+                // small: measured 2.12 (heated) and 2.10 (cooled).
+                let order = (explicit20[case][2] / e[2]).log2();
+                println!("radiating slab, explicit, {t0} K: order {order:.2} from L/20 to L/40 at Fo 0.05");
+                assert!(order > 1.8, "{order}");
+            }
+        }
+    }
+}
+
+/// A sphere of radius 0.1 m, 4 particles per radius, from `t0` radiating
+/// to `t_sur` over its whole surface with ε(T) `eps` (scene text): its
+/// capacity-weighted mean temperature at the times `f` × τ against the
+/// lumped body's, t(T) from `time_of`, as shares of the change; the energy
+/// account is checked inside.
+fn lumped_sphere_errors(
+    num: &str,
+    k: f64,
+    (t0, t_sur): (f64, f64),
+    eps: &str,
+    tau: f64,
+    f: &[f64],
+    time_of: impl Fn(f64) -> f64,
+) -> Vec<f64> {
+    let a = 0.1;
+    let text = format!(
+        "{}{}[[body]]\nname = \"s\"\nmaterial = \"m\"\ninitial_temperature = {t0:?}\nshape = {{ type = \"sphere\", center = [0.0, 0.0, 0.0], radius = {a:?} }}\n\
+         [[boundary]]\nname = \"r\"\nbody = \"s\"\nfaces = [\"surface\"]\ntype = \"radiation\"\nemissivity = {eps}\nsurroundings_temperature = {t_sur:?}\n",
+        numerics(a / 4.0, num),
+        material("m", 2700.0, 900.0, k)
+    );
+    let mut d = domain(&text);
+    let cap: f64 = d.model().capacity.iter().sum();
+    f.iter()
+        .map(|&f| {
+            d.advance_to(f * tau).unwrap();
+            assert!(d.energy_error() < 1e-11, "{}", d.energy_error());
+            let mean = d.temperature().iter().zip(&d.model().capacity).map(|(t, c)| t * c).sum::<f64>() / cap;
+            let exact = calor::exact::lumped_radiation(f * tau, t0, t_sur, &time_of);
+            (mean - exact).abs() / (exact - t0).abs()
+        })
+        .collect()
+}
+
+fn lumped_radiating_sphere() {
+    // Incropera's lumped t(T) with the sphere's exact capacity and area (the
+    // particles' capacities sum to 3.9e-4 above it; their areas are exact):
+    // k = 10⁴ W/(m K) keeps Bi = 4 ε σ T³ a/k below 0.008 at 1500 K, and
+    // 10⁵ below 0.007 at 3000 K. Bounds: measured + 25 %, with 0.5 % of the
+    // change as the issue's limit above them all.
+    let (rho_c, a) = (2700.0 * 900.0, 0.1);
+    let (vol, area) = (4.0 / 3.0 * std::f64::consts::PI * a * a * a, 4.0 * std::f64::consts::PI * a * a);
+    let tau = |eps: f64, t: f64| rho_c * vol / (eps * 5.670374419e-8 * area * t.powi(3));
+    let f = [0.2, 0.5, 1.0, 2.0];
+    let f64 = "precision = \"f64\"";
+    let cn = |tau: f64| format!("{f64}\nintegrator = \"crank_nicolson\"\ntime_step = {:?}", tau / 50.0);
+    let t15 = tau(0.8, 1500.0);
+    let constant = |t0: f64, ts: f64, eps: f64| {
+        move |t: f64| calor::exact::lumped_radiation_time(t, t0, ts, rho_c * vol, eps * area)
+    };
+    // ε rising from 0.3 at 400 K to 0.9 at 1400 K.
+    let table = "{ temperature = [400.0, 1400.0], value = [0.3, 0.9] }";
+    let eps_of = |t: f64| 0.3 + 0.6 * ((t - 400.0) / 1000.0).clamp(0.0, 1.0);
+    let varying =
+        |t0: f64, ts: f64| move |t: f64| calor::exact::lumped_radiation_time_with(t, t0, ts, rho_c * vol, area, eps_of);
+    for (name, num, k, temps, eps, tau, bound, exact) in [
+        // Crank–Nicolson at τ/50: measured 0.086 / 0.057 / 0.038 / 0.023 %,
+        // 0.040 / 0.041 / 0.023 / 0.001 %, and at 3000 K 0.086 / 0.057 /
+        // 0.038 / 0.023 %.
+        (
+            "crank_nicolson, cooled from 1500 K",
+            cn(t15),
+            1e4,
+            (1500.0, 300.0),
+            "0.8",
+            t15,
+            1.07e-3,
+            Box::new(constant(1500.0, 300.0, 0.8)) as Box<dyn Fn(f64) -> f64>,
+        ),
+        (
+            "crank_nicolson, heated to 1500 K",
+            cn(t15),
+            1e4,
+            (300.0, 1500.0),
+            "0.8",
+            t15,
+            5.1e-4,
+            Box::new(constant(300.0, 1500.0, 0.8)),
+        ),
+        (
+            "crank_nicolson, cooled from 3000 K",
+            cn(tau(1.0, 3000.0)),
+            1e5,
+            (3000.0, 300.0),
+            "1.0",
+            tau(1.0, 3000.0),
+            1.07e-3,
+            Box::new(constant(3000.0, 300.0, 1.0)),
+        ),
+        // ε(T) against the quadrature of t(T): measured 0.077 / 0.053 /
+        // 0.035 / 0.022 % (Crank–Nicolson, cooled), and forward Euler at its
+        // auto step, with k = 2·10³ (Bi ≤ 0.035: a fifth of the explicit
+        // steps of 10⁴), 0.025 / 0.064 / 0.045 %.
+        (
+            "crank_nicolson, ε(T), cooled from 1500 K",
+            cn(t15),
+            1e4,
+            (1500.0, 300.0),
+            table,
+            t15,
+            9.7e-4,
+            Box::new(varying(1500.0, 300.0)),
+        ),
+        (
+            "explicit, ε(T), heated to 1500 K",
+            f64.to_string(),
+            2e3,
+            (300.0, 1500.0),
+            table,
+            t15,
+            8e-4,
+            Box::new(varying(300.0, 1500.0)),
+        ),
+    ] {
+        let f = if name.starts_with("explicit") { &f[..3] } else { &f[..] };
+        let e = lumped_sphere_errors(&num, k, temps, eps, tau, f, exact);
+        println!(
+            "lumped radiating sphere, {name}: at t/τ {f:?}: {:.4?} % of the change",
+            e.iter().map(|x| 100.0 * x).collect::<Vec<_>>()
+        );
+        assert!(e.iter().all(|&x| x < bound && x < 5e-3), "{name}: {e:?}");
+    }
+}
+
+fn radiation_at_the_extremes() {
+    // ε = 1 at 3000 K on a plate two particles thick radiating through both
+    // faces to 300 K, in f64: backward Euler at steps of 10³ and 10⁶ times
+    // the explicit bound stays finite and between 300 and 3000 K, with
+    // energy to 1e-9 of the heat; so do Crank–Nicolson, RKL2 and forward
+    // Euler at their own steps. A Newton iteration cut short fails with a
+    // clear error and leaves the domain where it was.
+    let dx = 0.01;
+    let plate = |num: &str| {
+        format!(
+            "{}{}{}[[boundary]]\nname = \"r\"\nbody = \"p\"\nfaces = [\"z-\", \"z+\"]\ntype = \"radiation\"\nemissivity = 1.0\nsurroundings_temperature = 300.0\n",
+            numerics(dx, &format!("precision = \"f64\"\n{num}")),
+            material("steel", STEEL.0, STEEL.1, STEEL.2),
+            box_body("p", "steel", 3000.0, [0.0, 0.0, 0.0], [4.0 * dx, 4.0 * dx, 2.0 * dx]),
+        )
+    };
+    let bound = domain(&plate("")).stepper().dt_bound;
+    let check = |d: &calor::Domain, what: &str| {
+        let t = d.temperature();
+        let (lo, hi) = t.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        println!("radiation at the extremes, {what}: T in [{lo:.3}, {hi:.3}] K, energy {:.1e}", d.energy_error());
+        assert!(t.iter().all(|x| x.is_finite()) && lo >= 300.0 && hi <= 3000.0, "{what}: [{lo}, {hi}]");
+        assert!(d.energy_error() < 1e-9, "{what}: {}", d.energy_error());
+    };
+    for ratio in [1e3, 1e6] {
+        let mut d = domain(&plate(&format!("integrator = \"implicit\"\ntime_step = {:?}", ratio * bound)));
+        for k in 1..=5 {
+            d.advance_to(k as f64 * ratio * bound).unwrap();
+            check(&d, &format!("backward Euler at {ratio:e} × the bound, step {k}"));
+        }
+    }
+    let t_end = 500.0 * bound;
+    for num in ["integrator = \"crank_nicolson\"\ntime_step = 2.0", "integrator = \"rkl2\"", ""] {
+        let mut d = domain(&plate(num));
+        d.advance_to(t_end).unwrap();
+        check(&d, if num.is_empty() { "explicit" } else { num.lines().next().expect("one line") });
+    }
+    let mut d = domain(&plate(&format!(
+        "integrator = \"implicit\"\ntime_step = {:?}\nradiation_max_iterations = 2",
+        1e3 * bound
+    )));
+    let before = (d.time(), d.temperature());
+    let e = d.advance_to(1e3 * bound).unwrap_err();
+    println!("{e}");
+    assert!(matches!(e, calor::CalorError::RadiationDiverged { iterations: 2, change, .. } if change > 1e-10), "{e}");
+    assert_eq!((d.time(), d.temperature()), before);
+}
+
 fn steady(d: &mut calor::Domain, t_end: f64) {
     d.set_time_step(TimeStep::Fixed(t_end / 20.0)).unwrap();
     d.advance_to(t_end).unwrap();
@@ -1679,6 +1945,9 @@ macro_rules! on_every_backend {
 }
 
 on_every_backend!(
+    radiating_slab_heated_and_cooled,
+    lumped_radiating_sphere,
+    radiation_at_the_extremes,
     v1_slab_second_order_with_mirrored_ghosts,
     ramped_and_switched_heat_flux,
     values_in_time_under_every_integrator,

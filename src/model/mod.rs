@@ -26,8 +26,8 @@ pub(crate) mod contact;
 pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
-pub mod readout;
 mod radiation;
+pub mod readout;
 pub(crate) mod runs;
 mod schedule;
 pub(crate) mod tangential;
@@ -40,8 +40,8 @@ use crate::geometry::Geometry;
 pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
-pub use readout::{PointStencil, Readout, WallForm, WallStencil};
 pub use radiation::Radiating;
+pub use readout::{PointStencil, Readout, WallForm, WallStencil};
 pub use schedule::Schedule;
 
 /// Ratio η/h of the regularisation in the pair weight (η² = 0.01 h², docs/method.md).

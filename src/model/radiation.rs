@@ -16,14 +16,15 @@
 //! Σ_k c_k (T_k + q(T_w*) δ_k/k_k − T_w*) = 0, which [`Radiating::linearise`]
 //! solves per element. There the element receives exactly q(T_w*) A.
 //!
-//! The slope is the larger of the tangent −q' and the secant
-//! h + ε σ (T_sur² + T_w²)(T_sur + T_w): a wall hotter than its surroundings
-//! (the stiff case) gets the tangent, and the implicit integrators' iteration
-//! on T_w* is Newton's; a wall colder than them gets the secant, larger than
-//! the tangent there, and the iteration is a chord method that converges
-//! monotonically (each iterate's error shrinks by (s + q')/(C/Δt + s) < 1 in
-//! a lumped body). The explicit stable step takes the slope as the wall's
-//! conductance, so it shrinks with 4 ε σ T_w³ as a wall heats.
+//! The slope is the tangent −q'(T_w*) = h + σ (4 ε T_w*³ − ε'(T_w*)(T_sur⁴ − T_w*⁴)):
+//! the implicit integrators' iteration on T_w* is then Newton's, and the
+//! explicit stable step takes the wall's true conductance, so it shrinks
+//! with 4 ε σ T_w³ as a wall heats. A linearisation with any other slope
+//! would be exact at T_w* too, but RKL2's stages, which evaluate it away
+//! from T_w*, would then lose their second order. Only an emissivity that
+//! rises steeply with T on a wall colder than its surroundings can make the
+//! tangent vanish or turn negative; the slope is kept at least 10⁻³ of the
+//! secant h + ε σ (T_sur² + T_w²)(T_sur + T_w) there.
 
 use super::{ElementLoad, FluxMap, Readout};
 use crate::scene::{Property, Value, STEFAN_BOLTZMANN};
@@ -69,7 +70,7 @@ impl RadiatingWall {
         let q = a.h * (a.ambient - tw) + eps * STEFAN_BOLTZMANN * (ts4 - tw4);
         let tangent = STEFAN_BOLTZMANN * (4.0 * eps * tw.powi(3) - deps * (ts4 - tw4));
         let secant = eps * STEFAN_BOLTZMANN * (a.surroundings.powi(2) + tw * tw) * (a.surroundings + tw);
-        (q, a.h + tangent.max(secant))
+        (q, a.h + tangent.max(1e-3 * secant))
     }
 }
 
@@ -125,9 +126,9 @@ impl Radiating {
 
     /// Whether some value of the walls varies in time.
     pub(crate) fn varies(&self) -> bool {
-        self.walls.iter().any(|w| {
-            w.surroundings.varies() || w.convection.as_ref().is_some_and(|(h, a)| h.varies() || a.varies())
-        })
+        self.walls
+            .iter()
+            .any(|w| w.surroundings.varies() || w.convection.as_ref().is_some_and(|(h, a)| h.varies() || a.varies()))
     }
 
     /// Linearises every radiating element about its wall temperature under
@@ -223,10 +224,10 @@ mod tests {
         }
     }
 
-    /// The slope is the tangent of q above the surroundings and the secant
-    /// below them, and the linearised load is exact at the wall temperature.
+    /// The slope is the tangent of q, whatever the side of the
+    /// surroundings, table slope included.
     #[test]
-    fn the_slope_is_the_larger_of_tangent_and_secant() {
+    fn the_slope_is_the_tangent() {
         let w = wall(Property::Constant(0.8), 0.0);
         let a = Ambient { h: 0.0, ambient: 0.0, surroundings: 300.0 };
         let s = 0.8 * STEFAN_BOLTZMANN;
@@ -235,7 +236,7 @@ mod tests {
         assert!((slope - 4.0 * s * 1500f64.powi(3)).abs() < 1e-12 * slope);
         let (q, slope) = w.law(100.0, &a);
         let secant = s * (300f64.powi(2) + 1e4) * 400.0;
-        assert!((slope - secant).abs() < 1e-12 * slope && (q - secant * 200.0).abs() < 1e-9 * q);
+        assert!((slope - 4.0 * s * 1e6).abs() < 1e-12 * slope && (q - secant * 200.0).abs() < 1e-9 * q);
         // A central difference of q agrees with the tangent, table slope included.
         let t = Property::Table(crate::scene::TemperatureTable {
             temperature: vec![1000.0, 2000.0],

@@ -96,7 +96,8 @@ mod tests {
 
     #[test]
     fn tables_interpolate_with_their_slopes_and_hold_their_ends() {
-        let p = Property::Table(TemperatureTable { temperature: vec![300.0, 500.0, 1000.0], value: vec![0.2, 0.6, 0.9] });
+        let p =
+            Property::Table(TemperatureTable { temperature: vec![300.0, 500.0, 1000.0], value: vec![0.2, 0.6, 0.9] });
         assert_eq!(p.at(100.0), (0.2, 0.0));
         let (v, s) = p.at(400.0);
         assert!((v - 0.4).abs() < 1e-15 && (s - 0.002).abs() < 1e-15);

@@ -86,7 +86,10 @@ fn property(table: &str, key: &str, p: &Property, check: fn(&str, &str, f64) -> 
             return Err(CalorError::invalid(
                 table,
                 format!("{key}.temperature[{i}]"),
-                format!("{x} K is not above the temperature before it, {} K: temperatures must increase", t.temperature[i - 1]),
+                format!(
+                    "{x} K is not above the temperature before it, {} K: temperatures must increase",
+                    t.temperature[i - 1]
+                ),
             ));
         }
     }
