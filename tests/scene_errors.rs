@@ -215,6 +215,66 @@ fn a_value_in_time_names_the_entry_at_fault() {
 }
 
 #[test]
+fn a_radiating_wall_names_the_key_at_fault() {
+    let rad = |keys: &str| with("type = \"heat_flux\"\nheat_flux = 1.0e4", &format!("type = \"radiation\"\n{keys}"));
+    expect(&rad("emissivity = 1.2\nsurroundings_temperature = 300.0"), &["boundary[0]", "emissivity", "(0, 1]", "1.2"]);
+    expect(&rad("emissivity = 0.0\nsurroundings_temperature = 300.0"), &["boundary[0]", "emissivity", "positive"]);
+    expect(
+        &rad("emissivity = 0.5\nsurroundings_temperature = -3.0"),
+        &["boundary[0]", "surroundings_temperature", "positive"],
+    );
+    expect(&rad("emissivity = 0.5"), &["boundary[0]", "missing field", "surroundings_temperature"]);
+    expect(
+        &rad("emissivity = 0.5\nsurroundings_temperature = 300.0\nheat_transfer_coefficient = 10.0"),
+        &["boundary[0]", "unknown field", "heat_transfer_coefficient"],
+    );
+    // A table in T names its entry.
+    let eps = |t: &str| rad(&format!("emissivity = {t}\nsurroundings_temperature = 300.0"));
+    expect(
+        &eps("{ temperature = [300.0, 300.0], value = [0.5, 0.6] }"),
+        &["boundary[0]", "emissivity.temperature[1]", "increase"],
+    );
+    expect(
+        &eps("{ temperature = [0.0, 300.0], value = [0.5, 0.6] }"),
+        &["boundary[0]", "emissivity.temperature[0]", "positive"],
+    );
+    expect(
+        &eps("{ temperature = [300.0, 900.0], value = [0.5, 1.5] }"),
+        &["boundary[0]", "emissivity.value[1]", "(0, 1]"],
+    );
+    expect(
+        &eps("{ temperature = [300.0], value = [0.5, 0.6] }"),
+        &["boundary[0]", "emissivity.value", "2 values for 1 temperatures"],
+    );
+    expect(
+        &eps("{ temperature = [300.0], values = [0.5] }"),
+        &["boundary[0]", "emissivity", "unknown field", "values"],
+    );
+    expect(&eps("{ time = [0.0], value = [0.5] }"), &["boundary[0]", "emissivity", "unknown field", "time"]);
+    // The surroundings may vary in time, with that table's own checks.
+    expect(
+        &rad("emissivity = 0.5\nsurroundings_temperature = { time = [0.0, 5.0], value = [300.0, 0.0] }"),
+        &["boundary[0]", "surroundings_temperature.value[1]", "positive"],
+    );
+    expect(
+        &with(
+            "type = \"heat_flux\"\nheat_flux = 1.0e4",
+            "type = \"convection_radiation\"\nheat_transfer_coefficient = -1.0\nambient_temperature = 300.0\nemissivity = 0.5\nsurroundings_temperature = 300.0",
+        ),
+        &["boundary[0]", "heat_transfer_coefficient", "≥ 0"],
+    );
+    // The Newton iteration's settings.
+    expect(
+        &BASE.replace("[numerics]", "[numerics]\nradiation_tolerance = 0.5"),
+        &["numerics", "radiation_tolerance", "(0, 0.1]"],
+    );
+    expect(
+        &BASE.replace("[numerics]", "[numerics]\nradiation_max_iterations = 0"),
+        &["numerics", "radiation_max_iterations", "[1, 10000]"],
+    );
+}
+
+#[test]
 fn boundary_parameters_must_match_the_type() {
     expect(&with("heat_flux = 1.0e4", ""), &["boundary[0]", "missing field", "heat_flux"]);
     expect(
@@ -228,7 +288,7 @@ fn boundary_parameters_must_match_the_type() {
         &["boundary[0]", "unknown field", "heat_flux"],
     );
     expect(&with("heat_flux = 1.0e4", "heat_flux = 1.0e4\nregoin = 1"), &["boundary[0]", "unknown field", "regoin"]);
-    expect(&with("type = \"heat_flux\"", "type = \"radiation\""), &["boundary[0]", "unknown variant", "radiation"]);
+    expect(&with("type = \"heat_flux\"", "type = \"radiative\""), &["boundary[0]", "unknown variant", "radiative"]);
     // A value of the wrong type names its key, as everywhere else.
     expect(&with("heat_flux = 1.0e4", "heat_flux = \"hot\""), &["boundary[0]", "`heat_flux`", "invalid type", "hot"]);
     expect(&with("type = \"heat_flux\"", "type = 3"), &["boundary[0]", "`type`", "expected a string"]);
