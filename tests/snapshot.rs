@@ -129,6 +129,63 @@ fn values_in_time_continue_bit_exactly_after_a_rollback_and_a_restart() {
 }
 
 #[test]
+fn radiating_walls_continue_bit_exactly_after_a_rollback_and_a_restart() {
+    // A convective and radiating wall (ε in T, T_sur in time) beside the
+    // heated face, explicit and implicit (its Newton iteration keeps the
+    // step's start in a second backend slot, beside the rollback's): a
+    // rollback and a restart at 700 s end at 2000 s with the straight run's
+    // fields and heat, bit for bit (each step linearises from the state).
+    let dir = tempfile::tempdir().unwrap();
+    let text = scene_text(2000.0, None).replace(
+        "type = \"convection\"\nheat_transfer_coefficient = 300.0\nambient_temperature = 350.0",
+        "type = \"convection_radiation\"\nheat_transfer_coefficient = 30.0\nambient_temperature = 350.0\n\
+         emissivity = { temperature = [300.0, 600.0], value = [0.5, 0.9] }\n\
+         surroundings_temperature = { time = [0.0, 1000.0], value = [300.0, 900.0] }",
+    );
+    let mut kinds = vec![BackendKind::Cpu];
+    if gpu() {
+        kinds.push(BackendKind::Gpu);
+    }
+    for integrator in ["", "integrator = \"implicit\"\ntime_step = 50.0\n"] {
+        let text = text.replace("[numerics]\n", &format!("[numerics]\n{integrator}"));
+        for (kind, p) in kinds.iter().flat_map(|&k| [Precision::F32, Precision::F64].map(|p| (k, p))) {
+            let s = Scene::parse(&text, dir.path()).unwrap();
+            let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            a.advance_to(700.0).unwrap();
+            a.advance_to(2000.0).unwrap();
+            let mut b = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+            b.advance_to(700.0).unwrap();
+            let c = b.checkpoint();
+            b.advance_to(1200.0).unwrap();
+            b.rollback(&c).unwrap();
+            let file = dir.path().join("snap.h5");
+            Snapshot::of(&b).write(&file).unwrap();
+            b.advance_to(2000.0).unwrap();
+            let what = format!("{kind:?} {p} {integrator:?}");
+            assert_eq!(b.temperature(), a.temperature(), "{what}: rolled back: fields differ");
+            assert_eq!(b.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: rolled back: heat in differs");
+            let mut r = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
+            r.advance_to(2000.0).unwrap();
+            assert_eq!(r.temperature(), a.temperature(), "{what}: restarted: fields differ");
+            assert_eq!(r.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: restarted: heat in differs");
+            // The balance: to round-off explicit in f64 (measured 6e-16 on the
+            // CPU, 2e-15 on the GPU); implicit, to the CG residuals of its
+            // solves (2.6e-8 measured in f64; the same scene without
+            // radiation 4.7e-8); f32 4.5e-8.
+            let bound = match (integrator.is_empty(), p) {
+                (true, Precision::F64) => 1e-12,
+                (false, Precision::F64) => 1e-7,
+                (_, Precision::F32) => 1e-6,
+            };
+            assert!(a.energy_error() < bound, "{what}: {}", a.energy_error());
+            // The walls' read-out is the linearisation's own at the end state.
+            let w = a.wall_temperatures("out").unwrap();
+            assert!(w.iter().all(|t| t.is_finite() && *t > 300.0), "{what}: {w:?}");
+        }
+    }
+}
+
+#[test]
 fn restart_in_a_new_process_gives_the_same_result_file() {
     // Three command-line runs to t₂ = 2000 s: straight through; with a
     // snapshot at t₁ = 1500 s (every 1500 s; also an output time of the
