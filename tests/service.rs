@@ -140,6 +140,41 @@ async fn a_heater_in_time_beside_a_coupled_face_steps_tentatively_and_balances()
 }
 
 #[tokio::test(flavor = "multi_thread")]
+async fn a_radiating_wall_beside_a_coupled_face_steps_tentatively_and_balances() {
+    // The slab's x- face radiates to surroundings at 1500 K (ε = 0.9) while
+    // a flow code couples x+: a repeated tentative step gives the same
+    // output bit for bit, the balance holds with the radiative heat in it,
+    // and that heat is what the wall's own law gives: between ε σ
+    // (T_sur⁴ − T_w⁴) A at the walls' start and end temperatures.
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let hot = "[[boundary]]\nname = \"hot\"\nbody = \"wall\"\nfaces = [\"x-\"]\ntype = \"radiation\"\n\
+               emissivity = 0.9\nsurroundings_temperature = 1500.0\n";
+    let scene = slab_scene(0.05, 0.02, 0.02, 0.005).replace("[[probe]]", &format!("{hot}[[probe]]"));
+    let (id, n) = slab(&mut c, &scene).await;
+    let a = c.step(step(&id, 2.0, true, vec![2e4; n])).await.unwrap().into_inner();
+    let b = c.step(step(&id, 2.0, true, vec![2e4; n])).await.unwrap().into_inner();
+    assert_eq!(wall(&a), wall(&b), "a repeated tentative step gives the same output");
+    let e = a.energy.unwrap();
+    let interface = 2e4 * 0.02 * 0.02 * 2.0;
+    assert!((e.interface_heat - interface).abs() < 1e-10 * interface, "{e:?}");
+    assert!(e.step_error < 1e-10 && e.total_error < 1e-10, "{e:?}");
+    // The slab starts at 300 K: over 2 s its x- wall stays far below
+    // 1500 K, so the radiative heat is close to ε σ (1500⁴ − T_w⁴) A 2 s.
+    let sigma = 5.670374419e-8;
+    let (upper, lower) =
+        (0.9 * sigma * (1500f64.powi(4) - 300f64.powi(4)), 0.9 * sigma * (1500f64.powi(4) - 400f64.powi(4)));
+    let radiated = (e.heat_in - interface) / (0.02 * 0.02 * 2.0);
+    println!("radiated {radiated:.1} W/m², between {lower:.1} and {upper:.1}");
+    assert!(radiated < upper && radiated > lower, "{radiated} W/m² not in [{lower}, {upper}]");
+    c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap();
+    let r = c.step(step(&id, 2.0, false, vec![2e4; n])).await.unwrap().into_inner();
+    let e = r.energy.unwrap();
+    assert!(e.step_error < 1e-10 && e.total_error < 1e-10, "{e:?}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
 async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
     let d = dir();
     let daemon = Daemon::start(d.path(), &["--max-particles", "5000"]);
