@@ -83,7 +83,7 @@ enum Command {
         /// Default explicit,implicit; with --time-to-accuracy explicit,rkl2.
         #[arg(long, value_delimiter = ',')]
         integrator: Vec<String>,
-        /// Cases: plain (one material, one flux face), full (every boundary type, two materials, a source), in-time (full with its flux, wall temperature and source tables in time), in-time-convection (and its h and T∞).
+        /// Cases: plain (one material, one flux face), full (every boundary type, two materials, a source), in-time (full with its flux, wall temperature and source tables in time), in-time-convection (and its h and T∞), radiation (full with its convective face radiating too).
         #[arg(long, value_delimiter = ',', default_value = "plain,full")]
         case: Vec<String>,
         /// Target seconds of timing per configuration.

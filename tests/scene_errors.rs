@@ -442,3 +442,17 @@ fn the_memory_estimate_bounds_what_the_build_holds() {
         }
     }
 }
+
+#[test]
+fn every_example_scene_parses_and_validates() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            calor::Scene::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 5, "{seen} scenes in {}", dir.display());
+}

@@ -64,7 +64,7 @@ pub struct BenchConfig {
     /// Integrators (implicit = backward Euler at 100× the explicit bound;
     /// RKL2 at the stable step of `max_stages` stages).
     pub integrators: Vec<IntegratorKind>,
-    /// Cases: `plain`, `full`.
+    /// Cases: `plain`, `full`, `in-time`, `in-time-convection`, `radiation`.
     pub cases: Vec<&'static str>,
     /// Target time per configuration \[s\].
     pub seconds: f64,
@@ -81,6 +81,14 @@ pub fn cube_scene(n: usize, case: &str) -> String {
     match case {
         "plain" => format!(
             "{head}[[body]]\nname = \"a\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\nshape = {{ type = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 1.0] }}\n{flux}"
+        ),
+        // The full case with its convective face radiating too
+        // (`convection_radiation`, ε = 0.8 to surroundings at 1200 K): every
+        // step linearises that face about the state (`model::radiation`).
+        "radiation" => cube_scene(n, "full").replace(
+            "type = \"convection\"\nheat_transfer_coefficient = 500.0\nambient_temperature = 900.0\n",
+            "type = \"convection_radiation\"\nheat_transfer_coefficient = 500.0\nambient_temperature = 900.0\n\
+             emissivity = 0.8\nsurroundings_temperature = 1200.0\n",
         ),
         "in-time" | "in-time-convection" => {
             // The full case with its values linear tables in time, so that

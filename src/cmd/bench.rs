@@ -277,7 +277,10 @@ pub fn throughput(
             "full" => Ok("full"),
             "in-time" => Ok("in-time"),
             "in-time-convection" => Ok("in-time-convection"),
-            other => Err(anyhow::anyhow!("--case: `{other}` is not plain, full, in-time or in-time-convection")),
+            "radiation" => Ok("radiation"),
+            other => {
+                Err(anyhow::anyhow!("--case: `{other}` is not plain, full, in-time, in-time-convection or radiation"))
+            }
         })
         .collect::<Result<Vec<_>>>()?;
     if let Some(bad) = sizes.iter().find(|&&n| !(64.0..=1e9).contains(&n)) {
