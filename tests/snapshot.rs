@@ -5,6 +5,7 @@
 mod common;
 use common::*;
 
+use std::path::Path;
 use std::process::Command;
 
 use calor::scene::{BackendKind, Precision};
@@ -84,6 +85,34 @@ fn scene_in_time(convection: bool) -> String {
     )
 }
 
+/// Runs `text` on `kind` in `p` to 2000 s three ways: straight through;
+/// with a checkpoint at 700 s, an advance to 1200 s and a rollback; and
+/// restarted from a snapshot written at 700 s after that rollback. Asserts
+/// the three end with the same fields and heat, bit for bit, and the same
+/// steps; returns the straight run.
+fn continues_bit_exactly(text: &str, dir: &Path, kind: BackendKind, p: Precision, what: &str) -> Domain {
+    let s = Scene::parse(text, dir).unwrap();
+    let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+    a.advance_to(700.0).unwrap();
+    a.advance_to(2000.0).unwrap();
+    let mut b = Domain::new(s, Some(kind), Some(p)).unwrap();
+    b.advance_to(700.0).unwrap();
+    let c = b.checkpoint();
+    b.advance_to(1200.0).unwrap();
+    b.rollback(&c).unwrap();
+    let file = dir.join("snap.h5");
+    Snapshot::of(&b).write(&file).unwrap();
+    b.advance_to(2000.0).unwrap();
+    assert_eq!(b.temperature(), a.temperature(), "{what}: rolled back: fields differ");
+    assert_eq!(b.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: rolled back: heat in differs");
+    let mut r = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
+    r.advance_to(2000.0).unwrap();
+    assert_eq!(r.temperature(), a.temperature(), "{what}: restarted: fields differ");
+    assert_eq!(r.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: restarted: heat in differs");
+    assert_eq!((r.steps(), b.steps()), (a.steps(), a.steps()), "{what}");
+    a
+}
+
 #[test]
 fn values_in_time_continue_bit_exactly_after_a_rollback_and_a_restart() {
     // A checkpoint at 700 s, an advance across three breakpoints, a rollback,
@@ -103,25 +132,7 @@ fn values_in_time_continue_bit_exactly_after_a_rollback_and_a_restart() {
         .flat_map(|t| kinds.iter().flat_map(move |&k| [Precision::F32, Precision::F64].map(|p| (t, k, p))))
     {
         {
-            let s = Scene::parse(text, dir.path()).unwrap();
-            let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
-            a.advance_to(700.0).unwrap();
-            a.advance_to(2000.0).unwrap();
-            let mut b = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
-            b.advance_to(700.0).unwrap();
-            let c = b.checkpoint();
-            b.advance_to(1200.0).unwrap();
-            b.rollback(&c).unwrap();
-            let file = dir.path().join("snap.h5");
-            Snapshot::of(&b).write(&file).unwrap();
-            b.advance_to(2000.0).unwrap();
-            assert_eq!(b.temperature(), a.temperature(), "{kind:?} {p}: rolled back: fields differ");
-            assert_eq!(b.heat_in().to_bits(), a.heat_in().to_bits(), "{kind:?} {p}: rolled back: heat in differs");
-            let mut r = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
-            r.advance_to(2000.0).unwrap();
-            assert_eq!(r.temperature(), a.temperature(), "{kind:?} {p}: restarted: fields differ");
-            assert_eq!(r.heat_in().to_bits(), a.heat_in().to_bits(), "{kind:?} {p}: restarted: heat in differs");
-            assert_eq!((r.steps(), b.steps()), (a.steps(), a.steps()));
+            let a = continues_bit_exactly(text, dir.path(), kind, p, &format!("{kind:?} {p}"));
             // The tables' heat, q A and the source's, entered: the balance holds.
             assert!(a.energy_error() < if p == Precision::F64 { 1e-12 } else { 1e-6 }, "{}", a.energy_error());
         }
@@ -149,25 +160,8 @@ fn radiating_walls_continue_bit_exactly_after_a_rollback_and_a_restart() {
     for integrator in ["", "integrator = \"implicit\"\ntime_step = 50.0\n"] {
         let text = text.replace("[numerics]\n", &format!("[numerics]\n{integrator}"));
         for (kind, p) in kinds.iter().flat_map(|&k| [Precision::F32, Precision::F64].map(|p| (k, p))) {
-            let s = Scene::parse(&text, dir.path()).unwrap();
-            let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
-            a.advance_to(700.0).unwrap();
-            a.advance_to(2000.0).unwrap();
-            let mut b = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
-            b.advance_to(700.0).unwrap();
-            let c = b.checkpoint();
-            b.advance_to(1200.0).unwrap();
-            b.rollback(&c).unwrap();
-            let file = dir.path().join("snap.h5");
-            Snapshot::of(&b).write(&file).unwrap();
-            b.advance_to(2000.0).unwrap();
             let what = format!("{kind:?} {p} {integrator:?}");
-            assert_eq!(b.temperature(), a.temperature(), "{what}: rolled back: fields differ");
-            assert_eq!(b.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: rolled back: heat in differs");
-            let mut r = Snapshot::read(&file).unwrap().restore(Some(kind), Some(p)).unwrap();
-            r.advance_to(2000.0).unwrap();
-            assert_eq!(r.temperature(), a.temperature(), "{what}: restarted: fields differ");
-            assert_eq!(r.heat_in().to_bits(), a.heat_in().to_bits(), "{what}: restarted: heat in differs");
+            let mut a = continues_bit_exactly(&text, dir.path(), kind, p, &what);
             // The balance: to round-off explicit in f64 (measured 6e-16 on the
             // CPU, 2e-15 on the GPU); implicit, to the CG residuals of its
             // solves (2.6e-8 measured in f64; the same scene without

@@ -4,6 +4,7 @@
 //! particles on the device"). The data types it fills are in the parent
 //! module; each stage is one of its sibling modules.
 
+use super::radiation::WallSpec;
 use super::schedule::Scheduled;
 use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
@@ -162,8 +163,12 @@ impl Model {
                 .filter_map(|(k, b)| {
                     let (r, convection) = b.condition.radiation()?;
                     let elements = geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
-                    let convection = convection.map(|(h, a)| (h.clone(), a.clone()));
-                    Some((r.emissivity.clone(), r.surroundings_temperature.clone(), convection, elements))
+                    Some(WallSpec {
+                        emissivity: r.emissivity.clone(),
+                        surroundings: r.surroundings_temperature.clone(),
+                        convection: convection.map(|(h, a)| (h.clone(), a.clone())),
+                        elements,
+                    })
                 })
                 .collect(),
             &flux_map,

@@ -45,6 +45,16 @@ pub(crate) struct RadiatingWall {
     slots: Vec<u32>,
 }
 
+/// What a radiating boundary declares: ε(T_w), T_sur(t), the (h, T∞) of a
+/// `convection_radiation` wall, and its surface elements.
+#[derive(Debug, Clone)]
+pub(crate) struct WallSpec {
+    pub emissivity: Property,
+    pub surroundings: Value,
+    pub convection: Option<(Value, Value)>,
+    pub elements: Vec<u32>,
+}
+
 /// The radiating walls of a model (empty for a scene without radiation).
 #[derive(Debug, Clone, Default)]
 pub struct Radiating {
@@ -80,19 +90,20 @@ impl Radiating {
         self.walls.is_empty()
     }
 
-    /// The radiating walls: (emissivity, T_sur, convection, elements) per
-    /// boundary, spread by `map`.
-    pub(crate) fn new(walls: Vec<(Property, Value, Option<(Value, Value)>, Vec<u32>)>, map: &FluxMap) -> Radiating {
+    /// The radiating walls, one per boundary, spread by `map`.
+    pub(crate) fn new(walls: Vec<WallSpec>, map: &FluxMap) -> Radiating {
         let mut particles: Vec<u32> = walls
             .iter()
-            .flat_map(|w| w.3.iter().flat_map(|&e| map.particle[map.ptr[e as usize]..map.ptr[e as usize + 1]].iter()))
+            .flat_map(|w| {
+                w.elements.iter().flat_map(|&e| map.particle[map.ptr[e as usize]..map.ptr[e as usize + 1]].iter())
+            })
             .copied()
             .collect();
         particles.sort_unstable();
         particles.dedup();
         let walls = walls
             .into_iter()
-            .map(|(emissivity, surroundings, convection, elements)| {
+            .map(|WallSpec { emissivity, surroundings, convection, elements }| {
                 let slots = elements
                     .iter()
                     .flat_map(|&e| map.particle[map.ptr[e as usize]..map.ptr[e as usize + 1]].iter())
@@ -218,7 +229,7 @@ mod tests {
         RadiatingWall {
             emissivity: eps,
             surroundings: Value::Constant(300.0),
-            convection: (h > 0.0).then(|| (Value::Constant(h), Value::Constant(400.0))),
+            convection: (h > 0.0).then_some((Value::Constant(h), Value::Constant(400.0))),
             elements: vec![],
             slots: vec![],
         }

@@ -35,26 +35,12 @@ pub enum Property {
 /// own refusals (a missing or unknown key, a wrong type) keep their key.
 impl<'de> Deserialize<'de> for Property {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> serde::de::Visitor<'de> for V {
-            type Value = Property;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number, or a table { temperature = [T, …], value = [v, …] }")
-            }
-            fn visit_f64<E>(self, v: f64) -> Result<Property, E> {
-                Ok(Property::Constant(v))
-            }
-            fn visit_i64<E>(self, v: i64) -> Result<Property, E> {
-                Ok(Property::Constant(v as f64))
-            }
-            fn visit_u64<E>(self, v: u64) -> Result<Property, E> {
-                Ok(Property::Constant(v as f64))
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Property, A::Error> {
-                TemperatureTable::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Property::Table)
-            }
-        }
-        d.deserialize_any(V)
+        super::schedule::number_or_table(
+            d,
+            "a number, or a table { temperature = [T, …], value = [v, …] }",
+            Property::Constant,
+            Property::Table,
+        )
     }
 }
 

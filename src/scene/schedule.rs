@@ -51,27 +51,48 @@ pub enum Value {
 /// refusals (a missing or unknown key, a wrong type) keep their key.
 impl<'de> Deserialize<'de> for Value {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> serde::de::Visitor<'de> for V {
-            type Value = Value;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number, or a table { time = [t, …], value = [v, …] }")
-            }
-            fn visit_f64<E>(self, v: f64) -> Result<Value, E> {
-                Ok(Value::Constant(v))
-            }
-            fn visit_i64<E>(self, v: i64) -> Result<Value, E> {
-                Ok(Value::Constant(v as f64))
-            }
-            fn visit_u64<E>(self, v: u64) -> Result<Value, E> {
-                Ok(Value::Constant(v as f64))
-            }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Value, A::Error> {
-                TimeTable::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Value::Table)
-            }
-        }
-        d.deserialize_any(V)
+        number_or_table(d, "a number, or a table { time = [t, …], value = [v, …] }", Value::Constant, Value::Table)
     }
+}
+
+/// Reads a number as `constant(v)` and a table as `T` made into the result
+/// by `table`: the one reading of the scene's values written as a number
+/// or a table ([`Value`], [`super::Property`]). The table's own refusals
+/// keep their key; anything else is refused as not `expecting`.
+pub(super) fn number_or_table<'de, D, T, R>(
+    d: D,
+    expecting: &'static str,
+    constant: fn(f64) -> R,
+    table: fn(T) -> R,
+) -> Result<R, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct V<T, R> {
+        expecting: &'static str,
+        constant: fn(f64) -> R,
+        table: fn(T) -> R,
+    }
+    impl<'de, T: Deserialize<'de>, R> serde::de::Visitor<'de> for V<T, R> {
+        type Value = R;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(self.expecting)
+        }
+        fn visit_f64<E>(self, v: f64) -> Result<R, E> {
+            Ok((self.constant)(v))
+        }
+        fn visit_i64<E>(self, v: i64) -> Result<R, E> {
+            Ok((self.constant)(v as f64))
+        }
+        fn visit_u64<E>(self, v: u64) -> Result<R, E> {
+            Ok((self.constant)(v as f64))
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<R, A::Error> {
+            T::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(self.table)
+        }
+    }
+    d.deserialize_any(V { expecting, constant, table })
 }
 
 impl TimeTable {

@@ -28,38 +28,71 @@ fn non_negative(table: &str, key: &str, v: f64) -> Result<f64> {
     }
 }
 
+/// The axis of a table: its key (`time`, `temperature`), unit, what its
+/// entries must be, and the word for one that is not above the last.
+struct Axis {
+    key: &'static str,
+    unit: &'static str,
+    check: fn(&str, &str, f64) -> Result<f64>,
+    after: &'static str,
+}
+
+/// A table's breakpoints `x` along `axis` and its `values`: at least one,
+/// one value per breakpoint, the breakpoints passing the axis's check and
+/// strictly increasing, each value passing `check`; every refusal names its
+/// entry (`heat_flux.time[2]`, `emissivity.value[1]`).
+fn breakpoints(
+    table: &str,
+    key: &str,
+    axis: &Axis,
+    x: &[f64],
+    values: &[f64],
+    check: fn(&str, &str, f64) -> Result<f64>,
+) -> Result<()> {
+    let a = axis.key;
+    if x.is_empty() {
+        return Err(CalorError::invalid(table, format!("{key}.{a}"), format!("must hold at least one {a}")));
+    }
+    if values.len() != x.len() {
+        return Err(CalorError::invalid(
+            table,
+            format!("{key}.value"),
+            format!("holds {} values for {} {a}s", values.len(), x.len()),
+        ));
+    }
+    for (i, &xi) in x.iter().enumerate() {
+        (axis.check)(table, &format!("{key}.{a}[{i}]"), xi)?;
+        if i > 0 && xi <= x[i - 1] {
+            return Err(CalorError::invalid(
+                table,
+                format!("{key}.{a}[{i}]"),
+                format!(
+                    "{xi} {u} is not {} the {a} before it, {} {u}: {a}s must increase",
+                    axis.after,
+                    x[i - 1],
+                    u = axis.unit
+                ),
+            ));
+        }
+    }
+    for (i, &v) in values.iter().enumerate() {
+        check(table, &format!("{key}.value[{i}]"), v)?;
+    }
+    Ok(())
+}
+
 /// A number or a table in time ([`Value`]): a number passes `check`; a
 /// table has as many values as times, at least one, its times finite, ≥ 0
 /// and strictly increasing, and each value passes `check` (the key then
 /// names the entry, `heat_flux.value[2]`).
 fn value(table: &str, key: &str, v: &Value, check: fn(&str, &str, f64) -> Result<f64>) -> Result<()> {
-    let Value::Table(t) = v else {
-        return check(table, key, v.at(0.0)).map(drop);
-    };
-    if t.time.is_empty() {
-        return Err(CalorError::invalid(table, format!("{key}.time"), "must hold at least one time"));
-    }
-    if t.value.len() != t.time.len() {
-        return Err(CalorError::invalid(
-            table,
-            format!("{key}.value"),
-            format!("holds {} values for {} times", t.value.len(), t.time.len()),
-        ));
-    }
-    for (i, &time) in t.time.iter().enumerate() {
-        non_negative(table, &format!("{key}.time[{i}]"), time)?;
-        if i > 0 && time <= t.time[i - 1] {
-            return Err(CalorError::invalid(
-                table,
-                format!("{key}.time[{i}]"),
-                format!("{time} s is not after the time before it, {} s: times must increase", t.time[i - 1]),
-            ));
+    match v {
+        Value::Constant(c) => check(table, key, *c).map(drop),
+        Value::Table(t) => {
+            let axis = Axis { key: "time", unit: "s", check: non_negative, after: "after" };
+            breakpoints(table, key, &axis, &t.time, &t.value, check)
         }
     }
-    for (i, &x) in t.value.iter().enumerate() {
-        check(table, &format!("{key}.value[{i}]"), x)?;
-    }
-    Ok(())
 }
 
 /// A number or a table in temperature ([`Property`]): a number passes
@@ -67,36 +100,13 @@ fn value(table: &str, key: &str, v: &Value, check: fn(&str, &str, f64) -> Result
 /// temperatures finite, > 0 and strictly increasing, and each value passes
 /// `check` (the key then names the entry, `emissivity.value[1]`).
 fn property(table: &str, key: &str, p: &Property, check: fn(&str, &str, f64) -> Result<f64>) -> Result<()> {
-    let Property::Table(t) = p else {
-        return check(table, key, p.at(0.0).0).map(drop);
-    };
-    if t.temperature.is_empty() {
-        return Err(CalorError::invalid(table, format!("{key}.temperature"), "must hold at least one temperature"));
-    }
-    if t.value.len() != t.temperature.len() {
-        return Err(CalorError::invalid(
-            table,
-            format!("{key}.value"),
-            format!("holds {} values for {} temperatures", t.value.len(), t.temperature.len()),
-        ));
-    }
-    for (i, &x) in t.temperature.iter().enumerate() {
-        positive(table, &format!("{key}.temperature[{i}]"), x)?;
-        if i > 0 && x <= t.temperature[i - 1] {
-            return Err(CalorError::invalid(
-                table,
-                format!("{key}.temperature[{i}]"),
-                format!(
-                    "{x} K is not above the temperature before it, {} K: temperatures must increase",
-                    t.temperature[i - 1]
-                ),
-            ));
+    match p {
+        Property::Constant(c) => check(table, key, *c).map(drop),
+        Property::Table(t) => {
+            let axis = Axis { key: "temperature", unit: "K", check: positive, after: "above" };
+            breakpoints(table, key, &axis, &t.temperature, &t.value, check)
         }
     }
-    for (i, &x) in t.value.iter().enumerate() {
-        check(table, &format!("{key}.value[{i}]"), x)?;
-    }
-    Ok(())
 }
 
 /// An emissivity in (0, 1].
