@@ -10,7 +10,7 @@ use crate::geometry::Geometry;
 pub use crate::integrator::Clock;
 use crate::integrator::Stepper;
 use crate::model::readout::WallCondition;
-use crate::model::{ElementLoad, Model, PointStencil, Readout, WallForm, WallStencil};
+use crate::model::{ElementLoad, FoldedLoad, Model, PointStencil, Readout, WallForm, WallStencil};
 use crate::scene::{BackendKind, IntegratorKind, Precision, Scene, Setup};
 
 /// A probe's points and their stencils.
@@ -103,6 +103,11 @@ pub struct Domain {
     /// The wall temperatures T_w* the radiating elements are linearised
     /// about now \[K\].
     radiation_walls: Vec<f64>,
+    /// With radiation: the folded load without the radiating walls
+    /// (`Model::fold_without_radiation`), the explicit bound of its
+    /// diagonal \[s\], and the load on the backend (that base with the
+    /// walls' rows, `Model::fold_radiating_rows`).
+    radiation_fold: Option<(FoldedLoad, f64, FoldedLoad)>,
     /// Looked at by every advance (see [`Domain::set_cancel`]).
     cancel: Cancel,
 }
@@ -212,6 +217,7 @@ impl Domain {
             power_base,
             radiation_readout,
             radiation_walls: Vec::new(),
+            radiation_fold: None,
             cancel: Cancel::default(),
         })
     }
@@ -404,14 +410,19 @@ impl Domain {
                 // The stable step at the state now, then the step it allows
                 // (one substep of a step the integrator would split).
                 self.linearise(&start, (now, now));
-                self.upload_loads();
+                self.upload_radiation();
                 let first = self.stepper.step_end_times(now, stop).next().unwrap_or(stop);
                 let sub = self.stepper.substeps(first - now);
                 let end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
                 if varies {
-                    self.model.schedule.apply(now, end, &mut self.model.loads);
                     self.linearise(&start, (now, end));
-                    self.upload_loads();
+                    if self.model.schedule.is_empty() {
+                        self.upload_radiation();
+                    } else {
+                        // The other tabled loads change the base.
+                        self.model.schedule.apply(now, end, &mut self.model.loads);
+                        self.upload_loads();
+                    }
                 }
                 match self.stepper.kind {
                     IntegratorKind::Explicit | IntegratorKind::Rkl2 => {
@@ -469,7 +480,7 @@ impl Domain {
                 let e = CalorError::RadiationDiverged { iterations: iteration, change, tolerance: tol, time: now };
                 return fail(self, st, e);
             }
-            self.upload_loads();
+            self.upload_radiation();
             self.backend.restore_checkpoint(backend::Slot::Step);
         }
         unreachable!("the last iteration returns")
@@ -756,11 +767,42 @@ impl Domain {
     }
 
     /// Sends the model's loads to the backend and updates the stable step.
+    /// With radiating walls the load is their base and their rows
+    /// (`Domain::upload_radiation` then sends the rows alone).
     fn upload_loads(&mut self) {
-        let load = self.model.fold();
+        if self.model.radiation.is_empty() {
+            let load = self.model.fold();
+            self.backend.set_load(&load);
+            self.stepper.dt_bound = self.model.stable_dt(&load.diagonal);
+            self.power_base = Self::power_base(&self.model);
+            return;
+        }
+        let base = self.model.fold_without_radiation();
+        let bound = self.model.stable_dt(&base.diagonal);
+        let mut load = base.clone();
+        self.model.fold_radiating_rows(&base, &mut load);
         self.backend.set_load(&load);
-        self.stepper.dt_bound = self.model.stable_dt(&load.diagonal);
-        self.power_base = Self::power_base(&self.model);
+        self.radiation_fold = Some((base, bound, load));
+        self.radiation_bound();
+    }
+
+    /// Sends the radiating walls' rows of the load after they were
+    /// linearised again, the rest of the load as the last
+    /// [`Domain::upload_loads`] folded it, and updates the stable step.
+    fn upload_radiation(&mut self) {
+        let Some((base, _, load)) = &mut self.radiation_fold else { return self.upload_loads() };
+        self.model.fold_radiating_rows(base, load);
+        self.backend.set_load_rows(load, &self.model.radiation.particles);
+        self.radiation_bound();
+    }
+
+    /// The explicit bound with radiating walls: the least of the base's
+    /// (whose rows' rates are at most the loaded ones) and the walls' rows'.
+    fn radiation_bound(&mut self) {
+        if let Some((_, bound, load)) = &self.radiation_fold {
+            self.stepper.dt_bound =
+                bound.min(self.model.stable_dt_rows(&load.diagonal, &self.model.radiation.particles));
+        }
     }
 
     /// The base of [`Domain::upload_scheduled`]'s power: the folded power

@@ -286,6 +286,19 @@ impl<R: Real> Backend for CpuBackend<R> {
         self.diagonal.clone_from(&load.diagonal);
     }
 
+    fn set_load_rows(&mut self, load: &FoldedLoad, rows: &[u32]) {
+        for &i in rows {
+            let i = i as usize;
+            self.sink[i] = R::from_f64(load.sink[i]);
+            self.power[i] = R::from_f64(load.power[i]);
+            self.diagonal[i] = load.diagonal[i];
+        }
+        self.has_sink = self.sink.iter().any(|s| s.to_f64() != 0.0);
+        // The whole ordered sum again, as `set_power` takes it: the same
+        // bits whichever way the rows arrived.
+        self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
+    }
+
     fn set_power(&mut self, power: &[f64]) {
         self.power = conv(power);
         self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());

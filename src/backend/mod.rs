@@ -124,6 +124,14 @@ pub trait Backend: Send {
     fn precision(&self) -> Precision;
     /// Replaces the load (see [`crate::model::FoldedLoad`]).
     fn set_load(&mut self, load: &FoldedLoad);
+    /// Replaces rows `rows` of the load with `load`'s, a whole load whose
+    /// other rows are those of the last [`Backend::set_load`] (the walls
+    /// that radiate, linearised again each step, `model::radiation`). By
+    /// default the whole load is sent again.
+    fn set_load_rows(&mut self, load: &FoldedLoad, rows: &[u32]) {
+        let _ = rows;
+        self.set_load(load);
+    }
     /// Replaces the power p only, the sink and the diagonal staying as the
     /// last [`Backend::set_load`] left them (values in time that change no
     /// sink, `model::schedule`) \[W\].

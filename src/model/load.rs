@@ -43,6 +43,43 @@ impl Model {
         self.fold_of(&loads, &zero).power
     }
 
+    /// The folded load without the radiating walls' loads: the base the
+    /// rows of [`Model::fold_radiating_rows`] add to.
+    pub(crate) fn fold_without_radiation(&self) -> FoldedLoad {
+        let mut loads = self.loads.clone();
+        self.radiation.clear(&mut loads);
+        self.fold_of(&loads, &self.schedule)
+    }
+
+    /// Sets the rows of the radiating walls' particles in `out` to `base`'s
+    /// ([`Model::fold_without_radiation`]) plus the walls' current
+    /// convective loads, as [`Model::fold`] folds them (to rounding: the
+    /// same terms summed in another order); the other rows are left as
+    /// they are. Only the walls' rows change when they are linearised
+    /// again, so a step folds O(surface) rather than O(N).
+    pub(crate) fn fold_radiating_rows(&self, base: &FoldedLoad, out: &mut FoldedLoad) {
+        for &i in &self.radiation.particles {
+            let i = i as usize;
+            out.sink[i] = base.sink[i];
+            out.power[i] = base.power[i];
+            out.diagonal[i] = base.diagonal[i];
+        }
+        let m = &self.flux_map;
+        let mut any = false;
+        for e in self.radiation.elements() {
+            let super::ElementLoad::Robin(h, t) = self.loads[e] else { continue };
+            for k in m.ptr[e]..m.ptr[e + 1] {
+                let i = m.particle[k] as usize;
+                let d = super::robin_share(h, m.depth[k], self.conductivity[i]) * m.area[k];
+                out.sink[i] += d;
+                out.power[i] += d * (t - self.theta_origin);
+                out.diagonal[i] += d;
+                any |= d != 0.0;
+            }
+        }
+        out.has_sink = base.has_sink || any;
+    }
+
     fn fold_of(&self, loads: &[super::ElementLoad], schedule: &super::Schedule) -> FoldedLoad {
         let (f, robin) = self.load_of(loads, schedule);
         let theta_origin = self.theta_origin;
@@ -109,5 +146,43 @@ mod tests {
         assert_eq!(m.thermal_energy(&[128.0]), 2.0 * m.material_capacity[0]);
         let inv = super::jacobi_inverse(&m.capacity, &fl.diagonal, 0.5);
         assert!((inv[0] * (m.capacity[0] + 0.5 * fl.diagonal[0]) - 1.0).abs() < 1e-15);
+    }
+
+    /// The radiating walls' rows on their base are the whole fold: a
+    /// convective and radiating face beside a convective one that shares
+    /// its edge particles, a held face and a flux.
+    #[test]
+    fn the_radiating_rows_on_their_base_are_the_whole_fold() {
+        let text = "[numerics]\nspacing = 0.05\n[[material]]\nname='m'\ndensity=1000.0\nspecific_heat=500.0\nconductivity=20.0\n\
+             [[body]]\nname='b'\nmaterial='m'\ninitial_temperature=900.0\nshape = { type = 'box', min = [0.0, 0.0, 0.0], max = [0.3, 0.2, 0.2] }\n\
+             [[boundary]]\nname='r'\nbody='b'\nfaces=['x-']\ntype='convection_radiation'\nheat_transfer_coefficient=40.0\nambient_temperature=300.0\nemissivity=0.7\nsurroundings_temperature=400.0\n\
+             [[boundary]]\nname='c'\nbody='b'\nfaces=['y-']\ntype='convection'\nheat_transfer_coefficient=300.0\nambient_temperature=800.0\n\
+             [[boundary]]\nname='q'\nbody='b'\nfaces=['x+']\ntype='heat_flux'\nheat_flux=1.0e4\n\
+             [[boundary]]\nname='t'\nbody='b'\nfaces=['z+']\ntype='temperature'\ntemperature=300.0\n";
+        let s = Scene::parse(text, std::path::Path::new(".")).unwrap();
+        let g = Geometry::build(&s.setup()).unwrap();
+        let m = super::Model::build(&s.setup(), &g).unwrap();
+        assert!(!m.radiation.is_empty());
+        let whole = m.fold();
+        let base = m.fold_without_radiation();
+        let mut rows = base.clone();
+        m.fold_radiating_rows(&base, &mut rows);
+        assert_eq!(rows.has_sink, whole.has_sink);
+        for (name, a, b) in [
+            ("sink", &rows.sink, &whole.sink),
+            ("power", &rows.power, &whole.power),
+            ("diagonal", &rows.diagonal, &whole.diagonal),
+        ] {
+            let scale = b.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(worst <= 1e-13 * scale, "{name}: {worst} of {scale}");
+        }
+        // Away from the radiating walls' particles the base is the fold, bit for bit.
+        let off: Vec<usize> =
+            (0..m.len()).filter(|i| m.radiation.particles.binary_search(&(*i as u32)).is_err()).collect();
+        assert!(off.iter().all(|&i| rows.power[i] == whole.power[i] && rows.sink[i] == whole.sink[i]));
+        let bound = m.stable_dt(&base.diagonal).min(m.stable_dt_rows(&rows.diagonal, &m.radiation.particles));
+        let exact = m.stable_dt(&whole.diagonal);
+        assert!((bound - exact).abs() <= 1e-13 * exact, "{bound} vs {exact}");
     }
 }

@@ -148,6 +148,14 @@ pub enum ElementLoad {
     Held(f64),
 }
 
+/// The coefficient [W/(m² K)] with which a convective load h [W/(m² K)]
+/// reaches a particle at depth δ \[m\] of conductivity k [W/(m K)] below its
+/// element: h/(1 + h δ/k), the film and the conduction from the particle
+/// to the wall in series.
+pub(crate) fn robin_share(h: f64, depth: f64, k: f64) -> f64 {
+    h / (1.0 + h * depth / k)
+}
+
 /// How each element's load reaches particles: per element, the particles
 /// with their share of its area \[m²\] and their depth below its surface point \[m\].
 #[derive(Debug, Clone, Default)]
@@ -345,7 +353,7 @@ impl Model {
                     ElementLoad::None | ElementLoad::Held(_) => {}
                     ElementLoad::Flux(q) => m.add_flux(k, q, &mut f),
                     ElementLoad::Robin(h, t) => {
-                        let he = h / (1.0 + h * m.depth[k] / self.conductivity[i]);
+                        let he = robin_share(h, m.depth[k], self.conductivity[i]);
                         f[i] += he * m.area[k] * t;
                         d[i] += he * m.area[k];
                     }
@@ -359,6 +367,19 @@ impl Model {
         }
         schedule.add_power(&mut f);
         (f, d)
+    }
+
+    /// [`Model::stable_dt`] over the rows `rows` only \[s\].
+    pub(crate) fn stable_dt_rows(&self, diagonal: &[f64], rows: &[u32]) -> f64 {
+        let lam = rows
+            .iter()
+            .map(|&i| (diagonal[i as usize].abs() + self.op.offdiag_abs[i as usize]) / self.capacity[i as usize])
+            .fold(0.0, f64::max);
+        if lam > 0.0 {
+            2.0 / lam
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// The per-particle Gershgorin bound of forward Euler \[s\]:

@@ -115,6 +115,17 @@ impl Radiating {
         Radiating { walls, particles }
     }
 
+    /// The radiating walls' elements, wall by wall.
+    pub(crate) fn elements(&self) -> impl Iterator<Item = usize> + '_ {
+        self.walls.iter().flat_map(|w| w.elements.iter().map(|&e| e as usize))
+    }
+
+    /// Sets the radiating walls' loads in `loads` to none (see
+    /// [`super::Model::fold_without_radiation`]).
+    pub(crate) fn clear(&self, loads: &mut [ElementLoad]) {
+        self.elements().for_each(|e| loads[e] = ElementLoad::None);
+    }
+
     /// One row per particle of [`Radiating::particles`], weight 1: their θ.
     pub(crate) fn readout(&self) -> Readout {
         let rows: Vec<super::readout::Weights> = self.particles.iter().map(|&p| vec![(p, 1.0)]).collect();
