@@ -84,6 +84,8 @@ pub(crate) struct CpuBackend<R: Real> {
     hi: Vec<R>,
     lo: Vec<R>,
     rate: Vec<R>,
+    /// The spare low half of the state, which each explicit step writes whole.
+    spare: Vec<R>,
     readouts: Vec<Readout>,
     checkpoint: [Option<(Vec<R>, Vec<R>)>; 2],
 }
@@ -121,6 +123,7 @@ impl<R: Real> CpuBackend<R> {
             power_rate: None,
             diagonal: vec![0.0; n],
             rate: vec![R::default(); n],
+            spare: vec![R::default(); n],
             readouts: Vec::new(),
             checkpoint: [None, None],
         };
@@ -293,7 +296,9 @@ impl<R: Real> Backend for CpuBackend<R> {
             self.power[i] = R::from_f64(load.power[i]);
             self.diagonal[i] = load.diagonal[i];
         }
-        self.has_sink = self.sink.iter().any(|s| s.to_f64() != 0.0);
+        // A loaded row answers at once; else the whole sink, as `set_load`.
+        self.has_sink =
+            rows.iter().any(|&i| self.sink[i as usize].to_f64() != 0.0) || self.sink.iter().any(|s| s.to_f64() != 0.0);
         // The whole ordered sum again, as `set_power` takes it: the same
         // bits whichever way the rows arrived.
         self.power_sum = ordered_sum(self.power.len(), |i| self.power[i].to_f64());
@@ -318,10 +323,11 @@ impl<R: Real> Backend for CpuBackend<R> {
         // update, into the spare state; the arithmetic of compute_rate and
         // add_increment, so the same bits.
         let mut new_hi = std::mem::take(&mut self.rate);
-        let mut new_lo = vec![R::default(); self.hi.len()];
+        let mut new_lo = std::mem::take(&mut self.spare);
         for _ in 0..n {
             if let Err(e) = cancel.check() {
                 self.rate = new_hi;
+                self.spare = new_lo;
                 return Err(e);
             }
             heat += dt * self.boundary_power(None);
@@ -342,6 +348,7 @@ impl<R: Real> Backend for CpuBackend<R> {
             std::mem::swap(&mut self.lo, &mut new_lo);
         }
         self.rate = new_hi;
+        self.spare = new_lo;
         Ok(heat)
     }
 
@@ -549,7 +556,7 @@ impl<R: Real> Backend for CpuBackend<R> {
         let n = self.hi.len();
         let ck = self.checkpoint.iter().flatten().count() * 2 * n * r;
         let bulk = crate::geometry::cost::bulk_bytes(R::PRECISION, n as u64, self.grid.len() as u64) as usize;
-        bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck
+        bulk + self.col.len() * (4 + r) + self.row_ptr.len() * 4 + self.run.len() + ck + self.spare.len() * r
     }
 }
 

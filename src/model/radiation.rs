@@ -26,6 +26,8 @@
 //! tangent vanish or turn negative; the slope is kept at least 10⁻³ of the
 //! secant h + ε σ (T_sur² + T_w²)(T_sur + T_w) there.
 
+use rayon::prelude::*;
+
 use super::{ElementLoad, FluxMap, Readout};
 use crate::scene::{Property, Value, STEFAN_BOLTZMANN};
 
@@ -43,6 +45,8 @@ pub(crate) struct RadiatingWall {
     /// Per map entry of its elements, in order: the entry's particle's
     /// position in [`Radiating::particles`].
     slots: Vec<u32>,
+    /// Where each element's entries start in `slots`.
+    starts: Vec<u32>,
 }
 
 /// What a radiating boundary declares: ε(T_w), T_sur(t), the (h, T∞) of a
@@ -109,7 +113,15 @@ impl Radiating {
                     .flat_map(|&e| map.particle[map.ptr[e as usize]..map.ptr[e as usize + 1]].iter())
                     .map(|p| particles.binary_search(p).expect("listed") as u32)
                     .collect();
-                RadiatingWall { emissivity, surroundings, convection, elements, slots }
+                let starts = elements
+                    .iter()
+                    .scan(0u32, |at, &e| {
+                        let start = *at;
+                        *at += (map.ptr[e as usize + 1] - map.ptr[e as usize]) as u32;
+                        Some(start)
+                    })
+                    .collect();
+                RadiatingWall { emissivity, surroundings, convection, elements, slots, starts }
             })
             .collect();
         Radiating { walls, particles }
@@ -185,20 +197,28 @@ impl Radiating {
                     Ambient { h: hm, ambient: am, surroundings: mean(&w.surroundings) }
                 }
             };
-            let mut slot = w.slots.iter();
-            for &e in &w.elements {
-                let range = map.ptr[e as usize]..map.ptr[e as usize + 1];
-                // (a_k / A, δ_k / k_k, T_k) of the element's entries.
-                let area: f64 = map.area[range.clone()].iter().sum();
-                let entries: Vec<(f64, f64, f64)> = range
-                    .map(|k| {
-                        let s = *slot.next().expect("one slot per entry") as usize;
-                        let i = map.particle[k] as usize;
-                        (map.area[k] / area, map.depth[k] / conductivity[i], t[s])
-                    })
-                    .collect();
-                let tw = if entries.is_empty() { ambient.surroundings } else { Self::wall(w, &ambient, &entries) };
-                let (q, s) = w.law(tw, &ambient);
+            // Element by element, in parallel: (T_w*, q, s) of each.
+            let solved: Vec<(f64, f64, f64)> = (0..w.elements.len())
+                .into_par_iter()
+                .map(|j| {
+                    let e = w.elements[j] as usize;
+                    let range = map.ptr[e]..map.ptr[e + 1];
+                    // (a_k / A, δ_k / k_k, T_k) of the element's entries.
+                    let area: f64 = map.area[range.clone()].iter().sum();
+                    let first = w.starts[j] as usize;
+                    let entries: Vec<(f64, f64, f64)> = range
+                        .enumerate()
+                        .map(|(n, k)| {
+                            let i = map.particle[k] as usize;
+                            (map.area[k] / area, map.depth[k] / conductivity[i], t[w.slots[first + n] as usize])
+                        })
+                        .collect();
+                    let tw = if entries.is_empty() { ambient.surroundings } else { Self::wall(w, &ambient, &entries) };
+                    let (q, s) = w.law(tw, &ambient);
+                    (tw, q, s)
+                })
+                .collect();
+            for (&e, (tw, q, s)) in w.elements.iter().zip(solved) {
                 loads[e as usize] = ElementLoad::Robin(s, tw + q / s);
                 walls.push(tw);
             }
@@ -243,6 +263,7 @@ mod tests {
             convection: (h > 0.0).then_some((Value::Constant(h), Value::Constant(400.0))),
             elements: vec![],
             slots: vec![],
+            starts: vec![],
         }
     }
 
