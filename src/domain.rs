@@ -100,9 +100,6 @@ pub struct Domain {
     /// The read-out of the radiating walls' particles
     /// ([`crate::model::Radiating::readout`]), with radiation.
     radiation_readout: Option<ReadoutId>,
-    /// The wall temperatures T_w* the radiating elements are linearised
-    /// about now \[K\].
-    radiation_walls: Vec<f64>,
     /// With radiation: the folded load without the radiating walls
     /// (`Model::fold_without_radiation`), the explicit bound of its
     /// diagonal \[s\], and the load on the backend (that base with the
@@ -216,7 +213,6 @@ impl Domain {
             generation: 0,
             power_base,
             radiation_readout,
-            radiation_walls: Vec::new(),
             radiation_fold: None,
             cancel: Cancel::default(),
         })
@@ -409,13 +405,13 @@ impl Domain {
                 let start = self.radiating_temperatures()?;
                 // The stable step at the state now, then the step it allows
                 // (one substep of a step the integrator would split).
-                self.linearise(&start, (now, now));
+                let mut walls = self.linearise(&start, (now, now));
                 self.upload_radiation();
                 let first = self.stepper.step_end_times(now, stop).next().unwrap_or(stop);
                 let sub = self.stepper.substeps(first - now);
                 let end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
                 if varies {
-                    self.linearise(&start, (now, end));
+                    walls = self.linearise(&start, (now, end));
                     if self.model.schedule.is_empty() {
                         self.upload_radiation();
                     } else {
@@ -429,7 +425,7 @@ impl Domain {
                         self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?
                     }
                     IntegratorKind::Implicit | IntegratorKind::CrankNicolson => {
-                        self.newton_step(&start, now, end, st)?
+                        self.newton_step(&start, walls, now, end, st)?
                     }
                 }
             }
@@ -444,10 +440,11 @@ impl Domain {
     /// θ-mean state θ T¹ + (1 − θ) T⁰, and solved again from the same start
     /// until those move by at most the tolerance (Newton's iteration,
     /// `model::radiation`).
-    /// The first solve takes the linearisation the caller set, about T⁰.
-    /// `start` holds T⁰ of the radiating walls' particles \[K\]. On failure
-    /// the state is the step's start.
-    fn newton_step(&mut self, start: &[f64], now: f64, end: f64, st: &mut Clock) -> Result<()> {
+    /// The first solve takes the linearisation the caller set, about T⁰,
+    /// whose wall temperatures are `walls` \[K\]. `start` holds T⁰ of the
+    /// radiating walls' particles \[K\]. On failure the state is the step's
+    /// start.
+    fn newton_step(&mut self, start: &[f64], mut walls: Vec<f64>, now: f64, end: f64, st: &mut Clock) -> Result<()> {
         let theta = self.stepper.kind.theta();
         let (tol, max) = (self.stepper.radiation_tol, self.stepper.radiation_max_iter);
         self.backend.save_checkpoint(backend::Slot::Step);
@@ -466,9 +463,9 @@ impl Domain {
             }
             let reached = self.radiating_temperatures()?;
             let mean: Vec<f64> = reached.iter().zip(start).map(|(b, a)| theta * b + (1.0 - theta) * a).collect();
-            let before = std::mem::take(&mut self.radiation_walls);
-            self.linearise(&mean, (now, end));
-            let change = before.iter().zip(&self.radiation_walls).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
+            let next = self.linearise(&mean, (now, end));
+            let change = walls.iter().zip(&next).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
+            walls = next;
             tracing::trace!(iteration, change, time = now, "radiation Newton iteration");
             if change <= tol {
                 span.cg_iterations = cg;
@@ -496,10 +493,11 @@ impl Domain {
 
     /// Linearises the radiating walls about the temperatures `t` of their
     /// particles, with the values in time of the span ([`crate::model::Radiating`]),
-    /// in the model's loads (not yet sent to the backend).
-    fn linearise(&mut self, t: &[f64], span: (f64, f64)) {
+    /// in the model's loads (not yet sent to the backend); returns the wall
+    /// temperatures they are linearised about \[K\].
+    fn linearise(&mut self, t: &[f64], span: (f64, f64)) -> Vec<f64> {
         let m = &mut self.model;
-        m.radiation.linearise(&m.flux_map, &m.conductivity, t, span, &mut m.loads, &mut self.radiation_walls);
+        m.radiation.linearise(&m.flux_map, &m.conductivity, t, span, &mut m.loads)
     }
 
     /// Where RKL2's transient starts at time `now` \[s\]: the last

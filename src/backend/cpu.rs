@@ -310,10 +310,7 @@ impl<R: Real> Backend for CpuBackend<R> {
     }
 
     fn set_power_rate(&mut self, rate: Option<&[f64]>) {
-        self.power_rate = rate.map(|r| {
-            let scaled = r.iter().zip(&self.capacity).map(|(&x, &c)| R::from_f64(x / c)).collect();
-            (scaled, ordered_sum(r.len(), |i| r[i]))
-        });
+        self.power_rate = rate.map(|r| (super::rate_over_capacity(r, &self.capacity), ordered_sum(r.len(), |i| r[i])));
     }
 
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {

@@ -73,6 +73,13 @@ impl Rkl2Stages {
     }
 }
 
+/// M⁻¹ dp/dt in the storage precision [K/s²], the per-particle rate a
+/// backend keeps from [`Backend::set_power_rate`]'s dp/dt [W/s] and the
+/// capacities m c [J/K].
+pub(crate) fn rate_over_capacity<R: Real>(rate: &[f64], capacity: &[f64]) -> Vec<R> {
+    rate.iter().zip(capacity).map(|(&x, &c)| R::from_f64(x / c)).collect()
+}
+
 /// The most stages a backend runs in one RKL2 step [-] (the GPU keeps one
 /// boundary-power record per stage in its scalar buffer): the high end of
 /// the scene's `max_stages` range.

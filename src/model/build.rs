@@ -175,7 +175,7 @@ impl Model {
         );
         if !radiation.is_empty() {
             let t: Vec<f64> = radiation.particles.iter().map(|&p| initial[p as usize]).collect();
-            radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads, &mut Vec::new());
+            radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads);
         }
         Ok(Model {
             op,

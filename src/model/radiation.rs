@@ -28,6 +28,7 @@
 
 use rayon::prelude::*;
 
+use super::schedule::{convective, step_mean};
 use super::{ElementLoad, FluxMap, Readout};
 use crate::scene::{Property, Value, STEFAN_BOLTZMANN};
 
@@ -168,10 +169,11 @@ impl Radiating {
     /// Linearises every radiating element about its wall temperature under
     /// its own load, from the temperatures `t` \[K\] of
     /// [`Radiating::particles`], with the values in time of a step over
-    /// [t0, t1] (their means; the values just before t0 where t1 = t0, as
-    /// `Schedule::apply`): sets each element's [`ElementLoad::Robin`] in
-    /// `loads` and its T_w* in `walls` (element by element, wall by wall)
-    /// \[K\]. `conductivity` is the particles' [W/(m K)].
+    /// [t0, t1] (their means, [`super::schedule::step_mean`]; the values
+    /// just before t0 where t1 = t0, as `Schedule::apply`): sets each
+    /// element's [`ElementLoad::Robin`] in `loads` and returns the T_w*
+    /// (element by element, wall by wall) \[K\]. `conductivity` is the
+    /// particles' [W/(m K)].
     pub(crate) fn linearise(
         &self,
         map: &FluxMap,
@@ -179,24 +181,14 @@ impl Radiating {
         t: &[f64],
         (t0, t1): (f64, f64),
         loads: &mut [ElementLoad],
-        walls: &mut Vec<f64>,
-    ) {
-        walls.clear();
-        let mean = |v: &Value| if t1 > t0 { v.mean(t0, t1) } else { v.before(t0) };
+    ) -> Vec<f64> {
+        let mut walls = Vec::new();
+        let one = Value::Constant(1.0);
+        let mean = |v: &Value| step_mean(v, &one, t0, t1);
+        let product = |a: &Value, b: &Value| step_mean(a, b, t0, t1);
         for w in &self.walls {
-            let ambient = match &w.convection {
-                None => Ambient { h: 0.0, ambient: 0.0, surroundings: mean(&w.surroundings) },
-                Some((h, a)) => {
-                    let hm = mean(h);
-                    // T̄∞ = mean(h T∞)/h̄ as a tabled convection (`Schedule::apply`).
-                    let am = if hm > 0.0 && t1 > t0 {
-                        Value::integral_of_product(h, a, t0, t1) / (t1 - t0) / hm
-                    } else {
-                        mean(a)
-                    };
-                    Ambient { h: hm, ambient: am, surroundings: mean(&w.surroundings) }
-                }
-            };
+            let (h, ambient) = w.convection.as_ref().map_or((0.0, 0.0), |(h, a)| convective(h, a, mean, product));
+            let ambient = Ambient { h, ambient, surroundings: mean(&w.surroundings) };
             // Element by element, in parallel: (T_w*, q, s) of each.
             let solved: Vec<(f64, f64, f64)> = (0..w.elements.len())
                 .into_par_iter()
@@ -223,6 +215,7 @@ impl Radiating {
                 walls.push(tw);
             }
         }
+        walls
     }
 
     /// The root T_w of Σ_k c_k (T_k + q(T_w) r_k − T_w) = 0, c_k = a_k/(1 + s r_k)

@@ -82,13 +82,7 @@ impl Schedule {
     /// the field (its flux changes after that instant, not at it).
     pub(crate) fn apply(&mut self, t0: f64, t1: f64, loads: &mut [ElementLoad]) {
         let one = Value::Constant(1.0);
-        let mean = |a: &Value, b: &Value| {
-            if t1 > t0 {
-                Value::integral_of_product(a, b, t0, t1) / (t1 - t0)
-            } else {
-                a.before(t0) * b.before(t0)
-            }
-        };
+        let mean = |a: &Value, b: &Value| step_mean(a, b, t0, t1);
         self.set(loads, |v| mean(v, &one), mean);
     }
 
@@ -117,9 +111,7 @@ impl Schedule {
                     elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Flux(q));
                 }
                 Scheduled::Robin { h, ambient, elements } => {
-                    let hm = value(h);
-                    // T̄∞ = mean(h T∞) / h̄; with h̄ = 0 no heat crosses and T∞ is its mean.
-                    let t = if hm > 0.0 { product(h, ambient) / hm } else { value(ambient) };
+                    let (hm, t) = convective(h, ambient, &value, &product);
                     elements.iter().for_each(|&e| loads[e as usize] = ElementLoad::Robin(hm, t));
                 }
                 Scheduled::Held { value: v, elements, now, .. } => {
@@ -186,6 +178,34 @@ impl Schedule {
             }
         }
     }
+}
+
+/// The mean of a·b over a step [t0, t1] (`b` = 1 for one value's own
+/// mean), exactly ([`Value::integral_of_product`]); where t1 = t0, the
+/// product of the values just before t0 ([`Value::before`]): what a step
+/// applies, and after it what read-outs report (`Schedule::apply`).
+pub(crate) fn step_mean(a: &Value, b: &Value, t0: f64, t1: f64) -> f64 {
+    if t1 > t0 {
+        Value::integral_of_product(a, b, t0, t1) / (t1 - t0)
+    } else {
+        a.before(t0) * b.before(t0)
+    }
+}
+
+/// The convective load (h̄, T̄∞) of an h and a T∞ that `value` and
+/// `product` evaluate (a step's means, or the values at an instant): h̄ =
+/// value(h) and the reference T̄∞ = product(h, T∞) / h̄, so that h̄ (T̄∞ − T)
+/// is the mean of h (T∞ − T) at a frozen T; with h̄ = 0 no heat crosses and
+/// T̄∞ is value(T∞). The tabled convection's and a radiating wall's
+/// (`model::radiation`).
+pub(crate) fn convective(
+    h: &Value,
+    ambient: &Value,
+    value: impl Fn(&Value) -> f64,
+    product: impl Fn(&Value, &Value) -> f64,
+) -> (f64, f64) {
+    let hm = value(h);
+    (hm, if hm > 0.0 { product(h, ambient) / hm } else { value(ambient) })
 }
 
 #[cfg(test)]

@@ -409,10 +409,7 @@ impl<R: Real + Pod> Backend for GpuBackend<R> {
     }
 
     fn set_power_rate(&mut self, rate: Option<&[f64]>) {
-        self.power_rate = rate.map(|r| {
-            let scaled = r.iter().zip(&self.capacity).map(|(&x, &c)| R::from_f64(x / c)).collect();
-            (scaled, r.iter().sum())
-        });
+        self.power_rate = rate.map(|r| (super::rate_over_capacity(r, &self.capacity), r.iter().sum()));
     }
 
     fn explicit_steps(&mut self, dt: f64, n: usize, cancel: &Cancel) -> Result<f64> {
