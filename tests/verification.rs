@@ -595,7 +595,7 @@ fn lumped_radiating_sphere() {
     // particles' capacities sum to 3.9e-4 above it; their areas are exact):
     // k = 10⁴ W/(m K) keeps Bi = 4 ε σ T³ a/k below 0.008 at 1500 K, and
     // 10⁵ below 0.007 at 3000 K. Bounds: measured + 25 %, with 0.5 % of the
-    // change as the limit above them all.
+    // change, the verification target, above them all.
     let (rho_c, a) = (2700.0 * 900.0, 0.1);
     let (vol, area) = (4.0 / 3.0 * std::f64::consts::PI * a * a * a, 4.0 * std::f64::consts::PI * a * a);
     let tau = |eps: f64, t: f64| rho_c * vol / (eps * 5.670374419e-8 * area * t.powi(3));
