@@ -10,7 +10,9 @@ use crate::geometry::Geometry;
 pub use crate::integrator::Clock;
 use crate::integrator::Stepper;
 use crate::model::readout::WallCondition;
-use crate::model::{ElementLoad, FoldedLoad, Model, PointStencil, Readout, WallForm, WallStencil};
+use crate::model::{
+    ElementLoad, FoldedLoad, Irradiated, Linearised, Model, PointStencil, Readout, WallForm, WallStencil,
+};
 use crate::scene::{BackendKind, IntegratorKind, Precision, Scene, Setup};
 
 /// A probe's points and their stencils.
@@ -42,6 +44,10 @@ pub(crate) fn relative_balance(e: f64, q: f64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct Checkpoint {
     loads: Vec<ElementLoad>,
+    /// The coupled walls' irradiation ([`crate::model::Radiating::irradiated`]).
+    irradiated: Vec<Option<Irradiated>>,
+    /// [`Domain::radiated_heat`] per radiating wall \[J\].
+    radiated: Vec<f64>,
     clock: Clock,
     energy: f64,
     generation: u64,
@@ -59,6 +65,35 @@ impl Checkpoint {
     /// Thermal energy of the state \[J\] (see [`Domain::thermal_energy`]).
     pub fn energy(&self) -> f64 {
         self.energy
+    }
+}
+
+/// What a coupled code sent one `coupled` boundary, element by element
+/// ([`Domain::set_coupled_many`]).
+#[derive(Debug, Clone, Copy)]
+pub struct CoupledLoads<'a> {
+    /// The boundary's name.
+    pub boundary: &'a str,
+    /// The convective part q + h (T_ref − T_w) of each element's load.
+    pub loads: &'a [ElementLoad],
+    /// With an irradiation: each element's G [W/m²] (none for an element no
+    /// face feeds), which a boundary with an emissivity absorbs (ε G) and
+    /// emits against (ε σ T_w⁴); none: no irradiation.
+    pub irradiation: Option<&'a [Option<f64>]>,
+}
+
+/// The owned form of [`CoupledLoads`]: what a `coupled` boundary was sent
+/// ([`Domain::coupled_loads`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Sent {
+    pub loads: Vec<ElementLoad>,
+    pub irradiation: Option<Vec<Option<f64>>>,
+}
+
+impl Sent {
+    /// As [`Domain::set_coupled_many`] takes it, on boundary `boundary`.
+    pub(crate) fn on<'a>(&'a self, boundary: &'a str) -> CoupledLoads<'a> {
+        CoupledLoads { boundary, loads: &self.loads, irradiation: self.irradiation.as_deref() }
     }
 }
 
@@ -105,6 +140,9 @@ pub struct Domain {
     /// diagonal \[s\], and the load on the backend (that base with the
     /// walls' rows, `Model::fold_radiating_rows`).
     radiation_fold: Option<(FoldedLoad, f64, FoldedLoad)>,
+    /// Per radiating wall, the net radiative heat into it since the domain
+    /// was built or restored, as each step applied it \[J\].
+    radiated: Vec<f64>,
     /// Looked at by every advance (see [`Domain::set_cancel`]).
     cancel: Cancel,
 }
@@ -199,6 +237,7 @@ impl Domain {
         let power_base = Self::power_base(&model);
         let radiation_readout =
             if model.radiation.is_empty() { None } else { Some(be.add_readout(&model.radiation.readout())?) };
+        let radiated = vec![0.0; model.radiation.walls.len()];
         Ok(Domain {
             scene,
             setup,
@@ -214,6 +253,7 @@ impl Domain {
             power_base,
             radiation_readout,
             radiation_fold: None,
+            radiated,
             cancel: Cancel::default(),
         })
     }
@@ -405,13 +445,13 @@ impl Domain {
                 let start = self.radiating_temperatures()?;
                 // The stable step at the state now, then the step it allows
                 // (one substep of a step the integrator would split).
-                let mut walls = self.linearise(&start, (now, now));
+                let mut lin = self.linearise(&start, (now, now));
                 self.upload_radiation();
                 let first = self.stepper.step_end_times(now, stop).next().unwrap_or(stop);
                 let sub = self.stepper.substeps(first - now);
                 let end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
                 if varies {
-                    walls = self.linearise(&start, (now, end));
+                    lin = self.linearise(&start, (now, end));
                     if self.model.schedule.is_empty() {
                         self.upload_radiation();
                     } else {
@@ -420,14 +460,16 @@ impl Domain {
                         self.upload_loads();
                     }
                 }
-                match self.stepper.kind {
+                let applied = match self.stepper.kind {
                     IntegratorKind::Explicit | IntegratorKind::Rkl2 => {
-                        self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?
+                        self.stepper.advance(self.backend.as_mut(), &mut self.clock.time, end, st, &self.cancel)?;
+                        lin.radiated
                     }
                     IntegratorKind::Implicit | IntegratorKind::CrankNicolson => {
-                        self.newton_step(&start, walls, now, end, st)?
+                        self.newton_step(&start, lin, now, end, st)?
                     }
-                }
+                };
+                self.radiated.iter_mut().zip(applied).for_each(|(q, p)| *q += p * (end - now));
             }
             Ok(())
         })();
@@ -442,9 +484,17 @@ impl Domain {
     /// `model::radiation`).
     /// The first solve takes the linearisation the caller set, about T⁰,
     /// whose wall temperatures are `walls` \[K\]. `start` holds T⁰ of the
-    /// radiating walls' particles \[K\]. On failure the state is the step's
-    /// start.
-    fn newton_step(&mut self, start: &[f64], mut walls: Vec<f64>, now: f64, end: f64, st: &mut Clock) -> Result<()> {
+    /// radiating walls' particles \[K\]. Returns each wall's radiative power
+    /// in the step \[W\] (at its converged linearisation). On failure the
+    /// state is the step's start.
+    fn newton_step(
+        &mut self,
+        start: &[f64],
+        mut lin: Linearised,
+        now: f64,
+        end: f64,
+        st: &mut Clock,
+    ) -> Result<Vec<f64>> {
         let theta = self.stepper.kind.theta();
         let (tol, max) = (self.stepper.radiation_tol, self.stepper.radiation_max_iter);
         self.backend.save_checkpoint(backend::Slot::Step);
@@ -464,14 +514,15 @@ impl Domain {
             let reached = self.radiating_temperatures()?;
             let mean: Vec<f64> = reached.iter().zip(start).map(|(b, a)| theta * b + (1.0 - theta) * a).collect();
             let next = self.linearise(&mean, (now, end));
-            let change = walls.iter().zip(&next).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
-            walls = next;
+            let change = lin.walls.iter().zip(&next.walls).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
+            // The step applied the last linearisation's loads.
+            let applied = std::mem::replace(&mut lin, next).radiated;
             tracing::trace!(iteration, change, time = now, "radiation Newton iteration");
             if change <= tol {
                 span.cg_iterations = cg;
                 st.add_counts(&span);
                 self.clock.time = end;
-                return Ok(());
+                return Ok(applied);
             }
             if iteration == max {
                 let e = CalorError::RadiationDiverged { iterations: iteration, change, tolerance: tol, time: now };
@@ -494,8 +545,8 @@ impl Domain {
     /// Linearises the radiating walls about the temperatures `t` of their
     /// particles, with the values in time of the span ([`crate::model::Radiating`]),
     /// in the model's loads (not yet sent to the backend); returns the wall
-    /// temperatures they are linearised about \[K\].
-    fn linearise(&mut self, t: &[f64], span: (f64, f64)) -> Vec<f64> {
+    /// temperatures they are linearised about and the walls' radiative power there.
+    fn linearise(&mut self, t: &[f64], span: (f64, f64)) -> Linearised {
         let m = &mut self.model;
         m.radiation.linearise(&m.flux_map, &m.conductivity, t, span, &mut m.loads)
     }
@@ -562,6 +613,7 @@ impl Domain {
     pub(crate) fn restore_state(
         &mut self,
         loads: &[ElementLoad],
+        irradiated: &[Option<Irradiated>],
         raw: (&str, &[u8]),
         temperature: &[f64],
         clock: Clock,
@@ -571,6 +623,16 @@ impl Domain {
             return Err(CalorError::InvalidArgument {
                 field: "loads".into(),
                 reason: format!("{} loads for {} surface elements", loads.len(), self.model.loads.len()),
+            });
+        }
+        if !self.model.radiation.set_irradiated(irradiated) {
+            return Err(CalorError::InvalidArgument {
+                field: "irradiation".into(),
+                reason: format!(
+                    "{} irradiated elements for {} of this scene's radiating coupled walls",
+                    irradiated.len(),
+                    self.model.radiation.irradiated().len()
+                ),
             });
         }
         self.model.loads = loads.to_vec();
@@ -592,6 +654,8 @@ impl Domain {
         self.generation += 1;
         Checkpoint {
             loads: self.model.loads.clone(),
+            irradiated: self.model.radiation.irradiated(),
+            radiated: self.radiated.clone(),
             clock: self.clock,
             energy: self.thermal_energy(),
             generation: self.generation,
@@ -605,10 +669,15 @@ impl Domain {
                 reason: format!("checkpoint {} is not the latest ({})", c.generation, self.generation),
             });
         }
-        if c.loads.len() != self.model.loads.len() || !self.backend.restore_checkpoint(backend::Slot::Rollback) {
+        if c.loads.len() != self.model.loads.len()
+            || c.irradiated.len() != self.model.radiation.irradiated().len()
+            || !self.backend.restore_checkpoint(backend::Slot::Rollback)
+        {
             return Err(CalorError::Internal { reason: "the checkpoint does not belong to this domain".into() });
         }
         self.model.loads.clone_from(&c.loads);
+        self.model.radiation.set_irradiated(&c.irradiated);
+        self.radiated.clone_from(&c.radiated);
         self.upload_loads();
         self.clock = c.clock;
         self.refresh_loads();
@@ -723,22 +792,33 @@ impl Domain {
         Ok(s.eval(&self.temperature(), &self.model.loads))
     }
 
-    /// The per-element loads a `coupled` boundary holds now (in element order).
-    pub(crate) fn coupled_loads(&self, boundary: &str) -> Result<Vec<ElementLoad>> {
+    /// The loads a `coupled` boundary was sent, in element order: per
+    /// element its convective part, and the irradiations where it was
+    /// irradiated (see [`CoupledLoads`]).
+    pub(crate) fn coupled_loads(&self, boundary: &str) -> Result<Sent> {
         let k = self.boundary_index(boundary)?;
-        Ok(self.geometry.boundary_elements(k as u32).map(|(e, _)| self.model.loads[e]).collect())
+        if let Some(sent) = self.model.radiation.sent(k as u32, &self.model.loads) {
+            let irradiated = sent.iter().any(|s| s.1.is_some());
+            let (loads, g): (Vec<ElementLoad>, Vec<Option<f64>>) = sent.into_iter().unzip();
+            return Ok(Sent { loads, irradiation: irradiated.then_some(g) });
+        }
+        let loads = self.geometry.boundary_elements(k as u32).map(|(e, _)| self.model.loads[e]).collect();
+        Ok(Sent { loads, irradiation: None })
     }
 
-    /// Sets the per-element values of a `coupled` boundary (in element order).
+    /// Sets the per-element values of a `coupled` boundary (in element order),
+    /// without radiation.
     pub fn set_coupled(&mut self, boundary: &str, values: &[ElementLoad]) -> Result<()> {
-        self.set_coupled_many(&[(boundary, values)])
+        self.set_coupled_many(&[CoupledLoads { boundary, loads: values, irradiation: None }])
     }
 
-    /// [`Domain::set_coupled`] for several boundaries, with one upload of the
-    /// loads to the backend. All or nothing: on an error no load changes.
-    pub(crate) fn set_coupled_many(&mut self, sets: &[(&str, &[ElementLoad])]) -> Result<()> {
-        let saved = self.model.loads.clone();
-        let r = sets.iter().try_for_each(|&(boundary, values)| {
+    /// [`Domain::set_coupled`] for several boundaries, with irradiations, and
+    /// one upload of the loads to the backend. All or nothing: on an error
+    /// no load changes.
+    pub fn set_coupled_many(&mut self, sets: &[CoupledLoads<'_>]) -> Result<()> {
+        let (saved, irradiated) = (self.model.loads.clone(), self.model.radiation.irradiated());
+        let r = sets.iter().try_for_each(|set| {
+            let boundary = set.boundary;
             let k = self.boundary_index(boundary)?;
             if !self.scene.boundaries[k].condition.is_coupled() {
                 return Err(CalorError::InvalidArgument {
@@ -746,14 +826,57 @@ impl Domain {
                     reason: format!("`{boundary}` is not a coupled boundary"),
                 });
             }
-            self.model.set_boundary_loads(&self.geometry, k as u32, values)
+            self.model.set_boundary_loads(&self.geometry, k as u32, set.loads)?;
+            if let Some(g) = set.irradiation {
+                if g.len() != set.loads.len() {
+                    return Err(CalorError::InvalidArgument {
+                        field: "irradiation".into(),
+                        reason: format!("{} values for {} elements", g.len(), set.loads.len()),
+                    });
+                }
+            }
+            let m = &mut self.model;
+            if !m.radiation.irradiate(k as u32, &m.loads, set.irradiation) && set.irradiation.is_some() {
+                return Err(CalorError::InvalidArgument {
+                    field: "irradiation".into(),
+                    reason: format!(
+                        "boundary `{boundary}` declares no emissivity, so it absorbs and emits nothing: \
+                         add `emissivity` to its [[boundary]], or send the net radiative flux"
+                    ),
+                });
+            }
+            Ok(())
         });
         if r.is_err() {
             self.model.loads = saved;
+            self.model.radiation.set_irradiated(&irradiated);
             return r;
         }
-        self.upload_loads();
+        if self.model.radiation.is_empty() {
+            self.upload_loads();
+        } else {
+            // The irradiated elements linearised about the state now, and sent.
+            self.refresh_loads();
+        }
         Ok(())
+    }
+
+    /// Whether boundary `boundary` radiates (a scene's radiating wall, or a
+    /// coupled one with an emissivity, which may be irradiated).
+    pub fn radiates(&self, boundary: &str) -> bool {
+        self.boundary_index(boundary).is_ok_and(|k| self.model.radiation.wall_of(k as u32).is_some())
+    }
+
+    /// The net radiative heat into radiating boundary `boundary` since the
+    /// domain was built or restored, as each step applied it: Σ over steps
+    /// of dt Σ_e A_e ε(T_w*) σ (T_sur⁴ − T_w*⁴) at the step's linearisation
+    /// (for a coupled wall σ T_sur⁴ = G) \[J\]; 0 for a boundary that does not
+    /// radiate. Exact for forward Euler and for the implicit integrators'
+    /// converged steps; RKL2's stages evaluate the linearised load away from
+    /// T_w*, to the step's truncation error.
+    pub fn radiated_heat(&self, boundary: &str) -> Result<f64> {
+        let k = self.boundary_index(boundary)? as u32;
+        Ok(self.model.radiation.wall_of(k).map_or(0.0, |w| self.radiated[w]))
     }
 
     /// The scene index of boundary `name`.

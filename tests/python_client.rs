@@ -40,7 +40,7 @@ fn python_client_tests_and_examples_pass_against_the_daemon() {
         .unwrap();
     let text = output_text(&out);
     assert!(out.status.success(), "the Python tests failed");
-    assert!(text.contains("Ran 13 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
+    assert!(text.contains("Ran 14 tests") && !text.contains("skipped 'the daemon runs without a token'"), "{text}");
     let mut driver = Command::new(python());
     driver.arg(concat!(env!("CARGO_MANIFEST_DIR"), "/clients/python/tests/retry_driver.py"));
     retry_protocol("Python", driver);

@@ -251,6 +251,17 @@ fn a_radiating_wall_names_the_key_at_fault() {
         &["boundary[0]", "emissivity", "unknown field", "values"],
     );
     expect(&eps("{ time = [0.0], value = [0.5] }"), &["boundary[0]", "emissivity", "unknown field", "time"]);
+    // A coupled wall's emissivity has the same checks; surroundings it has not.
+    let coupled = |keys: &str| with("type = \"heat_flux\"\nheat_flux = 1.0e4", &format!("type = \"coupled\"\n{keys}"));
+    expect(&coupled("emissivity = 1.5"), &["boundary[0]", "emissivity", "(0, 1]", "1.5"]);
+    expect(
+        &coupled("emissivity = { temperature = [300.0, 900.0], value = [0.5, 0.0] }"),
+        &["boundary[0]", "emissivity.value[1]", "positive"],
+    );
+    expect(
+        &coupled("emissivity = 0.5\nsurroundings_temperature = 300.0"),
+        &["boundary[0]", "unknown field", "surroundings_temperature"],
+    );
     // The surroundings may vary in time, with that table's own checks.
     expect(
         &rad("emissivity = 0.5\nsurroundings_temperature = { time = [0.0, 5.0], value = [300.0, 0.0] }"),

@@ -174,6 +174,118 @@ async fn a_radiating_wall_beside_a_coupled_face_steps_tentatively_and_balances()
     assert!(e.step_error < 1e-10 && e.total_error < 1e-10, "{e:?}");
 }
 
+/// A step on `wet` with `values`.
+fn loaded(id: &str, dt: f64, tentative: bool, values: Values) -> proto::StepRequest {
+    let loads = vec![proto::InterfaceLoad { interface: "wet".into(), values: Some(values) }];
+    proto::StepRequest { domain_id: id.into(), dt, tentative, loads, ..Default::default() }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_flow_code_sends_radiation_as_a_net_flux_or_as_an_irradiation_the_wall_emits_against() {
+    // The slab's coupled x+ face has an emissivity table. Sent convection
+    // (h = 40, T_ref = 600 K) and an irradiation G = σ 1500⁴, the daemon's
+    // domain is the scene's convection_radiation wall with those values,
+    // stepped in-process: the same fields bit for bit after a repeated
+    // tentative step, a commit and a plain step, and the radiative heat the
+    // energy balance reports is that wall's (Domain::radiated_heat), in the
+    // balance. A net radiative flux is a flux of q + q_radiative, bit for
+    // bit, reported as radiative heat. Bad radiation loads name the field
+    // and change nothing.
+    let d = dir();
+    let daemon = Daemon::start(d.path(), &[]);
+    let mut c = daemon.client().await;
+    let eps = "{ temperature = [300.0, 1500.0], value = [0.6, 0.9] }";
+    let base = slab_scene(0.05, 0.02, 0.02, 0.005);
+    let coupled = base.replace("type = \"coupled\"\n", &format!("type = \"coupled\"\nemissivity = {eps}\n"));
+    let scene = base.replace(
+        "type = \"coupled\"\n",
+        &format!(
+            "type = \"convection_radiation\"\nheat_transfer_coefficient = 40.0\nambient_temperature = 600.0\n\
+             emissivity = {eps}\nsurroundings_temperature = 1500.0\n"
+        ),
+    );
+    let mut own = calor::Domain::new(calor::Scene::parse(&scene, d.path()).unwrap(), None, None).unwrap();
+    let (id, n) = slab(&mut c, &coupled).await;
+    let g = 5.670374419e-8 * 1500f64.powi(4);
+    let irradiation = |h: f64| {
+        Values::Irradiation(proto::IrradiationValues {
+            q: vec![0.0; n],
+            h: vec![h; n],
+            t_ref: vec![600.0; n],
+            irradiation: vec![g; n],
+        })
+    };
+    let a = c.step(loaded(&id, 2.0, true, irradiation(40.0))).await.unwrap().into_inner();
+    let b = c.step(loaded(&id, 2.0, true, irradiation(40.0))).await.unwrap().into_inner();
+    assert_eq!(wall(&a), wall(&b), "a repeated tentative step gives the same output");
+    c.commit(proto::CommitRequest { domain_id: id.clone(), part: None }).await.unwrap();
+    own.advance_to(2.0).unwrap();
+    let q0 = own.radiated_heat("wet").unwrap();
+    let e = a.energy.unwrap();
+    assert!(q0 > 0.0 && (e.radiative_heat - q0).abs() <= 1e-12 * q0, "{e:?} vs {q0} J");
+    assert!(e.step_error < 1e-10 && e.interface_heat == 0.0, "{e:?}");
+    let r = c.step(loaded(&id, 2.0, false, irradiation(40.0))).await.unwrap().into_inner();
+    own.advance_to(4.0).unwrap();
+    let e = r.energy.unwrap();
+    let q1 = own.radiated_heat("wet").unwrap() - q0;
+    println!(
+        "irradiated: {:.3} J radiative of {:.3} J in the step; the scene's wall {q1:.3} J",
+        e.radiative_heat, e.heat_in
+    );
+    assert!((e.radiative_heat - q1).abs() <= 1e-12 * q1 && e.step_error < 1e-10, "{e:?} vs {q1} J");
+    let (t, _) = field(&mut c, &id, proto::Field::Temperature, 0).await;
+    let same = t.iter().zip(own.temperature()).all(|(a, b)| a.to_bits() == b.to_bits());
+    assert!(same, "the irradiated coupled wall is the scene's radiating wall, bit for bit");
+
+    // A net radiative flux: the flux q + q_radiative, and its heat reported.
+    let (flat, m) = slab(&mut c, &base).await;
+    let radiative = |q: f64, r: f64| {
+        Values::RadiativeFlux(proto::RadiativeFluxValues {
+            q: vec![q; m],
+            h: vec![0.0; m],
+            t_ref: vec![300.0; m],
+            q_radiative: vec![r; m],
+        })
+    };
+    let (plain, _) = slab(&mut c, &base).await;
+    let r = c.step(loaded(&flat, 2.0, false, radiative(1e4, 5e3))).await.unwrap().into_inner();
+    c.step(step(&plain, 2.0, false, vec![1.5e4; m])).await.unwrap();
+    let e = r.energy.unwrap();
+    let area_dt = 0.02 * 0.02 * 2.0;
+    assert!((e.radiative_heat - 5e3 * area_dt).abs() < 1e-12 * e.radiative_heat, "{e:?}");
+    assert!((e.interface_heat - 1.5e4 * area_dt).abs() < 1e-12 * e.interface_heat, "{e:?}");
+    let ((tf, _), (tp, _)) = (
+        field(&mut c, &flat, proto::Field::Temperature, 0).await,
+        field(&mut c, &plain, proto::Field::Temperature, 0).await,
+    );
+    assert_eq!(tf, tp, "a net radiative flux is a flux");
+
+    // Refusals name the field; nothing changes.
+    let mut bad_g = irradiation(40.0);
+    if let Values::Irradiation(v) = &mut bad_g {
+        v.irradiation[2] = -1.0;
+    }
+    let mut short = radiative(1e4, 5e3);
+    if let Values::RadiativeFlux(v) = &mut short {
+        v.q_radiative.pop();
+    }
+    let cases = [
+        (loaded(&flat, 2.0, false, irradiation(40.0)), "loads[0].irradiation", "declares no emissivity"),
+        (loaded(&id, 2.0, false, bad_g), "loads[0].irradiation.irradiation[2]", "irradiation >= 0"),
+        (loaded(&flat, 2.0, false, short), "loads[0].radiative_flux.q_radiative", "values for"),
+    ];
+    for (req, field_name, reason) in cases {
+        let target = req.domain_id.clone();
+        let (before, _) = field(&mut c, &target, proto::Field::Temperature, 0).await;
+        let e = c.step(req).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+        let v = e.get_details_bad_request().expect("a bad request");
+        assert_eq!(v.field_violations[0].field, field_name, "{e:?}");
+        assert!(e.message().contains(reason), "{}", e.message());
+        assert_eq!(field(&mut c, &target, proto::Field::Temperature, 0).await.0, before, "{field_name}");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn bad_input_names_the_field_and_leaves_the_state_untouched() {
     let d = dir();

@@ -91,11 +91,25 @@ fn scene_in_time(convection: bool) -> String {
 /// the three end with the same fields and heat, bit for bit, and the same
 /// steps; returns the straight run.
 fn continues_bit_exactly(text: &str, dir: &Path, kind: BackendKind, p: Precision, what: &str) -> Domain {
+    continues_bit_exactly_with(text, dir, (kind, p), what, &|_| {})
+}
+
+/// [`continues_bit_exactly`] with `prepare` applied to each new domain (the
+/// restored one carries what it set).
+fn continues_bit_exactly_with(
+    text: &str,
+    dir: &Path,
+    (kind, p): (BackendKind, Precision),
+    what: &str,
+    prepare: &dyn Fn(&mut Domain),
+) -> Domain {
     let s = Scene::parse(text, dir).unwrap();
     let mut a = Domain::new(s.clone(), Some(kind), Some(p)).unwrap();
+    prepare(&mut a);
     a.advance_to(700.0).unwrap();
     a.advance_to(2000.0).unwrap();
     let mut b = Domain::new(s, Some(kind), Some(p)).unwrap();
+    prepare(&mut b);
     b.advance_to(700.0).unwrap();
     let c = b.checkpoint();
     b.advance_to(1200.0).unwrap();
@@ -176,6 +190,38 @@ fn radiating_walls_continue_bit_exactly_after_a_rollback_and_a_restart() {
             let w = a.wall_temperatures("out").unwrap();
             assert!(w.iter().all(|t| t.is_finite() && *t > 300.0), "{what}: {w:?}");
         }
+    }
+}
+
+#[test]
+fn irradiated_coupled_walls_continue_bit_exactly_after_a_rollback_and_a_restart() {
+    // The convective and radiating wall coupled instead, with an emissivity:
+    // sent convection and an irradiation once, before 700 s. A rollback and
+    // a restart at 700 s end at 2000 s with the straight run's fields, bit
+    // for bit: the checkpoint and the snapshot keep what the wall was sent
+    // (the restored domain is not sent it again).
+    let dir = tempfile::tempdir().unwrap();
+    let text = scene_text(2000.0, None)
+        .replace(
+            "type = \"convection\"\nheat_transfer_coefficient = 300.0\nambient_temperature = 350.0",
+            "type = \"coupled\"\nemissivity = { temperature = [300.0, 600.0], value = [0.5, 0.9] }",
+        )
+        .replace("[numerics]\n", "[numerics]\nintegrator = \"implicit\"\ntime_step = 50.0\n");
+    let prepare = |d: &mut Domain| {
+        let n = d.wall_temperatures("out").unwrap().len();
+        let loads = vec![calor::model::ElementLoad::Robin(30.0, 350.0); n];
+        let g = vec![Some(5.670374419e-8 * 900f64.powi(4)); n];
+        let set = calor::domain::CoupledLoads { boundary: "out", loads: &loads, irradiation: Some(&g) };
+        d.set_coupled_many(&[set]).unwrap();
+    };
+    let mut kinds = vec![BackendKind::Cpu];
+    if gpu() {
+        kinds.push(BackendKind::Gpu);
+    }
+    for (kind, p) in kinds.iter().flat_map(|&k| [Precision::F32, Precision::F64].map(|p| (k, p))) {
+        let what = format!("{kind:?} {p} irradiated");
+        let a = continues_bit_exactly_with(&text, dir.path(), (kind, p), &what, &prepare);
+        assert!(a.radiated_heat("out").unwrap() > 0.0, "{what}: the wall absorbs more than it emits");
     }
 }
 

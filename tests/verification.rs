@@ -728,6 +728,65 @@ fn radiation_at_the_extremes() {
     assert_eq!((d.time(), d.temperature()), before);
 }
 
+fn an_irradiated_coupled_wall_is_the_scenes_radiating_wall() {
+    // A coupled wall with an emissivity table, sent convection (h, T∞) and
+    // an irradiation G = σ T_sur⁴, is the scene's convection_radiation wall
+    // with those values, under every integrator: the same linearisation,
+    // fold and Newton iteration run on both, and only (G/σ)^¼ rounds T_sur,
+    // by at most an ulp, so the fields agree to 1e-9 of the rise (measured:
+    // bit for bit on both backends).
+    // The radiative heat each applied agrees to 1e-9 of itself.
+    let dx = 0.005;
+    let eps = "{ temperature = [300.0, 1500.0], value = [0.6, 0.9] }";
+    let slab = |wall: &str, num: &str| {
+        format!(
+            "{}{}{}[[boundary]]\nname = \"w\"\nbody = \"p\"\nfaces = [\"x-\"]\n{wall}",
+            numerics(dx, &format!("precision = \"f64\"\n{num}")),
+            material("steel", STEEL.0, STEEL.1, STEEL.2),
+            box_body("p", "steel", 300.0, [0.0, 0.0, 0.0], [0.05, 0.02, 0.02]),
+        )
+    };
+    let scene = format!(
+        "type = \"convection_radiation\"\nheat_transfer_coefficient = 40.0\nambient_temperature = 600.0\n\
+         emissivity = {eps}\nsurroundings_temperature = 1500.0\n"
+    );
+    let coupled = format!("type = \"coupled\"\nemissivity = {eps}\n");
+    for num in [
+        "",
+        "integrator = \"rkl2\"",
+        "integrator = \"implicit\"\ntime_step = 20.0",
+        "integrator = \"crank_nicolson\"\ntime_step = 20.0",
+    ] {
+        let (mut a, mut b) = (domain(&slab(&scene, num)), domain(&slab(&coupled, num)));
+        let n = b.wall_temperatures("w").unwrap().len();
+        let g = vec![Some(5.670374419e-8 * 1500f64.powi(4)); n];
+        let loads = vec![calor::model::ElementLoad::Robin(40.0, 600.0); n];
+        let set = calor::domain::CoupledLoads { boundary: "w", loads: &loads, irradiation: Some(&g) };
+        b.set_coupled_many(&[set]).unwrap();
+        let mut worst: f64 = 0.0;
+        for k in 1..=4 {
+            a.advance_to(100.0 * k as f64).unwrap();
+            b.advance_to(100.0 * k as f64).unwrap();
+            let (ta, tb) = (a.temperature(), b.temperature());
+            let rise = ta.iter().fold(0.0f64, |m, t| m.max(t - 300.0));
+            worst = worst.max(ta.iter().zip(&tb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / rise);
+            let (qa, qb) = (a.radiated_heat("w").unwrap(), b.radiated_heat("w").unwrap());
+            assert!(qa > 0.0 && (qa - qb).abs() <= 1e-9 * qa, "{num}: radiated {qa} J vs {qb} J");
+            assert!(b.energy_error() < 1e-9, "{num}: energy {}", b.energy_error());
+        }
+        println!(
+            "irradiated coupled wall, {}: fields agree to {worst:.1e} of the rise",
+            if num.is_empty() { "explicit" } else { num.lines().next().unwrap() }
+        );
+        assert!(worst <= 1e-9, "{num}: {worst:e}");
+        // Sent without an irradiation, the wall neither absorbs nor emits.
+        b.set_coupled("w", &loads).unwrap();
+        let q = b.radiated_heat("w").unwrap();
+        b.advance_to(500.0).unwrap();
+        assert_eq!(b.radiated_heat("w").unwrap(), q, "{num}: a convective load radiates nothing");
+    }
+}
+
 fn steady(d: &mut calor::Domain, t_end: f64) {
     d.set_time_step(TimeStep::Fixed(t_end / 20.0)).unwrap();
     d.advance_to(t_end).unwrap();
@@ -1945,6 +2004,7 @@ macro_rules! on_every_backend {
 }
 
 on_every_backend!(
+    an_irradiated_coupled_wall_is_the_scenes_radiating_wall,
     radiating_slab_heated_and_cooled,
     lumped_radiating_sphere,
     radiation_at_the_extremes,

@@ -166,6 +166,13 @@ pub enum FaceLoads<'a> {
     /// Per face q + h (T_ref − T_wall): flux [W/m²], coefficient [W/(m² K)],
     /// reference temperature \[K\] (a face chooses by h = 0 or q = 0).
     Mixed(&'a [f64], &'a [f64], &'a [f64]),
+    /// [`FaceLoads::Mixed`] plus the net radiative flux into the solid the
+    /// flow code's radiation model computed [W/m²]: q + q_rad + h (T_ref − T_wall).
+    RadiativeFlux(&'a [f64], &'a [f64], &'a [f64], &'a [f64]),
+    /// [`FaceLoads::Mixed`] plus the irradiation G [W/m²] incident on the
+    /// wall: q + h (T_ref − T_wall) + ε(T_wall) (G − σ T_wall⁴), the
+    /// emissivity the scene gives the boundary.
+    Irradiation(&'a [f64], &'a [f64], &'a [f64], &'a [f64]),
 }
 
 impl FaceLoads<'_> {
@@ -195,6 +202,18 @@ impl FaceLoads<'_> {
                 check("mixed.q", q, &flux, "a finite heat flux")?;
                 check("mixed.h", h, &coefficient, "a finite coefficient >= 0")?;
                 check("mixed.t_ref", t, &temperature, "a finite temperature > 0 K")
+            }
+            FaceLoads::RadiativeFlux(q, h, t, r) => {
+                check("radiative_flux.q", q, &flux, "a finite heat flux")?;
+                check("radiative_flux.h", h, &coefficient, "a finite coefficient >= 0")?;
+                check("radiative_flux.t_ref", t, &temperature, "a finite temperature > 0 K")?;
+                check("radiative_flux.q_radiative", r, &flux, "a finite heat flux")
+            }
+            FaceLoads::Irradiation(q, h, t, g) => {
+                check("irradiation.q", q, &flux, "a finite heat flux")?;
+                check("irradiation.h", h, &coefficient, "a finite coefficient >= 0")?;
+                check("irradiation.t_ref", t, &temperature, "a finite temperature > 0 K")?;
+                check("irradiation.irradiation", g, &coefficient, "a finite irradiation >= 0")
             }
         }
     }
@@ -431,11 +450,22 @@ impl InterfaceMap {
     }
 
     /// The element loads of face loads (see the module docs), and Σ q A of
-    /// the matched faces' fluxes \[W\] (flux and mixed loads; 0 for Robin).
+    /// the matched faces' fluxes \[W\] (flux and mixed loads, the radiative
+    /// flux included; 0 for Robin). An irradiation's element values are
+    /// [`InterfaceMap::element_irradiation`]'s: here it maps as `Mixed`.
     /// Lengths and values are checked ([`FaceLoads::check`]) before anything is mapped.
     pub fn element_loads(&self, loads: FaceLoads<'_>) -> Result<(Vec<ElementLoad>, f64)> {
         loads.check(self.faces())?;
         let c = |v: &[f64]| -> Vec<f64> { self.order.iter().map(|&f| v[f as usize]).collect() };
+        let total: Vec<f64>;
+        let loads = match loads {
+            FaceLoads::RadiativeFlux(q, h, t, r) => {
+                total = q.iter().zip(r).map(|(q, r)| q + r).collect();
+                FaceLoads::Mixed(&total, h, t)
+            }
+            FaceLoads::Irradiation(q, h, t, _) => FaceLoads::Mixed(q, h, t),
+            other => other,
+        };
         match loads {
             FaceLoads::Flux(q) => {
                 let (qe, power) = self.flux(&c(q));
@@ -449,7 +479,30 @@ impl InterfaceMap {
                 let out = qe.into_iter().zip(self.robin(&c(h), &c(t))).map(|(q, (h, t))| robin_load(q, h, t)).collect();
                 Ok((out, power))
             }
+            FaceLoads::RadiativeFlux(..) | FaceLoads::Irradiation(..) => unreachable!("mapped as mixed above"),
         }
+    }
+
+    /// The element irradiations G [W/m²] of an irradiation load, element by
+    /// element (none for an element no face feeds, which keeps its load
+    /// without radiation), mapped as a flux is: Σ_e G_e a_e = Σ_f G_f A_f
+    /// over the matched faces, each element's G kept ≥ 0 (the uniform
+    /// correction of a steeply varying G could take one below). None for
+    /// any other load. Checked as [`InterfaceMap::element_loads`] checks.
+    pub fn element_irradiation(&self, loads: FaceLoads<'_>) -> Result<Option<Vec<Option<f64>>>> {
+        let FaceLoads::Irradiation(_, _, _, g) = loads else { return Ok(None) };
+        loads.check(self.faces())?;
+        let g: Vec<f64> = self.order.iter().map(|&f| g[f as usize]).collect();
+        let (ge, _) = self.flux(&g);
+        Ok(Some(ge.into_iter().enumerate().map(|(e, g)| self.is_fed(e).then_some(g.max(0.0))).collect()))
+    }
+
+    /// The net radiative power Σ q_rad A of the matched faces of a
+    /// radiative-flux load \[W\] (0 for any other; checked as
+    /// [`InterfaceMap::element_loads`] checks).
+    pub fn radiative_power(&self, loads: FaceLoads<'_>) -> f64 {
+        let FaceLoads::RadiativeFlux(_, _, _, r) = loads else { return 0.0 };
+        (0..self.faces()).filter(|&f| self.is_matched(f)).map(|f| r[self.order[f] as usize] * self.area(f)).sum()
     }
 
     /// Area of face `f` of the canonical order \[m²\].
@@ -735,6 +788,37 @@ end_time = 1.0
         // A uniform reference temperature stays exact.
         let (loads, _) = map.element_loads(FaceLoads::Robin(&h, &vec![900.0; map.faces()])).unwrap();
         assert!(loads.iter().all(|l| matches!(l, ElementLoad::Robin(_, te) if (te - 900.0).abs() < 1e-9)));
+    }
+
+    /// An irradiation maps as a flux does, Σ G a conserved and a uniform G
+    /// kept uniform, with the convective part as `Mixed`'s; a radiative
+    /// flux is a flux of q + q_rad whose power is reported apart.
+    #[test]
+    fn radiation_loads_map_as_fluxes_beside_their_convection() {
+        let (scene, geo) = slab();
+        let map = InterfaceMap::build(&geo, 0, faces(7, 5, 0.0), scene.numerics.smoothing_length()).unwrap();
+        let n = map.faces();
+        let g: Vec<f64> = (0..n).map(|f| 1e5 + 3e3 * f as f64).collect();
+        let (q, h, t) = (vec![2e3; n], vec![50.0; n], vec![700.0; n]);
+        let fl = FaceLoads::Irradiation(&q, &h, &t, &g);
+        let ge = map.element_irradiation(fl).unwrap().unwrap();
+        let sum: f64 = ge.iter().zip(&map.element_area).map(|(g, a)| g.unwrap() * a).sum();
+        let sum0: f64 = (0..n).map(|f| g[f] * map.spec.areas[f]).sum();
+        assert!((sum - sum0).abs() < 1e-12 * sum0, "{sum} vs {sum0}");
+        let uniform = map.element_irradiation(FaceLoads::Irradiation(&q, &h, &t, &vec![4e5; n])).unwrap().unwrap();
+        assert!(uniform.iter().all(|g| (g.unwrap() - 4e5).abs() < 1e-9 * 4e5), "{uniform:?}");
+        assert_eq!(map.element_loads(fl).unwrap(), map.element_loads(FaceLoads::Mixed(&q, &h, &t)).unwrap());
+        assert!(map.element_irradiation(FaceLoads::Mixed(&q, &h, &t)).unwrap().is_none());
+        let r = vec![5e2; n];
+        let total = vec![2.5e3; n];
+        let fr = FaceLoads::RadiativeFlux(&q, &h, &t, &r);
+        assert_eq!(map.element_loads(fr).unwrap(), map.element_loads(FaceLoads::Mixed(&total, &h, &t)).unwrap());
+        let area: f64 = map.spec.areas.iter().sum();
+        assert!((map.radiative_power(fr) - 5e2 * area).abs() < 1e-12 * 5e2 * area);
+        let mut bad = g.clone();
+        bad[4] = f64::NAN;
+        let e = map.element_irradiation(FaceLoads::Irradiation(&q, &h, &t, &bad)).unwrap_err().to_string();
+        assert!(e.contains("irradiation.irradiation[4]"), "{e}");
     }
 
     #[test]

@@ -126,6 +126,8 @@ fn arrays(values: &InterfaceValues) -> Vec<&[f64]> {
         InterfaceValues::Flux(q) => vec![q],
         InterfaceValues::Robin(h, t) => vec![h, t],
         InterfaceValues::Mixed(q, h, t) => vec![q, h, t],
+        InterfaceValues::RadiativeFlux(q, h, t, r) => vec![q, h, t, r],
+        InterfaceValues::Irradiation(q, h, t, g) => vec![q, h, t, g],
         InterfaceValues::Keep => vec![],
     }
 }
@@ -135,6 +137,8 @@ fn kind(values: &InterfaceValues) -> &'static str {
         InterfaceValues::Flux(_) => "flux",
         InterfaceValues::Robin(..) => "robin",
         InterfaceValues::Mixed(..) => "mixed",
+        InterfaceValues::RadiativeFlux(..) => "radiative_flux",
+        InterfaceValues::Irradiation(..) => "irradiation",
         InterfaceValues::Keep => "keep",
     }
 }
@@ -244,6 +248,14 @@ pub(crate) fn join_steps(maps: &BTreeMap<String, InterfaceMap>, parts: &[StepInp
             (InterfaceValues::Robin(..), [h, t]) => InterfaceValues::Robin(std::mem::take(h), std::mem::take(t)),
             (InterfaceValues::Mixed(..), [q, h, t]) => {
                 InterfaceValues::Mixed(std::mem::take(q), std::mem::take(h), std::mem::take(t))
+            }
+            (InterfaceValues::RadiativeFlux(..), [q, h, t, r]) => {
+                let take = std::mem::take;
+                InterfaceValues::RadiativeFlux(take(q), take(h), take(t), take(r))
+            }
+            (InterfaceValues::Irradiation(..), [q, h, t, g]) => {
+                let take = std::mem::take;
+                InterfaceValues::Irradiation(take(q), take(h), take(t), take(g))
             }
             _ => unreachable!("keep is not sent, and each kind has its arrays"),
         };

@@ -28,7 +28,7 @@ use crate::coupling::exchange::Exchanger;
 use crate::coupling::parts::{self, Part};
 use crate::coupling::subcycle::Window;
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
-use crate::domain::{relative_balance, Checkpoint, Domain};
+use crate::domain::{relative_balance, Checkpoint, CoupledLoads, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
 use crate::snapshot::Snapshot;
@@ -42,6 +42,10 @@ pub(crate) enum InterfaceValues {
     Robin(Vec<f64>, Vec<f64>),
     /// q [W/m²], h [W/(m² K)] and T_ref \[K\] per face: q + h (T_ref − T_wall).
     Mixed(Vec<f64>, Vec<f64>, Vec<f64>),
+    /// `Mixed`'s q, h, T_ref and the net radiative flux q_rad [W/m²] per face.
+    RadiativeFlux(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>),
+    /// `Mixed`'s q, h, T_ref and the irradiation G [W/m²] per face.
+    Irradiation(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>),
     /// No new load: the interface keeps the loads it had.
     Keep,
 }
@@ -53,8 +57,27 @@ impl InterfaceValues {
             InterfaceValues::Flux(q) => Some(FaceLoads::Flux(q)),
             InterfaceValues::Robin(h, t) => Some(FaceLoads::Robin(h, t)),
             InterfaceValues::Mixed(q, h, t) => Some(FaceLoads::Mixed(q, h, t)),
+            InterfaceValues::RadiativeFlux(q, h, t, r) => Some(FaceLoads::RadiativeFlux(q, h, t, r)),
+            InterfaceValues::Irradiation(q, h, t, g) => Some(FaceLoads::Irradiation(q, h, t, g)),
             InterfaceValues::Keep => None,
         }
+    }
+}
+
+/// One interface's loads of a step, mapped onto its boundary's elements.
+struct Mapped {
+    /// The interface (its boundary's name).
+    name: String,
+    /// Per element, the convective part (a radiative flux included).
+    loads: Vec<ElementLoad>,
+    /// Per element, an irradiation's G [W/m²] ([`InterfaceMap::element_irradiation`]).
+    irradiation: Option<Vec<Option<f64>>>,
+}
+
+impl Mapped {
+    /// What [`Domain::set_coupled_many`] sets.
+    fn set(&self) -> CoupledLoads<'_> {
+        CoupledLoads { boundary: &self.name, loads: &self.loads, irradiation: self.irradiation.as_deref() }
     }
 }
 
@@ -123,8 +146,12 @@ pub(crate) struct StepOutput {
     pub window_heat: f64,
     /// Heat in during the step \[J\].
     pub heat_in: f64,
-    /// Σ q A dt of the flux faces sent \[J\].
+    /// Σ q A dt of the flux faces sent \[J\] (a net radiative flux included).
     pub interface_heat: f64,
+    /// The net radiative heat into the solid through the interfaces \[J\]:
+    /// Σ q_rad A dt of a net radiative flux sent, and the heat an
+    /// irradiated wall absorbed less what it emitted ([`Domain::radiated_heat`]).
+    pub radiative_heat: f64,
     /// Σ m c ΔT over the step \[J\].
     pub energy_change: f64,
     /// The step's relative balance error [-].
@@ -185,6 +212,8 @@ pub(crate) fn fingerprint(input: &StepInput) -> u64 {
             InterfaceValues::Robin(h, t) => (2, vec![h, t]),
             InterfaceValues::Mixed(q, h, t) => (3, vec![q, h, t]),
             InterfaceValues::Keep => (4, vec![]),
+            InterfaceValues::RadiativeFlux(q, h, t, r) => (5, vec![q, h, t, r]),
+            InterfaceValues::Irradiation(q, h, t, g) => (6, vec![q, h, t, g]),
         };
         eat(&[tag]);
         for a in arrays {
@@ -343,6 +372,12 @@ impl Session {
     /// pending tentative step's), with nothing advanced. An unknown name is
     /// [`CalorError::NotFound`]; a name asked twice,
     /// [`CalorError::InvalidArgument`] naming `interfaces[i]`.
+    /// The net radiative heat into the irradiated walls of the
+    /// interfaces so far ([`Domain::radiated_heat`]) \[J\].
+    fn radiated_heat(&self) -> Result<f64> {
+        self.interfaces.values().map(|m| self.domain.radiated_heat(&m.spec.boundary)).sum()
+    }
+
     pub(crate) fn wall_temperatures(&mut self, names: &[String]) -> Result<Vec<(String, Vec<f64>)>> {
         let names = self.interface_names(names)?;
         let mut out = Vec::with_capacity(names.len());
@@ -519,12 +554,22 @@ impl Session {
             }
             if let Some(fl) = vals.face_loads() {
                 fl.check(map.faces()).map_err(|e| at(i, name, e))?;
+                if matches!(fl, FaceLoads::Irradiation(..)) && !self.domain.radiates(&map.spec.boundary) {
+                    return Err(invalid(
+                        format!("loads[{i}].irradiation"),
+                        format!(
+                            "interface `{name}`: its boundary declares no emissivity, so it absorbs and emits \
+                             nothing; add `emissivity` to its [[boundary]] or send the net radiative flux"
+                        ),
+                    ));
+                }
             }
         }
         let subcycled = input.solid_dt.is_some() || self.window.is_some();
         self.exchangers.values_mut().for_each(Exchanger::begin);
         let mut mapped = Vec::with_capacity(input.loads.len());
         let mut interface_power = 0.0;
+        let mut radiative_power = 0.0;
         let mut exchange = Vec::new();
         for (i, (name, vals)) in input.loads.iter().enumerate() {
             let map = &self.interfaces[name];
@@ -549,8 +594,10 @@ impl Session {
                 }
             }
             let (loads, power) = map.element_loads(fl).map_err(|e| at(i, name, e))?;
+            let irradiation = map.element_irradiation(fl).map_err(|e| at(i, name, e))?;
             interface_power += power;
-            mapped.push((name.clone(), loads));
+            radiative_power += map.radiative_power(fl);
+            mapped.push(Mapped { name: name.clone(), loads, irradiation });
         }
         if subcycled {
             let out = self.subcycle(input, interface_power, verb);
@@ -580,7 +627,7 @@ impl Session {
         // The exchange's solid conductance is computed once per dt.
         let probe: Vec<String> = mapped
             .iter()
-            .map(|(n, _)| n.clone())
+            .map(|m| m.name.clone())
             .filter(|n| {
                 input.response
                     || (input.tentative
@@ -596,7 +643,8 @@ impl Session {
             self.domain.cg_iterations(),
             self.domain.stages(),
         );
-        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
+        let sets: Vec<CoupledLoads> = mapped.iter().map(Mapped::set).collect();
+        let radiated0 = self.radiated_heat()?;
         let r = perturbed.and_then(|p| {
             self.domain.set_coupled_many(&sets)?;
             let t1 = self.domain.time() + input.dt;
@@ -673,6 +721,7 @@ impl Session {
             heat_in,
             window_heat: 0.0,
             interface_heat: interface_power * input.dt,
+            radiative_heat: radiative_power * input.dt + self.radiated_heat()? - radiated0,
             energy_change: e1 - e0,
             step_error: relative_balance(e1 - e0, heat_in),
             total_error: relative_balance(e1, self.domain.heat_in()),
@@ -825,6 +874,8 @@ impl Session {
             heat_in,
             window_heat,
             interface_heat: interface_power * input.dt,
+            // A sub-cycled step sends fluxes only.
+            radiative_heat: 0.0,
             energy_change: e1 - e0,
             step_error: relative_balance(e1 - e0, heat_in),
             total_error: relative_balance(e1, self.domain.heat_in()),
@@ -868,9 +919,10 @@ impl Session {
     fn advance_with(&mut self, fluxes: &[(String, &[f64])], dt: f64) -> Result<()> {
         let mut mapped = Vec::with_capacity(fluxes.len());
         for (name, q) in fluxes {
-            mapped.push((name.as_str(), self.interfaces[name].element_loads(FaceLoads::Flux(q))?.0));
+            let loads = self.interfaces[name].element_loads(FaceLoads::Flux(q))?.0;
+            mapped.push(Mapped { name: name.clone(), loads, irradiation: None });
         }
-        let sets: Vec<(&str, &[ElementLoad])> = mapped.iter().map(|(n, l)| (*n, l.as_slice())).collect();
+        let sets: Vec<CoupledLoads> = mapped.iter().map(Mapped::set).collect();
         self.domain.set_coupled_many(&sets)?;
         let t1 = self.domain.time() + dt;
         self.domain.advance_to(t1).map(|_| ())
@@ -886,13 +938,13 @@ impl Session {
     fn perturbed_walls(
         &mut self,
         input: &StepInput,
-        mapped: &[(String, Vec<ElementLoad>)],
+        mapped: &[Mapped],
         probe: &[String],
         before: &Checkpoint,
     ) -> Result<Vec<(String, f64, Vec<f64>)>> {
         let dq = self.probe_flux();
         let mut out = Vec::new();
-        for (k, (name, _)) in mapped.iter().enumerate() {
+        for (k, Mapped { name, .. }) in mapped.iter().enumerate() {
             if !probe.contains(name) {
                 continue;
             }
@@ -912,12 +964,19 @@ impl Session {
                     raised_q = raised(q);
                     FaceLoads::Mixed(&raised_q, h, t)
                 }
+                InterfaceValues::RadiativeFlux(q, h, t, r) => {
+                    raised_q = raised(q);
+                    FaceLoads::RadiativeFlux(&raised_q, h, t, r)
+                }
+                InterfaceValues::Irradiation(q, h, t, g) => {
+                    raised_q = raised(q);
+                    FaceLoads::Irradiation(&raised_q, h, t, g)
+                }
                 InterfaceValues::Keep => continue,
             };
             let (loads, _) = self.interfaces[name].element_loads(fl)?;
-            let mut sets: Vec<(&str, &[ElementLoad])> =
-                mapped.iter().map(|(n, l)| (n.as_str(), l.as_slice())).collect();
-            sets[k].1 = &loads;
+            let mut sets: Vec<CoupledLoads> = mapped.iter().map(Mapped::set).collect();
+            sets[k].loads = &loads;
             self.domain.set_coupled_many(&sets)?;
             let t1 = self.domain.time() + input.dt;
             self.domain.advance_to(t1)?;
@@ -971,13 +1030,14 @@ impl Session {
             let base = self.wall_temperatures(&names)?;
             self.domain.rollback(&before)?;
             let mut out = Vec::with_capacity(names.len());
-            for ((name, loads), (_, now)) in names.iter().zip(&held).zip(&base) {
-                let raised: Vec<ElementLoad> = loads.iter().map(|&l| raise(l, dq)).collect();
-                self.domain.set_coupled(name, &raised)?;
+            for ((name, sent), (_, now)) in names.iter().zip(&held).zip(&base) {
+                let raised: Vec<ElementLoad> = sent.loads.iter().map(|&l| raise(l, dq)).collect();
+                let set = CoupledLoads { loads: &raised, ..sent.on(name) };
+                self.domain.set_coupled_many(&[set])?;
                 self.domain.advance_to(t1)?;
                 let walls = self.wall_temperatures(std::slice::from_ref(name))?.pop().expect("one interface read").1;
                 self.domain.rollback(&before)?;
-                self.domain.set_coupled(name, loads)?;
+                self.domain.set_coupled_many(&[sent.on(name)])?;
                 out.push((name.clone(), walls.iter().zip(now).map(|(p, t)| conductance(dq, p - t)).collect()));
             }
             Ok(out)
@@ -985,8 +1045,7 @@ impl Session {
         if r.is_err() {
             // Back to the state and the loads as they were.
             self.domain.rollback(&before)?;
-            let sets: Vec<(&str, &[ElementLoad])> =
-                names.iter().zip(&held).map(|(n, l)| (n.as_str(), l.as_slice())).collect();
+            let sets: Vec<CoupledLoads> = names.iter().zip(&held).map(|(n, sent)| sent.on(n)).collect();
             self.domain.set_coupled_many(&sets)?;
         }
         r

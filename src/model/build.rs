@@ -4,7 +4,7 @@
 //! particles on the device"). The data types it fills are in the parent
 //! module; each stage is one of its sibling modules.
 
-use super::radiation::WallSpec;
+use super::radiation::{Surroundings, WallSpec};
 use super::schedule::Scheduled;
 use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
@@ -122,7 +122,7 @@ impl Model {
                     Condition::Convection { heat_transfer_coefficient, ambient_temperature } => {
                         ElementLoad::Robin(heat_transfer_coefficient.at(0.0), ambient_temperature.at(0.0))
                     }
-                    Condition::Coupled {} => ElementLoad::Flux(0.0),
+                    Condition::Coupled { .. } => ElementLoad::Flux(0.0),
                     // Linearised below, at the initial temperatures.
                     Condition::Radiation { .. } | Condition::ConvectionRadiation { .. } => ElementLoad::None,
                     Condition::Temperature { temperature } => ElementLoad::Held(temperature.at(0.0)),
@@ -161,14 +161,22 @@ impl Model {
                 .iter()
                 .enumerate()
                 .filter_map(|(k, b)| {
-                    let (r, convection) = b.condition.radiation()?;
-                    let elements = geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
-                    Some(WallSpec {
-                        emissivity: r.emissivity.clone(),
-                        surroundings: r.surroundings_temperature.clone(),
-                        convection: convection.map(|(h, a)| (h.clone(), a.clone())),
-                        elements,
-                    })
+                    let elements: Vec<u32> = geo.boundary_elements(k as u32).map(|(e, _)| e as u32).collect();
+                    let (emissivity, surroundings) = match (&b.condition, b.condition.radiation()) {
+                        (_, Some((r, convection))) => (
+                            r.emissivity.clone(),
+                            Surroundings::Scene {
+                                temperature: r.surroundings_temperature.clone(),
+                                convection: convection.map(|(h, a)| (h.clone(), a.clone())),
+                            },
+                        ),
+                        (Condition::Coupled { emissivity: Some(e) }, None) => (
+                            e.clone(),
+                            Surroundings::Coupled { boundary: k as u32, irradiated: vec![None; elements.len()] },
+                        ),
+                        _ => return None,
+                    };
+                    Some(WallSpec { boundary: k as u32, emissivity, surroundings, elements })
                 })
                 .collect(),
             &flux_map,

@@ -41,6 +41,7 @@ pub use kernel::Kernel;
 pub(crate) use load::jacobi_inverse;
 pub use load::FoldedLoad;
 pub use radiation::Radiating;
+pub(crate) use radiation::{Irradiated, Linearised};
 pub use readout::{PointStencil, Readout, WallForm, WallStencil};
 pub use schedule::Schedule;
 

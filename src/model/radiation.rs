@@ -35,12 +35,12 @@ use crate::scene::{Property, Value, STEFAN_BOLTZMANN};
 /// One radiating boundary.
 #[derive(Debug, Clone)]
 pub(crate) struct RadiatingWall {
+    /// Its boundary's index in the scene.
+    boundary: u32,
     /// Emissivity ε(T_w) [-].
     emissivity: Property,
-    /// Surroundings temperature T_sur(t) \[K\].
-    surroundings: Value,
-    /// h(t) [W/(m² K)] and T∞(t) \[K\] of a `convection_radiation` wall.
-    convection: Option<(Value, Value)>,
+    /// What it radiates to.
+    surroundings: Surroundings,
     /// Its surface elements.
     elements: Vec<u32>,
     /// Per map entry of its elements, in order: the entry's particle's
@@ -50,13 +50,37 @@ pub(crate) struct RadiatingWall {
     starts: Vec<u32>,
 }
 
-/// What a radiating boundary declares: ε(T_w), T_sur(t), the (h, T∞) of a
-/// `convection_radiation` wall, and its surface elements.
+/// What a radiating wall radiates to.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Surroundings {
+    /// The scene's: surroundings at T_sur(t) \[K\] and, on a
+    /// `convection_radiation` wall, convection h(t) [W/(m² K)] to T∞(t) \[K\].
+    Scene { temperature: Value, convection: Option<(Value, Value)> },
+    /// A coupled code's, element by element (a `coupled` boundary with an
+    /// emissivity, scene boundary `boundary`): per element, what it last
+    /// sent with an irradiation, or none (the element then carries the
+    /// convective load it was sent, unlinearised).
+    Coupled { boundary: u32, irradiated: Vec<Option<Irradiated>> },
+}
+
+/// A coupled element's load with an irradiation: q + h (T_ref − T_w) +
+/// ε(T_w) (G − σ T_w⁴) into the body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Irradiated {
+    /// The convective part q + h (T_ref − T_w), as the interface maps it
+    /// without radiation: [`ElementLoad::Flux`] or [`ElementLoad::Robin`].
+    pub convective: ElementLoad,
+    /// The irradiation G [W/m²], ≥ 0: the wall absorbs ε G.
+    pub irradiation: f64,
+}
+
+/// What a radiating boundary declares: ε(T_w), what it radiates to, and its
+/// surface elements.
 #[derive(Debug, Clone)]
 pub(crate) struct WallSpec {
+    pub boundary: u32,
     pub emissivity: Property,
-    pub surroundings: Value,
-    pub convection: Option<(Value, Value)>,
+    pub surroundings: Surroundings,
     pub elements: Vec<u32>,
 }
 
@@ -69,11 +93,37 @@ pub struct Radiating {
     pub(crate) particles: Vec<u32>,
 }
 
-/// A wall's values over one step: h, T∞, T_sur (see [`Radiating::linearise`]).
+/// A radiating element's values over one step (see [`Radiating::linearise`]):
+/// a flux q [W/m²], convection h [W/(m² K)] to T∞ \[K\], and surroundings
+/// at T_sur \[K\] (σ T_sur⁴ = G for an irradiation G).
 struct Ambient {
+    flux: f64,
     h: f64,
     ambient: f64,
     surroundings: f64,
+}
+
+impl Ambient {
+    /// A coupled element's: its convective part and (G/σ)^¼.
+    fn irradiated(i: &Irradiated) -> Ambient {
+        let (flux, h, ambient) = match i.convective {
+            ElementLoad::Flux(q) => (q, 0.0, 0.0),
+            ElementLoad::Robin(h, t) => (0.0, h, t),
+            ElementLoad::None | ElementLoad::Held(_) => (0.0, 0.0, 0.0),
+        };
+        Ambient { flux, h, ambient, surroundings: (i.irradiation / STEFAN_BOLTZMANN).powf(0.25) }
+    }
+}
+
+/// A linearisation of the radiating walls ([`Radiating::linearise`]).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Linearised {
+    /// The wall temperatures T_w* of the radiating elements, element by
+    /// element, wall by wall \[K\].
+    pub walls: Vec<f64>,
+    /// Per wall, the net radiative power into it at T_w*,
+    /// Σ_e A_e ε(T_w*) σ (T_sur⁴ − T_w*⁴) \[W\].
+    pub radiated: Vec<f64>,
 }
 
 impl RadiatingWall {
@@ -82,10 +132,23 @@ impl RadiatingWall {
     fn law(&self, tw: f64, a: &Ambient) -> (f64, f64) {
         let (eps, deps) = self.emissivity.at(tw);
         let (tw4, ts4) = (tw.powi(4), a.surroundings.powi(4));
-        let q = a.h * (a.ambient - tw) + eps * STEFAN_BOLTZMANN * (ts4 - tw4);
+        let q = a.flux + a.h * (a.ambient - tw) + self.radiative(tw, a);
         let tangent = STEFAN_BOLTZMANN * (4.0 * eps * tw.powi(3) - deps * (ts4 - tw4));
         let secant = eps * STEFAN_BOLTZMANN * (a.surroundings.powi(2) + tw * tw) * (a.surroundings + tw);
         (q, a.h + tangent.max(1e-3 * secant))
+    }
+
+    /// The radiative part of [`RadiatingWall::law`], ε(T_w) σ (T_sur⁴ − T_w⁴) [W/m²].
+    fn radiative(&self, tw: f64, a: &Ambient) -> f64 {
+        self.emissivity.at(tw).0 * STEFAN_BOLTZMANN * (a.surroundings.powi(4) - tw.powi(4))
+    }
+
+    /// Whether its element `j` radiates now (a coupled wall's: while it is irradiated).
+    fn radiates(&self, j: usize) -> bool {
+        match &self.surroundings {
+            Surroundings::Scene { .. } => true,
+            Surroundings::Coupled { irradiated, .. } => irradiated[j].is_some(),
+        }
     }
 }
 
@@ -108,7 +171,7 @@ impl Radiating {
         particles.dedup();
         let walls = walls
             .into_iter()
-            .map(|WallSpec { emissivity, surroundings, convection, elements }| {
+            .map(|WallSpec { boundary, emissivity, surroundings, elements }| {
                 let slots = elements
                     .iter()
                     .flat_map(|&e| map.particle[map.ptr[e as usize]..map.ptr[e as usize + 1]].iter())
@@ -122,21 +185,25 @@ impl Radiating {
                         Some(start)
                     })
                     .collect();
-                RadiatingWall { emissivity, surroundings, convection, elements, slots, starts }
+                RadiatingWall { boundary, emissivity, surroundings, elements, slots, starts }
             })
             .collect();
         Radiating { walls, particles }
     }
 
-    /// The radiating walls' elements, wall by wall.
+    /// The elements that radiate now, wall by wall (every element of a
+    /// scene's radiating wall; a coupled wall's irradiated ones).
     pub(crate) fn elements(&self) -> impl Iterator<Item = usize> + '_ {
-        self.walls.iter().flat_map(|w| w.elements.iter().map(|&e| e as usize))
+        self.walls
+            .iter()
+            .flat_map(|w| w.elements.iter().enumerate().filter(|&(j, _)| w.radiates(j)).map(|(_, &e)| e as usize))
     }
 
-    /// Sets the radiating walls' loads in `loads` to none (see
+    /// Sets the radiating elements' loads in `loads` to none (see
     /// [`super::Model::fold_without_radiation`]).
     pub(crate) fn clear(&self, loads: &mut [ElementLoad]) {
-        self.elements().for_each(|e| loads[e] = ElementLoad::None);
+        let radiating: Vec<usize> = self.elements().collect();
+        radiating.into_iter().for_each(|e| loads[e] = ElementLoad::None);
     }
 
     /// One row per particle of [`Radiating::particles`], weight 1: their θ.
@@ -149,21 +216,112 @@ impl Radiating {
     pub(crate) fn breakpoints(&self) -> Vec<f64> {
         self.walls
             .iter()
-            .flat_map(|w| {
-                let mut t = w.surroundings.breakpoints().to_vec();
-                if let Some((h, a)) = &w.convection {
-                    t.extend(h.breakpoints().iter().chain(a.breakpoints()));
+            .flat_map(|w| match &w.surroundings {
+                Surroundings::Scene { temperature, convection } => {
+                    let mut t = temperature.breakpoints().to_vec();
+                    if let Some((h, a)) = convection {
+                        t.extend(h.breakpoints().iter().chain(a.breakpoints()));
+                    }
+                    t
                 }
-                t
+                Surroundings::Coupled { .. } => Vec::new(),
             })
             .collect()
     }
 
     /// Whether some value of the walls varies in time.
     pub(crate) fn varies(&self) -> bool {
+        self.walls.iter().any(|w| match &w.surroundings {
+            Surroundings::Scene { temperature, convection } => {
+                temperature.varies() || convection.as_ref().is_some_and(|(h, a)| h.varies() || a.varies())
+            }
+            Surroundings::Coupled { .. } => false,
+        })
+    }
+
+    /// The coupled wall of scene boundary `boundary`, if it radiates.
+    fn coupled(&mut self, boundary: u32) -> Option<(&[u32], &mut Vec<Option<Irradiated>>)> {
+        self.walls.iter_mut().find_map(|w| match &mut w.surroundings {
+            Surroundings::Coupled { boundary: b, irradiated } if *b == boundary => Some((&w.elements[..], irradiated)),
+            _ => None,
+        })
+    }
+
+    /// The index in [`Radiating::walls`] of scene boundary `boundary`'s wall, if it radiates.
+    pub(crate) fn wall_of(&self, boundary: u32) -> Option<usize> {
+        self.walls.iter().position(|w| w.boundary == boundary)
+    }
+
+    /// Sets what coupled boundary `boundary`'s elements were sent: their
+    /// convective parts are in `loads` (just set), and `irradiation` holds
+    /// each element's G [W/m²] (none: an element no face feeds), or is none
+    /// for a load without radiation. Returns false, changing nothing, if the
+    /// boundary is no radiating coupled wall.
+    pub(crate) fn irradiate(
+        &mut self,
+        boundary: u32,
+        loads: &[ElementLoad],
+        irradiation: Option<&[Option<f64>]>,
+    ) -> bool {
+        let Some((elements, irradiated)) = self.coupled(boundary) else { return false };
+        for (j, &e) in elements.iter().enumerate() {
+            let g = irradiation.and_then(|g| g[j]);
+            irradiated[j] = g.map(|irradiation| Irradiated { convective: loads[e as usize], irradiation });
+        }
+        true
+    }
+
+    /// Coupled boundary `boundary`'s loads as they were sent, from the
+    /// model's `loads`: per element, the convective part and the irradiation
+    /// (none where not irradiated; none at all for a boundary that is no
+    /// radiating coupled wall).
+    pub(crate) fn sent(&self, boundary: u32, loads: &[ElementLoad]) -> Option<Vec<(ElementLoad, Option<f64>)>> {
+        self.walls.iter().find_map(|w| match &w.surroundings {
+            Surroundings::Coupled { boundary: b, irradiated } if *b == boundary => Some(
+                w.elements
+                    .iter()
+                    .zip(irradiated)
+                    .map(|(&e, i)| match i {
+                        Some(i) => (i.convective, Some(i.irradiation)),
+                        None => (loads[e as usize], None),
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        })
+    }
+
+    /// The coupled walls' state, wall by wall, element by element (for
+    /// checkpoints and snapshots; [`Radiating::set_irradiated`] puts it back).
+    pub(crate) fn irradiated(&self) -> Vec<Option<Irradiated>> {
         self.walls
             .iter()
-            .any(|w| w.surroundings.varies() || w.convection.as_ref().is_some_and(|(h, a)| h.varies() || a.varies()))
+            .filter_map(|w| match &w.surroundings {
+                Surroundings::Coupled { irradiated, .. } => Some(irradiated.iter().copied()),
+                Surroundings::Scene { .. } => None,
+            })
+            .flatten()
+            .collect()
+    }
+
+    /// Puts back [`Radiating::irradiated`]; false, changing nothing, where
+    /// `state` does not have this model's length.
+    pub(crate) fn set_irradiated(&mut self, state: &[Option<Irradiated>]) -> bool {
+        let coupled = self.walls.iter_mut().filter_map(|w| match &mut w.surroundings {
+            Surroundings::Coupled { irradiated, .. } => Some(irradiated),
+            Surroundings::Scene { .. } => None,
+        });
+        let mut coupled: Vec<&mut Vec<Option<Irradiated>>> = coupled.collect();
+        if coupled.iter().map(|v| v.len()).sum::<usize>() != state.len() {
+            return false;
+        }
+        let mut rest = state;
+        for v in coupled.iter_mut() {
+            let (mine, others) = rest.split_at(v.len());
+            v.copy_from_slice(mine);
+            rest = others;
+        }
+        true
     }
 
     /// Linearises every radiating element about its wall temperature under
@@ -171,9 +329,9 @@ impl Radiating {
     /// [`Radiating::particles`], with the values in time of a step over
     /// [t0, t1] (their means, [`super::schedule::step_mean`]; the values
     /// just before t0 where t1 = t0, as `Schedule::apply`): sets each
-    /// element's [`ElementLoad::Robin`] in `loads` and returns the T_w*
-    /// (element by element, wall by wall) \[K\]. `conductivity` is the
-    /// particles' [W/(m K)].
+    /// element's [`ElementLoad::Robin`] in `loads` and returns the T_w* and
+    /// each wall's radiative power there. `conductivity` is the particles'
+    /// [W/(m K)].
     pub(crate) fn linearise(
         &self,
         map: &FluxMap,
@@ -181,18 +339,32 @@ impl Radiating {
         t: &[f64],
         (t0, t1): (f64, f64),
         loads: &mut [ElementLoad],
-    ) -> Vec<f64> {
-        let mut walls = Vec::new();
+    ) -> Linearised {
+        let mut out = Linearised::default();
         let one = Value::Constant(1.0);
         let mean = |v: &Value| step_mean(v, &one, t0, t1);
         let product = |a: &Value, b: &Value| step_mean(a, b, t0, t1);
         for w in &self.walls {
-            let (h, ambient) = w.convection.as_ref().map_or((0.0, 0.0), |(h, a)| convective(h, a, mean, product));
-            let ambient = Ambient { h, ambient, surroundings: mean(&w.surroundings) };
-            // Element by element, in parallel: (T_w*, q, s) of each.
-            let solved: Vec<(f64, f64, f64)> = (0..w.elements.len())
+            let scene = match &w.surroundings {
+                Surroundings::Scene { temperature, convection } => {
+                    let (h, ambient) = convection.as_ref().map_or((0.0, 0.0), |(h, a)| convective(h, a, mean, product));
+                    Some(Ambient { flux: 0.0, h, ambient, surroundings: mean(temperature) })
+                }
+                Surroundings::Coupled { .. } => None,
+            };
+            // Element by element, in parallel: (T_w*, q, s, radiative power) of each.
+            let solved: Vec<Option<(f64, f64, f64, f64)>> = (0..w.elements.len())
                 .into_par_iter()
                 .map(|j| {
+                    let own;
+                    let ambient = match (&scene, &w.surroundings) {
+                        (Some(a), _) => a,
+                        (None, Surroundings::Coupled { irradiated, .. }) => {
+                            own = Ambient::irradiated(irradiated[j].as_ref()?);
+                            &own
+                        }
+                        (None, Surroundings::Scene { .. }) => unreachable!("a scene wall has its ambient"),
+                    };
                     let e = w.elements[j] as usize;
                     let range = map.ptr[e]..map.ptr[e + 1];
                     // (a_k / A, δ_k / k_k, T_k) of the element's entries.
@@ -205,17 +377,21 @@ impl Radiating {
                             (map.area[k] / area, map.depth[k] / conductivity[i], t[w.slots[first + n] as usize])
                         })
                         .collect();
-                    let tw = if entries.is_empty() { ambient.surroundings } else { Self::wall(w, &ambient, &entries) };
-                    let (q, s) = w.law(tw, &ambient);
-                    (tw, q, s)
+                    let tw = if entries.is_empty() { ambient.surroundings } else { Self::wall(w, ambient, &entries) };
+                    let (q, s) = w.law(tw, ambient);
+                    Some((tw, q, s, area * w.radiative(tw, ambient)))
                 })
                 .collect();
-            for (&e, (tw, q, s)) in w.elements.iter().zip(solved) {
+            let mut radiated = 0.0;
+            for (&e, solved) in w.elements.iter().zip(solved) {
+                let Some((tw, q, s, power)) = solved else { continue };
                 loads[e as usize] = ElementLoad::Robin(s, tw + q / s);
-                walls.push(tw);
+                out.walls.push(tw);
+                radiated += power;
             }
+            out.radiated.push(radiated);
         }
-        walls
+        out
     }
 
     /// The root T_w of Σ_k c_k (T_k + q(T_w) r_k − T_w) = 0, c_k = a_k/(1 + s r_k)
@@ -251,9 +427,12 @@ mod tests {
 
     fn wall(eps: Property, h: f64) -> RadiatingWall {
         RadiatingWall {
+            boundary: 0,
             emissivity: eps,
-            surroundings: Value::Constant(300.0),
-            convection: (h > 0.0).then_some((Value::Constant(h), Value::Constant(400.0))),
+            surroundings: Surroundings::Scene {
+                temperature: Value::Constant(300.0),
+                convection: (h > 0.0).then_some((Value::Constant(h), Value::Constant(400.0))),
+            },
             elements: vec![],
             slots: vec![],
             starts: vec![],
@@ -265,7 +444,7 @@ mod tests {
     #[test]
     fn the_slope_is_the_tangent() {
         let w = wall(Property::Constant(0.8), 0.0);
-        let a = Ambient { h: 0.0, ambient: 0.0, surroundings: 300.0 };
+        let a = Ambient { flux: 0.0, h: 0.0, ambient: 0.0, surroundings: 300.0 };
         let s = 0.8 * STEFAN_BOLTZMANN;
         let (q, slope) = w.law(1500.0, &a);
         assert!((q - s * (300f64.powi(4) - 1500f64.powi(4))).abs() < 1e-9 * q.abs());
@@ -278,7 +457,7 @@ mod tests {
             temperature: vec![1000.0, 2000.0],
             value: vec![0.4, 0.9],
         });
-        let (w, a) = (wall(t, 50.0), Ambient { h: 50.0, ambient: 400.0, surroundings: 300.0 });
+        let (w, a) = (wall(t, 50.0), Ambient { flux: 0.0, h: 50.0, ambient: 400.0, surroundings: 300.0 });
         let d = (w.law(1500.001, &a).0 - w.law(1499.999, &a).0) / 0.002;
         assert!((w.law(1500.0, &a).1 + d).abs() < 1e-6 * d.abs(), "{} vs {d}", w.law(1500.0, &a).1);
     }
@@ -289,7 +468,7 @@ mod tests {
     #[test]
     fn the_wall_temperature_is_its_own_loads() {
         let w = wall(Property::Constant(1.0), 20.0);
-        let a = Ambient { h: 20.0, ambient: 400.0, surroundings: 300.0 };
+        let a = Ambient { flux: 0.0, h: 20.0, ambient: 400.0, surroundings: 300.0 };
         let r = 0.01 / 20.0;
         let tw = Radiating::wall(&w, &a, &[(1.0, r, 2000.0)]);
         assert!((tw - (2000.0 + w.law(tw, &a).0 * r)).abs() < 1e-9, "{tw}");

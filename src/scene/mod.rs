@@ -503,7 +503,14 @@ pub enum Condition {
     },
     /// `type = "coupled"`: loads set each coupling step by a coupled code
     /// (insulated until the first one arrives).
-    Coupled {},
+    Coupled {
+        /// Emissivity ε [-] of a wall the coupled code may send an
+        /// irradiation G [W/m²] to (a number or a table in the wall
+        /// temperature, each value in (0, 1]; none: it may not): the wall
+        /// then absorbs ε G and emits ε σ T_w⁴ (docs/coupling.md,
+        /// "Radiation at a coupled wall").
+        emissivity: Option<Property>,
+    },
 }
 
 /// The Stefan–Boltzmann constant σ [W/(m² K⁴)] (CODATA 2018, exact in the SI).
@@ -530,7 +537,7 @@ impl Condition {
             Condition::Convection { .. } => "convection",
             Condition::Radiation { .. } => "radiation",
             Condition::ConvectionRadiation { .. } => "convection_radiation",
-            Condition::Coupled {} => "coupled",
+            Condition::Coupled { .. } => "coupled",
         }
     }
 
@@ -559,7 +566,7 @@ impl Condition {
                 ("ambient_temperature", ambient_temperature),
                 ("surroundings_temperature", &radiation.surroundings_temperature),
             ],
-            Condition::Coupled {} => Vec::new(),
+            Condition::Coupled { .. } => Vec::new(),
         }
     }
 
@@ -583,7 +590,7 @@ impl Condition {
 
     /// Whether a coupled code sets this boundary's loads.
     pub fn is_coupled(&self) -> bool {
-        matches!(self, Condition::Coupled {})
+        matches!(self, Condition::Coupled { .. })
     }
 }
 
@@ -658,7 +665,10 @@ mod condition_keys {
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
-    pub(super) struct Coupled {}
+    pub(super) struct Coupled {
+        #[serde(default)]
+        pub emissivity: Option<super::Property>,
+    }
 }
 
 impl TryFrom<RawBoundary> for Boundary {
@@ -717,10 +727,7 @@ impl TryFrom<RawBoundary> for Boundary {
                     },
                 }
             }
-            "coupled" => {
-                keys::<condition_keys::Coupled>(rest)?;
-                Condition::Coupled {}
-            }
+            "coupled" => Condition::Coupled { emissivity: keys::<condition_keys::Coupled>(rest)?.emissivity },
             other => return Err(format!("`type`: unknown variant `{other}`, expected one of {TYPES}")),
         };
         Ok(Boundary { name: raw.name, body: raw.body, faces: raw.faces, region: raw.region, condition })

@@ -304,7 +304,8 @@ pub fn validate(s: &Scene) -> Result<()> {
                 value(&t, "ambient_temperature", ambient_temperature, positive)?;
                 radiating(&t, radiation)?;
             }
-            Condition::Coupled {} => {}
+            Condition::Coupled { emissivity: Some(e) } => property(&t, "emissivity", e, emissivity)?,
+            Condition::Coupled { emissivity: None } => {}
         }
         for (j, e) in s.boundaries[..i].iter().enumerate() {
             if e.body == b.body && e.faces.iter().any(|f| b.faces.contains(f)) && regions_overlap(&e.region, &b.region)

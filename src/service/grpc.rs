@@ -433,7 +433,18 @@ impl Calor for CalorService {
                 Some(proto::interface_load::Values::Robin(rb)) => InterfaceValues::Robin(rb.h, rb.t_ref),
                 Some(proto::interface_load::Values::Mixed(m)) => InterfaceValues::Mixed(m.q, m.h, m.t_ref),
                 Some(proto::interface_load::Values::Keep(_)) => InterfaceValues::Keep,
-                None => return Err(invalid(format!("loads[{i}]"), "no values (flux, robin, mixed or keep)")),
+                Some(proto::interface_load::Values::RadiativeFlux(m)) => {
+                    InterfaceValues::RadiativeFlux(m.q, m.h, m.t_ref, m.q_radiative)
+                }
+                Some(proto::interface_load::Values::Irradiation(m)) => {
+                    InterfaceValues::Irradiation(m.q, m.h, m.t_ref, m.irradiation)
+                }
+                None => {
+                    return Err(invalid(
+                        format!("loads[{i}]"),
+                        "no values (flux, robin, mixed, radiative_flux, irradiation or keep)",
+                    ))
+                }
             };
             loads.push((l.interface, v));
         }
@@ -459,6 +470,7 @@ impl Calor for CalorService {
             energy: Some(proto::EnergyBalance {
                 heat_in: out.heat_in,
                 interface_heat: out.interface_heat,
+                radiative_heat: out.radiative_heat,
                 energy_change: out.energy_change,
                 step_error: out.step_error,
                 total_error: out.total_error,

@@ -477,6 +477,7 @@ mod tests {
             window_heat: 0.0,
             heat_in: 0.0,
             interface_heat: 0.0,
+            radiative_heat: 0.0,
             energy_change: 0.0,
             step_error: 0.0,
             total_error: 0.0,

@@ -28,12 +28,35 @@ use hdf5::types::VarLenUnicode;
 use crate::coupling::{Acceleration, Exchange, InterfaceSpec, Window};
 use crate::domain::{Clock, Domain};
 use crate::error::{CalorError, Result};
-use crate::model::ElementLoad;
+use crate::model::{ElementLoad, Irradiated};
 use crate::scene::{BackendKind, Precision, Scene, TimeStep};
 
 /// Version of the snapshot layout; a reader refuses other versions.
 /// Version 2 added the `interfaces` group, version 3 the seal.
 pub(crate) const FORMAT_VERSION: u32 = 3;
+
+/// The kind of an element of `irradiated` that is not irradiated.
+const NOT_IRRADIATED: u8 = 255;
+
+/// An element load as stored: kind (0 none, 1 flux, 2 Robin, 3 held) and two values.
+fn encode(l: ElementLoad) -> (u8, f64, f64) {
+    match l {
+        ElementLoad::None => (0, 0.0, 0.0),
+        ElementLoad::Flux(q) => (1, q, 0.0),
+        ElementLoad::Robin(h, t) => (2, h, t),
+        ElementLoad::Held(t) => (3, t, 0.0),
+    }
+}
+
+/// The element load [`encode`] stored.
+fn decode(kind: u8, a: f64, b: f64) -> ElementLoad {
+    match kind {
+        1 => ElementLoad::Flux(a),
+        2 => ElementLoad::Robin(a, b),
+        3 => ElementLoad::Held(a),
+        _ => ElementLoad::None,
+    }
+}
 
 /// Size of the user block that carries the seal \[bytes\] (HDF5 wants a
 /// power of two ≥ 512).
@@ -149,8 +172,13 @@ pub struct Snapshot {
     pub raw_layout: String,
     /// The backend's state bytes.
     pub raw: Vec<u8>,
-    /// Element loads: kind (0 none, 1 flux, 2 Robin) and two values.
+    /// Element loads: kind (0 none, 1 flux, 2 Robin, 3 held) and two values.
     pub loads: Vec<(u8, f64, f64)>,
+    /// The elements of coupled walls with an emissivity, wall by wall: the
+    /// convective part of what each was last sent with an irradiation (kind
+    /// and two values as `loads`; kind 255: not irradiated) and its G
+    /// [W/m²] (empty for a scene without such walls).
+    pub irradiated: Vec<(u8, f64, f64, f64)>,
     /// The coupled interfaces registered on the domain (the service's); their
     /// maps are rebuilt from these on restore (the build is deterministic).
     pub interfaces: Vec<InterfaceSpec>,
@@ -178,15 +206,18 @@ impl Snapshot {
             temperature: d.temperature(),
             raw_layout,
             raw,
-            loads: d
+            loads: d.model().loads.iter().map(|&l| encode(l)).collect(),
+            irradiated: d
                 .model()
-                .loads
-                .iter()
-                .map(|l| match *l {
-                    ElementLoad::None => (0, 0.0, 0.0),
-                    ElementLoad::Flux(q) => (1, q, 0.0),
-                    ElementLoad::Robin(h, t) => (2, h, t),
-                    ElementLoad::Held(t) => (3, t, 0.0),
+                .radiation
+                .irradiated()
+                .into_iter()
+                .map(|i| match i {
+                    Some(i) => {
+                        let (k, a, b) = encode(i.convective);
+                        (k, a, b, i.irradiation)
+                    }
+                    None => (NOT_IRRADIATED, 0.0, 0.0, 0.0),
                 })
                 .collect(),
             interfaces: Vec::new(),
@@ -216,6 +247,13 @@ impl Snapshot {
             h.update(&[*k]);
             h.update(&a.to_bits().to_le_bytes());
             h.update(&b.to_bits().to_le_bytes());
+        }
+        // Only scenes with irradiated walls record them: other files keep their checksum.
+        for (k, a, b, g) in &self.irradiated {
+            h.update(&[*k]);
+            for v in [a, b, g] {
+                h.update(&v.to_bits().to_le_bytes());
+            }
         }
         for i in &self.interfaces {
             h.update(i.boundary.as_bytes());
@@ -323,6 +361,16 @@ impl Snapshot {
             lg.new_dataset::<u8>().shape(k.len()).create("kind")?.write_raw(&k)?;
             lg.new_dataset::<f64>().shape(a.len()).create("a")?.write_raw(&a)?;
             lg.new_dataset::<f64>().shape(b.len()).create("b")?.write_raw(&b)?;
+            if !self.irradiated.is_empty() {
+                let rg = f.create_group("irradiated")?;
+                let i = &self.irradiated;
+                let k: Vec<u8> = i.iter().map(|l| l.0).collect();
+                rg.new_dataset::<u8>().shape(k.len()).create("kind")?.write_raw(&k)?;
+                for (name, column) in [("a", 1), ("b", 2), ("irradiation", 3)] {
+                    let v: Vec<f64> = i.iter().map(|l| [l.1, l.2, l.3][column - 1]).collect();
+                    rg.new_dataset::<f64>().shape(v.len()).create(name)?.write_raw(&v)?;
+                }
+            }
             let ig = f.create_group("interfaces")?;
             for (k, i) in self.interfaces.iter().enumerate() {
                 let g = ig.create_group(&format!("{k}"))?;
@@ -461,6 +509,18 @@ impl Snapshot {
                     });
                 }
             }
+            let irradiated = if f.link_exists("irradiated") {
+                let rg = f.group("irradiated")?;
+                let kinds: Vec<u8> = sized(rg.dataset("kind")?, elements)?.read_raw()?;
+                let col = |name: &str| -> hdf5::Result<Vec<f64>> { sized(rg.dataset(name)?, elements)?.read_raw() };
+                let (a, b, g) = (col("a")?, col("b")?, col("irradiation")?);
+                if a.len() != kinds.len() || b.len() != kinds.len() || g.len() != kinds.len() {
+                    return Ok(Err(bad("irradiated: its datasets differ in length".to_string())));
+                }
+                (0..kinds.len()).map(|i| (kinds[i], a[i], b[i], g[i])).collect()
+            } else {
+                Vec::new()
+            };
             let window = if f.link_exists("window") {
                 let wg = f.group("window")?;
                 let read = |part: &str| -> hdf5::Result<BTreeMap<String, Vec<f64>>> {
@@ -503,6 +563,7 @@ impl Snapshot {
                 temperature: sized(st.dataset("temperature")?, n)?.read_raw()?,
                 raw: sized(st.dataset("raw")?, 16 * n)?.read_raw()?,
                 loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
+                irradiated,
                 interfaces,
                 window,
             }))
@@ -552,18 +613,17 @@ impl Snapshot {
                 ),
             });
         }
-        let loads: Vec<ElementLoad> = self
-            .loads
+        let loads: Vec<ElementLoad> = self.loads.iter().map(|&(k, a, b)| decode(k, a, b)).collect();
+        let irradiated: Vec<Option<Irradiated>> = self
+            .irradiated
             .iter()
-            .map(|&(k, a, b)| match k {
-                1 => ElementLoad::Flux(a),
-                2 => ElementLoad::Robin(a, b),
-                3 => ElementLoad::Held(a),
-                _ => ElementLoad::None,
+            .map(|&(k, a, b, g)| {
+                (k != NOT_IRRADIATED).then(|| Irradiated { convective: decode(k, a, b), irradiation: g })
             })
             .collect();
         d.restore_state(
             &loads,
+            &irradiated,
             (&self.raw_layout, &self.raw),
             &self.temperature,
             self.clock,

@@ -304,7 +304,7 @@ class StepResult:
     time: float  #: simulated time after the step [s]
     substeps: int  #: integrator steps taken
     temperatures: Dict[str, np.ndarray]  #: wall temperature per face, per interface [K]
-    energy: pb.EnergyBalance  #: heat_in, interface_heat, energy_change [J]; step_error, total_error [-]
+    energy: pb.EnergyBalance  #: heat_in, interface_heat, radiative_heat, energy_change [J]; step_error, total_error [-]
     tentative: bool
     cg_iterations: int
     compute_seconds: float  #: daemon wall time of setting the loads and advancing [s]
@@ -435,13 +435,23 @@ class Domain:
     def step(self, dt: float, *, flux: Optional[Mapping[str, Sequence[float]]] = None,
              robin: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float]]]] = None,
              mixed: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float]]]] = None,
+             radiative_flux: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float],
+                                                         Sequence[float]]]] = None,
+             irradiation: Optional[Mapping[str, Tuple[Sequence[float], Sequence[float], Sequence[float],
+                                                      Sequence[float]]]] = None,
              keep: Sequence[str] = (), tentative: bool = False, timeout: Optional[float] = None,
              request_id: Optional[str] = None, expected_time: Optional[float] = None,
              response: bool = False, solid_dt: Optional[float] = None) -> StepResult:
         """One coupling step of ``dt`` [s]: per interface, ``flux={name: q [W/m²]}``,
         ``robin={name: (h [W/(m² K)], t_ref [K])}``, or ``mixed={name: (q, h, t_ref)}``
         (q + h (t_ref − T_wall) per face: a face chooses with h = 0 or q = 0);
-        ``keep=[name, ...]`` sends no new load for those interfaces (they keep
+        with radiation, ``radiative_flux={name: (q, h, t_ref, q_radiative)}``
+        (``mixed`` plus the net radiative flux [W/m²] your radiation model
+        computed) or ``irradiation={name: (q, h, t_ref, G)}`` (``mixed`` plus
+        the incident radiation G [W/m²], which a wall whose scene gives it an
+        ``emissivity`` absorbs and emits against in the solid's own step;
+        ``energy.radiative_heat`` [J] reports the radiative heat; docs/coupling.md,
+        "Radiation at a coupled wall"); ``keep=[name, ...]`` sends no new load for those interfaces (they keep
         the loads they had, as an interface not listed does).
 
         Retries are safe and automatic: every step carries a ``request_id``
@@ -476,6 +486,16 @@ class Domain:
             loads.append(pb.InterfaceLoad(interface=name, mixed=pb.MixedValues(
                 q=_vector(q, f"mixed[{name}].q").tolist(), h=_vector(h, f"mixed[{name}].h").tolist(),
                 t_ref=_vector(t, f"mixed[{name}].t_ref").tolist())))
+        for name, (q, h, t, r) in (radiative_flux or {}).items():
+            f = f"radiative_flux[{name}]"
+            loads.append(pb.InterfaceLoad(interface=name, radiative_flux=pb.RadiativeFluxValues(
+                q=_vector(q, f + ".q").tolist(), h=_vector(h, f + ".h").tolist(),
+                t_ref=_vector(t, f + ".t_ref").tolist(), q_radiative=_vector(r, f + ".q_radiative").tolist())))
+        for name, (q, h, t, g) in (irradiation or {}).items():
+            f = f"irradiation[{name}]"
+            loads.append(pb.InterfaceLoad(interface=name, irradiation=pb.IrradiationValues(
+                q=_vector(q, f + ".q").tolist(), h=_vector(h, f + ".h").tolist(),
+                t_ref=_vector(t, f + ".t_ref").tolist(), irradiation=_vector(g, f + ".irradiation").tolist())))
         for name in keep:
             loads.append(pb.InterfaceLoad(interface=name, keep=pb.KeepValues()))
         start_from = self.info.committed_time

@@ -49,6 +49,31 @@ class ClientTest(unittest.TestCase):
     def tearDown(self):
         self.calor.close()
 
+    def test_radiation_as_a_net_flux_or_an_irradiation(self):
+        # A net radiative flux is a flux of q + q_radiative, bit for bit; an
+        # irradiation heats a wall with an emissivity by what the wall absorbs
+        # less what it emits, reported as radiative heat, in the balance.
+        hot = SCENE.replace('type = "coupled"', 'type = "coupled"\nemissivity = 0.8')
+        with self.calor.create_domain(hot) as d, self.calor.create_domain(SCENE) as plain:
+            for x in (d, plain):
+                wet = x.boundaries["wet"]
+                x.register_interface("wet", wet.points, wet.areas)
+            n, zero, t_ref = 16, np.zeros(16), np.full(16, 300.0)
+            a = d.step(1.0, radiative_flux={"wet": (np.full(n, 1e4), zero, t_ref, np.full(n, 5e3))}, tentative=True)
+            b = plain.step(1.0, flux={"wet": np.full(n, 1.5e4)})
+            np.testing.assert_array_equal(a.temperatures["wet"], b.temperatures["wet"])
+            self.assertAlmostEqual(a.energy.radiative_heat, 5e3 * 0.02 * 0.02, delta=1e-12)
+            g = 5.670374419e-8 * 1500.0 ** 4
+            r = d.step(1.0, irradiation={"wet": (zero, zero, t_ref, np.full(n, g))}, tentative=True)
+            # 0.8 σ (1500⁴ − T⁴) on 4 cm² for 1 s, T between 300 and 400 K.
+            area = 0.02 * 0.02
+            lo, hi = 0.8 * (g - 5.670374419e-8 * 400.0 ** 4) * area, 0.8 * (g - 5.670374419e-8 * 300.0 ** 4) * area
+            self.assertTrue(lo < r.energy.radiative_heat < hi, (lo, r.energy.radiative_heat, hi))
+            self.assertLess(r.energy.step_error, 1e-10)
+            with self.assertRaises(InvalidArgument) as e:
+                plain.step(1.0, irradiation={"wet": (zero, zero, t_ref, np.full(n, g))})
+            self.assertEqual(e.exception.field, "loads[0].irradiation")
+
     def test_step_commit_rollback_with_numpy(self):
         with self.calor.create_domain(SCENE) as d:
             wet = d.boundaries["wet"]
