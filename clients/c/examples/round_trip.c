@@ -44,7 +44,7 @@ int main(int argc, char **argv) {
   double *q = malloc(n * sizeof *q), *tw = malloc(n * sizeof *tw);
   double *rtt = malloc(repeats * sizeof *rtt), *server = malloc(repeats * sizeof *server);
   double *transport = malloc(repeats * sizeof *transport);
-  calor_load load = {argv[3], CALOR_LOAD_FLUX, n, q, NULL, NULL, tw};
+  calor_load load = {argv[3], CALOR_LOAD_FLUX, n, q, NULL, NULL, tw, NULL};
   double fastest = 1e300;
   for (int k = 0; k <= repeats; ++k) {
     for (size_t f = 0; f < n; ++f) q[f] = 1e4 + (double)(f + k); /* as the Rust client sends */

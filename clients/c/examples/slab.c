@@ -49,7 +49,7 @@ int main(int argc, char **argv) {
     goto free_arrays;
   }
   for (size_t i = 0; i < n; ++i) h[i] = 100.0, tg[i] = 400.0;
-  calor_load load = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tw};
+  calor_load load = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tw, NULL};
   calor_step_result r;
   double heat = 0.0;
   for (int k = 0; k < 20; ++k) {
@@ -63,7 +63,7 @@ int main(int argc, char **argv) {
   for (size_t i = 0; i < n; ++i) mean += tw[i] * a[i] / q.solid_area;
   /* The solid's conductance for a next step (a tentative one, rolled back). */
   double *hs = malloc(n * sizeof *hs), *tn = malloc(n * sizeof *tn), conductance = 0.0;
-  calor_load next = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tn};
+  calor_load next = {"wall", CALOR_LOAD_ROBIN, n, NULL, h, tg, tn, NULL};
   calor_step_options tentative = {1, NULL, 0, 0.0, 0.0};
   if (calor_domain_set_response(d, 1) != CALOR_OK || calor_step(d, 1.0, &next, 1, &tentative, NULL) != CALOR_OK ||
       calor_step_h_solid(d, "wall", hs, n) != CALOR_OK || calor_rollback(d) != CALOR_OK) {
@@ -76,7 +76,7 @@ int main(int argc, char **argv) {
   /* The stiff flow code, accelerated by the daemon. */
   calor_acceleration acc = {CALOR_ACCELERATION_IQN_ILS, 0.1, 1e-6, 0.0, -1, 0.0, 0};
   double *qf = malloc(n * sizeof *qf), *tx = malloc(n * sizeof *tx);
-  calor_load dn = {"wall", CALOR_LOAD_FLUX, n, qf, NULL, NULL, tx};
+  calor_load dn = {"wall", CALOR_LOAD_FLUX, n, qf, NULL, NULL, tx, NULL};
   calor_convergence cv = {0};
   unsigned iterations[2] = {0, 0};
   if (calor_domain_set_acceleration(d, &acc) != CALOR_OK || calor_domain_set_exchange(d, CALOR_EXCHANGE_ROBIN, 0.0) != CALOR_OK ||

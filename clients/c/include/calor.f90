@@ -25,7 +25,8 @@ module calor
                                 CALOR_INTERNAL = 13, CALOR_UNAVAILABLE = 14, CALOR_UNAUTHENTICATED = 16
   integer, parameter, public :: CALOR_BACKEND_DEFAULT = 0, CALOR_BACKEND_CPU = 1, CALOR_BACKEND_GPU = 2
   integer, parameter, public :: CALOR_PRECISION_DEFAULT = 0, CALOR_PRECISION_F32 = 1, CALOR_PRECISION_F64 = 2
-  integer(c_int), parameter :: LOAD_FLUX = 1, LOAD_ROBIN = 2, LOAD_MIXED = 3
+  integer(c_int), parameter :: LOAD_FLUX = 1, LOAD_ROBIN = 2, LOAD_MIXED = 3, LOAD_RADIATIVE_FLUX = 4, &
+                                LOAD_IRRADIATION = 5
 
   type, public :: calor_client_t
     type(c_ptr) :: ptr = c_null_ptr
@@ -44,6 +45,7 @@ module calor
     integer(c_int64_t) :: committed_steps
     real(c_double) :: compute_seconds, server_seconds
     integer(c_int) :: attempts
+    real(c_double) :: radiative_heat
   end type
 
   ! calor_exchange_method of calor.h.
@@ -97,13 +99,14 @@ module calor
     character(len=:), allocatable :: interface
     integer(c_int) :: kind = 0
     real(c_double), pointer, contiguous :: q(:) => null(), h(:) => null(), t_ref(:) => null(), t_wall(:) => null()
+    real(c_double), pointer, contiguous :: radiation(:) => null()
   end type
 
   type, bind(c) :: c_load
     type(c_ptr) :: interface
     integer(c_int) :: kind
     integer(c_size_t) :: faces
-    type(c_ptr) :: q, h, t_ref, t_wall
+    type(c_ptr) :: q, h, t_ref, t_wall, radiation
   end type
 
   type, bind(c) :: c_step_options
@@ -325,6 +328,7 @@ module calor
   public :: calor_connect, calor_free, calor_error_message, calor_error_field, calor_domain_create, &
             calor_domain_restore, calor_domain_delete, calor_domain_get_info, calor_boundary_elements, &
             calor_read_boundary, calor_register_interface, calor_step, calor_flux, calor_robin, calor_mixed, &
+            calor_radiative_flux, calor_irradiation, &
             calor_step_flux, calor_step_robin, calor_step_mixed, &
             calor_read_wall_temperatures, calor_commit, calor_rollback, calor_read_temperature, &
             calor_write_temperature, calor_read_probe, &
@@ -683,8 +687,32 @@ contains
     l%t_wall => t_wall
   end function
 
+  ! calor_mixed plus the net radiative flux into the solid q_radiative(n)
+  ! [W/m^2] that the flow code's radiation model computed.
+  function calor_radiative_flux(interface, q, h, t_ref, q_radiative, t_wall) result(l)
+    character(len=*), intent(in) :: interface
+    real(c_double), target, contiguous :: q(:), h(:), t_ref(:), q_radiative(:), t_wall(:)
+    type(calor_load_t) :: l
+    l = calor_mixed(interface, q, h, t_ref, t_wall)
+    l%kind = LOAD_RADIATIVE_FLUX
+    l%radiation => q_radiative
+  end function
+
+  ! calor_mixed plus the irradiation g(n) [W/m^2] incident on the wall: a
+  ! wall whose scene gives it an emissivity absorbs eps g and emits
+  ! eps sigma T_wall^4 in the solid's own step.
+  function calor_irradiation(interface, q, h, t_ref, g, t_wall) result(l)
+    character(len=*), intent(in) :: interface
+    real(c_double), target, contiguous :: q(:), h(:), t_ref(:), g(:), t_wall(:)
+    type(calor_load_t) :: l
+    l = calor_mixed(interface, q, h, t_ref, t_wall)
+    l%kind = LOAD_IRRADIATION
+    l%radiation => g
+  end function
+
   ! One coupling step of dt [s] with the loads of several interfaces
-  ! (calor_flux, calor_robin, calor_mixed); each load's t_wall receives its
+  ! (calor_flux, calor_robin, calor_mixed, calor_radiative_flux,
+  ! calor_irradiation); each load's t_wall receives its
   ! wall temperatures. tentative: a step to commit or roll back.
   subroutine calor_step(domain, dt, loads, status, tentative, result)
     type(calor_domain_t), intent(in) :: domain
@@ -711,7 +739,8 @@ contains
       end if
       n = size(loads(i)%t_wall)
       if ((loads(i)%kind /= LOAD_ROBIN .and. .not. same(loads(i)%q, n)) .or. &
-          (loads(i)%kind /= LOAD_FLUX .and. .not. (same(loads(i)%h, n) .and. same(loads(i)%t_ref, n)))) then
+          (loads(i)%kind /= LOAD_FLUX .and. .not. (same(loads(i)%h, n) .and. same(loads(i)%t_ref, n))) .or. &
+          (loads(i)%kind >= LOAD_RADIATIVE_FLUX .and. .not. same(loads(i)%radiation, n))) then
         call refuse(status, "loads%t_wall", "the arrays of load " // loads(i)%interface // &
                     " must have one length, the registered faces")
         return
@@ -721,7 +750,7 @@ contains
       end do
       names(len_trim(loads(i)%interface) + 1, i) = c_null_char
       c(i) = c_load(c_loc(names(1, i)), loads(i)%kind, int(n, c_size_t), c_null_ptr, c_null_ptr, c_null_ptr, &
-                    c_null_ptr)
+                    c_null_ptr, c_null_ptr)
       if (n > 0) then
         c(i)%t_wall = c_loc(loads(i)%t_wall)
         if (loads(i)%kind /= LOAD_ROBIN) c(i)%q = c_loc(loads(i)%q)
@@ -729,6 +758,7 @@ contains
           c(i)%h = c_loc(loads(i)%h)
           c(i)%t_ref = c_loc(loads(i)%t_ref)
         end if
+        if (loads(i)%kind >= LOAD_RADIATIVE_FLUX) c(i)%radiation = c_loc(loads(i)%radiation)
       end if
     end do
     o = c_step_options(0, c_null_ptr, 0, 0.0_c_double, 0.0_c_double)

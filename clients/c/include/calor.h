@@ -430,7 +430,16 @@ typedef enum calor_load_kind {
   /* h [W/(m^2 K)] >= 0 and t_ref [K] > 0: q = h (t_ref - T_wall) */
   CALOR_LOAD_ROBIN = 2,
   /* q + h (t_ref - T_wall) per face: a face chooses with h = 0 or q = 0 */
-  CALOR_LOAD_MIXED = 3
+  CALOR_LOAD_MIXED = 3,
+  /* MIXED plus radiation = the net radiative flux into the solid your
+     radiation model computed [W/m^2]: q + radiation + h (t_ref - T_wall) */
+  CALOR_LOAD_RADIATIVE_FLUX = 4,
+  /* MIXED plus radiation = the irradiation G incident on the wall [W/m^2],
+     each >= 0: the wall absorbs eps G and emits eps sigma T_wall^4 in the
+     solid's own step, eps the emissivity its scene gives the coupled
+     boundary (refused without one; docs/coupling.md, "Radiation at a
+     coupled wall") */
+  CALOR_LOAD_IRRADIATION = 5
 } calor_load_kind;
 
 /* One interface's load in a step, and where its wall temperatures go. */
@@ -443,6 +452,8 @@ typedef struct calor_load {
   const double *t_ref;   /* ROBIN and MIXED [K] */
   double *t_wall;        /* out: wall temperature per face after the step [K]
                             (NaN for unmatched faces), or NULL */
+  const double *radiation; /* RADIATIVE_FLUX: q_radiative; IRRADIATION: G [W/m^2]
+                              (q, h, t_ref as MIXED); else unused */
 } calor_load;
 
 /* Step options; NULL means a plain step with a fresh request id. */
@@ -481,6 +492,9 @@ typedef struct calor_step_result {
   double server_seconds;    /* the daemon's time in the whole call [s] */
   int attempts;             /* times the step was sent (1 + retries) [-]; the
                                only field written when the step fails */
+  double radiative_heat;    /* the radiative part of heat_in through the
+                               interfaces: sum q_radiative A dt, and what
+                               irradiated walls absorbed less emitted [J] */
 } calor_step_result;
 
 /*

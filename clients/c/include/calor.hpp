@@ -76,6 +76,7 @@ struct Load {
   calor_load_kind kind = CALOR_LOAD_KEEP;
   View q, h, t_ref;
   MutView t_wall;
+  View radiation;  // RADIATIVE_FLUX: q_radiative; IRRADIATION: G [W/m^2]
 
   static Load flux(std::string name, View q, MutView t_wall = {}) {
     Load l{std::move(name), CALOR_LOAD_FLUX, q, {}, {}, t_wall};
@@ -87,6 +88,16 @@ struct Load {
   }
   static Load mixed(std::string name, View q, View h, View t_ref, MutView t_wall = {}) {
     Load l{std::move(name), CALOR_LOAD_MIXED, q, h, t_ref, t_wall};
+    return l;
+  }
+  // mixed plus the net radiative flux into the solid [W/m^2].
+  static Load radiative_flux(std::string name, View q, View h, View t_ref, View q_radiative, MutView t_wall = {}) {
+    Load l{std::move(name), CALOR_LOAD_RADIATIVE_FLUX, q, h, t_ref, t_wall, q_radiative};
+    return l;
+  }
+  // mixed plus the irradiation G [W/m^2] a wall with an emissivity absorbs and emits against.
+  static Load irradiation(std::string name, View q, View h, View t_ref, View g, MutView t_wall = {}) {
+    Load l{std::move(name), CALOR_LOAD_IRRADIATION, q, h, t_ref, t_wall, g};
     return l;
   }
   static Load keep(std::string name, MutView t_wall) {
@@ -190,12 +201,15 @@ class Domain {
     for (std::size_t i = 0; i < loads.size(); ++i) {
       const Load& l = loads[i];
       std::size_t n = l.kind == CALOR_LOAD_ROBIN ? l.h.size : l.kind == CALOR_LOAD_KEEP ? l.t_wall.size : l.q.size;
-      const View* arrays[] = {&l.q, &l.h, &l.t_ref};
-      const bool used[][3] = {{false, false, false}, {true, false, false}, {false, true, true}, {true, true, true}};
-      for (int k = 0; k < 3 && l.kind >= 0 && l.kind <= 3; ++k)
-        if (used[l.kind][k] && arrays[k]->size != n) mismatch(i, k == 0 ? "q" : k == 1 ? "h" : "t_ref", arrays[k]->size, n);
+      const View* arrays[] = {&l.q, &l.h, &l.t_ref, &l.radiation};
+      const char* names[] = {"q", "h", "t_ref", "radiation"};
+      const bool used[][4] = {{false, false, false, false}, {true, false, false, false}, {false, true, true, false},
+                              {true, true, true, false},    {true, true, true, true},    {true, true, true, true}};
+      for (int k = 0; k < 4 && l.kind >= 0 && l.kind <= 5; ++k)
+        if (used[l.kind][k] && arrays[k]->size != n) mismatch(i, names[k], arrays[k]->size, n);
       if (l.t_wall.data && l.t_wall.size != n) mismatch(i, "t_wall", l.t_wall.size, n);
-      c[i] = calor_load{l.interface.c_str(), l.kind, n, l.q.data, l.h.data, l.t_ref.data, l.t_wall.data};
+      c[i] = calor_load{l.interface.c_str(), l.kind, n, l.q.data, l.h.data, l.t_ref.data, l.t_wall.data,
+                        l.radiation.data};
     }
     calor_step_options co{o.tentative ? 1 : 0, o.request_id.c_str(), o.has_expected_time ? 1 : 0, o.expected_time,
                           o.timeout_s};

@@ -14,6 +14,8 @@ pub(crate) const LOAD_KEEP: i32 = 0;
 pub(crate) const LOAD_FLUX: i32 = 1;
 pub(crate) const LOAD_ROBIN: i32 = 2;
 pub(crate) const LOAD_MIXED: i32 = 3;
+pub(crate) const LOAD_RADIATIVE_FLUX: i32 = 4;
+pub(crate) const LOAD_IRRADIATION: i32 = 5;
 
 /// calor.h's `calor_load`.
 #[repr(C)]
@@ -26,6 +28,7 @@ pub struct Load {
     pub h: *const f64,
     pub t_ref: *const f64,
     pub t_wall: *mut f64,
+    pub radiation: *const f64,
 }
 
 /// calor.h's `calor_step_options`.
@@ -57,6 +60,7 @@ pub struct StepResult {
     pub compute_seconds: f64,
     pub server_seconds: f64,
     pub attempts: i32,
+    pub radiative_heat: f64,
 }
 
 /// `n` doubles from C, or an INVALID_ARGUMENT naming the array.
@@ -114,10 +118,24 @@ pub(crate) unsafe fn request(
                 h: v(l.h, "h")?,
                 t_ref: v(l.t_ref, "t_ref")?,
             })),
+            LOAD_RADIATIVE_FLUX => Some(Values::RadiativeFlux(proto::RadiativeFluxValues {
+                q: v(l.q, "q")?,
+                h: v(l.h, "h")?,
+                t_ref: v(l.t_ref, "t_ref")?,
+                q_radiative: v(l.radiation, "radiation")?,
+            })),
+            LOAD_IRRADIATION => Some(Values::Irradiation(proto::IrradiationValues {
+                q: v(l.q, "q")?,
+                h: v(l.h, "h")?,
+                t_ref: v(l.t_ref, "t_ref")?,
+                irradiation: v(l.radiation, "radiation")?,
+            })),
             k => {
                 return Err(Failure::argument(
                     &format!("loads[{i}].kind"),
-                    format!("is {k}; give CALOR_LOAD_KEEP, _FLUX, _ROBIN or _MIXED (0..3)"),
+                    format!(
+                        "is {k}; give CALOR_LOAD_KEEP, _FLUX, _ROBIN, _MIXED, _RADIATIVE_FLUX or _IRRADIATION (0..5)"
+                    ),
                 ))
             }
         };
@@ -274,6 +292,7 @@ pub(crate) unsafe fn run(
             compute_seconds: r.compute_seconds,
             server_seconds: r.server_seconds,
             attempts: attempt as i32 + 1,
+            radiative_heat: e.radiative_heat,
         };
     }
     Ok(())
@@ -304,6 +323,7 @@ mod tests {
                 h: std::ptr::null(),
                 t_ref: std::ptr::null(),
                 t_wall: std::ptr::null_mut(),
+                radiation: std::ptr::null(),
             },
             Load {
                 interface: c"side".as_ptr(),
@@ -313,6 +333,7 @@ mod tests {
                 h: h.as_ptr(),
                 t_ref: t.as_ptr(),
                 t_wall: std::ptr::null_mut(),
+                radiation: std::ptr::null(),
             },
             Load {
                 interface: c"top".as_ptr(),
@@ -322,6 +343,7 @@ mod tests {
                 h: std::ptr::null(),
                 t_ref: std::ptr::null(),
                 t_wall: std::ptr::null_mut(),
+                radiation: std::ptr::null(),
             },
         ];
         let (r, fixed) = unsafe { request("d1".into(), 0.1, &loads, None) }.unwrap();
@@ -336,6 +358,20 @@ mod tests {
         assert_eq!((e.code, e.field.as_str()), (code::INVALID_ARGUMENT, "loads[1].t_ref"));
         bad[1].kind = 7;
         assert_eq!(unsafe { request("d1".into(), 0.1, &bad, None) }.unwrap_err().field, "loads[1].kind");
+        // Radiation: q, h, t_ref as mixed, and the radiation array.
+        let g = [2e5, 3e5];
+        let mut rad = loads;
+        rad[1] = Load { kind: LOAD_IRRADIATION, q: q.as_ptr(), radiation: g.as_ptr(), ..loads[1] };
+        let (r, _) = unsafe { request("d1".into(), 0.1, &rad, None) }.unwrap();
+        let sent =
+            proto::IrradiationValues { q: q.to_vec(), h: h.to_vec(), t_ref: t.to_vec(), irradiation: g.to_vec() };
+        assert_eq!(r.loads[1].values, Some(Values::Irradiation(sent)));
+        rad[1].kind = LOAD_RADIATIVE_FLUX;
+        let (r, _) = unsafe { request("d1".into(), 0.1, &rad, None) }.unwrap();
+        assert!(matches!(&r.loads[1].values, Some(Values::RadiativeFlux(v)) if v.q_radiative == g));
+        rad[1].radiation = std::ptr::null();
+        let e = unsafe { request("d1".into(), 0.1, &rad, None) }.unwrap_err();
+        assert_eq!(e.field, "loads[1].radiation");
         let o = StepOptions {
             tentative: 1,
             request_id: c"abc".as_ptr(),

@@ -198,7 +198,7 @@ static void *rank_work(void *p) {
   }
   for (int k = 0; k < 5; ++k) {
     for (int i = 0; i < n; ++i) q[i] = part_flux(mine[i], k);
-    calor_load l = {"wet", CALOR_LOAD_FLUX, (size_t)n, q, NULL, NULL, tw};
+    calor_load l = {"wet", CALOR_LOAD_FLUX, (size_t)n, q, NULL, NULL, tw, NULL};
     calor_step_options o = {k >= 3, NULL, 0, 0.0, 0.0};
     RANK_OK(calor_step(d, 0.5, &l, 1, &o, NULL));
   }
@@ -229,7 +229,7 @@ static void parts(const char *addr) {
   OK_D(whole, calor_register_interface(whole, "wet", pts, areas, N, 0.0, 0, NULL));
   for (int k = 0; k < 5; ++k) {
     for (int f = 0; f < N; ++f) q[f] = part_flux(f, k);
-    calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, tw};
+    calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, tw, NULL};
     calor_step_options o = {k >= 3, NULL, 0, 0.0, 0.0};
     OK_D(whole, calor_step(whole, 0.5, &l, 1, &o, NULL));
   }
@@ -282,7 +282,7 @@ static void response(const char *addr) {
   OK_D(d, calor_register_interface(d, "wet", pts, areas, N, 0.0, 0, NULL));
   calor_step_options o = {1, NULL, 0, 0.0, 0.0};
   for (int f = 0; f < N; ++f) q[f] = part_flux(f, 0);
-  calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, t0};
+  calor_load l = {"wet", CALOR_LOAD_FLUX, N, q, NULL, NULL, t0, NULL};
   OK_D(d, calor_domain_set_response(d, 1));
   OK_D(d, calor_step(d, 2.0, &l, 1, &o, NULL));
   OK_D(d, calor_step_h_solid(d, "wet", h, N));
@@ -457,7 +457,7 @@ static void suite(const char *addr) {
   double *tref = malloc(n * sizeof(double)), *tw = malloc(n * sizeof(double));
   for (size_t i = 0; i < n; ++i) flux[i] = 1e4, h[i] = 100.0, tref[i] = 400.0, tw[i] = -1.0;
   double dt = 10 * info.time_step;
-  calor_load load = {"wet", CALOR_LOAD_FLUX, n, flux, NULL, NULL, tw};
+  calor_load load = {"wet", CALOR_LOAD_FLUX, n, flux, NULL, NULL, tw, NULL};
   calor_step_result r;
   OK_D(d, calor_step(d, dt, &load, 1, NULL, &r));
   CHECK(fabs(r.time - dt) < 1e-15 && r.substeps >= 10 && !r.tentative && r.attempts == 1, "a plain step");
@@ -472,32 +472,48 @@ static void suite(const char *addr) {
   flux[7] = NAN;
   FAILS_D(d, calor_step(d, dt, &load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "q");
   flux[7] = 1e4;
-  calor_load short_load = {"wet", CALOR_LOAD_FLUX, n - 1, flux, NULL, NULL, NULL};
+  calor_load short_load = {"wet", CALOR_LOAD_FLUX, n - 1, flux, NULL, NULL, NULL, NULL};
   FAILS_D(d, calor_step(d, dt, &short_load, 1, NULL, &r), CALOR_INVALID_ARGUMENT, NULL);
-  calor_load unknown = {"dry", CALOR_LOAD_FLUX, n, flux, NULL, NULL, NULL};
+  calor_load unknown = {"dry", CALOR_LOAD_FLUX, n, flux, NULL, NULL, NULL, NULL};
   FAILS_D(d, calor_step(d, dt, &unknown, 1, NULL, &r), CALOR_NOT_FOUND, NULL);
-  calor_load null_q = {"wet", CALOR_LOAD_FLUX, n, NULL, NULL, NULL, NULL};
+  calor_load null_q = {"wet", CALOR_LOAD_FLUX, n, NULL, NULL, NULL, NULL, NULL};
   FAILS_D(d, calor_step(d, dt, &null_q, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].q");
-  calor_load bad_kind = {"wet", 9, n, flux, NULL, NULL, NULL};
+  calor_load bad_kind = {"wet", 9, n, flux, NULL, NULL, NULL, NULL};
   FAILS_D(d, calor_step(d, dt, &bad_kind, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].kind");
   FAILS_D(d, calor_step(d, dt, NULL, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads");
   /* A t_wall buffer of the wrong length: the step is applied, nothing written. */
-  calor_load wrong_out = {"wet", CALOR_LOAD_KEEP, n + 3, NULL, NULL, NULL, tw};
+  calor_load wrong_out = {"wet", CALOR_LOAD_KEEP, n + 3, NULL, NULL, NULL, tw, NULL};
   tw[0] = -7.0;
   FAILS_D(d, calor_step(d, dt, &wrong_out, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].faces");
   CHECK(tw[0] == -7.0, "nothing written into a buffer of the wrong length");
   OK_D(d, calor_domain_get_info(d, &info));
   CHECK(fabs(info.time - 2 * dt) < 1e-15, "the refused steps applied nothing but the last (%g)", info.time);
 
-  calor_load robin = {"wet", CALOR_LOAD_ROBIN, n, NULL, h, tref, tw};
+  calor_load robin = {"wet", CALOR_LOAD_ROBIN, n, NULL, h, tref, tw, NULL};
   OK_D(d, calor_step(d, dt, &robin, 1, NULL, &r));
   CHECK(r.heat_in > 0 && r.interface_heat == 0.0, "Robin heats from 400 K (%g J)", r.heat_in);
   h[2] = -1.0;
   FAILS_D(d, calor_step(d, dt, &robin, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "h");
   h[2] = 100.0;
-  calor_load mixed = {"wet", CALOR_LOAD_MIXED, n, flux, h, tref, tw};
+  calor_load mixed = {"wet", CALOR_LOAD_MIXED, n, flux, h, tref, tw, NULL};
   OK_D(d, calor_step(d, dt, &mixed, 1, NULL, &r));
   CHECK(r.heat_in > r.interface_heat && r.interface_heat > 0, "mixed: flux and convection");
+  /* A net radiative flux is applied as a flux and reported as radiative
+     heat; an irradiation needs the boundary's emissivity, which this one
+     has not. */
+  double *qrad = malloc(n * sizeof(double));
+  for (size_t i = 0; i < n; ++i) qrad[i] = 5e3;
+  calor_load radiative = {"wet", CALOR_LOAD_RADIATIVE_FLUX, n, flux, h, tref, tw, qrad};
+  calor_step_options trial = {1, NULL, 0, 0.0, 0.0}; /* tentative, rolled back: the times below stay */
+  OK_D(d, calor_step(d, dt, &radiative, 1, &trial, &r));
+  OK_D(d, calor_rollback(d));
+  CHECK(fabs(r.radiative_heat - 5e3 * 0.0025 * dt) < 1e-9 * r.radiative_heat, "radiative heat %.17g", r.radiative_heat);
+  CHECK(fabs(r.interface_heat - 1.5e4 * 0.0025 * dt) < 1e-9 * r.interface_heat, "interface heat with radiation");
+  calor_load irradiated = {"wet", CALOR_LOAD_IRRADIATION, n, flux, h, tref, tw, qrad};
+  FAILS_D(d, calor_step(d, dt, &irradiated, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].irradiation");
+  calor_load no_radiation = {"wet", CALOR_LOAD_RADIATIVE_FLUX, n, flux, h, tref, tw, NULL};
+  FAILS_D(d, calor_step(d, dt, &no_radiation, 1, NULL, &r), CALOR_INVALID_ARGUMENT, "loads[0].radiation");
+  free(qrad);
   /* No loads: the interface keeps its last (mixed) load. */
   OK_D(d, calor_step(d, dt, NULL, 0, NULL, &r));
   CHECK(r.heat_in > 0, "kept loads");
@@ -550,7 +566,7 @@ static void suite(const char *addr) {
   FAILS_D(d, calor_read_wall_temperatures(d, "wet", seen, n - 1, NULL), CALOR_INVALID_ARGUMENT, "faces");
   FAILS_D(d, calor_read_wall_temperatures(d, "dry", seen, n, NULL), CALOR_NOT_FOUND, NULL);
   FAILS_D(d, calor_read_wall_temperatures(d, NULL, seen, n, NULL), CALOR_INVALID_ARGUMENT, "interface");
-  calor_load keep = {"wet", CALOR_LOAD_KEEP, n, NULL, NULL, NULL, kept};
+  calor_load keep = {"wet", CALOR_LOAD_KEEP, n, NULL, NULL, NULL, kept, NULL};
   OK_D(d, calor_step(d, dt, &keep, 1, &tent, &r));
   OK_D(d, calor_rollback(d));
   OK_D(d, calor_step(d, dt, NULL, 0, &tent, &r));

@@ -74,6 +74,17 @@ int main(int argc, char** argv) {
   r = d.step(0.5, {calor::Load::robin("wet", h, t_gas, t_wall)}, tentative);
   CHECK(r.tentative, "tentative");
   throws([&] { d.step(0.5, {}); }, CALOR_FAILED_PRECONDITION, "");
+  // Radiation: a net radiative flux beside the convection (tentative, and
+  // rolled back below), and an irradiation, which this boundary refuses:
+  // its scene gives it no emissivity.
+  std::vector<double> none(25, 0.0), q_radiative(25, 2e3);
+  d.rollback();
+  r = d.step(0.5, {calor::Load::radiative_flux("wet", none, h, t_gas, q_radiative, t_wall)}, tentative);
+  CHECK(r.radiative_heat > 0.0 && r.radiative_heat == r.interface_heat, "the radiative heat is the flux sent");
+  throws([&] { d.step(0.5, {calor::Load::irradiation("wet", none, h, t_gas, q_radiative, t_wall)}, tentative); },
+         CALOR_INVALID_ARGUMENT, "loads[0].irradiation");
+  throws([&] { d.step(0.5, {calor::Load::irradiation("wet", none, h, t_gas, short_q, t_wall)}); },
+         CALOR_INVALID_ARGUMENT, "loads[0].radiation");
   d.rollback();
   CHECK(d.info().time == 0.5, "rolled back");
   std::vector<double> seen(25, 0.0);

@@ -82,6 +82,16 @@ program test_calor_f90
   call check(status == CALOR_OK .and. all(seen == tw) .and. t_read == 1.5d0, 'wall temperatures read without a step')
   call calor_read_wall_temperatures(d, 'wet', tw_short, status)
   call check(status == CALOR_INVALID_ARGUMENT .and. calor_error_field(d) == 'faces', 'a short t_wall read')
+  ! Radiation: a net radiative flux (h here, 50 W/m^2) is in the step's
+  ! radiative heat; an irradiation is refused, as the scene gives this wall
+  ! no emissivity.
+  call calor_step(d, 0.5_c_double, [calor_radiative_flux('wet', q, h, tg, h, tw)], status, tentative=.true., result=r)
+  call check(status == CALOR_OK .and. r%radiative_heat > 0d0, 'a radiative flux step')
+  call calor_rollback(d, status)
+  call check(status == CALOR_OK, 'rolled back')
+  call calor_step(d, 0.5_c_double, [calor_irradiation('wet', q, h, tg, h, tw)], status)
+  call check(status == CALOR_INVALID_ARGUMENT .and. calor_error_field(d) == 'loads[0].irradiation', &
+             'an irradiation without an emissivity: ' // calor_error_field(d))
 
   allocate(t(info%particles))
   call calor_read_temperature(d, t, status)

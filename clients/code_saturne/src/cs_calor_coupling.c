@@ -230,7 +230,7 @@ void cs_calor_coupling_boundary_conditions(int nvar, int bc_type[], int icodcl[]
     cs_post_boundary_flux(t->name, cc.n, cc.faces, cc.q);
   }
   calor_load load = {cc.boundary, cc.flux ? CALOR_LOAD_FLUX : CALOR_LOAD_ROBIN, (size_t)cc.n, cc.q, cc.h, cc.t_ref,
-                     cc.t_wall};
+                     cc.t_wall, NULL};
   calor_step_result r;
   const int nt = cs_glob_time_step->nt_cur;
   const int advance = nt > cc.last_nt && nt > cs_glob_time_step->nt_prev;
