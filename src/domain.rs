@@ -9,6 +9,7 @@ use crate::geometry::cost::Plan;
 use crate::geometry::Geometry;
 pub use crate::integrator::Clock;
 use crate::integrator::Stepper;
+use crate::model::enclosure::Aitken;
 use crate::model::readout::WallCondition;
 use crate::model::{
     ElementLoad, FoldedLoad, Irradiated, Linearised, Model, PointStencil, Readout, WallForm, WallStencil,
@@ -48,6 +49,9 @@ pub struct Checkpoint {
     irradiated: Vec<Option<Irradiated>>,
     /// [`Domain::radiated_heat`] per radiating wall \[J\].
     radiated: Vec<f64>,
+    /// The enclosures' irradiations ([`crate::model::Radiating`]'s), the
+    /// next linearisation's start.
+    irradiations: Vec<f64>,
     clock: Clock,
     energy: f64,
     generation: u64,
@@ -204,6 +208,18 @@ impl Domain {
         budget: Budget,
         cancel: &Cancel,
     ) -> Result<Domain> {
+        Self::build(scene, (backend, precision), budget, cancel, None)
+    }
+
+    /// [`Domain::new_within`] with the enclosures' view factors given (a
+    /// snapshot's) instead of cast.
+    pub(crate) fn build(
+        scene: Scene,
+        (backend, precision): (Option<BackendKind>, Option<Precision>),
+        budget: Budget,
+        cancel: &Cancel,
+        views: Option<Vec<crate::model::enclosure::ViewFactors>>,
+    ) -> Result<Domain> {
         let precision = precision.unwrap_or(scene.numerics.precision);
         let clock = std::time::Instant::now();
         let lap = |phase: &str| tracing::debug!(phase, seconds = clock.elapsed().as_secs_f64(), "domain build");
@@ -215,7 +231,7 @@ impl Domain {
         lap("fill");
         budget.check(geometry.len() as u64, 0)?;
         cancel.check()?;
-        let model = Model::build(&setup, &geometry)?;
+        let model = Model::build_with(&setup, &geometry, views)?;
         lap("model");
         cancel.check()?;
         let kind = backend.unwrap_or(scene.numerics.backend);
@@ -445,13 +461,20 @@ impl Domain {
                 let start = self.radiating_temperatures()?;
                 // The stable step at the state now, then the step it allows
                 // (one substep of a step the integrator would split).
-                let mut lin = self.linearise(&start, (now, now));
+                let mut lin = self.linearise(&start, (now, now))?;
                 self.upload_radiation();
                 let first = self.stepper.step_end_times(now, stop).next().unwrap_or(stop);
                 let sub = self.stepper.substeps(first - now);
-                let end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
+                let mut end = if sub > 1 { now + (first - now) / sub as f64 } else { first };
+                if matches!(self.stepper.kind, IntegratorKind::Implicit | IntegratorKind::CrankNicolson) {
+                    // In equal parts of at most the exchange time.
+                    let parts = ((end - now) / self.exchange_time()).ceil();
+                    if parts > 1.0 {
+                        end = now + (end - now) / parts;
+                    }
+                }
                 if varies {
-                    lin = self.linearise(&start, (now, end));
+                    lin = self.linearise(&start, (now, end))?;
                     if self.model.schedule.is_empty() {
                         self.upload_radiation();
                     } else {
@@ -499,6 +522,11 @@ impl Domain {
         let (tol, max) = (self.stepper.radiation_tol, self.stepper.radiation_max_iter);
         self.backend.save_checkpoint(backend::Slot::Step);
         let mut cg = 0;
+        // With enclosures the exchange between walls is iterated with the
+        // linearisation, relaxed (`model::enclosure::Aitken`) from the
+        // point each solve was linearised about to the θ-mean it reached.
+        let mut aitken = self.model.radiation.has_enclosures().then(Aitken::default);
+        let mut point = start.to_vec();
         for iteration in 1..=max {
             let (mut span, mut time) = (Clock::default(), now);
             let r = self.stepper.advance(self.backend.as_mut(), &mut time, end, &mut span, &self.cancel);
@@ -513,11 +541,19 @@ impl Domain {
             }
             let reached = self.radiating_temperatures()?;
             let mean: Vec<f64> = reached.iter().zip(start).map(|(b, a)| theta * b + (1.0 - theta) * a).collect();
-            let next = self.linearise(&mean, (now, end));
+            let mean = match &mut aitken {
+                Some(a) => a.next(&point, &mean),
+                None => mean,
+            };
+            let next = match self.linearise(&mean, (now, end)) {
+                Ok(next) => next,
+                Err(e) => return fail(self, st, e),
+            };
             let change = lin.walls.iter().zip(&next.walls).map(|(a, b)| ((b - a) / b).abs()).fold(0.0, f64::max);
             // The step applied the last linearisation's loads.
             let applied = std::mem::replace(&mut lin, next).radiated;
             tracing::trace!(iteration, change, time = now, "radiation Newton iteration");
+            point = mean;
             if change <= tol {
                 span.cg_iterations = cg;
                 st.add_counts(&span);
@@ -546,7 +582,7 @@ impl Domain {
     /// particles, with the values in time of the span ([`crate::model::Radiating`]),
     /// in the model's loads (not yet sent to the backend); returns the wall
     /// temperatures they are linearised about and the walls' radiative power there.
-    fn linearise(&mut self, t: &[f64], span: (f64, f64)) -> Linearised {
+    fn linearise(&mut self, t: &[f64], span: (f64, f64)) -> Result<Linearised> {
         let m = &mut self.model;
         m.radiation.linearise(&m.flux_map, &m.conductivity, t, span, &mut m.loads)
     }
@@ -570,7 +606,7 @@ impl Domain {
         if !self.model.radiation.is_empty() {
             // A read-out that fails leaves the linearisation as it was.
             if let Ok(t) = self.radiating_temperatures() {
-                self.linearise(&t, (now, now));
+                let _ = self.linearise(&t, (now, now));
             }
         }
         if !self.model.schedule.is_empty() || !self.model.radiation.is_empty() {
@@ -613,7 +649,7 @@ impl Domain {
     pub(crate) fn restore_state(
         &mut self,
         loads: &[ElementLoad],
-        irradiated: &[Option<Irradiated>],
+        (irradiated, irradiations): (&[Option<Irradiated>], &[f64]),
         raw: (&str, &[u8]),
         temperature: &[f64],
         clock: Clock,
@@ -635,6 +671,17 @@ impl Domain {
                 ),
             });
         }
+        if irradiations.len() != self.model.radiation.irradiations().len() {
+            return Err(CalorError::InvalidArgument {
+                field: "irradiation".into(),
+                reason: format!(
+                    "{} enclosure irradiations for {} patches",
+                    irradiations.len(),
+                    self.model.radiation.irradiations().len()
+                ),
+            });
+        }
+        self.model.radiation.set_irradiations(irradiations);
         self.model.loads = loads.to_vec();
         self.upload_loads();
         if !self.backend.set_raw_state(raw.0, raw.1) {
@@ -656,6 +703,7 @@ impl Domain {
             loads: self.model.loads.clone(),
             irradiated: self.model.radiation.irradiated(),
             radiated: self.radiated.clone(),
+            irradiations: self.model.radiation.irradiations(),
             clock: self.clock,
             energy: self.thermal_energy(),
             generation: self.generation,
@@ -678,6 +726,7 @@ impl Domain {
         self.model.loads.clone_from(&c.loads);
         self.model.radiation.set_irradiated(&c.irradiated);
         self.radiated.clone_from(&c.radiated);
+        self.model.radiation.set_irradiations(&c.irradiations);
         self.upload_loads();
         self.clock = c.clock;
         self.refresh_loads();
@@ -861,6 +910,19 @@ impl Domain {
         Ok(())
     }
 
+    /// The view factor F_AB [-] from enclosure surface `from` to surface
+    /// `to` of the same `[[enclosure]]` (boundary names), or to what `from`
+    /// sees outside its enclosure (`to` none): the patches' view factors,
+    /// weighted by their areas (docs/method.md, "Enclosures").
+    pub fn view_factor(&self, from: &str, to: Option<&str>) -> Result<f64> {
+        let a = self.boundary_index(from)? as u32;
+        let b = to.map(|t| self.boundary_index(t)).transpose()?.map(|b| b as u32);
+        self.model.radiation.view_factor(a, b).ok_or_else(|| CalorError::InvalidArgument {
+            field: "boundary".into(),
+            reason: format!("`{from}` and {to:?} are not surfaces of one enclosure"),
+        })
+    }
+
     /// Whether boundary `boundary` radiates (a scene's radiating wall, or a
     /// coupled one with an emissivity, which may be irradiated).
     pub fn radiates(&self, boundary: &str) -> bool {
@@ -919,11 +981,38 @@ impl Domain {
 
     /// The explicit bound with radiating walls: the least of the base's
     /// (whose rows' rates are at most the loaded ones) and the walls' rows'.
+    ///
+    /// An enclosure couples its patches' rows to each other through their
+    /// irradiations, explicitly within a step; by Gershgorin those rows'
+    /// couplings sum to at most their own radiative conductance D_i (what a
+    /// patch emits, the others absorb), so their diagonal counts D_i twice.
     fn radiation_bound(&mut self) {
         if let Some((_, bound, load)) = &self.radiation_fold {
-            self.stepper.dt_bound =
-                bound.min(self.model.stable_dt_rows(&load.diagonal, &self.model.radiation.particles));
+            let rows = &self.model.radiation.particles;
+            let enclosed = self.model.enclosure_conductance();
+            let walls = if enclosed.is_empty() {
+                self.model.stable_dt_rows(&load.diagonal, rows)
+            } else {
+                let mut diagonal = load.diagonal.clone();
+                enclosed.iter().for_each(|&(i, d)| diagonal[i as usize] += d);
+                self.model.stable_dt_rows(&diagonal, rows)
+            };
+            self.stepper.dt_bound = bound.min(walls);
         }
+    }
+
+    /// The longest step an implicit integrator takes with enclosures \[s\]:
+    /// the patches' radiative time min_i m_i c_i / D_i (D_i from
+    /// `Model::enclosure_conductance`). The exchange between patches is
+    /// lagged within a step and iterated with its Newton iteration; over a
+    /// longer step a hot wall's emission returns from the cold ones nearly
+    /// whole each iteration and the iteration stalls (measured: a 3000 K
+    /// black wall two particles thick in a 300 K cavity at 10³ times the
+    /// explicit bound still moved 2e-4 after 50 iterations). Infinite
+    /// without enclosures.
+    fn exchange_time(&self) -> f64 {
+        let c = &self.model.capacity;
+        self.model.enclosure_conductance().iter().map(|&(i, d)| c[i as usize] / d).fold(f64::INFINITY, f64::min)
     }
 
     /// The base of [`Domain::upload_scheduled`]'s power: the folded power

@@ -808,8 +808,54 @@ pub fn radiating_slab(
     out
 }
 
+/// The view factor [-] between two directly opposed, parallel, equal
+/// rectangles a × b \[m\] a distance c \[m\] apart (Howell, *A Catalog of
+/// Radiation Heat Transfer Configuration Factors*, case C-11): with
+/// X = a/c, Y = b/c,
+/// F = 2/(π X Y) [ln √((1 + X²)(1 + Y²)/(1 + X² + Y²)) + X √(1 + Y²) atan(X/√(1 + Y²))
+///     + Y √(1 + X²) atan(Y/√(1 + X²)) − X atan X − Y atan Y].
+pub fn view_factor_opposed_rectangles(a: f64, b: f64, c: f64) -> f64 {
+    let (x, y) = (a / c, b / c);
+    let (x2, y2) = (x * x, y * y);
+    let ln = 0.5 * ((1.0 + x2) * (1.0 + y2) / (1.0 + x2 + y2)).ln();
+    let t = x * (1.0 + y2).sqrt() * (x / (1.0 + y2).sqrt()).atan()
+        + y * (1.0 + x2).sqrt() * (y / (1.0 + x2).sqrt()).atan()
+        - x * x.atan()
+        - y * y.atan();
+    2.0 / (std::f64::consts::PI * x * y) * (ln + t)
+}
+
+/// The view factor [-] from a rectangle l × w to a perpendicular rectangle
+/// l × h sharing its edge of length l \[m\] (Howell, case C-14): with
+/// H = h/l, W = w/l,
+/// F = 1/(π W) [W atan(1/W) + H atan(1/H) − √(H² + W²) atan(1/√(H² + W²))
+///     + ¼ ln(((1 + W²)(1 + H²)/(1 + W² + H²))
+///            (W² (1 + W² + H²)/((1 + W²)(W² + H²)))^(W²)
+///            (H² (1 + H² + W²)/((1 + H²)(H² + W²)))^(H²))].
+pub fn view_factor_perpendicular_rectangles(l: f64, w: f64, h: f64) -> f64 {
+    let (hh, ww) = (h / l, w / l);
+    let (h2, w2) = (hh * hh, ww * ww);
+    let r = (h2 + w2).sqrt();
+    let ln = ((1.0 + w2) * (1.0 + h2) / (1.0 + w2 + h2)).ln()
+        + w2 * (w2 * (1.0 + w2 + h2) / ((1.0 + w2) * (w2 + h2))).ln()
+        + h2 * (h2 * (1.0 + h2 + w2) / ((1.0 + h2) * (h2 + w2))).ln();
+    (ww * (1.0 / ww).atan() + hh * (1.0 / hh).atan() - r * (1.0 / r).atan() + 0.25 * ln) / (std::f64::consts::PI * ww)
+}
+
 #[cfg(test)]
 mod tests {
+    /// A cube's faces: the opposite one and four adjacent ones see all of it.
+    #[test]
+    fn a_cubes_view_factors_close() {
+        let opposite = super::view_factor_opposed_rectangles(1.0, 1.0, 1.0);
+        let adjacent = super::view_factor_perpendicular_rectangles(1.0, 1.0, 1.0);
+        assert!((opposite - 0.199_825).abs() < 1e-6 && (adjacent - 0.200_044).abs() < 1e-6, "{opposite} {adjacent}");
+        assert!((opposite + 4.0 * adjacent - 1.0).abs() < 1e-12, "{}", opposite + 4.0 * adjacent);
+        // Plates far apart see each other as points: F → a b/(π c²).
+        let far = super::view_factor_opposed_rectangles(0.1, 0.2, 100.0);
+        assert!((far / (0.02 / (std::f64::consts::PI * 1e4)) - 1.0).abs() < 1e-5, "{far}");
+    }
+
     use super::*;
 
     #[test]

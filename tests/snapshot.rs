@@ -226,6 +226,44 @@ fn irradiated_coupled_walls_continue_bit_exactly_after_a_rollback_and_a_restart(
 }
 
 #[test]
+fn enclosures_continue_bit_exactly_after_a_rollback_and_a_restart() {
+    // The heated slab's x+ face radiates to a plate facing it across a
+    // 5 cm gap (an open enclosure, surroundings at 300 K), explicit and
+    // implicit: a rollback and a restart at 700 s end at 2000 s with the
+    // straight run's fields and heat, bit for bit. The snapshot holds the
+    // view factors (the restore does not cast rays again) and the
+    // irradiations the next step starts from.
+    let dir = tempfile::tempdir().unwrap();
+    let text = scene_text(2000.0, None)
+        .replace(
+            "type = \"convection\"\nheat_transfer_coefficient = 300.0\nambient_temperature = 350.0",
+            "type = \"enclosure\"\nenclosure = \"gap\"\nemissivity = 0.8",
+        )
+        .replace(
+            "[[source]]",
+            &format!(
+                "{}[[boundary]]\nname = \"facing\"\nbody = \"plate\"\nfaces = [\"x-\"]\ntype = \"enclosure\"\n\
+                 enclosure = \"gap\"\nemissivity = 0.5\n\
+                 [[enclosure]]\nname = \"gap\"\nsurroundings_temperature = 300.0\nrays = 256\n[[source]]",
+                box_body("plate", "steel", 300.0, [0.45, 0.0, 0.0], [0.49, 0.1, 0.1])
+            ),
+        );
+    let mut kinds = vec![BackendKind::Cpu];
+    if gpu() {
+        kinds.push(BackendKind::Gpu);
+    }
+    for integrator in ["", "integrator = \"implicit\"\ntime_step = 50.0\n"] {
+        let text = text.replace("[numerics]\n", &format!("[numerics]\n{integrator}"));
+        for &kind in &kinds {
+            let what = format!("{kind:?} f64 {integrator:?} enclosure");
+            let a = continues_bit_exactly_with(&text, dir.path(), (kind, Precision::F64), &what, &|_| {});
+            let (q, f) = (a.radiated_heat("out").unwrap(), a.view_factor("out", Some("facing")).unwrap());
+            assert!(q < 0.0 && f > 0.1, "{what}: the heated face radiates to the plate ({q} J, F = {f})");
+        }
+    }
+}
+
+#[test]
 fn restart_in_a_new_process_gives_the_same_result_file() {
     // Three command-line runs to t₂ = 2000 s: straight through; with a
     // snapshot at t₁ = 1500 s (every 1500 s; also an output time of the

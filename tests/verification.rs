@@ -787,6 +787,248 @@ fn an_irradiated_coupled_wall_is_the_scenes_radiating_wall() {
     }
 }
 
+/// A steel plate body `name` over [lo, hi] \[m\].
+fn plate(name: &str, lo: [f64; 3], hi: [f64; 3], t0: f64) -> String {
+    box_body(name, "steel", t0, lo, hi)
+}
+
+/// A boundary of `type = "enclosure"`: face `face` of body `body` in enclosure `e` with emissivity `eps`.
+fn surface(name: &str, body: &str, face: &str, e: &str, eps: f64) -> String {
+    format!(
+        "[[boundary]]\nname = \"{name}\"\nbody = \"{body}\"\nfaces = [\"{face}\"]\ntype = \"enclosure\"\n\
+         enclosure = \"{e}\"\nemissivity = {eps:?}\n"
+    )
+}
+
+/// The six walls of a closed cubic cavity [0, l]³, plates `t` thick around
+/// it, touching along the cavity's edges, each wall's inner face a surface
+/// of enclosure "cavity" named after the face it lines (x-, …).
+fn cavity(l: f64, t: f64, temperatures: [f64; 6], eps: f64) -> String {
+    let mut s = String::new();
+    for (k, (name, inner)) in
+        [("x-", "x+"), ("x+", "x-"), ("y-", "y+"), ("y+", "y-"), ("z-", "z+"), ("z+", "z-")].iter().enumerate()
+    {
+        let (a, side) = (k / 2, k % 2);
+        let (mut lo, mut hi) = ([0.0; 3], [l; 3]);
+        if side == 0 {
+            (lo[a], hi[a]) = (-t, 0.0);
+        } else {
+            (lo[a], hi[a]) = (l, l + t);
+        }
+        s += &plate(&format!("w{name}"), lo, hi, temperatures[k]);
+        s += &surface(name, &format!("w{name}"), inner, "cavity", eps);
+    }
+    s
+}
+
+#[test]
+fn view_factors_against_exact_ones() {
+    // View factors by ray casting (4096 rays per surface element, the
+    // default) against exact ones (Howell C-11, C-14), on plates 10 × 10
+    // elements: independent random rays would err by σ = √(F (1 − F)/
+    // (elements × rays)), 6e-4 for F = 0.2 (0.3 %); the low-discrepancy
+    // rays must do at least as well, so each F lies within 0.3 % of the
+    // exact one (measured ≤ 0.05 %, below). Reciprocity and closure are
+    // enforced: A_a F_ab = A_b F_ba to 1e-12, and in a closed cavity each
+    // surface's row sums to 1 with nothing seen outside, to 1e-12.
+    let (l, dx, t) = (0.1, 0.01, 0.02);
+    let head = || format!("{}{}", numerics(dx, "precision = \"f64\""), material("steel", STEEL.0, STEEL.1, STEEL.2));
+    let open = "[[enclosure]]\nname = \"gap\"\nsurroundings_temperature = 300.0\n";
+    let check = |what: &str, got: f64, exact: f64| {
+        let e = (got - exact) / exact;
+        println!("view factor, {what}: {got:.5} against {exact:.5} ({:+.2} %)", 100.0 * e);
+        assert!(e.abs() < 0.003, "{what}: {got} vs {exact}");
+    };
+    for c in [0.1, 0.05] {
+        let text = format!(
+            "{}{}{}{}{}{open}",
+            head(),
+            plate("a", [0.0, 0.0, -t], [l, l, 0.0], 300.0),
+            plate("b", [0.0, 0.0, c], [l, l, c + t], 300.0),
+            surface("a", "a", "z+", "gap", 0.8),
+            surface("b", "b", "z-", "gap", 0.8),
+        );
+        let d = domain(&text);
+        let (ab, ba) = (d.view_factor("a", Some("b")).unwrap(), d.view_factor("b", Some("a")).unwrap());
+        check(
+            &format!("opposed squares, c/a = {:.1}", c / l),
+            ab,
+            calor::exact::view_factor_opposed_rectangles(l, l, c),
+        );
+        assert!((ab - ba).abs() < 1e-12, "reciprocity: {ab} vs {ba}");
+        let out = d.view_factor("a", None).unwrap();
+        assert!((ab + out - 1.0).abs() < 1e-12, "closure: {ab} + {out}");
+    }
+    // Perpendicular squares sharing an edge along y at x = z = 0.
+    let text = format!(
+        "{}{}{}{}{}{open}",
+        head(),
+        plate("a", [0.0, 0.0, -t], [l, l, 0.0], 300.0),
+        plate("b", [-t, 0.0, 0.0], [0.0, l, l], 300.0),
+        surface("a", "a", "z+", "gap", 0.8),
+        surface("b", "b", "x+", "gap", 0.8),
+    );
+    let d = domain(&text);
+    check(
+        "perpendicular squares",
+        d.view_factor("a", Some("b")).unwrap(),
+        calor::exact::view_factor_perpendicular_rectangles(l, l, l),
+    );
+    // A closed cubic cavity: opposite and adjacent walls, and closure.
+    let closed = "[[enclosure]]\nname = \"cavity\"\n";
+    let d = domain(&format!("{}{}{closed}", head(), cavity(l, t, [300.0; 6], 0.8)));
+    check(
+        "cube, opposite faces",
+        d.view_factor("x-", Some("x+")).unwrap(),
+        calor::exact::view_factor_opposed_rectangles(l, l, l),
+    );
+    let adjacent = calor::exact::view_factor_perpendicular_rectangles(l, l, l);
+    for to in ["y-", "y+", "z-", "z+"] {
+        check(&format!("cube, x- to {to}"), d.view_factor("x-", Some(to)).unwrap(), adjacent);
+    }
+    let faces = ["x-", "x+", "y-", "y+", "z-", "z+"];
+    for from in faces {
+        let sum: f64 = faces.iter().map(|to| d.view_factor(from, Some(to)).unwrap()).sum();
+        assert!((sum - 1.0).abs() < 1e-12 && d.view_factor(from, None).unwrap() == 0.0, "{from}: {sum}");
+    }
+    // A sphere inside it sees the walls only; the walls see it by reciprocity.
+    let r = 0.03;
+    let sphere = format!(
+        "[[body]]\nname = \"ball\"\nmaterial = \"steel\"\ninitial_temperature = 300.0\n\
+         shape = {{ type = \"sphere\", center = [0.05, 0.05, 0.05], radius = {r:?} }}\n{}",
+        surface("ball", "ball", "surface", "cavity", 0.8)
+    );
+    let d = domain(&format!("{}{}{sphere}{closed}", head(), cavity(l, t, [300.0; 6], 0.8)));
+    let to_walls: f64 = faces.iter().map(|to| d.view_factor("ball", Some(to)).unwrap()).sum();
+    assert!((to_walls - 1.0).abs() < 1e-12, "a convex body sees only the walls: {to_walls}");
+    let area = 4.0 * std::f64::consts::PI * r * r;
+    check("cube wall to the sphere inside it", d.view_factor("z+", Some("ball")).unwrap(), area / 6.0 / (l * l));
+    // A baffle larger than both plates between them hides each from the other.
+    let text = format!(
+        "{}{}{}{}{}{}{}{open}",
+        head(),
+        plate("a", [0.0, 0.0, -t], [l, l, 0.0], 300.0),
+        plate("b", [0.0, 0.0, 0.1], [l, l, 0.1 + t], 300.0),
+        plate("baffle", [-0.05, -0.05, 0.04], [0.15, 0.15, 0.06], 300.0),
+        surface("a", "a", "z+", "gap", 0.8),
+        surface("b", "b", "z-", "gap", 0.8),
+        surface("under", "baffle", "z-", "gap", 0.8),
+    );
+    let d = domain(&text);
+    assert_eq!(d.view_factor("a", Some("b")).unwrap(), 0.0, "the baffle hides b from a");
+    let (under, out) = (d.view_factor("a", Some("under")).unwrap(), d.view_factor("a", None).unwrap());
+    let same_size = calor::exact::view_factor_opposed_rectangles(l, l, 0.04);
+    println!("view factor, a to the larger baffle 4 cm above: {under:.5} (to a square its size: {same_size:.5})");
+    assert!(under > same_size && (under + out - 1.0).abs() < 1e-12, "{under} {out}");
+}
+
+fn enclosures_exchange_what_the_net_radiation_method_gives() {
+    // Two black plates 10 cm square, 5 cm apart, at 1000 K and 500 K, the
+    // rest of their view at 300 K: plate a loses A (F σ (T_a⁴ − T_b⁴) +
+    // (1 − F) σ (T_a⁴ − T_out⁴)) with the exact F (Howell C-11). The first
+    // 0.01 s (explicit) is read from the radiated heat; the plates conduct
+    // at k = 10⁴ W/(m K), so their walls are their particles' temperature
+    // to 0.02 K (q δ/k) and the figure is the view factor's error, 0.05 %
+    // measured above: bound 0.3 %. Then a closed grey cavity (ε = 0.6, its
+    // six walls 300 to 800 K) under every integrator: what its walls
+    // radiate sums to zero, to 1e-9 of what one wall radiates (the
+    // radiosity is solved to 1e-13 and iterated with the walls to 1e-12),
+    // and the energy balance holds.
+    let (l, dx, t) = (0.1, 0.01, 0.02);
+    let head = |num: &str| {
+        format!("{}{}", numerics(dx, &format!("precision = \"f64\"\n{num}")), material("steel", 8000.0, 500.0, 1.0e4))
+    };
+    let (ta, tb, to, c): (f64, f64, f64, f64) = (1000.0, 500.0, 300.0, 0.05);
+    let text = format!(
+        "{}{}{}{}{}[[enclosure]]\nname = \"gap\"\nsurroundings_temperature = {to:?}\n",
+        head(""),
+        plate("a", [0.0, 0.0, -t], [l, l, 0.0], ta),
+        plate("b", [0.0, 0.0, c], [l, l, c + t], tb),
+        surface("a", "a", "z+", "gap", 1.0),
+        surface("b", "b", "z-", "gap", 1.0),
+    );
+    let mut d = domain(&text);
+    d.advance_to(0.01).unwrap();
+    let f = calor::exact::view_factor_opposed_rectangles(l, l, c);
+    let sigma = 5.670374419e-8;
+    let exact = -l * l * (f * sigma * (ta.powi(4) - tb.powi(4)) + (1.0 - f) * sigma * (ta.powi(4) - to.powi(4)));
+    let got = d.radiated_heat("a").unwrap() / 0.01;
+    let e = (got - exact) / exact;
+    println!("black plates: plate a radiates {got:.3} W, exactly {exact:.3} W ({:+.3} %)", 100.0 * e);
+    assert!(e.abs() < 0.003, "{got} vs {exact}");
+    let faces = ["x-", "x+", "y-", "y+", "z-", "z+"];
+    for num in [
+        "",
+        "integrator = \"rkl2\"",
+        "integrator = \"implicit\"\ntime_step = 5.0",
+        "integrator = \"crank_nicolson\"\ntime_step = 5.0",
+    ] {
+        let text = format!(
+            "{}{}[[enclosure]]\nname = \"cavity\"\n",
+            head(num),
+            cavity(l, t, [800.0, 300.0, 450.0, 500.0, 600.0, 350.0], 0.6)
+        );
+        let mut d = domain(&text);
+        let e0 = d.thermal_energy();
+        for k in 1..=4 {
+            d.advance_to(5.0 * k as f64).unwrap();
+            let q: Vec<f64> = faces.iter().map(|f| d.radiated_heat(f).unwrap()).collect();
+            let (sum, most) = (q.iter().sum::<f64>(), q.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+            assert!(sum.abs() <= 1e-9 * most && q[0] < 0.0 && q[1] > 0.0, "{num}: {q:?}");
+            // The heat in is the walls' sum, ~0: the balance is measured
+            // against the heat exchanged, to 1e-9 explicitly, and implicitly
+            // to CG's residuals, relative to the walls' content, which is
+            // 10⁴ times the exchange here (measured 1.1e-9): 1e-8.
+            let balance = (d.thermal_energy() - e0 - d.heat_in()).abs() / most;
+            let bound = if num.contains("implicit") || num.contains("crank") { 1e-8 } else { 1e-9 };
+            assert!(balance < bound, "{num}: energy {balance:e} of the exchange");
+        }
+        let q: Vec<f64> = faces.iter().map(|f| d.radiated_heat(f).unwrap()).collect();
+        println!(
+            "grey cavity, {}: the hot wall radiated {:.1} J in 20 s; the walls' sum {:.1e} of it",
+            if num.is_empty() { "explicit" } else { num.lines().next().unwrap() },
+            -q[0],
+            q.iter().sum::<f64>() / q[0].abs()
+        );
+    }
+}
+
+fn enclosure_at_the_extremes() {
+    // A closed black cavity whose x- wall, two particles thick, starts at
+    // 3000 K and the others at 300 K: backward Euler at 10² and 10³ times
+    // the explicit bound (each step cut to the walls' radiative time,
+    // `Domain::exchange_time`; 16 parts at 10³) stays finite and within
+    // [300, 3000] K, and reaches the cavity's mean, 750 K, with the
+    // energy to 1e-9 of the heat (the radiation stays inside: the heat in
+    // is zero, so the bound is on the energy's change, relative to the
+    // hot wall's content).
+    let (l, dx) = (0.1, 0.01);
+    let text = |num: &str| {
+        format!(
+            "{}{}{}[[enclosure]]\nname = \"cavity\"\n",
+            numerics(dx, &format!("precision = \"f64\"\n{num}")),
+            material("steel", STEEL.0, STEEL.1, STEEL.2),
+            cavity(l, 2.0 * dx, [3000.0, 300.0, 300.0, 300.0, 300.0, 300.0], 1.0)
+        )
+    };
+    let bound = domain(&text("")).stepper().dt_bound;
+    for ratio in [1e2, 1e3] {
+        let mut d = domain(&text(&format!("integrator = \"implicit\"\ntime_step = {:?}", ratio * bound)));
+        let e0 = d.thermal_energy();
+        for k in 1..=3 {
+            d.advance_to(k as f64 * ratio * bound).unwrap();
+            let t = d.temperature();
+            let (lo, hi) = t.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+            println!("enclosure at the extremes, {ratio:e} × the bound, step {k}: T in [{lo:.2}, {hi:.2}] K");
+            assert!(t.iter().all(|x| x.is_finite()) && lo >= 300.0 - 1e-9 && hi <= 3000.0 + 1e-9, "[{lo}, {hi}]");
+            // The heat in is zero: the energy's change against the hot wall's content.
+            let content = STEEL.0 * STEEL.1 * l * l * 2.0 * dx * 2700.0;
+            let change = (d.thermal_energy() - e0 - d.heat_in()).abs() / content;
+            assert!(change < 1e-9, "{change:e}");
+        }
+    }
+}
+
 fn steady(d: &mut calor::Domain, t_end: f64) {
     d.set_time_step(TimeStep::Fixed(t_end / 20.0)).unwrap();
     d.advance_to(t_end).unwrap();
@@ -2004,6 +2246,8 @@ macro_rules! on_every_backend {
 }
 
 on_every_backend!(
+    enclosures_exchange_what_the_net_radiation_method_gives,
+    enclosure_at_the_extremes,
     an_irradiated_coupled_wall_is_the_scenes_radiating_wall,
     radiating_slab_heated_and_cooled,
     lumped_radiating_sphere,

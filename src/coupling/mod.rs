@@ -26,14 +26,12 @@
 
 pub(crate) mod acceleration;
 pub(crate) mod exchange;
-mod index;
 pub(crate) mod parts;
 pub(crate) mod session;
 pub(crate) mod subcycle;
 
 pub use acceleration::{Acceleration, Method};
 pub use exchange::Exchange;
-pub(crate) use index::PointIndex;
 pub use parts::Part;
 pub(crate) use session::{InterfaceValues, Session, StepInput, StepOutput, WallReading};
 pub use subcycle::Window;
@@ -41,7 +39,7 @@ pub use subcycle::Window;
 use glam::DVec3;
 
 use crate::error::{CalorError, Result};
-use crate::geometry::Geometry;
+use crate::geometry::{Geometry, PointIndex};
 use crate::model::ElementLoad;
 
 /// What the flow code registers for one coupled boundary.

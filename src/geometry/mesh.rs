@@ -304,24 +304,29 @@ impl Mesh {
     /// Whether the ray from `p` along `d` crosses triangle `t`
     /// (Möller–Trumbore, its far side counted: w > 0).
     fn crosses(t: &[DVec3; 3], p: DVec3, d: DVec3) -> bool {
+        Self::crossing(t, p, d).is_some_and(|t| t > 0.0)
+    }
+
+    /// Where the line p + t d meets triangle `t` (Möller–Trumbore), if it does.
+    fn crossing(t: &[DVec3; 3], p: DVec3, d: DVec3) -> Option<f64> {
         let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
         let pv = d.cross(e2);
         let det = e1.dot(pv);
         if det.abs() < 1e-300 {
-            return false;
+            return None;
         }
         let inv = 1.0 / det;
         let tv = p - t[0];
         let u = tv.dot(pv) * inv;
         if !(0.0..=1.0).contains(&u) {
-            return false;
+            return None;
         }
         let q = tv.cross(e1);
         let w = d.dot(q) * inv;
         if w < 0.0 || u + w > 1.0 {
-            return false;
+            return None;
         }
-        e2.dot(q) * inv > 0.0
+        Some(e2.dot(q) * inv)
     }
 
     /// The inside test's ray from `p`: [`RAY`] turned onto the thinnest
@@ -336,6 +341,17 @@ impl Mesh {
             d[k] = -d[k];
         }
         d.normalize()
+    }
+
+    /// The nearest t > `t_min` at which the ray p + t d meets a triangle
+    /// (over the triangles whose boxes it meets) \[m\].
+    pub(super) fn cast(&self, p: DVec3, d: DVec3, t_min: f64) -> Option<f64> {
+        let ray = Ray::new(pv(p), pv(d));
+        self.bvh
+            .leaves(|n| n.cast_ray(&ray, f64::MAX) < f64::MAX)
+            .filter_map(|i| Self::crossing(&self.tris[i as usize], p, d))
+            .filter(|&t| t > t_min)
+            .min_by(f64::total_cmp)
     }
 
     /// Parity of the crossings of the ray from `p` ([`Mesh::ray`]), over

@@ -8,9 +8,11 @@
 //! boundary treatment), can be addressed by integer offsets.
 
 pub mod cost;
+mod index;
 mod lagrange;
 pub mod mesh;
 mod mls;
+pub(crate) mod ray;
 pub mod shape;
 mod volume;
 
@@ -21,6 +23,7 @@ use std::collections::HashMap;
 use crate::error::{CalorError, Result};
 use crate::scene::Setup;
 pub use cost::BuildCost;
+pub(crate) use index::PointIndex;
 pub use shape::{FacePoint, Shape, SurfaceSample};
 pub(crate) use volume::VOLUME_UNITS;
 

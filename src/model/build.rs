@@ -4,19 +4,26 @@
 //! particles on the device"). The data types it fills are in the parent
 //! module; each stage is one of its sibling modules.
 
+use super::enclosure::{Enclosure, ViewFactors};
 use super::radiation::{Surroundings, WallSpec};
 use super::schedule::Scheduled;
 use super::{
     assembly, boundary, capacity, contact, ghost, pair_conductivity, renormalisation, runs, support_offsets,
     support_reach, ElementLoad, Kernel, Model, Radiating, Schedule,
 };
-use crate::error::Result;
+use crate::error::{CalorError, Result};
 use crate::geometry::{Geometry, VOLUME_UNITS};
 use crate::scene::{Condition, Setup};
 
 impl Model {
     /// Assembles the model of a resolved scene on its geometry.
     pub fn build(setup: &Setup, geo: &Geometry) -> Result<Model> {
+        Self::build_with(setup, geo, None)
+    }
+
+    /// [`Model::build`] with the enclosures' view factors given (a
+    /// snapshot's), one per `[[enclosure]]` in scene order, instead of cast.
+    pub(crate) fn build_with(setup: &Setup, geo: &Geometry, views: Option<Vec<ViewFactors>>) -> Result<Model> {
         let num = &setup.numerics;
         let kernel = Kernel { kind: num.kernel, h: num.smoothing_length() };
         let dx = geo.lattice.dx;
@@ -124,7 +131,9 @@ impl Model {
                     }
                     Condition::Coupled { .. } => ElementLoad::Flux(0.0),
                     // Linearised below, at the initial temperatures.
-                    Condition::Radiation { .. } | Condition::ConvectionRadiation { .. } => ElementLoad::None,
+                    Condition::Radiation { .. }
+                    | Condition::ConvectionRadiation { .. }
+                    | Condition::Enclosure { .. } => ElementLoad::None,
                     Condition::Temperature { temperature } => ElementLoad::Held(temperature.at(0.0)),
                 },
             })
@@ -174,6 +183,18 @@ impl Model {
                             e.clone(),
                             Surroundings::Coupled { boundary: k as u32, irradiated: vec![None; elements.len()] },
                         ),
+                        (Condition::Enclosure { enclosure, emissivity }, None) => (
+                            emissivity.clone(),
+                            Surroundings::Enclosure {
+                                enclosure: setup
+                                    .enclosures
+                                    .iter()
+                                    .position(|e| &e.name == enclosure)
+                                    .expect("a validated scene's enclosure")
+                                    as u32,
+                                irradiation: vec![0.0; elements.len()],
+                            },
+                        ),
                         _ => return None,
                     };
                     Some(WallSpec { boundary: k as u32, emissivity, surroundings, elements })
@@ -181,9 +202,11 @@ impl Model {
                 .collect(),
             &flux_map,
         );
+        let mut radiation = radiation;
+        radiation.enclosures = enclosures(setup, geo, &radiation, views)?;
         if !radiation.is_empty() {
             let t: Vec<f64> = radiation.particles.iter().map(|&p| initial[p as usize]).collect();
-            radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads);
+            radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads)?;
         }
         Ok(Model {
             op,
@@ -206,4 +229,80 @@ impl Model {
             flux_profile_sum: profile_sum,
         })
     }
+}
+
+/// The scene's enclosures over the radiating walls of `radiation`: their
+/// patches and view factors (`model::enclosure`). An enclosure that sees
+/// outside itself needs a surroundings temperature: refused without one,
+/// naming the patch that sees most.
+/// `views`, where given, replace the casting (their patch counts checked).
+fn enclosures(
+    setup: &Setup,
+    geo: &Geometry,
+    radiation: &Radiating,
+    views: Option<Vec<ViewFactors>>,
+) -> Result<Vec<Enclosure>> {
+    let mut out = Vec::with_capacity(setup.enclosures.len());
+    if let Some(v) = &views {
+        if v.len() != setup.enclosures.len() {
+            return Err(CalorError::InvalidArgument {
+                field: "enclosures".into(),
+                reason: format!("{} view factor sets for {} enclosures", v.len(), setup.enclosures.len()),
+            });
+        }
+    }
+    let mut views = views.map(|v| v.into_iter());
+    for (k, spec) in setup.enclosures.iter().enumerate() {
+        let walls: Vec<usize> = radiation
+            .walls
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| w.enclosure() == Some(k as u32))
+            .map(|(i, _)| i)
+            .collect();
+        let patches: Vec<u32> = walls.iter().flat_map(|&w| radiation.walls[w].element_ids().iter().copied()).collect();
+        let started = std::time::Instant::now();
+        let view = match views.as_mut().and_then(|v| v.next()) {
+            Some(v) if v.area.len() == patches.len() => v,
+            Some(v) => {
+                return Err(CalorError::InvalidArgument {
+                    field: format!("enclosures[{k}]"),
+                    reason: format!("view factors of {} patches; the scene now has {}", v.area.len(), patches.len()),
+                })
+            }
+            None => ViewFactors::cast(geo, &patches, spec.rays),
+        };
+        tracing::info!(
+            enclosure = %spec.name,
+            patches = patches.len(),
+            rays = spec.rays,
+            entries = view.value.len(),
+            seconds = started.elapsed().as_secs_f64(),
+            "view factors"
+        );
+        let (worst, share) = view.most_outside();
+        let surroundings = match spec.surroundings_temperature {
+            Some(t) => t,
+            None if share > super::enclosure::CLOSED => {
+                let e = &geo.elements[patches[worst] as usize];
+                let b = &setup.bodies[e.body as usize].label;
+                return Err(CalorError::invalid(
+                    format!("enclosure[{k}]"),
+                    "surroundings_temperature",
+                    format!(
+                        "missing: enclosure `{}` is open (body `{b}` sees {:.3} % of its view outside it at \
+                         ({:.4}, {:.4}, {:.4}) m); give the temperature it sees there, or close it",
+                        spec.name,
+                        100.0 * share,
+                        e.point.x,
+                        e.point.y,
+                        e.point.z
+                    ),
+                ));
+            }
+            None => 0.0,
+        };
+        out.push(Enclosure { name: spec.name.clone(), walls, surroundings, view });
+    }
+    Ok(out)
 }

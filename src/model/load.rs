@@ -51,6 +51,32 @@ impl Model {
         self.fold_of(&loads, &self.schedule)
     }
 
+    /// The enclosures' patches' radiative conductance per particle,
+    /// D_i = Σ s a_k/(1 + s δ_k/k_i) over the patches' entries at particle i
+    /// [W/K] (their current linearisations, `model::enclosure`), as
+    /// (particle, D_i) sorted by particle.
+    pub(crate) fn enclosure_conductance(&self) -> Vec<(u32, f64)> {
+        let m = &self.flux_map;
+        let mut out: Vec<(u32, f64)> = Vec::new();
+        for e in self.radiation.enclosure_elements() {
+            let super::ElementLoad::Robin(h, _) = self.loads[e] else { continue };
+            for k in m.ptr[e]..m.ptr[e + 1] {
+                let i = m.particle[k];
+                out.push((i, super::robin_share(h, m.depth[k], self.conductivity[i as usize]) * m.area[k]));
+            }
+        }
+        out.sort_by_key(|x| x.0);
+        out.dedup_by(|b, a| {
+            if a.0 == b.0 {
+                a.1 += b.1;
+                true
+            } else {
+                false
+            }
+        });
+        out
+    }
+
     /// Sets the rows of the radiating walls' particles in `out` to `base`'s
     /// ([`Model::fold_without_radiation`]) plus the walls' current
     /// convective loads, as [`Model::fold`] folds them (to rounding: the

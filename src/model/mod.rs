@@ -23,6 +23,7 @@ pub(crate) mod boundary;
 mod build;
 pub(crate) mod capacity;
 pub(crate) mod contact;
+pub(crate) mod enclosure;
 pub(crate) mod ghost;
 pub mod kernel;
 pub mod load;
@@ -320,6 +321,7 @@ impl Model {
             + bytes(&self.flux_map.flux)
             + bytes(&self.edge_flux)
             + bytes(&self.loads)
+            + self.radiation.enclosures.iter().map(|e| e.view.heap_bytes()).sum::<usize>()
     }
 
     /// Number of particles.

@@ -28,8 +28,10 @@
 
 use rayon::prelude::*;
 
+use super::enclosure::Enclosure;
 use super::schedule::{convective, step_mean};
 use super::{ElementLoad, FluxMap, Readout};
+use crate::error::Result;
 use crate::scene::{Property, Value, STEFAN_BOLTZMANN};
 
 /// One radiating boundary.
@@ -61,6 +63,9 @@ pub(crate) enum Surroundings {
     /// sent with an irradiation, or none (the element then carries the
     /// convective load it was sent, unlinearised).
     Coupled { boundary: u32, irradiated: Vec<Option<Irradiated>> },
+    /// The other surfaces of enclosure `enclosure` ([`Radiating::enclosures`]):
+    /// per element, the irradiation G [W/m²] its radiosity last gave.
+    Enclosure { enclosure: u32, irradiation: Vec<f64> },
 }
 
 /// A coupled element's load with an irradiation: q + h (T_ref − T_w) +
@@ -91,6 +96,8 @@ pub struct Radiating {
     /// The particles the walls' elements spread to, sorted, each once: the
     /// rows of [`Radiating::readout`].
     pub(crate) particles: Vec<u32>,
+    /// The enclosures whose patches are walls here.
+    pub(crate) enclosures: Vec<Enclosure>,
 }
 
 /// A radiating element's values over one step (see [`Radiating::linearise`]):
@@ -104,6 +111,11 @@ struct Ambient {
 }
 
 impl Ambient {
+    /// An enclosure patch's: its irradiation alone.
+    fn enclosed(g: f64) -> Ambient {
+        Ambient { flux: 0.0, h: 0.0, ambient: 0.0, surroundings: (g / STEFAN_BOLTZMANN).powf(0.25) }
+    }
+
     /// A coupled element's: its convective part and (G/σ)^¼.
     fn irradiated(i: &Irradiated) -> Ambient {
         let (flux, h, ambient) = match i.convective {
@@ -143,10 +155,23 @@ impl RadiatingWall {
         self.emissivity.at(tw).0 * STEFAN_BOLTZMANN * (a.surroundings.powi(4) - tw.powi(4))
     }
 
+    /// The enclosure it is a surface of, if any.
+    pub(crate) fn enclosure(&self) -> Option<u32> {
+        match self.surroundings {
+            Surroundings::Enclosure { enclosure, .. } => Some(enclosure),
+            _ => None,
+        }
+    }
+
+    /// Its surface elements.
+    pub(crate) fn element_ids(&self) -> &[u32] {
+        &self.elements
+    }
+
     /// Whether its element `j` radiates now (a coupled wall's: while it is irradiated).
     fn radiates(&self, j: usize) -> bool {
         match &self.surroundings {
-            Surroundings::Scene { .. } => true,
+            Surroundings::Scene { .. } | Surroundings::Enclosure { .. } => true,
             Surroundings::Coupled { irradiated, .. } => irradiated[j].is_some(),
         }
     }
@@ -188,7 +213,7 @@ impl Radiating {
                 RadiatingWall { boundary, emissivity, surroundings, elements, slots, starts }
             })
             .collect();
-        Radiating { walls, particles }
+        Radiating { walls, particles, enclosures: Vec::new() }
     }
 
     /// The elements that radiate now, wall by wall (every element of a
@@ -224,7 +249,7 @@ impl Radiating {
                     }
                     t
                 }
-                Surroundings::Coupled { .. } => Vec::new(),
+                Surroundings::Coupled { .. } | Surroundings::Enclosure { .. } => Vec::new(),
             })
             .collect()
     }
@@ -235,7 +260,7 @@ impl Radiating {
             Surroundings::Scene { temperature, convection } => {
                 temperature.varies() || convection.as_ref().is_some_and(|(h, a)| h.varies() || a.varies())
             }
-            Surroundings::Coupled { .. } => false,
+            Surroundings::Coupled { .. } | Surroundings::Enclosure { .. } => false,
         })
     }
 
@@ -245,6 +270,50 @@ impl Radiating {
             Surroundings::Coupled { boundary: b, irradiated } if *b == boundary => Some((&w.elements[..], irradiated)),
             _ => None,
         })
+    }
+
+    /// The area-weighted view factor F_AB [-] from boundary `from` to
+    /// boundary `to` (scene indices) of one enclosure, or to what it sees
+    /// outside it (`to` none): Σ_{i∈A} A_i Σ_{j∈B} F_ij / Σ_{i∈A} A_i. None
+    /// where `from` is no enclosure's surface or `to` not in its enclosure.
+    pub(crate) fn view_factor(&self, from: u32, to: Option<u32>) -> Option<f64> {
+        let k = self.wall_of(from)?;
+        let e = self.walls[k].enclosure()?;
+        let enc = &self.enclosures[e as usize];
+        // Each wall's first patch in the enclosure's order.
+        let mut first = Vec::with_capacity(enc.walls.len());
+        let mut at = 0;
+        for &w in &enc.walls {
+            first.push(at);
+            at += self.walls[w].elements.len();
+        }
+        let range = |w: usize| {
+            let n = enc.walls.iter().position(|&x| x == w).expect("a wall of the enclosure");
+            first[n]..first[n] + self.walls[w].elements.len()
+        };
+        let target = match to {
+            Some(b) => {
+                let w = self.wall_of(b)?;
+                if self.walls[w].enclosure() != Some(e) {
+                    return None;
+                }
+                Some(range(w))
+            }
+            None => None,
+        };
+        let v = &enc.view;
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in range(k) {
+            let seen: f64 = match &target {
+                Some(r) => {
+                    (v.ptr[i]..v.ptr[i + 1]).filter(|&q| r.contains(&(v.col[q] as usize))).map(|q| v.value[q]).sum()
+                }
+                None => v.outside[i],
+            };
+            num += v.area[i] * seen;
+            den += v.area[i];
+        }
+        Some(num / den)
     }
 
     /// The index in [`Radiating::walls`] of scene boundary `boundary`'s wall, if it radiates.
@@ -298,7 +367,7 @@ impl Radiating {
             .iter()
             .filter_map(|w| match &w.surroundings {
                 Surroundings::Coupled { irradiated, .. } => Some(irradiated.iter().copied()),
-                Surroundings::Scene { .. } => None,
+                Surroundings::Scene { .. } | Surroundings::Enclosure { .. } => None,
             })
             .flatten()
             .collect()
@@ -309,7 +378,7 @@ impl Radiating {
     pub(crate) fn set_irradiated(&mut self, state: &[Option<Irradiated>]) -> bool {
         let coupled = self.walls.iter_mut().filter_map(|w| match &mut w.surroundings {
             Surroundings::Coupled { irradiated, .. } => Some(irradiated),
-            Surroundings::Scene { .. } => None,
+            Surroundings::Scene { .. } | Surroundings::Enclosure { .. } => None,
         });
         let mut coupled: Vec<&mut Vec<Option<Irradiated>>> = coupled.collect();
         if coupled.iter().map(|v| v.len()).sum::<usize>() != state.len() {
@@ -332,7 +401,103 @@ impl Radiating {
     /// element's [`ElementLoad::Robin`] in `loads` and returns the T_w* and
     /// each wall's radiative power there. `conductivity` is the particles'
     /// [W/(m K)].
+    ///
+    /// With enclosures, the linearisation and the patches' irradiations are
+    /// iterated together until G moves by at most 1e-12 of its largest (a
+    /// few iterations: T_w* depends on G only through the film between the
+    /// wall and its particles); the walls and G are then those of one state.
     pub(crate) fn linearise(
+        &mut self,
+        map: &FluxMap,
+        conductivity: &[f64],
+        t: &[f64],
+        span: (f64, f64),
+        loads: &mut [ElementLoad],
+    ) -> Result<Linearised> {
+        let mut lin = self.linearise_once(map, conductivity, t, span, loads);
+        if self.enclosures.is_empty() {
+            return Ok(lin);
+        }
+        for _ in 0..100 {
+            if self.exchange(&lin.walls)? <= 1e-12 {
+                break;
+            }
+            lin = self.linearise_once(map, conductivity, t, span, loads);
+        }
+        Ok(lin)
+    }
+
+    /// The enclosures' irradiations G [W/m²], every patch of every enclosure in order.
+    pub(crate) fn irradiations(&self) -> Vec<f64> {
+        self.walls
+            .iter()
+            .filter_map(|w| match &w.surroundings {
+                Surroundings::Enclosure { irradiation, .. } => Some(irradiation.iter().copied()),
+                _ => None,
+            })
+            .flatten()
+            .collect()
+    }
+
+    /// Sets [`Radiating::irradiations`].
+    pub(crate) fn set_irradiations(&mut self, g: &[f64]) {
+        let mut rest = g;
+        for w in &mut self.walls {
+            if let Surroundings::Enclosure { irradiation, .. } = &mut w.surroundings {
+                let (mine, others) = rest.split_at(irradiation.len());
+                irradiation.copy_from_slice(mine);
+                rest = others;
+            }
+        }
+    }
+
+    /// The enclosures' patches (surface elements).
+    pub(crate) fn enclosure_elements(&self) -> impl Iterator<Item = usize> + '_ {
+        self.walls.iter().filter(|w| w.enclosure().is_some()).flat_map(|w| w.elements.iter().map(|&e| e as usize))
+    }
+
+    /// Whether some wall is an enclosure's.
+    pub(crate) fn has_enclosures(&self) -> bool {
+        !self.enclosures.is_empty()
+    }
+
+    /// Solves every enclosure's radiosity at the wall temperatures `walls`
+    /// (as [`Linearised::walls`] lists them) and sets its patches'
+    /// irradiations; returns the largest relative change of G.
+    fn exchange(&mut self, walls: &[f64]) -> Result<f64> {
+        // Where each wall's elements start in `walls`.
+        let mut starts = Vec::with_capacity(self.walls.len());
+        let mut at = 0;
+        for w in &self.walls {
+            starts.push(at);
+            at += (0..w.elements.len()).filter(|&j| w.radiates(j)).count();
+        }
+        let mut change: f64 = 0.0;
+        for e in &self.enclosures {
+            let (mut tw, mut eps, mut g) = (Vec::new(), Vec::new(), Vec::new());
+            for &k in &e.walls {
+                let w = &self.walls[k];
+                let Surroundings::Enclosure { irradiation, .. } = &w.surroundings else { continue };
+                let own = &walls[starts[k]..starts[k] + w.elements.len()];
+                eps.extend(own.iter().map(|&t| w.emissivity.at(t).0));
+                tw.extend_from_slice(own);
+                g.extend_from_slice(irradiation);
+            }
+            change = change.max(e.irradiation(&eps, &tw, &mut g)?);
+            let mut rest = g.as_slice();
+            for &k in &e.walls {
+                if let Surroundings::Enclosure { irradiation, .. } = &mut self.walls[k].surroundings {
+                    let (mine, others) = rest.split_at(irradiation.len());
+                    irradiation.copy_from_slice(mine);
+                    rest = others;
+                }
+            }
+        }
+        Ok(change)
+    }
+
+    /// [`Radiating::linearise`] at the irradiations the enclosures hold now.
+    pub(crate) fn linearise_once(
         &self,
         map: &FluxMap,
         conductivity: &[f64],
@@ -350,7 +515,7 @@ impl Radiating {
                     let (h, ambient) = convection.as_ref().map_or((0.0, 0.0), |(h, a)| convective(h, a, mean, product));
                     Some(Ambient { flux: 0.0, h, ambient, surroundings: mean(temperature) })
                 }
-                Surroundings::Coupled { .. } => None,
+                Surroundings::Coupled { .. } | Surroundings::Enclosure { .. } => None,
             };
             // Element by element, in parallel: (T_w*, q, s, radiative power) of each.
             let solved: Vec<Option<(f64, f64, f64, f64)>> = (0..w.elements.len())
@@ -361,6 +526,10 @@ impl Radiating {
                         (Some(a), _) => a,
                         (None, Surroundings::Coupled { irradiated, .. }) => {
                             own = Ambient::irradiated(irradiated[j].as_ref()?);
+                            &own
+                        }
+                        (None, Surroundings::Enclosure { irradiation, .. }) => {
+                            own = Ambient::enclosed(irradiation[j]);
                             &own
                         }
                         (None, Surroundings::Scene { .. }) => unreachable!("a scene wall has its ambient"),

@@ -49,6 +49,10 @@ pub struct Scene {
     /// Joints between touching bodies with a contact conductance.
     #[serde(rename = "contact", default)]
     pub contacts: Vec<Contact>,
+    /// Surfaces that radiate to each other (their boundaries' `type` is
+    /// `enclosure`).
+    #[serde(rename = "enclosure", default)]
+    pub enclosures: Vec<Enclosure>,
     /// The scene's own text, kept for result files (not a TOML key).
     #[serde(skip)]
     pub text: String,
@@ -174,6 +178,33 @@ pub struct Contact {
     /// perfect contact (no resistance) is the default for touching bodies
     /// without a `[[contact]]`.
     pub conductance: f64,
+}
+
+/// `[[enclosure]]`: surfaces that see each other and exchange radiation,
+/// grey and diffuse through a non-participating medium (docs/method.md,
+/// "Enclosures"). Its surfaces are the boundaries of `type = "enclosure"`
+/// that name it; Calor computes their view factors, with the scene's
+/// bodies in the way.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Enclosure {
+    /// Unique name, referenced by its boundaries' `enclosure` key.
+    pub name: String,
+    /// What the rest of each surface's view sees \[K\]: the open sides, and
+    /// surfaces of the scene no boundary of this enclosure names. Range
+    /// (0, ∞); required where a surface sees more than 10⁻⁶ of its view
+    /// outside the enclosure, else unused (a closed enclosure).
+    #[serde(default)]
+    pub surroundings_temperature: Option<f64>,
+    /// Rays cast from each surface element to find what it sees; the view
+    /// factors' statistical error falls as rays^(-1/2) (measured in
+    /// docs/verification.md). Default 4096, range [16, 10⁶].
+    #[serde(default = "default_rays")]
+    pub rays: u32,
+}
+
+fn default_rays() -> u32 {
+    4096
 }
 
 /// The largest particle count a scene may ask for (validation limit) [-].
@@ -501,6 +532,17 @@ pub enum Condition {
         /// Radiation to surroundings.
         radiation: Radiation,
     },
+    /// `type = "enclosure"`: a surface of an `[[enclosure]]`: it exchanges
+    /// radiation with the enclosure's other surfaces (and its
+    /// surroundings), q = ε (G − σ T_w⁴) into the body, G the irradiation
+    /// the enclosure's radiosity gives it.
+    Enclosure {
+        /// The `[[enclosure]]`'s name.
+        enclosure: String,
+        /// Emissivity ε [-], a number or a table in the wall temperature;
+        /// each value in (0, 1].
+        emissivity: Property,
+    },
     /// `type = "coupled"`: loads set each coupling step by a coupled code
     /// (insulated until the first one arrives).
     Coupled {
@@ -538,6 +580,7 @@ impl Condition {
             Condition::Radiation { .. } => "radiation",
             Condition::ConvectionRadiation { .. } => "convection_radiation",
             Condition::Coupled { .. } => "coupled",
+            Condition::Enclosure { .. } => "enclosure",
         }
     }
 
@@ -566,7 +609,7 @@ impl Condition {
                 ("ambient_temperature", ambient_temperature),
                 ("surroundings_temperature", &radiation.surroundings_temperature),
             ],
-            Condition::Coupled { .. } => Vec::new(),
+            Condition::Coupled { .. } | Condition::Enclosure { .. } => Vec::new(),
         }
     }
 
@@ -665,6 +708,12 @@ mod condition_keys {
     }
     #[derive(Deserialize)]
     #[serde(deny_unknown_fields)]
+    pub(super) struct Enclosure {
+        pub enclosure: String,
+        pub emissivity: super::Property,
+    }
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
     pub(super) struct Coupled {
         #[serde(default)]
         pub emissivity: Option<super::Property>,
@@ -675,7 +724,7 @@ impl TryFrom<RawBoundary> for Boundary {
     type Error = String;
 
     fn try_from(raw: RawBoundary) -> std::result::Result<Boundary, String> {
-        const TYPES: &str = "heat_flux, temperature, convection, radiation, convection_radiation, coupled";
+        const TYPES: &str = "heat_flux, temperature, convection, radiation, convection_radiation, enclosure, coupled";
         let mut rest = raw.rest;
         let kind = match rest.remove("type") {
             Some(toml::Value::String(s)) => s,
@@ -726,6 +775,10 @@ impl TryFrom<RawBoundary> for Boundary {
                         surroundings_temperature: c.surroundings_temperature,
                     },
                 }
+            }
+            "enclosure" => {
+                let c: condition_keys::Enclosure = keys(rest)?;
+                Condition::Enclosure { enclosure: c.enclosure, emissivity: c.emissivity }
             }
             "coupled" => Condition::Coupled { emissivity: keys::<condition_keys::Coupled>(rest)?.emissivity },
             other => return Err(format!("`type`: unknown variant `{other}`, expected one of {TYPES}")),

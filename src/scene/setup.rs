@@ -39,6 +39,8 @@ pub struct Setup {
     /// Contact conductance h_c [W/(m² K)] of each body pair (a, b) at
     /// `a · bodies + b`, symmetric; `None` without a `[[contact]]`.
     contact: Vec<Option<f64>>,
+    /// The `[[enclosure]]`s, in scene order (their boundaries name them).
+    pub enclosures: Vec<super::Enclosure>,
 }
 
 /// A material's properties.
@@ -185,6 +187,7 @@ impl Setup {
                 .collect(),
             base_dir: scene.base_dir.clone(),
             contact,
+            enclosures: scene.enclosures.clone(),
         }
     }
 

@@ -306,6 +306,17 @@ pub fn validate(s: &Scene) -> Result<()> {
             }
             Condition::Coupled { emissivity: Some(e) } => property(&t, "emissivity", e, emissivity)?,
             Condition::Coupled { emissivity: None } => {}
+            Condition::Enclosure { enclosure, emissivity: e } => {
+                if !s.enclosures.iter().any(|x| &x.name == enclosure) {
+                    let names: Vec<&str> = s.enclosures.iter().map(|x| x.name.as_str()).collect();
+                    return Err(CalorError::invalid(
+                        &t,
+                        "enclosure",
+                        format!("no [[enclosure]] is named `{enclosure}` (the scene's: {})", names.join(", ")),
+                    ));
+                }
+                property(&t, "emissivity", e, emissivity)?;
+            }
         }
         for (j, e) in s.boundaries[..i].iter().enumerate() {
             if e.body == b.body && e.faces.iter().any(|f| b.faces.contains(f)) && regions_overlap(&e.region, &b.region)
@@ -352,6 +363,27 @@ pub fn validate(s: &Scene) -> Result<()> {
                 &t,
                 "bodies",
                 format!("bodies `{}` and `{}` already have contact[{j}]", c.bodies[0], c.bodies[1]),
+            ));
+        }
+    }
+
+    for (i, e) in s.enclosures.iter().enumerate() {
+        let t = format!("enclosure[{i}]");
+        if s.enclosures[..i].iter().any(|x| x.name == e.name) {
+            return Err(CalorError::invalid(&t, "name", format!("`{}` is used twice", e.name)));
+        }
+        if let Some(ts) = e.surroundings_temperature {
+            positive(&t, "surroundings_temperature", ts)?;
+        }
+        if !(16..=1_000_000).contains(&e.rays) {
+            return Err(CalorError::invalid(&t, "rays", format!("must be in [16, 1e6], got {}", e.rays)));
+        }
+        let named = |b: &crate::scene::Boundary| matches!(&b.condition, Condition::Enclosure { enclosure, .. } if *enclosure == e.name);
+        if !s.boundaries.iter().any(named) {
+            return Err(CalorError::invalid(
+                &t,
+                "name",
+                format!("no boundary of type \"enclosure\" names `{}`: an enclosure needs surfaces", e.name),
             ));
         }
     }

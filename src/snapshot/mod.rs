@@ -28,6 +28,7 @@ use hdf5::types::VarLenUnicode;
 use crate::coupling::{Acceleration, Exchange, InterfaceSpec, Window};
 use crate::domain::{Clock, Domain};
 use crate::error::{CalorError, Result};
+use crate::model::enclosure::ViewFactors;
 use crate::model::{ElementLoad, Irradiated};
 use crate::scene::{BackendKind, Precision, Scene, TimeStep};
 
@@ -179,6 +180,11 @@ pub struct Snapshot {
     /// and two values as `loads`; kind 255: not irradiated) and its G
     /// [W/m²] (empty for a scene without such walls).
     pub irradiated: Vec<(u8, f64, f64, f64)>,
+    /// The enclosures' view factors, one per `[[enclosure]]` (a restore
+    /// takes them instead of casting rays again).
+    pub(crate) enclosures: Vec<ViewFactors>,
+    /// The enclosures' patches' irradiations G [W/m²], every patch in order.
+    pub(crate) irradiations: Vec<f64>,
     /// The coupled interfaces registered on the domain (the service's); their
     /// maps are rebuilt from these on restore (the build is deterministic).
     pub interfaces: Vec<InterfaceSpec>,
@@ -207,6 +213,8 @@ impl Snapshot {
             raw_layout,
             raw,
             loads: d.model().loads.iter().map(|&l| encode(l)).collect(),
+            enclosures: d.model().radiation.enclosures.iter().map(|e| e.view.clone()).collect(),
+            irradiations: d.model().radiation.irradiations(),
             irradiated: d
                 .model()
                 .radiation
@@ -247,6 +255,19 @@ impl Snapshot {
             h.update(&[*k]);
             h.update(&a.to_bits().to_le_bytes());
             h.update(&b.to_bits().to_le_bytes());
+        }
+        // Only scenes with enclosures record them: other files keep their checksum.
+        for v in &self.enclosures {
+            for x in v.area.iter().chain(&v.value).chain(&v.outside) {
+                h.update(&x.to_bits().to_le_bytes());
+            }
+            for &p in &v.ptr {
+                h.update(&(p as u64).to_le_bytes());
+            }
+            h.update(bytemuck::cast_slice(&v.col));
+        }
+        for g in &self.irradiations {
+            h.update(&g.to_bits().to_le_bytes());
         }
         // Only scenes with irradiated walls record them: other files keep their checksum.
         for (k, a, b, g) in &self.irradiated {
@@ -361,6 +382,20 @@ impl Snapshot {
             lg.new_dataset::<u8>().shape(k.len()).create("kind")?.write_raw(&k)?;
             lg.new_dataset::<f64>().shape(a.len()).create("a")?.write_raw(&a)?;
             lg.new_dataset::<f64>().shape(b.len()).create("b")?.write_raw(&b)?;
+            if !self.enclosures.is_empty() {
+                let eg = f.create_group("enclosures")?;
+                for (k, v) in self.enclosures.iter().enumerate() {
+                    let g = eg.create_group(&format!("{k}"))?;
+                    g.new_dataset::<f64>().shape(v.area.len()).create("area")?.write_raw(&v.area)?;
+                    let ptr: Vec<u64> = v.ptr.iter().map(|&p| p as u64).collect();
+                    g.new_dataset::<u64>().shape(ptr.len()).create("ptr")?.write_raw(&ptr)?;
+                    g.new_dataset::<u32>().shape(v.col.len()).create("col")?.write_raw(&v.col)?;
+                    g.new_dataset::<f64>().shape(v.value.len()).create("value")?.write_raw(&v.value)?;
+                    g.new_dataset::<f64>().shape(v.outside.len()).create("outside")?.write_raw(&v.outside)?;
+                }
+                let g = &self.irradiations;
+                eg.new_dataset::<f64>().shape(g.len()).create("irradiation")?.write_raw(g)?;
+            }
             if !self.irradiated.is_empty() {
                 let rg = f.create_group("irradiated")?;
                 let i = &self.irradiated;
@@ -521,6 +556,33 @@ impl Snapshot {
             } else {
                 Vec::new()
             };
+            let (mut enclosures, mut irradiations) = (Vec::new(), Vec::new());
+            if f.link_exists("enclosures") {
+                let eg = f.group("enclosures")?;
+                irradiations = sized(eg.dataset("irradiation")?, elements)?.read_raw()?;
+                for k in 0.. {
+                    let Ok(g) = eg.group(&format!("{k}")) else { break };
+                    let area: Vec<f64> = sized(g.dataset("area")?, elements)?.read_raw()?;
+                    let p = area.len() as u64;
+                    let ptr: Vec<u64> = sized(g.dataset("ptr")?, p + 1)?.read_raw()?;
+                    // A patch sees at most every patch.
+                    let col: Vec<u32> = sized(g.dataset("col")?, p * p)?.read_raw()?;
+                    let value: Vec<f64> = sized(g.dataset("value")?, p * p)?.read_raw()?;
+                    let outside: Vec<f64> = sized(g.dataset("outside")?, p)?.read_raw()?;
+                    let ptr: Vec<usize> = ptr.into_iter().map(|x| x as usize).collect();
+                    let consistent = ptr.len() == area.len() + 1
+                        && outside.len() == area.len()
+                        && col.len() == value.len()
+                        && ptr.first() == Some(&0)
+                        && ptr.last() == Some(&col.len())
+                        && ptr.windows(2).all(|w| w[0] <= w[1])
+                        && col.iter().all(|&c| (c as usize) < area.len());
+                    if !consistent {
+                        return Ok(Err(bad(format!("enclosures/{k}: its view factors are inconsistent"))));
+                    }
+                    enclosures.push(ViewFactors { area, ptr, col, value, outside });
+                }
+            }
             let window = if f.link_exists("window") {
                 let wg = f.group("window")?;
                 let read = |part: &str| -> hdf5::Result<BTreeMap<String, Vec<f64>>> {
@@ -564,6 +626,8 @@ impl Snapshot {
                 raw: sized(st.dataset("raw")?, 16 * n)?.read_raw()?,
                 loads: kinds.into_iter().zip(a).zip(b).map(|((k, a), b)| (k, a, b)).collect(),
                 irradiated,
+                enclosures,
+                irradiations,
                 interfaces,
                 window,
             }))
@@ -600,7 +664,8 @@ impl Snapshot {
         cancel: &crate::backend::Cancel,
     ) -> Result<Domain> {
         let scene = Scene::parse(&self.scene, &self.base_dir)?;
-        let mut d = Domain::new_within(scene, backend, precision, budget, cancel)?;
+        let views = (!self.enclosures.is_empty()).then(|| self.enclosures.clone());
+        let mut d = Domain::build(scene, (backend, precision), budget, cancel, views)?;
         if d.geometry().len() != self.particles || d.model().loads.len() != self.loads.len() {
             return Err(CalorError::Snapshot {
                 path: PathBuf::new(),
@@ -623,7 +688,7 @@ impl Snapshot {
             .collect();
         d.restore_state(
             &loads,
-            &irradiated,
+            (&irradiated, &self.irradiations),
             (&self.raw_layout, &self.raw),
             &self.temperature,
             self.clock,

@@ -1,5 +1,6 @@
 //! A uniform hash grid over points, for the nearest-point and radius queries
-//! the interface maps need (built once per interface).
+//! of the interface maps (built once per interface) and of the enclosures'
+//! rays (which surface element a ray meets).
 
 use std::collections::HashMap;
 
