@@ -851,9 +851,11 @@ mod tests {
         let adjacent = super::view_factor_perpendicular_rectangles(1.0, 1.0, 1.0);
         assert!((opposite - 0.199_825).abs() < 1e-6 && (adjacent - 0.200_044).abs() < 1e-6, "{opposite} {adjacent}");
         assert!((opposite + 4.0 * adjacent - 1.0).abs() < 1e-12, "{}", opposite + 4.0 * adjacent);
-        // Plates far apart see each other as points: F → a b/(π c²).
-        let far = super::view_factor_opposed_rectangles(0.1, 0.2, 100.0);
-        assert!((far / (0.02 / (std::f64::consts::PI * 1e4)) - 1.0).abs() < 1e-5, "{far}");
+        // Plates far apart see each other as points: F → a b/(π c²), to
+        // O((a² + b²)/c²) = 5e-4 at c = 10 (farther, the formula's terms
+        // cancel to rounding).
+        let far = super::view_factor_opposed_rectangles(0.1, 0.2, 10.0);
+        assert!((far / (0.02 / (std::f64::consts::PI * 100.0)) - 1.0).abs() < 5e-4, "{far}");
     }
 
     use super::*;

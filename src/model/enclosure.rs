@@ -311,7 +311,8 @@ impl Enclosure {
 /// slowest mode. The implicit steps iterate the enclosures' walls with it:
 /// plain iteration stalls at large steps, where the exchange between a hot
 /// and a cold wall feeds back almost all of itself. ω starts at 1 and is
-/// kept within [0.05, 50]; each value stays within [½, 2] × g(x).
+/// kept within [0.05, 10⁴] (a mode contracting by 0.9999 needs 10⁴); each
+/// value stays within [½, 2] × g(x).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Aitken {
     /// The last residual and relaxation.
@@ -329,7 +330,7 @@ impl Aitken {
                 let d: Vec<f64> = r.iter().zip(&r0).map(|(a, b)| a - b).collect();
                 let dd = dot(&d, &d);
                 if dd > 0.0 {
-                    (-w0 * dot(&r0, &d) / dd).clamp(0.05, 50.0)
+                    (-w0 * dot(&r0, &d) / dd).clamp(0.05, 1e4)
                 } else {
                     w0
                 }
