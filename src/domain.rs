@@ -752,9 +752,23 @@ impl Domain {
         self.model.thermal_energy(&self.backend.theta_sums())
     }
 
-    /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when both vanish).
+    /// |E − Q| / max(|E|, |Q|): the relative energy balance error (0 when
+    /// both vanish). With enclosures the scale also counts the heat their
+    /// walls exchanged, Σ_w |Q_w| of each wall's net radiative heat since
+    /// the domain was built or restored ([`Domain::radiated_heat`]): a closed
+    /// enclosure moves heat between its walls with no net heat in, so that
+    /// E and Q alone are both near zero.
     pub fn energy_error(&self) -> f64 {
-        relative_balance(self.thermal_energy(), self.clock.heat_in)
+        let (e, q) = (self.thermal_energy(), self.clock.heat_in);
+        let r = &self.model.radiation;
+        let exchanged: f64 =
+            r.enclosures.iter().flat_map(|enc| enc.walls.iter()).map(|&w| self.radiated[w].abs()).sum();
+        let s = e.abs().max(q.abs()).max(exchanged);
+        if s > 0.0 {
+            (e - q).abs() / s
+        } else {
+            0.0
+        }
     }
 
     /// Probe values at the current state, one vector per probe. Before the

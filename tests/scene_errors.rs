@@ -262,6 +262,37 @@ fn a_radiating_wall_names_the_key_at_fault() {
         &coupled("emissivity = 0.5\nsurroundings_temperature = 300.0"),
         &["boundary[0]", "unknown field", "surroundings_temperature"],
     );
+    // An enclosure's surface names an enclosure that exists; the enclosure
+    // has surfaces, a unique name and rays in range.
+    let encl = |boundary: &str, enclosure: &str| {
+        with("type = \"heat_flux\"\nheat_flux = 1.0e4", &format!("type = \"enclosure\"\n{boundary}")) + enclosure
+    };
+    expect(
+        &encl("enclosure = \"gap\"\nemissivity = 0.5", ""),
+        &["boundary[0]", "enclosure", "no [[enclosure]] is named `gap`"],
+    );
+    expect(&encl("emissivity = 0.5", ""), &["boundary[0]", "missing field", "enclosure"]);
+    let gap = "[[enclosure]]\nname = \"gap\"\n";
+    expect(&encl("enclosure = \"gap\"\nemissivity = 1.5", gap), &["boundary[0]", "emissivity", "(0, 1]"]);
+    expect(
+        &encl("enclosure = \"gap\"\nemissivity = 0.5", "[[enclosure]]\nname = \"gap\"\nrays = 4\n"),
+        &["enclosure[0]", "rays", "[16, 1e6]"],
+    );
+    expect(
+        &encl("enclosure = \"gap\"\nemissivity = 0.5", &format!("{gap}{gap}")),
+        &["enclosure[1]", "name", "used twice"],
+    );
+    expect(
+        &encl(
+            "enclosure = \"gap\"\nemissivity = 0.5",
+            "[[enclosure]]\nname = \"gap\"\nsurroundings_temperature = -1.0\n",
+        ),
+        &["enclosure[0]", "surroundings_temperature", "positive"],
+    );
+    expect(
+        &encl("enclosure = \"gap\"\nemissivity = 0.5", &format!("{gap}[[enclosure]]\nname = \"empty\"\n")),
+        &["enclosure[1]", "no boundary", "needs surfaces"],
+    );
     // The surroundings may vary in time, with that table's own checks.
     expect(
         &rad("emissivity = 0.5\nsurroundings_temperature = { time = [0.0, 5.0], value = [300.0, 0.0] }"),

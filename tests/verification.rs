@@ -859,6 +859,21 @@ fn view_factors_against_exact_ones() {
         let out = d.view_factor("a", None).unwrap();
         assert!((ab + out - 1.0).abs() < 1e-12, "closure: {ab} + {out}");
     }
+    // Open without a surroundings temperature: refused at the build, naming
+    // the body and how much of its view is outside.
+    let text = format!(
+        "{}{}{}{}{}[[enclosure]]\nname = \"gap\"\n",
+        head(),
+        plate("a", [0.0, 0.0, -t], [l, l, 0.0], 300.0),
+        plate("b", [0.0, 0.0, 0.1], [l, l, 0.1 + t], 300.0),
+        surface("a", "a", "z+", "gap", 0.8),
+        surface("b", "b", "z-", "gap", 0.8),
+    );
+    let e = calor::Domain::new(calor::Scene::parse(&text, std::path::Path::new(".")).unwrap(), None, None)
+        .err()
+        .expect("an open enclosure without surroundings")
+        .to_string();
+    assert!(e.contains("enclosure[0]") && e.contains("surroundings_temperature") && e.contains("open"), "{e}");
     // Perpendicular squares sharing an edge along y at x = z = 0.
     let text = format!(
         "{}{}{}{}{}{open}",

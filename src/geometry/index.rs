@@ -3,21 +3,47 @@
 //! rays (which surface element a ray meets).
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use glam::DVec3;
+
+/// A multiply-rotate hash of a cell's three coordinates (the Fx hash of
+/// rustc): a query visits up to dozens of cells, and SipHash, std's
+/// default, made those lookups most of an enclosure's ray casting.
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut w = [0u8; 8];
+            w[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(w));
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_i64(&mut self, x: i64) {
+        self.write_u64(x as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
 
 /// Points bucketed by cell.
 pub(crate) struct PointIndex<'a> {
     points: &'a [DVec3],
     cell: f64,
-    buckets: HashMap<[i64; 3], Vec<u32>>,
+    buckets: HashMap<[i64; 3], Vec<u32>, BuildHasherDefault<CellHasher>>,
 }
 
 impl<'a> PointIndex<'a> {
     /// Buckets `points` in cubes of side `cell` \[m\] (> 0).
     pub fn new(points: &'a [DVec3], cell: f64) -> Self {
         assert!(cell > 0.0 && cell.is_finite(), "cell size {cell}");
-        let mut buckets: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        let mut buckets: HashMap<[i64; 3], Vec<u32>, BuildHasherDefault<CellHasher>> = HashMap::default();
         for (i, &p) in points.iter().enumerate() {
             buckets.entry(key(p, cell)).or_default().push(i as u32);
         }

@@ -117,7 +117,7 @@ impl ViewFactors {
         }
         let dx = geo.lattice.dx;
         let index: std::collections::BTreeMap<(u32, u8), (PointIndex<'_>, &[u32])> =
-            groups.iter().map(|(k, (p, e))| (*k, (PointIndex::new(p, dx / 3.0), e.as_slice()))).collect();
+            groups.iter().map(|(k, (p, e))| (*k, (PointIndex::new(p, dx), e.as_slice()))).collect();
         let (lo, hi) = geo
             .shapes
             .iter()
@@ -157,7 +157,7 @@ impl ViewFactors {
                     let target = geo.cast(o, d, 0.0).and_then(|hit| {
                         let p = o + d * hit.t;
                         let (idx, elements) = index.get(&(hit.body, hit.face))?;
-                        let (j, _) = idx.nearest(p, 2.0 * dx)?;
+                        let (j, _) = idx.nearest(p, 1.5 * dx)?;
                         let pj = patch_of[elements[j as usize] as usize];
                         (pj != u32::MAX).then_some(pj)
                     });
@@ -188,31 +188,61 @@ impl ViewFactors {
     pub(crate) fn balance(area: Vec<f64>, rows: Vec<(Vec<(u32, f64)>, f64)>) -> ViewFactors {
         let n = area.len();
         let closed = rows.iter().all(|r| r.1 <= CLOSED);
-        // S = (A F + (A F)ᵀ)/2, row by row.
-        let mut triplets: Vec<(u32, u32, f64)> = Vec::new();
-        for (i, (row, _)) in rows.iter().enumerate() {
-            for &(j, f) in row {
-                let s = 0.5 * area[i] * f;
-                triplets.push((i as u32, j, s));
-                triplets.push((j, i as u32, s));
+        // S = (A F + (A F)ᵀ)/2, row by row: the raw rows and their
+        // transpose (by counting, O(entries)), both sorted, merged.
+        let mut count = vec![0usize; n + 1];
+        for (row, _) in &rows {
+            for &(j, _) in row {
+                count[j as usize + 1] += 1;
             }
         }
-        triplets.sort_by_key(|a| (a.0, a.1));
-        let mut ptr = vec![0usize; n + 1];
-        let (mut col, mut value): (Vec<u32>, Vec<f64>) = (Vec::new(), Vec::new());
-        let mut at = 0;
-        for i in 0..n {
-            while at < triplets.len() && triplets[at].0 as usize == i {
-                let j = triplets[at].1;
-                let mut s = 0.0;
-                while at < triplets.len() && triplets[at].0 as usize == i && triplets[at].1 == j {
-                    s += triplets[at].2;
-                    at += 1;
-                }
-                col.push(j);
-                value.push(s);
+        for j in 0..n {
+            count[j + 1] += count[j];
+        }
+        let mut fill = count.clone();
+        let mut transposed = vec![(0u32, 0.0f64); count[n]];
+        for (i, (row, _)) in rows.iter().enumerate() {
+            for &(j, f) in row {
+                transposed[fill[j as usize]] = (i as u32, 0.5 * area[i] * f);
+                fill[j as usize] += 1;
             }
-            ptr[i + 1] = col.len();
+        }
+        let merged: Vec<Vec<(u32, f64)>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let own = rows[i].0.iter().map(|&(j, f)| (j, 0.5 * area[i] * f));
+                let other = &transposed[count[i]..count[i + 1]];
+                let mut out: Vec<(u32, f64)> = Vec::with_capacity(rows[i].0.len() + other.len());
+                let (mut a, mut b) = (own.peekable(), other.iter().copied().peekable());
+                loop {
+                    let next = match (a.peek(), b.peek()) {
+                        (Some(x), Some(y)) if x.0 == y.0 => {
+                            let v = (x.0, x.1 + y.1);
+                            a.next();
+                            b.next();
+                            v
+                        }
+                        (Some(x), Some(y)) if x.0 < y.0 => a.next().expect("peeked"),
+                        (Some(_), Some(_)) => b.next().expect("peeked"),
+                        (Some(_), None) => a.next().expect("peeked"),
+                        (None, Some(_)) => b.next().expect("peeked"),
+                        (None, None) => break,
+                    };
+                    out.push(next);
+                }
+                out
+            })
+            .collect();
+        let mut ptr = vec![0usize; n + 1];
+        for i in 0..n {
+            ptr[i + 1] = ptr[i] + merged[i].len();
+        }
+        let (mut col, mut value): (Vec<u32>, Vec<f64>) = (Vec::with_capacity(ptr[n]), Vec::with_capacity(ptr[n]));
+        for row in merged {
+            for (j, v) in row {
+                col.push(j);
+                value.push(v);
+            }
         }
         // Row targets: each patch's measured share inside, times its area.
         let target: Vec<f64> =
