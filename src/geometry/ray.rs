@@ -31,23 +31,7 @@ impl Shape {
     pub(crate) fn cast(&self, o: DVec3, d: DVec3, t_min: f64) -> Option<(f64, u8)> {
         match self {
             Shape::Box { lo, hi } => {
-                let (mut near, mut far, mut face) = (f64::NEG_INFINITY, f64::INFINITY, 0u8);
-                for a in 0..3 {
-                    if d[a] == 0.0 {
-                        if o[a] < lo[a] || o[a] > hi[a] {
-                            return None;
-                        }
-                        continue;
-                    }
-                    let (t0, t1) = ((lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]);
-                    // Entering through x- (face 2a) when moving in +x.
-                    let (enter, exit, f) = if t0 < t1 { (t0, t1, 2 * a) } else { (t1, t0, 2 * a + 1) };
-                    if enter > near {
-                        near = enter;
-                        face = f as u8;
-                    }
-                    far = far.min(exit);
-                }
+                let (near, far, face) = slabs(o, d, *lo, *hi, f64::INFINITY)?;
                 (near <= far && near > t_min).then_some((near, face))
             }
             Shape::Sphere { center, radius } => {
@@ -122,22 +106,34 @@ impl Geometry {
     }
 }
 
-/// Whether the ray meets the box [lo, hi] before `t_max` (slab test; a
-/// cheap rejection before a shape's own test).
+/// Whether the ray meets the box [lo, hi] before `t_max` (a cheap
+/// rejection before a shape's own test).
 fn slab_meets(o: DVec3, d: DVec3, lo: DVec3, hi: DVec3, t_max: f64) -> bool {
-    let (mut near, mut far) = (f64::NEG_INFINITY, t_max);
+    slabs(o, d, lo, hi, t_max).is_some_and(|(near, far, _)| near <= far && far >= 0.0)
+}
+
+/// The slab test of the box [lo, hi] (Kay & Kajiya): where the ray enters
+/// the three slabs' intersection, where it leaves it (at most `t_max`), and
+/// the face it enters by (2a for the lower side of axis a when moving up,
+/// 2a + 1 for the upper); none when it runs beside a slab, outside it.
+fn slabs(o: DVec3, d: DVec3, lo: DVec3, hi: DVec3, t_max: f64) -> Option<(f64, f64, u8)> {
+    let (mut near, mut far, mut face) = (f64::NEG_INFINITY, t_max, 0u8);
     for a in 0..3 {
         if d[a] == 0.0 {
             if o[a] < lo[a] || o[a] > hi[a] {
-                return false;
+                return None;
             }
             continue;
         }
         let (t0, t1) = ((lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]);
-        near = near.max(t0.min(t1));
-        far = far.min(t0.max(t1));
+        let (enter, exit, f) = if t0 < t1 { (t0, t1, 2 * a) } else { (t1, t0, 2 * a + 1) };
+        if enter > near {
+            near = enter;
+            face = f as u8;
+        }
+        far = far.min(exit);
     }
-    near <= far && far >= 0.0
+    Some((near, far, face))
 }
 
 #[cfg(test)]
