@@ -30,7 +30,12 @@ pub struct ProbeSet {
 /// |e − q| / max(|e|, |q|), 0 when both vanish: how far an energy change `e`
 /// is from the heat `q` that caused it [-].
 pub(crate) fn relative_balance(e: f64, q: f64) -> f64 {
-    let s = e.abs().max(q.abs());
+    balance_within(e, q, 0.0)
+}
+
+/// |e − q| / max(|e|, |q|, `floor`), 0 when all vanish [-].
+fn balance_within(e: f64, q: f64, floor: f64) -> f64 {
+    let s = e.abs().max(q.abs()).max(floor);
     if s > 0.0 {
         (e - q).abs() / s
     } else {
@@ -70,6 +75,14 @@ impl Checkpoint {
     pub fn energy(&self) -> f64 {
         self.energy
     }
+}
+
+/// Why boundary `boundary`, which declares no emissivity, refuses an irradiation.
+pub(crate) fn no_emissivity(boundary: &str) -> String {
+    format!(
+        "boundary `{boundary}` declares no emissivity, so it absorbs and emits nothing: \
+         add `emissivity` to its [[boundary]], or send the net radiative flux"
+    )
 }
 
 /// What a coupled code sent one `coupled` boundary, element by element
@@ -661,6 +674,13 @@ impl Domain {
                 reason: format!("{} loads for {} surface elements", loads.len(), self.model.loads.len()),
             });
         }
+        let patches = self.model.radiation.irradiations().len();
+        if irradiations.len() != patches {
+            return Err(CalorError::InvalidArgument {
+                field: "irradiation".into(),
+                reason: format!("{} enclosure irradiations for {patches} patches", irradiations.len()),
+            });
+        }
         if !self.model.radiation.set_irradiated(irradiated) {
             return Err(CalorError::InvalidArgument {
                 field: "irradiation".into(),
@@ -668,16 +688,6 @@ impl Domain {
                     "{} irradiated elements for {} of this scene's radiating coupled walls",
                     irradiated.len(),
                     self.model.radiation.irradiated().len()
-                ),
-            });
-        }
-        if irradiations.len() != self.model.radiation.irradiations().len() {
-            return Err(CalorError::InvalidArgument {
-                field: "irradiation".into(),
-                reason: format!(
-                    "{} enclosure irradiations for {} patches",
-                    irradiations.len(),
-                    self.model.radiation.irradiations().len()
                 ),
             });
         }
@@ -759,16 +769,10 @@ impl Domain {
     /// enclosure moves heat between its walls with no net heat in, so that
     /// E and Q alone are both near zero.
     pub fn energy_error(&self) -> f64 {
-        let (e, q) = (self.thermal_energy(), self.clock.heat_in);
         let r = &self.model.radiation;
         let exchanged: f64 =
             r.enclosures.iter().flat_map(|enc| enc.walls.iter()).map(|&w| self.radiated[w].abs()).sum();
-        let s = e.abs().max(q.abs()).max(exchanged);
-        if s > 0.0 {
-            (e - q).abs() / s
-        } else {
-            0.0
-        }
+        balance_within(self.thermal_energy(), self.clock.heat_in, exchanged)
     }
 
     /// Probe values at the current state, one vector per probe. Before the
@@ -902,10 +906,7 @@ impl Domain {
             if !m.radiation.irradiate(k as u32, &m.loads, set.irradiation) && set.irradiation.is_some() {
                 return Err(CalorError::InvalidArgument {
                     field: "irradiation".into(),
-                    reason: format!(
-                        "boundary `{boundary}` declares no emissivity, so it absorbs and emits nothing: \
-                         add `emissivity` to its [[boundary]], or send the net radiative flux"
-                    ),
+                    reason: no_emissivity(boundary),
                 });
             }
             Ok(())

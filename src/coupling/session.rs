@@ -28,7 +28,7 @@ use crate::coupling::exchange::Exchanger;
 use crate::coupling::parts::{self, Part};
 use crate::coupling::subcycle::Window;
 use crate::coupling::{FaceLoads, InterfaceMap, InterfaceSpec, MapQuality};
-use crate::domain::{relative_balance, Checkpoint, CoupledLoads, Domain};
+use crate::domain::{no_emissivity, relative_balance, Checkpoint, CoupledLoads, Domain};
 use crate::error::{CalorError, Result};
 use crate::model::ElementLoad;
 use crate::snapshot::Snapshot;
@@ -557,10 +557,7 @@ impl Session {
                 if matches!(fl, FaceLoads::Irradiation(..)) && !self.domain.radiates(&map.spec.boundary) {
                     return Err(invalid(
                         format!("loads[{i}].irradiation"),
-                        format!(
-                            "interface `{name}`: its boundary declares no emissivity, so it absorbs and emits \
-                             nothing; add `emissivity` to its [[boundary]] or send the net radiative flux"
-                        ),
+                        format!("interface `{name}`: {}", no_emissivity(&map.spec.boundary)),
                     ));
                 }
             }

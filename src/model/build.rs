@@ -192,7 +192,7 @@ impl Model {
                                     .position(|e| &e.name == enclosure)
                                     .expect("a validated scene's enclosure")
                                     as u32,
-                                irradiation: vec![0.0; elements.len()],
+                                first: 0,
                             },
                         ),
                         _ => return None,
@@ -203,7 +203,7 @@ impl Model {
             &flux_map,
         );
         let mut radiation = radiation;
-        radiation.enclosures = enclosures(setup, geo, &radiation, views)?;
+        radiation.enclosures = enclosures(setup, geo, &mut radiation, views)?;
         if !radiation.is_empty() {
             let t: Vec<f64> = radiation.particles.iter().map(|&p| initial[p as usize]).collect();
             radiation.linearise(&flux_map, &conductivity, &t, (0.0, 0.0), &mut loads)?;
@@ -232,14 +232,15 @@ impl Model {
 }
 
 /// The scene's enclosures over the radiating walls of `radiation`: their
-/// patches and view factors (`model::enclosure`). An enclosure that sees
+/// patches and view factors (`model::enclosure`), and each wall's first
+/// patch in its enclosure. An enclosure that sees
 /// outside itself needs a surroundings temperature: refused without one,
 /// naming the patch that sees most.
 /// `views`, where given, replace the casting (their patch counts checked).
 fn enclosures(
     setup: &Setup,
     geo: &Geometry,
-    radiation: &Radiating,
+    radiation: &mut Radiating,
     views: Option<Vec<ViewFactors>>,
 ) -> Result<Vec<Enclosure>> {
     let mut out = Vec::with_capacity(setup.enclosures.len());
@@ -260,7 +261,11 @@ fn enclosures(
             .filter(|(_, w)| w.enclosure() == Some(k as u32))
             .map(|(i, _)| i)
             .collect();
-        let patches: Vec<u32> = walls.iter().flat_map(|&w| radiation.walls[w].element_ids().iter().copied()).collect();
+        let mut patches: Vec<u32> = Vec::new();
+        for &w in &walls {
+            radiation.walls[w].set_first_patch(patches.len() as u32);
+            patches.extend_from_slice(radiation.walls[w].element_ids());
+        }
         let started = std::time::Instant::now();
         let view = match views.as_mut().and_then(|v| v.next()) {
             Some(v) if v.area.len() == patches.len() => v,
@@ -302,7 +307,8 @@ fn enclosures(
             }
             None => 0.0,
         };
-        out.push(Enclosure { name: spec.name.clone(), walls, surroundings, view });
+        let irradiation = vec![0.0; patches.len()];
+        out.push(Enclosure { name: spec.name.clone(), walls, surroundings, view, irradiation });
     }
     Ok(out)
 }

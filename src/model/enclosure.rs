@@ -73,6 +73,8 @@ pub(crate) struct Enclosure {
     pub surroundings: f64,
     /// Its view factors.
     pub view: ViewFactors,
+    /// Each patch's irradiation G [W/m²] of the last radiosity solve.
+    pub irradiation: Vec<f64>,
 }
 
 /// A 64-bit mix of `x` (SplitMix64, Steele et al. 2014): the per-patch
@@ -299,7 +301,7 @@ impl Enclosure {
     /// first sweep already moves G by no more than that, `g` is kept as it
     /// is: a solved state solves to itself, bit for bit, so that a restart
     /// or a rollback continues as the straight run does.
-    pub(crate) fn irradiation(&self, eps: &[f64], tw: &[f64], g: &mut [f64]) -> Result<f64> {
+    pub(crate) fn radiosity(&self, eps: &[f64], tw: &[f64], g: &mut [f64]) -> Result<f64> {
         let v = &self.view;
         let emitted: Vec<f64> = eps.iter().zip(tw).map(|(e, t)| e * STEFAN_BOLTZMANN * t.powi(4)).collect();
         let out = STEFAN_BOLTZMANN * self.surroundings.powi(4);
@@ -423,10 +425,10 @@ mod tests {
     #[test]
     fn two_plates_exchange_what_the_net_radiation_method_gives() {
         let view = ViewFactors::balance(vec![1.0, 1.0], vec![(vec![(1, 1.0)], 0.0), (vec![(0, 1.0)], 0.0)]);
-        let e = Enclosure { name: "gap".into(), walls: vec![], surroundings: 0.0, view };
+        let e = Enclosure { name: "gap".into(), walls: vec![], surroundings: 0.0, view, irradiation: vec![] };
         let (eps, tw) = ([0.8, 0.3], [1000.0, 500.0]);
         let mut g = [0.0; 2];
-        e.irradiation(&eps, &tw, &mut g).unwrap();
+        e.radiosity(&eps, &tw, &mut g).unwrap();
         let q1 = eps[0] * (g[0] - STEFAN_BOLTZMANN * tw[0].powi(4));
         let exact = -STEFAN_BOLTZMANN * (tw[0].powi(4) - tw[1].powi(4)) / (1.0 / eps[0] + 1.0 / eps[1] - 1.0);
         assert!((q1 - exact).abs() < 1e-10 * exact.abs(), "{q1} vs {exact}");

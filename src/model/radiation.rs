@@ -63,9 +63,10 @@ pub(crate) enum Surroundings {
     /// sent with an irradiation, or none (the element then carries the
     /// convective load it was sent, unlinearised).
     Coupled { boundary: u32, irradiated: Vec<Option<Irradiated>> },
-    /// The other surfaces of enclosure `enclosure` ([`Radiating::enclosures`]):
-    /// per element, the irradiation G [W/m²] its radiosity last gave.
-    Enclosure { enclosure: u32, irradiation: Vec<f64> },
+    /// The other surfaces of enclosure `enclosure` ([`Radiating::enclosures`]),
+    /// whose patches from `first` on are this wall's elements: each
+    /// element's irradiation G is the enclosure's.
+    Enclosure { enclosure: u32, first: u32 },
 }
 
 /// A coupled element's load with an irradiation: q + h (T_ref − T_w) +
@@ -160,6 +161,13 @@ impl RadiatingWall {
         match self.surroundings {
             Surroundings::Enclosure { enclosure, .. } => Some(enclosure),
             _ => None,
+        }
+    }
+
+    /// Sets where an enclosure's wall's patches start in its enclosure.
+    pub(crate) fn set_first_patch(&mut self, at: u32) {
+        if let Surroundings::Enclosure { first, .. } = &mut self.surroundings {
+            *first = at;
         }
     }
 
@@ -280,16 +288,11 @@ impl Radiating {
         let k = self.wall_of(from)?;
         let e = self.walls[k].enclosure()?;
         let enc = &self.enclosures[e as usize];
-        // Each wall's first patch in the enclosure's order.
-        let mut first = Vec::with_capacity(enc.walls.len());
-        let mut at = 0;
-        for &w in &enc.walls {
-            first.push(at);
-            at += self.walls[w].elements.len();
-        }
+        // A wall's patches in the enclosure's order.
         let range = |w: usize| {
-            let n = enc.walls.iter().position(|&x| x == w).expect("a wall of the enclosure");
-            first[n]..first[n] + self.walls[w].elements.len()
+            let wall = &self.walls[w];
+            let Surroundings::Enclosure { first, .. } = wall.surroundings else { unreachable!("an enclosure's wall") };
+            first as usize..first as usize + wall.elements.len()
         };
         let target = match to {
             Some(b) => {
@@ -429,25 +432,16 @@ impl Radiating {
 
     /// The enclosures' irradiations G [W/m²], every patch of every enclosure in order.
     pub(crate) fn irradiations(&self) -> Vec<f64> {
-        self.walls
-            .iter()
-            .filter_map(|w| match &w.surroundings {
-                Surroundings::Enclosure { irradiation, .. } => Some(irradiation.iter().copied()),
-                _ => None,
-            })
-            .flatten()
-            .collect()
+        self.enclosures.iter().flat_map(|e| e.irradiation.iter().copied()).collect()
     }
 
-    /// Sets [`Radiating::irradiations`].
+    /// Sets [`Radiating::irradiations`] (of that length).
     pub(crate) fn set_irradiations(&mut self, g: &[f64]) {
         let mut rest = g;
-        for w in &mut self.walls {
-            if let Surroundings::Enclosure { irradiation, .. } = &mut w.surroundings {
-                let (mine, others) = rest.split_at(irradiation.len());
-                irradiation.copy_from_slice(mine);
-                rest = others;
-            }
+        for e in &mut self.enclosures {
+            let (mine, others) = rest.split_at(e.irradiation.len());
+            e.irradiation.copy_from_slice(mine);
+            rest = others;
         }
     }
 
@@ -473,25 +467,18 @@ impl Radiating {
             at += (0..w.elements.len()).filter(|&j| w.radiates(j)).count();
         }
         let mut change: f64 = 0.0;
-        for e in &self.enclosures {
-            let (mut tw, mut eps, mut g) = (Vec::new(), Vec::new(), Vec::new());
+        for e in &mut self.enclosures {
+            let (mut tw, mut eps) = (Vec::new(), Vec::new());
             for &k in &e.walls {
                 let w = &self.walls[k];
-                let Surroundings::Enclosure { irradiation, .. } = &w.surroundings else { continue };
                 let own = &walls[starts[k]..starts[k] + w.elements.len()];
                 eps.extend(own.iter().map(|&t| w.emissivity.at(t).0));
                 tw.extend_from_slice(own);
-                g.extend_from_slice(irradiation);
             }
-            change = change.max(e.irradiation(&eps, &tw, &mut g)?);
-            let mut rest = g.as_slice();
-            for &k in &e.walls {
-                if let Surroundings::Enclosure { irradiation, .. } = &mut self.walls[k].surroundings {
-                    let (mine, others) = rest.split_at(irradiation.len());
-                    irradiation.copy_from_slice(mine);
-                    rest = others;
-                }
-            }
+            let mut g = std::mem::take(&mut e.irradiation);
+            let moved = e.radiosity(&eps, &tw, &mut g);
+            e.irradiation = g;
+            change = change.max(moved?);
         }
         Ok(change)
     }
@@ -528,8 +515,10 @@ impl Radiating {
                             own = Ambient::irradiated(irradiated[j].as_ref()?);
                             &own
                         }
-                        (None, Surroundings::Enclosure { irradiation, .. }) => {
-                            own = Ambient::enclosed(irradiation[j]);
+                        (None, Surroundings::Enclosure { enclosure, first }) => {
+                            own = Ambient::enclosed(
+                                self.enclosures[*enclosure as usize].irradiation[*first as usize + j],
+                            );
                             &own
                         }
                         (None, Surroundings::Scene { .. }) => unreachable!("a scene wall has its ambient"),
